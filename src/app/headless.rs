@@ -1,0 +1,222 @@
+//! The headless race: builds a setup from the assets and the flags, steps the sim tick by tick
+//! with bots or a scripted input file, reports hashes every K ticks, optionally round-trips the
+//! state through a snapshot at chosen ticks, and returns the final standings.
+//! May import: sim, assets, app::input_script, serde, thiserror, std::fs.
+
+use std::path::PathBuf;
+
+use serde::Serialize;
+use thiserror::Error;
+
+use crate::app::input_script::{InputScript, ScriptError};
+use crate::assets::{AssetError, Assets};
+use crate::sim::hash::hex;
+use crate::sim::input::FrameInputs;
+use crate::sim::snapshot::SnapshotError;
+use crate::sim::{Driver, RaceSetup, SetupError, Sim};
+
+/// Without `--ticks`, a race stops at the latest here even if not every car finished.
+pub const DEFAULT_MAX_TICKS: u32 = 60 * 60 * 15;
+
+/// What the `sim` command runs.
+#[derive(Clone, Debug)]
+pub struct SimConfig {
+    /// Track name.
+    pub track: String,
+    /// Number of cars.
+    pub cars: u8,
+    /// Car names, cycled over the slots.
+    pub car_names: Vec<String>,
+    /// Every car driven by a bot, even if the script names it.
+    pub all_bots: bool,
+    /// Laps (track default when `None`).
+    pub laps: Option<u8>,
+    /// Exact number of ticks to run; `None` runs until every car finishes (or the cap).
+    pub ticks: Option<u32>,
+    /// Input script.
+    pub inputs: Option<PathBuf>,
+    /// Report the hash every this many ticks (0: never).
+    pub hash_every: u32,
+    /// Ticks at which to snapshot, drop and restore the sim.
+    pub snapshot_at: Vec<u32>,
+    /// Asset directory (embedded assets when `None`).
+    pub assets_dir: Option<PathBuf>,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        SimConfig {
+            track: "circuit".into(),
+            cars: 4,
+            car_names: vec!["coupe".into(), "hatch".into()],
+            all_bots: true,
+            laps: None,
+            ticks: None,
+            inputs: None,
+            hash_every: 60,
+            snapshot_at: Vec::new(),
+            assets_dir: None,
+        }
+    }
+}
+
+/// Why a headless run failed.
+#[derive(Debug, Error)]
+pub enum RunError {
+    /// Assets.
+    #[error(transparent)]
+    Assets(#[from] AssetError),
+    /// Setup.
+    #[error("race setup: {0}")]
+    Setup(#[from] SetupError),
+    /// Input script.
+    #[error(transparent)]
+    Script(#[from] ScriptError),
+    /// Opening the input script.
+    #[error("{path}: cannot open the input script: {source}")]
+    ScriptFile {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// A snapshot round trip failed.
+    #[error("snapshot at tick {tick}: {error}")]
+    Snapshot {
+        /// The tick.
+        tick: u32,
+        /// The error.
+        error: SnapshotError,
+    },
+    /// Bad flag combination.
+    #[error("{0}")]
+    Config(String),
+}
+
+/// A final standings row.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct StandingRow {
+    /// Position, 1 = winner/leader.
+    pub position: u8,
+    /// Player slot.
+    pub slot: u8,
+    /// Car name.
+    pub car: String,
+    /// Bot or human.
+    pub bot: bool,
+    /// Laps completed.
+    pub laps: u8,
+    /// Finished.
+    pub finished: bool,
+    /// Finish tick.
+    pub finish_tick: Option<u32>,
+    /// Ticks behind the car ahead (sequential tracks).
+    pub gap_ticks: Option<u32>,
+}
+
+/// The result of a run.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SimReport {
+    /// Last tick simulated.
+    pub final_tick: u32,
+    /// Hash at that tick, 16 hex digits.
+    pub final_hash: String,
+    /// Whether every car finished.
+    pub finished: bool,
+    /// Final standings.
+    pub standings: Vec<StandingRow>,
+    /// Asset fingerprint, 16 hex digits.
+    pub assets: String,
+    /// Track name.
+    pub track: String,
+    /// Laps raced.
+    pub laps: u8,
+}
+
+/// Builds the race setup the config describes, and the input script if any.
+pub fn build_setup(config: &SimConfig) -> Result<(Assets, RaceSetup, Option<InputScript>), RunError> {
+    let assets = match &config.assets_dir {
+        Some(dir) => Assets::load_dir(dir)?,
+        None => Assets::embedded()?,
+    };
+    if config.car_names.is_empty() {
+        return Err(RunError::Config("at least one car name is needed".into()));
+    }
+    let script = match &config.inputs {
+        Some(path) => {
+            let file = std::fs::File::open(path).map_err(|source| RunError::ScriptFile { path: path.clone(), source })?;
+            Some(InputScript::parse(std::io::BufReader::new(file), config.cars)?)
+        }
+        None => None,
+    };
+    let humans = match (&script, config.all_bots) {
+        (Some(s), false) => s.players(),
+        _ => Vec::new(),
+    };
+    let slots: Vec<(&str, Driver)> = (0..config.cars)
+        .map(|slot| {
+            let name = config.car_names[slot as usize % config.car_names.len()].as_str();
+            let driver = if humans.contains(&slot) { Driver::Human } else { Driver::Bot };
+            (name, driver)
+        })
+        .collect();
+    let laps = match config.laps {
+        Some(l) => l,
+        None => assets.track(&config.track)?.default_laps,
+    };
+    let setup = assets.setup(&config.track, &slots, laps)?;
+    Ok((assets, setup, script))
+}
+
+/// Runs the race; `on_hash(tick, hash)` is called every `hash_every` ticks.
+pub fn run_sim(config: &SimConfig, mut on_hash: impl FnMut(u32, u64)) -> Result<SimReport, RunError> {
+    let (assets, setup, mut script) = build_setup(config)?;
+    let mut sim = Sim::new(&setup)?;
+    let limit = config.ticks.unwrap_or(DEFAULT_MAX_TICKS);
+    let neutral = FrameInputs::neutral(config.cars);
+    while sim.tick().0 < limit {
+        if config.ticks.is_none() && sim.is_over() {
+            break;
+        }
+        let frame = match script.as_mut() {
+            Some(s) => s.frame_at(sim.tick().0),
+            None => neutral.clone(),
+        };
+        let tick = sim.step(&frame).tick.0;
+        if config.snapshot_at.contains(&tick) {
+            let bytes = sim.snapshot();
+            drop(sim);
+            sim = Sim::restore(&setup, &bytes).map_err(|error| RunError::Snapshot { tick, error })?;
+        }
+        if config.hash_every > 0 && tick % config.hash_every == 0 {
+            on_hash(tick, sim.state_hash());
+        }
+    }
+    Ok(report(&sim, &setup, &assets))
+}
+
+fn report(sim: &Sim, setup: &RaceSetup, assets: &Assets) -> SimReport {
+    let standings = sim
+        .standings()
+        .into_iter()
+        .map(|s| StandingRow {
+            position: s.position,
+            slot: s.slot,
+            car: setup.cars[s.slot as usize].car.name.clone(),
+            bot: setup.cars[s.slot as usize].driver == Driver::Bot,
+            laps: s.laps,
+            finished: s.finished,
+            finish_tick: s.finish_tick,
+            gap_ticks: s.gap_ticks,
+        })
+        .collect();
+    SimReport {
+        final_tick: sim.tick().0,
+        final_hash: hex(sim.state_hash()),
+        finished: sim.is_over(),
+        standings,
+        assets: hex(assets.fingerprint()),
+        track: setup.track.name.clone(),
+        laps: setup.laps,
+    }
+}

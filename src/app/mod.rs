@@ -1,0 +1,7 @@
+//! The application layer: owns the sim and drives it (headless runs, benchmarks). The only
+//! layer that reads the wall clock.
+//! May import: everything in the crate.
+
+pub mod bench;
+pub mod headless;
+pub mod input_script;

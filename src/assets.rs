@@ -1,0 +1,290 @@
+//! Reads the asset set (surfaces, cars, tracks) from RON files, either the copy embedded in
+//! the binary or a directory, validates it with errors that name the file, the field and the
+//! problem, and computes the content fingerprint every peer must match. Hands parsed specs to
+//! `sim` as a `RaceSetup`.
+//! May import: sim (spec types), ron, serde, thiserror, std::fs.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use thiserror::Error;
+
+use crate::sim::hash::hash_value;
+use crate::sim::surface::SurfaceSpec;
+use crate::sim::track::TrackSpec;
+use crate::sim::validate::SpecError;
+use crate::sim::vehicle::spec::CarSpec;
+use crate::sim::vehicle::CarModel;
+use crate::sim::{CarEntry, Driver, RaceSetup};
+
+/// Largest asset file read (bytes).
+pub const MAX_FILE_BYTES: u64 = 16 * 1024 * 1024;
+/// Most files of one kind in an asset directory.
+pub const MAX_FILES: usize = 256;
+
+/// The asset files compiled into the binary, so the program runs anywhere without a data dir.
+const EMBEDDED_SURFACES: &str = include_str!("../assets/surfaces.ron");
+const EMBEDDED_CARS: &[(&str, &str)] = &[
+    ("cars/coupe.ron", include_str!("../assets/cars/coupe.ron")),
+    ("cars/hatch.ron", include_str!("../assets/cars/hatch.ron")),
+];
+const EMBEDDED_TRACKS: &[(&str, &str)] = &[
+    ("tracks/circuit.ron", include_str!("../assets/tracks/circuit.ron")),
+    ("tracks/arena.ron", include_str!("../assets/tracks/arena.ron")),
+];
+
+/// Why assets could not be loaded or used.
+#[derive(Debug, Error)]
+pub enum AssetError {
+    /// A file could not be read.
+    #[error("{path}: cannot read: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// A file is larger than the cap.
+    #[error("{path}: {size} bytes is more than the {MAX_FILE_BYTES}-byte limit for an asset file")]
+    TooLarge {
+        /// The file.
+        path: PathBuf,
+        /// Its size.
+        size: u64,
+    },
+    /// A directory holds more files than the cap.
+    #[error("{path}: more than {MAX_FILES} asset files")]
+    TooMany {
+        /// The directory.
+        path: PathBuf,
+    },
+    /// A file is not valid RON for its kind.
+    #[error("{path}:{line}:{column}: {message}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// Line (1-based).
+        line: usize,
+        /// Column (1-based).
+        column: usize,
+        /// What the parser says.
+        message: String,
+    },
+    /// A file parsed but a field is invalid.
+    #[error("{path}: {error}")]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// Field and problem.
+        error: SpecError,
+    },
+    /// Two files define the same name, or a name differs from its file stem.
+    #[error("{path}: {problem}")]
+    Naming {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        problem: String,
+    },
+    /// A track that is not in the set.
+    #[error("unknown track {name:?}; available: {available}")]
+    UnknownTrack {
+        /// Name asked for.
+        name: String,
+        /// Names available.
+        available: String,
+    },
+    /// A car that is not in the set.
+    #[error("unknown car {name:?}; available: {available}")]
+    UnknownCar {
+        /// Name asked for.
+        name: String,
+        /// Names available.
+        available: String,
+    },
+}
+
+/// The loaded, validated asset set.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Assets {
+    /// Surfaces and contact table.
+    pub surfaces: SurfaceSpec,
+    /// Cars by name.
+    pub cars: BTreeMap<String, CarSpec>,
+    /// Tracks by name.
+    pub tracks: BTreeMap<String, TrackSpec>,
+}
+
+fn parse<T: serde::de::DeserializeOwned>(path: &Path, text: &str) -> Result<T, AssetError> {
+    let options = ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
+    options.from_str(text).map_err(|e| AssetError::Parse {
+        path: path.to_path_buf(),
+        line: e.span.start.line,
+        column: e.span.start.col,
+        message: e.code.to_string(),
+    })
+}
+
+fn read_capped(path: &Path) -> Result<String, AssetError> {
+    let meta = std::fs::metadata(path).map_err(|source| AssetError::Io { path: path.into(), source })?;
+    if meta.len() > MAX_FILE_BYTES {
+        return Err(AssetError::TooLarge { path: path.into(), size: meta.len() });
+    }
+    std::fs::read_to_string(path).map_err(|source| AssetError::Io { path: path.into(), source })
+}
+
+fn ron_files(dir: &Path) -> Result<Vec<PathBuf>, AssetError> {
+    let entries = std::fs::read_dir(dir).map_err(|source| AssetError::Io { path: dir.into(), source })?;
+    let mut files = Vec::new();
+    for entry in entries {
+        let entry = entry.map_err(|source| AssetError::Io { path: dir.into(), source })?;
+        let path = entry.path();
+        if path.extension().is_some_and(|e| e == "ron") {
+            files.push(path);
+            if files.len() > MAX_FILES {
+                return Err(AssetError::TooMany { path: dir.into() });
+            }
+        }
+    }
+    files.sort();
+    Ok(files)
+}
+
+impl Assets {
+    /// The asset set compiled into the binary.
+    pub fn embedded() -> Result<Assets, AssetError> {
+        let surfaces = parse(Path::new("surfaces.ron"), EMBEDDED_SURFACES)?;
+        let cars = EMBEDDED_CARS.iter().map(|(p, t)| (PathBuf::from(p), t.to_string())).collect();
+        let tracks = EMBEDDED_TRACKS.iter().map(|(p, t)| (PathBuf::from(p), t.to_string())).collect();
+        Self::assemble(surfaces, Path::new("surfaces.ron"), cars, tracks)
+    }
+
+    /// Loads `DIR/surfaces.ron`, `DIR/cars/*.ron` and `DIR/tracks/*.ron`.
+    pub fn load_dir(dir: &Path) -> Result<Assets, AssetError> {
+        let surfaces_path = dir.join("surfaces.ron");
+        let surfaces = parse(&surfaces_path, &read_capped(&surfaces_path)?)?;
+        let read_all = |sub: &str| -> Result<Vec<(PathBuf, String)>, AssetError> {
+            ron_files(&dir.join(sub))?
+                .into_iter()
+                .map(|p| read_capped(&p).map(|t| (p, t)))
+                .collect()
+        };
+        Self::assemble(surfaces, &surfaces_path, read_all("cars")?, read_all("tracks")?)
+    }
+
+    fn assemble(
+        surfaces: SurfaceSpec,
+        surfaces_path: &Path,
+        car_files: Vec<(PathBuf, String)>,
+        track_files: Vec<(PathBuf, String)>,
+    ) -> Result<Assets, AssetError> {
+        let table = surfaces
+            .resolve()
+            .map_err(|error| AssetError::Invalid { path: surfaces_path.into(), error })?;
+        let stem = |p: &Path| p.file_stem().and_then(|s| s.to_str()).unwrap_or_default().to_string();
+        let mut cars = BTreeMap::new();
+        for (path, text) in car_files {
+            let car: CarSpec = parse(&path, &text)?;
+            CarModel::new(&car, &table).map_err(|error| AssetError::Invalid { path: path.clone(), error })?;
+            if car.name != stem(&path) {
+                return Err(AssetError::Naming {
+                    problem: format!("name {:?} differs from the file name", car.name),
+                    path,
+                });
+            }
+            cars.insert(car.name.clone(), car);
+        }
+        let mut tracks = BTreeMap::new();
+        for (path, text) in track_files {
+            let track: TrackSpec = parse(&path, &text)?;
+            track
+                .validate(&table)
+                .map_err(|error| AssetError::Invalid { path: path.clone(), error })?;
+            if track.name != stem(&path) {
+                return Err(AssetError::Naming {
+                    problem: format!("name {:?} differs from the file name", track.name),
+                    path,
+                });
+            }
+            tracks.insert(track.name.clone(), track);
+        }
+        Ok(Assets { surfaces, cars, tracks })
+    }
+
+    /// Hash of the canonical bytes of the whole set (parsed values, names in sorted order),
+    /// so formatting and comments do not change it but any value does.
+    pub fn fingerprint(&self) -> u64 {
+        let cars: Vec<&CarSpec> = self.cars.values().collect();
+        let tracks: Vec<&TrackSpec> = self.tracks.values().collect();
+        hash_value(&(&self.surfaces, cars, tracks))
+    }
+
+    /// A track by name.
+    pub fn track(&self, name: &str) -> Result<&TrackSpec, AssetError> {
+        self.tracks.get(name).ok_or_else(|| AssetError::UnknownTrack {
+            name: name.into(),
+            available: self.tracks.keys().cloned().collect::<Vec<_>>().join(", "),
+        })
+    }
+
+    /// A car by name.
+    pub fn car(&self, name: &str) -> Result<&CarSpec, AssetError> {
+        self.cars.get(name).ok_or_else(|| AssetError::UnknownCar {
+            name: name.into(),
+            available: self.cars.keys().cloned().collect::<Vec<_>>().join(", "),
+        })
+    }
+
+    /// A race setup: `cars[i]` is the car name and driver of slot i.
+    pub fn setup(&self, track: &str, cars: &[(&str, Driver)], laps: u8) -> Result<RaceSetup, AssetError> {
+        let track = self.track(track)?.clone();
+        let cars = cars
+            .iter()
+            .map(|(name, driver)| Ok(CarEntry { car: self.car(name)?.clone(), driver: *driver }))
+            .collect::<Result<Vec<_>, AssetError>>()?;
+        Ok(RaceSetup { track, surfaces: self.surfaces.clone(), cars, laps })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn embedded_assets_load_and_validate() {
+        let a = Assets::embedded().unwrap();
+        assert!(a.cars.len() >= 2);
+        assert!(a.tracks.contains_key("circuit") && a.tracks.contains_key("arena"));
+        assert_eq!(a.fingerprint(), Assets::embedded().unwrap().fingerprint());
+    }
+
+    #[test]
+    fn a_bad_field_names_the_file_and_field() {
+        let text = EMBEDDED_CARS[0].1.replace("radius: 0.33", "radius: -1.0");
+        let err = Assets::assemble(
+            parse(Path::new("s.ron"), EMBEDDED_SURFACES).unwrap(),
+            Path::new("s.ron"),
+            vec![(PathBuf::from("cars/coupe.ron"), text)],
+            vec![],
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("cars/coupe.ron") && err.contains("wheel_defaults.radius"), "{err}");
+    }
+
+    #[test]
+    fn a_syntax_error_names_the_line() {
+        let err = parse::<CarSpec>(Path::new("cars/x.ron"), "(\n name: \"x\",\n chassis: [oops],\n)")
+            .unwrap_err()
+            .to_string();
+        assert!(err.starts_with("cars/x.ron:3:"), "{err}");
+    }
+
+    #[test]
+    fn fingerprint_follows_values_not_formatting() {
+        let a = Assets::embedded().unwrap();
+        let mut b = a.clone();
+        b.cars.get_mut("coupe").unwrap().drag += 0.01;
+        assert_ne!(a.fingerprint(), b.fingerprint());
+    }
+}

@@ -1,0 +1,432 @@
+//! The deterministic simulation core: `Sim::new(&RaceSetup)`, `step(&FrameInputs)`,
+//! `state_hash()`, `snapshot()`, `Sim::restore()`.
+//!
+//! Every peer that builds a `Sim` from the same setup and feeds it the same inputs computes the
+//! same states, bit for bit. The rules that make it so (no wall clock, no threads, no hash-map
+//! iteration, libm transcendentals, fixed iteration orders, integer inputs) are stated in
+//! `docs/determinism.md` and enforced by `tests/layering.rs` and `clippy.toml`.
+//!
+//! May import: glam, rapier3d, serde, libm, postcard, xxhash-rust, thiserror, and `sim::*`.
+//! Nothing else of the crate.
+
+pub mod bot;
+pub mod hash;
+pub mod input;
+pub mod physics;
+pub mod race;
+pub mod snapshot;
+pub mod surface;
+pub mod time;
+pub mod track;
+pub mod validate;
+pub mod vehicle;
+
+use glam::Vec3;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use bot::{BotState, BotView, Route};
+use hash::{hash_value, HashBreakdown};
+use input::FrameInputs;
+use physics::Physics;
+use race::{RaceEvent, RaceState, Standing};
+use snapshot::SnapshotError;
+use surface::{SurfaceSpec, SurfaceTable};
+use time::Tick;
+use track::{CheckpointOrder, TrackSpec};
+use validate::SpecError;
+use vehicle::spec::CarSpec;
+use vehicle::{drivetrain, CarModel, CarState};
+
+/// Who drives a car.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Driver {
+    /// A player whose inputs come in `FrameInputs`.
+    Human,
+    /// A deterministic bot inside the sim.
+    Bot,
+}
+
+/// One car of a race.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CarEntry {
+    /// The car.
+    pub car: CarSpec,
+    /// Who drives it.
+    pub driver: Driver,
+}
+
+/// Everything a race is built from. Every peer must hold an identical setup (compare
+/// [`RaceSetup::fingerprint`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RaceSetup {
+    /// The track.
+    pub track: TrackSpec,
+    /// Surfaces and the contact table.
+    pub surfaces: SurfaceSpec,
+    /// Cars in slot order; slot i starts on grid slot i.
+    pub cars: Vec<CarEntry>,
+    /// Laps to race.
+    pub laps: u8,
+}
+
+impl RaceSetup {
+    /// Hash of the setup's canonical bytes.
+    pub fn fingerprint(&self) -> u64 {
+        hash_value(self)
+    }
+}
+
+/// Why a race setup cannot be simulated.
+#[derive(Debug, Error, PartialEq)]
+pub enum SetupError {
+    /// The surface table is invalid.
+    #[error("surfaces: {0}")]
+    Surfaces(SpecError),
+    /// The track is invalid.
+    #[error("track {track:?}: {error}")]
+    Track {
+        /// Track name.
+        track: String,
+        /// The problem.
+        error: SpecError,
+    },
+    /// A car is invalid.
+    #[error("car {car:?} in slot {slot}: {error}")]
+    Car {
+        /// Slot.
+        slot: u8,
+        /// Car name.
+        car: String,
+        /// The problem.
+        error: SpecError,
+    },
+    /// More cars than grid slots, or none.
+    #[error("{cars} cars do not fit: the track's grid has {grid} slots (at least 1 car is needed)")]
+    CarCount {
+        /// Cars asked for.
+        cars: usize,
+        /// Grid slots.
+        grid: usize,
+    },
+    /// Lap count out of range.
+    #[error("laps must be between 1 and 100, got {0}")]
+    Laps(u8),
+}
+
+/// The whole simulation state: what snapshots carry and hashes cover.
+#[derive(Serialize, Deserialize)]
+struct SimState {
+    tick: Tick,
+    physics: Physics,
+    cars: Vec<CarState>,
+    bots: Vec<BotState>,
+    race: RaceState,
+}
+
+/// What one step produced.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct StepEvents {
+    /// The tick the sim is at after the step.
+    pub tick: Tick,
+    /// Race events of the step, in slot order.
+    pub events: Vec<RaceEvent>,
+}
+
+/// A running race.
+pub struct Sim {
+    setup: RaceSetup,
+    fingerprint: u64,
+    surfaces: SurfaceTable,
+    models: Vec<CarModel>,
+    bot_line: Vec<Vec3>,
+    state: SimState,
+}
+
+/// A read-only view of one car, for HUDs, renderers and tests.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CarView {
+    /// Chassis position.
+    pub position: Vec3,
+    /// Chassis orientation.
+    pub rotation: glam::Quat,
+    /// Velocity (m/s).
+    pub velocity: Vec3,
+    /// Forward speed (m/s).
+    pub speed: f32,
+    /// Engine rpm.
+    pub rpm: f32,
+    /// Gear.
+    pub gear: i8,
+}
+
+impl Sim {
+    /// Validates the setup and builds the race at tick 0.
+    pub fn new(setup: &RaceSetup) -> Result<Sim, SetupError> {
+        let (surfaces, models) = Self::prepare(setup)?;
+        let mut physics = Physics::new(setup.track.gravity);
+        setup
+            .track
+            .build_terrain(&mut physics, &surfaces)
+            .map_err(|error| SetupError::Track { track: setup.track.name.clone(), error })?;
+        let cars: Vec<CarState> = models
+            .iter()
+            .enumerate()
+            .map(|(slot, m)| CarState::spawn(m, slot as u8, &setup.track.grid[slot], &mut physics))
+            .collect();
+        let state = SimState {
+            tick: Tick(0),
+            physics,
+            bots: vec![BotState::default(); cars.len()],
+            cars,
+            race: RaceState::new(&setup.track, setup.cars.len() as u8, setup.laps),
+        };
+        Ok(Sim {
+            fingerprint: setup.fingerprint(),
+            bot_line: setup.track.bot_line(),
+            setup: setup.clone(),
+            surfaces,
+            models,
+            state,
+        })
+    }
+
+    fn prepare(setup: &RaceSetup) -> Result<(SurfaceTable, Vec<CarModel>), SetupError> {
+        let surfaces = setup.surfaces.resolve().map_err(SetupError::Surfaces)?;
+        setup
+            .track
+            .validate(&surfaces)
+            .map_err(|error| SetupError::Track { track: setup.track.name.clone(), error })?;
+        if setup.cars.is_empty() || setup.cars.len() > setup.track.grid.len() {
+            return Err(SetupError::CarCount { cars: setup.cars.len(), grid: setup.track.grid.len() });
+        }
+        if setup.laps == 0 || setup.laps > 100 {
+            return Err(SetupError::Laps(setup.laps));
+        }
+        let models = setup
+            .cars
+            .iter()
+            .enumerate()
+            .map(|(slot, e)| {
+                CarModel::new(&e.car, &surfaces).map_err(|error| SetupError::Car {
+                    slot: slot as u8,
+                    car: e.car.name.clone(),
+                    error,
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok((surfaces, models))
+    }
+
+    /// Rebuilds the race from its setup at tick 0 (the admin's RESTART).
+    pub fn restart(&mut self) {
+        // The setup was validated when this Sim was built, so building it again cannot fail.
+        if let Ok(fresh) = Sim::new(&self.setup) {
+            *self = fresh;
+        }
+    }
+
+    /// The setup this race was built from.
+    pub fn setup(&self) -> &RaceSetup {
+        &self.setup
+    }
+
+    /// The setup's fingerprint.
+    pub fn fingerprint(&self) -> u64 {
+        self.fingerprint
+    }
+
+    /// The current tick.
+    pub fn tick(&self) -> Tick {
+        self.state.tick
+    }
+
+    /// The race state.
+    pub fn race(&self) -> &RaceState {
+        &self.state.race
+    }
+
+    /// Live standings.
+    pub fn standings(&self) -> Vec<Standing> {
+        self.state.race.standings()
+    }
+
+    /// Whether every car has finished.
+    pub fn is_over(&self) -> bool {
+        self.state.race.over
+    }
+
+    /// The physics state (read-only).
+    pub fn physics(&self) -> &Physics {
+        &self.state.physics
+    }
+
+    /// Car states (read-only), in slot order.
+    pub fn cars(&self) -> &[CarState] {
+        &self.state.cars
+    }
+
+    /// Car models, in slot order.
+    pub fn models(&self) -> &[CarModel] {
+        &self.models
+    }
+
+    /// A view of one car.
+    pub fn car_view(&self, slot: u8) -> Option<CarView> {
+        let car = self.state.cars.get(slot as usize)?;
+        let body = self.state.physics.world.bodies.get(car.body)?;
+        Some(CarView {
+            position: body.translation(),
+            rotation: *body.rotation(),
+            velocity: body.linvel(),
+            speed: car.forward_speed(&self.state.physics),
+            rpm: car.engine_rpm,
+            gear: car.gear,
+        })
+    }
+
+    /// Where the bot in `slot` heads: the racing line, or the nearest remaining gate.
+    fn route_for<'a>(track: &'a TrackSpec, line: &'a [Vec3], race: &RaceState, slot: usize, position: Vec3) -> Route<'a> {
+        match track.checkpoint_order {
+            CheckpointOrder::Sequential => Route::Line(line),
+            CheckpointOrder::Random => {
+                let passed = race.cars[slot].passed;
+                let finish = Vec3::from(track.finish.position);
+                let remaining = || {
+                    track
+                        .checkpoints
+                        .iter()
+                        .enumerate()
+                        .filter(move |(i, _)| passed & (1 << i) == 0)
+                        .map(|(i, g)| (i, Vec3::from(g.position)))
+                };
+                let nearest_from = |from: Vec3, skip: Option<usize>| {
+                    let mut best: Option<(f32, usize, Vec3)> = None;
+                    for (i, p) in remaining() {
+                        if Some(i) == skip {
+                            continue;
+                        }
+                        let d = (p - from).length_squared();
+                        if best.is_none_or(|(bd, _, _)| d < bd) {
+                            best = Some((d, i, p));
+                        }
+                    }
+                    best
+                };
+                match nearest_from(position, None) {
+                    Some((_, i, target)) => {
+                        let after = nearest_from(target, Some(i)).map_or(finish, |(_, _, p)| p);
+                        Route::Goal { target, after }
+                    }
+                    None => Route::Goal { target: finish, after: finish + (finish - position) },
+                }
+            }
+        }
+    }
+
+    /// Advances the race by one tick with the confirmed inputs of every slot.
+    pub fn step(&mut self, inputs: &FrameInputs) -> StepEvents {
+        let next = self.state.tick.next();
+        for slot in 0..self.state.cars.len() {
+            let model = &self.models[slot];
+            let input = match self.setup.cars[slot].driver {
+                Driver::Human => inputs.get(slot as u8),
+                Driver::Bot => {
+                    let car = &self.state.cars[slot];
+                    let body = &self.state.physics.world.bodies[car.body];
+                    let rot = *body.rotation();
+                    let view = BotView {
+                        position: body.translation(),
+                        forward: rot * Vec3::Z,
+                        left: rot * Vec3::X,
+                        up: rot * Vec3::Y,
+                        speed: car.forward_speed(&self.state.physics),
+                        gear: car.gear,
+                        top_gear: drivetrain::top_gear(&model.spec.gearbox),
+                        rpm: car.engine_rpm,
+                        min_rpm: model.spec.engine.min_rpm,
+                        max_rpm: model.spec.engine.max_rpm,
+                        max_steer: model.max_steer,
+                        finished: self.state.race.cars[slot].finished,
+                    };
+                    let route =
+                        Self::route_for(&self.setup.track, &self.bot_line, &self.state.race, slot, view.position);
+                    self.state.bots[slot].drive(&view, route)
+                }
+            };
+            self.state.cars[slot].update(model, input, &mut self.state.physics, &self.surfaces);
+        }
+        self.state.physics.step(&self.surfaces);
+        self.state.tick = next;
+        let positions: Vec<Vec3> = self
+            .state
+            .cars
+            .iter()
+            .map(|c| self.state.physics.world.bodies[c.body].translation())
+            .collect();
+        let mut events = Vec::new();
+        self.state.race.update(&self.setup.track, next, &positions, &mut events);
+        StepEvents { tick: next, events }
+    }
+
+    /// The state hash of the current tick, with its per-subsystem breakdown.
+    pub fn hash_breakdown(&self) -> HashBreakdown {
+        let s = &self.state;
+        let cars = s
+            .cars
+            .iter()
+            .zip(&s.bots)
+            .map(|(car, bot)| {
+                let body = &s.physics.world.bodies[car.body];
+                hash_value(&(car, bot, body.position(), body.linvel(), body.angvel()))
+            })
+            .collect();
+        HashBreakdown::combine(s.tick.0, hash_value(&s.physics), cars, hash_value(&(s.tick, &s.race)))
+    }
+
+    /// The combined state hash of the current tick.
+    pub fn state_hash(&self) -> u64 {
+        self.hash_breakdown().total
+    }
+
+    /// Serializes the whole state (see `snapshot` for the format).
+    pub fn snapshot(&self) -> Vec<u8> {
+        // Serializing plain data into a Vec cannot fail; an empty payload would fail restore loudly.
+        let payload = postcard::to_allocvec(&self.state).unwrap_or_default();
+        snapshot::frame(snapshot::Header { tick: self.state.tick.0, setup: self.fingerprint }, &payload)
+    }
+
+    /// Restores a race from a snapshot taken of a race with the same setup. Continues
+    /// bit-identically to the race the snapshot was taken from.
+    pub fn restore(setup: &RaceSetup, bytes: &[u8]) -> Result<Sim, SnapshotError> {
+        let fingerprint = setup.fingerprint();
+        let (header, payload) = snapshot::unframe(bytes, fingerprint)?;
+        let (surfaces, models) =
+            Self::prepare(setup).map_err(|e| SnapshotError::Inconsistent(e.to_string()))?;
+        let state: SimState = postcard::from_bytes(payload).map_err(|e| SnapshotError::Decode(e.to_string()))?;
+        if state.tick.0 != header.tick {
+            return Err(SnapshotError::Inconsistent(format!(
+                "header says tick {} but the state is at tick {}",
+                header.tick, state.tick.0
+            )));
+        }
+        let n = setup.cars.len();
+        if state.cars.len() != n || state.bots.len() != n || state.race.cars.len() != n {
+            return Err(SnapshotError::Inconsistent(format!("the setup has {n} cars, the state a different number")));
+        }
+        for (slot, (car, model)) in state.cars.iter().zip(&models).enumerate() {
+            let body_ok = state.physics.world.bodies.get(car.body).is_some_and(|b| b.is_dynamic());
+            if !body_ok || car.wheels.len() != model.wheels.len() {
+                return Err(SnapshotError::Inconsistent(format!("car {slot} does not match its spec")));
+            }
+        }
+        Ok(Sim {
+            fingerprint,
+            bot_line: setup.track.bot_line(),
+            setup: setup.clone(),
+            surfaces,
+            models,
+            state,
+        })
+    }
+}

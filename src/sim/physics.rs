@@ -1,0 +1,96 @@
+//! The rapier world: owns the `PhysicsWorld` state (bodies, colliders, joints, islands, broad
+//! and narrow phase) and steps it with the surface-pair contact table applied through physics
+//! hooks. The pipeline is scratch: rapier's serde skips it, so snapshots and hashes never see it.
+//! May import: rapier3d, glam, serde, sim::{surface, time}.
+
+use rapier3d::prelude::{
+    ActiveHooks, ContactModificationContext, IntegrationParameters, PhysicsHooks, PhysicsWorld,
+};
+use serde::{Deserialize, Serialize};
+
+use crate::sim::surface::{SurfaceId, SurfaceTable};
+use crate::sim::time::DT;
+
+/// Hooks every simulated collider enables: the contact table sets friction and restitution.
+pub const ACTIVE_HOOKS: ActiveHooks = ActiveHooks::MODIFY_SOLVER_CONTACTS;
+
+/// What a collider's `user_data` says about it: its surface, and whether it belongs to a car.
+pub mod collider_tag {
+    use crate::sim::surface::SurfaceId;
+
+    const KIND_TERRAIN: u128 = 1 << 16;
+    const KIND_CAR: u128 = 2 << 16;
+    const KIND_MASK: u128 = 0xff << 16;
+
+    /// Tag of a terrain collider.
+    pub fn terrain(surface: SurfaceId) -> u128 {
+        KIND_TERRAIN | surface as u128
+    }
+
+    /// Tag of a collider of the car in `slot`.
+    pub fn car(surface: SurfaceId, slot: u8) -> u128 {
+        KIND_CAR | ((slot as u128) << 24) | surface as u128
+    }
+
+    /// The surface a tag names.
+    pub fn surface(tag: u128) -> SurfaceId {
+        (tag & 0xffff) as SurfaceId
+    }
+
+    /// The car slot a tag names, if it is a car's.
+    pub fn car_slot(tag: u128) -> Option<u8> {
+        (tag & KIND_MASK == KIND_CAR).then_some(((tag >> 24) & 0xff) as u8)
+    }
+}
+
+/// The physics state of a race.
+#[derive(Serialize, Deserialize)]
+pub struct Physics {
+    /// rapier's world; its pipelines are `#[serde(skip)]` scratch.
+    pub world: PhysicsWorld,
+}
+
+/// Sets each contact's friction and restitution from the pair table.
+struct SurfaceHooks<'a> {
+    table: &'a SurfaceTable,
+}
+
+impl PhysicsHooks for SurfaceHooks<'_> {
+    fn modify_solver_contacts(&self, context: &mut ContactModificationContext) {
+        let a = collider_tag::surface(context.colliders[context.collider1].user_data);
+        let b = collider_tag::surface(context.colliders[context.collider2].user_data);
+        let contact = self.table.contact(a, b);
+        if let Some(m) = context.rigid_mut() {
+            *m.friction = contact.friction;
+            *m.restitution = contact.restitution;
+        }
+    }
+}
+
+impl Physics {
+    /// An empty world with the given gravity and the fixed tick as its step.
+    pub fn new(gravity: [f32; 3]) -> Physics {
+        let mut world = PhysicsWorld::new();
+        world.gravity = gravity.into();
+        world.integration_parameters = IntegrationParameters {
+            dt: DT,
+            ..IntegrationParameters::default()
+        };
+        Physics { world }
+    }
+
+    /// Advances the world by one tick.
+    pub fn step(&mut self, table: &SurfaceTable) {
+        let hooks = SurfaceHooks { table };
+        self.world.step_with_events(&hooks, &());
+    }
+
+    /// The surface of a collider.
+    pub fn surface_of(&self, collider: rapier3d::prelude::ColliderHandle) -> SurfaceId {
+        self.world
+            .colliders
+            .get(collider)
+            .map(|c| collider_tag::surface(c.user_data))
+            .unwrap_or(0)
+    }
+}

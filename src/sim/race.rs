@@ -1,0 +1,348 @@
+//! Race rules (seed section 6): checkpoints in sequential or random order, the finish, laps,
+//! live standings and time gaps, results; and the race types over several races (single race,
+//! tournament with points, knock-out that eliminates the last car).
+//! May import: glam, serde, sim::{track, time}.
+
+use glam::Vec3;
+use serde::{Deserialize, Serialize};
+
+use crate::sim::time::Tick;
+use crate::sim::track::{CheckpointOrder, TrackSpec};
+
+/// Something that happened in a tick.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum RaceEvent {
+    /// A car passed a checkpoint.
+    Checkpoint {
+        /// Player slot.
+        slot: u8,
+        /// Checkpoint index.
+        index: u8,
+    },
+    /// A car completed a lap.
+    Lap {
+        /// Player slot.
+        slot: u8,
+        /// Laps completed so far.
+        lap: u8,
+    },
+    /// A car finished the race.
+    Finished {
+        /// Player slot.
+        slot: u8,
+        /// Finishing position, 1 = winner.
+        position: u8,
+    },
+    /// Every car has finished.
+    RaceOver,
+}
+
+/// One car's race progress.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CarRace {
+    /// Laps completed.
+    pub laps: u8,
+    /// Checkpoints passed in the current lap (bit i = checkpoint i).
+    pub passed: u64,
+    /// Whether the car has finished.
+    pub finished: bool,
+    /// Tick of the finish (meaningful when `finished`).
+    pub finish_tick: u32,
+    /// Tick at which each progress value was reached (index = progress - 1), for gaps.
+    pub progress_ticks: Vec<u32>,
+}
+
+impl CarRace {
+    /// The seed's standing value: `laps * (checkpoints + 1) + passed` (higher is better).
+    pub fn progress(&self, checkpoints: u32) -> u32 {
+        self.laps as u32 * (checkpoints + 1) + self.passed.count_ones()
+    }
+}
+
+/// The race state of all cars.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RaceState {
+    /// Laps to race.
+    pub laps: u8,
+    /// Number of checkpoints on the track.
+    pub checkpoints: u8,
+    /// Checkpoint order.
+    pub order: CheckpointOrder,
+    /// Per car, in slot order.
+    pub cars: Vec<CarRace>,
+    /// Slots in order of arrival.
+    pub finish_order: Vec<u8>,
+    /// Whether every car has finished.
+    pub over: bool,
+}
+
+/// One row of the live standings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Standing {
+    /// Position, 1 = leading.
+    pub position: u8,
+    /// Player slot.
+    pub slot: u8,
+    /// Laps completed.
+    pub laps: u8,
+    /// Progress value (see [`CarRace::progress`]).
+    pub progress: u32,
+    /// Whether the car has finished.
+    pub finished: bool,
+    /// Finish tick, when finished.
+    pub finish_tick: Option<u32>,
+    /// Ticks behind the car ahead at the last checkpoint both passed (sequential tracks only).
+    pub gap_ticks: Option<u32>,
+}
+
+impl RaceState {
+    /// A race on `track` for `cars` cars over `laps` laps.
+    pub fn new(track: &TrackSpec, cars: u8, laps: u8) -> RaceState {
+        RaceState {
+            laps,
+            checkpoints: track.checkpoints.len() as u8,
+            order: track.checkpoint_order,
+            cars: (0..cars)
+                .map(|_| CarRace {
+                    laps: 0,
+                    passed: 0,
+                    finished: false,
+                    finish_tick: 0,
+                    progress_ticks: Vec::new(),
+                })
+                .collect(),
+            finish_order: Vec::new(),
+            over: false,
+        }
+    }
+
+    fn all_passed(&self) -> u64 {
+        if self.checkpoints >= 64 {
+            u64::MAX
+        } else {
+            (1u64 << self.checkpoints) - 1
+        }
+    }
+
+    /// Advances every car's progress from its position at `tick`; returns what happened.
+    pub fn update(&mut self, track: &TrackSpec, tick: Tick, positions: &[Vec3], events: &mut Vec<RaceEvent>) {
+        let all = self.all_passed();
+        let n = self.checkpoints as u32;
+        for (slot, (car, pos)) in self.cars.iter_mut().zip(positions).enumerate() {
+            if car.finished {
+                continue;
+            }
+            let before = car.progress(n);
+            match self.order {
+                CheckpointOrder::Sequential => {
+                    let next = car.passed.count_ones() as usize;
+                    if next < track.checkpoints.len() && track.checkpoints[next].contains(*pos) {
+                        car.passed |= 1 << next;
+                        events.push(RaceEvent::Checkpoint { slot: slot as u8, index: next as u8 });
+                    }
+                }
+                CheckpointOrder::Random => {
+                    for (i, gate) in track.checkpoints.iter().enumerate() {
+                        if car.passed & (1 << i) == 0 && gate.contains(*pos) {
+                            car.passed |= 1 << i;
+                            events.push(RaceEvent::Checkpoint { slot: slot as u8, index: i as u8 });
+                        }
+                    }
+                }
+            }
+            if car.passed == all && track.finish.contains(*pos) {
+                car.passed = 0;
+                car.laps += 1;
+                events.push(RaceEvent::Lap { slot: slot as u8, lap: car.laps });
+                if car.laps >= self.laps {
+                    car.finished = true;
+                    car.finish_tick = tick.0;
+                    self.finish_order.push(slot as u8);
+                    events.push(RaceEvent::Finished {
+                        slot: slot as u8,
+                        position: self.finish_order.len() as u8,
+                    });
+                }
+            }
+            let after = car.progress(n);
+            for _ in before..after {
+                car.progress_ticks.push(tick.0);
+            }
+        }
+        if !self.over && self.cars.iter().all(|c| c.finished) {
+            self.over = true;
+            events.push(RaceEvent::RaceOver);
+        }
+    }
+
+    /// Live standings: finished cars by arrival, then by progress, then by who got there first.
+    pub fn standings(&self) -> Vec<Standing> {
+        let n = self.checkpoints as u32;
+        let reached = |c: &CarRace| c.progress_ticks.last().copied().unwrap_or(0);
+        let mut order: Vec<u8> = (0..self.cars.len() as u8).collect();
+        order.sort_by(|&a, &b| {
+            let (ca, cb) = (&self.cars[a as usize], &self.cars[b as usize]);
+            let arrival = |s: u8| self.finish_order.iter().position(|&f| f == s).unwrap_or(usize::MAX);
+            arrival(a)
+                .cmp(&arrival(b))
+                .then(cb.progress(n).cmp(&ca.progress(n)))
+                .then(reached(ca).cmp(&reached(cb)))
+                .then(a.cmp(&b))
+        });
+        let mut rows: Vec<Standing> = Vec::with_capacity(order.len());
+        for (i, &slot) in order.iter().enumerate() {
+            let car = &self.cars[slot as usize];
+            let progress = car.progress(n);
+            let gap_ticks = if i == 0 || progress == 0 || self.order != CheckpointOrder::Sequential {
+                None
+            } else {
+                let ahead = &self.cars[order[i - 1] as usize];
+                let idx = progress as usize - 1;
+                match (ahead.progress_ticks.get(idx), car.progress_ticks.get(idx)) {
+                    (Some(a), Some(b)) => Some(b.saturating_sub(*a)),
+                    _ => None,
+                }
+            };
+            rows.push(Standing {
+                position: i as u8 + 1,
+                slot,
+                laps: car.laps,
+                progress,
+                finished: car.finished,
+                finish_tick: car.finished.then_some(car.finish_tick),
+                gap_ticks,
+            });
+        }
+        rows
+    }
+}
+
+/// How several races make up an event.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum RaceType {
+    /// One race, order of arrival.
+    Single,
+    /// Races with points by finishing position, summed; ranked by points.
+    Tournament {
+        /// Number of races.
+        races: u8,
+    },
+    /// After each race the last car is eliminated, until one is left.
+    KnockOut,
+}
+
+/// Points by finishing position in a tournament.
+pub const TOURNAMENT_POINTS: [u32; 8] = [10, 8, 6, 5, 4, 3, 2, 1];
+
+/// The results of an event across races.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Championship {
+    /// The race type.
+    pub race_type: RaceType,
+    /// Points per entrant (tournament), in entrant order.
+    pub points: Vec<u32>,
+    /// Entrants knocked out (knock-out).
+    pub eliminated: Vec<bool>,
+    /// Races run so far.
+    pub races_run: u8,
+}
+
+impl Championship {
+    /// A new event for `entrants` entrants.
+    pub fn new(race_type: RaceType, entrants: u8) -> Championship {
+        Championship {
+            race_type,
+            points: vec![0; entrants as usize],
+            eliminated: vec![false; entrants as usize],
+            races_run: 0,
+        }
+    }
+
+    /// Entrants still racing, in entrant order.
+    pub fn active(&self) -> Vec<u8> {
+        (0..self.eliminated.len() as u8).filter(|&e| !self.eliminated[e as usize]).collect()
+    }
+
+    /// Records a race: `order` lists the entrants who raced, best first.
+    /// Returns the entrant knocked out, if any.
+    pub fn record(&mut self, order: &[u8]) -> Option<u8> {
+        self.races_run = self.races_run.saturating_add(1);
+        match self.race_type {
+            RaceType::Single => None,
+            RaceType::Tournament { .. } => {
+                for (pos, &e) in order.iter().enumerate() {
+                    if let Some(p) = self.points.get_mut(e as usize) {
+                        *p += TOURNAMENT_POINTS.get(pos).copied().unwrap_or(0);
+                    }
+                }
+                None
+            }
+            RaceType::KnockOut => {
+                let last = *order.last()?;
+                if order.len() > 1 {
+                    if let Some(flag) = self.eliminated.get_mut(last as usize) {
+                        *flag = true;
+                    }
+                    Some(last)
+                } else {
+                    None
+                }
+            }
+        }
+    }
+
+    /// Whether another race follows.
+    pub fn next_race_allowed(&self) -> bool {
+        match self.race_type {
+            RaceType::Single => self.races_run == 0,
+            RaceType::Tournament { races } => self.races_run < races,
+            RaceType::KnockOut => self.active().len() > 1,
+        }
+    }
+
+    /// Ranking: by points (tournament) or by survival (knock-out, winner first).
+    pub fn ranking(&self) -> Vec<u8> {
+        let mut entrants: Vec<u8> = (0..self.points.len() as u8).collect();
+        entrants.sort_by(|&a, &b| {
+            self.points[b as usize]
+                .cmp(&self.points[a as usize])
+                .then(self.eliminated[a as usize].cmp(&self.eliminated[b as usize]))
+                .then(a.cmp(&b))
+        });
+        entrants
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tournament_sums_points_and_ranks_by_them() {
+        let mut c = Championship::new(RaceType::Tournament { races: 2 }, 3);
+        assert!(c.next_race_allowed());
+        c.record(&[2, 0, 1]);
+        c.record(&[0, 2, 1]);
+        assert!(!c.next_race_allowed());
+        assert_eq!(c.points, vec![18, 12, 18]);
+        assert_eq!(c.ranking(), vec![0, 2, 1]);
+    }
+
+    #[test]
+    fn knock_out_eliminates_the_last_until_one_is_left() {
+        let mut c = Championship::new(RaceType::KnockOut, 3);
+        assert_eq!(c.record(&[0, 1, 2]), Some(2));
+        assert_eq!(c.active(), vec![0, 1]);
+        assert!(c.next_race_allowed());
+        assert_eq!(c.record(&[1, 0]), Some(0));
+        assert!(!c.next_race_allowed());
+    }
+
+    #[test]
+    fn single_race_allows_exactly_one() {
+        let mut c = Championship::new(RaceType::Single, 2);
+        assert!(c.next_race_allowed());
+        c.record(&[1, 0]);
+        assert!(!c.next_race_allowed());
+    }
+}

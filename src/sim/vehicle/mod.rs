@@ -1,0 +1,455 @@
+//! Cars: the per-car simulation state and the per-tick forces of the ray-cast wheel model
+//! (suspension, drivetrain, wheel spin with brakes, tyre forces on the friction circle, aero
+//! drag, rolling resistance, righting force). One rigid body per car; wheels are state kept
+//! here, not bodies. The formulas are written out in `docs/vehicle.md`.
+//!
+//! Car frame: +z forward, +y up, +x left (right-handed). Positive steer turns right.
+//! May import: rapier3d, glam, libm, serde, sim::{physics, surface, input, time, track, validate}.
+
+pub mod drivetrain;
+pub mod spec;
+pub mod tyre;
+
+use glam::{Quat, Vec3};
+use rapier3d::prelude::{ColliderBuilder, QueryFilter, Ray, RigidBodyBuilder, RigidBodyHandle};
+use serde::{Deserialize, Serialize};
+
+use crate::sim::input::{PlayerInput, BUTTON_HANDBRAKE, BUTTON_RIGHTING, BUTTON_SHIFT_DOWN, BUTTON_SHIFT_UP};
+use crate::sim::physics::{collider_tag, Physics, ACTIVE_HOOKS};
+use crate::sim::surface::{SurfaceId, SurfaceTable};
+use crate::sim::time::DT;
+use crate::sim::track::{rotation_from_degrees, GridSlot};
+use crate::sim::validate::SpecError;
+use spec::{CarSpec, ResolvedWheel, MAX_WHEELS, NEGLIGIBLE_MASS};
+
+/// Below this forward speed (m/s) the slip ratio's denominator is held, so slips stay finite.
+const LONGITUDINAL_SPEED_FLOOR: f32 = 1.0;
+/// Largest suspension compression rate the damper sees (m/s); a wheel landing is not a spike.
+const MAX_COMPRESSION_RATE: f32 = 4.0;
+/// The car's up axis must point below this height for the righting force to act.
+const RIGHTING_UP_LIMIT: f32 = 0.5;
+
+/// What is derived once from a car spec: resolved wheels, surface ids, constants.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CarModel {
+    /// The spec it came from.
+    pub spec: CarSpec,
+    /// Wheels with defaults applied.
+    pub wheels: Vec<ResolvedWheel>,
+    /// Tyre surface id.
+    pub tyre_surface: SurfaceId,
+    /// Body surface id.
+    pub body_surface: SurfaceId,
+    /// Largest steering angle (rad).
+    pub max_steer: f32,
+    /// Lateral peak slip angle (rad).
+    pub peak_slip_angle: f32,
+    /// Number of THRUST wheels.
+    pub thrust_wheels: u8,
+    /// Half the track width, where the righting force pushes (m).
+    pub half_width: f32,
+}
+
+impl CarModel {
+    /// Validates the spec against the surface table and derives the model.
+    pub fn new(spec: &CarSpec, surfaces: &SurfaceTable) -> Result<CarModel, SpecError> {
+        spec.validate()?;
+        let surface = |field: &str, name: &str| {
+            surfaces
+                .id(name)
+                .ok_or_else(|| SpecError::new(field, format!("unknown surface {name:?}")))
+        };
+        let wheels = spec.resolved_wheels();
+        let half_width = wheels
+            .iter()
+            .map(|w| w.position[0].abs())
+            .fold(0.3f32, f32::max);
+        Ok(CarModel {
+            tyre_surface: surface("tyre_surface", &spec.tyre_surface)?,
+            body_surface: surface("body_surface", &spec.body_surface)?,
+            max_steer: spec.steering.max_angle_deg.to_radians(),
+            peak_slip_angle: spec.tyre.peak_slip_angle_deg.to_radians(),
+            thrust_wheels: wheels.iter().filter(|w| w.thrust).count() as u8,
+            half_width,
+            wheels,
+            spec: spec.clone(),
+        })
+    }
+}
+
+/// One wheel's state.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct WheelState {
+    /// Spin (rad/s), positive rolling forward.
+    pub omega: f32,
+    /// Spin angle for drawing (rad, 0..2 pi).
+    pub spin_angle: f32,
+    /// Steering angle (rad, positive turns the wheel left).
+    pub steer_angle: f32,
+    /// Suspension compression (m).
+    pub compression: f32,
+    /// Normal load on the tyre (N); 0 in the air.
+    pub load: f32,
+    /// Whether the wheel touches something.
+    pub contact: bool,
+    /// Surface under the wheel (meaningful with `contact`).
+    pub surface: SurfaceId,
+}
+
+/// One car's simulation state (serialized and hashed with the physics state).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CarState {
+    /// The chassis body.
+    pub body: RigidBodyHandle,
+    /// Steering position, -1 (left) ..= 1 (right), converging toward the player's target.
+    pub steer: f32,
+    /// Throttle position 0..=1.
+    pub throttle: f32,
+    /// Foot brake position 0..=1.
+    pub brake: f32,
+    /// Handbrake 0 or 1.
+    pub handbrake: f32,
+    /// Gear: -1 reverse, 0 neutral, 1.. forward.
+    pub gear: i8,
+    /// Clutch opening 0 (closed) ..= 1 (open), open during a gear change.
+    pub clutch: f32,
+    /// Engine speed (rpm).
+    pub engine_rpm: f32,
+    /// Buttons of the previous tick, so shifts act on the press.
+    pub prev_buttons: u8,
+    /// The wheels, in spec order.
+    pub wheels: Vec<WheelState>,
+}
+
+/// A wheel's ground contact found by its suspension ray.
+#[derive(Copy, Clone)]
+struct Contact {
+    point: Vec3,
+    normal: Vec3,
+    compression: f32,
+    surface: SurfaceId,
+    /// The dynamic body under the wheel, which takes the reaction.
+    ground_body: Option<RigidBodyHandle>,
+}
+
+/// An impulse to apply after all wheels are computed.
+#[derive(Copy, Clone)]
+struct Push {
+    body: RigidBodyHandle,
+    impulse: Vec3,
+    point: Vec3,
+}
+
+/// Moves `value` toward `target` by at most `step`.
+fn approach(value: f32, target: f32, step: f32) -> f32 {
+    if value < target {
+        (value + step).min(target)
+    } else {
+        (value - step).max(target)
+    }
+}
+
+/// Moves `omega` toward zero by at most `step` (>= 0), never past it: a brake stops a wheel
+/// but never reverses it.
+fn toward_zero(omega: f32, step: f32) -> f32 {
+    if omega > 0.0 {
+        (omega - step).max(0.0)
+    } else {
+        (omega + step).min(0.0)
+    }
+}
+
+impl CarState {
+    /// Creates the chassis body on a grid slot and returns the car's initial state.
+    pub fn spawn(model: &CarModel, slot: u8, grid: &GridSlot, physics: &mut Physics) -> CarState {
+        let spec = &model.spec;
+        let drop = spec
+            .resolved_wheels()
+            .iter()
+            .map(|w| w.suspension_length + w.radius - w.position[1])
+            .fold(0.0f32, f32::max);
+        let pose = rapier3d::math::Pose::from_parts(
+            Vec3::from(grid.position) + Vec3::Y * (drop + 0.05),
+            rotation_from_degrees([grid.yaw_deg, 0.0, 0.0]),
+        );
+        let body = physics
+            .world
+            .insert_body(RigidBodyBuilder::dynamic().pose(pose).angular_damping(0.2));
+        for b in &spec.chassis {
+            let local = rapier3d::math::Pose::from_parts(Vec3::from(b.position), rotation_from_degrees(b.rotation));
+            physics.world.insert_collider(
+                ColliderBuilder::cuboid(b.size[0] * 0.5, b.size[1] * 0.5, b.size[2] * 0.5)
+                    .position(local)
+                    .mass(b.mass.unwrap_or(NEGLIGIBLE_MASS))
+                    .user_data(collider_tag::car(model.body_surface, slot))
+                    .active_hooks(ACTIVE_HOOKS),
+                Some(body),
+            );
+        }
+        CarState {
+            body,
+            steer: 0.0,
+            throttle: 0.0,
+            brake: 0.0,
+            handbrake: 0.0,
+            gear: 1,
+            clutch: 0.0,
+            engine_rpm: spec.engine.min_rpm,
+            prev_buttons: 0,
+            wheels: vec![WheelState::default(); model.wheels.len()],
+        }
+    }
+
+    /// Speed along the car's forward axis (m/s), for HUDs and bots.
+    pub fn forward_speed(&self, physics: &Physics) -> f32 {
+        let body = &physics.world.bodies[self.body];
+        body.linvel().dot(*body.rotation() * Vec3::Z)
+    }
+
+    /// Moves the controls toward the player's targets and handles gear changes.
+    fn apply_controls(&mut self, model: &CarModel, input: PlayerInput) {
+        let spec = &model.spec;
+        self.steer = approach(self.steer, input.steer_target(), spec.steering.rate * DT);
+        self.throttle = approach(self.throttle, input.throttle_target(), spec.pedal_rate * DT);
+        self.brake = approach(self.brake, input.brake_target(), spec.pedal_rate * DT);
+        self.handbrake = if input.pressed(BUTTON_HANDBRAKE) { 1.0 } else { 0.0 };
+        let pressed_now = input.buttons & !self.prev_buttons;
+        let top = drivetrain::top_gear(&spec.gearbox);
+        if pressed_now & BUTTON_SHIFT_UP != 0 && self.gear < top {
+            self.gear += 1;
+            self.clutch = 1.0;
+        } else if pressed_now & BUTTON_SHIFT_DOWN != 0 && self.gear > -1 {
+            self.gear -= 1;
+            self.clutch = 1.0;
+        } else if spec.gearbox.shift_time > 0.0 {
+            self.clutch = (self.clutch - DT / spec.gearbox.shift_time).max(0.0);
+        } else {
+            self.clutch = 0.0;
+        }
+        self.prev_buttons = input.buttons;
+        for (w, state) in model.wheels.iter().zip(self.wheels.iter_mut()) {
+            state.steer_angle = if w.steer {
+                let angle = -self.steer * model.max_steer;
+                if w.reversed {
+                    -angle
+                } else {
+                    angle
+                }
+            } else {
+                0.0
+            };
+        }
+    }
+
+    /// Computes this tick's wheel, tyre and body forces and applies them as impulses to the
+    /// chassis (and the reactions to any dynamic body under a wheel). Call before the physics step.
+    pub fn update(&mut self, model: &CarModel, input: PlayerInput, physics: &mut Physics, surfaces: &SurfaceTable) {
+        self.apply_controls(model, input);
+        let spec = &model.spec;
+        let (pose, linvel, angvel, com, mass) = {
+            let b = &physics.world.bodies[self.body];
+            (*b.position(), b.linvel(), b.angvel(), b.center_of_mass(), b.mass())
+        };
+        let rot: Quat = pose.rotation;
+        let up = rot * Vec3::Y;
+        let velocity_at = |p: Vec3| linvel + angvel.cross(p - com);
+
+        // 1. Suspension rays.
+        let mut contacts: [Option<Contact>; MAX_WHEELS] = [None; MAX_WHEELS];
+        {
+            let filter = QueryFilter::default().exclude_rigid_body(self.body).exclude_sensors();
+            let query = physics.world.query_pipeline_with_filter(filter);
+            for (i, w) in model.wheels.iter().enumerate() {
+                let mount = pose.transform_point(Vec3::from(w.position));
+                let reach = w.suspension_length + w.radius;
+                let ray = Ray::new(mount, -up);
+                if let Some((handle, hit)) = query.cast_ray_and_get_normal(&ray, reach, true) {
+                    let collider = &physics.world.colliders[handle];
+                    let ground_body = collider
+                        .parent()
+                        .filter(|h| physics.world.bodies.get(*h).is_some_and(|b| b.is_dynamic()));
+                    let normal = if hit.normal.dot(up) < 0.0 { -hit.normal } else { hit.normal };
+                    contacts[i] = Some(Contact {
+                        point: mount - up * hit.time_of_impact,
+                        normal: if normal.length_squared() > 0.5 { normal } else { up },
+                        compression: (reach - hit.time_of_impact).clamp(0.0, w.suspension_length),
+                        surface: collider_tag::surface(collider.user_data),
+                        ground_body,
+                    });
+                }
+            }
+        }
+
+        // 2. Suspension loads, with anti-roll bars.
+        let mut loads = [0.0f32; MAX_WHEELS];
+        for (i, w) in model.wheels.iter().enumerate() {
+            let state = &mut self.wheels[i];
+            let compression = contacts[i].map_or(0.0, |c| c.compression);
+            let rate = ((compression - state.compression) / DT).clamp(-MAX_COMPRESSION_RATE, MAX_COMPRESSION_RATE);
+            state.compression = compression;
+            if contacts[i].is_some() {
+                loads[i] = (w.spring * compression + w.damp * rate).max(0.0);
+            }
+        }
+        for bar in &spec.anti_roll_bars {
+            let (l, r) = (bar.left as usize, bar.right as usize);
+            let f = bar.stiffness * (self.wheels[l].compression - self.wheels[r].compression);
+            if contacts[l].is_some() {
+                loads[l] = (loads[l] + f).max(0.0);
+            }
+            if contacts[r].is_some() {
+                loads[r] = (loads[r] - f).max(0.0);
+            }
+        }
+
+        // 3. Drivetrain.
+        let torque = drivetrain::drive_torque(
+            &spec.engine,
+            &spec.gearbox,
+            self.gear,
+            self.engine_rpm,
+            self.throttle,
+            self.clutch,
+        );
+        let per_thrust = 1.0 / model.thrust_wheels.max(1) as f32;
+
+        // 4. Wheels: spin, tyre forces.
+        let mut pushes: [Option<Push>; MAX_WHEELS * 2] = [None; MAX_WHEELS * 2];
+        let mass_share = mass / model.wheels.len() as f32;
+        let tyre = &spec.tyre;
+        for (i, w) in model.wheels.iter().enumerate() {
+            let state = &mut self.wheels[i];
+            let inv = DT / w.inertia;
+            let drive = if w.thrust { torque.drive * per_thrust } else { 0.0 };
+            let mut resist = spec.brakes.max_brake_torque * self.brake * w.brakes
+                + w.radius * spec.rolling_resistance * libm::fabsf(state.omega) * w.radius;
+            if w.handbrake {
+                resist += spec.brakes.max_handbrake_torque * self.handbrake;
+            }
+            if w.thrust {
+                resist += torque.engine_braking * per_thrust;
+            }
+            state.load = loads[i];
+            state.contact = contacts[i].is_some();
+            let Some(c) = contacts[i] else {
+                state.omega = toward_zero(state.omega + inv * drive, inv * resist);
+                state.spin_angle = (state.spin_angle + state.omega * DT).rem_euclid(core::f32::consts::TAU);
+                continue;
+            };
+            state.surface = c.surface;
+            let ground = surfaces.contact(model.tyre_surface, c.surface);
+            let mu = ground.friction;
+            let load = loads[i];
+            resist += w.radius * ground.rolling_drag * load;
+
+            let yaw = state.steer_angle;
+            let axis = rot * Vec3::new(libm::cosf(yaw), 0.0, -libm::sinf(yaw));
+            let roll = axis.cross(c.normal).normalize_or_zero();
+            let lat = c.normal.cross(roll);
+            let ground_velocity = c
+                .ground_body
+                .map(|h| physics.world.bodies[h].velocity_at_point(c.point))
+                .unwrap_or(Vec3::ZERO);
+            let v = velocity_at(c.point) - ground_velocity;
+            let (vx, vy) = (v.dot(roll), v.dot(lat));
+
+            // Longitudinal: implicit in the linear part of the curve, explicit when saturated.
+            let den = libm::fabsf(vx).max(LONGITUDINAL_SPEED_FLOOR);
+            let stiff = mu * load * tyre::stiffness(tyre, tyre.peak_slip_ratio);
+            let a = 1.0 + inv * w.radius * w.radius * stiff / den;
+            let free = (state.omega + inv * (drive + w.radius * stiff * vx / den)) / a;
+            let implicit = toward_zero(free, inv * resist / a);
+            let slip = (implicit * w.radius - vx) / den;
+            let mut fx = mu * load * tyre::curve(tyre, tyre.peak_slip_ratio, slip);
+            let mut omega = implicit;
+            if libm::fabsf(slip) > tyre.peak_slip_ratio {
+                let explicit = toward_zero(state.omega + inv * (drive - w.radius * fx), inv * resist);
+                let explicit_slip = explicit * w.radius - vx;
+                // Stepping past the no-slip point would be an overshoot: keep the implicit spin.
+                if explicit_slip * slip > 0.0 {
+                    omega = explicit;
+                }
+            }
+
+            // Lateral: slip angle, capped so it never more than cancels the sideways velocity.
+            let alpha = libm::atan2f(vy, libm::fabsf(vx));
+            let mut fy = -mu * load * tyre.lateral_grip * tyre::curve(tyre, model.peak_slip_angle, alpha);
+            let cap = mass_share * libm::fabsf(vy) / DT;
+            fy = fy.clamp(-cap, cap);
+
+            // Friction circle.
+            let limit = mu * load * tyre.peak;
+            let magnitude = (fx * fx + fy * fy).sqrt();
+            if magnitude > limit && magnitude > 0.0 {
+                let k = limit / magnitude;
+                fx *= k;
+                fy *= k;
+            }
+            state.omega = omega;
+            state.spin_angle = (state.spin_angle + omega * DT).rem_euclid(core::f32::consts::TAU);
+
+            let force = c.normal * load + roll * fx + lat * fy;
+            let at = c.point + c.normal * w.radius;
+            pushes[2 * i] = Some(Push { body: self.body, impulse: force * DT, point: at });
+            if let Some(g) = c.ground_body {
+                pushes[2 * i + 1] = Some(Push { body: g, impulse: -force * DT, point: c.point });
+            }
+        }
+
+        // 5. Limited-slip coupling, then the engine speed follows the driven wheels.
+        let mut sum = 0.0f32;
+        for (w, state) in model.wheels.iter().zip(&self.wheels) {
+            if w.thrust {
+                sum += state.omega;
+            }
+        }
+        if spec.differential_lock > 0.0 && model.thrust_wheels > 1 {
+            let mean = sum * per_thrust;
+            for (w, state) in model.wheels.iter().zip(self.wheels.iter_mut()) {
+                if w.thrust {
+                    // Explicit coupling step, bounded so it can only pull toward the mean.
+                    let fraction = (spec.differential_lock * DT / w.inertia).min(0.45);
+                    state.omega += fraction * (mean - state.omega);
+                }
+            }
+        }
+        self.engine_rpm = drivetrain::engine_rpm(&spec.engine, &spec.gearbox, self.gear, sum * per_thrust);
+
+        // 6. Apply: tyre forces, aero drag, righting force.
+        for p in pushes.iter().flatten() {
+            if let Some(b) = physics.world.bodies.get_mut(p.body) {
+                b.apply_impulse_at_point(p.impulse, p.point, true);
+            }
+        }
+        let body = &mut physics.world.bodies[self.body];
+        let drag = -linvel * linvel.length() * spec.drag;
+        body.apply_impulse(drag * DT, true);
+        if input.pressed(BUTTON_RIGHTING) && up.y < RIGHTING_UP_LIMIT {
+            let gravity = physics.world.gravity.length();
+            let left = rot * Vec3::X;
+            let side = if left.y < 0.0 { left } else { -left };
+            let point = com + side * model.half_width;
+            body.apply_impulse_at_point(Vec3::Y * spec.righting_force * mass * gravity * DT, point, true);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn brakes_stop_a_wheel_but_never_reverse_it() {
+        assert_eq!(toward_zero(5.0, 10.0), 0.0);
+        assert_eq!(toward_zero(-5.0, 10.0), 0.0);
+        assert_eq!(toward_zero(5.0, 1.0), 4.0);
+        assert_eq!(toward_zero(-5.0, 1.0), -4.0);
+    }
+
+    #[test]
+    fn controls_converge_instead_of_jumping() {
+        assert_eq!(approach(0.0, 1.0, 0.1), 0.1);
+        assert_eq!(approach(0.95, 1.0, 0.1), 1.0);
+        assert_eq!(approach(0.0, -1.0, 0.25), -0.25);
+    }
+}
