@@ -118,13 +118,13 @@ def circuit():
     for gi in gate_idx:
         a, b = line[gi], line[(gi + 1) % n]
         mid = ((a[0] + b[0]) / 2, (a[1] + b[1]) / 2)
-        lines.append(f"        (position: {v3((mid[0], 3, mid[1]))}, rotation: {v3((yaw_of(a, b), 0, 0))}, size: (22.0, 8.0, 6.0)),")
+        lines.append(f"        (position: {v3((mid[0], 3, mid[1]))}, rotation: {v3((yaw_of(a, b), 0, 0))}, size: (32.0, 10.0, 8.0)),")
     lines.append("    ],")
-    lines.append("    finish: (position: (45.0, 3.0, 0.0), rotation: (0.0, 0.0, 0.0), size: (22.0, 8.0, 6.0)),")
+    lines.append("    finish: (position: (45.0, 3.0, 0.0), rotation: (0.0, 0.0, 0.0), size: (32.0, 10.0, 8.0)),")
     lines.append("    grid: [")
-    for k in range(8):
+    for k in range(16):
         x = 45 + (3.5 if k % 2 == 0 else -3.5)
-        z = -8 - 7 * k
+        z = -8 - 3.5 * k
         lines.append(f"        (position: {v3((x, 0.0, z))}, yaw_deg: 0.0),")
     lines.append("    ],")
     lines.append("    racing_line: [")
@@ -168,7 +168,7 @@ def arena():
                         ((86, 1.5, 0), (2, 3, 176)), ((-86, 1.5, 0), (2, 3, 176))]:
         lines.append(obj(box(size), pos, surface="concrete", colour=(0.7, 0.7, 0.7)))
     # A static rock and a low static ball.
-    lines.append(obj("Sphere(radius: 5.0)", (28, -2.5, -30), surface="concrete", colour=(0.45, 0.42, 0.4)))
+    lines.append(obj("Sphere(radius: 5.0)", (28, -3.8, -30), surface="concrete", colour=(0.45, 0.42, 0.4)))
     # Dynamic props.
     for k in range(4):
         lines.append(obj(box((1.2, 1.2, 1.2)), (-30 + 1.3 * k, 0.6, -10), surface="wood", mass=40.0, colour=(0.6, 0.4, 0.2)))

@@ -19,6 +19,8 @@ const SHIFT_COOLDOWN: u16 = 18;
 const UPSIDE_TICKS: u16 = 30;
 /// Deceleration a bot plans with when braking for a corner (m/s^2).
 const PLANNED_DECELERATION: f32 = 6.0;
+/// Speed of a bot that has finished (m/s).
+const COOL_DOWN_SPEED: f32 = 10.0;
 /// Lateral acceleration a bot plans corners with (m/s^2).
 const LATERAL_GRIP: f32 = 7.0;
 /// Top speed a bot aims for (m/s).
@@ -120,10 +122,6 @@ impl BotState {
     /// This tick's controls.
     pub fn drive(&mut self, view: &BotView, route: Route<'_>) -> PlayerInput {
         let mut input = PlayerInput::default();
-        if view.finished {
-            input.brake = 255;
-            return input;
-        }
         let (target, wanted) = match route {
             Route::Goal { target, after } => {
                 let to = flat(target - view.position);
@@ -172,6 +170,10 @@ impl BotState {
         let to = flat(target - view.position);
         let heading = libm::atan2f(to.dot(view.left), to.dot(view.forward));
         let mut wanted = wanted;
+        if view.finished {
+            // A cool-down lap instead of parking on the racing line in everyone's way.
+            wanted = wanted.min(COOL_DOWN_SPEED);
+        }
         let error = libm::fabsf(heading);
         if error > 0.5 {
             wanted = wanted.min(6.0 + 8.0 / error);

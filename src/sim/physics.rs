@@ -11,6 +11,9 @@ use serde::{Deserialize, Serialize};
 use crate::sim::surface::{SurfaceId, SurfaceTable};
 use crate::sim::time::DT;
 
+/// Solver iterations per step.
+pub const SOLVER_ITERATIONS: usize = 2;
+
 /// Hooks every simulated collider enables: the contact table sets friction and restitution.
 pub const ACTIVE_HOOKS: ActiveHooks = ActiveHooks::MODIFY_SOLVER_CONTACTS;
 
@@ -74,6 +77,9 @@ impl Physics {
         world.gravity = gravity.into();
         world.integration_parameters = IntegrationParameters {
             dt: DT,
+            // Cars are single bodies with few contacts: two iterations keep stacks of props
+            // stable and halve the solver's share of the tick.
+            num_solver_iterations: SOLVER_ITERATIONS,
             ..IntegrationParameters::default()
         };
         Physics { world }

@@ -11,7 +11,8 @@ pub mod spec;
 pub mod tyre;
 
 use glam::{Quat, Vec3};
-use rapier3d::prelude::{ColliderBuilder, QueryFilter, Ray, RigidBodyBuilder, RigidBodyHandle};
+use rapier3d::parry::bounding_volume::Aabb;
+use rapier3d::prelude::{ColliderBuilder, ColliderHandle, QueryFilter, Ray, RigidBodyBuilder, RigidBodyHandle};
 use serde::{Deserialize, Serialize};
 
 use crate::sim::input::{PlayerInput, BUTTON_HANDBRAKE, BUTTON_RIGHTING, BUTTON_SHIFT_DOWN, BUTTON_SHIFT_UP};
@@ -28,6 +29,8 @@ const LONGITUDINAL_SPEED_FLOOR: f32 = 1.0;
 const MAX_COMPRESSION_RATE: f32 = 4.0;
 /// The car's up axis must point below this height for the righting force to act.
 const RIGHTING_UP_LIMIT: f32 = 0.5;
+/// Most colliders near one car that its wheel rays are tested against.
+const MAX_NEAR: usize = 32;
 
 /// What is derived once from a car spec: resolved wheels, surface ids, constants.
 #[derive(Clone, Debug, PartialEq)]
@@ -254,25 +257,51 @@ impl CarState {
         let up = rot * Vec3::Y;
         let velocity_at = |p: Vec3| linvel + angvel.cross(p - com);
 
-        // 1. Suspension rays.
+        // 1. Suspension rays. One broad-phase query per car gathers the colliders near its
+        // wheels; each wheel's ray is then tested against those few (much cheaper than a BVH
+        // descent per ray). Candidates come in the broad phase's deterministic order and ties
+        // go to the lower collider index.
         let mut contacts: [Option<Contact>; MAX_WHEELS] = [None; MAX_WHEELS];
         {
+            let mut mins = Vec3::splat(f32::INFINITY);
+            let mut maxs = Vec3::splat(f32::NEG_INFINITY);
+            for w in &model.wheels {
+                let mount = pose.transform_point(Vec3::from(w.position));
+                let end = mount - up * (w.suspension_length + w.radius);
+                mins = mins.min(mount).min(end);
+                maxs = maxs.max(mount).max(end);
+            }
+            let region = Aabb::new(mins - Vec3::splat(0.05), maxs + Vec3::splat(0.05));
             let filter = QueryFilter::default().exclude_rigid_body(self.body).exclude_sensors();
             let query = physics.world.query_pipeline_with_filter(filter);
+            let mut near: [Option<ColliderHandle>; MAX_NEAR] = [None; MAX_NEAR];
+            for (slot, (handle, _)) in near.iter_mut().zip(query.intersect_aabb_conservative(region)) {
+                *slot = Some(handle);
+            }
             for (i, w) in model.wheels.iter().enumerate() {
                 let mount = pose.transform_point(Vec3::from(w.position));
                 let reach = w.suspension_length + w.radius;
                 let ray = Ray::new(mount, -up);
-                if let Some((handle, hit)) = query.cast_ray_and_get_normal(&ray, reach, true) {
+                let mut best: Option<(f32, u32, ColliderHandle, Vec3)> = None;
+                for handle in near.iter().flatten() {
+                    let collider = &physics.world.colliders[*handle];
+                    if let Some(hit) = collider.shape().cast_ray_and_get_normal(collider.position(), &ray, reach, true) {
+                        let key = (hit.time_of_impact, handle.into_raw_parts().0);
+                        if best.is_none_or(|(t, idx, _, _)| key < (t, idx)) {
+                            best = Some((key.0, key.1, *handle, hit.normal));
+                        }
+                    }
+                }
+                if let Some((toi, _, handle, hit_normal)) = best {
                     let collider = &physics.world.colliders[handle];
                     let ground_body = collider
                         .parent()
                         .filter(|h| physics.world.bodies.get(*h).is_some_and(|b| b.is_dynamic()));
-                    let normal = if hit.normal.dot(up) < 0.0 { -hit.normal } else { hit.normal };
+                    let normal = if hit_normal.dot(up) < 0.0 { -hit_normal } else { hit_normal };
                     contacts[i] = Some(Contact {
-                        point: mount - up * hit.time_of_impact,
+                        point: mount - up * toi,
                         normal: if normal.length_squared() > 0.5 { normal } else { up },
-                        compression: (reach - hit.time_of_impact).clamp(0.0, w.suspension_length),
+                        compression: (reach - toi).clamp(0.0, w.suspension_length),
                         surface: collider_tag::surface(collider.user_data),
                         ground_body,
                     });
@@ -421,11 +450,18 @@ impl CarState {
                 b.apply_impulse_at_point(p.impulse, p.point, true);
             }
         }
+        // Righting acts only on a car lying on something: pushing a car in the air would fly it.
+        let righting = input.pressed(BUTTON_RIGHTING) && up.y < RIGHTING_UP_LIMIT && {
+            let wheel_down = contacts.iter().any(|c| c.is_some());
+            let ray = Ray::new(com, -Vec3::Y);
+            let filter = QueryFilter::default().exclude_rigid_body(self.body).exclude_sensors();
+            wheel_down || physics.world.cast_ray(&ray, model.half_width + 0.6, true, filter).is_some()
+        };
+        let gravity = physics.world.gravity.length();
         let body = &mut physics.world.bodies[self.body];
         let drag = -linvel * linvel.length() * spec.drag;
         body.apply_impulse(drag * DT, true);
-        if input.pressed(BUTTON_RIGHTING) && up.y < RIGHTING_UP_LIMIT {
-            let gravity = physics.world.gravity.length();
+        if righting {
             let left = rot * Vec3::X;
             let side = if left.y < 0.0 { left } else { -left };
             let point = com + side * model.half_width;
