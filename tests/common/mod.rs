@@ -1,0 +1,30 @@
+//! Helpers shared by the integration tests: building bot races from the embedded assets.
+#![allow(dead_code)]
+
+use lockrace::assets::Assets;
+use lockrace::sim::input::FrameInputs;
+use lockrace::sim::{Driver, RaceSetup, Sim};
+
+/// The two tracks every determinism test covers.
+pub const TRACKS: [&str; 2] = ["circuit", "arena"];
+
+/// A race of `cars` bots alternating coupe and hatch.
+pub fn bot_setup(track: &str, cars: u8, laps: u8) -> RaceSetup {
+    let assets = Assets::embedded().expect("embedded assets load");
+    let names = ["coupe", "hatch"];
+    let slots: Vec<(&str, Driver)> = (0..cars).map(|i| (names[i as usize % 2], Driver::Bot)).collect();
+    assets.setup(track, &slots, laps).expect("setup builds")
+}
+
+/// Runs `ticks` ticks and returns the hash every `every` ticks, as `(tick, hash)`.
+pub fn hash_stream(sim: &mut Sim, ticks: u32, every: u32) -> Vec<(u32, u64)> {
+    let frame = FrameInputs::neutral(sim.cars().len() as u8);
+    let mut out = Vec::new();
+    for _ in 0..ticks {
+        let t = sim.step(&frame).tick.0;
+        if t % every == 0 {
+            out.push((t, sim.state_hash()));
+        }
+    }
+    out
+}

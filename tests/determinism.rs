@@ -1,0 +1,169 @@
+//! Determinism: two simulations fed the same inputs agree bit for bit; separate processes print
+//! identical hash streams; a snapshot taken at any tick (mid-collision and mid-air included)
+//! and restored leaves every later hash unchanged; restart equals a fresh race.
+
+mod common;
+
+use std::process::Command;
+
+use lockrace::sim::input::FrameInputs;
+use lockrace::sim::physics::collider_tag;
+use lockrace::sim::Sim;
+
+/// Ticks of a race at which some car is airborne (no wheel touching) and at which two cars are
+/// in contact, found by running the race.
+fn interesting_ticks(track: &str) -> (Option<u32>, Option<u32>) {
+    let setup = common::bot_setup(track, 8, 3);
+    let mut sim = Sim::new(&setup).unwrap();
+    let frame = FrameInputs::neutral(8);
+    let (mut airborne, mut collision) = (None, None);
+    while sim.tick().0 < 3000 && (airborne.is_none() || collision.is_none()) {
+        let tick = sim.step(&frame).tick.0;
+        if airborne.is_none() && tick > 120 && sim.cars().iter().any(|c| c.wheels.iter().all(|w| !w.contact)) {
+            airborne = Some(tick);
+        }
+        if collision.is_none() {
+            let world = &sim.physics().world;
+            let cars_touching = world.narrow_phase.contact_pairs().any(|p| {
+                let slot = |h| world.colliders.get(h).and_then(|c| collider_tag::car_slot(c.user_data));
+                p.has_any_active_contact() && slot(p.collider1).is_some() && slot(p.collider2).is_some()
+            });
+            if cars_touching {
+                collision = Some(tick);
+            }
+        }
+    }
+    (airborne, collision)
+}
+
+#[test]
+fn two_simulations_agree_every_tick() {
+    for track in common::TRACKS {
+        let setup = common::bot_setup(track, 8, 3);
+        let mut a = Sim::new(&setup).unwrap();
+        let mut b = Sim::new(&setup).unwrap();
+        let frame = FrameInputs::neutral(8);
+        for _ in 0..900 {
+            a.step(&frame);
+            b.step(&frame);
+            assert_eq!(a.hash_breakdown(), b.hash_breakdown(), "{track} at tick {}", a.tick());
+        }
+    }
+}
+
+#[test]
+fn snapshot_restore_mid_air_and_mid_collision_changes_no_later_hash() {
+    for track in common::TRACKS {
+        let (airborne, collision) = interesting_ticks(track);
+        let collision = collision.unwrap_or_else(|| panic!("{track}: no car-car contact in 3000 ticks"));
+        let mut ticks = vec![1, 61, collision];
+        if let Some(t) = airborne {
+            ticks.push(t);
+        } else {
+            assert_eq!(track, "arena", "the circuit's ramp must put a car in the air");
+        }
+        let end = ticks.iter().max().unwrap() + 300;
+        let setup = common::bot_setup(track, 8, 3);
+        let mut reference = Sim::new(&setup).unwrap();
+        let expected = common::hash_stream(&mut reference, end, 1);
+        for &at in &ticks {
+            let mut sim = Sim::new(&setup).unwrap();
+            let before = common::hash_stream(&mut sim, at, 1);
+            let bytes = sim.snapshot();
+            let hash_at = sim.state_hash();
+            drop(sim);
+            let mut restored = Sim::restore(&setup, &bytes).unwrap();
+            assert_eq!(restored.state_hash(), hash_at, "{track}: restore at {at} changed the state");
+            let after = common::hash_stream(&mut restored, end - at, 1);
+            let got: Vec<_> = before.into_iter().chain(after).collect();
+            assert_eq!(got, expected, "{track}: snapshot at tick {at} changed a later hash");
+        }
+    }
+}
+
+#[test]
+fn restore_refuses_another_setup_and_damaged_bytes() {
+    let setup = common::bot_setup("circuit", 2, 3);
+    let mut sim = Sim::new(&setup).unwrap();
+    common::hash_stream(&mut sim, 30, 30);
+    let bytes = sim.snapshot();
+    let other = common::bot_setup("circuit", 3, 3);
+    assert!(Sim::restore(&other, &bytes).is_err());
+    let mut damaged = bytes.clone();
+    let mid = damaged.len() / 2;
+    damaged[mid] ^= 0x40;
+    assert!(Sim::restore(&setup, &damaged).is_err());
+    for len in [0, 10, 36, bytes.len() - 1] {
+        assert!(Sim::restore(&setup, &bytes[..len]).is_err(), "truncated to {len} must fail");
+    }
+}
+
+#[test]
+fn restart_equals_a_fresh_race() {
+    let setup = common::bot_setup("arena", 4, 2);
+    let mut fresh = Sim::new(&setup).unwrap();
+    let mut used = Sim::new(&setup).unwrap();
+    common::hash_stream(&mut used, 200, 200);
+    used.restart();
+    assert_eq!(used.tick().0, 0);
+    assert_eq!(common::hash_stream(&mut used, 120, 10), common::hash_stream(&mut fresh, 120, 10));
+}
+
+fn lockrace(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_lockrace")).args(args).output().expect("lockrace runs")
+}
+
+#[test]
+fn separate_processes_print_identical_hash_streams() {
+    let dir = std::env::temp_dir().join(format!("lockrace-det-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let inputs = dir.join("inputs.jsonl");
+    std::fs::write(
+        &inputs,
+        "{\"tick\":0,\"player\":0,\"throttle\":255}\n{\"tick\":90,\"player\":0,\"shift_up\":true}\n{\"tick\":91,\"player\":0,\"shift_up\":false,\"steer\":-30}\n{\"tick\":200,\"player\":0,\"steer\":0,\"brake\":120,\"throttle\":0}\n",
+    )
+    .unwrap();
+    let args = ["sim", "--track", "circuit", "--cars", "4", "--ticks", "600", "--hash-every", "30", "--json", "--inputs"];
+    let mut with_inputs: Vec<&str> = args.to_vec();
+    with_inputs.push(inputs.to_str().unwrap());
+    let a = lockrace(&with_inputs);
+    let b = lockrace(&with_inputs);
+    assert!(a.status.success(), "{}", String::from_utf8_lossy(&a.stderr));
+    assert_eq!(a.stdout, b.stdout);
+    let text = String::from_utf8(a.stdout).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 600 / 30 + 1);
+    assert!(lines[0].starts_with("{\"tick\":30,\"hash\":\""));
+    let last: serde_json::Value = serde_json::from_str(lines.last().unwrap()).unwrap();
+    assert_eq!(last["final_tick"], 600);
+    assert_eq!(last["standings"].as_array().unwrap().len(), 4);
+    // The scripted human drives differently from a bot in the same slot.
+    let mut bots = with_inputs.clone();
+    bots.push("--bots");
+    let c = lockrace(&bots);
+    assert_ne!(String::from_utf8(c.stdout).unwrap(), text);
+    // --snapshot-at in the CLI leaves the stream unchanged.
+    let mut snap = with_inputs.clone();
+    snap.extend(["--snapshot-at", "45", "--snapshot-at", "301"]);
+    assert_eq!(String::from_utf8(lockrace(&snap).stdout).unwrap(), text);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn bad_command_line_input_gets_a_clear_error() {
+    let dir = std::env::temp_dir().join(format!("lockrace-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let inputs = dir.join("bad.jsonl");
+    std::fs::write(&inputs, "{\"tick\":0,\"player\":0}\n{\"tick\":3,\"player\":0,\"steer\":999}\n").unwrap();
+    let out = lockrace(&["sim", "--cars", "2", "--ticks", "10", "--inputs", inputs.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("line 2") && err.contains("steer"), "{err}");
+    let out = lockrace(&["sim", "--track", "nowhere", "--ticks", "10"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown track \"nowhere\""));
+    let out = lockrace(&["sim", "--track", "arena", "--cars", "9", "--ticks", "10"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("grid has 8 slots"));
+    std::fs::remove_dir_all(&dir).ok();
+}
