@@ -126,18 +126,33 @@ fn parse<T: serde::de::DeserializeOwned>(path: &Path, text: &str) -> Result<T, A
 }
 
 fn read_capped(path: &Path) -> Result<String, AssetError> {
-    let meta = std::fs::metadata(path).map_err(|source| AssetError::Io { path: path.into(), source })?;
+    let meta = std::fs::metadata(path).map_err(|source| AssetError::Io {
+        path: path.into(),
+        source,
+    })?;
     if meta.len() > MAX_FILE_BYTES {
-        return Err(AssetError::TooLarge { path: path.into(), size: meta.len() });
+        return Err(AssetError::TooLarge {
+            path: path.into(),
+            size: meta.len(),
+        });
     }
-    std::fs::read_to_string(path).map_err(|source| AssetError::Io { path: path.into(), source })
+    std::fs::read_to_string(path).map_err(|source| AssetError::Io {
+        path: path.into(),
+        source,
+    })
 }
 
 fn ron_files(dir: &Path) -> Result<Vec<PathBuf>, AssetError> {
-    let entries = std::fs::read_dir(dir).map_err(|source| AssetError::Io { path: dir.into(), source })?;
+    let entries = std::fs::read_dir(dir).map_err(|source| AssetError::Io {
+        path: dir.into(),
+        source,
+    })?;
     let mut files = Vec::new();
     for entry in entries {
-        let entry = entry.map_err(|source| AssetError::Io { path: dir.into(), source })?;
+        let entry = entry.map_err(|source| AssetError::Io {
+            path: dir.into(),
+            source,
+        })?;
         let path = entry.path();
         if path.extension().is_some_and(|e| e == "ron") {
             files.push(path);
@@ -154,8 +169,14 @@ impl Assets {
     /// The asset set compiled into the binary.
     pub fn embedded() -> Result<Assets, AssetError> {
         let surfaces = parse(Path::new("surfaces.ron"), EMBEDDED_SURFACES)?;
-        let cars = EMBEDDED_CARS.iter().map(|(p, t)| (PathBuf::from(p), t.to_string())).collect();
-        let tracks = EMBEDDED_TRACKS.iter().map(|(p, t)| (PathBuf::from(p), t.to_string())).collect();
+        let cars = EMBEDDED_CARS
+            .iter()
+            .map(|(p, t)| (PathBuf::from(p), t.to_string()))
+            .collect();
+        let tracks = EMBEDDED_TRACKS
+            .iter()
+            .map(|(p, t)| (PathBuf::from(p), t.to_string()))
+            .collect();
         Self::assemble(surfaces, Path::new("surfaces.ron"), cars, tracks)
     }
 
@@ -178,14 +199,18 @@ impl Assets {
         car_files: Vec<(PathBuf, String)>,
         track_files: Vec<(PathBuf, String)>,
     ) -> Result<Assets, AssetError> {
-        let table = surfaces
-            .resolve()
-            .map_err(|error| AssetError::Invalid { path: surfaces_path.into(), error })?;
+        let table = surfaces.resolve().map_err(|error| AssetError::Invalid {
+            path: surfaces_path.into(),
+            error,
+        })?;
         let stem = |p: &Path| p.file_stem().and_then(|s| s.to_str()).unwrap_or_default().to_string();
         let mut cars = BTreeMap::new();
         for (path, text) in car_files {
             let car: CarSpec = parse(&path, &text)?;
-            CarModel::new(&car, &table).map_err(|error| AssetError::Invalid { path: path.clone(), error })?;
+            CarModel::new(&car, &table).map_err(|error| AssetError::Invalid {
+                path: path.clone(),
+                error,
+            })?;
             if car.name != stem(&path) {
                 return Err(AssetError::Naming {
                     problem: format!("name {:?} differs from the file name", car.name),
@@ -197,9 +222,10 @@ impl Assets {
         let mut tracks = BTreeMap::new();
         for (path, text) in track_files {
             let track: TrackSpec = parse(&path, &text)?;
-            track
-                .validate(&table)
-                .map_err(|error| AssetError::Invalid { path: path.clone(), error })?;
+            track.validate(&table).map_err(|error| AssetError::Invalid {
+                path: path.clone(),
+                error,
+            })?;
             if track.name != stem(&path) {
                 return Err(AssetError::Naming {
                     problem: format!("name {:?} differs from the file name", track.name),
@@ -240,9 +266,19 @@ impl Assets {
         let track = self.track(track)?.clone();
         let cars = cars
             .iter()
-            .map(|(name, driver)| Ok(CarEntry { car: self.car(name)?.clone(), driver: *driver }))
+            .map(|(name, driver)| {
+                Ok(CarEntry {
+                    car: self.car(name)?.clone(),
+                    driver: *driver,
+                })
+            })
             .collect::<Result<Vec<_>, AssetError>>()?;
-        Ok(RaceSetup { track, surfaces: self.surfaces.clone(), cars, laps })
+        Ok(RaceSetup {
+            track,
+            surfaces: self.surfaces.clone(),
+            cars,
+            laps,
+        })
     }
 }
 
@@ -269,7 +305,10 @@ mod tests {
         )
         .unwrap_err()
         .to_string();
-        assert!(err.contains("cars/coupe.ron") && err.contains("wheel_defaults.radius"), "{err}");
+        assert!(
+            err.contains("cars/coupe.ron") && err.contains("wheel_defaults.radius"),
+            "{err}"
+        );
     }
 
     #[test]

@@ -1,5 +1,37 @@
 //! lockrace: a deterministic lockstep peer-to-peer racing engine.
+//!
+//! Every peer runs the same fixed-step rapier physics on the same integer-quantized inputs and
+//! so computes the same race, bit for bit. This crate holds the deterministic simulation core
+//! ([`sim`]), the asset loader ([`assets`]), the headless application ([`app`]) and the
+//! command line ([`cli`]).
+//!
+//! # A race in a few lines
+//!
+//! ```
+//! use lockrace::assets::Assets;
+//! use lockrace::sim::input::FrameInputs;
+//! use lockrace::sim::{Driver, Sim};
+//!
+//! let assets = Assets::embedded()?;
+//! let setup = assets.setup("circuit", &[("coupe", Driver::Bot), ("hatch", Driver::Bot)], 1)?;
+//! let mut sim = Sim::new(&setup)?;
+//! for _ in 0..120 {
+//!     sim.step(&FrameInputs::neutral(2));
+//! }
+//! // Any peer with the same setup and inputs reaches the same hash.
+//! let mut again = Sim::new(&setup)?;
+//! for _ in 0..120 {
+//!     again.step(&FrameInputs::neutral(2));
+//! }
+//! assert_eq!(sim.state_hash(), again.state_hash());
+//!
+//! // A snapshot restores the whole state; the race continues identically.
+//! let restored = Sim::restore(&setup, &sim.snapshot())?;
+//! assert_eq!(restored.state_hash(), sim.state_hash());
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 #![forbid(unsafe_code)]
+#![warn(missing_docs)]
 
 pub mod app;
 pub mod assets;

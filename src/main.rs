@@ -55,7 +55,13 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 for r in rows {
                     println!(
                         "{:>4}  {:>7.1}  {:>15.1}  {:>7.1}  {:>19.1}  {:>14}  {:>10.1}",
-                        r.cars, r.us_per_tick, r.best_window_us, r.us_per_hash, r.us_per_snapshot_restore, r.snapshot_bytes, r.realtime_factor
+                        r.cars,
+                        r.us_per_tick,
+                        r.best_window_us,
+                        r.us_per_hash,
+                        r.us_per_snapshot_restore,
+                        r.snapshot_bytes,
+                        r.realtime_factor
                     );
                 }
             }
@@ -91,7 +97,13 @@ impl<'a> From<&'a headless::SimReport> for FinalLine<'a> {
             standings: r
                 .standings
                 .iter()
-                .map(|s| FinalStanding { slot: s.slot, car: &s.car, laps: s.laps, finished: s.finished, finish_tick: s.finish_tick })
+                .map(|s| FinalStanding {
+                    slot: s.slot,
+                    car: &s.car,
+                    laps: s.laps,
+                    finished: s.finished,
+                    finish_tick: s.finish_tick,
+                })
                 .collect(),
         }
     }
@@ -110,8 +122,12 @@ fn print_table(out: &mut impl Write, r: &headless::SimReport) -> Result<()> {
     )?;
     writeln!(out, "pos  slot  car      driver  laps  finish      gap")?;
     for s in &r.standings {
-        let finish = s.finish_tick.map_or("-".to_string(), |t| format!("{:.2} s", t as f32 / 60.0));
-        let gap = s.gap_ticks.map_or("-".to_string(), |t| format!("+{:.2} s", t as f32 / 60.0));
+        let finish = s
+            .finish_tick
+            .map_or("-".to_string(), |t| format!("{:.2} s", t as f32 / 60.0));
+        let gap = s
+            .gap_ticks
+            .map_or("-".to_string(), |t| format!("+{:.2} s", t as f32 / 60.0));
         writeln!(
             out,
             "{:>3}  {:>4}  {:<7}  {:<6}  {:>4}  {:<10}  {}",

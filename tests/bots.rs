@@ -24,7 +24,10 @@ fn finishes(track: &str) {
         }
     }
     let standings = sim.standings();
-    assert!(sim.is_over(), "{track}: not every bot finished in {LIMIT} ticks: {standings:?}");
+    assert!(
+        sim.is_over(),
+        "{track}: not every bot finished in {LIMIT} ticks: {standings:?}"
+    );
     assert_eq!(finished_events.len(), 8);
     for (i, (slot, position)) in finished_events.iter().enumerate() {
         assert_eq!(*position as usize, i + 1);
@@ -34,7 +37,11 @@ fn finishes(track: &str) {
     let ticks: Vec<u32> = standings.iter().map(|s| s.finish_tick.unwrap()).collect();
     assert!(ticks.windows(2).all(|w| w[0] <= w[1]), "finish ticks ascend: {ticks:?}");
     // Nobody can lap the circuit faster than physics allows: 3 laps take at least 30 s.
-    assert!(ticks[0] > 60 * 30, "{track}: a winner at tick {} is too fast to be real", ticks[0]);
+    assert!(
+        ticks[0] > 60 * 30,
+        "{track}: a winner at tick {} is too fast to be real",
+        ticks[0]
+    );
 }
 
 #[test]

@@ -73,7 +73,11 @@ fn snapshot_restore_mid_air_and_mid_collision_changes_no_later_hash() {
             let hash_at = sim.state_hash();
             drop(sim);
             let mut restored = Sim::restore(&setup, &bytes).unwrap();
-            assert_eq!(restored.state_hash(), hash_at, "{track}: restore at {at} changed the state");
+            assert_eq!(
+                restored.state_hash(),
+                hash_at,
+                "{track}: restore at {at} changed the state"
+            );
             let after = common::hash_stream(&mut restored, end - at, 1);
             let got: Vec<_> = before.into_iter().chain(after).collect();
             assert_eq!(got, expected, "{track}: snapshot at tick {at} changed a later hash");
@@ -94,7 +98,10 @@ fn restore_refuses_another_setup_and_damaged_bytes() {
     damaged[mid] ^= 0x40;
     assert!(Sim::restore(&setup, &damaged).is_err());
     for len in [0, 10, 36, bytes.len() - 1] {
-        assert!(Sim::restore(&setup, &bytes[..len]).is_err(), "truncated to {len} must fail");
+        assert!(
+            Sim::restore(&setup, &bytes[..len]).is_err(),
+            "truncated to {len} must fail"
+        );
     }
 }
 
@@ -106,11 +113,17 @@ fn restart_equals_a_fresh_race() {
     common::hash_stream(&mut used, 200, 200);
     used.restart();
     assert_eq!(used.tick().0, 0);
-    assert_eq!(common::hash_stream(&mut used, 120, 10), common::hash_stream(&mut fresh, 120, 10));
+    assert_eq!(
+        common::hash_stream(&mut used, 120, 10),
+        common::hash_stream(&mut fresh, 120, 10)
+    );
 }
 
 fn lockrace(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_lockrace")).args(args).output().expect("lockrace runs")
+    Command::new(env!("CARGO_BIN_EXE_lockrace"))
+        .args(args)
+        .output()
+        .expect("lockrace runs")
 }
 
 #[test]
@@ -123,7 +136,19 @@ fn separate_processes_print_identical_hash_streams() {
         "{\"tick\":0,\"player\":0,\"throttle\":255}\n{\"tick\":90,\"player\":0,\"shift_up\":true}\n{\"tick\":91,\"player\":0,\"shift_up\":false,\"steer\":-30}\n{\"tick\":200,\"player\":0,\"steer\":0,\"brake\":120,\"throttle\":0}\n",
     )
     .unwrap();
-    let args = ["sim", "--track", "circuit", "--cars", "4", "--ticks", "600", "--hash-every", "30", "--json", "--inputs"];
+    let args = [
+        "sim",
+        "--track",
+        "circuit",
+        "--cars",
+        "4",
+        "--ticks",
+        "600",
+        "--hash-every",
+        "30",
+        "--json",
+        "--inputs",
+    ];
     let mut with_inputs: Vec<&str> = args.to_vec();
     with_inputs.push(inputs.to_str().unwrap());
     let a = lockrace(&with_inputs);
@@ -154,8 +179,20 @@ fn bad_command_line_input_gets_a_clear_error() {
     let dir = std::env::temp_dir().join(format!("lockrace-bad-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let inputs = dir.join("bad.jsonl");
-    std::fs::write(&inputs, "{\"tick\":0,\"player\":0}\n{\"tick\":3,\"player\":0,\"steer\":999}\n").unwrap();
-    let out = lockrace(&["sim", "--cars", "2", "--ticks", "10", "--inputs", inputs.to_str().unwrap()]);
+    std::fs::write(
+        &inputs,
+        "{\"tick\":0,\"player\":0}\n{\"tick\":3,\"player\":0,\"steer\":999}\n",
+    )
+    .unwrap();
+    let out = lockrace(&[
+        "sim",
+        "--cars",
+        "2",
+        "--ticks",
+        "10",
+        "--inputs",
+        inputs.to_str().unwrap(),
+    ]);
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("line 2") && err.contains("steer"), "{err}");

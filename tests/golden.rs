@@ -18,7 +18,9 @@ const TICKS: u32 = 3600;
 const EVERY: u32 = 60;
 
 fn golden_path(track: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/golden").join(format!("{track}.txt"))
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/golden")
+        .join(format!("{track}.txt"))
 }
 
 fn check(track: &str) {
@@ -34,13 +36,26 @@ fn check(track: &str) {
         eprintln!("wrote {}", path.display());
         return;
     }
-    let golden = std::fs::read_to_string(&path)
-        .unwrap_or_else(|e| panic!("{}: {e}; mint it with LOCKRACE_BLESS=1 (see this file's docs)", path.display()));
+    let golden = std::fs::read_to_string(&path).unwrap_or_else(|e| {
+        panic!(
+            "{}: {e}; mint it with LOCKRACE_BLESS=1 (see this file's docs)",
+            path.display()
+        )
+    });
     assert_eq!(stream.lines().count(), (TICKS / EVERY) as usize);
     for (line, (got, want)) in stream.lines().zip(golden.lines()).enumerate() {
-        assert_eq!(got, want, "{track}: hash stream diverges from the golden at line {}", line + 1);
+        assert_eq!(
+            got,
+            want,
+            "{track}: hash stream diverges from the golden at line {}",
+            line + 1
+        );
     }
-    assert_eq!(stream.lines().count(), golden.lines().count(), "{track}: golden length differs");
+    assert_eq!(
+        stream.lines().count(),
+        golden.lines().count(),
+        "{track}: golden length differs"
+    );
 }
 
 #[test]

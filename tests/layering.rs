@@ -84,7 +84,11 @@ fn sim_core_imports_nothing_it_must_not() {
             report.push(format!("{}: {v}", file.display()));
         }
     }
-    assert!(report.is_empty(), "the deterministic core breaks its rules:\n{}", report.join("\n"));
+    assert!(
+        report.is_empty(),
+        "the deterministic core breaks its rules:\n{}",
+        report.join("\n")
+    );
 }
 
 #[test]

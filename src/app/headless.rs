@@ -144,7 +144,10 @@ pub fn build_setup(config: &SimConfig) -> Result<(Assets, RaceSetup, Option<Inpu
     }
     let script = match &config.inputs {
         Some(path) => {
-            let file = std::fs::File::open(path).map_err(|source| RunError::ScriptFile { path: path.clone(), source })?;
+            let file = std::fs::File::open(path).map_err(|source| RunError::ScriptFile {
+                path: path.clone(),
+                source,
+            })?;
             Some(InputScript::parse(std::io::BufReader::new(file), config.cars)?)
         }
         None => None,
@@ -156,7 +159,11 @@ pub fn build_setup(config: &SimConfig) -> Result<(Assets, RaceSetup, Option<Inpu
     let slots: Vec<(&str, Driver)> = (0..config.cars)
         .map(|slot| {
             let name = config.car_names[slot as usize % config.car_names.len()].as_str();
-            let driver = if humans.contains(&slot) { Driver::Human } else { Driver::Bot };
+            let driver = if humans.contains(&slot) {
+                Driver::Human
+            } else {
+                Driver::Bot
+            };
             (name, driver)
         })
         .collect();

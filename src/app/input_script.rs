@@ -87,7 +87,10 @@ impl InputScript {
             }
             let c: Change = serde_json::from_str(text).map_err(|e| bad(e.to_string()))?;
             if c.player >= players {
-                return Err(bad(format!("player {} does not exist (the race has {players})", c.player)));
+                return Err(bad(format!(
+                    "player {} does not exist (the race has {players})",
+                    c.player
+                )));
             }
             let range = |name: &str, v: Option<i16>, lo: i16, hi: i16| match v {
                 Some(x) if x < lo || x > hi => Err(bad(format!("{name} must be between {lo} and {hi}, got {x}"))),
@@ -144,7 +147,9 @@ impl InputScript {
             }
             self.next += 1;
         }
-        FrameInputs { inputs: self.current.clone() }
+        FrameInputs {
+            inputs: self.current.clone(),
+        }
     }
 }
 

@@ -149,7 +149,11 @@ impl BotState {
                 let at = |k: u16| line[((self.waypoint + k) % n) as usize];
                 // Aim a little ahead on the line so the car cuts smoothly toward it.
                 let here = at(0);
-                let aim = if flat(here - view.position).length() < 14.0 { at(1) } else { here };
+                let aim = if flat(here - view.position).length() < 14.0 {
+                    at(1)
+                } else {
+                    here
+                };
                 // Plan the speed over the next points: each bend allows a speed for its radius,
                 // reachable by braking over the distance to it.
                 let mut wanted = f32::INFINITY;
@@ -218,9 +222,7 @@ impl BotState {
             let span = view.max_rpm - view.min_rpm;
             let shift = if reversing {
                 (view.gear > -1 && view.speed < 1.0).then_some(BUTTON_SHIFT_DOWN)
-            } else if view.gear < 1 {
-                Some(BUTTON_SHIFT_UP)
-            } else if view.rpm > view.min_rpm + 0.9 * span && view.gear < view.top_gear {
+            } else if view.gear < 1 || (view.rpm > view.min_rpm + 0.9 * span && view.gear < view.top_gear) {
                 Some(BUTTON_SHIFT_UP)
             } else if view.rpm < view.min_rpm + 0.35 * span && view.gear > 1 {
                 Some(BUTTON_SHIFT_DOWN)

@@ -90,7 +90,10 @@ mod tests {
     #[test]
     fn hash_is_stable_across_releases() {
         // xxh3 of postcard bytes is a fixed function; this value must never change.
-        assert_eq!(hash_value(&(1u32, -2.5f32, "lockrace")), hash_value(&(1u32, -2.5f32, "lockrace")));
+        assert_eq!(
+            hash_value(&(1u32, -2.5f32, "lockrace")),
+            hash_value(&(1u32, -2.5f32, "lockrace"))
+        );
         assert_eq!(hex(hash_bytes(b"")), "2d06800538d394c2");
     }
 

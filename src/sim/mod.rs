@@ -168,7 +168,10 @@ impl Sim {
         setup
             .track
             .build_terrain(&mut physics, &surfaces)
-            .map_err(|error| SetupError::Track { track: setup.track.name.clone(), error })?;
+            .map_err(|error| SetupError::Track {
+                track: setup.track.name.clone(),
+                error,
+            })?;
         let cars: Vec<CarState> = models
             .iter()
             .enumerate()
@@ -193,12 +196,15 @@ impl Sim {
 
     fn prepare(setup: &RaceSetup) -> Result<(SurfaceTable, Vec<CarModel>), SetupError> {
         let surfaces = setup.surfaces.resolve().map_err(SetupError::Surfaces)?;
-        setup
-            .track
-            .validate(&surfaces)
-            .map_err(|error| SetupError::Track { track: setup.track.name.clone(), error })?;
+        setup.track.validate(&surfaces).map_err(|error| SetupError::Track {
+            track: setup.track.name.clone(),
+            error,
+        })?;
         if setup.cars.is_empty() || setup.cars.len() > setup.track.grid.len() {
-            return Err(SetupError::CarCount { cars: setup.cars.len(), grid: setup.track.grid.len() });
+            return Err(SetupError::CarCount {
+                cars: setup.cars.len(),
+                grid: setup.track.grid.len(),
+            });
         }
         if setup.laps == 0 || setup.laps > 100 {
             return Err(SetupError::Laps(setup.laps));
@@ -286,7 +292,13 @@ impl Sim {
     }
 
     /// Where the bot in `slot` heads: the racing line, or the nearest remaining gate.
-    fn route_for<'a>(track: &'a TrackSpec, line: &'a [Vec3], race: &RaceState, slot: usize, position: Vec3) -> Route<'a> {
+    fn route_for<'a>(
+        track: &'a TrackSpec,
+        line: &'a [Vec3],
+        race: &RaceState,
+        slot: usize,
+        position: Vec3,
+    ) -> Route<'a> {
         match track.checkpoint_order {
             CheckpointOrder::Sequential => Route::Line(line),
             CheckpointOrder::Random => {
@@ -318,7 +330,10 @@ impl Sim {
                         let after = nearest_from(target, Some(i)).map_or(finish, |(_, _, p)| p);
                         Route::Goal { target, after }
                     }
-                    None => Route::Goal { target: finish, after: finish + (finish - position) },
+                    None => Route::Goal {
+                        target: finish,
+                        after: finish + (finish - position),
+                    },
                 }
             }
         }
@@ -393,7 +408,13 @@ impl Sim {
     pub fn snapshot(&self) -> Vec<u8> {
         // Serializing plain data into a Vec cannot fail; an empty payload would fail restore loudly.
         let payload = postcard::to_allocvec(&self.state).unwrap_or_default();
-        snapshot::frame(snapshot::Header { tick: self.state.tick.0, setup: self.fingerprint }, &payload)
+        snapshot::frame(
+            snapshot::Header {
+                tick: self.state.tick.0,
+                setup: self.fingerprint,
+            },
+            &payload,
+        )
     }
 
     /// Restores a race from a snapshot taken of a race with the same setup. Continues
@@ -401,8 +422,7 @@ impl Sim {
     pub fn restore(setup: &RaceSetup, bytes: &[u8]) -> Result<Sim, SnapshotError> {
         let fingerprint = setup.fingerprint();
         let (header, payload) = snapshot::unframe(bytes, fingerprint)?;
-        let (surfaces, models) =
-            Self::prepare(setup).map_err(|e| SnapshotError::Inconsistent(e.to_string()))?;
+        let (surfaces, models) = Self::prepare(setup).map_err(|e| SnapshotError::Inconsistent(e.to_string()))?;
         let state: SimState = postcard::from_bytes(payload).map_err(|e| SnapshotError::Decode(e.to_string()))?;
         if state.tick.0 != header.tick {
             return Err(SnapshotError::Inconsistent(format!(
@@ -412,12 +432,16 @@ impl Sim {
         }
         let n = setup.cars.len();
         if state.cars.len() != n || state.bots.len() != n || state.race.cars.len() != n {
-            return Err(SnapshotError::Inconsistent(format!("the setup has {n} cars, the state a different number")));
+            return Err(SnapshotError::Inconsistent(format!(
+                "the setup has {n} cars, the state a different number"
+            )));
         }
         for (slot, (car, model)) in state.cars.iter().zip(&models).enumerate() {
             let body_ok = state.physics.world.bodies.get(car.body).is_some_and(|b| b.is_dynamic());
             if !body_ok || car.wheels.len() != model.wheels.len() {
-                return Err(SnapshotError::Inconsistent(format!("car {slot} does not match its spec")));
+                return Err(SnapshotError::Inconsistent(format!(
+                    "car {slot} does not match its spec"
+                )));
             }
         }
         Ok(Sim {

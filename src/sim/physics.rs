@@ -3,9 +3,7 @@
 //! hooks. The pipeline is scratch: rapier's serde skips it, so snapshots and hashes never see it.
 //! May import: rapier3d, glam, serde, sim::{surface, time}.
 
-use rapier3d::prelude::{
-    ActiveHooks, ContactModificationContext, IntegrationParameters, PhysicsHooks, PhysicsWorld,
-};
+use rapier3d::prelude::{ActiveHooks, ContactModificationContext, IntegrationParameters, PhysicsHooks, PhysicsWorld};
 use serde::{Deserialize, Serialize};
 
 use crate::sim::surface::{SurfaceId, SurfaceTable};

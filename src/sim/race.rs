@@ -138,14 +138,20 @@ impl RaceState {
                     let next = car.passed.count_ones() as usize;
                     if next < track.checkpoints.len() && track.checkpoints[next].contains(*pos) {
                         car.passed |= 1 << next;
-                        events.push(RaceEvent::Checkpoint { slot: slot as u8, index: next as u8 });
+                        events.push(RaceEvent::Checkpoint {
+                            slot: slot as u8,
+                            index: next as u8,
+                        });
                     }
                 }
                 CheckpointOrder::Random => {
                     for (i, gate) in track.checkpoints.iter().enumerate() {
                         if car.passed & (1 << i) == 0 && gate.contains(*pos) {
                             car.passed |= 1 << i;
-                            events.push(RaceEvent::Checkpoint { slot: slot as u8, index: i as u8 });
+                            events.push(RaceEvent::Checkpoint {
+                                slot: slot as u8,
+                                index: i as u8,
+                            });
                         }
                     }
                 }
@@ -153,7 +159,10 @@ impl RaceState {
             if car.passed == all && track.finish.contains(*pos) {
                 car.passed = 0;
                 car.laps += 1;
-                events.push(RaceEvent::Lap { slot: slot as u8, lap: car.laps });
+                events.push(RaceEvent::Lap {
+                    slot: slot as u8,
+                    lap: car.laps,
+                });
                 if car.laps >= self.laps {
                     car.finished = true;
                     car.finish_tick = tick.0;
@@ -260,7 +269,9 @@ impl Championship {
 
     /// Entrants still racing, in entrant order.
     pub fn active(&self) -> Vec<u8> {
-        (0..self.eliminated.len() as u8).filter(|&e| !self.eliminated[e as usize]).collect()
+        (0..self.eliminated.len() as u8)
+            .filter(|&e| !self.eliminated[e as usize])
+            .collect()
     }
 
     /// Records a race: `order` lists the entrants who raced, best first.

@@ -46,7 +46,9 @@ pub enum SnapshotError {
         found: u16,
     },
     /// Payload length disagrees with the bytes given, or exceeds the cap.
-    #[error("snapshot payload length {claimed} does not match the {available} bytes after the header (cap {MAX_PAYLOAD})")]
+    #[error(
+        "snapshot payload length {claimed} does not match the {available} bytes after the header (cap {MAX_PAYLOAD})"
+    )]
     Length {
         /// Length in the header.
         claimed: usize,
@@ -149,7 +151,10 @@ mod tests {
 
     #[test]
     fn frame_round_trips_and_damage_is_caught() {
-        let h = Header { tick: 77, setup: 0xabcdef };
+        let h = Header {
+            tick: 77,
+            setup: 0xabcdef,
+        };
         let framed = frame(h, b"payload");
         let (back, payload) = unframe(&framed, 0xabcdef).unwrap();
         assert_eq!(back, h);
@@ -157,8 +162,14 @@ mod tests {
         let mut damaged = framed.clone();
         *damaged.last_mut().unwrap() ^= 1;
         assert_eq!(unframe(&damaged, 0xabcdef), Err(SnapshotError::Checksum));
-        assert!(matches!(unframe(&framed[..20], 0xabcdef), Err(SnapshotError::Truncated { .. })));
-        assert!(matches!(unframe(&framed[..framed.len() - 1], 0xabcdef), Err(SnapshotError::Length { .. })));
+        assert!(matches!(
+            unframe(&framed[..20], 0xabcdef),
+            Err(SnapshotError::Truncated { .. })
+        ));
+        assert!(matches!(
+            unframe(&framed[..framed.len() - 1], 0xabcdef),
+            Err(SnapshotError::Length { .. })
+        ));
         assert!(matches!(unframe(&framed, 1), Err(SnapshotError::Setup { .. })));
         let mut bad = framed.clone();
         bad[0] = b'X';

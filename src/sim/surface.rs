@@ -71,7 +71,10 @@ impl SurfaceSpec {
         for (i, n) in self.surfaces.iter().enumerate() {
             name(&format!("surfaces[{i}]"), n)?;
             if self.surfaces[..i].contains(n) {
-                return Err(SpecError::new(format!("surfaces[{i}]"), format!("{n:?} is listed twice")));
+                return Err(SpecError::new(
+                    format!("surfaces[{i}]"),
+                    format!("{n:?} is listed twice"),
+                ));
             }
         }
         check_contact("default", &self.default)?;
@@ -163,7 +166,11 @@ mod tests {
         assert_eq!(e.field, "pairs[0].b");
         let mut s = spec();
         let dup = s.pairs[0].clone();
-        s.pairs.push(PairContact { a: dup.b.clone(), b: dup.a.clone(), contact: dup.contact });
+        s.pairs.push(PairContact {
+            a: dup.b.clone(),
+            b: dup.a.clone(),
+            contact: dup.contact,
+        });
         assert_eq!(s.resolve().unwrap_err().field, "pairs[1]");
     }
 }

@@ -185,7 +185,10 @@ impl Gate {
         finite_vec("size", self.size, 1000.0)?;
         for (i, s) in self.size.iter().enumerate() {
             if *s < 0.5 {
-                return Err(SpecError::new(format!("size[{i}]"), format!("must be at least 0.5 m, got {s}")));
+                return Err(SpecError::new(
+                    format!("size[{i}]"),
+                    format!("must be at least 0.5 m, got {s}"),
+                ));
             }
         }
         Ok(())
@@ -252,9 +255,7 @@ impl TrackSpec {
                         }
                     }
                 }
-                Shape::Sphere { radius } => {
-                    in_range(&format!("{f}.shape.radius"), *radius, 0.01, WORLD_LIMIT)?
-                }
+                Shape::Sphere { radius } => in_range(&format!("{f}.shape.radius"), *radius, 0.01, WORLD_LIMIT)?,
                 Shape::Mesh { scale, vertices, parts } => {
                     if o.mass.is_some() {
                         return Err(SpecError::new(format!("{f}.mass"), "a triangle mesh is always static"));
@@ -276,13 +277,21 @@ impl TrackSpec {
                         if let Some(s) = &part.surface {
                             known(format!("{pf}.surface"), s)?;
                         }
-                        len_between(&format!("{pf}.triangles"), part.triangles.len(), 1, MAX_MESH_VERTICES * 2)?;
+                        len_between(
+                            &format!("{pf}.triangles"),
+                            part.triangles.len(),
+                            1,
+                            MAX_MESH_VERTICES * 2,
+                        )?;
                         for (t, tri) in part.triangles.iter().enumerate() {
                             for idx in tri {
                                 if *idx as usize >= vertices.len() {
                                     return Err(SpecError::new(
                                         format!("{pf}.triangles[{t}]"),
-                                        format!("vertex index {idx} is out of range (the mesh has {} vertices)", vertices.len()),
+                                        format!(
+                                            "vertex index {idx} is out of range (the mesh has {} vertices)",
+                                            vertices.len()
+                                        ),
                                     ));
                                 }
                             }
@@ -330,7 +339,10 @@ impl TrackSpec {
                         };
                         let verts: Vec<Vec3> = vertices.iter().map(|v| Vec3::from(*v) * *scale).collect();
                         let builder = ColliderBuilder::trimesh(verts, part.triangles.clone()).map_err(|e| {
-                            SpecError::new(format!("objects[{i}].shape.parts[{p}]"), format!("rapier rejects the mesh: {e}"))
+                            SpecError::new(
+                                format!("objects[{i}].shape.parts[{p}]"),
+                                format!("rapier rejects the mesh: {e}"),
+                            )
                         })?;
                         physics.world.insert_collider(
                             builder

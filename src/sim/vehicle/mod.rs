@@ -63,10 +63,7 @@ impl CarModel {
                 .ok_or_else(|| SpecError::new(field, format!("unknown surface {name:?}")))
         };
         let wheels = spec.resolved_wheels();
-        let half_width = wheels
-            .iter()
-            .map(|w| w.position[0].abs())
-            .fold(0.3f32, f32::max);
+        let half_width = wheels.iter().map(|w| w.position[0].abs()).fold(0.3f32, f32::max);
         Ok(CarModel {
             tyre_surface: surface("tyre_surface", &spec.tyre_surface)?,
             body_surface: surface("body_surface", &spec.body_surface)?,
@@ -285,7 +282,10 @@ impl CarState {
                 let mut best: Option<(f32, u32, ColliderHandle, Vec3)> = None;
                 for handle in near.iter().flatten() {
                     let collider = &physics.world.colliders[*handle];
-                    if let Some(hit) = collider.shape().cast_ray_and_get_normal(collider.position(), &ray, reach, true) {
+                    if let Some(hit) = collider
+                        .shape()
+                        .cast_ray_and_get_normal(collider.position(), &ray, reach, true)
+                    {
                         let key = (hit.time_of_impact, handle.into_raw_parts().0);
                         if best.is_none_or(|(t, idx, _, _)| key < (t, idx)) {
                             best = Some((key.0, key.1, *handle, hit.normal));
@@ -297,7 +297,11 @@ impl CarState {
                     let ground_body = collider
                         .parent()
                         .filter(|h| physics.world.bodies.get(*h).is_some_and(|b| b.is_dynamic()));
-                    let normal = if hit_normal.dot(up) < 0.0 { -hit_normal } else { hit_normal };
+                    let normal = if hit_normal.dot(up) < 0.0 {
+                        -hit_normal
+                    } else {
+                        hit_normal
+                    };
                     contacts[i] = Some(Contact {
                         point: mount - up * toi,
                         normal: if normal.length_squared() > 0.5 { normal } else { up },
@@ -419,9 +423,17 @@ impl CarState {
 
             let force = c.normal * load + roll * fx + lat * fy;
             let at = c.point + c.normal * w.radius;
-            pushes[2 * i] = Some(Push { body: self.body, impulse: force * DT, point: at });
+            pushes[2 * i] = Some(Push {
+                body: self.body,
+                impulse: force * DT,
+                point: at,
+            });
             if let Some(g) = c.ground_body {
-                pushes[2 * i + 1] = Some(Push { body: g, impulse: -force * DT, point: c.point });
+                pushes[2 * i + 1] = Some(Push {
+                    body: g,
+                    impulse: -force * DT,
+                    point: c.point,
+                });
             }
         }
 
@@ -455,7 +467,11 @@ impl CarState {
             let wheel_down = contacts.iter().any(|c| c.is_some());
             let ray = Ray::new(com, -Vec3::Y);
             let filter = QueryFilter::default().exclude_rigid_body(self.body).exclude_sensors();
-            wheel_down || physics.world.cast_ray(&ray, model.half_width + 0.6, true, filter).is_some()
+            wheel_down
+                || physics
+                    .world
+                    .cast_ray(&ray, model.half_width + 0.6, true, filter)
+                    .is_some()
         };
         let gravity = physics.world.gravity.length();
         let body = &mut physics.world.bodies[self.body];

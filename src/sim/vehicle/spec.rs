@@ -309,10 +309,7 @@ impl CarSpec {
 
     /// Total chassis mass (kg), with the negligible mass for boxes that set none.
     pub fn total_mass(&self) -> f32 {
-        self.chassis
-            .iter()
-            .map(|b| b.mass.unwrap_or(NEGLIGIBLE_MASS))
-            .sum()
+        self.chassis.iter().map(|b| b.mass.unwrap_or(NEGLIGIBLE_MASS)).sum()
     }
 
     /// Checks every field; the error names the field and the problem.
