@@ -51,12 +51,15 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 if cfg!(debug_assertions) {
                     eprintln!("note: this is a debug build; measure with `cargo run --release -- bench sim`");
                 }
-                println!("cars  us/tick  best-1s us/tick  us/hash  us/snapshot+restore  snapshot bytes  realtime x");
+                println!(
+                    "cars  mean us/tick  median us/tick  best-1s us/tick  us/hash  us/snapshot+restore  snapshot bytes  realtime x"
+                );
                 for r in rows {
                     println!(
-                        "{:>4}  {:>7.1}  {:>15.1}  {:>7.1}  {:>19.1}  {:>14}  {:>10.1}",
+                        "{:>4}  {:>12.1}  {:>14.1}  {:>15.1}  {:>7.1}  {:>19.1}  {:>14}  {:>10.1}",
                         r.cars,
                         r.us_per_tick,
+                        r.median_us,
                         r.best_window_us,
                         r.us_per_hash,
                         r.us_per_snapshot_restore,

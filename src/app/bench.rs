@@ -23,6 +23,8 @@ pub struct BenchRow {
     pub ticks: u32,
     /// Mean microseconds per tick (step only).
     pub us_per_tick: f64,
+    /// Median microseconds per tick (robust to other load on the machine).
+    pub median_us: f64,
     /// Best 1-second window, microseconds per tick.
     pub best_window_us: f64,
     /// Mean microseconds to compute the state hash.
@@ -55,10 +57,12 @@ pub fn bench_sim(car_counts: &[u8], ticks: u32) -> Result<Vec<BenchRow>, BenchEr
         let mut total = 0.0f64;
         let mut best = f64::INFINITY;
         let mut window = 0.0f64;
+        let mut samples = Vec::with_capacity(ticks as usize);
         for t in 0..ticks {
             let start = Instant::now();
             sim.step(&frame);
             let us = start.elapsed().as_secs_f64() * 1e6;
+            samples.push(us);
             total += us;
             window += us;
             if (t + 1) % 60 == 0 {
@@ -80,10 +84,13 @@ pub fn bench_sim(car_counts: &[u8], ticks: u32) -> Result<Vec<BenchRow>, BenchEr
         let us_snap = start.elapsed().as_secs_f64() * 1e6;
         std::hint::black_box(restored.tick());
         let us_per_tick = total / ticks as f64;
+        samples.sort_by(f64::total_cmp);
+        let median_us = samples[samples.len() / 2];
         rows.push(BenchRow {
             cars,
             ticks,
             us_per_tick,
+            median_us,
             best_window_us: if best.is_finite() { best } else { us_per_tick },
             us_per_hash,
             us_per_snapshot_restore: us_snap,

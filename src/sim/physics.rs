@@ -3,7 +3,10 @@
 //! hooks. The pipeline is scratch: rapier's serde skips it, so snapshots and hashes never see it.
 //! May import: rapier3d, glam, serde, sim::{surface, time}.
 
-use rapier3d::prelude::{ActiveHooks, ContactModificationContext, IntegrationParameters, PhysicsHooks, PhysicsWorld};
+use rapier3d::prelude::{
+    ActiveHooks, BroadPhaseBvh, BvhOptimizationStrategy, ContactModificationContext, IntegrationParameters,
+    PhysicsHooks, PhysicsWorld,
+};
 use serde::{Deserialize, Serialize};
 
 use crate::sim::surface::{SurfaceId, SurfaceTable};
@@ -80,6 +83,10 @@ impl Physics {
             num_solver_iterations: SOLVER_ITERATIONS,
             ..IntegrationParameters::default()
         };
+        // A race scene is small (tens of broad-phase leaves) with most of its moving leaves
+        // changing every tick: rapier's incremental optimizer would then rebuild subtrees every
+        // step (~15% of a tick). A degraded tree of this size costs far less than that.
+        world.broad_phase = BroadPhaseBvh::with_optimization_strategy(BvhOptimizationStrategy::None);
         Physics { world }
     }
 
