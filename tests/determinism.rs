@@ -204,3 +204,28 @@ fn bad_command_line_input_gets_a_clear_error() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("grid has 8 slots"));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_retired_car_stops_and_the_race_ends_without_it() {
+    let setup = common::bot_setup("arena", 2, 1);
+    let mut sim = Sim::new(&setup).unwrap();
+    let mut frame = FrameInputs::neutral(2);
+    for _ in 0..120 {
+        sim.step(&frame);
+    }
+    frame.retire = 0b10;
+    let events = sim.step(&frame).events;
+    assert!(events.contains(&lockrace::sim::race::RaceEvent::Retired { slot: 1 }));
+    frame.retire = 0;
+    while !sim.is_over() && sim.tick().0 < 60 * 120 {
+        sim.step(&frame);
+    }
+    assert!(sim.is_over(), "the race ends when the remaining car finishes");
+    let standings = sim.standings();
+    assert_eq!((standings[0].slot, standings[0].finished), (0, true));
+    assert_eq!((standings[1].slot, standings[1].finished), (1, false));
+    assert!(
+        sim.car_view(1).unwrap().speed.abs() < 0.5,
+        "the retired car has stopped"
+    );
+}

@@ -149,6 +149,7 @@ impl InputScript {
         }
         FrameInputs {
             inputs: self.current.clone(),
+            retire: 0,
         }
     }
 }

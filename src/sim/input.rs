@@ -89,6 +89,9 @@ impl PlayerInput {
 pub struct FrameInputs {
     /// One input per player slot, in slot order. Missing slots read as the neutral input.
     pub inputs: Vec<PlayerInput>,
+    /// Slots whose cars leave the race at this tick (bit i = slot i): their players are gone.
+    #[serde(default)]
+    pub retire: u64,
 }
 
 impl FrameInputs {
@@ -96,6 +99,7 @@ impl FrameInputs {
     pub fn neutral(slots: u8) -> FrameInputs {
         FrameInputs {
             inputs: vec![PlayerInput::default(); slots as usize],
+            retire: 0,
         }
     }
 

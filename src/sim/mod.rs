@@ -27,7 +27,7 @@ use thiserror::Error;
 
 use bot::{BotState, BotView, Route};
 use hash::{hash_value, HashBreakdown};
-use input::FrameInputs;
+use input::{FrameInputs, PlayerInput};
 use physics::Physics;
 use race::{RaceEvent, RaceState, Standing};
 use snapshot::SnapshotError;
@@ -342,9 +342,21 @@ impl Sim {
     /// Advances the race by one tick with the confirmed inputs of every slot.
     pub fn step(&mut self, inputs: &FrameInputs) -> StepEvents {
         let next = self.state.tick.next();
+        let mut events = Vec::new();
+        for slot in 0..self.state.cars.len().min(64) {
+            if inputs.retire & (1u64 << slot) != 0 {
+                self.state.race.retire(slot as u8, &mut events);
+            }
+        }
         for slot in 0..self.state.cars.len() {
             let model = &self.models[slot];
             let input = match self.setup.cars[slot].driver {
+                // A retired car's player is gone: it rolls to a stop with the handbrake on.
+                _ if self.state.race.cars[slot].retired => PlayerInput {
+                    brake: 255,
+                    buttons: input::BUTTON_HANDBRAKE,
+                    ..PlayerInput::default()
+                },
                 Driver::Human => inputs.get(slot as u8),
                 Driver::Bot => {
                     let car = &self.state.cars[slot];
@@ -379,7 +391,6 @@ impl Sim {
             .iter()
             .map(|c| self.state.physics.world.bodies[c.body].translation())
             .collect();
-        let mut events = Vec::new();
         self.state.race.update(&self.setup.track, next, &positions, &mut events);
         StepEvents { tick: next, events }
     }

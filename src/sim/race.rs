@@ -33,7 +33,12 @@ pub enum RaceEvent {
         /// Finishing position, 1 = winner.
         position: u8,
     },
-    /// Every car has finished.
+    /// A car left the race (its player disconnected); it counts as not finishing.
+    Retired {
+        /// Player slot.
+        slot: u8,
+    },
+    /// Every car has finished or retired.
     RaceOver,
 }
 
@@ -48,6 +53,8 @@ pub struct CarRace {
     pub finished: bool,
     /// Tick of the finish (meaningful when `finished`).
     pub finish_tick: u32,
+    /// Whether the car left the race before finishing.
+    pub retired: bool,
     /// Tick at which each progress value was reached (index = progress - 1), for gaps.
     pub progress_ticks: Vec<u32>,
 }
@@ -108,6 +115,7 @@ impl RaceState {
                     passed: 0,
                     finished: false,
                     finish_tick: 0,
+                    retired: false,
                     progress_ticks: Vec::new(),
                 })
                 .collect(),
@@ -129,7 +137,7 @@ impl RaceState {
         let all = self.all_passed();
         let n = self.checkpoints as u32;
         for (slot, (car, pos)) in self.cars.iter_mut().zip(positions).enumerate() {
-            if car.finished {
+            if car.finished || car.retired {
                 continue;
             }
             let before = car.progress(n);
@@ -178,13 +186,26 @@ impl RaceState {
                 car.progress_ticks.push(tick.0);
             }
         }
-        if !self.over && self.cars.iter().all(|c| c.finished) {
+        if !self.over && self.cars.iter().all(|c| c.finished || c.retired) {
             self.over = true;
             events.push(RaceEvent::RaceOver);
         }
     }
 
-    /// Live standings: finished cars by arrival, then by progress, then by who got there first.
+    /// Takes a car out of the race (a disconnected player). Returns whether it was still racing.
+    pub fn retire(&mut self, slot: u8, events: &mut Vec<RaceEvent>) -> bool {
+        match self.cars.get_mut(slot as usize) {
+            Some(car) if !car.finished && !car.retired => {
+                car.retired = true;
+                events.push(RaceEvent::Retired { slot });
+                true
+            }
+            _ => false,
+        }
+    }
+
+    /// Live standings: finished cars by arrival, then racing cars by progress and by who got
+    /// there first, then retired cars.
     pub fn standings(&self) -> Vec<Standing> {
         let n = self.checkpoints as u32;
         let reached = |c: &CarRace| c.progress_ticks.last().copied().unwrap_or(0);
@@ -194,6 +215,7 @@ impl RaceState {
             let arrival = |s: u8| self.finish_order.iter().position(|&f| f == s).unwrap_or(usize::MAX);
             arrival(a)
                 .cmp(&arrival(b))
+                .then(ca.retired.cmp(&cb.retired))
                 .then(cb.progress(n).cmp(&ca.progress(n)))
                 .then(reached(ca).cmp(&reached(cb)))
                 .then(a.cmp(&b))
