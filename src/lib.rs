@@ -36,4 +36,6 @@
 pub mod app;
 pub mod assets;
 pub mod cli;
+pub mod net;
 pub mod sim;
+pub mod transport;

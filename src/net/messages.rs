@@ -1,0 +1,371 @@
+//! The lockstep protocol's packets and their codec: a 7-byte header (magic "LR", protocol
+//! version, session id) and a postcard-encoded message. Decoding checks the length first, never
+//! panics, and validates every field against its cap, so a decoded packet is always in range.
+//! May import: serde, postcard, thiserror, sim::input.
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::sim::input::BUTTONS_ALL;
+
+/// Protocol version; peers with another refuse each other.
+pub const PROTOCOL_VERSION: u8 = 1;
+/// Packet magic.
+pub const MAGIC: [u8; 2] = *b"LR";
+/// Header length (magic, version, session id).
+pub const HEADER_LEN: usize = 7;
+/// Largest packet (the transport's datagram limit).
+pub const MAX_PACKET: usize = crate::transport::MAX_DATAGRAM;
+/// Most inputs a peer sends in one packet.
+pub const MAX_INPUTS: usize = 64;
+/// Most frames in one packet.
+pub const MAX_FRAMES: usize = 24;
+/// Most player slots.
+pub const MAX_SLOTS: usize = 16;
+/// Snapshot chunk payload size.
+pub const CHUNK: usize = 1000;
+/// Most chunks of one snapshot (so at most ~4 MB compressed).
+pub const MAX_CHUNKS: u16 = 4096;
+/// Longest name (nick, car, track) in bytes.
+pub const MAX_NAME: usize = 32;
+
+/// An encoded input: steer, throttle, brake, buttons (see `PlayerInput::encode`).
+pub type WireInput = [u8; 4];
+
+/// One confirmed tick's inputs.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct WireFrame {
+    /// Input per slot.
+    pub inputs: Vec<WireInput>,
+    /// Slots retiring at this tick (bit mask).
+    pub retire: u64,
+}
+
+/// What race to build: every peer builds the same `RaceSetup` from it and its own assets.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SetupDesc {
+    /// Track name.
+    pub track: String,
+    /// Laps.
+    pub laps: u8,
+    /// Per slot: car name and whether a bot drives it.
+    pub cars: Vec<(String, bool)>,
+}
+
+/// Every message of the protocol.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Message {
+    /// Joiner -> host: the first packet.
+    Join {
+        /// Program version.
+        program: String,
+        /// Asset fingerprint.
+        assets: u64,
+        /// Nick.
+        nick: String,
+        /// Car wanted.
+        car: String,
+        /// Watch only.
+        spectate: bool,
+    },
+    /// Host -> joiner: accepted, with its slot (none: spectator).
+    Welcome {
+        /// Player slot.
+        slot: Option<u8>,
+    },
+    /// Host -> joiner: refused, and why.
+    Refuse {
+        /// What differs or is wrong.
+        reason: String,
+    },
+    /// Host -> all: the race starts at tick 0 with this setup.
+    Start {
+        /// The race.
+        setup: SetupDesc,
+        /// Hash interval (ticks).
+        hash_every: u16,
+    },
+    /// Peer -> host: its inputs from `first_tick` on, and the frames it has.
+    Inputs {
+        /// Tick of the first input.
+        first_tick: u32,
+        /// Inputs for consecutive ticks.
+        inputs: Vec<WireInput>,
+        /// The peer holds every frame below this tick.
+        frames_below: u32,
+    },
+    /// Host -> peer: confirmed frames from `first_tick` on, and the latest state hash.
+    Frames {
+        /// Tick of the first frame.
+        first_tick: u32,
+        /// Consecutive frames.
+        frames: Vec<WireFrame>,
+        /// The host's hash for a tick (tick, hash), sent in every packet until the next one.
+        hash: Option<(u32, u64)>,
+        /// Host inputs received from this peer up to here (exclusive).
+        inputs_below: u32,
+        /// Input delay the host asks for (ticks).
+        input_delay: u8,
+    },
+    /// Peer -> host: my state differs at this tick: send a snapshot.
+    ResyncRequest {
+        /// The mismatching tick.
+        tick: u32,
+    },
+    /// Host -> peer: one chunk of an lz4-compressed snapshot.
+    SnapshotChunk {
+        /// Tick of the snapshot.
+        tick: u32,
+        /// Chunk index.
+        index: u16,
+        /// Number of chunks.
+        count: u16,
+        /// xxh3 of the whole compressed snapshot.
+        checksum: u64,
+        /// Chunk bytes.
+        data: Vec<u8>,
+    },
+    /// Peer -> host: snapshot received and loaded.
+    SnapshotAck {
+        /// Its tick.
+        tick: u32,
+    },
+    /// Round-trip probe.
+    Ping {
+        /// Sender's clock (ms).
+        stamp: u64,
+    },
+    /// Answer to a probe.
+    Pong {
+        /// The probe's stamp.
+        stamp: u64,
+    },
+    /// Leaving.
+    Leave,
+}
+
+/// A packet: session id and message.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Packet {
+    /// Session id (random per session); 0 in a Join.
+    pub session: u32,
+    /// The message.
+    pub message: Message,
+}
+
+/// Why bytes are not a valid packet.
+#[derive(Debug, Error, PartialEq)]
+pub enum DecodeError {
+    /// Wrong length.
+    #[error("packet of {0} bytes is outside 8..={MAX_PACKET}")]
+    Length(usize),
+    /// Not ours.
+    #[error("bad magic")]
+    Magic,
+    /// Other protocol version.
+    #[error("protocol version {0}, expected {PROTOCOL_VERSION}")]
+    Version(u8),
+    /// Body does not decode.
+    #[error("malformed body")]
+    Body,
+    /// A field is out of range.
+    #[error("field out of range: {0}")]
+    Range(&'static str),
+}
+
+fn name_ok(s: &str) -> bool {
+    !s.is_empty() && s.len() <= MAX_NAME && s.chars().all(|c| c.is_ascii_graphic() || c == ' ')
+}
+
+fn input_ok(i: &WireInput) -> bool {
+    i[3] & !BUTTONS_ALL == 0
+}
+
+impl Message {
+    fn validate(&self) -> Result<(), DecodeError> {
+        match self {
+            Message::Join { program, nick, car, .. } => {
+                if program.len() > MAX_NAME || !name_ok(nick) || !name_ok(car) {
+                    return Err(DecodeError::Range("join names"));
+                }
+            }
+            Message::Refuse { reason } if reason.len() > 400 => return Err(DecodeError::Range("reason")),
+            Message::Start { setup, hash_every } => {
+                if !name_ok(&setup.track) || setup.laps == 0 || setup.cars.is_empty() || setup.cars.len() > MAX_SLOTS {
+                    return Err(DecodeError::Range("setup"));
+                }
+                if setup.cars.iter().any(|(c, _)| !name_ok(c)) || *hash_every == 0 {
+                    return Err(DecodeError::Range("setup cars"));
+                }
+            }
+            Message::Welcome { slot: Some(s) } if *s as usize >= MAX_SLOTS => return Err(DecodeError::Range("slot")),
+            Message::Inputs { inputs, .. } => {
+                if inputs.len() > MAX_INPUTS || !inputs.iter().all(input_ok) {
+                    return Err(DecodeError::Range("inputs"));
+                }
+            }
+            Message::Frames { frames, .. } => {
+                if frames.len() > MAX_FRAMES
+                    || frames
+                        .iter()
+                        .any(|f| f.inputs.len() > MAX_SLOTS || !f.inputs.iter().all(input_ok))
+                {
+                    return Err(DecodeError::Range("frames"));
+                }
+            }
+            Message::SnapshotChunk { index, count, data, .. } => {
+                if *count == 0 || *count > MAX_CHUNKS || index >= count || data.len() > CHUNK {
+                    return Err(DecodeError::Range("chunk"));
+                }
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+}
+
+impl Packet {
+    /// Encodes the packet. Messages built by this crate always fit; `None` if one would not.
+    pub fn encode(&self) -> Option<Vec<u8>> {
+        let mut out = Vec::with_capacity(64);
+        out.extend_from_slice(&MAGIC);
+        out.push(PROTOCOL_VERSION);
+        out.extend_from_slice(&self.session.to_le_bytes());
+        let body = postcard::to_allocvec(&self.message).ok()?;
+        out.extend_from_slice(&body);
+        (out.len() <= MAX_PACKET).then_some(out)
+    }
+
+    /// Decodes and validates a packet.
+    pub fn decode(bytes: &[u8]) -> Result<Packet, DecodeError> {
+        if bytes.len() <= HEADER_LEN || bytes.len() > MAX_PACKET {
+            return Err(DecodeError::Length(bytes.len()));
+        }
+        if bytes[..2] != MAGIC {
+            return Err(DecodeError::Magic);
+        }
+        if bytes[2] != PROTOCOL_VERSION {
+            return Err(DecodeError::Version(bytes[2]));
+        }
+        let session = u32::from_le_bytes([bytes[3], bytes[4], bytes[5], bytes[6]]);
+        let (message, rest): (Message, &[u8]) =
+            postcard::take_from_bytes(&bytes[HEADER_LEN..]).map_err(|_| DecodeError::Body)?;
+        if !rest.is_empty() {
+            return Err(DecodeError::Body);
+        }
+        message.validate()?;
+        Ok(Packet { session, message })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn samples() -> Vec<Message> {
+        vec![
+            Message::Join {
+                program: "0.1.0".into(),
+                assets: 9,
+                nick: "ann".into(),
+                car: "coupe".into(),
+                spectate: false,
+            },
+            Message::Inputs {
+                first_tick: 5,
+                inputs: vec![[1, 2, 3, 1]; 10],
+                frames_below: 4,
+            },
+            Message::Frames {
+                first_tick: 3,
+                frames: vec![
+                    WireFrame {
+                        inputs: vec![[0, 255, 0, 0]; 8],
+                        retire: 0
+                    };
+                    MAX_FRAMES
+                ],
+                hash: Some((30, 77)),
+                inputs_below: 9,
+                input_delay: 3,
+            },
+            Message::SnapshotChunk {
+                tick: 30,
+                index: 1,
+                count: 3,
+                checksum: 5,
+                data: vec![7; CHUNK],
+            },
+            Message::Start {
+                setup: SetupDesc {
+                    track: "arena".into(),
+                    laps: 1,
+                    cars: vec![("coupe".into(), true)],
+                },
+                hash_every: 30,
+            },
+        ]
+    }
+
+    #[test]
+    fn every_message_round_trips_within_the_datagram_limit() {
+        for m in samples() {
+            let p = Packet {
+                session: 42,
+                message: m,
+            };
+            let bytes = p.encode().expect("fits");
+            assert!(bytes.len() <= MAX_PACKET);
+            assert_eq!(Packet::decode(&bytes).unwrap(), p);
+        }
+    }
+
+    #[test]
+    fn truncated_mutated_and_random_bytes_never_panic() {
+        let mut rng = fastrand::Rng::with_seed(3);
+        for m in samples() {
+            let bytes = Packet { session: 1, message: m }.encode().unwrap();
+            for len in 0..bytes.len() {
+                let _ = Packet::decode(&bytes[..len]);
+            }
+            for _ in 0..500 {
+                let mut b = bytes.clone();
+                let i = rng.usize(..b.len());
+                b[i] = rng.u8(..);
+                if let Ok(p) = Packet::decode(&b) {
+                    // Whatever decodes is in range and re-encodes to an equal packet.
+                    assert_eq!(Packet::decode(&p.encode().unwrap()).unwrap(), p);
+                }
+            }
+        }
+        for _ in 0..2000 {
+            let len = rng.usize(..MAX_PACKET + 10);
+            let b: Vec<u8> = (0..len).map(|_| rng.u8(..)).collect();
+            let _ = Packet::decode(&b);
+        }
+    }
+
+    #[test]
+    fn out_of_range_fields_are_rejected() {
+        let bad = Packet {
+            session: 1,
+            message: Message::Inputs {
+                first_tick: 0,
+                inputs: vec![[0, 0, 0, 0x80]],
+                frames_below: 0,
+            },
+        };
+        assert_eq!(
+            Packet::decode(&bad.encode().unwrap()),
+            Err(DecodeError::Range("inputs"))
+        );
+        let mut bytes = Packet {
+            session: 1,
+            message: Message::Leave,
+        }
+        .encode()
+        .unwrap();
+        bytes[2] = 9;
+        assert_eq!(Packet::decode(&bytes), Err(DecodeError::Version(9)));
+    }
+}

@@ -1,0 +1,8 @@
+//! The lockstep protocol, sans-I/O: packets and their codec (`messages`), and the `Session`
+//! state machine (`session`) that is fed the time and the packets received and returns packets
+//! to send and ordered requests for the app. Imports sim's public types and transport's limits;
+//! never reads a clock or a socket.
+//! May import: sim (input, hash types), transport (constants), serde, postcard, lz4_flex, thiserror.
+
+pub mod messages;
+pub mod session;
