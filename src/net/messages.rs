@@ -183,44 +183,40 @@ fn input_ok(i: &WireInput) -> bool {
 
 impl Message {
     fn validate(&self) -> Result<(), DecodeError> {
-        match self {
+        let (ok, field) = match self {
             Message::Join { program, nick, car, .. } => {
-                if program.len() > MAX_NAME || !name_ok(nick) || !name_ok(car) {
-                    return Err(DecodeError::Range("join names"));
-                }
+                (program.len() <= MAX_NAME && name_ok(nick) && name_ok(car), "join names")
             }
-            Message::Refuse { reason } if reason.len() > 400 => return Err(DecodeError::Range("reason")),
-            Message::Start { setup, hash_every } => {
-                if !name_ok(&setup.track) || setup.laps == 0 || setup.cars.is_empty() || setup.cars.len() > MAX_SLOTS {
-                    return Err(DecodeError::Range("setup"));
-                }
-                if setup.cars.iter().any(|(c, _)| !name_ok(c)) || *hash_every == 0 {
-                    return Err(DecodeError::Range("setup cars"));
-                }
-            }
-            Message::Welcome { slot: Some(s) } if *s as usize >= MAX_SLOTS => return Err(DecodeError::Range("slot")),
-            Message::Inputs { inputs, .. } => {
-                if inputs.len() > MAX_INPUTS || !inputs.iter().all(input_ok) {
-                    return Err(DecodeError::Range("inputs"));
-                }
-            }
-            Message::Frames { frames, .. } => {
-                if frames.len() > MAX_FRAMES
-                    || frames
+            Message::Refuse { reason } => (reason.len() <= 400, "reason"),
+            Message::Start { setup, hash_every } => (
+                name_ok(&setup.track)
+                    && setup.laps > 0
+                    && !setup.cars.is_empty()
+                    && setup.cars.len() <= MAX_SLOTS
+                    && setup.cars.iter().all(|(c, _)| name_ok(c))
+                    && *hash_every > 0,
+                "setup",
+            ),
+            Message::Welcome { slot } => (slot.is_none_or(|s| (s as usize) < MAX_SLOTS), "slot"),
+            Message::Inputs { inputs, .. } => (inputs.len() <= MAX_INPUTS && inputs.iter().all(input_ok), "inputs"),
+            Message::Frames { frames, .. } => (
+                frames.len() <= MAX_FRAMES
+                    && frames
                         .iter()
-                        .any(|f| f.inputs.len() > MAX_SLOTS || !f.inputs.iter().all(input_ok))
-                {
-                    return Err(DecodeError::Range("frames"));
-                }
-            }
-            Message::SnapshotChunk { index, count, data, .. } => {
-                if *count == 0 || *count > MAX_CHUNKS || index >= count || data.len() > CHUNK {
-                    return Err(DecodeError::Range("chunk"));
-                }
-            }
-            _ => {}
+                        .all(|f| f.inputs.len() <= MAX_SLOTS && f.inputs.iter().all(input_ok)),
+                "frames",
+            ),
+            Message::SnapshotChunk { index, count, data, .. } => (
+                *count > 0 && *count <= MAX_CHUNKS && index < count && data.len() <= CHUNK,
+                "chunk",
+            ),
+            _ => (true, ""),
+        };
+        if ok {
+            Ok(())
+        } else {
+            Err(DecodeError::Range(field))
         }
-        Ok(())
     }
 }
 
