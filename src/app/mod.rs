@@ -5,3 +5,4 @@
 pub mod bench;
 pub mod headless;
 pub mod input_script;
+pub mod lockstep;

@@ -104,7 +104,7 @@ pub enum Message {
         hash: Option<(u32, u64)>,
         /// Host inputs received from this peer up to here (exclusive).
         inputs_below: u32,
-        /// Input delay the host asks for (ticks).
+        /// Input delay the host asks for (ticks); 0: each peer adapts its own to its round trip.
         input_delay: u8,
     },
     /// Peer -> host: my state differs at this tick: send a snapshot.

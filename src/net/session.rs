@@ -1,1 +1,963 @@
-//! session
+//! The lockstep session, sans-I/O. A `Session` is fed the current time and the packets received
+//! and returns packets to send plus ordered requests for the app (`Request`): start the race,
+//! sample the local input for a tick, advance the sim with a confirmed frame, load a snapshot.
+//! The app reports back what only it can compute (its input, state hashes, snapshots).
+//!
+//! Topology: a star through the host. Peers send their inputs (every unacknowledged one rides
+//! along) to the host; the host assembles the canonical frame of each tick on its own clock,
+//! holding a late player's previous input, and sends every peer all frames it lacks. Every
+//! peer, the host included, simulates exactly those frames. Every `hash_every` ticks the host's
+//! hash rides on its frame packets; a peer whose own hash differs asks for a resync and gets an
+//! lz4-compressed snapshot in checksummed chunks, retransmitted until acknowledged.
+//! May import: net::messages, sim::{input, time, hash}, lz4_flex, std::net (addresses only).
+
+use std::collections::{BTreeMap, VecDeque};
+use std::net::SocketAddr;
+
+use crate::net::messages::{
+    Message, Packet, SetupDesc, WireFrame, WireInput, CHUNK, MAX_CHUNKS, MAX_FRAMES, MAX_INPUTS, MAX_SLOTS,
+};
+use crate::sim::hash::hash_bytes;
+use crate::sim::input::{FrameInputs, PlayerInput};
+
+/// Milliseconds per tick (60 Hz).
+pub const TICK_MS: f64 = 1000.0 / 60.0;
+/// Largest decompressed snapshot accepted (bytes).
+pub const MAX_SNAPSHOT: usize = 64 * 1024 * 1024;
+/// How far ahead of the confirmed frames inputs and frames are accepted (ticks).
+const WINDOW: u32 = 1024;
+/// Snapshots the host keeps for resyncs.
+const KEPT_SNAPSHOTS: usize = 6;
+/// Own hashes a peer keeps for comparison.
+const KEPT_HASHES: usize = 64;
+/// Interval of resends (ms): frames when idle, Join, Start, snapshot chunks.
+const RESEND_MS: u64 = 100;
+/// Interval of round-trip probes (ms).
+const PING_MS: u64 = 250;
+
+/// Settings shared by host and peers.
+#[derive(Clone, Debug)]
+pub struct SessionConfig {
+    /// Program version, compared at join.
+    pub program: String,
+    /// Asset fingerprint, compared at join.
+    pub assets: u64,
+    /// Host: hash interval in ticks.
+    pub hash_every: u16,
+    /// Host: fixed input delay in ticks; `None` adapts it to the measured round trip.
+    pub input_delay: Option<u8>,
+    /// A peer silent this long is gone (ms).
+    pub timeout_ms: u64,
+    /// Session id (host: chosen at random by the app).
+    pub session_id: u32,
+}
+
+impl Default for SessionConfig {
+    fn default() -> Self {
+        SessionConfig {
+            program: env!("CARGO_PKG_VERSION").into(),
+            assets: 0,
+            hash_every: 30,
+            input_delay: None,
+            timeout_ms: 3000,
+            session_id: 1,
+        }
+    }
+}
+
+/// What the app must do, in order.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Request {
+    /// Build the race from this setup; the sim starts at tick 0. `slot` is this peer's car.
+    StartRace {
+        /// The race.
+        setup: SetupDesc,
+        /// This peer's slot (none: spectator).
+        slot: Option<u8>,
+    },
+    /// Call [`Session::set_local_input`] with the local player's input for `tick`.
+    SampleInput {
+        /// The frame the input is for.
+        tick: u32,
+    },
+    /// Step the sim with frame `frame` (the sim goes from tick `frame` to `frame + 1`); then
+    /// report the hash of tick `frame + 1` if asked, and a snapshot of it if asked.
+    AdvanceTick {
+        /// Frame index.
+        frame: u32,
+        /// The confirmed inputs.
+        inputs: FrameInputs,
+        /// Call [`Session::report_hash`] after the step.
+        report_hash: bool,
+        /// Call [`Session::store_snapshot`] after the step (host).
+        snapshot: bool,
+    },
+    /// Replace the sim's state by this snapshot (the sim is then at `tick`).
+    LoadSnapshot {
+        /// Its tick.
+        tick: u32,
+        /// `Sim::snapshot` bytes.
+        bytes: Vec<u8>,
+    },
+    /// The host refused us.
+    Refused {
+        /// Its reason.
+        reason: String,
+    },
+}
+
+/// Counters reported at the end of a race.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct SessionStats {
+    /// Hash mismatches found (peer).
+    pub desyncs_detected: u32,
+    /// Snapshots loaded to repair them (peer) or sent (host).
+    pub resyncs: u32,
+    /// Bytes sent.
+    pub bytes_sent: u64,
+    /// Bytes received.
+    pub bytes_received: u64,
+    /// Packets sent.
+    pub packets_sent: u64,
+    /// Packets received and accepted.
+    pub packets_received: u64,
+    /// Packets dropped as malformed, foreign or unexpected.
+    pub packets_rejected: u64,
+    /// Smoothed round trip to the host (ms).
+    pub rtt_ms: f64,
+    /// Input delay in use (ticks).
+    pub input_delay_ticks: u8,
+    /// Ticks this peer's clock wanted to advance but lacked the host's frame.
+    pub stall_ticks: u32,
+}
+
+/// What a session hands back from one poll.
+#[derive(Debug, Default)]
+pub struct Output {
+    /// Datagrams to send.
+    pub send: Vec<(SocketAddr, Vec<u8>)>,
+    /// Requests for the app, in order.
+    pub requests: Vec<Request>,
+}
+
+struct OutgoingSnapshot {
+    tick: u32,
+    chunks: Vec<Vec<u8>>,
+    checksum: u64,
+    last_sent: u64,
+}
+
+struct RemotePeer {
+    addr: SocketAddr,
+    slot: Option<u8>,
+    last_heard: u64,
+    frames_below: u32,
+    inputs: BTreeMap<u32, WireInput>,
+    inputs_below: u32,
+    held: WireInput,
+    gone: bool,
+    retired: bool,
+    started: bool,
+    snapshot: Option<OutgoingSnapshot>,
+    last_frames_sent: u64,
+}
+
+struct Host {
+    setup: SetupDesc,
+    local_slot: Option<u8>,
+    peers: Vec<RemotePeer>,
+    frames: Vec<WireFrame>,
+    start_ms: Option<u64>,
+    local_inputs: BTreeMap<u32, WireInput>,
+    local_held: WireInput,
+    sampled_below: u32,
+    snapshots: VecDeque<(u32, Vec<u8>)>,
+    latest_hash: Option<(u32, u64)>,
+    last_start_sent: u64,
+}
+
+struct Incoming {
+    tick: u32,
+    checksum: u64,
+    chunks: Vec<Option<Vec<u8>>>,
+}
+
+struct Peer {
+    host: SocketAddr,
+    nick: String,
+    car: String,
+    spectate: bool,
+    welcomed: bool,
+    refused: bool,
+    slot: Option<u8>,
+    started: bool,
+    frames: Vec<Option<WireFrame>>,
+    next_sim: u32,
+    est_start: Option<f64>,
+    sampled_below: u32,
+    unacked: BTreeMap<u32, WireInput>,
+    own_hashes: BTreeMap<u32, u64>,
+    host_hashes: BTreeMap<u32, u64>,
+    checked_below: u32,
+    resync_asked: Option<u64>,
+    incoming: Option<Incoming>,
+    last_join_sent: Option<u64>,
+    last_ping: u64,
+    last_clock_frame: u32,
+    last_inputs_sent: u64,
+    loaded_once: bool,
+    delay: u8,
+}
+
+enum Role {
+    Host(Box<Host>),
+    Peer(Box<Peer>),
+}
+
+/// A lockstep session: the host's or a joining peer's.
+pub struct Session {
+    config: SessionConfig,
+    role: Role,
+    stats: SessionStats,
+    out: Output,
+}
+
+fn delay_for_rtt(rtt_ms: f64) -> u8 {
+    ((rtt_ms / 2.0 / TICK_MS).ceil() as i64 + 2).clamp(2, 30) as u8
+}
+
+fn decode_frame(frame: &WireFrame, slots: usize) -> FrameInputs {
+    FrameInputs {
+        inputs: (0..slots)
+            .map(|i| {
+                frame
+                    .inputs
+                    .get(i)
+                    .and_then(|b| PlayerInput::decode(*b))
+                    .unwrap_or_default()
+            })
+            .collect(),
+        retire: frame.retire,
+    }
+}
+
+impl Session {
+    /// A host for the race `setup`, itself driving `local_slot` (none: a dedicated watcher).
+    /// Human slots are those of `setup.cars` without a bot; joiners take the free ones in order.
+    pub fn host(config: SessionConfig, setup: SetupDesc, local_slot: Option<u8>) -> Session {
+        let delay = config.input_delay.unwrap_or(2);
+        Session {
+            stats: SessionStats {
+                input_delay_ticks: delay,
+                ..SessionStats::default()
+            },
+            role: Role::Host(Box::new(Host {
+                setup,
+                local_slot,
+                peers: Vec::new(),
+                frames: Vec::new(),
+                start_ms: None,
+                local_inputs: BTreeMap::new(),
+                local_held: [0; 4],
+                sampled_below: 0,
+                snapshots: VecDeque::new(),
+                latest_hash: None,
+                last_start_sent: 0,
+            })),
+            config,
+            out: Output::default(),
+        }
+    }
+
+    /// A peer joining the host at `host`.
+    pub fn join(config: SessionConfig, host: SocketAddr, nick: &str, car: &str, spectate: bool) -> Session {
+        Session {
+            stats: SessionStats {
+                input_delay_ticks: 2,
+                ..SessionStats::default()
+            },
+            role: Role::Peer(Box::new(Peer {
+                host,
+                nick: nick.into(),
+                car: car.into(),
+                spectate,
+                welcomed: false,
+                refused: false,
+                slot: None,
+                started: false,
+                frames: Vec::new(),
+                next_sim: 0,
+                est_start: None,
+                sampled_below: 0,
+                unacked: BTreeMap::new(),
+                own_hashes: BTreeMap::new(),
+                host_hashes: BTreeMap::new(),
+                checked_below: 0,
+                resync_asked: None,
+                incoming: None,
+                last_join_sent: None,
+                last_ping: 0,
+                last_clock_frame: 0,
+                last_inputs_sent: 0,
+                loaded_once: false,
+                delay: 2,
+            })),
+            config,
+            out: Output::default(),
+        }
+    }
+
+    /// Counters so far.
+    pub fn stats(&self) -> &SessionStats {
+        &self.stats
+    }
+
+    /// Whether this is the host.
+    pub fn is_host(&self) -> bool {
+        matches!(self.role, Role::Host(_))
+    }
+
+    /// Host: number of joined peers that are still there.
+    pub fn connected_peers(&self) -> usize {
+        match &self.role {
+            Role::Host(h) => h.peers.iter().filter(|p| !p.gone).count(),
+            Role::Peer(_) => 0,
+        }
+    }
+
+    /// Host: whether every joined, present peer holds all frames below `tick`.
+    pub fn all_peers_have(&self, tick: u32) -> bool {
+        match &self.role {
+            Role::Host(h) => h.peers.iter().all(|p| p.gone || p.frames_below >= tick),
+            Role::Peer(_) => true,
+        }
+    }
+
+    /// Host: starts the race now (tick 0 at `now`).
+    pub fn start(&mut self, now: u64) {
+        if let Role::Host(h) = &mut self.role {
+            if h.start_ms.is_none() {
+                h.start_ms = Some(now);
+                self.out.requests.push(Request::StartRace {
+                    setup: h.setup.clone(),
+                    slot: h.local_slot,
+                });
+                h.last_start_sent = 0;
+            }
+        }
+    }
+
+    /// The local player's input for a tick asked for by [`Request::SampleInput`].
+    pub fn set_local_input(&mut self, tick: u32, input: PlayerInput) {
+        let wire = input.encode();
+        match &mut self.role {
+            Role::Host(h) => {
+                h.local_inputs.insert(tick, wire);
+            }
+            Role::Peer(p) => {
+                if p.slot.is_some() && tick >= p.next_sim {
+                    p.unacked.insert(tick, wire);
+                }
+            }
+        }
+    }
+
+    /// The state hash of `tick`, asked for by [`Request::AdvanceTick`].
+    pub fn report_hash(&mut self, tick: u32, hash: u64) {
+        match &mut self.role {
+            Role::Host(h) => h.latest_hash = Some((tick, hash)),
+            Role::Peer(p) => {
+                p.own_hashes.insert(tick, hash);
+                while p.own_hashes.len() > KEPT_HASHES {
+                    p.own_hashes.pop_first();
+                }
+            }
+        }
+    }
+
+    /// Host: a snapshot of `tick`, asked for by [`Request::AdvanceTick`].
+    pub fn store_snapshot(&mut self, tick: u32, bytes: &[u8]) {
+        if let Role::Host(h) = &mut self.role {
+            h.snapshots.push_back((tick, lz4_flex::compress_prepend_size(bytes)));
+            while h.snapshots.len() > KEPT_SNAPSHOTS {
+                h.snapshots.pop_front();
+            }
+        }
+    }
+
+    fn push(&mut self, to: SocketAddr, message: Message) {
+        let packet = Packet {
+            session: self.config.session_id,
+            message,
+        };
+        if let Some(bytes) = packet.encode() {
+            self.stats.bytes_sent += bytes.len() as u64;
+            self.stats.packets_sent += 1;
+            self.out.send.push((to, bytes));
+        }
+    }
+
+    /// Feeds the time and the datagrams received since the last poll; returns what to send and
+    /// what to do.
+    pub fn poll(&mut self, now: u64, inbound: &[(SocketAddr, Vec<u8>)]) -> Output {
+        for (from, bytes) in inbound {
+            self.stats.bytes_received += bytes.len() as u64;
+            match Packet::decode(bytes) {
+                Ok(packet) => {
+                    if self.handle(now, *from, packet) {
+                        self.stats.packets_received += 1;
+                    } else {
+                        self.stats.packets_rejected += 1;
+                    }
+                }
+                Err(_) => self.stats.packets_rejected += 1,
+            }
+        }
+        if self.is_host() {
+            self.host_tick(now);
+        } else {
+            self.peer_tick(now);
+        }
+        std::mem::take(&mut self.out)
+    }
+
+    /// Handles one decoded packet; false when it was not acceptable here.
+    fn handle(&mut self, now: u64, from: SocketAddr, packet: Packet) -> bool {
+        if let Message::Ping { stamp } = packet.message {
+            self.push(from, Message::Pong { stamp });
+            return true;
+        }
+        if self.is_host() {
+            self.host_handle(now, from, packet)
+        } else {
+            self.peer_handle(now, from, packet)
+        }
+    }
+
+    fn host_handle(&mut self, now: u64, from: SocketAddr, packet: Packet) -> bool {
+        let Role::Host(h) = &mut self.role else { return false };
+        let known = h.peers.iter().position(|p| p.addr == from);
+        if let Message::Join {
+            program,
+            assets,
+            spectate,
+            ..
+        } = &packet.message
+        {
+            if let Some(i) = known {
+                let slot = h.peers[i].slot;
+                self.push(from, Message::Welcome { slot });
+                return true;
+            }
+            let refuse = if *program != self.config.program {
+                Some(format!(
+                    "program version differs: host {}, joiner {program}",
+                    self.config.program
+                ))
+            } else if *assets != self.config.assets {
+                Some(format!(
+                    "assets differ: host {:016x}, joiner {assets:016x}",
+                    self.config.assets
+                ))
+            } else if h.peers.len() >= 64 {
+                Some("the session is full".into())
+            } else {
+                None
+            };
+            if let Some(reason) = refuse {
+                self.push(from, Message::Refuse { reason });
+                return true;
+            }
+            let taken: Vec<u8> = h.peers.iter().filter_map(|p| p.slot).chain(h.local_slot).collect();
+            let slot = if *spectate || h.start_ms.is_some() {
+                None
+            } else {
+                (0..h.setup.cars.len() as u8).find(|s| !h.setup.cars[*s as usize].1 && !taken.contains(s))
+            };
+            let late = h.start_ms.is_some();
+            h.peers.push(RemotePeer {
+                addr: from,
+                slot,
+                last_heard: now,
+                frames_below: 0,
+                inputs: BTreeMap::new(),
+                inputs_below: 0,
+                held: [0; 4],
+                gone: false,
+                retired: false,
+                started: false,
+                snapshot: None,
+                last_frames_sent: 0,
+            });
+            if late {
+                // A spectator joining a running race starts from a snapshot.
+                Self::begin_snapshot(h, h.peers.len() - 1, now);
+            }
+            self.push(from, Message::Welcome { slot });
+            return true;
+        }
+        if packet.session != self.config.session_id {
+            return false;
+        }
+        let Some(i) = known else { return false };
+        let peer = &mut h.peers[i];
+        if peer.gone {
+            return false;
+        }
+        peer.last_heard = now;
+        match packet.message {
+            Message::Inputs {
+                first_tick,
+                inputs,
+                frames_below,
+            } => {
+                peer.started = true;
+                peer.frames_below = peer.frames_below.max(frames_below.min(h.frames.len() as u32));
+                let next = h.frames.len() as u32;
+                if peer.slot.is_some() {
+                    for (k, input) in inputs.iter().enumerate() {
+                        let t = first_tick.saturating_add(k as u32);
+                        if t >= next && t < next + WINDOW {
+                            peer.inputs.insert(t, *input);
+                        }
+                    }
+                    let mut below = peer.inputs_below.max(next);
+                    while peer.inputs.contains_key(&below) {
+                        below += 1;
+                    }
+                    peer.inputs_below = below;
+                }
+                true
+            }
+            Message::ResyncRequest { .. } => {
+                self.stats.resyncs += 1;
+                if peer.snapshot.is_none() {
+                    Self::begin_snapshot(h, i, now);
+                }
+                true
+            }
+            Message::SnapshotAck { tick } => {
+                if peer.snapshot.as_ref().is_some_and(|s| s.tick == tick) {
+                    peer.snapshot = None;
+                    peer.frames_below = peer.frames_below.max(tick);
+                }
+                true
+            }
+            Message::Leave => {
+                peer.gone = true;
+                true
+            }
+            Message::Pong { .. } => true,
+            _ => false,
+        }
+    }
+
+    fn begin_snapshot(h: &mut Host, i: usize, now: u64) {
+        let Some((tick, bytes)) = h.snapshots.back() else {
+            return;
+        };
+        let chunks: Vec<Vec<u8>> = bytes.chunks(CHUNK).map(<[u8]>::to_vec).collect();
+        if chunks.is_empty() || chunks.len() > MAX_CHUNKS as usize {
+            return;
+        }
+        h.peers[i].snapshot = Some(OutgoingSnapshot {
+            tick: *tick,
+            checksum: hash_bytes(bytes),
+            chunks,
+            last_sent: now.saturating_sub(RESEND_MS),
+        });
+    }
+
+    fn host_tick(&mut self, now: u64) {
+        let config_delay = self.config.input_delay;
+        let timeout = self.config.timeout_ms;
+        let hash_every = self.config.hash_every.max(1) as u32;
+        let Role::Host(h) = &mut self.role else { return };
+        let mut sends: Vec<(SocketAddr, Message)> = Vec::new();
+        let Some(start) = h.start_ms else { return };
+        for p in h.peers.iter_mut() {
+            if !p.gone && now.saturating_sub(p.last_heard) > timeout {
+                p.gone = true;
+            }
+        }
+        let delay = config_delay.unwrap_or(self.stats.input_delay_ticks);
+        // Assemble the frames the host clock has reached.
+        let target = ((now - start) as f64 / TICK_MS) as u32;
+        let slots = h.setup.cars.len();
+        let mut assembled = 0;
+        while (h.frames.len() as u32) < target && assembled < 8 {
+            let f = h.frames.len() as u32;
+            let mut frame = WireFrame {
+                inputs: vec![[0; 4]; slots],
+                retire: 0,
+            };
+            if let Some(s) = h.local_slot {
+                if let Some(i) = h.local_inputs.remove(&f) {
+                    h.local_held = i;
+                }
+                frame.inputs[s as usize] = h.local_held;
+            }
+            for p in h.peers.iter_mut() {
+                let Some(s) = p.slot else { continue };
+                if p.gone {
+                    if !p.retired {
+                        p.retired = true;
+                        frame.retire |= 1 << s;
+                    }
+                    continue;
+                }
+                if let Some(i) = p.inputs.remove(&f) {
+                    p.held = i;
+                }
+                frame.inputs[s as usize] = p.held;
+            }
+            let tick_after = f + 1;
+            self.out.requests.push(Request::AdvanceTick {
+                frame: f,
+                inputs: decode_frame(&frame, slots),
+                report_hash: tick_after % hash_every == 0,
+                snapshot: tick_after % hash_every == 0,
+            });
+            h.frames.push(frame);
+            assembled += 1;
+        }
+        // The host's own input for the frame `delay` ahead of its clock.
+        if h.local_slot.is_some() {
+            while h.sampled_below <= target + delay as u32 {
+                self.out.requests.push(Request::SampleInput { tick: h.sampled_below });
+                h.sampled_below += 1;
+            }
+        }
+        let next = h.frames.len() as u32;
+        for p in h.peers.iter_mut().filter(|p| !p.gone) {
+            if !p.started && now.saturating_sub(h.last_start_sent) >= RESEND_MS {
+                sends.push((
+                    p.addr,
+                    Message::Start {
+                        setup: h.setup.clone(),
+                        hash_every: hash_every as u16,
+                    },
+                ));
+            }
+            if let Some(snap) = &mut p.snapshot {
+                if now.saturating_sub(snap.last_sent) >= RESEND_MS {
+                    snap.last_sent = now;
+                    let count = snap.chunks.len() as u16;
+                    for (index, data) in snap.chunks.iter().enumerate() {
+                        sends.push((
+                            p.addr,
+                            Message::SnapshotChunk {
+                                tick: snap.tick,
+                                index: index as u16,
+                                count,
+                                checksum: snap.checksum,
+                                data: data.clone(),
+                            },
+                        ));
+                    }
+                }
+                continue;
+            }
+            let fresh = assembled > 0 && p.frames_below < next;
+            if fresh || now.saturating_sub(p.last_frames_sent) >= RESEND_MS {
+                p.last_frames_sent = now;
+                let first = p.frames_below.min(next);
+                let end = next.min(first + MAX_FRAMES as u32);
+                sends.push((
+                    p.addr,
+                    Message::Frames {
+                        first_tick: first,
+                        frames: h.frames[first as usize..end as usize].to_vec(),
+                        hash: h.latest_hash,
+                        inputs_below: p.inputs_below.max(next),
+                        // 0: each peer adapts its delay to its own round trip.
+                        input_delay: config_delay.unwrap_or(0),
+                    },
+                ));
+            }
+        }
+        if h.peers.iter().any(|p| !p.started && !p.gone) && now.saturating_sub(h.last_start_sent) >= RESEND_MS {
+            h.last_start_sent = now;
+        }
+        for (to, m) in sends {
+            self.push(to, m);
+        }
+    }
+
+    fn peer_handle(&mut self, now: u64, from: SocketAddr, packet: Packet) -> bool {
+        let Role::Peer(p) = &mut self.role else { return false };
+        if from != p.host {
+            return false;
+        }
+        match packet.message {
+            Message::Welcome { slot } => {
+                if !p.welcomed {
+                    p.welcomed = true;
+                    p.slot = if p.spectate { None } else { slot };
+                    self.config.session_id = packet.session;
+                }
+                true
+            }
+            Message::Refuse { reason } => {
+                if !p.refused && !p.welcomed {
+                    p.refused = true;
+                    self.out.requests.push(Request::Refused { reason });
+                }
+                true
+            }
+            _ if packet.session != self.config.session_id || !p.welcomed => false,
+            Message::Start { setup, .. } => {
+                if setup.cars.len() > MAX_SLOTS || p.slot.is_some_and(|s| s as usize >= setup.cars.len()) {
+                    return false;
+                }
+                if !p.started {
+                    p.started = true;
+                    self.out.requests.push(Request::StartRace { setup, slot: p.slot });
+                }
+                true
+            }
+            Message::Pong { stamp } => {
+                let rtt = now.saturating_sub(stamp) as f64;
+                self.stats.rtt_ms = if self.stats.rtt_ms == 0.0 {
+                    rtt
+                } else {
+                    self.stats.rtt_ms * 0.8 + rtt * 0.2
+                };
+                true
+            }
+            Message::Frames {
+                first_tick,
+                frames,
+                hash,
+                inputs_below,
+                input_delay,
+            } => {
+                if !p.started {
+                    return false;
+                }
+                if first_tick > p.next_sim + WINDOW {
+                    return false;
+                }
+                for (k, f) in frames.into_iter().enumerate() {
+                    let t = (first_tick + k as u32) as usize;
+                    if t >= p.frames.len() {
+                        p.frames.resize(t + 1, None);
+                    }
+                    if p.frames[t].is_none() {
+                        p.frames[t] = Some(f);
+                    }
+                }
+                while p.unacked.first_key_value().is_some_and(|(t, _)| *t < inputs_below) {
+                    p.unacked.pop_first();
+                }
+                if let Some((t, h)) = hash {
+                    p.host_hashes.insert(t, h);
+                    while p.host_hashes.len() > KEPT_HASHES {
+                        p.host_hashes.pop_first();
+                    }
+                }
+                p.delay = if input_delay == 0 {
+                    delay_for_rtt(self.stats.rtt_ms)
+                } else {
+                    input_delay.clamp(1, 30)
+                };
+                self.stats.input_delay_ticks = p.delay;
+                // Clock lock: the host assembled frame `have - 1` one tick before `have`, a
+                // one-way trip ago. Correct our estimate of its start gently, never jump.
+                let have = p.frames.iter().take_while(|f| f.is_some()).count() as f64;
+                let implied = now as f64 - have * TICK_MS - self.stats.rtt_ms / 2.0;
+                p.est_start = Some(match p.est_start {
+                    None => implied,
+                    Some(e) => e + (implied - e) * 0.05,
+                });
+                true
+            }
+            Message::SnapshotChunk {
+                tick,
+                index,
+                count,
+                checksum,
+                data,
+            } => {
+                // Wanted only while a resync is asked for, or by a late joiner that has nothing yet;
+                // anything else is a finished transfer's retransmission.
+                let wanted = p.resync_asked.is_some() || (!p.loaded_once && p.next_sim == 0);
+                if !wanted {
+                    return true;
+                }
+                let restart = p
+                    .incoming
+                    .as_ref()
+                    .is_none_or(|i| i.tick != tick || i.checksum != checksum);
+                if restart {
+                    p.incoming = Some(Incoming {
+                        tick,
+                        checksum,
+                        chunks: vec![None; count as usize],
+                    });
+                }
+                let Some(inc) = p.incoming.as_mut() else { return false };
+                if inc.chunks.len() != count as usize {
+                    return false;
+                }
+                inc.chunks[index as usize] = Some(data);
+                if inc.chunks.iter().all(Option::is_some) {
+                    let joined: Vec<u8> = inc.chunks.iter().flatten().flatten().copied().collect();
+                    let tick = inc.tick;
+                    let ok = hash_bytes(&joined) == inc.checksum;
+                    p.incoming = None;
+                    let claimed = joined
+                        .get(..4)
+                        .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize)
+                        .unwrap_or(usize::MAX);
+                    let bytes = if ok && claimed <= MAX_SNAPSHOT {
+                        lz4_flex::decompress_size_prepended(&joined).ok()
+                    } else {
+                        None
+                    };
+                    let Some(bytes) = bytes else { return false };
+                    self.out.requests.push(Request::LoadSnapshot { tick, bytes });
+                    // The snapshot is the host's state at `tick`: hashes up to it are settled, and
+                    // ours after it came from the diverged state and are recomputed by the replay.
+                    p.next_sim = tick;
+                    p.checked_below = tick + 1;
+                    p.own_hashes.retain(|t, _| *t < tick);
+                    p.resync_asked = None;
+                    p.loaded_once = true;
+                    if p.frames.len() < tick as usize {
+                        p.frames.resize(tick as usize, None);
+                    }
+                    // Frames below the snapshot are no longer needed: mark them as held.
+                    for f in p.frames.iter_mut().take(tick as usize) {
+                        if f.is_none() {
+                            *f = Some(WireFrame {
+                                inputs: Vec::new(),
+                                retire: 0,
+                            });
+                        }
+                    }
+                    self.stats.resyncs += 1;
+                    let host = p.host;
+                    self.push(host, Message::SnapshotAck { tick });
+                }
+                true
+            }
+            _ => false,
+        }
+    }
+
+    fn peer_tick(&mut self, now: u64) {
+        let hash_every = self.config.hash_every.max(1) as u32;
+        let Role::Peer(p) = &mut self.role else { return };
+        let mut sends: Vec<Message> = Vec::new();
+        if p.refused {
+            return;
+        }
+        if !p.welcomed {
+            if p.last_join_sent.is_none_or(|t| now.saturating_sub(t) >= RESEND_MS * 2) {
+                p.last_join_sent = Some(now);
+                sends.push(Message::Join {
+                    program: self.config.program.clone(),
+                    assets: self.config.assets,
+                    nick: p.nick.clone(),
+                    car: p.car.clone(),
+                    spectate: p.spectate,
+                });
+            }
+        } else {
+            if now.saturating_sub(p.last_ping) >= PING_MS {
+                p.last_ping = now;
+                sends.push(Message::Ping { stamp: now });
+            }
+            if p.started {
+                // Simulate every confirmed frame we have, in order.
+                let mut advanced = 0u32;
+                while advanced < 240 {
+                    let Some(Some(frame)) = p.frames.get(p.next_sim as usize) else {
+                        break;
+                    };
+                    let slots = frame.inputs.len();
+                    let tick_after = p.next_sim + 1;
+                    self.out.requests.push(Request::AdvanceTick {
+                        frame: p.next_sim,
+                        inputs: decode_frame(frame, slots),
+                        report_hash: tick_after % hash_every == 0,
+                        snapshot: false,
+                    });
+                    p.next_sim += 1;
+                    advanced += 1;
+                }
+                // Our estimate of the host's clock, and the inputs due for it.
+                let clock = p.est_start.map_or(0, |s| ((now as f64 - s) / TICK_MS).max(0.0) as u32);
+                // Frames should have arrived up to the host's clock less a one-way trip; ticks
+                // beyond that (and a tick of jitter) that we could not simulate are stalls.
+                let in_flight = (self.stats.rtt_ms / 2.0 / TICK_MS).ceil() as u32 + 1;
+                if clock > p.last_clock_frame {
+                    if clock > p.next_sim + in_flight {
+                        self.stats.stall_ticks += clock - p.last_clock_frame;
+                    }
+                    p.last_clock_frame = clock;
+                }
+                let mut sampled = 0u32;
+                if p.slot.is_some() && p.est_start.is_some() {
+                    let due = clock.max(p.next_sim) + p.delay as u32;
+                    p.sampled_below = p.sampled_below.max(p.next_sim);
+                    while p.sampled_below <= due && sampled < MAX_INPUTS as u32 {
+                        self.out.requests.push(Request::SampleInput { tick: p.sampled_below });
+                        p.sampled_below += 1;
+                        sampled += 1;
+                    }
+                }
+                // Inputs (with every unacknowledged one) when there are new ones or new frames to
+                // acknowledge, and at least every resend interval.
+                if sampled > 0 || advanced > 0 || now.saturating_sub(p.last_inputs_sent) >= RESEND_MS {
+                    p.last_inputs_sent = now;
+                    let first = p.unacked.first_key_value().map_or(p.next_sim, |(t, _)| *t);
+                    let inputs: Vec<WireInput> = p
+                        .unacked
+                        .range(first..)
+                        .take(MAX_INPUTS)
+                        .scan(first, |expect, (t, i)| {
+                            (*t == *expect).then(|| {
+                                *expect += 1;
+                                *i
+                            })
+                        })
+                        .collect();
+                    let frames_below = p.frames.iter().take_while(|f| f.is_some()).count() as u32;
+                    sends.push(Message::Inputs {
+                        first_tick: first,
+                        inputs,
+                        frames_below,
+                    });
+                }
+                // Compare hashes both sides have.
+                let mut mismatch = None;
+                for (t, theirs) in p.host_hashes.range(p.checked_below..) {
+                    match p.own_hashes.get(t) {
+                        Some(ours) if ours != theirs => {
+                            mismatch = Some(*t);
+                            break;
+                        }
+                        Some(_) => p.checked_below = t + 1,
+                        None => {}
+                    }
+                }
+                if let Some(t) = mismatch {
+                    let asked_recently = p.resync_asked.is_some_and(|a| now.saturating_sub(a) < RESEND_MS * 5);
+                    if !asked_recently {
+                        if p.resync_asked.is_none() {
+                            self.stats.desyncs_detected += 1;
+                        }
+                        p.resync_asked = Some(now);
+                        sends.push(Message::ResyncRequest { tick: t });
+                    }
+                }
+            }
+        }
+        let host = p.host;
+        for m in sends {
+            self.push(host, m);
+        }
+    }
+}

@@ -395,6 +395,18 @@ impl Sim {
         StepEvents { tick: next, events }
     }
 
+    /// Test aid (`--inject-desync`): perturbs this peer's state once, as a real divergence
+    /// would (the first car's velocity changes by 1 mm/s), so desync detection and resync can
+    /// be exercised. Never called in a normal race.
+    pub fn inject_desync(&mut self) {
+        if let Some(car) = self.state.cars.first() {
+            if let Some(body) = self.state.physics.world.bodies.get_mut(car.body) {
+                let v = body.linvel();
+                body.set_linvel(v + Vec3::new(0.001, 0.0, 0.0), true);
+            }
+        }
+    }
+
     /// The state hash of the current tick, with its per-subsystem breakdown.
     pub fn hash_breakdown(&self) -> HashBreakdown {
         let s = &self.state;

@@ -1,0 +1,35 @@
+//! Runs a LAN race in one process on the in-memory transport and prints each peer's result.
+//! Run: cargo run --release --example local_race -- [peers] [loss 0..1] [latency ms] [seed] [desync tick]
+
+use lockrace::app::lockstep::LocalRace;
+use lockrace::assets::Assets;
+use lockrace::transport::memory::Faults;
+
+fn main() -> anyhow::Result<()> {
+    let args: Vec<String> = std::env::args().collect();
+    let arg = |i: usize, d: f64| args.get(i).and_then(|s| s.parse().ok()).unwrap_or(d);
+    let race = LocalRace {
+        peers: arg(1, 4.0) as u8,
+        faults: Faults {
+            loss: arg(2, 0.0),
+            latency_ms: arg(3, 0.0) as u32,
+            jitter_ms: 10,
+            duplicate: 0.02,
+            ..Faults::default()
+        },
+        seed: arg(4, 1.0) as u64,
+        desyncs: if arg(5, 0.0) > 0.0 {
+            vec![(1, arg(5, 0.0) as u32)]
+        } else {
+            vec![]
+        },
+        end_tick: Some(900),
+        ..LocalRace::default()
+    };
+    let out = race.run(&Assets::embedded()?);
+    println!("elapsed {} ms", out.elapsed_ms);
+    for (i, p) in out.peers.iter().enumerate() {
+        println!("peer {i}: {}", serde_json::to_string(p)?);
+    }
+    Ok(())
+}

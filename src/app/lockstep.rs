@@ -1,0 +1,362 @@
+//! A lockstep peer as the app runs it: owns a `Sim`, a `Session` and a `Transport`, pumps
+//! datagrams through the session and carries out its requests in order. Also the in-process
+//! harness that runs a whole LAN race on the in-memory transport with a virtual clock (tests,
+//! benchmarks), so every run is reproducible from its seed.
+//! May import: sim, net, transport, assets.
+
+use std::net::SocketAddr;
+
+use serde::Serialize;
+
+use crate::assets::Assets;
+use crate::net::messages::SetupDesc;
+use crate::net::session::{Request, Session, SessionConfig, SessionStats};
+use crate::sim::hash::hex;
+use crate::sim::input::PlayerInput;
+use crate::sim::{Driver, RaceSetup, Sim};
+use crate::transport::memory::{Faults, MemoryNet};
+use crate::transport::{Transport, MAX_DATAGRAM};
+
+/// Where a peer's own controls come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum InputSource {
+    /// No controls.
+    Neutral,
+    /// A deterministic driving pattern (throttle, weaving steer, some braking) from a seed.
+    Pattern(u64),
+}
+
+impl InputSource {
+    /// The input for `tick`.
+    pub fn input(&self, slot: u8, tick: u32) -> PlayerInput {
+        match *self {
+            InputSource::Neutral => PlayerInput::default(),
+            InputSource::Pattern(seed) => {
+                let phase = (tick / 40) as u64 ^ seed.rotate_left(slot as u32 * 7);
+                let mixed = phase.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 56;
+                PlayerInput {
+                    steer: (mixed as i32 - 128).clamp(-127, 127) as i8 / 2,
+                    throttle: if mixed % 5 == 0 { 0 } else { 230 },
+                    brake: if mixed % 5 == 0 { 180 } else { 0 },
+                    buttons: if tick % 240 == 100 {
+                        crate::sim::input::BUTTON_SHIFT_UP
+                    } else {
+                        0
+                    },
+                }
+            }
+        }
+    }
+}
+
+/// Builds the race a `SetupDesc` describes from the local assets.
+pub fn setup_from_desc(assets: &Assets, desc: &SetupDesc) -> Result<RaceSetup, String> {
+    let cars: Vec<(&str, Driver)> = desc
+        .cars
+        .iter()
+        .map(|(c, bot)| (c.as_str(), if *bot { Driver::Bot } else { Driver::Human }))
+        .collect();
+    assets.setup(&desc.track, &cars, desc.laps).map_err(|e| e.to_string())
+}
+
+/// One peer (host or joiner) of a lockstep race.
+pub struct Node<T: Transport> {
+    /// The protocol state.
+    pub session: Session,
+    /// The byte mover.
+    pub transport: T,
+    /// The race, once started.
+    pub sim: Option<Sim>,
+    setup: Option<RaceSetup>,
+    slot: Option<u8>,
+    input: InputSource,
+    inject_desync_at: Option<u32>,
+    end_tick: Option<u32>,
+    /// Why this peer stopped, if it failed.
+    pub error: Option<String>,
+}
+
+impl<T: Transport> Node<T> {
+    /// A node around a session and a transport.
+    pub fn new(session: Session, transport: T, input: InputSource) -> Node<T> {
+        Node {
+            session,
+            transport,
+            sim: None,
+            setup: None,
+            slot: None,
+            input,
+            inject_desync_at: None,
+            end_tick: None,
+            error: None,
+        }
+    }
+
+    /// Stop simulating at this tick instead of at the end of the race.
+    pub fn with_end_tick(mut self, tick: Option<u32>) -> Self {
+        self.end_tick = tick;
+        self
+    }
+
+    /// Test aid: perturb this peer's own state once at `tick`, to exercise desync repair.
+    pub fn with_injected_desync(mut self, tick: Option<u32>) -> Self {
+        self.inject_desync_at = tick;
+        self
+    }
+
+    /// Whether the race is over for this peer (every car finished, or the end tick reached).
+    pub fn done(&self) -> bool {
+        self.sim
+            .as_ref()
+            .is_some_and(|s| s.is_over() || self.end_tick.is_some_and(|e| s.tick().0 >= e))
+    }
+
+    /// Receives what is waiting, polls the session, sends, and carries out the requests.
+    pub fn pump(&mut self, now: u64, assets: &Assets) {
+        let mut inbound: Vec<(SocketAddr, Vec<u8>)> = Vec::new();
+        let mut buf = [0u8; MAX_DATAGRAM];
+        // Bounded per pump, so a flood cannot stall the loop.
+        while inbound.len() < 4096 {
+            match self.transport.recv_from(&mut buf) {
+                Ok(Some((n, from))) => inbound.push((from, buf[..n].to_vec())),
+                Ok(None) => break,
+                Err(e) => {
+                    self.error = Some(e.to_string());
+                    break;
+                }
+            }
+        }
+        let out = self.session.poll(now, &inbound);
+        for (to, bytes) in &out.send {
+            // Send failures are loss, which the protocol repairs.
+            let _ = self.transport.send_to(*to, bytes);
+        }
+        for request in out.requests {
+            self.carry_out(request, assets);
+        }
+    }
+
+    fn carry_out(&mut self, request: Request, assets: &Assets) {
+        match request {
+            Request::StartRace { setup, slot } => match setup_from_desc(assets, &setup).and_then(|s| {
+                let sim = Sim::new(&s).map_err(|e| e.to_string())?;
+                Ok((s, sim))
+            }) {
+                Ok((s, sim)) => {
+                    self.setup = Some(s);
+                    self.sim = Some(sim);
+                    self.slot = slot;
+                }
+                Err(e) => self.error = Some(format!("cannot build the race: {e}")),
+            },
+            Request::SampleInput { tick } => {
+                let input = self.slot.map_or(PlayerInput::default(), |s| self.input.input(s, tick));
+                self.session.set_local_input(tick, input);
+            }
+            Request::AdvanceTick {
+                frame,
+                inputs,
+                report_hash,
+                snapshot,
+            } => {
+                if self.done() {
+                    return;
+                }
+                let Some(sim) = self.sim.as_mut() else { return };
+                if sim.tick().0 != frame {
+                    self.error = Some(format!("frame {frame} offered at tick {}", sim.tick()));
+                    return;
+                }
+                let tick = sim.step(&inputs).tick.0;
+                if self.inject_desync_at == Some(tick) {
+                    self.inject_desync_at = None;
+                    sim.inject_desync();
+                }
+                if report_hash {
+                    self.session.report_hash(tick, sim.state_hash());
+                }
+                if snapshot {
+                    self.session.store_snapshot(tick, &sim.snapshot());
+                }
+            }
+            Request::LoadSnapshot { tick, bytes } => {
+                let Some(setup) = self.setup.as_ref() else { return };
+                match Sim::restore(setup, &bytes) {
+                    Ok(sim) if sim.tick().0 == tick => self.sim = Some(sim),
+                    Ok(sim) => self.error = Some(format!("snapshot for tick {tick} holds tick {}", sim.tick())),
+                    Err(e) => self.error = Some(format!("snapshot from the host does not restore: {e}")),
+                }
+            }
+            Request::Refused { reason } => self.error = Some(format!("the host refused: {reason}")),
+        }
+    }
+
+    /// This peer's result.
+    pub fn result(&self) -> PeerResult {
+        let sim = self.sim.as_ref();
+        PeerResult {
+            final_tick: sim.map_or(0, |s| s.tick().0),
+            final_hash: sim.map_or_else(|| "-".into(), |s| hex(s.state_hash())),
+            finished: sim.is_some_and(|s| s.is_over()),
+            stats: self.session.stats().clone(),
+            error: self.error.clone(),
+        }
+    }
+}
+
+/// A peer's end-of-race summary.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PeerResult {
+    /// Tick its sim ended at.
+    pub final_tick: u32,
+    /// Hash of that tick.
+    pub final_hash: String,
+    /// Whether every car finished.
+    pub finished: bool,
+    /// Protocol counters.
+    #[serde(flatten)]
+    pub stats: SessionStats,
+    /// Failure, if any.
+    pub error: Option<String>,
+}
+
+/// A whole LAN race in one process on the in-memory transport.
+#[derive(Clone, Debug)]
+pub struct LocalRace {
+    /// Players including the host (each drives one car).
+    pub peers: u8,
+    /// Extra bot cars.
+    pub bots: u8,
+    /// Track.
+    pub track: String,
+    /// Laps.
+    pub laps: u8,
+    /// Stop at this tick instead of at the end of the race.
+    pub end_tick: Option<u32>,
+    /// Seed of the faults and the drivers.
+    pub seed: u64,
+    /// Network faults.
+    pub faults: Faults,
+    /// Host hash interval.
+    pub hash_every: u16,
+    /// Fixed input delay (None: adaptive).
+    pub input_delay: Option<u8>,
+    /// (peer index, tick): perturb that peer's state once at that tick.
+    pub desyncs: Vec<(u8, u32)>,
+    /// (peer index, ms): that peer vanishes at that time.
+    pub vanish: Vec<(u8, u64)>,
+    /// Give up after this much virtual time (ms).
+    pub time_limit_ms: u64,
+}
+
+impl Default for LocalRace {
+    fn default() -> Self {
+        LocalRace {
+            peers: 2,
+            bots: 0,
+            track: "arena".into(),
+            laps: 1,
+            end_tick: Some(600),
+            seed: 1,
+            faults: Faults::default(),
+            hash_every: 30,
+            input_delay: None,
+            desyncs: Vec::new(),
+            vanish: Vec::new(),
+            time_limit_ms: 120_000,
+        }
+    }
+}
+
+/// The outcome of a [`LocalRace`].
+#[derive(Clone, Debug)]
+pub struct LocalOutcome {
+    /// Per peer (host first); `None` for a peer that vanished.
+    pub peers: Vec<Option<PeerResult>>,
+    /// Virtual time used (ms).
+    pub elapsed_ms: u64,
+}
+
+impl LocalRace {
+    /// Runs the race to its end (or the time limit).
+    pub fn run(&self, assets: &Assets) -> LocalOutcome {
+        let net = MemoryNet::new(self.seed, self.faults.clone());
+        let names = ["coupe", "hatch"];
+        let mut cars: Vec<(String, bool)> = (0..self.peers)
+            .map(|i| (names[i as usize % 2].to_string(), false))
+            .collect();
+        cars.extend((0..self.bots).map(|i| (names[i as usize % 2].to_string(), true)));
+        let desc = SetupDesc {
+            track: self.track.clone(),
+            laps: self.laps,
+            cars,
+        };
+        let config = SessionConfig {
+            assets: assets.fingerprint(),
+            hash_every: self.hash_every,
+            input_delay: self.input_delay,
+            session_id: (self.seed as u32) | 1,
+            ..SessionConfig::default()
+        };
+        let host_endpoint = net.endpoint(1);
+        let host_addr = host_endpoint.local_addr();
+        let desync_for = |i: u8| self.desyncs.iter().find(|(p, _)| *p == i).map(|(_, t)| *t);
+        let mut nodes = vec![Node::new(
+            Session::host(config.clone(), desc, Some(0)),
+            host_endpoint,
+            InputSource::Pattern(self.seed),
+        )
+        .with_end_tick(self.end_tick)
+        .with_injected_desync(desync_for(0))];
+        for i in 1..self.peers {
+            let session = Session::join(
+                config.clone(),
+                host_addr,
+                &format!("p{i}"),
+                names[i as usize % 2],
+                false,
+            );
+            nodes.push(
+                Node::new(
+                    session,
+                    net.endpoint(i + 1),
+                    InputSource::Pattern(self.seed.wrapping_add(i as u64)),
+                )
+                .with_end_tick(self.end_tick)
+                .with_injected_desync(desync_for(i)),
+            );
+        }
+        let vanished = |i: usize, now: u64| self.vanish.iter().any(|(p, at)| *p as usize == i && now >= *at);
+        let mut started = false;
+        let mut now = 0u64;
+        while now < self.time_limit_ms {
+            net.set_time(now);
+            for (i, node) in nodes.iter_mut().enumerate() {
+                if !vanished(i, now) {
+                    node.pump(now, assets);
+                }
+            }
+            if !started && nodes[0].session.connected_peers() + 1 == self.peers as usize {
+                nodes[0].session.start(now);
+                started = true;
+            }
+            let live: Vec<usize> = (0..nodes.len()).filter(|i| !vanished(*i, now)).collect();
+            let all_done = started && live.iter().all(|&i| nodes[i].done() || nodes[i].error.is_some());
+            if all_done {
+                let end = nodes[0].sim.as_ref().map_or(0, |s| s.tick().0);
+                if nodes[0].session.all_peers_have(end) {
+                    break;
+                }
+            }
+            now += 1;
+        }
+        LocalOutcome {
+            peers: nodes
+                .iter()
+                .enumerate()
+                .map(|(i, n)| (!vanished(i, now)).then(|| n.result()))
+                .collect(),
+            elapsed_ms: now,
+        }
+    }
+}
