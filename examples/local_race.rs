@@ -23,13 +23,28 @@ fn main() -> anyhow::Result<()> {
         } else {
             vec![]
         },
-        end_tick: Some(900),
+        end_tick: if arg(6, 0.0) > 0.0 { None } else { Some(900) },
+        drivers: if arg(6, 0.0) > 0.0 {
+            lockrace::app::lockstep::Drivers::Bots
+        } else {
+            lockrace::app::lockstep::Drivers::Pattern
+        },
+        bots: 2,
+        time_limit_ms: 200_000,
         ..LocalRace::default()
     };
     let out = race.run(&Assets::embedded()?);
     println!("elapsed {} ms", out.elapsed_ms);
     for (i, p) in out.peers.iter().enumerate() {
         println!("peer {i}: {}", serde_json::to_string(p)?);
+        if let Some(p) = p {
+            for s in &p.standings {
+                println!(
+                    "   slot {} laps {} progress {} finished {}",
+                    s.slot, s.laps, s.progress, s.finished
+                );
+            }
+        }
     }
     Ok(())
 }

@@ -11,8 +11,10 @@ use serde::Serialize;
 use crate::assets::Assets;
 use crate::net::messages::SetupDesc;
 use crate::net::session::{Request, Session, SessionConfig, SessionStats};
+use crate::sim::bot::BotState;
 use crate::sim::hash::hex;
 use crate::sim::input::PlayerInput;
+use crate::sim::race::Standing;
 use crate::sim::{Driver, RaceSetup, Sim};
 use crate::transport::memory::{Faults, MemoryNet};
 use crate::transport::{Transport, MAX_DATAGRAM};
@@ -24,13 +26,15 @@ pub enum InputSource {
     Neutral,
     /// A deterministic driving pattern (throttle, weaving steer, some braking) from a seed.
     Pattern(u64),
+    /// The sim's bot drives this peer's car; its inputs are sent like a human's (`--bot`).
+    Bot,
 }
 
 impl InputSource {
     /// The input for `tick`.
     pub fn input(&self, slot: u8, tick: u32) -> PlayerInput {
         match *self {
-            InputSource::Neutral => PlayerInput::default(),
+            InputSource::Neutral | InputSource::Bot => PlayerInput::default(),
             InputSource::Pattern(seed) => {
                 let phase = (tick / 40) as u64 ^ seed.rotate_left(slot as u32 * 7);
                 let mixed = phase.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 56;
@@ -72,6 +76,7 @@ pub struct Node<T: Transport> {
     input: InputSource,
     inject_desync_at: Option<u32>,
     end_tick: Option<u32>,
+    bot: BotState,
     /// Why this peer stopped, if it failed.
     pub error: Option<String>,
 }
@@ -88,6 +93,7 @@ impl<T: Transport> Node<T> {
             input,
             inject_desync_at: None,
             end_tick: None,
+            bot: BotState::default(),
             error: None,
         }
     }
@@ -150,7 +156,11 @@ impl<T: Transport> Node<T> {
                 Err(e) => self.error = Some(format!("cannot build the race: {e}")),
             },
             Request::SampleInput { tick } => {
-                let input = self.slot.map_or(PlayerInput::default(), |s| self.input.input(s, tick));
+                let input = match (self.slot, self.input, self.sim.as_ref()) {
+                    (Some(slot), InputSource::Bot, Some(sim)) => sim.drive_bot(slot, &mut self.bot),
+                    (Some(slot), source, _) => source.input(slot, tick),
+                    (None, _, _) => PlayerInput::default(),
+                };
                 self.session.set_local_input(tick, input);
             }
             Request::AdvanceTick {
@@ -198,6 +208,7 @@ impl<T: Transport> Node<T> {
             final_tick: sim.map_or(0, |s| s.tick().0),
             final_hash: sim.map_or_else(|| "-".into(), |s| hex(s.state_hash())),
             finished: sim.is_some_and(|s| s.is_over()),
+            standings: sim.map(|s| s.standings()).unwrap_or_default(),
             stats: self.session.stats().clone(),
             error: self.error.clone(),
         }
@@ -213,6 +224,8 @@ pub struct PeerResult {
     pub final_hash: String,
     /// Whether every car finished.
     pub finished: bool,
+    /// Final standings.
+    pub standings: Vec<Standing>,
     /// Protocol counters.
     #[serde(flatten)]
     pub stats: SessionStats,
@@ -247,6 +260,17 @@ pub struct LocalRace {
     pub vanish: Vec<(u8, u64)>,
     /// Give up after this much virtual time (ms).
     pub time_limit_ms: u64,
+    /// How the players drive.
+    pub drivers: Drivers,
+}
+
+/// How the players of a [`LocalRace`] drive.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Drivers {
+    /// A seeded input pattern per player.
+    Pattern,
+    /// Each peer's bot, its inputs sent over the network.
+    Bots,
 }
 
 impl Default for LocalRace {
@@ -264,6 +288,7 @@ impl Default for LocalRace {
             desyncs: Vec::new(),
             vanish: Vec::new(),
             time_limit_ms: 120_000,
+            drivers: Drivers::Pattern,
         }
     }
 }
@@ -301,13 +326,15 @@ impl LocalRace {
         let host_endpoint = net.endpoint(1);
         let host_addr = host_endpoint.local_addr();
         let desync_for = |i: u8| self.desyncs.iter().find(|(p, _)| *p == i).map(|(_, t)| *t);
-        let mut nodes = vec![Node::new(
-            Session::host(config.clone(), desc, Some(0)),
-            host_endpoint,
-            InputSource::Pattern(self.seed),
-        )
-        .with_end_tick(self.end_tick)
-        .with_injected_desync(desync_for(0))];
+        let source = |i: u8| match self.drivers {
+            Drivers::Pattern => InputSource::Pattern(self.seed.wrapping_add(i as u64)),
+            Drivers::Bots => InputSource::Bot,
+        };
+        let mut nodes = vec![
+            Node::new(Session::host(config.clone(), desc, Some(0)), host_endpoint, source(0))
+                .with_end_tick(self.end_tick)
+                .with_injected_desync(desync_for(0)),
+        ];
         for i in 1..self.peers {
             let session = Session::join(
                 config.clone(),
@@ -317,13 +344,9 @@ impl LocalRace {
                 false,
             );
             nodes.push(
-                Node::new(
-                    session,
-                    net.endpoint(i + 1),
-                    InputSource::Pattern(self.seed.wrapping_add(i as u64)),
-                )
-                .with_end_tick(self.end_tick)
-                .with_injected_desync(desync_for(i)),
+                Node::new(session, net.endpoint(i + 1), source(i))
+                    .with_end_tick(self.end_tick)
+                    .with_injected_desync(desync_for(i)),
             );
         }
         let vanished = |i: usize, now: u64| self.vanish.iter().any(|(p, at)| *p as usize == i && now >= *at);

@@ -129,6 +129,8 @@ pub struct SessionStats {
     pub input_delay_ticks: u8,
     /// Ticks this peer's clock wanted to advance but lacked the host's frame.
     pub stall_ticks: u32,
+    /// The hash tick of the latest mismatch found (peer).
+    pub last_desync_tick: Option<u32>,
 }
 
 /// What a session hands back from one poll.
@@ -948,6 +950,7 @@ impl Session {
                     if !asked_recently {
                         if p.resync_asked.is_none() {
                             self.stats.desyncs_detected += 1;
+                            self.stats.last_desync_tick = Some(t);
                         }
                         p.resync_asked = Some(now);
                         sends.push(Message::ResyncRequest { tick: t });

@@ -339,6 +339,34 @@ impl Sim {
         }
     }
 
+    /// The input a bot with memory `bot` would give the car in `slot` now, computed from the
+    /// state only. The sim drives its bot slots with this; a peer can also drive its own car
+    /// with it (keeping `bot` itself) and send the result as its input.
+    pub fn drive_bot(&self, slot: u8, bot: &mut BotState) -> PlayerInput {
+        let slot = slot as usize;
+        let (Some(car), Some(model)) = (self.state.cars.get(slot), self.models.get(slot)) else {
+            return PlayerInput::default();
+        };
+        let body = &self.state.physics.world.bodies[car.body];
+        let rot = *body.rotation();
+        let view = BotView {
+            position: body.translation(),
+            forward: rot * Vec3::Z,
+            left: rot * Vec3::X,
+            up: rot * Vec3::Y,
+            speed: car.forward_speed(&self.state.physics),
+            gear: car.gear,
+            top_gear: drivetrain::top_gear(&model.spec.gearbox),
+            rpm: car.engine_rpm,
+            min_rpm: model.spec.engine.min_rpm,
+            max_rpm: model.spec.engine.max_rpm,
+            max_steer: model.max_steer,
+            finished: self.state.race.cars[slot].finished,
+        };
+        let route = Self::route_for(&self.setup.track, &self.bot_line, &self.state.race, slot, view.position);
+        bot.drive(&view, route)
+    }
+
     /// Advances the race by one tick with the confirmed inputs of every slot.
     pub fn step(&mut self, inputs: &FrameInputs) -> StepEvents {
         let next = self.state.tick.next();
@@ -359,26 +387,10 @@ impl Sim {
                 },
                 Driver::Human => inputs.get(slot as u8),
                 Driver::Bot => {
-                    let car = &self.state.cars[slot];
-                    let body = &self.state.physics.world.bodies[car.body];
-                    let rot = *body.rotation();
-                    let view = BotView {
-                        position: body.translation(),
-                        forward: rot * Vec3::Z,
-                        left: rot * Vec3::X,
-                        up: rot * Vec3::Y,
-                        speed: car.forward_speed(&self.state.physics),
-                        gear: car.gear,
-                        top_gear: drivetrain::top_gear(&model.spec.gearbox),
-                        rpm: car.engine_rpm,
-                        min_rpm: model.spec.engine.min_rpm,
-                        max_rpm: model.spec.engine.max_rpm,
-                        max_steer: model.max_steer,
-                        finished: self.state.race.cars[slot].finished,
-                    };
-                    let route =
-                        Self::route_for(&self.setup.track, &self.bot_line, &self.state.race, slot, view.position);
-                    self.state.bots[slot].drive(&view, route)
+                    let mut bot = std::mem::take(&mut self.state.bots[slot]);
+                    let input = self.drive_bot(slot as u8, &mut bot);
+                    self.state.bots[slot] = bot;
+                    input
                 }
             };
             self.state.cars[slot].update(model, input, &mut self.state.physics, &self.surfaces);

@@ -98,6 +98,8 @@ pub struct Standing {
     pub finished: bool,
     /// Finish tick, when finished.
     pub finish_tick: Option<u32>,
+    /// Whether the car left the race.
+    pub retired: bool,
     /// Ticks behind the car ahead at the last checkpoint both passed (sequential tracks only).
     pub gap_ticks: Option<u32>,
 }
@@ -241,6 +243,7 @@ impl RaceState {
                 progress,
                 finished: car.finished,
                 finish_tick: car.finished.then_some(car.finish_tick),
+                retired: car.retired,
                 gap_ticks,
             });
         }
