@@ -141,7 +141,10 @@ fn a_vanished_peer_does_not_stop_the_others() {
     assert_eq!(agree(&out, "vanish"), 600);
     for p in out.peers.iter().flatten() {
         let gone = p.standings.iter().find(|s| s.slot == 2).unwrap();
-        assert!(gone.retired, "every peer retired the vanished player's car at the same tick");
+        assert!(
+            gone.retired,
+            "every peer retired the vanished player's car at the same tick"
+        );
         assert!(p.standings.iter().filter(|s| s.slot != 2).all(|s| !s.retired));
     }
 }

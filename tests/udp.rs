@@ -1,0 +1,187 @@
+//! Lockstep over real UDP sockets on 127.0.0.1 (port 0), and a host that keeps racing while a
+//! rogue endpoint floods it with random, truncated and mutated packets.
+
+use std::net::SocketAddr;
+use std::time::{Duration, Instant};
+
+use lockrace::app::lockstep::{InputSource, Node};
+use lockrace::assets::Assets;
+use lockrace::net::messages::{Message, Packet, SetupDesc, WireFrame};
+use lockrace::net::session::{Session, SessionConfig};
+use lockrace::transport::memory::{Faults, MemoryNet};
+use lockrace::transport::udp::UdpTransport;
+use lockrace::transport::Transport;
+
+fn desc(players: u8) -> SetupDesc {
+    SetupDesc {
+        track: "arena".into(),
+        laps: 1,
+        cars: (0..players)
+            .map(|i| (["coupe", "hatch"][i as usize % 2].into(), false))
+            .collect(),
+    }
+}
+
+fn config(assets: &Assets) -> SessionConfig {
+    SessionConfig {
+        assets: assets.fingerprint(),
+        session_id: 0x5eed,
+        ..SessionConfig::default()
+    }
+}
+
+#[test]
+fn four_peers_over_udp_loopback_finish_with_equal_hashes() {
+    let assets = Assets::embedded().unwrap();
+    let end = 240;
+    let localhost: SocketAddr = "127.0.0.1:0".parse().unwrap();
+    let host_transport = UdpTransport::bind(localhost).unwrap();
+    let host_addr = host_transport.local_addr();
+    let mut nodes = vec![Node::new(
+        Session::host(config(&assets), desc(4), Some(0)),
+        host_transport,
+        InputSource::Pattern(1),
+    )
+    .with_end_tick(Some(end))];
+    for i in 1..4u8 {
+        let session = Session::join(config(&assets), host_addr, &format!("p{i}"), "coupe", false);
+        nodes.push(
+            Node::new(
+                session,
+                UdpTransport::bind(localhost).unwrap(),
+                InputSource::Pattern(i as u64),
+            )
+            .with_end_tick(Some(end)),
+        );
+    }
+    let start = Instant::now();
+    let mut started = false;
+    // Bounded: 30 s of wall time at most (the race itself is 4 s).
+    while start.elapsed() < Duration::from_secs(30) {
+        let now = start.elapsed().as_millis() as u64;
+        for node in nodes.iter_mut() {
+            node.pump(now, &assets);
+        }
+        if !started && nodes[0].session.connected_peers() == 3 {
+            nodes[0].session.start(now);
+            started = true;
+        }
+        if started && nodes.iter().all(|n| n.done()) && nodes[0].session.all_peers_have(end) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let results: Vec<_> = nodes.iter().map(|n| n.result()).collect();
+    for (i, r) in results.iter().enumerate() {
+        assert!(r.error.is_none(), "peer {i}: {:?}", r.error);
+        assert_eq!(r.final_tick, end, "peer {i} did not reach the end: {r:?}");
+        assert_eq!(r.final_hash, results[0].final_hash, "peer {i} differs");
+        assert!(r.stats.bytes_sent > 0 && r.stats.packets_received > 0);
+    }
+}
+
+#[test]
+fn a_flooded_host_races_on_and_counts_the_rejections() {
+    let assets = Assets::embedded().unwrap();
+    let end = 300;
+    let net = MemoryNet::new(
+        5,
+        Faults {
+            latency_ms: 5,
+            ..Faults::default()
+        },
+    );
+    let host_end = net.endpoint(1);
+    let host_addr = host_end.local_addr();
+    let mut host = Node::new(
+        Session::host(config(&assets), desc(2), Some(0)),
+        host_end,
+        InputSource::Pattern(3),
+    )
+    .with_end_tick(Some(end));
+    let mut peer = Node::new(
+        Session::join(config(&assets), host_addr, "p1", "hatch", false),
+        net.endpoint(2),
+        InputSource::Pattern(4),
+    )
+    .with_end_tick(Some(end));
+    let mut rogue = net.endpoint(9);
+    let mut rng = fastrand::Rng::with_seed(77);
+    let valid = [
+        Packet {
+            session: 0x5eed,
+            message: Message::Inputs {
+                first_tick: 10,
+                inputs: vec![[1, 2, 3, 0]; 20],
+                frames_below: 5,
+            },
+        },
+        Packet {
+            session: 0x5eed,
+            message: Message::Frames {
+                first_tick: 0,
+                frames: vec![
+                    WireFrame {
+                        inputs: vec![[0; 4]; 2],
+                        retire: 0
+                    };
+                    4
+                ],
+                hash: None,
+                inputs_below: 0,
+                input_delay: 0,
+            },
+        },
+        Packet {
+            session: 0x5eed,
+            message: Message::ResyncRequest { tick: 3 },
+        },
+    ];
+    let mut sent = 0u32;
+    let mut started = false;
+    for now in 0..60_000u64 {
+        net.set_time(now);
+        host.pump(now, &assets);
+        peer.pump(now, &assets);
+        if !started && host.session.connected_peers() == 1 {
+            host.session.start(now);
+            started = true;
+        }
+        if started && now % 2 == 0 {
+            for _ in 0..3 {
+                let bytes: Vec<u8> = match rng.u8(0..3) {
+                    0 => (0..rng.usize(0..1300)).map(|_| rng.u8(..)).collect(),
+                    1 => {
+                        let b = valid[rng.usize(..valid.len())].encode().unwrap();
+                        b[..rng.usize(..b.len())].to_vec()
+                    }
+                    _ => {
+                        let mut b = valid[rng.usize(..valid.len())].encode().unwrap();
+                        let i = rng.usize(..b.len());
+                        b[i] ^= rng.u8(1..);
+                        b
+                    }
+                };
+                let _ = rogue.send_to(host_addr, &bytes);
+                sent += 1;
+            }
+        }
+        if started && host.done() && peer.done() && host.session.all_peers_have(end) {
+            break;
+        }
+    }
+    let (h, p) = (host.result(), peer.result());
+    assert!(sent > 1000, "the flood was {sent} packets");
+    assert_eq!(
+        (h.final_tick, &h.final_hash),
+        (p.final_tick, &p.final_hash),
+        "host {h:?}\npeer {p:?}"
+    );
+    assert_eq!(h.final_tick, end);
+    assert!(
+        h.stats.packets_rejected > sent as u64 / 2,
+        "rejected {} of {sent}",
+        h.stats.packets_rejected
+    );
+    assert_eq!(p.stats.desyncs_detected, 0);
+}
