@@ -21,9 +21,107 @@ pub struct Cli {
 pub enum Command {
     /// Run a headless race and print hashes and standings.
     Sim(SimArgs),
+    /// Host a lockstep race over UDP (this peer also plays).
+    Host(HostArgs),
+    /// Join a hosted race.
+    Join(JoinArgs),
+    /// A complete LAN race on this machine: a host and joiners as processes over loopback UDP.
+    Demo(DemoArgs),
     /// Benchmarks.
     #[command(subcommand)]
     Bench(BenchCommand),
+}
+
+/// `lockrace host` flags.
+#[derive(Debug, Args)]
+pub struct HostArgs {
+    /// UDP port.
+    #[arg(long, default_value_t = crate::app::lan::DEFAULT_PORT)]
+    pub port: u16,
+    /// Address to listen on.
+    #[arg(long, default_value = "0.0.0.0")]
+    pub bind: std::net::IpAddr,
+    /// Track.
+    #[arg(long, default_value = "circuit")]
+    pub track: String,
+    /// Laps (default: the track's).
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=100))]
+    pub laps: Option<u8>,
+    /// Bot cars besides the players.
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u8).range(0..=15))]
+    pub bots: u8,
+    /// Players to wait for, the host included; the race starts when they are in.
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(1..=16))]
+    pub expect_players: u8,
+    /// Host hash interval (ticks).
+    #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u16).range(1..=30))]
+    pub hash_every: u16,
+    /// Fixed input delay in ticks (default: each peer adapts to its round trip).
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=30))]
+    pub input_delay: Option<u8>,
+    /// The host's car.
+    #[arg(long, default_value = "coupe")]
+    pub car: String,
+    /// Run without a window (the only mode until the renderer lands).
+    #[arg(long)]
+    pub headless: bool,
+    /// The host's own car is driven by the bot, its input sent like a human's.
+    #[arg(long)]
+    pub bot: bool,
+    /// Test aid: at this tick perturb this peer's own state once (exercises desync repair).
+    #[arg(long)]
+    pub inject_desync: Option<u32>,
+    /// Give up after this many seconds.
+    #[arg(long, default_value_t = 1800)]
+    pub max_seconds: u64,
+    /// Print one JSON summary at the end.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `lockrace join` flags.
+#[derive(Debug, Args)]
+pub struct JoinArgs {
+    /// The host, ADDR:PORT.
+    pub host: std::net::SocketAddr,
+    /// Nick (1-16 printable characters).
+    #[arg(long, default_value = "player")]
+    pub nick: String,
+    /// Car.
+    #[arg(long, default_value = "hatch")]
+    pub car: String,
+    /// Watch instead of playing.
+    #[arg(long)]
+    pub spectate: bool,
+    /// Run without a window (the only mode until the renderer lands).
+    #[arg(long)]
+    pub headless: bool,
+    /// This peer's own car is driven by the bot, its input sent like a human's.
+    #[arg(long)]
+    pub bot: bool,
+    /// Test aid: at this tick perturb this peer's own state once (exercises desync repair).
+    #[arg(long)]
+    pub inject_desync: Option<u32>,
+    /// Give up after this many seconds.
+    #[arg(long, default_value_t = 1800)]
+    pub max_seconds: u64,
+    /// Print one JSON summary at the end.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `lockrace demo` flags.
+#[derive(Debug, Args)]
+pub struct DemoArgs {
+    /// Peers, the host included (each a process, each car driven by its bot).
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u8).range(1..=8))]
+    pub peers: u8,
+    /// Track.
+    #[arg(long, default_value = "arena")]
+    pub track: String,
+    /// Laps.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=100))]
+    pub laps: u8,
 }
 
 /// `lockrace sim` flags.

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use anyhow::Result;
 use clap::Parser;
 
-use lockrace::app::{bench, headless};
+use lockrace::app::{bench, headless, lan};
 use lockrace::cli::{BenchCommand, Cli, Command};
 use lockrace::sim::hash::hex;
 
@@ -43,6 +43,88 @@ fn run(cli: Cli) -> Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
+        Command::Host(args) => {
+            if !args.headless {
+                eprintln!("note: no renderer yet; running headless");
+            }
+            let config = lan::HostConfig {
+                bind: std::net::SocketAddr::new(args.bind, args.port),
+                track: args.track.clone(),
+                laps: args.laps,
+                bots: args.bots,
+                expect_players: args.expect_players,
+                hash_every: args.hash_every,
+                input_delay: args.input_delay,
+                car: args.car.clone(),
+                bot: args.bot,
+                inject_desync: args.inject_desync,
+                max_seconds: args.max_seconds,
+            };
+            let summary = lan::run_host(&config, &mut |line| eprintln!("host: {line}"))?;
+            print_summary(&summary, args.json)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Join(args) => {
+            if !args.headless {
+                eprintln!("note: no renderer yet; running headless");
+            }
+            let nick_ok =
+                !args.nick.is_empty() && args.nick.len() <= 16 && args.nick.chars().all(|c| c.is_ascii_graphic());
+            if !nick_ok {
+                anyhow::bail!("--nick must be 1 to 16 printable ASCII characters without spaces");
+            }
+            let config = lan::JoinConfig {
+                host: args.host,
+                nick: args.nick.clone(),
+                car: args.car.clone(),
+                spectate: args.spectate,
+                bot: args.bot,
+                inject_desync: args.inject_desync,
+                max_seconds: args.max_seconds,
+            };
+            let summary = lan::run_join(&config, &mut |line| eprintln!("{}: {line}", config.nick))?;
+            print_summary(&summary, args.json)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Demo(args) => {
+            let exe = std::env::current_exe()?;
+            let peers = lan::run_demo(&exe, args.peers, &args.track, args.laps, &mut |line| {
+                eprintln!("demo: {line}")
+            })?;
+            println!("peer  role  final tick  final hash        desyncs  resyncs  sent B/s  recv B/s");
+            let mut hashes = Vec::new();
+            for (i, p) in peers.iter().enumerate() {
+                let s = &p.summary;
+                let secs = (s["final_tick"].as_f64().unwrap_or(0.0) / 60.0).max(1.0 / 60.0);
+                println!(
+                    "{i:>4}  {:<4}  {:>10}  {}  {:>7}  {:>7}  {:>8.0}  {:>8.0}",
+                    s["role"].as_str().unwrap_or("?"),
+                    s["final_tick"].as_u64().unwrap_or(0),
+                    s["final_hash"].as_str().unwrap_or("?"),
+                    s["desyncs_detected"].as_u64().unwrap_or(0),
+                    s["resyncs"].as_u64().unwrap_or(0),
+                    s["bytes_sent"].as_f64().unwrap_or(0.0) / secs,
+                    s["bytes_received"].as_f64().unwrap_or(0.0) / secs,
+                );
+                hashes.push(s["final_hash"].as_str().unwrap_or("?").to_string());
+            }
+            if let Some(s) = peers.first().map(|p| &p.summary) {
+                println!("\nstandings (host):");
+                for row in s["standings"].as_array().into_iter().flatten() {
+                    println!(
+                        "  {}. slot {}  laps {}  finish tick {}",
+                        row["position"], row["slot"], row["laps"], row["finish_tick"]
+                    );
+                }
+            }
+            if hashes.iter().all(|h| *h == hashes[0]) {
+                println!("\nall {} peers agree: final hash {}", hashes.len(), hashes[0]);
+                Ok(ExitCode::SUCCESS)
+            } else {
+                println!("\nPEERS DISAGREE on the final hash");
+                Ok(ExitCode::from(1))
+            }
+        }
         Command::Bench(BenchCommand::Sim(args)) => {
             let rows = bench::bench_sim(&args.cars, args.ticks)?;
             if args.json {
@@ -71,6 +153,35 @@ fn run(cli: Cli) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+fn print_summary(summary: &lan::LanSummary, json: bool) -> Result<()> {
+    if json {
+        println!("{}", serde_json::to_string(summary)?);
+    } else {
+        let r = &summary.result;
+        println!(
+            "{}: final tick {} hash {}  desyncs {} resyncs {}  sent {} B  received {} B  rejected {}",
+            summary.role,
+            r.final_tick,
+            r.final_hash,
+            r.stats.desyncs_detected,
+            r.stats.resyncs,
+            r.stats.bytes_sent,
+            r.stats.bytes_received,
+            r.stats.packets_rejected
+        );
+        for s in &r.standings {
+            println!(
+                "  {}. slot {} laps {} {}",
+                s.position,
+                s.slot,
+                s.laps,
+                if s.finished { "finished" } else { "" }
+            );
+        }
+    }
+    Ok(())
 }
 
 /// The final JSON line of `sim --json`.

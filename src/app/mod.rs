@@ -5,4 +5,5 @@
 pub mod bench;
 pub mod headless;
 pub mod input_script;
+pub mod lan;
 pub mod lockstep;

@@ -50,6 +50,8 @@ pub struct SessionConfig {
     pub timeout_ms: u64,
     /// Session id (host: chosen at random by the app).
     pub session_id: u32,
+    /// Host: car names a joiner may choose (empty: any).
+    pub known_cars: Vec<String>,
 }
 
 impl Default for SessionConfig {
@@ -61,6 +63,7 @@ impl Default for SessionConfig {
             input_delay: None,
             timeout_ms: 3000,
             session_id: 1,
+            known_cars: Vec::new(),
         }
     }
 }
@@ -327,6 +330,14 @@ impl Session {
         }
     }
 
+    /// Host: number of joined, present peers that drive a car.
+    pub fn joined_players(&self) -> usize {
+        match &self.role {
+            Role::Host(h) => h.peers.iter().filter(|p| !p.gone && p.slot.is_some()).count(),
+            Role::Peer(_) => 0,
+        }
+    }
+
     /// Host: whether every joined, present peer holds all frames below `tick`.
     pub fn all_peers_have(&self, tick: u32) -> bool {
         match &self.role {
@@ -443,6 +454,7 @@ impl Session {
             program,
             assets,
             spectate,
+            car,
             ..
         } = &packet.message
         {
@@ -461,6 +473,11 @@ impl Session {
                     "assets differ: host {:016x}, joiner {assets:016x}",
                     self.config.assets
                 ))
+            } else if !self.config.known_cars.is_empty() && !self.config.known_cars.contains(car) {
+                Some(format!(
+                    "unknown car {car:?}; available: {}",
+                    self.config.known_cars.join(", ")
+                ))
             } else if h.peers.len() >= 64 {
                 Some("the session is full".into())
             } else {
@@ -477,6 +494,9 @@ impl Session {
                 (0..h.setup.cars.len() as u8).find(|s| !h.setup.cars[*s as usize].1 && !taken.contains(s))
             };
             let late = h.start_ms.is_some();
+            if let Some(s) = slot {
+                h.setup.cars[s as usize].0 = car.clone();
+            }
             h.peers.push(RemotePeer {
                 addr: from,
                 slot,

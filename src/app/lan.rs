@@ -1,0 +1,325 @@
+//! `lockrace host`, `join` and `demo`: lockstep races over UDP with the wall clock. The host
+//! waits for the expected players, starts, and keeps serving until every peer has the last
+//! frame; a joiner races until the end and reports. `demo` runs a host and joiners as separate
+//! processes of this binary on loopback and checks that they agree.
+//! May import: app::lockstep, net, transport, assets, sim, std::{net, process, time}.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use serde::Serialize;
+use thiserror::Error;
+
+use crate::app::lockstep::{InputSource, Node, PeerResult};
+use crate::assets::{AssetError, Assets};
+use crate::net::messages::{SetupDesc, MAX_SLOTS};
+use crate::net::session::{Session, SessionConfig};
+use crate::transport::udp::UdpTransport;
+use crate::transport::{Transport, TransportError};
+
+/// Default UDP port of a host.
+pub const DEFAULT_PORT: u16 = 7777;
+
+/// Why a LAN run failed.
+#[derive(Debug, Error)]
+pub enum LanError {
+    /// Assets.
+    #[error(transparent)]
+    Assets(#[from] AssetError),
+    /// Socket.
+    #[error("network: {0}")]
+    Transport(#[from] TransportError),
+    /// Bad flags.
+    #[error("{0}")]
+    Config(String),
+    /// The race could not be held.
+    #[error("{0}")]
+    Race(String),
+    /// Spawning the demo's processes.
+    #[error("demo: {0}")]
+    Demo(String),
+}
+
+/// `lockrace host` settings.
+#[derive(Clone, Debug)]
+pub struct HostConfig {
+    /// Address to bind.
+    pub bind: SocketAddr,
+    /// Track.
+    pub track: String,
+    /// Laps (track default when `None`).
+    pub laps: Option<u8>,
+    /// Extra bot cars.
+    pub bots: u8,
+    /// Players to wait for, the host included.
+    pub expect_players: u8,
+    /// Hash interval.
+    pub hash_every: u16,
+    /// Fixed input delay.
+    pub input_delay: Option<u8>,
+    /// The host's car.
+    pub car: String,
+    /// The host's own car is driven by the bot.
+    pub bot: bool,
+    /// Test aid: perturb the host's own state once at this tick.
+    pub inject_desync: Option<u32>,
+    /// Give up after this long (s).
+    pub max_seconds: u64,
+}
+
+/// `lockrace join` settings.
+#[derive(Clone, Debug)]
+pub struct JoinConfig {
+    /// The host.
+    pub host: SocketAddr,
+    /// Nick.
+    pub nick: String,
+    /// Car wanted.
+    pub car: String,
+    /// Watch only.
+    pub spectate: bool,
+    /// The peer's own car is driven by the bot.
+    pub bot: bool,
+    /// Test aid: perturb this peer's state once at this tick.
+    pub inject_desync: Option<u32>,
+    /// Give up after this long (s).
+    pub max_seconds: u64,
+}
+
+/// What `host`/`join --json` print at the end.
+#[derive(Clone, Debug, Serialize)]
+pub struct LanSummary {
+    /// "host" or "peer".
+    pub role: &'static str,
+    /// The peer's result.
+    #[serde(flatten)]
+    pub result: PeerResult,
+}
+
+fn session_id() -> u32 {
+    // Random per session so stray packets of an earlier session on the same port are dropped.
+    fastrand::u32(1..)
+}
+
+/// Hosts a race and returns the host's summary once every peer has the last frame.
+pub fn run_host(config: &HostConfig, progress: &mut dyn FnMut(&str)) -> Result<LanSummary, LanError> {
+    let assets = Assets::embedded()?;
+    let laps = match config.laps {
+        Some(l) => l,
+        None => assets.track(&config.track)?.default_laps,
+    };
+    assets.car(&config.car)?;
+    let grid = assets.track(&config.track)?.grid.len().min(MAX_SLOTS);
+    let cars_total = config.expect_players as usize + config.bots as usize;
+    if config.expect_players == 0 || cars_total > grid {
+        return Err(LanError::Config(format!(
+            "{} players and {} bots do not fit: the track's grid has {grid} slots (at least 1 player)",
+            config.expect_players, config.bots
+        )));
+    }
+    let mut cars: Vec<(String, bool)> = vec![(config.car.clone(), false); config.expect_players as usize];
+    let names: Vec<String> = assets.cars.keys().cloned().collect();
+    cars.extend((0..config.bots).map(|i| (names[i as usize % names.len()].clone(), true)));
+    let setup = SetupDesc {
+        track: config.track.clone(),
+        laps,
+        cars,
+    };
+    crate::app::lockstep::setup_from_desc(&assets, &setup).map_err(LanError::Config)?;
+    let session_config = SessionConfig {
+        assets: assets.fingerprint(),
+        hash_every: config.hash_every,
+        input_delay: config.input_delay,
+        session_id: session_id(),
+        known_cars: names,
+        ..SessionConfig::default()
+    };
+    let transport = UdpTransport::bind(config.bind)?;
+    progress(&format!(
+        "hosting on {} ({} players expected)",
+        transport.local_addr(),
+        config.expect_players
+    ));
+    let source = if config.bot {
+        InputSource::Bot
+    } else {
+        InputSource::Neutral
+    };
+    let mut node = Node::new(Session::host(session_config, setup, Some(0)), transport, source)
+        .with_injected_desync(config.inject_desync);
+    let start = Instant::now();
+    let mut started = false;
+    let mut done_at: Option<Instant> = None;
+    let mut last_report = 0u32;
+    while start.elapsed() < Duration::from_secs(config.max_seconds) {
+        let now = start.elapsed().as_millis() as u64;
+        node.pump(now, &assets);
+        if let Some(e) = &node.error {
+            return Err(LanError::Race(e.clone()));
+        }
+        if !started && node.session.joined_players() + 1 >= config.expect_players as usize {
+            node.session.start(now);
+            started = true;
+            progress("all players in: race started");
+        }
+        if let Some(sim) = node.sim.as_ref() {
+            let t = sim.tick().0;
+            if t >= last_report + 600 {
+                last_report = t;
+                progress(&format!(
+                    "tick {t} ({:.0} s), {} peers connected",
+                    t as f32 / 60.0,
+                    node.session.connected_peers()
+                ));
+            }
+        }
+        if node.done() {
+            let at = *done_at.get_or_insert_with(Instant::now);
+            let end = node.sim.as_ref().map_or(0, |s| s.tick().0);
+            if node.session.all_peers_have(end) || at.elapsed() > Duration::from_secs(5) {
+                break;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    if !node.done() {
+        return Err(LanError::Race(format!(
+            "the race did not end within {} s",
+            config.max_seconds
+        )));
+    }
+    Ok(LanSummary {
+        role: "host",
+        result: node.result(),
+    })
+}
+
+/// Joins a race and returns this peer's summary at its end.
+pub fn run_join(config: &JoinConfig, progress: &mut dyn FnMut(&str)) -> Result<LanSummary, LanError> {
+    let assets = Assets::embedded()?;
+    let session_config = SessionConfig {
+        assets: assets.fingerprint(),
+        ..SessionConfig::default()
+    };
+    let bind: SocketAddr = if config.host.is_ipv4() { "0.0.0.0:0" } else { "[::]:0" }
+        .parse()
+        .expect("literal address");
+    let transport = UdpTransport::bind(bind)?;
+    let source = if config.bot {
+        InputSource::Bot
+    } else {
+        InputSource::Neutral
+    };
+    let session = Session::join(session_config, config.host, &config.nick, &config.car, config.spectate);
+    let mut node = Node::new(session, transport, source).with_injected_desync(config.inject_desync);
+    progress(&format!("joining {}", config.host));
+    let start = Instant::now();
+    let mut done_at: Option<Instant> = None;
+    while start.elapsed() < Duration::from_secs(config.max_seconds) {
+        let now = start.elapsed().as_millis() as u64;
+        node.pump(now, &assets);
+        if let Some(e) = &node.error {
+            return Err(LanError::Race(e.clone()));
+        }
+        if node.sim.is_none() && start.elapsed() > Duration::from_secs(10) && node.session.stats().packets_received == 0
+        {
+            return Err(LanError::Race(format!("no answer from {} within 10 s", config.host)));
+        }
+        if node.done() {
+            // Linger a moment so the host hears that we have the last frame.
+            let at = *done_at.get_or_insert_with(Instant::now);
+            if at.elapsed() > Duration::from_millis(500) {
+                break;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    if !node.done() {
+        return Err(LanError::Race(format!(
+            "the race did not end within {} s",
+            config.max_seconds
+        )));
+    }
+    Ok(LanSummary {
+        role: "peer",
+        result: node.result(),
+    })
+}
+
+/// One demo process's outcome.
+#[derive(Clone, Debug)]
+pub struct DemoPeer {
+    /// Its `--json` summary.
+    pub summary: serde_json::Value,
+}
+
+/// Runs a host and `peers - 1` joiners as processes of `exe` over loopback UDP, bots driving.
+pub fn run_demo(
+    exe: &PathBuf,
+    peers: u8,
+    track: &str,
+    laps: u8,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Vec<DemoPeer>, LanError> {
+    if !(1..=8).contains(&peers) {
+        return Err(LanError::Config(format!(
+            "--peers must be between 1 and 8, got {peers}"
+        )));
+    }
+    let port = {
+        let probe = std::net::UdpSocket::bind("127.0.0.1:0").map_err(|e| LanError::Demo(e.to_string()))?;
+        probe.local_addr().map_err(|e| LanError::Demo(e.to_string()))?.port()
+    };
+    let spawn = |args: Vec<String>| {
+        Command::new(exe)
+            .args(&args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .map_err(|e| LanError::Demo(format!("cannot start {}: {e}", exe.display())))
+    };
+    let mut children = vec![spawn(vec![
+        "host".into(),
+        "--bind".into(),
+        "127.0.0.1".into(),
+        "--port".into(),
+        port.to_string(),
+        "--track".into(),
+        track.into(),
+        "--laps".into(),
+        laps.to_string(),
+        "--expect-players".into(),
+        peers.to_string(),
+        "--bot".into(),
+        "--headless".into(),
+        "--json".into(),
+    ])?];
+    progress(&format!("host started on 127.0.0.1:{port}"));
+    std::thread::sleep(Duration::from_millis(300));
+    for i in 1..peers {
+        children.push(spawn(vec![
+            "join".into(),
+            format!("127.0.0.1:{port}"),
+            "--nick".into(),
+            format!("bot{i}"),
+            "--car".into(),
+            ["coupe", "hatch"][i as usize % 2].into(),
+            "--bot".into(),
+            "--headless".into(),
+            "--json".into(),
+        ])?);
+    }
+    progress(&format!("{} joiners started; racing", peers - 1));
+    let mut out = Vec::new();
+    for (i, child) in children.into_iter().enumerate() {
+        let output = child.wait_with_output().map_err(|e| LanError::Demo(e.to_string()))?;
+        let text = String::from_utf8_lossy(&output.stdout);
+        let last = text.lines().last().unwrap_or_default();
+        let summary: serde_json::Value = serde_json::from_str(last)
+            .map_err(|_| LanError::Demo(format!("process {i} exited with {} and no summary", output.status)))?;
+        out.push(DemoPeer { summary });
+    }
+    Ok(out)
+}

@@ -1,0 +1,114 @@
+//! Separate processes over loopback UDP: `lockrace host` and two `lockrace join`, bots driving,
+//! one joiner with an injected desync. They finish the race with equal hashes, the desync is
+//! detected and repaired, and each `--json` summary carries the documented fields.
+
+use std::process::{Command, Stdio};
+
+fn lockrace() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_lockrace"))
+}
+
+#[test]
+fn host_and_joiners_as_processes_agree_after_a_repaired_desync() {
+    let port = std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let addr = format!("127.0.0.1:{port}");
+    let host = lockrace()
+        .args([
+            "host",
+            "--bind",
+            "127.0.0.1",
+            "--port",
+            &port.to_string(),
+            "--track",
+            "arena",
+            "--laps",
+            "1",
+        ])
+        .args([
+            "--expect-players",
+            "3",
+            "--bot",
+            "--headless",
+            "--json",
+            "--max-seconds",
+            "120",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let join = |extra: &[&str]| {
+        lockrace()
+            .args(["join", &addr, "--bot", "--headless", "--json", "--max-seconds", "120"])
+            .args(extra)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap()
+    };
+    let a = join(&["--nick", "alpha", "--car", "coupe", "--inject-desync", "300"]);
+    let b = join(&["--nick", "beta", "--car", "hatch"]);
+    let summaries: Vec<serde_json::Value> = [host, a, b]
+        .into_iter()
+        .map(|child| {
+            let out = child.wait_with_output().unwrap();
+            assert!(
+                out.status.success(),
+                "a peer failed: {}",
+                String::from_utf8_lossy(&out.stdout)
+            );
+            serde_json::from_str(String::from_utf8_lossy(&out.stdout).lines().last().unwrap()).unwrap()
+        })
+        .collect();
+    for s in &summaries {
+        for field in [
+            "final_tick",
+            "final_hash",
+            "standings",
+            "desyncs_detected",
+            "resyncs",
+            "bytes_sent",
+            "bytes_received",
+            "packets_sent",
+            "packets_received",
+            "packets_rejected",
+            "rtt_ms",
+            "input_delay_ticks",
+            "stall_ticks",
+        ] {
+            assert!(s.get(field).is_some(), "summary lacks {field}: {s}");
+        }
+        assert_eq!(s["final_hash"], summaries[0]["final_hash"], "{s}");
+        assert_eq!(s["final_tick"], summaries[0]["final_tick"]);
+        assert_eq!(s["finished"], true);
+    }
+    assert_eq!(summaries[1]["desyncs_detected"], 1, "{}", summaries[1]);
+    assert!(summaries[1]["resyncs"].as_u64().unwrap() >= 1);
+    assert_eq!(summaries[2]["desyncs_detected"], 0);
+}
+
+#[test]
+fn a_joiner_with_other_assets_or_a_bad_host_gets_a_clear_error() {
+    let out = lockrace()
+        .args(["join", "127.0.0.1:9", "--max-seconds", "1"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("did not end")
+            || String::from_utf8_lossy(&out.stderr).contains("no answer")
+    );
+    let out = lockrace().args(["join", "not-an-address"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let out = lockrace()
+        .args(["host", "--expect-players", "3", "--bots", "14", "--track", "arena"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("grid has 8 slots"));
+}
