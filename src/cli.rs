@@ -167,6 +167,22 @@ pub struct SimArgs {
 pub enum BenchCommand {
     /// Microseconds per tick and real-time factor for 1, 4, 8 and 16 cars (build with --release).
     Sim(BenchSimArgs),
+    /// Lockstep bytes per second per peer and for the host at 2, 4, 8 and 16 players.
+    Net(BenchNetArgs),
+}
+
+/// `lockrace bench net` flags.
+#[derive(Debug, Args)]
+pub struct BenchNetArgs {
+    /// Player counts, comma separated.
+    #[arg(long, value_delimiter = ',', default_value = "2,4,8,16")]
+    pub players: Vec<u8>,
+    /// Race seconds per count.
+    #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u32).range(1..=600))]
+    pub seconds: u32,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `lockrace bench sim` flags.

@@ -125,6 +125,24 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 Ok(ExitCode::from(1))
             }
         }
+        Command::Bench(BenchCommand::Net(args)) => {
+            if let Some(bad) = args.players.iter().find(|p| !(1..=16).contains(*p)) {
+                anyhow::bail!("--players values must be between 1 and 16, got {bad}");
+            }
+            let rows = bench::bench_net(&args.players, args.seconds)?;
+            if args.json {
+                println!("{}", serde_json::to_string_pretty(&rows)?);
+            } else {
+                println!("players  peer up B/s  peer down B/s  host up B/s  host down B/s  peer pkt/s  host pkt/s  agree");
+                for r in rows {
+                    println!(
+                        "{:>7}  {:>11.0}  {:>13.0}  {:>11.0}  {:>13.0}  {:>10.1}  {:>10.1}  {}",
+                        r.players, r.peer_up_bps, r.peer_down_bps, r.host_up_bps, r.host_down_bps, r.peer_packets_per_s, r.host_packets_per_s, r.agree
+                    );
+                }
+            }
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Bench(BenchCommand::Sim(args)) => {
             let rows = bench::bench_sim(&args.cars, args.ticks)?;
             if args.json {

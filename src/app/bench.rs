@@ -114,3 +114,70 @@ pub enum BenchError {
     #[error("snapshot: {0}")]
     Snapshot(String),
 }
+
+/// One row of `bench net`.
+#[derive(Clone, Debug, Serialize)]
+pub struct NetRow {
+    /// Players (each a peer, the host included).
+    pub players: u8,
+    /// Race seconds measured.
+    pub seconds: f64,
+    /// Mean over joiners: payload bytes sent per second.
+    pub peer_up_bps: f64,
+    /// Mean over joiners: payload bytes received per second.
+    pub peer_down_bps: f64,
+    /// Host: payload bytes sent per second.
+    pub host_up_bps: f64,
+    /// Host: payload bytes received per second.
+    pub host_down_bps: f64,
+    /// Mean over joiners: packets sent per second (add 28 bytes each for IPv4 + UDP headers).
+    pub peer_packets_per_s: f64,
+    /// Host: packets sent per second.
+    pub host_packets_per_s: f64,
+    /// Whether every peer ended on the same hash.
+    pub agree: bool,
+}
+
+/// Lockstep traffic for bot races of each player count on the in-memory transport (no faults,
+/// virtual clock, so the figures are exact and repeatable).
+pub fn bench_net(players: &[u8], seconds: u32) -> Result<Vec<NetRow>, BenchError> {
+    use crate::app::lockstep::{Drivers, LocalRace};
+    let assets = Assets::embedded()?;
+    let mut rows = Vec::new();
+    for &n in players {
+        let ticks = seconds * 60;
+        let race = LocalRace {
+            peers: n,
+            track: REFERENCE_TRACK.into(),
+            laps: 3,
+            end_tick: Some(ticks),
+            drivers: Drivers::Bots,
+            time_limit_ms: (seconds as u64 + 60) * 1000,
+            ..LocalRace::default()
+        };
+        let out = race.run(&assets);
+        let live: Vec<_> = out.peers.iter().flatten().collect();
+        let agree = live.iter().all(|p| p.final_hash == live[0].final_hash && p.error.is_none());
+        let secs = ticks as f64 / 60.0;
+        let joiners = &live[1..];
+        let mean = |f: &dyn Fn(&crate::app::lockstep::PeerResult) -> u64| {
+            if joiners.is_empty() {
+                0.0
+            } else {
+                joiners.iter().map(|p| f(p) as f64).sum::<f64>() / joiners.len() as f64 / secs
+            }
+        };
+        rows.push(NetRow {
+            players: n,
+            seconds: secs,
+            peer_up_bps: mean(&|p| p.stats.bytes_sent),
+            peer_down_bps: mean(&|p| p.stats.bytes_received),
+            host_up_bps: live[0].stats.bytes_sent as f64 / secs,
+            host_down_bps: live[0].stats.bytes_received as f64 / secs,
+            peer_packets_per_s: mean(&|p| p.stats.packets_sent),
+            host_packets_per_s: live[0].stats.packets_sent as f64 / secs,
+            agree,
+        });
+    }
+    Ok(rows)
+}
