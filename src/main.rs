@@ -133,11 +133,20 @@ fn run(cli: Cli) -> Result<ExitCode> {
             if args.json {
                 println!("{}", serde_json::to_string_pretty(&rows)?);
             } else {
-                println!("players  peer up B/s  peer down B/s  host up B/s  host down B/s  peer pkt/s  host pkt/s  agree");
+                println!(
+                    "players  peer up B/s  peer down B/s  host up B/s  host down B/s  peer pkt/s  host pkt/s  agree"
+                );
                 for r in rows {
                     println!(
                         "{:>7}  {:>11.0}  {:>13.0}  {:>11.0}  {:>13.0}  {:>10.1}  {:>10.1}  {}",
-                        r.players, r.peer_up_bps, r.peer_down_bps, r.host_up_bps, r.host_down_bps, r.peer_packets_per_s, r.host_packets_per_s, r.agree
+                        r.players,
+                        r.peer_up_bps,
+                        r.peer_down_bps,
+                        r.host_up_bps,
+                        r.host_down_bps,
+                        r.peer_packets_per_s,
+                        r.host_packets_per_s,
+                        r.agree
                     );
                 }
             }

@@ -157,7 +157,9 @@ pub fn bench_net(players: &[u8], seconds: u32) -> Result<Vec<NetRow>, BenchError
         };
         let out = race.run(&assets);
         let live: Vec<_> = out.peers.iter().flatten().collect();
-        let agree = live.iter().all(|p| p.final_hash == live[0].final_hash && p.error.is_none());
+        let agree = live
+            .iter()
+            .all(|p| p.final_hash == live[0].final_hash && p.error.is_none());
         let secs = ticks as f64 / 60.0;
         let joiners = &live[1..];
         let mean = |f: &dyn Fn(&crate::app::lockstep::PeerResult) -> u64| {
