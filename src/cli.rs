@@ -53,6 +53,12 @@ pub struct HostArgs {
     /// Players to wait for, the host included; the race starts when they are in.
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(1..=16))]
     pub expect_players: u8,
+    /// Single race, tournament (points over `--races` races) or knock-out (last car out each race).
+    #[arg(long, value_enum, default_value_t = RaceTypeArg::Single)]
+    pub race_type: RaceTypeArg,
+    /// Races of a tournament.
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(1..=20))]
+    pub races: u8,
     /// Host hash interval (ticks).
     #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u16).range(1..=30))]
     pub hash_every: u16,
@@ -77,6 +83,29 @@ pub struct HostArgs {
     /// Print one JSON summary at the end.
     #[arg(long)]
     pub json: bool,
+}
+
+/// Race types on the command line.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum RaceTypeArg {
+    /// One race.
+    Single,
+    /// Points summed over several races.
+    Tournament,
+    /// The last car is knocked out after each race.
+    Knockout,
+}
+
+impl HostArgs {
+    /// The race type these flags ask for.
+    pub fn race_type(&self) -> crate::sim::race::RaceType {
+        use crate::sim::race::RaceType;
+        match self.race_type {
+            RaceTypeArg::Single => RaceType::Single,
+            RaceTypeArg::Tournament => RaceType::Tournament { races: self.races },
+            RaceTypeArg::Knockout => RaceType::KnockOut,
+        }
+    }
 }
 
 /// `lockrace join` flags.

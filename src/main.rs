@@ -59,6 +59,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 bot: args.bot,
                 inject_desync: args.inject_desync,
                 max_seconds: args.max_seconds,
+                race_type: args.race_type(),
             };
             let summary = lan::run_host(&config, &mut |line| eprintln!("host: {line}"))?;
             print_summary(&summary, args.json)?;

@@ -173,3 +173,46 @@ fn bots_sent_as_inputs_finish_a_whole_race_in_lockstep() {
         assert!(p.finished, "every car finished the lap: {p:?}");
     }
 }
+
+#[test]
+fn a_tournament_and_a_knock_out_run_all_their_races_in_lockstep() {
+    use lockrace::sim::race::RaceType;
+    let a = assets();
+    for race_type in [RaceType::Tournament { races: 2 }, RaceType::KnockOut] {
+        let race = LocalRace {
+            peers: 3,
+            laps: 1,
+            end_tick: None,
+            drivers: Drivers::Bots,
+            race_type,
+            time_limit_ms: 600_000,
+            ..LocalRace::default()
+        };
+        let out = race.run(&a);
+        agree(&out, &format!("{race_type:?}"));
+        let host = out.peers[0].as_ref().unwrap();
+        let champ = host.championship.as_ref().unwrap();
+        match race_type {
+            RaceType::Tournament { races } => {
+                assert_eq!(champ.races_run, races);
+                assert_eq!(host.race, races as u16 - 1);
+                assert_eq!(champ.points.iter().sum::<u32>(), 2 * (10 + 8 + 6), "{champ:?}");
+            }
+            _ => {
+                // Three cars: two races, one knocked out after each, one left.
+                assert_eq!(champ.races_run, 2, "{champ:?}");
+                assert_eq!(champ.active().len(), 1);
+                // The car knocked out in the first race sat the second one out.
+                let out_first = host
+                    .standings
+                    .iter()
+                    .find(|s| s.retired)
+                    .expect("a retired car in race 2");
+                assert!(champ.eliminated[out_first.slot as usize]);
+            }
+        }
+        for p in out.peers.iter().flatten() {
+            assert_eq!(p.championship, host.championship, "every peer computed the same event");
+        }
+    }
+}

@@ -111,6 +111,7 @@ fn a_flooded_host_races_on_and_counts_the_rejections() {
         Packet {
             session: 0x5eed,
             message: Message::Inputs {
+                race: 0,
                 first_tick: 10,
                 inputs: vec![[1, 2, 3, 0]; 20],
                 frames_below: 5,
@@ -119,6 +120,7 @@ fn a_flooded_host_races_on_and_counts_the_rejections() {
         Packet {
             session: 0x5eed,
             message: Message::Frames {
+                race: 0,
                 first_tick: 0,
                 frames: vec![
                     WireFrame {

@@ -16,6 +16,7 @@ use crate::app::lockstep::{InputSource, Node, PeerResult};
 use crate::assets::{AssetError, Assets};
 use crate::net::messages::{SetupDesc, MAX_SLOTS};
 use crate::net::session::{Session, SessionConfig};
+use crate::sim::race::RaceType;
 use crate::transport::udp::UdpTransport;
 use crate::transport::{Transport, TransportError};
 
@@ -67,6 +68,8 @@ pub struct HostConfig {
     pub inject_desync: Option<u32>,
     /// Give up after this long (s).
     pub max_seconds: u64,
+    /// Single race, tournament or knock-out.
+    pub race_type: RaceType,
 }
 
 /// `lockrace join` settings.
@@ -159,7 +162,8 @@ pub fn run_host(config: &HostConfig, progress: &mut dyn FnMut(&str)) -> Result<L
         if let Some(e) = &node.error {
             return Err(LanError::Race(e.clone()));
         }
-        if !started && node.session.joined_players() + 1 >= config.expect_players as usize {
+        if !started && node.session.joined_players() + 1 >= config.expect_players as usize && node.session.all_ready() {
+            node.session.set_race_type(config.race_type);
             node.session.start(now);
             started = true;
             progress("all players in: race started");
@@ -175,16 +179,34 @@ pub fn run_host(config: &HostConfig, progress: &mut dyn FnMut(&str)) -> Result<L
                 ));
             }
         }
-        if node.done() {
+        if node.done() && node.race() == node.session.race() {
             let at = *done_at.get_or_insert_with(Instant::now);
             let end = node.sim.as_ref().map_or(0, |s| s.tick().0);
             if node.session.all_peers_have(end) || at.elapsed() > Duration::from_secs(5) {
-                break;
+                if node.event_over() {
+                    break;
+                }
+                // Results, then the next race of the event after a short pause.
+                if at.elapsed() > Duration::from_secs(2) {
+                    let r = node.result();
+                    if let Some(c) = &r.championship {
+                        progress(&format!(
+                            "race {} over; points {:?}, knocked out {:?}",
+                            r.race + 1,
+                            c.points,
+                            c.eliminated
+                        ));
+                    }
+                    node.session.next_race(now, node.eliminated_mask());
+                    done_at = None;
+                    last_report = 0;
+                    progress(&format!("race {} started", node.session.race() + 1));
+                }
             }
         }
         std::thread::sleep(Duration::from_millis(1));
     }
-    if !node.done() {
+    if !node.event_over() {
         return Err(LanError::Race(format!(
             "the race did not end within {} s",
             config.max_seconds
@@ -227,16 +249,18 @@ pub fn run_join(config: &JoinConfig, progress: &mut dyn FnMut(&str)) -> Result<L
         {
             return Err(LanError::Race(format!("no answer from {} within 10 s", config.host)));
         }
-        if node.done() {
+        if node.event_over() {
             // Linger a moment so the host hears that we have the last frame.
             let at = *done_at.get_or_insert_with(Instant::now);
             if at.elapsed() > Duration::from_millis(500) {
                 break;
             }
+        } else {
+            done_at = None;
         }
         std::thread::sleep(Duration::from_millis(1));
     }
-    if !node.done() {
+    if !node.event_over() {
         return Err(LanError::Race(format!(
             "the race did not end within {} s",
             config.max_seconds

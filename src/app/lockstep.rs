@@ -14,7 +14,7 @@ use crate::net::session::{Request, Session, SessionConfig, SessionStats};
 use crate::sim::bot::BotState;
 use crate::sim::hash::hex;
 use crate::sim::input::PlayerInput;
-use crate::sim::race::Standing;
+use crate::sim::race::{Championship, RaceType, Standing};
 use crate::sim::{Driver, RaceSetup, Sim};
 use crate::transport::memory::{Faults, MemoryNet};
 use crate::transport::{Transport, MAX_DATAGRAM};
@@ -77,6 +77,11 @@ pub struct Node<T: Transport> {
     inject_desync_at: Option<u32>,
     end_tick: Option<u32>,
     bot: BotState,
+    championship: Option<Championship>,
+    recorded: Option<u16>,
+    race: u16,
+    /// Chat lines received (speaker, text), the last 100.
+    pub chat: Vec<(String, String)>,
     /// Why this peer stopped, if it failed.
     pub error: Option<String>,
 }
@@ -94,6 +99,10 @@ impl<T: Transport> Node<T> {
             inject_desync_at: None,
             end_tick: None,
             bot: BotState::default(),
+            championship: None,
+            recorded: None,
+            race: 0,
+            chat: Vec::new(),
             error: None,
         }
     }
@@ -144,14 +153,24 @@ impl<T: Transport> Node<T> {
 
     fn carry_out(&mut self, request: Request, assets: &Assets) {
         match request {
-            Request::StartRace { setup, slot } => match setup_from_desc(assets, &setup).and_then(|s| {
+            Request::StartRace {
+                setup,
+                slot,
+                race,
+                race_type,
+            } => match setup_from_desc(assets, &setup).and_then(|s| {
                 let sim = Sim::new(&s).map_err(|e| e.to_string())?;
                 Ok((s, sim))
             }) {
                 Ok((s, sim)) => {
+                    if race == 0 || self.championship.is_none() {
+                        self.championship = Some(Championship::new(race_type, s.cars.len() as u8));
+                    }
                     self.setup = Some(s);
                     self.sim = Some(sim);
                     self.slot = slot;
+                    self.race = race;
+                    self.bot = BotState::default();
                 }
                 Err(e) => self.error = Some(format!("cannot build the race: {e}")),
             },
@@ -188,6 +207,19 @@ impl<T: Transport> Node<T> {
                 if snapshot {
                     self.session.store_snapshot(tick, &sim.snapshot());
                 }
+                if sim.is_over() && self.recorded != Some(self.race) {
+                    self.recorded = Some(self.race);
+                    if let Some(c) = self.championship.as_mut() {
+                        let active = c.active();
+                        let order: Vec<u8> = sim
+                            .standings()
+                            .iter()
+                            .map(|s| s.slot)
+                            .filter(|s| active.contains(s))
+                            .collect();
+                        c.record(&order);
+                    }
+                }
             }
             Request::LoadSnapshot { tick, bytes } => {
                 let Some(setup) = self.setup.as_ref() else { return };
@@ -198,7 +230,38 @@ impl<T: Transport> Node<T> {
                 }
             }
             Request::Refused { reason } => self.error = Some(format!("the host refused: {reason}")),
+            Request::Chat { from, text } => {
+                if self.chat.len() >= 100 {
+                    self.chat.remove(0);
+                }
+                self.chat.push((from, text));
+            }
+            Request::Lobby { .. } => {}
         }
+    }
+
+    /// The race of the event this peer's sim is running (0 first).
+    pub fn race(&self) -> u16 {
+        self.race
+    }
+
+    /// Whether the event (all its races) is over for this peer.
+    pub fn event_over(&self) -> bool {
+        let cut_short = self
+            .end_tick
+            .is_some_and(|e| self.sim.as_ref().is_some_and(|s| s.tick().0 >= e));
+        self.done() && (cut_short || self.championship.as_ref().is_none_or(|c| !c.next_race_allowed()))
+    }
+
+    /// Slots knocked out so far, as a mask.
+    pub fn eliminated_mask(&self) -> u64 {
+        self.championship.as_ref().map_or(0, |c| {
+            c.eliminated
+                .iter()
+                .enumerate()
+                .filter(|(_, e)| **e)
+                .fold(0, |m, (i, _)| m | 1 << i)
+        })
     }
 
     /// This peer's result.
@@ -209,6 +272,8 @@ impl<T: Transport> Node<T> {
             final_hash: sim.map_or_else(|| "-".into(), |s| hex(s.state_hash())),
             finished: sim.is_some_and(|s| s.is_over()),
             standings: sim.map(|s| s.standings()).unwrap_or_default(),
+            race: self.race,
+            championship: self.championship.clone(),
             stats: self.session.stats().clone(),
             error: self.error.clone(),
         }
@@ -224,8 +289,12 @@ pub struct PeerResult {
     pub final_hash: String,
     /// Whether every car finished.
     pub finished: bool,
-    /// Final standings.
+    /// Final standings (of the last race).
     pub standings: Vec<Standing>,
+    /// Number of the last race of the event (0 first).
+    pub race: u16,
+    /// Points and eliminations over the event's races.
+    pub championship: Option<Championship>,
     /// Protocol counters.
     #[serde(flatten)]
     pub stats: SessionStats,
@@ -262,6 +331,8 @@ pub struct LocalRace {
     pub time_limit_ms: u64,
     /// How the players drive.
     pub drivers: Drivers,
+    /// Single race, tournament or knock-out.
+    pub race_type: RaceType,
 }
 
 /// How the players of a [`LocalRace`] drive.
@@ -289,6 +360,7 @@ impl Default for LocalRace {
             vanish: Vec::new(),
             time_limit_ms: 120_000,
             drivers: Drivers::Pattern,
+            race_type: RaceType::Single,
         }
     }
 }
@@ -359,7 +431,9 @@ impl LocalRace {
                     node.pump(now, assets);
                 }
             }
-            if !started && nodes[0].session.connected_peers() + 1 == self.peers as usize {
+            if !started && nodes[0].session.connected_peers() + 1 == self.peers as usize && nodes[0].session.all_ready()
+            {
+                nodes[0].session.set_race_type(self.race_type);
                 nodes[0].session.start(now);
                 started = true;
             }
@@ -367,8 +441,16 @@ impl LocalRace {
             let all_done = started && live.iter().all(|&i| nodes[i].done() || nodes[i].error.is_some());
             if all_done {
                 let end = nodes[0].sim.as_ref().map_or(0, |s| s.tick().0);
-                if nodes[0].session.all_peers_have(end) {
-                    break;
+                let same_race = live.iter().all(|&i| nodes[i].race() == nodes[0].race());
+                if nodes[0].session.all_peers_have(end) && same_race {
+                    if nodes[0].event_over() {
+                        break;
+                    }
+                    // The host's app has built the current race: start the next one.
+                    if nodes[0].race() == nodes[0].session.race() {
+                        let eliminated = nodes[0].eliminated_mask();
+                        nodes[0].session.next_race(now, eliminated);
+                    }
                 }
             }
             now += 1;

@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::sim::input::BUTTONS_ALL;
+use crate::sim::race::RaceType;
 
 /// Protocol version; peers with another refuse each other.
 pub const PROTOCOL_VERSION: u8 = 1;
@@ -28,6 +29,10 @@ pub const CHUNK: usize = 1000;
 pub const MAX_CHUNKS: u16 = 4096;
 /// Longest name (nick, car, track) in bytes.
 pub const MAX_NAME: usize = 32;
+/// Longest chat line in bytes.
+pub const MAX_CHAT: usize = 200;
+/// Most races of a tournament.
+pub const MAX_RACES: u8 = 20;
 
 /// An encoded input: steer, throttle, brake, buttons (see `PlayerInput::encode`).
 pub type WireInput = [u8; 4];
@@ -78,8 +83,12 @@ pub enum Message {
         /// What differs or is wrong.
         reason: String,
     },
-    /// Host -> all: the race starts at tick 0 with this setup.
+    /// Host -> all: race number `race` starts at tick 0 with this setup.
     Start {
+        /// Race number in the event (0 first).
+        race: u16,
+        /// Single race, tournament or knock-out.
+        race_type: RaceType,
         /// The race.
         setup: SetupDesc,
         /// Hash interval (ticks).
@@ -87,6 +96,8 @@ pub enum Message {
     },
     /// Peer -> host: its inputs from `first_tick` on, and the frames it has.
     Inputs {
+        /// Race number they belong to.
+        race: u16,
         /// Tick of the first input.
         first_tick: u32,
         /// Inputs for consecutive ticks.
@@ -96,6 +107,8 @@ pub enum Message {
     },
     /// Host -> peer: confirmed frames from `first_tick` on, and the latest state hash.
     Frames {
+        /// Race number they belong to.
+        race: u16,
         /// Tick of the first frame.
         first_tick: u32,
         /// Consecutive frames.
@@ -142,6 +155,43 @@ pub enum Message {
     },
     /// Leaving.
     Leave,
+    /// Peer -> host: a chat line.
+    Chat {
+        /// The text (at most 200 bytes).
+        text: String,
+    },
+    /// Host -> all: a chat line and who said it.
+    ChatRelay {
+        /// Speaker's nick.
+        from: String,
+        /// The text.
+        text: String,
+    },
+    /// Peer -> host: ready (or not) to start.
+    Ready {
+        /// Ready.
+        ready: bool,
+    },
+    /// Host -> all: the lobby as it stands.
+    Lobby {
+        /// Players and spectators.
+        players: Vec<LobbyEntry>,
+        /// The race the host will start.
+        setup: SetupDesc,
+        /// Race type.
+        race_type: RaceType,
+    },
+}
+
+/// One person in the lobby.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct LobbyEntry {
+    /// Nick.
+    pub nick: String,
+    /// Car slot (none: spectator).
+    pub slot: Option<u8>,
+    /// Ready to start.
+    pub ready: bool,
 }
 
 /// A packet: session id and message.
@@ -177,6 +227,22 @@ fn name_ok(s: &str) -> bool {
     !s.is_empty() && s.len() <= MAX_NAME && s.chars().all(|c| c.is_ascii_graphic() || c == ' ')
 }
 
+fn setup_ok(setup: &SetupDesc) -> bool {
+    name_ok(&setup.track)
+        && setup.laps > 0
+        && setup.laps <= 100
+        && !setup.cars.is_empty()
+        && setup.cars.len() <= MAX_SLOTS
+        && setup.cars.iter().all(|(c, _)| name_ok(c))
+}
+
+fn race_type_ok(t: &RaceType) -> bool {
+    match t {
+        RaceType::Tournament { races } => (1..=MAX_RACES).contains(races),
+        _ => true,
+    }
+}
+
 fn input_ok(i: &WireInput) -> bool {
     i[3] & !BUTTONS_ALL == 0
 }
@@ -188,14 +254,26 @@ impl Message {
                 (program.len() <= MAX_NAME && name_ok(nick) && name_ok(car), "join names")
             }
             Message::Refuse { reason } => (reason.len() <= 400, "reason"),
-            Message::Start { setup, hash_every } => (
-                name_ok(&setup.track)
-                    && setup.laps > 0
-                    && !setup.cars.is_empty()
-                    && setup.cars.len() <= MAX_SLOTS
-                    && setup.cars.iter().all(|(c, _)| name_ok(c))
-                    && *hash_every > 0,
-                "setup",
+            Message::Start {
+                setup,
+                hash_every,
+                race_type,
+                ..
+            } => (setup_ok(setup) && *hash_every > 0 && race_type_ok(race_type), "setup"),
+            Message::Chat { text } => (text.len() <= MAX_CHAT, "chat"),
+            Message::ChatRelay { from, text } => (name_ok(from) && text.len() <= MAX_CHAT, "chat"),
+            Message::Lobby {
+                players,
+                setup,
+                race_type,
+            } => (
+                players.len() <= 64
+                    && players
+                        .iter()
+                        .all(|p| name_ok(&p.nick) && p.slot.is_none_or(|s| (s as usize) < MAX_SLOTS))
+                    && setup_ok(setup)
+                    && race_type_ok(race_type),
+                "lobby",
             ),
             Message::Welcome { slot } => (slot.is_none_or(|s| (s as usize) < MAX_SLOTS), "slot"),
             Message::Inputs { inputs, .. } => (inputs.len() <= MAX_INPUTS && inputs.iter().all(input_ok), "inputs"),
@@ -268,11 +346,13 @@ mod tests {
                 spectate: false,
             },
             Message::Inputs {
+                race: 0,
                 first_tick: 5,
                 inputs: vec![[1, 2, 3, 1]; 10],
                 frames_below: 4,
             },
             Message::Frames {
+                race: 1,
                 first_tick: 3,
                 frames: vec![
                     WireFrame {
@@ -293,12 +373,36 @@ mod tests {
                 data: vec![7; CHUNK],
             },
             Message::Start {
+                race: 2,
+                race_type: RaceType::Tournament { races: 3 },
                 setup: SetupDesc {
                     track: "arena".into(),
                     laps: 1,
                     cars: vec![("coupe".into(), true)],
                 },
                 hash_every: 30,
+            },
+            Message::Chat { text: "gl hf".into() },
+            Message::ChatRelay {
+                from: "ann".into(),
+                text: "x".repeat(MAX_CHAT),
+            },
+            Message::Ready { ready: true },
+            Message::Lobby {
+                players: vec![
+                    LobbyEntry {
+                        nick: "ann".into(),
+                        slot: Some(1),
+                        ready: true
+                    };
+                    16
+                ],
+                setup: SetupDesc {
+                    track: "circuit".into(),
+                    laps: 3,
+                    cars: vec![("hatch".into(), false); 16],
+                },
+                race_type: RaceType::KnockOut,
             },
         ]
     }
@@ -346,6 +450,7 @@ mod tests {
         let bad = Packet {
             session: 1,
             message: Message::Inputs {
+                race: 0,
                 first_tick: 0,
                 inputs: vec![[0, 0, 0, 0x80]],
                 frames_below: 0,

@@ -15,10 +15,11 @@ use std::collections::{BTreeMap, VecDeque};
 use std::net::SocketAddr;
 
 use crate::net::messages::{
-    Message, Packet, SetupDesc, WireFrame, WireInput, CHUNK, MAX_CHUNKS, MAX_FRAMES, MAX_INPUTS, MAX_SLOTS,
+    LobbyEntry, Message, Packet, SetupDesc, WireFrame, WireInput, CHUNK, MAX_CHUNKS, MAX_FRAMES, MAX_INPUTS, MAX_SLOTS,
 };
 use crate::sim::hash::hash_bytes;
 use crate::sim::input::{FrameInputs, PlayerInput};
+use crate::sim::race::RaceType;
 
 /// Milliseconds per tick (60 Hz).
 pub const TICK_MS: f64 = 1000.0 / 60.0;
@@ -73,6 +74,10 @@ impl Default for SessionConfig {
 pub enum Request {
     /// Build the race from this setup; the sim starts at tick 0. `slot` is this peer's car.
     StartRace {
+        /// Race number in the event (0 first).
+        race: u16,
+        /// Single race, tournament or knock-out.
+        race_type: RaceType,
         /// The race.
         setup: SetupDesc,
         /// This peer's slot (none: spectator).
@@ -101,6 +106,22 @@ pub enum Request {
         tick: u32,
         /// `Sim::snapshot` bytes.
         bytes: Vec<u8>,
+    },
+    /// A chat line (relayed by the host).
+    Chat {
+        /// Speaker.
+        from: String,
+        /// Text.
+        text: String,
+    },
+    /// The lobby changed (peers).
+    Lobby {
+        /// Players and spectators.
+        players: Vec<LobbyEntry>,
+        /// The race the host will start.
+        setup: SetupDesc,
+        /// Race type.
+        race_type: RaceType,
     },
     /// The host refused us.
     Refused {
@@ -165,6 +186,8 @@ struct RemotePeer {
     started: bool,
     snapshot: Option<OutgoingSnapshot>,
     last_frames_sent: u64,
+    nick: String,
+    ready: bool,
 }
 
 struct Host {
@@ -179,6 +202,11 @@ struct Host {
     snapshots: VecDeque<(u32, Vec<u8>)>,
     latest_hash: Option<(u32, u64)>,
     last_start_sent: u64,
+    race: u16,
+    race_type: RaceType,
+    eliminated: u64,
+    lobby_changed: bool,
+    last_lobby_sent: u64,
 }
 
 struct Incoming {
@@ -212,6 +240,9 @@ struct Peer {
     last_inputs_sent: u64,
     loaded_once: bool,
     delay: u8,
+    race: Option<u16>,
+    ready: bool,
+    last_ready_sent: u64,
 }
 
 enum Role {
@@ -268,6 +299,11 @@ impl Session {
                 snapshots: VecDeque::new(),
                 latest_hash: None,
                 last_start_sent: 0,
+                race: 0,
+                race_type: RaceType::Single,
+                eliminated: 0,
+                lobby_changed: true,
+                last_lobby_sent: 0,
             })),
             config,
             out: Output::default(),
@@ -306,6 +342,9 @@ impl Session {
                 last_inputs_sent: 0,
                 loaded_once: false,
                 delay: 2,
+                race: None,
+                ready: true,
+                last_ready_sent: 0,
             })),
             config,
             out: Output::default(),
@@ -352,11 +391,144 @@ impl Session {
             if h.start_ms.is_none() {
                 h.start_ms = Some(now);
                 self.out.requests.push(Request::StartRace {
+                    race: h.race,
+                    race_type: h.race_type,
                     setup: h.setup.clone(),
                     slot: h.local_slot,
                 });
                 h.last_start_sent = 0;
             }
+        }
+    }
+
+    fn lobby_of(h: &Host) -> Vec<LobbyEntry> {
+        let mut players = vec![LobbyEntry {
+            nick: "host".into(),
+            slot: h.local_slot,
+            ready: true,
+        }];
+        players.extend(h.peers.iter().filter(|p| !p.gone).map(|p| LobbyEntry {
+            nick: p.nick.clone(),
+            slot: p.slot,
+            ready: p.ready,
+        }));
+        players
+    }
+
+    /// Host: the lobby as it stands (host first).
+    pub fn lobby(&self) -> Vec<LobbyEntry> {
+        match &self.role {
+            Role::Host(h) => Self::lobby_of(h),
+            Role::Peer(_) => Vec::new(),
+        }
+    }
+
+    /// Host: whether every present joiner is ready.
+    pub fn all_ready(&self) -> bool {
+        match &self.role {
+            Role::Host(h) => h.peers.iter().all(|p| p.gone || p.ready),
+            Role::Peer(_) => false,
+        }
+    }
+
+    /// Host, before the first start: changes the race (track, laps, cars). Returns false once
+    /// the event has started or if the new setup drops a joined player's slot.
+    pub fn set_setup(&mut self, setup: SetupDesc) -> bool {
+        let Role::Host(h) = &mut self.role else { return false };
+        let needed = h.peers.iter().filter_map(|p| p.slot).chain(h.local_slot).max();
+        if h.start_ms.is_some() || h.race > 0 || needed.is_some_and(|s| s as usize >= setup.cars.len()) {
+            return false;
+        }
+        h.setup = setup;
+        h.lobby_changed = true;
+        true
+    }
+
+    /// Host: the race setup as it stands.
+    pub fn setup(&self) -> Option<&SetupDesc> {
+        match &self.role {
+            Role::Host(h) => Some(&h.setup),
+            Role::Peer(_) => None,
+        }
+    }
+
+    /// Host, before the first start: single race, tournament or knock-out.
+    pub fn set_race_type(&mut self, race_type: RaceType) {
+        if let Role::Host(h) = &mut self.role {
+            if h.start_ms.is_none() && h.race == 0 {
+                h.race_type = race_type;
+                h.lobby_changed = true;
+            }
+        }
+    }
+
+    /// Host: starts the next race of the event now; `eliminated` slots (knock-out) watch it.
+    pub fn next_race(&mut self, now: u64, eliminated: u64) {
+        let Role::Host(h) = &mut self.role else { return };
+        if h.start_ms.is_none() {
+            return;
+        }
+        h.race += 1;
+        h.eliminated = eliminated;
+        h.frames.clear();
+        h.local_inputs.clear();
+        h.local_held = [0; 4];
+        h.sampled_below = 0;
+        h.snapshots.clear();
+        h.latest_hash = None;
+        for p in h.peers.iter_mut() {
+            p.frames_below = 0;
+            p.inputs.clear();
+            p.inputs_below = 0;
+            p.held = [0; 4];
+            p.started = false;
+            p.snapshot = None;
+            p.retired = false;
+        }
+        h.start_ms = None;
+        self.start(now);
+    }
+
+    /// Host: the race number of the event now running (0 first).
+    pub fn race(&self) -> u16 {
+        match &self.role {
+            Role::Host(h) => h.race,
+            Role::Peer(p) => p.race.unwrap_or(0),
+        }
+    }
+
+    /// Sends a chat line (a peer to the host, which relays it; the host to everyone).
+    pub fn chat(&mut self, text: &str) {
+        let text: String = text.chars().filter(|c| !c.is_control()).collect();
+        let mut text = text;
+        while text.len() > crate::net::messages::MAX_CHAT {
+            text.pop();
+        }
+        match &self.role {
+            Role::Host(h) => {
+                let targets: Vec<SocketAddr> = h.peers.iter().filter(|p| !p.gone).map(|p| p.addr).collect();
+                for to in targets {
+                    self.push(
+                        to,
+                        Message::ChatRelay {
+                            from: "host".into(),
+                            text: text.clone(),
+                        },
+                    );
+                }
+            }
+            Role::Peer(p) => {
+                let host = p.host;
+                self.push(host, Message::Chat { text });
+            }
+        }
+    }
+
+    /// Peer: ready (or not) to start.
+    pub fn set_ready(&mut self, ready: bool) {
+        if let Role::Peer(p) = &mut self.role {
+            p.ready = ready;
+            p.last_ready_sent = 0;
         }
     }
 
@@ -455,7 +627,7 @@ impl Session {
             assets,
             spectate,
             car,
-            ..
+            nick,
         } = &packet.message
         {
             if let Some(i) = known {
@@ -510,7 +682,10 @@ impl Session {
                 started: false,
                 snapshot: None,
                 last_frames_sent: 0,
+                nick: nick.clone(),
+                ready: false,
             });
+            h.lobby_changed = true;
             if late {
                 // A spectator joining a running race starts from a snapshot.
                 Self::begin_snapshot(h, h.peers.len() - 1, now);
@@ -529,10 +704,14 @@ impl Session {
         peer.last_heard = now;
         match packet.message {
             Message::Inputs {
+                race,
                 first_tick,
                 inputs,
                 frames_below,
             } => {
+                if race != h.race || h.start_ms.is_none() {
+                    return false; // a previous race's, late
+                }
                 peer.started = true;
                 peer.frames_below = peer.frames_below.max(frames_below.min(h.frames.len() as u32));
                 let next = h.frames.len() as u32;
@@ -548,6 +727,26 @@ impl Session {
                         below += 1;
                     }
                     peer.inputs_below = below;
+                }
+                true
+            }
+            Message::Chat { text } => {
+                let from = peer.nick.clone();
+                let relay = Message::ChatRelay {
+                    from: from.clone(),
+                    text: text.clone(),
+                };
+                let targets: Vec<SocketAddr> = h.peers.iter().filter(|p| !p.gone).map(|p| p.addr).collect();
+                self.out.requests.push(Request::Chat { from, text });
+                for to in targets {
+                    self.push(to, relay.clone());
+                }
+                true
+            }
+            Message::Ready { ready } => {
+                if peer.ready != ready {
+                    peer.ready = ready;
+                    h.lobby_changed = true;
                 }
                 true
             }
@@ -596,7 +795,24 @@ impl Session {
         let hash_every = self.config.hash_every.max(1) as u32;
         let Role::Host(h) = &mut self.role else { return };
         let mut sends: Vec<(SocketAddr, Message)> = Vec::new();
-        let Some(start) = h.start_ms else { return };
+        if h.start_ms.is_none() && (h.lobby_changed || now.saturating_sub(h.last_lobby_sent) >= 500) {
+            h.lobby_changed = false;
+            h.last_lobby_sent = now;
+            let lobby = Message::Lobby {
+                players: Self::lobby_of(h),
+                setup: h.setup.clone(),
+                race_type: h.race_type,
+            };
+            for p in h.peers.iter().filter(|p| !p.gone) {
+                sends.push((p.addr, lobby.clone()));
+            }
+        }
+        let Some(start) = h.start_ms else {
+            for (to, m) in sends {
+                self.push(to, m);
+            }
+            return;
+        };
         for p in h.peers.iter_mut() {
             if !p.gone && now.saturating_sub(p.last_heard) > timeout {
                 p.gone = true;
@@ -611,7 +827,8 @@ impl Session {
             let f = h.frames.len() as u32;
             let mut frame = WireFrame {
                 inputs: vec![[0; 4]; slots],
-                retire: 0,
+                // Knocked-out players' cars leave at the first tick: they watch this race.
+                retire: if f == 0 { h.eliminated } else { 0 },
             };
             if let Some(s) = h.local_slot {
                 if let Some(i) = h.local_inputs.remove(&f) {
@@ -656,6 +873,8 @@ impl Session {
                 sends.push((
                     p.addr,
                     Message::Start {
+                        race: h.race,
+                        race_type: h.race_type,
                         setup: h.setup.clone(),
                         hash_every: hash_every as u16,
                     },
@@ -688,6 +907,7 @@ impl Session {
                 sends.push((
                     p.addr,
                     Message::Frames {
+                        race: h.race,
                         first_tick: first,
                         frames: h.frames[first as usize..end as usize].to_vec(),
                         hash: h.latest_hash,
@@ -728,14 +948,51 @@ impl Session {
                 true
             }
             _ if packet.session != self.config.session_id || !p.welcomed => false,
-            Message::Start { setup, .. } => {
+            Message::Start {
+                race, race_type, setup, ..
+            } => {
                 if setup.cars.len() > MAX_SLOTS || p.slot.is_some_and(|s| s as usize >= setup.cars.len()) {
                     return false;
                 }
-                if !p.started {
+                if p.race.is_none_or(|r| race > r) {
+                    // A new race of the event: everything of the previous one is dropped.
+                    p.race = Some(race);
                     p.started = true;
-                    self.out.requests.push(Request::StartRace { setup, slot: p.slot });
+                    p.frames.clear();
+                    p.next_sim = 0;
+                    p.est_start = None;
+                    p.sampled_below = 0;
+                    p.unacked.clear();
+                    p.own_hashes.clear();
+                    p.host_hashes.clear();
+                    p.checked_below = 0;
+                    p.resync_asked = None;
+                    p.incoming = None;
+                    p.last_clock_frame = 0;
+                    p.loaded_once = false;
+                    self.out.requests.push(Request::StartRace {
+                        race,
+                        race_type,
+                        setup,
+                        slot: p.slot,
+                    });
                 }
+                true
+            }
+            Message::ChatRelay { from, text } => {
+                self.out.requests.push(Request::Chat { from, text });
+                true
+            }
+            Message::Lobby {
+                players,
+                setup,
+                race_type,
+            } => {
+                self.out.requests.push(Request::Lobby {
+                    players,
+                    setup,
+                    race_type,
+                });
                 true
             }
             Message::Pong { stamp } => {
@@ -748,13 +1005,14 @@ impl Session {
                 true
             }
             Message::Frames {
+                race,
                 first_tick,
                 frames,
                 hash,
                 inputs_below,
                 input_delay,
             } => {
-                if !p.started {
+                if !p.started || p.race != Some(race) {
                     return false;
                 }
                 if first_tick > p.next_sim + WINDOW {
@@ -891,6 +1149,10 @@ impl Session {
                 p.last_ping = now;
                 sends.push(Message::Ping { stamp: now });
             }
+            if !p.started && now.saturating_sub(p.last_ready_sent) >= 500 {
+                p.last_ready_sent = now;
+                sends.push(Message::Ready { ready: p.ready });
+            }
             if p.started {
                 // Simulate every confirmed frame we have, in order.
                 let mut advanced = 0u32;
@@ -948,6 +1210,7 @@ impl Session {
                         .collect();
                     let frames_below = p.frames.iter().take_while(|f| f.is_some()).count() as u32;
                     sends.push(Message::Inputs {
+                        race: p.race.unwrap_or(0),
                         first_tick: first,
                         inputs,
                         frames_below,
