@@ -187,3 +187,83 @@ fn a_flooded_host_races_on_and_counts_the_rejections() {
     );
     assert_eq!(p.stats.desyncs_detected, 0);
 }
+
+#[test]
+fn the_lobby_relays_chat_tracks_readiness_and_refuses_with_reasons() {
+    let assets = Assets::embedded().unwrap();
+    let net = MemoryNet::new(9, Faults::default());
+    let host_end = net.endpoint(1);
+    let host_addr = host_end.local_addr();
+    let mut host_config = config(&assets);
+    host_config.known_cars = vec!["coupe".into(), "hatch".into()];
+    let mut host = Node::new(
+        Session::host(host_config, desc(3), Some(0)),
+        host_end,
+        InputSource::Neutral,
+    );
+    let mut ann = Node::new(
+        Session::join(config(&assets), host_addr, "ann", "hatch", false),
+        net.endpoint(2),
+        InputSource::Neutral,
+    );
+    let mut tank = Node::new(
+        Session::join(config(&assets), host_addr, "bob", "tank", false),
+        net.endpoint(3),
+        InputSource::Neutral,
+    );
+    let mut other = config(&assets);
+    other.assets ^= 1;
+    let mut stranger = Node::new(
+        Session::join(other, host_addr, "eve", "coupe", false),
+        net.endpoint(4),
+        InputSource::Neutral,
+    );
+    let pump_all = |now: &mut u64, nodes: &mut [&mut Node<lockrace::transport::memory::MemoryEndpoint>], ms: u64| {
+        for _ in 0..ms {
+            net.set_time(*now);
+            for n in nodes.iter_mut() {
+                n.pump(*now, &assets);
+            }
+            *now += 1;
+        }
+    };
+    let mut now = 0;
+    ann.session.set_ready(false);
+    pump_all(&mut now, &mut [&mut host, &mut ann, &mut tank, &mut stranger], 800);
+    assert!(
+        tank.error.as_deref().unwrap_or("").contains("unknown car \"tank\""),
+        "{:?}",
+        tank.error
+    );
+    assert!(
+        stranger.error.as_deref().unwrap_or("").contains("assets differ"),
+        "{:?}",
+        stranger.error
+    );
+    assert_eq!(host.session.joined_players(), 1);
+    assert!(!host.session.all_ready());
+    assert!(
+        ann.lobby
+            .iter()
+            .any(|e| e.nick == "ann" && e.slot == Some(1) && !e.ready),
+        "{:?}",
+        ann.lobby
+    );
+    ann.session.set_ready(true);
+    ann.session.chat("hello\u{7}world");
+    pump_all(&mut now, &mut [&mut host, &mut ann], 800);
+    assert!(host.session.all_ready());
+    assert_eq!(
+        host.chat,
+        vec![("ann".to_string(), "helloworld".to_string())],
+        "control characters are dropped"
+    );
+    assert_eq!(
+        ann.chat,
+        vec![("ann".to_string(), "helloworld".to_string())],
+        "the host relays to everyone"
+    );
+    assert!(ann.lobby.iter().any(|e| e.nick == "ann" && e.ready));
+    // The joiner's car choice is in the race the host will start.
+    assert_eq!(host.session.setup().unwrap().cars[1].0, "hatch");
+}

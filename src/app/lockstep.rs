@@ -82,6 +82,8 @@ pub struct Node<T: Transport> {
     race: u16,
     /// Chat lines received (speaker, text), the last 100.
     pub chat: Vec<(String, String)>,
+    /// The lobby as the host last described it (peers).
+    pub lobby: Vec<crate::net::messages::LobbyEntry>,
     /// Why this peer stopped, if it failed.
     pub error: Option<String>,
 }
@@ -103,6 +105,7 @@ impl<T: Transport> Node<T> {
             recorded: None,
             race: 0,
             chat: Vec::new(),
+            lobby: Vec::new(),
             error: None,
         }
     }
@@ -236,7 +239,7 @@ impl<T: Transport> Node<T> {
                 }
                 self.chat.push((from, text));
             }
-            Request::Lobby { .. } => {}
+            Request::Lobby { players, .. } => self.lobby = players,
         }
     }
 
