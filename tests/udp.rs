@@ -267,3 +267,62 @@ fn the_lobby_relays_chat_tracks_readiness_and_refuses_with_reasons() {
     // The joiner's car choice is in the race the host will start.
     assert_eq!(host.session.setup().unwrap().cars[1].0, "hatch");
 }
+
+#[test]
+fn a_spectator_joins_a_running_race_from_a_snapshot_and_ends_in_sync() {
+    let assets = Assets::embedded().unwrap();
+    let end = 900;
+    let net = MemoryNet::new(
+        21,
+        Faults {
+            latency_ms: 10,
+            jitter_ms: 5,
+            loss: 0.05,
+            ..Faults::default()
+        },
+    );
+    let host_end = net.endpoint(1);
+    let host_addr = host_end.local_addr();
+    let mut host = Node::new(
+        Session::host(config(&assets), desc(2), Some(0)),
+        host_end,
+        InputSource::Pattern(1),
+    )
+    .with_end_tick(Some(end));
+    let mut player = Node::new(
+        Session::join(config(&assets), host_addr, "pat", "coupe", false),
+        net.endpoint(2),
+        InputSource::Pattern(2),
+    )
+    .with_end_tick(Some(end));
+    let mut watcher = Node::new(
+        Session::join(config(&assets), host_addr, "sam", "coupe", true),
+        net.endpoint(3),
+        InputSource::Neutral,
+    )
+    .with_end_tick(Some(end));
+    let mut started = false;
+    for now in 0..60_000u64 {
+        net.set_time(now);
+        host.pump(now, &assets);
+        player.pump(now, &assets);
+        // The spectator arrives 6 s into the race.
+        if started && now > 6_500 {
+            watcher.pump(now, &assets);
+        }
+        if !started && host.session.joined_players() == 1 && host.session.all_ready() {
+            host.session.start(now);
+            started = true;
+        }
+        if started && now > 6_500 && host.done() && player.done() && watcher.done() && host.session.all_peers_have(end)
+        {
+            break;
+        }
+    }
+    let (h, p, w) = (host.result(), player.result(), watcher.result());
+    assert_eq!(w.final_tick, end, "{w:?}");
+    assert_eq!(w.final_hash, h.final_hash);
+    assert_eq!(p.final_hash, h.final_hash);
+    assert!(w.stats.resyncs >= 1, "the spectator started from a snapshot: {w:?}");
+    assert_eq!(w.stats.desyncs_detected, 0);
+}

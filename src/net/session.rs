@@ -15,7 +15,8 @@ use std::collections::{BTreeMap, VecDeque};
 use std::net::SocketAddr;
 
 use crate::net::messages::{
-    LobbyEntry, Message, Packet, SetupDesc, WireFrame, WireInput, CHUNK, MAX_CHUNKS, MAX_FRAMES, MAX_INPUTS, MAX_SLOTS,
+    DecodeError, LobbyEntry, Message, Packet, SetupDesc, WireFrame, WireInput, CHUNK, HEADER_LEN, MAGIC, MAX_CHUNKS,
+    MAX_FRAMES, MAX_INPUTS, MAX_SLOTS, PROTOCOL_VERSION,
 };
 use crate::sim::hash::hash_bytes;
 use crate::sim::input::{FrameInputs, PlayerInput};
@@ -207,6 +208,7 @@ struct Host {
     eliminated: u64,
     lobby_changed: bool,
     last_lobby_sent: u64,
+    version_refusals: BTreeMap<SocketAddr, u64>,
 }
 
 struct Incoming {
@@ -304,6 +306,7 @@ impl Session {
                 eliminated: 0,
                 lobby_changed: true,
                 last_lobby_sent: 0,
+                version_refusals: BTreeMap::new(),
             })),
             config,
             out: Output::default(),
@@ -595,6 +598,10 @@ impl Session {
                         self.stats.packets_rejected += 1;
                     }
                 }
+                Err(DecodeError::Version(theirs)) => {
+                    self.stats.packets_rejected += 1;
+                    self.other_version(now, *from, theirs, bytes);
+                }
                 Err(_) => self.stats.packets_rejected += 1,
             }
         }
@@ -604,6 +611,49 @@ impl Session {
             self.peer_tick(now);
         }
         std::mem::take(&mut self.out)
+    }
+
+    /// A packet of another protocol version. The host answers an unknown sender, at most once a
+    /// second, with a refusal in a frozen form every version can read: the header, then
+    /// `REFUSE:` and a text. A peer shows such a refusal from its host.
+    fn other_version(&mut self, now: u64, from: SocketAddr, theirs: u8, bytes: &[u8]) {
+        match &mut self.role {
+            Role::Host(h) => {
+                if h.peers.iter().any(|p| p.addr == from) {
+                    return;
+                }
+                if h.version_refusals.len() > 256 {
+                    h.version_refusals.clear();
+                }
+                let last = h.version_refusals.get(&from).copied();
+                if last.is_some_and(|t| now.saturating_sub(t) < 1000) {
+                    return;
+                }
+                h.version_refusals.insert(from, now);
+                let text = format!(
+                    "REFUSE:protocol version differs: host {PROTOCOL_VERSION}, joiner {theirs}; program {}",
+                    self.config.program
+                );
+                let mut out = Vec::with_capacity(HEADER_LEN + text.len());
+                out.extend_from_slice(&MAGIC);
+                out.push(PROTOCOL_VERSION);
+                out.extend_from_slice(&0u32.to_le_bytes());
+                out.extend_from_slice(text.as_bytes());
+                self.stats.bytes_sent += out.len() as u64;
+                self.stats.packets_sent += 1;
+                self.out.send.push((from, out));
+            }
+            Role::Peer(p) => {
+                let body = bytes.get(HEADER_LEN..).unwrap_or_default();
+                if from == p.host && !p.refused && !p.welcomed {
+                    if let Some(reason) = body.strip_prefix(b"REFUSE:") {
+                        p.refused = true;
+                        let reason = String::from_utf8_lossy(&reason[..reason.len().min(300)]).into_owned();
+                        self.out.requests.push(Request::Refused { reason });
+                    }
+                }
+            }
+        }
     }
 
     /// Handles one decoded packet; false when it was not acceptable here.
@@ -1245,5 +1295,49 @@ impl Session {
         for m in sends {
             self.push(host, m);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn addr(n: u8) -> SocketAddr {
+        SocketAddr::from(([127, 0, 0, n], 7000))
+    }
+
+    #[test]
+    fn another_protocol_version_gets_a_refusal_it_can_read() {
+        let setup = SetupDesc {
+            track: "arena".into(),
+            laps: 1,
+            cars: vec![("coupe".into(), false); 2],
+        };
+        let mut host = Session::host(SessionConfig::default(), setup, Some(0));
+        let mut future_join = Packet {
+            session: 0,
+            message: Message::Join {
+                program: "9.0".into(),
+                assets: 0,
+                nick: "neo".into(),
+                car: "coupe".into(),
+                spectate: false,
+            },
+        }
+        .encode()
+        .unwrap();
+        future_join[2] = PROTOCOL_VERSION + 1;
+        let out = host.poll(0, &[(addr(2), future_join.clone())]);
+        assert_eq!(out.send.len(), 1);
+        let reply = &out.send[0].1;
+        assert!(reply[HEADER_LEN..].starts_with(b"REFUSE:protocol version differs"));
+        // Rate limited: a second try within a second gets nothing.
+        assert!(host.poll(10, &[(addr(2), future_join)]).send.is_empty());
+        // A peer whose host speaks another version shows the host's refusal.
+        let mut peer = Session::join(SessionConfig::default(), addr(1), "neo", "coupe", false);
+        let mut refusal = reply.clone();
+        refusal[2] = PROTOCOL_VERSION + 1;
+        let out = peer.poll(0, &[(addr(1), refusal)]);
+        assert!(matches!(&out.requests[..], [Request::Refused { reason }] if reason.contains("protocol version")));
     }
 }
