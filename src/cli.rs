@@ -27,9 +27,52 @@ pub enum Command {
     Join(JoinArgs),
     /// A complete LAN race on this machine: a host and joiners as processes over loopback UDP.
     Demo(DemoArgs),
+    /// Replays: verify one by re-simulating it, or print its header.
+    #[command(subcommand)]
+    Replay(ReplayCommand),
+    /// Determinism self-check: roll back and re-simulate every tick, and compare with a second simulation.
+    Synctest(SyncTestArgs),
     /// Benchmarks.
     #[command(subcommand)]
     Bench(BenchCommand),
+}
+
+/// `lockrace replay ...`.
+#[derive(Debug, Subcommand)]
+pub enum ReplayCommand {
+    /// Re-simulate a replay and check every recorded hash; exit 1 on a divergence.
+    Verify {
+        /// The replay file.
+        file: PathBuf,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Print a replay's header.
+    Info {
+        /// The replay file.
+        file: PathBuf,
+    },
+}
+
+/// `lockrace synctest` flags.
+#[derive(Debug, Args)]
+pub struct SyncTestArgs {
+    /// Track.
+    #[arg(long, default_value = "circuit")]
+    pub track: String,
+    /// Cars (slot 0 scripted, the rest bots).
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u8).range(1..=16))]
+    pub cars: u8,
+    /// Ticks to run.
+    #[arg(long, default_value_t = 1200, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
+    pub ticks: u32,
+    /// Roll back this many ticks at every tick.
+    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..=600))]
+    pub rollback: u32,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `lockrace host` flags.
@@ -80,6 +123,9 @@ pub struct HostArgs {
     /// Give up after this many seconds.
     #[arg(long, default_value_t = 1800)]
     pub max_seconds: u64,
+    /// Record a replay of the (first) race into this file.
+    #[arg(long)]
+    pub record: Option<PathBuf>,
     /// Print one JSON summary at the end.
     #[arg(long)]
     pub json: bool,
@@ -134,6 +180,12 @@ pub struct JoinArgs {
     /// Give up after this many seconds.
     #[arg(long, default_value_t = 1800)]
     pub max_seconds: u64,
+    /// Record a replay of the (first) race into this file.
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// Directory for desync reports (default: the system's temporary directory).
+    #[arg(long)]
+    pub forensics_dir: Option<PathBuf>,
     /// Print one JSON summary at the end.
     #[arg(long)]
     pub json: bool,
@@ -189,6 +241,9 @@ pub struct SimArgs {
     /// Read assets from this directory instead of the embedded copy.
     #[arg(long)]
     pub assets: Option<PathBuf>,
+    /// Record a replay of the race into this file.
+    #[arg(long)]
+    pub record: Option<PathBuf>,
 }
 
 /// `lockrace bench ...`.
@@ -242,6 +297,7 @@ impl SimArgs {
             hash_every: self.hash_every,
             snapshot_at: self.snapshot_at.clone(),
             assets_dir: self.assets.clone(),
+            record: self.record.clone(),
         }
     }
 }

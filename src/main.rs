@@ -60,6 +60,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 inject_desync: args.inject_desync,
                 max_seconds: args.max_seconds,
                 race_type: args.race_type(),
+                record: args.record.clone(),
             };
             let summary = lan::run_host(&config, &mut |line| eprintln!("host: {line}"))?;
             print_summary(&summary, args.json)?;
@@ -82,6 +83,8 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 bot: args.bot,
                 inject_desync: args.inject_desync,
                 max_seconds: args.max_seconds,
+                record: args.record.clone(),
+                forensics_dir: args.forensics_dir.clone(),
             };
             let summary = lan::run_join(&config, &mut |line| eprintln!("{}: {line}", config.nick))?;
             print_summary(&summary, args.json)?;
@@ -125,6 +128,95 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 println!("\nPEERS DISAGREE on the final hash");
                 Ok(ExitCode::from(1))
             }
+        }
+        Command::Replay(cmd) => {
+            use lockrace::app::replay;
+            use lockrace::cli::ReplayCommand;
+            let read = |file: &std::path::Path| -> Result<Vec<u8>> {
+                let meta = std::fs::metadata(file).map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
+                if meta.len() > replay::MAX_BODY as u64 + 22 {
+                    anyhow::bail!("{}: {} bytes is larger than any replay", file.display(), meta.len());
+                }
+                std::fs::read(file).map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))
+            };
+            match cmd {
+                ReplayCommand::Info { file } => {
+                    let bytes = read(&file)?;
+                    let (h, hashes) = replay::info(&bytes).map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
+                    println!(
+                        "format {}  program {}  assets {}",
+                        replay::FORMAT_VERSION,
+                        h.program,
+                        hex(h.assets)
+                    );
+                    println!(
+                        "track {}  laps {}  ticks {} ({:.1} s)  hash every {}  hashes {hashes}",
+                        h.setup.track,
+                        h.setup.laps,
+                        h.ticks,
+                        h.ticks as f32 / 60.0,
+                        h.hash_every
+                    );
+                    for (slot, (car, bot)) in h.setup.cars.iter().enumerate() {
+                        println!("  slot {slot}: {car} ({})", if *bot { "bot" } else { "player" });
+                    }
+                    Ok(ExitCode::SUCCESS)
+                }
+                ReplayCommand::Verify { file, json } => {
+                    let bytes = read(&file)?;
+                    let assets = lockrace::assets::Assets::embedded()?;
+                    let report =
+                        replay::verify(&bytes, &assets).map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
+                    if json {
+                        println!("{}", serde_json::to_string(&report)?);
+                    } else if let Some(d) = &report.divergence {
+                        println!(
+                            "replay DIVERGES at tick {}: recorded {}, re-simulated {}; first differing subsystem: {}",
+                            d.tick, d.expected, d.actual, d.subsystem
+                        );
+                    } else {
+                        println!(
+                            "replay verified: {} ticks, {} hashes match, final hash {}",
+                            report.ticks, report.hashes_checked, report.final_hash
+                        );
+                    }
+                    Ok(if report.divergence.is_none() {
+                        ExitCode::SUCCESS
+                    } else {
+                        ExitCode::from(1)
+                    })
+                }
+            }
+        }
+        Command::Synctest(args) => {
+            let assets = lockrace::assets::Assets::embedded()?;
+            let config = lockrace::app::synctest::SyncTestConfig {
+                track: args.track.clone(),
+                cars: args.cars,
+                ticks: args.ticks,
+                rollback: args.rollback,
+            };
+            let grid = assets.track(&config.track)?.grid.len();
+            if config.cars as usize > grid {
+                anyhow::bail!("{} cars do not fit: the track's grid has {grid} slots", config.cars);
+            }
+            let report = lockrace::app::synctest::run(&config, &assets).map_err(anyhow::Error::msg)?;
+            if args.json {
+                println!("{}", serde_json::to_string(&report)?);
+            } else {
+                match &report.mismatch {
+                    None => println!(
+                        "synctest passed: {} ticks, {} rollbacks of {} ticks, final hash {}",
+                        report.ticks, report.rollbacks, config.rollback, report.final_hash
+                    ),
+                    Some(m) => print!("synctest FAILED ({} check) at {}", m.check, m.report.summary()),
+                }
+            }
+            Ok(if report.mismatch.is_none() {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
+            })
         }
         Command::Bench(BenchCommand::Net(args)) => {
             if let Some(bad) = args.players.iter().find(|p| !(1..=16).contains(*p)) {

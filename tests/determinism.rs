@@ -229,3 +229,49 @@ fn a_retired_car_stops_and_the_race_ends_without_it() {
         "the retired car has stopped"
     );
 }
+
+#[test]
+fn a_recorded_sim_replays_bit_for_bit_and_synctest_passes() {
+    let dir = std::env::temp_dir().join(format!("lockrace-replay-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("race.lrr");
+    let file_arg = file.to_str().unwrap();
+    let run = lockrace(&[
+        "sim", "--track", "arena", "--cars", "3", "--ticks", "900", "--json", "--record", file_arg,
+    ]);
+    assert!(run.status.success());
+    let last: serde_json::Value =
+        serde_json::from_str(String::from_utf8_lossy(&run.stdout).lines().last().unwrap()).unwrap();
+    let verify = lockrace(&["replay", "verify", "--json", file_arg]);
+    assert!(verify.status.success(), "{}", String::from_utf8_lossy(&verify.stdout));
+    let v: serde_json::Value = serde_json::from_slice(&verify.stdout).unwrap();
+    assert_eq!(v["final_hash"], last["final_hash"]);
+    assert_eq!(v["hashes_checked"], 15);
+    let info = lockrace(&["replay", "info", file_arg]);
+    assert!(String::from_utf8_lossy(&info.stdout).contains("track arena"));
+    // A damaged file is refused with a clear error, not a panic.
+    let mut bytes = std::fs::read(&file).unwrap();
+    bytes.truncate(bytes.len() / 2);
+    std::fs::write(&file, &bytes).unwrap();
+    let bad = lockrace(&["replay", "verify", file_arg]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("truncated"));
+    std::fs::remove_dir_all(&dir).ok();
+
+    let sync = lockrace(&[
+        "synctest",
+        "--track",
+        "circuit",
+        "--cars",
+        "4",
+        "--ticks",
+        "300",
+        "--rollback",
+        "10",
+        "--json",
+    ]);
+    assert!(sync.status.success());
+    let s: serde_json::Value = serde_json::from_slice(&sync.stdout).unwrap();
+    assert!(s["mismatch"].is_null());
+    assert_eq!(s["rollbacks"], 291);
+}

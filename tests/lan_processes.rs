@@ -16,6 +16,9 @@ fn host_and_joiners_as_processes_agree_after_a_repaired_desync() {
         .unwrap()
         .port();
     let addr = format!("127.0.0.1:{port}");
+    let dir = std::env::temp_dir().join(format!("lockrace-lan-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let replay = dir.join("host.lrr");
     let host = lockrace()
         .args([
             "host",
@@ -37,6 +40,8 @@ fn host_and_joiners_as_processes_agree_after_a_repaired_desync() {
             "--max-seconds",
             "120",
         ])
+        .arg("--record")
+        .arg(&replay)
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
         .spawn()
@@ -51,7 +56,17 @@ fn host_and_joiners_as_processes_agree_after_a_repaired_desync() {
             .spawn()
             .unwrap()
     };
-    let a = join(&["--nick", "alpha", "--car", "coupe", "--inject-desync", "300"]);
+    let dir_arg = dir.to_str().unwrap().to_string();
+    let a = join(&[
+        "--nick",
+        "alpha",
+        "--car",
+        "coupe",
+        "--inject-desync",
+        "300",
+        "--forensics-dir",
+        &dir_arg,
+    ]);
     let b = join(&["--nick", "beta", "--car", "hatch"]);
     let summaries: Vec<serde_json::Value> = [host, a, b]
         .into_iter()
@@ -90,6 +105,19 @@ fn host_and_joiners_as_processes_agree_after_a_repaired_desync() {
     assert_eq!(summaries[1]["desyncs_detected"], 1, "{}", summaries[1]);
     assert!(summaries[1]["resyncs"].as_u64().unwrap() >= 1);
     assert_eq!(summaries[2]["desyncs_detected"], 0);
+    // The desynced joiner wrote a report of the very tick; the host's replay verifies.
+    let reports = summaries[1]["desync_reports"].as_array().unwrap();
+    assert_eq!(reports.len(), 1, "{}", summaries[1]);
+    assert!(reports[0].as_str().unwrap().starts_with(dir.to_str().unwrap()));
+    let verify = lockrace()
+        .args(["replay", "verify", "--json"])
+        .arg(&replay)
+        .output()
+        .unwrap();
+    assert!(verify.status.success(), "{}", String::from_utf8_lossy(&verify.stdout));
+    let v: serde_json::Value = serde_json::from_slice(&verify.stdout).unwrap();
+    assert_eq!(v["final_hash"], summaries[0]["final_hash"]);
+    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]

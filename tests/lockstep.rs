@@ -95,6 +95,8 @@ fn two_hundred_seeded_fault_schedules_all_agree() {
 #[test]
 fn injected_desyncs_are_detected_within_one_interval_and_repaired() {
     let a = assets();
+    let dir = std::env::temp_dir().join(format!("lockrace-forensics-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
     for (seed, loss) in [(11u64, 0.0), (12, 0.1)] {
         let race = LocalRace {
             peers: 4,
@@ -107,6 +109,7 @@ fn injected_desyncs_are_detected_within_one_interval_and_repaired() {
                 ..Faults::default()
             },
             desyncs: vec![(1, 100), (3, 250)],
+            forensics_dir: Some(dir.clone()),
             ..LocalRace::default()
         };
         let out = race.run(&a);
@@ -120,11 +123,24 @@ fn injected_desyncs_are_detected_within_one_interval_and_repaired() {
                 found >= at && found <= at + race.hash_every as u32,
                 "seed {seed}: found at {found}, injected at {at}"
             );
+            // The peer diffed its state of that very tick against the host's and wrote a report
+            // naming the perturbed car.
+            let reports = &out.peers[peer].as_ref().unwrap().desync_reports;
+            assert_eq!(reports.len(), 1, "seed {seed} peer {peer}: {reports:?}");
+            let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&reports[0]).unwrap()).unwrap();
+            assert_eq!(report["tick"], found);
+            assert_eq!(report["subsystem"], "car 0");
+            assert!(
+                report["first_field"].as_str().unwrap().starts_with("cars[0]."),
+                "{report}"
+            );
+            assert!(std::path::Path::new(&reports[0].replace(".json", ".txt")).exists());
         }
         for peer in [0usize, 2] {
             assert_eq!(out.peers[peer].as_ref().unwrap().stats.desyncs_detected, 0);
         }
     }
+    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]

@@ -41,6 +41,8 @@ pub struct SimConfig {
     pub snapshot_at: Vec<u32>,
     /// Asset directory (embedded assets when `None`).
     pub assets_dir: Option<PathBuf>,
+    /// Write a replay of the race here.
+    pub record: Option<PathBuf>,
 }
 
 impl Default for SimConfig {
@@ -56,6 +58,7 @@ impl Default for SimConfig {
             hash_every: 60,
             snapshot_at: Vec::new(),
             assets_dir: None,
+            record: None,
         }
     }
 }
@@ -91,6 +94,14 @@ pub enum RunError {
     /// Bad flag combination.
     #[error("{0}")]
     Config(String),
+    /// Writing the replay.
+    #[error("{path}: cannot write the replay: {source}")]
+    Record {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
 }
 
 /// A final standings row.
@@ -181,6 +192,23 @@ pub fn run_sim(config: &SimConfig, mut on_hash: impl FnMut(u32, u64)) -> Result<
     let mut sim = Sim::new(&setup)?;
     let limit = config.ticks.unwrap_or(DEFAULT_MAX_TICKS);
     let neutral = FrameInputs::neutral(config.cars);
+    let mut recorder = config.record.as_ref().map(|_| {
+        let desc = crate::net::messages::SetupDesc {
+            track: setup.track.name.clone(),
+            laps: setup.laps,
+            cars: setup
+                .cars
+                .iter()
+                .map(|c| (c.car.name.clone(), c.driver == Driver::Bot))
+                .collect(),
+        };
+        let every = if config.hash_every == 0 {
+            60
+        } else {
+            config.hash_every.min(600)
+        };
+        crate::app::replay::Recorder::new(assets.fingerprint(), desc, every)
+    });
     while sim.tick().0 < limit {
         if config.ticks.is_none() && sim.is_over() {
             break;
@@ -190,6 +218,9 @@ pub fn run_sim(config: &SimConfig, mut on_hash: impl FnMut(u32, u64)) -> Result<
             None => neutral.clone(),
         };
         let tick = sim.step(&frame).tick.0;
+        if let Some(r) = recorder.as_mut() {
+            r.record(&frame, &sim);
+        }
         if config.snapshot_at.contains(&tick) {
             let bytes = sim.snapshot();
             drop(sim);
@@ -198,6 +229,12 @@ pub fn run_sim(config: &SimConfig, mut on_hash: impl FnMut(u32, u64)) -> Result<
         if config.hash_every > 0 && tick % config.hash_every == 0 {
             on_hash(tick, sim.state_hash());
         }
+    }
+    if let (Some(r), Some(path)) = (recorder, &config.record) {
+        std::fs::write(path, r.finish()).map_err(|source| RunError::Record {
+            path: path.clone(),
+            source,
+        })?;
     }
     Ok(report(&sim, &setup, &assets))
 }

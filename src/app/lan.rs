@@ -70,6 +70,8 @@ pub struct HostConfig {
     pub max_seconds: u64,
     /// Single race, tournament or knock-out.
     pub race_type: RaceType,
+    /// Write a replay of the first race here.
+    pub record: Option<PathBuf>,
 }
 
 /// `lockrace join` settings.
@@ -89,6 +91,26 @@ pub struct JoinConfig {
     pub inject_desync: Option<u32>,
     /// Give up after this long (s).
     pub max_seconds: u64,
+    /// Write a replay of the first race here.
+    pub record: Option<PathBuf>,
+    /// Write desync reports here (default: the temporary directory).
+    pub forensics_dir: Option<PathBuf>,
+}
+
+fn write_recording<T: Transport>(
+    node: &Node<T>,
+    path: &Option<PathBuf>,
+    progress: &mut dyn FnMut(&str),
+) -> Result<(), LanError> {
+    if let (Some(path), Some(bytes)) = (path, node.recording()) {
+        std::fs::write(path, bytes)
+            .map_err(|e| LanError::Race(format!("{}: cannot write the replay: {e}", path.display())))?;
+        progress(&format!("replay written to {}", path.display()));
+    }
+    for report in &node.reports {
+        progress(&format!("desync report written to {}", report.display()));
+    }
+    Ok(())
 }
 
 /// What `host`/`join --json` print at the end.
@@ -151,7 +173,8 @@ pub fn run_host(config: &HostConfig, progress: &mut dyn FnMut(&str)) -> Result<L
         InputSource::Neutral
     };
     let mut node = Node::new(Session::host(session_config, setup, Some(0)), transport, source)
-        .with_injected_desync(config.inject_desync);
+        .with_injected_desync(config.inject_desync)
+        .with_recording(config.record.is_some());
     let start = Instant::now();
     let mut started = false;
     let mut done_at: Option<Instant> = None;
@@ -212,6 +235,7 @@ pub fn run_host(config: &HostConfig, progress: &mut dyn FnMut(&str)) -> Result<L
             config.max_seconds
         )));
     }
+    write_recording(&node, &config.record, progress)?;
     Ok(LanSummary {
         role: "host",
         result: node.result(),
@@ -235,7 +259,10 @@ pub fn run_join(config: &JoinConfig, progress: &mut dyn FnMut(&str)) -> Result<L
         InputSource::Neutral
     };
     let session = Session::join(session_config, config.host, &config.nick, &config.car, config.spectate);
-    let mut node = Node::new(session, transport, source).with_injected_desync(config.inject_desync);
+    let mut node = Node::new(session, transport, source)
+        .with_injected_desync(config.inject_desync)
+        .with_recording(config.record.is_some())
+        .with_forensics_dir(config.forensics_dir.clone());
     progress(&format!("joining {}", config.host));
     let start = Instant::now();
     let mut done_at: Option<Instant> = None;
@@ -266,6 +293,7 @@ pub fn run_join(config: &JoinConfig, progress: &mut dyn FnMut(&str)) -> Result<L
             config.max_seconds
         )));
     }
+    write_recording(&node, &config.record, progress)?;
     Ok(LanSummary {
         role: "peer",
         result: node.result(),

@@ -11,6 +11,11 @@ use serde::Serialize;
 use crate::assets::Assets;
 use crate::net::messages::SetupDesc;
 use crate::net::session::{Request, Session, SessionConfig, SessionStats};
+use std::collections::VecDeque;
+use std::path::PathBuf;
+
+use crate::app::forensics::compare;
+use crate::app::replay::Recorder;
 use crate::sim::bot::BotState;
 use crate::sim::hash::hex;
 use crate::sim::input::PlayerInput;
@@ -84,6 +89,11 @@ pub struct Node<T: Transport> {
     pub chat: Vec<(String, String)>,
     /// The lobby as the host last described it (peers).
     pub lobby: Vec<crate::net::messages::LobbyEntry>,
+    recorder: Option<Recorder>,
+    own_snapshots: VecDeque<(u32, Vec<u8>)>,
+    forensics_dir: Option<PathBuf>,
+    /// Desync reports written (JSON and a readable `.txt` beside each).
+    pub reports: Vec<PathBuf>,
     /// Why this peer stopped, if it failed.
     pub error: Option<String>,
 }
@@ -106,6 +116,10 @@ impl<T: Transport> Node<T> {
             race: 0,
             chat: Vec::new(),
             lobby: Vec::new(),
+            recorder: None,
+            own_snapshots: VecDeque::new(),
+            forensics_dir: None,
+            reports: Vec::new(),
             error: None,
         }
     }
@@ -114,6 +128,33 @@ impl<T: Transport> Node<T> {
     pub fn with_end_tick(mut self, tick: Option<u32>) -> Self {
         self.end_tick = tick;
         self
+    }
+
+    /// Record the event's first race (see [`Node::recording`]).
+    pub fn with_recording(mut self, on: bool) -> Self {
+        self.recorder = on.then(|| {
+            Recorder::new(
+                0,
+                SetupDesc {
+                    track: String::new(),
+                    laps: 1,
+                    cars: Vec::new(),
+                },
+                60,
+            )
+        });
+        self
+    }
+
+    /// Write desync reports into this directory (default: the system's temporary directory).
+    pub fn with_forensics_dir(mut self, dir: Option<PathBuf>) -> Self {
+        self.forensics_dir = dir;
+        self
+    }
+
+    /// The replay file of the first race, if recording.
+    pub fn recording(&self) -> Option<Vec<u8>> {
+        self.recorder.as_ref().map(Recorder::finish)
     }
 
     /// Test aid: perturb this peer's own state once at `tick`, to exercise desync repair.
@@ -169,6 +210,10 @@ impl<T: Transport> Node<T> {
                     if race == 0 || self.championship.is_none() {
                         self.championship = Some(Championship::new(race_type, s.cars.len() as u8));
                     }
+                    if race == 0 && self.recorder.is_some() {
+                        self.recorder = Some(Recorder::new(assets.fingerprint(), setup.clone(), 60));
+                    }
+                    self.own_snapshots.clear();
                     self.setup = Some(s);
                     self.sim = Some(sim);
                     self.slot = slot;
@@ -200,12 +245,24 @@ impl<T: Transport> Node<T> {
                     return;
                 }
                 let tick = sim.step(&inputs).tick.0;
+                if self.race == 0 {
+                    if let Some(r) = self.recorder.as_mut().filter(|r| r.ticks() == frame) {
+                        r.record(&inputs, sim);
+                    }
+                }
                 if self.inject_desync_at == Some(tick) {
                     self.inject_desync_at = None;
                     sim.inject_desync();
                 }
                 if report_hash {
                     self.session.report_hash(tick, sim.state_hash());
+                    // Keep our own state of recent hash ticks for forensics if the host's differs.
+                    if !self.session.is_host() {
+                        self.own_snapshots.push_back((tick, sim.snapshot()));
+                        while self.own_snapshots.len() > 8 {
+                            self.own_snapshots.pop_front();
+                        }
+                    }
                 }
                 if snapshot {
                     self.session.store_snapshot(tick, &sim.snapshot());
@@ -227,7 +284,15 @@ impl<T: Transport> Node<T> {
             Request::LoadSnapshot { tick, bytes } => {
                 let Some(setup) = self.setup.as_ref() else { return };
                 match Sim::restore(setup, &bytes) {
-                    Ok(sim) if sim.tick().0 == tick => self.sim = Some(sim),
+                    Ok(sim) if sim.tick().0 == tick => {
+                        self.write_forensics(&sim, tick);
+                        if self.race == 0 {
+                            if let Some(r) = self.recorder.as_mut() {
+                                r.truncate(tick);
+                            }
+                        }
+                        self.sim = Some(sim);
+                    }
                     Ok(sim) => self.error = Some(format!("snapshot for tick {tick} holds tick {}", sim.tick())),
                     Err(e) => self.error = Some(format!("snapshot from the host does not restore: {e}")),
                 }
@@ -246,6 +311,40 @@ impl<T: Transport> Node<T> {
     /// The race of the event this peer's sim is running (0 first).
     pub fn race(&self) -> u16 {
         self.race
+    }
+
+    /// After a desync, when the host's state of the mismatching tick arrives: diffs it against
+    /// ours of that tick and writes the report.
+    fn write_forensics(&mut self, host: &Sim, tick: u32) {
+        if self.session.stats().last_desync_tick != Some(tick) {
+            return;
+        }
+        let Some((_, ours)) = self.own_snapshots.iter().find(|(t, _)| *t == tick) else {
+            return;
+        };
+        let (Some(setup), true) = (
+            self.setup.as_ref(),
+            !self
+                .reports
+                .iter()
+                .any(|p| p.to_string_lossy().contains(&format!("-t{tick}-"))),
+        ) else {
+            return;
+        };
+        let Ok(mine) = Sim::restore(setup, ours) else { return };
+        let report = compare(host, &mine);
+        let dir = self.forensics_dir.clone().unwrap_or_else(std::env::temp_dir);
+        let stem = format!("lockrace-desync-r{}-t{tick}-{}", self.race, std::process::id());
+        let json = dir.join(format!("{stem}.json"));
+        let text = dir.join(format!("{stem}.txt"));
+        let written = serde_json::to_vec_pretty(&report)
+            .map_err(std::io::Error::other)
+            .and_then(|b| std::fs::write(&json, b))
+            .and_then(|_| std::fs::write(&text, report.summary()));
+        match written {
+            Ok(()) => self.reports.push(json),
+            Err(e) => self.error = Some(format!("cannot write the desync report {}: {e}", json.display())),
+        }
     }
 
     /// Whether the event (all its races) is over for this peer.
@@ -277,6 +376,7 @@ impl<T: Transport> Node<T> {
             standings: sim.map(|s| s.standings()).unwrap_or_default(),
             race: self.race,
             championship: self.championship.clone(),
+            desync_reports: self.reports.iter().map(|p| p.display().to_string()).collect(),
             stats: self.session.stats().clone(),
             error: self.error.clone(),
         }
@@ -298,6 +398,8 @@ pub struct PeerResult {
     pub race: u16,
     /// Points and eliminations over the event's races.
     pub championship: Option<Championship>,
+    /// Desync reports this peer wrote.
+    pub desync_reports: Vec<String>,
     /// Protocol counters.
     #[serde(flatten)]
     pub stats: SessionStats,
@@ -336,6 +438,8 @@ pub struct LocalRace {
     pub drivers: Drivers,
     /// Single race, tournament or knock-out.
     pub race_type: RaceType,
+    /// Where peers write desync reports (default: the temporary directory).
+    pub forensics_dir: Option<PathBuf>,
 }
 
 /// How the players of a [`LocalRace`] drive.
@@ -364,6 +468,7 @@ impl Default for LocalRace {
             time_limit_ms: 120_000,
             drivers: Drivers::Pattern,
             race_type: RaceType::Single,
+            forensics_dir: None,
         }
     }
 }
@@ -408,7 +513,8 @@ impl LocalRace {
         let mut nodes = vec![
             Node::new(Session::host(config.clone(), desc, Some(0)), host_endpoint, source(0))
                 .with_end_tick(self.end_tick)
-                .with_injected_desync(desync_for(0)),
+                .with_injected_desync(desync_for(0))
+                .with_forensics_dir(self.forensics_dir.clone()),
         ];
         for i in 1..self.peers {
             let session = Session::join(
@@ -421,7 +527,8 @@ impl LocalRace {
             nodes.push(
                 Node::new(session, net.endpoint(i + 1), source(i))
                     .with_end_tick(self.end_tick)
-                    .with_injected_desync(desync_for(i)),
+                    .with_injected_desync(desync_for(i))
+                    .with_forensics_dir(self.forensics_dir.clone()),
             );
         }
         let vanished = |i: usize, now: u64| self.vanish.iter().any(|(p, at)| *p as usize == i && now >= *at);

@@ -3,7 +3,10 @@
 //! May import: everything in the crate.
 
 pub mod bench;
+pub mod forensics;
 pub mod headless;
 pub mod input_script;
 pub mod lan;
 pub mod lockstep;
+pub mod replay;
+pub mod synctest;

@@ -738,7 +738,7 @@ impl Session {
             h.lobby_changed = true;
             if late {
                 // A spectator joining a running race starts from a snapshot.
-                Self::begin_snapshot(h, h.peers.len() - 1, now);
+                Self::begin_snapshot(h, h.peers.len() - 1, now, None);
             }
             self.push(from, Message::Welcome { slot });
             return true;
@@ -800,10 +800,10 @@ impl Session {
                 }
                 true
             }
-            Message::ResyncRequest { .. } => {
+            Message::ResyncRequest { tick } => {
                 self.stats.resyncs += 1;
                 if peer.snapshot.is_none() {
-                    Self::begin_snapshot(h, i, now);
+                    Self::begin_snapshot(h, i, now, Some(tick));
                 }
                 true
             }
@@ -823,8 +823,11 @@ impl Session {
         }
     }
 
-    fn begin_snapshot(h: &mut Host, i: usize, now: u64) {
-        let Some((tick, bytes)) = h.snapshots.back() else {
+    /// Starts sending peer `i` a snapshot: of tick `wanted` if still kept (so the peer can diff
+    /// the very tick its hash differed at), else the latest.
+    fn begin_snapshot(h: &mut Host, i: usize, now: u64, wanted: Option<u32>) {
+        let exact = wanted.and_then(|w| h.snapshots.iter().find(|(t, _)| *t == w));
+        let Some((tick, bytes)) = exact.or(h.snapshots.back()) else {
             return;
         };
         let chunks: Vec<Vec<u8>> = bytes.chunks(CHUNK).map(<[u8]>::to_vec).collect();

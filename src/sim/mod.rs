@@ -272,6 +272,11 @@ impl Sim {
         &self.state.cars
     }
 
+    /// Bot memories, in slot order (meaningful for bot slots).
+    pub fn bots(&self) -> &[BotState] {
+        &self.state.bots
+    }
+
     /// Car models, in slot order.
     pub fn models(&self) -> &[CarModel] {
         &self.models

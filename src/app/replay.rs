@@ -1,0 +1,420 @@
+//! Replays: a race's setup, its confirmed inputs (run-length coded per slot) and its state-hash
+//! breakdown every K ticks, in one checksummed file. `replay verify` re-simulates and checks
+//! every hash, naming the first divergent tick and subsystem; `replay info` prints the header.
+//!
+//! File format (little endian):
+//! ```text
+//! offset size field
+//!      0    8 magic "LRREPLAY"
+//!      8    2 format version (u16) = 1
+//!     10    4 body length N (u32), at most 64 MiB
+//!     14    N body: postcard(ReplayBody)
+//!   14+N    8 xxh3-64 of bytes 0..14+N
+//! ```
+//! `ReplayBody` = header (format, program version, asset fingerprint, track, laps, cars with
+//! their bot flags, hash interval, tick count), per slot a list of runs `(length, input)` where
+//! `input` is the 4-byte wire input, the retire events `(tick, mask)`, and the hash breakdowns.
+//! May import: sim, assets, net::messages (SetupDesc), serde, postcard, thiserror, indicatif.
+
+use std::io::IsTerminal;
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::app::lockstep::setup_from_desc;
+use crate::assets::Assets;
+use crate::net::messages::SetupDesc;
+use crate::sim::hash::{hash_bytes, hex, HashBreakdown};
+use crate::sim::input::{FrameInputs, PlayerInput};
+use crate::sim::Sim;
+
+/// File magic.
+pub const MAGIC: [u8; 8] = *b"LRREPLAY";
+/// Format version.
+pub const FORMAT_VERSION: u16 = 1;
+/// Largest body (bytes).
+pub const MAX_BODY: usize = 64 * 1024 * 1024;
+/// Most ticks a replay may claim.
+pub const MAX_TICKS: u32 = 60 * 60 * 60 * 4;
+
+/// Why a replay could not be read or verified.
+#[derive(Debug, Error)]
+pub enum ReplayError {
+    /// Reading or writing the file.
+    #[error("{0}")]
+    Io(#[from] std::io::Error),
+    /// Too short for what its header says.
+    #[error("replay is truncated: {have} bytes, {need} needed")]
+    Truncated {
+        /// Bytes present.
+        have: usize,
+        /// Bytes needed.
+        need: usize,
+    },
+    /// Not a replay.
+    #[error("not a lockrace replay (bad magic)")]
+    Magic,
+    /// Another format version.
+    #[error("replay format version {0} is not supported (this build reads {FORMAT_VERSION})")]
+    Version(u16),
+    /// Damaged.
+    #[error("replay checksum mismatch: the file is damaged")]
+    Checksum,
+    /// The body does not decode or is inconsistent.
+    #[error("replay body is malformed: {0}")]
+    Body(String),
+    /// The replay was recorded with other assets.
+    #[error("replay was recorded with assets {recorded}, these are {local}")]
+    Assets {
+        /// Fingerprint in the replay.
+        recorded: String,
+        /// Local fingerprint.
+        local: String,
+    },
+}
+
+/// The replay header.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ReplayHeader {
+    /// Program version that recorded it.
+    pub program: String,
+    /// Asset fingerprint.
+    pub assets: u64,
+    /// The race.
+    pub setup: SetupDesc,
+    /// Hash interval (ticks).
+    pub hash_every: u32,
+    /// Ticks recorded.
+    pub ticks: u32,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+struct ReplayBody {
+    header: ReplayHeader,
+    runs: Vec<Vec<(u32, [u8; 4])>>,
+    retire: Vec<(u32, u64)>,
+    hashes: Vec<HashBreakdown>,
+}
+
+/// Records a race tick by tick.
+pub struct Recorder {
+    body: ReplayBody,
+}
+
+impl Recorder {
+    /// A recorder for a race.
+    pub fn new(assets: u64, setup: SetupDesc, hash_every: u32) -> Recorder {
+        let slots = setup.cars.len();
+        Recorder {
+            body: ReplayBody {
+                header: ReplayHeader {
+                    program: env!("CARGO_PKG_VERSION").into(),
+                    assets,
+                    setup,
+                    hash_every: hash_every.max(1),
+                    ticks: 0,
+                },
+                runs: vec![Vec::new(); slots],
+                retire: Vec::new(),
+                hashes: Vec::new(),
+            },
+        }
+    }
+
+    /// Records the frame that stepped the sim to `sim`'s tick, and its hashes when due.
+    pub fn record(&mut self, frame: &FrameInputs, sim: &Sim) {
+        let tick = self.body.header.ticks;
+        for (slot, runs) in self.body.runs.iter_mut().enumerate() {
+            let input = frame.inputs.get(slot).copied().unwrap_or_default().encode();
+            match runs.last_mut() {
+                Some((n, last)) if *last == input => *n += 1,
+                _ => runs.push((1, input)),
+            }
+        }
+        if frame.retire != 0 {
+            self.body.retire.push((tick, frame.retire));
+        }
+        self.body.header.ticks += 1;
+        if sim.tick().0 % self.body.header.hash_every == 0 {
+            self.body.hashes.push(sim.hash_breakdown());
+        }
+    }
+
+    /// Ticks recorded so far.
+    pub fn ticks(&self) -> u32 {
+        self.body.header.ticks
+    }
+
+    /// Forgets everything after `ticks` ticks (a resync rewound the sim to there).
+    pub fn truncate(&mut self, ticks: u32) {
+        if ticks >= self.body.header.ticks {
+            return;
+        }
+        for runs in self.body.runs.iter_mut() {
+            let mut left = ticks;
+            let mut keep = 0;
+            for (n, _) in runs.iter_mut() {
+                if left == 0 {
+                    break;
+                }
+                keep += 1;
+                if *n > left {
+                    *n = left;
+                }
+                left -= *n;
+            }
+            runs.truncate(keep);
+        }
+        self.body.retire.retain(|(t, _)| *t < ticks);
+        self.body.hashes.retain(|b| b.tick <= ticks);
+        self.body.header.ticks = ticks;
+    }
+
+    /// The file bytes.
+    pub fn finish(&self) -> Vec<u8> {
+        let body = postcard::to_allocvec(&self.body).unwrap_or_default();
+        let mut out = Vec::with_capacity(body.len() + 22);
+        out.extend_from_slice(&MAGIC);
+        out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+        out.extend_from_slice(&(body.len() as u32).to_le_bytes());
+        out.extend_from_slice(&body);
+        let sum = hash_bytes(&out);
+        out.extend_from_slice(&sum.to_le_bytes());
+        out
+    }
+}
+
+fn parse(bytes: &[u8]) -> Result<ReplayBody, ReplayError> {
+    if bytes.len() < 14 {
+        return Err(ReplayError::Truncated {
+            have: bytes.len(),
+            need: 14,
+        });
+    }
+    if bytes[..8] != MAGIC {
+        return Err(ReplayError::Magic);
+    }
+    let version = u16::from_le_bytes([bytes[8], bytes[9]]);
+    if version != FORMAT_VERSION {
+        return Err(ReplayError::Version(version));
+    }
+    let len = u32::from_le_bytes([bytes[10], bytes[11], bytes[12], bytes[13]]) as usize;
+    if len > MAX_BODY {
+        return Err(ReplayError::Body(format!("body of {len} bytes exceeds {MAX_BODY}")));
+    }
+    let need = 14 + len + 8;
+    if bytes.len() < need {
+        return Err(ReplayError::Truncated {
+            have: bytes.len(),
+            need,
+        });
+    }
+    if bytes.len() > need {
+        return Err(ReplayError::Body(format!("{} bytes after the end", bytes.len() - need)));
+    }
+    let sum = u64::from_le_bytes(bytes[14 + len..need].try_into().map_err(|_| ReplayError::Checksum)?);
+    if hash_bytes(&bytes[..14 + len]) != sum {
+        return Err(ReplayError::Checksum);
+    }
+    let body: ReplayBody = postcard::from_bytes(&bytes[14..14 + len]).map_err(|e| ReplayError::Body(e.to_string()))?;
+    let h = &body.header;
+    if h.ticks > MAX_TICKS || body.runs.len() != h.setup.cars.len() || h.hash_every == 0 {
+        return Err(ReplayError::Body("header does not fit the body".into()));
+    }
+    for (slot, runs) in body.runs.iter().enumerate() {
+        let total: u64 = runs.iter().map(|(n, _)| *n as u64).sum();
+        if total != h.ticks as u64 || runs.iter().any(|(_, i)| PlayerInput::decode(*i).is_none()) {
+            return Err(ReplayError::Body(format!(
+                "slot {slot}'s inputs do not cover {} ticks",
+                h.ticks
+            )));
+        }
+    }
+    Ok(body)
+}
+
+/// The header of a replay file.
+pub fn info(bytes: &[u8]) -> Result<(ReplayHeader, usize), ReplayError> {
+    let body = parse(bytes)?;
+    Ok((body.header, body.hashes.len()))
+}
+
+/// The outcome of a verification.
+#[derive(Clone, Debug, Serialize)]
+pub struct VerifyReport {
+    /// Ticks re-simulated.
+    pub ticks: u32,
+    /// Hash checks passed.
+    pub hashes_checked: u32,
+    /// Final hash of the re-simulation.
+    pub final_hash: String,
+    /// First divergence: tick and subsystem.
+    pub divergence: Option<Divergence>,
+}
+
+/// Where a replay diverged.
+#[derive(Clone, Debug, Serialize)]
+pub struct Divergence {
+    /// The hash tick.
+    pub tick: u32,
+    /// Recorded total hash.
+    pub expected: String,
+    /// Re-simulated total hash.
+    pub actual: String,
+    /// First differing subsystem.
+    pub subsystem: String,
+}
+
+/// Re-simulates a replay and checks every recorded hash.
+pub fn verify(bytes: &[u8], assets: &Assets) -> Result<VerifyReport, ReplayError> {
+    let body = parse(bytes)?;
+    let h = &body.header;
+    if h.assets != assets.fingerprint() {
+        return Err(ReplayError::Assets {
+            recorded: hex(h.assets),
+            local: hex(assets.fingerprint()),
+        });
+    }
+    let setup = setup_from_desc(assets, &h.setup).map_err(ReplayError::Body)?;
+    let mut sim = Sim::new(&setup).map_err(|e| ReplayError::Body(e.to_string()))?;
+    let bar = (std::io::stderr().is_terminal() && h.ticks > 6000).then(|| indicatif::ProgressBar::new(h.ticks as u64));
+    let mut cursors: Vec<(usize, u32)> = vec![(0, 0); body.runs.len()];
+    let mut retire = body.retire.iter().peekable();
+    let mut hashes = body.hashes.iter().peekable();
+    let mut checked = 0;
+    for tick in 0..h.ticks {
+        let mut frame = FrameInputs::neutral(body.runs.len() as u8);
+        for (slot, runs) in body.runs.iter().enumerate() {
+            let (run, used) = &mut cursors[slot];
+            if *used >= runs[*run].0 {
+                *run += 1;
+                *used = 0;
+            }
+            frame.inputs[slot] = PlayerInput::decode(runs[*run].1).unwrap_or_default();
+            *used += 1;
+        }
+        if let Some((_, mask)) = retire.next_if(|(t, _)| *t == tick) {
+            frame.retire = *mask;
+        }
+        sim.step(&frame);
+        if let Some(expected) = hashes.next_if(|b| b.tick == sim.tick().0) {
+            let actual = sim.hash_breakdown();
+            if actual != *expected {
+                if let Some(b) = bar {
+                    b.finish_and_clear();
+                }
+                return Ok(VerifyReport {
+                    ticks: sim.tick().0,
+                    hashes_checked: checked,
+                    final_hash: hex(actual.total),
+                    divergence: Some(Divergence {
+                        tick: expected.tick,
+                        expected: hex(expected.total),
+                        actual: hex(actual.total),
+                        subsystem: expected.first_difference(&actual).unwrap_or_else(|| "unknown".into()),
+                    }),
+                });
+            }
+            checked += 1;
+        }
+        if let Some(b) = &bar {
+            if tick % 600 == 0 {
+                b.set_position(tick as u64);
+            }
+        }
+    }
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    Ok(VerifyReport {
+        ticks: sim.tick().0,
+        hashes_checked: checked,
+        final_hash: hex(sim.state_hash()),
+        divergence: None,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::Driver;
+
+    fn recorded(ticks: u32) -> (Vec<u8>, Assets) {
+        let assets = Assets::embedded().unwrap();
+        let desc = SetupDesc {
+            track: "arena".into(),
+            laps: 1,
+            cars: vec![("coupe".into(), false), ("hatch".into(), true)],
+        };
+        let setup = setup_from_desc(&assets, &desc).unwrap();
+        assert_eq!(setup.cars[1].driver, Driver::Bot);
+        let mut sim = Sim::new(&setup).unwrap();
+        let mut rec = Recorder::new(assets.fingerprint(), desc, 30);
+        let pattern = crate::app::lockstep::InputSource::Pattern(3);
+        for t in 0..ticks {
+            let mut frame = FrameInputs::neutral(2);
+            frame.inputs[0] = pattern.input(0, t);
+            sim.step(&frame);
+            rec.record(&frame, &sim);
+        }
+        (rec.finish(), assets)
+    }
+
+    #[test]
+    fn a_recorded_race_verifies_and_inputs_are_run_length_coded() {
+        let (bytes, assets) = recorded(600);
+        let report = verify(&bytes, &assets).unwrap();
+        assert!(report.divergence.is_none());
+        assert_eq!((report.ticks, report.hashes_checked), (600, 20));
+        // 600 ticks x 2 slots x 4 bytes raw; runs make it far smaller.
+        assert!(bytes.len() < 600 * 8 / 2, "{} bytes", bytes.len());
+        let (header, hashes) = info(&bytes).unwrap();
+        assert_eq!((header.ticks, hashes), (600, 20));
+    }
+
+    #[test]
+    fn truncating_a_recording_keeps_a_valid_prefix() {
+        let (bytes, assets) = recorded(300);
+        let mut rec = Recorder {
+            body: parse(&bytes).unwrap(),
+        };
+        rec.truncate(170);
+        let report = verify(&rec.finish(), &assets).unwrap();
+        assert!(report.divergence.is_none());
+        assert_eq!((report.ticks, report.hashes_checked), (170, 5));
+    }
+
+    #[test]
+    fn damaged_or_truncated_replays_give_clear_errors() {
+        let (bytes, _) = recorded(120);
+        for len in [0, 5, 13, 20, bytes.len() - 1] {
+            let e = info(&bytes[..len]).unwrap_err();
+            assert!(matches!(e, ReplayError::Truncated { .. }), "{len}: {e}");
+        }
+        let mut bad = bytes.clone();
+        bad[30] ^= 0x10;
+        assert!(matches!(info(&bad), Err(ReplayError::Checksum)));
+        let mut magic = bytes.clone();
+        magic[0] = b'X';
+        assert!(matches!(info(&magic), Err(ReplayError::Magic)));
+        let mut rng = fastrand::Rng::with_seed(1);
+        for _ in 0..300 {
+            let mut b = bytes.clone();
+            let i = rng.usize(..b.len());
+            b[i] = rng.u8(..);
+            let _ = info(&b);
+        }
+    }
+
+    #[test]
+    fn a_tampered_hash_is_reported_with_its_tick_and_subsystem() {
+        let (bytes, assets) = recorded(300);
+        let mut body = parse(&bytes).unwrap();
+        body.hashes[4].cars[1] ^= 1;
+        body.hashes[4].total ^= 1;
+        let tampered = Recorder { body }.finish();
+        let report = verify(&tampered, &assets).unwrap();
+        let d = report.divergence.unwrap();
+        assert_eq!((d.tick, d.subsystem.as_str()), (150, "car 1"));
+    }
+}
