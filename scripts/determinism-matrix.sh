@@ -10,6 +10,7 @@ cd "$(dirname "$0")/.."
 need_apt=()
 command -v aarch64-linux-gnu-gcc >/dev/null || need_apt+=(gcc-aarch64-linux-gnu libc6-dev-arm64-cross)
 command -v i686-linux-gnu-gcc >/dev/null || need_apt+=(gcc-i686-linux-gnu libc6-dev-i386-cross)
+[ -e /lib/ld-linux.so.2 ] && [ -e /usr/lib32/libgcc_s.so.1 ] || need_apt+=(libc6-i386 lib32gcc-s1)
 command -v qemu-aarch64 >/dev/null || need_apt+=(qemu-user)
 command -v node >/dev/null || need_apt+=(nodejs)
 if [ ${#need_apt[@]} -gt 0 ]; then

@@ -203,6 +203,9 @@ pub struct DemoArgs {
     /// Laps.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=100))]
     pub laps: u8,
+    /// Record the host's replay of the race into this file.
+    #[arg(long)]
+    pub record: Option<PathBuf>,
 }
 
 /// `lockrace sim` flags.

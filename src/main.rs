@@ -92,9 +92,14 @@ fn run(cli: Cli) -> Result<ExitCode> {
         }
         Command::Demo(args) => {
             let exe = std::env::current_exe()?;
-            let peers = lan::run_demo(&exe, args.peers, &args.track, args.laps, &mut |line| {
-                eprintln!("demo: {line}")
-            })?;
+            let peers = lan::run_demo(
+                &exe,
+                args.peers,
+                &args.track,
+                args.laps,
+                args.record.as_ref(),
+                &mut |line| eprintln!("demo: {line}"),
+            )?;
             println!("peer  role  final tick  final hash        desyncs  resyncs  sent B/s  recv B/s");
             let mut hashes = Vec::new();
             for (i, p) in peers.iter().enumerate() {

@@ -313,6 +313,7 @@ pub fn run_demo(
     peers: u8,
     track: &str,
     laps: u8,
+    record: Option<&PathBuf>,
     progress: &mut dyn FnMut(&str),
 ) -> Result<Vec<DemoPeer>, LanError> {
     if !(1..=8).contains(&peers) {
@@ -332,7 +333,7 @@ pub fn run_demo(
             .spawn()
             .map_err(|e| LanError::Demo(format!("cannot start {}: {e}", exe.display())))
     };
-    let mut children = vec![spawn(vec![
+    let mut host_args: Vec<String> = vec![
         "host".into(),
         "--bind".into(),
         "127.0.0.1".into(),
@@ -347,7 +348,12 @@ pub fn run_demo(
         "--bot".into(),
         "--headless".into(),
         "--json".into(),
-    ])?];
+    ];
+    if let Some(path) = record {
+        host_args.push("--record".into());
+        host_args.push(path.display().to_string());
+    }
+    let mut children = vec![spawn(host_args)?];
     progress(&format!("host started on 127.0.0.1:{port}"));
     std::thread::sleep(Duration::from_millis(300));
     for i in 1..peers {
