@@ -4,20 +4,34 @@
 # every golden replay in tests/golden/replays/ verifies on each: the same inputs give the same
 # hash stream on every architecture. Not part of CI (it installs cross toolchains); run it by
 # hand on a Debian machine:  scripts/determinism-matrix.sh
+# CI runs it for one foreign target (LOCKRACE_MATRIX_TARGETS=i686); LOCKRACE_FULL_MATRIX=1 runs all.
 set -euo pipefail
+targets="${LOCKRACE_MATRIX_TARGETS:-i686 aarch64 wasm32}"
+[ "${LOCKRACE_FULL_MATRIX:-0}" = "1" ] && targets="i686 aarch64 wasm32"
+want() { case " $targets " in *" $1 "*) return 0 ;; *) return 1 ;; esac; }
 cd "$(dirname "$0")/.."
 
 need_apt=()
-command -v aarch64-linux-gnu-gcc >/dev/null || need_apt+=(gcc-aarch64-linux-gnu libc6-dev-arm64-cross)
-command -v i686-linux-gnu-gcc >/dev/null || need_apt+=(gcc-i686-linux-gnu libc6-dev-i386-cross)
-[ -e /lib/ld-linux.so.2 ] && [ -e /usr/lib32/libgcc_s.so.1 ] || need_apt+=(libc6-i386 lib32gcc-s1)
-command -v qemu-aarch64 >/dev/null || need_apt+=(qemu-user)
-command -v node >/dev/null || need_apt+=(nodejs)
+rust_targets=()
+if want aarch64; then
+  command -v aarch64-linux-gnu-gcc >/dev/null || need_apt+=(gcc-aarch64-linux-gnu libc6-dev-arm64-cross)
+  command -v qemu-aarch64 >/dev/null || need_apt+=(qemu-user)
+  rust_targets+=(aarch64-unknown-linux-gnu)
+fi
+if want i686; then
+  command -v i686-linux-gnu-gcc >/dev/null || need_apt+=(gcc-i686-linux-gnu libc6-dev-i386-cross)
+  [ -e /lib/ld-linux.so.2 ] && [ -e /usr/lib32/libgcc_s.so.1 ] || need_apt+=(libc6-i386 lib32gcc-s1)
+  rust_targets+=(i686-unknown-linux-gnu)
+fi
+if want wasm32; then
+  command -v node >/dev/null || need_apt+=(nodejs)
+  rust_targets+=(wasm32-wasip1)
+fi
 if [ ${#need_apt[@]} -gt 0 ]; then
   apt-get update -qq
   DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need_apt[@]}"
 fi
-rustup target add i686-unknown-linux-gnu aarch64-unknown-linux-gnu wasm32-wasip1
+[ ${#rust_targets[@]} -gt 0 ] && rustup target add "${rust_targets[@]}"
 
 export CARGO_TARGET_I686_UNKNOWN_LINUX_GNU_LINKER=i686-linux-gnu-gcc
 export CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_LINKER=aarch64-linux-gnu-gcc
@@ -25,6 +39,7 @@ export CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_LINKER=aarch64-linux-gnu-gcc
 replays=(tests/golden/replays/*.lrr)
 [ -e "${replays[0]}" ] || { echo "no golden replays in tests/golden/replays/" >&2; exit 1; }
 
+mkdir -p target
 cat > target/wasi-run.mjs <<'JS'
 import { readFile } from 'node:fs/promises';
 import { WASI } from 'node:wasi';
@@ -49,11 +64,17 @@ check() {
 
 cargo build --release --bin lockrace
 check x86_64 target/release/lockrace
-cargo build --release --bin lockrace --target i686-unknown-linux-gnu
-check i686 target/i686-unknown-linux-gnu/release/lockrace
-cargo build --release --bin lockrace --target aarch64-unknown-linux-gnu
-check aarch64 qemu-aarch64 -L /usr/aarch64-linux-gnu target/aarch64-unknown-linux-gnu/release/lockrace
-cargo build --release --bin lockrace --target wasm32-wasip1
-check wasm32-wasip1 node --no-warnings target/wasi-run.mjs target/wasm32-wasip1/release/lockrace.wasm
+if want i686; then
+  cargo build --release --bin lockrace --target i686-unknown-linux-gnu
+  check i686 target/i686-unknown-linux-gnu/release/lockrace
+fi
+if want aarch64; then
+  cargo build --release --bin lockrace --target aarch64-unknown-linux-gnu
+  check aarch64 qemu-aarch64 -L /usr/aarch64-linux-gnu target/aarch64-unknown-linux-gnu/release/lockrace
+fi
+if want wasm32; then
+  cargo build --release --bin lockrace --target wasm32-wasip1
+  check wasm32-wasip1 node --no-warnings target/wasi-run.mjs target/wasm32-wasip1/release/lockrace.wasm
+fi
 
-[ "$fail" -eq 0 ] && echo "determinism matrix: every replay verifies on every target" || { echo "determinism matrix: FAILED" >&2; exit 1; }
+[ "$fail" -eq 0 ] && echo "determinism matrix: every replay verifies on x86_64 $targets" || { echo "determinism matrix: FAILED" >&2; exit 1; }

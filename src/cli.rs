@@ -256,6 +256,12 @@ pub enum BenchCommand {
     Sim(BenchSimArgs),
     /// Lockstep bytes per second per peer and for the host at 2, 4, 8 and 16 players.
     Net(BenchNetArgs),
+    /// How many times faster than real time an 8-car, 3-lap replay verifies.
+    Replay {
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 /// `lockrace bench net` flags.

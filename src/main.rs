@@ -223,6 +223,22 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 ExitCode::from(1)
             })
         }
+        Command::Bench(BenchCommand::Replay { json }) => {
+            let r = bench::bench_replay()?;
+            if json {
+                println!("{}", serde_json::to_string(&r)?);
+            } else {
+                println!(
+                    "replay verify: {} ticks ({:.0} s of race, 8 cars, 3 laps) in {:.3} s: {:.0}x real time ({} bytes)",
+                    r.ticks,
+                    r.ticks as f64 / 60.0,
+                    r.seconds,
+                    r.times_real_time,
+                    r.bytes
+                );
+            }
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Bench(BenchCommand::Net(args)) => {
             if let Some(bad) = args.players.iter().find(|p| !(1..=16).contains(*p)) {
                 anyhow::bail!("--players values must be between 1 and 16, got {bad}");

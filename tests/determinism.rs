@@ -275,3 +275,26 @@ fn a_recorded_sim_replays_bit_for_bit_and_synctest_passes() {
     assert!(s["mismatch"].is_null());
     assert_eq!(s["rollbacks"], 291);
 }
+
+#[test]
+fn synctest_passes_on_both_tracks_with_rollback_1_7_and_60() {
+    use lockrace::app::synctest::{run, SyncTestConfig};
+    let assets = lockrace::assets::Assets::embedded().unwrap();
+    for track in common::TRACKS {
+        for rollback in [1, 7, 60] {
+            let config = SyncTestConfig {
+                track: track.into(),
+                cars: 4,
+                ticks: 360,
+                rollback,
+            };
+            let report = run(&config, &assets).unwrap();
+            assert!(
+                report.mismatch.is_none(),
+                "{track} rollback {rollback}: {:?}",
+                report.mismatch
+            );
+            assert_eq!(report.rollbacks, 360 - rollback + 1);
+        }
+    }
+}

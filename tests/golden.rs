@@ -1,12 +1,18 @@
-//! Determinism goldens: for each track, an 8-car bot race of 3600 ticks whose state hash every
-//! 60 ticks must equal `tests/golden/<track>.txt`. The same files must hold in every profile
-//! (CI runs this test in the test profile and in `--release`).
+//! Determinism goldens.
 //!
-//! The same races are also kept as replays in `tests/golden/replays/<track>.lrr`; they must
-//! verify here, and `scripts/determinism-matrix.sh` verifies them on i686, aarch64 and wasm32.
+//! - `tests/golden/<track>.txt`: for each track, the state hash every 60 ticks of the first 3600
+//!   ticks of an 8-car bot race.
+//! - `tests/golden/replays/<track>.lrr`: the same races run to the end of their 3 laps, as
+//!   replays, re-simulated and checked hash by hash here; `lan-circuit.lrr`: a networked race
+//!   (4 peers whose bots' inputs cross a faulty in-memory network, plus 4 sim bots, 3 laps on the
+//!   circuit) as every peer recorded it.
 //!
-//! Regenerate both (only when a change to the simulation or the assets is intended, and say why
-//! in the commit):
+//! The same files must hold in every profile (CI runs this test in the test profile and in
+//! `--release`), and `scripts/determinism-matrix.sh` verifies the replays on i686, aarch64 and
+//! wasm32.
+//!
+//! Regenerate all of them (only when a change to the simulation or the assets is intended, and
+//! say why in the commit):
 //!     LOCKRACE_BLESS=1 cargo test --release --test golden
 //! then run it again without the variable in both profiles.
 
@@ -14,27 +20,52 @@ mod common;
 
 use std::path::PathBuf;
 
+use lockrace::app::lockstep::{Drivers, LocalRace};
 use lockrace::app::replay::{self, Recorder};
 use lockrace::assets::Assets;
 use lockrace::net::messages::SetupDesc;
 use lockrace::sim::hash::hex;
 use lockrace::sim::input::FrameInputs;
 use lockrace::sim::Sim;
+use lockrace::transport::memory::Faults;
 
 const CARS: u8 = 8;
 const TICKS: u32 = 3600;
 const EVERY: u32 = 60;
+/// A 3-lap race must end before this.
+const RACE_LIMIT: u32 = 60 * 300;
 
-fn golden_path(track: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/golden")
-        .join(format!("{track}.txt"))
+fn golden_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/golden")
 }
 
-fn replay_path(track: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/golden/replays")
-        .join(format!("{track}.lrr"))
+fn blessing() -> bool {
+    std::env::var_os("LOCKRACE_BLESS").is_some()
+}
+
+/// Checks `bytes` against the committed replay `name`, or writes it when blessing.
+fn check_replay(name: &str, bytes: &[u8], assets: &Assets) -> replay::VerifyReport {
+    let path = golden_dir().join("replays").join(name);
+    if blessing() {
+        std::fs::write(&path, bytes).unwrap();
+    }
+    let committed = std::fs::read(&path).unwrap_or_else(|e| {
+        panic!(
+            "{}: {e}; mint it with LOCKRACE_BLESS=1 (see this file's docs)",
+            path.display()
+        )
+    });
+    assert!(
+        committed == bytes,
+        "{name}: this build records a different replay than the committed one"
+    );
+    let verified = replay::verify(&committed, assets).unwrap_or_else(|e| panic!("{name}: {e}"));
+    assert!(
+        verified.divergence.is_none(),
+        "{name} diverges: {:?}",
+        verified.divergence
+    );
+    verified
 }
 
 fn check(track: &str) {
@@ -49,33 +80,27 @@ fn check(track: &str) {
     let mut sim = Sim::new(&setup).unwrap();
     let frame = FrameInputs::neutral(CARS);
     let mut stream = String::new();
-    for _ in 0..TICKS {
+    while !(sim.is_over() && sim.tick().0 >= TICKS) && sim.tick().0 < RACE_LIMIT {
         sim.step(&frame);
         recorder.record(&frame, &sim);
-        if sim.tick().0 % EVERY == 0 {
+        if sim.tick().0 % EVERY == 0 && sim.tick().0 <= TICKS {
             stream.push_str(&format!("{} {}\n", sim.tick().0, hex(sim.state_hash())));
         }
     }
-    let path = golden_path(track);
-    if std::env::var_os("LOCKRACE_BLESS").is_some() {
-        std::fs::write(&path, &stream).unwrap();
-        std::fs::write(replay_path(track), recorder.finish()).unwrap();
-        eprintln!("wrote {} and its replay", path.display());
-        return;
-    }
-    let committed = std::fs::read(replay_path(track)).unwrap();
-    let verified = replay::verify(&committed, &assets).unwrap_or_else(|e| panic!("{track} replay: {e}"));
-    assert!(
-        verified.divergence.is_none(),
-        "{track}: the golden replay diverges: {:?}",
-        verified.divergence
-    );
-    assert_eq!(verified.hashes_checked, TICKS / EVERY);
+    assert!(sim.is_over(), "{track}: the golden race did not end");
+    let verified = check_replay(&format!("{track}.lrr"), &recorder.finish(), &assets);
+    assert_eq!(verified.hashes_checked, sim.tick().0 / EVERY);
     assert_eq!(
         verified.final_hash,
         hex(sim.state_hash()),
-        "{track}: replay and golden disagree"
+        "{track}: replay and race disagree"
     );
+
+    let path = golden_dir().join(format!("{track}.txt"));
+    if blessing() {
+        std::fs::write(&path, &stream).unwrap();
+        eprintln!("wrote {} and its replay", path.display());
+    }
     let golden = std::fs::read_to_string(&path).unwrap_or_else(|e| {
         panic!(
             "{}: {e}; mint it with LOCKRACE_BLESS=1 (see this file's docs)",
@@ -106,4 +131,61 @@ fn circuit_matches_golden() {
 #[test]
 fn arena_matches_golden() {
     check("arena");
+}
+
+#[test]
+fn a_networked_race_replays_as_every_peer_recorded_it() {
+    let assets = Assets::embedded().unwrap();
+    let race = LocalRace {
+        peers: 4,
+        bots: 4,
+        track: "circuit".into(),
+        laps: 3,
+        end_tick: None,
+        drivers: Drivers::Bots,
+        seed: 2026,
+        faults: Faults {
+            latency_ms: 15,
+            jitter_ms: 10,
+            loss: 0.05,
+            duplicate: 0.02,
+            ..Faults::default()
+        },
+        time_limit_ms: 400_000,
+        record: true,
+        ..LocalRace::default()
+    };
+    let out = race.run(&assets);
+    let host = out.peers[0].as_ref().unwrap();
+    assert!(host.finished, "the networked golden race did not end: {host:?}");
+    let recordings: Vec<&Vec<u8>> = out.recordings.iter().flatten().collect();
+    assert_eq!(recordings.len(), 4);
+    for (i, r) in recordings.iter().enumerate() {
+        assert!(*r == recordings[0], "peer {i} recorded another race than the host");
+    }
+    let verified = check_replay("lan-circuit.lrr", recordings[0], &assets);
+    assert_eq!(verified.final_hash, host.final_hash);
+}
+
+#[test]
+fn one_corrupted_input_fails_verification_at_the_first_hash_it_can_affect() {
+    let assets = Assets::embedded().unwrap();
+    let bytes = std::fs::read(golden_dir().join("replays/lan-circuit.lrr")).unwrap();
+    let (header, _) = replay::info(&bytes).unwrap();
+    assert!(
+        !header.setup.cars[1].1,
+        "slot 1 is a player whose inputs the replay carries"
+    );
+    for tick in [1000u32, 2345] {
+        // Full opposite lock for one tick: the wheels turn at once, so the tyre forces change.
+        let corrupted =
+            replay::edit_input(&bytes, 1, tick, |i| i.steer = if i.steer > 0 { -127 } else { 127 }).unwrap();
+        let report = replay::verify(&corrupted, &assets).unwrap();
+        let d = report.divergence.expect("the corruption is noticed");
+        // Frame `tick` steps the sim to `tick + 1`: the first hash that can see it is the
+        // first hash tick at or after that.
+        let first = (tick + 1).div_ceil(header.hash_every) * header.hash_every;
+        assert_eq!(d.tick, first, "corrupted frame {tick}");
+        assert_eq!(d.subsystem, "car 1", "the car whose input changed is named");
+    }
 }

@@ -183,3 +183,50 @@ pub fn bench_net(players: &[u8], seconds: u32) -> Result<Vec<NetRow>, BenchError
     }
     Ok(rows)
 }
+
+/// `bench replay`: how fast a replay verifies.
+#[derive(Clone, Debug, Serialize)]
+pub struct ReplayBench {
+    /// Ticks of the race (8 cars, 3 laps on the reference circuit).
+    pub ticks: u32,
+    /// Wall seconds of the verification.
+    pub seconds: f64,
+    /// Race seconds verified per wall second.
+    pub times_real_time: f64,
+    /// Replay size in bytes.
+    pub bytes: usize,
+}
+
+/// Records an 8-car, 3-lap bot race on the reference circuit, then times `replay::verify`.
+pub fn bench_replay() -> Result<ReplayBench, BenchError> {
+    use crate::app::replay::{verify, Recorder};
+    let assets = Assets::embedded()?;
+    let names = ["coupe", "hatch"];
+    let slots: Vec<(&str, Driver)> = (0..8).map(|i| (names[i % 2], Driver::Bot)).collect();
+    let setup = assets.setup(REFERENCE_TRACK, &slots, 3)?;
+    let desc = crate::net::messages::SetupDesc {
+        track: REFERENCE_TRACK.into(),
+        laps: 3,
+        cars: setup.cars.iter().map(|c| (c.car.name.clone(), true)).collect(),
+    };
+    let mut sim = Sim::new(&setup)?;
+    let mut recorder = Recorder::new(assets.fingerprint(), desc, 60);
+    let frame = FrameInputs::neutral(8);
+    while !sim.is_over() && sim.tick().0 < 60 * 600 {
+        sim.step(&frame);
+        recorder.record(&frame, &sim);
+    }
+    let bytes = recorder.finish();
+    let start = Instant::now();
+    let report = verify(&bytes, &assets).map_err(|e| BenchError::Snapshot(e.to_string()))?;
+    let seconds = start.elapsed().as_secs_f64();
+    if report.divergence.is_some() {
+        return Err(BenchError::Snapshot("the replay diverged".into()));
+    }
+    Ok(ReplayBench {
+        ticks: report.ticks,
+        seconds,
+        times_real_time: report.ticks as f64 * DT as f64 / seconds,
+        bytes: bytes.len(),
+    })
+}

@@ -440,6 +440,8 @@ pub struct LocalRace {
     pub race_type: RaceType,
     /// Where peers write desync reports (default: the temporary directory).
     pub forensics_dir: Option<PathBuf>,
+    /// Every peer records a replay of the first race.
+    pub record: bool,
 }
 
 /// How the players of a [`LocalRace`] drive.
@@ -469,6 +471,7 @@ impl Default for LocalRace {
             drivers: Drivers::Pattern,
             race_type: RaceType::Single,
             forensics_dir: None,
+            record: false,
         }
     }
 }
@@ -480,6 +483,8 @@ pub struct LocalOutcome {
     pub peers: Vec<Option<PeerResult>>,
     /// Virtual time used (ms).
     pub elapsed_ms: u64,
+    /// Per peer, its replay of the first race (when recording).
+    pub recordings: Vec<Option<Vec<u8>>>,
 }
 
 impl LocalRace {
@@ -514,7 +519,8 @@ impl LocalRace {
             Node::new(Session::host(config.clone(), desc, Some(0)), host_endpoint, source(0))
                 .with_end_tick(self.end_tick)
                 .with_injected_desync(desync_for(0))
-                .with_forensics_dir(self.forensics_dir.clone()),
+                .with_forensics_dir(self.forensics_dir.clone())
+                .with_recording(self.record),
         ];
         for i in 1..self.peers {
             let session = Session::join(
@@ -528,7 +534,8 @@ impl LocalRace {
                 Node::new(session, net.endpoint(i + 1), source(i))
                     .with_end_tick(self.end_tick)
                     .with_injected_desync(desync_for(i))
-                    .with_forensics_dir(self.forensics_dir.clone()),
+                    .with_forensics_dir(self.forensics_dir.clone())
+                    .with_recording(self.record),
             );
         }
         let vanished = |i: usize, now: u64| self.vanish.iter().any(|(p, at)| *p as usize == i && now >= *at);
@@ -572,6 +579,7 @@ impl LocalRace {
                 .map(|(i, n)| (!vanished(i, now)).then(|| n.result()))
                 .collect(),
             elapsed_ms: now,
+            recordings: nodes.iter().map(|n| n.recording()).collect(),
         }
     }
 }

@@ -233,6 +233,43 @@ fn parse(bytes: &[u8]) -> Result<ReplayBody, ReplayError> {
     Ok(body)
 }
 
+/// Tool and test aid: the same replay with the input of `slot` at `tick` changed by `edit`
+/// (the file is re-encoded with a valid checksum, so only the simulation can notice).
+pub fn edit_input(
+    bytes: &[u8],
+    slot: u8,
+    tick: u32,
+    edit: impl FnOnce(&mut PlayerInput),
+) -> Result<Vec<u8>, ReplayError> {
+    let mut body = parse(bytes)?;
+    if tick >= body.header.ticks {
+        return Err(ReplayError::Body(format!(
+            "tick {tick} is past the replay's {} ticks",
+            body.header.ticks
+        )));
+    }
+    let runs = body
+        .runs
+        .get_mut(slot as usize)
+        .ok_or_else(|| ReplayError::Body(format!("no slot {slot}")))?;
+    // Expand, edit, re-encode this slot's runs.
+    let mut inputs: Vec<[u8; 4]> = runs
+        .iter()
+        .flat_map(|(n, i)| std::iter::repeat_n(*i, *n as usize))
+        .collect();
+    let mut input = PlayerInput::decode(inputs[tick as usize]).unwrap_or_default();
+    edit(&mut input);
+    inputs[tick as usize] = input.encode();
+    runs.clear();
+    for i in inputs {
+        match runs.last_mut() {
+            Some((n, last)) if *last == i => *n += 1,
+            _ => runs.push((1, i)),
+        }
+    }
+    Ok(Recorder { body }.finish())
+}
+
 /// The header of a replay file.
 pub fn info(bytes: &[u8]) -> Result<(ReplayHeader, usize), ReplayError> {
     let body = parse(bytes)?;
