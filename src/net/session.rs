@@ -189,6 +189,7 @@ struct RemotePeer {
     last_frames_sent: u64,
     nick: String,
     ready: bool,
+    late: bool,
 }
 
 struct Host {
@@ -734,12 +735,13 @@ impl Session {
                 last_frames_sent: 0,
                 nick: nick.clone(),
                 ready: false,
+                late: false,
             });
             h.lobby_changed = true;
-            if late {
-                // A spectator joining a running race starts from a snapshot.
-                Self::begin_snapshot(h, h.peers.len() - 1, now, None);
-            }
+            // A spectator joining a running race starts from a snapshot, but only once it has
+            // answered with the session id this Welcome carries: a forged sender address never
+            // gets a snapshot (no amplification).
+            h.peers.last_mut().expect("just pushed").late = late;
             self.push(from, Message::Welcome { slot });
             return true;
         }
@@ -762,6 +764,13 @@ impl Session {
                 if race != h.race || h.start_ms.is_none() {
                     return false; // a previous race's, late
                 }
+                if peer.late {
+                    peer.late = false;
+                    if h.frames.len() > 1 {
+                        Self::begin_snapshot(h, i, now, None);
+                    }
+                }
+                let peer = &mut h.peers[i];
                 peer.started = true;
                 peer.frames_below = peer.frames_below.max(frames_below.min(h.frames.len() as u32));
                 let next = h.frames.len() as u32;
@@ -932,6 +941,9 @@ impl Session {
                         hash_every: hash_every as u16,
                     },
                 ));
+            }
+            if p.late {
+                continue; // no frames before its snapshot, which waits for its first answer
             }
             if let Some(snap) = &mut p.snapshot {
                 if now.saturating_sub(snap.last_sent) >= RESEND_MS {
@@ -1342,5 +1354,52 @@ mod tests {
         refusal[2] = PROTOCOL_VERSION + 1;
         let out = peer.poll(0, &[(addr(1), refusal)]);
         assert!(matches!(&out.requests[..], [Request::Refused { reason }] if reason.contains("protocol version")));
+    }
+
+    #[test]
+    fn a_forged_late_join_gets_no_snapshot() {
+        let setup = SetupDesc {
+            track: "arena".into(),
+            laps: 1,
+            cars: vec![("coupe".into(), false); 2],
+        };
+        let mut host = Session::host(SessionConfig::default(), setup, Some(0));
+        host.start(0);
+        host.poll(1000, &[]);
+        host.store_snapshot(30, &[7u8; 20_000]);
+        let join = Packet {
+            session: 0,
+            message: Message::Join {
+                program: SessionConfig::default().program,
+                assets: 0,
+                nick: "spoof".into(),
+                car: "coupe".into(),
+                spectate: true,
+            },
+        }
+        .encode()
+        .unwrap();
+        let mut sent = 0usize;
+        for (k, now) in (1001..3000u64).step_by(50).enumerate() {
+            let inbound = if k == 0 {
+                vec![(addr(9), join.clone())]
+            } else {
+                Vec::new()
+            };
+            let out = host.poll(now, &inbound);
+            for (to, bytes) in out.send {
+                if to == addr(9) {
+                    sent += bytes.len();
+                    let p = Packet::decode(&bytes).unwrap();
+                    assert!(
+                        !matches!(p.message, Message::SnapshotChunk { .. } | Message::Frames { .. }),
+                        "{:?}",
+                        p.message
+                    );
+                }
+            }
+        }
+        // Only a Welcome and Start retries, far smaller than the 20 kB snapshot.
+        assert!(sent < 4000, "{sent} bytes to an address that never answered");
     }
 }
