@@ -97,6 +97,25 @@ pub struct JoinConfig {
     pub forensics_dir: Option<PathBuf>,
 }
 
+/// The end of a host's or joiner's run: an error if the event did not end in time, else the
+/// replay (if asked for) is written and the summary returned.
+fn finish<T: Transport>(
+    node: &Node<T>,
+    role: &'static str,
+    max_seconds: u64,
+    record: &Option<PathBuf>,
+    progress: &mut dyn FnMut(&str),
+) -> Result<LanSummary, LanError> {
+    if !node.event_over() {
+        return Err(LanError::Race(format!("the race did not end within {max_seconds} s")));
+    }
+    write_recording(node, record, progress)?;
+    Ok(LanSummary {
+        role,
+        result: node.result(),
+    })
+}
+
 fn write_recording<T: Transport>(
     node: &Node<T>,
     path: &Option<PathBuf>,
@@ -229,17 +248,7 @@ pub fn run_host(config: &HostConfig, progress: &mut dyn FnMut(&str)) -> Result<L
         }
         std::thread::sleep(Duration::from_millis(1));
     }
-    if !node.event_over() {
-        return Err(LanError::Race(format!(
-            "the race did not end within {} s",
-            config.max_seconds
-        )));
-    }
-    write_recording(&node, &config.record, progress)?;
-    Ok(LanSummary {
-        role: "host",
-        result: node.result(),
-    })
+    finish(&node, "host", config.max_seconds, &config.record, progress)
 }
 
 /// Joins a race and returns this peer's summary at its end.
@@ -287,17 +296,7 @@ pub fn run_join(config: &JoinConfig, progress: &mut dyn FnMut(&str)) -> Result<L
         }
         std::thread::sleep(Duration::from_millis(1));
     }
-    if !node.event_over() {
-        return Err(LanError::Race(format!(
-            "the race did not end within {} s",
-            config.max_seconds
-        )));
-    }
-    write_recording(&node, &config.record, progress)?;
-    Ok(LanSummary {
-        role: "peer",
-        result: node.result(),
-    })
+    finish(&node, "peer", config.max_seconds, &config.record, progress)
 }
 
 /// One demo process's outcome.
