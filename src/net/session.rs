@@ -34,6 +34,9 @@ const KEPT_SNAPSHOTS: usize = 6;
 const KEPT_HASHES: usize = 64;
 /// Interval of resends (ms): frames when idle, Join, Start, snapshot chunks.
 const RESEND_MS: u64 = 100;
+/// The host's latest hash rides on frame packets to a peer until the peer acknowledges frames
+/// this many ticks past the hash tick (ticks).
+const HASH_WINDOW: u32 = 10;
 /// Interval of round-trip probes (ms).
 const PING_MS: u64 = 250;
 
@@ -150,12 +153,24 @@ pub struct SessionStats {
     pub packets_rejected: u64,
     /// Smoothed round trip to the host (ms).
     pub rtt_ms: f64,
+    /// Smoothed mean deviation of the round trip (ms): the jitter the input delay allows for.
+    pub rtt_deviation_ms: f64,
     /// Input delay in use (ticks).
     pub input_delay_ticks: u8,
     /// Ticks this peer's clock wanted to advance but lacked the host's frame.
     pub stall_ticks: u32,
     /// The hash tick of the latest mismatch found (peer).
     pub last_desync_tick: Option<u32>,
+    /// Inputs of peers that had not arrived when the host assembled their frame, so the
+    /// previous input was held in their place (host).
+    pub inputs_late: u32,
+    /// Host hashes compared with our own (peer).
+    pub hashes_checked: u32,
+    /// Bytes sent only to keep peers correct: the hash fields riding on frame packets (host)
+    /// and resync requests and snapshot acks (peer).
+    pub check_bytes: u64,
+    /// Bytes of snapshot chunks sent (host).
+    pub resync_bytes: u64,
 }
 
 /// What a session hands back from one poll.
@@ -261,8 +276,13 @@ pub struct Session {
     out: Output,
 }
 
-fn delay_for_rtt(rtt_ms: f64) -> u8 {
-    ((rtt_ms / 2.0 / TICK_MS).ceil() as i64 + 2).clamp(2, 30) as u8
+/// Input delay (ticks) for a measured round trip and its mean deviation: an input sampled when
+/// its tick is `delay` ahead of the host's clock must reach the host before the host assembles
+/// that frame (one tick after the clock reaches it), after a one-way trip, twice the deviation
+/// (jitter), and one lost datagram re-sent with the next tick's inputs.
+fn delay_for_rtt(rtt_ms: f64, deviation_ms: f64) -> u8 {
+    let need_ms = rtt_ms / 2.0 + 2.0 * deviation_ms + TICK_MS;
+    ((need_ms / TICK_MS).ceil() as i64 - 1).clamp(1, 30) as u8
 }
 
 fn decode_frame(frame: &WireFrame, slots: usize) -> FrameInputs {
@@ -580,9 +600,24 @@ impl Session {
             message,
         };
         if let Some(bytes) = packet.encode() {
+            self.count_correctness_bytes(&packet.message, bytes.len());
             self.stats.bytes_sent += bytes.len() as u64;
             self.stats.packets_sent += 1;
             self.out.send.push((to, bytes));
+        }
+    }
+
+    /// Bytes of `message` (encoded as `len` bytes) that serve only correctness: see
+    /// [`SessionStats::check_bytes`] and [`SessionStats::resync_bytes`].
+    fn count_correctness_bytes(&mut self, message: &Message, len: usize) {
+        match message {
+            // Option tag + varint tick + 8-byte hash; `None` would cost the tag alone.
+            Message::Frames { hash: Some((t, h)), .. } => {
+                self.stats.check_bytes += postcard::to_allocvec(&(*t, *h)).map_or(0, |b| b.len() as u64);
+            }
+            Message::ResyncRequest { .. } | Message::SnapshotAck { .. } => self.stats.check_bytes += len as u64,
+            Message::SnapshotChunk { .. } => self.stats.resync_bytes += len as u64,
+            _ => {}
         }
     }
 
@@ -907,8 +942,10 @@ impl Session {
                     }
                     continue;
                 }
-                if let Some(i) = p.inputs.remove(&f) {
-                    p.held = i;
+                match p.inputs.remove(&f) {
+                    Some(i) => p.held = i,
+                    None if f > 0 => self.stats.inputs_late += 1,
+                    None => {}
                 }
                 frame.inputs[s as usize] = p.held;
             }
@@ -975,7 +1012,9 @@ impl Session {
                         race: h.race,
                         first_tick: first,
                         frames: h.frames[first as usize..end as usize].to_vec(),
-                        hash: h.latest_hash,
+                        // Only while the peer may still lack it: a peer that acknowledges frames
+                        // past `tick + HASH_WINDOW` received them in packets that carried it.
+                        hash: h.latest_hash.filter(|(t, _)| first <= t + HASH_WINDOW),
                         inputs_below: p.inputs_below.max(next),
                         // 0: each peer adapts its delay to its own round trip.
                         input_delay: config_delay.unwrap_or(0),
@@ -1062,11 +1101,15 @@ impl Session {
             }
             Message::Pong { stamp } => {
                 let rtt = now.saturating_sub(stamp) as f64;
-                self.stats.rtt_ms = if self.stats.rtt_ms == 0.0 {
-                    rtt
+                if self.stats.rtt_ms == 0.0 {
+                    self.stats.rtt_ms = rtt;
+                    self.stats.rtt_deviation_ms = rtt / 2.0;
                 } else {
-                    self.stats.rtt_ms * 0.8 + rtt * 0.2
-                };
+                    // As TCP does (RFC 6298): a smoothed mean and a smoothed mean deviation.
+                    let deviation = (rtt - self.stats.rtt_ms).abs();
+                    self.stats.rtt_deviation_ms = self.stats.rtt_deviation_ms * 0.75 + deviation * 0.25;
+                    self.stats.rtt_ms = self.stats.rtt_ms * 0.8 + rtt * 0.2;
+                }
                 true
             }
             Message::Frames {
@@ -1102,7 +1145,7 @@ impl Session {
                     }
                 }
                 p.delay = if input_delay == 0 {
-                    delay_for_rtt(self.stats.rtt_ms)
+                    delay_for_rtt(self.stats.rtt_ms, self.stats.rtt_deviation_ms)
                 } else {
                     input_delay.clamp(1, 30)
                 };
@@ -1289,7 +1332,10 @@ impl Session {
                             mismatch = Some(*t);
                             break;
                         }
-                        Some(_) => p.checked_below = t + 1,
+                        Some(_) => {
+                            p.checked_below = t + 1;
+                            self.stats.hashes_checked += 1;
+                        }
                         None => {}
                     }
                 }
