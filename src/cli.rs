@@ -256,6 +256,9 @@ pub enum BenchCommand {
     Sim(BenchSimArgs),
     /// Lockstep bytes per second per peer and for the host at 2, 4, 8 and 16 players.
     Net(BenchNetArgs),
+    /// The thesis's client/server model beside lockstep: traffic, latency, CPU, stalls and
+    /// visual error on the same race and the same seeded network conditions.
+    Tradeoff(BenchTradeoffArgs),
     /// How many times faster than real time an 8-car, 3-lap replay verifies.
     Replay {
         /// Print JSON.
@@ -276,6 +279,52 @@ pub struct BenchNetArgs {
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
+}
+
+/// `lockrace bench tradeoff` flags.
+#[derive(Debug, Args)]
+pub struct BenchTradeoffArgs {
+    /// Player counts to compare, comma separated (2..=16).
+    #[arg(long, value_delimiter = ',', default_value = "2,4,8,16")]
+    pub players: Vec<u8>,
+    /// One-way latency (ms). With --jitter or --loss, replaces the standard sweep of network
+    /// conditions (lan, wifi, lossy, internet) by this one condition.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(0..=2000))]
+    pub latency: Option<u32>,
+    /// Extra random delay 0..=jitter (ms).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(0..=2000))]
+    pub jitter: Option<u32>,
+    /// Loss in percent (0..=50).
+    #[arg(long, value_parser = parse_loss)]
+    pub loss: Option<f64>,
+    /// Players for the sweep over network conditions.
+    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u8).range(2..=16))]
+    pub condition_players: u8,
+    /// Race seconds per measured run.
+    #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u32).range(2..=600))]
+    pub seconds: u32,
+    /// Seed of the network faults.
+    #[arg(long, default_value_t = 7)]
+    pub seed: u64,
+    /// Client/server only: limit each client's downlink (kbit/s), where the seed's rule of
+    /// dropping updates older than 200 ms comes into play.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(8..=10_000_000))]
+    pub link_kbps: Option<u32>,
+    /// Write the Markdown tables (`tradeoff-tables.md`) and SVG plots into this directory.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Print JSON instead of tables.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn parse_loss(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
+    if (0.0..=50.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("loss must be between 0 and 50 percent, got {v}"))
+    }
 }
 
 /// `lockrace bench sim` flags.

@@ -2,8 +2,9 @@
 //!
 //! Every peer runs the same fixed-step rapier physics on the same integer-quantized inputs and
 //! so computes the same race, bit for bit. This crate holds the deterministic simulation core
-//! ([`sim`]), the asset loader ([`assets`]), the headless application ([`app`]) and the
-//! command line ([`cli`]).
+//! ([`sim`]), the asset loader ([`assets`]), the lockstep protocol ([`net`]) and its byte movers
+//! ([`transport`]), the thesis's client/server model kept for comparison ([`baseline`]), the
+//! headless application ([`app`]) and the command line ([`cli`]).
 //!
 //! # A race in a few lines
 //!
@@ -35,6 +36,7 @@
 
 pub mod app;
 pub mod assets;
+pub mod baseline;
 pub mod cli;
 pub mod net;
 pub mod sim;

@@ -3,7 +3,7 @@
 use std::io::Write;
 use std::process::ExitCode;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::Parser;
 
 use lockrace::app::{bench, headless, lan};
@@ -236,6 +236,48 @@ fn run(cli: Cli) -> Result<ExitCode> {
                     r.times_real_time,
                     r.bytes
                 );
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Bench(BenchCommand::Tradeoff(args)) => {
+            use lockrace::app::tradeoff;
+            if let Some(bad) = args.players.iter().find(|p| !(2..=16).contains(*p)) {
+                anyhow::bail!("--players values must be between 2 and 16, got {bad}");
+            }
+            let mut config = tradeoff::TradeoffConfig {
+                players: args.players.clone(),
+                condition_players: args.condition_players,
+                seconds: args.seconds,
+                seed: args.seed,
+                link_kbps: args.link_kbps,
+                ..tradeoff::TradeoffConfig::default()
+            };
+            if args.latency.is_some() || args.jitter.is_some() || args.loss.is_some() {
+                config.conditions = vec![tradeoff::Condition {
+                    name: "custom".into(),
+                    latency_ms: args.latency.unwrap_or(0),
+                    jitter_ms: args.jitter.unwrap_or(0),
+                    loss_pct: args.loss.unwrap_or(0.0),
+                }];
+            }
+            let report = tradeoff::bench_tradeoff(&config, |what| eprintln!("measuring {what} ..."))?;
+            if args.json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                print!("{}", tradeoff::render_text(&report));
+            }
+            if let Some(dir) = &args.report {
+                std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+                let command: Vec<String> = std::env::args().skip(1).collect();
+                let md = tradeoff::render_markdown(&report, &format!("lockrace {}", command.join(" ")));
+                let tables = dir.join("tradeoff-tables.md");
+                std::fs::write(&tables, md).with_context(|| format!("cannot write {}", tables.display()))?;
+                let plots =
+                    tradeoff::write_plots(&report, dir).map_err(|e| anyhow::anyhow!("cannot draw the plots: {e}"))?;
+                eprintln!("wrote {}", tables.display());
+                for p in plots {
+                    eprintln!("wrote {}", p.display());
+                }
             }
             Ok(ExitCode::SUCCESS)
         }

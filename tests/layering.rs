@@ -99,3 +99,53 @@ fn the_checker_catches_what_it_claims_to() {
     assert!(!violations("let m: HashMap<u8, u8> = HashMap::new();").is_empty());
     assert!(violations("let s = libm::sinf(x); // not x.sin()").is_empty());
 }
+
+/// Imports each layer outside the core must not make (architecture.md, "who may import whom").
+const LAYER_RULES: &[(&str, &[&str])] = &[
+    (
+        "src/net",
+        &[
+            "crate::app",
+            "crate::baseline",
+            "crate::render",
+            "crate::ui",
+            "Instant::now",
+            "SystemTime",
+        ],
+    ),
+    (
+        "src/transport",
+        &["crate::sim", "crate::net", "crate::app", "crate::baseline"],
+    ),
+    (
+        "src/baseline",
+        &["crate::net", "crate::app", "crate::render", "crate::ui"],
+    ),
+];
+
+#[test]
+fn each_layer_imports_only_what_it_may() {
+    let mut report = Vec::new();
+    for (dir, forbidden) in LAYER_RULES {
+        let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(dir);
+        let mut files = Vec::new();
+        rust_files(&root, &mut files);
+        assert!(!files.is_empty(), "expected sources under {}", root.display());
+        for file in files {
+            let text = std::fs::read_to_string(&file).unwrap();
+            for (n, line) in text.lines().enumerate() {
+                let code = code_of(line);
+                for needle in *forbidden {
+                    if code.contains(needle) {
+                        report.push(format!(
+                            "{}:{}: `{needle}` is not allowed in {dir}",
+                            file.display(),
+                            n + 1
+                        ));
+                    }
+                }
+            }
+        }
+    }
+    assert!(report.is_empty(), "layering broken:\n{}", report.join("\n"));
+}

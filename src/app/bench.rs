@@ -113,6 +113,9 @@ pub enum BenchError {
     /// Snapshot.
     #[error("snapshot: {0}")]
     Snapshot(String),
+    /// A benchmark's own consistency check failed (or its parameters make no sense).
+    #[error("benchmark check failed: {0}")]
+    Sanity(String),
 }
 
 /// One row of `bench net`.

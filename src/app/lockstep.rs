@@ -25,7 +25,7 @@ use crate::transport::memory::{Faults, MemoryNet};
 use crate::transport::{Transport, MAX_DATAGRAM};
 
 /// Where a peer's own controls come from.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub enum InputSource {
     /// No controls.
     Neutral,
@@ -33,6 +33,9 @@ pub enum InputSource {
     Pattern(u64),
     /// The sim's bot drives this peer's car; its inputs are sent like a human's (`--bot`).
     Bot,
+    /// Controls recorded beforehand, per tick then per slot (neutral past the end); used to give
+    /// two network models the same drivers.
+    Recorded(std::sync::Arc<Vec<Vec<PlayerInput>>>),
 }
 
 impl InputSource {
@@ -40,6 +43,11 @@ impl InputSource {
     pub fn input(&self, slot: u8, tick: u32) -> PlayerInput {
         match *self {
             InputSource::Neutral | InputSource::Bot => PlayerInput::default(),
+            InputSource::Recorded(ref ticks) => ticks
+                .get(tick as usize)
+                .and_then(|t| t.get(slot as usize))
+                .copied()
+                .unwrap_or_default(),
             InputSource::Pattern(seed) => {
                 let phase = (tick / 40) as u64 ^ seed.rotate_left(slot as u32 * 7);
                 let mixed = phase.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 56;
@@ -96,6 +104,15 @@ pub struct Node<T: Transport> {
     pub reports: Vec<PathBuf>,
     /// Why this peer stopped, if it failed.
     pub error: Option<String>,
+    latency_probe: Option<LatencyProbe>,
+}
+
+/// Input-to-state latency of a peer's own controls (see [`Node::with_latency_probe`]).
+#[derive(Clone, Debug, Default)]
+struct LatencyProbe {
+    /// Own controls sampled and not yet seen applied: (tick, sampled at, control).
+    sampled: VecDeque<(u32, u64, PlayerInput)>,
+    latency_ms: Vec<u32>,
 }
 
 impl<T: Transport> Node<T> {
@@ -121,7 +138,20 @@ impl<T: Transport> Node<T> {
             forensics_dir: None,
             reports: Vec::new(),
             error: None,
+            latency_probe: None,
         }
+    }
+
+    /// Measure, for each own control, the time from sampling it to simulating the first frame
+    /// that applies it or a newer control of ours: the moment a renderer could first show it.
+    pub fn with_latency_probe(mut self, on: bool) -> Self {
+        self.latency_probe = on.then(LatencyProbe::default);
+        self
+    }
+
+    /// The latencies measured so far (ms), in tick order; empty without the probe.
+    pub fn input_latencies_ms(&self) -> &[u32] {
+        self.latency_probe.as_ref().map_or(&[], |p| &p.latency_ms)
     }
 
     /// Stop simulating at this tick instead of at the end of the race.
@@ -191,11 +221,11 @@ impl<T: Transport> Node<T> {
             let _ = self.transport.send_to(*to, bytes);
         }
         for request in out.requests {
-            self.carry_out(request, assets);
+            self.carry_out(request, now, assets);
         }
     }
 
-    fn carry_out(&mut self, request: Request, assets: &Assets) {
+    fn carry_out(&mut self, request: Request, now: u64, assets: &Assets) {
         match request {
             Request::StartRace {
                 setup,
@@ -223,11 +253,17 @@ impl<T: Transport> Node<T> {
                 Err(e) => self.error = Some(format!("cannot build the race: {e}")),
             },
             Request::SampleInput { tick } => {
-                let input = match (self.slot, self.input, self.sim.as_ref()) {
+                let input = match (self.slot, &self.input, self.sim.as_ref()) {
                     (Some(slot), InputSource::Bot, Some(sim)) => sim.drive_bot(slot, &mut self.bot),
                     (Some(slot), source, _) => source.input(slot, tick),
                     (None, _, _) => PlayerInput::default(),
                 };
+                if let Some(probe) = self.latency_probe.as_mut() {
+                    probe.sampled.push_back((tick, now, input));
+                    while probe.sampled.len() > 600 {
+                        probe.sampled.pop_front();
+                    }
+                }
                 self.session.set_local_input(tick, input);
             }
             Request::AdvanceTick {
@@ -245,6 +281,18 @@ impl<T: Transport> Node<T> {
                     return;
                 }
                 let tick = sim.step(&inputs).tick.0;
+                if let (Some(probe), Some(slot)) = (self.latency_probe.as_mut(), self.slot) {
+                    // A frame that applies our own control of its tick puts it, and every earlier
+                    // control still waiting, on screen; one where the host held an older control
+                    // (ours came late) shows nothing new of ours.
+                    let own = probe.sampled.iter().find(|(t, _, _)| *t == frame).map(|e| e.2);
+                    if own.is_some_and(|i| i == inputs.get(slot)) {
+                        while let Some((_, at, _)) = probe.sampled.front().copied().filter(|e| e.0 <= frame) {
+                            probe.latency_ms.push(now.saturating_sub(at) as u32);
+                            probe.sampled.pop_front();
+                        }
+                    }
+                }
                 if self.race == 0 {
                     if let Some(r) = self.recorder.as_mut().filter(|r| r.ticks() == frame) {
                         r.record(&inputs, sim);

@@ -10,3 +10,4 @@ pub mod lan;
 pub mod lockstep;
 pub mod replay;
 pub mod synctest;
+pub mod tradeoff;

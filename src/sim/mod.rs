@@ -296,6 +296,20 @@ impl Sim {
         })
     }
 
+    /// Poses (position, orientation) of the movable props, in a fixed order (body creation
+    /// order), for renderers and for streaming state (the client/server baseline).
+    pub fn prop_poses(&self) -> Vec<(Vec3, glam::Quat)> {
+        let cars: Vec<_> = self.state.cars.iter().map(|c| c.body).collect();
+        self.state
+            .physics
+            .world
+            .bodies
+            .iter()
+            .filter(|(h, b)| b.is_dynamic() && !cars.contains(h))
+            .map(|(_, b)| (b.translation(), *b.rotation()))
+            .collect()
+    }
+
     /// Where the bot in `slot` heads: the racing line, or the nearest remaining gate.
     fn route_for<'a>(
         track: &'a TrackSpec,
