@@ -250,6 +250,8 @@ pub fn write_plots(report: &TradeoffReport, dir: &std::path::Path) -> Result<Vec
             .configure_mesh()
             .x_desc("players")
             .y_desc("bytes/s")
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .y_label_formatter(&|y| format!("{y:.0}"))
             .draw()
             .map_err(|e| err(&e))?;
         let series: [(&str, RGBColor, Metric); 4] = [
@@ -324,6 +326,7 @@ pub fn write_plots(report: &TradeoffReport, dir: &std::path::Path) -> Result<Vec
                 }
             })
             .y_desc("ms")
+            .y_label_formatter(&|y| format!("{y:.0}"))
             .draw()
             .map_err(|e| err(&e))?;
         let series: [(&str, RGBColor, f64, MeanAndP95); 2] = [
