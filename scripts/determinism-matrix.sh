@@ -63,17 +63,20 @@ check() {
 }
 
 cargo build --release --bin lockrace
+# Cross targets verify replays only: they are built without the shared-memory transport
+# (iceoryx2 does not target wasm32, and the matrix does not need it anywhere).
+cross=(--no-default-features)
 check x86_64 target/release/lockrace
 if want i686; then
-  cargo build --release --bin lockrace --target i686-unknown-linux-gnu
+  cargo build --release --bin lockrace --target i686-unknown-linux-gnu "${cross[@]}"
   check i686 target/i686-unknown-linux-gnu/release/lockrace
 fi
 if want aarch64; then
-  cargo build --release --bin lockrace --target aarch64-unknown-linux-gnu
+  cargo build --release --bin lockrace --target aarch64-unknown-linux-gnu "${cross[@]}"
   check aarch64 qemu-aarch64 -L /usr/aarch64-linux-gnu target/aarch64-unknown-linux-gnu/release/lockrace
 fi
 if want wasm32; then
-  cargo build --release --bin lockrace --target wasm32-wasip1
+  cargo build --release --bin lockrace --target wasm32-wasip1 "${cross[@]}"
   check wasm32-wasip1 node --no-warnings target/wasi-run.mjs target/wasm32-wasip1/release/lockrace.wasm
 fi
 

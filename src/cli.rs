@@ -27,6 +27,9 @@ pub enum Command {
     Join(JoinArgs),
     /// A complete LAN race on this machine: a host and joiners as processes over loopback UDP.
     Demo(DemoArgs),
+    /// Many instances on one machine: a host and joiners as processes racing over shared memory
+    /// (iceoryx2); exits 1 if any final hash differs.
+    Local(LocalArgs),
     /// Replays: verify one by re-simulating it, or print its header.
     #[command(subcommand)]
     Replay(ReplayCommand),
@@ -84,6 +87,10 @@ pub struct HostArgs {
     /// Address to listen on.
     #[arg(long, default_value = "0.0.0.0")]
     pub bind: std::net::IpAddr,
+    /// Host over shared memory instead of UDP, in the run with this id (letters, digits, '-',
+    /// '_'); joiners use `join --shm ID --shm-endpoint N`.
+    #[arg(long, value_name = "RUN_ID", conflicts_with_all = ["port", "bind"])]
+    pub shm: Option<String>,
     /// Track.
     #[arg(long, default_value = "circuit")]
     pub track: String,
@@ -157,8 +164,15 @@ impl HostArgs {
 /// `lockrace join` flags.
 #[derive(Debug, Args)]
 pub struct JoinArgs {
-    /// The host, ADDR:PORT.
-    pub host: std::net::SocketAddr,
+    /// The host, ADDR:PORT (not with --shm).
+    #[arg(required_unless_present = "shm", conflicts_with = "shm")]
+    pub host: Option<std::net::SocketAddr>,
+    /// Join the host of this shared-memory run instead of a UDP address.
+    #[arg(long, value_name = "RUN_ID", requires = "shm_endpoint")]
+    pub shm: Option<String>,
+    /// This peer's endpoint in the shared-memory run (2-64, unique per peer; the host is 1).
+    #[arg(long, value_parser = clap::value_parser!(u16).range(2..=64))]
+    pub shm_endpoint: Option<u16>,
     /// Nick (1-16 printable characters).
     #[arg(long, default_value = "player")]
     pub nick: String,
@@ -206,6 +220,23 @@ pub struct DemoArgs {
     /// Record the host's replay of the race into this file.
     #[arg(long)]
     pub record: Option<PathBuf>,
+}
+
+/// `lockrace local` flags.
+#[derive(Debug, Args)]
+pub struct LocalArgs {
+    /// Processes, the host included (each car driven by its bot).
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u8).range(1..=16))]
+    pub peers: u8,
+    /// Track.
+    #[arg(long, default_value = "arena")]
+    pub track: String,
+    /// Laps.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=100))]
+    pub laps: u8,
+    /// Print every process's summary and the verdict as one JSON object.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `lockrace sim` flags.

@@ -31,7 +31,9 @@
 //! assert_eq!(restored.state_hash(), sim.state_hash());
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
-#![forbid(unsafe_code)]
+// No unsafe code of our own; the one exception is iceoryx2's derive on the shared-memory frame
+// (`transport::shm::ShmFrame`), allowed there alone.
+#![deny(unsafe_code)]
 #![warn(missing_docs)]
 
 pub mod app;

@@ -47,8 +47,15 @@ fn run(cli: Cli) -> Result<ExitCode> {
             if !args.headless {
                 eprintln!("note: no renderer yet; running headless");
             }
+            let link = match &args.shm {
+                Some(run) => lan::Link::Shm {
+                    run: run.clone(),
+                    endpoint: lan::SHM_HOST_ENDPOINT,
+                },
+                None => lan::Link::Udp(std::net::SocketAddr::new(args.bind, args.port)),
+            };
             let config = lan::HostConfig {
-                bind: std::net::SocketAddr::new(args.bind, args.port),
+                link,
                 track: args.track.clone(),
                 laps: args.laps,
                 bots: args.bots,
@@ -75,8 +82,20 @@ fn run(cli: Cli) -> Result<ExitCode> {
             if !nick_ok {
                 anyhow::bail!("--nick must be 1 to 16 printable ASCII characters without spaces");
             }
+            let (host, link) = match (&args.shm, args.shm_endpoint, args.host) {
+                (Some(run), Some(endpoint), _) => (
+                    lan::Link::shm_host(),
+                    Some(lan::Link::Shm {
+                        run: run.clone(),
+                        endpoint,
+                    }),
+                ),
+                (None, _, Some(host)) => (host, None),
+                _ => anyhow::bail!("give the host's ADDR:PORT, or --shm RUN_ID with --shm-endpoint N"),
+            };
             let config = lan::JoinConfig {
-                host: args.host,
+                host,
+                link,
                 nick: args.nick.clone(),
                 car: args.car.clone(),
                 spectate: args.spectate,
@@ -98,41 +117,23 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 &args.track,
                 args.laps,
                 args.record.as_ref(),
+                lan::DemoTransport::Udp,
                 &mut |line| eprintln!("demo: {line}"),
             )?;
-            println!("peer  role  final tick  final hash        desyncs  resyncs  sent B/s  recv B/s");
-            let mut hashes = Vec::new();
-            for (i, p) in peers.iter().enumerate() {
-                let s = &p.summary;
-                let secs = (s["final_tick"].as_f64().unwrap_or(0.0) / 60.0).max(1.0 / 60.0);
-                println!(
-                    "{i:>4}  {:<4}  {:>10}  {}  {:>7}  {:>7}  {:>8.0}  {:>8.0}",
-                    s["role"].as_str().unwrap_or("?"),
-                    s["final_tick"].as_u64().unwrap_or(0),
-                    s["final_hash"].as_str().unwrap_or("?"),
-                    s["desyncs_detected"].as_u64().unwrap_or(0),
-                    s["resyncs"].as_u64().unwrap_or(0),
-                    s["bytes_sent"].as_f64().unwrap_or(0.0) / secs,
-                    s["bytes_received"].as_f64().unwrap_or(0.0) / secs,
-                );
-                hashes.push(s["final_hash"].as_str().unwrap_or("?").to_string());
-            }
-            if let Some(s) = peers.first().map(|p| &p.summary) {
-                println!("\nstandings (host):");
-                for row in s["standings"].as_array().into_iter().flatten() {
-                    println!(
-                        "  {}. slot {}  laps {}  finish tick {}",
-                        row["position"], row["slot"], row["laps"], row["finish_tick"]
-                    );
-                }
-            }
-            if hashes.iter().all(|h| *h == hashes[0]) {
-                println!("\nall {} peers agree: final hash {}", hashes.len(), hashes[0]);
-                Ok(ExitCode::SUCCESS)
-            } else {
-                println!("\nPEERS DISAGREE on the final hash");
-                Ok(ExitCode::from(1))
-            }
+            report_processes(&peers, false)
+        }
+        Command::Local(args) => {
+            let exe = std::env::current_exe()?;
+            let peers = lan::run_demo(
+                &exe,
+                args.peers,
+                &args.track,
+                args.laps,
+                None,
+                lan::DemoTransport::Shm,
+                &mut |line| eprintln!("local: {line}"),
+            )?;
+            report_processes(&peers, args.json)
         }
         Command::Replay(cmd) => {
             use lockrace::app::replay;
@@ -439,4 +440,53 @@ fn print_table(out: &mut impl Write, r: &headless::SimReport) -> Result<()> {
     }
     writeln!(out, "final hash {}  (assets {})", r.final_hash, r.assets)?;
     Ok(())
+}
+
+/// Prints the processes' summaries (a table, or one JSON object) and whether their final hashes
+/// agree; exit code 1 when they do not.
+fn report_processes(peers: &[lan::DemoPeer], json: bool) -> Result<ExitCode> {
+    let hashes: Vec<String> = peers
+        .iter()
+        .map(|p| p.summary["final_hash"].as_str().unwrap_or("?").to_string())
+        .collect();
+    let agree = !hashes.is_empty() && hashes.iter().all(|h| *h == hashes[0]);
+    if json {
+        let all: Vec<&serde_json::Value> = peers.iter().map(|p| &p.summary).collect();
+        println!(
+            "{}",
+            serde_json::to_string(&serde_json::json!({ "agree": agree, "processes": all }))?
+        );
+        return Ok(if agree { ExitCode::SUCCESS } else { ExitCode::from(1) });
+    }
+    println!("peer  role  final tick  final hash        desyncs  resyncs  sent B/s  recv B/s");
+    for (i, p) in peers.iter().enumerate() {
+        let s = &p.summary;
+        let secs = (s["final_tick"].as_f64().unwrap_or(0.0) / 60.0).max(1.0 / 60.0);
+        println!(
+            "{i:>4}  {:<4}  {:>10}  {}  {:>7}  {:>7}  {:>8.0}  {:>8.0}",
+            s["role"].as_str().unwrap_or("?"),
+            s["final_tick"].as_u64().unwrap_or(0),
+            s["final_hash"].as_str().unwrap_or("?"),
+            s["desyncs_detected"].as_u64().unwrap_or(0),
+            s["resyncs"].as_u64().unwrap_or(0),
+            s["bytes_sent"].as_f64().unwrap_or(0.0) / secs,
+            s["bytes_received"].as_f64().unwrap_or(0.0) / secs,
+        );
+    }
+    if let Some(s) = peers.first().map(|p| &p.summary) {
+        println!("\nstandings (host):");
+        for row in s["standings"].as_array().into_iter().flatten() {
+            println!(
+                "  {}. slot {}  laps {}  finish tick {}",
+                row["position"], row["slot"], row["laps"], row["finish_tick"]
+            );
+        }
+    }
+    if agree {
+        println!("\nall {} peers agree: final hash {}", hashes.len(), hashes[0]);
+        Ok(ExitCode::SUCCESS)
+    } else {
+        println!("\nPEERS DISAGREE on the final hash");
+        Ok(ExitCode::from(1))
+    }
 }

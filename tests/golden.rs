@@ -83,7 +83,7 @@ fn check(track: &str) {
     while !(sim.is_over() && sim.tick().0 >= TICKS) && sim.tick().0 < RACE_LIMIT {
         sim.step(&frame);
         recorder.record(&frame, &sim);
-        if sim.tick().0 % EVERY == 0 && sim.tick().0 <= TICKS {
+        if sim.tick().0.is_multiple_of(EVERY) && sim.tick().0 <= TICKS {
             stream.push_str(&format!("{} {}\n", sim.tick().0, hex(sim.state_hash())));
         }
     }

@@ -59,7 +59,7 @@ fn schedule(seed: u64) -> LocalRace {
         duplicate: rng.f64() * 0.1,
         partitions: Vec::new(),
     };
-    if seed % 7 == 0 {
+    if seed.is_multiple_of(7) {
         let addr = std::net::SocketAddr::from(([127, 77, 0, 2], 7000));
         faults.partitions.push(Partition {
             addr,

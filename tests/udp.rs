@@ -129,7 +129,7 @@ fn a_flooded_host_races_on_and_counts_the_rejections() {
                     };
                     4
                 ],
-                hash: None,
+                hashes: vec![],
                 inputs_below: 0,
                 input_delay: 0,
             },

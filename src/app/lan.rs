@@ -1,7 +1,8 @@
-//! `lockrace host`, `join` and `demo`: lockstep races over UDP with the wall clock. The host
-//! waits for the expected players, starts, and keeps serving until every peer has the last
-//! frame; a joiner races until the end and reports. `demo` runs a host and joiners as separate
-//! processes of this binary on loopback and checks that they agree.
+//! `lockrace host`, `join`, `demo` and `local`: lockstep races with the wall clock, over UDP or
+//! shared memory. The host waits for the expected players, starts, and keeps serving until every
+//! peer has the last frame; a joiner races until the end and reports. `demo` (loopback UDP) and
+//! `local` (shared memory) run a host and joiners as separate processes of this binary and check
+//! that they agree.
 //! May import: app::lockstep, net, transport, assets, sim, std::{net, process, time}.
 
 use std::net::SocketAddr;
@@ -43,11 +44,57 @@ pub enum LanError {
     Demo(String),
 }
 
+/// Which transport a peer uses, and where.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Link {
+    /// UDP, bound to this address.
+    Udp(SocketAddr),
+    /// Shared memory: this endpoint of this run (the host is endpoint 1).
+    Shm {
+        /// Run id (names the iceoryx2 services).
+        run: String,
+        /// Endpoint number.
+        endpoint: u16,
+    },
+}
+
+/// The shared-memory endpoint a host uses.
+pub const SHM_HOST_ENDPOINT: u16 = 1;
+
+impl Link {
+    /// Opens the transport.
+    pub fn open(&self) -> Result<Box<dyn Transport>, LanError> {
+        match self {
+            Link::Udp(bind) => Ok(Box::new(UdpTransport::bind(*bind)?)),
+            #[cfg(feature = "shm")]
+            Link::Shm { run, endpoint } => Ok(Box::new(crate::transport::shm::ShmTransport::open(run, *endpoint)?)),
+            #[cfg(not(feature = "shm"))]
+            Link::Shm { .. } => Err(LanError::Config(
+                "this build has no shared-memory transport (built without the `shm` feature)".into(),
+            )),
+        }
+    }
+
+    /// The address of the host of a shared-memory run.
+    pub fn shm_host() -> SocketAddr {
+        crate::transport::shm_endpoint_addr(SHM_HOST_ENDPOINT)
+    }
+}
+
+/// How `demo`/`local` connect their processes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DemoTransport {
+    /// Loopback UDP.
+    Udp,
+    /// Shared memory (iceoryx2), one run id per call.
+    Shm,
+}
+
 /// `lockrace host` settings.
 #[derive(Clone, Debug)]
 pub struct HostConfig {
-    /// Address to bind.
-    pub bind: SocketAddr,
+    /// Transport and address.
+    pub link: Link,
     /// Track.
     pub track: String,
     /// Laps (track default when `None`).
@@ -79,6 +126,8 @@ pub struct HostConfig {
 pub struct JoinConfig {
     /// The host.
     pub host: SocketAddr,
+    /// Our transport (None: UDP on any local port).
+    pub link: Option<Link>,
     /// Nick.
     pub nick: String,
     /// Car wanted.
@@ -180,7 +229,7 @@ pub fn run_host(config: &HostConfig, progress: &mut dyn FnMut(&str)) -> Result<L
         known_cars: names,
         ..SessionConfig::default()
     };
-    let transport = UdpTransport::bind(config.bind)?;
+    let transport = config.link.open()?;
     progress(&format!(
         "hosting on {} ({} players expected)",
         transport.local_addr(),
@@ -261,7 +310,7 @@ pub fn run_join(config: &JoinConfig, progress: &mut dyn FnMut(&str)) -> Result<L
     let bind: SocketAddr = if config.host.is_ipv4() { "0.0.0.0:0" } else { "[::]:0" }
         .parse()
         .expect("literal address");
-    let transport = UdpTransport::bind(bind)?;
+    let transport = config.link.clone().unwrap_or(Link::Udp(bind)).open()?;
     let source = if config.bot {
         InputSource::Bot
     } else {
@@ -306,23 +355,38 @@ pub struct DemoPeer {
     pub summary: serde_json::Value,
 }
 
-/// Runs a host and `peers - 1` joiners as processes of `exe` over loopback UDP, bots driving.
+/// A run id no other run on this machine uses at the same time (process id and clock).
+pub fn fresh_run_id() -> String {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos());
+    format!("r{}-{:x}", std::process::id(), nanos & 0xffff_ffff_ffff)
+}
+
+/// Runs a host and `peers - 1` joiners as processes of `exe`, bots driving, over loopback UDP
+/// or shared memory (a fresh run id, so parallel runs never cross).
 pub fn run_demo(
     exe: &PathBuf,
     peers: u8,
     track: &str,
     laps: u8,
     record: Option<&PathBuf>,
+    transport: DemoTransport,
     progress: &mut dyn FnMut(&str),
 ) -> Result<Vec<DemoPeer>, LanError> {
-    if !(1..=8).contains(&peers) {
+    let most = if transport == DemoTransport::Shm { 16 } else { 8 };
+    if !(1..=most).contains(&peers) {
         return Err(LanError::Config(format!(
-            "--peers must be between 1 and 8, got {peers}"
+            "--peers must be between 1 and {most}, got {peers}"
         )));
     }
-    let port = {
-        let probe = std::net::UdpSocket::bind("127.0.0.1:0").map_err(|e| LanError::Demo(e.to_string()))?;
-        probe.local_addr().map_err(|e| LanError::Demo(e.to_string()))?.port()
+    let run = fresh_run_id();
+    let port = match transport {
+        DemoTransport::Udp => {
+            let probe = std::net::UdpSocket::bind("127.0.0.1:0").map_err(|e| LanError::Demo(e.to_string()))?;
+            probe.local_addr().map_err(|e| LanError::Demo(e.to_string()))?.port()
+        }
+        DemoTransport::Shm => 0,
     };
     let spawn = |args: Vec<String>| {
         Command::new(exe)
@@ -332,12 +396,13 @@ pub fn run_demo(
             .spawn()
             .map_err(|e| LanError::Demo(format!("cannot start {}: {e}", exe.display())))
     };
-    let mut host_args: Vec<String> = vec![
-        "host".into(),
-        "--bind".into(),
-        "127.0.0.1".into(),
-        "--port".into(),
-        port.to_string(),
+    let host_link: Vec<String> = match transport {
+        DemoTransport::Udp => vec!["--bind".into(), "127.0.0.1".into(), "--port".into(), port.to_string()],
+        DemoTransport::Shm => vec!["--shm".into(), run.clone()],
+    };
+    let mut host_args: Vec<String> = vec!["host".into()];
+    host_args.extend(host_link);
+    host_args.extend::<Vec<String>>(vec![
         "--track".into(),
         track.into(),
         "--laps".into(),
@@ -347,26 +412,44 @@ pub fn run_demo(
         "--bot".into(),
         "--headless".into(),
         "--json".into(),
-    ];
+    ]);
     if let Some(path) = record {
         host_args.push("--record".into());
         host_args.push(path.display().to_string());
     }
     let mut children = vec![spawn(host_args)?];
-    progress(&format!("host started on 127.0.0.1:{port}"));
+    match transport {
+        DemoTransport::Udp => progress(&format!("host started on 127.0.0.1:{port}")),
+        DemoTransport::Shm => progress(&format!("host started on shared memory, run {run}")),
+    }
     std::thread::sleep(Duration::from_millis(300));
     for i in 1..peers {
-        children.push(spawn(vec![
-            "join".into(),
-            format!("127.0.0.1:{port}"),
-            "--nick".into(),
-            format!("bot{i}"),
-            "--car".into(),
-            ["coupe", "hatch"][i as usize % 2].into(),
-            "--bot".into(),
-            "--headless".into(),
-            "--json".into(),
-        ])?);
+        let link: Vec<String> = match transport {
+            DemoTransport::Udp => vec![format!("127.0.0.1:{port}")],
+            DemoTransport::Shm => vec![
+                "--shm".into(),
+                run.clone(),
+                "--shm-endpoint".into(),
+                (SHM_HOST_ENDPOINT + i as u16).to_string(),
+            ],
+        };
+        let mut args: Vec<String> = vec!["join".into()];
+        args.extend(link);
+        children.push(spawn(
+            [
+                args,
+                vec![
+                    "--nick".into(),
+                    format!("bot{i}"),
+                    "--car".into(),
+                    ["coupe", "hatch"][i as usize % 2].into(),
+                    "--bot".into(),
+                    "--headless".into(),
+                    "--json".into(),
+                ],
+            ]
+            .concat(),
+        )?);
     }
     progress(&format!("{} joiners started; racing", peers - 1));
     let mut out = Vec::new();

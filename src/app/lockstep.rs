@@ -53,8 +53,8 @@ impl InputSource {
                 let mixed = phase.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 56;
                 PlayerInput {
                     steer: (mixed as i32 - 128).clamp(-127, 127) as i8 / 2,
-                    throttle: if mixed % 5 == 0 { 0 } else { 230 },
-                    brake: if mixed % 5 == 0 { 180 } else { 0 },
+                    throttle: if mixed.is_multiple_of(5) { 0 } else { 230 },
+                    brake: if mixed.is_multiple_of(5) { 180 } else { 0 },
                     buttons: if tick % 240 == 100 {
                         crate::sim::input::BUTTON_SHIFT_UP
                     } else {
@@ -456,7 +456,7 @@ pub struct PeerResult {
 }
 
 /// A whole LAN race in one process on the in-memory transport.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct LocalRace {
     /// Players including the host (each drives one car).
     pub peers: u8,

@@ -9,5 +9,6 @@ pub mod input_script;
 pub mod lan;
 pub mod lockstep;
 pub mod replay;
+pub mod scenario;
 pub mod synctest;
 pub mod tradeoff;

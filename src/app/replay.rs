@@ -135,7 +135,7 @@ impl Recorder {
             self.body.retire.push((tick, frame.retire));
         }
         self.body.header.ticks += 1;
-        if sim.tick().0 % self.body.header.hash_every == 0 {
+        if sim.tick().0.is_multiple_of(self.body.header.hash_every) {
             self.body.hashes.push(sim.hash_breakdown());
         }
     }

@@ -326,6 +326,28 @@ mod tests {
         }
     }
 
+    /// Found by the `packet_decode` fuzz target: a state whose orientation is not a unit
+    /// quaternion decodes normalized, and re-encoding then rounds differently. Orientations are
+    /// equivalent across a round trip, not bit-equal (the fuzz target compares them so).
+    #[test]
+    fn fuzz_requantized_orientation_moves_by_a_rounding_step_only() {
+        let bytes = [
+            0x43, 0x53, 0x02, 0x00, 0x00, 0x00, 0x00, 0x01, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x08, 0x00, 0x01, 0x08,
+            0x00, 0x7a, 0x08, 0x00, 0x7a, 0x00, 0x26, 0x00, 0x08, 0x00, 0x00, 0x00, 0x01, 0x08, 0x00, 0xcb, 0x7a, 0x08,
+            0xfd,
+        ];
+        let Datagram::State(first) = Datagram::decode(&bytes).unwrap() else {
+            panic!("not a state")
+        };
+        let again = Datagram::decode(&Datagram::State(first.clone()).encode().unwrap()).unwrap();
+        let Datagram::State(second) = again else {
+            panic!("not a state")
+        };
+        let (a, b) = (first.cars[0].rotation, second.cars[0].rotation);
+        assert!(a.dot(b).abs() > 1.0 - 1e-6, "{a:?} vs {b:?}");
+        assert_eq!(first.cars[0].position, second.cars[0].position);
+    }
+
     #[test]
     fn a_state_too_large_for_a_datagram_is_refused() {
         let err = Datagram::State(sample_state(60, 0)).encode().unwrap_err();

@@ -10,7 +10,7 @@ use crate::sim::input::BUTTONS_ALL;
 use crate::sim::race::RaceType;
 
 /// Protocol version; peers with another refuse each other.
-pub const PROTOCOL_VERSION: u8 = 1;
+pub const PROTOCOL_VERSION: u8 = 2;
 /// Packet magic.
 pub const MAGIC: [u8; 2] = *b"LR";
 /// Header length (magic, version, session id).
@@ -21,6 +21,8 @@ pub const MAX_PACKET: usize = crate::transport::MAX_DATAGRAM;
 pub const MAX_INPUTS: usize = 64;
 /// Most frames in one packet.
 pub const MAX_FRAMES: usize = 24;
+/// Most state hashes in one `Frames` packet.
+pub const MAX_HASHES: usize = 8;
 /// Most player slots.
 pub const MAX_SLOTS: usize = 16;
 /// Snapshot chunk payload size.
@@ -113,8 +115,9 @@ pub enum Message {
         first_tick: u32,
         /// Consecutive frames.
         frames: Vec<WireFrame>,
-        /// The host's hash for a tick (tick, hash), sent in every packet until the next one.
-        hash: Option<(u32, u64)>,
+        /// The host's state hashes (tick, hash) this peer may still lack, oldest first, at most
+        /// [`MAX_HASHES`]: each rides until the peer acknowledges frames 10 ticks past it.
+        hashes: Vec<(u32, u64)>,
         /// Host inputs received from this peer up to here (exclusive).
         inputs_below: u32,
         /// Input delay the host asks for (ticks); 0: each peer adapts its own to its round trip.
@@ -277,8 +280,9 @@ impl Message {
             ),
             Message::Welcome { slot } => (slot.is_none_or(|s| (s as usize) < MAX_SLOTS), "slot"),
             Message::Inputs { inputs, .. } => (inputs.len() <= MAX_INPUTS && inputs.iter().all(input_ok), "inputs"),
-            Message::Frames { frames, .. } => (
+            Message::Frames { frames, hashes, .. } => (
                 frames.len() <= MAX_FRAMES
+                    && hashes.len() <= MAX_HASHES
                     && frames
                         .iter()
                         .all(|f| f.inputs.len() <= MAX_SLOTS && f.inputs.iter().all(input_ok)),
@@ -361,7 +365,7 @@ mod tests {
                     };
                     MAX_FRAMES
                 ],
-                hash: Some((30, 77)),
+                hashes: vec![(30, 77)],
                 inputs_below: 9,
                 input_delay: 3,
             },

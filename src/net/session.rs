@@ -16,7 +16,7 @@ use std::net::SocketAddr;
 
 use crate::net::messages::{
     DecodeError, LobbyEntry, Message, Packet, SetupDesc, WireFrame, WireInput, CHUNK, HEADER_LEN, MAGIC, MAX_CHUNKS,
-    MAX_FRAMES, MAX_INPUTS, MAX_SLOTS, PROTOCOL_VERSION,
+    MAX_FRAMES, MAX_HASHES, MAX_INPUTS, MAX_SLOTS, PROTOCOL_VERSION,
 };
 use crate::sim::hash::hash_bytes;
 use crate::sim::input::{FrameInputs, PlayerInput};
@@ -34,8 +34,10 @@ const KEPT_SNAPSHOTS: usize = 6;
 const KEPT_HASHES: usize = 64;
 /// Interval of resends (ms): frames when idle, Join, Start, snapshot chunks.
 const RESEND_MS: u64 = 100;
-/// The host's latest hash rides on frame packets to a peer until the peer acknowledges frames
-/// this many ticks past the hash tick (ticks).
+/// Mismatching hash ticks a peer remembers in its stats.
+pub const MAX_DESYNC_TICKS: usize = 32;
+/// A host hash rides on frame packets to a peer until the peer acknowledges frames this many
+/// ticks past the hash tick (ticks).
 const HASH_WINDOW: u32 = 10;
 /// Interval of round-trip probes (ms).
 const PING_MS: u64 = 250;
@@ -164,6 +166,8 @@ pub struct SessionStats {
     /// Inputs of peers that had not arrived when the host assembled their frame, so the
     /// previous input was held in their place (host).
     pub inputs_late: u32,
+    /// Hash ticks of the mismatches found, in order (peer; the first [`MAX_DESYNC_TICKS`]).
+    pub desync_ticks: Vec<u32>,
     /// Host hashes compared with our own (peer).
     pub hashes_checked: u32,
     /// Bytes sent only to keep peers correct: the hash fields riding on frame packets (host)
@@ -217,7 +221,8 @@ struct Host {
     local_held: WireInput,
     sampled_below: u32,
     snapshots: VecDeque<(u32, Vec<u8>)>,
-    latest_hash: Option<(u32, u64)>,
+    /// The host's recent hashes (tick, hash), oldest first.
+    recent_hashes: VecDeque<(u32, u64)>,
     last_start_sent: u64,
     race: u16,
     race_type: RaceType,
@@ -257,6 +262,9 @@ struct Peer {
     last_clock_frame: u32,
     last_inputs_sent: u64,
     loaded_once: bool,
+    /// The last snapshot loaded, and when it was last acknowledged: the host resends chunks
+    /// until an acknowledgement reaches it, so a lost one is repeated.
+    last_loaded: Option<(u32, u64)>,
     delay: u8,
     race: Option<u16>,
     ready: bool,
@@ -320,7 +328,7 @@ impl Session {
                 local_held: [0; 4],
                 sampled_below: 0,
                 snapshots: VecDeque::new(),
-                latest_hash: None,
+                recent_hashes: VecDeque::new(),
                 last_start_sent: 0,
                 race: 0,
                 race_type: RaceType::Single,
@@ -365,6 +373,7 @@ impl Session {
                 last_clock_frame: 0,
                 last_inputs_sent: 0,
                 loaded_once: false,
+                last_loaded: None,
                 delay: 2,
                 race: None,
                 ready: true,
@@ -499,7 +508,7 @@ impl Session {
         h.local_held = [0; 4];
         h.sampled_below = 0;
         h.snapshots.clear();
-        h.latest_hash = None;
+        h.recent_hashes.clear();
         for p in h.peers.iter_mut() {
             p.frames_below = 0;
             p.inputs.clear();
@@ -574,7 +583,12 @@ impl Session {
     /// The state hash of `tick`, asked for by [`Request::AdvanceTick`].
     pub fn report_hash(&mut self, tick: u32, hash: u64) {
         match &mut self.role {
-            Role::Host(h) => h.latest_hash = Some((tick, hash)),
+            Role::Host(h) => {
+                h.recent_hashes.push_back((tick, hash));
+                while h.recent_hashes.len() > KEPT_HASHES {
+                    h.recent_hashes.pop_front();
+                }
+            }
             Role::Peer(p) => {
                 p.own_hashes.insert(tick, hash);
                 while p.own_hashes.len() > KEPT_HASHES {
@@ -611,9 +625,9 @@ impl Session {
     /// [`SessionStats::check_bytes`] and [`SessionStats::resync_bytes`].
     fn count_correctness_bytes(&mut self, message: &Message, len: usize) {
         match message {
-            // Option tag + varint tick + 8-byte hash; `None` would cost the tag alone.
-            Message::Frames { hash: Some((t, h)), .. } => {
-                self.stats.check_bytes += postcard::to_allocvec(&(*t, *h)).map_or(0, |b| b.len() as u64);
+            // Varint tick + 8-byte hash each; an empty list costs its length byte, as `None` would.
+            Message::Frames { hashes, .. } => {
+                self.stats.check_bytes += postcard::to_allocvec(hashes).map_or(0, |b| b.len().saturating_sub(1) as u64);
             }
             Message::ResyncRequest { .. } | Message::SnapshotAck { .. } => self.stats.check_bytes += len as u64,
             Message::SnapshotChunk { .. } => self.stats.resync_bytes += len as u64,
@@ -953,8 +967,8 @@ impl Session {
             self.out.requests.push(Request::AdvanceTick {
                 frame: f,
                 inputs: decode_frame(&frame, slots),
-                report_hash: tick_after % hash_every == 0,
-                snapshot: tick_after % hash_every == 0,
+                report_hash: tick_after.is_multiple_of(hash_every),
+                snapshot: tick_after.is_multiple_of(hash_every),
             });
             h.frames.push(frame);
             assembled += 1;
@@ -1012,9 +1026,15 @@ impl Session {
                         race: h.race,
                         first_tick: first,
                         frames: h.frames[first as usize..end as usize].to_vec(),
-                        // Only while the peer may still lack it: a peer that acknowledges frames
-                        // past `tick + HASH_WINDOW` received them in packets that carried it.
-                        hash: h.latest_hash.filter(|(t, _)| first <= t + HASH_WINDOW),
+                        // Every hash the peer may still lack: one that acknowledges frames past
+                        // `tick + HASH_WINDOW` received them in packets that carried it.
+                        hashes: h
+                            .recent_hashes
+                            .iter()
+                            .filter(|(t, _)| first <= t + HASH_WINDOW)
+                            .take(MAX_HASHES)
+                            .copied()
+                            .collect(),
                         inputs_below: p.inputs_below.max(next),
                         // 0: each peer adapts its delay to its own round trip.
                         input_delay: config_delay.unwrap_or(0),
@@ -1074,6 +1094,7 @@ impl Session {
                     p.incoming = None;
                     p.last_clock_frame = 0;
                     p.loaded_once = false;
+                    p.last_loaded = None;
                     self.out.requests.push(Request::StartRace {
                         race,
                         race_type,
@@ -1116,7 +1137,7 @@ impl Session {
                 race,
                 first_tick,
                 frames,
-                hash,
+                hashes,
                 inputs_below,
                 input_delay,
             } => {
@@ -1138,11 +1159,11 @@ impl Session {
                 while p.unacked.first_key_value().is_some_and(|(t, _)| *t < inputs_below) {
                     p.unacked.pop_first();
                 }
-                if let Some((t, h)) = hash {
+                for (t, h) in hashes {
                     p.host_hashes.insert(t, h);
-                    while p.host_hashes.len() > KEPT_HASHES {
-                        p.host_hashes.pop_first();
-                    }
+                }
+                while p.host_hashes.len() > KEPT_HASHES {
+                    p.host_hashes.pop_first();
                 }
                 p.delay = if input_delay == 0 {
                     delay_for_rtt(self.stats.rtt_ms, self.stats.rtt_deviation_ms)
@@ -1171,6 +1192,14 @@ impl Session {
                 // anything else is a finished transfer's retransmission.
                 let wanted = p.resync_asked.is_some() || (!p.loaded_once && p.next_sim == 0);
                 if !wanted {
+                    // The host still sends a snapshot we loaded: our acknowledgement was lost.
+                    if let Some((t, acked)) = p.last_loaded.filter(|(t, _)| *t == tick) {
+                        if now.saturating_sub(acked) >= RESEND_MS / 2 {
+                            p.last_loaded = Some((t, now));
+                            let host = p.host;
+                            self.push(host, Message::SnapshotAck { tick });
+                        }
+                    }
                     return true;
                 }
                 let restart = p
@@ -1212,6 +1241,7 @@ impl Session {
                     p.own_hashes.retain(|t, _| *t < tick);
                     p.resync_asked = None;
                     p.loaded_once = true;
+                    p.last_loaded = Some((tick, now));
                     if p.frames.len() < tick as usize {
                         p.frames.resize(tick as usize, None);
                     }
@@ -1345,6 +1375,9 @@ impl Session {
                         if p.resync_asked.is_none() {
                             self.stats.desyncs_detected += 1;
                             self.stats.last_desync_tick = Some(t);
+                            if self.stats.desync_ticks.len() < MAX_DESYNC_TICKS {
+                                self.stats.desync_ticks.push(t);
+                            }
                         }
                         p.resync_asked = Some(now);
                         sends.push(Message::ResyncRequest { tick: t });

@@ -111,6 +111,18 @@ pub struct MemoryEndpoint {
     addr: SocketAddr,
 }
 
+impl Drop for MemoryEndpoint {
+    /// The endpoint disappears: datagrams in flight to it are lost, later ones are dropped, as
+    /// for a closed UDP port.
+    fn drop(&mut self) {
+        if let Ok(mut hub) = self.hub.try_borrow_mut() {
+            if let Some(q) = hub.queues.remove(&self.addr) {
+                hub.dropped += q.len() as u64;
+            }
+        }
+    }
+}
+
 impl Transport for MemoryEndpoint {
     fn send_to(&mut self, to: SocketAddr, bytes: &[u8]) -> Result<(), TransportError> {
         if bytes.len() > MAX_DATAGRAM {

@@ -22,7 +22,7 @@ pub fn hash_stream(sim: &mut Sim, ticks: u32, every: u32) -> Vec<(u32, u64)> {
     let mut out = Vec::new();
     for _ in 0..ticks {
         let t = sim.step(&frame).tick.0;
-        if t % every == 0 {
+        if t.is_multiple_of(every) {
             out.push((t, sim.state_hash()));
         }
     }

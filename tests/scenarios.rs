@@ -1,0 +1,88 @@
+//! The desync-fuzzing scenario generator on stable: fixed seeds, each a whole lockstep race with
+//! faults, a partition and injected desyncs (see `lockrace::app::scenario`). The same generator
+//! drives the `lockstep_scenario` fuzz target (`fuzz/`). More seeds:
+//! `LOCKRACE_SCENARIO_SEEDS=5000 cargo test --release --test scenarios`; one seed:
+//! `LOCKRACE_SCENARIO_SEED=1234`.
+
+use lockrace::app::scenario::Scenario;
+use lockrace::assets::Assets;
+
+fn seeds() -> Vec<u64> {
+    if let Ok(one) = std::env::var("LOCKRACE_SCENARIO_SEED") {
+        return vec![one.parse().expect("LOCKRACE_SCENARIO_SEED must be a number")];
+    }
+    let n: u64 = std::env::var("LOCKRACE_SCENARIO_SEEDS")
+        .ok()
+        .map(|v| v.parse().expect("LOCKRACE_SCENARIO_SEEDS must be a number"))
+        .unwrap_or(240);
+    (0..n).collect()
+}
+
+#[test]
+fn every_seeded_scenario_keeps_the_lockstep_promises() {
+    let assets = Assets::embedded().unwrap();
+    let (mut injected, mut found, mut partitions) = (0, 0, 0);
+    let mut failures = Vec::new();
+    for seed in seeds() {
+        let scenario = Scenario::from_seed(seed);
+        injected += scenario.race.desyncs.len();
+        partitions += scenario.race.faults.partitions.len();
+        match scenario.check(&assets) {
+            Ok(report) => found += report.desyncs,
+            Err(e) => failures.push(format!("seed {seed}: {e}\n  scenario: {scenario}")),
+        }
+    }
+    assert!(
+        failures.is_empty(),
+        "{} scenario(s) failed (rerun one with LOCKRACE_SCENARIO_SEED=N):\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
+    // The generator must actually exercise what it claims to.
+    if seeds().len() >= 100 {
+        assert!(
+            injected >= 50 && found as usize >= injected,
+            "{injected} injected, {found} found"
+        );
+        assert!(partitions >= 30, "{partitions} partitions");
+    }
+}
+
+/// Found by this generator (seed 43, before the fix): a peer's SnapshotAck was lost, the host
+/// kept resending the snapshot instead of frames, and the peer ignored the chunks of a transfer
+/// it had finished, so it never advanced again. The peer now repeats its acknowledgement. The
+/// race is spelled out so the test does not depend on the generator.
+#[test]
+fn regression_lost_snapshot_ack_deadlocked_a_resyncing_peer() {
+    use lockrace::app::lockstep::LocalRace;
+    use lockrace::transport::memory::{Faults, Partition};
+    let s = Scenario {
+        race: LocalRace {
+            peers: 5,
+            end_tick: Some(360),
+            seed: 3471665487,
+            hash_every: 20,
+            input_delay: Some(6),
+            faults: Faults {
+                latency_ms: 14,
+                jitter_ms: 33,
+                loss: 0.1,
+                duplicate: 0.06,
+                partitions: vec![Partition {
+                    addr: "127.77.0.4:7000".parse().unwrap(),
+                    from_ms: 963,
+                    until_ms: 2162,
+                }],
+            },
+            desyncs: vec![(3, 20)],
+            ..Scenario::from_seed(43).race
+        },
+    };
+    let report = s
+        .check(&Assets::embedded().unwrap())
+        .unwrap_or_else(|e| panic!("{e}\n{s}"));
+    assert!(
+        report.resyncs >= 1,
+        "the scenario must still exercise a resync: {report:?}"
+    );
+}
