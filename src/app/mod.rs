@@ -4,6 +4,7 @@
 
 pub mod bench;
 pub mod forensics;
+pub mod fuzz_checks;
 pub mod headless;
 pub mod input_script;
 pub mod lan;

@@ -1,0 +1,127 @@
+//! The properties the fuzz targets check (`fuzz/`, nightly), as plain functions so that stable
+//! `cargo test` replays the committed corpus (`tests/fuzz_corpus.rs`) through the very same
+//! checks. Each takes arbitrary bytes and panics only when a property is broken.
+//! May import: net::messages, baseline::wire, sim, app::replay, assets.
+
+use std::sync::OnceLock;
+
+use crate::app::replay::{info, verify};
+use crate::assets::Assets;
+use crate::baseline::wire::Datagram;
+use crate::net::messages::{Packet, MAX_PACKET};
+use crate::sim::hash::hash_bytes;
+use crate::sim::input::FrameInputs;
+use crate::sim::{Driver, RaceSetup, Sim};
+
+fn assets() -> &'static Assets {
+    static ASSETS: OnceLock<Assets> = OnceLock::new();
+    ASSETS.get_or_init(|| Assets::embedded().expect("embedded assets"))
+}
+
+fn setup() -> &'static RaceSetup {
+    static SETUP: OnceLock<RaceSetup> = OnceLock::new();
+    SETUP.get_or_init(|| {
+        assets()
+            .setup("arena", &[("coupe", Driver::Bot), ("hatch", Driver::Human)], 1)
+            .expect("setup")
+    })
+}
+
+/// Equal, except that orientations are quantized to 16 bits and may move by a rounding step.
+fn equivalent(a: &Datagram, b: &Datagram) -> bool {
+    let close = |p: glam::Quat, q: glam::Quat| p.dot(q).abs() > 1.0 - 1e-6;
+    match (a, b) {
+        (Datagram::State(x), Datagram::State(y)) => {
+            x.tick == y.tick
+                && x.cars.len() == y.cars.len()
+                && x.props.len() == y.props.len()
+                && x.cars.iter().zip(&y.cars).all(|(c, d)| {
+                    c.position == d.position
+                        && (c.input, c.ack, c.progress) == (d.input, d.ack, d.progress)
+                        && close(c.rotation, d.rotation)
+                })
+                && x.props.iter().zip(&y.props).all(|(c, d)| c.0 == d.0 && close(c.1, d.1))
+        }
+        _ => a == b,
+    }
+}
+
+/// `packet_decode`: the lockstep decoder and the baseline's never panic, and what they decode
+/// re-encodes (within the size limit) to an equivalent packet.
+pub fn check_packet(data: &[u8]) {
+    if let Ok(packet) = Packet::decode(data) {
+        let bytes = packet.encode().expect("a decoded packet re-encodes");
+        assert!(bytes.len() <= MAX_PACKET, "re-encoded to {} bytes", bytes.len());
+        let again = Packet::decode(&bytes).expect("a re-encoded packet decodes");
+        assert_eq!(again, packet, "re-encoding changed the packet");
+    }
+    if let Ok(datagram) = Datagram::decode(data) {
+        let bytes = datagram.encode().expect("a decoded datagram re-encodes");
+        let again = Datagram::decode(&bytes).expect("a re-encoded datagram decodes");
+        assert!(equivalent(&datagram, &again), "{datagram:?} became {again:?}");
+    }
+}
+
+/// Wraps `payload` in a snapshot header with the right magic, version, fingerprint, length and
+/// checksum, so that fuzzing reaches the state decoder.
+fn seal_snapshot(tick: u32, payload: &[u8]) -> Vec<u8> {
+    use crate::sim::snapshot::{FORMAT_VERSION, MAGIC};
+    let mut out = Vec::with_capacity(36 + payload.len());
+    out.extend_from_slice(&MAGIC);
+    out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+    out.extend_from_slice(&[0, 0]);
+    out.extend_from_slice(&tick.to_le_bytes());
+    out.extend_from_slice(&setup().fingerprint().to_le_bytes());
+    out.extend_from_slice(&(payload.len() as u32).to_le_bytes());
+    out.extend_from_slice(&hash_bytes(payload).to_le_bytes());
+    out.extend_from_slice(payload);
+    out
+}
+
+/// `snapshot_restore`: a clean error or a state that hashes and steps. An odd first byte seals
+/// the rest first (see [`seal_snapshot`]).
+pub fn check_snapshot(data: &[u8]) {
+    let bytes = match data.split_first() {
+        Some((flag, rest)) if flag & 1 == 1 => seal_snapshot(u32::from(*flag >> 1), rest),
+        _ => data.to_vec(),
+    };
+    if let Ok(mut sim) = Sim::restore(setup(), &bytes) {
+        let _ = sim.state_hash();
+        for _ in 0..2 {
+            sim.step(&FrameInputs::neutral(2));
+        }
+        let _ = sim.state_hash();
+    }
+}
+
+/// Wraps `body` as a replay file (magic, version, length, checksum).
+fn seal_replay(body: &[u8]) -> Vec<u8> {
+    use crate::app::replay::{FORMAT_VERSION, MAGIC};
+    let mut out = Vec::with_capacity(22 + body.len());
+    out.extend_from_slice(&MAGIC);
+    out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+    out.extend_from_slice(&(body.len() as u32).to_le_bytes());
+    out.extend_from_slice(body);
+    let sum = hash_bytes(&out);
+    out.extend_from_slice(&sum.to_le_bytes());
+    out
+}
+
+/// `replay_parse`: a clean error or a replay that verifies (agreeing or naming where it
+/// diverges). An odd first byte seals the rest first; replays of more than 600 ticks are only
+/// parsed, to keep each run short.
+pub fn check_replay(data: &[u8]) {
+    let sealed;
+    let bytes = match data.split_first() {
+        Some((flag, rest)) if flag & 1 == 1 => {
+            sealed = seal_replay(rest);
+            &sealed[..]
+        }
+        _ => data,
+    };
+    if let Ok((header, _)) = info(bytes) {
+        if header.ticks <= 600 {
+            let _ = verify(bytes, assets());
+        }
+    }
+}
