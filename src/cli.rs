@@ -290,6 +290,16 @@ pub enum BenchCommand {
     /// The thesis's client/server model beside lockstep: traffic, latency, CPU, stalls and
     /// visual error on the same race and the same seeded network conditions.
     Tradeoff(BenchTradeoffArgs),
+    /// Round trip of a session-sized datagram over UDP loopback and shared memory (busy-polling
+    /// ping-pong between two threads).
+    Transport {
+        /// Round trips measured (after 1000 of warm-up).
+        #[arg(long, default_value_t = 20_000, value_parser = clap::value_parser!(u32).range(10..=10_000_000))]
+        round_trips: u32,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// How many times faster than real time an 8-car, 3-lap replay verifies.
     Replay {
         /// Print JSON.

@@ -224,6 +224,21 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 ExitCode::from(1)
             })
         }
+        Command::Bench(BenchCommand::Transport { round_trips, json }) => {
+            let rows = bench::bench_transport(round_trips)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&rows)?);
+            } else {
+                println!("transport      bytes  round trips  median us  p99 us  mean us");
+                for r in rows {
+                    println!(
+                        "{:<13}  {:>5}  {:>11}  {:>9.2}  {:>6.2}  {:>7.2}",
+                        r.transport, r.bytes, r.round_trips, r.median_us, r.p99_us, r.mean_us
+                    );
+                }
+            }
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Bench(BenchCommand::Replay { json }) => {
             let r = bench::bench_replay()?;
             if json {

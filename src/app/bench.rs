@@ -233,3 +233,103 @@ pub fn bench_replay() -> Result<ReplayBench, BenchError> {
         bytes: bytes.len(),
     })
 }
+
+/// Round trips of one transport (`bench transport`).
+#[derive(Clone, Debug, Serialize)]
+pub struct TransportRow {
+    /// "udp-loopback" or "shm".
+    pub transport: &'static str,
+    /// Round trips measured.
+    pub round_trips: u32,
+    /// Bytes per datagram (a typical frames packet).
+    pub bytes: usize,
+    /// Median round trip (microseconds).
+    pub median_us: f64,
+    /// 99th percentile (microseconds).
+    pub p99_us: f64,
+    /// Mean (microseconds).
+    pub mean_us: f64,
+}
+
+/// Busy-polling ping-pong between two threads, each owning its endpoint: the time from sending
+/// a session-sized datagram to receiving its echo. Wall clock; `round_trips` after a warm-up.
+pub fn bench_transport(round_trips: u32) -> Result<Vec<TransportRow>, BenchError> {
+    use crate::transport::udp::UdpTransport;
+    use crate::transport::Transport;
+    type Open = fn(u16) -> Result<Box<dyn Transport>, String>;
+    fn udp(_: u16) -> Result<Box<dyn Transport>, String> {
+        UdpTransport::bind(std::net::SocketAddr::from(([127, 0, 0, 1], 0)))
+            .map(|t| Box::new(t) as Box<dyn Transport>)
+            .map_err(|e| e.to_string())
+    }
+    let mut kinds: Vec<(&'static str, Open)> = vec![("udp-loopback", udp)];
+    #[cfg(feature = "shm")]
+    {
+        fn shm(n: u16) -> Result<Box<dyn Transport>, String> {
+            let run = format!("bench-{}", std::process::id());
+            crate::transport::shm::ShmTransport::open(&run, n)
+                .map(|t| Box::new(t) as Box<dyn Transport>)
+                .map_err(|e| e.to_string())
+        }
+        kinds.push(("shm", shm));
+    }
+    const BYTES: usize = 96;
+    let warmup = 1000u32;
+    let mut rows = Vec::new();
+    for (name, open) in kinds {
+        let (addr_tx, addr_rx) = std::sync::mpsc::channel();
+        let total = warmup + round_trips;
+        let echo = std::thread::spawn(move || -> Result<(), String> {
+            let mut t = open(2)?;
+            addr_tx.send(t.local_addr()).map_err(|e| e.to_string())?;
+            let mut buf = [0u8; crate::transport::MAX_DATAGRAM];
+            let mut echoed = 0;
+            let deadline = Instant::now() + std::time::Duration::from_secs(60);
+            while echoed < total && Instant::now() < deadline {
+                if let Some((n, from)) = t.recv_from(&mut buf).map_err(|e| e.to_string())? {
+                    t.send_to(from, &buf[..n]).map_err(|e| e.to_string())?;
+                    echoed += 1;
+                }
+            }
+            Ok(())
+        });
+        let peer = addr_rx
+            .recv_timeout(std::time::Duration::from_secs(10))
+            .map_err(|_| BenchError::Sanity(format!("{name}: the echo endpoint did not open")))?;
+        let mut t = open(1).map_err(BenchError::Sanity)?;
+        let mut buf = [0u8; crate::transport::MAX_DATAGRAM];
+        let payload = [0x5au8; BYTES];
+        let mut samples = Vec::with_capacity(round_trips as usize);
+        for i in 0..total {
+            let start = Instant::now();
+            t.send_to(peer, &payload).map_err(|e| BenchError::Sanity(e.to_string()))?;
+            loop {
+                match t.recv_from(&mut buf).map_err(|e| BenchError::Sanity(e.to_string()))? {
+                    Some((n, _)) if n == BYTES => break,
+                    _ if start.elapsed() > std::time::Duration::from_secs(2) => {
+                        return Err(BenchError::Sanity(format!("{name}: round trip {i} lost")));
+                    }
+                    _ => std::hint::spin_loop(),
+                }
+            }
+            if i >= warmup {
+                samples.push(start.elapsed().as_secs_f64() * 1e6);
+            }
+        }
+        echo.join()
+            .map_err(|_| BenchError::Sanity(format!("{name}: echo thread panicked")))?
+            .map_err(BenchError::Sanity)?;
+        let mean_us = samples.iter().sum::<f64>() / samples.len().max(1) as f64;
+        samples.sort_by(f64::total_cmp);
+        let at = |q: f64| samples.get(((samples.len().max(1) - 1) as f64 * q) as usize).copied().unwrap_or(0.0);
+        rows.push(TransportRow {
+            transport: name,
+            round_trips,
+            bytes: BYTES,
+            median_us: at(0.5),
+            p99_us: at(0.99),
+            mean_us,
+        });
+    }
+    Ok(rows)
+}
