@@ -19,7 +19,7 @@ for t in "${targets[@]}"; do
     echo "fuzz target $t failed; the input is under fuzz/artifacts/$t/" >&2
     exit 1
   fi
-  grep -E "^#[0-9]+ +DONE|^Done " "$log" || true
+  grep -E "^#[0-9]+[[:space:]]+DONE|^Done " "$log" || true
   rm -f "$log"
 done
 echo "fuzzing: every target ran ${seconds}s without a failure"
