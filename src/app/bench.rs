@@ -302,7 +302,8 @@ pub fn bench_transport(round_trips: u32) -> Result<Vec<TransportRow>, BenchError
         let mut samples = Vec::with_capacity(round_trips as usize);
         for i in 0..total {
             let start = Instant::now();
-            t.send_to(peer, &payload).map_err(|e| BenchError::Sanity(e.to_string()))?;
+            t.send_to(peer, &payload)
+                .map_err(|e| BenchError::Sanity(e.to_string()))?;
             loop {
                 match t.recv_from(&mut buf).map_err(|e| BenchError::Sanity(e.to_string()))? {
                     Some((n, _)) if n == BYTES => break,
@@ -321,7 +322,12 @@ pub fn bench_transport(round_trips: u32) -> Result<Vec<TransportRow>, BenchError
             .map_err(BenchError::Sanity)?;
         let mean_us = samples.iter().sum::<f64>() / samples.len().max(1) as f64;
         samples.sort_by(f64::total_cmp);
-        let at = |q: f64| samples.get(((samples.len().max(1) - 1) as f64 * q) as usize).copied().unwrap_or(0.0);
+        let at = |q: f64| {
+            samples
+                .get(((samples.len().max(1) - 1) as f64 * q) as usize)
+                .copied()
+                .unwrap_or(0.0)
+        };
         rows.push(TransportRow {
             transport: name,
             round_trips,

@@ -21,7 +21,7 @@ use crate::sim::hash::hex;
 use crate::sim::input::PlayerInput;
 use crate::sim::race::{Championship, RaceType, Standing};
 use crate::sim::{Driver, RaceSetup, Sim};
-use crate::transport::memory::{Faults, MemoryNet};
+use crate::transport::memory::{Faults, MemoryEndpoint, MemoryNet};
 use crate::transport::{Transport, MAX_DATAGRAM};
 
 /// Where a peer's own controls come from.
@@ -455,6 +455,37 @@ pub struct PeerResult {
     pub error: Option<String>,
 }
 
+/// The peers of a race on one in-memory network: the host on endpoint 1 driving slot 0, and
+/// `peers - 1` joiners on endpoints 2.. (nick `p<i>`, coupe and hatch in turn), each with the
+/// input source `source(i)`.
+pub fn memory_nodes(
+    net: &MemoryNet,
+    config: &SessionConfig,
+    desc: SetupDesc,
+    peers: u8,
+    source: impl Fn(u8) -> InputSource,
+) -> Vec<Node<MemoryEndpoint>> {
+    let names = ["coupe", "hatch"];
+    let host_endpoint = net.endpoint(1);
+    let host_addr = host_endpoint.local_addr();
+    let mut nodes = vec![Node::new(
+        Session::host(config.clone(), desc, Some(0)),
+        host_endpoint,
+        source(0),
+    )];
+    for i in 1..peers {
+        let session = Session::join(
+            config.clone(),
+            host_addr,
+            &format!("p{i}"),
+            names[i as usize % 2],
+            false,
+        );
+        nodes.push(Node::new(session, net.endpoint(i + 1), source(i)));
+    }
+    nodes
+}
+
 /// A whole LAN race in one process on the in-memory transport.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LocalRace {
@@ -556,36 +587,21 @@ impl LocalRace {
             session_id: (self.seed as u32) | 1,
             ..SessionConfig::default()
         };
-        let host_endpoint = net.endpoint(1);
-        let host_addr = host_endpoint.local_addr();
         let desync_for = |i: u8| self.desyncs.iter().find(|(p, _)| *p == i).map(|(_, t)| *t);
         let source = |i: u8| match self.drivers {
             Drivers::Pattern => InputSource::Pattern(self.seed.wrapping_add(i as u64)),
             Drivers::Bots => InputSource::Bot,
         };
-        let mut nodes = vec![
-            Node::new(Session::host(config.clone(), desc, Some(0)), host_endpoint, source(0))
-                .with_end_tick(self.end_tick)
-                .with_injected_desync(desync_for(0))
-                .with_forensics_dir(self.forensics_dir.clone())
-                .with_recording(self.record),
-        ];
-        for i in 1..self.peers {
-            let session = Session::join(
-                config.clone(),
-                host_addr,
-                &format!("p{i}"),
-                names[i as usize % 2],
-                false,
-            );
-            nodes.push(
-                Node::new(session, net.endpoint(i + 1), source(i))
-                    .with_end_tick(self.end_tick)
+        let mut nodes: Vec<_> = memory_nodes(&net, &config, desc, self.peers, source)
+            .into_iter()
+            .zip(0u8..)
+            .map(|(node, i)| {
+                node.with_end_tick(self.end_tick)
                     .with_injected_desync(desync_for(i))
                     .with_forensics_dir(self.forensics_dir.clone())
-                    .with_recording(self.record),
-            );
-        }
+                    .with_recording(self.record)
+            })
+            .collect();
         let vanished = |i: usize, now: u64| self.vanish.iter().any(|(p, at)| *p as usize == i && now >= *at);
         let mut started = false;
         let mut now = 0u64;

@@ -11,14 +11,14 @@ use glam::Vec3;
 
 use super::{ClientServerFigures, Common, Condition, Latency, LockstepFigures, TradeoffConfig};
 use crate::app::bench::{BenchError, REFERENCE_TRACK};
-use crate::app::lockstep::{InputSource, Node};
+use crate::app::lockstep::{memory_nodes, InputSource};
 use crate::assets::Assets;
 use crate::baseline::client::CsClient;
 use crate::baseline::host::CsHost;
 use crate::baseline::tick_ms;
 use crate::baseline::wire::{CAR_LEN, CONTROL_LEN, PROP_LEN};
 use crate::net::messages::SetupDesc;
-use crate::net::session::{Session, SessionConfig, SessionStats};
+use crate::net::session::{SessionConfig, SessionStats};
 use crate::sim::input::{FrameInputs, PlayerInput};
 use crate::sim::{Driver, Sim};
 use crate::transport::memory::MemoryNet;
@@ -96,33 +96,17 @@ pub(super) fn run_lockstep(
         session_id: (seed as u32) | 1,
         ..SessionConfig::default()
     };
-    let host_endpoint = net.endpoint(1);
-    let host_addr = host_endpoint.local_addr();
     let source = InputSource::Recorded(drivers.clone());
     let inject = |i: u8| desync.filter(|(p, _)| *p == i).map(|(_, t)| t);
-    let mut nodes = vec![Node::new(
-        Session::host(config.clone(), setup_desc(players), Some(0)),
-        host_endpoint,
-        source.clone(),
-    )
-    .with_end_tick(Some(ticks))
-    .with_injected_desync(inject(0))];
-    for i in 1..players {
-        let names = ["coupe", "hatch"];
-        let session = Session::join(
-            config.clone(),
-            host_addr,
-            &format!("p{i}"),
-            names[i as usize % 2],
-            false,
-        );
-        nodes.push(
-            Node::new(session, net.endpoint(i + 1), source.clone())
-                .with_end_tick(Some(ticks))
-                .with_latency_probe(true)
-                .with_injected_desync(inject(i)),
-        );
-    }
+    let mut nodes: Vec<_> = memory_nodes(&net, &config, setup_desc(players), players, |_| source.clone())
+        .into_iter()
+        .zip(0u8..)
+        .map(|(node, i)| {
+            node.with_end_tick(Some(ticks))
+                .with_latency_probe(i > 0)
+                .with_injected_desync(inject(i))
+        })
+        .collect();
     let mut cpu = vec![0.0f64; nodes.len()];
     let mut start: Option<(u64, Vec<SessionStats>)> = None;
     let mut errors = Vec::new();
