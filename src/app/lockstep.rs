@@ -105,6 +105,7 @@ pub struct Node<T: Transport> {
     /// Why this peer stopped, if it failed.
     pub error: Option<String>,
     latency_probe: Option<LatencyProbe>,
+    desync_injected_at: Option<u32>,
 }
 
 /// Input-to-state latency of a peer's own controls (see [`Node::with_latency_probe`]).
@@ -139,6 +140,7 @@ impl<T: Transport> Node<T> {
             reports: Vec::new(),
             error: None,
             latency_probe: None,
+            desync_injected_at: None,
         }
     }
 
@@ -300,6 +302,7 @@ impl<T: Transport> Node<T> {
                 }
                 if self.inject_desync_at == Some(tick) {
                     self.inject_desync_at = None;
+                    self.desync_injected_at = Some(tick);
                     sim.inject_desync();
                 }
                 if report_hash {
@@ -425,6 +428,7 @@ impl<T: Transport> Node<T> {
             race: self.race,
             championship: self.championship.clone(),
             desync_reports: self.reports.iter().map(|p| p.display().to_string()).collect(),
+            desync_injected_at: self.desync_injected_at,
             stats: self.session.stats().clone(),
             error: self.error.clone(),
         }
@@ -448,6 +452,9 @@ pub struct PeerResult {
     pub championship: Option<Championship>,
     /// Desync reports this peer wrote.
     pub desync_reports: Vec<String>,
+    /// Test aid: the tick at which this peer perturbed its own state (`--inject-desync`), if it
+    /// simulated that tick (a peer that jumps past it by a snapshot never does).
+    pub desync_injected_at: Option<u32>,
     /// Protocol counters.
     #[serde(flatten)]
     pub stats: SessionStats,

@@ -190,6 +190,14 @@ impl Scenario {
         let race = &self.race;
         let end = race.end_tick.unwrap_or(u32::MAX);
         let out = race.run(assets);
+        // Injections that happened: a peer that jumps past the tick by a snapshot (the host no
+        // longer kept the one it asked for) never simulates it.
+        let fired = |peer: u8, tick: u32| {
+            out.peers
+                .get(peer as usize)
+                .and_then(|p| p.as_ref())
+                .is_some_and(|p| p.desync_injected_at == Some(tick))
+        };
         let mut hashes = Vec::new();
         let (mut desyncs, mut resyncs) = (0, 0);
         for (i, peer) in out.peers.iter().enumerate() {
@@ -231,7 +239,7 @@ impl Scenario {
             let expected: Vec<(u32, u32)> = race
                 .desyncs
                 .iter()
-                .filter(|(p, _)| *p == i || *p == 0)
+                .filter(|(p, t)| (*p == i || *p == 0) && fired(*p, *t))
                 .map(|(_, t)| (*t, t.div_ceil(h) * h))
                 .collect();
             let found = &p.stats.desync_ticks;
