@@ -150,11 +150,14 @@ fn a_vanished_peer_does_not_stop_the_others() {
         peers: 4,
         end_tick: Some(600),
         vanish: vec![(2, 3000)],
+        // Parked for 2 s after the 3 s timeout, then retired.
+        grace_ms: 2000,
         ..LocalRace::default()
     };
     let out = race.run(&a);
     assert!(out.peers[2].is_none());
     assert_eq!(agree(&out, "vanish"), 600);
+    assert_eq!(out.peers[0].as_ref().unwrap().stats.drops, 1);
     for p in out.peers.iter().flatten() {
         let gone = p.standings.iter().find(|s| s.slot == 2).unwrap();
         assert!(

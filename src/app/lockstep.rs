@@ -348,6 +348,11 @@ impl<T: Transport> Node<T> {
                     Err(e) => self.error = Some(format!("snapshot from the host does not restore: {e}")),
                 }
             }
+            Request::StoreSnapshot { tick } => {
+                if let Some(sim) = self.sim.as_ref().filter(|s| s.tick().0 == tick) {
+                    self.session.store_snapshot(tick, &sim.snapshot());
+                }
+            }
             Request::Refused { reason } => self.error = Some(format!("the host refused: {reason}")),
             Request::Chat { from, text } => {
                 if self.chat.len() >= 100 {
@@ -493,6 +498,30 @@ pub fn memory_nodes(
     nodes
 }
 
+/// One round of [`LocalRace::attack_every_ms`]: picks a datagram the tap saw (round `k` picks
+/// another) and sends it again as it was (a replay), with one bit flipped (a forged tag), from
+/// the attacker's own address, and a plain packet with the session's id to its receiver.
+fn attack(net: &MemoryNet, attacker: SocketAddr, k: u64, session: u32) {
+    let seen = net.tapped();
+    if seen.is_empty() {
+        return;
+    }
+    let (from, to, bytes) = &seen[(k.wrapping_mul(0x9e37_79b9) % seen.len() as u64) as usize];
+    net.inject(*from, *to, bytes);
+    let mut flipped = bytes.clone();
+    let at = (k as usize * 7) % flipped.len();
+    flipped[at] ^= 1 << (k % 8);
+    net.inject(*from, *to, &flipped);
+    net.inject(attacker, *to, bytes);
+    let plain = crate::net::messages::Packet {
+        session,
+        message: crate::net::messages::Message::Leave,
+    };
+    if let Some(p) = plain.encode() {
+        net.inject(*from, *to, &p);
+    }
+}
+
 /// A whole LAN race in one process on the in-memory transport.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LocalRace {
@@ -528,6 +557,13 @@ pub struct LocalRace {
     pub forensics_dir: Option<PathBuf>,
     /// Every peer records a replay of the first race.
     pub record: bool,
+    /// A join code: every packet goes through the authenticated channels.
+    pub join_code: Option<String>,
+    /// How long a vanished player's slot waits for it (its car parked) before it retires (ms).
+    pub grace_ms: u64,
+    /// Every this many ms an attacker on the network replays a datagram it saw, sends a copy
+    /// with one bit flipped and one from an address of its own, and a plain packet.
+    pub attack_every_ms: Option<u64>,
 }
 
 /// How the players of a [`LocalRace`] drive.
@@ -558,6 +594,9 @@ impl Default for LocalRace {
             race_type: RaceType::Single,
             forensics_dir: None,
             record: false,
+            join_code: None,
+            attack_every_ms: None,
+            grace_ms: SessionConfig::default().grace_ms,
         }
     }
 }
@@ -592,8 +631,14 @@ impl LocalRace {
             hash_every: self.hash_every,
             input_delay: self.input_delay,
             session_id: (self.seed as u32) | 1,
+            join_code: self.join_code.clone(),
+            grace_ms: self.grace_ms,
             ..SessionConfig::default()
         };
+        if self.attack_every_ms.is_some() {
+            net.tap();
+        }
+        let attacker = SocketAddr::from(([127, 77, 0, 250], 7000));
         let desync_for = |i: u8| self.desyncs.iter().find(|(p, _)| *p == i).map(|(_, t)| *t);
         let source = |i: u8| match self.drivers {
             Drivers::Pattern => InputSource::Pattern(self.seed.wrapping_add(i as u64)),
@@ -625,19 +670,27 @@ impl LocalRace {
                 nodes[0].session.start(now);
                 started = true;
             }
+            if let Some(every) = self
+                .attack_every_ms
+                .filter(|e| now > 0 && now.is_multiple_of(*e.max(&1)))
+            {
+                attack(&net, attacker, now / every, config.session_id);
+            }
             let live: Vec<usize> = (0..nodes.len()).filter(|i| !vanished(*i, now)).collect();
+            // The host: node 0, or the peer that took its place.
+            let host = live.iter().copied().find(|&i| nodes[i].session.is_host()).unwrap_or(0);
             let all_done = started && live.iter().all(|&i| nodes[i].done() || nodes[i].error.is_some());
             if all_done {
-                let end = nodes[0].sim.as_ref().map_or(0, |s| s.tick().0);
-                let same_race = live.iter().all(|&i| nodes[i].race() == nodes[0].race());
-                if nodes[0].session.all_peers_have(end) && same_race {
-                    if nodes[0].event_over() {
+                let end = nodes[host].sim.as_ref().map_or(0, |s| s.tick().0);
+                let same_race = live.iter().all(|&i| nodes[i].race() == nodes[host].race());
+                if nodes[host].session.all_peers_have(end) && same_race {
+                    if nodes[host].event_over() {
                         break;
                     }
                     // The host's app has built the current race: start the next one.
-                    if nodes[0].race() == nodes[0].session.race() {
-                        let eliminated = nodes[0].eliminated_mask();
-                        nodes[0].session.next_race(now, eliminated);
+                    if nodes[host].race() == nodes[host].session.race() {
+                        let eliminated = nodes[host].eliminated_mask();
+                        nodes[host].session.next_race(now, eliminated);
                     }
                 }
             }

@@ -174,6 +174,9 @@ impl Scenario {
                 race_type: crate::sim::race::RaceType::Single,
                 forensics_dir: None,
                 record: false,
+                join_code: None,
+                attack_every_ms: None,
+                grace_ms: 60_000,
             },
         }
     }

@@ -10,7 +10,7 @@ use crate::sim::input::BUTTONS_ALL;
 use crate::sim::race::RaceType;
 
 /// Protocol version; peers with another refuse each other.
-pub const PROTOCOL_VERSION: u8 = 2;
+pub const PROTOCOL_VERSION: u8 = 3;
 /// Packet magic.
 pub const MAGIC: [u8; 2] = *b"LR";
 /// Header length (magic, version, session id).
@@ -33,6 +33,8 @@ pub const MAX_CHUNKS: u16 = 4096;
 pub const MAX_NAME: usize = 32;
 /// Longest chat line in bytes.
 pub const MAX_CHAT: usize = 200;
+/// Most peers in a `Roster` (players first; spectators past this cannot become host).
+pub const MAX_ROSTER: usize = 40;
 /// Most races of a tournament.
 pub const MAX_RACES: u8 = 20;
 
@@ -74,11 +76,16 @@ pub enum Message {
         car: String,
         /// Watch only.
         spectate: bool,
+        /// Coming back to a race in progress: the slot held before and its token (from
+        /// `Welcome`).
+        rejoin: Option<(u8, u64)>,
     },
     /// Host -> joiner: accepted, with its slot (none: spectator).
     Welcome {
         /// Player slot.
         slot: Option<u8>,
+        /// Secret that lets this player take its slot back after a drop (0: spectator).
+        token: u64,
     },
     /// Host -> joiner: refused, and why.
     Refuse {
@@ -175,6 +182,36 @@ pub enum Message {
         /// Ready.
         ready: bool,
     },
+    /// Host -> each peer: every peer of the session as the host sees it (address and slot),
+    /// which one the receiver is, and the host's own slot; peers need it to elect a new host.
+    Roster {
+        /// Race number.
+        race: u16,
+        /// The peers, in join order (the host not among them).
+        members: Vec<(std::net::SocketAddr, Option<u8>)>,
+        /// Index of the receiver in `members`.
+        you: u8,
+        /// The host's own slot.
+        host_slot: Option<u8>,
+    },
+    /// Peer -> peers, when the host is silent: my candidacy for the host's place.
+    Migrate {
+        /// Race number.
+        race: u16,
+        /// My slot.
+        slot: Option<u8>,
+        /// My last compared hash matched the host's and no resync is pending.
+        in_sync: bool,
+        /// The tick my sim is at.
+        tick: u32,
+    },
+    /// The elected peer -> peers: I host from my state at `tick` (a snapshot follows).
+    NewHost {
+        /// Race number.
+        race: u16,
+        /// The tick the race continues from.
+        tick: u32,
+    },
     /// Host -> all: the lobby as it stands.
     Lobby {
         /// Players and spectators.
@@ -253,9 +290,19 @@ fn input_ok(i: &WireInput) -> bool {
 impl Message {
     fn validate(&self) -> Result<(), DecodeError> {
         let (ok, field) = match self {
-            Message::Join { program, nick, car, .. } => {
-                (program.len() <= MAX_NAME && name_ok(nick) && name_ok(car), "join names")
-            }
+            Message::Join {
+                program,
+                nick,
+                car,
+                rejoin,
+                ..
+            } => (
+                program.len() <= MAX_NAME
+                    && name_ok(nick)
+                    && name_ok(car)
+                    && rejoin.is_none_or(|(s, _)| (s as usize) < MAX_SLOTS),
+                "join names",
+            ),
             Message::Refuse { reason } => (reason.len() <= 400, "reason"),
             Message::Start {
                 setup,
@@ -278,7 +325,20 @@ impl Message {
                     && race_type_ok(race_type),
                 "lobby",
             ),
-            Message::Welcome { slot } => (slot.is_none_or(|s| (s as usize) < MAX_SLOTS), "slot"),
+            Message::Welcome { slot, .. } => (slot.is_none_or(|s| (s as usize) < MAX_SLOTS), "slot"),
+            Message::Roster {
+                members,
+                you,
+                host_slot,
+                ..
+            } => (
+                members.len() <= MAX_ROSTER
+                    && (*you as usize) < members.len()
+                    && members.iter().all(|(_, s)| s.is_none_or(|s| (s as usize) < MAX_SLOTS))
+                    && host_slot.is_none_or(|s| (s as usize) < MAX_SLOTS),
+                "roster",
+            ),
+            Message::Migrate { slot, .. } => (slot.is_none_or(|s| (s as usize) < MAX_SLOTS), "slot"),
             Message::Inputs { inputs, .. } => (inputs.len() <= MAX_INPUTS && inputs.iter().all(input_ok), "inputs"),
             Message::Frames { frames, hashes, .. } => (
                 frames.len() <= MAX_FRAMES
@@ -348,7 +408,25 @@ mod tests {
                 nick: "ann".into(),
                 car: "coupe".into(),
                 spectate: false,
+                rejoin: Some((3, u64::MAX)),
             },
+            Message::Welcome {
+                slot: Some(2),
+                token: 0x1234_5678_9abc_def0,
+            },
+            Message::Roster {
+                race: 1,
+                members: vec![("[2001:db8::1]:7777".parse().unwrap(), Some(15)); MAX_ROSTER],
+                you: MAX_ROSTER as u8 - 1,
+                host_slot: Some(0),
+            },
+            Message::Migrate {
+                race: 0,
+                slot: None,
+                in_sync: true,
+                tick: 1234,
+            },
+            Message::NewHost { race: 0, tick: 99 },
             Message::Inputs {
                 race: 0,
                 first_tick: 5,

@@ -5,4 +5,5 @@
 //! May import: sim (input, hash types), transport (constants), serde, postcard, lz4_flex, thiserror.
 
 pub mod messages;
+pub mod secure;
 pub mod session;

@@ -18,6 +18,7 @@ use crate::net::messages::{
     DecodeError, LobbyEntry, Message, Packet, SetupDesc, WireFrame, WireInput, CHUNK, HEADER_LEN, MAGIC, MAX_CHUNKS,
     MAX_FRAMES, MAX_HASHES, MAX_INPUTS, MAX_SLOTS, PROTOCOL_VERSION,
 };
+use crate::net::secure::{AuthStats, Inbound, Secure};
 use crate::sim::hash::hash_bytes;
 use crate::sim::input::{FrameInputs, PlayerInput};
 use crate::sim::race::RaceType;
@@ -41,6 +42,36 @@ pub const MAX_DESYNC_TICKS: usize = 32;
 const HASH_WINDOW: u32 = 10;
 /// Interval of round-trip probes (ms).
 const PING_MS: u64 = 250;
+/// Interval of roster updates (ms).
+const ROSTER_MS: u64 = 1000;
+/// How long peers exchange candidacies before the best one takes the host's place (ms).
+const MIGRATE_SETTLE_MS: u64 = 500;
+
+/// What the host does with the car of a player who dropped out, until it is back or its
+/// grace period ends (then the car retires).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum AwayPolicy {
+    /// Keep applying the player's last input.
+    Hold,
+    /// Neutral steering, full brake and handbrake.
+    #[default]
+    Park,
+}
+
+impl AwayPolicy {
+    fn input(self, held: WireInput) -> WireInput {
+        match self {
+            AwayPolicy::Hold => held,
+            AwayPolicy::Park => PlayerInput {
+                steer: 0,
+                throttle: 0,
+                brake: 255,
+                buttons: crate::sim::input::BUTTON_HANDBRAKE,
+            }
+            .encode(),
+        }
+    }
+}
 
 /// Settings shared by host and peers.
 #[derive(Clone, Debug)]
@@ -59,6 +90,15 @@ pub struct SessionConfig {
     pub session_id: u32,
     /// Host: car names a joiner may choose (empty: any).
     pub known_cars: Vec<String>,
+    /// A join code: every packet goes through a SPAKE2-keyed authenticated channel
+    /// (`net::secure`); the host admits only joiners that know it.
+    pub join_code: Option<String>,
+    /// Host: the car of a player who dropped out, while it may come back.
+    pub away: AwayPolicy,
+    /// Host: how long a dropped player may come back and take its slot again (ms).
+    pub grace_ms: u64,
+    /// Peers: elect a new host among themselves when the host is silent for `timeout_ms`.
+    pub migrate: bool,
 }
 
 impl Default for SessionConfig {
@@ -71,6 +111,10 @@ impl Default for SessionConfig {
             timeout_ms: 3000,
             session_id: 1,
             known_cars: Vec::new(),
+            join_code: None,
+            away: AwayPolicy::Park,
+            grace_ms: 60_000,
+            migrate: true,
         }
     }
 }
@@ -112,6 +156,12 @@ pub enum Request {
         tick: u32,
         /// `Sim::snapshot` bytes.
         bytes: Vec<u8>,
+    },
+    /// Call [`Session::store_snapshot`] with a snapshot of the sim, which is at `tick` (a peer
+    /// that just became the host needs one for the others).
+    StoreSnapshot {
+        /// The sim's tick.
+        tick: u32,
     },
     /// A chat line (relayed by the host).
     Chat {
@@ -175,6 +225,16 @@ pub struct SessionStats {
     pub check_bytes: u64,
     /// Bytes of snapshot chunks sent (host).
     pub resync_bytes: u64,
+    /// Datagrams dropped by the authenticated channels, by reason (with a join code).
+    pub auth: AuthStats,
+    /// Players who dropped out and came back, or took their slot back from a new address (host).
+    pub rejoins: u32,
+    /// Players who dropped out (host; each counted once per drop).
+    pub drops: u32,
+    /// The tick the race continued from after the host disappeared (peers and the new host).
+    pub migrated_at: Option<u32>,
+    /// The slot of the peer that took the host's place (with `migrated_at`).
+    pub new_host_slot: Option<u8>,
 }
 
 /// What a session hands back from one poll.
@@ -209,6 +269,12 @@ struct RemotePeer {
     nick: String,
     ready: bool,
     late: bool,
+    /// Proves the slot is this player's when it comes back from elsewhere.
+    token: u64,
+    /// Silent since (ms), while the grace period runs.
+    away_since: Option<u64>,
+    /// A new host tells this peer to follow it (until its first answer).
+    announce_new_host: bool,
 }
 
 struct Host {
@@ -230,6 +296,12 @@ struct Host {
     lobby_changed: bool,
     last_lobby_sent: u64,
     version_refusals: BTreeMap<SocketAddr, u64>,
+    roster_changed: bool,
+    last_roster_sent: u64,
+    /// After a migration: the tick the race continued from.
+    took_over_at: Option<u32>,
+    /// Slots that retire at the next frame assembled (the old host's, after a migration).
+    retire_next: u64,
 }
 
 struct Incoming {
@@ -269,6 +341,31 @@ struct Peer {
     race: Option<u16>,
     ready: bool,
     last_ready_sent: u64,
+    /// Slot and token to take back (a restarted player).
+    rejoin: Option<(u8, u64)>,
+    /// Our slot's token, from the Welcome.
+    token: u64,
+    /// The other peers, as the host sees them, and which one we are.
+    roster: Vec<(SocketAddr, Option<u8>)>,
+    me: Option<SocketAddr>,
+    host_slot: Option<u8>,
+    last_host_heard: u64,
+    migration: Option<Migration>,
+    /// The race as started (a peer becoming host needs it).
+    setup: Option<SetupDesc>,
+    race_type: RaceType,
+}
+
+/// A peer's view of an election after the host went silent.
+struct Migration {
+    since: u64,
+    last_sent: u64,
+    /// Candidates heard: address -> (rank, when).
+    heard: BTreeMap<SocketAddr, ((u8, u8), u64)>,
+    /// The candidate we wait for, and since when.
+    waiting_for: Option<(SocketAddr, u64)>,
+    /// Candidates that were elected but never announced themselves.
+    dead: Vec<SocketAddr>,
 }
 
 enum Role {
@@ -282,6 +379,12 @@ pub struct Session {
     role: Role,
     stats: SessionStats,
     out: Output,
+    secure: Option<Secure>,
+}
+
+fn random_token() -> u64 {
+    let k = crate::net::secure::random_key();
+    u64::from_le_bytes([k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7]]) | 1
 }
 
 /// Input delay (ticks) for a measured round trip and its mean deviation: an input sampled when
@@ -336,7 +439,15 @@ impl Session {
                 lobby_changed: true,
                 last_lobby_sent: 0,
                 version_refusals: BTreeMap::new(),
+                roster_changed: true,
+                last_roster_sent: 0,
+                took_over_at: None,
+                retire_next: 0,
             })),
+            secure: config
+                .join_code
+                .as_deref()
+                .map(|c| Secure::host(c, crate::net::secure::random_key())),
             config,
             out: Output::default(),
         }
@@ -344,7 +455,21 @@ impl Session {
 
     /// A peer joining the host at `host`.
     pub fn join(config: SessionConfig, host: SocketAddr, nick: &str, car: &str, spectate: bool) -> Session {
+        Self::rejoin(config, host, nick, car, spectate, None)
+    }
+
+    /// A peer joining the host at `host`; with `ticket` (slot, token from an earlier
+    /// [`Session::ticket`]) it asks for its slot in the race in progress back.
+    pub fn rejoin(
+        config: SessionConfig,
+        host: SocketAddr,
+        nick: &str,
+        car: &str,
+        spectate: bool,
+        ticket: Option<(u8, u64)>,
+    ) -> Session {
         Session {
+            secure: config.join_code.as_deref().map(|c| Secure::joiner(c, host)),
             stats: SessionStats {
                 input_delay_ticks: 2,
                 ..SessionStats::default()
@@ -378,6 +503,15 @@ impl Session {
                 race: None,
                 ready: true,
                 last_ready_sent: 0,
+                rejoin: ticket,
+                token: 0,
+                roster: Vec::new(),
+                me: None,
+                host_slot: None,
+                last_host_heard: 0,
+                migration: None,
+                setup: None,
+                race_type: RaceType::Single,
             })),
             config,
             out: Output::default(),
@@ -387,6 +521,34 @@ impl Session {
     /// Counters so far.
     pub fn stats(&self) -> &SessionStats {
         &self.stats
+    }
+
+    /// Peer: the slot and token that let this player take its slot back after a restart
+    /// (once welcomed with a slot).
+    pub fn ticket(&self) -> Option<(u8, u64)> {
+        match &self.role {
+            Role::Peer(p) if p.welcomed && p.token != 0 => p.slot.map(|s| (s, p.token)),
+            _ => None,
+        }
+    }
+
+    /// Host: whether the slot's player is away (dropped, within its grace period).
+    pub fn is_away(&self, slot: u8) -> bool {
+        match &self.role {
+            Role::Host(h) => h
+                .peers
+                .iter()
+                .any(|p| p.slot == Some(slot) && !p.gone && p.away_since.is_some()),
+            Role::Peer(_) => false,
+        }
+    }
+
+    /// Peer: the address of the host we follow.
+    pub fn host_addr(&self) -> Option<SocketAddr> {
+        match &self.role {
+            Role::Peer(p) => Some(p.host),
+            Role::Host(_) => None,
+        }
     }
 
     /// Whether this is the host.
@@ -615,6 +777,14 @@ impl Session {
         };
         if let Some(bytes) = packet.encode() {
             self.count_correctness_bytes(&packet.message, bytes.len());
+            let bytes = match self.secure.as_mut() {
+                // No channel to it (yet): nothing may go there; the resends carry on later.
+                Some(sec) => match sec.seal(&to, &bytes) {
+                    Some(sealed) => sealed,
+                    None => return,
+                },
+                None => bytes,
+            };
             self.stats.bytes_sent += bytes.len() as u64;
             self.stats.packets_sent += 1;
             self.out.send.push((to, bytes));
@@ -640,6 +810,21 @@ impl Session {
     pub fn poll(&mut self, now: u64, inbound: &[(SocketAddr, Vec<u8>)]) -> Output {
         for (from, bytes) in inbound {
             self.stats.bytes_received += bytes.len() as u64;
+            let opened;
+            let bytes = match self.secure.as_mut() {
+                Some(sec) => match sec.open(now, *from, bytes) {
+                    Inbound::Data(payload) => {
+                        opened = payload;
+                        &opened
+                    }
+                    Inbound::Handshake => continue,
+                    Inbound::Dropped(_) => {
+                        self.stats.packets_rejected += 1;
+                        continue;
+                    }
+                },
+                None => bytes,
+            };
             match Packet::decode(bytes) {
                 Ok(packet) => {
                     if self.handle(now, *from, packet) {
@@ -659,6 +844,26 @@ impl Session {
             self.host_tick(now);
         } else {
             self.peer_tick(now);
+        }
+        if let Some(sec) = self.secure.as_mut() {
+            let mut handshake = sec.take_outbox();
+            handshake.extend(sec.drive(now));
+            for (to, bytes) in handshake {
+                self.stats.bytes_sent += bytes.len() as u64;
+                self.stats.packets_sent += 1;
+                self.out.send.push((to, bytes));
+            }
+            self.stats.auth = sec.stats().clone();
+            if sec.failed() {
+                if let Role::Peer(p) = &mut self.role {
+                    if !p.refused {
+                        p.refused = true;
+                        self.out.requests.push(Request::Refused {
+                            reason: "wrong join code: the host's handshake does not verify with it".into(),
+                        });
+                    }
+                }
+            }
         }
         std::mem::take(&mut self.out)
     }
@@ -721,19 +926,23 @@ impl Session {
 
     fn host_handle(&mut self, now: u64, from: SocketAddr, packet: Packet) -> bool {
         let Role::Host(h) = &mut self.role else { return false };
-        let known = h.peers.iter().position(|p| p.addr == from);
+        let known = h.peers.iter().position(|p| p.addr == from && !p.gone);
         if let Message::Join {
             program,
             assets,
             spectate,
             car,
             nick,
+            rejoin,
         } = &packet.message
         {
             if let Some(i) = known {
-                let slot = h.peers[i].slot;
-                self.push(from, Message::Welcome { slot });
+                let (slot, token) = (h.peers[i].slot, h.peers[i].token);
+                self.push(from, Message::Welcome { slot, token });
                 return true;
+            }
+            if let Some((slot, token)) = *rejoin {
+                return self.host_rejoin(now, from, slot, token, nick);
             }
             let refuse = if *program != self.config.program {
                 Some(format!(
@@ -769,7 +978,11 @@ impl Session {
             if let Some(s) = slot {
                 h.setup.cars[s as usize].0 = car.clone();
             }
+            let token = if slot.is_some() { random_token() } else { 0 };
             h.peers.push(RemotePeer {
+                token,
+                away_since: None,
+                announce_new_host: false,
                 addr: from,
                 slot,
                 last_heard: now,
@@ -791,7 +1004,8 @@ impl Session {
             // answered with the session id this Welcome carries: a forged sender address never
             // gets a snapshot (no amplification).
             h.peers.last_mut().expect("just pushed").late = late;
-            self.push(from, Message::Welcome { slot });
+            h.roster_changed = true;
+            self.push(from, Message::Welcome { slot, token });
             return true;
         }
         if packet.session != self.config.session_id {
@@ -799,10 +1013,10 @@ impl Session {
         }
         let Some(i) = known else { return false };
         let peer = &mut h.peers[i];
-        if peer.gone {
-            return false;
-        }
         peer.last_heard = now;
+        if peer.away_since.take().is_some() {
+            self.stats.rejoins += 1;
+        }
         match packet.message {
             Message::Inputs {
                 race,
@@ -813,6 +1027,8 @@ impl Session {
                 if race != h.race || h.start_ms.is_none() {
                     return false; // a previous race's, late
                 }
+                // Inputs go to the host a peer follows: this one follows us.
+                peer.announce_new_host = false;
                 if peer.late {
                     peer.late = false;
                     if h.frames.len() > 1 {
@@ -874,11 +1090,66 @@ impl Session {
             }
             Message::Leave => {
                 peer.gone = true;
+                h.roster_changed = true;
+                let addr = peer.addr;
+                if let Some(sec) = self.secure.as_mut() {
+                    sec.forget(&addr);
+                }
                 true
             }
             Message::Pong { .. } => true,
             _ => false,
         }
+    }
+
+    /// A player coming back from `from` (a restarted process) with its slot's token: it gets the
+    /// slot again and, once it answers, a snapshot and the frames since. A wrong token, a slot
+    /// never held or one whose grace period ended is refused.
+    fn host_rejoin(&mut self, now: u64, from: SocketAddr, slot: u8, token: u64, nick: &str) -> bool {
+        let Role::Host(h) = &mut self.role else { return false };
+        let found = h
+            .peers
+            .iter()
+            .position(|p| p.slot == Some(slot) && !p.gone && p.token == token && token != 0);
+        let Some(i) = found else {
+            self.push(
+                from,
+                Message::Refuse {
+                    reason: format!("slot {slot} cannot be taken back: not this player's, or its grace period is over"),
+                },
+            );
+            return true;
+        };
+        let next = h.frames.len() as u32;
+        let running = h.start_ms.is_some();
+        let p = &mut h.peers[i];
+        let old = std::mem::replace(&mut p.addr, from);
+        p.nick = nick.into();
+        p.last_heard = now;
+        p.away_since = None;
+        p.announce_new_host = false;
+        p.started = false;
+        p.late = running;
+        p.snapshot = None;
+        p.frames_below = 0;
+        p.inputs.clear();
+        p.inputs_below = next;
+        h.roster_changed = true;
+        h.lobby_changed = true;
+        self.stats.rejoins += 1;
+        if old != from {
+            if let Some(sec) = self.secure.as_mut() {
+                sec.forget(&old);
+            }
+        }
+        self.push(
+            from,
+            Message::Welcome {
+                slot: Some(slot),
+                token,
+            },
+        );
+        true
     }
 
     /// Starts sending peer `i` a snapshot: of tick `wanted` if still kept (so the peer can diff
@@ -903,9 +1174,56 @@ impl Session {
     fn host_tick(&mut self, now: u64) {
         let config_delay = self.config.input_delay;
         let timeout = self.config.timeout_ms;
+        let grace = self.config.grace_ms;
+        let away = self.config.away;
         let hash_every = self.config.hash_every.max(1) as u32;
         let Role::Host(h) = &mut self.role else { return };
         let mut sends: Vec<(SocketAddr, Message)> = Vec::new();
+        // Peers silent too long: a player of a running race is away for its grace period (its
+        // car held or parked, see `AwayPolicy`), then gone; anyone else is gone at once.
+        let mut forget = Vec::new();
+        // (In the lobby nobody times out: a joiner leaves by `Leave`.)
+        for p in h.peers.iter_mut().filter(|p| !p.gone && h.start_ms.is_some()) {
+            let silent = now.saturating_sub(p.last_heard) > timeout;
+            match p.away_since {
+                None if silent && h.start_ms.is_some() && p.slot.is_some() => {
+                    p.away_since = Some(now);
+                    self.stats.drops += 1;
+                }
+                None if silent => p.gone = true,
+                Some(since) if now.saturating_sub(since) > grace => p.gone = true,
+                _ => {}
+            }
+            if p.gone {
+                h.roster_changed = true;
+                forget.push(p.addr);
+            }
+        }
+        if let Some(sec) = self.secure.as_mut() {
+            for a in forget {
+                sec.forget(&a);
+            }
+        }
+        if h.roster_changed || now.saturating_sub(h.last_roster_sent) >= ROSTER_MS {
+            h.roster_changed = false;
+            h.last_roster_sent = now;
+            // Players first (they may take over), then spectators, as many as fit.
+            let mut members: Vec<(SocketAddr, Option<u8>)> =
+                h.peers.iter().filter(|p| !p.gone).map(|p| (p.addr, p.slot)).collect();
+            members.sort_by_key(|(_, slot)| slot.is_none());
+            members.truncate(crate::net::messages::MAX_ROSTER);
+            for (you, (addr, _)) in members.iter().enumerate() {
+                sends.push((
+                    *addr,
+                    Message::Roster {
+                        race: h.race,
+                        members: members.clone(),
+                        you: you as u8,
+                        host_slot: h.local_slot,
+                    },
+                ));
+            }
+        }
         if h.start_ms.is_none() && (h.lobby_changed || now.saturating_sub(h.last_lobby_sent) >= 500) {
             h.lobby_changed = false;
             h.last_lobby_sent = now;
@@ -924,11 +1242,6 @@ impl Session {
             }
             return;
         };
-        for p in h.peers.iter_mut() {
-            if !p.gone && now.saturating_sub(p.last_heard) > timeout {
-                p.gone = true;
-            }
-        }
         let delay = config_delay.unwrap_or(self.stats.input_delay_ticks);
         // Assemble the frames the host clock has reached.
         let target = ((now - start) as f64 / TICK_MS) as u32;
@@ -939,7 +1252,7 @@ impl Session {
             let mut frame = WireFrame {
                 inputs: vec![[0; 4]; slots],
                 // Knocked-out players' cars leave at the first tick: they watch this race.
-                retire: if f == 0 { h.eliminated } else { 0 },
+                retire: (if f == 0 { h.eliminated } else { 0 }) | std::mem::take(&mut h.retire_next),
             };
             if let Some(s) = h.local_slot {
                 if let Some(i) = h.local_inputs.remove(&f) {
@@ -954,6 +1267,10 @@ impl Session {
                         p.retired = true;
                         frame.retire |= 1 << s;
                     }
+                    continue;
+                }
+                if p.away_since.is_some() {
+                    frame.inputs[s as usize] = away.input(p.held);
                     continue;
                 }
                 match p.inputs.remove(&f) {
@@ -993,7 +1310,16 @@ impl Session {
                     },
                 ));
             }
-            if p.late {
+            if p.announce_new_host && now.saturating_sub(h.last_start_sent) >= RESEND_MS {
+                sends.push((
+                    p.addr,
+                    Message::NewHost {
+                        race: h.race,
+                        tick: h.took_over_at.unwrap_or(0),
+                    },
+                ));
+            }
+            if p.late || p.away_since.is_some() {
                 continue; // no frames before its snapshot, which waits for its first answer
             }
             if let Some(snap) = &mut p.snapshot {
@@ -1042,7 +1368,9 @@ impl Session {
                 ));
             }
         }
-        if h.peers.iter().any(|p| !p.started && !p.gone) && now.saturating_sub(h.last_start_sent) >= RESEND_MS {
+        if h.peers.iter().any(|p| (!p.started || p.announce_new_host) && !p.gone)
+            && now.saturating_sub(h.last_start_sent) >= RESEND_MS
+        {
             h.last_start_sent = now;
         }
         for (to, m) in sends {
@@ -1053,15 +1381,36 @@ impl Session {
     fn peer_handle(&mut self, now: u64, from: SocketAddr, packet: Packet) -> bool {
         let Role::Peer(p) = &mut self.role else { return false };
         if from != p.host {
-            return false;
+            return self.peer_handle_other(now, from, packet);
         }
+        p.last_host_heard = now;
         match packet.message {
-            Message::Welcome { slot } => {
+            Message::Welcome { slot, token } => {
                 if !p.welcomed {
                     p.welcomed = true;
                     p.slot = if p.spectate { None } else { slot };
+                    p.token = token;
                     self.config.session_id = packet.session;
                 }
+                true
+            }
+            Message::Roster {
+                race,
+                members,
+                you,
+                host_slot,
+            } => {
+                if p.race.is_some_and(|r| race < r) {
+                    return false;
+                }
+                let me = members[you as usize].0;
+                if let Some(sec) = self.secure.as_mut() {
+                    let addrs: Vec<SocketAddr> = members.iter().map(|m| m.0).collect();
+                    sec.add_group_channels(me, &addrs);
+                }
+                p.me = Some(me);
+                p.roster = members;
+                p.host_slot = host_slot;
                 true
             }
             Message::Refuse { reason } => {
@@ -1073,13 +1422,19 @@ impl Session {
             }
             _ if packet.session != self.config.session_id || !p.welcomed => false,
             Message::Start {
-                race, race_type, setup, ..
+                race,
+                race_type,
+                setup,
+                hash_every,
             } => {
                 if setup.cars.len() > MAX_SLOTS || p.slot.is_some_and(|s| s as usize >= setup.cars.len()) {
                     return false;
                 }
                 if p.race.is_none_or(|r| race > r) {
                     // A new race of the event: everything of the previous one is dropped.
+                    p.setup = Some(setup.clone());
+                    p.race_type = race_type;
+                    self.config.hash_every = hash_every;
                     p.race = Some(race);
                     p.started = true;
                     p.frames.clear();
@@ -1280,6 +1635,7 @@ impl Session {
                     nick: p.nick.clone(),
                     car: p.car.clone(),
                     spectate: p.spectate,
+                    rejoin: p.rejoin,
                 });
             }
         } else {
@@ -1389,6 +1745,230 @@ impl Session {
         for m in sends {
             self.push(host, m);
         }
+        self.peer_migration(now);
+    }
+
+    /// A peer's rank as a candidate for host: in-sync peers first, then by slot (spectators
+    /// last); equal ranks are ordered by address. Every peer computes the same order.
+    fn rank(in_sync: bool, slot: Option<u8>) -> (u8, u8) {
+        (u8::from(!in_sync), slot.unwrap_or(u8::MAX))
+    }
+
+    fn peer_in_sync(p: &Peer) -> bool {
+        p.resync_asked.is_none() && p.incoming.is_none()
+    }
+
+    /// The election after the host went silent: every peer sends its candidacy to the others,
+    /// and after [`MIGRATE_SETTLE_MS`] the best candidate heard (ours included) takes over; the
+    /// others wait for its `NewHost`, and drop it from the candidates if it never comes.
+    fn peer_migration(&mut self, now: u64) {
+        let timeout = self.config.timeout_ms;
+        let Role::Peer(p) = &mut self.role else { return };
+        let Some(me) = p.me else { return };
+        if !self.config.migrate || !p.started || p.refused || p.race.is_none() {
+            return;
+        }
+        if p.migration.is_none() && now.saturating_sub(p.last_host_heard) > timeout {
+            p.migration = Some(Migration {
+                since: now,
+                last_sent: 0,
+                heard: BTreeMap::new(),
+                waiting_for: None,
+                dead: Vec::new(),
+            });
+        }
+        let in_sync = Self::peer_in_sync(p);
+        let mine = Self::rank(in_sync, p.slot);
+        let (race, slot, tick) = (p.race.unwrap_or(0), p.slot, p.next_sim);
+        let Some(m) = p.migration.as_mut() else { return };
+        let mut sends = Vec::new();
+        if now.saturating_sub(m.last_sent) >= RESEND_MS {
+            m.last_sent = now;
+            for (addr, _) in p.roster.iter().filter(|(a, _)| *a != me && !m.dead.contains(a)) {
+                sends.push(*addr);
+            }
+        }
+        let mut take_over = false;
+        if now.saturating_sub(m.since) >= MIGRATE_SETTLE_MS {
+            let best = m
+                .heard
+                .iter()
+                .filter(|(a, (_, at))| now.saturating_sub(*at) <= 1000 && !m.dead.contains(a))
+                .map(|(a, (r, _))| (*r, *a))
+                .chain([(mine, me)])
+                .min()
+                .map(|(_, a)| a)
+                .unwrap_or(me);
+            if best == me {
+                take_over = true;
+            } else {
+                match m.waiting_for {
+                    Some((w, _)) if w != best => m.waiting_for = Some((best, now)),
+                    Some((w, since)) if now.saturating_sub(since) > timeout => {
+                        m.dead.push(w);
+                        m.waiting_for = None;
+                    }
+                    None => m.waiting_for = Some((best, now)),
+                    Some(_) => {}
+                }
+            }
+        }
+        for to in sends {
+            self.push(
+                to,
+                Message::Migrate {
+                    race,
+                    slot,
+                    in_sync,
+                    tick,
+                },
+            );
+        }
+        if take_over {
+            self.become_host(now);
+        }
+    }
+
+    /// Packets to a peer from another peer: candidacies and a new host's announcement.
+    fn peer_handle_other(&mut self, now: u64, from: SocketAddr, packet: Packet) -> bool {
+        let timeout = self.config.timeout_ms;
+        let Role::Peer(p) = &mut self.role else { return false };
+        if !self.config.migrate
+            || !p.welcomed
+            || packet.session != self.config.session_id
+            || !p.roster.iter().any(|(a, _)| *a == from)
+        {
+            return false;
+        }
+        // Only while our host is quiet too: a peer that lost the host alone cannot take it over.
+        let host_quiet = now.saturating_sub(p.last_host_heard) > timeout / 2;
+        match packet.message {
+            Message::Migrate {
+                race, slot, in_sync, ..
+            } => {
+                if p.race != Some(race) || !p.started {
+                    return false;
+                }
+                if !host_quiet {
+                    return true;
+                }
+                let m = p.migration.get_or_insert_with(|| Migration {
+                    since: now,
+                    last_sent: 0,
+                    heard: BTreeMap::new(),
+                    waiting_for: None,
+                    dead: Vec::new(),
+                });
+                m.heard.insert(from, (Self::rank(in_sync, slot), now));
+                true
+            }
+            Message::NewHost { race, tick } => {
+                if p.race != Some(race) || !p.started || !(host_quiet || p.migration.is_some()) {
+                    return false;
+                }
+                let new_slot = p.roster.iter().find(|(a, _)| *a == from).and_then(|(_, s)| *s);
+                p.host = from;
+                p.migration = None;
+                p.last_host_heard = now;
+                p.roster.retain(|(a, _)| *a != from);
+                // The race goes on from the new host's state: its snapshot replaces ours, and
+                // frames and hashes of the old host past `tick` may not be the new host's.
+                p.frames.truncate(tick as usize);
+                p.host_hashes.retain(|t, _| *t <= tick);
+                p.resync_asked = Some(now);
+                p.incoming = None;
+                p.est_start = None;
+                p.last_clock_frame = tick;
+                self.stats.migrated_at = Some(tick);
+                self.stats.new_host_slot = new_slot;
+                true
+            }
+            _ => false,
+        }
+    }
+
+    /// This peer takes the host's place: it hosts the race from its own state at the tick its
+    /// sim is at, with the other peers of the roster as its peers; each gets a snapshot.
+    fn become_host(&mut self, now: u64) {
+        let Role::Peer(p) = &mut self.role else { return };
+        let (Some(me), Some(setup)) = (p.me, p.setup.clone()) else {
+            return;
+        };
+        let tick = p.next_sim;
+        let frames: Vec<WireFrame> = p
+            .frames
+            .iter()
+            .take(tick as usize)
+            .map(|f| {
+                f.clone().unwrap_or(WireFrame {
+                    inputs: Vec::new(),
+                    retire: 0,
+                })
+            })
+            .collect();
+        let last = frames.last().map(|f| f.inputs.clone()).unwrap_or_default();
+        let held_of = |slot: Option<u8>| slot.and_then(|s| last.get(s as usize).copied()).unwrap_or([0; 4]);
+        let peers: Vec<RemotePeer> = p
+            .roster
+            .iter()
+            .filter(|(a, _)| *a != me)
+            .map(|(addr, slot)| RemotePeer {
+                addr: *addr,
+                slot: *slot,
+                last_heard: now,
+                frames_below: 0,
+                inputs: BTreeMap::new(),
+                inputs_below: tick,
+                held: held_of(*slot),
+                gone: false,
+                retired: false,
+                started: true,
+                snapshot: None,
+                last_frames_sent: 0,
+                nick: slot.map_or_else(|| "spectator".into(), |s| format!("slot {s}")),
+                ready: true,
+                late: true,
+                // The old host's tokens are unknown here: a player who drops after the
+                // migration cannot take its slot back.
+                token: 0,
+                away_since: None,
+                announce_new_host: true,
+            })
+            .collect();
+        let local_inputs: BTreeMap<u32, WireInput> = p.unacked.range(tick..).map(|(t, i)| (*t, *i)).collect();
+        let recent_hashes: VecDeque<(u32, u64)> = p.own_hashes.range(..=tick).map(|(t, h)| (*t, *h)).collect();
+        // The old host's car leaves the race at the first new frame.
+        let retire_next = p.host_slot.map_or(0, |s| 1u64 << s);
+        let host = Host {
+            local_slot: p.slot,
+            local_held: held_of(p.slot),
+            peers,
+            frames,
+            start_ms: Some(now.saturating_sub((tick as f64 * TICK_MS) as u64)),
+            local_inputs,
+            sampled_below: p.sampled_below.max(tick),
+            snapshots: VecDeque::new(),
+            recent_hashes,
+            last_start_sent: 0,
+            race: p.race.unwrap_or(0),
+            race_type: p.race_type,
+            eliminated: 0,
+            lobby_changed: false,
+            last_lobby_sent: now,
+            version_refusals: BTreeMap::new(),
+            roster_changed: true,
+            last_roster_sent: 0,
+            took_over_at: Some(tick),
+            retire_next,
+            setup,
+        };
+        self.stats.migrated_at = Some(tick);
+        self.stats.new_host_slot = p.slot;
+        self.role = Role::Host(Box::new(host));
+        if let Some(sec) = self.secure.as_mut() {
+            sec.become_host();
+        }
+        self.out.requests.push(Request::StoreSnapshot { tick });
     }
 }
 
@@ -1416,6 +1996,7 @@ mod tests {
                 nick: "neo".into(),
                 car: "coupe".into(),
                 spectate: false,
+                rejoin: None,
             },
         }
         .encode()
@@ -1454,6 +2035,7 @@ mod tests {
                 nick: "spoof".into(),
                 car: "coupe".into(),
                 spectate: true,
+                rejoin: None,
             },
         }
         .encode()

@@ -4,7 +4,7 @@
 //! May import: std, fastrand, transport.
 
 use std::cell::RefCell;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 use std::net::{Ipv4Addr, SocketAddr};
 use std::rc::Rc;
 
@@ -50,7 +50,12 @@ struct Hub {
     queues: BTreeMap<SocketAddr, BTreeMap<(u64, u64), InFlight>>,
     delivered: u64,
     dropped: u64,
+    /// Copies of the datagrams sent (from, to, bytes), the last [`TAP_KEEP`], when tapping.
+    tap: Option<VecDeque<(SocketAddr, SocketAddr, Vec<u8>)>>,
 }
+
+/// Datagrams a tap keeps.
+pub const TAP_KEEP: usize = 4096;
 
 impl Hub {
     fn cut(&self, addr: SocketAddr, at: u64) -> bool {
@@ -79,6 +84,7 @@ impl MemoryNet {
                 queues: BTreeMap::new(),
                 delivered: 0,
                 dropped: 0,
+                tap: None,
             })),
         }
     }
@@ -96,6 +102,35 @@ impl MemoryNet {
     /// Advances the virtual clock.
     pub fn set_time(&self, now_ms: u64) {
         self.hub.borrow_mut().now_ms = now_ms;
+    }
+
+    /// Test aid for attacks: from now on keep copies of the datagrams sent (see
+    /// [`MemoryNet::tapped`]).
+    pub fn tap(&self) {
+        self.hub.borrow_mut().tap.get_or_insert_with(VecDeque::new);
+    }
+
+    /// The datagrams the tap kept (from, to, bytes), oldest first.
+    pub fn tapped(&self) -> Vec<(SocketAddr, SocketAddr, Vec<u8>)> {
+        self.hub.borrow().tap.iter().flatten().cloned().collect()
+    }
+
+    /// Test aid for attacks: delivers `bytes` to `to` now as if sent from `from` (any address,
+    /// a forged one included), without drawing faults. Lost if `to` has no endpoint.
+    pub fn inject(&self, from: SocketAddr, to: SocketAddr, bytes: &[u8]) {
+        let mut guard = self.hub.borrow_mut();
+        let hub = &mut *guard;
+        hub.seq += 1;
+        let key = (hub.now_ms, hub.seq);
+        if let Some(q) = hub.queues.get_mut(&to) {
+            q.insert(
+                key,
+                InFlight {
+                    from,
+                    bytes: bytes.to_vec(),
+                },
+            );
+        }
     }
 
     /// Datagrams delivered and dropped so far.
@@ -131,6 +166,12 @@ impl Transport for MemoryEndpoint {
         let mut guard = self.hub.borrow_mut();
         let hub = &mut *guard;
         let now = hub.now_ms;
+        if let Some(tap) = hub.tap.as_mut() {
+            if tap.len() >= TAP_KEEP {
+                tap.pop_front();
+            }
+            tap.push_back((self.addr, to, bytes.to_vec()));
+        }
         if !hub.queues.contains_key(&to) || hub.cut(self.addr, now) || hub.cut(to, now) {
             hub.dropped += 1;
             return Ok(());

@@ -1,0 +1,795 @@
+//! Authenticated channels for a session that needs a join code, sans-I/O. A joiner and the host
+//! run SPAKE2 (the `spake2` crate, Ed25519 group) on the code, so the code never crosses the
+//! wire and each handshake lets an attacker test one guess online (the host rate-limits them).
+//! HKDF-SHA256 derives per-direction keys from the shared secret; the host sends the session's
+//! group key (used only after a host migration) sealed with ChaCha20-Poly1305; the joiner proves
+//! its key with an HMAC. From then on every datagram is `LS 4 | seq u64 | payload | tag`, the tag
+//! a truncated HMAC-SHA256 under the sender-to-receiver key, and a 64-packet sliding window
+//! rejects replays. Packets that fail are dropped and counted, never answered.
+//! May import: spake2, hkdf, hmac, sha2, chacha20poly1305, std::net (addresses only).
+
+use std::collections::BTreeMap;
+use std::net::SocketAddr;
+
+use chacha20poly1305::aead::rand_core::RngCore;
+use chacha20poly1305::aead::{Aead, KeyInit, OsRng, Payload};
+use chacha20poly1305::{ChaCha20Poly1305, Nonce};
+use hkdf::Hkdf;
+use hmac::{Hmac, Mac};
+use sha2::Sha256;
+use spake2::{Ed25519Group, Identity, Password, Spake2};
+
+type HmacSha256 = Hmac<Sha256>;
+
+/// Magic of secure datagrams ("LS"; plain session packets start "LR").
+pub const SECURE_MAGIC: [u8; 2] = *b"LS";
+const KIND_HELLO: u8 = 1;
+const KIND_REPLY: u8 = 2;
+const KIND_CONFIRM: u8 = 3;
+const KIND_DATA: u8 = 4;
+/// SPAKE2 message length (Ed25519 group: a side byte and a point).
+const PAKE_MSG: usize = 33;
+/// Bytes of a data datagram around its payload: magic, kind, sequence, tag.
+pub const DATA_OVERHEAD: usize = 3 + 8 + TAG;
+const TAG: usize = 16;
+const SEALED_GROUP: usize = 32 + 16;
+/// Interval of handshake resends (ms).
+const HANDSHAKE_RESEND_MS: u64 = 250;
+/// A half-done handshake is forgotten after this long (ms).
+const PENDING_MS: u64 = 5000;
+/// Most half-done handshakes the host keeps (the oldest is dropped).
+const MAX_PENDING: usize = 32;
+/// Handshakes one IP address may start: a burst, then one per this many ms.
+const HELLO_BURST: f64 = 4.0;
+const HELLO_EVERY_MS: f64 = 500.0;
+/// Handshakes all addresses together may start per second.
+const HELLO_GLOBAL_PER_S: u32 = 20;
+/// Most addresses the rate limiter remembers.
+const MAX_LIMITED: usize = 1024;
+/// Join code alphabet: no 0/O, 1/I/L.
+pub const CODE_ALPHABET: &[u8] = b"ABCDEFGHJKMNPQRSTUVWXYZ23456789";
+/// Length of generated join codes (about 30 bits).
+pub const CODE_LEN: usize = 6;
+/// Longest accepted join code.
+pub const MAX_CODE: usize = 64;
+
+/// A fresh random join code, `CODE_LEN` symbols of [`CODE_ALPHABET`].
+pub fn generate_code() -> String {
+    let mut bytes = [0u8; CODE_LEN];
+    OsRng.fill_bytes(&mut bytes);
+    bytes
+        .iter()
+        .map(|b| CODE_ALPHABET[*b as usize % CODE_ALPHABET.len()] as char)
+        .collect()
+}
+
+/// A join code as typed: upper case, without spaces and dashes. Empty or too long: `None`.
+pub fn normalize_code(code: &str) -> Option<String> {
+    let c: String = code
+        .chars()
+        .filter(|c| !c.is_whitespace() && *c != '-')
+        .map(|c| c.to_ascii_uppercase())
+        .collect();
+    (!c.is_empty() && c.len() <= MAX_CODE).then_some(c)
+}
+
+/// A random 32-byte key (the group key).
+pub fn random_key() -> [u8; 32] {
+    let mut k = [0u8; 32];
+    OsRng.fill_bytes(&mut k);
+    k
+}
+
+/// Why an inbound datagram was dropped (each is counted).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Reject {
+    /// Not a secure datagram (a plain packet where a code is required, or garbage).
+    Unauthenticated,
+    /// A data packet from an address without a channel.
+    UnknownSender,
+    /// The tag does not verify.
+    BadMac,
+    /// A sequence number already seen or too old.
+    Replayed,
+    /// Too many handshakes from this address or in total.
+    RateLimited,
+    /// A handshake that does not verify (wrong code, or forged).
+    HandshakeFailed,
+}
+
+/// Counters of dropped datagrams.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct AuthStats {
+    /// Plain or malformed datagrams.
+    pub unauthenticated: u64,
+    /// Data from addresses without a channel.
+    pub unknown_sender: u64,
+    /// Tags that did not verify.
+    pub bad_mac: u64,
+    /// Replayed or too old sequence numbers.
+    pub replayed: u64,
+    /// Handshakes refused by the rate limits.
+    pub rate_limited: u64,
+    /// Handshakes that failed to verify.
+    pub handshakes_failed: u64,
+    /// Handshakes completed.
+    pub handshakes_completed: u64,
+}
+
+impl AuthStats {
+    fn count(&mut self, r: Reject) {
+        match r {
+            Reject::Unauthenticated => self.unauthenticated += 1,
+            Reject::UnknownSender => self.unknown_sender += 1,
+            Reject::BadMac => self.bad_mac += 1,
+            Reject::Replayed => self.replayed += 1,
+            Reject::RateLimited => self.rate_limited += 1,
+            Reject::HandshakeFailed => self.handshakes_failed += 1,
+        }
+    }
+
+    /// Every datagram dropped.
+    pub fn total_rejected(&self) -> u64 {
+        self.unauthenticated
+            + self.unknown_sender
+            + self.bad_mac
+            + self.replayed
+            + self.rate_limited
+            + self.handshakes_failed
+    }
+}
+
+/// What an inbound datagram turned out to be.
+#[derive(Debug, PartialEq)]
+pub enum Inbound {
+    /// An authenticated payload.
+    Data(Vec<u8>),
+    /// A handshake step, handled (its answers are in the outbox).
+    Handshake,
+    /// Dropped.
+    Dropped(Reject),
+}
+
+/// A 64-packet sliding replay window (as IPsec and WireGuard keep).
+#[derive(Clone, Debug, Default)]
+struct ReplayWindow {
+    highest: u64,
+    seen: u64,
+}
+
+impl ReplayWindow {
+    /// Whether `seq` is new; if so it is marked seen.
+    fn accept(&mut self, seq: u64) -> bool {
+        if seq == 0 {
+            return false;
+        }
+        if seq > self.highest {
+            let shift = seq - self.highest;
+            self.seen = if shift >= 64 { 0 } else { self.seen << shift };
+            self.seen |= 1;
+            self.highest = seq;
+            return true;
+        }
+        let back = self.highest - seq;
+        if back >= 64 || self.seen & (1 << back) != 0 {
+            return false;
+        }
+        self.seen |= 1 << back;
+        true
+    }
+}
+
+struct Channel {
+    send_key: [u8; 32],
+    recv_key: [u8; 32],
+    send_seq: u64,
+    window: ReplayWindow,
+}
+
+impl Channel {
+    fn new(send_key: [u8; 32], recv_key: [u8; 32]) -> Channel {
+        Channel {
+            send_key,
+            recv_key,
+            send_seq: 0,
+            window: ReplayWindow::default(),
+        }
+    }
+}
+
+struct Keys {
+    confirm_joiner: [u8; 32],
+    wrap: [u8; 32],
+    host_to_joiner: [u8; 32],
+    joiner_to_host: [u8; 32],
+}
+
+fn derive(secret: &[u8], msg_a: &[u8], msg_b: &[u8]) -> Keys {
+    let mut salt = Vec::with_capacity(2 * PAKE_MSG);
+    salt.extend_from_slice(msg_a);
+    salt.extend_from_slice(msg_b);
+    let hk = Hkdf::<Sha256>::new(Some(&salt), secret);
+    let key = |label: &[u8]| {
+        let mut k = [0u8; 32];
+        hk.expand(label, &mut k)
+            .expect("32 bytes is a valid HKDF-SHA256 length");
+        k
+    };
+    Keys {
+        confirm_joiner: key(b"lockrace v1 confirm joiner"),
+        wrap: key(b"lockrace v1 wrap group key"),
+        host_to_joiner: key(b"lockrace v1 host to joiner"),
+        joiner_to_host: key(b"lockrace v1 joiner to host"),
+    }
+}
+
+fn addr_bytes(a: &SocketAddr) -> Vec<u8> {
+    let mut v = match a.ip() {
+        std::net::IpAddr::V4(ip) => ip.octets().to_vec(),
+        std::net::IpAddr::V6(ip) => ip.octets().to_vec(),
+    };
+    v.extend_from_slice(&a.port().to_le_bytes());
+    v
+}
+
+/// The key for datagrams from `from` to `to`, derived from the group key.
+fn pair_key(group: &[u8; 32], from: &SocketAddr, to: &SocketAddr) -> [u8; 32] {
+    let hk = Hkdf::<Sha256>::new(Some(b"lockrace v1 pair"), group);
+    let mut info = addr_bytes(from);
+    info.push(b'>');
+    info.extend_from_slice(&addr_bytes(to));
+    let mut k = [0u8; 32];
+    hk.expand(&info, &mut k)
+        .expect("32 bytes is a valid HKDF-SHA256 length");
+    k
+}
+
+fn mac(key: &[u8; 32], parts: &[&[u8]]) -> HmacSha256 {
+    let mut m = <HmacSha256 as Mac>::new_from_slice(key).expect("HMAC takes any key length");
+    for p in parts {
+        m.update(p);
+    }
+    m
+}
+
+fn transcript(msg_a: &[u8], msg_b: &[u8]) -> Vec<u8> {
+    [b"lockrace v1 transcript".as_slice(), msg_a, msg_b].concat()
+}
+
+struct Pending {
+    hello: Vec<u8>,
+    reply: Vec<u8>,
+    keys: Keys,
+    msg_a: Vec<u8>,
+    msg_b: Vec<u8>,
+    since: u64,
+}
+
+struct Bucket {
+    tokens: f64,
+    at: u64,
+}
+
+struct HostSide {
+    pending: BTreeMap<SocketAddr, Pending>,
+    buckets: BTreeMap<std::net::IpAddr, Bucket>,
+    second: u64,
+    hellos_this_second: u32,
+}
+
+enum JoinerState {
+    /// Hello sent; waiting for the host's reply.
+    Hello {
+        pake: Option<Spake2<Ed25519Group>>,
+        hello: Vec<u8>,
+        msg_a: Vec<u8>,
+        last_sent: Option<u64>,
+    },
+    /// Reply verified; our confirmation is repeated until the host's first data arrives.
+    Confirming { confirm: Vec<u8>, last_sent: u64 },
+    /// The host answered.
+    Done,
+    /// The host's reply did not verify: wrong code (or not the host we meant).
+    Failed,
+}
+
+struct JoinerSide {
+    host: SocketAddr,
+    state: JoinerState,
+}
+
+enum Side {
+    Host(HostSide),
+    Joiner(JoinerSide),
+}
+
+/// One endpoint's authenticated channels. Codes are compared as [`normalize_code`] gives them.
+pub struct Secure {
+    password: Password,
+    side: Side,
+    group: [u8; 32],
+    channels: BTreeMap<SocketAddr, Channel>,
+    outbox: Vec<(SocketAddr, Vec<u8>)>,
+    stats: AuthStats,
+}
+
+impl Secure {
+    /// The host's side: accepts joiners that know `code`; `group` is the session's group key.
+    pub fn host(code: &str, group: [u8; 32]) -> Secure {
+        let code = normalize_code(code).unwrap_or_else(|| code.to_string());
+        Secure {
+            password: Password::new(code.as_bytes()),
+            side: Side::Host(HostSide {
+                pending: BTreeMap::new(),
+                buckets: BTreeMap::new(),
+                second: 0,
+                hellos_this_second: 0,
+            }),
+            group,
+            channels: BTreeMap::new(),
+            outbox: Vec::new(),
+            stats: AuthStats::default(),
+        }
+    }
+
+    /// A joiner's side, talking to `host` with `code`.
+    pub fn joiner(code: &str, host: SocketAddr) -> Secure {
+        let code = normalize_code(code).unwrap_or_else(|| code.to_string());
+        let password = Password::new(code.as_bytes());
+        let (pake, msg_a) = Spake2::<Ed25519Group>::start_a(
+            &password,
+            &Identity::new(b"lockrace joiner"),
+            &Identity::new(b"lockrace host"),
+        );
+        let hello = [SECURE_MAGIC.as_slice(), &[KIND_HELLO], &msg_a].concat();
+        Secure {
+            password,
+            side: Side::Joiner(JoinerSide {
+                host,
+                state: JoinerState::Hello {
+                    pake: Some(pake),
+                    hello,
+                    msg_a,
+                    last_sent: None,
+                },
+            }),
+            group: [0; 32],
+            channels: BTreeMap::new(),
+            outbox: Vec::new(),
+            stats: AuthStats::default(),
+        }
+    }
+
+    /// Counters of dropped datagrams and handshakes.
+    pub fn stats(&self) -> &AuthStats {
+        &self.stats
+    }
+
+    /// Whether a channel to `addr` is established.
+    pub fn has_channel(&self, addr: &SocketAddr) -> bool {
+        self.channels.contains_key(addr)
+    }
+
+    /// Joiner: the host's reply did not verify (wrong code).
+    pub fn failed(&self) -> bool {
+        matches!(&self.side, Side::Joiner(j) if matches!(j.state, JoinerState::Failed))
+    }
+
+    /// Handshake datagrams due now (resends included); call once per poll.
+    pub fn drive(&mut self, now: u64) -> Vec<(SocketAddr, Vec<u8>)> {
+        match &mut self.side {
+            Side::Joiner(j) => match &mut j.state {
+                JoinerState::Hello { hello, last_sent, .. } => {
+                    if last_sent.is_none_or(|t| now.saturating_sub(t) >= HANDSHAKE_RESEND_MS) {
+                        *last_sent = Some(now);
+                        self.outbox.push((j.host, hello.clone()));
+                    }
+                }
+                JoinerState::Confirming { confirm, last_sent } => {
+                    if now.saturating_sub(*last_sent) >= HANDSHAKE_RESEND_MS {
+                        *last_sent = now;
+                        self.outbox.push((j.host, confirm.clone()));
+                    }
+                }
+                JoinerState::Done | JoinerState::Failed => {}
+            },
+            Side::Host(h) => h.pending.retain(|_, p| now.saturating_sub(p.since) < PENDING_MS),
+        }
+        std::mem::take(&mut self.outbox)
+    }
+
+    /// Seals `payload` for `to`; `None` when there is no channel to it yet.
+    pub fn seal(&mut self, to: &SocketAddr, payload: &[u8]) -> Option<Vec<u8>> {
+        let ch = self.channels.get_mut(to)?;
+        ch.send_seq += 1;
+        let head = [SECURE_MAGIC[0], SECURE_MAGIC[1], KIND_DATA];
+        let seq = ch.send_seq.to_le_bytes();
+        let tag = mac(&ch.send_key, &[&head, &seq, payload]).finalize().into_bytes();
+        let mut out = Vec::with_capacity(payload.len() + DATA_OVERHEAD);
+        out.extend_from_slice(&head);
+        out.extend_from_slice(&seq);
+        out.extend_from_slice(payload);
+        out.extend_from_slice(&tag[..TAG]);
+        Some(out)
+    }
+
+    /// Opens one inbound datagram. Handshake answers go to the outbox ([`Secure::drive`]
+    /// returns them, and so does [`Secure::take_outbox`]).
+    pub fn open(&mut self, now: u64, from: SocketAddr, bytes: &[u8]) -> Inbound {
+        let result = self.open_inner(now, from, bytes);
+        if let Inbound::Dropped(r) = result {
+            self.stats.count(r);
+        }
+        result
+    }
+
+    /// Handshake answers produced by [`Secure::open`].
+    pub fn take_outbox(&mut self) -> Vec<(SocketAddr, Vec<u8>)> {
+        std::mem::take(&mut self.outbox)
+    }
+
+    fn open_inner(&mut self, now: u64, from: SocketAddr, bytes: &[u8]) -> Inbound {
+        if bytes.len() < 3 || bytes[..2] != SECURE_MAGIC {
+            return Inbound::Dropped(Reject::Unauthenticated);
+        }
+        match bytes[2] {
+            KIND_DATA => self.open_data(from, bytes),
+            KIND_HELLO => self.on_hello(now, from, bytes),
+            KIND_REPLY => self.on_reply(now, from, bytes),
+            KIND_CONFIRM => self.on_confirm(from, bytes),
+            _ => Inbound::Dropped(Reject::Unauthenticated),
+        }
+    }
+
+    fn open_data(&mut self, from: SocketAddr, bytes: &[u8]) -> Inbound {
+        if bytes.len() < DATA_OVERHEAD {
+            return Inbound::Dropped(Reject::Unauthenticated);
+        }
+        let Some(ch) = self.channels.get_mut(&from) else {
+            return Inbound::Dropped(Reject::UnknownSender);
+        };
+        let (body, tag) = bytes.split_at(bytes.len() - TAG);
+        let seq_bytes: [u8; 8] = body[3..11].try_into().expect("length checked above");
+        let payload = &body[11..];
+        if mac(&ch.recv_key, &[&body[..3], &seq_bytes, payload])
+            .verify_truncated_left(tag)
+            .is_err()
+        {
+            return Inbound::Dropped(Reject::BadMac);
+        }
+        if !ch.window.accept(u64::from_le_bytes(seq_bytes)) {
+            return Inbound::Dropped(Reject::Replayed);
+        }
+        if let Side::Joiner(j) = &mut self.side {
+            if from == j.host && matches!(j.state, JoinerState::Confirming { .. }) {
+                j.state = JoinerState::Done;
+            }
+        }
+        Inbound::Data(payload.to_vec())
+    }
+
+    fn on_hello(&mut self, now: u64, from: SocketAddr, bytes: &[u8]) -> Inbound {
+        let Side::Host(h) = &mut self.side else {
+            return Inbound::Dropped(Reject::Unauthenticated);
+        };
+        if bytes.len() != 3 + PAKE_MSG {
+            return Inbound::Dropped(Reject::Unauthenticated);
+        }
+        // A repeated hello gets the same reply, with no new work.
+        if let Some(p) = h.pending.get(&from) {
+            if p.hello == bytes {
+                self.outbox.push((from, p.reply.clone()));
+                return Inbound::Handshake;
+            }
+        }
+        // Limits before any expensive work: per address, then in total.
+        if h.buckets.len() >= MAX_LIMITED && !h.buckets.contains_key(&from.ip()) {
+            h.buckets.retain(|_, b| now.saturating_sub(b.at) < 10_000);
+            if h.buckets.len() >= MAX_LIMITED {
+                return Inbound::Dropped(Reject::RateLimited);
+            }
+        }
+        let b = h.buckets.entry(from.ip()).or_insert(Bucket {
+            tokens: HELLO_BURST,
+            at: now,
+        });
+        b.tokens = (b.tokens + now.saturating_sub(b.at) as f64 / HELLO_EVERY_MS).min(HELLO_BURST);
+        b.at = now;
+        if b.tokens < 1.0 {
+            return Inbound::Dropped(Reject::RateLimited);
+        }
+        if now / 1000 != h.second {
+            h.second = now / 1000;
+            h.hellos_this_second = 0;
+        }
+        if h.hellos_this_second >= HELLO_GLOBAL_PER_S {
+            return Inbound::Dropped(Reject::RateLimited);
+        }
+        b.tokens -= 1.0;
+        h.hellos_this_second += 1;
+        let msg_a = &bytes[3..];
+        let (pake, msg_b) = Spake2::<Ed25519Group>::start_b(
+            &self.password,
+            &Identity::new(b"lockrace joiner"),
+            &Identity::new(b"lockrace host"),
+        );
+        let Ok(secret) = pake.finish(msg_a) else {
+            return Inbound::Dropped(Reject::HandshakeFailed);
+        };
+        let keys = derive(&secret, msg_a, &msg_b);
+        let aad = transcript(msg_a, &msg_b);
+        let cipher = ChaCha20Poly1305::new((&keys.wrap).into());
+        // The wrap key is fresh per handshake, so a zero nonce is never reused.
+        let Ok(sealed) = cipher.encrypt(
+            &Nonce::default(),
+            Payload {
+                msg: &self.group,
+                aad: &aad,
+            },
+        ) else {
+            return Inbound::Dropped(Reject::HandshakeFailed);
+        };
+        let reply = [SECURE_MAGIC.as_slice(), &[KIND_REPLY], &msg_b, &sealed].concat();
+        if h.pending.len() >= MAX_PENDING {
+            if let Some(oldest) = h.pending.iter().min_by_key(|(_, p)| p.since).map(|(a, _)| *a) {
+                h.pending.remove(&oldest);
+            }
+        }
+        h.pending.insert(
+            from,
+            Pending {
+                hello: bytes.to_vec(),
+                reply: reply.clone(),
+                keys,
+                msg_a: msg_a.to_vec(),
+                msg_b,
+                since: now,
+            },
+        );
+        self.outbox.push((from, reply));
+        Inbound::Handshake
+    }
+
+    fn on_reply(&mut self, now: u64, from: SocketAddr, bytes: &[u8]) -> Inbound {
+        let Side::Joiner(j) = &mut self.side else {
+            return Inbound::Dropped(Reject::Unauthenticated);
+        };
+        if from != j.host {
+            return Inbound::Dropped(Reject::UnknownSender);
+        }
+        let JoinerState::Hello { pake, msg_a, .. } = &mut j.state else {
+            return Inbound::Handshake; // a resent reply to a finished handshake
+        };
+        if bytes.len() != 3 + PAKE_MSG + SEALED_GROUP {
+            return Inbound::Dropped(Reject::Unauthenticated);
+        }
+        let msg_b = &bytes[3..3 + PAKE_MSG];
+        let sealed = &bytes[3 + PAKE_MSG..];
+        let Some(state) = pake.take() else {
+            return Inbound::Dropped(Reject::HandshakeFailed);
+        };
+        let msg_a = std::mem::take(msg_a);
+        let group = state.finish(msg_b).ok().and_then(|secret| {
+            let keys = derive(&secret, &msg_a, msg_b);
+            let cipher = ChaCha20Poly1305::new((&keys.wrap).into());
+            let aad = transcript(&msg_a, msg_b);
+            let plain = cipher
+                .decrypt(&Nonce::default(), Payload { msg: sealed, aad: &aad })
+                .ok()?;
+            let group: [u8; 32] = plain.try_into().ok()?;
+            Some((keys, group))
+        });
+        let Some((keys, group)) = group else {
+            j.state = JoinerState::Failed;
+            return Inbound::Dropped(Reject::HandshakeFailed);
+        };
+        let tag = mac(&keys.confirm_joiner, &[&transcript(&msg_a, msg_b)])
+            .finalize()
+            .into_bytes();
+        let confirm = [SECURE_MAGIC.as_slice(), &[KIND_CONFIRM], &tag].concat();
+        self.group = group;
+        self.channels
+            .insert(from, Channel::new(keys.joiner_to_host, keys.host_to_joiner));
+        self.outbox.push((from, confirm.clone()));
+        j.state = JoinerState::Confirming {
+            confirm,
+            last_sent: now,
+        };
+        self.stats.handshakes_completed += 1;
+        Inbound::Handshake
+    }
+
+    fn on_confirm(&mut self, from: SocketAddr, bytes: &[u8]) -> Inbound {
+        let Side::Host(h) = &mut self.side else {
+            return Inbound::Dropped(Reject::Unauthenticated);
+        };
+        if bytes.len() != 3 + 32 {
+            return Inbound::Dropped(Reject::Unauthenticated);
+        }
+        let Some(p) = h.pending.get(&from) else {
+            // A repeated confirmation of an established channel needs nothing.
+            return if self.channels.contains_key(&from) {
+                Inbound::Handshake
+            } else {
+                Inbound::Dropped(Reject::UnknownSender)
+            };
+        };
+        let ok = mac(&p.keys.confirm_joiner, &[&transcript(&p.msg_a, &p.msg_b)])
+            .verify_slice(&bytes[3..])
+            .is_ok();
+        let p = h.pending.remove(&from).expect("looked up above");
+        if !ok {
+            return Inbound::Dropped(Reject::HandshakeFailed);
+        }
+        self.channels
+            .insert(from, Channel::new(p.keys.host_to_joiner, p.keys.joiner_to_host));
+        self.stats.handshakes_completed += 1;
+        Inbound::Handshake
+    }
+
+    /// Forgets the channel to `addr` (it left or timed out).
+    pub fn forget(&mut self, addr: &SocketAddr) {
+        self.channels.remove(addr);
+    }
+
+    /// Channels to the other peers of the session (as the host sees their addresses; `me` is
+    /// ours), keyed from the group key the host handed out: peers need them to elect a new host
+    /// and to follow it. Existing channels are kept.
+    pub fn add_group_channels(&mut self, me: SocketAddr, members: &[SocketAddr]) {
+        if !self.has_group_key() {
+            return;
+        }
+        for m in members.iter().filter(|m| **m != me) {
+            self.channels
+                .entry(*m)
+                .or_insert_with(|| Channel::new(pair_key(&self.group, &me, m), pair_key(&self.group, m, &me)));
+        }
+    }
+
+    /// A peer that took the host's place: it now answers handshakes of (re)joiners with the
+    /// same code and hands out the same group key.
+    pub fn become_host(&mut self) {
+        self.side = Side::Host(HostSide {
+            pending: BTreeMap::new(),
+            buckets: BTreeMap::new(),
+            second: 0,
+            hellos_this_second: 0,
+        });
+    }
+
+    /// Whether this side holds the group key (a host, or a joiner after its handshake).
+    pub fn has_group_key(&self) -> bool {
+        self.group != [0; 32]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn a(n: u8) -> SocketAddr {
+        SocketAddr::from(([127, 0, 0, n], 9000))
+    }
+
+    /// Runs the handshake between a host and a joiner until both are quiet.
+    fn handshake(host: &mut Secure, joiner: &mut Secure, host_addr: SocketAddr, joiner_addr: SocketAddr) {
+        for step in 0..10u64 {
+            let now = step * 300;
+            for (to, d) in joiner.drive(now) {
+                assert_eq!(to, host_addr);
+                host.open(now, joiner_addr, &d);
+            }
+            for (to, d) in host.take_outbox() {
+                assert_eq!(to, joiner_addr);
+                joiner.open(now, host_addr, &d);
+            }
+            for (to, d) in joiner.take_outbox() {
+                assert_eq!(to, host_addr);
+                host.open(now, joiner_addr, &d);
+            }
+        }
+    }
+
+    #[test]
+    fn the_right_code_opens_a_channel_both_ways() {
+        let mut host = Secure::host("K7QM3P", random_key());
+        let mut joiner = Secure::joiner("K7QM3P", a(1));
+        handshake(&mut host, &mut joiner, a(1), a(2));
+        assert!(host.has_channel(&a(2)) && joiner.has_channel(&a(1)));
+        let sealed = joiner.seal(&a(1), b"inputs").unwrap();
+        assert_eq!(host.open(0, a(2), &sealed), Inbound::Data(b"inputs".to_vec()));
+        let back = host.seal(&a(2), b"frames").unwrap();
+        assert_eq!(joiner.open(0, a(1), &back), Inbound::Data(b"frames".to_vec()));
+        // A host datagram reflected back to the host does not verify (keys per direction).
+        assert_eq!(host.open(0, a(2), &back), Inbound::Dropped(Reject::BadMac));
+        assert_eq!(joiner.group, host.group);
+    }
+
+    #[test]
+    fn a_wrong_code_fails_on_both_sides_and_reveals_nothing() {
+        let mut host = Secure::host("K7QM3P", random_key());
+        let mut joiner = Secure::joiner("WRONG1", a(1));
+        handshake(&mut host, &mut joiner, a(1), a(2));
+        assert!(joiner.failed());
+        assert!(!host.has_channel(&a(2)) && !joiner.has_channel(&a(1)));
+        assert!(host.seal(&a(2), b"x").is_none());
+    }
+
+    #[test]
+    fn forged_replayed_and_foreign_datagrams_are_dropped_and_counted() {
+        let mut host = Secure::host("CODE", random_key());
+        let mut joiner = Secure::joiner("CODE", a(1));
+        handshake(&mut host, &mut joiner, a(1), a(2));
+        let good = joiner.seal(&a(1), b"hello").unwrap();
+        let mut forged = good.clone();
+        forged[12] ^= 1;
+        assert_eq!(host.open(0, a(2), &forged), Inbound::Dropped(Reject::BadMac));
+        assert_eq!(host.open(0, a(2), &good), Inbound::Data(b"hello".to_vec()));
+        assert_eq!(host.open(0, a(2), &good), Inbound::Dropped(Reject::Replayed));
+        assert_eq!(host.open(0, a(3), &good), Inbound::Dropped(Reject::UnknownSender));
+        assert_eq!(
+            host.open(0, a(2), b"LR\x03plain"),
+            Inbound::Dropped(Reject::Unauthenticated)
+        );
+        let s = host.stats();
+        assert_eq!(
+            (s.bad_mac, s.replayed, s.unknown_sender, s.unauthenticated),
+            (1, 1, 1, 1)
+        );
+    }
+
+    #[test]
+    fn the_replay_window_accepts_reordering_and_rejects_repeats() {
+        let mut w = ReplayWindow::default();
+        assert!(w.accept(5) && w.accept(3) && w.accept(4) && w.accept(70));
+        assert!(!w.accept(5) && !w.accept(70) && !w.accept(6) && !w.accept(0));
+        assert!(w.accept(69) && w.accept(200) && !w.accept(136) && w.accept(137));
+    }
+
+    #[test]
+    fn hellos_are_rate_limited_per_address() {
+        let mut host = Secure::host("CODE", random_key());
+        let mut answered = 0;
+        for k in 0..20u64 {
+            let j = Secure::joiner("CODE", a(1));
+            let Side::Joiner(JoinerSide {
+                state: JoinerState::Hello { hello, .. },
+                ..
+            }) = &j.side
+            else {
+                unreachable!()
+            };
+            if host.open(k, a(7), hello) == Inbound::Handshake {
+                answered += 1;
+            }
+        }
+        assert_eq!(answered, HELLO_BURST as u32);
+        assert_eq!(host.stats().rate_limited, 20 - HELLO_BURST as u64);
+    }
+
+    #[test]
+    fn group_channels_agree_after_a_migration() {
+        let group = random_key();
+        let mut x = Secure::joiner("C", a(9));
+        let mut y = Secure::joiner("C", a(9));
+        let members = [a(1), a(2), a(3)];
+        // What a joiner learns in its handshake: the host's group key.
+        x.group = group;
+        y.group = group;
+        x.add_group_channels(a(1), &members);
+        y.add_group_channels(a(2), &members);
+        let d = x.seal(&a(2), b"frames").unwrap();
+        assert_eq!(y.open(0, a(1), &d), Inbound::Data(b"frames".to_vec()));
+        assert!(x.seal(&a(1), b"self").is_none());
+    }
+
+    #[test]
+    fn codes_are_generated_and_normalized() {
+        let c = generate_code();
+        assert_eq!(c.len(), CODE_LEN);
+        assert!(c.bytes().all(|b| CODE_ALPHABET.contains(&b)));
+        assert_eq!(normalize_code(" k7q-m3p ").as_deref(), Some("K7QM3P"));
+        assert_eq!(normalize_code(" - "), None);
+        assert_eq!(normalize_code(&"A".repeat(65)), None);
+    }
+}

@@ -1,0 +1,154 @@
+//! Join codes, authenticated packets and host migration, in one process on the in-memory
+//! network (virtual clock, so every run is the same): an attacker's replays, forgeries, foreign
+//! and plain packets are dropped and counted and change nothing; a wrong code is refused; when
+//! the host vanishes the others elect a new one and finish alike.
+
+use lockrace::app::lockstep::{InputSource, LocalRace, Node, PeerResult};
+use lockrace::assets::Assets;
+use lockrace::net::messages::SetupDesc;
+use lockrace::net::session::{Session, SessionConfig};
+use lockrace::transport::memory::{Faults, MemoryNet};
+use lockrace::transport::Transport;
+
+fn coded_race(attack: Option<u64>) -> Vec<PeerResult> {
+    let assets = Assets::embedded().unwrap();
+    let race = LocalRace {
+        peers: 3,
+        end_tick: Some(900),
+        seed: 11,
+        join_code: Some("K7QM3P".into()),
+        attack_every_ms: attack,
+        ..LocalRace::default()
+    };
+    race.run(&assets).peers.into_iter().map(Option::unwrap).collect()
+}
+
+#[test]
+fn an_attacker_changes_nothing_and_every_forgery_is_counted() {
+    let clean = coded_race(None);
+    let attacked = coded_race(Some(40));
+    for (c, a) in clean.iter().zip(&attacked) {
+        assert_eq!(c.error, None);
+        assert_eq!(a.error, None);
+        assert_eq!(a.final_tick, 900);
+        assert_eq!(a.final_hash, c.final_hash, "the attack changed the race");
+        assert_eq!(a.standings, c.standings);
+        assert_eq!(
+            c.stats.auth.total_rejected(),
+            0,
+            "a clean race drops nothing: {:?}",
+            c.stats.auth
+        );
+    }
+    assert!(attacked.iter().all(|a| a.final_hash == attacked[0].final_hash));
+    let sum = |f: fn(&PeerResult) -> u64| attacked.iter().map(f).sum::<u64>();
+    assert!(
+        sum(|p| p.stats.auth.replayed) > 50,
+        "replays: {:?}",
+        attacked[0].stats.auth
+    );
+    assert!(
+        sum(|p| p.stats.auth.bad_mac) > 50,
+        "forgeries: {:?}",
+        attacked[0].stats.auth
+    );
+    assert!(sum(|p| p.stats.auth.unknown_sender) > 50);
+    assert!(sum(|p| p.stats.auth.unauthenticated) > 50);
+    assert!(attacked.iter().all(|p| p.stats.auth.handshakes_completed >= 1));
+}
+
+#[test]
+fn a_joiner_with_a_wrong_code_is_refused_and_learns_why() {
+    let assets = Assets::embedded().unwrap();
+    let net = MemoryNet::new(3, Faults::default());
+    let config = |code: &str| SessionConfig {
+        assets: assets.fingerprint(),
+        join_code: Some(code.into()),
+        ..SessionConfig::default()
+    };
+    let setup = SetupDesc {
+        track: "arena".into(),
+        laps: 1,
+        cars: vec![("coupe".into(), false); 3],
+    };
+    let host_end = net.endpoint(1);
+    let host_addr = host_end.local_addr();
+    let mut host = Node::new(
+        Session::host(config("RIGHT7"), setup, Some(0)),
+        host_end,
+        InputSource::Neutral,
+    );
+    let mut wrong = Node::new(
+        Session::join(config("WRONG7"), host_addr, "eve", "hatch", false),
+        net.endpoint(2),
+        InputSource::Neutral,
+    );
+    let mut right = Node::new(
+        Session::join(config("right-7"), host_addr, "ann", "hatch", false),
+        net.endpoint(3),
+        InputSource::Neutral,
+    );
+    for now in 0..3000 {
+        net.set_time(now);
+        host.pump(now, &assets);
+        wrong.pump(now, &assets);
+        right.pump(now, &assets);
+    }
+    let why = wrong.error.clone().expect("the wrong code is refused");
+    assert!(why.contains("wrong join code"), "{why}");
+    assert_eq!(
+        right.error, None,
+        "a code typed in lower case with a dash is the same code"
+    );
+    assert_eq!(
+        host.session.joined_players(),
+        1,
+        "only the joiner with the right code is in"
+    );
+    assert_eq!(host.session.stats().auth.handshakes_completed, 1);
+}
+
+#[test]
+fn when_the_host_vanishes_the_others_elect_a_new_one_and_finish_alike() {
+    let assets = Assets::embedded().unwrap();
+    for code in [None, Some("MIGRATE".to_string())] {
+        let race = LocalRace {
+            peers: 4,
+            end_tick: Some(1500),
+            seed: 5,
+            vanish: vec![(0, 8000)],
+            join_code: code.clone(),
+            ..LocalRace::default()
+        };
+        let out = race.run(&assets);
+        assert!(out.peers[0].is_none());
+        let rest: Vec<&PeerResult> = out.peers.iter().flatten().collect();
+        assert_eq!(rest.len(), 3);
+        for p in &rest {
+            eprintln!(
+                "{code:?}: tick {} hash {} migrated {:?} new host {:?} resyncs {} desyncs {:?} err {:?}",
+                p.final_tick,
+                p.final_hash,
+                p.stats.migrated_at,
+                p.stats.new_host_slot,
+                p.stats.resyncs,
+                p.stats.desync_ticks,
+                p.error
+            );
+        }
+        for p in &rest {
+            assert_eq!(p.error, None, "{code:?}");
+            assert_eq!(p.final_tick, 1500, "{code:?}: {p:?}");
+            assert_eq!(p.final_hash, rest[0].final_hash, "{code:?}");
+            assert_eq!(p.standings, rest[0].standings);
+            assert_eq!(p.stats.migrated_at, rest[0].stats.migrated_at);
+            assert_eq!(p.stats.new_host_slot, Some(1), "the lowest in-sync slot takes over");
+        }
+        let at = rest[0].stats.migrated_at.expect("a migration happened");
+        // The host vanished 8 s in: the race (started in the first second) was past ~6 s.
+        assert!((300..900).contains(&at), "migrated at tick {at}");
+        // The old host's car retired at the first new frame.
+        let host_car = rest[0].standings.iter().find(|s| s.slot == 0).unwrap();
+        assert!(host_car.retired, "{host_car:?}");
+    }
+}
