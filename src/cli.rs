@@ -25,6 +25,8 @@ pub enum Command {
     Host(HostArgs),
     /// Join a hosted race.
     Join(JoinArgs),
+    /// List the games hosted on the LAN (UDP broadcast discovery).
+    Lan(LanArgs),
     /// A complete LAN race on this machine: a host and joiners as processes over loopback UDP.
     Demo(DemoArgs),
     /// Many instances on one machine: a host and joiners as processes racing over shared memory
@@ -133,7 +135,67 @@ pub struct HostArgs {
     /// Record a replay of the (first) race into this file.
     #[arg(long)]
     pub record: Option<PathBuf>,
+    /// Require a join code: `--code` alone makes one up and prints it, `--code WORD` uses WORD
+    /// (4-64 letters or digits; case, spaces and dashes do not matter). Every packet is then
+    /// authenticated.
+    #[arg(long, num_args = 0..=1, default_missing_value = "", value_name = "CODE")]
+    pub code: Option<String>,
+    /// A dropped player's car while it may come back: parked (brakes on) or held (last input).
+    #[arg(long, value_enum, default_value_t = AwayArg::Park)]
+    pub away: AwayArg,
+    /// How long a dropped player may come back and take its car again (seconds).
+    #[arg(long, default_value_t = 60, value_parser = clap::value_parser!(u64).range(1..=3600))]
+    pub grace: u64,
+    /// A joiner silent this long is dropped (milliseconds).
+    #[arg(long, default_value_t = 3000, value_parser = clap::value_parser!(u64).range(500..=60_000))]
+    pub timeout_ms: u64,
+    /// Answer LAN discovery on this UDP port.
+    #[arg(long, default_value_t = crate::net::discovery::DISCOVERY_PORT)]
+    pub discovery_port: u16,
+    /// Do not answer LAN discovery (nor announce).
+    #[arg(long)]
+    pub no_discovery: bool,
+    /// The host's nick, shown in discovery (1-16 printable characters).
+    #[arg(long, default_value = "host")]
+    pub nick: String,
     /// Print one JSON summary at the end.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// A dropped player's car on the command line.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum AwayArg {
+    /// Brakes and handbrake on, no steering.
+    Park,
+    /// The player's last input.
+    Hold,
+}
+
+impl AwayArg {
+    /// The session's policy.
+    pub fn policy(self) -> crate::net::session::AwayPolicy {
+        match self {
+            AwayArg::Park => crate::net::session::AwayPolicy::Park,
+            AwayArg::Hold => crate::net::session::AwayPolicy::Hold,
+        }
+    }
+}
+
+/// `lockrace lan` flags.
+#[derive(Debug, Args)]
+pub struct LanArgs {
+    /// How long to listen for answers (seconds).
+    #[arg(long, default_value_t = 2.0)]
+    pub timeout: f64,
+    /// Where to send the query: the limited broadcast address by default; a host's address
+    /// to ask it alone (also on loopback).
+    #[arg(long, default_value = "255.255.255.255")]
+    pub broadcast: std::net::IpAddr,
+    /// The discovery port hosts listen on.
+    #[arg(long, default_value_t = crate::net::discovery::DISCOVERY_PORT)]
+    pub port: u16,
+    /// Print the games as one JSON array.
     #[arg(long)]
     pub json: bool,
 }
@@ -200,6 +262,19 @@ pub struct JoinArgs {
     /// Directory for desync reports (default: the system's temporary directory).
     #[arg(long)]
     pub forensics_dir: Option<PathBuf>,
+    /// The host's join code, if it requires one.
+    #[arg(long)]
+    pub code: Option<String>,
+    /// Rejoin ticket file: written once the host gives us a slot, read at start to take that
+    /// slot back after a crash or restart (within the host's grace period), removed at the end.
+    #[arg(long)]
+    pub ticket: Option<PathBuf>,
+    /// Do not take part in electing a new host if the host disappears (this peer then stops).
+    #[arg(long)]
+    pub no_migrate: bool,
+    /// The host silent this long is gone (milliseconds).
+    #[arg(long, default_value_t = 3000, value_parser = clap::value_parser!(u64).range(500..=60_000))]
+    pub timeout_ms: u64,
     /// Print one JSON summary at the end.
     #[arg(long)]
     pub json: bool,

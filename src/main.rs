@@ -54,7 +54,23 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 },
                 None => lan::Link::Udp(std::net::SocketAddr::new(args.bind, args.port)),
             };
+            let nick_ok =
+                !args.nick.is_empty() && args.nick.len() <= 16 && args.nick.chars().all(|c| c.is_ascii_graphic());
+            if !nick_ok {
+                anyhow::bail!("--nick must be 1 to 16 printable ASCII characters without spaces");
+            }
+            let code = match args.code.as_deref() {
+                None => None,
+                Some("") => Some(lockrace::net::secure::generate_code()),
+                Some(c) => Some(check_code(c)?),
+            };
             let config = lan::HostConfig {
+                code,
+                away: args.away.policy(),
+                grace_seconds: args.grace,
+                timeout_ms: args.timeout_ms,
+                discovery_port: (!args.no_discovery && args.shm.is_none()).then_some(args.discovery_port),
+                nick: args.nick.clone(),
                 link,
                 track: args.track.clone(),
                 laps: args.laps,
@@ -104,9 +120,44 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 max_seconds: args.max_seconds,
                 record: args.record.clone(),
                 forensics_dir: args.forensics_dir.clone(),
+                code: args.code.as_deref().map(check_code).transpose()?,
+                ticket: args.ticket.clone(),
+                migrate: !args.no_migrate,
+                timeout_ms: args.timeout_ms,
             };
             let summary = lan::run_join(&config, &mut |line| eprintln!("{}: {line}", config.nick))?;
             print_summary(&summary, args.json)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Lan(args) => {
+            if !(args.timeout.is_finite() && (0.1..=60.0).contains(&args.timeout)) {
+                anyhow::bail!("--timeout must be between 0.1 and 60 seconds");
+            }
+            let target = std::net::SocketAddr::new(args.broadcast, args.port);
+            let games = lockrace::app::discovery::scan(target, std::time::Duration::from_secs_f64(args.timeout))
+                .with_context(|| format!("discovery query to {target}"))?;
+            if args.json {
+                println!("{}", serde_json::to_string(&games)?);
+            } else if games.is_empty() {
+                println!("no games found (asked {target} for {} s)", args.timeout);
+            } else {
+                println!(
+                    "{:<22} {:<16} {:<10} {:>7}  {:<8} code",
+                    "address", "host", "track", "players", "state"
+                );
+                for g in &games {
+                    println!(
+                        "{:<22} {:<16} {:<10} {:>3}/{:<3}  {:<8} {}",
+                        g.addr.to_string(),
+                        g.info.nick,
+                        g.info.track,
+                        g.info.players,
+                        g.info.slots,
+                        format!("{:?}", g.info.state).to_lowercase(),
+                        if g.info.code_required { "yes" } else { "no" }
+                    );
+                }
+            }
             Ok(ExitCode::SUCCESS)
         }
         Command::Demo(args) => {
@@ -352,6 +403,16 @@ fn run(cli: Cli) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// A join code from the command line, normalized, or a clear error.
+fn check_code(code: &str) -> Result<String> {
+    let normalized = lockrace::net::secure::normalize_code(code)
+        .filter(|c| c.len() >= 4 && c.chars().all(|ch| ch.is_ascii_alphanumeric()))
+        .with_context(|| {
+            format!("join code {code:?}: use 4 to 64 letters or digits (dashes and spaces are ignored)")
+        })?;
+    Ok(normalized)
 }
 
 fn print_summary(summary: &lan::LanSummary, json: bool) -> Result<()> {

@@ -16,7 +16,7 @@ use thiserror::Error;
 use crate::app::lockstep::{InputSource, Node, PeerResult};
 use crate::assets::{AssetError, Assets};
 use crate::net::messages::{SetupDesc, MAX_SLOTS};
-use crate::net::session::{Session, SessionConfig};
+use crate::net::session::{AwayPolicy, Session, SessionConfig};
 use crate::sim::race::RaceType;
 use crate::transport::udp::UdpTransport;
 use crate::transport::{Transport, TransportError};
@@ -119,6 +119,18 @@ pub struct HostConfig {
     pub race_type: RaceType,
     /// Write a replay of the first race here.
     pub record: Option<PathBuf>,
+    /// Admit only joiners that know this code (every packet authenticated).
+    pub code: Option<String>,
+    /// A dropped player's car while it may come back.
+    pub away: AwayPolicy,
+    /// How long a dropped player may come back (s).
+    pub grace_seconds: u64,
+    /// A joiner silent this long is away (ms).
+    pub timeout_ms: u64,
+    /// Answer LAN discovery on this UDP port (None: not discoverable).
+    pub discovery_port: Option<u16>,
+    /// The host's nick (shown by discovery).
+    pub nick: String,
 }
 
 /// `lockrace join` settings.
@@ -144,6 +156,50 @@ pub struct JoinConfig {
     pub record: Option<PathBuf>,
     /// Write desync reports here (default: the temporary directory).
     pub forensics_dir: Option<PathBuf>,
+    /// The host's join code.
+    pub code: Option<String>,
+    /// Rejoin ticket: read at the start (to take the slot back after a restart), written once
+    /// welcomed, removed at the end.
+    pub ticket: Option<PathBuf>,
+    /// Take part in electing a new host if the host disappears.
+    pub migrate: bool,
+    /// The host (or a peer) silent this long is gone (ms).
+    pub timeout_ms: u64,
+}
+
+/// What a rejoin ticket file holds.
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
+pub struct Ticket {
+    /// The host it is for.
+    pub host: SocketAddr,
+    /// The slot.
+    pub slot: u8,
+    /// Its token.
+    pub token: u64,
+}
+
+/// Largest ticket file read.
+const MAX_TICKET: u64 = 4096;
+
+/// Reads a ticket for `host` from `path`: none if the file is missing or for another host;
+/// an error if it exists but cannot be read or parsed.
+pub fn read_ticket(path: &std::path::Path, host: SocketAddr) -> Result<Option<Ticket>, LanError> {
+    let meta = match std::fs::metadata(path) {
+        Ok(m) => m,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(LanError::Config(format!("{}: {e}", path.display()))),
+    };
+    if meta.len() > MAX_TICKET {
+        return Err(LanError::Config(format!(
+            "{}: {} bytes is not a rejoin ticket (at most {MAX_TICKET})",
+            path.display(),
+            meta.len()
+        )));
+    }
+    let text = std::fs::read_to_string(path).map_err(|e| LanError::Config(format!("{}: {e}", path.display())))?;
+    let ticket: Ticket = serde_json::from_str(&text)
+        .map_err(|e| LanError::Config(format!("{}: not a rejoin ticket: {e}", path.display())))?;
+    Ok((ticket.host == host).then_some(ticket))
 }
 
 /// The end of a host's or joiner's run: an error if the event did not end in time, else the
@@ -227,14 +283,36 @@ pub fn run_host(config: &HostConfig, progress: &mut dyn FnMut(&str)) -> Result<L
         input_delay: config.input_delay,
         session_id: session_id(),
         known_cars: names,
+        join_code: config.code.clone(),
+        away: config.away,
+        grace_ms: config.grace_seconds.saturating_mul(1000),
+        timeout_ms: config.timeout_ms,
         ..SessionConfig::default()
     };
     let transport = config.link.open()?;
+    let game_port = transport.local_addr().port();
     progress(&format!(
         "hosting on {} ({} players expected)",
         transport.local_addr(),
         config.expect_players
     ));
+    if let Some(code) = &config.code {
+        progress(&format!("join code: {code}"));
+    }
+    let mut discovery = match (config.discovery_port, &config.link) {
+        (Some(port), Link::Udp(bind)) => match crate::app::discovery::Responder::bind(bind.ip(), port) {
+            Ok(r) => {
+                progress(&format!("discoverable on UDP port {port}"));
+                Some(r)
+            }
+            Err(e) => {
+                progress(&format!("not discoverable: {e}"));
+                None
+            }
+        },
+        _ => None,
+    };
+    let slots_total = setup.cars.iter().filter(|(_, bot)| !bot).count() as u8;
     let source = if config.bot {
         InputSource::Bot
     } else {
@@ -252,6 +330,28 @@ pub fn run_host(config: &HostConfig, progress: &mut dyn FnMut(&str)) -> Result<L
         node.pump(now, &assets);
         if let Some(e) = &node.error {
             return Err(LanError::Race(e.clone()));
+        }
+        if let Some(d) = discovery.as_mut() {
+            let state = if !started {
+                crate::net::discovery::RaceState::Lobby
+            } else if node.done() {
+                crate::net::discovery::RaceState::Finished
+            } else {
+                crate::net::discovery::RaceState::Racing
+            };
+            d.serve(
+                now,
+                &crate::net::discovery::GameInfo {
+                    nick: config.nick.clone(),
+                    track: config.track.clone(),
+                    players: node.session.joined_players() as u8 + 1,
+                    slots: slots_total,
+                    state,
+                    port: game_port,
+                    code_required: config.code.is_some(),
+                    program: env!("CARGO_PKG_VERSION").into(),
+                },
+            );
         }
         if !started && node.session.joined_players() + 1 >= config.expect_players as usize && node.session.all_ready() {
             node.session.set_race_type(config.race_type);
@@ -300,12 +400,20 @@ pub fn run_host(config: &HostConfig, progress: &mut dyn FnMut(&str)) -> Result<L
     finish(&node, "host", config.max_seconds, &config.record, progress)
 }
 
-/// Joins a race and returns this peer's summary at its end.
+/// Joins a race and returns this peer's summary at its end. If the host disappears and this
+/// peer is elected in its place, it serves the others until they have the last frame.
 pub fn run_join(config: &JoinConfig, progress: &mut dyn FnMut(&str)) -> Result<LanSummary, LanError> {
     let assets = Assets::embedded()?;
     let session_config = SessionConfig {
         assets: assets.fingerprint(),
+        join_code: config.code.clone(),
+        migrate: config.migrate,
+        timeout_ms: config.timeout_ms,
         ..SessionConfig::default()
+    };
+    let ticket = match &config.ticket {
+        Some(path) => read_ticket(path, config.host)?,
+        None => None,
     };
     let bind: SocketAddr = if config.host.is_ipv4() { "0.0.0.0:0" } else { "[::]:0" }
         .parse()
@@ -316,14 +424,27 @@ pub fn run_join(config: &JoinConfig, progress: &mut dyn FnMut(&str)) -> Result<L
     } else {
         InputSource::Neutral
     };
-    let session = Session::join(session_config, config.host, &config.nick, &config.car, config.spectate);
+    let session = Session::rejoin(
+        session_config,
+        config.host,
+        &config.nick,
+        &config.car,
+        config.spectate,
+        ticket.as_ref().map(|t| (t.slot, t.token)),
+    );
     let mut node = Node::new(session, transport, source)
         .with_injected_desync(config.inject_desync)
         .with_recording(config.record.is_some())
         .with_forensics_dir(config.forensics_dir.clone());
-    progress(&format!("joining {}", config.host));
+    match &ticket {
+        Some(t) => progress(&format!("rejoining {} for slot {}", config.host, t.slot)),
+        None => progress(&format!("joining {}", config.host)),
+    }
     let start = Instant::now();
     let mut done_at: Option<Instant> = None;
+    let mut ticket_written = false;
+    let mut hosting = false;
+    let mut followed = false;
     while start.elapsed() < Duration::from_secs(config.max_seconds) {
         let now = start.elapsed().as_millis() as u64;
         node.pump(now, &assets);
@@ -334,10 +455,39 @@ pub fn run_join(config: &JoinConfig, progress: &mut dyn FnMut(&str)) -> Result<L
         {
             return Err(LanError::Race(format!("no answer from {} within 10 s", config.host)));
         }
+        if let (Some(path), Some((slot, token)), false) = (&config.ticket, node.session.ticket(), ticket_written) {
+            let t = Ticket {
+                host: config.host,
+                slot,
+                token,
+            };
+            let text = serde_json::to_string(&t).map_err(|e| LanError::Race(e.to_string()))?;
+            std::fs::write(path, text)
+                .map_err(|e| LanError::Race(format!("{}: cannot write the rejoin ticket: {e}", path.display())))?;
+            ticket_written = true;
+        }
+        if node.session.is_host() && !hosting {
+            hosting = true;
+            progress(&format!(
+                "the host is gone: this peer hosts the race from tick {}",
+                node.session.stats().migrated_at.unwrap_or(0)
+            ));
+        }
+        if let (Some(tick), false, false) = (node.session.stats().migrated_at, hosting, followed) {
+            followed = true;
+            let new_host = node.session.host_addr().map_or_else(|| "?".into(), |a| a.to_string());
+            progress(&format!("the host is gone: following {new_host} from tick {tick}"));
+        }
         if node.event_over() {
-            // Linger a moment so the host hears that we have the last frame.
             let at = *done_at.get_or_insert_with(Instant::now);
-            if at.elapsed() > Duration::from_millis(500) {
+            if hosting {
+                // As the host: serve until every peer has the last frame (or 5 s).
+                let end = node.sim.as_ref().map_or(0, |s| s.tick().0);
+                if node.session.all_peers_have(end) || at.elapsed() > Duration::from_secs(5) {
+                    break;
+                }
+            } else if at.elapsed() > Duration::from_millis(500) {
+                // Linger a moment so the host hears that we have the last frame.
                 break;
             }
         } else {
@@ -345,7 +495,11 @@ pub fn run_join(config: &JoinConfig, progress: &mut dyn FnMut(&str)) -> Result<L
         }
         std::thread::sleep(Duration::from_millis(1));
     }
-    finish(&node, "peer", config.max_seconds, &config.record, progress)
+    let summary = finish(&node, "peer", config.max_seconds, &config.record, progress)?;
+    if let Some(path) = config.ticket.as_ref().filter(|_| ticket_written) {
+        let _ = std::fs::remove_file(path);
+    }
+    Ok(summary)
 }
 
 /// One demo process's outcome.

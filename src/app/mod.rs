@@ -3,6 +3,7 @@
 //! May import: everything in the crate.
 
 pub mod bench;
+pub mod discovery;
 pub mod forensics;
 pub mod fuzz_checks;
 pub mod headless;

@@ -1,0 +1,153 @@
+//! Real processes over loopback UDP surviving the real world: the host is killed mid-race and
+//! the other three elect a new host and finish alike; a peer is killed and restarted and takes
+//! its slot back with its rejoin ticket; a wrong join code is refused with a clear error.
+
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
+
+fn lockrace() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_lockrace"))
+}
+
+fn free_port() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+fn host(port: u16, players: u8, extra: &[&str]) -> Child {
+    lockrace()
+        .args([
+            "host",
+            "--bind",
+            "127.0.0.1",
+            "--port",
+            &port.to_string(),
+            "--no-discovery",
+        ])
+        .args(["--track", "arena", "--laps", "1", "--bot", "--headless", "--json"])
+        .args(["--expect-players", &players.to_string(), "--max-seconds", "120"])
+        .args(extra)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap()
+}
+
+fn join(port: u16, nick: &str, extra: &[&str]) -> Child {
+    lockrace()
+        .args([
+            "join",
+            &format!("127.0.0.1:{port}"),
+            "--nick",
+            nick,
+            "--bot",
+            "--headless",
+            "--json",
+        ])
+        .args(["--max-seconds", "120"])
+        .args(extra)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+fn summary(child: Child) -> serde_json::Value {
+    let out = child.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "a peer failed ({}): {stdout} {}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_str(stdout.lines().last().unwrap()).unwrap()
+}
+
+#[test]
+fn the_host_is_killed_mid_race_and_the_other_three_finish_alike() {
+    let port = free_port();
+    let mut host = host(port, 4, &[]);
+    std::thread::sleep(Duration::from_millis(300));
+    let fast = ["--timeout-ms", "1000"];
+    let peers: Vec<Child> = ["a", "b", "c"].iter().map(|n| join(port, n, &fast)).collect();
+    // The race starts within about a second; 7 s in, the host dies without a word.
+    std::thread::sleep(Duration::from_secs(7));
+    host.kill().unwrap();
+    host.wait().unwrap();
+    let summaries: Vec<serde_json::Value> = peers.into_iter().map(summary).collect();
+    let first = &summaries[0];
+    let migrated = first["migrated_at"]
+        .as_u64()
+        .expect("the summary reports the migration tick");
+    assert!(migrated > 60, "migrated at tick {migrated}");
+    for s in &summaries {
+        assert_eq!(s["finished"], true, "{s}");
+        assert_eq!(s["final_hash"], first["final_hash"], "{s}");
+        assert_eq!(s["final_tick"], first["final_tick"]);
+        assert_eq!(s["standings"], first["standings"]);
+        assert_eq!(s["migrated_at"], first["migrated_at"]);
+        assert_eq!(s["new_host_slot"], 1, "the lowest in-sync slot took over: {s}");
+    }
+    let standings = first["standings"].as_array().unwrap();
+    let old_host = standings.iter().find(|s| s["slot"] == 0).unwrap();
+    assert_eq!(old_host["retired"], true, "the vanished host's car retired");
+}
+
+#[test]
+fn a_killed_peer_restarts_and_takes_its_slot_back_and_a_wrong_code_is_refused() {
+    let port = free_port();
+    let dir = std::env::temp_dir().join(format!("lockrace-rejoin-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let ticket = dir.join("ticket.json");
+    let ticket_arg = ticket.to_str().unwrap().to_string();
+    let host = host(port, 3, &["--code", "RACE-42", "--timeout-ms", "1000", "--grace", "30"]);
+    std::thread::sleep(Duration::from_millis(300));
+    let mut a = join(port, "alpha", &["--code", "race42", "--ticket", &ticket_arg]);
+    let b = join(port, "beta", &["--code", "RACE42"]);
+    // A joiner without the code learns it is wrong, and the race goes on without it.
+    let wrong = lockrace()
+        .args([
+            "join",
+            &format!("127.0.0.1:{port}"),
+            "--code",
+            "WRONG1",
+            "--max-seconds",
+            "20",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(wrong.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&wrong.stderr);
+    assert!(err.contains("wrong join code"), "{err}");
+    // alpha crashes mid-race and comes back a second later from a new port, with its ticket.
+    std::thread::sleep(Duration::from_secs(5));
+    assert!(ticket.exists(), "alpha wrote its rejoin ticket once it had a slot");
+    a.kill().unwrap();
+    a.wait().unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    let a = join(port, "alpha", &["--code", "race42", "--ticket", &ticket_arg]);
+    let summaries: Vec<serde_json::Value> = [host, a, b].into_iter().map(summary).collect();
+    for s in &summaries {
+        assert_eq!(s["finished"], true, "{s}");
+        assert_eq!(s["final_hash"], summaries[0]["final_hash"], "{s}");
+        assert_eq!(s["standings"], summaries[0]["standings"]);
+    }
+    let host_summary = &summaries[0];
+    assert!(host_summary["rejoins"].as_u64().unwrap() >= 1, "{host_summary}");
+    assert!(host_summary["auth"]["handshakes_completed"].as_u64().unwrap() >= 3);
+    assert!(
+        summaries[1]["resyncs"].as_u64().unwrap() >= 1,
+        "the restarted peer loaded a snapshot"
+    );
+    let standings = host_summary["standings"].as_array().unwrap();
+    assert!(
+        standings.iter().all(|s| s["retired"] == false),
+        "alpha's car was parked, not retired: {standings:?}"
+    );
+    assert!(!ticket.exists(), "the ticket is removed at the end");
+    std::fs::remove_dir_all(&dir).ok();
+}
