@@ -392,6 +392,9 @@ pub struct BenchNetArgs {
     /// Race seconds per count.
     #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u32).range(1..=600))]
     pub seconds: u32,
+    /// Authenticate every datagram with this join code (measures the overhead).
+    #[arg(long)]
+    pub code: Option<String>,
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,

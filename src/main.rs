@@ -352,7 +352,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
             if let Some(bad) = args.players.iter().find(|p| !(1..=16).contains(*p)) {
                 anyhow::bail!("--players values must be between 1 and 16, got {bad}");
             }
-            let rows = bench::bench_net(&args.players, args.seconds)?;
+            let rows = bench::bench_net(&args.players, args.seconds, args.code.as_deref())?;
             if args.json {
                 println!("{}", serde_json::to_string_pretty(&rows)?);
             } else {

@@ -142,8 +142,9 @@ pub struct NetRow {
 }
 
 /// Lockstep traffic for bot races of each player count on the in-memory transport (no faults,
-/// virtual clock, so the figures are exact and repeatable).
-pub fn bench_net(players: &[u8], seconds: u32) -> Result<Vec<NetRow>, BenchError> {
+/// virtual clock, so the figures are exact and repeatable); with `join_code` every datagram
+/// goes through the authenticated channels (their overhead is in the figures).
+pub fn bench_net(players: &[u8], seconds: u32, join_code: Option<&str>) -> Result<Vec<NetRow>, BenchError> {
     use crate::app::lockstep::{Drivers, LocalRace};
     let assets = Assets::embedded()?;
     let mut rows = Vec::new();
@@ -156,6 +157,7 @@ pub fn bench_net(players: &[u8], seconds: u32) -> Result<Vec<NetRow>, BenchError
             end_tick: Some(ticks),
             drivers: Drivers::Bots,
             time_limit_ms: (seconds as u64 + 60) * 1000,
+            join_code: join_code.map(str::to_string),
             ..LocalRace::default()
         };
         let out = race.run(&assets);
@@ -262,6 +264,7 @@ pub fn bench_transport(round_trips: u32) -> Result<Vec<TransportRow>, BenchError
             .map(|t| Box::new(t) as Box<dyn Transport>)
             .map_err(|e| e.to_string())
     }
+    #[cfg_attr(not(feature = "shm"), allow(unused_mut))]
     let mut kinds: Vec<(&'static str, Open)> = vec![("udp-loopback", udp)];
     #[cfg(feature = "shm")]
     {

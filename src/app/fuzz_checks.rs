@@ -1,14 +1,16 @@
 //! The properties the fuzz targets check (`fuzz/`, nightly), as plain functions so that stable
 //! `cargo test` replays the committed corpus (`tests/fuzz_corpus.rs`) through the very same
 //! checks. Each takes arbitrary bytes and panics only when a property is broken.
-//! May import: net::messages, baseline::wire, sim, app::replay, assets.
+//! May import: net::{messages, discovery, secure}, baseline::wire, sim, app::replay, assets.
 
 use std::sync::OnceLock;
 
 use crate::app::replay::{info, verify};
 use crate::assets::Assets;
 use crate::baseline::wire::Datagram;
+use crate::net::discovery::DiscoveryPacket;
 use crate::net::messages::{Packet, MAX_PACKET};
+use crate::net::secure::{Inbound, Secure};
 use crate::sim::hash::hash_bytes;
 use crate::sim::input::FrameInputs;
 use crate::sim::{Driver, RaceSetup, Sim};
@@ -46,8 +48,9 @@ fn equivalent(a: &Datagram, b: &Datagram) -> bool {
     }
 }
 
-/// `packet_decode`: the lockstep decoder and the baseline's never panic, and what they decode
-/// re-encodes (within the size limit) to an equivalent packet.
+/// `packet_decode`: the lockstep, baseline and discovery decoders never panic, and what they
+/// decode re-encodes (within the size limit) to an equivalent packet; the authenticated
+/// channels never accept a stranger's bytes as data.
 pub fn check_packet(data: &[u8]) {
     if let Ok(packet) = Packet::decode(data) {
         let bytes = packet.encode().expect("a decoded packet re-encodes");
@@ -60,6 +63,21 @@ pub fn check_packet(data: &[u8]) {
         let again = Datagram::decode(&bytes).expect("a re-encoded datagram decodes");
         assert!(equivalent(&datagram, &again), "{datagram:?} became {again:?}");
     }
+    if let Ok(found) = DiscoveryPacket::decode(data) {
+        let bytes = found.encode().expect("a decoded discovery packet re-encodes");
+        assert_eq!(DiscoveryPacket::decode(&bytes).as_ref(), Ok(&found));
+    }
+    // The authenticated channels drop anything from strangers without panicking or answering
+    // anything but a well-formed handshake.
+    let from = std::net::SocketAddr::from(([127, 0, 0, 9], 9));
+    let mut host = Secure::host("FUZZ", [7; 32]);
+    match host.open(0, from, data) {
+        Inbound::Data(_) => panic!("a stranger's datagram was accepted as data"),
+        Inbound::Handshake => assert!(host.take_outbox().len() <= 1),
+        Inbound::Dropped(_) => assert!(host.take_outbox().is_empty(), "a dropped datagram was answered"),
+    }
+    let mut joiner = Secure::joiner("FUZZ", from);
+    assert!(!matches!(joiner.open(0, from, data), Inbound::Data(_)));
 }
 
 /// Wraps `payload` in a snapshot header with the right magic, version, fingerprint, length and

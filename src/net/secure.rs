@@ -3,7 +3,7 @@
 //! wire and each handshake lets an attacker test one guess online (the host rate-limits them).
 //! HKDF-SHA256 derives per-direction keys from the shared secret; the host sends the session's
 //! group key (used only after a host migration) sealed with ChaCha20-Poly1305; the joiner proves
-//! its key with an HMAC. From then on every datagram is `LS 4 | seq u64 | payload | tag`, the tag
+//! its key with an HMAC. From then on every datagram is `LS 4 | seq u32 | payload | tag`, the tag
 //! a truncated HMAC-SHA256 under the sender-to-receiver key, and a 64-packet sliding window
 //! rejects replays. Packets that fail are dropped and counted, never answered.
 //! May import: spake2, hkdf, hmac, sha2, chacha20poly1305, std::net (addresses only).
@@ -30,7 +30,9 @@ const KIND_DATA: u8 = 4;
 /// SPAKE2 message length (Ed25519 group: a side byte and a point).
 const PAKE_MSG: usize = 33;
 /// Bytes of a data datagram around its payload: magic, kind, sequence, tag.
-pub const DATA_OVERHEAD: usize = 3 + 8 + TAG;
+pub const DATA_OVERHEAD: usize = 3 + SEQ + TAG;
+/// Sequence number bytes: 2^32 datagrams per direction is over 2 years at 60 a second.
+const SEQ: usize = 4;
 const TAG: usize = 16;
 const SEALED_GROUP: usize = 32 + 16;
 /// Interval of handshake resends (ms).
@@ -401,9 +403,11 @@ impl Secure {
     /// Seals `payload` for `to`; `None` when there is no channel to it yet.
     pub fn seal(&mut self, to: &SocketAddr, payload: &[u8]) -> Option<Vec<u8>> {
         let ch = self.channels.get_mut(to)?;
+        // Never wrap: a reused sequence number would be rejected as a replay anyway.
+        let seq = u32::try_from(ch.send_seq + 1).ok()?;
         ch.send_seq += 1;
         let head = [SECURE_MAGIC[0], SECURE_MAGIC[1], KIND_DATA];
-        let seq = ch.send_seq.to_le_bytes();
+        let seq = seq.to_le_bytes();
         let tag = mac(&ch.send_key, &[&head, &seq, payload]).finalize().into_bytes();
         let mut out = Vec::with_capacity(payload.len() + DATA_OVERHEAD);
         out.extend_from_slice(&head);
@@ -449,15 +453,15 @@ impl Secure {
             return Inbound::Dropped(Reject::UnknownSender);
         };
         let (body, tag) = bytes.split_at(bytes.len() - TAG);
-        let seq_bytes: [u8; 8] = body[3..11].try_into().expect("length checked above");
-        let payload = &body[11..];
+        let seq_bytes: [u8; SEQ] = body[3..3 + SEQ].try_into().expect("length checked above");
+        let payload = &body[3 + SEQ..];
         if mac(&ch.recv_key, &[&body[..3], &seq_bytes, payload])
             .verify_truncated_left(tag)
             .is_err()
         {
             return Inbound::Dropped(Reject::BadMac);
         }
-        if !ch.window.accept(u64::from_le_bytes(seq_bytes)) {
+        if !ch.window.accept(u32::from_le_bytes(seq_bytes) as u64) {
             return Inbound::Dropped(Reject::Replayed);
         }
         if let Side::Joiner(j) = &mut self.side {
@@ -722,7 +726,7 @@ mod tests {
         handshake(&mut host, &mut joiner, a(1), a(2));
         let good = joiner.seal(&a(1), b"hello").unwrap();
         let mut forged = good.clone();
-        forged[12] ^= 1;
+        forged[8] ^= 1;
         assert_eq!(host.open(0, a(2), &forged), Inbound::Dropped(Reject::BadMac));
         assert_eq!(host.open(0, a(2), &good), Inbound::Data(b"hello".to_vec()));
         assert_eq!(host.open(0, a(2), &good), Inbound::Dropped(Reject::Replayed));

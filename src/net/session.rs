@@ -44,6 +44,8 @@ const HASH_WINDOW: u32 = 10;
 const PING_MS: u64 = 250;
 /// Interval of roster updates (ms).
 const ROSTER_MS: u64 = 1000;
+/// Joins from new addresses the host handles per second.
+const JOINS_PER_S: u32 = 16;
 /// How long peers exchange candidacies before the best one takes the host's place (ms).
 const MIGRATE_SETTLE_MS: u64 = 500;
 
@@ -302,6 +304,8 @@ struct Host {
     took_over_at: Option<u32>,
     /// Slots that retire at the next frame assembled (the old host's, after a migration).
     retire_next: u64,
+    /// Joins from new addresses in the current second: (second, count).
+    join_second: (u64, u32),
 }
 
 struct Incoming {
@@ -443,6 +447,7 @@ impl Session {
                 last_roster_sent: 0,
                 took_over_at: None,
                 retire_next: 0,
+                join_second: (0, 0),
             })),
             secure: config
                 .join_code
@@ -941,6 +946,15 @@ impl Session {
                 self.push(from, Message::Welcome { slot, token });
                 return true;
             }
+            // New addresses: a few per second in total, before any work (a flood of forged
+            // joins cannot fill the lobby at once).
+            if now / 1000 != h.join_second.0 {
+                h.join_second = (now / 1000, 0);
+            }
+            if h.join_second.1 >= JOINS_PER_S {
+                return false;
+            }
+            h.join_second.1 += 1;
             if let Some((slot, token)) = *rejoin {
                 return self.host_rejoin(now, from, slot, token, nick);
             }
@@ -1960,6 +1974,7 @@ impl Session {
             last_roster_sent: 0,
             took_over_at: Some(tick),
             retire_next,
+            join_second: (0, 0),
             setup,
         };
         self.stats.migrated_at = Some(tick);
@@ -2014,6 +2029,86 @@ mod tests {
         refusal[2] = PROTOCOL_VERSION + 1;
         let out = peer.poll(0, &[(addr(1), refusal)]);
         assert!(matches!(&out.requests[..], [Request::Refused { reason }] if reason.contains("protocol version")));
+    }
+
+    fn join_packet(nick: &str, rejoin: Option<(u8, u64)>) -> Vec<u8> {
+        Packet {
+            session: 0,
+            message: Message::Join {
+                program: SessionConfig::default().program,
+                assets: 0,
+                nick: nick.into(),
+                car: "coupe".into(),
+                spectate: false,
+                rejoin,
+            },
+        }
+        .encode()
+        .unwrap()
+    }
+
+    fn welcome_of(out: &Output, to: SocketAddr) -> Option<(Option<u8>, u64)> {
+        out.send
+            .iter()
+            .filter(|(a, _)| *a == to)
+            .find_map(|(_, b)| match Packet::decode(b).ok()?.message {
+                Message::Welcome { slot, token } => Some((slot, token)),
+                _ => None,
+            })
+    }
+
+    #[test]
+    fn only_the_token_takes_a_slot_back() {
+        let setup = SetupDesc {
+            track: "arena".into(),
+            laps: 1,
+            cars: vec![("coupe".into(), false); 3],
+        };
+        let mut host = Session::host(SessionConfig::default(), setup, Some(0));
+        let out = host.poll(0, &[(addr(2), join_packet("ann", None))]);
+        let (slot, token) = welcome_of(&out, addr(2)).unwrap();
+        assert_eq!(slot, Some(1));
+        assert_ne!(token, 0);
+        host.start(10);
+        host.poll(20, &[]);
+        // Someone else asking for slot 1, with a guessed token, is refused.
+        let out = host.poll(30, &[(addr(9), join_packet("eve", Some((1, token ^ 1))))]);
+        assert!(welcome_of(&out, addr(9)).is_none());
+        assert!(out
+            .send
+            .iter()
+            .any(|(a, b)| *a == addr(9) && matches!(Packet::decode(b).unwrap().message, Message::Refuse { .. })));
+        // The player, restarted on a new port, gets it back with its token.
+        let out = host.poll(40, &[(addr(3), join_packet("ann", Some((1, token))))]);
+        assert_eq!(welcome_of(&out, addr(3)), Some((Some(1), token)));
+        assert_eq!(host.stats().rejoins, 1);
+        assert_eq!(host.joined_players(), 1, "the slot moved, it was not duplicated");
+    }
+
+    #[test]
+    fn a_flood_of_joins_is_capped_per_second() {
+        let setup = SetupDesc {
+            track: "arena".into(),
+            laps: 1,
+            cars: vec![("coupe".into(), false); 2],
+        };
+        let mut host = Session::host(SessionConfig::default(), setup, Some(0));
+        let flood: Vec<(SocketAddr, Vec<u8>)> = (0..200u16)
+            .map(|i| {
+                (
+                    SocketAddr::from(([10, 9, (i >> 8) as u8, i as u8], 5000)),
+                    join_packet("bot", None),
+                )
+            })
+            .collect();
+        let out = host.poll(0, &flood);
+        let welcomed = out
+            .send
+            .iter()
+            .filter(|(_, b)| matches!(Packet::decode(b).unwrap().message, Message::Welcome { .. }))
+            .count();
+        assert_eq!(welcomed, JOINS_PER_S as usize);
+        assert_eq!(host.stats().packets_rejected, 200 - JOINS_PER_S as u64);
     }
 
     #[test]
