@@ -1,5 +1,6 @@
 //! Real processes over loopback UDP surviving the real world: the host is killed mid-race and
-//! the other three elect a new host and finish alike; a peer is killed and restarted and takes
+//! the other three elect a new host and finish alike (one of them crashing after the migration
+//! and coming back to the new host with its ticket); a peer is killed and restarted and takes
 //! its slot back with its rejoin ticket; a wrong join code is refused with a clear error.
 
 use std::process::{Child, Command, Stdio};
@@ -70,15 +71,34 @@ fn summary(child: Child) -> serde_json::Value {
 #[test]
 fn the_host_is_killed_mid_race_and_the_other_three_finish_alike() {
     let port = free_port();
+    let dir = std::env::temp_dir().join(format!("lockrace-migrate-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let ticket = dir.join("c.json");
+    let ticket_arg = ticket.to_str().unwrap().to_string();
     let mut host = host(port, 4, &[]);
     std::thread::sleep(Duration::from_millis(300));
     let fast = ["--timeout-ms", "1000"];
-    let peers: Vec<Child> = ["a", "b", "c"].iter().map(|n| join(port, n, &fast)).collect();
+    // Slots in join order: a 1 (the new host to be), b 2, c 3.
+    let a = join(port, "a", &fast);
+    std::thread::sleep(Duration::from_millis(300));
+    let b = join(port, "b", &fast);
+    std::thread::sleep(Duration::from_millis(300));
+    let mut c = join(port, "c", &["--timeout-ms", "1000", "--ticket", &ticket_arg]);
     // The race starts within about a second; 7 s in, the host dies without a word.
     std::thread::sleep(Duration::from_secs(7));
     host.kill().unwrap();
     host.wait().unwrap();
-    let summaries: Vec<serde_json::Value> = peers.into_iter().map(summary).collect();
+    // After the migration c crashes too and comes back with its ticket, which now names the
+    // new host: the new host checks its token against the roster's digest.
+    std::thread::sleep(Duration::from_secs(3));
+    let text = std::fs::read_to_string(&ticket).unwrap();
+    let old = format!("\"host\":\"127.0.0.1:{port}\"");
+    assert!(!text.contains(&old), "the ticket follows the new host: {text}");
+    c.kill().unwrap();
+    c.wait().unwrap();
+    std::thread::sleep(Duration::from_millis(1000));
+    let c = join(port, "c", &["--timeout-ms", "1000", "--ticket", &ticket_arg]);
+    let summaries: Vec<serde_json::Value> = [a, b, c].into_iter().map(summary).collect();
     let first = &summaries[0];
     let migrated = first["migrated_at"]
         .as_u64()
@@ -89,12 +109,22 @@ fn the_host_is_killed_mid_race_and_the_other_three_finish_alike() {
         assert_eq!(s["final_hash"], first["final_hash"], "{s}");
         assert_eq!(s["final_tick"], first["final_tick"]);
         assert_eq!(s["standings"], first["standings"]);
+    }
+    for s in &summaries[..2] {
         assert_eq!(s["migrated_at"], first["migrated_at"]);
         assert_eq!(s["new_host_slot"], 1, "the lowest in-sync slot took over: {s}");
     }
+    assert!(
+        first["rejoins"].as_u64().unwrap() >= 1,
+        "the new host took c back: {first}"
+    );
+    assert!(summaries[2]["resyncs"].as_u64().unwrap() >= 1, "c loaded a snapshot");
     let standings = first["standings"].as_array().unwrap();
     let old_host = standings.iter().find(|s| s["slot"] == 0).unwrap();
     assert_eq!(old_host["retired"], true, "the vanished host's car retired");
+    let c_car = standings.iter().find(|s| s["slot"] == 3).unwrap();
+    assert_eq!(c_car["retired"], false, "c's car waited for it: {c_car}");
+    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]

@@ -170,7 +170,9 @@ pub struct JoinConfig {
 /// What a rejoin ticket file holds.
 #[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct Ticket {
-    /// The host it is for.
+    /// The host address the player was told to join (what `join ADDR` must name to use it).
+    pub joined: SocketAddr,
+    /// The host now: `joined`, or the peer that took its place after a migration.
     pub host: SocketAddr,
     /// The slot.
     pub slot: u8,
@@ -181,8 +183,8 @@ pub struct Ticket {
 /// Largest ticket file read.
 const MAX_TICKET: u64 = 4096;
 
-/// Reads a ticket for `host` from `path`: none if the file is missing or for another host;
-/// an error if it exists but cannot be read or parsed.
+/// Reads a ticket for the race joined at `host` from `path`: none if the file is missing or for
+/// another race; an error if it exists but cannot be read or parsed.
 pub fn read_ticket(path: &std::path::Path, host: SocketAddr) -> Result<Option<Ticket>, LanError> {
     let meta = match std::fs::metadata(path) {
         Ok(m) => m,
@@ -199,7 +201,7 @@ pub fn read_ticket(path: &std::path::Path, host: SocketAddr) -> Result<Option<Ti
     let text = std::fs::read_to_string(path).map_err(|e| LanError::Config(format!("{}: {e}", path.display())))?;
     let ticket: Ticket = serde_json::from_str(&text)
         .map_err(|e| LanError::Config(format!("{}: not a rejoin ticket: {e}", path.display())))?;
-    Ok((ticket.host == host).then_some(ticket))
+    Ok((ticket.joined == host).then_some(ticket))
 }
 
 /// The end of a host's or joiner's run: an error if the event did not end in time, else the
@@ -424,9 +426,11 @@ pub fn run_join(config: &JoinConfig, progress: &mut dyn FnMut(&str)) -> Result<L
     } else {
         InputSource::Neutral
     };
+    // After a migration the ticket names the new host.
+    let host = ticket.as_ref().map_or(config.host, |t| t.host);
     let session = Session::rejoin(
         session_config,
-        config.host,
+        host,
         &config.nick,
         &config.car,
         config.spectate,
@@ -437,12 +441,12 @@ pub fn run_join(config: &JoinConfig, progress: &mut dyn FnMut(&str)) -> Result<L
         .with_recording(config.record.is_some())
         .with_forensics_dir(config.forensics_dir.clone());
     match &ticket {
-        Some(t) => progress(&format!("rejoining {} for slot {}", config.host, t.slot)),
+        Some(t) => progress(&format!("rejoining {} for slot {}", t.host, t.slot)),
         None => progress(&format!("joining {}", config.host)),
     }
     let start = Instant::now();
     let mut done_at: Option<Instant> = None;
-    let mut ticket_written = false;
+    let mut ticket_written: Option<SocketAddr> = None;
     let mut hosting = false;
     let mut followed = false;
     while start.elapsed() < Duration::from_secs(config.max_seconds) {
@@ -455,16 +459,22 @@ pub fn run_join(config: &JoinConfig, progress: &mut dyn FnMut(&str)) -> Result<L
         {
             return Err(LanError::Race(format!("no answer from {} within 10 s", config.host)));
         }
-        if let (Some(path), Some((slot, token)), false) = (&config.ticket, node.session.ticket(), ticket_written) {
-            let t = Ticket {
-                host: config.host,
-                slot,
-                token,
-            };
-            let text = serde_json::to_string(&t).map_err(|e| LanError::Race(e.to_string()))?;
-            std::fs::write(path, text)
-                .map_err(|e| LanError::Race(format!("{}: cannot write the rejoin ticket: {e}", path.display())))?;
-            ticket_written = true;
+        // Written once welcomed, and again when a migration moves the host.
+        let current_host = node.session.host_addr();
+        if let (Some(path), Some((slot, token)), Some(now_host)) = (&config.ticket, node.session.ticket(), current_host)
+        {
+            if ticket_written != Some(now_host) {
+                let t = Ticket {
+                    joined: config.host,
+                    host: now_host,
+                    slot,
+                    token,
+                };
+                let text = serde_json::to_string(&t).map_err(|e| LanError::Race(e.to_string()))?;
+                std::fs::write(path, text)
+                    .map_err(|e| LanError::Race(format!("{}: cannot write the rejoin ticket: {e}", path.display())))?;
+                ticket_written = Some(now_host);
+            }
         }
         if node.session.is_host() && !hosting {
             hosting = true;
@@ -478,15 +488,24 @@ pub fn run_join(config: &JoinConfig, progress: &mut dyn FnMut(&str)) -> Result<L
             let new_host = node.session.host_addr().map_or_else(|| "?".into(), |a| a.to_string());
             progress(&format!("the host is gone: following {new_host} from tick {tick}"));
         }
-        if node.event_over() {
+        if hosting && node.done() && node.race() == node.session.race() {
+            // As the host: serve until every peer has the last frame (or 5 s), then end the
+            // event or start its next race, as `run_host` does.
             let at = *done_at.get_or_insert_with(Instant::now);
-            if hosting {
-                // As the host: serve until every peer has the last frame (or 5 s).
-                let end = node.sim.as_ref().map_or(0, |s| s.tick().0);
-                if node.session.all_peers_have(end) || at.elapsed() > Duration::from_secs(5) {
+            let end = node.sim.as_ref().map_or(0, |s| s.tick().0);
+            if node.session.all_peers_have(end) || at.elapsed() > Duration::from_secs(5) {
+                if node.event_over() {
                     break;
                 }
-            } else if at.elapsed() > Duration::from_millis(500) {
+                if at.elapsed() > Duration::from_secs(2) {
+                    node.session.next_race(now, node.eliminated_mask());
+                    done_at = None;
+                    progress(&format!("race {} started", node.session.race() + 1));
+                }
+            }
+        } else if node.event_over() {
+            let at = *done_at.get_or_insert_with(Instant::now);
+            if at.elapsed() > Duration::from_millis(500) {
                 // Linger a moment so the host hears that we have the last frame.
                 break;
             }
@@ -496,7 +515,7 @@ pub fn run_join(config: &JoinConfig, progress: &mut dyn FnMut(&str)) -> Result<L
         std::thread::sleep(Duration::from_millis(1));
     }
     let summary = finish(&node, "peer", config.max_seconds, &config.record, progress)?;
-    if let Some(path) = config.ticket.as_ref().filter(|_| ticket_written) {
+    if let Some(path) = config.ticket.as_ref().filter(|_| ticket_written.is_some()) {
         let _ = std::fs::remove_file(path);
     }
     Ok(summary)

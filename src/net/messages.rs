@@ -34,7 +34,7 @@ pub const MAX_NAME: usize = 32;
 /// Longest chat line in bytes.
 pub const MAX_CHAT: usize = 200;
 /// Most peers in a `Roster` (players first; spectators past this cannot become host).
-pub const MAX_ROSTER: usize = 40;
+pub const MAX_ROSTER: usize = 32;
 /// Most races of a tournament.
 pub const MAX_RACES: u8 = 20;
 
@@ -187,8 +187,10 @@ pub enum Message {
     Roster {
         /// Race number.
         race: u16,
-        /// The peers, in join order (the host not among them).
-        members: Vec<(std::net::SocketAddr, Option<u8>)>,
+        /// The peers (the host not among them), players first: address, slot, and a digest of
+        /// the slot's token (the first 8 bytes of its SHA-256; 0 for spectators), so that a
+        /// new host after a migration can still check a returning player's token.
+        members: Vec<(std::net::SocketAddr, Option<u8>, u64)>,
         /// Index of the receiver in `members`.
         you: u8,
         /// The host's own slot.
@@ -334,7 +336,9 @@ impl Message {
             } => (
                 members.len() <= MAX_ROSTER
                     && (*you as usize) < members.len()
-                    && members.iter().all(|(_, s)| s.is_none_or(|s| (s as usize) < MAX_SLOTS))
+                    && members
+                        .iter()
+                        .all(|(_, s, _)| s.is_none_or(|s| (s as usize) < MAX_SLOTS))
                     && host_slot.is_none_or(|s| (s as usize) < MAX_SLOTS),
                 "roster",
             ),
@@ -416,7 +420,7 @@ mod tests {
             },
             Message::Roster {
                 race: 1,
-                members: vec![("[2001:db8::1]:7777".parse().unwrap(), Some(15)); MAX_ROSTER],
+                members: vec![("[2001:db8::1]:7777".parse().unwrap(), Some(15), u64::MAX); MAX_ROSTER],
                 you: MAX_ROSTER as u8 - 1,
                 host_slot: Some(0),
             },

@@ -271,8 +271,11 @@ struct RemotePeer {
     nick: String,
     ready: bool,
     late: bool,
-    /// Proves the slot is this player's when it comes back from elsewhere.
+    /// Proves the slot is this player's when it comes back from elsewhere (0: unknown here,
+    /// after a migration).
     token: u64,
+    /// [`token_digest`] of the token: what a rejoin is checked against.
+    token_digest: u64,
     /// Silent since (ms), while the grace period runs.
     away_since: Option<u64>,
     /// A new host tells this peer to follow it (until its first answer).
@@ -350,7 +353,7 @@ struct Peer {
     /// Our slot's token, from the Welcome.
     token: u64,
     /// The other peers, as the host sees them, and which one we are.
-    roster: Vec<(SocketAddr, Option<u8>)>,
+    roster: Vec<(SocketAddr, Option<u8>, u64)>,
     me: Option<SocketAddr>,
     host_slot: Option<u8>,
     last_host_heard: u64,
@@ -384,6 +387,14 @@ pub struct Session {
     stats: SessionStats,
     out: Output,
     secure: Option<Secure>,
+}
+
+/// The first 8 bytes of the token's SHA-256: peers learn it from the roster, so a new host can
+/// check a returning player's token without ever having seen it.
+fn token_digest(token: u64) -> u64 {
+    use sha2::Digest;
+    let d = sha2::Sha256::digest(token.to_le_bytes());
+    u64::from_le_bytes([d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7]])
 }
 
 fn random_token() -> u64 {
@@ -995,6 +1006,7 @@ impl Session {
             let token = if slot.is_some() { random_token() } else { 0 };
             h.peers.push(RemotePeer {
                 token,
+                token_digest: if token == 0 { 0 } else { token_digest(token) },
                 away_since: None,
                 announce_new_host: false,
                 addr: from,
@@ -1124,7 +1136,7 @@ impl Session {
         let found = h
             .peers
             .iter()
-            .position(|p| p.slot == Some(slot) && !p.gone && p.token == token && token != 0);
+            .position(|p| p.slot == Some(slot) && !p.gone && token != 0 && p.token_digest == token_digest(token));
         let Some(i) = found else {
             self.push(
                 from,
@@ -1137,6 +1149,7 @@ impl Session {
         let next = h.frames.len() as u32;
         let running = h.start_ms.is_some();
         let p = &mut h.peers[i];
+        p.token = token;
         let old = std::mem::replace(&mut p.addr, from);
         p.nick = nick.into();
         p.last_heard = now;
@@ -1222,11 +1235,15 @@ impl Session {
             h.roster_changed = false;
             h.last_roster_sent = now;
             // Players first (they may take over), then spectators, as many as fit.
-            let mut members: Vec<(SocketAddr, Option<u8>)> =
-                h.peers.iter().filter(|p| !p.gone).map(|p| (p.addr, p.slot)).collect();
-            members.sort_by_key(|(_, slot)| slot.is_none());
+            let mut members: Vec<(SocketAddr, Option<u8>, u64)> = h
+                .peers
+                .iter()
+                .filter(|p| !p.gone)
+                .map(|p| (p.addr, p.slot, p.token_digest))
+                .collect();
+            members.sort_by_key(|(_, slot, _)| slot.is_none());
             members.truncate(crate::net::messages::MAX_ROSTER);
-            for (you, (addr, _)) in members.iter().enumerate() {
+            for (you, (addr, _, _)) in members.iter().enumerate() {
                 sends.push((
                     *addr,
                     Message::Roster {
@@ -1798,7 +1815,7 @@ impl Session {
         let mut sends = Vec::new();
         if now.saturating_sub(m.last_sent) >= RESEND_MS {
             m.last_sent = now;
-            for (addr, _) in p.roster.iter().filter(|(a, _)| *a != me && !m.dead.contains(a)) {
+            for (addr, _, _) in p.roster.iter().filter(|(a, _, _)| *a != me && !m.dead.contains(a)) {
                 sends.push(*addr);
             }
         }
@@ -1850,7 +1867,7 @@ impl Session {
         if !self.config.migrate
             || !p.welcomed
             || packet.session != self.config.session_id
-            || !p.roster.iter().any(|(a, _)| *a == from)
+            || !p.roster.iter().any(|(a, _, _)| *a == from)
         {
             return false;
         }
@@ -1880,11 +1897,11 @@ impl Session {
                 if p.race != Some(race) || !p.started || !(host_quiet || p.migration.is_some()) {
                     return false;
                 }
-                let new_slot = p.roster.iter().find(|(a, _)| *a == from).and_then(|(_, s)| *s);
+                let new_slot = p.roster.iter().find(|(a, _, _)| *a == from).and_then(|(_, s, _)| *s);
                 p.host = from;
                 p.migration = None;
                 p.last_host_heard = now;
-                p.roster.retain(|(a, _)| *a != from);
+                p.roster.retain(|(a, _, _)| *a != from);
                 // The race goes on from the new host's state: its snapshot replaces ours, and
                 // frames and hashes of the old host past `tick` may not be the new host's.
                 p.frames.truncate(tick as usize);
@@ -1925,8 +1942,8 @@ impl Session {
         let peers: Vec<RemotePeer> = p
             .roster
             .iter()
-            .filter(|(a, _)| *a != me)
-            .map(|(addr, slot)| RemotePeer {
+            .filter(|(a, _, _)| *a != me)
+            .map(|(addr, slot, digest)| RemotePeer {
                 addr: *addr,
                 slot: *slot,
                 last_heard: now,
@@ -1942,9 +1959,9 @@ impl Session {
                 nick: slot.map_or_else(|| "spectator".into(), |s| format!("slot {s}")),
                 ready: true,
                 late: true,
-                // The old host's tokens are unknown here: a player who drops after the
-                // migration cannot take its slot back.
+                // The token itself is unknown here; its digest checks a rejoin.
                 token: 0,
+                token_digest: *digest,
                 away_since: None,
                 announce_new_host: true,
             })
