@@ -152,3 +152,44 @@ fn when_the_host_vanishes_the_others_elect_a_new_one_and_finish_alike() {
         assert!(host_car.retired, "{host_car:?}");
     }
 }
+
+/// The election under seeded loss, duplication, latency and jitter: the host vanishes at a
+/// random moment of a faulty race; the others must still agree on one new host and finish on
+/// one hash. `LOCKRACE_MIGRATION_SEEDS=N` runs more seeds (default 40).
+#[test]
+fn host_migration_holds_under_seeded_faults() {
+    let assets = Assets::embedded().unwrap();
+    let seeds: u64 = std::env::var("LOCKRACE_MIGRATION_SEEDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(40);
+    for seed in 0..seeds {
+        let mut rng = fastrand::Rng::with_seed(seed ^ 0x6d69_6772);
+        let race = LocalRace {
+            peers: rng.u8(3..=5),
+            end_tick: Some(900),
+            seed,
+            faults: Faults {
+                latency_ms: rng.u32(0..=60),
+                jitter_ms: rng.u32(0..=20),
+                loss: rng.f64() * 0.1,
+                duplicate: rng.f64() * 0.05,
+                partitions: Vec::new(),
+            },
+            vanish: vec![(0, rng.u64(2000..=9000))],
+            join_code: (seed % 2 == 0).then(|| "FAULTS".to_string()),
+            time_limit_ms: 120_000,
+            ..LocalRace::default()
+        };
+        let out = race.run(&assets);
+        let rest: Vec<&PeerResult> = out.peers.iter().flatten().collect();
+        let label = format!("seed {seed}: {race:?}");
+        for p in &rest {
+            assert_eq!(p.error, None, "{label}");
+            assert_eq!(p.final_tick, 900, "{label}: {p:?}");
+            assert_eq!(p.final_hash, rest[0].final_hash, "{label}");
+            assert_eq!(p.stats.new_host_slot, Some(1), "{label}");
+            assert!(p.stats.migrated_at.is_some(), "{label}");
+        }
+    }
+}
