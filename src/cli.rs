@@ -27,6 +27,9 @@ pub enum Command {
     Join(JoinArgs),
     /// List the games hosted on the LAN (UDP broadcast discovery).
     Lan(LanArgs),
+    /// Render a bot race at a tick offscreen into a PNG (needs the `render` feature and any
+    /// graphics adapter, software Vulkan included).
+    Render(RenderArgs),
     /// A complete LAN race on this machine: a host and joiners as processes over loopback UDP.
     Demo(DemoArgs),
     /// Many instances on one machine: a host and joiners as processes racing over shared memory
@@ -180,6 +183,56 @@ impl AwayArg {
             AwayArg::Hold => crate::net::session::AwayPolicy::Hold,
         }
     }
+}
+
+/// `lockrace render` flags.
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    /// Track.
+    #[arg(long, default_value = "circuit")]
+    pub track: String,
+    /// Bot cars.
+    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u8).range(1..=16))]
+    pub cars: u8,
+    /// Tick to render.
+    #[arg(long, default_value_t = 600, value_parser = clap::value_parser!(u32).range(0..=1_000_000))]
+    pub tick: u32,
+    /// Camera: behind car 0, or over the whole track.
+    #[arg(long, value_enum, default_value_t = CameraArg::Chase)]
+    pub camera: CameraArg,
+    /// Image size, WIDTHxHEIGHT (16..=8192 each).
+    #[arg(long, default_value = "1280x720", value_parser = parse_size)]
+    pub size: (u32, u32),
+    /// The PNG to write.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Also print the image check (colours, cars seen, gate pixels) as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Cameras on the command line.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum CameraArg {
+    /// Behind car 0.
+    Chase,
+    /// Over the whole track.
+    Overview,
+}
+
+/// Parses `WIDTHxHEIGHT`.
+pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("{s:?}: expected WIDTHxHEIGHT, e.g. 1280x720"))?;
+    let parse = |v: &str| {
+        v.trim()
+            .parse::<u32>()
+            .ok()
+            .filter(|n| (16..=8192).contains(n))
+            .ok_or_else(|| format!("{s:?}: each side must be 16..=8192"))
+    };
+    Ok((parse(w)?, parse(h)?))
 }
 
 /// `lockrace lan` flags.
@@ -365,6 +418,22 @@ pub enum BenchCommand {
     /// The thesis's client/server model beside lockstep: traffic, latency, CPU, stalls and
     /// visual error on the same race and the same seeded network conditions.
     Tradeoff(BenchTradeoffArgs),
+    /// Frame times of the offscreen renderer (feature `render`): a race drawn from the chase
+    /// camera, scene building and readback included.
+    Render {
+        /// Image size, WIDTHxHEIGHT.
+        #[arg(long, default_value = "1280x720", value_parser = parse_size)]
+        size: (u32, u32),
+        /// Cars.
+        #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u8).range(1..=16))]
+        cars: u8,
+        /// Frames timed (after 5 of warm-up).
+        #[arg(long, default_value_t = 120, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+        frames: u32,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Round trip of a session-sized datagram over UDP loopback and shared memory (busy-polling
     /// ping-pong between two threads).
     Transport {

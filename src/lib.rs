@@ -41,5 +41,7 @@ pub mod assets;
 pub mod baseline;
 pub mod cli;
 pub mod net;
+#[cfg(feature = "render")]
+pub mod render;
 pub mod sim;
 pub mod transport;

@@ -160,6 +160,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
+        Command::Render(args) => render(args),
         Command::Demo(args) => {
             let exe = std::env::current_exe()?;
             let peers = lan::run_demo(
@@ -275,6 +276,12 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 ExitCode::from(1)
             })
         }
+        Command::Bench(BenchCommand::Render {
+            size,
+            cars,
+            frames,
+            json,
+        }) => bench_render(size, cars, frames, json),
         Command::Bench(BenchCommand::Transport { round_trips, json }) => {
             let rows = bench::bench_transport(round_trips)?;
             if json {
@@ -403,6 +410,76 @@ fn run(cli: Cli) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+#[cfg(feature = "render")]
+fn shot(
+    track: &str,
+    cars: u8,
+    tick: u32,
+    camera: lockrace::cli::CameraArg,
+    size: (u32, u32),
+) -> lockrace::render::offscreen::Shot {
+    use lockrace::render::camera::CameraMode;
+    lockrace::render::offscreen::Shot {
+        track: track.into(),
+        cars,
+        tick,
+        camera: match camera {
+            lockrace::cli::CameraArg::Chase => CameraMode::Chase,
+            lockrace::cli::CameraArg::Overview => CameraMode::Overview,
+        },
+        width: size.0,
+        height: size.1,
+    }
+}
+
+#[cfg(feature = "render")]
+fn render(args: lockrace::cli::RenderArgs) -> Result<ExitCode> {
+    use lockrace::render::offscreen;
+    let assets = lockrace::assets::Assets::embedded()?;
+    let shot = shot(&args.track, args.cars, args.tick, args.camera, args.size);
+    let (image, scene, camera, adapter) = offscreen::render_shot(&assets, &shot)?;
+    image.write_png(&args.out)?;
+    eprintln!(
+        "rendered {} at tick {} on {adapter} into {}",
+        args.track,
+        args.tick,
+        args.out.display()
+    );
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string(&offscreen::check_image(&image, &scene, &camera))?
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(feature = "render")]
+fn bench_render(size: (u32, u32), cars: u8, frames: u32, json: bool) -> Result<ExitCode> {
+    let assets = lockrace::assets::Assets::embedded()?;
+    let shot = shot("circuit", cars, 300, lockrace::cli::CameraArg::Chase, size);
+    let b = lockrace::render::offscreen::bench_render(&assets, &shot, frames)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&b)?);
+    } else {
+        println!(
+            "{}x{}, {} cars, {} frames on {}: mean {:.2} ms, p95 {:.2} ms, {:.1} fps",
+            b.width, b.height, b.cars, b.frames, b.adapter, b.mean_ms, b.p95_ms, b.fps
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(not(feature = "render"))]
+fn bench_render(_: (u32, u32), _: u8, _: u32, _: bool) -> Result<ExitCode> {
+    anyhow::bail!("this build has no renderer: build with `--features render` (wgpu)")
+}
+
+#[cfg(not(feature = "render"))]
+fn render(_: lockrace::cli::RenderArgs) -> Result<ExitCode> {
+    anyhow::bail!("this build has no renderer: build with `--features render` (wgpu)")
 }
 
 /// A join code from the command line, normalized, or a clear error.

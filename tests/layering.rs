@@ -121,6 +121,11 @@ const LAYER_RULES: &[(&str, &[&str])] = &[
         "src/baseline",
         &["crate::net", "crate::app", "crate::render", "crate::ui"],
     ),
+    // Rendering reads the sim; it never talks to the network or runs the app.
+    (
+        "src/render",
+        &["crate::net", "crate::transport", "crate::app", "crate::baseline"],
+    ),
 ];
 
 #[test]

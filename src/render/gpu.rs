@@ -1,0 +1,428 @@
+//! The wgpu side: an offscreen renderer (any adapter wgpu finds, software Vulkan included)
+//! that draws a [`Scene`] from a [`Camera`] into an RGBA image with a depth buffer and one
+//! directional light (Lambert plus ambient).
+//! May import: wgpu, pollster, render::{scene, camera}.
+
+use glam::Mat4;
+use thiserror::Error;
+
+use crate::render::camera::Camera;
+use crate::render::scene::{Scene, SKY_COLOR};
+
+const SHADER: &str = r#"
+struct Globals { view_proj: mat4x4<f32>, light: vec4<f32> };
+@group(0) @binding(0) var<uniform> g: Globals;
+struct VIn {
+    @location(0) pos: vec3<f32>, @location(1) normal: vec3<f32>,
+    @location(2) m0: vec4<f32>, @location(3) m1: vec4<f32>, @location(4) m2: vec4<f32>,
+    @location(5) m3: vec4<f32>, @location(6) color: vec4<f32>,
+};
+struct VOut { @builtin(position) clip: vec4<f32>, @location(0) n: vec3<f32>, @location(1) color: vec3<f32> };
+@vertex fn vs(v: VIn) -> VOut {
+    let m = mat4x4<f32>(v.m0, v.m1, v.m2, v.m3);
+    var o: VOut;
+    o.clip = g.view_proj * m * vec4<f32>(v.pos, 1.0);
+    o.n = (m * vec4<f32>(v.normal, 0.0)).xyz;
+    o.color = v.color.rgb;
+    return o;
+}
+@fragment fn fs(i: VOut) -> @location(0) vec4<f32> {
+    let n = normalize(i.n);
+    let lit = max(dot(n, -g.light.xyz), 0.0);
+    return vec4<f32>(i.color * (0.4 + 0.6 * lit), 1.0);
+}
+"#;
+
+const FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+const DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+/// Bytes of one instance: a 4x4 matrix and a colour.
+const INSTANCE_BYTES: u64 = 80;
+/// Bytes of one vertex: position and normal.
+const VERTEX_BYTES: u64 = 24;
+
+/// Why rendering failed.
+#[derive(Debug, Error)]
+pub enum RenderError {
+    /// No adapter at all (no GPU and no software Vulkan).
+    #[error("no graphics adapter found ({0}); install a Vulkan driver (software: mesa-vulkan-drivers) or use the headless commands (sim, demo)")]
+    NoAdapter(String),
+    /// The adapter refused a device.
+    #[error("the graphics adapter refused a device: {0}")]
+    Device(String),
+    /// Reading the image back failed.
+    #[error("reading the frame back failed: {0}")]
+    Readback(String),
+    /// Size out of range.
+    #[error("image size {0}x{1} is outside 16..=8192")]
+    Size(u32, u32),
+    /// Writing the PNG failed.
+    #[error("{0}")]
+    Png(String),
+}
+
+/// An RGBA8 image, rows top to bottom.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Image {
+    /// Width.
+    pub width: u32,
+    /// Height.
+    pub height: u32,
+    /// Pixels, 4 bytes each.
+    pub rgba: Vec<u8>,
+}
+
+impl Image {
+    /// The pixel at (x, y).
+    pub fn pixel(&self, x: u32, y: u32) -> [u8; 4] {
+        let i = ((y * self.width + x) * 4) as usize;
+        [self.rgba[i], self.rgba[i + 1], self.rgba[i + 2], self.rgba[i + 3]]
+    }
+
+    /// Writes the image as a PNG file.
+    pub fn write_png(&self, path: &std::path::Path) -> Result<(), RenderError> {
+        let file = std::fs::File::create(path).map_err(|e| RenderError::Png(format!("{}: {e}", path.display())))?;
+        let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), self.width, self.height);
+        encoder.set_color(png::ColorType::Rgba);
+        encoder.set_depth(png::BitDepth::Eight);
+        let mut writer = encoder
+            .write_header()
+            .map_err(|e| RenderError::Png(format!("{}: {e}", path.display())))?;
+        writer
+            .write_image_data(&self.rgba)
+            .map_err(|e| RenderError::Png(format!("{}: {e}", path.display())))
+    }
+}
+
+/// An offscreen renderer of a fixed size.
+pub struct Renderer {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    pipeline: wgpu::RenderPipeline,
+    globals: wgpu::Buffer,
+    bind_group: wgpu::BindGroup,
+    color: wgpu::Texture,
+    depth: wgpu::TextureView,
+    readback: wgpu::Buffer,
+    width: u32,
+    height: u32,
+    padded_row: u32,
+    /// The adapter's name and backend.
+    pub adapter: String,
+}
+
+fn floats(out: &mut Vec<u8>, values: &[f32]) {
+    for v in values {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+}
+
+impl Renderer {
+    /// A renderer drawing `width` x `height` images on the first adapter wgpu finds.
+    pub fn new(width: u32, height: u32) -> Result<Renderer, RenderError> {
+        if !(16..=8192).contains(&width) || !(16..=8192).contains(&height) {
+            return Err(RenderError::Size(width, height));
+        }
+        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+            power_preference: wgpu::PowerPreference::HighPerformance,
+            ..wgpu::RequestAdapterOptions::default()
+        }))
+        .map_err(|e| RenderError::NoAdapter(e.to_string()))?;
+        let info = adapter.get_info();
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("lockrace"),
+            required_limits: wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits()),
+            ..wgpu::DeviceDescriptor::default()
+        }))
+        .map_err(|e| RenderError::Device(e.to_string()))?;
+        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("scene"),
+            source: wgpu::ShaderSource::Wgsl(SHADER.into()),
+        });
+        let globals = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("globals"),
+            size: 80,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("globals"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            }],
+        });
+        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("globals"),
+            layout: &layout,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: globals.as_entire_binding(),
+            }],
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("scene"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let vertex_attributes = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3];
+        let instance_attributes =
+            wgpu::vertex_attr_array![2 => Float32x4, 3 => Float32x4, 4 => Float32x4, 5 => Float32x4, 6 => Float32x4];
+        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("scene"),
+            layout: Some(&pipeline_layout),
+            vertex: wgpu::VertexState {
+                module: &shader,
+                entry_point: Some("vs"),
+                compilation_options: Default::default(),
+                buffers: &[
+                    Some(wgpu::VertexBufferLayout {
+                        array_stride: VERTEX_BYTES,
+                        step_mode: wgpu::VertexStepMode::Vertex,
+                        attributes: &vertex_attributes,
+                    }),
+                    Some(wgpu::VertexBufferLayout {
+                        array_stride: INSTANCE_BYTES,
+                        step_mode: wgpu::VertexStepMode::Instance,
+                        attributes: &instance_attributes,
+                    }),
+                ],
+            },
+            primitive: wgpu::PrimitiveState {
+                cull_mode: None,
+                ..wgpu::PrimitiveState::default()
+            },
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: DEPTH,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(wgpu::CompareFunction::Less),
+                stencil: wgpu::StencilState::default(),
+                bias: wgpu::DepthBiasState::default(),
+            }),
+            multisample: wgpu::MultisampleState::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &shader,
+                entry_point: Some("fs"),
+                compilation_options: Default::default(),
+                targets: &[Some(wgpu::ColorTargetState {
+                    format: FORMAT,
+                    blend: None,
+                    write_mask: wgpu::ColorWrites::ALL,
+                })],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        let size = wgpu::Extent3d {
+            width,
+            height,
+            depth_or_array_layers: 1,
+        };
+        let color = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("frame"),
+            size,
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            view_formats: &[],
+        });
+        let depth = device
+            .create_texture(&wgpu::TextureDescriptor {
+                label: Some("depth"),
+                size,
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: DEPTH,
+                usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+                view_formats: &[],
+            })
+            .create_view(&wgpu::TextureViewDescriptor::default());
+        let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let padded_row = (width * 4).div_ceil(align) * align;
+        let readback = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size: padded_row as u64 * height as u64,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        Ok(Renderer {
+            device,
+            queue,
+            pipeline,
+            globals,
+            bind_group,
+            color,
+            depth,
+            readback,
+            width,
+            height,
+            padded_row,
+            adapter: format!("{} ({:?}, {:?})", info.name, info.backend, info.device_type),
+        })
+    }
+
+    /// Image width and height.
+    pub fn size(&self) -> (u32, u32) {
+        (self.width, self.height)
+    }
+
+    /// Draws `scene` from `camera` and reads the image back.
+    pub fn render(&self, scene: &Scene, camera: &Camera) -> Result<Image, RenderError> {
+        let view_proj: Mat4 = camera.view_proj(self.width as f32 / self.height as f32);
+        let mut g = Vec::with_capacity(80);
+        floats(&mut g, &view_proj.to_cols_array());
+        let light = glam::Vec3::new(-0.4, -1.0, -0.3).normalize();
+        floats(&mut g, &[light.x, light.y, light.z, 0.0]);
+        self.queue.write_buffer(&self.globals, 0, &g);
+        // One vertex and index buffer for all meshes; instances grouped by mesh.
+        let mut vertices = Vec::new();
+        let mut indices: Vec<u8> = Vec::new();
+        let mut ranges = Vec::with_capacity(scene.meshes.len());
+        let (mut vbase, mut ibase) = (0u32, 0u32);
+        for m in &scene.meshes {
+            for v in &m.vertices {
+                floats(&mut vertices, &v.position);
+                floats(&mut vertices, &v.normal);
+            }
+            for i in &m.indices {
+                indices.extend_from_slice(&(i + vbase).to_le_bytes());
+            }
+            ranges.push((ibase, ibase + m.indices.len() as u32));
+            vbase += m.vertices.len() as u32;
+            ibase += m.indices.len() as u32;
+        }
+        let mut order: Vec<usize> = (0..scene.instances.len()).collect();
+        order.sort_by_key(|i| scene.instances[*i].mesh);
+        let mut instances = Vec::with_capacity(order.len() * INSTANCE_BYTES as usize);
+        for i in &order {
+            let inst = &scene.instances[*i];
+            floats(&mut instances, &inst.model.to_cols_array());
+            floats(&mut instances, &[inst.color[0], inst.color[1], inst.color[2], 1.0]);
+        }
+        let buffer = |label: &str, bytes: &[u8], usage: wgpu::BufferUsages| {
+            let b = self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: (bytes.len() as u64).max(16).next_multiple_of(4),
+                usage: usage | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            if !bytes.is_empty() {
+                self.queue.write_buffer(&b, 0, bytes);
+            }
+            b
+        };
+        let vb = buffer("vertices", &vertices, wgpu::BufferUsages::VERTEX);
+        let ib = buffer("indices", &indices, wgpu::BufferUsages::INDEX);
+        let inb = buffer("instances", &instances, wgpu::BufferUsages::VERTEX);
+        let view = self.color.create_view(&wgpu::TextureViewDescriptor::default());
+        let mut encoder = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
+        {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("scene"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color {
+                            r: SKY_COLOR[0] as f64,
+                            g: SKY_COLOR[1] as f64,
+                            b: SKY_COLOR[2] as f64,
+                            a: 1.0,
+                        }),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &self.depth,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Store,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_pipeline(&self.pipeline);
+            pass.set_bind_group(0, &self.bind_group, &[]);
+            pass.set_vertex_buffer(0, vb.slice(..));
+            pass.set_vertex_buffer(1, inb.slice(..));
+            pass.set_index_buffer(ib.slice(..), wgpu::IndexFormat::Uint32);
+            let mut k = 0usize;
+            while k < order.len() {
+                let mesh = scene.instances[order[k]].mesh as usize;
+                let start = k;
+                while k < order.len() && scene.instances[order[k]].mesh as usize == mesh {
+                    k += 1;
+                }
+                if let Some((a, b)) = ranges.get(mesh).copied().filter(|(a, b)| b > a) {
+                    pass.draw_indexed(a..b, 0, start as u32..k as u32);
+                }
+            }
+        }
+        encoder.copy_texture_to_buffer(
+            wgpu::TexelCopyTextureInfo {
+                texture: &self.color,
+                mip_level: 0,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            wgpu::TexelCopyBufferInfo {
+                buffer: &self.readback,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(self.padded_row),
+                    rows_per_image: Some(self.height),
+                },
+            },
+            wgpu::Extent3d {
+                width: self.width,
+                height: self.height,
+                depth_or_array_layers: 1,
+            },
+        );
+        self.queue.submit([encoder.finish()]);
+        let slice = self.readback.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.device
+            .poll(wgpu::PollType::Wait {
+                submission_index: None,
+                timeout: Some(std::time::Duration::from_secs(30)),
+            })
+            .map_err(|e| RenderError::Readback(e.to_string()))?;
+        rx.recv()
+            .map_err(|e| RenderError::Readback(e.to_string()))?
+            .map_err(|e| RenderError::Readback(e.to_string()))?;
+        let mut rgba = Vec::with_capacity((self.width * self.height * 4) as usize);
+        {
+            let data = slice
+                .get_mapped_range()
+                .map_err(|e| RenderError::Readback(e.to_string()))?;
+            for row in data.chunks(self.padded_row as usize).take(self.height as usize) {
+                rgba.extend_from_slice(&row[..(self.width * 4) as usize]);
+            }
+        }
+        self.readback.unmap();
+        Ok(Image {
+            width: self.width,
+            height: self.height,
+            rgba,
+        })
+    }
+}

@@ -1,0 +1,371 @@
+//! What to draw, computed on the CPU from a sim (read only; rendering never touches it): the
+//! meshes (a unit cube, a sphere, the track's triangle meshes) and one instance per thing
+//! (model matrix and colour). Track objects in their colour (mesh parts by surface), dynamic props, cars (chassis
+//! boxes in the player's colour, wheels), the checkpoint gates the followed car may see (seed
+//! rule: sequential shows only the next gate, random all remaining, then the finish), start grid
+//! posts for the first 5 s, and a ground plane.
+//! May import: sim, glam.
+
+use glam::{Mat4, Quat, Vec3};
+
+use crate::sim::track::{rotation_from_degrees, CheckpointOrder, Gate, Shape};
+use crate::sim::Sim;
+
+/// A mesh vertex.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Vertex {
+    /// Position.
+    pub position: [f32; 3],
+    /// Normal.
+    pub normal: [f32; 3],
+}
+
+/// Triangles.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Mesh {
+    /// Vertices.
+    pub vertices: Vec<Vertex>,
+    /// Triangle indices.
+    pub indices: Vec<u32>,
+}
+
+/// One drawn thing.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Instance {
+    /// Index into [`Scene::meshes`].
+    pub mesh: u32,
+    /// Model matrix.
+    pub model: Mat4,
+    /// Linear RGB.
+    pub color: [f32; 3],
+}
+
+/// Everything to draw in one frame.
+#[derive(Clone, Debug, Default)]
+pub struct Scene {
+    /// Meshes: 0 the unit cube, 1 the unit sphere, then the track's meshes.
+    pub meshes: Vec<Mesh>,
+    /// Instances.
+    pub instances: Vec<Instance>,
+    /// Car positions by slot (for cameras and image checks).
+    pub cars: Vec<(Vec3, Quat)>,
+}
+
+/// Mesh index of the unit cube (extents 1).
+pub const CUBE: u32 = 0;
+/// Mesh index of the unit sphere (radius 1).
+pub const SPHERE: u32 = 1;
+/// Colour of checkpoint gates.
+pub const GATE_COLOR: [f32; 3] = [1.0, 0.85, 0.0];
+/// Player colours by slot (repeating): saturated, far from the sky, the ground and the gates.
+pub const CAR_COLORS: [[f32; 3]; 8] = [
+    [0.9, 0.05, 0.05],
+    [0.05, 0.2, 0.95],
+    [0.95, 0.45, 0.0],
+    [0.6, 0.05, 0.85],
+    [0.0, 0.8, 0.8],
+    [0.95, 0.2, 0.6],
+    [0.5, 0.9, 0.05],
+    [0.95, 0.95, 0.95],
+];
+/// Sky (clear) colour.
+pub const SKY_COLOR: [f32; 3] = [0.45, 0.65, 0.9];
+/// Grid posts disappear this many ticks after the start (seed: 5 s).
+const GRID_POSTS_TICKS: u32 = 5 * 60;
+
+/// The player colour of `slot`.
+pub fn car_color(slot: u8) -> [f32; 3] {
+    CAR_COLORS[slot as usize % CAR_COLORS.len()]
+}
+
+fn surface_color(name: Option<&str>) -> [f32; 3] {
+    match name {
+        Some("asphalt") => [0.22, 0.22, 0.24],
+        Some("concrete") => [0.55, 0.55, 0.52],
+        Some("grass") => [0.18, 0.45, 0.15],
+        Some("sand") => [0.76, 0.67, 0.45],
+        Some("wood") => [0.5, 0.33, 0.17],
+        Some("metal") => [0.6, 0.62, 0.66],
+        Some("rubber") | Some("tyre") => [0.08, 0.08, 0.08],
+        _ => [0.4, 0.4, 0.4],
+    }
+}
+
+fn cube() -> Mesh {
+    let mut m = Mesh::default();
+    let faces: [(Vec3, Vec3, Vec3); 6] = [
+        (Vec3::X, Vec3::Y, Vec3::Z),
+        (Vec3::NEG_X, Vec3::Y, Vec3::NEG_Z),
+        (Vec3::Y, Vec3::Z, Vec3::X),
+        (Vec3::NEG_Y, Vec3::NEG_Z, Vec3::X),
+        (Vec3::Z, Vec3::Y, Vec3::NEG_X),
+        (Vec3::NEG_Z, Vec3::Y, Vec3::X),
+    ];
+    for (n, u, v) in faces {
+        let base = m.vertices.len() as u32;
+        for (a, b) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
+            let p = (n + u * a + v * b) * 0.5;
+            m.vertices.push(Vertex {
+                position: p.into(),
+                normal: n.into(),
+            });
+        }
+        // Counter-clockwise seen from outside.
+        let (i0, i1, i2, i3) = (base, base + 1, base + 2, base + 3);
+        if u.cross(v).dot(n) > 0.0 {
+            m.indices.extend([i0, i2, i1, i0, i3, i2]);
+        } else {
+            m.indices.extend([i0, i1, i2, i0, i2, i3]);
+        }
+    }
+    m
+}
+
+fn sphere(rings: u32, segments: u32) -> Mesh {
+    let mut m = Mesh::default();
+    for r in 0..=rings {
+        let theta = std::f32::consts::PI * r as f32 / rings as f32;
+        for s in 0..=segments {
+            let phi = std::f32::consts::TAU * s as f32 / segments as f32;
+            let n = Vec3::new(theta.sin() * phi.cos(), theta.cos(), theta.sin() * phi.sin());
+            m.vertices.push(Vertex {
+                position: n.into(),
+                normal: n.into(),
+            });
+        }
+    }
+    let row = segments + 1;
+    for r in 0..rings {
+        for s in 0..segments {
+            let a = r * row + s;
+            let b = a + row;
+            m.indices.extend([a, a + 1, b, a + 1, b + 1, b]);
+        }
+    }
+    m
+}
+
+/// Flat-shaded triangles of one mesh part.
+fn part_mesh(vertices: &[[f32; 3]], scale: f32, triangles: &[[u32; 3]]) -> Mesh {
+    let mut m = Mesh::default();
+    for t in triangles {
+        let p: Vec<Vec3> = t
+            .iter()
+            .filter_map(|i| vertices.get(*i as usize))
+            .map(|v| Vec3::from(*v) * scale)
+            .collect();
+        if p.len() != 3 {
+            continue;
+        }
+        let n = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
+        let base = m.vertices.len() as u32;
+        for q in &p {
+            m.vertices.push(Vertex {
+                position: (*q).into(),
+                normal: n.into(),
+            });
+        }
+        // Both windings: track meshes are open surfaces seen from either side.
+        m.indices.extend([base, base + 1, base + 2, base, base + 2, base + 1]);
+    }
+    m
+}
+
+fn boxed(position: Vec3, rotation: Quat, size: Vec3) -> Mat4 {
+    Mat4::from_scale_rotation_translation(size, rotation, position)
+}
+
+/// The gates the car in `slot` sees (seed rule).
+pub fn visible_gates(sim: &Sim, slot: u8) -> Vec<&Gate> {
+    let track = &sim.setup().track;
+    let Some(car) = sim.race().cars.get(slot as usize) else {
+        return Vec::new();
+    };
+    if car.finished || car.retired {
+        return Vec::new();
+    }
+    let remaining: Vec<&Gate> = track
+        .checkpoints
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| car.passed & (1u64 << i) == 0)
+        .map(|(_, g)| g)
+        .collect();
+    match (remaining.is_empty(), track.checkpoint_order) {
+        (true, _) => vec![&track.finish],
+        (false, CheckpointOrder::Sequential) => vec![remaining[0]],
+        (false, _) => remaining,
+    }
+}
+
+/// Posts, a bar and a sill around a gate's box.
+fn gate_instances(gate: &Gate, out: &mut Vec<Instance>) {
+    let rot = rotation_from_degrees(gate.rotation);
+    let c = Vec3::from(gate.position);
+    let s = Vec3::from(gate.size);
+    let post = Vec3::new(0.3, s.y, 0.3);
+    for side in [-0.5f32, 0.5] {
+        out.push(Instance {
+            mesh: CUBE,
+            model: boxed(c + rot * Vec3::new(side * s.x, 0.0, 0.0), rot, post),
+            color: GATE_COLOR,
+        });
+    }
+    out.push(Instance {
+        mesh: CUBE,
+        model: boxed(c + rot * Vec3::new(0.0, 0.5 * s.y, 0.0), rot, Vec3::new(s.x, 0.3, 0.3)),
+        color: GATE_COLOR,
+    });
+}
+
+/// The scene of `sim`'s current state, gates as `follow` sees them. `poses` overrides car
+/// poses (interpolated between ticks); `None` uses the sim's.
+pub fn build(sim: &Sim, follow: u8, poses: Option<&[(Vec3, Quat)]>) -> Scene {
+    let setup = sim.setup();
+    let mut scene = Scene {
+        meshes: vec![cube(), sphere(10, 16)],
+        ..Scene::default()
+    };
+    // Ground far around, just below the track's own floor.
+    scene.instances.push(Instance {
+        mesh: CUBE,
+        model: boxed(
+            Vec3::new(0.0, -0.6, 0.0),
+            Quat::IDENTITY,
+            Vec3::new(4000.0, 1.0, 4000.0),
+        ),
+        color: [0.16, 0.36, 0.14],
+    });
+    let mut props = sim.prop_poses().into_iter();
+    for object in setup.track.objects.iter().filter(|o| !o.skip) {
+        let static_pose = (Vec3::from(object.position), rotation_from_degrees(object.rotation));
+        let dynamic = object.mass.is_some() && !matches!(object.shape, Shape::Mesh { .. });
+        let (pos, rot) = if dynamic {
+            props.next().unwrap_or(static_pose)
+        } else {
+            static_pose
+        };
+        // Boxes and spheres in the track author's colour; mesh parts by their surface.
+        let color = object.colour;
+        match &object.shape {
+            Shape::Box { size } => scene.instances.push(Instance {
+                mesh: CUBE,
+                model: boxed(pos, rot, Vec3::from(*size)),
+                color,
+            }),
+            Shape::Sphere { radius } => scene.instances.push(Instance {
+                mesh: SPHERE,
+                model: boxed(pos, rot, Vec3::splat(*radius)),
+                color,
+            }),
+            Shape::Mesh { scale, vertices, parts } => {
+                for part in parts {
+                    scene.instances.push(Instance {
+                        mesh: scene.meshes.len() as u32,
+                        model: Mat4::from_rotation_translation(rot, pos),
+                        color: surface_color(part.surface.as_deref()),
+                    });
+                    scene.meshes.push(part_mesh(vertices, *scale, &part.triangles));
+                }
+            }
+        }
+    }
+    for (slot, entry) in setup.cars.iter().enumerate() {
+        let Some(view) = sim.car_view(slot as u8) else { continue };
+        let (pos, rot) = poses
+            .and_then(|p| p.get(slot).copied())
+            .unwrap_or((view.position, view.rotation));
+        scene.cars.push((pos, rot));
+        let body = Mat4::from_rotation_translation(rot, pos);
+        for b in &entry.car.chassis {
+            let local = boxed(
+                Vec3::from(b.position),
+                rotation_from_degrees(b.rotation),
+                Vec3::from(b.size),
+            );
+            scene.instances.push(Instance {
+                mesh: CUBE,
+                model: body * local,
+                color: car_color(slot as u8),
+            });
+        }
+        let d = &entry.car.wheel_defaults;
+        for w in &entry.car.wheels {
+            let r = w.radius.unwrap_or(d.radius);
+            let width = w.width.unwrap_or(d.width);
+            let local = boxed(
+                Vec3::from(w.position),
+                Quat::IDENTITY,
+                Vec3::new(width, 2.0 * r, 2.0 * r),
+            );
+            scene.instances.push(Instance {
+                mesh: CUBE,
+                model: body * local,
+                color: [0.05, 0.05, 0.05],
+            });
+        }
+    }
+    for gate in visible_gates(sim, follow) {
+        gate_instances(gate, &mut scene.instances);
+    }
+    if sim.tick().0 < GRID_POSTS_TICKS {
+        for slot in &setup.track.grid {
+            let p = Vec3::from(slot.position);
+            scene.instances.push(Instance {
+                mesh: CUBE,
+                model: boxed(
+                    p + Vec3::new(-2.0, 0.75, 0.0),
+                    Quat::IDENTITY,
+                    Vec3::new(0.15, 1.5, 0.15),
+                ),
+                color: [0.9, 0.9, 0.9],
+            });
+        }
+    }
+    scene
+}
+
+/// Car poses between two ticks (`alpha` 0 = `a`, 1 = `b`), for smooth motion at any display
+/// rate.
+pub fn interpolate(a: &[(Vec3, Quat)], b: &[(Vec3, Quat)], alpha: f32) -> Vec<(Vec3, Quat)> {
+    a.iter()
+        .zip(b)
+        .map(|((pa, ra), (pb, rb))| (pa.lerp(*pb, alpha), ra.slerp(*rb, alpha)))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::assets::Assets;
+    use crate::sim::Driver;
+
+    #[test]
+    fn a_scene_holds_every_car_its_gates_and_the_track() {
+        let assets = Assets::embedded().unwrap();
+        let setup = assets
+            .setup("circuit", &[("coupe", Driver::Bot), ("hatch", Driver::Bot)], 1)
+            .unwrap();
+        let sim = Sim::new(&setup).unwrap();
+        let scene = build(&sim, 0, None);
+        assert_eq!(scene.cars.len(), 2);
+        let gate_parts = scene.instances.iter().filter(|i| i.color == GATE_COLOR).count();
+        assert_eq!(gate_parts, 3, "sequential: only the next gate, three parts");
+        assert!(scene.instances.iter().any(|i| i.color == car_color(1)));
+        for i in &scene.instances {
+            assert!((i.mesh as usize) < scene.meshes.len());
+        }
+        for m in &scene.meshes {
+            assert!(m.indices.iter().all(|i| (*i as usize) < m.vertices.len()));
+        }
+    }
+
+    #[test]
+    fn interpolation_lies_between_the_ticks() {
+        let a = [(Vec3::ZERO, Quat::IDENTITY)];
+        let b = [(Vec3::new(2.0, 0.0, 0.0), Quat::from_rotation_y(1.0))];
+        let mid = interpolate(&a, &b, 0.5);
+        assert_eq!(mid[0].0, Vec3::new(1.0, 0.0, 0.0));
+        assert!((mid[0].1.angle_between(Quat::from_rotation_y(0.5))).abs() < 1e-5);
+    }
+}
