@@ -54,11 +54,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 },
                 None => lan::Link::Udp(std::net::SocketAddr::new(args.bind, args.port)),
             };
-            let nick_ok =
-                !args.nick.is_empty() && args.nick.len() <= 16 && args.nick.chars().all(|c| c.is_ascii_graphic());
-            if !nick_ok {
-                anyhow::bail!("--nick must be 1 to 16 printable ASCII characters without spaces");
-            }
+            check_nick(&args.nick)?;
             let code = match args.code.as_deref() {
                 None => None,
                 Some("") => Some(lockrace::net::secure::generate_code()),
@@ -93,11 +89,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
             if !args.headless {
                 eprintln!("note: no renderer yet; running headless");
             }
-            let nick_ok =
-                !args.nick.is_empty() && args.nick.len() <= 16 && args.nick.chars().all(|c| c.is_ascii_graphic());
-            if !nick_ok {
-                anyhow::bail!("--nick must be 1 to 16 printable ASCII characters without spaces");
-            }
+            check_nick(&args.nick)?;
             let (host, link) = match (&args.shm, args.shm_endpoint, args.host) {
                 (Some(run), Some(endpoint), _) => (
                     lan::Link::shm_host(),
@@ -480,6 +472,14 @@ fn bench_render(_: (u32, u32), _: u8, _: u32, _: bool) -> Result<ExitCode> {
 #[cfg(not(feature = "render"))]
 fn render(_: lockrace::cli::RenderArgs) -> Result<ExitCode> {
     anyhow::bail!("this build has no renderer: build with `--features render` (wgpu)")
+}
+
+/// A `--nick` of 1 to 16 printable ASCII characters without spaces, or a clear error.
+fn check_nick(nick: &str) -> Result<()> {
+    if nick.is_empty() || nick.len() > 16 || !nick.chars().all(|c| c.is_ascii_graphic()) {
+        anyhow::bail!("--nick must be 1 to 16 printable ASCII characters without spaces");
+    }
+    Ok(())
 }
 
 /// A join code from the command line, normalized, or a clear error.
