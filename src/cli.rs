@@ -11,14 +11,17 @@ use crate::app::headless::SimConfig;
 #[derive(Debug, Parser)]
 #[command(name = "lockrace", version, about, long_about = None)]
 pub struct Cli {
-    /// What to do.
+    /// What to do (none: open the game window, as `play`).
     #[command(subcommand)]
-    pub command: Command,
+    pub command: Option<Command>,
 }
 
 /// Subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Open the game window: menus, host or join a LAN game, race against bots (needs the
+    /// `render` feature, a display and any graphics adapter, software Vulkan included).
+    Play(PlayArgs),
     /// Run a headless race and print hashes and standings.
     Sim(SimArgs),
     /// Host a lockstep race over UDP (this peer also plays).
@@ -209,6 +212,73 @@ pub struct RenderArgs {
     /// Also print the image check (colours, cars seen, gate pixels) as JSON.
     #[arg(long)]
     pub json: bool,
+}
+
+/// `lockrace play`.
+#[derive(Debug, Args, Default)]
+pub struct PlayArgs {
+    /// Skip the menus: race against this many bots at once.
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=15))]
+    pub local: Option<u8>,
+    /// Skip the menus: host on loopback and wait in the lobby.
+    #[arg(long, conflicts_with = "local")]
+    pub lobby: bool,
+    /// Track of the race.
+    #[arg(long)]
+    pub track: Option<String>,
+    /// Laps of the race.
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=50))]
+    pub laps: Option<u8>,
+    /// The bot drives our car too (demos, screenshots).
+    #[arg(long)]
+    pub autopilot: bool,
+    /// Window size, WIDTHxHEIGHT (default: the settings').
+    #[arg(long, value_parser = parse_size)]
+    pub size: Option<(u32, u32)>,
+    /// Settings file (default: settings.ron in the user's config directory).
+    #[arg(long)]
+    pub settings: Option<PathBuf>,
+    /// Write a screenshot of the window into this PNG.
+    #[arg(long)]
+    pub screenshot: Option<PathBuf>,
+    /// The screen to take it on.
+    #[arg(long, value_enum, default_value_t = ShotArg::Menu, requires = "screenshot")]
+    pub screenshot_on: ShotArg,
+    /// Once that screen has been shown this long (seconds).
+    #[arg(long, default_value_t = 1.0, value_parser = parse_seconds, requires = "screenshot")]
+    pub screenshot_after: f32,
+    /// Close after this long (seconds; not before the screenshot).
+    #[arg(long, value_parser = parse_seconds)]
+    pub exit_after: Option<f32>,
+    /// Print what was measured (frames, frame times, adapter) as JSON at the end.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Screens a screenshot can be taken on.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum ShotArg {
+    /// The main menu.
+    #[default]
+    Menu,
+    /// The lobby.
+    Lobby,
+    /// Racing, with the HUD.
+    Race,
+    /// The results.
+    Results,
+}
+
+/// Seconds, 0..=3600.
+pub fn parse_seconds(s: &str) -> Result<f32, String> {
+    let v: f32 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?}: expected seconds, e.g. 2.5"))?;
+    if !(0.0..=3600.0).contains(&v) {
+        return Err(format!("{s}: seconds must be within 0..=3600"));
+    }
+    Ok(v)
 }
 
 /// Cameras on the command line.

@@ -45,3 +45,5 @@ pub mod net;
 pub mod render;
 pub mod sim;
 pub mod transport;
+#[cfg(feature = "render")]
+pub mod ui;

@@ -22,7 +22,11 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: Cli) -> Result<ExitCode> {
-    match cli.command {
+    let Some(command) = cli.command else {
+        return play(lockrace::cli::PlayArgs::default());
+    };
+    match command {
+        Command::Play(args) => play(args),
         Command::Sim(args) => {
             let config = args.to_config();
             let stdout = std::io::stdout();
@@ -472,6 +476,44 @@ fn bench_render(_: (u32, u32), _: u8, _: u32, _: bool) -> Result<ExitCode> {
 #[cfg(not(feature = "render"))]
 fn render(_: lockrace::cli::RenderArgs) -> Result<ExitCode> {
     anyhow::bail!("this build has no renderer: build with `--features render` (wgpu)")
+}
+
+#[cfg(feature = "render")]
+fn play(args: lockrace::cli::PlayArgs) -> Result<ExitCode> {
+    use lockrace::app::window::{PlayOptions, ShotWhen};
+    use lockrace::cli::ShotArg;
+    let options = PlayOptions {
+        local_bots: args.local,
+        lobby: args.lobby,
+        track: args.track,
+        laps: args.laps,
+        autopilot: args.autopilot,
+        size: args.size,
+        settings_path: args.settings,
+        screenshot: args.screenshot,
+        screenshot_after_s: args.screenshot_after,
+        screenshot_on: Some(match args.screenshot_on {
+            ShotArg::Menu => ShotWhen::Menu,
+            ShotArg::Lobby => ShotWhen::Lobby,
+            ShotArg::Race => ShotWhen::Race,
+            ShotArg::Results => ShotWhen::Results,
+        }),
+        exit_after_s: args.exit_after,
+    };
+    let report = lockrace::app::window::play(options)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(not(feature = "render"))]
+fn play(_: lockrace::cli::PlayArgs) -> Result<ExitCode> {
+    anyhow::bail!(
+        "this build has no game window: build with `--features game` (or `render`), e.g. \
+         `cargo run --release --features game`; the headless commands work without it: \
+         `lockrace demo`, `lockrace sim`"
+    )
 }
 
 /// A `--nick` of 1 to 16 printable ASCII characters without spaces, or a clear error.

@@ -298,3 +298,46 @@ fn synctest_passes_on_both_tracks_with_rollback_1_7_and_60() {
         }
     }
 }
+
+/// A renderer's view of a tick copies what it draws and changes nothing.
+#[test]
+fn a_view_follows_the_sim_and_leaves_it_unchanged() {
+    let assets = lockrace::assets::Assets::embedded().unwrap();
+    let setup = assets
+        .setup(
+            "arena",
+            &[
+                ("coupe", lockrace::sim::Driver::Human),
+                ("hatch", lockrace::sim::Driver::Bot),
+            ],
+            1,
+        )
+        .unwrap();
+    let mut sim = Sim::new(&setup).unwrap();
+    let input = lockrace::sim::input::PlayerInput {
+        steer: 127,
+        throttle: 255,
+        ..lockrace::sim::input::PlayerInput::default()
+    };
+    for _ in 0..90 {
+        sim.step(&FrameInputs {
+            inputs: vec![input, lockrace::sim::input::PlayerInput::default()],
+            retire: 0,
+        });
+    }
+    let before = sim.state_hash();
+    let view = lockrace::sim::view::RaceView::of(&sim);
+    assert_eq!(sim.state_hash(), before, "building a view must not change the state");
+    assert_eq!(view.tick, 90);
+    assert_eq!(view.cars.len(), 2);
+    let car = &view.cars[0];
+    assert!(car.max_rpm > car.rpm && car.rpm > 0.0, "{car:?}");
+    assert_eq!(car.wheels.len(), sim.models()[0].wheels.len());
+    assert!(
+        car.wheels.iter().any(|w| w.steer_angle.abs() > 0.01),
+        "full lock turns the steering wheels: {:?}",
+        car.wheels
+    );
+    assert!(car.wheels.iter().any(|w| w.spin_angle != 0.0), "driven wheels spin");
+    assert_eq!(view.poses()[1].0, sim.car_view(1).unwrap().position);
+}

@@ -96,3 +96,179 @@ fn the_render_command_writes_a_png_and_rejects_bad_sizes() {
     assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
     std::fs::remove_file(&out).ok();
 }
+
+/// An X server of the test's own (Xvfb) on a free display number; killed when dropped.
+struct Xvfb {
+    child: std::process::Child,
+    display: String,
+}
+
+impl Drop for Xvfb {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// Starts Xvfb, or says why not (in CI, where `xvfb` is installed, that is a failure).
+fn xvfb() -> Option<Xvfb> {
+    let free = (100..160).find(|n| {
+        !std::path::Path::new(&format!("/tmp/.X11-unix/X{n}")).exists()
+            && !std::path::Path::new(&format!("/tmp/.X{n}-lock")).exists()
+    })?;
+    let display = format!(":{free}");
+    let child = std::process::Command::new("Xvfb")
+        .args([display.as_str(), "-screen", "0", "1280x720x24", "-nolisten", "tcp"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn();
+    let child = match child {
+        Ok(c) => c,
+        Err(e) => {
+            assert!(
+                std::env::var_os("LOCKRACE_CI").is_none(),
+                "CI must run the window under Xvfb (apt-get install xvfb): {e}"
+            );
+            eprintln!("skipped: no Xvfb ({e})");
+            return None;
+        }
+    };
+    let server = Xvfb { child, display };
+    // Bounded wait for the server's socket.
+    for _ in 0..200 {
+        if std::path::Path::new(&format!("/tmp/.X11-unix/X{free}")).exists() {
+            return Some(server);
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    panic!("Xvfb {} did not come up within 10 s", server.display);
+}
+
+/// Runs `lockrace` with `args` under `display`, killed after `limit`.
+fn lockrace_on(display: &str, args: &[&str], limit: std::time::Duration) -> std::process::Output {
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_lockrace"))
+        .args(args)
+        .env("DISPLAY", display)
+        .env_remove("WAYLAND_DISPLAY")
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    child.wait_with_output().unwrap()
+}
+
+fn read_png(path: &std::path::Path) -> (u32, u32, Vec<[u8; 3]>) {
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    let channels = info.color_type.samples();
+    let pixels = buf[..info.buffer_size()]
+        .chunks_exact(channels)
+        .map(|p| [p[0], p[1], p[2]])
+        .collect();
+    (info.width, info.height, pixels)
+}
+
+#[test]
+fn the_window_races_against_bots_under_xvfb_with_the_hud_drawn() {
+    if !adapter_or_skip() {
+        return;
+    }
+    let Some(x) = xvfb() else { return };
+    let dir = std::env::temp_dir().join(format!("lockrace-window-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let shot = dir.join("race.png");
+    let settings = dir.join("settings.ron");
+    let out = lockrace_on(
+        &x.display,
+        &[
+            "play",
+            "--local",
+            "3",
+            "--track",
+            "circuit",
+            "--autopilot",
+            "--size",
+            "1280x720",
+            "--settings",
+            settings.to_str().unwrap(),
+            "--screenshot",
+            shot.to_str().unwrap(),
+            "--screenshot-on",
+            "race",
+            "--screenshot-after",
+            "3",
+            "--exit-after",
+            "4",
+            "--json",
+        ],
+        std::time::Duration::from_secs(180),
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "play failed: {stderr}");
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(report["race_frames"].as_u64().unwrap() > 5, "{report}");
+    assert_eq!(report["cars"], 4, "{report}");
+    let (w, h, px) = read_png(&shot);
+    assert_eq!((w, h), (1280, 720));
+    let at = |x: u32, y: u32| px[(y * w + x) as usize];
+    // Not uniform: many colours.
+    let mut colours: Vec<[u8; 3]> = px.iter().step_by(97).copied().collect();
+    colours.sort();
+    colours.dedup();
+    assert!(colours.len() > 100, "{} colours: a near-uniform image", colours.len());
+    // The HUD's race panel (top left): dark panel and bright text, unlike the sky above the track.
+    let sky = at(640, 2);
+    let panel: Vec<[u8; 3]> = (16..250)
+        .flat_map(|x| (16..130).map(move |y| (x, y)))
+        .map(|(x, y)| at(x, y))
+        .collect();
+    let far_from_sky = panel
+        .iter()
+        .filter(|p| (0..3).map(|c| (p[c] as i32 - sky[c] as i32).abs()).sum::<i32>() > 60)
+        .count();
+    assert!(
+        far_from_sky > panel.len() / 2,
+        "HUD panel not drawn: {far_from_sky} of {} pixels differ from the sky {sky:?}",
+        panel.len()
+    );
+    assert!(
+        panel.iter().filter(|p| p.iter().all(|c| *c > 200)).count() > 50,
+        "no HUD text"
+    );
+    // The scene: the followed car (red, slot 0) in the middle of the view.
+    let red = (400..880)
+        .flat_map(|x| (250..620).map(move |y| (x, y)))
+        .filter(|(x, y)| {
+            let p = at(*x, *y);
+            p[0] > 120 && (p[1] as u32) < p[0] as u32 / 3 && (p[2] as u32) < p[0] as u32 / 3
+        })
+        .count();
+    assert!(red > 200, "the followed car is not drawn ({red} red pixels)");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn the_window_without_a_display_points_at_the_headless_commands() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_lockrace"))
+        .arg("play")
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("no display") && stderr.contains("lockrace demo"),
+        "{stderr}"
+    );
+}

@@ -36,13 +36,48 @@ pub enum InputSource {
     /// Controls recorded beforehand, per tick then per slot (neutral past the end); used to give
     /// two network models the same drivers.
     Recorded(std::sync::Arc<Vec<Vec<PlayerInput>>>),
+    /// A person's controls as they are now (the window sets them; sampled when a tick asks).
+    Live(LiveInput),
 }
+
+/// The controls a window hands to a peer on another thread: the latest [`PlayerInput`],
+/// packed into one atomic word.
+#[derive(Clone, Debug, Default)]
+pub struct LiveInput(std::sync::Arc<std::sync::atomic::AtomicU32>);
+
+impl LiveInput {
+    /// Sets the controls.
+    pub fn set(&self, input: PlayerInput) {
+        let word = u32::from_le_bytes([input.steer as u8, input.throttle, input.brake, input.buttons]);
+        self.0.store(word, std::sync::atomic::Ordering::Relaxed);
+    }
+
+    /// The controls now.
+    pub fn get(&self) -> PlayerInput {
+        let [steer, throttle, brake, buttons] = self.0.load(std::sync::atomic::Ordering::Relaxed).to_le_bytes();
+        PlayerInput {
+            steer: steer as i8,
+            throttle,
+            brake,
+            buttons,
+        }
+    }
+}
+
+impl PartialEq for LiveInput {
+    fn eq(&self, other: &Self) -> bool {
+        std::sync::Arc::ptr_eq(&self.0, &other.0)
+    }
+}
+
+impl Eq for LiveInput {}
 
 impl InputSource {
     /// The input for `tick`.
     pub fn input(&self, slot: u8, tick: u32) -> PlayerInput {
         match *self {
             InputSource::Neutral | InputSource::Bot => PlayerInput::default(),
+            InputSource::Live(ref live) => live.get(),
             InputSource::Recorded(ref ticks) => ticks
                 .get(tick as usize)
                 .and_then(|t| t.get(slot as usize))
@@ -97,6 +132,7 @@ pub struct Node<T: Transport> {
     pub chat: Vec<(String, String)>,
     /// The lobby as the host last described it (peers).
     pub lobby: Vec<crate::net::messages::LobbyEntry>,
+    lobby_setup: Option<(SetupDesc, RaceType)>,
     recorder: Option<Recorder>,
     own_snapshots: VecDeque<(u32, Vec<u8>)>,
     forensics_dir: Option<PathBuf>,
@@ -134,6 +170,7 @@ impl<T: Transport> Node<T> {
             race: 0,
             chat: Vec::new(),
             lobby: Vec::new(),
+            lobby_setup: None,
             recorder: None,
             own_snapshots: VecDeque::new(),
             forensics_dir: None,
@@ -360,8 +397,30 @@ impl<T: Transport> Node<T> {
                 }
                 self.chat.push((from, text));
             }
-            Request::Lobby { players, .. } => self.lobby = players,
+            Request::Lobby {
+                players,
+                setup,
+                race_type,
+            } => {
+                self.lobby = players;
+                self.lobby_setup = Some((setup, race_type));
+            }
         }
+    }
+
+    /// The setup of the race being run.
+    pub fn setup(&self) -> Option<&RaceSetup> {
+        self.setup.as_ref()
+    }
+
+    /// The race the host described in its last lobby message (peers), with its race type.
+    pub fn lobby_setup(&self) -> Option<&(SetupDesc, RaceType)> {
+        self.lobby_setup.as_ref()
+    }
+
+    /// This peer's slot in the race being run (None: watching).
+    pub fn slot(&self) -> Option<u8> {
+        self.slot
     }
 
     /// The race of the event this peer's sim is running (0 first).

@@ -673,6 +673,23 @@ impl Session {
         }
     }
 
+    /// Host: the race type of the event.
+    pub fn race_type(&self) -> RaceType {
+        match &self.role {
+            Role::Host(h) => h.race_type,
+            Role::Peer(p) => p.race_type,
+        }
+    }
+
+    /// Peer: tells the host we are leaving, so it frees the slot at once instead of waiting
+    /// for the timeout. (A host that leaves is replaced by the others after the timeout.)
+    pub fn leave(&mut self) {
+        if let Role::Peer(p) = &self.role {
+            let host = p.host;
+            self.push(host, Message::Leave);
+        }
+    }
+
     /// Host: starts the next race of the event now; `eliminated` slots (knock-out) watch it.
     pub fn next_race(&mut self, now: u64, eliminated: u64) {
         let Role::Host(h) = &mut self.role else { return };

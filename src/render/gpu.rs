@@ -93,48 +93,82 @@ impl Image {
     }
 }
 
-/// An offscreen renderer of a fixed size.
-pub struct Renderer {
-    device: wgpu::Device,
-    queue: wgpu::Queue,
+/// The scene pipeline for one colour format: what the offscreen renderer and the window share.
+/// Meshes are uploaded once per [`Scene::meshes`] (`Arc`), instances into a buffer that grows
+/// when needed; nothing else is allocated per frame.
+pub struct ScenePipeline {
     pipeline: wgpu::RenderPipeline,
     globals: wgpu::Buffer,
     bind_group: wgpu::BindGroup,
-    color: wgpu::Texture,
-    depth: wgpu::TextureView,
-    readback: wgpu::Buffer,
-    width: u32,
-    height: u32,
-    padded_row: u32,
-    /// The adapter's name and backend.
-    pub adapter: String,
+    meshes: Option<UploadedMeshes>,
+    instances: Option<(wgpu::Buffer, u64)>,
+    /// (index range, instance range) per draw call of the prepared frame.
+    draws: Vec<((u32, u32), (u32, u32))>,
+    instance_bytes: Vec<u8>,
 }
 
-fn floats(out: &mut Vec<u8>, values: &[f32]) {
-    for v in values {
-        out.extend_from_slice(&v.to_le_bytes());
+struct UploadedMeshes {
+    source: std::sync::Arc<Vec<crate::render::scene::Mesh>>,
+    vertices: wgpu::Buffer,
+    indices: wgpu::Buffer,
+    ranges: Vec<(u32, u32)>,
+}
+
+/// The depth format of every scene pass.
+pub const DEPTH_FORMAT: wgpu::TextureFormat = DEPTH;
+
+fn buffer_with(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    label: &str,
+    bytes: &[u8],
+    usage: wgpu::BufferUsages,
+) -> wgpu::Buffer {
+    let b = device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: (bytes.len() as u64).max(16).next_multiple_of(4),
+        usage: usage | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    if !bytes.is_empty() {
+        queue.write_buffer(&b, 0, bytes);
+    }
+    b
+}
+
+/// A depth texture view of a size.
+pub fn depth_view(device: &wgpu::Device, width: u32, height: u32) -> wgpu::TextureView {
+    device
+        .create_texture(&wgpu::TextureDescriptor {
+            label: Some("depth"),
+            size: wgpu::Extent3d {
+                width,
+                height,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: DEPTH,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+            view_formats: &[],
+        })
+        .create_view(&wgpu::TextureViewDescriptor::default())
+}
+
+/// The sky, as a clear colour.
+pub fn sky() -> wgpu::Color {
+    wgpu::Color {
+        r: SKY_COLOR[0] as f64,
+        g: SKY_COLOR[1] as f64,
+        b: SKY_COLOR[2] as f64,
+        a: 1.0,
     }
 }
 
-impl Renderer {
-    /// A renderer drawing `width` x `height` images on the first adapter wgpu finds.
-    pub fn new(width: u32, height: u32) -> Result<Renderer, RenderError> {
-        if !(16..=8192).contains(&width) || !(16..=8192).contains(&height) {
-            return Err(RenderError::Size(width, height));
-        }
-        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
-        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
-            power_preference: wgpu::PowerPreference::HighPerformance,
-            ..wgpu::RequestAdapterOptions::default()
-        }))
-        .map_err(|e| RenderError::NoAdapter(e.to_string()))?;
-        let info = adapter.get_info();
-        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
-            label: Some("lockrace"),
-            required_limits: wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits()),
-            ..wgpu::DeviceDescriptor::default()
-        }))
-        .map_err(|e| RenderError::Device(e.to_string()))?;
+impl ScenePipeline {
+    /// The pipeline drawing into `format` targets (with a [`DEPTH_FORMAT`] depth buffer).
+    pub fn new(device: &wgpu::Device, format: wgpu::TextureFormat) -> ScenePipeline {
         let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("scene"),
             source: wgpu::ShaderSource::Wgsl(SHADER.into()),
@@ -211,7 +245,7 @@ impl Renderer {
                 entry_point: Some("fs"),
                 compilation_options: Default::default(),
                 targets: &[Some(wgpu::ColorTargetState {
-                    format: FORMAT,
+                    format,
                     blend: None,
                     write_mask: wgpu::ColorWrites::ALL,
                 })],
@@ -219,14 +253,276 @@ impl Renderer {
             multiview_mask: None,
             cache: None,
         });
-        let size = wgpu::Extent3d {
+        ScenePipeline {
+            pipeline,
+            globals,
+            bind_group,
+            meshes: None,
+            instances: None,
+            draws: Vec::new(),
+            instance_bytes: Vec::new(),
+        }
+    }
+
+    /// Uploads what `scene` seen from `camera` needs (meshes only when they changed).
+    pub fn prepare(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, scene: &Scene, camera: &Camera, aspect: f32) {
+        let view_proj: Mat4 = camera.view_proj(aspect);
+        let mut g = Vec::with_capacity(80);
+        floats(&mut g, &view_proj.to_cols_array());
+        let light = glam::Vec3::new(-0.4, -1.0, -0.3).normalize();
+        floats(&mut g, &[light.x, light.y, light.z, 0.0]);
+        queue.write_buffer(&self.globals, 0, &g);
+        if !self
+            .meshes
+            .as_ref()
+            .is_some_and(|m| std::sync::Arc::ptr_eq(&m.source, &scene.meshes))
+        {
+            // One vertex and index buffer for all meshes.
+            let mut vertices = Vec::new();
+            let mut indices: Vec<u8> = Vec::new();
+            let mut ranges = Vec::with_capacity(scene.meshes.len());
+            let (mut vbase, mut ibase) = (0u32, 0u32);
+            for m in scene.meshes.iter() {
+                for v in &m.vertices {
+                    floats(&mut vertices, &v.position);
+                    floats(&mut vertices, &v.normal);
+                }
+                for i in &m.indices {
+                    indices.extend_from_slice(&(i + vbase).to_le_bytes());
+                }
+                ranges.push((ibase, ibase + m.indices.len() as u32));
+                vbase += m.vertices.len() as u32;
+                ibase += m.indices.len() as u32;
+            }
+            self.meshes = Some(UploadedMeshes {
+                source: scene.meshes.clone(),
+                vertices: buffer_with(device, queue, "vertices", &vertices, wgpu::BufferUsages::VERTEX),
+                indices: buffer_with(device, queue, "indices", &indices, wgpu::BufferUsages::INDEX),
+                ranges,
+            });
+        }
+        // Instances grouped by mesh, one draw per group.
+        let mut order: Vec<usize> = (0..scene.instances.len()).collect();
+        order.sort_by_key(|i| scene.instances[*i].mesh);
+        self.instance_bytes.clear();
+        for i in &order {
+            let inst = &scene.instances[*i];
+            floats(&mut self.instance_bytes, &inst.model.to_cols_array());
+            floats(
+                &mut self.instance_bytes,
+                &[inst.color[0], inst.color[1], inst.color[2], 1.0],
+            );
+        }
+        let needed = (self.instance_bytes.len() as u64).max(16);
+        if self.instances.as_ref().is_none_or(|(_, cap)| *cap < needed) {
+            let cap = needed.next_power_of_two();
+            let b = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("instances"),
+                size: cap,
+                usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            self.instances = Some((b, cap));
+        }
+        if let Some((b, _)) = &self.instances {
+            if !self.instance_bytes.is_empty() {
+                queue.write_buffer(b, 0, &self.instance_bytes);
+            }
+        }
+        self.draws.clear();
+        let ranges = self.meshes.as_ref().map_or(&[][..], |m| &m.ranges[..]);
+        let mut k = 0usize;
+        while k < order.len() {
+            let mesh = scene.instances[order[k]].mesh as usize;
+            let start = k;
+            while k < order.len() && scene.instances[order[k]].mesh as usize == mesh {
+                k += 1;
+            }
+            if let Some(range) = ranges.get(mesh).copied().filter(|(a, b)| b > a) {
+                self.draws.push((range, (start as u32, k as u32)));
+            }
+        }
+    }
+
+    /// Draws the prepared frame into `pass`.
+    pub fn draw(&self, pass: &mut wgpu::RenderPass<'_>) {
+        let (Some(meshes), Some((instances, _))) = (&self.meshes, &self.instances) else {
+            return;
+        };
+        pass.set_pipeline(&self.pipeline);
+        pass.set_bind_group(0, &self.bind_group, &[]);
+        pass.set_vertex_buffer(0, meshes.vertices.slice(..));
+        pass.set_vertex_buffer(1, instances.slice(..));
+        pass.set_index_buffer(meshes.indices.slice(..), wgpu::IndexFormat::Uint32);
+        for ((a, b), (i0, i1)) in &self.draws {
+            pass.draw_indexed(*a..*b, 0, *i0..*i1);
+        }
+    }
+}
+
+/// A scene pass into `target` (cleared to the sky) with `depth`.
+pub fn scene_pass<'e>(
+    encoder: &'e mut wgpu::CommandEncoder,
+    target: &wgpu::TextureView,
+    depth: &wgpu::TextureView,
+) -> wgpu::RenderPass<'e> {
+    encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+        label: Some("scene"),
+        color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+            view: target,
+            depth_slice: None,
+            resolve_target: None,
+            ops: wgpu::Operations {
+                load: wgpu::LoadOp::Clear(sky()),
+                store: wgpu::StoreOp::Store,
+            },
+        })],
+        depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+            view: depth,
+            depth_ops: Some(wgpu::Operations {
+                load: wgpu::LoadOp::Clear(1.0),
+                store: wgpu::StoreOp::Store,
+            }),
+            stencil_ops: None,
+        }),
+        timestamp_writes: None,
+        occlusion_query_set: None,
+        multiview_mask: None,
+    })
+}
+
+/// Copies `texture` (4 bytes a pixel, `width` x `height`) into `buffer` with rows padded to
+/// wgpu's alignment; returns the padded row length.
+pub fn copy_to_buffer(
+    encoder: &mut wgpu::CommandEncoder,
+    texture: &wgpu::Texture,
+    buffer: &wgpu::Buffer,
+    width: u32,
+    height: u32,
+) -> u32 {
+    let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+    let padded_row = (width * 4).div_ceil(align) * align;
+    encoder.copy_texture_to_buffer(
+        wgpu::TexelCopyTextureInfo {
+            texture,
+            mip_level: 0,
+            origin: wgpu::Origin3d::ZERO,
+            aspect: wgpu::TextureAspect::All,
+        },
+        wgpu::TexelCopyBufferInfo {
+            buffer,
+            layout: wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(padded_row),
+                rows_per_image: Some(height),
+            },
+        },
+        wgpu::Extent3d {
             width,
             height,
             depth_or_array_layers: 1,
-        };
+        },
+    );
+    padded_row
+}
+
+/// A buffer `copy_to_buffer` can fill for a `width` x `height` image.
+pub fn readback_buffer(device: &wgpu::Device, width: u32, height: u32) -> wgpu::Buffer {
+    let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+    let padded_row = (width * 4).div_ceil(align) * align;
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("readback"),
+        size: padded_row as u64 * height as u64,
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    })
+}
+
+/// Waits for `buffer` (filled by [`copy_to_buffer`]) and reads the image out of it; `bgra`
+/// swaps red and blue (surfaces in BGRA order).
+pub fn read_image(
+    device: &wgpu::Device,
+    buffer: &wgpu::Buffer,
+    width: u32,
+    height: u32,
+    bgra: bool,
+) -> Result<Image, RenderError> {
+    let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+    let padded_row = (width * 4).div_ceil(align) * align;
+    let slice = buffer.slice(..);
+    let (tx, rx) = std::sync::mpsc::channel();
+    slice.map_async(wgpu::MapMode::Read, move |r| {
+        let _ = tx.send(r);
+    });
+    device
+        .poll(wgpu::PollType::Wait {
+            submission_index: None,
+            timeout: Some(std::time::Duration::from_secs(30)),
+        })
+        .map_err(|e| RenderError::Readback(e.to_string()))?;
+    rx.recv()
+        .map_err(|e| RenderError::Readback(e.to_string()))?
+        .map_err(|e| RenderError::Readback(e.to_string()))?;
+    let mut rgba = Vec::with_capacity((width * height * 4) as usize);
+    {
+        let data = slice
+            .get_mapped_range()
+            .map_err(|e| RenderError::Readback(e.to_string()))?;
+        for row in data.chunks(padded_row as usize).take(height as usize) {
+            rgba.extend_from_slice(&row[..(width * 4) as usize]);
+        }
+    }
+    buffer.unmap();
+    if bgra {
+        for px in rgba.chunks_exact_mut(4) {
+            px.swap(0, 2);
+        }
+    }
+    Ok(Image { width, height, rgba })
+}
+
+/// An offscreen renderer of a fixed size.
+pub struct Renderer {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    scene: ScenePipeline,
+    color: wgpu::Texture,
+    depth: wgpu::TextureView,
+    readback: wgpu::Buffer,
+    width: u32,
+    height: u32,
+    /// The adapter's name and backend.
+    pub adapter: String,
+}
+
+fn floats(out: &mut Vec<u8>, values: &[f32]) {
+    for v in values {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+}
+
+impl Renderer {
+    /// A renderer drawing `width` x `height` images on the first adapter wgpu finds.
+    pub fn new(width: u32, height: u32) -> Result<Renderer, RenderError> {
+        if !(16..=8192).contains(&width) || !(16..=8192).contains(&height) {
+            return Err(RenderError::Size(width, height));
+        }
+        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+            power_preference: wgpu::PowerPreference::HighPerformance,
+            ..wgpu::RequestAdapterOptions::default()
+        }))
+        .map_err(|e| RenderError::NoAdapter(e.to_string()))?;
+        let info = adapter.get_info();
+        let (device, queue) = request_device(&adapter)?;
+        let scene = ScenePipeline::new(&device, FORMAT);
         let color = device.create_texture(&wgpu::TextureDescriptor {
             label: Some("frame"),
-            size,
+            size: wgpu::Extent3d {
+                width,
+                height,
+                depth_or_array_layers: 1,
+            },
             mip_level_count: 1,
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
@@ -234,39 +530,18 @@ impl Renderer {
             usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
             view_formats: &[],
         });
-        let depth = device
-            .create_texture(&wgpu::TextureDescriptor {
-                label: Some("depth"),
-                size,
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format: DEPTH,
-                usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
-                view_formats: &[],
-            })
-            .create_view(&wgpu::TextureViewDescriptor::default());
-        let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-        let padded_row = (width * 4).div_ceil(align) * align;
-        let readback = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size: padded_row as u64 * height as u64,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        let depth = depth_view(&device, width, height);
+        let readback = readback_buffer(&device, width, height);
         Ok(Renderer {
             device,
             queue,
-            pipeline,
-            globals,
-            bind_group,
+            scene,
             color,
             depth,
             readback,
             width,
             height,
-            padded_row,
-            adapter: format!("{} ({:?}, {:?})", info.name, info.backend, info.device_type),
+            adapter: adapter_name(&info),
         })
     }
 
@@ -276,153 +551,39 @@ impl Renderer {
     }
 
     /// Draws `scene` from `camera` and reads the image back.
-    pub fn render(&self, scene: &Scene, camera: &Camera) -> Result<Image, RenderError> {
-        let view_proj: Mat4 = camera.view_proj(self.width as f32 / self.height as f32);
-        let mut g = Vec::with_capacity(80);
-        floats(&mut g, &view_proj.to_cols_array());
-        let light = glam::Vec3::new(-0.4, -1.0, -0.3).normalize();
-        floats(&mut g, &[light.x, light.y, light.z, 0.0]);
-        self.queue.write_buffer(&self.globals, 0, &g);
-        // One vertex and index buffer for all meshes; instances grouped by mesh.
-        let mut vertices = Vec::new();
-        let mut indices: Vec<u8> = Vec::new();
-        let mut ranges = Vec::with_capacity(scene.meshes.len());
-        let (mut vbase, mut ibase) = (0u32, 0u32);
-        for m in &scene.meshes {
-            for v in &m.vertices {
-                floats(&mut vertices, &v.position);
-                floats(&mut vertices, &v.normal);
-            }
-            for i in &m.indices {
-                indices.extend_from_slice(&(i + vbase).to_le_bytes());
-            }
-            ranges.push((ibase, ibase + m.indices.len() as u32));
-            vbase += m.vertices.len() as u32;
-            ibase += m.indices.len() as u32;
-        }
-        let mut order: Vec<usize> = (0..scene.instances.len()).collect();
-        order.sort_by_key(|i| scene.instances[*i].mesh);
-        let mut instances = Vec::with_capacity(order.len() * INSTANCE_BYTES as usize);
-        for i in &order {
-            let inst = &scene.instances[*i];
-            floats(&mut instances, &inst.model.to_cols_array());
-            floats(&mut instances, &[inst.color[0], inst.color[1], inst.color[2], 1.0]);
-        }
-        let buffer = |label: &str, bytes: &[u8], usage: wgpu::BufferUsages| {
-            let b = self.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size: (bytes.len() as u64).max(16).next_multiple_of(4),
-                usage: usage | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            });
-            if !bytes.is_empty() {
-                self.queue.write_buffer(&b, 0, bytes);
-            }
-            b
-        };
-        let vb = buffer("vertices", &vertices, wgpu::BufferUsages::VERTEX);
-        let ib = buffer("indices", &indices, wgpu::BufferUsages::INDEX);
-        let inb = buffer("instances", &instances, wgpu::BufferUsages::VERTEX);
+    pub fn render(&mut self, scene: &Scene, camera: &Camera) -> Result<Image, RenderError> {
+        self.scene.prepare(
+            &self.device,
+            &self.queue,
+            scene,
+            camera,
+            self.width as f32 / self.height as f32,
+        );
         let view = self.color.create_view(&wgpu::TextureViewDescriptor::default());
         let mut encoder = self
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
         {
-            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("scene"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &view,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color {
-                            r: SKY_COLOR[0] as f64,
-                            g: SKY_COLOR[1] as f64,
-                            b: SKY_COLOR[2] as f64,
-                            a: 1.0,
-                        }),
-                        store: wgpu::StoreOp::Store,
-                    },
-                })],
-                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &self.depth,
-                    depth_ops: Some(wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(1.0),
-                        store: wgpu::StoreOp::Store,
-                    }),
-                    stencil_ops: None,
-                }),
-                timestamp_writes: None,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
-            pass.set_pipeline(&self.pipeline);
-            pass.set_bind_group(0, &self.bind_group, &[]);
-            pass.set_vertex_buffer(0, vb.slice(..));
-            pass.set_vertex_buffer(1, inb.slice(..));
-            pass.set_index_buffer(ib.slice(..), wgpu::IndexFormat::Uint32);
-            let mut k = 0usize;
-            while k < order.len() {
-                let mesh = scene.instances[order[k]].mesh as usize;
-                let start = k;
-                while k < order.len() && scene.instances[order[k]].mesh as usize == mesh {
-                    k += 1;
-                }
-                if let Some((a, b)) = ranges.get(mesh).copied().filter(|(a, b)| b > a) {
-                    pass.draw_indexed(a..b, 0, start as u32..k as u32);
-                }
-            }
+            let mut pass = scene_pass(&mut encoder, &view, &self.depth);
+            self.scene.draw(&mut pass);
         }
-        encoder.copy_texture_to_buffer(
-            wgpu::TexelCopyTextureInfo {
-                texture: &self.color,
-                mip_level: 0,
-                origin: wgpu::Origin3d::ZERO,
-                aspect: wgpu::TextureAspect::All,
-            },
-            wgpu::TexelCopyBufferInfo {
-                buffer: &self.readback,
-                layout: wgpu::TexelCopyBufferLayout {
-                    offset: 0,
-                    bytes_per_row: Some(self.padded_row),
-                    rows_per_image: Some(self.height),
-                },
-            },
-            wgpu::Extent3d {
-                width: self.width,
-                height: self.height,
-                depth_or_array_layers: 1,
-            },
-        );
+        copy_to_buffer(&mut encoder, &self.color, &self.readback, self.width, self.height);
         self.queue.submit([encoder.finish()]);
-        let slice = self.readback.slice(..);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        self.device
-            .poll(wgpu::PollType::Wait {
-                submission_index: None,
-                timeout: Some(std::time::Duration::from_secs(30)),
-            })
-            .map_err(|e| RenderError::Readback(e.to_string()))?;
-        rx.recv()
-            .map_err(|e| RenderError::Readback(e.to_string()))?
-            .map_err(|e| RenderError::Readback(e.to_string()))?;
-        let mut rgba = Vec::with_capacity((self.width * self.height * 4) as usize);
-        {
-            let data = slice
-                .get_mapped_range()
-                .map_err(|e| RenderError::Readback(e.to_string()))?;
-            for row in data.chunks(self.padded_row as usize).take(self.height as usize) {
-                rgba.extend_from_slice(&row[..(self.width * 4) as usize]);
-            }
-        }
-        self.readback.unmap();
-        Ok(Image {
-            width: self.width,
-            height: self.height,
-            rgba,
-        })
+        read_image(&self.device, &self.readback, self.width, self.height, false)
     }
+}
+
+/// "name (backend, type)" of an adapter.
+pub fn adapter_name(info: &wgpu::AdapterInfo) -> String {
+    format!("{} ({:?}, {:?})", info.name, info.backend, info.device_type)
+}
+
+/// A device and queue on `adapter` with limits any adapter (software included) offers.
+pub fn request_device(adapter: &wgpu::Adapter) -> Result<(wgpu::Device, wgpu::Queue), RenderError> {
+    pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+        label: Some("lockrace"),
+        required_limits: wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits()),
+        ..wgpu::DeviceDescriptor::default()
+    }))
+    .map_err(|e| RenderError::Device(e.to_string()))
 }

@@ -66,7 +66,7 @@ pub fn stage(assets: &Assets, shot: &Shot) -> Result<(Sim, Scene, Camera), Strin
 /// Renders `shot` into an image.
 pub fn render_shot(assets: &Assets, shot: &Shot) -> Result<(Image, Scene, Camera, String), RenderError> {
     let (_, scene, camera) = stage(assets, shot).map_err(RenderError::Png)?;
-    let renderer = Renderer::new(shot.width, shot.height)?;
+    let mut renderer = Renderer::new(shot.width, shot.height)?;
     let image = renderer.render(&scene, &camera)?;
     Ok((image, scene, camera, renderer.adapter.clone()))
 }
@@ -151,7 +151,8 @@ pub struct RenderBench {
 /// Renders `frames` frames of a race (advancing one tick between frames) and times them.
 pub fn bench_render(assets: &Assets, shot: &Shot, frames: u32) -> Result<RenderBench, RenderError> {
     let (mut sim, _, _) = stage(assets, shot).map_err(RenderError::Png)?;
-    let renderer = Renderer::new(shot.width, shot.height)?;
+    let mut renderer = Renderer::new(shot.width, shot.height)?;
+    let builder = scene::SceneBuilder::new(sim.setup());
     let inputs = crate::sim::input::FrameInputs {
         inputs: vec![Default::default(); shot.cars as usize],
         retire: 0,
@@ -160,7 +161,7 @@ pub fn bench_render(assets: &Assets, shot: &Shot, frames: u32) -> Result<RenderB
     for k in 0..frames + 5 {
         sim.step(&inputs);
         let start = Instant::now();
-        let scene = scene::build(&sim, 0, None);
+        let scene = builder.frame(&crate::sim::view::RaceView::of(&sim), 0, None);
         let (p, r) = scene.cars.first().copied().unwrap_or_default();
         renderer.render(&scene, &Camera::chase(p, r, 0.0))?;
         // The first frames compile pipelines and warm caches.

@@ -8,8 +8,12 @@
 
 use glam::{Mat4, Quat, Vec3};
 
-use crate::sim::track::{rotation_from_degrees, CheckpointOrder, Gate, Shape};
-use crate::sim::Sim;
+use std::sync::Arc;
+
+use crate::sim::race::RaceState;
+use crate::sim::track::{rotation_from_degrees, CheckpointOrder, Gate, Shape, TrackSpec};
+use crate::sim::view::RaceView;
+use crate::sim::{RaceSetup, Sim};
 
 /// A mesh vertex.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -43,8 +47,9 @@ pub struct Instance {
 /// Everything to draw in one frame.
 #[derive(Clone, Debug, Default)]
 pub struct Scene {
-    /// Meshes: 0 the unit cube, 1 the unit sphere, then the track's meshes.
-    pub meshes: Vec<Mesh>,
+    /// Meshes: 0 the unit cube, 1 the unit sphere, 2 the unit cylinder, then the track's
+    /// meshes; shared by every frame of a race (renderers upload them once per `Arc`).
+    pub meshes: Arc<Vec<Mesh>>,
     /// Instances.
     pub instances: Vec<Instance>,
     /// Car positions by slot (for cameras and image checks).
@@ -55,6 +60,8 @@ pub struct Scene {
 pub const CUBE: u32 = 0;
 /// Mesh index of the unit sphere (radius 1).
 pub const SPHERE: u32 = 1;
+/// Mesh index of the unit cylinder (axis x, length 1, radius 1).
+pub const CYLINDER: u32 = 2;
 /// Colour of checkpoint gates.
 pub const GATE_COLOR: [f32; 3] = [1.0, 0.85, 0.0];
 /// Player colours by slot (repeating): saturated, far from the sky, the ground and the gates.
@@ -145,6 +152,37 @@ fn sphere(rings: u32, segments: u32) -> Mesh {
     m
 }
 
+/// A closed cylinder along x, length 1 (x in -0.5..0.5), radius 1.
+fn cylinder(segments: u32) -> Mesh {
+    let mut m = Mesh::default();
+    let ring = |k: u32| {
+        let a = std::f32::consts::TAU * k as f32 / segments as f32;
+        (a.cos(), a.sin())
+    };
+    for k in 0..segments {
+        let ((y0, z0), (y1, z1)) = (ring(k), ring(k + 1));
+        let base = m.vertices.len() as u32;
+        for (x, y, z) in [(-0.5, y0, z0), (0.5, y0, z0), (0.5, y1, z1), (-0.5, y1, z1)] {
+            m.vertices.push(Vertex {
+                position: [x, y, z],
+                normal: [0.0, y, z],
+            });
+        }
+        m.indices.extend([base, base + 1, base + 2, base, base + 2, base + 3]);
+        for (x, nx) in [(-0.5f32, -1.0f32), (0.5, 1.0)] {
+            let c = m.vertices.len() as u32;
+            for (y, z) in [(0.0, 0.0), (y0, z0), (y1, z1)] {
+                m.vertices.push(Vertex {
+                    position: [x, y, z],
+                    normal: [nx, 0.0, 0.0],
+                });
+            }
+            m.indices.extend([c, c + 1, c + 2]);
+        }
+    }
+    m
+}
+
 /// Flat-shaded triangles of one mesh part.
 fn part_mesh(vertices: &[[f32; 3]], scale: f32, triangles: &[[u32; 3]]) -> Mesh {
     let mut m = Mesh::default();
@@ -176,9 +214,8 @@ fn boxed(position: Vec3, rotation: Quat, size: Vec3) -> Mat4 {
 }
 
 /// The gates the car in `slot` sees (seed rule).
-pub fn visible_gates(sim: &Sim, slot: u8) -> Vec<&Gate> {
-    let track = &sim.setup().track;
-    let Some(car) = sim.race().cars.get(slot as usize) else {
+pub fn visible_gates<'a>(track: &'a TrackSpec, race: &RaceState, slot: u8) -> Vec<&'a Gate> {
+    let Some(car) = race.cars.get(slot as usize) else {
         return Vec::new();
     };
     if car.finished || car.retired {
@@ -218,111 +255,196 @@ fn gate_instances(gate: &Gate, out: &mut Vec<Instance>) {
     });
 }
 
+/// Colour of brake lights while braking, and unlit.
+pub const BRAKE_LIT: [f32; 3] = [1.0, 0.05, 0.02];
+const BRAKE_UNLIT: [f32; 3] = [0.3, 0.02, 0.02];
+const TYRE: [f32; 3] = [0.05, 0.05, 0.05];
+const HUB: [f32; 3] = [0.55, 0.55, 0.58];
+
+/// A dynamic track object: which prop pose moves it, and how it is drawn.
+#[derive(Clone, Debug)]
+struct PropDraw {
+    mesh: u32,
+    size: Vec3,
+    color: [f32; 3],
+}
+
+/// Builds frames of one race: the meshes and the static track are made once (per race), each
+/// frame adds the moving parts from a [`RaceView`].
+#[derive(Clone, Debug)]
+pub struct SceneBuilder {
+    meshes: Arc<Vec<Mesh>>,
+    statics: Vec<Instance>,
+    props: Vec<PropDraw>,
+    track: TrackSpec,
+    /// Per car: its chassis boxes (local model matrices) and its rear lights' local centres.
+    cars: Vec<(Vec<Mat4>, [Vec3; 2])>,
+}
+
+impl SceneBuilder {
+    /// The builder of `setup`'s race.
+    pub fn new(setup: &RaceSetup) -> SceneBuilder {
+        let mut meshes = vec![cube(), sphere(10, 16), cylinder(16)];
+        // Ground far around, just below the track's own floor.
+        let mut statics = vec![Instance {
+            mesh: CUBE,
+            model: boxed(
+                Vec3::new(0.0, -0.6, 0.0),
+                Quat::IDENTITY,
+                Vec3::new(4000.0, 1.0, 4000.0),
+            ),
+            color: [0.16, 0.36, 0.14],
+        }];
+        let mut props = Vec::new();
+        for object in setup.track.objects.iter().filter(|o| !o.skip) {
+            let (pos, rot) = (Vec3::from(object.position), rotation_from_degrees(object.rotation));
+            let dynamic = object.mass.is_some() && !matches!(object.shape, Shape::Mesh { .. });
+            // Boxes and spheres in the track author's colour; mesh parts by their surface.
+            let color = object.colour;
+            let (mesh, size) = match &object.shape {
+                Shape::Box { size } => (CUBE, Vec3::from(*size)),
+                Shape::Sphere { radius } => (SPHERE, Vec3::splat(*radius)),
+                Shape::Mesh { scale, vertices, parts } => {
+                    for part in parts {
+                        statics.push(Instance {
+                            mesh: meshes.len() as u32,
+                            model: Mat4::from_rotation_translation(rot, pos),
+                            color: surface_color(part.surface.as_deref()),
+                        });
+                        meshes.push(part_mesh(vertices, *scale, &part.triangles));
+                    }
+                    continue;
+                }
+            };
+            if dynamic {
+                props.push(PropDraw { mesh, size, color });
+            } else {
+                statics.push(Instance {
+                    mesh,
+                    model: boxed(pos, rot, size),
+                    color,
+                });
+            }
+        }
+        let cars = setup
+            .cars
+            .iter()
+            .map(|entry| {
+                let boxes: Vec<Mat4> = entry
+                    .car
+                    .chassis
+                    .iter()
+                    .map(|b| {
+                        boxed(
+                            Vec3::from(b.position),
+                            rotation_from_degrees(b.rotation),
+                            Vec3::from(b.size),
+                        )
+                    })
+                    .collect();
+                // Rear lights on the back face of the lowest-backed chassis box (+z is forward).
+                let rear = entry
+                    .car
+                    .chassis
+                    .iter()
+                    .min_by(|a, b| (a.position[2] - a.size[2] / 2.0).total_cmp(&(b.position[2] - b.size[2] / 2.0)));
+                let lights = rear.map_or([Vec3::ZERO; 2], |b| {
+                    let z = b.position[2] - b.size[2] / 2.0;
+                    let y = b.position[1] + b.size[1] * 0.2;
+                    let x = b.size[0] * 0.35;
+                    [Vec3::new(b.position[0] - x, y, z), Vec3::new(b.position[0] + x, y, z)]
+                });
+                (boxes, lights)
+            })
+            .collect();
+        SceneBuilder {
+            meshes: Arc::new(meshes),
+            statics,
+            props,
+            track: setup.track.clone(),
+            cars,
+        }
+    }
+
+    /// The frame of `view`, gates as `follow` sees them. `poses` overrides car poses
+    /// (interpolated between ticks); `None` uses the view's.
+    pub fn frame(&self, view: &RaceView, follow: u8, poses: Option<&[(Vec3, Quat)]>) -> Scene {
+        let mut scene = Scene {
+            meshes: self.meshes.clone(),
+            instances: self.statics.clone(),
+            cars: Vec::with_capacity(view.cars.len()),
+        };
+        for (draw, (pos, rot)) in self.props.iter().zip(&view.props) {
+            scene.instances.push(Instance {
+                mesh: draw.mesh,
+                model: boxed(*pos, *rot, draw.size),
+                color: draw.color,
+            });
+        }
+        for (slot, (car, (boxes, lights))) in view.cars.iter().zip(&self.cars).enumerate() {
+            let (pos, rot) = poses
+                .and_then(|p| p.get(slot).copied())
+                .unwrap_or((car.position, car.rotation));
+            scene.cars.push((pos, rot));
+            let body = Mat4::from_rotation_translation(rot, pos);
+            let color = car_color(slot as u8);
+            for local in boxes {
+                scene.instances.push(Instance {
+                    mesh: CUBE,
+                    model: body * *local,
+                    color,
+                });
+            }
+            let light = if car.brake > 0.05 { BRAKE_LIT } else { BRAKE_UNLIT };
+            for at in lights {
+                scene.instances.push(Instance {
+                    mesh: CUBE,
+                    model: body * boxed(*at, Quat::IDENTITY, Vec3::new(0.35, 0.15, 0.06)),
+                    color: light,
+                });
+            }
+            for w in &car.wheels {
+                // Steer about the car's up axis, then spin about the axle (x).
+                let turn = Mat4::from_rotation_translation(Quat::from_rotation_y(w.steer_angle), w.center)
+                    * Mat4::from_quat(Quat::from_rotation_x(w.spin_angle));
+                scene.instances.push(Instance {
+                    mesh: CYLINDER,
+                    model: body * turn * Mat4::from_scale(Vec3::new(w.width, w.radius, w.radius)),
+                    color: TYRE,
+                });
+                // A spoke across the hub shows the spin.
+                scene.instances.push(Instance {
+                    mesh: CUBE,
+                    model: body * turn * Mat4::from_scale(Vec3::new(w.width * 1.05, w.radius * 1.5, w.radius * 0.3)),
+                    color: HUB,
+                });
+            }
+        }
+        for gate in visible_gates(&self.track, &view.race, follow) {
+            gate_instances(gate, &mut scene.instances);
+        }
+        if view.tick < GRID_POSTS_TICKS {
+            for slot in &self.track.grid {
+                let p = Vec3::from(slot.position);
+                scene.instances.push(Instance {
+                    mesh: CUBE,
+                    model: boxed(
+                        p + Vec3::new(-2.0, 0.75, 0.0),
+                        Quat::IDENTITY,
+                        Vec3::new(0.15, 1.5, 0.15),
+                    ),
+                    color: [0.9, 0.9, 0.9],
+                });
+            }
+        }
+        scene
+    }
+}
+
 /// The scene of `sim`'s current state, gates as `follow` sees them. `poses` overrides car
 /// poses (interpolated between ticks); `None` uses the sim's.
 pub fn build(sim: &Sim, follow: u8, poses: Option<&[(Vec3, Quat)]>) -> Scene {
-    let setup = sim.setup();
-    let mut scene = Scene {
-        meshes: vec![cube(), sphere(10, 16)],
-        ..Scene::default()
-    };
-    // Ground far around, just below the track's own floor.
-    scene.instances.push(Instance {
-        mesh: CUBE,
-        model: boxed(
-            Vec3::new(0.0, -0.6, 0.0),
-            Quat::IDENTITY,
-            Vec3::new(4000.0, 1.0, 4000.0),
-        ),
-        color: [0.16, 0.36, 0.14],
-    });
-    let mut props = sim.prop_poses().into_iter();
-    for object in setup.track.objects.iter().filter(|o| !o.skip) {
-        let static_pose = (Vec3::from(object.position), rotation_from_degrees(object.rotation));
-        let dynamic = object.mass.is_some() && !matches!(object.shape, Shape::Mesh { .. });
-        let (pos, rot) = if dynamic {
-            props.next().unwrap_or(static_pose)
-        } else {
-            static_pose
-        };
-        // Boxes and spheres in the track author's colour; mesh parts by their surface.
-        let color = object.colour;
-        match &object.shape {
-            Shape::Box { size } => scene.instances.push(Instance {
-                mesh: CUBE,
-                model: boxed(pos, rot, Vec3::from(*size)),
-                color,
-            }),
-            Shape::Sphere { radius } => scene.instances.push(Instance {
-                mesh: SPHERE,
-                model: boxed(pos, rot, Vec3::splat(*radius)),
-                color,
-            }),
-            Shape::Mesh { scale, vertices, parts } => {
-                for part in parts {
-                    scene.instances.push(Instance {
-                        mesh: scene.meshes.len() as u32,
-                        model: Mat4::from_rotation_translation(rot, pos),
-                        color: surface_color(part.surface.as_deref()),
-                    });
-                    scene.meshes.push(part_mesh(vertices, *scale, &part.triangles));
-                }
-            }
-        }
-    }
-    for (slot, entry) in setup.cars.iter().enumerate() {
-        let Some(view) = sim.car_view(slot as u8) else { continue };
-        let (pos, rot) = poses
-            .and_then(|p| p.get(slot).copied())
-            .unwrap_or((view.position, view.rotation));
-        scene.cars.push((pos, rot));
-        let body = Mat4::from_rotation_translation(rot, pos);
-        for b in &entry.car.chassis {
-            let local = boxed(
-                Vec3::from(b.position),
-                rotation_from_degrees(b.rotation),
-                Vec3::from(b.size),
-            );
-            scene.instances.push(Instance {
-                mesh: CUBE,
-                model: body * local,
-                color: car_color(slot as u8),
-            });
-        }
-        let d = &entry.car.wheel_defaults;
-        for w in &entry.car.wheels {
-            let r = w.radius.unwrap_or(d.radius);
-            let width = w.width.unwrap_or(d.width);
-            let local = boxed(
-                Vec3::from(w.position),
-                Quat::IDENTITY,
-                Vec3::new(width, 2.0 * r, 2.0 * r),
-            );
-            scene.instances.push(Instance {
-                mesh: CUBE,
-                model: body * local,
-                color: [0.05, 0.05, 0.05],
-            });
-        }
-    }
-    for gate in visible_gates(sim, follow) {
-        gate_instances(gate, &mut scene.instances);
-    }
-    if sim.tick().0 < GRID_POSTS_TICKS {
-        for slot in &setup.track.grid {
-            let p = Vec3::from(slot.position);
-            scene.instances.push(Instance {
-                mesh: CUBE,
-                model: boxed(
-                    p + Vec3::new(-2.0, 0.75, 0.0),
-                    Quat::IDENTITY,
-                    Vec3::new(0.15, 1.5, 0.15),
-                ),
-                color: [0.9, 0.9, 0.9],
-            });
-        }
-    }
-    scene
+    SceneBuilder::new(sim.setup()).frame(&RaceView::of(sim), follow, poses)
 }
 
 /// Car poses between two ticks (`alpha` 0 = `a`, 1 = `b`), for smooth motion at any display
@@ -355,7 +477,7 @@ mod tests {
         for i in &scene.instances {
             assert!((i.mesh as usize) < scene.meshes.len());
         }
-        for m in &scene.meshes {
+        for m in scene.meshes.iter() {
             assert!(m.indices.iter().all(|i| (*i as usize) < m.vertices.len()));
         }
     }

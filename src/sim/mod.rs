@@ -20,6 +20,7 @@ pub mod time;
 pub mod track;
 pub mod validate;
 pub mod vehicle;
+pub mod view;
 
 use glam::Vec3;
 use serde::{Deserialize, Serialize};

@@ -1,0 +1,604 @@
+//! A game as the window plays it: one lockstep peer (host or joiner) on a thread of its own
+//! that pumps the session every millisecond (so ticks keep their pace whatever the frame
+//! rate), takes commands from the menus (ready, chat, race settings, start, continue, leave),
+//! and publishes a [`GameView`]: the phase, the lobby, the chat, the last two ticks' views of
+//! the race (for interpolation), the network line and results. The renderer and the menus read
+//! the view; they never touch the sim.
+//! May import: app::{lockstep, lan, discovery}, net, sim, transport, assets.
+
+use std::net::SocketAddr;
+use std::sync::mpsc::{self, Receiver, Sender};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use crate::app::lan::{LanError, Link};
+use crate::app::lockstep::{InputSource, LiveInput, Node};
+use crate::assets::Assets;
+use crate::net::messages::{LobbyEntry, SetupDesc};
+use crate::net::session::{Session, SessionConfig};
+use crate::sim::race::{Championship, RaceType, Standing};
+use crate::sim::view::RaceView;
+use crate::sim::RaceSetup;
+use crate::transport::Transport;
+
+/// What to play.
+#[derive(Clone, Debug, PartialEq)]
+pub enum GameSpec {
+    /// Host a game (the host is a player). A local race against bots is a host on loopback
+    /// with no other player slots.
+    Host(HostSpec),
+    /// Join a host.
+    Join(JoinSpec),
+}
+
+/// A hosted game.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HostSpec {
+    /// Where to listen (`127.0.0.1:0` for a local race).
+    pub bind: SocketAddr,
+    /// Track.
+    pub track: String,
+    /// Laps.
+    pub laps: u8,
+    /// Bot cars.
+    pub bots: u8,
+    /// Player slots, the host's included.
+    pub players: u8,
+    /// Single race, tournament or knock-out.
+    pub race_type: RaceType,
+    /// The host's car.
+    pub car: String,
+    /// The host's nick (shown by discovery).
+    pub nick: String,
+    /// Admit only joiners that know this code.
+    pub code: Option<String>,
+    /// Answer LAN discovery.
+    pub discoverable: bool,
+    /// Start as soon as every player slot is taken and ready (local races start at once).
+    pub autostart: bool,
+    /// The bot drives the host's car (demos, screenshots).
+    pub autopilot: bool,
+}
+
+/// A joined game.
+#[derive(Clone, Debug, PartialEq)]
+pub struct JoinSpec {
+    /// The host.
+    pub host: SocketAddr,
+    /// Nick.
+    pub nick: String,
+    /// Car wanted.
+    pub car: String,
+    /// Watch only.
+    pub spectate: bool,
+    /// The host's join code.
+    pub code: Option<String>,
+}
+
+/// What the menus ask of the game.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Command {
+    /// Peer: ready or not.
+    Ready(bool),
+    /// A chat line.
+    Chat(String),
+    /// Host, in the lobby: the race to run.
+    Configure {
+        /// Track.
+        track: String,
+        /// Laps.
+        laps: u8,
+        /// Bot cars.
+        bots: u8,
+        /// Race type.
+        race_type: RaceType,
+    },
+    /// Host: start the race (empty player slots are driven by bots).
+    Start,
+    /// Host, after a race of a tournament or knock-out: the next race.
+    Continue,
+    /// Leave the game.
+    Leave,
+}
+
+/// Where the game stands.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Phase {
+    /// Joining: no answer from the host yet.
+    Connecting,
+    /// In the lobby.
+    Lobby,
+    /// Racing.
+    Racing,
+    /// A race is over; the event may go on (host: continue).
+    RaceOver,
+    /// The event is over.
+    EventOver,
+    /// The connection is lost (or the host refused us), with the reason.
+    Lost(String),
+}
+
+/// The network line of the HUD.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct NetLine {
+    /// Smoothed round trip to the host (ms).
+    pub ping_ms: f64,
+    /// Input delay (ticks).
+    pub input_delay: u8,
+    /// Ticks spent waiting for inputs.
+    pub stalls: u32,
+    /// Desyncs detected.
+    pub desyncs: u32,
+    /// Resyncs done.
+    pub resyncs: u32,
+}
+
+/// One tick's view and when it was simulated here.
+#[derive(Clone, Debug)]
+pub struct TimedView {
+    /// When the tick was simulated.
+    pub at: Instant,
+    /// The view.
+    pub view: Arc<RaceView>,
+}
+
+/// What the window shows of the game.
+#[derive(Clone, Debug)]
+pub struct GameView {
+    /// The phase.
+    pub phase: Phase,
+    /// Whether this peer hosts (also after taking over from a lost host).
+    pub hosting: bool,
+    /// The address others join (host).
+    pub address: Option<SocketAddr>,
+    /// The join code (host).
+    pub code: Option<String>,
+    /// Our slot in the race (None: watching).
+    pub slot: Option<u8>,
+    /// Players and spectators.
+    pub lobby: Vec<LobbyEntry>,
+    /// The race the host will run, and its type.
+    pub setup: Option<(SetupDesc, RaceType)>,
+    /// Chat lines (speaker, text), the last 100.
+    pub chat: Vec<(String, String)>,
+    /// The race's setup (the renderer builds the track from it); changes per race.
+    pub race_setup: Option<Arc<RaceSetup>>,
+    /// The race of the event (0 first).
+    pub race: u16,
+    /// The tick before the latest, and the latest.
+    pub frames: (Option<TimedView>, Option<TimedView>),
+    /// Network figures.
+    pub net: NetLine,
+    /// Notices for the HUD (desyncs, resyncs, a host lost), newest last, with their time.
+    pub notices: Vec<(Instant, String)>,
+    /// Final standings of the last race.
+    pub standings: Vec<Standing>,
+    /// Points and knock-outs over the event.
+    pub championship: Option<Championship>,
+}
+
+impl GameView {
+    fn new() -> GameView {
+        GameView {
+            phase: Phase::Connecting,
+            hosting: false,
+            address: None,
+            code: None,
+            slot: None,
+            lobby: Vec::new(),
+            setup: None,
+            chat: Vec::new(),
+            race_setup: None,
+            race: 0,
+            frames: (None, None),
+            net: NetLine::default(),
+            notices: Vec::new(),
+            standings: Vec::new(),
+            championship: None,
+        }
+    }
+
+    fn notice(&mut self, text: String) {
+        self.notices.push((Instant::now(), text));
+        if self.notices.len() > 20 {
+            self.notices.remove(0);
+        }
+    }
+}
+
+/// A running game: its thread, its commands and its view.
+pub struct Game {
+    view: Arc<Mutex<GameView>>,
+    commands: Sender<Command>,
+    input: LiveInput,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl Game {
+    /// Starts playing `spec`. Fails at once if the socket cannot be opened or the race cannot
+    /// be built from the embedded assets.
+    pub fn start(spec: GameSpec) -> Result<Game, LanError> {
+        let input = LiveInput::default();
+        let view = Arc::new(Mutex::new(GameView::new()));
+        let (commands, rx) = mpsc::channel();
+        let (ready_tx, ready_rx) = mpsc::channel();
+        let shared = view.clone();
+        let live = input.clone();
+        // The transport is opened on the game thread (transports stay on the thread that
+        // uses them); the outcome comes back before `start` returns.
+        let thread = std::thread::Builder::new()
+            .name("lockrace-peer".into())
+            .spawn(move || {
+                let opened = Assets::embedded().map_err(LanError::from).and_then(|assets| {
+                    let (node, host) = match &spec {
+                        GameSpec::Host(h) => (host_node(&assets, h, live)?, Some(h.clone())),
+                        GameSpec::Join(j) => (join_node(&assets, j, live)?, None),
+                    };
+                    Ok((assets, node, host))
+                });
+                match opened {
+                    Ok((assets, node, host)) => {
+                        {
+                            let mut v = lock(&shared);
+                            v.hosting = host.is_some();
+                            v.address = Some(node.transport.local_addr());
+                            v.code = host.as_ref().and_then(|h| h.code.clone());
+                            if host.is_some() {
+                                v.phase = Phase::Lobby;
+                            }
+                        }
+                        let _ = ready_tx.send(Ok(()));
+                        run(node, assets, host, rx, shared);
+                    }
+                    Err(e) => {
+                        let _ = ready_tx.send(Err(e));
+                    }
+                }
+            })
+            .map_err(|e| LanError::Race(format!("cannot start the game thread: {e}")))?;
+        match ready_rx.recv() {
+            Ok(Ok(())) => Ok(Game {
+                view,
+                commands,
+                input,
+                thread: Some(thread),
+            }),
+            Ok(Err(e)) => {
+                let _ = thread.join();
+                Err(e)
+            }
+            Err(_) => {
+                let _ = thread.join();
+                Err(LanError::Race("the game thread ended before starting".into()))
+            }
+        }
+    }
+
+    /// The view as it stands (held briefly: the game thread waits while it is held).
+    pub fn view(&self) -> MutexGuard<'_, GameView> {
+        lock(&self.view)
+    }
+
+    /// Sends a command (ignored once the game has ended).
+    pub fn send(&self, command: Command) {
+        let _ = self.commands.send(command);
+    }
+
+    /// Our controls now.
+    pub fn set_input(&self, input: crate::sim::input::PlayerInput) {
+        self.input.set(input);
+    }
+}
+
+impl Drop for Game {
+    fn drop(&mut self) {
+        let _ = self.commands.send(Command::Leave);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+fn lock(view: &Mutex<GameView>) -> MutexGuard<'_, GameView> {
+    // A panicked game thread leaves a usable view behind; show it rather than panic again.
+    view.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// The host's race: `players` human slots (the host's first) then the bots.
+fn host_setup(assets: &Assets, spec: &HostSpec) -> Result<SetupDesc, LanError> {
+    assets.car(&spec.car)?;
+    let grid = assets.track(&spec.track)?.grid.len();
+    let total = spec.players as usize + spec.bots as usize;
+    if spec.players == 0 || total > grid {
+        return Err(LanError::Config(format!(
+            "{} players and {} bots do not fit: the track's grid has {grid} places (at least 1 player)",
+            spec.players, spec.bots
+        )));
+    }
+    let names: Vec<String> = assets.cars.keys().cloned().collect();
+    let mut cars: Vec<(String, bool)> = vec![(spec.car.clone(), false); spec.players as usize];
+    cars.extend((0..spec.bots).map(|i| (names[i as usize % names.len()].clone(), true)));
+    let desc = SetupDesc {
+        track: spec.track.clone(),
+        laps: spec.laps.max(1),
+        cars,
+    };
+    crate::app::lockstep::setup_from_desc(assets, &desc).map_err(LanError::Config)?;
+    Ok(desc)
+}
+
+fn host_node(assets: &Assets, spec: &HostSpec, input: LiveInput) -> Result<Node<Box<dyn Transport>>, LanError> {
+    let desc = host_setup(assets, spec)?;
+    let config = SessionConfig {
+        assets: assets.fingerprint(),
+        session_id: fastrand::u32(1..),
+        known_cars: assets.cars.keys().cloned().collect(),
+        join_code: spec.code.clone(),
+        ..SessionConfig::default()
+    };
+    let transport = Link::Udp(spec.bind).open()?;
+    let mut session = Session::host(config, desc, Some(0));
+    session.set_race_type(spec.race_type);
+    let source = if spec.autopilot {
+        InputSource::Bot
+    } else {
+        InputSource::Live(input)
+    };
+    Ok(Node::new(session, transport, source))
+}
+
+fn join_node(assets: &Assets, spec: &JoinSpec, input: LiveInput) -> Result<Node<Box<dyn Transport>>, LanError> {
+    let config = SessionConfig {
+        assets: assets.fingerprint(),
+        join_code: spec.code.clone(),
+        migrate: true,
+        ..SessionConfig::default()
+    };
+    let bind: SocketAddr = if spec.host.is_ipv4() {
+        SocketAddr::from(([0, 0, 0, 0], 0))
+    } else {
+        SocketAddr::from(([0u16; 8], 0))
+    };
+    let transport = Link::Udp(bind).open()?;
+    let session = Session::join(config, spec.host, &spec.nick, &spec.car, spec.spectate);
+    Ok(Node::new(session, transport, InputSource::Live(input)))
+}
+
+/// Host, at the start: player slots nobody took are driven by bots.
+fn fill_empty_slots(node: &mut Node<Box<dyn Transport>>) {
+    let Some(mut desc) = node.session.setup().cloned() else {
+        return;
+    };
+    let taken: Vec<u8> = node.session.lobby().iter().filter_map(|e| e.slot).collect();
+    let mut changed = false;
+    for (slot, (_, bot)) in desc.cars.iter_mut().enumerate() {
+        if !*bot && !taken.contains(&(slot as u8)) {
+            *bot = true;
+            changed = true;
+        }
+    }
+    if changed {
+        node.session.set_setup(desc);
+    }
+}
+
+/// The game thread: pump, carry out commands, publish.
+fn run(
+    mut node: Node<Box<dyn Transport>>,
+    assets: Assets,
+    host: Option<HostSpec>,
+    commands: Receiver<Command>,
+    shared: Arc<Mutex<GameView>>,
+) {
+    let start = Instant::now();
+    let mut started = false;
+    let mut done_at: Option<Instant> = None;
+    let mut last_tick: Option<(u16, u32)> = None;
+    let mut last_heard = (0u64, Instant::now());
+    let mut seen_desyncs = 0u32;
+    let mut seen_resyncs = 0u32;
+    let mut setup_race: Option<u16> = None;
+    let mut migrated = false;
+    let mut discovery = host
+        .as_ref()
+        .filter(|h| h.discoverable && !h.bind.ip().is_loopback())
+        .and_then(|h| crate::app::discovery::Responder::bind(h.bind.ip(), crate::net::discovery::DISCOVERY_PORT).ok());
+    let game_port = node.transport.local_addr().port();
+    loop {
+        let now = start.elapsed().as_millis() as u64;
+        let mut leave = false;
+        for command in commands.try_iter() {
+            match command {
+                Command::Leave => leave = true,
+                Command::Ready(r) => node.session.set_ready(r),
+                Command::Chat(text) => {
+                    node.session.chat(&text);
+                    if node.session.is_host() {
+                        // The host hears itself (peers get the relay back).
+                        node.chat.push(("host".into(), text));
+                    }
+                }
+                Command::Configure {
+                    track,
+                    laps,
+                    bots,
+                    race_type,
+                } => {
+                    if let Some(h) = host.as_ref() {
+                        let spec = HostSpec {
+                            track,
+                            laps,
+                            bots,
+                            race_type,
+                            ..h.clone()
+                        };
+                        match host_setup(&assets, &spec) {
+                            Ok(desc) => {
+                                if node.session.set_setup(desc) {
+                                    node.session.set_race_type(race_type);
+                                } else {
+                                    lock(&shared).notice("that race has fewer player slots than players joined".into());
+                                }
+                            }
+                            Err(e) => lock(&shared).notice(e.to_string()),
+                        }
+                    }
+                }
+                Command::Start if node.session.is_host() && !started => {
+                    fill_empty_slots(&mut node);
+                    node.session.start(now);
+                    started = true;
+                }
+                Command::Continue if node.session.is_host() && node.done() && !node.event_over() => {
+                    node.session.next_race(now, node.eliminated_mask());
+                    done_at = None;
+                }
+                _ => {}
+            }
+        }
+        if leave {
+            // Tell the others at once rather than let them time out.
+            node.session.leave();
+            node.pump(now, &assets);
+            return;
+        }
+        node.pump(now, &assets);
+        if let (Some(d), Some(h)) = (discovery.as_mut(), host.as_ref()) {
+            let state = if !started {
+                crate::net::discovery::RaceState::Lobby
+            } else if node.event_over() {
+                crate::net::discovery::RaceState::Finished
+            } else {
+                crate::net::discovery::RaceState::Racing
+            };
+            d.serve(
+                now,
+                &crate::net::discovery::GameInfo {
+                    nick: h.nick.clone(),
+                    track: node
+                        .session
+                        .setup()
+                        .map_or_else(|| h.track.clone(), |s| s.track.clone()),
+                    players: node.session.joined_players() as u8 + 1,
+                    slots: h.players,
+                    state,
+                    port: game_port,
+                    code_required: h.code.is_some(),
+                    program: env!("CARGO_PKG_VERSION").into(),
+                },
+            );
+        }
+        if let Some(h) = host.as_ref() {
+            let full = node.session.joined_players() + 1 >= h.players as usize;
+            if h.autostart && !started && full && node.session.all_ready() {
+                node.session.start(now);
+                started = true;
+            }
+        }
+        // A host serves until every peer holds the last frame, then (event over) lingers.
+        if node.session.is_host() && node.done() && node.race() == node.session.race() {
+            done_at.get_or_insert_with(Instant::now);
+        }
+        let stats = node.session.stats().clone();
+        if stats.packets_received != last_heard.0 {
+            last_heard = (stats.packets_received, Instant::now());
+        }
+        let mut v = lock(&shared);
+        if let Some(e) = node.error.clone() {
+            v.phase = Phase::Lost(e);
+        }
+        if matches!(v.phase, Phase::Lost(_)) {
+            drop(v);
+            // Keep answering (a host's peers still want the last frames) until told to leave.
+            std::thread::sleep(Duration::from_millis(5));
+            if commands.try_iter().any(|c| c == Command::Leave) {
+                return;
+            }
+            continue;
+        }
+        v.hosting = node.session.is_host();
+        v.slot = node.slot();
+        v.lobby = if node.session.is_host() {
+            node.session.lobby()
+        } else {
+            node.lobby.clone()
+        };
+        v.setup = match (node.session.setup(), node.lobby_setup()) {
+            (Some(desc), _) => Some((desc.clone(), node.session.race_type())),
+            (None, Some(pair)) => Some(pair.clone()),
+            (None, None) => None,
+        };
+        if v.chat.len() != node.chat.len() || v.chat.last() != node.chat.last() {
+            v.chat = node.chat.clone();
+        }
+        v.net = NetLine {
+            ping_ms: stats.rtt_ms,
+            input_delay: stats.input_delay_ticks,
+            stalls: stats.stall_ticks,
+            desyncs: stats.desyncs_detected,
+            resyncs: stats.resyncs,
+        };
+        if stats.desyncs_detected > seen_desyncs {
+            seen_desyncs = stats.desyncs_detected;
+            v.notice(format!(
+                "desync detected at tick {}: repairing from the host",
+                stats.last_desync_tick.unwrap_or(0)
+            ));
+        }
+        if stats.resyncs > seen_resyncs {
+            seen_resyncs = stats.resyncs;
+            v.notice("resynced: state repaired from the host".into());
+        }
+        if let (Some(tick), false) = (stats.migrated_at, migrated) {
+            migrated = true;
+            let who = if node.session.is_host() {
+                "this peer"
+            } else {
+                "another peer"
+            };
+            v.notice(format!("the host left: {who} hosts from tick {tick}"));
+        }
+        if let Some(sim) = node.sim.as_ref() {
+            let race = node.race();
+            if setup_race != Some(race) {
+                setup_race = Some(race);
+                v.race_setup = node.setup().cloned().map(Arc::new);
+                v.frames = (None, None);
+                v.race = race;
+            }
+            let tick = sim.tick().0;
+            if last_tick != Some((race, tick)) {
+                last_tick = Some((race, tick));
+                let latest = TimedView {
+                    at: Instant::now(),
+                    view: Arc::new(RaceView::of(sim)),
+                };
+                v.frames = (v.frames.1.take(), Some(latest));
+            }
+            v.phase = if node.event_over() {
+                Phase::EventOver
+            } else if node.done() {
+                Phase::RaceOver
+            } else {
+                Phase::Racing
+            };
+            if node.done() {
+                v.standings = sim.standings();
+                v.championship = node.result().championship;
+            }
+        } else if node.session.is_host() || !node.lobby.is_empty() {
+            v.phase = Phase::Lobby;
+        } else if node.session.stats().packets_received == 0 && start.elapsed() > Duration::from_secs(10) {
+            v.phase = Phase::Lost("no answer from the host within 10 s".into());
+        }
+        // A peer that hears nothing for 8 s (a host migration takes about 4) has lost the game.
+        let silent = last_heard.1.elapsed() > Duration::from_secs(8);
+        let waiting = !node.session.is_host() && !node.event_over() && stats.packets_received > 0;
+        if silent && waiting {
+            v.phase = Phase::Lost("the host stopped answering (no packets for 8 s)".into());
+        }
+        drop(v);
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}

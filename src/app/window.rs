@@ -1,0 +1,743 @@
+//! The game window (feature `render`): winit + wgpu + egui. Opens a window on any adapter wgpu
+//! finds (software Vulkan included), runs the menus (`ui`), starts games (`app::game`, on a
+//! thread of their own), draws the race interpolated between the last two ticks from a chase
+//! camera with the HUD on top, maps keyboard and gamepad to the player's controls, and can take
+//! a screenshot of what the window shows (tests, docs). Without a display or an adapter it
+//! says so and points at the headless commands.
+//! May import: everything in the crate; winit, wgpu, egui, egui-winit, egui-wgpu, gilrs.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use glam::{Quat, Vec3};
+use serde::Serialize;
+use thiserror::Error;
+use winit::application::ApplicationHandler;
+use winit::event::{ElementState, WindowEvent};
+use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
+use winit::keyboard::PhysicalKey;
+use winit::window::{Window, WindowId};
+
+use crate::app::controls::{self, Action, Held};
+use crate::app::game::{Command, Game, GameView, Phase};
+use crate::app::settings::Settings;
+use crate::render::camera::{Camera, ChaseSmoother};
+use crate::render::gpu::{self, RenderError, ScenePipeline};
+use crate::render::scene::{interpolate, SceneBuilder};
+use crate::ui::{hud, Screen, Ui, UiAction};
+
+/// Why the window could not run.
+#[derive(Debug, Error)]
+pub enum WindowError {
+    /// No display to open a window on.
+    #[error("no display to open a window on ({0}); the headless commands need none: `lockrace demo` (a LAN race), `lockrace sim`, `lockrace render --out race.png`")]
+    NoDisplay(String),
+    /// The renderer failed.
+    #[error(transparent)]
+    Render(#[from] RenderError),
+    /// The window system failed.
+    #[error("window: {0}")]
+    Window(String),
+    /// Writing the screenshot failed, or it never happened.
+    #[error("screenshot: {0}")]
+    Screenshot(String),
+}
+
+/// When to take the screenshot.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ShotWhen {
+    /// In the main menu.
+    Menu,
+    /// In the lobby.
+    Lobby,
+    /// Racing.
+    Race,
+    /// On the results screen.
+    Results,
+}
+
+/// How `lockrace play` starts.
+#[derive(Clone, Debug, Default)]
+pub struct PlayOptions {
+    /// Start a local race against this many bots at once (no menus).
+    pub local_bots: Option<u8>,
+    /// Host on loopback and wait in the lobby (docs screenshots).
+    pub lobby: bool,
+    /// Track of a `local_bots` race.
+    pub track: Option<String>,
+    /// Laps of a `local_bots` race.
+    pub laps: Option<u8>,
+    /// The bot drives our car too.
+    pub autopilot: bool,
+    /// Window size (default: the settings').
+    pub size: Option<(u32, u32)>,
+    /// The settings file (default: in the user's config directory).
+    pub settings_path: Option<PathBuf>,
+    /// Take a screenshot of the window into this PNG ...
+    pub screenshot: Option<PathBuf>,
+    /// ... once this screen has been shown this long (s) ...
+    pub screenshot_after_s: f32,
+    /// ... on this screen.
+    pub screenshot_on: Option<ShotWhen>,
+    /// Close after this long (s), or right after the screenshot when that comes later.
+    pub exit_after_s: Option<f32>,
+}
+
+/// What a `play` session measured.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct PlayReport {
+    /// The adapter.
+    pub adapter: String,
+    /// The surface format.
+    pub format: String,
+    /// Window size.
+    pub width: u32,
+    /// Window size.
+    pub height: u32,
+    /// Frames drawn.
+    pub frames: u32,
+    /// Frames drawn while racing.
+    pub race_frames: u32,
+    /// Mean time between race frames (ms).
+    pub race_frame_mean_ms: f64,
+    /// 95th percentile (ms).
+    pub race_frame_p95_ms: f64,
+    /// Race frames per second at the mean.
+    pub race_fps: f64,
+    /// Cars in the race.
+    pub cars: usize,
+    /// The screenshot written.
+    pub screenshot: Option<String>,
+    /// The last phase of the game, if one ran.
+    pub phase: Option<String>,
+}
+
+/// Where the settings live unless told otherwise.
+pub fn default_settings_path() -> Option<PathBuf> {
+    directories::ProjectDirs::from("", "", "lockrace").map(|d| d.config_dir().join("settings.ron"))
+}
+
+/// Opens the window and runs until it is closed (or `exit_after_s`).
+pub fn play(options: PlayOptions) -> Result<PlayReport, WindowError> {
+    #[cfg(target_os = "linux")]
+    if std::env::var_os("DISPLAY").is_none() && std::env::var_os("WAYLAND_DISPLAY").is_none() {
+        return Err(WindowError::NoDisplay(
+            "neither DISPLAY nor WAYLAND_DISPLAY is set".into(),
+        ));
+    }
+    let settings_path = options.settings_path.clone().or_else(default_settings_path);
+    let (settings, settings_error) = match settings_path.as_deref().map(Settings::load) {
+        Some(Ok(s)) => (s, None),
+        Some(Err(e)) => (
+            Settings::default(),
+            Some(format!("settings not loaded, defaults used: {e}")),
+        ),
+        None => (Settings::default(), None),
+    };
+    let assets = crate::assets::Assets::embedded().map_err(|e| WindowError::Window(e.to_string()))?;
+    let mut ui = Ui::new(
+        settings,
+        assets.tracks.keys().cloned().collect(),
+        assets.cars.keys().cloned().collect(),
+    );
+    ui.error = settings_error;
+    if let Some(t) = &options.track {
+        if !assets.tracks.contains_key(t) {
+            return Err(WindowError::Window(format!(
+                "no track '{t}' (tracks: {})",
+                assets.tracks.keys().cloned().collect::<Vec<_>>().join(", ")
+            )));
+        }
+        ui.host.track = t.clone();
+    }
+    if let Some(l) = options.laps {
+        ui.host.laps = l.max(1);
+    }
+    let event_loop = EventLoop::new().map_err(|e| WindowError::NoDisplay(e.to_string()))?;
+    event_loop.set_control_flow(ControlFlow::Poll);
+    let mut app = App {
+        options,
+        settings_path,
+        ui,
+        gpu: None,
+        game: None,
+        held: Held::default(),
+        follow: None,
+        orbit: 0.0,
+        smoother: ChaseSmoother::default(),
+        builder: None,
+        started: Instant::now(),
+        screen_since: (ShotWhen::Menu, Instant::now()),
+        last_frame: None,
+        race_intervals: Vec::new(),
+        report: PlayReport::default(),
+        error: None,
+        shot_taken: false,
+        #[cfg(feature = "gamepad")]
+        gilrs: gilrs::Gilrs::new().ok(),
+    };
+    event_loop
+        .run_app(&mut app)
+        .map_err(|e| WindowError::Window(e.to_string()))?;
+    if let Some(e) = app.error.take() {
+        return Err(e);
+    }
+    if app.options.screenshot.is_some() && !app.shot_taken {
+        return Err(WindowError::Screenshot(
+            "the window closed before the screenshot was due".into(),
+        ));
+    }
+    let mut report = app.report.clone();
+    report.race_frames = app.race_intervals.len() as u32;
+    if !app.race_intervals.is_empty() {
+        let mean = app.race_intervals.iter().sum::<f64>() / app.race_intervals.len() as f64;
+        let mut sorted = app.race_intervals.clone();
+        sorted.sort_by(f64::total_cmp);
+        report.race_frame_mean_ms = mean;
+        report.race_frame_p95_ms = sorted[sorted.len() * 95 / 100];
+        report.race_fps = 1000.0 / mean;
+    }
+    Ok(report)
+}
+
+struct Gpu {
+    window: Arc<Window>,
+    surface: wgpu::Surface<'static>,
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    config: wgpu::SurfaceConfiguration,
+    depth: wgpu::TextureView,
+    scene: ScenePipeline,
+    egui_ctx: egui::Context,
+    egui_state: egui_winit::State,
+    egui_renderer: egui_wgpu::Renderer,
+    can_capture: bool,
+    adapter: String,
+}
+
+struct App {
+    options: PlayOptions,
+    settings_path: Option<PathBuf>,
+    ui: Ui,
+    gpu: Option<Gpu>,
+    game: Option<Game>,
+    held: Held,
+    follow: Option<u8>,
+    orbit: f32,
+    smoother: ChaseSmoother,
+    builder: Option<(Arc<crate::sim::RaceSetup>, SceneBuilder)>,
+    started: Instant,
+    screen_since: (ShotWhen, Instant),
+    last_frame: Option<Instant>,
+    race_intervals: Vec<f64>,
+    report: PlayReport,
+    error: Option<WindowError>,
+    shot_taken: bool,
+    #[cfg(feature = "gamepad")]
+    gilrs: Option<gilrs::Gilrs>,
+}
+
+fn init_gpu(event_loop: &ActiveEventLoop, size: (u32, u32), vsync: bool) -> Result<Gpu, WindowError> {
+    let attributes = Window::default_attributes()
+        .with_title("lockrace")
+        .with_inner_size(winit::dpi::PhysicalSize::new(size.0, size.1));
+    let window = Arc::new(
+        event_loop
+            .create_window(attributes)
+            .map_err(|e| WindowError::Window(e.to_string()))?,
+    );
+    let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+    let surface = instance
+        .create_surface(window.clone())
+        .map_err(|e| WindowError::Window(format!("cannot draw into the window: {e}")))?;
+    let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+        power_preference: wgpu::PowerPreference::HighPerformance,
+        compatible_surface: Some(&surface),
+        ..wgpu::RequestAdapterOptions::default()
+    }))
+    .map_err(|e| RenderError::NoAdapter(e.to_string()))?;
+    let (device, queue) = gpu::request_device(&adapter)?;
+    let caps = surface.get_capabilities(&adapter);
+    // The scene and egui write gamma-space colours: prefer a plain (non-sRGB) format.
+    let format = caps
+        .formats
+        .iter()
+        .copied()
+        .find(|f| !f.is_srgb() && matches!(f, wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Rgba8Unorm))
+        .or(caps.formats.first().copied())
+        .ok_or_else(|| WindowError::Window("the window offers no surface format".into()))?;
+    let can_capture = caps.usages.contains(wgpu::TextureUsages::COPY_SRC);
+    let inner = window.inner_size();
+    let config = wgpu::SurfaceConfiguration {
+        usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+            | if can_capture {
+                wgpu::TextureUsages::COPY_SRC
+            } else {
+                wgpu::TextureUsages::empty()
+            },
+        format,
+        width: inner.width.max(1),
+        height: inner.height.max(1),
+        present_mode: if vsync {
+            wgpu::PresentMode::AutoVsync
+        } else {
+            wgpu::PresentMode::AutoNoVsync
+        },
+        desired_maximum_frame_latency: 2,
+        alpha_mode: caps
+            .alpha_modes
+            .first()
+            .copied()
+            .unwrap_or(wgpu::CompositeAlphaMode::Auto),
+        view_formats: vec![],
+        color_space: wgpu::SurfaceColorSpace::Auto,
+    };
+    surface.configure(&device, &config);
+    let depth = gpu::depth_view(&device, config.width, config.height);
+    let scene = ScenePipeline::new(&device, format);
+    let egui_ctx = egui::Context::default();
+    let egui_state = egui_winit::State::new(
+        egui_ctx.clone(),
+        egui::ViewportId::ROOT,
+        &window,
+        Some(window.scale_factor() as f32),
+        None,
+        Some(device.limits().max_texture_dimension_2d as usize),
+    );
+    let egui_renderer = egui_wgpu::Renderer::new(&device, format, egui_wgpu::RendererOptions::default());
+    Ok(Gpu {
+        adapter: gpu::adapter_name(&adapter.get_info()),
+        window,
+        surface,
+        device,
+        queue,
+        config,
+        depth,
+        scene,
+        egui_ctx,
+        egui_state,
+        egui_renderer,
+        can_capture,
+    })
+}
+
+impl App {
+    fn start_game(&mut self, spec: crate::app::game::GameSpec) {
+        match Game::start(spec) {
+            Ok(game) => {
+                self.game = Some(game);
+                self.follow = None;
+                self.builder = None;
+                self.ui.paused = false;
+                self.ui.ready = true;
+            }
+            Err(e) => self.ui.error = Some(format!("cannot start the game: {e}")),
+        }
+    }
+
+    fn save_settings(&mut self) {
+        if let (Some(path), Some(gpu)) = (&self.settings_path, self.gpu.as_mut()) {
+            if let Err(e) = self.ui.settings.save(path) {
+                self.ui.error = Some(format!("settings not saved: {e}"));
+            }
+            let size = winit::dpi::PhysicalSize::new(self.ui.settings.width, self.ui.settings.height);
+            let _ = gpu.window.request_inner_size(size);
+            gpu.config.present_mode = if self.ui.settings.vsync {
+                wgpu::PresentMode::AutoVsync
+            } else {
+                wgpu::PresentMode::AutoNoVsync
+            };
+            gpu.surface.configure(&gpu.device, &gpu.config);
+        }
+    }
+
+    fn on_key(&mut self, event_loop: &ActiveEventLoop, code: winit::keyboard::KeyCode, down: bool, repeat: bool) {
+        let name = format!("{code:?}");
+        if down && !repeat && self.ui.rebinding.is_some() && code != winit::keyboard::KeyCode::Escape {
+            self.ui.key_for_rebinding(&name);
+            return;
+        }
+        if code == winit::keyboard::KeyCode::Escape && down && !repeat {
+            self.ui.rebinding = None;
+            match (&self.game, self.ui.screen) {
+                (Some(_), _) => {
+                    self.ui.paused = !self.ui.paused;
+                    self.held.clear();
+                }
+                (None, Screen::Main) => event_loop.exit(),
+                (None, _) => self.ui.screen = Screen::Main,
+            }
+            return;
+        }
+        for action in self.ui.settings.bindings.actions_of(&name) {
+            if action == Action::NextCar && down && !repeat {
+                let cars = self.builder.as_ref().map_or(0, |(s, _)| s.cars.len()) as u8;
+                if cars > 0 {
+                    self.follow = Some((self.follow.unwrap_or(0) + 1) % cars);
+                    self.smoother = ChaseSmoother::default();
+                }
+            }
+            self.held.set(action, down);
+        }
+    }
+
+    /// The first gamepad's controls (neutral without one).
+    #[cfg(feature = "gamepad")]
+    fn pad_input(&mut self) -> crate::sim::input::PlayerInput {
+        let Some(g) = self.gilrs.as_mut() else {
+            return Default::default();
+        };
+        while g.next_event().is_some() {}
+        let Some((_, pad)) = g.gamepads().next() else {
+            return Default::default();
+        };
+        let trigger = |b| pad.button_data(b).map_or(0.0, |d| d.value());
+        controls::pad_input(&controls::Pad {
+            steer: pad.value(gilrs::Axis::LeftStickX),
+            throttle: trigger(gilrs::Button::RightTrigger2),
+            brake: trigger(gilrs::Button::LeftTrigger2),
+            handbrake: pad.is_pressed(gilrs::Button::South),
+            shift_up: pad.is_pressed(gilrs::Button::RightTrigger),
+            shift_down: pad.is_pressed(gilrs::Button::LeftTrigger),
+            righting: pad.is_pressed(gilrs::Button::North),
+        })
+    }
+
+    /// Built without gamepads (feature `gamepad`).
+    #[cfg(not(feature = "gamepad"))]
+    fn pad_input(&mut self) -> crate::sim::input::PlayerInput {
+        Default::default()
+    }
+
+    /// The screen the screenshot rule compares with.
+    fn current_screen(&self, view: Option<&GameView>) -> ShotWhen {
+        match view.map(|v| &v.phase) {
+            None => ShotWhen::Menu,
+            Some(Phase::Lobby) | Some(Phase::Connecting) => ShotWhen::Lobby,
+            Some(Phase::Racing) => ShotWhen::Race,
+            Some(_) => ShotWhen::Results,
+        }
+    }
+
+    fn frame(&mut self, event_loop: &ActiveEventLoop) {
+        let now = Instant::now();
+        let view: Option<GameView> = self.game.as_ref().map(|g| g.view().clone());
+        let screen = self.current_screen(view.as_ref());
+        if screen != self.screen_since.0 {
+            self.screen_since = (screen, now);
+        }
+        let racing = view.as_ref().is_some_and(|v| v.phase == Phase::Racing);
+        if let Some(last) = self.last_frame.replace(now) {
+            // Frame pacing while racing, after the first second of the race.
+            if racing && now.duration_since(self.screen_since.1) > Duration::from_secs(1) {
+                self.race_intervals
+                    .push(now.duration_since(last).as_secs_f64() * 1000.0);
+            }
+        }
+        // Controls: keyboard and gamepad, only while racing and not paused.
+        let driving = racing && !self.ui.paused;
+        let pad = self.pad_input();
+        let input = if driving {
+            controls::merge(controls::keyboard_input(&self.held), pad)
+        } else {
+            Default::default()
+        };
+        if let Some(g) = &self.game {
+            g.set_input(input);
+        }
+        let dt = 1.0 / 60.0;
+        if self.held.is(Action::OrbitLeft) {
+            self.orbit += 1.5 * dt;
+        }
+        if self.held.is(Action::OrbitRight) {
+            self.orbit -= 1.5 * dt;
+        }
+        // The scene of the race, interpolated between the last two ticks.
+        let mut scene = None;
+        let mut hud_data = None;
+        if let Some(v) = view.as_ref() {
+            if let Some(setup) = &v.race_setup {
+                if !self.builder.as_ref().is_some_and(|(s, _)| Arc::ptr_eq(s, setup)) {
+                    self.builder = Some((setup.clone(), SceneBuilder::new(setup)));
+                    self.smoother = ChaseSmoother::default();
+                }
+            }
+            if let (Some((_, builder)), (previous, Some(latest))) = (&self.builder, &v.frames) {
+                let follow = self.follow.or(v.slot).unwrap_or(0);
+                let poses = match previous {
+                    Some(p) => {
+                        let span = latest.at.duration_since(p.at).as_secs_f32().max(1e-3);
+                        let alpha = (now.duration_since(latest.at).as_secs_f32() / span).clamp(0.0, 1.0);
+                        interpolate(&p.view.poses(), &latest.view.poses(), alpha)
+                    }
+                    None => latest.view.poses(),
+                };
+                let s = builder.frame(&latest.view, follow, Some(&poses));
+                let (pos, rot) = s
+                    .cars
+                    .get(follow as usize)
+                    .copied()
+                    .unwrap_or((Vec3::ZERO, Quat::IDENTITY));
+                let speed = latest.view.cars.get(follow as usize).map_or(0.0, |c| c.speed);
+                let smoothed = self.smoother.push(pos, speed);
+                let camera = Camera::chase(smoothed, rot, self.orbit);
+                hud_data = hud::HudData::of(&latest.view, follow, v.slot == Some(follow));
+                self.report.cars = s.cars.len();
+                scene = Some((s, camera));
+            }
+        }
+        let Some(gpu) = self.gpu.as_mut() else { return };
+        // The UI.
+        let raw = gpu.egui_state.take_egui_input(&gpu.window);
+        let fps = self
+            .race_intervals
+            .iter()
+            .rev()
+            .take(30)
+            .copied()
+            .sum::<f64>()
+            .max(1e-3);
+        let fps = self.race_intervals.len().min(30) as f64 * 1000.0 / fps;
+        let mut actions = Vec::new();
+        let ui = &mut self.ui;
+        let output = gpu.egui_ctx.run_ui(raw, |root| {
+            let ctx = root.ctx().clone();
+            match view.as_ref() {
+                None => actions = ui.menus(&ctx),
+                Some(v) => {
+                    if let (Phase::Racing | Phase::RaceOver, Some(h)) = (&v.phase, hud_data.as_ref()) {
+                        hud::draw(&ctx, h, &v.net, &v.notices, fps as f32);
+                    }
+                    actions = ui.game(&ctx, v);
+                }
+            }
+        });
+        gpu.egui_state
+            .handle_platform_output(&gpu.window, output.platform_output);
+        let primitives = gpu.egui_ctx.tessellate(output.shapes, output.pixels_per_point);
+        // Texture changes are applied (and the frees remembered) before anything can return.
+        let mut textures = output.textures_delta;
+        for (id, deltas) in textures.set.drain() {
+            for delta in &deltas {
+                gpu.egui_renderer.update_texture(&gpu.device, &gpu.queue, id, delta);
+            }
+        }
+        let freed: Vec<egui::TextureId> = textures.free.drain().collect();
+        // Draw.
+        let frame = match gpu.surface.get_current_texture() {
+            wgpu::CurrentSurfaceTexture::Success(f) | wgpu::CurrentSurfaceTexture::Suboptimal(f) => f,
+            wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
+                gpu.surface.configure(&gpu.device, &gpu.config);
+                return;
+            }
+            _ => return,
+        };
+        let target = frame.texture.create_view(&wgpu::TextureViewDescriptor::default());
+        let mut encoder = gpu
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
+        let aspect = gpu.config.width as f32 / gpu.config.height.max(1) as f32;
+        if let Some((s, camera)) = &scene {
+            gpu.scene.prepare(&gpu.device, &gpu.queue, s, camera, aspect);
+        }
+        {
+            let mut pass = gpu::scene_pass(&mut encoder, &target, &gpu.depth);
+            if scene.is_some() {
+                gpu.scene.draw(&mut pass);
+            }
+        }
+        let screen_desc = egui_wgpu::ScreenDescriptor {
+            size_in_pixels: [gpu.config.width, gpu.config.height],
+            pixels_per_point: output.pixels_per_point,
+        };
+        let extra = gpu
+            .egui_renderer
+            .update_buffers(&gpu.device, &gpu.queue, &mut encoder, &primitives, &screen_desc);
+        {
+            let mut pass = encoder
+                .begin_render_pass(&wgpu::RenderPassDescriptor {
+                    label: Some("egui"),
+                    color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                        view: &target,
+                        depth_slice: None,
+                        resolve_target: None,
+                        ops: wgpu::Operations {
+                            load: wgpu::LoadOp::Load,
+                            store: wgpu::StoreOp::Store,
+                        },
+                    })],
+                    depth_stencil_attachment: None,
+                    timestamp_writes: None,
+                    occlusion_query_set: None,
+                    multiview_mask: None,
+                })
+                .forget_lifetime();
+            gpu.egui_renderer.render(&mut pass, &primitives, &screen_desc);
+        }
+        // The screenshot: what this frame puts in the window, read back before presenting.
+        let shot_due = self.options.screenshot.is_some()
+            && !self.shot_taken
+            && self.options.screenshot_on.unwrap_or(ShotWhen::Menu) == screen
+            && now.duration_since(self.screen_since.1).as_secs_f32() >= self.options.screenshot_after_s;
+        let readback = (shot_due && gpu.can_capture).then(|| {
+            let buffer = gpu::readback_buffer(&gpu.device, gpu.config.width, gpu.config.height);
+            gpu::copy_to_buffer(
+                &mut encoder,
+                &frame.texture,
+                &buffer,
+                gpu.config.width,
+                gpu.config.height,
+            );
+            buffer
+        });
+        gpu.queue.submit(extra.into_iter().chain([encoder.finish()]));
+        if let (Some(buffer), Some(path)) = (readback, self.options.screenshot.clone()) {
+            let bgra = matches!(
+                gpu.config.format,
+                wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb
+            );
+            let written = gpu::read_image(&gpu.device, &buffer, gpu.config.width, gpu.config.height, bgra).and_then(
+                |mut image| {
+                    for px in image.rgba.chunks_exact_mut(4) {
+                        px[3] = 255;
+                    }
+                    image.write_png(&path)
+                },
+            );
+            match written {
+                Ok(()) => {
+                    self.shot_taken = true;
+                    self.report.screenshot = Some(path.display().to_string());
+                }
+                Err(e) => {
+                    self.error = Some(WindowError::Screenshot(e.to_string()));
+                    event_loop.exit();
+                }
+            }
+        } else if shot_due {
+            self.error = Some(WindowError::Screenshot(
+                "this surface cannot be read back (no COPY_SRC usage)".into(),
+            ));
+            event_loop.exit();
+        }
+        gpu.window.pre_present_notify();
+        gpu.queue.present(frame);
+        for id in &freed {
+            gpu.egui_renderer.free_texture(id);
+        }
+        self.report.frames += 1;
+        self.report.phase = view.as_ref().map(|v| format!("{:?}", v.phase));
+        // Carry out what the UI asked for.
+        for action in actions {
+            match action {
+                UiAction::Start(spec) => self.start_game(spec),
+                UiAction::Game(c) => {
+                    if let Some(g) = &self.game {
+                        g.send(c);
+                    }
+                }
+                UiAction::Leave => {
+                    self.game = None;
+                    self.builder = None;
+                    self.held.clear();
+                }
+                UiAction::SettingsChanged => self.save_settings(),
+                UiAction::Quit => event_loop.exit(),
+            }
+        }
+        let elapsed = self.started.elapsed().as_secs_f32();
+        let screenshot_pending = self.options.screenshot.is_some() && !self.shot_taken;
+        if self.options.exit_after_s.is_some_and(|t| elapsed >= t) && !screenshot_pending {
+            event_loop.exit();
+        }
+        // Give up on a screenshot that never comes (a screen never reached).
+        if screenshot_pending && self.options.exit_after_s.is_some_and(|t| elapsed >= t + 120.0) {
+            self.error = Some(WindowError::Screenshot(format!(
+                "the {:?} screen was not reached within {:.0} s",
+                self.options.screenshot_on.unwrap_or(ShotWhen::Menu),
+                elapsed
+            )));
+            event_loop.exit();
+        }
+    }
+}
+
+impl ApplicationHandler for App {
+    fn resumed(&mut self, event_loop: &ActiveEventLoop) {
+        if self.gpu.is_some() {
+            return;
+        }
+        let size = self
+            .options
+            .size
+            .unwrap_or((self.ui.settings.width, self.ui.settings.height));
+        match init_gpu(event_loop, size, self.ui.settings.vsync) {
+            Ok(gpu) => {
+                self.report.adapter = gpu.adapter.clone();
+                self.report.format = format!("{:?}", gpu.config.format);
+                self.report.width = gpu.config.width;
+                self.report.height = gpu.config.height;
+                self.gpu = Some(gpu);
+            }
+            Err(e) => {
+                self.error = Some(e);
+                event_loop.exit();
+                return;
+            }
+        }
+        if let Some(bots) = self.options.local_bots {
+            let mut spec = self.ui.local_race(bots);
+            if let crate::app::game::GameSpec::Host(h) = &mut spec {
+                h.autopilot = self.options.autopilot;
+            }
+            self.start_game(spec);
+        } else if self.options.lobby {
+            let mut spec = self.ui.local_race(self.ui.host.bots);
+            if let crate::app::game::GameSpec::Host(h) = &mut spec {
+                h.players = 2;
+                h.autostart = false;
+            }
+            self.start_game(spec);
+            if let Some(g) = &self.game {
+                g.send(Command::Chat("glhf!".into()));
+            }
+        }
+        self.started = Instant::now();
+    }
+
+    fn window_event(&mut self, event_loop: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
+        let Some(gpu) = self.gpu.as_mut() else { return };
+        let response = gpu.egui_state.on_window_event(&gpu.window, &event);
+        match event {
+            WindowEvent::CloseRequested => event_loop.exit(),
+            WindowEvent::Resized(size) if size.width > 0 && size.height > 0 => {
+                gpu.config.width = size.width;
+                gpu.config.height = size.height;
+                gpu.surface.configure(&gpu.device, &gpu.config);
+                gpu.depth = gpu::depth_view(&gpu.device, size.width, size.height);
+            }
+            WindowEvent::Focused(false) => self.held.clear(),
+            WindowEvent::KeyboardInput { event, .. } => {
+                // Keys typed into a text field are egui's; driving keys are the game's.
+                let typing = response.consumed && gpu.egui_ctx.egui_wants_keyboard_input();
+                if let (PhysicalKey::Code(code), false) = (event.physical_key, typing) {
+                    self.on_key(event_loop, code, event.state == ElementState::Pressed, event.repeat);
+                }
+            }
+            WindowEvent::RedrawRequested => {
+                self.frame(event_loop);
+                if let Some(gpu) = self.gpu.as_ref() {
+                    gpu.window.request_redraw();
+                }
+            }
+            _ => {}
+        }
+    }
+
+    fn about_to_wait(&mut self, _event_loop: &ActiveEventLoop) {
+        if let Some(gpu) = self.gpu.as_ref() {
+            gpu.window.request_redraw();
+        }
+    }
+}

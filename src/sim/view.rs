@@ -1,0 +1,108 @@
+//! Read-only views of a race for renderers and HUDs: everything drawn or shown about one tick
+//! (car and wheel poses, pedals, engine, props, race progress), copied out of the sim so a
+//! renderer on another thread never touches the state. Building a view reads the sim and
+//! changes nothing.
+//! May import: sim::*, glam.
+
+use glam::{Quat, Vec3};
+
+use crate::sim::race::{RaceState, Standing};
+use crate::sim::Sim;
+
+/// One wheel as drawn: where its centre is in the car's frame and how it is turned.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WheelView {
+    /// Centre in the chassis frame (mount point lowered by the uncompressed suspension travel).
+    pub center: Vec3,
+    /// Radius (m).
+    pub radius: f32,
+    /// Width (m).
+    pub width: f32,
+    /// Steering angle (rad, positive turns the wheel left).
+    pub steer_angle: f32,
+    /// Spin angle (rad), advancing with the wheel's `omega`.
+    pub spin_angle: f32,
+}
+
+/// One car at one tick.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CarFrame {
+    /// Chassis position.
+    pub position: Vec3,
+    /// Chassis orientation.
+    pub rotation: Quat,
+    /// Forward speed (m/s).
+    pub speed: f32,
+    /// Engine speed (rpm).
+    pub rpm: f32,
+    /// Highest engine speed (rpm), the tachometer's redline.
+    pub max_rpm: f32,
+    /// Gear: -1 reverse, 0 neutral, 1.. forward.
+    pub gear: i8,
+    /// Foot brake 0..=1 (brake lights).
+    pub brake: f32,
+    /// Wheels in spec order.
+    pub wheels: Vec<WheelView>,
+}
+
+/// The whole race at one tick.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RaceView {
+    /// The tick.
+    pub tick: u32,
+    /// Cars in slot order.
+    pub cars: Vec<CarFrame>,
+    /// Movable props (position, orientation) in body creation order, as `Sim::prop_poses`.
+    pub props: Vec<(Vec3, Quat)>,
+    /// Laps, checkpoints passed, finishes.
+    pub race: RaceState,
+    /// Live standings.
+    pub standings: Vec<Standing>,
+}
+
+impl RaceView {
+    /// The view of `sim`'s current tick.
+    pub fn of(sim: &Sim) -> RaceView {
+        let cars = (0..sim.cars().len())
+            .filter_map(|slot| {
+                let view = sim.car_view(slot as u8)?;
+                let state = &sim.cars()[slot];
+                let model = &sim.models()[slot];
+                let wheels = model
+                    .wheels
+                    .iter()
+                    .zip(&state.wheels)
+                    .map(|(spec, wheel)| WheelView {
+                        center: Vec3::from(spec.position) - Vec3::Y * (spec.suspension_length - wheel.compression),
+                        radius: spec.radius,
+                        width: spec.width,
+                        steer_angle: wheel.steer_angle,
+                        spin_angle: wheel.spin_angle,
+                    })
+                    .collect();
+                Some(CarFrame {
+                    position: view.position,
+                    rotation: view.rotation,
+                    speed: view.speed,
+                    rpm: view.rpm,
+                    max_rpm: model.spec.engine.max_rpm,
+                    gear: view.gear,
+                    brake: state.brake,
+                    wheels,
+                })
+            })
+            .collect();
+        RaceView {
+            tick: sim.tick().0,
+            cars,
+            props: sim.prop_poses(),
+            race: sim.race().clone(),
+            standings: sim.standings(),
+        }
+    }
+
+    /// Car poses (position, orientation) in slot order.
+    pub fn poses(&self) -> Vec<(Vec3, Quat)> {
+        self.cars.iter().map(|c| (c.position, c.rotation)).collect()
+    }
+}

@@ -1,0 +1,784 @@
+//! The game's screens with egui (feature `render`): main menu, settings, host game, join game
+//! (address or a game found on the LAN, join code, play or spectate), lobby, the in-race HUD
+//! (`hud`), pause, results, connection lost. Screens read the game's published view
+//! (`app::game::GameView`) and answer with [`UiAction`]s that the window carries out; they own
+//! no game state and never touch the sim.
+//! May import: egui, app::{game, settings, controls, discovery}, net::messages, sim::race, assets.
+
+pub mod hud;
+
+use std::net::SocketAddr;
+use std::sync::mpsc::Receiver;
+use std::time::Duration;
+
+use egui::{Align2, Color32, RichText, Vec2};
+
+use crate::app::controls::Action;
+use crate::app::discovery::FoundGame;
+use crate::app::game::{Command, GameSpec, GameView, HostSpec, JoinSpec, Phase};
+use crate::app::settings::{Settings, RESOLUTIONS};
+use crate::sim::race::RaceType;
+
+/// Which menu is open when no game runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Screen {
+    /// The main menu.
+    Main,
+    /// Settings.
+    Settings,
+    /// Host a game.
+    Host,
+    /// Join a game.
+    Join,
+}
+
+/// What the window should do after a frame of the UI.
+#[derive(Clone, Debug, PartialEq)]
+pub enum UiAction {
+    /// Start this game.
+    Start(GameSpec),
+    /// Send a command to the running game.
+    Game(Command),
+    /// Leave the running game (back to the main menu).
+    Leave,
+    /// Settings changed: save them and apply the window size and vsync.
+    SettingsChanged,
+    /// Close the program.
+    Quit,
+}
+
+/// The host form.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HostForm {
+    /// UDP port.
+    pub port: u16,
+    /// Track.
+    pub track: String,
+    /// Laps.
+    pub laps: u8,
+    /// Bot cars.
+    pub bots: u8,
+    /// Player slots (the host's included).
+    pub players: u8,
+    /// 0 single race, 1 tournament, 2 knock-out.
+    pub race_type: usize,
+    /// Races of a tournament.
+    pub races: u8,
+    /// Require a join code (made up when hosting).
+    pub code: bool,
+}
+
+/// The join form.
+#[derive(Debug, Default)]
+pub struct JoinForm {
+    /// Host address.
+    pub address: String,
+    /// Join code.
+    pub code: String,
+    /// Watch only.
+    pub spectate: bool,
+    /// Games found on the LAN.
+    pub found: Vec<FoundGame>,
+    /// A scan in progress.
+    pub scanning: Option<Receiver<Result<Vec<FoundGame>, String>>>,
+    /// Why the last scan failed.
+    pub scan_error: Option<String>,
+}
+
+/// The screens' own state (forms, text being typed).
+pub struct Ui {
+    /// The menu open when no game runs.
+    pub screen: Screen,
+    /// The player's settings (the window saves them on [`UiAction::SettingsChanged`]).
+    pub settings: Settings,
+    /// Host form.
+    pub host: HostForm,
+    /// Join form.
+    pub join: JoinForm,
+    /// Chat line being typed.
+    pub chat_line: String,
+    /// The pause menu is open (the race goes on: it is a network game).
+    pub paused: bool,
+    /// Waiting for a key to bind to this action.
+    pub rebinding: Option<Action>,
+    /// An error to show (a game that could not start, settings that could not be saved).
+    pub error: Option<String>,
+    /// Tracks and cars of the embedded assets.
+    pub tracks: Vec<String>,
+    /// Cars.
+    pub cars: Vec<String>,
+    /// Ready (peer, lobby).
+    pub ready: bool,
+}
+
+fn race_type_of(index: usize, races: u8) -> RaceType {
+    match index {
+        1 => RaceType::Tournament { races: races.max(2) },
+        2 => RaceType::KnockOut,
+        _ => RaceType::Single,
+    }
+}
+
+fn race_type_name(t: RaceType) -> String {
+    match t {
+        RaceType::Single => "single race".into(),
+        RaceType::Tournament { races } => format!("tournament of {races} races"),
+        RaceType::KnockOut => "knock-out".into(),
+    }
+}
+
+fn big_button(ui: &mut egui::Ui, text: &str) -> bool {
+    ui.add_sized([260.0, 40.0], egui::Button::new(RichText::new(text).size(20.0)))
+        .clicked()
+}
+
+/// A centred menu window.
+fn menu<R>(ctx: &egui::Context, title: &str, add: impl FnOnce(&mut egui::Ui) -> R) -> Option<R> {
+    egui::Window::new(RichText::new(title).size(22.0))
+        .anchor(Align2::CENTER_CENTER, Vec2::ZERO)
+        .collapsible(false)
+        .resizable(false)
+        .show(ctx, add)
+        .and_then(|r| r.inner)
+}
+
+impl Ui {
+    /// Screens over `tracks` and `cars` with these settings.
+    pub fn new(settings: Settings, tracks: Vec<String>, cars: Vec<String>) -> Ui {
+        let track = tracks
+            .iter()
+            .find(|t| *t == "circuit")
+            .or(tracks.first())
+            .cloned()
+            .unwrap_or_default();
+        Ui {
+            screen: Screen::Main,
+            host: HostForm {
+                port: settings.host_port,
+                track,
+                laps: 2,
+                bots: 3,
+                players: 2,
+                race_type: 0,
+                races: 3,
+                code: false,
+            },
+            join: JoinForm {
+                address: settings.last_host.clone(),
+                ..JoinForm::default()
+            },
+            settings,
+            chat_line: String::new(),
+            paused: false,
+            rebinding: None,
+            error: None,
+            tracks,
+            cars,
+            ready: true,
+        }
+    }
+
+    /// The spec of a local race against bots with the host form's track.
+    pub fn local_race(&self, bots: u8) -> GameSpec {
+        GameSpec::Host(HostSpec {
+            bind: SocketAddr::from(([127, 0, 0, 1], 0)),
+            track: self.host.track.clone(),
+            laps: self.host.laps,
+            bots,
+            players: 1,
+            race_type: RaceType::Single,
+            car: self.settings.car.clone(),
+            nick: self.settings.nick.clone(),
+            code: None,
+            discoverable: false,
+            autostart: true,
+            autopilot: false,
+        })
+    }
+
+    /// Draws the menus (no game running). Returns what to do.
+    pub fn menus(&mut self, ctx: &egui::Context) -> Vec<UiAction> {
+        let mut actions = Vec::new();
+        egui::Area::new(egui::Id::unique("title"))
+            .anchor(Align2::CENTER_TOP, Vec2::new(0.0, 40.0))
+            .show(ctx, |ui| {
+                ui.label(RichText::new("LOCKRACE").size(56.0).strong().color(Color32::WHITE));
+                ui.label(
+                    RichText::new("deterministic lockstep LAN racing")
+                        .size(18.0)
+                        .color(Color32::from_gray(230)),
+                );
+            });
+        if let Some(e) = self.error.clone() {
+            egui::Area::new(egui::Id::unique("error"))
+                .anchor(Align2::CENTER_BOTTOM, Vec2::new(0.0, -30.0))
+                .show(ctx, |ui| {
+                    egui::Frame::popup(ui.style()).show(ui, |ui| {
+                        ui.label(RichText::new(e).color(Color32::from_rgb(255, 90, 60)).size(16.0));
+                        if ui.button("OK").clicked() {
+                            self.error = None;
+                        }
+                    });
+                });
+        }
+        match self.screen {
+            Screen::Main => self.main_menu(ctx, &mut actions),
+            Screen::Settings => self.settings_menu(ctx, &mut actions),
+            Screen::Host => self.host_menu(ctx, &mut actions),
+            Screen::Join => self.join_menu(ctx, &mut actions),
+        }
+        actions
+    }
+
+    fn main_menu(&mut self, ctx: &egui::Context, actions: &mut Vec<UiAction>) {
+        menu(ctx, "Main menu", |ui| {
+            ui.vertical_centered(|ui| {
+                ui.label(format!("Driving as {}", self.settings.nick));
+                ui.add_space(8.0);
+                if big_button(ui, "Race against bots") {
+                    actions.push(UiAction::Start(self.local_race(self.host.bots.max(1))));
+                }
+                if big_button(ui, "Host a LAN game") {
+                    self.screen = Screen::Host;
+                }
+                if big_button(ui, "Join a LAN game") {
+                    self.screen = Screen::Join;
+                }
+                if big_button(ui, "Settings") {
+                    self.screen = Screen::Settings;
+                }
+                if big_button(ui, "Quit") {
+                    actions.push(UiAction::Quit);
+                }
+            });
+        });
+    }
+
+    fn settings_menu(&mut self, ctx: &egui::Context, actions: &mut Vec<UiAction>) {
+        menu(ctx, "Settings", |ui| {
+            egui::Grid::new("settings")
+                .num_columns(2)
+                .spacing([16.0, 8.0])
+                .show(ui, |ui| {
+                    ui.label("Nick");
+                    ui.add(egui::TextEdit::singleline(&mut self.settings.nick).char_limit(16));
+                    ui.end_row();
+                    ui.label("Car");
+                    egui::ComboBox::from_id_salt("car")
+                        .selected_text(self.settings.car.clone())
+                        .show_ui(ui, |ui| {
+                            for c in &self.cars {
+                                ui.selectable_value(&mut self.settings.car, c.clone(), c);
+                            }
+                        });
+                    ui.end_row();
+                    ui.label("Resolution");
+                    egui::ComboBox::from_id_salt("resolution")
+                        .selected_text(format!("{} x {}", self.settings.width, self.settings.height))
+                        .show_ui(ui, |ui| {
+                            for (w, h) in RESOLUTIONS {
+                                if ui
+                                    .selectable_label(
+                                        (self.settings.width, self.settings.height) == (w, h),
+                                        format!("{w} x {h}"),
+                                    )
+                                    .clicked()
+                                {
+                                    self.settings.width = w;
+                                    self.settings.height = h;
+                                }
+                            }
+                        });
+                    ui.end_row();
+                    ui.label("Vsync");
+                    ui.checkbox(&mut self.settings.vsync, "wait for the display");
+                    ui.end_row();
+                });
+            ui.separator();
+            ui.label(RichText::new("Controls (click, then press a key)").strong());
+            egui::Grid::new("keys")
+                .num_columns(2)
+                .spacing([16.0, 4.0])
+                .show(ui, |ui| {
+                    for action in Action::ALL {
+                        ui.label(action.label());
+                        let text = if self.rebinding == Some(action) {
+                            "press a key...".to_string()
+                        } else {
+                            self.settings.bindings.keys_of(action).join(", ")
+                        };
+                        if ui.button(text).clicked() {
+                            self.rebinding = Some(action);
+                        }
+                        ui.end_row();
+                    }
+                });
+            ui.label(
+                "Gamepad: left stick steers, triggers drive and brake, A handbrake, bumpers shift, Y rights the car.",
+            );
+            ui.separator();
+            ui.horizontal(|ui| {
+                if ui.button("Save").clicked() {
+                    self.settings = self.settings.clone().sanitized();
+                    actions.push(UiAction::SettingsChanged);
+                    self.screen = Screen::Main;
+                }
+                if ui.button("Back").clicked() {
+                    self.screen = Screen::Main;
+                }
+            });
+        });
+    }
+
+    /// A key pressed while rebinding: returns true when it was taken.
+    pub fn key_for_rebinding(&mut self, key: &str) -> bool {
+        match self.rebinding.take() {
+            Some(action) => {
+                self.settings.bindings.rebind(action, key);
+                true
+            }
+            None => false,
+        }
+    }
+
+    fn host_menu(&mut self, ctx: &egui::Context, actions: &mut Vec<UiAction>) {
+        menu(ctx, "Host a LAN game", |ui| {
+            race_form(ui, &mut self.host, &self.tracks, true);
+            ui.checkbox(&mut self.host.code, "require a join code (shown in the lobby)");
+            ui.horizontal(|ui| {
+                if ui.button(RichText::new("Host").size(18.0)).clicked() {
+                    let code = self.host.code.then(crate::net::secure::generate_code);
+                    self.settings.host_port = self.host.port;
+                    actions.push(UiAction::Start(GameSpec::Host(HostSpec {
+                        bind: SocketAddr::from(([0, 0, 0, 0], self.host.port)),
+                        track: self.host.track.clone(),
+                        laps: self.host.laps,
+                        bots: self.host.bots,
+                        players: self.host.players,
+                        race_type: race_type_of(self.host.race_type, self.host.races),
+                        car: self.settings.car.clone(),
+                        nick: self.settings.nick.clone(),
+                        code,
+                        discoverable: true,
+                        autostart: false,
+                        autopilot: false,
+                    })));
+                }
+                if ui.button("Back").clicked() {
+                    self.screen = Screen::Main;
+                }
+            });
+        });
+    }
+
+    fn join_menu(&mut self, ctx: &egui::Context, actions: &mut Vec<UiAction>) {
+        if let Some(rx) = &self.join.scanning {
+            if let Ok(result) = rx.try_recv() {
+                match result {
+                    Ok(found) => {
+                        self.join.scan_error = None;
+                        self.join.found = found;
+                    }
+                    Err(e) => self.join.scan_error = Some(e),
+                }
+                self.join.scanning = None;
+            }
+        }
+        menu(ctx, "Join a LAN game", |ui| {
+            egui::Grid::new("join")
+                .num_columns(2)
+                .spacing([16.0, 8.0])
+                .show(ui, |ui| {
+                    ui.label("Host address");
+                    ui.add(egui::TextEdit::singleline(&mut self.join.address).char_limit(64));
+                    ui.end_row();
+                    ui.label("Join code");
+                    ui.add(
+                        egui::TextEdit::singleline(&mut self.join.code)
+                            .char_limit(16)
+                            .hint_text("if the host set one"),
+                    );
+                    ui.end_row();
+                    ui.label("Mode");
+                    ui.horizontal(|ui| {
+                        ui.radio_value(&mut self.join.spectate, false, "play");
+                        ui.radio_value(&mut self.join.spectate, true, "spectate");
+                    });
+                    ui.end_row();
+                });
+            ui.separator();
+            ui.horizontal(|ui| {
+                ui.label(RichText::new("Games on this network").strong());
+                let label = if self.join.scanning.is_some() {
+                    "searching..."
+                } else {
+                    "Search"
+                };
+                if ui
+                    .add_enabled(self.join.scanning.is_none(), egui::Button::new(label))
+                    .clicked()
+                {
+                    self.join.scanning = Some(start_scan());
+                }
+            });
+            if let Some(e) = &self.join.scan_error {
+                ui.colored_label(Color32::from_rgb(255, 90, 60), e);
+            }
+            if self.join.found.is_empty() && self.join.scanning.is_none() {
+                ui.label("none found yet");
+            }
+            for game in &self.join.found {
+                let info = &game.info;
+                let text = format!(
+                    "{}  {}  {}/{} players  {:?}{}",
+                    info.nick,
+                    info.track,
+                    info.players,
+                    info.slots,
+                    info.state,
+                    if info.code_required { "  (code)" } else { "" }
+                );
+                if ui
+                    .selectable_label(self.join.address == game.addr.to_string(), text)
+                    .clicked()
+                {
+                    self.join.address = game.addr.to_string();
+                }
+            }
+            ui.separator();
+            ui.horizontal(|ui| {
+                if ui.button(RichText::new("Join").size(18.0)).clicked() {
+                    match parse_address(&self.join.address) {
+                        Ok(host) => {
+                            let code = self.join.code.trim();
+                            let code = if code.is_empty() {
+                                None
+                            } else {
+                                crate::net::secure::normalize_code(code)
+                            };
+                            if !self.join.code.trim().is_empty() && code.is_none() {
+                                self.error = Some(format!("'{}' is not a join code", self.join.code.trim()));
+                            } else {
+                                self.settings.last_host = self.join.address.clone();
+                                actions.push(UiAction::Start(GameSpec::Join(JoinSpec {
+                                    host,
+                                    nick: self.settings.nick.clone(),
+                                    car: self.settings.car.clone(),
+                                    spectate: self.join.spectate,
+                                    code,
+                                })));
+                            }
+                        }
+                        Err(e) => self.error = Some(e),
+                    }
+                }
+                if ui.button("Back").clicked() {
+                    self.screen = Screen::Main;
+                }
+            });
+        });
+    }
+
+    /// Draws the screens of a running game: lobby, connecting, pause, results, connection
+    /// lost (the HUD is drawn by the window with [`hud::draw`]).
+    pub fn game(&mut self, ctx: &egui::Context, view: &GameView) -> Vec<UiAction> {
+        let mut actions = Vec::new();
+        match &view.phase {
+            Phase::Connecting => {
+                menu(ctx, "Connecting", |ui| {
+                    ui.label(format!("Asking {} for a place...", self.join.address));
+                    ui.spinner();
+                    if ui.button("Cancel").clicked() {
+                        actions.push(UiAction::Leave);
+                    }
+                });
+            }
+            Phase::Lobby => self.lobby(ctx, view, &mut actions),
+            Phase::Racing => {
+                if self.paused {
+                    menu(ctx, "Paused", |ui| {
+                        ui.label("The race goes on for everyone else.");
+                        ui.vertical_centered(|ui| {
+                            if big_button(ui, "Resume") {
+                                self.paused = false;
+                            }
+                            if big_button(ui, "Leave race") {
+                                self.paused = false;
+                                actions.push(UiAction::Leave);
+                            }
+                        });
+                    });
+                }
+            }
+            Phase::RaceOver | Phase::EventOver => self.results(ctx, view, &mut actions),
+            Phase::Lost(reason) => {
+                menu(ctx, "Connection lost", |ui| {
+                    ui.label(RichText::new(reason).size(16.0));
+                    if big_button(ui, "Back to the main menu") {
+                        actions.push(UiAction::Leave);
+                    }
+                });
+            }
+        }
+        actions
+    }
+
+    fn lobby(&mut self, ctx: &egui::Context, view: &GameView, actions: &mut Vec<UiAction>) {
+        menu(ctx, "Lobby", |ui| {
+            ui.set_min_width(560.0);
+            if view.hosting {
+                let addr = view.address.map_or_else(|| "?".into(), |a| a.to_string());
+                ui.label(format!(
+                    "Hosting on {addr}: others join this address (port {}).",
+                    addr.rsplit(':').next().unwrap_or("")
+                ));
+                if let Some(code) = &view.code {
+                    ui.label(RichText::new(format!("Join code: {code}")).size(20.0).strong());
+                }
+            }
+            ui.columns(2, |cols| {
+                cols[0].label(RichText::new("Players").strong());
+                for entry in &view.lobby {
+                    let what = match entry.slot {
+                        Some(s) => {
+                            let car = view
+                                .setup
+                                .as_ref()
+                                .and_then(|(d, _)| d.cars.get(s as usize))
+                                .map_or("?", |c| c.0.as_str());
+                            format!("car {} ({car})", s + 1)
+                        }
+                        None => "spectating".into(),
+                    };
+                    let ready = if entry.ready { "ready" } else { "not ready" };
+                    cols[0].label(format!("{}  {what}  {ready}", entry.nick));
+                }
+                cols[1].label(RichText::new("Race").strong());
+                match &view.setup {
+                    Some((desc, race_type)) => {
+                        let bots = desc.cars.iter().filter(|c| c.1).count();
+                        cols[1].label(format!("track {}", desc.track));
+                        cols[1].label(format!("{} laps, {bots} bots", desc.laps));
+                        cols[1].label(race_type_name(*race_type));
+                    }
+                    None => {
+                        cols[1].label("waiting for the host");
+                    }
+                }
+            });
+            if view.hosting {
+                ui.separator();
+                ui.collapsing("Change the race", |ui| {
+                    race_form(ui, &mut self.host, &self.tracks, false);
+                    if ui.button("Apply").clicked() {
+                        actions.push(UiAction::Game(Command::Configure {
+                            track: self.host.track.clone(),
+                            laps: self.host.laps,
+                            bots: self.host.bots,
+                            race_type: race_type_of(self.host.race_type, self.host.races),
+                        }));
+                    }
+                });
+            }
+            ui.separator();
+            ui.label(RichText::new("Chat").strong());
+            egui::ScrollArea::vertical()
+                .max_height(120.0)
+                .stick_to_bottom(true)
+                .show(ui, |ui| {
+                    for (from, text) in view.chat.iter().rev().take(50).rev() {
+                        ui.label(format!("{from}: {text}"));
+                    }
+                });
+            ui.horizontal(|ui| {
+                let edit = ui.add(
+                    egui::TextEdit::singleline(&mut self.chat_line)
+                        .char_limit(200)
+                        .desired_width(420.0),
+                );
+                let enter = edit.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
+                if (ui.button("Send").clicked() || enter) && !self.chat_line.trim().is_empty() {
+                    actions.push(UiAction::Game(Command::Chat(std::mem::take(&mut self.chat_line))));
+                }
+            });
+            ui.separator();
+            ui.horizontal(|ui| {
+                if view.hosting {
+                    if ui.button(RichText::new("Start the race").size(18.0)).clicked() {
+                        actions.push(UiAction::Game(Command::Start));
+                    }
+                    ui.label("empty player places are driven by bots");
+                } else if ui.checkbox(&mut self.ready, "ready").changed() {
+                    actions.push(UiAction::Game(Command::Ready(self.ready)));
+                }
+                if ui.button("Leave").clicked() {
+                    actions.push(UiAction::Leave);
+                }
+            });
+        });
+    }
+
+    fn results(&mut self, ctx: &egui::Context, view: &GameView, actions: &mut Vec<UiAction>) {
+        let over = view.phase == Phase::EventOver;
+        let title = if over { "Results" } else { "Race results" };
+        menu(ctx, title, |ui| {
+            ui.set_min_width(420.0);
+            let points = view.championship.as_ref().map(|c| c.points.clone());
+            egui::Grid::new("results")
+                .num_columns(5)
+                .striped(true)
+                .spacing([18.0, 6.0])
+                .show(ui, |ui| {
+                    for h in ["Pos", "Car", "Driver", "Time", "Points"] {
+                        ui.label(RichText::new(h).strong());
+                    }
+                    ui.end_row();
+                    for s in &view.standings {
+                        let driver = view
+                            .lobby
+                            .iter()
+                            .find(|e| e.slot == Some(s.slot))
+                            .map_or_else(|| "bot".to_string(), |e| e.nick.clone());
+                        let time = match (s.finished, s.finish_tick) {
+                            (true, Some(t)) => hud::race_time(t as f32 / 60.0),
+                            _ if s.retired => "retired".into(),
+                            _ => "-".into(),
+                        };
+                        let own = view.slot == Some(s.slot);
+                        let name = RichText::new(format!("{}", s.slot + 1));
+                        ui.label(s.position.to_string());
+                        ui.label(if own { name.strong() } else { name });
+                        ui.label(driver);
+                        ui.label(time);
+                        ui.label(
+                            points
+                                .as_ref()
+                                .and_then(|p| p.get(s.slot as usize))
+                                .map_or_else(|| "-".into(), |p| p.to_string()),
+                        );
+                        ui.end_row();
+                    }
+                });
+            if let Some(c) = &view.championship {
+                let out: Vec<String> = c
+                    .eliminated
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, e)| **e)
+                    .map(|(i, _)| (i + 1).to_string())
+                    .collect();
+                if !out.is_empty() {
+                    ui.label(format!("knocked out: car {}", out.join(", car ")));
+                }
+                ui.label(format!("{} after race {}", race_type_name(c.race_type), view.race + 1));
+            }
+            ui.separator();
+            ui.horizontal(|ui| {
+                if view.hosting && !over {
+                    if ui.button(RichText::new("Continue: next race").size(18.0)).clicked() {
+                        actions.push(UiAction::Game(Command::Continue));
+                    }
+                } else if !over {
+                    ui.label("waiting for the host to start the next race");
+                }
+                if ui.button("Leave").clicked() {
+                    actions.push(UiAction::Leave);
+                }
+            });
+        });
+    }
+}
+
+/// The race fields of the host form.
+fn race_form(ui: &mut egui::Ui, form: &mut HostForm, tracks: &[String], with_port: bool) {
+    egui::Grid::new(("race", with_port))
+        .num_columns(2)
+        .spacing([16.0, 8.0])
+        .show(ui, |ui| {
+            if with_port {
+                ui.label("UDP port");
+                ui.add(egui::DragValue::new(&mut form.port).range(1024..=65535));
+                ui.end_row();
+                ui.label("Player places");
+                ui.add(egui::Slider::new(&mut form.players, 1..=8));
+                ui.end_row();
+            }
+            ui.label("Track");
+            egui::ComboBox::from_id_salt(("track", with_port))
+                .selected_text(form.track.clone())
+                .show_ui(ui, |ui| {
+                    for t in tracks {
+                        ui.selectable_value(&mut form.track, t.clone(), t);
+                    }
+                });
+            ui.end_row();
+            ui.label("Race type");
+            egui::ComboBox::from_id_salt(("type", with_port))
+                .selected_text(["single race", "tournament", "knock-out"][form.race_type.min(2)])
+                .show_ui(ui, |ui| {
+                    for (i, name) in ["single race", "tournament", "knock-out"].iter().enumerate() {
+                        ui.selectable_value(&mut form.race_type, i, *name);
+                    }
+                });
+            ui.end_row();
+            if form.race_type == 1 {
+                ui.label("Races");
+                ui.add(egui::Slider::new(&mut form.races, 2..=10));
+                ui.end_row();
+            }
+            ui.label("Laps");
+            ui.add(egui::Slider::new(&mut form.laps, 1..=10));
+            ui.end_row();
+            ui.label("Bots");
+            ui.add(egui::Slider::new(&mut form.bots, 0..=7));
+            ui.end_row();
+        });
+}
+
+/// "host:port" or "host" (port 7777), by name or address.
+pub fn parse_address(text: &str) -> Result<SocketAddr, String> {
+    use std::net::ToSocketAddrs;
+    let text = text.trim();
+    if text.is_empty() || text.len() > 253 {
+        return Err("type the host's address, e.g. 192.168.1.20:7777".into());
+    }
+    let with_port = if text.parse::<SocketAddr>().is_ok()
+        || text
+            .rsplit_once(':')
+            .is_some_and(|(h, p)| !h.contains(':') && p.parse::<u16>().is_ok())
+    {
+        text.to_string()
+    } else {
+        format!("{text}:7777")
+    };
+    with_port
+        .to_socket_addrs()
+        .map_err(|e| format!("'{text}' is not an address: {e}"))?
+        .next()
+        .ok_or_else(|| format!("'{text}' has no address"))
+}
+
+/// Starts a LAN scan on a thread of its own (the menus stay responsive).
+fn start_scan() -> Receiver<Result<Vec<FoundGame>, String>> {
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let target = SocketAddr::from(([255, 255, 255, 255], crate::net::discovery::DISCOVERY_PORT));
+        let result =
+            crate::app::discovery::scan(target, Duration::from_millis(1200)).map_err(|e| format!("search failed: {e}"));
+        let _ = tx.send(result);
+    });
+    rx
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn addresses_take_a_default_port_and_reject_junk() {
+        assert_eq!(parse_address("127.0.0.1:9000").unwrap().port(), 9000);
+        assert_eq!(parse_address(" 127.0.0.1 ").unwrap().port(), 7777);
+        assert!(parse_address("").is_err());
+        assert!(parse_address("not an address at all").is_err());
+    }
+}
