@@ -1,9 +1,30 @@
 #!/usr/bin/env bash
-# Regenerates the screenshots in docs/screenshots/ (offscreen, any wgpu adapter; software
-# Vulkan works: apt-get install mesa-vulkan-drivers).
+# Regenerates the screenshots in docs/screenshots/: the offscreen race views (`lockrace render`)
+# and the window's screens (`lockrace play --screenshot`): main menu, lobby, race with HUD,
+# results. Needs any wgpu adapter (software Vulkan works: apt-get install mesa-vulkan-drivers)
+# and, for the window, a display: without one it starts Xvfb (apt-get install xvfb).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release --features render
 bin=target/release/lockrace
-$bin render --track circuit --cars 8 --tick 600 --camera chase --size 1280x720 --out docs/screenshots/circuit-chase.png
-$bin render --track arena --cars 4 --tick 200 --camera overview --size 1280x720 --out docs/screenshots/arena-overview.png
+out=docs/screenshots
+mkdir -p "$out"
+$bin render --track circuit --cars 8 --tick 600 --camera chase --size 1280x720 --out $out/circuit-chase.png
+$bin render --track arena --cars 4 --tick 200 --camera overview --size 1280x720 --out $out/arena-overview.png
+
+xvfb_pid=""
+if [ -z "${DISPLAY:-}" ]; then
+  export DISPLAY=:97
+  Xvfb $DISPLAY -screen 0 1280x720x24 -nolisten tcp >/dev/null 2>&1 &
+  xvfb_pid=$!
+  trap '[ -n "$xvfb_pid" ] && kill $xvfb_pid' EXIT
+  for _ in $(seq 50); do [ -e /tmp/.X11-unix/X97 ] && break; sleep 0.1; done
+fi
+# A settings file of its own, so the pictures do not depend on the player's.
+settings=$(mktemp -d)/settings.ron
+play() { $bin play --size 1280x720 --settings "$settings" "$@"; }
+play --screenshot $out/menu.png --screenshot-on menu --screenshot-after 1
+play --lobby --track circuit --screenshot $out/lobby.png --screenshot-on lobby --screenshot-after 1
+play --local 7 --track circuit --laps 2 --autopilot --screenshot $out/race.png --screenshot-on race --screenshot-after 12
+play --local 3 --track arena --laps 1 --autopilot --screenshot $out/results.png --screenshot-on results --screenshot-after 1
+echo "screenshots written to $out/"

@@ -238,7 +238,8 @@ pub struct PlayArgs {
     /// Settings file (default: settings.ron in the user's config directory).
     #[arg(long)]
     pub settings: Option<PathBuf>,
-    /// Write a screenshot of the window into this PNG.
+    /// Write a screenshot of the window into this PNG (then close, unless --exit-after says
+    /// when).
     #[arg(long)]
     pub screenshot: Option<PathBuf>,
     /// The screen to take it on.

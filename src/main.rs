@@ -22,7 +22,7 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: Cli) -> Result<ExitCode> {
-    let Some(command) = cli.command else {
+    let Some(command) = cli.command.or_else(default_command) else {
         return play(lockrace::cli::PlayArgs::default());
     };
     match command {
@@ -514,6 +514,24 @@ fn play(_: lockrace::cli::PlayArgs) -> Result<ExitCode> {
          `cargo run --release --features game`; the headless commands work without it: \
          `lockrace demo`, `lockrace sim`"
     )
+}
+
+/// What `lockrace` alone does: `None` opens the window; without a display (or built without
+/// the window) it says so and runs the headless LAN demo instead.
+fn default_command() -> Option<Command> {
+    let display = std::env::var_os("DISPLAY").is_some() || std::env::var_os("WAYLAND_DISPLAY").is_some();
+    if cfg!(feature = "render") && display {
+        return None;
+    }
+    if cfg!(feature = "render") {
+        eprintln!("lockrace: no display (DISPLAY is not set): running the headless LAN demo instead (`lockrace demo`; `lockrace play` opens the window)");
+    } else {
+        eprintln!("lockrace: built without the game window (`--features render`): running the headless LAN demo (`lockrace demo`)");
+    }
+    match Cli::try_parse_from(["lockrace", "demo"]) {
+        Ok(cli) => cli.command,
+        Err(_) => None,
+    }
 }
 
 /// A `--nick` of 1 to 16 printable ASCII characters without spaces, or a clear error.

@@ -124,7 +124,39 @@ const LAYER_RULES: &[(&str, &[&str])] = &[
     // Rendering reads the sim; it never talks to the network or runs the app.
     (
         "src/render",
-        &["crate::net", "crate::transport", "crate::app", "crate::baseline"],
+        &[
+            "crate::net",
+            "crate::transport",
+            "crate::app",
+            "crate::baseline",
+            "crate::ui",
+        ],
+    ),
+    // Screens read the game's published view and answer with actions; they own no peer.
+    (
+        "src/ui",
+        &[
+            "crate::transport",
+            "crate::baseline",
+            "crate::render",
+            "crate::app::lockstep",
+            "crate::app::lan",
+            "crate::app::window",
+            "net::session",
+        ],
+    ),
+    // The game thread, settings and controls build without the window (no `render` feature).
+    (
+        "src/app/game.rs",
+        &["crate::ui", "crate::render", "winit", "egui", "wgpu"],
+    ),
+    (
+        "src/app/settings.rs",
+        &["crate::ui", "crate::render", "winit", "egui", "wgpu"],
+    ),
+    (
+        "src/app/controls.rs",
+        &["crate::ui", "crate::render", "winit", "egui", "wgpu"],
     ),
 ];
 
@@ -134,7 +166,11 @@ fn each_layer_imports_only_what_it_may() {
     for (dir, forbidden) in LAYER_RULES {
         let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(dir);
         let mut files = Vec::new();
-        rust_files(&root, &mut files);
+        if root.is_file() {
+            files.push(root.clone());
+        } else {
+            rust_files(&root, &mut files);
+        }
         assert!(!files.is_empty(), "expected sources under {}", root.display());
         for file in files {
             let text = std::fs::read_to_string(&file).unwrap();

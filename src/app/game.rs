@@ -602,3 +602,93 @@ fn run(
         std::thread::sleep(Duration::from_millis(1));
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn host_spec(players: u8, bots: u8, autostart: bool) -> HostSpec {
+        HostSpec {
+            bind: SocketAddr::from(([127, 0, 0, 1], 0)),
+            track: "arena".into(),
+            laps: 1,
+            bots,
+            players,
+            race_type: RaceType::Single,
+            car: "coupe".into(),
+            nick: "tester".into(),
+            code: None,
+            discoverable: false,
+            autostart,
+            autopilot: true,
+        }
+    }
+
+    /// Waits (bounded) until `game`'s view satisfies `done`.
+    fn wait_for(game: &Game, what: &str, done: impl Fn(&GameView) -> bool) {
+        let start = Instant::now();
+        while start.elapsed() < Duration::from_secs(20) {
+            if done(&game.view()) {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        panic!("{what}: not reached in 20 s; phase {:?}", game.view().phase);
+    }
+
+    #[test]
+    fn a_local_race_starts_by_itself_and_publishes_every_tick() {
+        let game = Game::start(GameSpec::Host(host_spec(1, 2, true))).unwrap();
+        wait_for(&game, "racing past tick 60", |v| {
+            v.phase == Phase::Racing && v.frames.1.as_ref().is_some_and(|f| f.view.tick > 60)
+        });
+        let v = game.view().clone();
+        assert!(v.hosting);
+        assert_eq!(v.slot, Some(0));
+        let (previous, latest) = (v.frames.0.unwrap(), v.frames.1.unwrap());
+        assert_eq!(previous.view.tick + 1, latest.view.tick, "the last two ticks, in order");
+        assert!(previous.at <= latest.at);
+        assert_eq!(latest.view.cars.len(), 3);
+        assert_eq!(v.race_setup.unwrap().cars.len(), 3);
+    }
+
+    #[test]
+    fn a_joiner_sees_the_lobby_and_chat_and_races_when_the_host_starts() {
+        let host = Game::start(GameSpec::Host(host_spec(3, 1, false))).unwrap();
+        let addr = host.view().address.unwrap();
+        let joiner = Game::start(GameSpec::Join(JoinSpec {
+            host: addr,
+            nick: "ada".into(),
+            car: "hatch".into(),
+            spectate: false,
+            code: None,
+        }))
+        .unwrap();
+        wait_for(&host, "the joiner in the host's lobby", |v| v.lobby.len() == 2);
+        wait_for(&joiner, "the joiner in the lobby", |v| {
+            v.phase == Phase::Lobby && v.setup.as_ref().is_some_and(|(d, _)| d.track == "arena")
+        });
+        joiner.send(Command::Chat("hello".into()));
+        wait_for(&host, "the chat line at the host", |v| {
+            v.chat.iter().any(|(_, t)| t == "hello")
+        });
+        host.send(Command::Start);
+        wait_for(&joiner, "the joiner racing", |v| {
+            v.phase == Phase::Racing && v.frames.1.as_ref().is_some_and(|f| f.view.tick > 30)
+        });
+        // The third player place nobody took is driven by a bot: the race has 4 cars.
+        let cars = joiner.view().race_setup.as_ref().map(|s| s.cars.len());
+        assert_eq!(cars, Some(4));
+        assert_eq!(joiner.view().slot, Some(1));
+        drop(joiner);
+        drop(host);
+    }
+
+    #[test]
+    fn a_game_that_cannot_start_says_why() {
+        let mut spec = host_spec(1, 0, true);
+        spec.track = "nowhere".into();
+        let e = Game::start(GameSpec::Host(spec)).err().expect("an unknown track fails");
+        assert!(e.to_string().contains("nowhere"), "{e}");
+    }
+}

@@ -647,21 +647,26 @@ impl App {
             }
         }
         let elapsed = self.started.elapsed().as_secs_f32();
-        let screenshot_pending = self.options.screenshot.is_some() && !self.shot_taken;
-        if self.options.exit_after_s.is_some_and(|t| elapsed >= t) && !screenshot_pending {
-            event_loop.exit();
+        let pending = self.options.screenshot.is_some() && !self.shot_taken;
+        match self.options.exit_after_s {
+            Some(t) if elapsed >= t && !pending => event_loop.exit(),
+            // A screenshot without an exit time closes the window once taken.
+            None if self.options.screenshot.is_some() && self.shot_taken => event_loop.exit(),
+            _ => {}
         }
         // Give up on a screenshot that never comes (a screen never reached).
-        if screenshot_pending && self.options.exit_after_s.is_some_and(|t| elapsed >= t + 120.0) {
+        if pending && elapsed >= self.options.exit_after_s.unwrap_or(0.0) + SCREENSHOT_PATIENCE_S {
             self.error = Some(WindowError::Screenshot(format!(
-                "the {:?} screen was not reached within {:.0} s",
+                "the {:?} screen was not reached within {elapsed:.0} s",
                 self.options.screenshot_on.unwrap_or(ShotWhen::Menu),
-                elapsed
             )));
             event_loop.exit();
         }
     }
 }
+
+/// How long past `exit_after_s` the window waits for a screenshot's screen.
+const SCREENSHOT_PATIENCE_S: f32 = 300.0;
 
 impl ApplicationHandler for App {
     fn resumed(&mut self, event_loop: &ActiveEventLoop) {

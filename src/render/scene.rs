@@ -483,6 +483,49 @@ mod tests {
     }
 
     #[test]
+    fn brake_lights_light_and_front_wheels_turn_with_the_controls() {
+        use crate::sim::input::{FrameInputs, PlayerInput};
+        let assets = Assets::embedded().unwrap();
+        let setup = assets.setup("arena", &[("coupe", Driver::Human)], 1).unwrap();
+        let mut sim = Sim::new(&setup).unwrap();
+        let builder = SceneBuilder::new(sim.setup());
+        let lit = |scene: &Scene| scene.instances.iter().filter(|i| i.color == BRAKE_LIT).count();
+        let idle = builder.frame(&RaceView::of(&sim), 0, None);
+        assert_eq!(lit(&idle), 0, "no brake, no lights");
+        let brake_left = PlayerInput {
+            steer: -127,
+            brake: 255,
+            ..PlayerInput::default()
+        };
+        for _ in 0..30 {
+            sim.step(&FrameInputs {
+                inputs: vec![brake_left],
+                retire: 0,
+            });
+        }
+        let view = RaceView::of(&sim);
+        let braking = builder.frame(&view, 0, None);
+        assert_eq!(lit(&braking), 2, "two brake lights while braking");
+        assert!(view.cars[0].wheels.iter().any(|w| w.steer_angle.abs() > 0.05));
+        // Wheel instances (cylinders) carry the steering: some are turned about y.
+        let turned = braking
+            .instances
+            .iter()
+            .filter(|i| i.mesh == CYLINDER)
+            .filter(|i| {
+                let body = Mat4::from_quat(view.cars[0].rotation).inverse();
+                let axle = (body * i.model).transform_vector3(Vec3::X).normalize();
+                axle.z.abs() > 0.05
+            })
+            .count();
+        assert!(turned >= 2, "the steering wheels are drawn turned ({turned})");
+        assert!(
+            Arc::ptr_eq(&idle.meshes, &braking.meshes),
+            "meshes are shared by every frame"
+        );
+    }
+
+    #[test]
     fn interpolation_lies_between_the_ticks() {
         let a = [(Vec3::ZERO, Quat::IDENTITY)];
         let b = [(Vec3::new(2.0, 0.0, 0.0), Quat::from_rotation_y(1.0))];
