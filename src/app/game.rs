@@ -446,9 +446,13 @@ fn run(
                     }
                 }
                 Command::Start if node.session.is_host() && !started => {
-                    fill_empty_slots(&mut node);
-                    node.session.start(now);
-                    started = true;
+                    if node.session.all_ready() {
+                        fill_empty_slots(&mut node);
+                        node.session.start(now);
+                        started = true;
+                    } else {
+                        lock(&shared).notice("not every player is ready yet".into());
+                    }
                 }
                 Command::Continue if node.session.is_host() && node.done() && !node.event_over() => {
                     node.session.next_race(now, node.eliminated_mask());
@@ -510,7 +514,7 @@ fn run(
         }
         if matches!(v.phase, Phase::Lost(_)) {
             drop(v);
-            // Keep answering (a host's peers still want the last frames) until told to leave.
+            // Nothing more to do but wait to be told to leave.
             std::thread::sleep(Duration::from_millis(5));
             if commands.try_iter().any(|c| c == Command::Leave) {
                 return;

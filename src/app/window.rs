@@ -259,7 +259,8 @@ fn init_gpu(event_loop: &ActiveEventLoop, size: (u32, u32), vsync: bool) -> Resu
     .map_err(|e| RenderError::NoAdapter(e.to_string()))?;
     let (device, queue) = gpu::request_device(&adapter)?;
     let caps = surface.get_capabilities(&adapter);
-    // The scene and egui write gamma-space colours: prefer a plain (non-sRGB) format.
+    // Colours are authored in sRGB: a plain (non-sRGB) 8-bit format shows them as they are;
+    // on an sRGB-only surface the scene converts them to linear light first.
     let format = caps
         .formats
         .iter()
@@ -542,7 +543,7 @@ impl App {
             gpu.scene.prepare(&gpu.device, &gpu.queue, s, camera, aspect);
         }
         {
-            let mut pass = gpu::scene_pass(&mut encoder, &target, &gpu.depth);
+            let mut pass = gpu::scene_pass(&mut encoder, &target, &gpu.depth, gpu.scene.sky());
             if scene.is_some() {
                 gpu.scene.draw(&mut pass);
             }

@@ -105,6 +105,8 @@ pub struct ScenePipeline {
     /// (index range, instance range) per draw call of the prepared frame.
     draws: Vec<((u32, u32), (u32, u32))>,
     instance_bytes: Vec<u8>,
+    /// The target encodes sRGB: colours are given in linear light.
+    srgb: bool,
 }
 
 struct UploadedMeshes {
@@ -156,13 +158,12 @@ pub fn depth_view(device: &wgpu::Device, width: u32, height: u32) -> wgpu::Textu
         .create_view(&wgpu::TextureViewDescriptor::default())
 }
 
-/// The sky, as a clear colour.
-pub fn sky() -> wgpu::Color {
-    wgpu::Color {
-        r: SKY_COLOR[0] as f64,
-        g: SKY_COLOR[1] as f64,
-        b: SKY_COLOR[2] as f64,
-        a: 1.0,
+/// An sRGB-encoded channel in linear light (for sRGB targets, which encode on write).
+fn linear(c: f32) -> f32 {
+    if c <= 0.04045 {
+        c / 12.92
+    } else {
+        ((c + 0.055) / 1.055).powf(2.4)
     }
 }
 
@@ -228,8 +229,10 @@ impl ScenePipeline {
                     }),
                 ],
             },
+            // Closed meshes are wound counter-clockwise from outside and track meshes carry
+            // both windings, so back faces can go: on software rasterizers fill is the cost.
             primitive: wgpu::PrimitiveState {
-                cull_mode: None,
+                cull_mode: Some(wgpu::Face::Back),
                 ..wgpu::PrimitiveState::default()
             },
             depth_stencil: Some(wgpu::DepthStencilState {
@@ -261,6 +264,18 @@ impl ScenePipeline {
             instances: None,
             draws: Vec::new(),
             instance_bytes: Vec::new(),
+            srgb: format.is_srgb(),
+        }
+    }
+
+    /// The sky, as this target's clear colour.
+    pub fn sky(&self) -> wgpu::Color {
+        let c = SKY_COLOR.map(|c| if self.srgb { linear(c) } else { c } as f64);
+        wgpu::Color {
+            r: c[0],
+            g: c[1],
+            b: c[2],
+            a: 1.0,
         }
     }
 
@@ -301,9 +316,10 @@ impl ScenePipeline {
                 ranges,
             });
         }
-        // Instances grouped by mesh, one draw per group.
+        // Instances grouped by mesh, one draw per group; the track's meshes first and the
+        // ground last, so the depth test spares the ground's pixels under the track.
         let mut order: Vec<usize> = (0..scene.instances.len()).collect();
-        order.sort_by_key(|i| scene.instances[*i].mesh);
+        order.sort_by_key(|i| std::cmp::Reverse(scene.instances[*i].mesh));
         self.instance_bytes.clear();
         for i in &order {
             let inst = &scene.instances[*i];
@@ -360,11 +376,12 @@ impl ScenePipeline {
     }
 }
 
-/// A scene pass into `target` (cleared to the sky) with `depth`.
+/// A scene pass into `target` (cleared to `sky`) with `depth`.
 pub fn scene_pass<'e>(
     encoder: &'e mut wgpu::CommandEncoder,
     target: &wgpu::TextureView,
     depth: &wgpu::TextureView,
+    sky: wgpu::Color,
 ) -> wgpu::RenderPass<'e> {
     encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
         label: Some("scene"),
@@ -373,7 +390,7 @@ pub fn scene_pass<'e>(
             depth_slice: None,
             resolve_target: None,
             ops: wgpu::Operations {
-                load: wgpu::LoadOp::Clear(sky()),
+                load: wgpu::LoadOp::Clear(sky),
                 store: wgpu::StoreOp::Store,
             },
         })],
@@ -564,7 +581,7 @@ impl Renderer {
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
         {
-            let mut pass = scene_pass(&mut encoder, &view, &self.depth);
+            let mut pass = scene_pass(&mut encoder, &view, &self.depth, self.scene.sky());
             self.scene.draw(&mut pass);
         }
         copy_to_buffer(&mut encoder, &self.color, &self.readback, self.width, self.height);

@@ -120,9 +120,9 @@ fn cube() -> Mesh {
         // Counter-clockwise seen from outside.
         let (i0, i1, i2, i3) = (base, base + 1, base + 2, base + 3);
         if u.cross(v).dot(n) > 0.0 {
-            m.indices.extend([i0, i2, i1, i0, i3, i2]);
-        } else {
             m.indices.extend([i0, i1, i2, i0, i2, i3]);
+        } else {
+            m.indices.extend([i0, i2, i1, i0, i3, i2]);
         }
     }
     m
@@ -168,7 +168,8 @@ fn cylinder(segments: u32) -> Mesh {
                 normal: [0.0, y, z],
             });
         }
-        m.indices.extend([base, base + 1, base + 2, base, base + 2, base + 3]);
+        // Counter-clockwise seen from outside (renderers cull back faces).
+        m.indices.extend([base, base + 2, base + 1, base, base + 3, base + 2]);
         for (x, nx) in [(-0.5f32, -1.0f32), (0.5, 1.0)] {
             let c = m.vertices.len() as u32;
             for (y, z) in [(0.0, 0.0), (y0, z0), (y1, z1)] {
@@ -177,7 +178,11 @@ fn cylinder(segments: u32) -> Mesh {
                     normal: [nx, 0.0, 0.0],
                 });
             }
-            m.indices.extend([c, c + 1, c + 2]);
+            if nx > 0.0 {
+                m.indices.extend([c, c + 1, c + 2]);
+            } else {
+                m.indices.extend([c, c + 2, c + 1]);
+            }
         }
     }
     m
@@ -523,6 +528,21 @@ mod tests {
             Arc::ptr_eq(&idle.meshes, &braking.meshes),
             "meshes are shared by every frame"
         );
+    }
+
+    #[test]
+    fn closed_meshes_face_outward_so_back_faces_can_be_culled() {
+        for (name, mesh) in [("cube", cube()), ("sphere", sphere(10, 16)), ("cylinder", cylinder(16))] {
+            for t in mesh.indices.chunks(3) {
+                let p: Vec<Vec3> = t.iter().map(|i| Vec3::from(mesh.vertices[*i as usize].position)).collect();
+                let normal = (p[1] - p[0]).cross(p[2] - p[0]);
+                if normal.length() < 1e-6 {
+                    continue; // the sphere's poles
+                }
+                let centroid = (p[0] + p[1] + p[2]) / 3.0;
+                assert!(normal.dot(centroid) > 0.0, "{name}: a triangle faces inward: {p:?}");
+            }
+        }
     }
 
     #[test]

@@ -601,6 +601,13 @@ impl Ui {
                     actions.push(UiAction::Game(Command::Chat(std::mem::take(&mut self.chat_line))));
                 }
             });
+            for (_, text) in view
+                .notices
+                .iter()
+                .filter(|(at, _)| at.elapsed() < Duration::from_secs(5))
+            {
+                ui.colored_label(Color32::from_rgb(255, 140, 60), text);
+            }
             ui.separator();
             ui.horizontal(|ui| {
                 if view.hosting {
