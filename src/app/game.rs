@@ -81,6 +81,8 @@ pub struct JoinSpec {
 pub enum Command {
     /// Peer: ready or not.
     Ready(bool),
+    /// In the lobby: the car to drive.
+    Car(String),
     /// A chat line.
     Chat(String),
     /// Host, in the lobby: the race to run.
@@ -353,6 +355,7 @@ fn join_node(assets: &Assets, spec: &JoinSpec, input: LiveInput) -> Result<Node<
         assets: assets.fingerprint(),
         join_code: spec.code.clone(),
         migrate: true,
+        known_cars: assets.cars.keys().cloned().collect(),
         ..SessionConfig::default()
     };
     let bind: SocketAddr = if spec.host.is_ipv4() {
@@ -412,6 +415,9 @@ fn run(
             match command {
                 Command::Leave => leave = true,
                 Command::Ready(r) => node.session.set_ready(r),
+                Command::Car(car) if !node.session.set_car(&car) => {
+                    lock(&shared).notice(format!("cannot change to the {car} now"));
+                }
                 Command::Chat(text) => {
                     node.session.chat(&text);
                     if node.session.is_host() {
@@ -522,7 +528,12 @@ fn run(
             continue;
         }
         v.hosting = node.session.is_host();
-        v.slot = node.slot();
+        // Before the race: the slot the host gave us (the host drives slot 0).
+        v.slot = match (&node.sim, node.session.is_host()) {
+            (Some(_), _) => node.slot(),
+            (None, true) => Some(0),
+            (None, false) => node.session.ticket().map(|(slot, _)| slot),
+        };
         v.lobby = if node.session.is_host() {
             node.session.lobby()
         } else {
@@ -675,6 +686,14 @@ mod tests {
         joiner.send(Command::Chat("hello".into()));
         wait_for(&host, "the chat line at the host", |v| {
             v.chat.iter().any(|(_, t)| t == "hello")
+        });
+        joiner.send(Command::Car("coupe".into()));
+        wait_for(&host, "the joiner's new car in the host's race", |v| {
+            v.setup.as_ref().is_some_and(|(d, _)| d.cars[1].0 == "coupe")
+        });
+        host.send(Command::Car("hatch".into()));
+        wait_for(&joiner, "the host's new car in the joiner's lobby", |v| {
+            v.setup.as_ref().is_some_and(|(d, _)| d.cars[0].0 == "hatch")
         });
         host.send(Command::Start);
         wait_for(&joiner, "the joiner racing", |v| {

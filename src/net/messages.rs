@@ -10,7 +10,7 @@ use crate::sim::input::BUTTONS_ALL;
 use crate::sim::race::RaceType;
 
 /// Protocol version; peers with another refuse each other.
-pub const PROTOCOL_VERSION: u8 = 3;
+pub const PROTOCOL_VERSION: u8 = 4;
 /// Packet magic.
 pub const MAGIC: [u8; 2] = *b"LR";
 /// Header length (magic, version, session id).
@@ -223,6 +223,12 @@ pub enum Message {
         /// Race type.
         race_type: RaceType,
     },
+    /// Peer -> host, in the lobby: the car I want (repeated with `Ready` while the host's
+    /// lobby shows another).
+    Car {
+        /// Car name.
+        car: String,
+    },
 }
 
 /// One person in the lobby.
@@ -313,6 +319,7 @@ impl Message {
                 ..
             } => (setup_ok(setup) && *hash_every > 0 && race_type_ok(race_type), "setup"),
             Message::Chat { text } => (text.len() <= MAX_CHAT, "chat"),
+            Message::Car { car } => (name_ok(car), "car"),
             Message::ChatRelay { from, text } => (name_ok(from) && text.len() <= MAX_CHAT, "chat"),
             Message::Lobby {
                 players,

@@ -360,6 +360,8 @@ struct Peer {
     migration: Option<Migration>,
     /// The race as started (a peer becoming host needs it).
     setup: Option<SetupDesc>,
+    /// The car the host's last lobby shows in our slot (we ask again while it differs).
+    lobby_car: Option<String>,
     race_type: RaceType,
 }
 
@@ -527,6 +529,7 @@ impl Session {
                 last_host_heard: 0,
                 migration: None,
                 setup: None,
+                lobby_car: None,
                 race_type: RaceType::Single,
             })),
             config,
@@ -757,6 +760,38 @@ impl Session {
         if let Role::Peer(p) = &mut self.role {
             p.ready = ready;
             p.last_ready_sent = 0;
+        }
+    }
+
+    /// Before the start: the car this player wants. A peer asks the host (which checks it);
+    /// the host changes its own slot's car. Returns false when the event has started, the
+    /// host has no slot of its own, or the car is not one the session knows.
+    pub fn set_car(&mut self, car: &str) -> bool {
+        if !self.config.known_cars.is_empty() && !self.config.known_cars.iter().any(|c| c == car) {
+            return false;
+        }
+        match &mut self.role {
+            Role::Peer(p) => {
+                if p.started || p.spectate {
+                    return false;
+                }
+                p.car = car.into();
+                p.last_ready_sent = 0;
+                true
+            }
+            Role::Host(h) => {
+                let Some(slot) = h.local_slot.filter(|_| h.start_ms.is_none() && h.race == 0) else {
+                    return false;
+                };
+                match h.setup.cars.get_mut(slot as usize) {
+                    Some(entry) => {
+                        entry.0 = car.into();
+                        h.lobby_changed = true;
+                        true
+                    }
+                    None => false,
+                }
+            }
         }
     }
 
@@ -1114,6 +1149,19 @@ impl Session {
                 if peer.ready != ready {
                     peer.ready = ready;
                     h.lobby_changed = true;
+                }
+                true
+            }
+            Message::Car { car } => {
+                // Only before the event starts, for a player's own slot, and a known car.
+                let known_car = self.config.known_cars.is_empty() || self.config.known_cars.contains(&car);
+                if let (Some(slot), true, true) = (peer.slot, h.start_ms.is_none() && h.race == 0, known_car) {
+                    if let Some(entry) = h.setup.cars.get_mut(slot as usize) {
+                        if entry.0 != car {
+                            entry.0 = car;
+                            h.lobby_changed = true;
+                        }
+                    }
                 }
                 true
             }
@@ -1516,6 +1564,7 @@ impl Session {
                 setup,
                 race_type,
             } => {
+                p.lobby_car = p.slot.and_then(|s| setup.cars.get(s as usize)).map(|c| c.0.clone());
                 self.out.requests.push(Request::Lobby {
                     players,
                     setup,
@@ -1694,6 +1743,10 @@ impl Session {
             if !p.started && now.saturating_sub(p.last_ready_sent) >= 500 {
                 p.last_ready_sent = now;
                 sends.push(Message::Ready { ready: p.ready });
+                // Only while the host's lobby shows another car than the one we asked for.
+                if p.lobby_car.as_ref().is_some_and(|c| *c != p.car) {
+                    sends.push(Message::Car { car: p.car.clone() });
+                }
             }
             if p.started {
                 // Simulate every confirmed frame we have, in order.

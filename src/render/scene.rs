@@ -534,7 +534,10 @@ mod tests {
     fn closed_meshes_face_outward_so_back_faces_can_be_culled() {
         for (name, mesh) in [("cube", cube()), ("sphere", sphere(10, 16)), ("cylinder", cylinder(16))] {
             for t in mesh.indices.chunks(3) {
-                let p: Vec<Vec3> = t.iter().map(|i| Vec3::from(mesh.vertices[*i as usize].position)).collect();
+                let p: Vec<Vec3> = t
+                    .iter()
+                    .map(|i| Vec3::from(mesh.vertices[*i as usize].position))
+                    .collect();
                 let normal = (p[1] - p[0]).cross(p[2] - p[0]);
                 if normal.length() < 1e-6 {
                     continue; // the sphere's poles

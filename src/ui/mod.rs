@@ -566,6 +566,22 @@ impl Ui {
                     }
                 }
             });
+            if let (Some(slot), Some((desc, _))) = (view.slot.or(view.hosting.then_some(0)), &view.setup) {
+                let current = desc.cars.get(slot as usize).map_or_else(String::new, |c| c.0.clone());
+                ui.horizontal(|ui| {
+                    ui.label("Your car");
+                    egui::ComboBox::from_id_salt("lobby-car")
+                        .selected_text(current.clone())
+                        .show_ui(ui, |ui| {
+                            for car in &self.cars {
+                                if ui.selectable_label(*car == current, car).clicked() && *car != current {
+                                    self.settings.car = car.clone();
+                                    actions.push(UiAction::Game(Command::Car(car.clone())));
+                                }
+                            }
+                        });
+                });
+            }
             if view.hosting {
                 ui.separator();
                 ui.collapsing("Change the race", |ui| {
