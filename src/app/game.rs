@@ -475,13 +475,7 @@ fn run(
         }
         node.pump(now, &assets);
         if let (Some(d), Some(h)) = (discovery.as_mut(), host.as_ref()) {
-            let state = if !started {
-                crate::net::discovery::RaceState::Lobby
-            } else if node.event_over() {
-                crate::net::discovery::RaceState::Finished
-            } else {
-                crate::net::discovery::RaceState::Racing
-            };
+            let state = crate::net::discovery::RaceState::of(started, node.event_over());
             d.serve(
                 now,
                 &crate::net::discovery::GameInfo {

@@ -334,13 +334,7 @@ pub fn run_host(config: &HostConfig, progress: &mut dyn FnMut(&str)) -> Result<L
             return Err(LanError::Race(e.clone()));
         }
         if let Some(d) = discovery.as_mut() {
-            let state = if !started {
-                crate::net::discovery::RaceState::Lobby
-            } else if node.done() {
-                crate::net::discovery::RaceState::Finished
-            } else {
-                crate::net::discovery::RaceState::Racing
-            };
+            let state = crate::net::discovery::RaceState::of(started, node.done());
             d.serve(
                 now,
                 &crate::net::discovery::GameInfo {

@@ -40,6 +40,17 @@ pub enum RaceState {
     Finished,
 }
 
+impl RaceState {
+    /// The state of a host that has `started` and whose race is `over`.
+    pub fn of(started: bool, over: bool) -> RaceState {
+        match (started, over) {
+            (false, _) => RaceState::Lobby,
+            (true, true) => RaceState::Finished,
+            (true, false) => RaceState::Racing,
+        }
+    }
+}
+
 /// What a host tells about its game.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct GameInfo {
