@@ -1,14 +1,13 @@
 //! LAN discovery over UDP sockets: the host's [`Responder`] (answers queries, announces by
 //! broadcast) and [`scan`], which `lockrace lan` and the join menu use to list games. The
 //! packets and the answer limit are `net::discovery`'s.
-//! May import: net::discovery, socket2, std::{net, time}.
+//! May import: net::discovery, socket2 (not on wasm targets), std::{net, time}.
 
 use std::io;
 use std::net::{IpAddr, Ipv4Addr, SocketAddr, UdpSocket};
 use std::time::{Duration, Instant};
 
 use serde::Serialize;
-use socket2::{Domain, Protocol, Socket, Type};
 
 use crate::net::discovery::{AnswerLimiter, DiscoveryPacket, GameInfo, ANNOUNCE_MS, MAX_DISCOVERY};
 
@@ -17,13 +16,25 @@ const READ_PER_SERVE: usize = 64;
 
 /// A UDP socket on `addr` that shares its port with other listeners (several hosts on one
 /// machine each hear broadcasts) and may send broadcasts.
+#[cfg(not(target_family = "wasm"))]
 fn shared_socket(addr: SocketAddr) -> io::Result<UdpSocket> {
+    use socket2::{Domain, Protocol, Socket, Type};
     let socket = Socket::new(Domain::for_address(addr), Type::DGRAM, Some(Protocol::UDP))?;
     socket.set_reuse_address(true)?;
     socket.set_broadcast(true)?;
     socket.set_nonblocking(true)?;
     socket.bind(&addr.into())?;
     Ok(socket.into())
+}
+
+/// wasm targets have no shared or broadcast sockets (WASI preview 1 has no sockets at all): LAN
+/// discovery says so instead of failing to build. The replay verifier is what runs there.
+#[cfg(target_family = "wasm")]
+fn shared_socket(addr: SocketAddr) -> io::Result<UdpSocket> {
+    Err(io::Error::new(
+        io::ErrorKind::Unsupported,
+        format!("LAN discovery on {addr} needs UDP broadcast sockets, which wasm targets lack"),
+    ))
 }
 
 /// A host's discovery endpoint.
