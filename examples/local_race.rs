@@ -1,8 +1,8 @@
 //! Runs a LAN race in one process on the in-memory transport and prints each peer's result.
 //! Run: cargo run --release --example local_race -- [peers] [loss 0..1] [latency ms] [seed] [desync tick]
 
-use lockrace::app::lockstep::LocalRace;
 use lockrace::assets::Assets;
+use lockrace::harness::local::LocalRace;
 use lockrace::transport::memory::Faults;
 
 fn main() -> anyhow::Result<()> {
@@ -25,9 +25,9 @@ fn main() -> anyhow::Result<()> {
         },
         end_tick: if arg(6, 0.0) > 0.0 { None } else { Some(900) },
         drivers: if arg(6, 0.0) > 0.0 {
-            lockrace::app::lockstep::Drivers::Bots
+            lockrace::harness::local::Drivers::Bots
         } else {
-            lockrace::app::lockstep::Drivers::Pattern
+            lockrace::harness::local::Drivers::Pattern
         },
         bots: 2,
         time_limit_ms: 200_000,

@@ -2,13 +2,14 @@
 //! the binary or a directory, validates it with errors that name the file, the field and the
 //! problem, and computes the content fingerprint every peer must match. Hands parsed specs to
 //! `sim` as a `RaceSetup`.
-//! May import: sim (spec types), ron, serde, thiserror, std::fs.
+//! May import: sim (spec types), net::messages (SetupDesc), ron, serde, thiserror, std::fs.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use thiserror::Error;
 
+use crate::net::messages::SetupDesc;
 use crate::sim::hash::hash_value;
 use crate::sim::surface::SurfaceSpec;
 use crate::sim::track::TrackSpec;
@@ -259,6 +260,17 @@ impl Assets {
             name: name.into(),
             available: self.cars.keys().cloned().collect::<Vec<_>>().join(", "),
         })
+    }
+
+    /// Builds the race a wire [`SetupDesc`] describes (a host's setup, a replay's header) from
+    /// these assets: an unknown track or car is an error naming it.
+    pub fn setup_of(&self, desc: &SetupDesc) -> Result<RaceSetup, AssetError> {
+        let cars: Vec<(&str, Driver)> = desc
+            .cars
+            .iter()
+            .map(|(c, bot)| (c.as_str(), if *bot { Driver::Bot } else { Driver::Human }))
+            .collect();
+        self.setup(&desc.track, &cars, desc.laps)
     }
 
     /// A race setup: `cars[i]` is the car name and driver of slot i.

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
 
-use crate::app::headless::SimConfig;
+use crate::peer::headless::SimConfig;
 
 /// lockrace: a deterministic lockstep peer-to-peer racing engine.
 #[derive(Debug, Parser)]
@@ -90,7 +90,7 @@ pub struct SyncTestArgs {
 #[derive(Debug, Args)]
 pub struct HostArgs {
     /// UDP port.
-    #[arg(long, default_value_t = crate::app::lan::DEFAULT_PORT)]
+    #[arg(long, default_value_t = crate::peer::lan::DEFAULT_PORT)]
     pub port: u16,
     /// Address to listen on.
     #[arg(long, default_value = "0.0.0.0")]

@@ -3,8 +3,9 @@
 //! Every peer runs the same fixed-step rapier physics on the same integer-quantized inputs and
 //! so computes the same race, bit for bit. This crate holds the deterministic simulation core
 //! ([`sim`]), the asset loader ([`assets`]), the lockstep protocol ([`net`]) and its byte movers
-//! ([`transport`]), the thesis's client/server model kept for comparison ([`baseline`]), the
-//! headless application ([`app`]) and the command line ([`cli`]).
+//! ([`transport`]), a running peer ([`peer`]), replays and forensics ([`record`]), what a player
+//! runs ([`client`]), developer tools ([`tools`]), the thesis's client/server model kept for
+//! comparison ([`baseline`]) and the command line ([`cli`]).
 //!
 //! # A race in a few lines
 //!
@@ -36,14 +37,17 @@
 #![deny(unsafe_code)]
 #![warn(missing_docs)]
 
-pub mod app;
 pub mod assets;
 pub mod baseline;
 pub mod cli;
+pub mod client;
+#[doc(hidden)]
+pub mod harness;
 pub mod net;
+pub mod peer;
+pub mod record;
 #[cfg(feature = "render")]
 pub mod render;
 pub mod sim;
+pub mod tools;
 pub mod transport;
-#[cfg(feature = "render")]
-pub mod ui;

@@ -6,9 +6,10 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use clap::Parser;
 
-use lockrace::app::{bench, headless, lan};
 use lockrace::cli::{BenchCommand, Cli, Command};
+use lockrace::peer::{headless, lan};
 use lockrace::sim::hash::hex;
+use lockrace::tools::bench;
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
@@ -130,7 +131,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 anyhow::bail!("--timeout must be between 0.1 and 60 seconds");
             }
             let target = std::net::SocketAddr::new(args.broadcast, args.port);
-            let games = lockrace::app::discovery::scan(target, std::time::Duration::from_secs_f64(args.timeout))
+            let games = lockrace::peer::discovery::scan(target, std::time::Duration::from_secs_f64(args.timeout))
                 .with_context(|| format!("discovery query to {target}"))?;
             if args.json {
                 println!("{}", serde_json::to_string(&games)?);
@@ -184,8 +185,8 @@ fn run(cli: Cli) -> Result<ExitCode> {
             report_processes(&peers, args.json)
         }
         Command::Replay(cmd) => {
-            use lockrace::app::replay;
             use lockrace::cli::ReplayCommand;
+            use lockrace::record::replay;
             let read = |file: &std::path::Path| -> Result<Vec<u8>> {
                 let meta = std::fs::metadata(file).map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
                 if meta.len() > replay::MAX_BODY as u64 + 22 {
@@ -244,7 +245,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         }
         Command::Synctest(args) => {
             let assets = lockrace::assets::Assets::embedded()?;
-            let config = lockrace::app::synctest::SyncTestConfig {
+            let config = lockrace::tools::synctest::SyncTestConfig {
                 track: args.track.clone(),
                 cars: args.cars,
                 ticks: args.ticks,
@@ -254,7 +255,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
             if config.cars as usize > grid {
                 anyhow::bail!("{} cars do not fit: the track's grid has {grid} slots", config.cars);
             }
-            let report = lockrace::app::synctest::run(&config, &assets).map_err(anyhow::Error::msg)?;
+            let report = lockrace::tools::synctest::run(&config, &assets).map_err(anyhow::Error::msg)?;
             if args.json {
                 println!("{}", serde_json::to_string(&report)?);
             } else {
@@ -310,7 +311,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Bench(BenchCommand::Tradeoff(args)) => {
-            use lockrace::app::tradeoff;
+            use lockrace::tools::tradeoff;
             if let Some(bad) = args.players.iter().find(|p| !(2..=16).contains(*p)) {
                 anyhow::bail!("--players values must be between 2 and 16, got {bad}");
             }
@@ -480,8 +481,8 @@ fn render(_: lockrace::cli::RenderArgs) -> Result<ExitCode> {
 
 #[cfg(feature = "render")]
 fn play(args: lockrace::cli::PlayArgs) -> Result<ExitCode> {
-    use lockrace::app::window::{PlayOptions, ShotWhen};
     use lockrace::cli::ShotArg;
+    use lockrace::client::window::{PlayOptions, ShotWhen};
     let options = PlayOptions {
         local_bots: args.local,
         lobby: args.lobby,
@@ -500,7 +501,7 @@ fn play(args: lockrace::cli::PlayArgs) -> Result<ExitCode> {
         }),
         exit_after_s: args.exit_after,
     };
-    let report = lockrace::app::window::play(options)?;
+    let report = lockrace::client::window::play(options)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     }

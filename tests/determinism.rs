@@ -278,7 +278,7 @@ fn a_recorded_sim_replays_bit_for_bit_and_synctest_passes() {
 
 #[test]
 fn synctest_passes_on_both_tracks_with_rollback_1_7_and_60() {
-    use lockrace::app::synctest::{run, SyncTestConfig};
+    use lockrace::tools::synctest::{run, SyncTestConfig};
     let assets = lockrace::assets::Assets::embedded().unwrap();
     for track in common::TRACKS {
         for rollback in [1, 7, 60] {

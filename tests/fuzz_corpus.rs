@@ -1,12 +1,12 @@
 //! Replays the committed fuzz corpus (`fuzz/corpus/<target>/`) on stable through the same checks
-//! the nightly fuzz targets run (`lockrace::app::fuzz_checks`, `app::scenario`), so every
+//! the nightly fuzz targets run (`lockrace::harness::fuzz_checks`, `harness::scenario`), so every
 //! interesting input found so far is re-checked on every CI run.
 
 use std::path::PathBuf;
 
-use lockrace::app::fuzz_checks::{check_packet, check_replay, check_snapshot};
-use lockrace::app::scenario::Scenario;
 use lockrace::assets::Assets;
+use lockrace::harness::fuzz_checks::{check_packet, check_replay, check_snapshot};
+use lockrace::harness::scenario::Scenario;
 
 fn corpus(target: &str) -> Vec<(PathBuf, Vec<u8>)> {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))

@@ -20,10 +20,10 @@ mod common;
 
 use std::path::PathBuf;
 
-use lockrace::app::lockstep::{Drivers, LocalRace};
-use lockrace::app::replay::{self, Recorder};
 use lockrace::assets::Assets;
+use lockrace::harness::local::{Drivers, LocalRace};
 use lockrace::net::messages::SetupDesc;
+use lockrace::record::replay::{self, Recorder};
 use lockrace::sim::hash::hex;
 use lockrace::sim::input::FrameInputs;
 use lockrace::sim::Sim;

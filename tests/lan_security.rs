@@ -3,10 +3,11 @@
 //! and plain packets are dropped and counted and change nothing; a wrong code is refused; when
 //! the host vanishes the others elect a new one and finish alike.
 
-use lockrace::app::lockstep::{InputSource, LocalRace, Node, PeerResult};
 use lockrace::assets::Assets;
+use lockrace::harness::local::LocalRace;
 use lockrace::net::messages::SetupDesc;
 use lockrace::net::session::{Session, SessionConfig};
+use lockrace::peer::node::{InputSource, Node, PeerResult};
 use lockrace::transport::memory::{Faults, MemoryNet};
 use lockrace::transport::Transport;
 

@@ -9,8 +9,12 @@ const FORBIDDEN: &[(&str, &str)] = &[
     ("crate::net", "sim must not import the network layer"),
     ("crate::transport", "sim must not import transports"),
     ("crate::render", "sim must not import rendering"),
-    ("crate::ui", "sim must not import the UI"),
-    ("crate::app", "sim must not import the app"),
+    ("crate::client::ui", "sim must not import the UI"),
+    ("crate::peer", "sim must not import the running peer"),
+    ("crate::client", "sim must not import the client"),
+    ("crate::record", "sim must not import replays"),
+    ("crate::tools", "sim must not import the tools"),
+    ("crate::harness", "sim must not import the harness"),
     ("crate::baseline", "sim must not import the baseline model"),
     ("crate::assets", "sim must not read asset files"),
     ("crate::cli", "sim must not see the command line"),
@@ -105,21 +109,21 @@ const LAYER_RULES: &[(&str, &[&str])] = &[
     (
         "src/net",
         &[
-            "crate::app",
+            "crate::peer", "crate::client", "crate::tools", "crate::harness",
             "crate::baseline",
             "crate::render",
-            "crate::ui",
+            "crate::client::ui",
             "Instant::now",
             "SystemTime",
         ],
     ),
     (
         "src/transport",
-        &["crate::sim", "crate::net", "crate::app", "crate::baseline"],
+        &["crate::sim", "crate::net", "crate::peer", "crate::client", "crate::tools", "crate::harness", "crate::baseline"],
     ),
     (
         "src/baseline",
-        &["crate::net", "crate::app", "crate::render", "crate::ui"],
+        &["crate::net", "crate::peer", "crate::client", "crate::tools", "crate::harness", "crate::render", "crate::client::ui"],
     ),
     // Rendering reads the sim; it never talks to the network or runs the app.
     (
@@ -127,36 +131,36 @@ const LAYER_RULES: &[(&str, &[&str])] = &[
         &[
             "crate::net",
             "crate::transport",
-            "crate::app",
+            "crate::peer", "crate::client", "crate::tools", "crate::harness",
             "crate::baseline",
-            "crate::ui",
+            "crate::client::ui",
         ],
     ),
     // Screens read the game's published view and answer with actions; they own no peer.
     (
-        "src/ui",
+        "src/client/ui",
         &[
             "crate::transport",
             "crate::baseline",
             "crate::render",
-            "crate::app::lockstep",
-            "crate::app::lan",
-            "crate::app::window",
+            "crate::peer",
+            "crate::client::window",
             "net::session",
+            "std::thread",
         ],
     ),
     // The game thread, settings and controls build without the window (no `render` feature).
     (
-        "src/app/game.rs",
-        &["crate::ui", "crate::render", "winit", "egui", "wgpu"],
+        "src/client/game.rs",
+        &["crate::client::ui", "crate::render", "winit", "egui", "wgpu"],
     ),
     (
-        "src/app/settings.rs",
-        &["crate::ui", "crate::render", "winit", "egui", "wgpu"],
+        "src/client/settings.rs",
+        &["crate::client::ui", "crate::render", "winit", "egui", "wgpu"],
     ),
     (
-        "src/app/controls.rs",
-        &["crate::ui", "crate::render", "winit", "egui", "wgpu"],
+        "src/client/controls.rs",
+        &["crate::client::ui", "crate::render", "winit", "egui", "wgpu"],
     ),
 ];
 

@@ -3,8 +3,8 @@
 //! vanished peer does not stop the others, a flood of hostile bytes changes nothing. Every
 //! failure names its seed.
 
-use lockrace::app::lockstep::{Drivers, LocalOutcome, LocalRace};
 use lockrace::assets::Assets;
+use lockrace::harness::local::{Drivers, LocalOutcome, LocalRace};
 use lockrace::transport::memory::{Faults, Partition};
 
 fn assets() -> Assets {

@@ -1,11 +1,11 @@
 //! The desync-fuzzing scenario generator on stable: fixed seeds, each a whole lockstep race with
-//! faults, a partition and injected desyncs (see `lockrace::app::scenario`). The same generator
+//! faults, a partition and injected desyncs (see `lockrace::harness::scenario`). The same generator
 //! drives the `lockstep_scenario` fuzz target (`fuzz/`). More seeds:
 //! `LOCKRACE_SCENARIO_SEEDS=5000 cargo test --release --test scenarios`; one seed:
 //! `LOCKRACE_SCENARIO_SEED=1234`.
 
-use lockrace::app::scenario::Scenario;
 use lockrace::assets::Assets;
+use lockrace::harness::scenario::Scenario;
 
 fn seeds() -> Vec<u64> {
     if let Ok(one) = std::env::var("LOCKRACE_SCENARIO_SEED") {
@@ -54,7 +54,7 @@ fn every_seeded_scenario_keeps_the_lockstep_promises() {
 /// race is spelled out so the test does not depend on the generator.
 #[test]
 fn regression_lost_snapshot_ack_deadlocked_a_resyncing_peer() {
-    use lockrace::app::lockstep::LocalRace;
+    use lockrace::harness::local::LocalRace;
     use lockrace::transport::memory::{Faults, Partition};
     let s = Scenario {
         race: LocalRace {

@@ -3,7 +3,7 @@
 //! datagram counts, hashes were compared, an injected desync was repaired), and the structural
 //! facts of the two designs hold.
 
-use lockrace::app::tradeoff::{bench_tradeoff, render_markdown, render_text, Condition, TradeoffConfig};
+use lockrace::tools::tradeoff::{bench_tradeoff, render_markdown, render_text, Condition, TradeoffConfig};
 
 #[test]
 fn both_models_finish_and_their_figures_are_consistent() {

@@ -4,10 +4,10 @@
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
-use lockrace::app::lockstep::{InputSource, Node};
 use lockrace::assets::Assets;
 use lockrace::net::messages::{Message, Packet, SetupDesc, WireFrame};
 use lockrace::net::session::{Session, SessionConfig};
+use lockrace::peer::node::{InputSource, Node};
 use lockrace::transport::memory::{Faults, MemoryNet};
 use lockrace::transport::udp::UdpTransport;
 use lockrace::transport::Transport;

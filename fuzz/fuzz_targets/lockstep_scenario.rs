@@ -1,4 +1,4 @@
-//! The fuzzer's bytes choose a whole lockstep race (`lockrace::app::scenario`): peers, inputs,
+//! The fuzzer's bytes choose a whole lockstep race (`lockrace::harness::scenario`): peers, inputs,
 //! loss, duplication, reordering, delay, a partition, desync injections. It runs on the
 //! in-memory transport and must keep every promise: the race completes, every injected desync
 //! is found at the first hash tick it can affect and repaired, and all peers end on one hash.
@@ -7,7 +7,7 @@
 use std::sync::OnceLock;
 
 use libfuzzer_sys::fuzz_target;
-use lockrace::app::scenario::Scenario;
+use lockrace::harness::scenario::Scenario;
 use lockrace::assets::Assets;
 
 fn assets() -> &'static Assets {

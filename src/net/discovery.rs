@@ -7,7 +7,7 @@
 //! May import: serde, postcard, thiserror, std::net (addresses only).
 
 use std::collections::BTreeMap;
-use std::net::IpAddr;
+use std::net::{IpAddr, SocketAddr};
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -70,6 +70,16 @@ pub struct GameInfo {
     pub code_required: bool,
     /// Program version.
     pub program: String,
+}
+
+/// A game found on the LAN: where it answered from, and what it said.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct FoundGame {
+    /// Where to join it.
+    pub addr: SocketAddr,
+    /// What it is.
+    #[serde(flatten)]
+    pub info: GameInfo,
 }
 
 /// A discovery datagram.

@@ -5,7 +5,7 @@
 //! transport (virtual clock, so it is exact and repeatable) and checks what lockstep promises:
 //! the race completes, every injected desync is found at the first hash tick it can affect and
 //! repaired, and every peer ends on the host's hash.
-//! May import: app::lockstep, transport::memory, sim, assets, arbitrary, thiserror.
+//! May import: peer::node, transport::memory, sim, assets, arbitrary, thiserror.
 
 use std::fmt;
 use std::net::SocketAddr;
@@ -13,8 +13,8 @@ use std::net::SocketAddr;
 use arbitrary::Unstructured;
 use thiserror::Error;
 
-use crate::app::lockstep::{Drivers, LocalRace};
 use crate::assets::Assets;
+use crate::harness::local::{Drivers, LocalRace};
 use crate::transport::memory::{Faults, Partition};
 
 /// Hash intervals a scenario picks from (ticks).

@@ -2,15 +2,15 @@
 //! and re-simulates those R ticks, and (2) steps a second, independent simulation fed the same
 //! inputs; both must match the main run's hash. On the first mismatch it stops and names the
 //! tick, the subsystem and the field that differ.
-//! May import: sim, assets, app::{forensics, lockstep}.
+//! May import: sim, assets, record::forensics, peer::node.
 
 use std::collections::VecDeque;
 
 use serde::Serialize;
 
-use crate::app::forensics::{compare, DesyncReport};
-use crate::app::lockstep::InputSource;
 use crate::assets::Assets;
+use crate::peer::node::InputSource;
+use crate::record::forensics::{compare, DesyncReport};
 use crate::sim::input::FrameInputs;
 use crate::sim::{Driver, Sim};
 

@@ -2,14 +2,14 @@
 //! file in the user's config directory (`$XDG_CONFIG_HOME/lockrace/settings.ron` on Linux; the
 //! window finds the directory). Reading is bounded and validated: a damaged file is reported
 //! and replaced by defaults, never trusted.
-//! May import: app::controls, serde, ron.
+//! May import: client::controls, serde, ron.
 
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::app::controls::Bindings;
+use crate::client::controls::Bindings;
 
 /// Largest settings file read.
 pub const MAX_SETTINGS_BYTES: u64 = 64 * 1024;
@@ -143,7 +143,7 @@ impl Settings {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::app::controls::Action;
+    use crate::client::controls::Action;
 
     fn dir(name: &str) -> PathBuf {
         let d = std::env::temp_dir().join(format!("lockrace-settings-{name}-{}", std::process::id()));

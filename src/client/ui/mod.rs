@@ -1,22 +1,21 @@
 //! The game's screens with egui (feature `render`): main menu, settings, host game, join game
 //! (address or a game found on the LAN, join code, play or spectate), lobby, the in-race HUD
 //! (`hud`), pause, results, connection lost. Screens read the game's published view
-//! (`app::game::GameView`) and answer with [`UiAction`]s that the window carries out; they own
+//! (`client::game::GameView`) and answer with [`UiAction`]s that the window carries out; they own
 //! no game state and never touch the sim.
-//! May import: egui, app::{game, settings, controls, discovery}, net::messages, sim::race, assets.
+//! May import: egui, client::{game, settings, controls}, net::{messages, discovery}, sim::race, assets.
 
 pub mod hud;
 
 use std::net::SocketAddr;
-use std::sync::mpsc::Receiver;
 use std::time::Duration;
 
 use egui::{Align2, Color32, RichText, Vec2};
 
-use crate::app::controls::Action;
-use crate::app::discovery::FoundGame;
-use crate::app::game::{Command, GameSpec, GameView, HostSpec, JoinSpec, Phase};
-use crate::app::settings::{Settings, RESOLUTIONS};
+use crate::client::controls::Action;
+use crate::client::game::{Command, GameSpec, GameView, HostSpec, JoinSpec, Phase};
+use crate::client::settings::{Settings, RESOLUTIONS};
+use crate::net::discovery::FoundGame;
 use crate::sim::race::RaceType;
 
 /// Which menu is open when no game runs.
@@ -43,6 +42,8 @@ pub enum UiAction {
     Leave,
     /// Settings changed: save them and apply the window size and vsync.
     SettingsChanged,
+    /// Search the LAN for games; the window answers with [`Ui::scan_finished`].
+    ScanLan,
     /// Close the program.
     Quit,
 }
@@ -79,8 +80,8 @@ pub struct JoinForm {
     pub spectate: bool,
     /// Games found on the LAN.
     pub found: Vec<FoundGame>,
-    /// A scan in progress.
-    pub scanning: Option<Receiver<Result<Vec<FoundGame>, String>>>,
+    /// A scan asked for ([`UiAction::ScanLan`]) and not yet answered ([`Ui::scan_finished`]).
+    pub scanning: bool,
     /// Why the last scan failed.
     pub scan_error: Option<String>,
 }
@@ -143,6 +144,18 @@ fn menu<R>(ctx: &egui::Context, title: &str, add: impl FnOnce(&mut egui::Ui) -> 
 }
 
 impl Ui {
+    /// The answer to a [`UiAction::ScanLan`]: the games found, or why the search failed.
+    pub fn scan_finished(&mut self, result: Result<Vec<FoundGame>, String>) {
+        match result {
+            Ok(found) => {
+                self.join.scan_error = None;
+                self.join.found = found;
+            }
+            Err(e) => self.join.scan_error = Some(e),
+        }
+        self.join.scanning = false;
+    }
+
     /// Screens over `tracks` and `cars` with these settings.
     pub fn new(settings: Settings, tracks: Vec<String>, cars: Vec<String>) -> Ui {
         let track = tracks
@@ -372,18 +385,6 @@ impl Ui {
     }
 
     fn join_menu(&mut self, ctx: &egui::Context, actions: &mut Vec<UiAction>) {
-        if let Some(rx) = &self.join.scanning {
-            if let Ok(result) = rx.try_recv() {
-                match result {
-                    Ok(found) => {
-                        self.join.scan_error = None;
-                        self.join.found = found;
-                    }
-                    Err(e) => self.join.scan_error = Some(e),
-                }
-                self.join.scanning = None;
-            }
-        }
         menu(ctx, "Join a LAN game", |ui| {
             egui::Grid::new("join")
                 .num_columns(2)
@@ -409,22 +410,16 @@ impl Ui {
             ui.separator();
             ui.horizontal(|ui| {
                 ui.label(RichText::new("Games on this network").strong());
-                let label = if self.join.scanning.is_some() {
-                    "searching..."
-                } else {
-                    "Search"
-                };
-                if ui
-                    .add_enabled(self.join.scanning.is_none(), egui::Button::new(label))
-                    .clicked()
-                {
-                    self.join.scanning = Some(start_scan());
+                let label = if self.join.scanning { "searching..." } else { "Search" };
+                if ui.add_enabled(!self.join.scanning, egui::Button::new(label)).clicked() {
+                    self.join.scanning = true;
+                    actions.push(UiAction::ScanLan);
                 }
             });
             if let Some(e) = &self.join.scan_error {
                 ui.colored_label(Color32::from_rgb(255, 90, 60), e);
             }
-            if self.join.found.is_empty() && self.join.scanning.is_none() {
+            if self.join.found.is_empty() && !self.join.scanning {
                 ui.label("none found yet");
             }
             for game in &self.join.found {
@@ -779,18 +774,6 @@ pub fn parse_address(text: &str) -> Result<SocketAddr, String> {
         .map_err(|e| format!("'{text}' is not an address: {e}"))?
         .next()
         .ok_or_else(|| format!("'{text}' has no address"))
-}
-
-/// Starts a LAN scan on a thread of its own (the menus stay responsive).
-fn start_scan() -> Receiver<Result<Vec<FoundGame>, String>> {
-    let (tx, rx) = std::sync::mpsc::channel();
-    std::thread::spawn(move || {
-        let target = SocketAddr::from(([255, 255, 255, 255], crate::net::discovery::DISCOVERY_PORT));
-        let result =
-            crate::app::discovery::scan(target, Duration::from_millis(1200)).map_err(|e| format!("search failed: {e}"));
-        let _ = tx.send(result);
-    });
-    rx
 }
 
 #[cfg(test)]

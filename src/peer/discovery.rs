@@ -7,9 +7,7 @@ use std::io;
 use std::net::{IpAddr, Ipv4Addr, SocketAddr, UdpSocket};
 use std::time::{Duration, Instant};
 
-use serde::Serialize;
-
-use crate::net::discovery::{AnswerLimiter, DiscoveryPacket, GameInfo, ANNOUNCE_MS, MAX_DISCOVERY};
+use crate::net::discovery::{AnswerLimiter, DiscoveryPacket, FoundGame, GameInfo, ANNOUNCE_MS, MAX_DISCOVERY};
 
 /// Datagrams a responder reads per call, so a flood cannot stall the game loop.
 const READ_PER_SERVE: usize = 64;
@@ -102,16 +100,6 @@ impl Responder {
             }
         }
     }
-}
-
-/// A game found on the LAN.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
-pub struct FoundGame {
-    /// Where to join it.
-    pub addr: SocketAddr,
-    /// What it is.
-    #[serde(flatten)]
-    pub info: GameInfo,
 }
 
 /// Asks for games at `target` (a broadcast address and the discovery port, or one host) three

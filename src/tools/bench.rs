@@ -145,7 +145,7 @@ pub struct NetRow {
 /// virtual clock, so the figures are exact and repeatable); with `join_code` every datagram
 /// goes through the authenticated channels (their overhead is in the figures).
 pub fn bench_net(players: &[u8], seconds: u32, join_code: Option<&str>) -> Result<Vec<NetRow>, BenchError> {
-    use crate::app::lockstep::{Drivers, LocalRace};
+    use crate::harness::local::{Drivers, LocalRace};
     let assets = Assets::embedded()?;
     let mut rows = Vec::new();
     for &n in players {
@@ -167,7 +167,7 @@ pub fn bench_net(players: &[u8], seconds: u32, join_code: Option<&str>) -> Resul
             .all(|p| p.final_hash == live[0].final_hash && p.error.is_none());
         let secs = ticks as f64 / 60.0;
         let joiners = &live[1..];
-        let mean = |f: &dyn Fn(&crate::app::lockstep::PeerResult) -> u64| {
+        let mean = |f: &dyn Fn(&crate::peer::node::PeerResult) -> u64| {
             if joiners.is_empty() {
                 0.0
             } else {
@@ -204,7 +204,7 @@ pub struct ReplayBench {
 
 /// Records an 8-car, 3-lap bot race on the reference circuit, then times `replay::verify`.
 pub fn bench_replay() -> Result<ReplayBench, BenchError> {
-    use crate::app::replay::{verify, Recorder};
+    use crate::record::replay::{verify, Recorder};
     let assets = Assets::embedded()?;
     let names = ["coupe", "hatch"];
     let slots: Vec<(&str, Driver)> = (0..8).map(|i| (names[i % 2], Driver::Bot)).collect();

@@ -1,6 +1,6 @@
 //! Rendering a tradeoff report: side-by-side text, the Markdown tables of `docs/tradeoff.md`,
 //! and SVG plots drawn with plotters.
-//! May import: app::tradeoff's figures, plotters, std::fmt.
+//! May import: tools::tradeoff's figures, plotters, std::fmt.
 
 use super::{Condition, TradeoffReport, TradeoffRow};
 

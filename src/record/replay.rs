@@ -21,7 +21,6 @@ use std::io::IsTerminal;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::app::lockstep::setup_from_desc;
 use crate::assets::Assets;
 use crate::net::messages::SetupDesc;
 use crate::sim::hash::{hash_bytes, hex, HashBreakdown};
@@ -312,7 +311,9 @@ pub fn verify(bytes: &[u8], assets: &Assets) -> Result<VerifyReport, ReplayError
             local: hex(assets.fingerprint()),
         });
     }
-    let setup = setup_from_desc(assets, &h.setup).map_err(ReplayError::Body)?;
+    let setup = assets
+        .setup_of(&h.setup)
+        .map_err(|e| ReplayError::Body(e.to_string()))?;
     let mut sim = Sim::new(&setup).map_err(|e| ReplayError::Body(e.to_string()))?;
     let bar = (std::io::stderr().is_terminal() && h.ticks > 6000).then(|| indicatif::ProgressBar::new(h.ticks as u64));
     let mut cursors: Vec<(usize, u32)> = vec![(0, 0); body.runs.len()];
@@ -383,11 +384,11 @@ mod tests {
             laps: 1,
             cars: vec![("coupe".into(), false), ("hatch".into(), true)],
         };
-        let setup = setup_from_desc(&assets, &desc).unwrap();
+        let setup = assets.setup_of(&desc).unwrap();
         assert_eq!(setup.cars[1].driver, Driver::Bot);
         let mut sim = Sim::new(&setup).unwrap();
         let mut rec = Recorder::new(assets.fingerprint(), desc, 30);
-        let pattern = crate::app::lockstep::InputSource::Pattern(3);
+        let pattern = crate::peer::node::InputSource::Pattern(3);
         for t in 0..ticks {
             let mut frame = FrameInputs::neutral(2);
             frame.inputs[0] = pattern.input(0, t);

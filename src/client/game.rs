@@ -4,7 +4,7 @@
 //! and publishes a [`GameView`]: the phase, the lobby, the chat, the last two ticks' views of
 //! the race (for interpolation), the network line and results. The renderer and the menus read
 //! the view; they never touch the sim.
-//! May import: app::{lockstep, lan, discovery}, net, sim, transport, assets.
+//! May import: peer::{node, lan, discovery}, net, sim, transport, assets.
 
 use std::net::SocketAddr;
 use std::sync::mpsc::{self, Receiver, Sender};
@@ -12,11 +12,11 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use crate::app::lan::{LanError, Link};
-use crate::app::lockstep::{InputSource, LiveInput, Node};
 use crate::assets::Assets;
 use crate::net::messages::{LobbyEntry, SetupDesc};
 use crate::net::session::{Session, SessionConfig};
+use crate::peer::lan::{LanError, Link};
+use crate::peer::node::{InputSource, LiveInput, Node};
 use crate::sim::race::{Championship, RaceType, Standing};
 use crate::sim::view::RaceView;
 use crate::sim::RaceSetup;
@@ -326,7 +326,7 @@ fn host_setup(assets: &Assets, spec: &HostSpec) -> Result<SetupDesc, LanError> {
         laps: spec.laps.max(1),
         cars,
     };
-    crate::app::lockstep::setup_from_desc(assets, &desc).map_err(LanError::Config)?;
+    assets.setup_of(&desc).map_err(|e| LanError::Config(e.to_string()))?;
     Ok(desc)
 }
 
@@ -406,7 +406,7 @@ fn run(
     let mut discovery = host
         .as_ref()
         .filter(|h| h.discoverable && !h.bind.ip().is_loopback())
-        .and_then(|h| crate::app::discovery::Responder::bind(h.bind.ip(), crate::net::discovery::DISCOVERY_PORT).ok());
+        .and_then(|h| crate::peer::discovery::Responder::bind(h.bind.ip(), crate::net::discovery::DISCOVERY_PORT).ok());
     let game_port = node.transport.local_addr().port();
     loop {
         let now = start.elapsed().as_millis() as u64;

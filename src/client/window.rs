@@ -1,5 +1,5 @@
 //! The game window (feature `render`): winit + wgpu + egui. Opens a window on any adapter wgpu
-//! finds (software Vulkan included), runs the menus (`ui`), starts games (`app::game`, on a
+//! finds (software Vulkan included), runs the menus (`ui`), starts games (`client::game`, on a
 //! thread of their own), draws the race interpolated between the last two ticks from a chase
 //! camera with the HUD on top, maps keyboard and gamepad to the player's controls, and can take
 //! a screenshot of what the window shows (tests, docs). Without a display or an adapter it
@@ -19,13 +19,14 @@ use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
 use winit::keyboard::PhysicalKey;
 use winit::window::{Window, WindowId};
 
-use crate::app::controls::{self, Action, Held};
-use crate::app::game::{Command, Game, GameView, Phase};
-use crate::app::settings::Settings;
+use crate::client::controls::{self, Action, Held};
+use crate::client::game::{Command, Game, GameView, Phase};
+use crate::client::settings::Settings;
+use crate::client::ui::{hud, Screen, Ui, UiAction};
+use crate::net::discovery::{FoundGame, DISCOVERY_PORT};
 use crate::render::camera::{Camera, ChaseSmoother};
 use crate::render::gpu::{self, RenderError, ScenePipeline};
 use crate::render::scene::{interpolate, SceneBuilder};
-use crate::ui::{hud, Screen, Ui, UiAction};
 
 /// Why the window could not run.
 #[derive(Debug, Error)]
@@ -174,6 +175,7 @@ pub fn play(options: PlayOptions) -> Result<PlayReport, WindowError> {
         report: PlayReport::default(),
         error: None,
         shot_taken: false,
+        scan: None,
         #[cfg(feature = "gamepad")]
         gilrs: gilrs::Gilrs::new().ok(),
     };
@@ -234,6 +236,9 @@ struct App {
     report: PlayReport,
     error: Option<WindowError>,
     shot_taken: bool,
+    /// A LAN search the join menu asked for, running on a thread of its own (the menus stay
+    /// responsive): the UI never touches sockets or threads itself.
+    scan: Option<std::sync::mpsc::Receiver<Result<Vec<FoundGame>, String>>>,
     #[cfg(feature = "gamepad")]
     gilrs: Option<gilrs::Gilrs>,
 }
@@ -324,7 +329,7 @@ fn init_gpu(event_loop: &ActiveEventLoop, size: (u32, u32), vsync: bool) -> Resu
 }
 
 impl App {
-    fn start_game(&mut self, spec: crate::app::game::GameSpec) {
+    fn start_game(&mut self, spec: crate::client::game::GameSpec) {
         match Game::start(spec) {
             Ok(game) => {
                 self.game = Some(game);
@@ -489,6 +494,10 @@ impl App {
             }
         }
         let Some(gpu) = self.gpu.as_mut() else { return };
+        if let Some(result) = self.scan.as_ref().and_then(|rx| rx.try_recv().ok()) {
+            self.ui.scan_finished(result);
+            self.scan = None;
+        }
         // The UI.
         let raw = gpu.egui_state.take_egui_input(&gpu.window);
         let fps = self
@@ -644,6 +653,7 @@ impl App {
                     self.held.clear();
                 }
                 UiAction::SettingsChanged => self.save_settings(),
+                UiAction::ScanLan => self.scan = Some(start_scan()),
                 UiAction::Quit => event_loop.exit(),
             }
         }
@@ -694,13 +704,13 @@ impl ApplicationHandler for App {
         }
         if let Some(bots) = self.options.local_bots {
             let mut spec = self.ui.local_race(bots);
-            if let crate::app::game::GameSpec::Host(h) = &mut spec {
+            if let crate::client::game::GameSpec::Host(h) = &mut spec {
                 h.autopilot = self.options.autopilot;
             }
             self.start_game(spec);
         } else if self.options.lobby {
             let mut spec = self.ui.local_race(self.ui.host.bots);
-            if let crate::app::game::GameSpec::Host(h) = &mut spec {
+            if let crate::client::game::GameSpec::Host(h) = &mut spec {
                 h.players = 2;
                 h.autostart = false;
             }
@@ -746,4 +756,16 @@ impl ApplicationHandler for App {
             gpu.window.request_redraw();
         }
     }
+}
+
+/// Starts a LAN scan (a broadcast query on the discovery port) on a thread of its own.
+fn start_scan() -> std::sync::mpsc::Receiver<Result<Vec<FoundGame>, String>> {
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let target = std::net::SocketAddr::from(([255, 255, 255, 255], DISCOVERY_PORT));
+        let result = crate::peer::discovery::scan(target, Duration::from_millis(1200))
+            .map_err(|e| format!("search failed: {e}"));
+        let _ = tx.send(result);
+    });
+    rx
 }

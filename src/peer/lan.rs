@@ -3,7 +3,7 @@
 //! peer has the last frame; a joiner races until the end and reports. `demo` (loopback UDP) and
 //! `local` (shared memory) run a host and joiners as separate processes of this binary and check
 //! that they agree.
-//! May import: app::lockstep, net, transport, assets, sim, std::{net, process, time}.
+//! May import: peer::node, net, transport, assets, sim, std::{net, process, time}.
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -13,10 +13,10 @@ use std::time::{Duration, Instant};
 use serde::Serialize;
 use thiserror::Error;
 
-use crate::app::lockstep::{InputSource, Node, PeerResult};
 use crate::assets::{AssetError, Assets};
 use crate::net::messages::{SetupDesc, MAX_SLOTS};
 use crate::net::session::{AwayPolicy, Session, SessionConfig};
+use crate::peer::node::{InputSource, Node, PeerResult};
 use crate::sim::race::RaceType;
 use crate::transport::udp::UdpTransport;
 use crate::transport::{Transport, TransportError};
@@ -278,7 +278,7 @@ pub fn run_host(config: &HostConfig, progress: &mut dyn FnMut(&str)) -> Result<L
         laps,
         cars,
     };
-    crate::app::lockstep::setup_from_desc(&assets, &setup).map_err(LanError::Config)?;
+    assets.setup_of(&setup).map_err(|e| LanError::Config(e.to_string()))?;
     let session_config = SessionConfig {
         assets: assets.fingerprint(),
         hash_every: config.hash_every,
@@ -302,7 +302,7 @@ pub fn run_host(config: &HostConfig, progress: &mut dyn FnMut(&str)) -> Result<L
         progress(&format!("join code: {code}"));
     }
     let mut discovery = match (config.discovery_port, &config.link) {
-        (Some(port), Link::Udp(bind)) => match crate::app::discovery::Responder::bind(bind.ip(), port) {
+        (Some(port), Link::Udp(bind)) => match crate::peer::discovery::Responder::bind(bind.ip(), port) {
             Ok(r) => {
                 progress(&format!("discoverable on UDP port {port}"));
                 Some(r)

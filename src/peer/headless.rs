@@ -1,15 +1,15 @@
 //! The headless race: builds a setup from the assets and the flags, steps the sim tick by tick
 //! with bots or a scripted input file, reports hashes every K ticks, optionally round-trips the
 //! state through a snapshot at chosen ticks, and returns the final standings.
-//! May import: sim, assets, app::input_script, serde, thiserror, std::fs.
+//! May import: sim, assets, peer::input_script, serde, thiserror, std::fs.
 
 use std::path::PathBuf;
 
 use serde::Serialize;
 use thiserror::Error;
 
-use crate::app::input_script::{InputScript, ScriptError};
 use crate::assets::{AssetError, Assets};
+use crate::peer::input_script::{InputScript, ScriptError};
 use crate::sim::hash::hex;
 use crate::sim::input::FrameInputs;
 use crate::sim::snapshot::SnapshotError;
@@ -207,7 +207,7 @@ pub fn run_sim(config: &SimConfig, mut on_hash: impl FnMut(u32, u64)) -> Result<
         } else {
             config.hash_every.min(600)
         };
-        crate::app::replay::Recorder::new(assets.fingerprint(), desc, every)
+        crate::record::replay::Recorder::new(assets.fingerprint(), desc, every)
     });
     while sim.tick().0 < limit {
         if config.ticks.is_none() && sim.is_over() {

@@ -1,16 +1,16 @@
 //! The properties the fuzz targets check (`fuzz/`, nightly), as plain functions so that stable
 //! `cargo test` replays the committed corpus (`tests/fuzz_corpus.rs`) through the very same
 //! checks. Each takes arbitrary bytes and panics only when a property is broken.
-//! May import: net::{messages, discovery, secure}, baseline::wire, sim, app::replay, assets.
+//! May import: net::{messages, discovery, secure}, baseline::wire, sim, record::replay, assets.
 
 use std::sync::OnceLock;
 
-use crate::app::replay::{info, verify};
 use crate::assets::Assets;
 use crate::baseline::wire::Datagram;
 use crate::net::discovery::DiscoveryPacket;
 use crate::net::messages::{Packet, MAX_PACKET};
 use crate::net::secure::{Inbound, Secure};
+use crate::record::replay::{info, verify};
 use crate::sim::hash::hash_bytes;
 use crate::sim::input::FrameInputs;
 use crate::sim::{Driver, RaceSetup, Sim};
@@ -114,7 +114,7 @@ pub fn check_snapshot(data: &[u8]) {
 
 /// Wraps `body` as a replay file (magic, version, length, checksum).
 fn seal_replay(body: &[u8]) -> Vec<u8> {
-    use crate::app::replay::{FORMAT_VERSION, MAGIC};
+    use crate::record::replay::{FORMAT_VERSION, MAGIC};
     let mut out = Vec::with_capacity(22 + body.len());
     out.extend_from_slice(&MAGIC);
     out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());

@@ -1,7 +1,7 @@
 //! The two measured runs: a lockstep race of `Node`s and a client/server race of the baseline's
 //! host and clients, on one in-memory network each, with the same recorded drivers; and the
 //! probes that measure them (wall-clock CPU time, drawn-versus-true positions).
-//! May import: sim, net, transport, baseline, assets, app::lockstep, std::time.
+//! May import: sim, net, transport, baseline, assets, peer::node, std::time.
 
 use std::collections::VecDeque;
 use std::sync::Arc;
@@ -10,17 +10,18 @@ use std::time::Instant;
 use glam::Vec3;
 
 use super::{ClientServerFigures, Common, Condition, Latency, LockstepFigures, TradeoffConfig};
-use crate::app::bench::{BenchError, REFERENCE_TRACK};
-use crate::app::lockstep::{memory_nodes, InputSource};
 use crate::assets::Assets;
 use crate::baseline::client::CsClient;
 use crate::baseline::host::CsHost;
 use crate::baseline::tick_ms;
 use crate::baseline::wire::{CAR_LEN, CONTROL_LEN, PROP_LEN};
+use crate::harness::local::memory_nodes;
 use crate::net::messages::SetupDesc;
 use crate::net::session::{SessionConfig, SessionStats};
+use crate::peer::node::InputSource;
 use crate::sim::input::{FrameInputs, PlayerInput};
 use crate::sim::{Driver, Sim};
+use crate::tools::bench::{BenchError, REFERENCE_TRACK};
 use crate::transport::memory::MemoryNet;
 use crate::transport::Transport;
 

@@ -1,0 +1,7 @@
+//! Developer tools: benchmarks (`lockrace bench`), the lockstep/client-server trade-off, and
+//! the sync test.
+//! May import: harness, peer, record, net, transport, baseline, sim, assets.
+
+pub mod bench;
+pub mod synctest;
+pub mod tradeoff;
