@@ -109,7 +109,10 @@ const LAYER_RULES: &[(&str, &[&str])] = &[
     (
         "src/net",
         &[
-            "crate::peer", "crate::client", "crate::tools", "crate::harness",
+            "crate::peer",
+            "crate::client",
+            "crate::tools",
+            "crate::harness",
             "crate::baseline",
             "crate::render",
             "crate::client::ui",
@@ -119,11 +122,27 @@ const LAYER_RULES: &[(&str, &[&str])] = &[
     ),
     (
         "src/transport",
-        &["crate::sim", "crate::net", "crate::peer", "crate::client", "crate::tools", "crate::harness", "crate::baseline"],
+        &[
+            "crate::sim",
+            "crate::net",
+            "crate::peer",
+            "crate::client",
+            "crate::tools",
+            "crate::harness",
+            "crate::baseline",
+        ],
     ),
     (
         "src/baseline",
-        &["crate::net", "crate::peer", "crate::client", "crate::tools", "crate::harness", "crate::render", "crate::client::ui"],
+        &[
+            "crate::net",
+            "crate::peer",
+            "crate::client",
+            "crate::tools",
+            "crate::harness",
+            "crate::render",
+            "crate::client::ui",
+        ],
     ),
     // Rendering reads the sim; it never talks to the network or runs the app.
     (
@@ -131,7 +150,10 @@ const LAYER_RULES: &[(&str, &[&str])] = &[
         &[
             "crate::net",
             "crate::transport",
-            "crate::peer", "crate::client", "crate::tools", "crate::harness",
+            "crate::peer",
+            "crate::client",
+            "crate::tools",
+            "crate::harness",
             "crate::baseline",
             "crate::client::ui",
         ],

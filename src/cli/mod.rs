@@ -1,11 +1,13 @@
-//! Command-line definitions (clap) only: flags and their validation, turned into config structs.
-//! May import: clap, app (config types).
+//! Command-line definitions (clap) only: the flags, their defaults and the ranges clap checks.
+//! `config` turns them into validated configurations with typed errors.
+//! May import: clap, cli::config, peer::lan (defaults), net::discovery (defaults).
 
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
 
-use crate::peer::headless::SimConfig;
+pub mod config;
+pub use config::ConfigError;
 
 /// lockrace: a deterministic lockstep peer-to-peer racing engine.
 #[derive(Debug, Parser)]
@@ -178,16 +180,6 @@ pub enum AwayArg {
     Hold,
 }
 
-impl AwayArg {
-    /// The session's policy.
-    pub fn policy(self) -> crate::net::session::AwayPolicy {
-        match self {
-            AwayArg::Park => crate::net::session::AwayPolicy::Park,
-            AwayArg::Hold => crate::net::session::AwayPolicy::Hold,
-        }
-    }
-}
-
 /// `lockrace render` flags.
 #[derive(Debug, Args)]
 pub struct RenderArgs {
@@ -333,18 +325,6 @@ pub enum RaceTypeArg {
     Tournament,
     /// The last car is knocked out after each race.
     Knockout,
-}
-
-impl HostArgs {
-    /// The race type these flags ask for.
-    pub fn race_type(&self) -> crate::sim::race::RaceType {
-        use crate::sim::race::RaceType;
-        match self.race_type {
-            RaceTypeArg::Single => RaceType::Single,
-            RaceTypeArg::Tournament => RaceType::Tournament { races: self.races },
-            RaceTypeArg::Knockout => RaceType::KnockOut,
-        }
-    }
 }
 
 /// `lockrace join` flags.
@@ -598,23 +578,4 @@ pub struct BenchSimArgs {
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
-}
-
-impl SimArgs {
-    /// The run configuration these flags describe.
-    pub fn to_config(&self) -> SimConfig {
-        SimConfig {
-            track: self.track.clone(),
-            cars: self.cars,
-            car_names: self.car_names.clone(),
-            all_bots: self.bots,
-            laps: self.laps,
-            ticks: self.ticks,
-            inputs: self.inputs.clone(),
-            hash_every: self.hash_every,
-            snapshot_at: self.snapshot_at.clone(),
-            assets_dir: self.assets.clone(),
-            record: self.record.clone(),
-        }
-    }
 }

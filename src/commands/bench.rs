@@ -1,0 +1,133 @@
+//! `lockrace bench ...`: the benchmarks, each printing its figures as a table or JSON (the
+//! trade-off also writes its report: tables and plots).
+//! May import: lockrace::{cli, tools::{bench, tradeoff}}, anyhow, serde_json.
+
+use std::process::ExitCode;
+
+use anyhow::{Context, Result};
+
+use lockrace::cli::{BenchCommand, BenchNetArgs, BenchSimArgs, BenchTradeoffArgs};
+use lockrace::tools::{bench, tradeoff};
+
+pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
+    match cmd {
+        BenchCommand::Render {
+            size,
+            cars,
+            frames,
+            json,
+        } => super::render::bench(size, cars, frames, json),
+        BenchCommand::Transport { round_trips, json } => transport(round_trips, json),
+        BenchCommand::Replay { json } => replay(json),
+        BenchCommand::Tradeoff(args) => tradeoff(&args),
+        BenchCommand::Net(args) => net(&args),
+        BenchCommand::Sim(args) => sim(&args),
+    }
+}
+
+fn transport(round_trips: u32, json: bool) -> Result<ExitCode> {
+    let rows = bench::bench_transport(round_trips)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!("transport      bytes  round trips  median us  p99 us  mean us");
+    for r in rows {
+        println!(
+            "{:<13}  {:>5}  {:>11}  {:>9.2}  {:>6.2}  {:>7.2}",
+            r.transport, r.bytes, r.round_trips, r.median_us, r.p99_us, r.mean_us
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn replay(json: bool) -> Result<ExitCode> {
+    let r = bench::bench_replay()?;
+    if json {
+        println!("{}", serde_json::to_string(&r)?);
+    } else {
+        println!(
+            "replay verify: {} ticks ({:.0} s of race, 8 cars, 3 laps) in {:.3} s: {:.0}x real time ({} bytes)",
+            r.ticks,
+            r.ticks as f64 / f64::from(lockrace::sim::time::TICK_HZ),
+            r.seconds,
+            r.times_real_time,
+            r.bytes
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn tradeoff(args: &BenchTradeoffArgs) -> Result<ExitCode> {
+    let config = args.to_config()?;
+    let report = tradeoff::bench_tradeoff(&config, |what| eprintln!("measuring {what} ..."))?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print!("{}", tradeoff::render_text(&report));
+    }
+    if let Some(dir) = &args.report {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        let command: Vec<String> = std::env::args().skip(1).collect();
+        let md = tradeoff::render_markdown(&report, &format!("lockrace {}", command.join(" ")));
+        let tables = dir.join("tradeoff-tables.md");
+        std::fs::write(&tables, md).with_context(|| format!("cannot write {}", tables.display()))?;
+        let plots = tradeoff::write_plots(&report, dir).map_err(|e| anyhow::anyhow!("cannot draw the plots: {e}"))?;
+        eprintln!("wrote {}", tables.display());
+        for p in plots {
+            eprintln!("wrote {}", p.display());
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn net(args: &BenchNetArgs) -> Result<ExitCode> {
+    let rows = bench::bench_net(args.players()?, args.seconds, args.code.as_deref())?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!("players  peer up B/s  peer down B/s  host up B/s  host down B/s  peer pkt/s  host pkt/s  agree");
+    for r in rows {
+        println!(
+            "{:>7}  {:>11.0}  {:>13.0}  {:>11.0}  {:>13.0}  {:>10.1}  {:>10.1}  {}",
+            r.players,
+            r.peer_up_bps,
+            r.peer_down_bps,
+            r.host_up_bps,
+            r.host_down_bps,
+            r.peer_packets_per_s,
+            r.host_packets_per_s,
+            r.agree
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn sim(args: &BenchSimArgs) -> Result<ExitCode> {
+    let rows = bench::bench_sim(&args.cars, args.ticks)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    if cfg!(debug_assertions) {
+        eprintln!("note: this is a debug build; measure with `cargo run --release -- bench sim`");
+    }
+    println!(
+        "cars  mean us/tick  median us/tick  best-1s us/tick  us/hash  us/snapshot+restore  snapshot bytes  realtime x"
+    );
+    for r in rows {
+        println!(
+            "{:>4}  {:>12.1}  {:>14.1}  {:>15.1}  {:>7.1}  {:>19.1}  {:>14}  {:>10.1}",
+            r.cars,
+            r.us_per_tick,
+            r.median_us,
+            r.best_window_us,
+            r.us_per_hash,
+            r.us_per_snapshot_restore,
+            r.snapshot_bytes,
+            r.realtime_factor
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,79 @@
+//! `lockrace render` (one offscreen picture into a PNG) and `lockrace bench render`; a build
+//! without the `render` feature says how to get one.
+//! May import: lockrace::{cli, render, assets}, anyhow, serde_json.
+
+use std::process::ExitCode;
+
+use anyhow::Result;
+
+use lockrace::cli::RenderArgs;
+
+#[cfg(feature = "render")]
+use lockrace::{cli::CameraArg, render::camera::CameraMode, render::offscreen};
+
+#[cfg(feature = "render")]
+fn shot(track: &str, cars: u8, tick: u32, camera: CameraArg, size: (u32, u32)) -> offscreen::Shot {
+    offscreen::Shot {
+        track: track.into(),
+        cars,
+        tick,
+        camera: match camera {
+            CameraArg::Chase => CameraMode::Chase,
+            CameraArg::Overview => CameraMode::Overview,
+        },
+        width: size.0,
+        height: size.1,
+    }
+}
+
+#[cfg(feature = "render")]
+pub fn run(args: RenderArgs) -> Result<ExitCode> {
+    let assets = lockrace::assets::Assets::embedded()?;
+    let shot = shot(&args.track, args.cars, args.tick, args.camera, args.size);
+    let (image, scene, camera, adapter) = offscreen::render_shot(&assets, &shot)?;
+    image.write_png(&args.out)?;
+    eprintln!(
+        "rendered {} at tick {} on {adapter} into {}",
+        args.track,
+        args.tick,
+        args.out.display()
+    );
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string(&offscreen::check_image(&image, &scene, &camera))?
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(feature = "render")]
+pub fn bench(size: (u32, u32), cars: u8, frames: u32, json: bool) -> Result<ExitCode> {
+    let assets = lockrace::assets::Assets::embedded()?;
+    let shot = shot("circuit", cars, 300, CameraArg::Chase, size);
+    let b = offscreen::bench_render(&assets, &shot, frames)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&b)?);
+    } else {
+        println!(
+            "{}x{}, {} cars, {} frames on {}: mean {:.2} ms, p95 {:.2} ms, {:.1} fps",
+            b.width, b.height, b.cars, b.frames, b.adapter, b.mean_ms, b.p95_ms, b.fps
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(not(feature = "render"))]
+fn no_renderer() -> anyhow::Error {
+    anyhow::anyhow!("this build has no renderer: build with `--features render` (wgpu)")
+}
+
+#[cfg(not(feature = "render"))]
+pub fn run(_: RenderArgs) -> Result<ExitCode> {
+    Err(no_renderer())
+}
+
+#[cfg(not(feature = "render"))]
+pub fn bench(_: (u32, u32), _: u8, _: u32, _: bool) -> Result<ExitCode> {
+    Err(no_renderer())
+}
