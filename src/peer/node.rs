@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use crate::assets::Assets;
 use crate::net::messages::SetupDesc;
-use crate::net::session::{Request, Session, SessionStats};
+use crate::net::session::{Event, Request, Session, SessionStats};
 use std::collections::VecDeque;
 use std::path::PathBuf;
 
@@ -250,6 +250,30 @@ impl<T: Transport> Node<T> {
         for request in out.requests {
             self.carry_out(request, now, assets);
         }
+        for event in out.events {
+            self.note(event);
+        }
+    }
+
+    /// Keeps what a notice tells (chat, the lobby, a refusal) for whoever reads this node.
+    fn note(&mut self, event: Event) {
+        match event {
+            Event::Refused(reason) => self.error = Some(format!("the host refused: {reason}")),
+            Event::Chat { from, text } => {
+                if self.chat.len() >= 100 {
+                    self.chat.remove(0);
+                }
+                self.chat.push((from, text));
+            }
+            Event::Lobby {
+                players,
+                setup,
+                race_type,
+            } => {
+                self.lobby = players;
+                self.lobby_setup = Some((setup, race_type));
+            }
+        }
     }
 
     fn carry_out(&mut self, request: Request, now: u64, assets: &Assets) {
@@ -377,21 +401,6 @@ impl<T: Transport> Node<T> {
                 if let Some(sim) = self.sim.as_ref().filter(|s| s.tick().0 == tick) {
                     self.session.store_snapshot(tick, &sim.snapshot());
                 }
-            }
-            Request::Refused { reason } => self.error = Some(format!("the host refused: {reason}")),
-            Request::Chat { from, text } => {
-                if self.chat.len() >= 100 {
-                    self.chat.remove(0);
-                }
-                self.chat.push((from, text));
-            }
-            Request::Lobby {
-                players,
-                setup,
-                race_type,
-            } => {
-                self.lobby = players;
-                self.lobby_setup = Some((setup, race_type));
             }
         }
     }

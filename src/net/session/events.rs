@@ -1,0 +1,121 @@
+//! What a session hands the app: [`Request`]s it must carry out, in order (they drive the
+//! sim), apart from [`Event`]s that only tell it something (chat, lobby, a refusal) and can be
+//! shown or ignored; and [`RefuseReason`], why a joiner was turned away.
+//! May import: net::messages, sim::{input, race}, thiserror.
+
+use super::*;
+
+/// What the app must do, in order: the sim advances only through these.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Request {
+    /// Build the race from this setup; the sim starts at tick 0. `slot` is this peer's car.
+    StartRace {
+        /// Race number in the event (0 first).
+        race: u16,
+        /// Single race, tournament or knock-out.
+        race_type: RaceType,
+        /// The race.
+        setup: SetupDesc,
+        /// This peer's slot (none: spectator).
+        slot: Option<u8>,
+    },
+    /// Call [`Session::set_local_input`] with the local player's input for `tick`.
+    SampleInput {
+        /// The frame the input is for.
+        tick: u32,
+    },
+    /// Step the sim with frame `frame` (the sim goes from tick `frame` to `frame + 1`); then
+    /// report the hash of tick `frame + 1` if asked, and a snapshot of it if asked.
+    AdvanceTick {
+        /// Frame index.
+        frame: u32,
+        /// The confirmed inputs.
+        inputs: FrameInputs,
+        /// Call [`Session::report_hash`] after the step.
+        report_hash: bool,
+        /// Call [`Session::store_snapshot`] after the step (host).
+        snapshot: bool,
+    },
+    /// Replace the sim's state by this snapshot (the sim is then at `tick`).
+    LoadSnapshot {
+        /// Its tick.
+        tick: u32,
+        /// `Sim::snapshot` bytes.
+        bytes: Vec<u8>,
+    },
+    /// Call [`Session::store_snapshot`] with a snapshot of the sim, which is at `tick` (a peer
+    /// that just became the host needs one for the others).
+    StoreSnapshot {
+        /// The sim's tick.
+        tick: u32,
+    },
+}
+
+/// A notice for the app: nothing it must do, nothing the sim depends on.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Event {
+    /// A chat line (relayed by the host).
+    Chat {
+        /// Speaker.
+        from: String,
+        /// Text.
+        text: String,
+    },
+    /// The lobby changed (peers).
+    Lobby {
+        /// Players and spectators.
+        players: Vec<LobbyEntry>,
+        /// The race the host will start.
+        setup: SetupDesc,
+        /// Race type.
+        race_type: RaceType,
+    },
+    /// The host refused us (or its handshake did not verify with our join code).
+    Refused(RefuseReason),
+}
+
+/// Why a joiner is turned away. The host sends the text (`Display`) in its `Refuse` message
+/// (the wire carries text, so any version can show it); a joiner reports what it received as
+/// [`RefuseReason::Host`].
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum RefuseReason {
+    /// The joiner runs another program version (the host checks the full version string).
+    #[error("program version differs: host {host}, joiner {joiner}")]
+    ProgramDiffers {
+        /// The host's program.
+        host: String,
+        /// The joiner's program.
+        joiner: String,
+    },
+    /// The joiner's asset set has another fingerprint: its race would differ.
+    #[error("assets differ: host {host:016x}, joiner {joiner:016x}")]
+    AssetsDiffer {
+        /// The host's fingerprint.
+        host: u64,
+        /// The joiner's fingerprint.
+        joiner: u64,
+    },
+    /// The joiner asked for a car the host's assets do not have.
+    #[error("unknown car {car:?}; available: {available}")]
+    UnknownCar {
+        /// The car asked for.
+        car: String,
+        /// The host's cars, comma-separated.
+        available: String,
+    },
+    /// The host already tracks as many peers as it will.
+    #[error("the session is full")]
+    Full,
+    /// A rejoin whose token does not match the slot, or whose grace period is over.
+    #[error("slot {slot} cannot be taken back: not this player's, or its grace period is over")]
+    SlotNotYours {
+        /// The slot asked for.
+        slot: u8,
+    },
+    /// The host's join-code handshake does not verify with this joiner's code.
+    #[error("wrong join code: the host's handshake does not verify with it")]
+    WrongCode,
+    /// A refusal received from the host, in its words.
+    #[error("{0}")]
+    Host(String),
+}

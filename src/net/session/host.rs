@@ -1,0 +1,425 @@
+//! The host's side: admission of joiners (before any slot is given, a few new addresses per
+//! second), the messages of its peers, and each tick's frame assembly on its own clock (held
+//! inputs for late or away players, retirements), frames and hashes out, lobby and roster.
+//! May import: net::{messages, secure}, sim::{input, hash}, std::net (addresses only).
+
+use super::*;
+
+impl Session {
+    pub(super) fn host_handle(&mut self, now: u64, from: SocketAddr, packet: Packet) -> bool {
+        let Role::Host(h) = &mut self.role else { return false };
+        let known = h.peers.iter().position(|p| p.addr == from && !p.gone);
+        if let Message::Join {
+            program,
+            assets,
+            spectate,
+            car,
+            nick,
+            rejoin,
+        } = &packet.message
+        {
+            if let Some(i) = known {
+                let (slot, token) = (h.peers[i].slot, h.peers[i].token);
+                self.push(from, Message::Welcome { slot, token });
+                return true;
+            }
+            // New addresses: a few per second in total, before any work (a flood of forged
+            // joins cannot fill the lobby at once).
+            if now / 1000 != h.join_second.0 {
+                h.join_second = (now / 1000, 0);
+            }
+            if h.join_second.1 >= JOINS_PER_S {
+                return false;
+            }
+            h.join_second.1 += 1;
+            if let Some((slot, token)) = *rejoin {
+                return self.host_rejoin(now, from, slot, token, nick);
+            }
+            let refuse = if *program != self.config.program {
+                Some(RefuseReason::ProgramDiffers {
+                    host: self.config.program.clone(),
+                    joiner: program.clone(),
+                })
+            } else if *assets != self.config.assets {
+                Some(RefuseReason::AssetsDiffer {
+                    host: self.config.assets,
+                    joiner: *assets,
+                })
+            } else if !self.config.known_cars.is_empty() && !self.config.known_cars.contains(car) {
+                Some(RefuseReason::UnknownCar {
+                    car: car.clone(),
+                    available: self.config.known_cars.join(", "),
+                })
+            } else if h.peers.len() >= 64 {
+                Some(RefuseReason::Full)
+            } else {
+                None
+            };
+            if let Some(reason) = refuse {
+                self.push(
+                    from,
+                    Message::Refuse {
+                        reason: reason.to_string(),
+                    },
+                );
+                return true;
+            }
+            let taken: Vec<u8> = h.peers.iter().filter_map(|p| p.slot).chain(h.local_slot).collect();
+            let slot = if *spectate || h.start_ms.is_some() {
+                None
+            } else {
+                (0..h.setup.cars.len() as u8).find(|s| !h.setup.cars[*s as usize].1 && !taken.contains(s))
+            };
+            let late = h.start_ms.is_some();
+            if let Some(s) = slot {
+                h.setup.cars[s as usize].0 = car.clone();
+            }
+            let token = if slot.is_some() { random_token() } else { 0 };
+            h.peers.push(RemotePeer {
+                token,
+                token_digest: if token == 0 { 0 } else { token_digest(token) },
+                away_since: None,
+                announce_new_host: false,
+                addr: from,
+                slot,
+                last_heard: now,
+                frames_below: 0,
+                inputs: BTreeMap::new(),
+                inputs_below: 0,
+                held: [0; 4],
+                gone: false,
+                retired: false,
+                started: false,
+                snapshot: None,
+                last_frames_sent: 0,
+                nick: nick.clone(),
+                ready: false,
+                late: false,
+            });
+            h.lobby_changed = true;
+            // A spectator joining a running race starts from a snapshot, but only once it has
+            // answered with the session id this Welcome carries: a forged sender address never
+            // gets a snapshot (no amplification).
+            h.peers.last_mut().expect("just pushed").late = late;
+            h.roster_changed = true;
+            self.push(from, Message::Welcome { slot, token });
+            return true;
+        }
+        if packet.session != self.config.session_id {
+            return false;
+        }
+        let Some(i) = known else { return false };
+        let peer = &mut h.peers[i];
+        peer.last_heard = now;
+        if peer.away_since.take().is_some() {
+            self.stats.rejoins += 1;
+        }
+        match packet.message {
+            Message::Inputs {
+                race,
+                first_tick,
+                inputs,
+                frames_below,
+            } => {
+                if race != h.race || h.start_ms.is_none() {
+                    return false; // a previous race's, late
+                }
+                // Inputs go to the host a peer follows: this one follows us.
+                peer.announce_new_host = false;
+                if peer.late {
+                    peer.late = false;
+                    if h.frames.len() > 1 {
+                        Self::begin_snapshot(h, i, now, None);
+                    }
+                }
+                let peer = &mut h.peers[i];
+                peer.started = true;
+                peer.frames_below = peer.frames_below.max(frames_below.min(h.frames.len() as u32));
+                let next = h.frames.len() as u32;
+                if peer.slot.is_some() {
+                    for (k, input) in inputs.iter().enumerate() {
+                        let t = first_tick.saturating_add(k as u32);
+                        if t >= next && t < next + WINDOW {
+                            peer.inputs.insert(t, *input);
+                        }
+                    }
+                    let mut below = peer.inputs_below.max(next);
+                    while peer.inputs.contains_key(&below) {
+                        below += 1;
+                    }
+                    peer.inputs_below = below;
+                }
+                true
+            }
+            Message::Chat { text } => {
+                let from = peer.nick.clone();
+                let relay = Message::ChatRelay {
+                    from: from.clone(),
+                    text: text.clone(),
+                };
+                let targets: Vec<SocketAddr> = h.peers.iter().filter(|p| !p.gone).map(|p| p.addr).collect();
+                self.out.events.push(Event::Chat { from, text });
+                for to in targets {
+                    self.push(to, relay.clone());
+                }
+                true
+            }
+            Message::Ready { ready } => {
+                if peer.ready != ready {
+                    peer.ready = ready;
+                    h.lobby_changed = true;
+                }
+                true
+            }
+            Message::Car { car } => {
+                // Only before the event starts, for a player's own slot, and a known car.
+                let known_car = self.config.known_cars.is_empty() || self.config.known_cars.contains(&car);
+                if let (Some(slot), true, true) = (peer.slot, h.start_ms.is_none() && h.race == 0, known_car) {
+                    if let Some(entry) = h.setup.cars.get_mut(slot as usize) {
+                        if entry.0 != car {
+                            entry.0 = car;
+                            h.lobby_changed = true;
+                        }
+                    }
+                }
+                true
+            }
+            Message::ResyncRequest { tick } => {
+                self.stats.resyncs += 1;
+                if peer.snapshot.is_none() {
+                    Self::begin_snapshot(h, i, now, Some(tick));
+                }
+                true
+            }
+            Message::SnapshotAck { tick } => {
+                if peer.snapshot.as_ref().is_some_and(|s| s.tick == tick) {
+                    peer.snapshot = None;
+                    peer.frames_below = peer.frames_below.max(tick);
+                }
+                true
+            }
+            Message::Leave => {
+                peer.gone = true;
+                h.roster_changed = true;
+                let addr = peer.addr;
+                if let Some(sec) = self.secure.as_mut() {
+                    sec.forget(&addr);
+                }
+                true
+            }
+            Message::Pong { .. } => true,
+            _ => false,
+        }
+    }
+
+    pub(super) fn host_tick(&mut self, now: u64) {
+        let config_delay = self.config.input_delay;
+        let timeout = self.config.timeout_ms;
+        let grace = self.config.grace_ms;
+        let away = self.config.away;
+        let hash_every = self.config.hash_every.max(1) as u32;
+        let Role::Host(h) = &mut self.role else { return };
+        let mut sends: Vec<(SocketAddr, Message)> = Vec::new();
+        // Peers silent too long: a player of a running race is away for its grace period (its
+        // car held or parked, see `AwayPolicy`), then gone; anyone else is gone at once.
+        let mut forget = Vec::new();
+        // (In the lobby nobody times out: a joiner leaves by `Leave`.)
+        for p in h.peers.iter_mut().filter(|p| !p.gone && h.start_ms.is_some()) {
+            let silent = now.saturating_sub(p.last_heard) > timeout;
+            match p.away_since {
+                None if silent && h.start_ms.is_some() && p.slot.is_some() => {
+                    p.away_since = Some(now);
+                    self.stats.drops += 1;
+                }
+                None if silent => p.gone = true,
+                Some(since) if now.saturating_sub(since) > grace => p.gone = true,
+                _ => {}
+            }
+            if p.gone {
+                h.roster_changed = true;
+                forget.push(p.addr);
+            }
+        }
+        if let Some(sec) = self.secure.as_mut() {
+            for a in forget {
+                sec.forget(&a);
+            }
+        }
+        if h.roster_changed || now.saturating_sub(h.last_roster_sent) >= ROSTER_MS {
+            h.roster_changed = false;
+            h.last_roster_sent = now;
+            // Players first (they may take over), then spectators, as many as fit.
+            let mut members: Vec<(SocketAddr, Option<u8>, u64)> = h
+                .peers
+                .iter()
+                .filter(|p| !p.gone)
+                .map(|p| (p.addr, p.slot, p.token_digest))
+                .collect();
+            members.sort_by_key(|(_, slot, _)| slot.is_none());
+            members.truncate(crate::net::messages::MAX_ROSTER);
+            for (you, (addr, _, _)) in members.iter().enumerate() {
+                sends.push((
+                    *addr,
+                    Message::Roster {
+                        race: h.race,
+                        members: members.clone(),
+                        you: you as u8,
+                        host_slot: h.local_slot,
+                    },
+                ));
+            }
+        }
+        if h.start_ms.is_none() && (h.lobby_changed || now.saturating_sub(h.last_lobby_sent) >= 500) {
+            h.lobby_changed = false;
+            h.last_lobby_sent = now;
+            let lobby = Message::Lobby {
+                players: Self::lobby_of(h),
+                setup: h.setup.clone(),
+                race_type: h.race_type,
+            };
+            for p in h.peers.iter().filter(|p| !p.gone) {
+                sends.push((p.addr, lobby.clone()));
+            }
+        }
+        let Some(start) = h.start_ms else {
+            for (to, m) in sends {
+                self.push(to, m);
+            }
+            return;
+        };
+        let delay = config_delay.unwrap_or(self.stats.input_delay_ticks);
+        // Assemble the frames the host clock has reached.
+        let target = ((now - start) as f64 / TICK_MS) as u32;
+        let slots = h.setup.cars.len();
+        let mut assembled = 0;
+        while (h.frames.len() as u32) < target && assembled < 8 {
+            let f = h.frames.len() as u32;
+            let mut frame = WireFrame {
+                inputs: vec![[0; 4]; slots],
+                // Knocked-out players' cars leave at the first tick: they watch this race.
+                retire: (if f == 0 { h.eliminated } else { 0 }) | std::mem::take(&mut h.retire_next),
+            };
+            if let Some(s) = h.local_slot {
+                if let Some(i) = h.local_inputs.remove(&f) {
+                    h.local_held = i;
+                }
+                frame.inputs[s as usize] = h.local_held;
+            }
+            for p in h.peers.iter_mut() {
+                let Some(s) = p.slot else { continue };
+                if p.gone {
+                    if !p.retired {
+                        p.retired = true;
+                        frame.retire |= 1 << s;
+                    }
+                    continue;
+                }
+                if p.away_since.is_some() {
+                    frame.inputs[s as usize] = away.input(p.held);
+                    continue;
+                }
+                match p.inputs.remove(&f) {
+                    Some(i) => p.held = i,
+                    None if f > 0 => self.stats.inputs_late += 1,
+                    None => {}
+                }
+                frame.inputs[s as usize] = p.held;
+            }
+            let tick_after = f + 1;
+            self.out.requests.push(Request::AdvanceTick {
+                frame: f,
+                inputs: decode_frame(&frame, slots),
+                report_hash: tick_after.is_multiple_of(hash_every),
+                snapshot: tick_after.is_multiple_of(hash_every),
+            });
+            h.frames.push(frame);
+            assembled += 1;
+        }
+        // The host's own input for the frame `delay` ahead of its clock.
+        if h.local_slot.is_some() {
+            while h.sampled_below <= target + delay as u32 {
+                self.out.requests.push(Request::SampleInput { tick: h.sampled_below });
+                h.sampled_below += 1;
+            }
+        }
+        let next = h.frames.len() as u32;
+        for p in h.peers.iter_mut().filter(|p| !p.gone) {
+            if !p.started && now.saturating_sub(h.last_start_sent) >= RESEND_MS {
+                sends.push((
+                    p.addr,
+                    Message::Start {
+                        race: h.race,
+                        race_type: h.race_type,
+                        setup: h.setup.clone(),
+                        hash_every: hash_every as u16,
+                    },
+                ));
+            }
+            if p.announce_new_host && now.saturating_sub(h.last_start_sent) >= RESEND_MS {
+                sends.push((
+                    p.addr,
+                    Message::NewHost {
+                        race: h.race,
+                        tick: h.took_over_at.unwrap_or(0),
+                    },
+                ));
+            }
+            if p.late || p.away_since.is_some() {
+                continue; // no frames before its snapshot, which waits for its first answer
+            }
+            if let Some(snap) = &mut p.snapshot {
+                if now.saturating_sub(snap.last_sent) >= RESEND_MS {
+                    snap.last_sent = now;
+                    let count = snap.chunks.len() as u16;
+                    for (index, data) in snap.chunks.iter().enumerate() {
+                        sends.push((
+                            p.addr,
+                            Message::SnapshotChunk {
+                                tick: snap.tick,
+                                index: index as u16,
+                                count,
+                                checksum: snap.checksum,
+                                data: data.clone(),
+                            },
+                        ));
+                    }
+                }
+                continue;
+            }
+            let fresh = assembled > 0 && p.frames_below < next;
+            if fresh || now.saturating_sub(p.last_frames_sent) >= RESEND_MS {
+                p.last_frames_sent = now;
+                let first = p.frames_below.min(next);
+                let end = next.min(first + MAX_FRAMES as u32);
+                sends.push((
+                    p.addr,
+                    Message::Frames {
+                        race: h.race,
+                        first_tick: first,
+                        frames: h.frames[first as usize..end as usize].to_vec(),
+                        // Every hash the peer may still lack: one that acknowledges frames past
+                        // `tick + HASH_WINDOW` received them in packets that carried it.
+                        hashes: h
+                            .recent_hashes
+                            .iter()
+                            .filter(|(t, _)| first <= t + HASH_WINDOW)
+                            .take(MAX_HASHES)
+                            .copied()
+                            .collect(),
+                        inputs_below: p.inputs_below.max(next),
+                        // 0: each peer adapts its delay to its own round trip.
+                        input_delay: config_delay.unwrap_or(0),
+                    },
+                ));
+            }
+        }
+        if h.peers.iter().any(|p| (!p.started || p.announce_new_host) && !p.gone)
+            && now.saturating_sub(h.last_start_sent) >= RESEND_MS
+        {
+            h.last_start_sent = now;
+        }
+        for (to, m) in sends {
+            self.push(to, m);
+        }
+    }
+}

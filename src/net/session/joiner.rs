@@ -1,0 +1,382 @@
+//! A joiner's side: the host's messages in (welcome, lobby, frames, hashes, snapshot chunks,
+//! roster), its clock estimate and input delay, its inputs out, and its hash comparison.
+//! May import: net::{messages, secure}, sim::{input, hash}, std::net (addresses only).
+
+use super::*;
+
+impl Session {
+    pub(super) fn peer_handle(&mut self, now: u64, from: SocketAddr, packet: Packet) -> bool {
+        let Role::Peer(p) = &mut self.role else { return false };
+        if from != p.host {
+            return self.peer_handle_other(now, from, packet);
+        }
+        p.last_host_heard = now;
+        match packet.message {
+            Message::Welcome { slot, token } => {
+                if !p.welcomed {
+                    p.welcomed = true;
+                    p.slot = if p.spectate { None } else { slot };
+                    p.token = token;
+                    self.config.session_id = packet.session;
+                }
+                true
+            }
+            Message::Roster {
+                race,
+                members,
+                you,
+                host_slot,
+            } => {
+                if p.race.is_some_and(|r| race < r) {
+                    return false;
+                }
+                let me = members[you as usize].0;
+                if let Some(sec) = self.secure.as_mut() {
+                    let addrs: Vec<SocketAddr> = members.iter().map(|m| m.0).collect();
+                    sec.add_group_channels(me, &addrs);
+                }
+                p.me = Some(me);
+                p.roster = members;
+                p.host_slot = host_slot;
+                true
+            }
+            Message::Refuse { reason } => {
+                if !p.refused && !p.welcomed {
+                    p.refused = true;
+                    self.out.events.push(Event::Refused(RefuseReason::Host(reason)));
+                }
+                true
+            }
+            _ if packet.session != self.config.session_id || !p.welcomed => false,
+            Message::Start {
+                race,
+                race_type,
+                setup,
+                hash_every,
+            } => {
+                if setup.cars.len() > MAX_SLOTS || p.slot.is_some_and(|s| s as usize >= setup.cars.len()) {
+                    return false;
+                }
+                if p.race.is_none_or(|r| race > r) {
+                    // A new race of the event: everything of the previous one is dropped.
+                    p.setup = Some(setup.clone());
+                    p.race_type = race_type;
+                    self.config.hash_every = hash_every;
+                    p.race = Some(race);
+                    p.started = true;
+                    p.frames.clear();
+                    p.next_sim = 0;
+                    p.est_start = None;
+                    p.sampled_below = 0;
+                    p.unacked.clear();
+                    p.own_hashes.clear();
+                    p.host_hashes.clear();
+                    p.checked_below = 0;
+                    p.resync_asked = None;
+                    p.incoming = None;
+                    p.last_clock_frame = 0;
+                    p.loaded_once = false;
+                    p.last_loaded = None;
+                    self.out.requests.push(Request::StartRace {
+                        race,
+                        race_type,
+                        setup,
+                        slot: p.slot,
+                    });
+                }
+                true
+            }
+            Message::ChatRelay { from, text } => {
+                self.out.events.push(Event::Chat { from, text });
+                true
+            }
+            Message::Lobby {
+                players,
+                setup,
+                race_type,
+            } => {
+                p.lobby_car = p.slot.and_then(|s| setup.cars.get(s as usize)).map(|c| c.0.clone());
+                self.out.events.push(Event::Lobby {
+                    players,
+                    setup,
+                    race_type,
+                });
+                true
+            }
+            Message::Pong { stamp } => {
+                let rtt = now.saturating_sub(stamp) as f64;
+                if self.stats.rtt_ms == 0.0 {
+                    self.stats.rtt_ms = rtt;
+                    self.stats.rtt_deviation_ms = rtt / 2.0;
+                } else {
+                    // As TCP does (RFC 6298): a smoothed mean and a smoothed mean deviation.
+                    let deviation = (rtt - self.stats.rtt_ms).abs();
+                    self.stats.rtt_deviation_ms = self.stats.rtt_deviation_ms * 0.75 + deviation * 0.25;
+                    self.stats.rtt_ms = self.stats.rtt_ms * 0.8 + rtt * 0.2;
+                }
+                true
+            }
+            Message::Frames {
+                race,
+                first_tick,
+                frames,
+                hashes,
+                inputs_below,
+                input_delay,
+            } => {
+                if !p.started || p.race != Some(race) {
+                    return false;
+                }
+                if first_tick > p.next_sim + WINDOW {
+                    return false;
+                }
+                for (k, f) in frames.into_iter().enumerate() {
+                    let t = (first_tick + k as u32) as usize;
+                    if t >= p.frames.len() {
+                        p.frames.resize(t + 1, None);
+                    }
+                    if p.frames[t].is_none() {
+                        p.frames[t] = Some(f);
+                    }
+                }
+                while p.unacked.first_key_value().is_some_and(|(t, _)| *t < inputs_below) {
+                    p.unacked.pop_first();
+                }
+                for (t, h) in hashes {
+                    p.host_hashes.insert(t, h);
+                }
+                while p.host_hashes.len() > KEPT_HASHES {
+                    p.host_hashes.pop_first();
+                }
+                p.delay = if input_delay == 0 {
+                    delay_for_rtt(self.stats.rtt_ms, self.stats.rtt_deviation_ms)
+                } else {
+                    input_delay.clamp(1, 30)
+                };
+                self.stats.input_delay_ticks = p.delay;
+                // Clock lock: the host assembled frame `have - 1` one tick before `have`, a
+                // one-way trip ago. Correct our estimate of its start gently, never jump.
+                let have = p.frames.iter().take_while(|f| f.is_some()).count() as f64;
+                let implied = now as f64 - have * TICK_MS - self.stats.rtt_ms / 2.0;
+                p.est_start = Some(match p.est_start {
+                    None => implied,
+                    Some(e) => e + (implied - e) * 0.05,
+                });
+                true
+            }
+            Message::SnapshotChunk {
+                tick,
+                index,
+                count,
+                checksum,
+                data,
+            } => {
+                // Wanted only while a resync is asked for, or by a late joiner that has nothing yet;
+                // anything else is a finished transfer's retransmission.
+                let wanted = p.resync_asked.is_some() || (!p.loaded_once && p.next_sim == 0);
+                if !wanted {
+                    // The host still sends a snapshot we loaded: our acknowledgement was lost.
+                    if let Some((t, acked)) = p.last_loaded.filter(|(t, _)| *t == tick) {
+                        if now.saturating_sub(acked) >= RESEND_MS / 2 {
+                            p.last_loaded = Some((t, now));
+                            let host = p.host;
+                            self.push(host, Message::SnapshotAck { tick });
+                        }
+                    }
+                    return true;
+                }
+                let restart = p
+                    .incoming
+                    .as_ref()
+                    .is_none_or(|i| i.tick != tick || i.checksum != checksum);
+                if restart {
+                    p.incoming = Some(Incoming {
+                        tick,
+                        checksum,
+                        chunks: vec![None; count as usize],
+                    });
+                }
+                let Some(inc) = p.incoming.as_mut() else { return false };
+                if inc.chunks.len() != count as usize {
+                    return false;
+                }
+                inc.chunks[index as usize] = Some(data);
+                if inc.chunks.iter().all(Option::is_some) {
+                    let joined: Vec<u8> = inc.chunks.iter().flatten().flatten().copied().collect();
+                    let tick = inc.tick;
+                    let ok = hash_bytes(&joined) == inc.checksum;
+                    p.incoming = None;
+                    let claimed = joined
+                        .get(..4)
+                        .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize)
+                        .unwrap_or(usize::MAX);
+                    let bytes = if ok && claimed <= MAX_SNAPSHOT {
+                        lz4_flex::decompress_size_prepended(&joined).ok()
+                    } else {
+                        None
+                    };
+                    let Some(bytes) = bytes else { return false };
+                    self.out.requests.push(Request::LoadSnapshot { tick, bytes });
+                    // The snapshot is the host's state at `tick`: hashes up to it are settled, and
+                    // ours after it came from the diverged state and are recomputed by the replay.
+                    p.next_sim = tick;
+                    p.checked_below = tick + 1;
+                    p.own_hashes.retain(|t, _| *t < tick);
+                    p.resync_asked = None;
+                    p.loaded_once = true;
+                    p.last_loaded = Some((tick, now));
+                    if p.frames.len() < tick as usize {
+                        p.frames.resize(tick as usize, None);
+                    }
+                    // Frames below the snapshot are no longer needed: mark them as held.
+                    for f in p.frames.iter_mut().take(tick as usize) {
+                        if f.is_none() {
+                            *f = Some(WireFrame {
+                                inputs: Vec::new(),
+                                retire: 0,
+                            });
+                        }
+                    }
+                    self.stats.resyncs += 1;
+                    let host = p.host;
+                    self.push(host, Message::SnapshotAck { tick });
+                }
+                true
+            }
+            _ => false,
+        }
+    }
+
+    pub(super) fn peer_tick(&mut self, now: u64) {
+        let hash_every = self.config.hash_every.max(1) as u32;
+        let Role::Peer(p) = &mut self.role else { return };
+        let mut sends: Vec<Message> = Vec::new();
+        if p.refused {
+            return;
+        }
+        if !p.welcomed {
+            if p.last_join_sent.is_none_or(|t| now.saturating_sub(t) >= RESEND_MS * 2) {
+                p.last_join_sent = Some(now);
+                sends.push(Message::Join {
+                    program: self.config.program.clone(),
+                    assets: self.config.assets,
+                    nick: p.nick.clone(),
+                    car: p.car.clone(),
+                    spectate: p.spectate,
+                    rejoin: p.rejoin,
+                });
+            }
+        } else {
+            if now.saturating_sub(p.last_ping) >= PING_MS {
+                p.last_ping = now;
+                sends.push(Message::Ping { stamp: now });
+            }
+            if !p.started && now.saturating_sub(p.last_ready_sent) >= 500 {
+                p.last_ready_sent = now;
+                sends.push(Message::Ready { ready: p.ready });
+                // Only while the host's lobby shows another car than the one we asked for.
+                if p.lobby_car.as_ref().is_some_and(|c| *c != p.car) {
+                    sends.push(Message::Car { car: p.car.clone() });
+                }
+            }
+            if p.started {
+                // Simulate every confirmed frame we have, in order.
+                let mut advanced = 0u32;
+                while advanced < 240 {
+                    let Some(Some(frame)) = p.frames.get(p.next_sim as usize) else {
+                        break;
+                    };
+                    let slots = frame.inputs.len();
+                    let tick_after = p.next_sim + 1;
+                    self.out.requests.push(Request::AdvanceTick {
+                        frame: p.next_sim,
+                        inputs: decode_frame(frame, slots),
+                        report_hash: tick_after % hash_every == 0,
+                        snapshot: false,
+                    });
+                    p.next_sim += 1;
+                    advanced += 1;
+                }
+                // Our estimate of the host's clock, and the inputs due for it.
+                let clock = p.est_start.map_or(0, |s| ((now as f64 - s) / TICK_MS).max(0.0) as u32);
+                // Frames should have arrived up to the host's clock less a one-way trip; ticks
+                // beyond that (and a tick of jitter) that we could not simulate are stalls.
+                let in_flight = (self.stats.rtt_ms / 2.0 / TICK_MS).ceil() as u32 + 1;
+                if clock > p.last_clock_frame {
+                    if clock > p.next_sim + in_flight {
+                        self.stats.stall_ticks += clock - p.last_clock_frame;
+                    }
+                    p.last_clock_frame = clock;
+                }
+                let mut sampled = 0u32;
+                if p.slot.is_some() && p.est_start.is_some() {
+                    let due = clock.max(p.next_sim) + p.delay as u32;
+                    p.sampled_below = p.sampled_below.max(p.next_sim);
+                    while p.sampled_below <= due && sampled < MAX_INPUTS as u32 {
+                        self.out.requests.push(Request::SampleInput { tick: p.sampled_below });
+                        p.sampled_below += 1;
+                        sampled += 1;
+                    }
+                }
+                // Inputs (with every unacknowledged one) when there are new ones or new frames to
+                // acknowledge, and at least every resend interval.
+                if sampled > 0 || advanced > 0 || now.saturating_sub(p.last_inputs_sent) >= RESEND_MS {
+                    p.last_inputs_sent = now;
+                    let first = p.unacked.first_key_value().map_or(p.next_sim, |(t, _)| *t);
+                    let inputs: Vec<WireInput> = p
+                        .unacked
+                        .range(first..)
+                        .take(MAX_INPUTS)
+                        .scan(first, |expect, (t, i)| {
+                            (*t == *expect).then(|| {
+                                *expect += 1;
+                                *i
+                            })
+                        })
+                        .collect();
+                    let frames_below = p.frames.iter().take_while(|f| f.is_some()).count() as u32;
+                    sends.push(Message::Inputs {
+                        race: p.race.unwrap_or(0),
+                        first_tick: first,
+                        inputs,
+                        frames_below,
+                    });
+                }
+                // Compare hashes both sides have.
+                let mut mismatch = None;
+                for (t, theirs) in p.host_hashes.range(p.checked_below..) {
+                    match p.own_hashes.get(t) {
+                        Some(ours) if ours != theirs => {
+                            mismatch = Some(*t);
+                            break;
+                        }
+                        Some(_) => {
+                            p.checked_below = t + 1;
+                            self.stats.hashes_checked += 1;
+                        }
+                        None => {}
+                    }
+                }
+                if let Some(t) = mismatch {
+                    let asked_recently = p.resync_asked.is_some_and(|a| now.saturating_sub(a) < RESEND_MS * 5);
+                    if !asked_recently {
+                        if p.resync_asked.is_none() {
+                            self.stats.desyncs_detected += 1;
+                            self.stats.last_desync_tick = Some(t);
+                            if self.stats.desync_ticks.len() < MAX_DESYNC_TICKS {
+                                self.stats.desync_ticks.push(t);
+                            }
+                        }
+                        p.resync_asked = Some(now);
+                        sends.push(Message::ResyncRequest { tick: t });
+                    }
+                }
+            }
+        }
+        let host = p.host;
+        for m in sends {
+            self.push(host, m);
+        }
+        self.peer_migration(now);
+    }
+}

@@ -1,0 +1,204 @@
+//! The lobby, on the host: players and spectators, each slot's car, the race and race type,
+//! chat and ready flags, the start and the next race of an event; and a joiner's own choices
+//! (its car, ready, chat, leaving).
+//! May import: net::{messages, secure}, sim::{input, hash}, std::net (addresses only).
+
+use super::*;
+
+impl Session {
+    /// Host: starts the race now (tick 0 at `now`).
+    pub fn start(&mut self, now: u64) {
+        if let Role::Host(h) = &mut self.role {
+            if h.start_ms.is_none() {
+                h.start_ms = Some(now);
+                self.out.requests.push(Request::StartRace {
+                    race: h.race,
+                    race_type: h.race_type,
+                    setup: h.setup.clone(),
+                    slot: h.local_slot,
+                });
+                h.last_start_sent = 0;
+            }
+        }
+    }
+
+    pub(super) fn lobby_of(h: &Host) -> Vec<LobbyEntry> {
+        let mut players = vec![LobbyEntry {
+            nick: "host".into(),
+            slot: h.local_slot,
+            ready: true,
+        }];
+        players.extend(h.peers.iter().filter(|p| !p.gone).map(|p| LobbyEntry {
+            nick: p.nick.clone(),
+            slot: p.slot,
+            ready: p.ready,
+        }));
+        players
+    }
+
+    /// Host: the lobby as it stands (host first).
+    pub fn lobby(&self) -> Vec<LobbyEntry> {
+        match &self.role {
+            Role::Host(h) => Self::lobby_of(h),
+            Role::Peer(_) => Vec::new(),
+        }
+    }
+
+    /// Host: whether every present joiner is ready.
+    pub fn all_ready(&self) -> bool {
+        match &self.role {
+            Role::Host(h) => h.peers.iter().all(|p| p.gone || p.ready),
+            Role::Peer(_) => false,
+        }
+    }
+
+    /// Host, before the first start: changes the race (track, laps, cars). Returns false once
+    /// the event has started or if the new setup drops a joined player's slot.
+    pub fn set_setup(&mut self, setup: SetupDesc) -> bool {
+        let Role::Host(h) = &mut self.role else { return false };
+        let needed = h.peers.iter().filter_map(|p| p.slot).chain(h.local_slot).max();
+        if h.start_ms.is_some() || h.race > 0 || needed.is_some_and(|s| s as usize >= setup.cars.len()) {
+            return false;
+        }
+        h.setup = setup;
+        h.lobby_changed = true;
+        true
+    }
+
+    /// Host: the race setup as it stands.
+    pub fn setup(&self) -> Option<&SetupDesc> {
+        match &self.role {
+            Role::Host(h) => Some(&h.setup),
+            Role::Peer(_) => None,
+        }
+    }
+
+    /// Host, before the first start: single race, tournament or knock-out.
+    pub fn set_race_type(&mut self, race_type: RaceType) {
+        if let Role::Host(h) = &mut self.role {
+            if h.start_ms.is_none() && h.race == 0 {
+                h.race_type = race_type;
+                h.lobby_changed = true;
+            }
+        }
+    }
+
+    /// Host: the race type of the event.
+    pub fn race_type(&self) -> RaceType {
+        match &self.role {
+            Role::Host(h) => h.race_type,
+            Role::Peer(p) => p.race_type,
+        }
+    }
+
+    /// Host: starts the next race of the event now; `eliminated` slots (knock-out) watch it.
+    pub fn next_race(&mut self, now: u64, eliminated: u64) {
+        let Role::Host(h) = &mut self.role else { return };
+        if h.start_ms.is_none() {
+            return;
+        }
+        h.race += 1;
+        h.eliminated = eliminated;
+        h.frames.clear();
+        h.local_inputs.clear();
+        h.local_held = [0; 4];
+        h.sampled_below = 0;
+        h.snapshots.clear();
+        h.recent_hashes.clear();
+        for p in h.peers.iter_mut() {
+            p.frames_below = 0;
+            p.inputs.clear();
+            p.inputs_below = 0;
+            p.held = [0; 4];
+            p.started = false;
+            p.snapshot = None;
+            p.retired = false;
+        }
+        h.start_ms = None;
+        self.start(now);
+    }
+
+    /// Host: the race number of the event now running (0 first).
+    pub fn race(&self) -> u16 {
+        match &self.role {
+            Role::Host(h) => h.race,
+            Role::Peer(p) => p.race.unwrap_or(0),
+        }
+    }
+
+    /// Sends a chat line (a peer to the host, which relays it; the host to everyone).
+    pub fn chat(&mut self, text: &str) {
+        let text: String = text.chars().filter(|c| !c.is_control()).collect();
+        let mut text = text;
+        while text.len() > crate::net::messages::MAX_CHAT {
+            text.pop();
+        }
+        match &self.role {
+            Role::Host(h) => {
+                let targets: Vec<SocketAddr> = h.peers.iter().filter(|p| !p.gone).map(|p| p.addr).collect();
+                for to in targets {
+                    self.push(
+                        to,
+                        Message::ChatRelay {
+                            from: "host".into(),
+                            text: text.clone(),
+                        },
+                    );
+                }
+            }
+            Role::Peer(p) => {
+                let host = p.host;
+                self.push(host, Message::Chat { text });
+            }
+        }
+    }
+
+    /// Peer: ready (or not) to start.
+    pub fn set_ready(&mut self, ready: bool) {
+        if let Role::Peer(p) = &mut self.role {
+            p.ready = ready;
+            p.last_ready_sent = 0;
+        }
+    }
+
+    /// Before the start: the car this player wants. A peer asks the host (which checks it);
+    /// the host changes its own slot's car. Returns false when the event has started, the
+    /// host has no slot of its own, or the car is not one the session knows.
+    pub fn set_car(&mut self, car: &str) -> bool {
+        if !self.config.known_cars.is_empty() && !self.config.known_cars.iter().any(|c| c == car) {
+            return false;
+        }
+        match &mut self.role {
+            Role::Peer(p) => {
+                if p.started || p.spectate {
+                    return false;
+                }
+                p.car = car.into();
+                p.last_ready_sent = 0;
+                true
+            }
+            Role::Host(h) => {
+                let Some(slot) = h.local_slot.filter(|_| h.start_ms.is_none() && h.race == 0) else {
+                    return false;
+                };
+                match h.setup.cars.get_mut(slot as usize) {
+                    Some(entry) => {
+                        entry.0 = car.into();
+                        h.lobby_changed = true;
+                        true
+                    }
+                    None => false,
+                }
+            }
+        }
+    }
+
+    /// Peer: tells the host we are leaving, so it frees the slot at once instead of waiting
+    /// for the timeout. (A host that leaves is replaced by the others after the timeout.)
+    pub fn leave(&mut self) {
+        if let Role::Peer(p) = &self.role {
+            let host = p.host;
+            self.push(host, Message::Leave);
+        }
+    }
+}

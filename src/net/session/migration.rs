@@ -1,0 +1,232 @@
+//! Host migration: when the host is silent for the timeout, peers exchange candidacies and all
+//! pick the same one (in-sync peers first, then lowest slot, then lowest address); the chosen
+//! joiner becomes the host from its own state.
+//! May import: net::{messages, secure}, sim::{input, hash}, std::net (addresses only).
+
+use super::*;
+
+impl Session {
+    /// A peer's rank as a candidate for host: in-sync peers first, then by slot (spectators
+    /// last); equal ranks are ordered by address. Every peer computes the same order.
+    pub(super) fn rank(in_sync: bool, slot: Option<u8>) -> (u8, u8) {
+        (u8::from(!in_sync), slot.unwrap_or(u8::MAX))
+    }
+
+    pub(super) fn peer_in_sync(p: &Peer) -> bool {
+        p.resync_asked.is_none() && p.incoming.is_none()
+    }
+
+    /// The election after the host went silent: every peer sends its candidacy to the others,
+    /// and after [`MIGRATE_SETTLE_MS`] the best candidate heard (ours included) takes over; the
+    /// others wait for its `NewHost`, and drop it from the candidates if it never comes.
+    pub(super) fn peer_migration(&mut self, now: u64) {
+        let timeout = self.config.timeout_ms;
+        let Role::Peer(p) = &mut self.role else { return };
+        let Some(me) = p.me else { return };
+        if !self.config.migrate || !p.started || p.refused || p.race.is_none() {
+            return;
+        }
+        if p.migration.is_none() && now.saturating_sub(p.last_host_heard) > timeout {
+            p.migration = Some(Migration {
+                since: now,
+                last_sent: 0,
+                heard: BTreeMap::new(),
+                waiting_for: None,
+                dead: Vec::new(),
+            });
+        }
+        let in_sync = Self::peer_in_sync(p);
+        let mine = Self::rank(in_sync, p.slot);
+        let (race, slot, tick) = (p.race.unwrap_or(0), p.slot, p.next_sim);
+        let Some(m) = p.migration.as_mut() else { return };
+        let mut sends = Vec::new();
+        if now.saturating_sub(m.last_sent) >= RESEND_MS {
+            m.last_sent = now;
+            for (addr, _, _) in p.roster.iter().filter(|(a, _, _)| *a != me && !m.dead.contains(a)) {
+                sends.push(*addr);
+            }
+        }
+        let mut take_over = false;
+        if now.saturating_sub(m.since) >= MIGRATE_SETTLE_MS {
+            let best = m
+                .heard
+                .iter()
+                .filter(|(a, (_, at))| now.saturating_sub(*at) <= 1000 && !m.dead.contains(a))
+                .map(|(a, (r, _))| (*r, *a))
+                .chain([(mine, me)])
+                .min()
+                .map(|(_, a)| a)
+                .unwrap_or(me);
+            if best == me {
+                take_over = true;
+            } else {
+                match m.waiting_for {
+                    Some((w, _)) if w != best => m.waiting_for = Some((best, now)),
+                    Some((w, since)) if now.saturating_sub(since) > timeout => {
+                        m.dead.push(w);
+                        m.waiting_for = None;
+                    }
+                    None => m.waiting_for = Some((best, now)),
+                    Some(_) => {}
+                }
+            }
+        }
+        for to in sends {
+            self.push(
+                to,
+                Message::Migrate {
+                    race,
+                    slot,
+                    in_sync,
+                    tick,
+                },
+            );
+        }
+        if take_over {
+            self.become_host(now);
+        }
+    }
+
+    /// Packets to a peer from another peer: candidacies and a new host's announcement.
+    pub(super) fn peer_handle_other(&mut self, now: u64, from: SocketAddr, packet: Packet) -> bool {
+        let timeout = self.config.timeout_ms;
+        let Role::Peer(p) = &mut self.role else { return false };
+        if !self.config.migrate
+            || !p.welcomed
+            || packet.session != self.config.session_id
+            || !p.roster.iter().any(|(a, _, _)| *a == from)
+        {
+            return false;
+        }
+        // Only while our host is quiet too: a peer that lost the host alone cannot take it over.
+        let host_quiet = now.saturating_sub(p.last_host_heard) > timeout / 2;
+        match packet.message {
+            Message::Migrate {
+                race, slot, in_sync, ..
+            } => {
+                if p.race != Some(race) || !p.started {
+                    return false;
+                }
+                if !host_quiet {
+                    return true;
+                }
+                let m = p.migration.get_or_insert_with(|| Migration {
+                    since: now,
+                    last_sent: 0,
+                    heard: BTreeMap::new(),
+                    waiting_for: None,
+                    dead: Vec::new(),
+                });
+                m.heard.insert(from, (Self::rank(in_sync, slot), now));
+                true
+            }
+            Message::NewHost { race, tick } => {
+                if p.race != Some(race) || !p.started || !(host_quiet || p.migration.is_some()) {
+                    return false;
+                }
+                let new_slot = p.roster.iter().find(|(a, _, _)| *a == from).and_then(|(_, s, _)| *s);
+                p.host = from;
+                p.migration = None;
+                p.last_host_heard = now;
+                p.roster.retain(|(a, _, _)| *a != from);
+                // The race goes on from the new host's state: its snapshot replaces ours, and
+                // frames and hashes of the old host past `tick` may not be the new host's.
+                p.frames.truncate(tick as usize);
+                p.host_hashes.retain(|t, _| *t <= tick);
+                p.resync_asked = Some(now);
+                p.incoming = None;
+                p.est_start = None;
+                p.last_clock_frame = tick;
+                self.stats.migrated_at = Some(tick);
+                self.stats.new_host_slot = new_slot;
+                true
+            }
+            _ => false,
+        }
+    }
+
+    /// This peer takes the host's place: it hosts the race from its own state at the tick its
+    /// sim is at, with the other peers of the roster as its peers; each gets a snapshot.
+    pub(super) fn become_host(&mut self, now: u64) {
+        let Role::Peer(p) = &mut self.role else { return };
+        let (Some(me), Some(setup)) = (p.me, p.setup.clone()) else {
+            return;
+        };
+        let tick = p.next_sim;
+        let frames: Vec<WireFrame> = p
+            .frames
+            .iter()
+            .take(tick as usize)
+            .map(|f| {
+                f.clone().unwrap_or(WireFrame {
+                    inputs: Vec::new(),
+                    retire: 0,
+                })
+            })
+            .collect();
+        let last = frames.last().map(|f| f.inputs.clone()).unwrap_or_default();
+        let held_of = |slot: Option<u8>| slot.and_then(|s| last.get(s as usize).copied()).unwrap_or([0; 4]);
+        let peers: Vec<RemotePeer> = p
+            .roster
+            .iter()
+            .filter(|(a, _, _)| *a != me)
+            .map(|(addr, slot, digest)| RemotePeer {
+                addr: *addr,
+                slot: *slot,
+                last_heard: now,
+                frames_below: 0,
+                inputs: BTreeMap::new(),
+                inputs_below: tick,
+                held: held_of(*slot),
+                gone: false,
+                retired: false,
+                started: true,
+                snapshot: None,
+                last_frames_sent: 0,
+                nick: slot.map_or_else(|| "spectator".into(), |s| format!("slot {s}")),
+                ready: true,
+                late: true,
+                // The token itself is unknown here; its digest checks a rejoin.
+                token: 0,
+                token_digest: *digest,
+                away_since: None,
+                announce_new_host: true,
+            })
+            .collect();
+        let local_inputs: BTreeMap<u32, WireInput> = p.unacked.range(tick..).map(|(t, i)| (*t, *i)).collect();
+        let recent_hashes: VecDeque<(u32, u64)> = p.own_hashes.range(..=tick).map(|(t, h)| (*t, *h)).collect();
+        // The old host's car leaves the race at the first new frame.
+        let retire_next = p.host_slot.map_or(0, |s| 1u64 << s);
+        let host = Host {
+            local_slot: p.slot,
+            local_held: held_of(p.slot),
+            peers,
+            frames,
+            start_ms: Some(now.saturating_sub((tick as f64 * TICK_MS) as u64)),
+            local_inputs,
+            sampled_below: p.sampled_below.max(tick),
+            snapshots: VecDeque::new(),
+            recent_hashes,
+            last_start_sent: 0,
+            race: p.race.unwrap_or(0),
+            race_type: p.race_type,
+            eliminated: 0,
+            lobby_changed: false,
+            last_lobby_sent: now,
+            version_refusals: BTreeMap::new(),
+            roster_changed: true,
+            last_roster_sent: 0,
+            took_over_at: Some(tick),
+            retire_next,
+            join_second: (0, 0),
+            setup,
+        };
+        self.stats.migrated_at = Some(tick);
+        self.stats.new_host_slot = p.slot;
+        self.role = Role::Host(Box::new(host));
+        if let Some(sec) = self.secure.as_mut() {
+            sec.become_host();
+        }
+        self.out.requests.push(Request::StoreSnapshot { tick });
+    }
+}

@@ -1,0 +1,701 @@
+//! The lockstep session, sans-I/O. A `Session` is fed the current time and the packets received
+//! and returns packets to send, ordered requests the app must carry out (`Request`: start the
+//! race, sample the local input for a tick, advance the sim with a confirmed frame, load a
+//! snapshot) and notices (`Event`: chat, lobby, a refusal with its `RefuseReason`). The app
+//! reports back what only it can compute (its input, state hashes, snapshots).
+//!
+//! One type, its `impl` spread over files by concern: this file holds the state, the
+//! constructors and `poll` (decode, dispatch by role); `host` (admission, the peers' messages,
+//! frame assembly), `lobby`, `joiner` (the host's messages, clock, inputs out, hash check),
+//! `resync` (snapshots out), `reconnect` (rejoin tokens), `migration` (election, joiner ->
+//! host), `events` and `stats` the types handed to the app.
+//!
+//! Topology: a star through the host. Peers send their inputs (every unacknowledged one rides
+//! along) to the host; the host assembles the canonical frame of each tick on its own clock,
+//! holding a late player's previous input, and sends every peer all frames it lacks. Every
+//! peer, the host included, simulates exactly those frames. Every `hash_every` ticks the host's
+//! hash rides on its frame packets; a peer whose own hash differs asks for a resync and gets an
+//! lz4-compressed snapshot in checksummed chunks, retransmitted until acknowledged.
+//! May import: net::messages, sim::{input, time, hash}, lz4_flex, std::net (addresses only).
+
+use std::collections::{BTreeMap, VecDeque};
+use std::net::SocketAddr;
+
+use crate::net::messages::{
+    DecodeError, LobbyEntry, Message, Packet, SetupDesc, WireFrame, WireInput, CHUNK, HEADER_LEN, MAGIC, MAX_CHUNKS,
+    MAX_FRAMES, MAX_HASHES, MAX_INPUTS, MAX_SLOTS, PROTOCOL_VERSION,
+};
+use crate::net::secure::{AuthStats, Inbound, Secure};
+use crate::sim::hash::hash_bytes;
+use crate::sim::input::{FrameInputs, PlayerInput};
+use crate::sim::race::RaceType;
+
+mod events;
+mod host;
+mod joiner;
+mod lobby;
+mod migration;
+mod reconnect;
+mod resync;
+mod stats;
+#[cfg(test)]
+mod tests;
+
+pub use events::{Event, RefuseReason, Request};
+pub use stats::SessionStats;
+
+/// Milliseconds per tick (60 Hz).
+pub const TICK_MS: f64 = 1000.0 / 60.0;
+/// Largest decompressed snapshot accepted (bytes).
+pub const MAX_SNAPSHOT: usize = 64 * 1024 * 1024;
+/// How far ahead of the confirmed frames inputs and frames are accepted (ticks).
+const WINDOW: u32 = 1024;
+/// Snapshots the host keeps for resyncs.
+const KEPT_SNAPSHOTS: usize = 6;
+/// Own hashes a peer keeps for comparison.
+const KEPT_HASHES: usize = 64;
+/// Interval of resends (ms): frames when idle, Join, Start, snapshot chunks.
+const RESEND_MS: u64 = 100;
+/// Mismatching hash ticks a peer remembers in its stats.
+pub const MAX_DESYNC_TICKS: usize = 32;
+/// A host hash rides on frame packets to a peer until the peer acknowledges frames this many
+/// ticks past the hash tick (ticks).
+const HASH_WINDOW: u32 = 10;
+/// Interval of round-trip probes (ms).
+const PING_MS: u64 = 250;
+/// Interval of roster updates (ms).
+const ROSTER_MS: u64 = 1000;
+/// Joins from new addresses the host handles per second.
+const JOINS_PER_S: u32 = 16;
+/// How long peers exchange candidacies before the best one takes the host's place (ms).
+const MIGRATE_SETTLE_MS: u64 = 500;
+
+/// What the host does with the car of a player who dropped out, until it is back or its
+/// grace period ends (then the car retires).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum AwayPolicy {
+    /// Keep applying the player's last input.
+    Hold,
+    /// Neutral steering, full brake and handbrake.
+    #[default]
+    Park,
+}
+
+impl AwayPolicy {
+    fn input(self, held: WireInput) -> WireInput {
+        match self {
+            AwayPolicy::Hold => held,
+            AwayPolicy::Park => PlayerInput {
+                steer: 0,
+                throttle: 0,
+                brake: 255,
+                buttons: crate::sim::input::BUTTON_HANDBRAKE,
+            }
+            .encode(),
+        }
+    }
+}
+
+/// Settings shared by host and peers.
+#[derive(Clone, Debug)]
+pub struct SessionConfig {
+    /// Program version, compared at join.
+    pub program: String,
+    /// Asset fingerprint, compared at join.
+    pub assets: u64,
+    /// Host: hash interval in ticks.
+    pub hash_every: u16,
+    /// Host: fixed input delay in ticks; `None` adapts it to the measured round trip.
+    pub input_delay: Option<u8>,
+    /// A peer silent this long is gone (ms).
+    pub timeout_ms: u64,
+    /// Session id (host: chosen at random by the app).
+    pub session_id: u32,
+    /// Host: car names a joiner may choose (empty: any).
+    pub known_cars: Vec<String>,
+    /// A join code: every packet goes through a SPAKE2-keyed authenticated channel
+    /// (`net::secure`); the host admits only joiners that know it.
+    pub join_code: Option<String>,
+    /// Host: the car of a player who dropped out, while it may come back.
+    pub away: AwayPolicy,
+    /// Host: how long a dropped player may come back and take its slot again (ms).
+    pub grace_ms: u64,
+    /// Peers: elect a new host among themselves when the host is silent for `timeout_ms`.
+    pub migrate: bool,
+}
+
+impl Default for SessionConfig {
+    fn default() -> Self {
+        SessionConfig {
+            program: env!("CARGO_PKG_VERSION").into(),
+            assets: 0,
+            hash_every: 30,
+            input_delay: None,
+            timeout_ms: 3000,
+            session_id: 1,
+            known_cars: Vec::new(),
+            join_code: None,
+            away: AwayPolicy::Park,
+            grace_ms: 60_000,
+            migrate: true,
+        }
+    }
+}
+
+/// What a session hands back from one poll.
+#[derive(Debug, Default)]
+pub struct Output {
+    /// Datagrams to send.
+    pub send: Vec<(SocketAddr, Vec<u8>)>,
+    /// Requests for the app, to carry out in order.
+    pub requests: Vec<Request>,
+    /// Notices for the app (chat, lobby, refusals).
+    pub events: Vec<Event>,
+}
+
+struct OutgoingSnapshot {
+    tick: u32,
+    chunks: Vec<Vec<u8>>,
+    checksum: u64,
+    last_sent: u64,
+}
+
+struct RemotePeer {
+    addr: SocketAddr,
+    slot: Option<u8>,
+    last_heard: u64,
+    frames_below: u32,
+    inputs: BTreeMap<u32, WireInput>,
+    inputs_below: u32,
+    held: WireInput,
+    gone: bool,
+    retired: bool,
+    started: bool,
+    snapshot: Option<OutgoingSnapshot>,
+    last_frames_sent: u64,
+    nick: String,
+    ready: bool,
+    late: bool,
+    /// Proves the slot is this player's when it comes back from elsewhere (0: unknown here,
+    /// after a migration).
+    token: u64,
+    /// [`token_digest`] of the token: what a rejoin is checked against.
+    token_digest: u64,
+    /// Silent since (ms), while the grace period runs.
+    away_since: Option<u64>,
+    /// A new host tells this peer to follow it (until its first answer).
+    announce_new_host: bool,
+}
+
+struct Host {
+    setup: SetupDesc,
+    local_slot: Option<u8>,
+    peers: Vec<RemotePeer>,
+    frames: Vec<WireFrame>,
+    start_ms: Option<u64>,
+    local_inputs: BTreeMap<u32, WireInput>,
+    local_held: WireInput,
+    sampled_below: u32,
+    snapshots: VecDeque<(u32, Vec<u8>)>,
+    /// The host's recent hashes (tick, hash), oldest first.
+    recent_hashes: VecDeque<(u32, u64)>,
+    last_start_sent: u64,
+    race: u16,
+    race_type: RaceType,
+    eliminated: u64,
+    lobby_changed: bool,
+    last_lobby_sent: u64,
+    version_refusals: BTreeMap<SocketAddr, u64>,
+    roster_changed: bool,
+    last_roster_sent: u64,
+    /// After a migration: the tick the race continued from.
+    took_over_at: Option<u32>,
+    /// Slots that retire at the next frame assembled (the old host's, after a migration).
+    retire_next: u64,
+    /// Joins from new addresses in the current second: (second, count).
+    join_second: (u64, u32),
+}
+
+struct Incoming {
+    tick: u32,
+    checksum: u64,
+    chunks: Vec<Option<Vec<u8>>>,
+}
+
+struct Peer {
+    host: SocketAddr,
+    nick: String,
+    car: String,
+    spectate: bool,
+    welcomed: bool,
+    refused: bool,
+    slot: Option<u8>,
+    started: bool,
+    frames: Vec<Option<WireFrame>>,
+    next_sim: u32,
+    est_start: Option<f64>,
+    sampled_below: u32,
+    unacked: BTreeMap<u32, WireInput>,
+    own_hashes: BTreeMap<u32, u64>,
+    host_hashes: BTreeMap<u32, u64>,
+    checked_below: u32,
+    resync_asked: Option<u64>,
+    incoming: Option<Incoming>,
+    last_join_sent: Option<u64>,
+    last_ping: u64,
+    last_clock_frame: u32,
+    last_inputs_sent: u64,
+    loaded_once: bool,
+    /// The last snapshot loaded, and when it was last acknowledged: the host resends chunks
+    /// until an acknowledgement reaches it, so a lost one is repeated.
+    last_loaded: Option<(u32, u64)>,
+    delay: u8,
+    race: Option<u16>,
+    ready: bool,
+    last_ready_sent: u64,
+    /// Slot and token to take back (a restarted player).
+    rejoin: Option<(u8, u64)>,
+    /// Our slot's token, from the Welcome.
+    token: u64,
+    /// The other peers, as the host sees them, and which one we are.
+    roster: Vec<(SocketAddr, Option<u8>, u64)>,
+    me: Option<SocketAddr>,
+    host_slot: Option<u8>,
+    last_host_heard: u64,
+    migration: Option<Migration>,
+    /// The race as started (a peer becoming host needs it).
+    setup: Option<SetupDesc>,
+    /// The car the host's last lobby shows in our slot (we ask again while it differs).
+    lobby_car: Option<String>,
+    race_type: RaceType,
+}
+
+/// A peer's view of an election after the host went silent.
+struct Migration {
+    since: u64,
+    last_sent: u64,
+    /// Candidates heard: address -> (rank, when).
+    heard: BTreeMap<SocketAddr, ((u8, u8), u64)>,
+    /// The candidate we wait for, and since when.
+    waiting_for: Option<(SocketAddr, u64)>,
+    /// Candidates that were elected but never announced themselves.
+    dead: Vec<SocketAddr>,
+}
+
+enum Role {
+    Host(Box<Host>),
+    Peer(Box<Peer>),
+}
+
+/// A lockstep session: the host's or a joining peer's.
+pub struct Session {
+    config: SessionConfig,
+    role: Role,
+    stats: SessionStats,
+    out: Output,
+    secure: Option<Secure>,
+}
+
+/// The first 8 bytes of the token's SHA-256: peers learn it from the roster, so a new host can
+/// check a returning player's token without ever having seen it.
+fn token_digest(token: u64) -> u64 {
+    use sha2::Digest;
+    let d = sha2::Sha256::digest(token.to_le_bytes());
+    u64::from_le_bytes([d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7]])
+}
+
+fn random_token() -> u64 {
+    let k = crate::net::secure::random_key();
+    u64::from_le_bytes([k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7]]) | 1
+}
+
+/// Input delay (ticks) for a measured round trip and its mean deviation: an input sampled when
+/// its tick is `delay` ahead of the host's clock must reach the host before the host assembles
+/// that frame (one tick after the clock reaches it), after a one-way trip, twice the deviation
+/// (jitter), and one lost datagram re-sent with the next tick's inputs.
+fn delay_for_rtt(rtt_ms: f64, deviation_ms: f64) -> u8 {
+    let need_ms = rtt_ms / 2.0 + 2.0 * deviation_ms + TICK_MS;
+    ((need_ms / TICK_MS).ceil() as i64 - 1).clamp(1, 30) as u8
+}
+
+fn decode_frame(frame: &WireFrame, slots: usize) -> FrameInputs {
+    FrameInputs {
+        inputs: (0..slots)
+            .map(|i| {
+                frame
+                    .inputs
+                    .get(i)
+                    .and_then(|b| PlayerInput::decode(*b))
+                    .unwrap_or_default()
+            })
+            .collect(),
+        retire: frame.retire,
+    }
+}
+
+impl Session {
+    /// A host for the race `setup`, itself driving `local_slot` (none: a dedicated watcher).
+    /// Human slots are those of `setup.cars` without a bot; joiners take the free ones in order.
+    pub fn host(config: SessionConfig, setup: SetupDesc, local_slot: Option<u8>) -> Session {
+        let delay = config.input_delay.unwrap_or(2);
+        Session {
+            stats: SessionStats {
+                input_delay_ticks: delay,
+                ..SessionStats::default()
+            },
+            role: Role::Host(Box::new(Host {
+                setup,
+                local_slot,
+                peers: Vec::new(),
+                frames: Vec::new(),
+                start_ms: None,
+                local_inputs: BTreeMap::new(),
+                local_held: [0; 4],
+                sampled_below: 0,
+                snapshots: VecDeque::new(),
+                recent_hashes: VecDeque::new(),
+                last_start_sent: 0,
+                race: 0,
+                race_type: RaceType::Single,
+                eliminated: 0,
+                lobby_changed: true,
+                last_lobby_sent: 0,
+                version_refusals: BTreeMap::new(),
+                roster_changed: true,
+                last_roster_sent: 0,
+                took_over_at: None,
+                retire_next: 0,
+                join_second: (0, 0),
+            })),
+            secure: config
+                .join_code
+                .as_deref()
+                .map(|c| Secure::host(c, crate::net::secure::random_key())),
+            config,
+            out: Output::default(),
+        }
+    }
+
+    /// A peer joining the host at `host`.
+    pub fn join(config: SessionConfig, host: SocketAddr, nick: &str, car: &str, spectate: bool) -> Session {
+        Self::rejoin(config, host, nick, car, spectate, None)
+    }
+
+    /// A peer joining the host at `host`; with `ticket` (slot, token from an earlier
+    /// [`Session::ticket`]) it asks for its slot in the race in progress back.
+    pub fn rejoin(
+        config: SessionConfig,
+        host: SocketAddr,
+        nick: &str,
+        car: &str,
+        spectate: bool,
+        ticket: Option<(u8, u64)>,
+    ) -> Session {
+        Session {
+            secure: config.join_code.as_deref().map(|c| Secure::joiner(c, host)),
+            stats: SessionStats {
+                input_delay_ticks: 2,
+                ..SessionStats::default()
+            },
+            role: Role::Peer(Box::new(Peer {
+                host,
+                nick: nick.into(),
+                car: car.into(),
+                spectate,
+                welcomed: false,
+                refused: false,
+                slot: None,
+                started: false,
+                frames: Vec::new(),
+                next_sim: 0,
+                est_start: None,
+                sampled_below: 0,
+                unacked: BTreeMap::new(),
+                own_hashes: BTreeMap::new(),
+                host_hashes: BTreeMap::new(),
+                checked_below: 0,
+                resync_asked: None,
+                incoming: None,
+                last_join_sent: None,
+                last_ping: 0,
+                last_clock_frame: 0,
+                last_inputs_sent: 0,
+                loaded_once: false,
+                last_loaded: None,
+                delay: 2,
+                race: None,
+                ready: true,
+                last_ready_sent: 0,
+                rejoin: ticket,
+                token: 0,
+                roster: Vec::new(),
+                me: None,
+                host_slot: None,
+                last_host_heard: 0,
+                migration: None,
+                setup: None,
+                lobby_car: None,
+                race_type: RaceType::Single,
+            })),
+            config,
+            out: Output::default(),
+        }
+    }
+
+    /// Counters so far.
+    pub fn stats(&self) -> &SessionStats {
+        &self.stats
+    }
+
+    /// Peer: the slot and token that let this player take its slot back after a restart
+    /// (once welcomed with a slot).
+    pub fn ticket(&self) -> Option<(u8, u64)> {
+        match &self.role {
+            Role::Peer(p) if p.welcomed && p.token != 0 => p.slot.map(|s| (s, p.token)),
+            _ => None,
+        }
+    }
+
+    /// Host: whether the slot's player is away (dropped, within its grace period).
+    pub fn is_away(&self, slot: u8) -> bool {
+        match &self.role {
+            Role::Host(h) => h
+                .peers
+                .iter()
+                .any(|p| p.slot == Some(slot) && !p.gone && p.away_since.is_some()),
+            Role::Peer(_) => false,
+        }
+    }
+
+    /// Peer: the address of the host we follow.
+    pub fn host_addr(&self) -> Option<SocketAddr> {
+        match &self.role {
+            Role::Peer(p) => Some(p.host),
+            Role::Host(_) => None,
+        }
+    }
+
+    /// Whether this is the host.
+    pub fn is_host(&self) -> bool {
+        matches!(self.role, Role::Host(_))
+    }
+
+    /// Host: number of joined peers that are still there.
+    pub fn connected_peers(&self) -> usize {
+        match &self.role {
+            Role::Host(h) => h.peers.iter().filter(|p| !p.gone).count(),
+            Role::Peer(_) => 0,
+        }
+    }
+
+    /// Host: number of joined, present peers that drive a car.
+    pub fn joined_players(&self) -> usize {
+        match &self.role {
+            Role::Host(h) => h.peers.iter().filter(|p| !p.gone && p.slot.is_some()).count(),
+            Role::Peer(_) => 0,
+        }
+    }
+
+    /// Host: whether every joined, present peer holds all frames below `tick`.
+    pub fn all_peers_have(&self, tick: u32) -> bool {
+        match &self.role {
+            Role::Host(h) => h.peers.iter().all(|p| p.gone || p.frames_below >= tick),
+            Role::Peer(_) => true,
+        }
+    }
+
+    /// The local player's input for a tick asked for by [`Request::SampleInput`].
+    pub fn set_local_input(&mut self, tick: u32, input: PlayerInput) {
+        let wire = input.encode();
+        match &mut self.role {
+            Role::Host(h) => {
+                h.local_inputs.insert(tick, wire);
+            }
+            Role::Peer(p) => {
+                if p.slot.is_some() && tick >= p.next_sim {
+                    p.unacked.insert(tick, wire);
+                }
+            }
+        }
+    }
+
+    /// The state hash of `tick`, asked for by [`Request::AdvanceTick`].
+    pub fn report_hash(&mut self, tick: u32, hash: u64) {
+        match &mut self.role {
+            Role::Host(h) => {
+                h.recent_hashes.push_back((tick, hash));
+                while h.recent_hashes.len() > KEPT_HASHES {
+                    h.recent_hashes.pop_front();
+                }
+            }
+            Role::Peer(p) => {
+                p.own_hashes.insert(tick, hash);
+                while p.own_hashes.len() > KEPT_HASHES {
+                    p.own_hashes.pop_first();
+                }
+            }
+        }
+    }
+
+    /// Host: a snapshot of `tick`, asked for by [`Request::AdvanceTick`].
+    pub fn store_snapshot(&mut self, tick: u32, bytes: &[u8]) {
+        if let Role::Host(h) = &mut self.role {
+            h.snapshots.push_back((tick, lz4_flex::compress_prepend_size(bytes)));
+            while h.snapshots.len() > KEPT_SNAPSHOTS {
+                h.snapshots.pop_front();
+            }
+        }
+    }
+
+    pub(super) fn push(&mut self, to: SocketAddr, message: Message) {
+        let packet = Packet {
+            session: self.config.session_id,
+            message,
+        };
+        if let Some(bytes) = packet.encode() {
+            self.count_correctness_bytes(&packet.message, bytes.len());
+            let bytes = match self.secure.as_mut() {
+                // No channel to it (yet): nothing may go there; the resends carry on later.
+                Some(sec) => match sec.seal(&to, &bytes) {
+                    Some(sealed) => sealed,
+                    None => return,
+                },
+                None => bytes,
+            };
+            self.stats.bytes_sent += bytes.len() as u64;
+            self.stats.packets_sent += 1;
+            self.out.send.push((to, bytes));
+        }
+    }
+
+    /// Bytes of `message` (encoded as `len` bytes) that serve only correctness: see
+    /// [`SessionStats::check_bytes`] and [`SessionStats::resync_bytes`].
+    pub(super) fn count_correctness_bytes(&mut self, message: &Message, len: usize) {
+        match message {
+            // Varint tick + 8-byte hash each; an empty list costs its length byte, as `None` would.
+            Message::Frames { hashes, .. } => {
+                self.stats.check_bytes += postcard::to_allocvec(hashes).map_or(0, |b| b.len().saturating_sub(1) as u64);
+            }
+            Message::ResyncRequest { .. } | Message::SnapshotAck { .. } => self.stats.check_bytes += len as u64,
+            Message::SnapshotChunk { .. } => self.stats.resync_bytes += len as u64,
+            _ => {}
+        }
+    }
+
+    /// Feeds the time and the datagrams received since the last poll; returns what to send and
+    /// what to do.
+    pub fn poll(&mut self, now: u64, inbound: &[(SocketAddr, Vec<u8>)]) -> Output {
+        for (from, bytes) in inbound {
+            self.stats.bytes_received += bytes.len() as u64;
+            let opened;
+            let bytes = match self.secure.as_mut() {
+                Some(sec) => match sec.open(now, *from, bytes) {
+                    Inbound::Data(payload) => {
+                        opened = payload;
+                        &opened
+                    }
+                    Inbound::Handshake => continue,
+                    Inbound::Dropped(_) => {
+                        self.stats.packets_rejected += 1;
+                        continue;
+                    }
+                },
+                None => bytes,
+            };
+            match Packet::decode(bytes) {
+                Ok(packet) => {
+                    if self.handle(now, *from, packet) {
+                        self.stats.packets_received += 1;
+                    } else {
+                        self.stats.packets_rejected += 1;
+                    }
+                }
+                Err(DecodeError::Version(theirs)) => {
+                    self.stats.packets_rejected += 1;
+                    self.other_version(now, *from, theirs, bytes);
+                }
+                Err(_) => self.stats.packets_rejected += 1,
+            }
+        }
+        if self.is_host() {
+            self.host_tick(now);
+        } else {
+            self.peer_tick(now);
+        }
+        if let Some(sec) = self.secure.as_mut() {
+            let mut handshake = sec.take_outbox();
+            handshake.extend(sec.drive(now));
+            for (to, bytes) in handshake {
+                self.stats.bytes_sent += bytes.len() as u64;
+                self.stats.packets_sent += 1;
+                self.out.send.push((to, bytes));
+            }
+            self.stats.auth = sec.stats().clone();
+            if sec.failed() {
+                if let Role::Peer(p) = &mut self.role {
+                    if !p.refused {
+                        p.refused = true;
+                        self.out.events.push(Event::Refused(RefuseReason::WrongCode));
+                    }
+                }
+            }
+        }
+        std::mem::take(&mut self.out)
+    }
+
+    /// A packet of another protocol version. The host answers an unknown sender, at most once a
+    /// second, with a refusal in a frozen form every version can read: the header, then
+    /// `REFUSE:` and a text. A peer shows such a refusal from its host.
+    pub(super) fn other_version(&mut self, now: u64, from: SocketAddr, theirs: u8, bytes: &[u8]) {
+        match &mut self.role {
+            Role::Host(h) => {
+                if h.peers.iter().any(|p| p.addr == from) {
+                    return;
+                }
+                if h.version_refusals.len() > 256 {
+                    h.version_refusals.clear();
+                }
+                let last = h.version_refusals.get(&from).copied();
+                if last.is_some_and(|t| now.saturating_sub(t) < 1000) {
+                    return;
+                }
+                h.version_refusals.insert(from, now);
+                let text = format!(
+                    "REFUSE:protocol version differs: host {PROTOCOL_VERSION}, joiner {theirs}; program {}",
+                    self.config.program
+                );
+                let mut out = Vec::with_capacity(HEADER_LEN + text.len());
+                out.extend_from_slice(&MAGIC);
+                out.push(PROTOCOL_VERSION);
+                out.extend_from_slice(&0u32.to_le_bytes());
+                out.extend_from_slice(text.as_bytes());
+                self.stats.bytes_sent += out.len() as u64;
+                self.stats.packets_sent += 1;
+                self.out.send.push((from, out));
+            }
+            Role::Peer(p) => {
+                let body = bytes.get(HEADER_LEN..).unwrap_or_default();
+                if from == p.host && !p.refused && !p.welcomed {
+                    if let Some(reason) = body.strip_prefix(b"REFUSE:") {
+                        p.refused = true;
+                        let reason = String::from_utf8_lossy(&reason[..reason.len().min(300)]).into_owned();
+                        self.out.events.push(Event::Refused(RefuseReason::Host(reason)));
+                    }
+                }
+            }
+        }
+    }
+
+    /// Handles one decoded packet; false when it was not acceptable here.
+    pub(super) fn handle(&mut self, now: u64, from: SocketAddr, packet: Packet) -> bool {
+        if let Message::Ping { stamp } = packet.message {
+            self.push(from, Message::Pong { stamp });
+            return true;
+        }
+        if self.is_host() {
+            self.host_handle(now, from, packet)
+        } else {
+            self.peer_handle(now, from, packet)
+        }
+    }
+}

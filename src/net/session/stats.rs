@@ -1,0 +1,55 @@
+//! The session's counters, reported at the end of a race and in the JSON summaries.
+//! May import: net::secure (AuthStats), serde.
+
+use super::*;
+
+/// Counters reported at the end of a race.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct SessionStats {
+    /// Hash mismatches found (peer).
+    pub desyncs_detected: u32,
+    /// Snapshots loaded to repair them (peer) or sent (host).
+    pub resyncs: u32,
+    /// Bytes sent.
+    pub bytes_sent: u64,
+    /// Bytes received.
+    pub bytes_received: u64,
+    /// Packets sent.
+    pub packets_sent: u64,
+    /// Packets received and accepted.
+    pub packets_received: u64,
+    /// Packets dropped as malformed, foreign or unexpected.
+    pub packets_rejected: u64,
+    /// Smoothed round trip to the host (ms).
+    pub rtt_ms: f64,
+    /// Smoothed mean deviation of the round trip (ms): the jitter the input delay allows for.
+    pub rtt_deviation_ms: f64,
+    /// Input delay in use (ticks).
+    pub input_delay_ticks: u8,
+    /// Ticks this peer's clock wanted to advance but lacked the host's frame.
+    pub stall_ticks: u32,
+    /// The hash tick of the latest mismatch found (peer).
+    pub last_desync_tick: Option<u32>,
+    /// Inputs of peers that had not arrived when the host assembled their frame, so the
+    /// previous input was held in their place (host).
+    pub inputs_late: u32,
+    /// Hash ticks of the mismatches found, in order (peer; the first [`MAX_DESYNC_TICKS`]).
+    pub desync_ticks: Vec<u32>,
+    /// Host hashes compared with our own (peer).
+    pub hashes_checked: u32,
+    /// Bytes sent only to keep peers correct: the hash fields riding on frame packets (host)
+    /// and resync requests and snapshot acks (peer).
+    pub check_bytes: u64,
+    /// Bytes of snapshot chunks sent (host).
+    pub resync_bytes: u64,
+    /// Datagrams dropped by the authenticated channels, by reason (with a join code).
+    pub auth: AuthStats,
+    /// Players who dropped out and came back, or took their slot back from a new address (host).
+    pub rejoins: u32,
+    /// Players who dropped out (host; each counted once per drop).
+    pub drops: u32,
+    /// The tick the race continued from after the host disappeared (peers and the new host).
+    pub migrated_at: Option<u32>,
+    /// The slot of the peer that took the host's place (with `migrated_at`).
+    pub new_host_slot: Option<u8>,
+}
