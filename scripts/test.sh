@@ -7,4 +7,4 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo test --all-targets --features render
 cargo test --doc --features render
-cargo test --release --test golden --test determinism
+cargo test --release --test core -- golden:: determinism::

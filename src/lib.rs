@@ -6,6 +6,7 @@
 //! ([`transport`]), a running peer ([`peer`]), replays and forensics ([`record`]), what a player
 //! runs ([`client`]), developer tools ([`tools`]), the thesis's client/server model kept for
 //! comparison ([`baseline`]) and the command line ([`cli`]).
+//! May import: nothing itself (it declares the modules).
 //!
 //! # A race in a few lines
 //!

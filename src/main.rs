@@ -1,6 +1,6 @@
 //! The `lockrace` binary: parse the command line, run the command, map the result to an exit
 //! code (0 done, 1 a check failed, 2 an error, printed on stderr).
-//! May import: lockrace, commands, anyhow, clap.
+//! May import: lockrace::cli, commands, clap.
 
 mod commands;
 

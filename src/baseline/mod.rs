@@ -9,7 +9,7 @@
 //! instead of TCP (a lost update is simply superseded, no head-of-line blocking), and no text
 //! format. The lobby is not modelled: slots are agreed before the race.
 //!
-//! May import: sim, transport, glam, thiserror. Never net (it is the other model) or app.
+//! May import: sim, assets, transport, glam, thiserror. Never net (it is the other model), peer or client.
 
 pub mod client;
 pub mod host;

@@ -2,7 +2,7 @@
 //! each tick (the seed's PLAYER, OBJECTS and SIMSTATUS messages folded into one datagram).
 //! Fixed-width little-endian fields, no padding, every length checked, so the comparison with
 //! lockstep is fair to the client/server model: it pays no self-describing overhead.
-//! May import: sim (input type), glam, thiserror.
+//! May import: sim (input type), transport (datagram size), glam, thiserror.
 
 use glam::{Quat, Vec3};
 use thiserror::Error;

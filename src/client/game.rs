@@ -612,9 +612,50 @@ fn run(
     }
 }
 
+/// Where a local race's host listens: loopback, a port the system picks (nobody else joins).
+pub fn loopback_bind() -> SocketAddr {
+    SocketAddr::from(([127, 0, 0, 1], 0))
+}
+
+/// Where a LAN game's host listens: every interface, on `port`.
+pub fn lan_bind(port: u16) -> SocketAddr {
+    SocketAddr::from(([0, 0, 0, 0], port))
+}
+
+/// "host:port" or "host" (port 7777), by name or address.
+pub fn parse_address(text: &str) -> Result<SocketAddr, String> {
+    use std::net::ToSocketAddrs;
+    let text = text.trim();
+    if text.is_empty() || text.len() > 253 {
+        return Err("type the host's address, e.g. 192.168.1.20:7777".into());
+    }
+    let with_port = if text.parse::<SocketAddr>().is_ok()
+        || text
+            .rsplit_once(':')
+            .is_some_and(|(h, p)| !h.contains(':') && p.parse::<u16>().is_ok())
+    {
+        text.to_string()
+    } else {
+        format!("{text}:7777")
+    };
+    with_port
+        .to_socket_addrs()
+        .map_err(|e| format!("'{text}' is not an address: {e}"))?
+        .next()
+        .ok_or_else(|| format!("'{text}' has no address"))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn addresses_take_a_default_port_and_reject_junk() {
+        assert_eq!(parse_address("127.0.0.1:9000").unwrap().port(), 9000);
+        assert_eq!(parse_address(" 127.0.0.1 ").unwrap().port(), 7777);
+        assert!(parse_address("").is_err());
+        assert!(parse_address("not an address at all").is_err());
+    }
 
     fn host_spec(players: u8, bots: u8, autostart: bool) -> HostSpec {
         HostSpec {

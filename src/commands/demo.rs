@@ -1,7 +1,7 @@
 //! `lockrace demo` (processes over loopback UDP) and `lockrace local` (processes over shared
 //! memory): a host and joiners as child processes of this binary; prints each one's summary and
 //! whether their final hashes agree (exit 1 when they do not).
-//! May import: lockrace::{cli, peer::lan}, anyhow, serde_json.
+//! May import: lockrace::{cli, peer::lan, sim::time}, anyhow, serde_json.
 
 use std::process::ExitCode;
 

@@ -1,6 +1,6 @@
 //! One file per subcommand: each runs what the validated configuration (`lockrace::cli`) asks
 //! for and prints its text or JSON. The binary's edge: errors are `anyhow` here, typed below.
-//! May import: lockrace (the library's public API), anyhow, serde_json.
+//! May import: lockrace::{cli, sim::time}, anyhow, clap.
 
 mod bench;
 mod demo;

@@ -1,5 +1,5 @@
 //! The properties the fuzz targets check (`fuzz/`, nightly), as plain functions so that stable
-//! `cargo test` replays the committed corpus (`tests/fuzz_corpus.rs`) through the very same
+//! `cargo test` replays the committed corpus (`tests/core/fuzz_corpus.rs`) through the very same
 //! checks. Each takes arbitrary bytes and panics only when a property is broken.
 //! May import: net::{messages, discovery, secure}, baseline::wire, sim, record::replay, assets.
 

@@ -2,7 +2,7 @@
 //! clock and seeded faults and drivers, so every run is reproducible from its seed; and the
 //! attacker that replays, flips and forges datagrams on that network. Tests, benchmarks and the
 //! scenario fuzzer run races through it.
-//! May import: peer::node, net, transport::memory, sim, assets.
+//! May import: peer::node, net, transport, sim, assets.
 
 use std::net::SocketAddr;
 use std::path::PathBuf;

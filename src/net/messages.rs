@@ -1,7 +1,7 @@
 //! The lockstep protocol's packets and their codec: a 7-byte header (magic "LR", protocol
 //! version, session id) and a postcard-encoded message. Decoding checks the length first, never
 //! panics, and validates every field against its cap, so a decoded packet is always in range.
-//! May import: serde, postcard, thiserror, sim::input.
+//! May import: serde, postcard, thiserror, sim::{input, race}, transport (datagram size).
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;

@@ -1,7 +1,7 @@
 //! The headless race: builds a setup from the assets and the flags, steps the sim tick by tick
 //! with bots or a scripted input file, reports hashes every K ticks, optionally round-trips the
 //! state through a snapshot at chosen ticks, and returns the final standings.
-//! May import: sim, assets, peer::input_script, serde, thiserror, std::fs.
+//! May import: sim, assets, net::messages (SetupDesc), record::replay, peer::input_script, serde, thiserror, std::fs.
 
 use std::path::PathBuf;
 

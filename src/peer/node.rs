@@ -81,20 +81,7 @@ impl InputSource {
                 .and_then(|t| t.get(slot as usize))
                 .copied()
                 .unwrap_or_default(),
-            InputSource::Pattern(seed) => {
-                let phase = (tick / 40) as u64 ^ seed.rotate_left(slot as u32 * 7);
-                let mixed = phase.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 56;
-                PlayerInput {
-                    steer: (mixed as i32 - 128).clamp(-127, 127) as i8 / 2,
-                    throttle: if mixed.is_multiple_of(5) { 0 } else { 230 },
-                    brake: if mixed.is_multiple_of(5) { 180 } else { 0 },
-                    buttons: if tick % 240 == 100 {
-                        crate::sim::input::BUTTON_SHIFT_UP
-                    } else {
-                        0
-                    },
-                }
-            }
+            InputSource::Pattern(seed) => PlayerInput::pattern(seed, slot, tick),
         }
     }
 }

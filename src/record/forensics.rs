@@ -1,7 +1,7 @@
 //! Desync forensics: compares two simulation states subsystem by subsystem and field by field
 //! (through their serde trees), and names the first divergent field. Used by `synctest`, by
 //! `replay verify`, and by a lockstep peer whose hash differs from the host's.
-//! May import: sim, serde, serde_json.
+//! May import: sim, assets, serde, serde_json.
 
 use serde::Serialize;
 use serde_json::Value;

@@ -388,10 +388,9 @@ mod tests {
         assert_eq!(setup.cars[1].driver, Driver::Bot);
         let mut sim = Sim::new(&setup).unwrap();
         let mut rec = Recorder::new(assets.fingerprint(), desc, 30);
-        let pattern = crate::peer::node::InputSource::Pattern(3);
         for t in 0..ticks {
             let mut frame = FrameInputs::neutral(2);
-            frame.inputs[0] = pattern.input(0, t);
+            frame.inputs[0] = PlayerInput::pattern(3, 0, t);
             sim.step(&frame);
             rec.record(&frame, &sim);
         }

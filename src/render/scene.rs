@@ -4,7 +4,7 @@
 //! boxes in the player's colour, wheels), the checkpoint gates the followed car may see (seed
 //! rule: sequential shows only the next gate, random all remaining, then the finish), start grid
 //! posts for the first 5 s, and a ground plane.
-//! May import: sim, glam.
+//! May import: sim, assets, glam.
 
 use glam::{Mat4, Quat, Vec3};
 

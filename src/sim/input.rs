@@ -33,6 +33,19 @@ pub const BUTTON_RIGHTING: u8 = 1 << 3;
 pub const BUTTONS_ALL: u8 = BUTTON_HANDBRAKE | BUTTON_SHIFT_UP | BUTTON_SHIFT_DOWN | BUTTON_RIGHTING;
 
 impl PlayerInput {
+    /// A deterministic driving pattern from a seed (throttle, weaving steer, some braking, an
+    /// upshift now and then): scripted peers, tests and benchmarks drive with it.
+    pub fn pattern(seed: u64, slot: u8, tick: u32) -> PlayerInput {
+        let phase = (tick / 40) as u64 ^ seed.rotate_left(slot as u32 * 7);
+        let mixed = phase.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 56;
+        PlayerInput {
+            steer: (mixed as i32 - 128).clamp(-127, 127) as i8 / 2,
+            throttle: if mixed.is_multiple_of(5) { 0 } else { 230 },
+            brake: if mixed.is_multiple_of(5) { 180 } else { 0 },
+            buttons: if tick % 240 == 100 { BUTTON_SHIFT_UP } else { 0 },
+        }
+    }
+
     /// Size of the wire encoding in bytes.
     pub const ENCODED_LEN: usize = 4;
 

@@ -4,7 +4,7 @@
 //! Every peer that builds a `Sim` from the same setup and feeds it the same inputs computes the
 //! same states, bit for bit. The rules that make it so (no wall clock, no threads, no hash-map
 //! iteration, libm transcendentals, fixed iteration orders, integer inputs) are stated in
-//! `docs/determinism.md` and enforced by `tests/layering.rs` and `clippy.toml`.
+//! `docs/determinism.md` and enforced by `tests/core/layering.rs` and `clippy.toml`.
 //!
 //! May import: glam, rapier3d, serde, libm, postcard, xxhash-rust, thiserror, and `sim::*`.
 //! Nothing else of the crate.

@@ -1,6 +1,6 @@
 //! `lockrace bench sim`: microseconds per tick and the real-time factor for bot races of
 //! 1, 4, 8 and 16 cars on the reference circuit. Reads the wall clock (benchmarks only).
-//! May import: sim, assets, serde, std::time.
+//! May import: sim, assets, net::messages, transport, peer::node, record::replay, harness::local, serde, std::time.
 
 use std::time::Instant;
 

@@ -3,17 +3,16 @@
 //! (`hud`), pause, results, connection lost. Screens read the game's published view
 //! (`client::game::GameView`) and answer with [`UiAction`]s that the window carries out; they own
 //! no game state and never touch the sim.
-//! May import: egui, client::{game, settings, controls}, net::{messages, discovery}, sim::race, assets.
+//! May import: egui, client::{game, settings, controls}, net::{messages, discovery, secure}, sim::race, assets.
 
 pub mod hud;
 
-use std::net::SocketAddr;
 use std::time::Duration;
 
 use egui::{Align2, Color32, RichText, Vec2};
 
 use crate::client::controls::Action;
-use crate::client::game::{Command, GameSpec, GameView, HostSpec, JoinSpec, Phase};
+use crate::client::game::{self, Command, GameSpec, GameView, HostSpec, JoinSpec, Phase};
 use crate::client::settings::{Settings, RESOLUTIONS};
 use crate::net::discovery::FoundGame;
 use crate::sim::race::RaceType;
@@ -194,7 +193,7 @@ impl Ui {
     /// The spec of a local race against bots with the host form's track.
     pub fn local_race(&self, bots: u8) -> GameSpec {
         GameSpec::Host(HostSpec {
-            bind: SocketAddr::from(([127, 0, 0, 1], 0)),
+            bind: game::loopback_bind(),
             track: self.host.track.clone(),
             laps: self.host.laps,
             bots,
@@ -363,7 +362,7 @@ impl Ui {
                     let code = self.host.code.then(crate::net::secure::generate_code);
                     self.settings.host_port = self.host.port;
                     actions.push(UiAction::Start(GameSpec::Host(HostSpec {
-                        bind: SocketAddr::from(([0, 0, 0, 0], self.host.port)),
+                        bind: game::lan_bind(self.host.port),
                         track: self.host.track.clone(),
                         laps: self.host.laps,
                         bots: self.host.bots,
@@ -443,7 +442,7 @@ impl Ui {
             ui.separator();
             ui.horizontal(|ui| {
                 if ui.button(RichText::new("Join").size(18.0)).clicked() {
-                    match parse_address(&self.join.address) {
+                    match game::parse_address(&self.join.address) {
                         Ok(host) => {
                             let code = self.join.code.trim();
                             let code = if code.is_empty() {
@@ -751,40 +750,4 @@ fn race_form(ui: &mut egui::Ui, form: &mut HostForm, tracks: &[String], with_por
             ui.add(egui::Slider::new(&mut form.bots, 0..=7));
             ui.end_row();
         });
-}
-
-/// "host:port" or "host" (port 7777), by name or address.
-pub fn parse_address(text: &str) -> Result<SocketAddr, String> {
-    use std::net::ToSocketAddrs;
-    let text = text.trim();
-    if text.is_empty() || text.len() > 253 {
-        return Err("type the host's address, e.g. 192.168.1.20:7777".into());
-    }
-    let with_port = if text.parse::<SocketAddr>().is_ok()
-        || text
-            .rsplit_once(':')
-            .is_some_and(|(h, p)| !h.contains(':') && p.parse::<u16>().is_ok())
-    {
-        text.to_string()
-    } else {
-        format!("{text}:7777")
-    };
-    with_port
-        .to_socket_addrs()
-        .map_err(|e| format!("'{text}' is not an address: {e}"))?
-        .next()
-        .ok_or_else(|| format!("'{text}' has no address"))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn addresses_take_a_default_port_and_reject_junk() {
-        assert_eq!(parse_address("127.0.0.1:9000").unwrap().port(), 9000);
-        assert_eq!(parse_address(" 127.0.0.1 ").unwrap().port(), 7777);
-        assert!(parse_address("").is_err());
-        assert!(parse_address("not an address at all").is_err());
-    }
 }

@@ -16,7 +16,7 @@
 //! peer, the host included, simulates exactly those frames. Every `hash_every` ticks the host's
 //! hash rides on its frame packets; a peer whose own hash differs asks for a resync and gets an
 //! lz4-compressed snapshot in checksummed chunks, retransmitted until acknowledged.
-//! May import: net::messages, sim::{input, time, hash}, lz4_flex, std::net (addresses only).
+//! May import: net::{messages, secure}, sim::{input, time, hash, race}, lz4_flex, std::net (addresses only).
 
 use std::collections::{BTreeMap, VecDeque};
 use std::net::SocketAddr;

@@ -1,7 +1,7 @@
 //! The two measured runs: a lockstep race of `Node`s and a client/server race of the baseline's
 //! host and clients, on one in-memory network each, with the same recorded drivers; and the
 //! probes that measure them (wall-clock CPU time, drawn-versus-true positions).
-//! May import: sim, net, transport, baseline, assets, peer::node, std::time.
+//! May import: sim, net, transport, baseline, assets, peer::node, harness::local, tools::bench, std::time.
 
 use std::collections::VecDeque;
 use std::sync::Arc;

@@ -2,7 +2,7 @@
 //! identical hash streams; a snapshot taken at any tick (mid-collision and mid-air included)
 //! and restored leaves every later hash unchanged; restart equals a fresh race.
 
-mod common;
+use crate::common;
 
 use std::process::Command;
 

@@ -13,10 +13,10 @@
 //!
 //! Regenerate all of them (only when a change to the simulation or the assets is intended, and
 //! say why in the commit):
-//!     LOCKRACE_BLESS=1 cargo test --release --test golden
+//!     LOCKRACE_BLESS=1 cargo test --release --test core golden::
 //! then run it again without the variable in both profiles.
 
-mod common;
+use crate::common;
 
 use std::path::PathBuf;
 

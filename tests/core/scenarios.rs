@@ -1,7 +1,7 @@
 //! The desync-fuzzing scenario generator on stable: fixed seeds, each a whole lockstep race with
 //! faults, a partition and injected desyncs (see `lockrace::harness::scenario`). The same generator
 //! drives the `lockstep_scenario` fuzz target (`fuzz/`). More seeds:
-//! `LOCKRACE_SCENARIO_SEEDS=5000 cargo test --release --test scenarios`; one seed:
+//! `LOCKRACE_SCENARIO_SEEDS=5000 cargo test --release --test core scenarios::`; one seed:
 //! `LOCKRACE_SCENARIO_SEED=1234`.
 
 use lockrace::assets::Assets;

@@ -1,7 +1,7 @@
 //! Bots finish a 3-lap race on both tracks without getting stuck for long, and the race rules
 //! record every car's finish in order.
 
-mod common;
+use crate::common;
 
 use lockrace::sim::input::FrameInputs;
 use lockrace::sim::race::RaceEvent;

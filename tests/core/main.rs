@@ -1,0 +1,13 @@
+//! Integration tests, one binary: Sim, determinism and static checks: golden hashes and replays, determinism across processes and snapshots, bots, the fuzz corpus, desync-fuzzing scenarios, the trade-off, and the layering rules.
+//! Grouped so CI links one test binary per area instead of one per file.
+
+mod bots;
+#[path = "../common/mod.rs"]
+mod common;
+mod determinism;
+mod fuzz_corpus;
+mod golden;
+mod imports;
+mod layering;
+mod scenarios;
+mod tradeoff;

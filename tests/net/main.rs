@@ -1,0 +1,7 @@
+//! Integration tests, one binary: Lockstep sessions in one process: seeded faulty in-memory networks, security against an attacker on the wire, the transports' conformance, and real UDP on loopback.
+//! Grouped so CI links one test binary per area instead of one per file.
+
+mod lan_security;
+mod lockstep;
+mod transport_conformance;
+mod udp;

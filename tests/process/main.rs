@@ -1,0 +1,7 @@
+//! Integration tests, one binary: Real processes of the binary: LAN races over loopback UDP, a killed host or peer, shared-memory races, and LAN discovery between network namespaces.
+//! Grouped so CI links one test binary per area instead of one per file.
+
+mod discovery;
+mod lan_processes;
+mod lan_resilience;
+mod local_processes;
