@@ -341,7 +341,9 @@ fn host_node(assets: &Assets, spec: &HostSpec, input: LiveInput) -> Result<Node<
     };
     let transport = Link::Udp(spec.bind).open()?;
     let mut session = Session::host(config, desc, Some(0));
-    session.set_race_type(spec.race_type);
+    if let Some(mut host) = session.as_host() {
+        host.set_race_type(spec.race_type);
+    }
     let source = if spec.autopilot {
         InputSource::Bot
     } else {
@@ -382,7 +384,9 @@ fn fill_empty_slots(node: &mut Node<Box<dyn Transport>>) {
         }
     }
     if changed {
-        node.session.set_setup(desc);
+        if let Some(mut host) = node.session.as_host() {
+            host.set_setup(desc);
+        }
     }
 }
 
@@ -441,9 +445,14 @@ fn run(
                         };
                         match host_setup(&assets, &spec) {
                             Ok(desc) => {
-                                if node.session.set_setup(desc) {
-                                    node.session.set_race_type(race_type);
-                                } else {
+                                let applied = node.session.as_host().is_some_and(|mut host| {
+                                    let applied = host.set_setup(desc);
+                                    if applied {
+                                        host.set_race_type(race_type);
+                                    }
+                                    applied
+                                });
+                                if !applied {
                                     lock(&shared).notice("that race has fewer player slots than players joined".into());
                                 }
                             }
@@ -454,14 +463,19 @@ fn run(
                 Command::Start if node.session.is_host() && !started => {
                     if node.session.all_ready() {
                         fill_empty_slots(&mut node);
-                        node.session.start(now);
+                        if let Some(mut host) = node.session.as_host() {
+                            host.start(now);
+                        }
                         started = true;
                     } else {
                         lock(&shared).notice("not every player is ready yet".into());
                     }
                 }
                 Command::Continue if node.session.is_host() && node.done() && !node.event_over() => {
-                    node.session.next_race(now, node.eliminated_mask());
+                    let eliminated = node.eliminated_mask();
+                    if let Some(mut host) = node.session.as_host() {
+                        host.next_race(now, eliminated);
+                    }
                     done_at = None;
                 }
                 _ => {}
@@ -496,7 +510,9 @@ fn run(
         if let Some(h) = host.as_ref() {
             let full = node.session.joined_players() + 1 >= h.players as usize;
             if h.autostart && !started && full && node.session.all_ready() {
-                node.session.start(now);
+                if let Some(mut host) = node.session.as_host() {
+                    host.start(now);
+                }
                 started = true;
             }
         }

@@ -214,8 +214,10 @@ impl LocalRace {
             }
             if !started && nodes[0].session.connected_peers() + 1 == self.peers as usize && nodes[0].session.all_ready()
             {
-                nodes[0].session.set_race_type(self.race_type);
-                nodes[0].session.start(now);
+                if let Some(mut host) = nodes[0].session.as_host() {
+                    host.set_race_type(self.race_type);
+                    host.start(now);
+                }
                 started = true;
             }
             if let Some(every) = self
@@ -238,7 +240,9 @@ impl LocalRace {
                     // The host's app has built the current race: start the next one.
                     if nodes[host].race() == nodes[host].session.race() {
                         let eliminated = nodes[host].eliminated_mask();
-                        nodes[host].session.next_race(now, eliminated);
+                        if let Some(mut host) = nodes[host].session.as_host() {
+                            host.next_race(now, eliminated);
+                        }
                     }
                 }
             }

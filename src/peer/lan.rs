@@ -350,8 +350,10 @@ pub fn run_host(config: &HostConfig, progress: &mut dyn FnMut(&str)) -> Result<L
             );
         }
         if !started && node.session.joined_players() + 1 >= config.expect_players as usize && node.session.all_ready() {
-            node.session.set_race_type(config.race_type);
-            node.session.start(now);
+            if let Some(mut host) = node.session.as_host() {
+                host.set_race_type(config.race_type);
+                host.start(now);
+            }
             started = true;
             progress("all players in: race started");
         }
@@ -384,7 +386,10 @@ pub fn run_host(config: &HostConfig, progress: &mut dyn FnMut(&str)) -> Result<L
                             c.eliminated
                         ));
                     }
-                    node.session.next_race(now, node.eliminated_mask());
+                    let eliminated = node.eliminated_mask();
+                    if let Some(mut host) = node.session.as_host() {
+                        host.next_race(now, eliminated);
+                    }
                     done_at = None;
                     last_report = 0;
                     progress(&format!("race {} started", node.session.race() + 1));
@@ -492,7 +497,10 @@ pub fn run_join(config: &JoinConfig, progress: &mut dyn FnMut(&str)) -> Result<L
                     break;
                 }
                 if at.elapsed() > Duration::from_secs(2) {
-                    node.session.next_race(now, node.eliminated_mask());
+                    let eliminated = node.eliminated_mask();
+                    if let Some(mut host) = node.session.as_host() {
+                        host.next_race(now, eliminated);
+                    }
                     done_at = None;
                     progress(&format!("race {} started", node.session.race() + 1));
                 }

@@ -63,7 +63,9 @@ fn four_peers_over_udp_loopback_finish_with_equal_hashes() {
             node.pump(now, &assets);
         }
         if !started && nodes[0].session.connected_peers() == 3 {
-            nodes[0].session.start(now);
+            if let Some(mut host) = nodes[0].session.as_host() {
+                host.start(now);
+            }
             started = true;
         }
         if started && nodes.iter().all(|n| n.done()) && nodes[0].session.all_peers_have(end) {
@@ -146,7 +148,9 @@ fn a_flooded_host_races_on_and_counts_the_rejections() {
         host.pump(now, &assets);
         peer.pump(now, &assets);
         if !started && host.session.connected_peers() == 1 {
-            host.session.start(now);
+            if let Some(mut host) = host.session.as_host() {
+                host.start(now);
+            }
             started = true;
         }
         if started && now % 2 == 0 {
@@ -311,7 +315,9 @@ fn a_spectator_joins_a_running_race_from_a_snapshot_and_ends_in_sync() {
             watcher.pump(now, &assets);
         }
         if !started && host.session.joined_players() == 1 && host.session.all_ready() {
-            host.session.start(now);
+            if let Some(mut host) = host.session.as_host() {
+                host.start(now);
+            }
             started = true;
         }
         if started && now > 6_500 && host.done() && player.done() && watcher.done() && host.session.all_peers_have(end)

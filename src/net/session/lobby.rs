@@ -7,7 +7,7 @@ use super::*;
 
 impl Session {
     /// Host: starts the race now (tick 0 at `now`).
-    pub fn start(&mut self, now: u64) {
+    pub(super) fn host_start(&mut self, now: u64) {
         if let Role::Host(h) = &mut self.role {
             if h.start_ms.is_none() {
                 h.start_ms = Some(now);
@@ -54,7 +54,7 @@ impl Session {
 
     /// Host, before the first start: changes the race (track, laps, cars). Returns false once
     /// the event has started or if the new setup drops a joined player's slot.
-    pub fn set_setup(&mut self, setup: SetupDesc) -> bool {
+    pub(super) fn host_set_setup(&mut self, setup: SetupDesc) -> bool {
         let Role::Host(h) = &mut self.role else { return false };
         let needed = h.peers.iter().filter_map(|p| p.slot).chain(h.local_slot).max();
         if h.start_ms.is_some() || h.race > 0 || needed.is_some_and(|s| s as usize >= setup.cars.len()) {
@@ -74,7 +74,7 @@ impl Session {
     }
 
     /// Host, before the first start: single race, tournament or knock-out.
-    pub fn set_race_type(&mut self, race_type: RaceType) {
+    pub(super) fn host_set_race_type(&mut self, race_type: RaceType) {
         if let Role::Host(h) = &mut self.role {
             if h.start_ms.is_none() && h.race == 0 {
                 h.race_type = race_type;
@@ -92,7 +92,7 @@ impl Session {
     }
 
     /// Host: starts the next race of the event now; `eliminated` slots (knock-out) watch it.
-    pub fn next_race(&mut self, now: u64, eliminated: u64) {
+    pub(super) fn host_next_race(&mut self, now: u64, eliminated: u64) {
         let Role::Host(h) = &mut self.role else { return };
         if h.start_ms.is_none() {
             return;
@@ -115,7 +115,7 @@ impl Session {
             p.retired = false;
         }
         h.start_ms = None;
-        self.start(now);
+        self.host_start(now);
     }
 
     /// Host: the race number of the event now running (0 first).
@@ -200,5 +200,43 @@ impl Session {
             let host = p.host;
             self.push(host, Message::Leave);
         }
+    }
+}
+
+/// The host's operations on its session, handed out only by a session that is the host
+/// ([`Session::as_host`]): a joiner cannot start a race or change its setup, and code that tries
+/// must first ask and handle `None`. A joiner elected host by migration hands them out from then on.
+pub struct HostControl<'a> {
+    session: &'a mut Session,
+}
+
+impl Session {
+    /// The host's operations, or `None` on a joiner.
+    pub fn as_host(&mut self) -> Option<HostControl<'_>> {
+        self.is_host().then_some(HostControl { session: self })
+    }
+}
+
+impl HostControl<'_> {
+    /// Starts the race now (tick 0 at `now`); nothing once it has started.
+    pub fn start(&mut self, now: u64) {
+        self.session.host_start(now);
+    }
+
+    /// Before the first start: changes the race (track, laps, cars). Returns false once the
+    /// event has started or if the new setup drops a joined player's slot.
+    pub fn set_setup(&mut self, setup: SetupDesc) -> bool {
+        self.session.host_set_setup(setup)
+    }
+
+    /// Before the first start: single race, tournament or knock-out.
+    pub fn set_race_type(&mut self, race_type: RaceType) {
+        self.session.host_set_race_type(race_type);
+    }
+
+    /// After a race of a tournament or knock-out: the next race, with `eliminated` (a slot mask)
+    /// out of it; it starts now.
+    pub fn next_race(&mut self, now: u64, eliminated: u64) {
+        self.session.host_next_race(now, eliminated);
     }
 }

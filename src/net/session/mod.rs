@@ -42,6 +42,7 @@ mod stats;
 mod tests;
 
 pub use events::{Event, RefuseReason, Request};
+pub use lobby::HostControl;
 pub use stats::SessionStats;
 
 /// Milliseconds per tick (60 Hz).

@@ -83,7 +83,7 @@ fn only_the_token_takes_a_slot_back() {
     let (slot, token) = welcome_of(&out, addr(2)).unwrap();
     assert_eq!(slot, Some(1));
     assert_ne!(token, 0);
-    host.start(10);
+    host.as_host().expect("a host").start(10);
     host.poll(20, &[]);
     // Someone else asking for slot 1, with a guessed token, is refused.
     let out = host.poll(30, &[(addr(9), join_packet("eve", Some((1, token ^ 1))))]);
@@ -133,7 +133,7 @@ fn a_forged_late_join_gets_no_snapshot() {
         cars: vec![("coupe".into(), false); 2],
     };
     let mut host = Session::host(SessionConfig::default(), setup, Some(0));
-    host.start(0);
+    host.as_host().expect("a host").start(0);
     host.poll(1000, &[]);
     host.store_snapshot(30, &[7u8; 20_000]);
     let join = Packet {
@@ -171,4 +171,138 @@ fn a_forged_late_join_gets_no_snapshot() {
     }
     // Only a Welcome and Start retries, far smaller than the 20 kB snapshot.
     assert!(sent < 4000, "{sent} bytes to an address that never answered");
+}
+
+/// A stand-in for the sim that only the frames drive: both sides of a correct lockstep reach
+/// the same value at every tick.
+#[derive(Default)]
+struct FakeSim {
+    tick: u32,
+    state: u64,
+}
+
+impl FakeSim {
+    fn step(&mut self, inputs: &FrameInputs) {
+        let bytes: Vec<u8> = inputs.inputs.iter().flat_map(|i| i.encode()).collect();
+        self.state = hash_bytes(&[self.state.to_le_bytes().as_slice(), &bytes].concat());
+        self.tick += 1;
+    }
+}
+
+/// Carries out one peer's requests on its fake sim; `corrupt_at` flips a bit of its state once,
+/// when it reaches that tick (a desync only a snapshot repairs).
+fn carry_out(session: &mut Session, sim: &mut FakeSim, out: &Output, slot: u8, corrupt_at: &mut Option<u32>) {
+    for r in &out.requests {
+        match r {
+            Request::StartRace { .. } => *sim = FakeSim::default(),
+            Request::SampleInput { tick } => {
+                let input = PlayerInput {
+                    steer: ((*tick % 50) as i8) - 25,
+                    throttle: 200 + slot,
+                    brake: 0,
+                    buttons: 0,
+                };
+                session.set_local_input(*tick, input);
+            }
+            Request::AdvanceTick {
+                inputs,
+                report_hash,
+                snapshot,
+                ..
+            } => {
+                sim.step(inputs);
+                if corrupt_at.is_some_and(|t| t == sim.tick) {
+                    sim.state ^= 1;
+                    *corrupt_at = None;
+                }
+                if *report_hash {
+                    session.report_hash(sim.tick, sim.state);
+                }
+                if *snapshot {
+                    let mut bytes = sim.tick.to_le_bytes().to_vec();
+                    bytes.extend_from_slice(&sim.state.to_le_bytes());
+                    session.store_snapshot(sim.tick, &bytes);
+                }
+            }
+            Request::LoadSnapshot { tick, bytes } => {
+                assert_eq!(bytes.len(), 12, "the snapshot the host stored");
+                sim.tick = *tick;
+                sim.state = u64::from_le_bytes(bytes[4..12].try_into().unwrap());
+            }
+            Request::StoreSnapshot { .. } => {}
+        }
+    }
+}
+
+#[test]
+fn a_host_and_a_joiner_race_on_datagrams_passed_by_hand() {
+    let setup = SetupDesc {
+        track: "arena".into(),
+        laps: 1,
+        cars: vec![("coupe".into(), false); 2],
+    };
+    let config = SessionConfig {
+        hash_every: 10,
+        ..SessionConfig::default()
+    };
+    let (host_addr, joiner_addr) = (addr(1), addr(2));
+    let mut host = Session::host(config.clone(), setup, Some(0));
+    let mut joiner = Session::join(config, host_addr, "neo", "coupe", false);
+    let (mut host_sim, mut joiner_sim) = (FakeSim::default(), FakeSim::default());
+    let mut to_host: Vec<(SocketAddr, Vec<u8>)> = Vec::new();
+    let mut to_joiner: Vec<(SocketAddr, Vec<u8>)> = Vec::new();
+    let mut started = false;
+    let mut host_states = std::collections::BTreeMap::new();
+    // The joiner's state goes wrong at tick 305; only the host's snapshot can repair it.
+    let mut corrupt_at = Some(305);
+    for now in 0..12_000u64 {
+        let out = host.poll(now, &std::mem::take(&mut to_host));
+        carry_out(&mut host, &mut host_sim, &out, 0, &mut None);
+        host_states.insert(host_sim.tick, host_sim.state);
+        to_joiner.extend(
+            out.send
+                .into_iter()
+                .filter(|(to, _)| *to == joiner_addr)
+                .map(|(_, b)| (host_addr, b)),
+        );
+        let out = joiner.poll(now, &std::mem::take(&mut to_joiner));
+        carry_out(&mut joiner, &mut joiner_sim, &out, 1, &mut corrupt_at);
+        to_host.extend(
+            out.send
+                .into_iter()
+                .filter(|(to, _)| *to == host_addr)
+                .map(|(_, b)| (joiner_addr, b)),
+        );
+        if !started && host.joined_players() == 1 {
+            host.as_host().expect("the host's session").start(now);
+            started = true;
+        }
+        if host_sim.tick >= 600
+            && joiner_sim.tick >= 600
+            && host_states.get(&joiner_sim.tick) == Some(&joiner_sim.state)
+        {
+            break;
+        }
+    }
+    assert!(started, "the joiner was admitted");
+    assert!(
+        joiner_sim.tick >= 600 && host_sim.tick >= 600,
+        "both raced on: {} {}",
+        host_sim.tick,
+        joiner_sim.tick
+    );
+    // The desync was found and repaired by a snapshot: both agree at the same tick again.
+    assert!(corrupt_at.is_none(), "the joiner reached the corrupted tick");
+    assert!(joiner.stats().desyncs_detected >= 1, "{:?}", joiner.stats());
+    assert!(host.stats().resyncs >= 1, "{:?}", host.stats());
+    // After the repair the joiner's state is the host's at the same tick, and it keeps up.
+    assert_eq!(host_states.get(&joiner_sim.tick), Some(&joiner_sim.state));
+    assert!(
+        host_sim.tick.abs_diff(joiner_sim.tick) <= 30,
+        "{} vs {}",
+        host_sim.tick,
+        joiner_sim.tick
+    );
+    // A joiner's session has no host operations.
+    assert!(joiner.as_host().is_none());
 }

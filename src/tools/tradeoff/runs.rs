@@ -126,7 +126,9 @@ pub(super) fn run_lockstep(
         match start {
             None => {
                 if nodes[0].session.connected_peers() + 1 == players as usize && nodes[0].session.all_ready() {
-                    nodes[0].session.start(now);
+                    if let Some(mut host) = nodes[0].session.as_host() {
+                        host.start(now);
+                    }
                     start = Some((now, nodes.iter().map(|n| n.session.stats().clone()).collect()));
                 }
             }
