@@ -91,7 +91,7 @@ mod tests {
         // Two 5 ms trips and the 80 ms buffer, less the tick in which the newer sample already
         // has weight in the interpolation.
         let min = *s.input_latency_ms.iter().min().unwrap() as f64;
-        assert!(min >= INTERP_DELAY_MS + 10.0 - 1000.0 / 60.0, "{min}");
+        assert!(min >= INTERP_DELAY_MS + 10.0 - crate::sim::time::TICK_MS, "{min}");
         let mean = s.input_latency_ms.iter().sum::<u32>() as f64 / s.input_latency_ms.len() as f64;
         assert!(mean >= INTERP_DELAY_MS + 5.0, "{mean}");
         assert_eq!(host.stats().stale_dropped, 0);

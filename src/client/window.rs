@@ -452,7 +452,7 @@ impl App {
         if let Some(g) = &self.game {
             g.set_input(input);
         }
-        let dt = 1.0 / 60.0;
+        let dt = crate::sim::time::DT;
         if self.held.is(Action::OrbitLeft) {
             self.orbit += 1.5 * dt;
         }

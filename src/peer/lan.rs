@@ -363,7 +363,7 @@ pub fn run_host(config: &HostConfig, progress: &mut dyn FnMut(&str)) -> Result<L
                 last_report = t;
                 progress(&format!(
                     "tick {t} ({:.0} s), {} peers connected",
-                    t as f32 / 60.0,
+                    crate::sim::time::Tick(t).seconds(),
                     node.session.connected_peers()
                 ));
             }

@@ -8,7 +8,7 @@ use serde::Serialize;
 
 use crate::assets::{AssetError, Assets};
 use crate::sim::input::FrameInputs;
-use crate::sim::time::DT;
+use crate::sim::time::{DT, TICK_HZ};
 use crate::sim::{Driver, SetupError, Sim};
 
 /// The reference circuit.
@@ -65,8 +65,9 @@ pub fn bench_sim(car_counts: &[u8], ticks: u32) -> Result<Vec<BenchRow>, BenchEr
             samples.push(us);
             total += us;
             window += us;
-            if (t + 1) % 60 == 0 {
-                best = best.min(window / 60.0);
+            // Best one-second window (TICK_HZ ticks).
+            if (t + 1) % TICK_HZ == 0 {
+                best = best.min(window / f64::from(TICK_HZ));
                 window = 0.0;
             }
         }
@@ -165,7 +166,7 @@ pub fn bench_net(players: &[u8], seconds: u32, join_code: Option<&str>) -> Resul
         let agree = live
             .iter()
             .all(|p| p.final_hash == live[0].final_hash && p.error.is_none());
-        let secs = ticks as f64 / 60.0;
+        let secs = crate::sim::time::ticks_to_seconds(ticks);
         let joiners = &live[1..];
         let mean = |f: &dyn Fn(&crate::peer::node::PeerResult) -> u64| {
             if joiners.is_empty() {

@@ -2,13 +2,14 @@
 //! dials (redline from 85 % of the engine's top speed), gear, lap x/y, position, gap to the
 //! car ahead, race time, and a network line (ping, input delay, stalls, desyncs, resyncs) with
 //! recent notices.
-//! May import: egui, client::game, sim::{view, race}.
+//! May import: egui, client::game, sim::{view, race, time}.
 
 use std::time::{Duration, Instant};
 
 use egui::{Align2, Color32, FontId, Pos2, Stroke, Vec2};
 
 use crate::client::game::NetLine;
+use crate::sim::time::Tick;
 use crate::sim::view::RaceView;
 
 /// What the HUD shows about the followed car.
@@ -46,11 +47,11 @@ impl HudData {
             gear: car.gear,
             lap: ((race.laps + 1).min(view.race.laps), view.race.laps),
             position: (standing.map_or(0, |s| s.position), view.cars.len() as u8),
-            gap_s: standing.and_then(|s| s.gap_ticks).map(|t| t as f32 / 60.0),
+            gap_s: standing.and_then(|s| s.gap_ticks).map(|t| Tick(t).seconds()),
             time_s: if race.finished {
-                race.finish_tick as f32 / 60.0
+                Tick(race.finish_tick).seconds()
             } else {
-                view.tick as f32 / 60.0
+                Tick(view.tick).seconds()
             },
             follow: (follow, own),
             finished: race.finished,

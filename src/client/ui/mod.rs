@@ -3,7 +3,7 @@
 //! (`hud`), pause, results, connection lost. Screens read the game's published view
 //! (`client::game::GameView`) and answer with [`UiAction`]s that the window carries out; they own
 //! no game state and never touch the sim.
-//! May import: egui, client::{game, settings, controls}, net::{messages, discovery, secure}, sim::race, assets.
+//! May import: egui, client::{game, settings, controls}, net::{messages, discovery, secure}, sim::{race, time}, assets.
 
 pub mod hud;
 
@@ -657,7 +657,7 @@ impl Ui {
                             .find(|e| e.slot == Some(s.slot))
                             .map_or_else(|| "bot".to_string(), |e| e.nick.clone());
                         let time = match (s.finished, s.finish_tick) {
-                            (true, Some(t)) => hud::race_time(t as f32 / 60.0),
+                            (true, Some(t)) => hud::race_time(crate::sim::time::Tick(t).seconds()),
                             _ if s.retired => "retired".into(),
                             _ => "-".into(),
                         };

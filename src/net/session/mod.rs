@@ -45,8 +45,8 @@ pub use events::{Event, RefuseReason, Request};
 pub use lobby::HostControl;
 pub use stats::SessionStats;
 
-/// Milliseconds per tick (60 Hz).
-pub const TICK_MS: f64 = 1000.0 / 60.0;
+/// Milliseconds per tick: the session's clock runs on the sim's tick.
+pub use crate::sim::time::TICK_MS;
 /// Largest decompressed snapshot accepted (bytes).
 pub const MAX_SNAPSHOT: usize = 64 * 1024 * 1024;
 /// How far ahead of the confirmed frames inputs and frames are accepted (ticks).

@@ -309,7 +309,7 @@ pub fn bench_tradeoff(config: &TradeoffConfig, mut progress: impl FnMut(&str)) -
         rows.push(TradeoffRow {
             players,
             condition: condition.clone(),
-            seconds: ticks as f64 / 60.0,
+            seconds: crate::sim::time::ticks_to_seconds(ticks),
             lockstep,
             client_server,
         });

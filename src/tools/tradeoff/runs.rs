@@ -154,7 +154,7 @@ pub(super) fn run_lockstep(
         }
         now += 1;
     }
-    let secs = ticks as f64 / 60.0;
+    let secs = crate::sim::time::ticks_to_seconds(ticks);
     let before = start.map(|(_, s)| s).unwrap_or_default();
     let delta = |i: usize, f: &dyn Fn(&SessionStats) -> u64| {
         let b = before.get(i).map_or(0, f);
@@ -217,7 +217,7 @@ struct History {
 
 impl History {
     fn at(&self, host_ms: f64) -> Option<Vec<Vec3>> {
-        let tick = host_ms * 60.0 / 1000.0;
+        let tick = host_ms * f64::from(crate::sim::time::TICK_HZ) / 1000.0;
         let after = self.ticks.partition_point(|(t, _)| (*t as f64) < tick);
         let (a, b) = (self.ticks.get(after.checked_sub(1)?)?, self.ticks.get(after)?);
         let w = ((tick - a.0 as f64) / (b.0 - a.0) as f64) as f32;
@@ -308,7 +308,7 @@ pub(super) fn run_client_server(
             }
         }
     }
-    let secs = ticks as f64 / 60.0;
+    let secs = crate::sim::time::ticks_to_seconds(ticks);
     let n = clients.len().max(1) as f64;
     let sum =
         |f: &dyn Fn(&crate::baseline::client::ClientStats) -> f64| clients.iter().map(|c| f(c.stats())).sum::<f64>();
