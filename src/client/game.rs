@@ -258,7 +258,7 @@ impl Game {
                     }
                 }
             })
-            .map_err(|e| LanError::Race(format!("cannot start the game thread: {e}")))?;
+            .map_err(|e| LanError::GameThread(e.to_string()))?;
         match ready_rx.recv() {
             Ok(Ok(())) => Ok(Game {
                 view,
@@ -272,7 +272,7 @@ impl Game {
             }
             Err(_) => {
                 let _ = thread.join();
-                Err(LanError::Race("the game thread ended before starting".into()))
+                Err(LanError::GameThread("it ended before starting".into()))
             }
         }
     }
@@ -313,10 +313,11 @@ fn host_setup(assets: &Assets, spec: &HostSpec) -> Result<SetupDesc, LanError> {
     let grid = assets.track(&spec.track)?.grid.len();
     let total = spec.players as usize + spec.bots as usize;
     if spec.players == 0 || total > grid {
-        return Err(LanError::Config(format!(
-            "{} players and {} bots do not fit: the track's grid has {grid} places (at least 1 player)",
-            spec.players, spec.bots
-        )));
+        return Err(LanError::GridFull {
+            players: spec.players,
+            bots: spec.bots,
+            grid,
+        });
     }
     let names: Vec<String> = assets.cars.keys().cloned().collect();
     let mut cars: Vec<(String, bool)> = vec![(spec.car.clone(), false); spec.players as usize];
@@ -326,7 +327,7 @@ fn host_setup(assets: &Assets, spec: &HostSpec) -> Result<SetupDesc, LanError> {
         laps: spec.laps.max(1),
         cars,
     };
-    assets.setup_of(&desc).map_err(|e| LanError::Config(e.to_string()))?;
+    assets.setup_of(&desc)?;
     Ok(desc)
 }
 
@@ -525,8 +526,8 @@ fn run(
             last_heard = (stats.packets_received, Instant::now());
         }
         let mut v = lock(&shared);
-        if let Some(e) = node.error.clone() {
-            v.phase = Phase::Lost(e);
+        if let Some(e) = node.error.as_ref() {
+            v.phase = Phase::Lost(e.to_string());
         }
         if matches!(v.phase, Phase::Lost(_)) {
             drop(v);

@@ -15,7 +15,7 @@ pub fn run(args: &SyncTestArgs) -> Result<ExitCode> {
     if config.cars as usize > grid {
         bail!("{} cars do not fit: the track's grid has {grid} slots", config.cars);
     }
-    let report = lockrace::tools::synctest::run(&config, &assets).map_err(anyhow::Error::msg)?;
+    let report = lockrace::tools::synctest::run(&config, &assets)?;
     if args.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {

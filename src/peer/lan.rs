@@ -16,7 +16,7 @@ use thiserror::Error;
 use crate::assets::{AssetError, Assets};
 use crate::net::messages::{SetupDesc, MAX_SLOTS};
 use crate::net::session::{AwayPolicy, Session, SessionConfig};
-use crate::peer::node::{InputSource, Node, PeerResult};
+use crate::peer::node::{InputSource, Node, NodeError, PeerResult};
 use crate::sim::race::RaceType;
 use crate::transport::udp::UdpTransport;
 use crate::transport::{Transport, TransportError};
@@ -24,24 +24,88 @@ use crate::transport::{Transport, TransportError};
 /// Default UDP port of a host.
 pub const DEFAULT_PORT: u16 = 7777;
 
-/// Why a LAN run failed.
+/// Why a LAN run (a host, a joiner, the demo's processes, the window's game) failed.
 #[derive(Debug, Error)]
 pub enum LanError {
-    /// Assets.
+    /// The asset set does not load, or lacks the track or a car asked for.
     #[error(transparent)]
     Assets(#[from] AssetError),
-    /// Socket.
+    /// The socket or shared-memory endpoint could not be opened.
     #[error("network: {0}")]
     Transport(#[from] TransportError),
-    /// Bad flags.
-    #[error("{0}")]
-    Config(String),
-    /// The race could not be held.
-    #[error("{0}")]
-    Race(String),
-    /// Spawning the demo's processes.
-    #[error("demo: {0}")]
-    Demo(String),
+    /// A shared-memory link was asked of a build without the `shm` feature.
+    #[error("this build has no shared-memory transport (built without the `shm` feature)")]
+    NoShm,
+    /// More cars than the track's grid holds, or no player at all.
+    #[error("{players} players and {bots} bots do not fit: the track's grid has {grid} slots (at least 1 player)")]
+    GridFull {
+        /// Players asked for.
+        players: u8,
+        /// Bots asked for.
+        bots: u8,
+        /// The track's grid.
+        grid: usize,
+    },
+    /// The demo's peer count is out of range for its transport.
+    #[error("--peers must be between 1 and {most}, got {got}")]
+    Peers {
+        /// The most this transport runs.
+        most: u8,
+        /// The count asked for.
+        got: u8,
+    },
+    /// A rejoin ticket cannot be read, is too large, or is not a ticket.
+    #[error("{}: {problem}", path.display())]
+    Ticket {
+        /// The ticket file.
+        path: PathBuf,
+        /// What is wrong with it.
+        problem: String,
+    },
+    /// A file this run writes (a replay, a rejoin ticket) could not be written.
+    #[error("{}: cannot write the {what}: {source}", path.display())]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// What it is.
+        what: &'static str,
+        /// What the file system said.
+        source: std::io::Error,
+    },
+    /// The race did not end within the run's time limit.
+    #[error("the race did not end within {seconds} s")]
+    Unfinished {
+        /// The limit.
+        seconds: u64,
+    },
+    /// The host never welcomed this joiner.
+    #[error("no answer from {host} within 10 s")]
+    NoAnswer {
+        /// The host's address.
+        host: SocketAddr,
+    },
+    /// This peer stopped (refused, its socket failed, a snapshot did not restore, ...).
+    #[error(transparent)]
+    Peer(#[from] NodeError),
+    /// The demo could not start or read one of its processes.
+    #[error("demo: {what}: {source}")]
+    Process {
+        /// What it was doing.
+        what: String,
+        /// What the system said.
+        source: std::io::Error,
+    },
+    /// A demo process ended without printing its JSON summary.
+    #[error("demo: process {index} exited with {status} and no summary")]
+    NoSummary {
+        /// Which process (0 is the host).
+        index: usize,
+        /// How it exited.
+        status: String,
+    },
+    /// The window's game thread could not be started, or ended before it was ready.
+    #[error("the game thread: {0}")]
+    GameThread(String),
 }
 
 /// Which transport a peer uses, and where.
@@ -69,9 +133,7 @@ impl Link {
             #[cfg(feature = "shm")]
             Link::Shm { run, endpoint } => Ok(Box::new(crate::transport::shm::ShmTransport::open(run, *endpoint)?)),
             #[cfg(not(feature = "shm"))]
-            Link::Shm { .. } => Err(LanError::Config(
-                "this build has no shared-memory transport (built without the `shm` feature)".into(),
-            )),
+            Link::Shm { .. } => Err(LanError::NoShm),
         }
     }
 
@@ -189,18 +251,25 @@ pub fn read_ticket(path: &std::path::Path, host: SocketAddr) -> Result<Option<Ti
     let meta = match std::fs::metadata(path) {
         Ok(m) => m,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-        Err(e) => return Err(LanError::Config(format!("{}: {e}", path.display()))),
+        Err(e) => {
+            return Err(LanError::Ticket {
+                path: path.to_path_buf(),
+                problem: e.to_string(),
+            })
+        }
     };
     if meta.len() > MAX_TICKET {
-        return Err(LanError::Config(format!(
-            "{}: {} bytes is not a rejoin ticket (at most {MAX_TICKET})",
-            path.display(),
-            meta.len()
-        )));
+        return Err(LanError::Ticket {
+            path: path.to_path_buf(),
+            problem: format!("{} bytes is not a rejoin ticket (at most {MAX_TICKET})", meta.len()),
+        });
     }
-    let text = std::fs::read_to_string(path).map_err(|e| LanError::Config(format!("{}: {e}", path.display())))?;
-    let ticket: Ticket = serde_json::from_str(&text)
-        .map_err(|e| LanError::Config(format!("{}: not a rejoin ticket: {e}", path.display())))?;
+    let problem = |problem: String| LanError::Ticket {
+        path: path.to_path_buf(),
+        problem,
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| problem(e.to_string()))?;
+    let ticket: Ticket = serde_json::from_str(&text).map_err(|e| problem(format!("not a rejoin ticket: {e}")))?;
     Ok((ticket.joined == host).then_some(ticket))
 }
 
@@ -214,7 +283,7 @@ fn finish<T: Transport>(
     progress: &mut dyn FnMut(&str),
 ) -> Result<LanSummary, LanError> {
     if !node.event_over() {
-        return Err(LanError::Race(format!("the race did not end within {max_seconds} s")));
+        return Err(LanError::Unfinished { seconds: max_seconds });
     }
     write_recording(node, record, progress)?;
     Ok(LanSummary {
@@ -229,8 +298,11 @@ fn write_recording<T: Transport>(
     progress: &mut dyn FnMut(&str),
 ) -> Result<(), LanError> {
     if let (Some(path), Some(bytes)) = (path, node.recording()) {
-        std::fs::write(path, bytes)
-            .map_err(|e| LanError::Race(format!("{}: cannot write the replay: {e}", path.display())))?;
+        std::fs::write(path, bytes).map_err(|source| LanError::Write {
+            path: path.clone(),
+            what: "replay",
+            source,
+        })?;
         progress(&format!("replay written to {}", path.display()));
     }
     for report in &node.reports {
@@ -265,10 +337,11 @@ pub fn run_host(config: &HostConfig, progress: &mut dyn FnMut(&str)) -> Result<L
     let grid = assets.track(&config.track)?.grid.len().min(MAX_SLOTS);
     let cars_total = config.expect_players as usize + config.bots as usize;
     if config.expect_players == 0 || cars_total > grid {
-        return Err(LanError::Config(format!(
-            "{} players and {} bots do not fit: the track's grid has {grid} slots (at least 1 player)",
-            config.expect_players, config.bots
-        )));
+        return Err(LanError::GridFull {
+            players: config.expect_players,
+            bots: config.bots,
+            grid,
+        });
     }
     let mut cars: Vec<(String, bool)> = vec![(config.car.clone(), false); config.expect_players as usize];
     let names: Vec<String> = assets.cars.keys().cloned().collect();
@@ -278,7 +351,7 @@ pub fn run_host(config: &HostConfig, progress: &mut dyn FnMut(&str)) -> Result<L
         laps,
         cars,
     };
-    assets.setup_of(&setup).map_err(|e| LanError::Config(e.to_string()))?;
+    assets.setup_of(&setup)?;
     let session_config = SessionConfig {
         assets: assets.fingerprint(),
         hash_every: config.hash_every,
@@ -331,7 +404,7 @@ pub fn run_host(config: &HostConfig, progress: &mut dyn FnMut(&str)) -> Result<L
         let now = start.elapsed().as_millis() as u64;
         node.pump(now, &assets);
         if let Some(e) = &node.error {
-            return Err(LanError::Race(e.clone()));
+            return Err(LanError::Peer(e.clone()));
         }
         if let Some(d) = discovery.as_mut() {
             let state = crate::net::discovery::RaceState::of(started, node.done());
@@ -452,11 +525,11 @@ pub fn run_join(config: &JoinConfig, progress: &mut dyn FnMut(&str)) -> Result<L
         let now = start.elapsed().as_millis() as u64;
         node.pump(now, &assets);
         if let Some(e) = &node.error {
-            return Err(LanError::Race(e.clone()));
+            return Err(LanError::Peer(e.clone()));
         }
         if node.sim.is_none() && start.elapsed() > Duration::from_secs(10) && node.session.stats().packets_received == 0
         {
-            return Err(LanError::Race(format!("no answer from {} within 10 s", config.host)));
+            return Err(LanError::NoAnswer { host: config.host });
         }
         // Written once welcomed, and again when a migration moves the host.
         let current_host = node.session.host_addr();
@@ -469,9 +542,13 @@ pub fn run_join(config: &JoinConfig, progress: &mut dyn FnMut(&str)) -> Result<L
                     slot,
                     token,
                 };
-                let text = serde_json::to_string(&t).map_err(|e| LanError::Race(e.to_string()))?;
-                std::fs::write(path, text)
-                    .map_err(|e| LanError::Race(format!("{}: cannot write the rejoin ticket: {e}", path.display())))?;
+                std::fs::write(path, serde_json::to_string(&t).unwrap_or_default()).map_err(|source| {
+                    LanError::Write {
+                        path: path.clone(),
+                        what: "rejoin ticket",
+                        source,
+                    }
+                })?;
                 ticket_written = Some(now_host);
             }
         }
@@ -551,15 +628,17 @@ pub fn run_demo(
 ) -> Result<Vec<DemoPeer>, LanError> {
     let most = if transport == DemoTransport::Shm { 16 } else { 8 };
     if !(1..=most).contains(&peers) {
-        return Err(LanError::Config(format!(
-            "--peers must be between 1 and {most}, got {peers}"
-        )));
+        return Err(LanError::Peers { most, got: peers });
     }
     let run = fresh_run_id();
     let port = match transport {
         DemoTransport::Udp => {
-            let probe = std::net::UdpSocket::bind("127.0.0.1:0").map_err(|e| LanError::Demo(e.to_string()))?;
-            probe.local_addr().map_err(|e| LanError::Demo(e.to_string()))?.port()
+            let probe_error = |source| LanError::Process {
+                what: "cannot find a free loopback port".into(),
+                source,
+            };
+            let probe = std::net::UdpSocket::bind("127.0.0.1:0").map_err(probe_error)?;
+            probe.local_addr().map_err(probe_error)?.port()
         }
         DemoTransport::Shm => 0,
     };
@@ -569,7 +648,10 @@ pub fn run_demo(
             .stdout(Stdio::piped())
             .stderr(Stdio::inherit())
             .spawn()
-            .map_err(|e| LanError::Demo(format!("cannot start {}: {e}", exe.display())))
+            .map_err(|source| LanError::Process {
+                what: format!("cannot start {}", exe.display()),
+                source,
+            })
     };
     let host_link: Vec<String> = match transport {
         DemoTransport::Udp => vec!["--bind".into(), "127.0.0.1".into(), "--port".into(), port.to_string()],
@@ -629,11 +711,16 @@ pub fn run_demo(
     progress(&format!("{} joiners started; racing", peers - 1));
     let mut out = Vec::new();
     for (i, child) in children.into_iter().enumerate() {
-        let output = child.wait_with_output().map_err(|e| LanError::Demo(e.to_string()))?;
+        let output = child.wait_with_output().map_err(|source| LanError::Process {
+            what: format!("cannot read process {i}"),
+            source,
+        })?;
         let text = String::from_utf8_lossy(&output.stdout);
         let last = text.lines().last().unwrap_or_default();
-        let summary: serde_json::Value = serde_json::from_str(last)
-            .map_err(|_| LanError::Demo(format!("process {i} exited with {} and no summary", output.status)))?;
+        let summary: serde_json::Value = serde_json::from_str(last).map_err(|_| LanError::NoSummary {
+            index: i,
+            status: output.status.to_string(),
+        })?;
         out.push(DemoPeer { summary });
     }
     Ok(out)

@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use crate::assets::Assets;
 use crate::net::messages::SetupDesc;
-use crate::net::session::{Event, Request, Session, SessionStats};
+use crate::net::session::{Event, RefuseReason, Request, Session, SessionStats};
 use std::collections::VecDeque;
 use std::path::PathBuf;
 
@@ -21,6 +21,48 @@ use crate::sim::input::PlayerInput;
 use crate::sim::race::{Championship, RaceType, Standing};
 use crate::sim::{RaceSetup, Sim};
 use crate::transport::{Transport, MAX_DATAGRAM};
+
+/// Why a lockstep peer stopped. Each ends the node's race; the text is what its summary's
+/// `error` field says.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum NodeError {
+    /// Receiving from the transport failed (not a lost datagram: the socket itself).
+    #[error("network: {0}")]
+    Transport(String),
+    /// The host turned this peer away.
+    #[error("the host refused: {0}")]
+    Refused(RefuseReason),
+    /// The race the host described cannot be built from the local assets or as a sim.
+    #[error("cannot build the race: {0}")]
+    Setup(String),
+    /// The session offered a frame for another tick than the sim's (a protocol bug).
+    #[error("frame {frame} offered at tick {tick}")]
+    FrameOutOfStep {
+        /// The frame offered.
+        frame: u32,
+        /// The sim's tick.
+        tick: u32,
+    },
+    /// A snapshot from the host holds another tick than it was sent for.
+    #[error("snapshot for tick {tick} holds tick {holds}")]
+    SnapshotTick {
+        /// The tick it was sent for.
+        tick: u32,
+        /// The tick it holds.
+        holds: u32,
+    },
+    /// A snapshot from the host does not restore.
+    #[error("snapshot from the host does not restore: {0}")]
+    Snapshot(String),
+    /// A desync report could not be written.
+    #[error("cannot write the desync report {}: {error}", path.display())]
+    Report {
+        /// The report's path.
+        path: PathBuf,
+        /// What the file system said.
+        error: String,
+    },
+}
 
 /// Where a peer's own controls come from.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -114,7 +156,7 @@ pub struct Node<T: Transport> {
     /// Desync reports written (JSON and a readable `.txt` beside each).
     pub reports: Vec<PathBuf>,
     /// Why this peer stopped, if it failed.
-    pub error: Option<String>,
+    pub error: Option<NodeError>,
     latency_probe: Option<LatencyProbe>,
     desync_injected_at: Option<u32>,
 }
@@ -224,7 +266,7 @@ impl<T: Transport> Node<T> {
                 Ok(Some((n, from))) => inbound.push((from, buf[..n].to_vec())),
                 Ok(None) => break,
                 Err(e) => {
-                    self.error = Some(e.to_string());
+                    self.error = Some(NodeError::Transport(e.to_string()));
                     break;
                 }
             }
@@ -245,7 +287,7 @@ impl<T: Transport> Node<T> {
     /// Keeps what a notice tells (chat, the lobby, a refusal) for whoever reads this node.
     fn note(&mut self, event: Event) {
         match event {
-            Event::Refused(reason) => self.error = Some(format!("the host refused: {reason}")),
+            Event::Refused(reason) => self.error = Some(NodeError::Refused(reason)),
             Event::Chat { from, text } => {
                 if self.chat.len() >= 100 {
                     self.chat.remove(0);
@@ -288,7 +330,7 @@ impl<T: Transport> Node<T> {
                     self.race = race;
                     self.bot = BotState::default();
                 }
-                Err(e) => self.error = Some(format!("cannot build the race: {e}")),
+                Err(e) => self.error = Some(NodeError::Setup(e)),
             },
             Request::SampleInput { tick } => {
                 let input = match (self.slot, &self.input, self.sim.as_ref()) {
@@ -315,7 +357,10 @@ impl<T: Transport> Node<T> {
                 }
                 let Some(sim) = self.sim.as_mut() else { return };
                 if sim.tick().0 != frame {
-                    self.error = Some(format!("frame {frame} offered at tick {}", sim.tick()));
+                    self.error = Some(NodeError::FrameOutOfStep {
+                        frame,
+                        tick: sim.tick().0,
+                    });
                     return;
                 }
                 let tick = sim.step(&inputs).tick.0;
@@ -380,8 +425,13 @@ impl<T: Transport> Node<T> {
                         }
                         self.sim = Some(sim);
                     }
-                    Ok(sim) => self.error = Some(format!("snapshot for tick {tick} holds tick {}", sim.tick())),
-                    Err(e) => self.error = Some(format!("snapshot from the host does not restore: {e}")),
+                    Ok(sim) => {
+                        self.error = Some(NodeError::SnapshotTick {
+                            tick,
+                            holds: sim.tick().0,
+                        })
+                    }
+                    Err(e) => self.error = Some(NodeError::Snapshot(e.to_string())),
                 }
             }
             Request::StoreSnapshot { tick } => {
@@ -442,7 +492,12 @@ impl<T: Transport> Node<T> {
             .and_then(|_| std::fs::write(&text, report.summary()));
         match written {
             Ok(()) => self.reports.push(json),
-            Err(e) => self.error = Some(format!("cannot write the desync report {}: {e}", json.display())),
+            Err(e) => {
+                self.error = Some(NodeError::Report {
+                    path: json,
+                    error: e.to_string(),
+                })
+            }
         }
     }
 
@@ -478,7 +533,7 @@ impl<T: Transport> Node<T> {
             desync_reports: self.reports.iter().map(|p| p.display().to_string()).collect(),
             desync_injected_at: self.desync_injected_at,
             stats: self.session.stats().clone(),
-            error: self.error.clone(),
+            error: self.error.as_ref().map(ToString::to_string),
         }
     }
 }

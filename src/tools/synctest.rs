@@ -2,17 +2,32 @@
 //! and re-simulates those R ticks, and (2) steps a second, independent simulation fed the same
 //! inputs; both must match the main run's hash. On the first mismatch it stops and names the
 //! tick, the subsystem and the field that differ.
-//! May import: sim, assets, record::forensics, peer::node.
+//! May import: sim, assets, record::forensics, peer::node, thiserror.
 
 use std::collections::VecDeque;
 
 use serde::Serialize;
 
-use crate::assets::Assets;
+use crate::assets::{AssetError, Assets};
 use crate::peer::node::InputSource;
 use crate::record::forensics::{compare, DesyncReport};
 use crate::sim::input::FrameInputs;
-use crate::sim::{Driver, Sim};
+use crate::sim::snapshot::SnapshotError;
+use crate::sim::{Driver, SetupError, Sim};
+
+/// Why a sync test could not run (a mismatch is not an error: it is the report's finding).
+#[derive(Debug, thiserror::Error)]
+pub enum SyncTestError {
+    /// The track or a car is not in the asset set.
+    #[error(transparent)]
+    Assets(#[from] AssetError),
+    /// The race cannot be built as a sim.
+    #[error(transparent)]
+    Setup(#[from] SetupError),
+    /// A snapshot taken during the run does not restore (a determinism bug in itself).
+    #[error("a snapshot of this run does not restore: {0}")]
+    Restore(#[from] SnapshotError),
+}
 
 /// What to run.
 #[derive(Clone, Debug)]
@@ -50,14 +65,14 @@ pub struct SyncMismatch {
 }
 
 /// Runs the sync test.
-pub fn run(config: &SyncTestConfig, assets: &Assets) -> Result<SyncTestReport, String> {
+pub fn run(config: &SyncTestConfig, assets: &Assets) -> Result<SyncTestReport, SyncTestError> {
     let names = ["coupe", "hatch"];
     let slots: Vec<(&str, Driver)> = (0..config.cars)
         .map(|i| (names[i as usize % 2], if i == 0 { Driver::Human } else { Driver::Bot }))
         .collect();
-    let setup = assets.setup(&config.track, &slots, 3).map_err(|e| e.to_string())?;
-    let mut main = Sim::new(&setup).map_err(|e| e.to_string())?;
-    let mut twin = Sim::new(&setup).map_err(|e| e.to_string())?;
+    let setup = assets.setup(&config.track, &slots, 3)?;
+    let mut main = Sim::new(&setup)?;
+    let mut twin = Sim::new(&setup)?;
     let pattern = InputSource::Pattern(7);
     let rollback = config.rollback.max(1);
     // (tick the snapshot is of, snapshot) and the frames stepped since.
@@ -80,7 +95,7 @@ pub fn run(config: &SyncTestConfig, assets: &Assets) -> Result<SyncTestReport, S
         }
         if snapshots.len() as u32 == rollback {
             let (_, bytes) = &snapshots[0];
-            let mut replay = Sim::restore(&setup, bytes).map_err(|e| e.to_string())?;
+            let mut replay = Sim::restore(&setup, bytes)?;
             for f in &frames {
                 replay.step(f);
             }

@@ -6,8 +6,8 @@
 use lockrace::assets::Assets;
 use lockrace::harness::local::LocalRace;
 use lockrace::net::messages::SetupDesc;
-use lockrace::net::session::{Session, SessionConfig};
-use lockrace::peer::node::{InputSource, Node, PeerResult};
+use lockrace::net::session::{RefuseReason, Session, SessionConfig};
+use lockrace::peer::node::{InputSource, Node, NodeError, PeerResult};
 use lockrace::transport::memory::{Faults, MemoryNet};
 use lockrace::transport::Transport;
 
@@ -96,7 +96,7 @@ fn a_joiner_with_a_wrong_code_is_refused_and_learns_why() {
         right.pump(now, &assets);
     }
     let why = wrong.error.clone().expect("the wrong code is refused");
-    assert!(why.contains("wrong join code"), "{why}");
+    assert_eq!(why, NodeError::Refused(RefuseReason::WrongCode), "{why}");
     assert_eq!(
         right.error, None,
         "a code typed in lower case with a dash is the same code"

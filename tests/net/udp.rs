@@ -6,8 +6,8 @@ use std::time::{Duration, Instant};
 
 use lockrace::assets::Assets;
 use lockrace::net::messages::{Message, Packet, SetupDesc, WireFrame};
-use lockrace::net::session::{Session, SessionConfig};
-use lockrace::peer::node::{InputSource, Node};
+use lockrace::net::session::{RefuseReason, Session, SessionConfig};
+use lockrace::peer::node::{InputSource, Node, NodeError};
 use lockrace::transport::memory::{Faults, MemoryNet};
 use lockrace::transport::udp::UdpTransport;
 use lockrace::transport::Transport;
@@ -235,12 +235,12 @@ fn the_lobby_relays_chat_tracks_readiness_and_refuses_with_reasons() {
     ann.session.set_ready(false);
     pump_all(&mut now, &mut [&mut host, &mut ann, &mut tank, &mut stranger], 800);
     assert!(
-        tank.error.as_deref().unwrap_or("").contains("unknown car \"tank\""),
+        matches!(&tank.error, Some(NodeError::Refused(RefuseReason::Host(r))) if r.contains("unknown car \"tank\"")),
         "{:?}",
         tank.error
     );
     assert!(
-        stranger.error.as_deref().unwrap_or("").contains("assets differ"),
+        matches!(&stranger.error, Some(NodeError::Refused(RefuseReason::Host(r))) if r.contains("assets differ")),
         "{:?}",
         stranger.error
     );
