@@ -12,6 +12,7 @@ use crate::net::messages::SetupDesc;
 use crate::net::session::{Session, SessionConfig};
 use crate::peer::node::{InputSource, Node, PeerResult};
 use crate::sim::race::RaceType;
+use crate::sim::time::Tick;
 use crate::transport::memory::{Faults, MemoryEndpoint, MemoryNet};
 use crate::transport::Transport;
 
@@ -233,7 +234,7 @@ impl LocalRace {
             if all_done {
                 let end = nodes[host].sim.as_ref().map_or(0, |s| s.tick().0);
                 let same_race = live.iter().all(|&i| nodes[i].race() == nodes[host].race());
-                if nodes[host].session.all_peers_have(end) && same_race {
+                if nodes[host].session.all_peers_have(Tick(end)) && same_race {
                     if nodes[host].event_over() {
                         break;
                     }

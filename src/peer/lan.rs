@@ -18,6 +18,7 @@ use crate::net::messages::{SetupDesc, MAX_SLOTS};
 use crate::net::session::{AwayPolicy, Session, SessionConfig};
 use crate::peer::node::{InputSource, Node, NodeError, PeerResult};
 use crate::sim::race::RaceType;
+use crate::sim::time::Tick;
 use crate::transport::udp::UdpTransport;
 use crate::transport::{Transport, TransportError};
 
@@ -444,7 +445,7 @@ pub fn run_host(config: &HostConfig, progress: &mut dyn FnMut(&str)) -> Result<L
         if node.done() && node.race() == node.session.race() {
             let at = *done_at.get_or_insert_with(Instant::now);
             let end = node.sim.as_ref().map_or(0, |s| s.tick().0);
-            if node.session.all_peers_have(end) || at.elapsed() > Duration::from_secs(5) {
+            if node.session.all_peers_have(Tick(end)) || at.elapsed() > Duration::from_secs(5) {
                 if node.event_over() {
                     break;
                 }
@@ -569,7 +570,7 @@ pub fn run_join(config: &JoinConfig, progress: &mut dyn FnMut(&str)) -> Result<L
             // event or start its next race, as `run_host` does.
             let at = *done_at.get_or_insert_with(Instant::now);
             let end = node.sim.as_ref().map_or(0, |s| s.tick().0);
-            if node.session.all_peers_have(end) || at.elapsed() > Duration::from_secs(5) {
+            if node.session.all_peers_have(Tick(end)) || at.elapsed() > Duration::from_secs(5) {
                 if node.event_over() {
                     break;
                 }

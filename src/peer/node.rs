@@ -19,6 +19,7 @@ use crate::sim::bot::BotState;
 use crate::sim::hash::hex;
 use crate::sim::input::PlayerInput;
 use crate::sim::race::{Championship, RaceType, Standing};
+use crate::sim::time::Tick;
 use crate::sim::{RaceSetup, Sim};
 use crate::transport::{Transport, MAX_DATAGRAM};
 
@@ -332,7 +333,7 @@ impl<T: Transport> Node<T> {
                 }
                 Err(e) => self.error = Some(NodeError::Setup(e)),
             },
-            Request::SampleInput { tick } => {
+            Request::SampleInput { tick: Tick(tick) } => {
                 let input = match (self.slot, &self.input, self.sim.as_ref()) {
                     (Some(slot), InputSource::Bot, Some(sim)) => sim.drive_bot(slot, &mut self.bot),
                     (Some(slot), source, _) => source.input(slot, tick),
@@ -344,10 +345,10 @@ impl<T: Transport> Node<T> {
                         probe.sampled.pop_front();
                     }
                 }
-                self.session.set_local_input(tick, input);
+                self.session.set_local_input(Tick(tick), input);
             }
             Request::AdvanceTick {
-                frame,
+                tick: Tick(frame),
                 inputs,
                 report_hash,
                 snapshot,
@@ -387,7 +388,7 @@ impl<T: Transport> Node<T> {
                     sim.inject_desync();
                 }
                 if report_hash {
-                    self.session.report_hash(tick, sim.state_hash());
+                    self.session.report_hash(Tick(tick), sim.state_hash());
                     // Keep our own state of recent hash ticks for forensics if the host's differs.
                     if !self.session.is_host() {
                         self.own_snapshots.push_back((tick, sim.snapshot()));
@@ -397,7 +398,7 @@ impl<T: Transport> Node<T> {
                     }
                 }
                 if snapshot {
-                    self.session.store_snapshot(tick, &sim.snapshot());
+                    self.session.store_snapshot(Tick(tick), &sim.snapshot());
                 }
                 if sim.is_over() && self.recorded != Some(self.race) {
                     self.recorded = Some(self.race);
@@ -413,7 +414,10 @@ impl<T: Transport> Node<T> {
                     }
                 }
             }
-            Request::LoadSnapshot { tick, bytes } => {
+            Request::LoadSnapshot {
+                tick: Tick(tick),
+                bytes,
+            } => {
                 let Some(setup) = self.setup.as_ref() else { return };
                 match Sim::restore(setup, &bytes) {
                     Ok(sim) if sim.tick().0 == tick => {
@@ -435,7 +439,7 @@ impl<T: Transport> Node<T> {
                 }
             }
             Request::StoreSnapshot { tick } => {
-                if let Some(sim) = self.sim.as_ref().filter(|s| s.tick().0 == tick) {
+                if let Some(sim) = self.sim.as_ref().filter(|s| s.tick() == tick) {
                     self.session.store_snapshot(tick, &sim.snapshot());
                 }
             }

@@ -8,6 +8,7 @@ use lockrace::assets::Assets;
 use lockrace::net::messages::{Message, Packet, SetupDesc, WireFrame};
 use lockrace::net::session::{RefuseReason, Session, SessionConfig};
 use lockrace::peer::node::{InputSource, Node, NodeError};
+use lockrace::sim::time::Tick;
 use lockrace::transport::memory::{Faults, MemoryNet};
 use lockrace::transport::udp::UdpTransport;
 use lockrace::transport::Transport;
@@ -68,7 +69,7 @@ fn four_peers_over_udp_loopback_finish_with_equal_hashes() {
             }
             started = true;
         }
-        if started && nodes.iter().all(|n| n.done()) && nodes[0].session.all_peers_have(end) {
+        if started && nodes.iter().all(|n| n.done()) && nodes[0].session.all_peers_have(Tick(end)) {
             break;
         }
         std::thread::sleep(Duration::from_millis(1));
@@ -172,7 +173,7 @@ fn a_flooded_host_races_on_and_counts_the_rejections() {
                 sent += 1;
             }
         }
-        if started && host.done() && peer.done() && host.session.all_peers_have(end) {
+        if started && host.done() && peer.done() && host.session.all_peers_have(Tick(end)) {
             break;
         }
     }
@@ -320,7 +321,12 @@ fn a_spectator_joins_a_running_race_from_a_snapshot_and_ends_in_sync() {
             }
             started = true;
         }
-        if started && now > 6_500 && host.done() && player.done() && watcher.done() && host.session.all_peers_have(end)
+        if started
+            && now > 6_500
+            && host.done()
+            && player.done()
+            && watcher.done()
+            && host.session.all_peers_have(Tick(end))
         {
             break;
         }

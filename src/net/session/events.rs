@@ -1,7 +1,7 @@
 //! What a session hands the app: [`Request`]s it must carry out, in order (they drive the
 //! sim), apart from [`Event`]s that only tell it something (chat, lobby, a refusal) and can be
 //! shown or ignored; and [`RefuseReason`], why a joiner was turned away.
-//! May import: net::messages, sim::{input, race}, thiserror.
+//! May import: net::messages, sim::{input, race, time}, thiserror.
 
 use super::*;
 
@@ -21,14 +21,14 @@ pub enum Request {
     },
     /// Call [`Session::set_local_input`] with the local player's input for `tick`.
     SampleInput {
-        /// The frame the input is for.
-        tick: u32,
+        /// The tick the input is for (it is applied by the step from that tick).
+        tick: Tick,
     },
-    /// Step the sim with frame `frame` (the sim goes from tick `frame` to `frame + 1`); then
-    /// report the hash of tick `frame + 1` if asked, and a snapshot of it if asked.
+    /// Step the sim, which is at `tick`, with the confirmed inputs of that tick (the sim is then
+    /// at `tick.next()`); then report the hash of the new tick if asked, and a snapshot of it.
     AdvanceTick {
-        /// Frame index.
-        frame: u32,
+        /// The sim's tick before the step (the lockstep frame's index).
+        tick: Tick,
         /// The confirmed inputs.
         inputs: FrameInputs,
         /// Call [`Session::report_hash`] after the step.
@@ -39,7 +39,7 @@ pub enum Request {
     /// Replace the sim's state by this snapshot (the sim is then at `tick`).
     LoadSnapshot {
         /// Its tick.
-        tick: u32,
+        tick: Tick,
         /// `Sim::snapshot` bytes.
         bytes: Vec<u8>,
     },
@@ -47,7 +47,7 @@ pub enum Request {
     /// that just became the host needs one for the others).
     StoreSnapshot {
         /// The sim's tick.
-        tick: u32,
+        tick: Tick,
     },
 }
 

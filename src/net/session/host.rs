@@ -327,7 +327,7 @@ impl Session {
             }
             let tick_after = f + 1;
             self.out.requests.push(Request::AdvanceTick {
-                frame: f,
+                tick: Tick(f),
                 inputs: decode_frame(&frame, slots),
                 report_hash: tick_after.is_multiple_of(hash_every),
                 snapshot: tick_after.is_multiple_of(hash_every),
@@ -338,7 +338,9 @@ impl Session {
         // The host's own input for the frame `delay` ahead of its clock.
         if h.local_slot.is_some() {
             while h.sampled_below <= target + delay as u32 {
-                self.out.requests.push(Request::SampleInput { tick: h.sampled_below });
+                self.out.requests.push(Request::SampleInput {
+                    tick: Tick(h.sampled_below),
+                });
                 h.sampled_below += 1;
             }
         }

@@ -216,7 +216,10 @@ impl Session {
                         None
                     };
                     let Some(bytes) = bytes else { return false };
-                    self.out.requests.push(Request::LoadSnapshot { tick, bytes });
+                    self.out.requests.push(Request::LoadSnapshot {
+                        tick: Tick(tick),
+                        bytes,
+                    });
                     // The snapshot is the host's state at `tick`: hashes up to it are settled, and
                     // ours after it came from the diverged state and are recomputed by the replay.
                     p.next_sim = tick;
@@ -289,7 +292,7 @@ impl Session {
                     let slots = frame.inputs.len();
                     let tick_after = p.next_sim + 1;
                     self.out.requests.push(Request::AdvanceTick {
-                        frame: p.next_sim,
+                        tick: Tick(p.next_sim),
                         inputs: decode_frame(frame, slots),
                         report_hash: tick_after % hash_every == 0,
                         snapshot: false,
@@ -313,7 +316,9 @@ impl Session {
                     let due = clock.max(p.next_sim) + p.delay as u32;
                     p.sampled_below = p.sampled_below.max(p.next_sim);
                     while p.sampled_below <= due && sampled < MAX_INPUTS as u32 {
-                        self.out.requests.push(Request::SampleInput { tick: p.sampled_below });
+                        self.out.requests.push(Request::SampleInput {
+                            tick: Tick(p.sampled_below),
+                        });
                         p.sampled_below += 1;
                         sampled += 1;
                     }

@@ -227,6 +227,6 @@ impl Session {
         if let Some(sec) = self.secure.as_mut() {
             sec.become_host();
         }
-        self.out.requests.push(Request::StoreSnapshot { tick });
+        self.out.requests.push(Request::StoreSnapshot { tick: Tick(tick) });
     }
 }

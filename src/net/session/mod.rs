@@ -29,6 +29,7 @@ use crate::net::secure::{AuthStats, Inbound, Secure};
 use crate::sim::hash::hash_bytes;
 use crate::sim::input::{FrameInputs, PlayerInput};
 use crate::sim::race::RaceType;
+use crate::sim::time::Tick;
 
 mod events;
 mod host;
@@ -498,7 +499,8 @@ impl Session {
     }
 
     /// Host: whether every joined, present peer holds all frames below `tick`.
-    pub fn all_peers_have(&self, tick: u32) -> bool {
+    pub fn all_peers_have(&self, tick: Tick) -> bool {
+        let tick = tick.0;
         match &self.role {
             Role::Host(h) => h.peers.iter().all(|p| p.gone || p.frames_below >= tick),
             Role::Peer(_) => true,
@@ -506,8 +508,8 @@ impl Session {
     }
 
     /// The local player's input for a tick asked for by [`Request::SampleInput`].
-    pub fn set_local_input(&mut self, tick: u32, input: PlayerInput) {
-        let wire = input.encode();
+    pub fn set_local_input(&mut self, tick: Tick, input: PlayerInput) {
+        let (tick, wire) = (tick.0, input.encode());
         match &mut self.role {
             Role::Host(h) => {
                 h.local_inputs.insert(tick, wire);
@@ -521,7 +523,8 @@ impl Session {
     }
 
     /// The state hash of `tick`, asked for by [`Request::AdvanceTick`].
-    pub fn report_hash(&mut self, tick: u32, hash: u64) {
+    pub fn report_hash(&mut self, tick: Tick, hash: u64) {
+        let tick = tick.0;
         match &mut self.role {
             Role::Host(h) => {
                 h.recent_hashes.push_back((tick, hash));
@@ -539,9 +542,9 @@ impl Session {
     }
 
     /// Host: a snapshot of `tick`, asked for by [`Request::AdvanceTick`].
-    pub fn store_snapshot(&mut self, tick: u32, bytes: &[u8]) {
+    pub fn store_snapshot(&mut self, tick: Tick, bytes: &[u8]) {
         if let Role::Host(h) = &mut self.role {
-            h.snapshots.push_back((tick, lz4_flex::compress_prepend_size(bytes)));
+            h.snapshots.push_back((tick.0, lz4_flex::compress_prepend_size(bytes)));
             while h.snapshots.len() > KEPT_SNAPSHOTS {
                 h.snapshots.pop_front();
             }

@@ -135,7 +135,7 @@ fn a_forged_late_join_gets_no_snapshot() {
     let mut host = Session::host(SessionConfig::default(), setup, Some(0));
     host.as_host().expect("a host").start(0);
     host.poll(1000, &[]);
-    host.store_snapshot(30, &[7u8; 20_000]);
+    host.store_snapshot(Tick(30), &[7u8; 20_000]);
     let join = Packet {
         session: 0,
         message: Message::Join {
@@ -197,7 +197,7 @@ fn carry_out(session: &mut Session, sim: &mut FakeSim, out: &Output, slot: u8, c
             Request::StartRace { .. } => *sim = FakeSim::default(),
             Request::SampleInput { tick } => {
                 let input = PlayerInput {
-                    steer: ((*tick % 50) as i8) - 25,
+                    steer: ((tick.0 % 50) as i8) - 25,
                     throttle: 200 + slot,
                     brake: 0,
                     buttons: 0,
@@ -216,17 +216,17 @@ fn carry_out(session: &mut Session, sim: &mut FakeSim, out: &Output, slot: u8, c
                     *corrupt_at = None;
                 }
                 if *report_hash {
-                    session.report_hash(sim.tick, sim.state);
+                    session.report_hash(Tick(sim.tick), sim.state);
                 }
                 if *snapshot {
                     let mut bytes = sim.tick.to_le_bytes().to_vec();
                     bytes.extend_from_slice(&sim.state.to_le_bytes());
-                    session.store_snapshot(sim.tick, &bytes);
+                    session.store_snapshot(Tick(sim.tick), &bytes);
                 }
             }
             Request::LoadSnapshot { tick, bytes } => {
                 assert_eq!(bytes.len(), 12, "the snapshot the host stored");
-                sim.tick = *tick;
+                sim.tick = tick.0;
                 sim.state = u64::from_le_bytes(bytes[4..12].try_into().unwrap());
             }
             Request::StoreSnapshot { .. } => {}
