@@ -6,9 +6,9 @@
 use super::*;
 
 impl Session {
+    /// One datagram from `from`, decoded: a join from anyone, the rest only from a known peer of
+    /// this session, one handler per message kind.
     pub(super) fn host_handle(&mut self, now: u64, from: SocketAddr, packet: Packet) -> bool {
-        let Role::Host(h) = &mut self.role else { return false };
-        let known = h.peers.iter().position(|p| p.addr == from && !p.gone);
         if let Message::Join {
             program,
             assets,
@@ -18,97 +18,15 @@ impl Session {
             rejoin,
         } = &packet.message
         {
-            if let Some(i) = known {
-                let (slot, token) = (h.peers[i].slot, h.peers[i].token);
-                self.push(from, Message::Welcome { slot, token });
-                return true;
-            }
-            // New addresses: a few per second in total, before any work (a flood of forged
-            // joins cannot fill the lobby at once).
-            if now / 1000 != h.join_second.0 {
-                h.join_second = (now / 1000, 0);
-            }
-            if h.join_second.1 >= JOINS_PER_S {
-                return false;
-            }
-            h.join_second.1 += 1;
-            if let Some((slot, token)) = *rejoin {
-                return self.host_rejoin(now, from, slot, token, nick);
-            }
-            let refuse = if *program != self.config.program {
-                Some(RefuseReason::ProgramDiffers {
-                    host: self.config.program.clone(),
-                    joiner: program.clone(),
-                })
-            } else if *assets != self.config.assets {
-                Some(RefuseReason::AssetsDiffer {
-                    host: self.config.assets,
-                    joiner: *assets,
-                })
-            } else if !self.config.known_cars.is_empty() && !self.config.known_cars.contains(car) {
-                Some(RefuseReason::UnknownCar {
-                    car: car.clone(),
-                    available: self.config.known_cars.join(", "),
-                })
-            } else if h.peers.len() >= 64 {
-                Some(RefuseReason::Full)
-            } else {
-                None
-            };
-            if let Some(reason) = refuse {
-                self.push(
-                    from,
-                    Message::Refuse {
-                        reason: reason.to_string(),
-                    },
-                );
-                return true;
-            }
-            let taken: Vec<u8> = h.peers.iter().filter_map(|p| p.slot).chain(h.local_slot).collect();
-            let slot = if *spectate || h.start_ms.is_some() {
-                None
-            } else {
-                (0..h.setup.cars.len() as u8).find(|s| !h.setup.cars[*s as usize].1 && !taken.contains(s))
-            };
-            let late = h.start_ms.is_some();
-            if let Some(s) = slot {
-                h.setup.cars[s as usize].0 = car.clone();
-            }
-            let token = if slot.is_some() { random_token() } else { 0 };
-            h.peers.push(RemotePeer {
-                token,
-                token_digest: if token == 0 { 0 } else { token_digest(token) },
-                away_since: None,
-                announce_new_host: false,
-                addr: from,
-                slot,
-                last_heard: now,
-                frames_below: 0,
-                inputs: BTreeMap::new(),
-                inputs_below: 0,
-                held: [0; 4],
-                gone: false,
-                retired: false,
-                started: false,
-                snapshot: None,
-                last_frames_sent: 0,
-                nick: nick.clone(),
-                ready: false,
-                late: false,
-            });
-            h.lobby_changed = true;
-            // A spectator joining a running race starts from a snapshot, but only once it has
-            // answered with the session id this Welcome carries: a forged sender address never
-            // gets a snapshot (no amplification).
-            h.peers.last_mut().expect("just pushed").late = late;
-            h.roster_changed = true;
-            self.push(from, Message::Welcome { slot, token });
-            return true;
+            return self.host_on_join(now, from, program, *assets, *spectate, car, nick, *rejoin);
         }
         if packet.session != self.config.session_id {
             return false;
         }
-        let Some(i) = known else { return false };
+        let Role::Host(h) = &mut self.role else { return false };
+        let Some(i) = h.peers.iter().position(|p| p.addr == from && !p.gone) else {
+            return false;
+        };
         let peer = &mut h.peers[i];
         peer.last_heard = now;
         if peer.away_since.take().is_some() {
@@ -120,96 +38,244 @@ impl Session {
                 first_tick,
                 inputs,
                 frames_below,
-            } => {
-                if race != h.race || h.start_ms.is_none() {
-                    return false; // a previous race's, late
-                }
-                // Inputs go to the host a peer follows: this one follows us.
-                peer.announce_new_host = false;
-                if peer.late {
-                    peer.late = false;
-                    if h.frames.len() > 1 {
-                        Self::begin_snapshot(h, i, now, None);
-                    }
-                }
-                let peer = &mut h.peers[i];
-                peer.started = true;
-                peer.frames_below = peer.frames_below.max(frames_below.min(h.frames.len() as u32));
-                let next = h.frames.len() as u32;
-                if peer.slot.is_some() {
-                    for (k, input) in inputs.iter().enumerate() {
-                        let t = first_tick.saturating_add(k as u32);
-                        if t >= next && t < next + WINDOW {
-                            peer.inputs.insert(t, *input);
-                        }
-                    }
-                    let mut below = peer.inputs_below.max(next);
-                    while peer.inputs.contains_key(&below) {
-                        below += 1;
-                    }
-                    peer.inputs_below = below;
-                }
-                true
-            }
-            Message::Chat { text } => {
-                let from = peer.nick.clone();
-                let relay = Message::ChatRelay {
-                    from: from.clone(),
-                    text: text.clone(),
-                };
-                let targets: Vec<SocketAddr> = h.peers.iter().filter(|p| !p.gone).map(|p| p.addr).collect();
-                self.out.events.push(Event::Chat { from, text });
-                for to in targets {
-                    self.push(to, relay.clone());
-                }
-                true
-            }
-            Message::Ready { ready } => {
-                if peer.ready != ready {
-                    peer.ready = ready;
-                    h.lobby_changed = true;
-                }
-                true
-            }
-            Message::Car { car } => {
-                // Only before the event starts, for a player's own slot, and a known car.
-                let known_car = self.config.known_cars.is_empty() || self.config.known_cars.contains(&car);
-                if let (Some(slot), true, true) = (peer.slot, h.start_ms.is_none() && h.race == 0, known_car) {
-                    if let Some(entry) = h.setup.cars.get_mut(slot as usize) {
-                        if entry.0 != car {
-                            entry.0 = car;
-                            h.lobby_changed = true;
-                        }
-                    }
-                }
-                true
-            }
-            Message::ResyncRequest { tick } => {
-                self.stats.resyncs += 1;
-                if peer.snapshot.is_none() {
-                    Self::begin_snapshot(h, i, now, Some(tick));
-                }
-                true
-            }
-            Message::SnapshotAck { tick } => {
-                if peer.snapshot.as_ref().is_some_and(|s| s.tick == tick) {
-                    peer.snapshot = None;
-                    peer.frames_below = peer.frames_below.max(tick);
-                }
-                true
-            }
-            Message::Leave => {
-                peer.gone = true;
-                h.roster_changed = true;
-                let addr = peer.addr;
-                if let Some(sec) = self.secure.as_mut() {
-                    sec.forget(&addr);
-                }
-                true
-            }
+            } => self.host_on_inputs(now, i, race, first_tick, &inputs, frames_below),
+            Message::Chat { text } => self.host_on_chat(i, text),
+            Message::Ready { ready } => self.host_on_ready(i, ready),
+            Message::Car { car } => self.host_on_car(i, car),
+            Message::ResyncRequest { tick } => self.host_on_resync_request(now, i, tick),
+            Message::SnapshotAck { tick } => self.host_on_snapshot_ack(i, tick),
+            Message::Leave => self.host_on_leave(i),
             Message::Pong { .. } => true,
             _ => false,
         }
+    }
+
+    /// A join: a known address is welcomed again; a new one, within the admission rate, is
+    /// checked (program, assets, car, room) and given a free slot or a spectator's place.
+    #[allow(clippy::too_many_arguments)]
+    fn host_on_join(
+        &mut self,
+        now: u64,
+        from: SocketAddr,
+        program: &str,
+        assets: u64,
+        spectate: bool,
+        car: &str,
+        nick: &str,
+        rejoin: Option<(u8, u64)>,
+    ) -> bool {
+        let Role::Host(h) = &mut self.role else { return false };
+        let known = h.peers.iter().position(|p| p.addr == from && !p.gone);
+        if let Some(i) = known {
+            let (slot, token) = (h.peers[i].slot, h.peers[i].token);
+            self.push(from, Message::Welcome { slot, token });
+            return true;
+        }
+        // New addresses: a few per second in total, before any work (a flood of forged
+        // joins cannot fill the lobby at once).
+        if now / 1000 != h.join_second.0 {
+            h.join_second = (now / 1000, 0);
+        }
+        if h.join_second.1 >= JOINS_PER_S {
+            return false;
+        }
+        h.join_second.1 += 1;
+        if let Some((slot, token)) = rejoin {
+            return self.host_rejoin(now, from, slot, token, nick);
+        }
+        let refuse = if program != self.config.program {
+            Some(RefuseReason::ProgramDiffers {
+                host: self.config.program.clone(),
+                joiner: program.to_string(),
+            })
+        } else if assets != self.config.assets {
+            Some(RefuseReason::AssetsDiffer {
+                host: self.config.assets,
+                joiner: assets,
+            })
+        } else if !self.config.known_cars.is_empty() && !self.config.known_cars.iter().any(|c| c == car) {
+            Some(RefuseReason::UnknownCar {
+                car: car.to_string(),
+                available: self.config.known_cars.join(", "),
+            })
+        } else if h.peers.len() >= 64 {
+            Some(RefuseReason::Full)
+        } else {
+            None
+        };
+        if let Some(reason) = refuse {
+            self.push(
+                from,
+                Message::Refuse {
+                    reason: reason.to_string(),
+                },
+            );
+            return true;
+        }
+        let taken: Vec<u8> = h.peers.iter().filter_map(|p| p.slot).chain(h.local_slot).collect();
+        let slot = if spectate || h.start_ms.is_some() {
+            None
+        } else {
+            (0..h.setup.cars.len() as u8).find(|s| !h.setup.cars[*s as usize].1 && !taken.contains(s))
+        };
+        let late = h.start_ms.is_some();
+        if let Some(s) = slot {
+            h.setup.cars[s as usize].0 = car.to_string();
+        }
+        let token = if slot.is_some() { random_token() } else { 0 };
+        h.peers.push(RemotePeer {
+            token,
+            token_digest: if token == 0 { 0 } else { token_digest(token) },
+            away_since: None,
+            announce_new_host: false,
+            addr: from,
+            slot,
+            last_heard: now,
+            frames_below: 0,
+            inputs: BTreeMap::new(),
+            inputs_below: 0,
+            held: [0; 4],
+            gone: false,
+            retired: false,
+            started: false,
+            snapshot: None,
+            last_frames_sent: 0,
+            nick: nick.to_string(),
+            ready: false,
+            late: false,
+        });
+        h.lobby_changed = true;
+        // A spectator joining a running race starts from a snapshot, but only once it has
+        // answered with the session id this Welcome carries: a forged sender address never
+        // gets a snapshot (no amplification).
+        h.peers.last_mut().expect("just pushed").late = late;
+        h.roster_changed = true;
+        self.push(from, Message::Welcome { slot, token });
+        true
+    }
+
+    /// A player's inputs for ticks the host has not assembled yet (a late spectator's first one
+    /// also starts its snapshot).
+    fn host_on_inputs(
+        &mut self,
+        now: u64,
+        i: usize,
+        race: u16,
+        first_tick: u32,
+        inputs: &[WireInput],
+        frames_below: u32,
+    ) -> bool {
+        let Role::Host(h) = &mut self.role else { return false };
+        let peer = &mut h.peers[i];
+        if race != h.race || h.start_ms.is_none() {
+            return false; // a previous race's, late
+        }
+        // Inputs go to the host a peer follows: this one follows us.
+        peer.announce_new_host = false;
+        if peer.late {
+            peer.late = false;
+            if h.frames.len() > 1 {
+                Self::begin_snapshot(h, i, now, None);
+            }
+        }
+        let peer = &mut h.peers[i];
+        peer.started = true;
+        peer.frames_below = peer.frames_below.max(frames_below.min(h.frames.len() as u32));
+        let next = h.frames.len() as u32;
+        if peer.slot.is_some() {
+            for (k, input) in inputs.iter().enumerate() {
+                let t = first_tick.saturating_add(k as u32);
+                if t >= next && t < next + WINDOW {
+                    peer.inputs.insert(t, *input);
+                }
+            }
+            let mut below = peer.inputs_below.max(next);
+            while peer.inputs.contains_key(&below) {
+                below += 1;
+            }
+            peer.inputs_below = below;
+        }
+        true
+    }
+
+    /// A chat line: relayed to everyone, and shown here.
+    fn host_on_chat(&mut self, i: usize, text: String) -> bool {
+        let Role::Host(h) = &mut self.role else { return false };
+        let peer = &mut h.peers[i];
+        let from = peer.nick.clone();
+        let relay = Message::ChatRelay {
+            from: from.clone(),
+            text: text.clone(),
+        };
+        let targets: Vec<SocketAddr> = h.peers.iter().filter(|p| !p.gone).map(|p| p.addr).collect();
+        self.out.events.push(Event::Chat { from, text });
+        for to in targets {
+            self.push(to, relay.clone());
+        }
+        true
+    }
+
+    /// A joiner's ready flag.
+    fn host_on_ready(&mut self, i: usize, ready: bool) -> bool {
+        let Role::Host(h) = &mut self.role else { return false };
+        let peer = &mut h.peers[i];
+        if peer.ready != ready {
+            peer.ready = ready;
+            h.lobby_changed = true;
+        }
+        true
+    }
+
+    /// A joiner's car for its own slot, before the event starts.
+    fn host_on_car(&mut self, i: usize, car: String) -> bool {
+        let Role::Host(h) = &mut self.role else { return false };
+        let peer = &mut h.peers[i];
+        // Only before the event starts, for a player's own slot, and a known car.
+        let known_car = self.config.known_cars.is_empty() || self.config.known_cars.contains(&car);
+        if let (Some(slot), true, true) = (peer.slot, h.start_ms.is_none() && h.race == 0, known_car) {
+            if let Some(entry) = h.setup.cars.get_mut(slot as usize) {
+                if entry.0 != car {
+                    entry.0 = car;
+                    h.lobby_changed = true;
+                }
+            }
+        }
+        true
+    }
+
+    /// A joiner whose hash differs asks for the state of `tick` (or the latest kept).
+    fn host_on_resync_request(&mut self, now: u64, i: usize, tick: u32) -> bool {
+        let Role::Host(h) = &mut self.role else { return false };
+        let peer = &mut h.peers[i];
+        self.stats.resyncs += 1;
+        if peer.snapshot.is_none() {
+            Self::begin_snapshot(h, i, now, Some(tick));
+        }
+        true
+    }
+
+    /// A joiner holds the snapshot of `tick`.
+    fn host_on_snapshot_ack(&mut self, i: usize, tick: u32) -> bool {
+        let Role::Host(h) = &mut self.role else { return false };
+        let peer = &mut h.peers[i];
+        if peer.snapshot.as_ref().is_some_and(|s| s.tick == tick) {
+            peer.snapshot = None;
+            peer.frames_below = peer.frames_below.max(tick);
+        }
+        true
+    }
+
+    /// A joiner leaves; its keys are forgotten.
+    fn host_on_leave(&mut self, i: usize) -> bool {
+        let Role::Host(h) = &mut self.role else { return false };
+        let peer = &mut h.peers[i];
+        peer.gone = true;
+        h.roster_changed = true;
+        let addr = peer.addr;
+        if let Some(sec) = self.secure.as_mut() {
+            sec.forget(&addr);
+        }
+        true
     }
 
     pub(super) fn host_tick(&mut self, now: u64) {
