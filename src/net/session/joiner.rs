@@ -12,242 +12,306 @@ impl Session {
         }
         p.last_host_heard = now;
         match packet.message {
-            Message::Welcome { slot, token } => {
-                if !p.welcomed {
-                    p.welcomed = true;
-                    p.slot = if p.spectate { None } else { slot };
-                    p.token = token;
-                    self.config.session_id = packet.session;
-                }
-                true
-            }
-            Message::Roster {
-                race,
-                members,
-                you,
-                host_slot,
-            } => {
-                if p.race.is_some_and(|r| race < r) {
-                    return false;
-                }
-                let me = members[you as usize].0;
-                if let Some(sec) = self.secure.as_mut() {
-                    let addrs: Vec<SocketAddr> = members.iter().map(|m| m.0).collect();
-                    sec.add_group_channels(me, &addrs);
-                }
-                p.me = Some(me);
-                p.roster = members;
-                p.host_slot = host_slot;
-                true
-            }
-            Message::Refuse { reason } => {
-                if !p.refused && !p.welcomed {
-                    p.refused = true;
-                    self.out.events.push(Event::Refused(RefuseReason::Host(reason)));
-                }
-                true
-            }
+            Message::Welcome { .. } => self.peer_on_welcome(packet.session, packet.message),
+            Message::Roster { .. } => self.peer_on_roster(packet.message),
+            Message::Refuse { .. } => self.peer_on_refuse(packet.message),
             _ if packet.session != self.config.session_id || !p.welcomed => false,
-            Message::Start {
+            Message::Start { .. } => self.peer_on_start(packet.message),
+            Message::ChatRelay { .. } => self.peer_on_chat_relay(packet.message),
+            Message::Lobby { .. } => self.peer_on_lobby(packet.message),
+            Message::Pong { .. } => self.peer_on_pong(now, packet.message),
+            Message::Frames { .. } => self.peer_on_frames(now, packet.message),
+            Message::SnapshotChunk { .. } => self.peer_on_snapshot_chunk(now, packet.message),
+            _ => false,
+        }
+    }
+
+    /// The host's welcome: our slot (none for a spectator), rejoin token and session id.
+    fn peer_on_welcome(&mut self, session: u32, message: Message) -> bool {
+        let Message::Welcome { slot, token } = message else {
+            return false;
+        };
+        let Role::Peer(p) = &mut self.role else { return false };
+        if !p.welcomed {
+            p.welcomed = true;
+            p.slot = if p.spectate { None } else { slot };
+            p.token = token;
+            self.config.session_id = session;
+        }
+        true
+    }
+
+    /// The host's roster: every member's address and slot (group keys with a code, the election's electorate).
+    fn peer_on_roster(&mut self, message: Message) -> bool {
+        let Message::Roster {
+            race,
+            members,
+            you,
+            host_slot,
+        } = message
+        else {
+            return false;
+        };
+        let Role::Peer(p) = &mut self.role else { return false };
+        if p.race.is_some_and(|r| race < r) {
+            return false;
+        }
+        let me = members[you as usize].0;
+        if let Some(sec) = self.secure.as_mut() {
+            let addrs: Vec<SocketAddr> = members.iter().map(|m| m.0).collect();
+            sec.add_group_channels(me, &addrs);
+        }
+        p.me = Some(me);
+        p.roster = members;
+        p.host_slot = host_slot;
+        true
+    }
+
+    /// The host refused us.
+    fn peer_on_refuse(&mut self, message: Message) -> bool {
+        let Message::Refuse { reason } = message else {
+            return false;
+        };
+        let Role::Peer(p) = &mut self.role else { return false };
+        if !p.refused && !p.welcomed {
+            p.refused = true;
+            self.out.events.push(Event::Refused(RefuseReason::Host(reason)));
+        }
+        true
+    }
+
+    /// A race of the event starts: everything of the previous one is dropped.
+    fn peer_on_start(&mut self, message: Message) -> bool {
+        let Message::Start {
+            race,
+            race_type,
+            setup,
+            hash_every,
+        } = message
+        else {
+            return false;
+        };
+        let Role::Peer(p) = &mut self.role else { return false };
+        if setup.cars.len() > MAX_SLOTS || p.slot.is_some_and(|s| s as usize >= setup.cars.len()) {
+            return false;
+        }
+        if p.race.is_none_or(|r| race > r) {
+            // A new race of the event: everything of the previous one is dropped.
+            p.setup = Some(setup.clone());
+            p.race_type = race_type;
+            self.config.hash_every = hash_every;
+            p.race = Some(race);
+            p.started = true;
+            p.frames.clear();
+            p.next_sim = 0;
+            p.est_start = None;
+            p.sampled_below = 0;
+            p.unacked.clear();
+            p.own_hashes.clear();
+            p.host_hashes.clear();
+            p.checked_below = 0;
+            p.resync_asked = None;
+            p.incoming = None;
+            p.last_clock_frame = 0;
+            p.loaded_once = false;
+            p.last_loaded = None;
+            self.out.requests.push(Request::StartRace {
                 race,
                 race_type,
                 setup,
-                hash_every,
-            } => {
-                if setup.cars.len() > MAX_SLOTS || p.slot.is_some_and(|s| s as usize >= setup.cars.len()) {
-                    return false;
-                }
-                if p.race.is_none_or(|r| race > r) {
-                    // A new race of the event: everything of the previous one is dropped.
-                    p.setup = Some(setup.clone());
-                    p.race_type = race_type;
-                    self.config.hash_every = hash_every;
-                    p.race = Some(race);
-                    p.started = true;
-                    p.frames.clear();
-                    p.next_sim = 0;
-                    p.est_start = None;
-                    p.sampled_below = 0;
-                    p.unacked.clear();
-                    p.own_hashes.clear();
-                    p.host_hashes.clear();
-                    p.checked_below = 0;
-                    p.resync_asked = None;
-                    p.incoming = None;
-                    p.last_clock_frame = 0;
-                    p.loaded_once = false;
-                    p.last_loaded = None;
-                    self.out.requests.push(Request::StartRace {
-                        race,
-                        race_type,
-                        setup,
-                        slot: p.slot,
-                    });
-                }
-                true
+                slot: p.slot,
+            });
+        }
+        true
+    }
+
+    /// A chat line the host relayed.
+    fn peer_on_chat_relay(&mut self, message: Message) -> bool {
+        let Message::ChatRelay { from, text } = message else {
+            return false;
+        };
+        self.out.events.push(Event::Chat { from, text });
+        true
+    }
+
+    /// The lobby as the host has it (our car as the host has it, too).
+    fn peer_on_lobby(&mut self, message: Message) -> bool {
+        let Message::Lobby {
+            players,
+            setup,
+            race_type,
+        } = message
+        else {
+            return false;
+        };
+        let Role::Peer(p) = &mut self.role else { return false };
+        p.lobby_car = p.slot.and_then(|s| setup.cars.get(s as usize)).map(|c| c.0.clone());
+        self.out.events.push(Event::Lobby {
+            players,
+            setup,
+            race_type,
+        });
+        true
+    }
+
+    /// A round trip measured: smoothed mean and deviation (RFC 6298), for the input delay.
+    fn peer_on_pong(&mut self, now: u64, message: Message) -> bool {
+        let Message::Pong { stamp } = message else { return false };
+        let rtt = now.saturating_sub(stamp) as f64;
+        if self.stats.rtt_ms == 0.0 {
+            self.stats.rtt_ms = rtt;
+            self.stats.rtt_deviation_ms = rtt / 2.0;
+        } else {
+            // As TCP does (RFC 6298): a smoothed mean and a smoothed mean deviation.
+            let deviation = (rtt - self.stats.rtt_ms).abs();
+            self.stats.rtt_deviation_ms = self.stats.rtt_deviation_ms * 0.75 + deviation * 0.25;
+            self.stats.rtt_ms = self.stats.rtt_ms * 0.8 + rtt * 0.2;
+        }
+        true
+    }
+
+    /// Frames, hashes and the host's input acknowledgement; the clock estimate follows them.
+    fn peer_on_frames(&mut self, now: u64, message: Message) -> bool {
+        let Message::Frames {
+            race,
+            first_tick,
+            frames,
+            hashes,
+            inputs_below,
+            input_delay,
+        } = message
+        else {
+            return false;
+        };
+        let Role::Peer(p) = &mut self.role else { return false };
+        if !p.started || p.race != Some(race) {
+            return false;
+        }
+        if first_tick > p.next_sim + WINDOW {
+            return false;
+        }
+        for (k, f) in frames.into_iter().enumerate() {
+            let t = (first_tick + k as u32) as usize;
+            if t >= p.frames.len() {
+                p.frames.resize(t + 1, None);
             }
-            Message::ChatRelay { from, text } => {
-                self.out.events.push(Event::Chat { from, text });
-                true
+            if p.frames[t].is_none() {
+                p.frames[t] = Some(f);
             }
-            Message::Lobby {
-                players,
-                setup,
-                race_type,
-            } => {
-                p.lobby_car = p.slot.and_then(|s| setup.cars.get(s as usize)).map(|c| c.0.clone());
-                self.out.events.push(Event::Lobby {
-                    players,
-                    setup,
-                    race_type,
-                });
-                true
-            }
-            Message::Pong { stamp } => {
-                let rtt = now.saturating_sub(stamp) as f64;
-                if self.stats.rtt_ms == 0.0 {
-                    self.stats.rtt_ms = rtt;
-                    self.stats.rtt_deviation_ms = rtt / 2.0;
-                } else {
-                    // As TCP does (RFC 6298): a smoothed mean and a smoothed mean deviation.
-                    let deviation = (rtt - self.stats.rtt_ms).abs();
-                    self.stats.rtt_deviation_ms = self.stats.rtt_deviation_ms * 0.75 + deviation * 0.25;
-                    self.stats.rtt_ms = self.stats.rtt_ms * 0.8 + rtt * 0.2;
-                }
-                true
-            }
-            Message::Frames {
-                race,
-                first_tick,
-                frames,
-                hashes,
-                inputs_below,
-                input_delay,
-            } => {
-                if !p.started || p.race != Some(race) {
-                    return false;
-                }
-                if first_tick > p.next_sim + WINDOW {
-                    return false;
-                }
-                for (k, f) in frames.into_iter().enumerate() {
-                    let t = (first_tick + k as u32) as usize;
-                    if t >= p.frames.len() {
-                        p.frames.resize(t + 1, None);
-                    }
-                    if p.frames[t].is_none() {
-                        p.frames[t] = Some(f);
-                    }
-                }
-                while p.unacked.first_key_value().is_some_and(|(t, _)| *t < inputs_below) {
-                    p.unacked.pop_first();
-                }
-                for (t, h) in hashes {
-                    p.host_hashes.insert(t, h);
-                }
-                while p.host_hashes.len() > KEPT_HASHES {
-                    p.host_hashes.pop_first();
-                }
-                p.delay = if input_delay == 0 {
-                    delay_for_rtt(self.stats.rtt_ms, self.stats.rtt_deviation_ms)
-                } else {
-                    input_delay.clamp(1, 30)
-                };
-                self.stats.input_delay_ticks = p.delay;
-                // Clock lock: the host assembled frame `have - 1` one tick before `have`, a
-                // one-way trip ago. Correct our estimate of its start gently, never jump.
-                let have = p.frames.iter().take_while(|f| f.is_some()).count() as f64;
-                let implied = now as f64 - have * TICK_MS - self.stats.rtt_ms / 2.0;
-                p.est_start = Some(match p.est_start {
-                    None => implied,
-                    Some(e) => e + (implied - e) * 0.05,
-                });
-                true
-            }
-            Message::SnapshotChunk {
-                tick,
-                index,
-                count,
-                checksum,
-                data,
-            } => {
-                // Wanted only while a resync is asked for, or by a late joiner that has nothing yet;
-                // anything else is a finished transfer's retransmission.
-                let wanted = p.resync_asked.is_some() || (!p.loaded_once && p.next_sim == 0);
-                if !wanted {
-                    // The host still sends a snapshot we loaded: our acknowledgement was lost.
-                    if let Some((t, acked)) = p.last_loaded.filter(|(t, _)| *t == tick) {
-                        if now.saturating_sub(acked) >= RESEND_MS / 2 {
-                            p.last_loaded = Some((t, now));
-                            let host = p.host;
-                            self.push(host, Message::SnapshotAck { tick });
-                        }
-                    }
-                    return true;
-                }
-                let restart = p
-                    .incoming
-                    .as_ref()
-                    .is_none_or(|i| i.tick != tick || i.checksum != checksum);
-                if restart {
-                    p.incoming = Some(Incoming {
-                        tick,
-                        checksum,
-                        chunks: vec![None; count as usize],
-                    });
-                }
-                let Some(inc) = p.incoming.as_mut() else { return false };
-                if inc.chunks.len() != count as usize {
-                    return false;
-                }
-                inc.chunks[index as usize] = Some(data);
-                if inc.chunks.iter().all(Option::is_some) {
-                    let joined: Vec<u8> = inc.chunks.iter().flatten().flatten().copied().collect();
-                    let tick = inc.tick;
-                    let ok = hash_bytes(&joined) == inc.checksum;
-                    p.incoming = None;
-                    let claimed = joined
-                        .get(..4)
-                        .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize)
-                        .unwrap_or(usize::MAX);
-                    let bytes = if ok && claimed <= MAX_SNAPSHOT {
-                        lz4_flex::decompress_size_prepended(&joined).ok()
-                    } else {
-                        None
-                    };
-                    let Some(bytes) = bytes else { return false };
-                    self.out.requests.push(Request::LoadSnapshot {
-                        tick: Tick(tick),
-                        bytes,
-                    });
-                    // The snapshot is the host's state at `tick`: hashes up to it are settled, and
-                    // ours after it came from the diverged state and are recomputed by the replay.
-                    p.next_sim = tick;
-                    p.checked_below = tick + 1;
-                    p.own_hashes.retain(|t, _| *t < tick);
-                    p.resync_asked = None;
-                    p.loaded_once = true;
-                    p.last_loaded = Some((tick, now));
-                    if p.frames.len() < tick as usize {
-                        p.frames.resize(tick as usize, None);
-                    }
-                    // Frames below the snapshot are no longer needed: mark them as held.
-                    for f in p.frames.iter_mut().take(tick as usize) {
-                        if f.is_none() {
-                            *f = Some(WireFrame {
-                                inputs: Vec::new(),
-                                retire: 0,
-                            });
-                        }
-                    }
-                    self.stats.resyncs += 1;
+        }
+        while p.unacked.first_key_value().is_some_and(|(t, _)| *t < inputs_below) {
+            p.unacked.pop_first();
+        }
+        for (t, h) in hashes {
+            p.host_hashes.insert(t, h);
+        }
+        while p.host_hashes.len() > KEPT_HASHES {
+            p.host_hashes.pop_first();
+        }
+        p.delay = if input_delay == 0 {
+            delay_for_rtt(self.stats.rtt_ms, self.stats.rtt_deviation_ms)
+        } else {
+            input_delay.clamp(1, 30)
+        };
+        self.stats.input_delay_ticks = p.delay;
+        // Clock lock: the host assembled frame `have - 1` one tick before `have`, a
+        // one-way trip ago. Correct our estimate of its start gently, never jump.
+        let have = p.frames.iter().take_while(|f| f.is_some()).count() as f64;
+        let implied = now as f64 - have * TICK_MS - self.stats.rtt_ms / 2.0;
+        p.est_start = Some(match p.est_start {
+            None => implied,
+            Some(e) => e + (implied - e) * 0.05,
+        });
+        true
+    }
+
+    /// One chunk of a snapshot: while a resync is asked for, reassembled, checked and loaded.
+    fn peer_on_snapshot_chunk(&mut self, now: u64, message: Message) -> bool {
+        let Message::SnapshotChunk {
+            tick,
+            index,
+            count,
+            checksum,
+            data,
+        } = message
+        else {
+            return false;
+        };
+        let Role::Peer(p) = &mut self.role else { return false };
+        // Wanted only while a resync is asked for, or by a late joiner that has nothing yet;
+        // anything else is a finished transfer's retransmission.
+        let wanted = p.resync_asked.is_some() || (!p.loaded_once && p.next_sim == 0);
+        if !wanted {
+            // The host still sends a snapshot we loaded: our acknowledgement was lost.
+            if let Some((t, acked)) = p.last_loaded.filter(|(t, _)| *t == tick) {
+                if now.saturating_sub(acked) >= RESEND_MS / 2 {
+                    p.last_loaded = Some((t, now));
                     let host = p.host;
                     self.push(host, Message::SnapshotAck { tick });
                 }
-                true
             }
-            _ => false,
+            return true;
         }
+        let restart = p
+            .incoming
+            .as_ref()
+            .is_none_or(|i| i.tick != tick || i.checksum != checksum);
+        if restart {
+            p.incoming = Some(Incoming {
+                tick,
+                checksum,
+                chunks: vec![None; count as usize],
+            });
+        }
+        let Some(inc) = p.incoming.as_mut() else { return false };
+        if inc.chunks.len() != count as usize {
+            return false;
+        }
+        inc.chunks[index as usize] = Some(data);
+        if inc.chunks.iter().all(Option::is_some) {
+            let joined: Vec<u8> = inc.chunks.iter().flatten().flatten().copied().collect();
+            let tick = inc.tick;
+            let ok = hash_bytes(&joined) == inc.checksum;
+            p.incoming = None;
+            let claimed = joined
+                .get(..4)
+                .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize)
+                .unwrap_or(usize::MAX);
+            let bytes = if ok && claimed <= MAX_SNAPSHOT {
+                lz4_flex::decompress_size_prepended(&joined).ok()
+            } else {
+                None
+            };
+            let Some(bytes) = bytes else { return false };
+            self.out.requests.push(Request::LoadSnapshot {
+                tick: Tick(tick),
+                bytes,
+            });
+            // The snapshot is the host's state at `tick`: hashes up to it are settled, and
+            // ours after it came from the diverged state and are recomputed by the replay.
+            p.next_sim = tick;
+            p.checked_below = tick + 1;
+            p.own_hashes.retain(|t, _| *t < tick);
+            p.resync_asked = None;
+            p.loaded_once = true;
+            p.last_loaded = Some((tick, now));
+            if p.frames.len() < tick as usize {
+                p.frames.resize(tick as usize, None);
+            }
+            // Frames below the snapshot are no longer needed: mark them as held.
+            for f in p.frames.iter_mut().take(tick as usize) {
+                if f.is_none() {
+                    *f = Some(WireFrame {
+                        inputs: Vec::new(),
+                        retire: 0,
+                    });
+                }
+            }
+            self.stats.resyncs += 1;
+            let host = p.host;
+            self.push(host, Message::SnapshotAck { tick });
+        }
+        true
     }
 
     pub(super) fn peer_tick(&mut self, now: u64) {
