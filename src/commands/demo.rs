@@ -11,31 +11,37 @@ use lockrace::cli::{DemoArgs, LocalArgs};
 use lockrace::peer::lan::{self, DemoPeer, DemoTransport};
 
 pub fn demo(args: &DemoArgs) -> Result<ExitCode> {
-    let exe = std::env::current_exe()?;
-    let peers = lan::run_demo(
-        &exe,
+    let peers = run(
         args.peers,
         &args.track,
         args.laps,
         args.record.as_ref(),
         DemoTransport::Udp,
-        &mut |line| eprintln!("demo: {line}"),
     )?;
     report_processes(&peers, false)
 }
 
 pub fn local(args: &LocalArgs) -> Result<ExitCode> {
-    let exe = std::env::current_exe()?;
-    let peers = lan::run_demo(
-        &exe,
-        args.peers,
-        &args.track,
-        args.laps,
-        None,
-        DemoTransport::Shm,
-        &mut |line| eprintln!("local: {line}"),
-    )?;
+    let peers = run(args.peers, &args.track, args.laps, None, DemoTransport::Shm)?;
     report_processes(&peers, args.json)
+}
+
+/// The host and joiners as child processes of this binary, their progress on stderr.
+fn run(
+    peers: u8,
+    track: &str,
+    laps: u8,
+    record: Option<&std::path::PathBuf>,
+    transport: DemoTransport,
+) -> Result<Vec<DemoPeer>> {
+    let exe = std::env::current_exe()?;
+    let label = if transport == DemoTransport::Udp {
+        "demo"
+    } else {
+        "local"
+    };
+    let progress = &mut |line: &str| eprintln!("{label}: {line}");
+    Ok(lan::run_demo(&exe, peers, track, laps, record, transport, progress)?)
 }
 
 /// Prints the processes' summaries (a table, or one JSON object) and whether their final hashes

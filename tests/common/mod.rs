@@ -1,4 +1,5 @@
-//! Helpers shared by the integration tests: building bot races from the embedded assets.
+//! Helpers shared by the integration tests: building bot races from the embedded assets,
+//! listing source files.
 #![allow(dead_code)]
 
 use lockrace::assets::Assets;
@@ -27,4 +28,16 @@ pub fn hash_stream(sim: &mut Sim, ticks: u32, every: u32) -> Vec<(u32, u64)> {
         }
     }
     out
+}
+
+/// Every `.rs` file under `dir`, recursively, appended to `out`.
+pub fn rust_files(dir: &std::path::Path, out: &mut Vec<std::path::PathBuf>) {
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_dir() {
+            rust_files(&path, out);
+        } else if path.extension().is_some_and(|e| e == "rs") {
+            out.push(path);
+        }
+    }
 }

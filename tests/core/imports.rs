@@ -12,6 +12,8 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
+use crate::common;
+
 /// The crate's top-level modules (a `May import` entry naming one of these is a crate path).
 const CRATE_MODULES: &[&str] = &[
     "assets",
@@ -90,17 +92,6 @@ const FOLDER_RULES: &[(&str, &[&str], &str)] = &[
         "rendering reads views; it never holds a mutable sim",
     ),
 ];
-
-fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
-    for entry in std::fs::read_dir(dir).unwrap() {
-        let path = entry.unwrap().path();
-        if path.is_dir() {
-            rust_files(&path, out);
-        } else if path.extension().is_some_and(|e| e == "rs") {
-            out.push(path);
-        }
-    }
-}
 
 /// The code of a file without comments (line comments; doc comments included).
 fn code_of(text: &str) -> String {
@@ -304,7 +295,7 @@ fn violations(rel: &Path, text: &str) -> Vec<String> {
 fn sources() -> Vec<(PathBuf, String)> {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let mut files = Vec::new();
-    rust_files(&root.join("src"), &mut files);
+    common::rust_files(&root.join("src"), &mut files);
     files.sort();
     files
         .into_iter()

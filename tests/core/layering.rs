@@ -2,7 +2,9 @@
 //! crate, read the wall clock, start threads, iterate hash maps, use unseeded randomness, do
 //! I/O, or call std's platform-dependent transcendentals (libm is used instead).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
+
+use crate::common;
 
 /// Forbidden text in `src/sim/` code (comments excluded), with the reason.
 const FORBIDDEN: &[(&str, &str)] = &[
@@ -39,17 +41,6 @@ const TRANSCENDENTALS: &[&str] = &[
     "exp2", "exp_m1", "ln", "log", "log2", "log10", "ln_1p", "powf", "powi", "cbrt", "hypot", "sin_cos",
 ];
 
-fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
-    for entry in std::fs::read_dir(dir).unwrap() {
-        let path = entry.unwrap().path();
-        if path.is_dir() {
-            rust_files(&path, out);
-        } else if path.extension().is_some_and(|e| e == "rs") {
-            out.push(path);
-        }
-    }
-}
-
 /// The code of a line without its `//` comment (string literals in sim never contain `//`).
 fn code_of(line: &str) -> &str {
     line.split("//").next().unwrap_or("")
@@ -79,7 +70,7 @@ fn violations(text: &str) -> Vec<String> {
 fn sim_core_imports_nothing_it_must_not() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("src/sim");
     let mut files = Vec::new();
-    rust_files(&root, &mut files);
+    common::rust_files(&root, &mut files);
     assert!(files.len() >= 10, "expected the sim sources under {}", root.display());
     let mut report = Vec::new();
     for file in files {
