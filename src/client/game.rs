@@ -4,7 +4,7 @@
 //! and publishes a [`GameView`]: the phase, the lobby, the chat, the last two ticks' views of
 //! the race (for interpolation), the network line and results. The renderer and the menus read
 //! the view; they never touch the sim.
-//! May import: peer::{node, lan, discovery}, net, sim, transport, assets.
+//! May import: client::view, peer::{node, lan, discovery}, net, sim, transport, assets.
 
 use std::net::SocketAddr;
 use std::sync::mpsc::{self, Receiver, Sender};
@@ -12,202 +12,14 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+pub use super::view::{Command, GameSpec, GameView, HostSpec, JoinSpec, NetLine, Phase, TimedView};
 use crate::assets::Assets;
-use crate::net::messages::{LobbyEntry, SetupDesc};
+use crate::net::messages::SetupDesc;
 use crate::net::session::{Session, SessionConfig};
 use crate::peer::lan::{LanError, Link};
 use crate::peer::node::{InputSource, LiveInput, Node};
-use crate::sim::race::{Championship, RaceType, Standing};
 use crate::sim::view::RaceView;
-use crate::sim::RaceSetup;
 use crate::transport::Transport;
-
-/// What to play.
-#[derive(Clone, Debug, PartialEq)]
-pub enum GameSpec {
-    /// Host a game (the host is a player). A local race against bots is a host on loopback
-    /// with no other player slots.
-    Host(HostSpec),
-    /// Join a host.
-    Join(JoinSpec),
-}
-
-/// A hosted game.
-#[derive(Clone, Debug, PartialEq)]
-pub struct HostSpec {
-    /// Where to listen (`127.0.0.1:0` for a local race).
-    pub bind: SocketAddr,
-    /// Track.
-    pub track: String,
-    /// Laps.
-    pub laps: u8,
-    /// Bot cars.
-    pub bots: u8,
-    /// Player slots, the host's included.
-    pub players: u8,
-    /// Single race, tournament or knock-out.
-    pub race_type: RaceType,
-    /// The host's car.
-    pub car: String,
-    /// The host's nick (shown by discovery).
-    pub nick: String,
-    /// Admit only joiners that know this code.
-    pub code: Option<String>,
-    /// Answer LAN discovery.
-    pub discoverable: bool,
-    /// Start as soon as every player slot is taken and ready (local races start at once).
-    pub autostart: bool,
-    /// The bot drives the host's car (demos, screenshots).
-    pub autopilot: bool,
-}
-
-/// A joined game.
-#[derive(Clone, Debug, PartialEq)]
-pub struct JoinSpec {
-    /// The host.
-    pub host: SocketAddr,
-    /// Nick.
-    pub nick: String,
-    /// Car wanted.
-    pub car: String,
-    /// Watch only.
-    pub spectate: bool,
-    /// The host's join code.
-    pub code: Option<String>,
-}
-
-/// What the menus ask of the game.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Command {
-    /// Peer: ready or not.
-    Ready(bool),
-    /// In the lobby: the car to drive.
-    Car(String),
-    /// A chat line.
-    Chat(String),
-    /// Host, in the lobby: the race to run.
-    Configure {
-        /// Track.
-        track: String,
-        /// Laps.
-        laps: u8,
-        /// Bot cars.
-        bots: u8,
-        /// Race type.
-        race_type: RaceType,
-    },
-    /// Host: start the race (empty player slots are driven by bots).
-    Start,
-    /// Host, after a race of a tournament or knock-out: the next race.
-    Continue,
-    /// Leave the game.
-    Leave,
-}
-
-/// Where the game stands.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub enum Phase {
-    /// Joining: no answer from the host yet.
-    Connecting,
-    /// In the lobby.
-    Lobby,
-    /// Racing.
-    Racing,
-    /// A race is over; the event may go on (host: continue).
-    RaceOver,
-    /// The event is over.
-    EventOver,
-    /// The connection is lost (or the host refused us), with the reason.
-    Lost(String),
-}
-
-/// The network line of the HUD.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct NetLine {
-    /// Smoothed round trip to the host (ms).
-    pub ping_ms: f64,
-    /// Input delay (ticks).
-    pub input_delay: u8,
-    /// Ticks spent waiting for inputs.
-    pub stalls: u32,
-    /// Desyncs detected.
-    pub desyncs: u32,
-    /// Resyncs done.
-    pub resyncs: u32,
-}
-
-/// One tick's view and when it was simulated here.
-#[derive(Clone, Debug)]
-pub struct TimedView {
-    /// When the tick was simulated.
-    pub at: Instant,
-    /// The view.
-    pub view: Arc<RaceView>,
-}
-
-/// What the window shows of the game.
-#[derive(Clone, Debug)]
-pub struct GameView {
-    /// The phase.
-    pub phase: Phase,
-    /// Whether this peer hosts (also after taking over from a lost host).
-    pub hosting: bool,
-    /// The address others join (host).
-    pub address: Option<SocketAddr>,
-    /// The join code (host).
-    pub code: Option<String>,
-    /// Our slot in the race (None: watching).
-    pub slot: Option<u8>,
-    /// Players and spectators.
-    pub lobby: Vec<LobbyEntry>,
-    /// The race the host will run, and its type.
-    pub setup: Option<(SetupDesc, RaceType)>,
-    /// Chat lines (speaker, text), the last 100.
-    pub chat: Vec<(String, String)>,
-    /// The race's setup (the renderer builds the track from it); changes per race.
-    pub race_setup: Option<Arc<RaceSetup>>,
-    /// The race of the event (0 first).
-    pub race: u16,
-    /// The tick before the latest, and the latest.
-    pub frames: (Option<TimedView>, Option<TimedView>),
-    /// Network figures.
-    pub net: NetLine,
-    /// Notices for the HUD (desyncs, resyncs, a host lost), newest last, with their time.
-    pub notices: Vec<(Instant, String)>,
-    /// Final standings of the last race.
-    pub standings: Vec<Standing>,
-    /// Points and knock-outs over the event.
-    pub championship: Option<Championship>,
-}
-
-impl GameView {
-    fn new() -> GameView {
-        GameView {
-            phase: Phase::Connecting,
-            hosting: false,
-            address: None,
-            code: None,
-            slot: None,
-            lobby: Vec::new(),
-            setup: None,
-            chat: Vec::new(),
-            race_setup: None,
-            race: 0,
-            frames: (None, None),
-            net: NetLine::default(),
-            notices: Vec::new(),
-            standings: Vec::new(),
-            championship: None,
-        }
-    }
-
-    fn notice(&mut self, text: String) {
-        self.notices.push((Instant::now(), text));
-        if self.notices.len() > 20 {
-            self.notices.remove(0);
-        }
-    }
-}
 
 /// A running game: its thread, its commands and its view.
 pub struct Game {
@@ -629,50 +441,10 @@ fn run(
     }
 }
 
-/// Where a local race's host listens: loopback, a port the system picks (nobody else joins).
-pub fn loopback_bind() -> SocketAddr {
-    SocketAddr::from(([127, 0, 0, 1], 0))
-}
-
-/// Where a LAN game's host listens: every interface, on `port`.
-pub fn lan_bind(port: u16) -> SocketAddr {
-    SocketAddr::from(([0, 0, 0, 0], port))
-}
-
-/// "host:port" or "host" (port 7777), by name or address.
-pub fn parse_address(text: &str) -> Result<SocketAddr, String> {
-    use std::net::ToSocketAddrs;
-    let text = text.trim();
-    if text.is_empty() || text.len() > 253 {
-        return Err("type the host's address, e.g. 192.168.1.20:7777".into());
-    }
-    let with_port = if text.parse::<SocketAddr>().is_ok()
-        || text
-            .rsplit_once(':')
-            .is_some_and(|(h, p)| !h.contains(':') && p.parse::<u16>().is_ok())
-    {
-        text.to_string()
-    } else {
-        format!("{text}:7777")
-    };
-    with_port
-        .to_socket_addrs()
-        .map_err(|e| format!("'{text}' is not an address: {e}"))?
-        .next()
-        .ok_or_else(|| format!("'{text}' has no address"))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn addresses_take_a_default_port_and_reject_junk() {
-        assert_eq!(parse_address("127.0.0.1:9000").unwrap().port(), 9000);
-        assert_eq!(parse_address(" 127.0.0.1 ").unwrap().port(), 7777);
-        assert!(parse_address("").is_err());
-        assert!(parse_address("not an address at all").is_err());
-    }
+    use crate::sim::race::RaceType;
 
     fn host_spec(players: u8, bots: u8, autostart: bool) -> HostSpec {
         HostSpec {

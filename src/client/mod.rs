@@ -8,5 +8,6 @@ pub mod game;
 pub mod settings;
 #[cfg(feature = "render")]
 pub mod ui;
+pub mod view;
 #[cfg(feature = "render")]
 pub mod window;

@@ -2,13 +2,13 @@
 //! dials (redline from 85 % of the engine's top speed), gear, lap x/y, position, gap to the
 //! car ahead, race time, and a network line (ping, input delay, stalls, desyncs, resyncs) with
 //! recent notices.
-//! May import: egui, client::game, sim::{view, race, time}.
+//! May import: egui, client::view, sim::{view, race, time}.
 
 use std::time::{Duration, Instant};
 
 use egui::{Align2, Color32, FontId, Pos2, Stroke, Vec2};
 
-use crate::client::game::NetLine;
+use crate::client::view::NetLine;
 use crate::sim::time::Tick;
 use crate::sim::view::RaceView;
 

@@ -3,7 +3,7 @@
 //! (`hud`), pause, results, connection lost. Screens read the game's published view
 //! (`client::game::GameView`) and answer with [`UiAction`]s that the window carries out; they own
 //! no game state and never touch the sim.
-//! May import: egui, client::{game, settings, controls}, net::{messages, discovery, secure}, sim::{race, time}, assets.
+//! May import: egui, client::{view, settings, controls}, net::{messages, discovery, secure}, sim::{race, time}, assets.
 
 pub mod hud;
 
@@ -12,8 +12,8 @@ use std::time::Duration;
 use egui::{Align2, Color32, RichText, Vec2};
 
 use crate::client::controls::Action;
-use crate::client::game::{self, Command, GameSpec, GameView, HostSpec, JoinSpec, Phase};
 use crate::client::settings::{Settings, RESOLUTIONS};
+use crate::client::view::{self, Command, GameSpec, GameView, HostSpec, JoinSpec, Phase};
 use crate::net::discovery::FoundGame;
 use crate::sim::race::RaceType;
 
@@ -193,7 +193,7 @@ impl Ui {
     /// The spec of a local race against bots with the host form's track.
     pub fn local_race(&self, bots: u8) -> GameSpec {
         GameSpec::Host(HostSpec {
-            bind: game::loopback_bind(),
+            bind: view::loopback_bind(),
             track: self.host.track.clone(),
             laps: self.host.laps,
             bots,
@@ -362,7 +362,7 @@ impl Ui {
                     let code = self.host.code.then(crate::net::secure::generate_code);
                     self.settings.host_port = self.host.port;
                     actions.push(UiAction::Start(GameSpec::Host(HostSpec {
-                        bind: game::lan_bind(self.host.port),
+                        bind: view::lan_bind(self.host.port),
                         track: self.host.track.clone(),
                         laps: self.host.laps,
                         bots: self.host.bots,
@@ -442,7 +442,7 @@ impl Ui {
             ui.separator();
             ui.horizontal(|ui| {
                 if ui.button(RichText::new("Join").size(18.0)).clicked() {
-                    match game::parse_address(&self.join.address) {
+                    match view::parse_address(&self.join.address) {
                         Ok(host) => {
                             let code = self.join.code.trim();
                             let code = if code.is_empty() {
