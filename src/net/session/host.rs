@@ -280,6 +280,9 @@ impl Session {
 
     pub(super) fn host_tick(&mut self, now: u64) {
         let config_delay = self.config.input_delay;
+        // The bytes a packet may take: a join code's channel adds its own (see `push`).
+        let limit = MAX_PACKET - if self.secure.is_some() { DATA_OVERHEAD } else { 0 };
+        let session = self.config.session_id;
         let timeout = self.config.timeout_ms;
         let grace = self.config.grace_ms;
         let away = self.config.away;
@@ -458,27 +461,32 @@ impl Session {
             if fresh || now.saturating_sub(p.last_frames_sent) >= RESEND_MS {
                 p.last_frames_sent = now;
                 let first = p.frames_below.min(next);
-                let end = next.min(first + MAX_FRAMES as u32);
-                sends.push((
-                    p.addr,
-                    Message::Frames {
-                        race: h.race,
-                        first_tick: first,
-                        frames: h.frames[first as usize..end as usize].to_vec(),
-                        // Every hash the peer may still lack: one that acknowledges frames past
-                        // `tick + HASH_WINDOW` received them in packets that carried it.
-                        hashes: h
-                            .recent_hashes
-                            .iter()
-                            .filter(|(t, _)| first <= t + HASH_WINDOW)
-                            .take(MAX_HASHES)
-                            .copied()
-                            .collect(),
-                        inputs_below: p.inputs_below.max(next),
-                        // 0: each peer adapts its delay to its own round trip.
-                        input_delay: config_delay.unwrap_or(0),
-                    },
-                ));
+                let frames_message = |end: u32| Message::Frames {
+                    race: h.race,
+                    first_tick: first,
+                    frames: h.frames[first as usize..end as usize].to_vec(),
+                    // Every hash the peer may still lack: one that acknowledges frames past
+                    // `tick + HASH_WINDOW` received them in packets that carried it.
+                    hashes: h
+                        .recent_hashes
+                        .iter()
+                        .filter(|(t, _)| first <= t + HASH_WINDOW)
+                        .take(MAX_HASHES)
+                        .copied()
+                        .collect(),
+                    inputs_below: p.inputs_below.max(next),
+                    // 0: each peer adapts its delay to its own round trip.
+                    input_delay: config_delay.unwrap_or(0),
+                };
+                let end = batch_end(first, next.min(first + MAX_FRAMES as u32), limit, |end| {
+                    Packet {
+                        session,
+                        message: frames_message(end),
+                    }
+                    .encode()
+                    .map(|b| b.len())
+                });
+                sends.push((p.addr, frames_message(end)));
             }
         }
         if h.peers.iter().any(|p| (!p.started || p.announce_new_host) && !p.gone)
@@ -489,5 +497,43 @@ impl Session {
         for (to, m) in sends {
             self.push(to, m);
         }
+    }
+}
+
+/// The end of the longest batch of frames from `first` (at most to `end`) whose packet, as
+/// `encoded(end)` measures it, fits in `limit` bytes. A frame grows with the slot count (about
+/// 66 bytes with 16), so a catching-up peer's 24 frames do not always fit one datagram; a batch
+/// that does not fit would never be sent, and the peer would wait for it forever.
+fn batch_end(first: u32, end: u32, limit: usize, encoded: impl Fn(u32) -> Option<usize>) -> u32 {
+    let mut end = end;
+    while end > first + 1 {
+        match encoded(end) {
+            Some(len) if len <= limit => break,
+            // Shrink in proportion to the overshoot (at least one frame), then measure again.
+            Some(len) => {
+                let fitting = (end - first) as usize * limit / len.max(1);
+                end = first + (fitting as u32).clamp(1, end - first - 1);
+            }
+            None => end = first + (end - first) / 2,
+        }
+    }
+    end
+}
+
+#[cfg(test)]
+mod batch_tests {
+    use super::batch_end;
+
+    #[test]
+    fn batches_shrink_until_their_packet_fits() {
+        // 10 bytes of header, 66 a frame: 24 frames are 1594 bytes; 18 fit 1200.
+        let size = |first: u32| move |end: u32| Some(10 + 66 * (end - first) as usize);
+        assert_eq!(batch_end(0, 24, 1200, size(0)), 18);
+        assert_eq!(batch_end(100, 124, 1177, size(100)), 117);
+        assert_eq!(batch_end(0, 5, 1200, size(0)), 5, "a batch that fits stays whole");
+        assert_eq!(batch_end(7, 8, 10, size(7)), 8, "one frame is always offered");
+        // An encoder that refuses (over its own cap) halves the batch.
+        let capped = |end: u32| (end <= 6).then_some(600);
+        assert_eq!(batch_end(0, 24, 1200, capped), 6);
     }
 }

@@ -23,9 +23,9 @@ use std::net::SocketAddr;
 
 use crate::net::messages::{
     DecodeError, LobbyEntry, Message, Packet, SetupDesc, WireFrame, WireInput, CHUNK, HEADER_LEN, MAGIC, MAX_CHUNKS,
-    MAX_FRAMES, MAX_HASHES, MAX_INPUTS, MAX_SLOTS, PROTOCOL_VERSION,
+    MAX_FRAMES, MAX_HASHES, MAX_INPUTS, MAX_PACKET, MAX_SLOTS, PROTOCOL_VERSION,
 };
-use crate::net::secure::{AuthStats, Inbound, Secure};
+use crate::net::secure::{AuthStats, Inbound, Secure, DATA_OVERHEAD};
 use crate::sim::hash::hash_bytes;
 use crate::sim::input::{FrameInputs, PlayerInput};
 use crate::sim::race::RaceType;
@@ -556,19 +556,25 @@ impl Session {
             session: self.config.session_id,
             message,
         };
-        if let Some(bytes) = packet.encode() {
-            self.count_correctness_bytes(&packet.message, bytes.len());
-            let bytes = match self.secure.as_mut() {
-                // No channel to it (yet): nothing may go there; the resends carry on later.
-                Some(sec) => match sec.seal(&to, &bytes) {
-                    Some(sealed) => sealed,
-                    None => return,
-                },
-                None => bytes,
-            };
-            self.stats.bytes_sent += bytes.len() as u64;
-            self.stats.packets_sent += 1;
-            self.out.send.push((to, bytes));
+        // What the channel adds must fit too: a sealed datagram over the transport's limit is
+        // refused by it.
+        let limit = MAX_PACKET - if self.secure.is_some() { DATA_OVERHEAD } else { 0 };
+        match packet.encode() {
+            Some(bytes) if bytes.len() <= limit => {
+                self.count_correctness_bytes(&packet.message, bytes.len());
+                let bytes = match self.secure.as_mut() {
+                    // No channel to it (yet): nothing may go there; the resends carry on later.
+                    Some(sec) => match sec.seal(&to, &bytes) {
+                        Some(sealed) => sealed,
+                        None => return,
+                    },
+                    None => bytes,
+                };
+                self.stats.bytes_sent += bytes.len() as u64;
+                self.stats.packets_sent += 1;
+                self.out.send.push((to, bytes));
+            }
+            _ => self.stats.oversized += 1,
         }
     }
 

@@ -16,6 +16,9 @@ pub struct SessionStats {
     pub bytes_received: u64,
     /// Packets sent.
     pub packets_sent: u64,
+    /// Messages that did not fit one datagram (with the join code's channel overhead) and so
+    /// were not sent: counted, never silent; the frame batches are sized so that this stays 0.
+    pub oversized: u64,
     /// Packets received and accepted.
     pub packets_received: u64,
     /// Packets dropped as malformed, foreign or unexpected.

@@ -234,75 +234,128 @@ fn carry_out(session: &mut Session, sim: &mut FakeSim, out: &Output, slot: u8, c
     }
 }
 
-#[test]
-fn a_host_and_a_joiner_race_on_datagrams_passed_by_hand() {
+/// A host (slot 0) and one joiner (slot 1) of a race by hand, and where it got to.
+struct HandRace {
+    host: Session,
+    joiner: Session,
+    host_sim: FakeSim,
+    joiner_sim: FakeSim,
+    /// The host's state at every tick it reached.
+    host_states: std::collections::BTreeMap<u32, u64>,
+    started: bool,
+    /// The joiner's corruption, still pending (`Some`) if it never reached that tick.
+    corrupt_at: Option<u32>,
+}
+
+/// Races a host and one joiner of `cars` cars (the rest bots) on a virtual millisecond clock,
+/// passing datagrams by hand, until both are past tick `until` on the same state (at most
+/// 20 s). Datagrams to the joiner are lost while `now` is in `blackout`; the joiner's state is
+/// corrupted once at tick `corrupt_at`.
+fn race_by_hand(
+    cars: usize,
+    code: Option<&str>,
+    until: u32,
+    blackout: std::ops::Range<u64>,
+    corrupt_at: Option<u32>,
+) -> HandRace {
+    let mut cars = vec![("coupe".to_string(), true); cars];
+    cars[0].1 = false;
+    cars[1].1 = false;
     let setup = SetupDesc {
         track: "arena".into(),
         laps: 1,
-        cars: vec![("coupe".into(), false); 2],
+        cars,
     };
     let config = SessionConfig {
         hash_every: 10,
+        join_code: code.map(str::to_string),
         ..SessionConfig::default()
     };
     let (host_addr, joiner_addr) = (addr(1), addr(2));
-    let mut host = Session::host(config.clone(), setup, Some(0));
-    let mut joiner = Session::join(config, host_addr, "neo", "coupe", false);
-    let (mut host_sim, mut joiner_sim) = (FakeSim::default(), FakeSim::default());
+    let mut r = HandRace {
+        host: Session::host(config.clone(), setup, Some(0)),
+        joiner: Session::join(config, host_addr, "neo", "coupe", false),
+        host_sim: FakeSim::default(),
+        joiner_sim: FakeSim::default(),
+        host_states: std::collections::BTreeMap::new(),
+        started: false,
+        corrupt_at,
+    };
     let mut to_host: Vec<(SocketAddr, Vec<u8>)> = Vec::new();
     let mut to_joiner: Vec<(SocketAddr, Vec<u8>)> = Vec::new();
-    let mut started = false;
-    let mut host_states = std::collections::BTreeMap::new();
-    // The joiner's state goes wrong at tick 305; only the host's snapshot can repair it.
-    let mut corrupt_at = Some(305);
-    for now in 0..12_000u64 {
-        let out = host.poll(now, &std::mem::take(&mut to_host));
-        carry_out(&mut host, &mut host_sim, &out, 0, &mut None);
-        host_states.insert(host_sim.tick, host_sim.state);
-        to_joiner.extend(
-            out.send
-                .into_iter()
-                .filter(|(to, _)| *to == joiner_addr)
-                .map(|(_, b)| (host_addr, b)),
-        );
-        let out = joiner.poll(now, &std::mem::take(&mut to_joiner));
-        carry_out(&mut joiner, &mut joiner_sim, &out, 1, &mut corrupt_at);
+    for now in 0..20_000u64 {
+        let out = r.host.poll(now, &std::mem::take(&mut to_host));
+        carry_out(&mut r.host, &mut r.host_sim, &out, 0, &mut None);
+        r.host_states.insert(r.host_sim.tick, r.host_sim.state);
+        if !blackout.contains(&now) {
+            to_joiner.extend(
+                out.send
+                    .into_iter()
+                    .filter(|(to, _)| *to == joiner_addr)
+                    .map(|(_, b)| (host_addr, b)),
+            );
+        }
+        let out = r.joiner.poll(now, &std::mem::take(&mut to_joiner));
+        carry_out(&mut r.joiner, &mut r.joiner_sim, &out, 1, &mut r.corrupt_at);
         to_host.extend(
             out.send
                 .into_iter()
                 .filter(|(to, _)| *to == host_addr)
                 .map(|(_, b)| (joiner_addr, b)),
         );
-        if !started && host.joined_players() == 1 {
-            host.as_host().expect("the host's session").start(now);
-            started = true;
+        if !r.started && r.host.joined_players() == 1 {
+            r.host.as_host().expect("the host's session").start(now);
+            r.started = true;
         }
-        if host_sim.tick >= 600
-            && joiner_sim.tick >= 600
-            && host_states.get(&joiner_sim.tick) == Some(&joiner_sim.state)
-        {
+        let agree = r.host_states.get(&r.joiner_sim.tick) == Some(&r.joiner_sim.state);
+        if r.host_sim.tick >= until && r.joiner_sim.tick >= until && agree {
             break;
         }
     }
-    assert!(started, "the joiner was admitted");
-    assert!(
-        joiner_sim.tick >= 600 && host_sim.tick >= 600,
-        "both raced on: {} {}",
-        host_sim.tick,
-        joiner_sim.tick
-    );
-    // The desync was found and repaired by a snapshot: both agree at the same tick again.
-    assert!(corrupt_at.is_none(), "the joiner reached the corrupted tick");
-    assert!(joiner.stats().desyncs_detected >= 1, "{:?}", joiner.stats());
-    assert!(host.stats().resyncs >= 1, "{:?}", host.stats());
-    // After the repair the joiner's state is the host's at the same tick, and it keeps up.
-    assert_eq!(host_states.get(&joiner_sim.tick), Some(&joiner_sim.state));
-    assert!(
-        host_sim.tick.abs_diff(joiner_sim.tick) <= 30,
-        "{} vs {}",
-        host_sim.tick,
-        joiner_sim.tick
-    );
+    r
+}
+
+impl HandRace {
+    /// Both past `until`, on the host's state at the joiner's tick, the joiner close behind.
+    fn assert_caught_up(&self, until: u32) {
+        assert!(self.started, "the joiner was admitted");
+        let (host, joiner) = (self.host_sim.tick, self.joiner_sim.tick);
+        assert!(
+            host >= until && joiner >= until,
+            "both raced on: host {host}, joiner {joiner}"
+        );
+        assert_eq!(
+            self.host_states.get(&joiner),
+            Some(&self.joiner_sim.state),
+            "same state at tick {joiner}"
+        );
+        assert!(
+            host.abs_diff(joiner) <= 30,
+            "the joiner keeps up: host {host}, joiner {joiner}"
+        );
+    }
+}
+
+#[test]
+fn a_host_and_a_joiner_race_on_datagrams_passed_by_hand() {
+    // The joiner's state goes wrong at tick 305; only the host's snapshot can repair it.
+    let mut r = race_by_hand(2, None, 600, 0..0, Some(305));
+    r.assert_caught_up(600);
+    assert!(r.corrupt_at.is_none(), "the joiner reached the corrupted tick");
+    assert!(r.joiner.stats().desyncs_detected >= 1, "{:?}", r.joiner.stats());
+    assert!(r.host.stats().resyncs >= 1, "{:?}", r.host.stats());
     // A joiner's session has no host operations.
-    assert!(joiner.as_host().is_none());
+    assert!(r.joiner.as_host().is_none());
+}
+
+#[test]
+fn regression_a_lagging_joiner_of_sixteen_slots_catches_up() {
+    // 0.5 s without a datagram from the host: 30 frames to catch up, of 16 slots each (about
+    // 66 bytes a frame), more than one datagram holds. The host must batch them to fit, with
+    // and without a join code's channel overhead.
+    for code in [None, Some("K7QM3P")] {
+        let r = race_by_hand(16, code, 900, 3_000..3_500, None);
+        r.assert_caught_up(900);
+        assert_eq!(r.host.stats().oversized, 0, "code {code:?}: {:?}", r.host.stats());
+    }
 }
