@@ -220,6 +220,34 @@ fn parse(bytes: &[u8]) -> Result<ReplayBody, ReplayError> {
     if h.ticks > MAX_TICKS || body.runs.len() != h.setup.cars.len() || h.hash_every == 0 {
         return Err(ReplayError::Body("header does not fit the body".into()));
     }
+    // One hash every `hash_every` ticks, in order, none missing, each consistent: a file whose
+    // hashes were shifted, dropped or edited must not verify by checking fewer of them.
+    for (k, b) in body.hashes.iter().enumerate() {
+        let want = (k as u64 + 1) * u64::from(h.hash_every);
+        if u64::from(b.tick) != want {
+            return Err(ReplayError::Body(format!(
+                "hash {k} is of tick {}, expected tick {want} (one every {} ticks)",
+                b.tick, h.hash_every
+            )));
+        }
+        if b.cars.len() != body.runs.len()
+            || HashBreakdown::combine(b.tick, b.physics, b.cars.clone(), b.race).total != b.total
+        {
+            return Err(ReplayError::Body(format!(
+                "the hash of tick {}: its total does not match its parts",
+                b.tick
+            )));
+        }
+    }
+    let expected = h.ticks / h.hash_every;
+    if body.hashes.len() as u64 != u64::from(expected) {
+        return Err(ReplayError::Body(format!(
+            "{} hashes recorded, {expected} expected for {} ticks (one every {})",
+            body.hashes.len(),
+            h.ticks,
+            h.hash_every
+        )));
+    }
     for (slot, runs) in body.runs.iter().enumerate() {
         let total: u64 = runs.iter().map(|(n, _)| *n as u64).sum();
         if total != h.ticks as u64 || runs.iter().any(|(_, i)| PlayerInput::decode(*i).is_none()) {
@@ -364,6 +392,13 @@ pub fn verify(bytes: &[u8], assets: &Assets) -> Result<VerifyReport, ReplayError
     if let Some(b) = bar {
         b.finish_and_clear();
     }
+    // `parse` guarantees one hash per interval, so every one was compared; say so if not.
+    if checked as usize != body.hashes.len() {
+        return Err(ReplayError::Body(format!(
+            "only {checked} of {} recorded hashes were compared",
+            body.hashes.len()
+        )));
+    }
     Ok(VerifyReport {
         ticks: sim.tick().0,
         hashes_checked: checked,
@@ -447,11 +482,47 @@ mod tests {
     fn a_tampered_hash_is_reported_with_its_tick_and_subsystem() {
         let (bytes, assets) = recorded(300);
         let mut body = parse(&bytes).unwrap();
-        body.hashes[4].cars[1] ^= 1;
-        body.hashes[4].total ^= 1;
+        // A consistent forgery (the total recomputed from the edited parts) gets as far as
+        // the re-simulation, which names the tick and the subsystem.
+        let b = &mut body.hashes[4];
+        b.cars[1] ^= 1;
+        *b = HashBreakdown::combine(b.tick, b.physics, b.cars.clone(), b.race);
         let tampered = Recorder { body }.finish();
         let report = verify(&tampered, &assets).unwrap();
         let d = report.divergence.unwrap();
         assert_eq!((d.tick, d.subsystem.as_str()), (150, "car 1"));
+    }
+
+    #[test]
+    fn resealed_replays_with_shifted_dropped_or_inconsistent_hashes_fail() {
+        let (bytes, assets) = recorded(300);
+        assert_eq!(verify(&bytes, &assets).unwrap().hashes_checked, 10);
+        let resealed = |change: &dyn Fn(&mut ReplayBody)| {
+            let mut body = parse(&bytes).unwrap();
+            change(&mut body);
+            verify(&Recorder { body }.finish(), &assets)
+        };
+        let shifted = resealed(&|b| b.hashes[0].tick = 0).unwrap_err().to_string();
+        assert!(shifted.contains("hash 0 is of tick 0, expected tick 30"), "{shifted}");
+        let dropped = resealed(&|b| {
+            b.hashes.remove(3);
+        })
+        .unwrap_err()
+        .to_string();
+        assert!(dropped.contains("expected tick 120"), "{dropped}");
+        let last_dropped = resealed(&|b| {
+            b.hashes.pop();
+        })
+        .unwrap_err()
+        .to_string();
+        assert!(
+            last_dropped.contains("9 hashes recorded, 10 expected"),
+            "{last_dropped}"
+        );
+        let inconsistent = resealed(&|b| b.hashes[2].total ^= 1).unwrap_err().to_string();
+        assert!(
+            inconsistent.contains("tick 90: its total does not match its parts"),
+            "{inconsistent}"
+        );
     }
 }
