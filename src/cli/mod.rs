@@ -137,8 +137,8 @@ pub struct HostArgs {
     /// Test aid: at this tick perturb this peer's own state once (exercises desync repair).
     #[arg(long)]
     pub inject_desync: Option<u32>,
-    /// Give up after this many seconds.
-    #[arg(long, default_value_t = 1800)]
+    /// Give up after this many seconds (at most two hours: the protocol's last tick).
+    #[arg(long, default_value_t = 1800, value_parser = clap::value_parser!(u64).range(1..=7200))]
     pub max_seconds: u64,
     /// Record a replay of the (first) race into this file.
     #[arg(long)]
@@ -357,8 +357,8 @@ pub struct JoinArgs {
     /// Test aid: at this tick perturb this peer's own state once (exercises desync repair).
     #[arg(long)]
     pub inject_desync: Option<u32>,
-    /// Give up after this many seconds.
-    #[arg(long, default_value_t = 1800)]
+    /// Give up after this many seconds (at most two hours: the protocol's last tick).
+    #[arg(long, default_value_t = 1800, value_parser = clap::value_parser!(u64).range(1..=7200))]
     pub max_seconds: u64,
     /// Record a replay of the (first) race into this file.
     #[arg(long)]

@@ -1,7 +1,7 @@
 //! The lockstep protocol's packets and their codec: a 7-byte header (magic "LR", protocol
 //! version, session id) and a postcard-encoded message. Decoding checks the length first, never
 //! panics, and validates every field against its cap, so a decoded packet is always in range.
-//! May import: serde, postcard, thiserror, sim::{input, race}, transport (datagram size).
+//! May import: serde, postcard, thiserror, sim::{input, race, time}, transport (datagram size).
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -19,6 +19,10 @@ pub const HEADER_LEN: usize = 7;
 pub const MAX_PACKET: usize = crate::transport::MAX_DATAGRAM;
 /// Most inputs a peer sends in one packet.
 pub const MAX_INPUTS: usize = 64;
+/// The last tick a packet may name: two hours of race. A tick from the wire sizes the frame
+/// buffers a peer keeps, so it is bounded before any of them is touched (and `tick + 1` never
+/// overflows).
+pub const MAX_TICK: u32 = 2 * 60 * 60 * crate::sim::time::TICK_HZ;
 /// Most frames in one packet.
 pub const MAX_FRAMES: usize = 24;
 /// Most state hashes in one `Frames` packet.
@@ -295,6 +299,11 @@ fn input_ok(i: &WireInput) -> bool {
     i[3] & !BUTTONS_ALL == 0
 }
 
+/// A tick a packet may name (see [`MAX_TICK`]).
+fn tick_ok(tick: u32) -> bool {
+    tick <= MAX_TICK
+}
+
 impl Message {
     fn validate(&self) -> Result<(), DecodeError> {
         let (ok, field) = match self {
@@ -350,19 +359,46 @@ impl Message {
                 "roster",
             ),
             Message::Migrate { slot, .. } => (slot.is_none_or(|s| (s as usize) < MAX_SLOTS), "slot"),
-            Message::Inputs { inputs, .. } => (inputs.len() <= MAX_INPUTS && inputs.iter().all(input_ok), "inputs"),
-            Message::Frames { frames, hashes, .. } => (
+            Message::Inputs {
+                inputs,
+                first_tick,
+                frames_below,
+                ..
+            } => (
+                inputs.len() <= MAX_INPUTS
+                    && inputs.iter().all(input_ok)
+                    && tick_ok(*first_tick)
+                    && tick_ok(*frames_below),
+                "inputs",
+            ),
+            Message::Frames {
+                frames,
+                hashes,
+                first_tick,
+                inputs_below,
+                ..
+            } => (
                 frames.len() <= MAX_FRAMES
                     && hashes.len() <= MAX_HASHES
+                    && tick_ok(first_tick.saturating_add(frames.len() as u32))
+                    && tick_ok(*inputs_below)
+                    && hashes.iter().all(|(t, _)| tick_ok(*t))
                     && frames
                         .iter()
                         .all(|f| f.inputs.len() <= MAX_SLOTS && f.inputs.iter().all(input_ok)),
                 "frames",
             ),
-            Message::SnapshotChunk { index, count, data, .. } => (
-                *count > 0 && *count <= MAX_CHUNKS && index < count && data.len() <= CHUNK,
+            Message::SnapshotChunk {
+                tick,
+                index,
+                count,
+                data,
+                ..
+            } => (
+                *count > 0 && *count <= MAX_CHUNKS && index < count && data.len() <= CHUNK && tick_ok(*tick),
                 "chunk",
             ),
+            Message::ResyncRequest { tick } | Message::SnapshotAck { tick } => (tick_ok(*tick), "tick"),
             _ => (true, ""),
         };
         if ok {
@@ -561,5 +597,59 @@ mod tests {
         .unwrap();
         bytes[2] = 9;
         assert_eq!(Packet::decode(&bytes), Err(DecodeError::Version(9)));
+    }
+
+    #[test]
+    fn regression_absurd_ticks_from_the_wire_are_refused_before_any_buffer_grows() {
+        let refused = |message: Message| {
+            let bytes = Packet { session: 1, message }.encode().unwrap();
+            Packet::decode(&bytes).err()
+        };
+        let chunk = |tick| Message::SnapshotChunk {
+            tick,
+            index: 0,
+            count: 1,
+            checksum: 0,
+            data: vec![1],
+        };
+        assert_eq!(refused(chunk(u32::MAX)), Some(DecodeError::Range("chunk")));
+        assert_eq!(refused(chunk(MAX_TICK + 1)), Some(DecodeError::Range("chunk")));
+        assert_eq!(
+            refused(chunk(MAX_TICK)),
+            None,
+            "the last tick of a two-hour race is fine"
+        );
+        let frames = |first_tick, hash_tick| Message::Frames {
+            race: 0,
+            first_tick,
+            frames: vec![
+                WireFrame {
+                    inputs: vec![[0, 0, 0, 0]],
+                    retire: 0,
+                };
+                4
+            ],
+            hashes: vec![(hash_tick, 7)],
+            inputs_below: 0,
+            input_delay: 0,
+        };
+        assert_eq!(refused(frames(u32::MAX - 1, 30)), Some(DecodeError::Range("frames")));
+        assert_eq!(refused(frames(0, u32::MAX)), Some(DecodeError::Range("frames")));
+        assert_eq!(refused(frames(600, 600)), None);
+        assert_eq!(
+            refused(Message::ResyncRequest { tick: u32::MAX }),
+            Some(DecodeError::Range("tick"))
+        );
+        assert_eq!(
+            refused(Message::SnapshotAck { tick: u32::MAX }),
+            Some(DecodeError::Range("tick"))
+        );
+        let inputs = Message::Inputs {
+            race: 0,
+            first_tick: u32::MAX,
+            inputs: vec![[0, 0, 0, 0]],
+            frames_below: 0,
+        };
+        assert_eq!(refused(inputs), Some(DecodeError::Range("inputs")));
     }
 }

@@ -238,9 +238,10 @@ impl Session {
             return false;
         };
         let Role::Peer(p) = &mut self.role else { return false };
-        // Wanted only while a resync is asked for, or by a late joiner that has nothing yet;
-        // anything else is a finished transfer's retransmission.
-        let wanted = p.resync_asked.is_some() || (!p.loaded_once && p.next_sim == 0);
+        // Wanted only in a race (its Start came: the lobby takes no state), while a resync is
+        // asked for or by a late joiner that has nothing yet; anything else is a finished
+        // transfer's retransmission. Its tick is at most MAX_TICK (checked when decoded).
+        let wanted = p.started && (p.resync_asked.is_some() || (!p.loaded_once && p.next_sim == 0));
         if !wanted {
             // The host still sends a snapshot we loaded: our acknowledgement was lost.
             if let Some((t, acked)) = p.last_loaded.filter(|(t, _)| *t == tick) {

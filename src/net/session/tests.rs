@@ -359,3 +359,36 @@ fn regression_a_lagging_joiner_of_sixteen_slots_catches_up() {
         assert_eq!(r.host.stats().oversized, 0, "code {code:?}: {:?}", r.host.stats());
     }
 }
+
+#[test]
+fn regression_a_snapshot_in_the_lobby_is_not_loaded() {
+    // A welcomed joiner whose race has not started takes no state from a snapshot chunk, even
+    // a well-formed one from the host's address (spoofable on a LAN without a join code).
+    let host = addr(1);
+    let mut joiner = Session::join(SessionConfig::default(), host, "neo", "coupe", false);
+    let welcome = Packet {
+        session: 77,
+        message: Message::Welcome {
+            slot: Some(1),
+            token: 5,
+        },
+    };
+    joiner.poll(0, &[(host, welcome.encode().unwrap())]);
+    let data = lz4_flex::compress_prepend_size(&[9u8; 64]);
+    let chunk = Packet {
+        session: 77,
+        message: Message::SnapshotChunk {
+            tick: crate::net::messages::MAX_TICK,
+            index: 0,
+            count: 1,
+            checksum: hash_bytes(&data),
+            data,
+        },
+    };
+    let out = joiner.poll(10, &[(host, chunk.encode().unwrap())]);
+    assert!(out.requests.is_empty(), "{:?}", out.requests);
+    let Role::Peer(p) = &joiner.role else {
+        panic!("a joiner")
+    };
+    assert!(p.frames.is_empty() && !p.loaded_once);
+}
