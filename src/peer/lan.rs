@@ -6,7 +6,7 @@
 //! May import: peer::node, net, transport, assets, sim, std::{net, process, time}.
 
 use std::net::SocketAddr;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -543,7 +543,7 @@ pub fn run_join(config: &JoinConfig, progress: &mut dyn FnMut(&str)) -> Result<L
                     slot,
                     token,
                 };
-                std::fs::write(path, serde_json::to_string(&t).unwrap_or_default()).map_err(|source| {
+                write_private(path, serde_json::to_string(&t).unwrap_or_default().as_bytes()).map_err(|source| {
                     LanError::Write {
                         path: path.clone(),
                         what: "rejoin ticket",
@@ -725,4 +725,44 @@ pub fn run_demo(
         out.push(DemoPeer { summary });
     }
     Ok(out)
+}
+
+/// Writes a file only its owner can read (the rejoin ticket holds the slot's secret token):
+/// created with mode 0600 on Unix, and narrowed to it if it already existed.
+fn write_private(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    use std::io::Write;
+    let mut options = std::fs::OpenOptions::new();
+    options.write(true).create(true).truncate(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::{OpenOptionsExt, PermissionsExt};
+        options.mode(0o600);
+        let mut file = options.open(path)?;
+        file.set_permissions(std::fs::Permissions::from_mode(0o600))?;
+        file.write_all(bytes)
+    }
+    #[cfg(not(unix))]
+    {
+        options.open(path)?.write_all(bytes)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    #[cfg(unix)]
+    fn regression_the_rejoin_ticket_is_readable_by_its_owner_only() {
+        use std::os::unix::fs::PermissionsExt;
+        let path = std::env::temp_dir().join(format!("lockrace-ticket-test-{}", std::process::id()));
+        // An existing, world-readable file is narrowed too.
+        std::fs::write(&path, b"old").unwrap();
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o644)).unwrap();
+        write_private(&path, b"{\"slot\":1}").unwrap();
+        let mode = std::fs::metadata(&path).unwrap().permissions().mode();
+        assert_eq!(std::fs::read(&path).unwrap(), b"{\"slot\":1}");
+        std::fs::remove_file(&path).unwrap();
+        assert_eq!(mode & 0o077, 0, "mode {mode:o}");
+    }
 }
