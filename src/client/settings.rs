@@ -83,13 +83,24 @@ pub enum SettingsError {
     },
 }
 
+/// `text` as a nick the protocol carries: printable ASCII and spaces, trimmed, at most 16
+/// characters (a nick with other characters was refused by the host without a word).
+pub fn wire_nick(text: &str) -> String {
+    let kept: String = text
+        .chars()
+        .filter(|c| c.is_ascii_graphic() || *c == ' ')
+        .take(16)
+        .collect();
+    kept.trim().to_string()
+}
+
 impl Settings {
-    /// Values brought into range: nick 1..=16 printable characters, window 320..=7680 x
-    /// 240..=4320, bindings complete.
+    /// Values brought into range: nick 1..=16 printable ASCII characters (what the protocol
+    /// carries; others are dropped), window 320..=7680 x 240..=4320, bindings complete.
     pub fn sanitized(mut self) -> Settings {
         let defaults = Settings::default();
-        let nick: String = self.nick.chars().filter(|c| !c.is_control()).take(16).collect();
-        self.nick = if nick.trim().is_empty() { defaults.nick } else { nick };
+        let nick = wire_nick(&self.nick);
+        self.nick = if nick.is_empty() { defaults.nick } else { nick };
         self.width = self.width.clamp(320, 7680);
         self.height = self.height.clamp(240, 4320);
         self.bindings = self.bindings.sanitized();
@@ -143,6 +154,21 @@ impl Settings {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn regression_nicks_keep_only_what_the_wire_carries() {
+        assert_eq!(wire_nick("  Zoë 🚗 racer "), "Zo  racer");
+        assert_eq!(wire_nick("Ada"), "Ada");
+        assert_eq!(wire_nick("ÄÖÜ"), "");
+        let s = Settings {
+            nick: "日本".into(),
+            ..Settings::default()
+        }
+        .sanitized();
+        assert_eq!(s.nick, "player", "nothing carriable left: the default");
+        let long = wire_nick(&"x".repeat(40));
+        assert_eq!(long.len(), 16);
+    }
     use crate::client::controls::Action;
 
     fn dir(name: &str) -> PathBuf {

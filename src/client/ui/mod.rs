@@ -273,7 +273,13 @@ impl Ui {
                 .spacing([16.0, 8.0])
                 .show(ui, |ui| {
                     ui.label("Nick");
-                    ui.add(egui::TextEdit::singleline(&mut self.settings.nick).char_limit(16));
+                    if ui
+                        .add(egui::TextEdit::singleline(&mut self.settings.nick).char_limit(16))
+                        .changed()
+                    {
+                        // Only what the protocol carries (the host would refuse the rest).
+                        self.settings.nick.retain(|c| c.is_ascii_graphic() || c == ' ');
+                    }
                     ui.end_row();
                     ui.label("Car");
                     egui::ComboBox::from_id_salt("car")
