@@ -33,6 +33,12 @@ pub enum NodeError {
     /// The host turned this peer away.
     #[error("the host refused: {0}")]
     Refused(RefuseReason),
+    /// The host went silent and nobody replaces it (migration off, or in the lobby).
+    #[error("host lost: silent for {silent_ms} ms")]
+    HostLost {
+        /// How long it had been silent.
+        silent_ms: u64,
+    },
     /// The race the host described cannot be built from the local assets or as a sim.
     #[error("cannot build the race: {0}")]
     Setup(String),
@@ -289,6 +295,7 @@ impl<T: Transport> Node<T> {
     fn note(&mut self, event: Event) {
         match event {
             Event::Refused(reason) => self.error = Some(NodeError::Refused(reason)),
+            Event::HostLost { silent_ms } => self.error = Some(NodeError::HostLost { silent_ms }),
             Event::Chat { from, text } => {
                 if self.chat.len() >= 100 {
                     self.chat.remove(0);

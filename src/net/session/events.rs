@@ -72,6 +72,12 @@ pub enum Event {
     },
     /// The host refused us (or its handshake did not verify with our join code).
     Refused(RefuseReason),
+    /// The host has been silent for the timeout and no election will replace it (migration is
+    /// off, or the race has not started): this peer's game is over.
+    HostLost {
+        /// How long the host has been silent (ms).
+        silent_ms: u64,
+    },
 }
 
 /// Why a joiner is turned away. The host sends the text (`Display`) in its `Refuse` message

@@ -319,7 +319,15 @@ impl Session {
         let hash_every = self.config.hash_every.max(1) as u32;
         let Role::Peer(p) = &mut self.role else { return };
         let mut sends: Vec<Message> = Vec::new();
-        if p.refused {
+        if p.refused || p.host_lost {
+            return;
+        }
+        // A silent host that no election replaces (migration off, or still in the lobby, where
+        // peers do not elect): say so once instead of waiting for it forever.
+        let silent = now.saturating_sub(p.last_host_heard);
+        if p.welcomed && silent > self.config.timeout_ms && (!self.config.migrate || !p.started) {
+            p.host_lost = true;
+            self.out.events.push(Event::HostLost { silent_ms: silent });
             return;
         }
         if !p.welcomed {

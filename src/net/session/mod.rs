@@ -231,6 +231,8 @@ struct Peer {
     spectate: bool,
     welcomed: bool,
     refused: bool,
+    /// The host went silent and no election can replace it (said once, as `Event::HostLost`).
+    host_lost: bool,
     slot: Option<u8>,
     started: bool,
     frames: Vec<Option<WireFrame>>,
@@ -406,6 +408,7 @@ impl Session {
                 spectate,
                 welcomed: false,
                 refused: false,
+                host_lost: false,
                 slot: None,
                 started: false,
                 frames: Vec::new(),

@@ -258,6 +258,24 @@ fn race_by_hand(
     blackout: std::ops::Range<u64>,
     corrupt_at: Option<u32>,
 ) -> HandRace {
+    let config = SessionConfig {
+        hash_every: 10,
+        join_code: code.map(str::to_string),
+        ..SessionConfig::default()
+    };
+    race_by_hand_with(config, cars, until, blackout, corrupt_at, true)
+}
+
+/// [`race_by_hand`] with a session config of one's own; `start` false keeps the race in the
+/// lobby (the loop then ends at its time limit).
+fn race_by_hand_with(
+    config: SessionConfig,
+    cars: usize,
+    until: u32,
+    blackout: std::ops::Range<u64>,
+    corrupt_at: Option<u32>,
+    start: bool,
+) -> HandRace {
     let mut cars = vec![("coupe".to_string(), true); cars];
     cars[0].1 = false;
     cars[1].1 = false;
@@ -265,11 +283,6 @@ fn race_by_hand(
         track: "arena".into(),
         laps: 1,
         cars,
-    };
-    let config = SessionConfig {
-        hash_every: 10,
-        join_code: code.map(str::to_string),
-        ..SessionConfig::default()
     };
     let (host_addr, joiner_addr) = (addr(1), addr(2));
     let mut r = HandRace {
@@ -303,7 +316,7 @@ fn race_by_hand(
                 .filter(|(to, _)| *to == host_addr)
                 .map(|(_, b)| (joiner_addr, b)),
         );
-        if !r.started && r.host.joined_players() == 1 {
+        if start && !r.started && r.host.joined_players() == 1 {
             r.host.as_host().expect("the host's session").start(now);
             r.started = true;
         }
@@ -391,4 +404,26 @@ fn regression_a_snapshot_in_the_lobby_is_not_loaded() {
         panic!("a joiner")
     };
     assert!(p.frames.is_empty() && !p.loaded_once);
+}
+
+#[test]
+fn regression_a_silent_host_that_nobody_replaces_ends_the_game() {
+    // Without migration (`join --no-migrate`) the joiner hung until its run's time limit; in
+    // the lobby (no election there) too. Now it says so once, after the timeout.
+    for (migrate, start) in [(false, true), (true, false)] {
+        let config = SessionConfig {
+            migrate,
+            ..SessionConfig::default()
+        };
+        let mut r = race_by_hand_with(config, 2, 200, 0..0, None, start);
+        let timeout = SessionConfig::default().timeout_ms;
+        let mut lost = Vec::new();
+        for now in 30_000..30_000 + timeout + 100 {
+            lost.extend(r.joiner.poll(now, &[]).events);
+        }
+        assert!(
+            matches!(&lost[..], [Event::HostLost { silent_ms }] if *silent_ms > timeout),
+            "migrate {migrate}, started {start}: {lost:?}"
+        );
+    }
 }
