@@ -181,3 +181,26 @@ fn a_killed_peer_restarts_and_takes_its_slot_back_and_a_wrong_code_is_refused() 
     assert!(!ticket.exists(), "the ticket is removed at the end");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn regression_a_joiner_without_migration_stops_when_its_host_is_killed() {
+    // It waited for its whole --max-seconds (30 minutes by default) instead.
+    let port = free_port();
+    let mut host = host(port, 2, &[]);
+    std::thread::sleep(Duration::from_millis(300));
+    let joiner = join(port, "solo", &["--no-migrate", "--timeout-ms", "1000"]);
+    // Mid-race (the race starts once both are in; 3 s in, it is running).
+    std::thread::sleep(Duration::from_secs(3));
+    host.kill().unwrap();
+    let _ = host.wait();
+    let started = std::time::Instant::now();
+    let out = joiner.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("host lost"), "{stderr}");
+    assert!(
+        started.elapsed() < Duration::from_secs(30),
+        "it stopped after {:?}",
+        started.elapsed()
+    );
+}
