@@ -69,16 +69,25 @@ pub struct InputScript {
 
 impl InputScript {
     /// Parses a script for a race of `players` slots.
-    pub fn parse(reader: impl BufRead, players: u8) -> Result<InputScript, ScriptError> {
+    pub fn parse(mut reader: impl BufRead, players: u8) -> Result<InputScript, ScriptError> {
         let mut entries = Vec::new();
-        for (index, line) in reader.split(b'\n').enumerate() {
+        let mut bytes = Vec::with_capacity(256);
+        for index in 0.. {
+            // At most MAX_LINE bytes and the newline are read: a line without an end (a huge
+            // file of one line) is refused before it is held in memory.
+            bytes.clear();
+            let read = std::io::Read::take(&mut reader, MAX_LINE as u64 + 1).read_until(b'\n', &mut bytes)?;
+            if read == 0 {
+                break;
+            }
             let line_no = index + 1;
             if line_no > MAX_LINES {
                 return Err(ScriptError::TooLong);
             }
-            let bytes = line?;
             let bad = |problem: String| ScriptError::Line { line: line_no, problem };
-            if bytes.len() > MAX_LINE {
+            if bytes.last() == Some(&b'\n') {
+                bytes.pop();
+            } else if bytes.len() > MAX_LINE {
                 return Err(bad(format!("longer than {MAX_LINE} bytes")));
             }
             let text = std::str::from_utf8(&bytes).map_err(|_| bad("not UTF-8".into()))?.trim();
@@ -168,6 +177,17 @@ mod tests {
         assert_eq!((f.steer, f.throttle), (-40, 255));
         let f = s.frame_at(10).get(1);
         assert_eq!((f.steer, f.throttle, f.pressed(BUTTON_SHIFT_UP)), (0, 255, true));
+    }
+
+    #[test]
+    fn regression_a_line_without_end_is_refused_after_max_line_bytes() {
+        // An endless line: the reader hands out at most MAX_LINE + 1 bytes of it.
+        let endless = std::io::BufReader::new(std::io::repeat(b'x'));
+        let err = InputScript::parse(endless, 2).err().expect("refused");
+        assert!(err.to_string().contains("longer than"), "{err}");
+        // A line of exactly MAX_LINE bytes is still read (and judged on its content).
+        let exact = format!("{}\n", " ".repeat(MAX_LINE));
+        assert!(InputScript::parse(exact.as_bytes(), 2).is_ok());
     }
 
     #[test]
