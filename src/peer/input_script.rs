@@ -183,7 +183,9 @@ mod tests {
     fn regression_a_line_without_end_is_refused_after_max_line_bytes() {
         // An endless line: the reader hands out at most MAX_LINE + 1 bytes of it.
         let endless = std::io::BufReader::new(std::io::repeat(b'x'));
-        let err = InputScript::parse(endless, 2).err().expect("refused");
+        let Err(err) = InputScript::parse(endless, 2) else {
+            panic!("an endless line was accepted")
+        };
         assert!(err.to_string().contains("longer than"), "{err}");
         // A line of exactly MAX_LINE bytes is still read (and judged on its content).
         let exact = format!("{}\n", " ".repeat(MAX_LINE));
