@@ -265,11 +265,16 @@ impl Session {
         true
     }
 
-    /// A joiner leaves; its keys are forgotten.
+    /// A joiner leaves; its keys are forgotten, and in the lobby its slot is free again.
     fn host_on_leave(&mut self, i: usize) -> bool {
         let Role::Host(h) = &mut self.role else { return false };
+        let lobby = h.start_ms.is_none() && h.race == 0;
         let peer = &mut h.peers[i];
         peer.gone = true;
+        if lobby {
+            peer.slot = None;
+            h.lobby_changed = true;
+        }
         h.roster_changed = true;
         let addr = peer.addr;
         if let Some(sec) = self.secure.as_mut() {
@@ -292,17 +297,27 @@ impl Session {
         // Peers silent too long: a player of a running race is away for its grace period (its
         // car held or parked, see `AwayPolicy`), then gone; anyone else is gone at once.
         let mut forget = Vec::new();
-        // (In the lobby nobody times out: a joiner leaves by `Leave`.)
-        for p in h.peers.iter_mut().filter(|p| !p.gone && h.start_ms.is_some()) {
+        // In the lobby a silent joiner (a crashed one, or a copied Join that never speaks again)
+        // is gone at once: its slot is free again and nobody waits for it to be ready.
+        let lobby = h.start_ms.is_none() && h.race == 0;
+        for p in h.peers.iter_mut().filter(|p| !p.gone) {
             let silent = now.saturating_sub(p.last_heard) > timeout;
-            match p.away_since {
-                None if silent && h.start_ms.is_some() && p.slot.is_some() => {
-                    p.away_since = Some(now);
-                    self.stats.drops += 1;
+            if lobby {
+                if silent {
+                    p.gone = true;
+                    p.slot = None;
+                    h.lobby_changed = true;
                 }
-                None if silent => p.gone = true,
-                Some(since) if now.saturating_sub(since) > grace => p.gone = true,
-                _ => {}
+            } else if h.start_ms.is_some() {
+                match p.away_since {
+                    None if silent && h.start_ms.is_some() && p.slot.is_some() => {
+                        p.away_since = Some(now);
+                        self.stats.drops += 1;
+                    }
+                    None if silent => p.gone = true,
+                    Some(since) if now.saturating_sub(since) > grace => p.gone = true,
+                    _ => {}
+                }
             }
             if p.gone {
                 h.roster_changed = true;

@@ -427,3 +427,33 @@ fn regression_a_silent_host_that_nobody_replaces_ends_the_game() {
         );
     }
 }
+
+#[test]
+fn regression_in_the_lobby_a_leaver_or_a_silent_joiner_frees_its_slot() {
+    let setup = SetupDesc {
+        track: "arena".into(),
+        laps: 1,
+        cars: vec![("coupe".into(), false); 2],
+    };
+    let mut host = Session::host(SessionConfig::default(), setup, Some(0));
+    let out = host.poll(0, &[(addr(2), join_packet("ann", None))]);
+    assert_eq!(welcome_of(&out, addr(2)).map(|w| w.0), Some(Some(1)));
+    let leave = Packet {
+        session: SessionConfig::default().session_id,
+        message: Message::Leave,
+    };
+    host.poll(10, &[(addr(2), leave.encode().unwrap())]);
+    // Ann's slot is free again: Bob gets it (it stayed taken, and a bot filled it at the start).
+    let out = host.poll(20, &[(addr(3), join_packet("bob", None))]);
+    assert_eq!(welcome_of(&out, addr(3)).map(|w| w.0), Some(Some(1)));
+    // Bob never speaks again (a copy of someone's Join datagram would not): after the timeout he
+    // is out of the lobby and his slot free; nobody waits for him to be ready.
+    let timeout = SessionConfig::default().timeout_ms;
+    assert!(!host.all_ready());
+    host.poll(20 + timeout + 1, &[]);
+    assert!(host.all_ready());
+    assert_eq!(host.joined_players(), 0);
+    assert!(host.lobby().iter().all(|e| e.nick != "bob"), "{:?}", host.lobby());
+    let out = host.poll(20 + timeout + 2, &[(addr(4), join_packet("cy", None))]);
+    assert_eq!(welcome_of(&out, addr(4)).map(|w| w.0), Some(Some(1)));
+}
