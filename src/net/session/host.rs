@@ -356,11 +356,27 @@ impl Session {
         if h.start_ms.is_none() && (h.lobby_changed || now.saturating_sub(h.last_lobby_sent) >= 500) {
             h.lobby_changed = false;
             h.last_lobby_sent = now;
-            let lobby = Message::Lobby {
-                players: Self::lobby_of(h),
+            // Players first, then spectators, as many as fit one datagram (at ~30 entries the
+            // whole list did not, and the lobby was never sent).
+            let mut players = Self::lobby_of(h);
+            players.sort_by_key(|e| e.slot.is_none());
+            let lobby_message = |players: Vec<LobbyEntry>| Message::Lobby {
+                players,
                 setup: h.setup.clone(),
                 race_type: h.race_type,
             };
+            let fits = |players: &[LobbyEntry]| {
+                Packet {
+                    session,
+                    message: lobby_message(players.to_vec()),
+                }
+                .encode()
+                .is_some_and(|b| b.len() <= limit)
+            };
+            while players.len() > 1 && !fits(&players) {
+                players.pop();
+            }
+            let lobby = lobby_message(players);
             for p in h.peers.iter().filter(|p| !p.gone) {
                 sends.push((p.addr, lobby.clone()));
             }

@@ -457,3 +457,65 @@ fn regression_in_the_lobby_a_leaver_or_a_silent_joiner_frees_its_slot() {
     let out = host.poll(20 + timeout + 2, &[(addr(4), join_packet("cy", None))]);
     assert_eq!(welcome_of(&out, addr(4)).map(|w| w.0), Some(Some(1)));
 }
+
+#[test]
+fn regression_a_crowded_lobby_is_still_sent_players_first() {
+    // 63 spectators with 16-letter nicks: the whole list is ~1,500 bytes and was never sent.
+    let setup = SetupDesc {
+        track: "arena".into(),
+        laps: 1,
+        cars: vec![("coupe".into(), false); 2],
+    };
+    let mut host = Session::host(SessionConfig::default(), setup, Some(0));
+    let session = SessionConfig::default().session_id;
+    let join = |n: u8, spectate: bool| {
+        Packet {
+            session: 0,
+            message: Message::Join {
+                program: SessionConfig::default().program,
+                assets: 0,
+                nick: format!("watcher{n:09}"),
+                car: "coupe".into(),
+                spectate,
+                rejoin: None,
+            },
+        }
+        .encode()
+        .unwrap()
+    };
+    let ping = Packet {
+        session,
+        message: Message::Ping { stamp: 0 },
+    }
+    .encode()
+    .unwrap();
+    let addr_of = |n: u8| SocketAddr::from(([127, 0, 1, n], 7000));
+    // 16 new addresses a second are admitted; everyone admitted pings so as not to time out.
+    let mut joined = 0u8;
+    let mut lobby = None;
+    for second in 0..5u64 {
+        let mut inbound: Vec<(SocketAddr, Vec<u8>)> = (0..joined).map(|n| (addr_of(n), ping.clone())).collect();
+        let new = 16.min(63 - joined);
+        inbound.extend((joined..joined + new).map(|n| (addr_of(n), join(n, n != 0))));
+        joined += new;
+        let out = host.poll(second * 1000, &inbound);
+        let sent = out.send.iter().filter(|(to, _)| *to == addr_of(0)).find_map(|(_, b)| {
+            match Packet::decode(b).ok()?.message {
+                Message::Lobby { players, .. } => Some(players),
+                _ => None,
+            }
+        });
+        lobby = sent.or(lobby);
+    }
+    assert_eq!(joined, 63);
+    let players = lobby.expect("a lobby message was sent");
+    assert!(players.len() > 20 && players.len() < 64, "{} entries", players.len());
+    assert_eq!(players[0].nick, "host");
+    assert_eq!(
+        players[1].slot,
+        Some(1),
+        "the player before the spectators: {:?}",
+        &players[..3]
+    );
+    assert_eq!(host.stats().oversized, 0, "{:?}", host.stats());
+}
