@@ -298,6 +298,12 @@ fn write_recording<T: Transport>(
     path: &Option<PathBuf>,
     progress: &mut dyn FnMut(&str),
 ) -> Result<(), LanError> {
+    if let (Some(path), Some(tick)) = (path, node.recording_gap()) {
+        progress(&format!(
+            "replay not written to {}: this peer joined the race at tick {tick}, and a replay needs every input from tick 0",
+            path.display()
+        ));
+    }
     if let (Some(path), Some(bytes)) = (path, node.recording()) {
         std::fs::write(path, bytes).map_err(|source| LanError::Write {
             path: path.clone(),

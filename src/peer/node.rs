@@ -158,6 +158,9 @@ pub struct Node<T: Transport> {
     pub lobby: Vec<crate::net::messages::LobbyEntry>,
     lobby_setup: Option<(SetupDesc, RaceType)>,
     recorder: Option<Recorder>,
+    /// The tick a snapshot jumped this peer to past what it had recorded (a late joiner): its
+    /// replay would lack the inputs before it, so none is written.
+    recording_gap: Option<u32>,
     own_snapshots: VecDeque<(u32, Vec<u8>)>,
     forensics_dir: Option<PathBuf>,
     /// Desync reports written (JSON and a readable `.txt` beside each).
@@ -196,6 +199,7 @@ impl<T: Transport> Node<T> {
             lobby: Vec::new(),
             lobby_setup: None,
             recorder: None,
+            recording_gap: None,
             own_snapshots: VecDeque::new(),
             forensics_dir: None,
             reports: Vec::new(),
@@ -247,7 +251,16 @@ impl<T: Transport> Node<T> {
 
     /// The replay file of the first race, if recording.
     pub fn recording(&self) -> Option<Vec<u8>> {
+        if self.recording_gap.is_some() {
+            return None;
+        }
         self.recorder.as_ref().map(Recorder::finish)
+    }
+
+    /// Where a recording asked for could not start from tick 0: this peer joined the race
+    /// late, from a snapshot of this tick (a replay needs every input from tick 0).
+    pub fn recording_gap(&self) -> Option<u32> {
+        self.recording_gap
     }
 
     /// Test aid: perturb this peer's own state once at `tick`, to exercise desync repair.
@@ -431,7 +444,11 @@ impl<T: Transport> Node<T> {
                         self.write_forensics(&sim, tick);
                         if self.race == 0 {
                             if let Some(r) = self.recorder.as_mut() {
-                                r.truncate(tick);
+                                if tick > r.ticks() {
+                                    self.recording_gap.get_or_insert(tick);
+                                } else {
+                                    r.truncate(tick);
+                                }
                             }
                         }
                         self.sim = Some(sim);

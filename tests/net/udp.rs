@@ -305,7 +305,8 @@ fn a_spectator_joins_a_running_race_from_a_snapshot_and_ends_in_sync() {
         net.endpoint(3),
         InputSource::Neutral,
     )
-    .with_end_tick(Some(end));
+    .with_end_tick(Some(end))
+    .with_recording(true);
     let mut started = false;
     for now in 0..60_000u64 {
         net.set_time(now);
@@ -337,4 +338,12 @@ fn a_spectator_joins_a_running_race_from_a_snapshot_and_ends_in_sync() {
     assert_eq!(p.final_hash, h.final_hash);
     assert!(w.stats.resyncs >= 1, "the spectator started from a snapshot: {w:?}");
     assert_eq!(w.stats.desyncs_detected, 0);
+    // Its recording would lack the race before it joined: none is offered (it was a 0-tick
+    // replay), and the tick it joined at says why.
+    assert!(watcher.recording().is_none());
+    assert!(
+        watcher.recording_gap().is_some_and(|t| t > 300),
+        "{:?}",
+        watcher.recording_gap()
+    );
 }
