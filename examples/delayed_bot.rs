@@ -1,6 +1,8 @@
 //! Drives a human slot with the bot's input applied `delay` ticks late (as over a network),
 //! printing its progress: a check that network-delayed bots can race.
 //! Run: cargo run --release --example delayed_bot -- [delay]
+// clippy.toml's list is the sim's rules; this crate is not the sim.
+#![allow(clippy::disallowed_methods, clippy::disallowed_types)]
 use lockrace::assets::Assets;
 use lockrace::sim::bot::BotState;
 use lockrace::sim::input::FrameInputs;

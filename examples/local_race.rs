@@ -1,5 +1,7 @@
 //! Runs a LAN race in one process on the in-memory transport and prints each peer's result.
 //! Run: cargo run --release --example local_race -- [peers] [loss 0..1] [latency ms] [seed] [desync tick]
+// clippy.toml's list is the sim's rules; this crate is not the sim.
+#![allow(clippy::disallowed_methods, clippy::disallowed_types)]
 
 use lockrace::assets::Assets;
 use lockrace::harness::local::LocalRace;

@@ -1,6 +1,8 @@
 //! Prints one car's position, speed, gear, rpm and wheel state once per simulated second of a
 //! bot race: a tool for tuning cars, tracks and bots.
 //! Run: cargo run --release --example trace -- [track] [cars] [slot] [seconds]
+// clippy.toml's list is the sim's rules; this crate is not the sim.
+#![allow(clippy::disallowed_methods, clippy::disallowed_types)]
 
 use lockrace::assets::Assets;
 use lockrace::sim::input::FrameInputs;

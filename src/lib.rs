@@ -36,6 +36,9 @@
 // No unsafe code of our own; the one exception is iceoryx2's derive on the shared-memory frame
 // (`transport::shm::ShmFrame`), allowed there alone.
 #![deny(unsafe_code)]
+// clippy.toml lists the deterministic core's forbidden methods and types; only `sim` denies them
+// (the renderer, the tools and the app may use std's floats and clocks).
+#![allow(clippy::disallowed_methods, clippy::disallowed_types)]
 #![warn(missing_docs)]
 
 pub mod assets;

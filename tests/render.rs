@@ -3,6 +3,8 @@
 //! gates the followed car may see are drawn; `lockrace render` writes a PNG. Without an adapter
 //! the tests say so and pass, except in CI (`LOCKRACE_CI=1`), where that is a failure.
 #![cfg(feature = "render")]
+// clippy.toml's list is the sim's rules; this crate is not the sim.
+#![allow(clippy::disallowed_methods, clippy::disallowed_types)]
 
 use lockrace::assets::Assets;
 use lockrace::render::camera::CameraMode;

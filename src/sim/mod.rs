@@ -8,6 +8,8 @@
 //!
 //! May import: glam, rapier3d, serde, libm, postcard, xxhash-rust, thiserror, and `sim::*`.
 //! Nothing else of the crate.
+// The rules of clippy.toml (std transcendentals, hash maps, clocks) hold here.
+#![deny(clippy::disallowed_methods, clippy::disallowed_types)]
 
 pub mod bot;
 pub mod hash;

@@ -1,5 +1,7 @@
 //! Integration tests, one binary: Sim, determinism and static checks: golden hashes and replays, determinism across processes and snapshots, bots, the fuzz corpus, desync-fuzzing scenarios, the trade-off, and the layering rules.
 //! Grouped so CI links one test binary per area instead of one per file.
+// clippy.toml's list is the sim's rules; this crate is not the sim.
+#![allow(clippy::disallowed_methods, clippy::disallowed_types)]
 
 mod bots;
 #[path = "../common/mod.rs"]

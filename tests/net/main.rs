@@ -1,5 +1,7 @@
 //! Integration tests, one binary: Lockstep sessions in one process: seeded faulty in-memory networks, security against an attacker on the wire, the transports' conformance, and real UDP on loopback.
 //! Grouped so CI links one test binary per area instead of one per file.
+// clippy.toml's list is the sim's rules; this crate is not the sim.
+#![allow(clippy::disallowed_methods, clippy::disallowed_types)]
 
 mod lan_security;
 mod lockstep;
