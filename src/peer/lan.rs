@@ -518,7 +518,8 @@ pub fn run_join(config: &JoinConfig, progress: &mut dyn FnMut(&str)) -> Result<L
     let mut node = Node::new(session, transport, source)
         .with_injected_desync(config.inject_desync)
         .with_recording(config.record.is_some())
-        .with_forensics_dir(config.forensics_dir.clone());
+        // `join` writes its desync reports where asked, else into the temporary directory.
+        .with_forensics_dir(Some(config.forensics_dir.clone().unwrap_or_else(std::env::temp_dir)));
     match &ticket {
         Some(t) => progress(&format!("rejoining {} for slot {}", t.host, t.slot)),
         None => progress(&format!("joining {}", config.host)),

@@ -243,7 +243,8 @@ impl<T: Transport> Node<T> {
         self
     }
 
-    /// Write desync reports into this directory (default: the system's temporary directory).
+    /// Write desync reports into this directory (none, the default: write no reports; the
+    /// in-process harness runs thousands of desyncs and must not litter the disk).
     pub fn with_forensics_dir(mut self, dir: Option<PathBuf>) -> Self {
         self.forensics_dir = dir;
         self
@@ -493,6 +494,7 @@ impl<T: Transport> Node<T> {
     /// After a desync, when the host's state of the mismatching tick arrives: diffs it against
     /// ours of that tick and writes the report.
     fn write_forensics(&mut self, host: &Sim, tick: u32) {
+        let Some(dir) = self.forensics_dir.clone() else { return };
         if self.session.stats().last_desync_tick != Some(tick) {
             return;
         }
@@ -510,7 +512,6 @@ impl<T: Transport> Node<T> {
         };
         let Ok(mine) = Sim::restore(setup, ours) else { return };
         let report = compare(host, &mine);
-        let dir = self.forensics_dir.clone().unwrap_or_else(std::env::temp_dir);
         let stem = format!("lockrace-desync-r{}-t{tick}-{}", self.race, std::process::id());
         let json = dir.join(format!("{stem}.json"));
         let text = dir.join(format!("{stem}.txt"));
