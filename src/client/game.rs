@@ -122,15 +122,7 @@ fn lock(view: &Mutex<GameView>) -> MutexGuard<'_, GameView> {
 /// The host's race: `players` human slots (the host's first) then the bots.
 fn host_setup(assets: &Assets, spec: &HostSpec) -> Result<SetupDesc, LanError> {
     assets.car(&spec.car)?;
-    let grid = assets.track(&spec.track)?.grid.len();
-    let total = spec.players as usize + spec.bots as usize;
-    if spec.players == 0 || total > grid {
-        return Err(LanError::GridFull {
-            players: spec.players,
-            bots: spec.bots,
-            grid,
-        });
-    }
+    crate::peer::lan::check_grid(assets, &spec.track, spec.players, spec.bots)?;
     let names: Vec<String> = assets.cars.keys().cloned().collect();
     let mut cars: Vec<(String, bool)> = vec![(spec.car.clone(), false); spec.players as usize];
     cars.extend((0..spec.bots).map(|i| (names[i as usize % names.len()].clone(), true)));

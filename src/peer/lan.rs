@@ -341,15 +341,7 @@ pub fn run_host(config: &HostConfig, progress: &mut dyn FnMut(&str)) -> Result<L
         None => assets.track(&config.track)?.default_laps,
     };
     assets.car(&config.car)?;
-    let grid = assets.track(&config.track)?.grid.len().min(MAX_SLOTS);
-    let cars_total = config.expect_players as usize + config.bots as usize;
-    if config.expect_players == 0 || cars_total > grid {
-        return Err(LanError::GridFull {
-            players: config.expect_players,
-            bots: config.bots,
-            grid,
-        });
-    }
+    check_grid(&assets, &config.track, config.expect_players, config.bots)?;
     let mut cars: Vec<(String, bool)> = vec![(config.car.clone(), false); config.expect_players as usize];
     let names: Vec<String> = assets.cars.keys().cloned().collect();
     cars.extend((0..config.bots).map(|i| (names[i as usize % names.len()].clone(), true)));
@@ -732,6 +724,16 @@ pub fn run_demo(
         out.push(DemoPeer { summary });
     }
     Ok(out)
+}
+
+/// At least one player, and `players + bots` cars on the track's grid (at most `MAX_SLOTS`, what
+/// a frame carries): the host's check, the CLI's and the window's alike.
+pub fn check_grid(assets: &Assets, track: &str, players: u8, bots: u8) -> Result<(), LanError> {
+    let grid = assets.track(track)?.grid.len().min(MAX_SLOTS);
+    if players == 0 || players as usize + bots as usize > grid {
+        return Err(LanError::GridFull { players, bots, grid });
+    }
+    Ok(())
 }
 
 /// Writes a file only its owner can read (the rejoin ticket holds the slot's secret token):
