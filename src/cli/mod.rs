@@ -512,6 +512,9 @@ pub struct BenchNetArgs {
     /// Race seconds per count.
     #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u32).range(1..=600))]
     pub seconds: u32,
+    /// One-way link latencies to measure at (ms, comma separated; 1 is a LAN).
+    #[arg(long, value_delimiter = ',', default_value = "0,1", value_parser = clap::value_parser!(u32).range(0..=1000))]
+    pub latency_ms: Vec<u32>,
     /// Authenticate every datagram with this join code (measures the overhead).
     #[arg(long)]
     pub code: Option<String>,

@@ -82,23 +82,40 @@ fn tradeoff(args: &BenchTradeoffArgs) -> Result<ExitCode> {
 }
 
 fn net(args: &BenchNetArgs) -> Result<ExitCode> {
-    let rows = bench::bench_net(args.players()?, args.seconds, args.code.as_deref())?;
+    let rows = bench::bench_net(args.players()?, &args.latency_ms, args.seconds, args.code.as_deref())?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&rows)?);
-        return Ok(ExitCode::SUCCESS);
-    }
-    println!("players  peer up B/s  peer down B/s  host up B/s  host down B/s  peer pkt/s  host pkt/s  agree");
-    for r in rows {
+    } else {
         println!(
-            "{:>7}  {:>11.0}  {:>13.0}  {:>11.0}  {:>13.0}  {:>10.1}  {:>10.1}  {}",
+            "B/s: payload / on the wire (payload + {} bytes of IPv4+UDP header per datagram)",
+            bench::IPV4_UDP_HEADER
+        );
+        println!("players  latency ms    peer up B/s  peer down B/s    host up B/s  host down B/s  peer pkt/s  host pkt/s  agree");
+        for r in &rows {
+            println!(
+                "{:>7}  {:>10}  {:>6.0}/{:<6.0}  {:>6.0}/{:<7.0}  {:>6.0}/{:<6.0}  {:>6.0}/{:<7.0}  {:>10.1}  {:>10.1}  {}",
+                r.players,
+                r.latency_ms,
+                r.peer_up_bps,
+                r.peer_up_wire_bps,
+                r.peer_down_bps,
+                r.peer_down_wire_bps,
+                r.host_up_bps,
+                r.host_up_wire_bps,
+                r.host_down_bps,
+                r.host_down_wire_bps,
+                r.peer_packets_per_s,
+                r.host_packets_per_s,
+                r.agree
+            );
+        }
+    }
+    // Figures from a race whose peers disagree measure a broken session: no figures at all.
+    if let Some(r) = rows.iter().find(|r| !r.agree) {
+        anyhow::bail!(
+            "the peers of the {}-player race at {} ms disagreed (different hashes, an error or an unfinished peer): these figures are void",
             r.players,
-            r.peer_up_bps,
-            r.peer_down_bps,
-            r.host_up_bps,
-            r.host_down_bps,
-            r.peer_packets_per_s,
-            r.host_packets_per_s,
-            r.agree
+            r.latency_ms
         );
     }
     Ok(ExitCode::SUCCESS)

@@ -1,15 +1,16 @@
 //! The properties the fuzz targets check (`fuzz/`, nightly), as plain functions so that stable
 //! `cargo test` replays the committed corpus (`tests/core/fuzz_corpus.rs`) through the very same
 //! checks. Each takes arbitrary bytes and panics only when a property is broken.
-//! May import: net::{messages, discovery, secure}, baseline::wire, sim, record::replay, assets.
+//! May import: net::{messages, discovery, secure}, baseline::wire, sim, record::replay, assets, arbitrary.
 
+use std::net::SocketAddr;
 use std::sync::OnceLock;
 
 use crate::assets::Assets;
 use crate::baseline::wire::Datagram;
 use crate::net::discovery::DiscoveryPacket;
 use crate::net::messages::{Packet, MAX_PACKET};
-use crate::net::secure::{Inbound, Secure};
+use crate::net::secure::{Inbound, Reject, Secure};
 use crate::record::replay::{info, verify};
 use crate::sim::hash::hash_bytes;
 use crate::sim::input::FrameInputs;
@@ -69,7 +70,7 @@ pub fn check_packet(data: &[u8]) {
     }
     // The authenticated channels drop anything from strangers without panicking or answering
     // anything but a well-formed handshake.
-    let from = std::net::SocketAddr::from(([127, 0, 0, 9], 9));
+    let from = SocketAddr::from(([127, 0, 0, 9], 9));
     let mut host = Secure::host("FUZZ", [7; 32]);
     match host.open(0, from, data) {
         Inbound::Data(_) => panic!("a stranger's datagram was accepted as data"),
@@ -141,5 +142,120 @@ pub fn check_replay(data: &[u8]) {
         if header.ticks <= 600 {
             let _ = verify(bytes, assets());
         }
+    }
+}
+
+/// A host and a joiner with their channel established (one SPAKE2 handshake per process), and
+/// their addresses: each run of [`check_secure_channel`] starts from copies.
+fn channel_pair() -> &'static (Secure, Secure, SocketAddr, SocketAddr) {
+    static PAIR: OnceLock<(Secure, Secure, SocketAddr, SocketAddr)> = OnceLock::new();
+    PAIR.get_or_init(|| {
+        let (host_addr, joiner_addr) = (
+            SocketAddr::from(([127, 0, 0, 1], 7000)),
+            SocketAddr::from(([127, 0, 0, 2], 7001)),
+        );
+        let mut host = Secure::host("FUZZ", [7; 32]);
+        let mut joiner = Secure::joiner("FUZZ", host_addr);
+        for step in 0..20u64 {
+            let now = step * 300;
+            let mut to_host = joiner.drive(now);
+            to_host.extend(joiner.take_outbox());
+            for (_, d) in to_host {
+                host.open(now, joiner_addr, &d);
+            }
+            let mut to_joiner = host.drive(now);
+            to_joiner.extend(host.take_outbox());
+            for (_, d) in to_joiner {
+                joiner.open(now, host_addr, &d);
+            }
+            // The host's first data ends the joiner's handshake.
+            if let Some(d) = host.seal(&joiner_addr, b"welcome") {
+                joiner.open(now, host_addr, &d);
+            }
+        }
+        assert!(
+            host.has_channel(&joiner_addr) && joiner.has_channel(&host_addr),
+            "handshake"
+        );
+        (host, joiner, host_addr, joiner_addr)
+    })
+}
+
+/// `secure_channel`: on an established channel, the bytes choose payloads the joiner seals and
+/// then what an attacker does with them (deliver, replay, reorder, flip a bit, truncate, send
+/// from another address, reflect the host's own datagram back). The host accepts exactly the
+/// genuine datagrams a reference replay window accepts, each once and with its payload, never
+/// anything altered, and counts every datagram it drops.
+pub fn check_secure_channel(data: &[u8]) {
+    let (host0, joiner0, host_addr, joiner_addr) = channel_pair();
+    let (Some(mut host), Some(mut joiner)) = (host0.try_clone(), joiner0.try_clone()) else {
+        panic!("an established pair copies");
+    };
+    let mut u = arbitrary::Unstructured::new(data);
+    let count = u.int_in_range(1..=24u8).unwrap_or(1);
+    let mut sealed: Vec<(Vec<u8>, Vec<u8>)> = Vec::new();
+    for _ in 0..count {
+        let len = u.int_in_range(0..=80usize).unwrap_or(0);
+        let payload = u.bytes(len).unwrap_or(&[]).to_vec();
+        let d = joiner.seal(host_addr, &payload).expect("an established channel seals");
+        sealed.push((payload, d));
+    }
+    let reflected = host.seal(joiner_addr, b"from the host").expect("seals");
+    let stranger = SocketAddr::from(([127, 0, 0, 66], 7002));
+    // The reference window: sequence k + 1 for the k-th sealed datagram (a fresh channel).
+    let (mut highest, mut seen) = (0u64, std::collections::BTreeSet::new());
+    for _ in 0..64 {
+        let Ok(op) = u.int_in_range(0..=4u8) else { break };
+        let k = u.int_in_range(0..=sealed.len() - 1).unwrap_or(0);
+        let (payload, bytes) = &sealed[k];
+        let before = host.stats().total_rejected();
+        let got = match op {
+            0 => {
+                let seq = k as u64 + 1;
+                let fresh = seq + 64 > highest && !seen.contains(&seq);
+                let got = host.open(0, *joiner_addr, bytes);
+                if fresh {
+                    assert_eq!(got, Inbound::Data(payload.clone()), "a genuine datagram was refused");
+                    seen.insert(seq);
+                    highest = highest.max(seq);
+                } else {
+                    assert!(!matches!(got, Inbound::Data(_)), "a replay was accepted");
+                }
+                got
+            }
+            1 | 2 => {
+                let mut bad = bytes.clone();
+                if op == 1 {
+                    let bit = u.int_in_range(0..=bad.len() * 8 - 1).unwrap_or(0);
+                    bad[bit / 8] ^= 1 << (bit % 8);
+                } else {
+                    bad.truncate(u.int_in_range(0..=bad.len() - 1).unwrap_or(0));
+                }
+                let got = host.open(0, *joiner_addr, &bad);
+                assert!(!matches!(got, Inbound::Data(_)), "an altered datagram was accepted");
+                got
+            }
+            3 => {
+                let got = host.open(0, stranger, bytes);
+                assert_eq!(got, Inbound::Dropped(Reject::UnknownSender));
+                got
+            }
+            _ => {
+                let got = host.open(0, *joiner_addr, &reflected);
+                assert_eq!(
+                    got,
+                    Inbound::Dropped(Reject::BadMac),
+                    "a reflected datagram was accepted"
+                );
+                got
+            }
+        };
+        let counted = host.stats().total_rejected() - before;
+        match got {
+            Inbound::Dropped(_) => assert_eq!(counted, 1, "a drop was not counted once"),
+            _ => assert_eq!(counted, 0, "an accepted datagram was counted as dropped"),
+        }
+        // A handshake answer (a flipped kind byte can make a hello) stays an answer: no data.
+        host.take_outbox();
     }
 }

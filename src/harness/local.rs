@@ -96,6 +96,12 @@ pub struct LocalRace {
     pub desyncs: Vec<(u8, u32)>,
     /// (peer index, ms): that peer vanishes at that time.
     pub vanish: Vec<(u8, u64)>,
+    /// (peer index, ms down, ms back): that peer's process dies, and a fresh one comes back and
+    /// asks for its slot with the ticket the old one held (a joiner; the host at endpoint 1).
+    pub restarts: Vec<(u8, u64, u64)>,
+    /// When each spectator joins (ms): endpoints after the players', nick `s<k>`; one that joins
+    /// a running race starts from a snapshot.
+    pub spectators: Vec<u64>,
     /// Give up after this much virtual time (ms).
     pub time_limit_ms: u64,
     /// How the players drive.
@@ -138,6 +144,8 @@ impl Default for LocalRace {
             input_delay: None,
             desyncs: Vec::new(),
             vanish: Vec::new(),
+            restarts: Vec::new(),
+            spectators: Vec::new(),
             time_limit_ms: 120_000,
             drivers: Drivers::Pattern,
             race_type: RaceType::Single,
@@ -153,8 +161,10 @@ impl Default for LocalRace {
 /// The outcome of a [`LocalRace`].
 #[derive(Clone, Debug)]
 pub struct LocalOutcome {
-    /// Per peer (host first); `None` for a peer that vanished.
+    /// Per peer (host first); `None` for a peer that vanished (or was down at the end).
     pub peers: Vec<Option<PeerResult>>,
+    /// Per spectator of [`LocalRace::spectators`]; `None` for one that never joined.
+    pub spectators: Vec<Option<PeerResult>>,
     /// Virtual time used (ms).
     pub elapsed_ms: u64,
     /// Per peer, its replay of the first race (when recording).
@@ -203,17 +213,66 @@ impl LocalRace {
                     .with_recording(self.record)
             })
             .collect();
+        let host_addr = nodes[0].transport.local_addr();
+        let mut watchers: Vec<Option<Node<MemoryEndpoint>>> = self.spectators.iter().map(|_| None).collect();
         let vanished = |i: usize, now: u64| self.vanish.iter().any(|(p, at)| *p as usize == i && now >= *at);
+        let down = |i: usize, now: u64| {
+            vanished(i, now)
+                || self
+                    .restarts
+                    .iter()
+                    .any(|(p, from, to)| *p as usize == i && (*from..*to).contains(&now))
+        };
+        let mut tickets: Vec<Option<(u8, u64)>> = vec![None; nodes.len()];
         let mut started = false;
         let mut now = 0u64;
         while now < self.time_limit_ms {
             net.set_time(now);
+            for &(p, from, to) in &self.restarts {
+                let i = p as usize;
+                if now == from && i > 0 && i < nodes.len() {
+                    // The process dies: its socket closes (what is in flight to it is lost), and
+                    // only its ticket file survives. A stand-in that is never pumped holds its
+                    // place, on an address of its own.
+                    tickets[i] = nodes[i].session.ticket();
+                    let stand_in = Session::join(config.clone(), host_addr, "down", names[0], true);
+                    nodes[i] = Node::new(stand_in, net.endpoint(200 + p), InputSource::Neutral);
+                }
+                if now == to && i > 0 && i < nodes.len() {
+                    // A fresh process: nothing of the old one but its ticket.
+                    let session = Session::rejoin(
+                        config.clone(),
+                        host_addr,
+                        &format!("p{i}"),
+                        names[i % 2],
+                        false,
+                        tickets[i],
+                    );
+                    nodes[i] = Node::new(session, net.endpoint(p + 1), source(p))
+                        .with_end_tick(self.end_tick)
+                        .with_forensics_dir(self.forensics_dir.clone());
+                }
+            }
+            for (k, at) in self.spectators.iter().enumerate() {
+                if now == *at {
+                    let session = Session::join(config.clone(), host_addr, &format!("s{k}"), names[0], true);
+                    let endpoint = net.endpoint(self.peers.saturating_add(1).saturating_add(k as u8));
+                    watchers[k] = Some(
+                        Node::new(session, endpoint, InputSource::Neutral)
+                            .with_end_tick(self.end_tick)
+                            .with_forensics_dir(self.forensics_dir.clone()),
+                    );
+                }
+            }
             for (i, node) in nodes.iter_mut().enumerate() {
-                if !vanished(i, now) {
+                if !down(i, now) {
                     node.pump(now, assets);
                 }
             }
-            if !started && nodes[0].session.connected_peers() + 1 == self.peers as usize && nodes[0].session.all_ready()
+            for node in watchers.iter_mut().flatten() {
+                node.pump(now, assets);
+            }
+            if !started && nodes[0].session.joined_players() + 1 == self.peers as usize && nodes[0].session.all_ready()
             {
                 if let Some(mut host) = nodes[0].session.as_host() {
                     host.set_race_type(self.race_type);
@@ -227,10 +286,16 @@ impl LocalRace {
             {
                 attack(&net, attacker, now / every, config.session_id);
             }
-            let live: Vec<usize> = (0..nodes.len()).filter(|i| !vanished(*i, now)).collect();
+            let live: Vec<usize> = (0..nodes.len()).filter(|i| !down(*i, now)).collect();
             // The host: node 0, or the peer that took its place.
             let host = live.iter().copied().find(|&i| nodes[i].session.is_host()).unwrap_or(0);
-            let all_done = started && live.iter().all(|&i| nodes[i].done() || nodes[i].error.is_some());
+            let pending =
+                self.restarts.iter().any(|(_, _, to)| now < *to) || self.spectators.iter().any(|at| now <= *at);
+            let settled = |n: &Node<MemoryEndpoint>| n.done() || n.error.is_some();
+            let all_done = started
+                && !pending
+                && live.iter().all(|&i| settled(&nodes[i]))
+                && watchers.iter().flatten().all(settled);
             if all_done {
                 let end = nodes[host].sim.as_ref().map_or(0, |s| s.tick().0);
                 let same_race = live.iter().all(|&i| nodes[i].race() == nodes[host].race());
@@ -253,8 +318,9 @@ impl LocalRace {
             peers: nodes
                 .iter()
                 .enumerate()
-                .map(|(i, n)| (!vanished(i, now)).then(|| n.result()))
+                .map(|(i, n)| (!down(i, now)).then(|| n.result()))
                 .collect(),
+            spectators: watchers.iter().map(|w| w.as_ref().map(Node::result)).collect(),
             elapsed_ms: now,
             recordings: nodes.iter().map(|n| n.recording()).collect(),
         }

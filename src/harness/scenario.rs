@@ -7,6 +7,7 @@
 //! repaired, and every peer ends on the host's hash.
 //! May import: peer::node, transport::memory, sim, assets, arbitrary, thiserror.
 
+use std::collections::BTreeSet;
 use std::fmt;
 use std::net::SocketAddr;
 
@@ -16,6 +17,9 @@ use thiserror::Error;
 use crate::assets::Assets;
 use crate::harness::local::{Drivers, LocalRace};
 use crate::transport::memory::{Faults, Partition};
+
+/// Most peers (players) a scenario races: every slot of a session.
+const MAX_PEERS: u8 = 16;
 
 /// Hash intervals a scenario picks from (ticks).
 const HASH_INTERVALS: [u16; 4] = [10, 15, 20, 30];
@@ -60,8 +64,8 @@ pub enum ScenarioFailure {
         /// The peer.
         peer: u8,
     },
-    /// A peer found a mismatch nobody injected.
-    #[error("peer {peer} found desyncs at {found:?} though none was injected that it could see")]
+    /// A peer found mismatches other than the injected ones it could see (or one twice).
+    #[error("peer {peer} found desyncs at {found:?}, not exactly the injected ones it could see")]
     Spurious {
         /// The peer.
         peer: u8,
@@ -92,7 +96,7 @@ impl fmt::Display for Scenario {
         let r = &self.race;
         write!(
             f,
-            "{} peers, {} ticks, fault seed {}, hash every {}, delay {:?}, latency {} ms, jitter {} ms, loss {:.1}%, dup {:.1}%, partitions {:?}, desyncs {:?}",
+            "{} peers, {} ticks, fault seed {}, hash every {}, delay {:?}, latency {} ms, jitter {} ms, loss {:.1}%, dup {:.1}%, partitions {:?}, desyncs {:?}, spectators at {:?} ms, vanish {:?}, restarts {:?}, attack every {:?} ms, code {}",
             r.peers,
             r.end_tick.unwrap_or(0),
             r.seed,
@@ -103,7 +107,12 @@ impl fmt::Display for Scenario {
             r.faults.loss * 100.0,
             r.faults.duplicate * 100.0,
             r.faults.partitions.iter().map(|p| (p.addr, p.from_ms, p.until_ms)).collect::<Vec<_>>(),
-            r.desyncs
+            r.desyncs,
+            r.spectators,
+            r.vanish,
+            r.restarts,
+            r.attack_every_ms,
+            r.join_code.is_some()
         )
     }
 }
@@ -120,7 +129,11 @@ impl Scenario {
         let mut u = Unstructured::new(bytes);
         // Unstructured yields the range's low end once the bytes run out.
         let mut int = |lo: u32, hi: u32| u.int_in_range(lo..=hi).unwrap_or(lo);
-        let peers = int(2, 5) as u8;
+        // Mostly small races (cheap, so many per second), one in four crowded up to 16 slots.
+        let peers = match int(0, 3) {
+            3 => int(6, MAX_PEERS as u32),
+            _ => int(2, 5),
+        } as u8;
         let hash_every = HASH_INTERVALS[int(0, 3) as usize];
         let ticks = int(8, 24) * 30;
         let input_delay = match int(0, 6) {
@@ -143,15 +156,40 @@ impl Scenario {
                 until_ms: from_ms + int(100, 1500) as u64,
             });
         }
-        // Up to two injections on distinct peers, far enough apart (and from the end) that each
-        // is found and repaired before the next one lands.
+        // Who else is on the network: spectators arriving (in the lobby or mid-race), the host
+        // vanishing (the others elect a new one), a joiner killed and restarted with its ticket,
+        // an attacker replaying, flipping and forging datagrams (only where a join code
+        // authenticates them: plain datagrams carry no MAC, so a flipped input would be a
+        // real input).
+        let mut spectators: Vec<u64> = (0..int(0, 2)).map(|_| int(0, 3000) as u64).collect();
+        let host_vanishes = int(0, 7) == 0;
+        let vanish = if host_vanishes {
+            let at = int(1500, 5000) as u64;
+            // A spectator knocks on the first host's door: it must be in before that host goes.
+            spectators.retain(|s| s + 1000 < at);
+            vec![(0, at)]
+        } else {
+            Vec::new()
+        };
+        let restarts = if !host_vanishes && peers >= 3 && int(0, 5) == 0 {
+            let down = int(800, 3000) as u64;
+            vec![(int(1, peers as u32 - 1) as u8, down, down + int(200, 2000) as u64)]
+        } else {
+            Vec::new()
+        };
+        let attack_every_ms = (int(0, 5) == 0).then(|| int(50, 400) as u64);
+        let join_code = (attack_every_ms.is_some() || int(0, 3) == 0).then(|| "FUZZ-SCENARIO".to_string());
+        // Up to two injections on distinct peers that stay (the reference of a race whose host
+        // vanishes changes mid-race, so those races check agreement and completion only), far
+        // enough apart (and from the end) that each is found and repaired before the next lands.
         let spacing = 6 * hash_every as u32;
         let mut desyncs: Vec<(u8, u32)> = Vec::new();
         for _ in 0..int(0, 2) {
             let peer = int(0, peers as u32 - 1) as u8;
             let tick = int(20, ticks.saturating_sub(4 * spacing).max(21));
+            let stays = !host_vanishes && restarts.iter().all(|(p, _, _)| *p != peer);
             let clear = desyncs.iter().all(|(p, t)| *p != peer && t.abs_diff(tick) >= spacing);
-            if clear {
+            if stays && clear {
                 desyncs.push((peer, tick));
             }
         }
@@ -160,7 +198,8 @@ impl Scenario {
             race: LocalRace {
                 peers,
                 bots: 0,
-                track: "arena".into(),
+                // The arena's grid has 8 slots, the circuit's all 16.
+                track: if peers > 8 { "circuit" } else { "arena" }.into(),
                 laps: 1,
                 end_tick: Some(ticks),
                 seed,
@@ -168,14 +207,16 @@ impl Scenario {
                 hash_every,
                 input_delay,
                 desyncs,
-                vanish: Vec::new(),
+                vanish,
+                restarts,
+                spectators,
                 time_limit_ms: 120_000,
                 drivers: Drivers::Pattern,
                 race_type: crate::sim::race::RaceType::Single,
                 forensics_dir: None,
                 record: false,
-                join_code: None,
-                attack_every_ms: None,
+                join_code,
+                attack_every_ms,
                 grace_ms: 60_000,
             },
         }
@@ -201,16 +242,35 @@ impl Scenario {
                 .and_then(|p| p.as_ref())
                 .is_some_and(|p| p.desync_injected_at == Some(tick))
         };
+        // A desync shows at the first hash tick at or after its injection.
+        let h = race.hash_every as u32;
+        let shows_at = |t: u32| t.div_ceil(h) * h;
+        let from_host: BTreeSet<u32> = race
+            .desyncs
+            .iter()
+            .filter(|(p, t)| *p == 0 && fired(0, *t))
+            .map(|(_, t)| shows_at(*t))
+            .collect();
+        let gone = |i: u8| race.vanish.iter().any(|(p, _)| *p == i);
+        let restarted = |i: u8| race.restarts.iter().any(|(p, _, _)| *p == i);
+        let watchers = out
+            .spectators
+            .iter()
+            .enumerate()
+            .map(|(k, s)| (race.peers + k as u8, s));
         let mut hashes = Vec::new();
         let (mut desyncs, mut resyncs) = (0, 0);
-        for (i, peer) in out.peers.iter().enumerate() {
-            let i = i as u8;
+        for (i, peer) in out.peers.iter().enumerate().map(|(i, p)| (i as u8, p)).chain(watchers) {
+            let spectator = i >= race.peers;
             let Some(p) = peer else {
+                if gone(i) {
+                    continue;
+                }
                 return Err(ScenarioFailure::Incomplete {
                     peer: i,
                     tick: 0,
                     end,
-                    why: "vanished".into(),
+                    why: if spectator { "never joined" } else { "vanished" }.into(),
                 });
             };
             if p.final_tick < end || p.error.is_some() {
@@ -236,31 +296,45 @@ impl Scenario {
             if i == 0 {
                 continue; // the host is the reference: it finds nothing
             }
-            // A desync shows at the first hash tick at or after its injection: injected into this
-            // peer, or into the host (every peer then differs from it).
-            let h = race.hash_every as u32;
-            let expected: Vec<(u32, u32)> = race
-                .desyncs
-                .iter()
-                .filter(|(p, t)| (*p == i || *p == 0) && fired(*p, *t))
-                .map(|(_, t)| (*t, t.div_ceil(h) * h))
-                .collect();
-            let found = &p.stats.desync_ticks;
-            for &(injected, at) in &expected {
-                if !found.contains(&at) {
+            let found: BTreeSet<u32> = p.stats.desync_ticks.iter().copied().collect();
+            let duplicated = found.len() != p.stats.desync_ticks.len();
+            if spectator || restarted(i) {
+                // Joined from a snapshot: it may have seen the host's own injections (or
+                // started after them), nothing else.
+                if duplicated || !found.is_subset(&from_host) {
+                    return Err(ScenarioFailure::Spurious {
+                        peer: i,
+                        found: p.stats.desync_ticks.clone(),
+                    });
+                }
+            } else {
+                // Exactly the injections it could see: its own and the host's.
+                let expected: BTreeSet<(u32, u32)> = race
+                    .desyncs
+                    .iter()
+                    .filter(|(p, t)| *p == i && fired(*p, *t))
+                    .map(|(_, t)| (*t, shows_at(*t)))
+                    .chain(
+                        race.desyncs
+                            .iter()
+                            .filter(|(p, t)| *p == 0 && fired(0, *t))
+                            .map(|(_, t)| (*t, shows_at(*t))),
+                    )
+                    .collect();
+                if let Some(&(injected, at)) = expected.iter().find(|(_, at)| !found.contains(at)) {
                     return Err(ScenarioFailure::Undetected {
                         peer: i,
                         injected,
                         expected: at,
-                        found: found.clone(),
+                        found: p.stats.desync_ticks.clone(),
                     });
                 }
-            }
-            if expected.is_empty() && !found.is_empty() {
-                return Err(ScenarioFailure::Spurious {
-                    peer: i,
-                    found: found.clone(),
-                });
+                if duplicated || found.len() != expected.len() {
+                    return Err(ScenarioFailure::Spurious {
+                        peer: i,
+                        found: p.stats.desync_ticks.clone(),
+                    });
+                }
             }
             if !found.is_empty() && p.stats.resyncs == 0 {
                 return Err(ScenarioFailure::Unrepaired { peer: i });
@@ -286,7 +360,7 @@ mod tests {
         for bytes in [&[][..], &[0xff; 64][..], &[7, 1, 2, 3][..]] {
             let s = Scenario::from_bytes(bytes);
             let r = &s.race;
-            assert!((2..=5).contains(&r.peers), "{s}");
+            assert!((2..=MAX_PEERS).contains(&r.peers), "{s}");
             assert!(HASH_INTERVALS.contains(&r.hash_every));
             assert!(r.faults.loss <= 0.2 && r.faults.duplicate <= 0.1);
             assert!(r.desyncs.iter().all(|(p, t)| *p < r.peers && *t < r.end_tick.unwrap()));

@@ -10,7 +10,7 @@ use crate::sim::input::BUTTONS_ALL;
 use crate::sim::race::RaceType;
 
 /// Protocol version; peers with another refuse each other.
-pub const PROTOCOL_VERSION: u8 = 4;
+pub const PROTOCOL_VERSION: u8 = 5;
 /// Packet magic.
 pub const MAGIC: [u8; 2] = *b"LR";
 /// Header length (magic, version, session id).
@@ -83,6 +83,9 @@ pub enum Message {
         /// Coming back to a race in progress: the slot held before and its token (from
         /// `Welcome`).
         rejoin: Option<(u8, u64)>,
+        /// Random per joining process: a Join from a known address with another one comes from
+        /// a restarted process there, not a repeat of the first Join.
+        incarnation: u32,
     },
     /// Host -> joiner: accepted, with its slot (none: spectator).
     Welcome {
@@ -456,6 +459,7 @@ mod tests {
                 car: "coupe".into(),
                 spectate: false,
                 rejoin: Some((3, u64::MAX)),
+                incarnation: u32::MAX,
             },
             Message::Welcome {
                 slot: Some(2),

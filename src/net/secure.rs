@@ -3,7 +3,9 @@
 //! wire and each handshake lets an attacker test one guess online (the host rate-limits them).
 //! HKDF-SHA256 derives per-direction keys from the shared secret; the host sends the session's
 //! group key (used only after a host migration) sealed with ChaCha20-Poly1305; the joiner proves
-//! its key with an HMAC. From then on every datagram is `LS 4 | seq u32 | payload | tag`, the tag
+//! its key with an HMAC. The host keeps a few half-done handshakes per address and a reply names
+//! the hello it answers, so forged handshake datagrams from a spoofed address cost a joiner at most
+//! a retry; a joiner says "wrong code" only after [`MAX_HANDSHAKE_TRIES`] replies fail. From then on every datagram is `LS 4 | seq u32 | payload | tag`, the tag
 //! a truncated HMAC-SHA256 under the sender-to-receiver key, and a 64-packet sliding window
 //! rejects replays. Packets that fail are dropped and counted, never answered.
 //! May import: spake2, hkdf, hmac, sha2, chacha20poly1305, std::net (addresses only).
@@ -41,6 +43,18 @@ const HANDSHAKE_RESEND_MS: u64 = 250;
 const PENDING_MS: u64 = 5000;
 /// Most half-done handshakes the host keeps (the oldest is dropped).
 const MAX_PENDING: usize = 32;
+/// Most half-done handshakes per address: a forged hello from a spoofed address adds one beside
+/// the real joiner's instead of replacing it.
+const MAX_PENDING_PER_ADDR: usize = 4;
+/// Bytes of the digest of the hello a reply answers (so a joiner drops replies to other hellos
+/// without spending its handshake on them).
+const BIND: usize = 8;
+/// Handshakes a joiner tries whose reply fails to verify before it says "wrong code" (one
+/// forged reply must not end a join).
+const MAX_HANDSHAKE_TRIES: u8 = 3;
+/// Confirmation resends without an answer after which a joiner starts over (the host lost
+/// its half of the handshake).
+const CONFIRM_RESENDS: u32 = 12;
 /// Handshakes one IP address may start: a burst, then one per this many ms.
 const HELLO_BURST: f64 = 4.0;
 const HELLO_EVERY_MS: f64 = 500.0;
@@ -181,6 +195,7 @@ impl ReplayWindow {
     }
 }
 
+#[derive(Clone)]
 struct Channel {
     send_key: [u8; 32],
     recv_key: [u8; 32],
@@ -254,6 +269,30 @@ fn mac(key: &[u8; 32], parts: &[&[u8]]) -> HmacSha256 {
     m
 }
 
+/// A joiner's first handshake step: a fresh SPAKE2 state and its hello.
+fn fresh_hello(password: &Password, failures: u8) -> JoinerState {
+    let (pake, msg_a) = Spake2::<Ed25519Group>::start_a(
+        password,
+        &Identity::new(b"lockrace joiner"),
+        &Identity::new(b"lockrace host"),
+    );
+    let hello = [SECURE_MAGIC.as_slice(), &[KIND_HELLO], &msg_a].concat();
+    JoinerState::Hello {
+        pake: Some(pake),
+        hello,
+        msg_a,
+        last_sent: None,
+        failures,
+    }
+}
+
+/// The digest of a hello that its reply carries.
+fn bind(hello: &[u8]) -> [u8; BIND] {
+    use sha2::Digest;
+    let d = Sha256::digest(hello);
+    d[..BIND].try_into().expect("SHA-256 is longer than BIND")
+}
+
 fn transcript(msg_a: &[u8], msg_b: &[u8]) -> Vec<u8> {
     [b"lockrace v1 transcript".as_slice(), msg_a, msg_b].concat()
 }
@@ -273,7 +312,7 @@ struct Bucket {
 }
 
 struct HostSide {
-    pending: BTreeMap<SocketAddr, Pending>,
+    pending: BTreeMap<SocketAddr, Vec<Pending>>,
     buckets: BTreeMap<std::net::IpAddr, Bucket>,
     second: u64,
     hellos_this_second: u32,
@@ -286,9 +325,16 @@ enum JoinerState {
         hello: Vec<u8>,
         msg_a: Vec<u8>,
         last_sent: Option<u64>,
+        /// Earlier tries whose reply failed to verify.
+        failures: u8,
     },
     /// Reply verified; our confirmation is repeated until the host's first data arrives.
-    Confirming { confirm: Vec<u8>, last_sent: u64 },
+    Confirming {
+        confirm: Vec<u8>,
+        last_sent: u64,
+        resends: u32,
+        failures: u8,
+    },
     /// The host answered.
     Done,
     /// The host's reply did not verify: wrong code (or not the host we meant).
@@ -302,7 +348,7 @@ struct JoinerSide {
 
 enum Side {
     Host(HostSide),
-    Joiner(JoinerSide),
+    Joiner(Box<JoinerSide>),
 }
 
 /// One endpoint's authenticated channels. Codes are compared as [`normalize_code`] gives them.
@@ -338,28 +384,47 @@ impl Secure {
     pub fn joiner(code: &str, host: SocketAddr) -> Secure {
         let code = normalize_code(code).unwrap_or_else(|| code.to_string());
         let password = Password::new(code.as_bytes());
-        let (pake, msg_a) = Spake2::<Ed25519Group>::start_a(
-            &password,
-            &Identity::new(b"lockrace joiner"),
-            &Identity::new(b"lockrace host"),
-        );
-        let hello = [SECURE_MAGIC.as_slice(), &[KIND_HELLO], &msg_a].concat();
+        let state = fresh_hello(&password, 0);
         Secure {
             password,
-            side: Side::Joiner(JoinerSide {
-                host,
-                state: JoinerState::Hello {
-                    pake: Some(pake),
-                    hello,
-                    msg_a,
-                    last_sent: None,
-                },
-            }),
+            side: Side::Joiner(Box::new(JoinerSide { host, state })),
             group: [0; 32],
             channels: BTreeMap::new(),
             outbox: Vec::new(),
             stats: AuthStats::default(),
         }
+    }
+
+    /// A copy of an endpoint whose handshakes are all finished (`None` while one is under
+    /// way: a SPAKE2 state cannot be copied). Test and fuzzing aid: one handshake, then many
+    /// runs from the same established channels.
+    #[doc(hidden)]
+    pub fn try_clone(&self) -> Option<Secure> {
+        let side = match &self.side {
+            Side::Host(h) if h.pending.is_empty() => Side::Host(HostSide {
+                pending: BTreeMap::new(),
+                buckets: BTreeMap::new(),
+                second: h.second,
+                hellos_this_second: h.hellos_this_second,
+            }),
+            Side::Joiner(j) => Side::Joiner(Box::new(JoinerSide {
+                host: j.host,
+                state: match &j.state {
+                    JoinerState::Done => JoinerState::Done,
+                    JoinerState::Failed => JoinerState::Failed,
+                    _ => return None,
+                },
+            })),
+            Side::Host(_) => return None,
+        };
+        Some(Secure {
+            password: self.password.clone(),
+            side,
+            group: self.group,
+            channels: self.channels.clone(),
+            outbox: self.outbox.clone(),
+            stats: self.stats.clone(),
+        })
     }
 
     /// Counters of dropped datagrams and handshakes.
@@ -387,15 +452,32 @@ impl Secure {
                         self.outbox.push((j.host, hello.clone()));
                     }
                 }
-                JoinerState::Confirming { confirm, last_sent } => {
+                JoinerState::Confirming {
+                    confirm,
+                    last_sent,
+                    resends,
+                    failures,
+                } => {
                     if now.saturating_sub(*last_sent) >= HANDSHAKE_RESEND_MS {
+                        if *resends >= CONFIRM_RESENDS {
+                            // The host never answered: it lost our handshake (a forged
+                            // datagram in between, or its own restart). Start over.
+                            j.state = fresh_hello(&self.password, *failures);
+                            return self.drive(now);
+                        }
                         *last_sent = now;
+                        *resends += 1;
                         self.outbox.push((j.host, confirm.clone()));
                     }
                 }
                 JoinerState::Done | JoinerState::Failed => {}
             },
-            Side::Host(h) => h.pending.retain(|_, p| now.saturating_sub(p.since) < PENDING_MS),
+            Side::Host(h) => {
+                for list in h.pending.values_mut() {
+                    list.retain(|p| now.saturating_sub(p.since) < PENDING_MS);
+                }
+                h.pending.retain(|_, list| !list.is_empty());
+            }
         }
         std::mem::take(&mut self.outbox)
     }
@@ -480,11 +562,9 @@ impl Secure {
             return Inbound::Dropped(Reject::Unauthenticated);
         }
         // A repeated hello gets the same reply, with no new work.
-        if let Some(p) = h.pending.get(&from) {
-            if p.hello == bytes {
-                self.outbox.push((from, p.reply.clone()));
-                return Inbound::Handshake;
-            }
+        if let Some(p) = h.pending.get(&from).and_then(|l| l.iter().find(|p| p.hello == bytes)) {
+            self.outbox.push((from, p.reply.clone()));
+            return Inbound::Handshake;
         }
         // Limits before any expensive work: per address, then in total.
         if h.buckets.len() >= MAX_LIMITED && !h.buckets.contains_key(&from.ip()) {
@@ -533,23 +613,31 @@ impl Secure {
         ) else {
             return Inbound::Dropped(Reject::HandshakeFailed);
         };
-        let reply = [SECURE_MAGIC.as_slice(), &[KIND_REPLY], &msg_b, &sealed].concat();
-        if h.pending.len() >= MAX_PENDING {
-            if let Some(oldest) = h.pending.iter().min_by_key(|(_, p)| p.since).map(|(a, _)| *a) {
-                h.pending.remove(&oldest);
+        let reply = [SECURE_MAGIC.as_slice(), &[KIND_REPLY], &bind(bytes), &msg_b, &sealed].concat();
+        // Room: the oldest of this address, then the oldest of all, make way.
+        let list = h.pending.entry(from).or_default();
+        if list.len() >= MAX_PENDING_PER_ADDR {
+            list.remove(0);
+        }
+        if h.pending.values().map(Vec::len).sum::<usize>() >= MAX_PENDING {
+            let oldest = h
+                .pending
+                .iter()
+                .filter_map(|(a, l)| l.first().map(|p| (p.since, *a)))
+                .min()
+                .map(|(_, a)| a);
+            if let Some(list) = oldest.and_then(|a| h.pending.get_mut(&a)) {
+                list.remove(0);
             }
         }
-        h.pending.insert(
-            from,
-            Pending {
-                hello: bytes.to_vec(),
-                reply: reply.clone(),
-                keys,
-                msg_a: msg_a.to_vec(),
-                msg_b,
-                since: now,
-            },
-        );
+        h.pending.entry(from).or_default().push(Pending {
+            hello: bytes.to_vec(),
+            reply: reply.clone(),
+            keys,
+            msg_a: msg_a.to_vec(),
+            msg_b,
+            since: now,
+        });
         self.outbox.push((from, reply));
         Inbound::Handshake
     }
@@ -561,14 +649,26 @@ impl Secure {
         if from != j.host {
             return Inbound::Dropped(Reject::UnknownSender);
         }
-        let JoinerState::Hello { pake, msg_a, .. } = &mut j.state else {
+        let JoinerState::Hello {
+            pake,
+            msg_a,
+            hello,
+            failures,
+            ..
+        } = &mut j.state
+        else {
             return Inbound::Handshake; // a resent reply to a finished handshake
         };
-        if bytes.len() != 3 + PAKE_MSG + SEALED_GROUP {
+        if bytes.len() != 3 + BIND + PAKE_MSG + SEALED_GROUP {
             return Inbound::Dropped(Reject::Unauthenticated);
         }
-        let msg_b = &bytes[3..3 + PAKE_MSG];
-        let sealed = &bytes[3 + PAKE_MSG..];
+        // A reply to another hello (a forged one the host answered) is not ours to finish.
+        if bytes[3..3 + BIND] != bind(hello) {
+            return Inbound::Dropped(Reject::Unauthenticated);
+        }
+        let failures = *failures;
+        let msg_b = &bytes[3 + BIND..3 + BIND + PAKE_MSG];
+        let sealed = &bytes[3 + BIND + PAKE_MSG..];
         let Some(state) = pake.take() else {
             return Inbound::Dropped(Reject::HandshakeFailed);
         };
@@ -584,7 +684,12 @@ impl Secure {
             Some((keys, group))
         });
         let Some((keys, group)) = group else {
-            j.state = JoinerState::Failed;
+            // A wrong code fails every try; a forged reply fails one, so try again.
+            j.state = if failures + 1 >= MAX_HANDSHAKE_TRIES {
+                JoinerState::Failed
+            } else {
+                fresh_hello(&self.password, failures + 1)
+            };
             return Inbound::Dropped(Reject::HandshakeFailed);
         };
         let tag = mac(&keys.confirm_joiner, &[&transcript(&msg_a, msg_b)])
@@ -598,6 +703,8 @@ impl Secure {
         j.state = JoinerState::Confirming {
             confirm,
             last_sent: now,
+            resends: 0,
+            failures,
         };
         self.stats.handshakes_completed += 1;
         Inbound::Handshake
@@ -610,21 +717,26 @@ impl Secure {
         if bytes.len() != 3 + 32 {
             return Inbound::Dropped(Reject::Unauthenticated);
         }
-        let Some(p) = h.pending.get(&from) else {
+        // The half-done handshake of this address that the confirmation proves; a forged or
+        // stale confirmation proves none and removes nothing (the real one may follow).
+        let proven = h.pending.get(&from).and_then(|list| {
+            list.iter().position(|p| {
+                mac(&p.keys.confirm_joiner, &[&transcript(&p.msg_a, &p.msg_b)])
+                    .verify_slice(&bytes[3..])
+                    .is_ok()
+            })
+        });
+        let Some(i) = proven else {
             // A repeated confirmation of an established channel needs nothing.
             return if self.channels.contains_key(&from) {
                 Inbound::Handshake
+            } else if h.pending.contains_key(&from) {
+                Inbound::Dropped(Reject::HandshakeFailed)
             } else {
                 Inbound::Dropped(Reject::UnknownSender)
             };
         };
-        let ok = mac(&p.keys.confirm_joiner, &[&transcript(&p.msg_a, &p.msg_b)])
-            .verify_slice(&bytes[3..])
-            .is_ok();
-        let p = h.pending.remove(&from).expect("looked up above");
-        if !ok {
-            return Inbound::Dropped(Reject::HandshakeFailed);
-        }
+        let p = h.pending.remove(&from).expect("looked up above").swap_remove(i);
         self.channels
             .insert(from, Channel::new(p.keys.host_to_joiner, p.keys.joiner_to_host));
         self.stats.handshakes_completed += 1;
@@ -742,6 +854,62 @@ mod tests {
         );
     }
 
+    /// Found by the scenario fuzzer (an attacker replaying and bit-flipping datagrams it saw):
+    /// a flipped copy of a joiner's hello, sent from the joiner's address, replaced the host's
+    /// half of the handshake; the joiner got the answer to the forgery, failed to verify it and
+    /// gave up with "wrong join code". A flipped confirmation likewise erased the real one.
+    #[test]
+    fn regression_forged_handshake_datagrams_from_the_joiners_address_do_not_stop_its_join() {
+        let mut host = Secure::host("CODE", random_key());
+        let mut joiner = Secure::joiner("CODE", a(1));
+        let flip = |d: &[u8]| {
+            let mut f = d.to_vec();
+            let last = f.len() - 1;
+            f[last] ^= 0x40;
+            f
+        };
+        for step in 0..40u64 {
+            let now = step * 100;
+            let mut to_host = joiner.drive(now);
+            to_host.extend(joiner.take_outbox());
+            for (_, d) in to_host {
+                // The forgery lands first, then the real datagram, then the forgery again.
+                host.open(now, a(2), &flip(&d));
+                host.open(now, a(2), &d);
+                host.open(now, a(2), &flip(&d));
+            }
+            let mut to_joiner = host.drive(now);
+            to_joiner.extend(host.take_outbox());
+            for (_, d) in to_joiner {
+                joiner.open(now, a(1), &d);
+            }
+            if let Some(data) = host.seal(&a(2), b"welcome") {
+                joiner.open(now, a(1), &data);
+            }
+        }
+        assert!(!joiner.failed(), "the joiner gave up");
+        assert!(host.has_channel(&a(2)) && joiner.has_channel(&a(1)));
+        let sealed = joiner.seal(&a(1), b"inputs").unwrap();
+        assert_eq!(host.open(0, a(2), &sealed), Inbound::Data(b"inputs".to_vec()));
+        assert!(host.stats().handshakes_failed > 0, "{:?}", host.stats());
+        // A reply forged from scratch (right binding, wrong key) costs one try, not the join.
+        let mut joiner = Secure::joiner("CODE", a(1));
+        let hello = joiner.drive(0).remove(0).1;
+        let forged = [
+            SECURE_MAGIC.as_slice(),
+            &[KIND_REPLY],
+            &bind(&hello),
+            &[9; PAKE_MSG],
+            &[0; SEALED_GROUP],
+        ]
+        .concat();
+        assert_eq!(joiner.open(0, a(1), &forged), Inbound::Dropped(Reject::HandshakeFailed));
+        assert!(!joiner.failed());
+        let mut host = Secure::host("CODE", random_key());
+        handshake(&mut host, &mut joiner, a(1), a(2));
+        assert!(host.has_channel(&a(2)) && joiner.has_channel(&a(1)));
+    }
+
     #[test]
     fn the_replay_window_accepts_reordering_and_rejects_repeats() {
         let mut w = ReplayWindow::default();
@@ -756,13 +924,8 @@ mod tests {
         let mut answered = 0;
         for k in 0..20u64 {
             let j = Secure::joiner("CODE", a(1));
-            let Side::Joiner(JoinerSide {
-                state: JoinerState::Hello { hello, .. },
-                ..
-            }) = &j.side
-            else {
-                unreachable!()
-            };
+            let Side::Joiner(side) = &j.side else { unreachable!() };
+            let JoinerState::Hello { hello, .. } = &side.state else { unreachable!() };
             if host.open(k, a(7), hello) == Inbound::Handshake {
                 answered += 1;
             }

@@ -119,11 +119,18 @@ pub enum BenchError {
     Sanity(String),
 }
 
-/// One row of `bench net`.
+/// Bytes of IPv4 and UDP headers around each datagram: what a datagram costs on the wire
+/// beside its payload (Ethernet framing not counted).
+pub const IPV4_UDP_HEADER: u64 = 28;
+
+/// One row of `bench net`: payload and on-the-wire bytes (payload plus
+/// [`IPV4_UDP_HEADER`] per datagram).
 #[derive(Clone, Debug, Serialize)]
 pub struct NetRow {
     /// Players (each a peer, the host included).
     pub players: u8,
+    /// One-way latency of every link (ms).
+    pub latency_ms: u32,
     /// Race seconds measured.
     pub seconds: f64,
     /// Mean over joiners: payload bytes sent per second.
@@ -134,58 +141,90 @@ pub struct NetRow {
     pub host_up_bps: f64,
     /// Host: payload bytes received per second.
     pub host_down_bps: f64,
-    /// Mean over joiners: packets sent per second (add 28 bytes each for IPv4 + UDP headers).
+    /// Mean over joiners: bytes sent per second on the wire.
+    pub peer_up_wire_bps: f64,
+    /// Mean over joiners: bytes received per second on the wire.
+    pub peer_down_wire_bps: f64,
+    /// Host: bytes sent per second on the wire.
+    pub host_up_wire_bps: f64,
+    /// Host: bytes received per second on the wire.
+    pub host_down_wire_bps: f64,
+    /// Mean over joiners: datagrams sent per second.
     pub peer_packets_per_s: f64,
-    /// Host: packets sent per second.
+    /// Host: datagrams sent per second.
     pub host_packets_per_s: f64,
-    /// Whether every peer ended on the same hash.
+    /// Whether every peer ended on the same hash without an error.
     pub agree: bool,
 }
 
-/// Lockstep traffic for bot races of each player count on the in-memory transport (no faults,
-/// virtual clock, so the figures are exact and repeatable); with `join_code` every datagram
-/// goes through the authenticated channels (their overhead is in the figures).
-pub fn bench_net(players: &[u8], seconds: u32, join_code: Option<&str>) -> Result<Vec<NetRow>, BenchError> {
+/// Lockstep traffic for bot races of each player count at each one-way link latency on the
+/// in-memory transport (no loss, virtual clock, so the figures are exact and repeatable); with
+/// `join_code` every datagram goes through the authenticated channels (their overhead is in the
+/// figures).
+pub fn bench_net(
+    players: &[u8],
+    latencies_ms: &[u32],
+    seconds: u32,
+    join_code: Option<&str>,
+) -> Result<Vec<NetRow>, BenchError> {
     use crate::harness::local::{Drivers, LocalRace};
+    use crate::peer::node::PeerResult;
     let assets = Assets::embedded()?;
     let mut rows = Vec::new();
     for &n in players {
-        let ticks = seconds * 60;
-        let race = LocalRace {
-            peers: n,
-            track: REFERENCE_TRACK.into(),
-            laps: 3,
-            end_tick: Some(ticks),
-            drivers: Drivers::Bots,
-            time_limit_ms: (seconds as u64 + 60) * 1000,
-            join_code: join_code.map(str::to_string),
-            ..LocalRace::default()
-        };
-        let out = race.run(&assets);
-        let live: Vec<_> = out.peers.iter().flatten().collect();
-        let agree = live
-            .iter()
-            .all(|p| p.final_hash == live[0].final_hash && p.error.is_none());
-        let secs = crate::sim::time::ticks_to_seconds(ticks);
-        let joiners = &live[1..];
-        let mean = |f: &dyn Fn(&crate::peer::node::PeerResult) -> u64| {
-            if joiners.is_empty() {
-                0.0
-            } else {
-                joiners.iter().map(|p| f(p) as f64).sum::<f64>() / joiners.len() as f64 / secs
-            }
-        };
-        rows.push(NetRow {
-            players: n,
-            seconds: secs,
-            peer_up_bps: mean(&|p| p.stats.bytes_sent),
-            peer_down_bps: mean(&|p| p.stats.bytes_received),
-            host_up_bps: live[0].stats.bytes_sent as f64 / secs,
-            host_down_bps: live[0].stats.bytes_received as f64 / secs,
-            peer_packets_per_s: mean(&|p| p.stats.packets_sent),
-            host_packets_per_s: live[0].stats.packets_sent as f64 / secs,
-            agree,
-        });
+        for &latency_ms in latencies_ms {
+            let ticks = seconds * 60;
+            let race = LocalRace {
+                peers: n,
+                track: REFERENCE_TRACK.into(),
+                laps: 3,
+                end_tick: Some(ticks),
+                drivers: Drivers::Bots,
+                time_limit_ms: (seconds as u64 + 60) * 1000,
+                join_code: join_code.map(str::to_string),
+                faults: crate::transport::memory::Faults {
+                    latency_ms,
+                    ..Default::default()
+                },
+                ..LocalRace::default()
+            };
+            let out = race.run(&assets);
+            let live: Vec<&PeerResult> = out.peers.iter().flatten().collect();
+            let Some(host) = live.first() else {
+                return Err(BenchError::Sanity(format!("{n} players: no peer left")));
+            };
+            let agree = live.len() == n as usize
+                && live
+                    .iter()
+                    .all(|p| p.final_hash == host.final_hash && p.final_tick == ticks && p.error.is_none());
+            let secs = crate::sim::time::ticks_to_seconds(ticks);
+            let joiners = &live[1..];
+            let mean = |f: &dyn Fn(&PeerResult) -> u64| {
+                if joiners.is_empty() {
+                    0.0
+                } else {
+                    joiners.iter().map(|p| f(p) as f64).sum::<f64>() / joiners.len() as f64 / secs
+                }
+            };
+            let up_wire = |p: &PeerResult| p.stats.bytes_sent + IPV4_UDP_HEADER * p.stats.packets_sent;
+            let down_wire = |p: &PeerResult| p.stats.bytes_received + IPV4_UDP_HEADER * p.stats.packets_received;
+            rows.push(NetRow {
+                players: n,
+                latency_ms,
+                seconds: secs,
+                peer_up_bps: mean(&|p| p.stats.bytes_sent),
+                peer_down_bps: mean(&|p| p.stats.bytes_received),
+                host_up_bps: host.stats.bytes_sent as f64 / secs,
+                host_down_bps: host.stats.bytes_received as f64 / secs,
+                peer_up_wire_bps: mean(&up_wire),
+                peer_down_wire_bps: mean(&down_wire),
+                host_up_wire_bps: up_wire(host) as f64 / secs,
+                host_down_wire_bps: down_wire(host) as f64 / secs,
+                peer_packets_per_s: mean(&|p| p.stats.packets_sent),
+                host_packets_per_s: host.stats.packets_sent as f64 / secs,
+                agree,
+            });
+        }
     }
     Ok(rows)
 }

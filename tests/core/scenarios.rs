@@ -1,5 +1,6 @@
-//! The desync-fuzzing scenario generator on stable: fixed seeds, each a whole lockstep race with
-//! faults, a partition and injected desyncs (see `lockrace::harness::scenario`). The same generator
+//! The desync-fuzzing scenario generator on stable: fixed seeds, each a whole lockstep race of 2-16
+//! peers with faults, a partition, injected desyncs, spectators arriving, a vanishing host, a
+//! restarted joiner and an attacker (see `lockrace::harness::scenario`). The same generator
 //! drives the `lockstep_scenario` fuzz target (`fuzz/`). More seeds:
 //! `LOCKRACE_SCENARIO_SEEDS=5000 cargo test --release --test core scenarios::`; one seed:
 //! `LOCKRACE_SCENARIO_SEED=1234`.
@@ -22,11 +23,17 @@ fn seeds() -> Vec<u64> {
 fn every_seeded_scenario_keeps_the_lockstep_promises() {
     let assets = Assets::embedded().unwrap();
     let (mut injected, mut found, mut partitions) = (0, 0, 0);
+    let (mut crowded, mut spectators, mut host_lost, mut restarts, mut attacked) = (0, 0, 0, 0, 0);
     let mut failures = Vec::new();
     for seed in seeds() {
         let scenario = Scenario::from_seed(seed);
         injected += scenario.race.desyncs.len();
         partitions += scenario.race.faults.partitions.len();
+        crowded += usize::from(scenario.race.peers >= 12);
+        spectators += scenario.race.spectators.len();
+        host_lost += scenario.race.vanish.len();
+        restarts += scenario.race.restarts.len();
+        attacked += usize::from(scenario.race.attack_every_ms.is_some());
         match scenario.check(&assets) {
             Ok(report) => found += report.desyncs,
             Err(e) => failures.push(format!("seed {seed}: {e}\n  scenario: {scenario}")),
@@ -45,6 +52,10 @@ fn every_seeded_scenario_keeps_the_lockstep_promises() {
             "{injected} injected, {found} found"
         );
         assert!(partitions >= 30, "{partitions} partitions");
+        assert!(
+            crowded >= 10 && spectators >= 30 && host_lost >= 10 && restarts >= 10 && attacked >= 10,
+            "{crowded} races of 12+ peers, {spectators} spectators, {host_lost} hosts lost, {restarts} restarts, {attacked} attacked"
+        );
     }
 }
 

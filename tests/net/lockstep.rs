@@ -235,3 +235,81 @@ fn a_tournament_and_a_knock_out_run_all_their_races_in_lockstep() {
         }
     }
 }
+
+/// Sixteen players, the most a session seats, on the circuit (the arena's grid has 8 slots):
+/// one is cut off for a second mid-race, a spectator arrives mid-race and starts from a
+/// snapshot; with and without a join code, everyone ends on the host's hash.
+#[test]
+fn sixteen_players_a_partition_and_a_late_spectator_end_alike_with_and_without_a_code() {
+    let a = assets();
+    for code in [None, Some("K7QM3P".to_string())] {
+        let label = format!("16 players, code {}", code.is_some());
+        let race = LocalRace {
+            peers: 16,
+            track: "circuit".into(),
+            end_tick: Some(600),
+            faults: Faults {
+                latency_ms: 2,
+                jitter_ms: 1,
+                partitions: vec![Partition {
+                    addr: "127.77.0.6:7000".parse().unwrap(),
+                    from_ms: 3000,
+                    until_ms: 4000,
+                }],
+                ..Faults::default()
+            },
+            spectators: vec![5000],
+            join_code: code.clone(),
+            ..LocalRace::default()
+        };
+        let out = race.run(&a);
+        assert_eq!(agree(&out, &label), 600);
+        let watcher = out.spectators[0]
+            .as_ref()
+            .unwrap_or_else(|| panic!("{label}: no spectator"));
+        assert_eq!(
+            (watcher.final_tick, &watcher.final_hash),
+            (600, &out.peers[0].as_ref().unwrap().final_hash),
+            "{label}: the spectator ends elsewhere"
+        );
+        assert!(
+            watcher.stats.resyncs >= 1,
+            "{label}: the spectator started from no snapshot"
+        );
+        let cut = out.peers[5].as_ref().unwrap();
+        assert!(
+            cut.stats.stall_ticks > 0,
+            "{label}: the partition did not bite: {:?}",
+            cut.stats
+        );
+    }
+}
+
+/// Found by the scenario fuzzer: a joiner killed and restarted on the same address (a fresh
+/// process, its ticket from before) was taken by the host for its old self repeating a Join,
+/// welcomed without a snapshot, and never raced again. Joins now carry a per-process
+/// incarnation.
+#[test]
+fn regression_a_joiner_restarted_at_the_same_address_takes_its_slot_back() {
+    let a = assets();
+    for code in [None, Some("K7QM3P".to_string())] {
+        let label = format!("restart, code {}", code.is_some());
+        let race = LocalRace {
+            peers: 4,
+            end_tick: Some(600),
+            restarts: vec![(2, 2000, 3000)],
+            join_code: code,
+            ..LocalRace::default()
+        };
+        let out = race.run(&a);
+        assert_eq!(agree(&out, &label), 600);
+        let back = out.peers[2].as_ref().unwrap();
+        assert!(back.stats.resyncs >= 1, "{label}: it came back without a snapshot");
+        let host = out.peers[0].as_ref().unwrap();
+        assert_eq!(host.stats.rejoins, 1, "{label}: {:?}", host.stats);
+        assert!(
+            host.standings.iter().all(|s| !s.retired),
+            "{label}: its car was retired"
+        );
+    }
+}

@@ -5,6 +5,17 @@
 
 use super::*;
 
+/// What a Join asks for (the fields of [`Message::Join`]).
+struct JoinAsk<'a> {
+    program: &'a str,
+    assets: u64,
+    spectate: bool,
+    car: &'a str,
+    nick: &'a str,
+    rejoin: Option<(u8, u64)>,
+    incarnation: u32,
+}
+
 impl Session {
     /// One datagram from `from`, decoded: a join from anyone, the rest only from a known peer of
     /// this session, one handler per message kind.
@@ -16,9 +27,19 @@ impl Session {
             car,
             nick,
             rejoin,
+            incarnation,
         } = &packet.message
         {
-            return self.host_on_join(now, from, program, *assets, *spectate, car, nick, *rejoin);
+            let join = JoinAsk {
+                program,
+                assets: *assets,
+                spectate: *spectate,
+                car,
+                nick,
+                rejoin: *rejoin,
+                incarnation: *incarnation,
+            };
+            return self.host_on_join(now, from, join);
         }
         if packet.session != self.config.session_id {
             return false;
@@ -50,27 +71,35 @@ impl Session {
         }
     }
 
-    /// A join: a known address is welcomed again; a new one, within the admission rate, is
-    /// checked (program, assets, car, room) and given a free slot or a spectator's place.
-    #[allow(clippy::too_many_arguments)]
-    fn host_on_join(
-        &mut self,
-        now: u64,
-        from: SocketAddr,
-        program: &str,
-        assets: u64,
-        spectate: bool,
-        car: &str,
-        nick: &str,
-        rejoin: Option<(u8, u64)>,
-    ) -> bool {
+    /// A join: a known address is welcomed again (a repeated Join), or, from a restarted
+    /// process there (another incarnation), is taken as that peer leaving and someone joining;
+    /// a new one, within the admission rate, is checked (program, assets, car, room) and given a
+    /// free slot or a spectator's place.
+    fn host_on_join(&mut self, now: u64, from: SocketAddr, join: JoinAsk<'_>) -> bool {
+        let JoinAsk {
+            program,
+            assets,
+            spectate,
+            car,
+            nick,
+            rejoin,
+            incarnation,
+        } = join;
         let Role::Host(h) = &mut self.role else { return false };
         let known = h.peers.iter().position(|p| p.addr == from && !p.gone);
         if let Some(i) = known {
-            let (slot, token) = (h.peers[i].slot, h.peers[i].token);
-            self.push(from, Message::Welcome { slot, token });
-            return true;
+            if h.peers[i].incarnation == incarnation {
+                let (slot, token) = (h.peers[i].slot, h.peers[i].token);
+                self.push(from, Message::Welcome { slot, token });
+                return true;
+            }
+            // Its ticket, if it has one, gives the slot back below; without one its old self
+            // is gone as if it had left.
+            if rejoin.is_none() {
+                self.host_on_leave(i);
+            }
         }
+        let Role::Host(h) = &mut self.role else { return false };
         // New addresses: a few per second in total, before any work (a flood of forged
         // joins cannot fill the lobby at once).
         if now / 1000 != h.join_second.0 {
@@ -81,7 +110,7 @@ impl Session {
         }
         h.join_second.1 += 1;
         if let Some((slot, token)) = rejoin {
-            return self.host_rejoin(now, from, slot, token, nick);
+            return self.host_rejoin(now, from, (slot, token), nick, incarnation);
         }
         let refuse = if program != self.config.program {
             Some(RefuseReason::ProgramDiffers {
@@ -98,7 +127,7 @@ impl Session {
                 car: car.to_string(),
                 available: self.config.known_cars.join(", "),
             })
-        } else if h.peers.len() >= 64 {
+        } else if h.peers.iter().filter(|p| !p.gone).count() >= MAX_PEERS {
             Some(RefuseReason::Full)
         } else {
             None
@@ -123,7 +152,13 @@ impl Session {
             h.setup.cars[s as usize].0 = car.to_string();
         }
         let token = if slot.is_some() { random_token() } else { 0 };
+        // Spectators that left are forgotten (players that left keep their place: their car,
+        // their frames); so peers coming and going cannot fill the table.
+        if h.peers.len() >= MAX_PEERS {
+            h.peers.retain(|p| !p.gone || p.slot.is_some());
+        }
         h.peers.push(RemotePeer {
+            incarnation,
             token,
             token_digest: if token == 0 { 0 } else { token_digest(token) },
             away_since: None,

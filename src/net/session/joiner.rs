@@ -340,6 +340,7 @@ impl Session {
                     car: p.car.clone(),
                     spectate: p.spectate,
                     rejoin: p.rejoin,
+                    incarnation: p.incarnation,
                 });
             }
         } else {

@@ -171,6 +171,7 @@ impl Session {
             .iter()
             .filter(|(a, _, _)| *a != me)
             .map(|(addr, slot, digest)| RemotePeer {
+                incarnation: 0, // unknown here: a Join from there is a restarted process
                 addr: *addr,
                 slot: *slot,
                 last_heard: now,

@@ -69,6 +69,8 @@ const PING_MS: u64 = 250;
 const ROSTER_MS: u64 = 1000;
 /// Joins from new addresses the host handles per second.
 const JOINS_PER_S: u32 = 16;
+/// Most peers (players and spectators) a host keeps at once.
+const MAX_PEERS: usize = 64;
 /// How long peers exchange candidacies before the best one takes the host's place (ms).
 const MIGRATE_SETTLE_MS: u64 = 500;
 
@@ -183,6 +185,8 @@ struct RemotePeer {
     token: u64,
     /// [`token_digest`] of the token: what a rejoin is checked against.
     token_digest: u64,
+    /// The `incarnation` of its Join: another one from this address is a restarted process.
+    incarnation: u32,
     /// Silent since (ms), while the grace period runs.
     away_since: Option<u64>,
     /// A new host tells this peer to follow it (until its first answer).
@@ -259,6 +263,8 @@ struct Peer {
     last_ready_sent: u64,
     /// Slot and token to take back (a restarted player).
     rejoin: Option<(u8, u64)>,
+    /// Random per process, sent in every Join (see [`Message::Join`]).
+    incarnation: u32,
     /// Our slot's token, from the Welcome.
     token: u64,
     /// The other peers, as the host sees them, and which one we are.
@@ -432,6 +438,7 @@ impl Session {
                 ready: true,
                 last_ready_sent: 0,
                 rejoin: ticket,
+                incarnation: random_token() as u32,
                 token: 0,
                 roster: Vec::new(),
                 me: None,

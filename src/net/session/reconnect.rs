@@ -8,7 +8,14 @@ impl Session {
     /// A player coming back from `from` (a restarted process) with its slot's token: it gets the
     /// slot again and, once it answers, a snapshot and the frames since. A wrong token, a slot
     /// never held or one whose grace period ended is refused.
-    pub(super) fn host_rejoin(&mut self, now: u64, from: SocketAddr, slot: u8, token: u64, nick: &str) -> bool {
+    pub(super) fn host_rejoin(
+        &mut self,
+        now: u64,
+        from: SocketAddr,
+        (slot, token): (u8, u64),
+        nick: &str,
+        incarnation: u32,
+    ) -> bool {
         let Role::Host(h) = &mut self.role else { return false };
         let found = h
             .peers
@@ -27,6 +34,7 @@ impl Session {
         let running = h.start_ms.is_some();
         let p = &mut h.peers[i];
         p.token = token;
+        p.incarnation = incarnation;
         let old = std::mem::replace(&mut p.addr, from);
         p.nick = nick.into();
         p.last_heard = now;

@@ -24,6 +24,7 @@ fn another_protocol_version_gets_a_refusal_it_can_read() {
             car: "coupe".into(),
             spectate: false,
             rejoin: None,
+            incarnation: 7,
         },
     }
     .encode()
@@ -55,6 +56,7 @@ fn join_packet(nick: &str, rejoin: Option<(u8, u64)>) -> Vec<u8> {
             car: "coupe".into(),
             spectate: false,
             rejoin,
+            incarnation: 7,
         },
     }
     .encode()
@@ -145,6 +147,7 @@ fn a_forged_late_join_gets_no_snapshot() {
             car: "coupe".into(),
             spectate: true,
             rejoin: None,
+            incarnation: 7,
         },
     }
     .encode()
@@ -478,6 +481,7 @@ fn regression_a_crowded_lobby_is_still_sent_players_first() {
                 car: "coupe".into(),
                 spectate,
                 rejoin: None,
+                incarnation: 7,
             },
         }
         .encode()
