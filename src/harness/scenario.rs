@@ -162,7 +162,9 @@ impl Scenario {
         // authenticates them: plain datagrams carry no MAC, so a flipped input would be a
         // real input).
         let mut spectators: Vec<u64> = (0..int(0, 2)).map(|_| int(0, 3000) as u64).collect();
-        let host_vanishes = int(0, 7) == 0;
+        // Three peers at least: two of them are a majority that may elect a new host (a lone
+        // joiner is a minority, which pauses; see `net::session::migration`).
+        let host_vanishes = int(0, 7) == 0 && peers >= 3;
         let vanish = if host_vanishes {
             let at = int(1500, 5000) as u64;
             // A spectator knocks on the first host's door: it must be in before that host goes.
@@ -260,6 +262,10 @@ impl Scenario {
             .map(|(k, s)| (race.peers + k as u8, s));
         let mut hashes = Vec::new();
         let (mut desyncs, mut resyncs) = (0, 0);
+        // When the host vanishes, a peer the others did not know yet (it joined after the last
+        // roster reached them) cannot take part in the election: it must stop and say so, never
+        // race on alone; the majority must finish.
+        let mut stranded = 0usize;
         for (i, peer) in out.peers.iter().enumerate().map(|(i, p)| (i as u8, p)).chain(watchers) {
             let spectator = i >= race.peers;
             let Some(p) = peer else {
@@ -273,6 +279,14 @@ impl Scenario {
                     why: if spectator { "never joined" } else { "vanished" }.into(),
                 });
             };
+            let says_cut_off = p
+                .error
+                .as_deref()
+                .is_some_and(|e| e.starts_with("cut off from the majority") || e.starts_with("host lost"));
+            if gone(0) && says_cut_off {
+                stranded += 1;
+                continue;
+            }
             if p.final_tick < end || p.error.is_some() {
                 return Err(ScenarioFailure::Incomplete {
                     peer: i,
@@ -342,6 +356,17 @@ impl Scenario {
         }
         if hashes.iter().any(|h| *h != hashes[0]) {
             return Err(ScenarioFailure::Diverged { hashes });
+        }
+        if stranded > 0 && 2 * hashes.len() <= hashes.len() + stranded {
+            return Err(ScenarioFailure::Incomplete {
+                peer: 0,
+                tick: 0,
+                end,
+                why: format!(
+                    "{stranded} peers stranded after the host vanished, {} finished: no majority",
+                    hashes.len()
+                ),
+            });
         }
         Ok(ScenarioReport {
             desyncs,

@@ -925,7 +925,9 @@ mod tests {
         for k in 0..20u64 {
             let j = Secure::joiner("CODE", a(1));
             let Side::Joiner(side) = &j.side else { unreachable!() };
-            let JoinerState::Hello { hello, .. } = &side.state else { unreachable!() };
+            let JoinerState::Hello { hello, .. } = &side.state else {
+                unreachable!()
+            };
             if host.open(k, a(7), hello) == Inbound::Handshake {
                 answered += 1;
             }

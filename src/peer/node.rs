@@ -39,6 +39,17 @@ pub enum NodeError {
         /// How long it had been silent.
         silent_ms: u64,
     },
+    /// The host went silent and this peer heard too few of the others to elect a new one (a
+    /// minority must not race on alone), for too long.
+    #[error("cut off from the majority: the host has been silent for {silent_ms} ms and this peer hears {heard} of {members} peers (itself included), too few to elect a new host")]
+    CutOff {
+        /// Peers heard, this one included.
+        heard: u8,
+        /// The session's size at the last roster.
+        members: u8,
+        /// How long the host had been silent.
+        silent_ms: u64,
+    },
     /// The race the host described cannot be built from the local assets or as a sim.
     #[error("cannot build the race: {0}")]
     Setup(String),
@@ -167,6 +178,9 @@ pub struct Node<T: Transport> {
     pub reports: Vec<PathBuf>,
     /// Why this peer stopped, if it failed.
     pub error: Option<NodeError>,
+    /// Cut off from the majority after the host went silent: (peers heard, of how many); the
+    /// session pauses until the majority's new host is heard (see [`Event::CutOff`]).
+    pub cut_off: Option<(u8, u8)>,
     latency_probe: Option<LatencyProbe>,
     desync_injected_at: Option<u32>,
 }
@@ -204,6 +218,7 @@ impl<T: Transport> Node<T> {
             forensics_dir: None,
             reports: Vec::new(),
             error: None,
+            cut_off: None,
             latency_probe: None,
             desync_injected_at: None,
         }
@@ -309,7 +324,17 @@ impl<T: Transport> Node<T> {
     fn note(&mut self, event: Event) {
         match event {
             Event::Refused(reason) => self.error = Some(NodeError::Refused(reason)),
-            Event::HostLost { silent_ms } => self.error = Some(NodeError::HostLost { silent_ms }),
+            Event::HostLost { silent_ms } => {
+                self.error = Some(match self.cut_off.take() {
+                    Some((heard, members)) => NodeError::CutOff {
+                        heard,
+                        members,
+                        silent_ms,
+                    },
+                    None => NodeError::HostLost { silent_ms },
+                })
+            }
+            Event::CutOff { heard, members } => self.cut_off = Some((heard, members)),
             Event::Chat { from, text } => {
                 if self.chat.len() >= 100 {
                     self.chat.remove(0);

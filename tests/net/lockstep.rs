@@ -313,3 +313,35 @@ fn regression_a_joiner_restarted_at_the_same_address_takes_its_slot_back() {
         );
     }
 }
+
+/// Split brain (issue 14): a peer cut off from everyone else for twice the timeout used to
+/// elect itself and race a second race alone. It now hears too few of the session to elect
+/// anyone, pauses, and follows its host again when the partition ends; one race, one result.
+#[test]
+fn regression_a_peer_cut_off_alone_elects_nobody_and_rejoins_its_host() {
+    let a = assets();
+    let race = LocalRace {
+        peers: 4,
+        end_tick: Some(900),
+        faults: Faults {
+            partitions: vec![Partition {
+                addr: "127.77.0.4:7000".parse().unwrap(),
+                from_ms: 3000,
+                until_ms: 9000,
+            }],
+            ..Faults::default()
+        },
+        ..LocalRace::default()
+    };
+    let out = race.run(&a);
+    assert_eq!(agree(&out, "cut off alone"), 900);
+    for (i, p) in out.peers.iter().flatten().enumerate() {
+        assert_eq!(
+            p.stats.migrated_at, None,
+            "peer {i} saw a host migration: {:?}",
+            p.stats
+        );
+    }
+    let host = out.peers[0].as_ref().unwrap();
+    assert!(host.stats.drops >= 1, "the partition did not last past the timeout");
+}

@@ -78,6 +78,15 @@ pub enum Event {
         /// How long the host has been silent (ms).
         silent_ms: u64,
     },
+    /// The host is silent and this peer hears too few of the others to elect a new one: it
+    /// pauses (said once per outage) until it hears the majority's new host, or gives up with
+    /// [`Event::HostLost`].
+    CutOff {
+        /// Peers heard, this one included.
+        heard: u8,
+        /// Of the last roster and the old host.
+        members: u8,
+    },
 }
 
 /// Why a joiner is turned away. The host sends the text (`Display`) in its `Refuse` message

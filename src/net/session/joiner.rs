@@ -322,10 +322,12 @@ impl Session {
         if p.refused || p.host_lost {
             return;
         }
-        // A silent host that no election replaces (migration off, or still in the lobby, where
-        // peers do not elect): say so once instead of waiting for it forever.
+        // A silent host that no election replaces (migration off, still in the lobby, where
+        // peers do not elect, or no roster yet, so no electorate to take part in): say so once
+        // instead of waiting for it forever.
         let silent = now.saturating_sub(p.last_host_heard);
-        if p.welcomed && silent > self.config.timeout_ms && (!self.config.migrate || !p.started) {
+        let no_election = !self.config.migrate || !p.started || p.me.is_none();
+        if p.welcomed && silent > self.config.timeout_ms && no_election {
             p.host_lost = true;
             self.out.events.push(Event::HostLost { silent_ms: silent });
             return;

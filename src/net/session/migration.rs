@@ -1,6 +1,9 @@
 //! Host migration: when the host is silent for the timeout, peers exchange candidacies and all
 //! pick the same one (in-sync peers first, then lowest slot, then lowest address); the chosen
-//! joiner becomes the host from its own state.
+//! joiner becomes the host from its own state. Only a majority elects: a peer that hears fewer
+//! than half of the last roster (the old host counted) pauses and says so instead of racing on
+//! as a second session, follows whoever the majority elects once it hears them, and gives up
+//! after [`CUT_OFF_TIMEOUTS`] timeouts.
 //! May import: net::{messages, secure}, sim::{input, hash}, std::net (addresses only).
 
 use super::*;
@@ -26,6 +29,10 @@ impl Session {
         if !self.config.migrate || !p.started || p.refused || p.race.is_none() {
             return;
         }
+        // The host is back (the outage was ours, or short): no election.
+        if p.migration.is_some() && now.saturating_sub(p.last_host_heard) <= timeout / 2 {
+            p.migration = None;
+        }
         if p.migration.is_none() && now.saturating_sub(p.last_host_heard) > timeout {
             p.migration = Some(Migration {
                 since: now,
@@ -33,9 +40,12 @@ impl Session {
                 heard: BTreeMap::new(),
                 waiting_for: None,
                 dead: Vec::new(),
+                cut_off_since: None,
             });
         }
         let in_sync = Self::peer_in_sync(p);
+        // The electorate: the last roster (us included) and the old host.
+        let members = p.roster.len() + usize::from(!p.roster.iter().any(|(a, _, _)| *a == p.host));
         let mine = Self::rank(in_sync, p.slot);
         let (race, slot, tick) = (p.race.unwrap_or(0), p.slot, p.next_sim);
         let Some(m) = p.migration.as_mut() else { return };
@@ -47,7 +57,29 @@ impl Session {
             }
         }
         let mut take_over = false;
-        if now.saturating_sub(m.since) >= MIGRATE_SETTLE_MS {
+        let voters = 1 + m
+            .heard
+            .iter()
+            .filter(|(a, (_, at))| now.saturating_sub(*at) <= 1000 && !m.dead.contains(a))
+            .count();
+        if now.saturating_sub(m.since) >= MIGRATE_SETTLE_MS && 2 * voters <= members {
+            // A minority (alone behind a partition, or unknown to the others) elects nobody:
+            // two hosts would race two different races.
+            let since = *m.cut_off_since.get_or_insert_with(|| {
+                self.out.events.push(Event::CutOff {
+                    heard: voters as u8,
+                    members: members as u8,
+                });
+                now
+            });
+            if now.saturating_sub(since) > CUT_OFF_TIMEOUTS * timeout {
+                p.host_lost = true;
+                self.out.events.push(Event::HostLost {
+                    silent_ms: now.saturating_sub(p.last_host_heard),
+                });
+            }
+        } else if now.saturating_sub(m.since) >= MIGRATE_SETTLE_MS {
+            m.cut_off_since = None;
             let best = m
                 .heard
                 .iter()
@@ -116,6 +148,7 @@ impl Session {
                     heard: BTreeMap::new(),
                     waiting_for: None,
                     dead: Vec::new(),
+                    cut_off_since: None,
                 });
                 m.heard.insert(from, (Self::rank(in_sync, slot), now));
                 true

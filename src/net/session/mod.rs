@@ -71,6 +71,9 @@ const ROSTER_MS: u64 = 1000;
 const JOINS_PER_S: u32 = 16;
 /// Most peers (players and spectators) a host keeps at once.
 const MAX_PEERS: usize = 64;
+/// How long a peer cut off from the majority waits to hear them again before it gives up,
+/// in units of the timeout.
+const CUT_OFF_TIMEOUTS: u64 = 10;
 /// How long peers exchange candidacies before the best one takes the host's place (ms).
 const MIGRATE_SETTLE_MS: u64 = 500;
 
@@ -290,6 +293,9 @@ struct Migration {
     waiting_for: Option<(SocketAddr, u64)>,
     /// Candidates that were elected but never announced themselves.
     dead: Vec<SocketAddr>,
+    /// Since when this peer hears too few of the session to elect anyone (see
+    /// [`Session::peer_migration`]).
+    cut_off_since: Option<u64>,
 }
 
 enum Role {
