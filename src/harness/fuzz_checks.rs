@@ -97,17 +97,65 @@ fn seal_snapshot(tick: u32, payload: &[u8]) -> Vec<u8> {
     out
 }
 
+/// A race of the fuzzing setup 40 ticks in: the valid state the structure-aware mutations edit.
+fn running_sim() -> &'static Vec<u8> {
+    static SNAPSHOT: OnceLock<Vec<u8>> = OnceLock::new();
+    SNAPSHOT.get_or_init(|| {
+        let mut sim = Sim::new(setup()).expect("the fuzzing setup builds");
+        for _ in 0..40 {
+            sim.step(&FrameInputs::neutral(2));
+        }
+        sim.snapshot()
+    })
+}
+
+/// A valid snapshot whose race state the bytes edit field by field (laps, checkpoints, each
+/// car's progress, the finish order): well-formed states the decoder accepts, which only
+/// [`Sim::restore`]'s checks stand between and the next step.
+fn mutated_snapshot(data: &[u8]) -> Vec<u8> {
+    let sim = Sim::restore(setup(), running_sim()).expect("a fresh snapshot restores");
+    let mut u = arbitrary::Unstructured::new(data);
+    sim.snapshot_with_race(|race| {
+        let pick = |u: &mut arbitrary::Unstructured<'_>| u.int_in_range(0..=7u8).unwrap_or(7);
+        for _ in 0..8 {
+            match pick(&mut u) {
+                0 => race.laps = u.arbitrary().unwrap_or(0),
+                1 => race.checkpoints = u.arbitrary().unwrap_or(0),
+                2 => race.finish_order.push(u.arbitrary().unwrap_or(0)),
+                3 => race.over = !race.over,
+                n => {
+                    let i = u.int_in_range(0..=race.cars.len().saturating_sub(1)).unwrap_or(0);
+                    let Some(car) = race.cars.get_mut(i) else { continue };
+                    match n {
+                        4 => car.passed = u.arbitrary().unwrap_or(0),
+                        5 => car.laps = u.arbitrary().unwrap_or(0),
+                        6 => {
+                            car.finished = !car.finished;
+                            car.finish_tick = u.arbitrary().unwrap_or(0);
+                        }
+                        _ => car.progress_ticks.push(u.arbitrary().unwrap_or(0)),
+                    }
+                }
+            }
+        }
+    })
+}
+
 /// `snapshot_restore`: a clean error or a state that hashes and steps. An odd first byte seals
-/// the rest first (see [`seal_snapshot`]).
+/// the rest first (see [`seal_snapshot`]); a first byte of 2 mod 4 edits a valid state's race
+/// instead (see [`mutated_snapshot`]).
 pub fn check_snapshot(data: &[u8]) {
     let bytes = match data.split_first() {
         Some((flag, rest)) if flag & 1 == 1 => seal_snapshot(u32::from(*flag >> 1), rest),
+        Some((flag, rest)) if flag & 3 == 2 => mutated_snapshot(rest),
         _ => data.to_vec(),
     };
     if let Ok(mut sim) = Sim::restore(setup(), &bytes) {
         let _ = sim.state_hash();
-        for _ in 0..2 {
+        // Steps enough to cross the finish gate logic and the standings with the state given.
+        for _ in 0..3 {
             sim.step(&FrameInputs::neutral(2));
+            let _ = sim.standings();
         }
         let _ = sim.state_hash();
     }

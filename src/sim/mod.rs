@@ -474,6 +474,27 @@ impl Sim {
         )
     }
 
+    /// Test and fuzzing aid: a snapshot of this state with its race state edited by `edit`
+    /// (sealed like a real one), to check what [`Sim::restore`] makes of well-formed but
+    /// inconsistent states. Never called in a normal race.
+    #[doc(hidden)]
+    pub fn snapshot_with_race(&self, edit: impl FnOnce(&mut race::RaceState)) -> Vec<u8> {
+        // A deep copy through its own encoding (the physics world is not `Clone`).
+        let bytes = postcard::to_allocvec(&self.state).unwrap_or_default();
+        let Ok(mut state) = postcard::from_bytes::<SimState>(&bytes) else {
+            return Vec::new();
+        };
+        edit(&mut state.race);
+        let payload = postcard::to_allocvec(&state).unwrap_or_default();
+        snapshot::frame(
+            snapshot::Header {
+                tick: state.tick.0,
+                setup: self.fingerprint,
+            },
+            &payload,
+        )
+    }
+
     /// Restores a race from a snapshot taken of a race with the same setup. Continues
     /// bit-identically to the race the snapshot was taken from.
     pub fn restore(setup: &RaceSetup, bytes: &[u8]) -> Result<Sim, SnapshotError> {
@@ -493,9 +514,15 @@ impl Sim {
                 "the setup has {n} cars, the state a different number"
             )));
         }
+        state
+            .race
+            .check(&setup.track, n, setup.laps, state.tick.0)
+            .map_err(SnapshotError::Inconsistent)?;
         for (slot, (car, model)) in state.cars.iter().zip(&models).enumerate() {
             let body_ok = state.physics.world.bodies.get(car.body).is_some_and(|b| b.is_dynamic());
-            if !body_ok || car.wheels.len() != model.wheels.len() {
+            let controls = [car.steer, car.throttle, car.brake, car.handbrake, car.clutch];
+            let finite = controls.iter().all(|v| v.is_finite() && v.abs() <= 1.0) && car.engine_rpm.is_finite();
+            if !body_ok || !finite || car.wheels.len() != model.wheels.len() {
                 return Err(SnapshotError::Inconsistent(format!(
                     "car {slot} does not match its spec"
                 )));

@@ -105,6 +105,48 @@ pub struct Standing {
 }
 
 impl RaceState {
+    /// Whether a decoded race state (a snapshot's) fits the race it claims to be: the track's
+    /// checkpoints and order, the laps, `cars` cars, checkpoint bits and ticks in range, a
+    /// finish order of distinct finished cars. A state that does not would give laps every tick
+    /// (`checkpoints = 0` at the finish gate) or index past the track's gates.
+    pub fn check(&self, track: &TrackSpec, cars: usize, laps: u8, tick: u32) -> Result<(), String> {
+        if self.checkpoints as usize != track.checkpoints.len() || self.order != track.checkpoint_order {
+            return Err(format!(
+                "the race state has {} checkpoints ({:?}), the track {} ({:?})",
+                self.checkpoints,
+                self.order,
+                track.checkpoints.len(),
+                track.checkpoint_order
+            ));
+        }
+        if self.laps != laps || self.cars.len() != cars {
+            return Err(format!(
+                "the race state is {} laps for {} cars, the setup {laps} laps for {cars}",
+                self.laps,
+                self.cars.len()
+            ));
+        }
+        let gates = self.checkpoints as u32;
+        let all_gates = if gates >= 64 { u64::MAX } else { (1u64 << gates) - 1 };
+        let most_progress = (laps as u32 + 1) * (gates + 1);
+        for (slot, c) in self.cars.iter().enumerate() {
+            let ticks_ok =
+                c.progress_ticks.len() as u32 <= most_progress && c.progress_ticks.iter().all(|t| *t <= tick);
+            if c.laps > laps || c.passed & !all_gates != 0 || !ticks_ok || (c.finished && c.finish_tick > tick) {
+                return Err(format!("car {slot}'s race progress does not fit the race"));
+            }
+        }
+        let mut seen = 0u64;
+        for &slot in &self.finish_order {
+            let fits = self.cars.get(slot as usize).is_some_and(|c| c.finished || c.retired);
+            if !fits || seen & (1 << (slot % 64)) != 0 {
+                return Err(format!("the finish order names car {slot} wrongly"));
+            }
+            seen |= 1 << (slot % 64);
+        }
+        Ok(())
+    }
+
     /// A race on `track` for `cars` cars over `laps` laps.
     pub fn new(track: &TrackSpec, cars: u8, laps: u8) -> RaceState {
         RaceState {

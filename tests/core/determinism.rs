@@ -341,3 +341,40 @@ fn a_view_follows_the_sim_and_leaves_it_unchanged() {
     assert!(car.wheels.iter().any(|w| w.spin_angle != 0.0), "driven wheels spin");
     assert_eq!(view.poses()[1].0, sim.car_view(1).unwrap().position);
 }
+
+/// Issue 14, item 4: `Sim::restore` trusted a decoded race state; with `checkpoints = 0` a car
+/// in the finish gate completed a lap every tick, and other fields indexed past the track.
+/// Well-formed snapshots whose race does not fit the setup are now refused before any step.
+#[test]
+fn regression_restore_refuses_a_race_state_that_does_not_fit_the_setup() {
+    use lockrace::sim::race::RaceState;
+    use lockrace::sim::snapshot::SnapshotError;
+    let setup = common::bot_setup("circuit", 2, 3);
+    let mut sim = Sim::new(&setup).unwrap();
+    common::hash_stream(&mut sim, 30, 30);
+    let untouched = sim.snapshot_with_race(|_| {});
+    assert!(
+        Sim::restore(&setup, &untouched).is_ok(),
+        "the aid itself must make a valid snapshot"
+    );
+    type Edit = fn(&mut RaceState);
+    let cases: [(&str, Edit); 6] = [
+        ("no checkpoints", |r| r.checkpoints = 0),
+        ("more laps than the setup", |r| r.laps = 200),
+        ("a car past the last lap", |r| r.cars[1].laps = 9),
+        ("a checkpoint bit beyond the track's gates", |r| {
+            r.cars[0].passed = 1 << 63
+        }),
+        ("an unfinished car in the finish order", |r| r.finish_order.push(1)),
+        ("a progress tick in the future", |r| {
+            r.cars[0].progress_ticks.push(u32::MAX)
+        }),
+    ];
+    for (what, edit) in cases {
+        let bytes = sim.snapshot_with_race(edit);
+        assert!(
+            matches!(Sim::restore(&setup, &bytes), Err(SnapshotError::Inconsistent(_))),
+            "{what}: restored"
+        );
+    }
+}
