@@ -8,6 +8,20 @@
 
 use super::*;
 
+impl Migration {
+    /// An election starting at `now`, nobody heard yet.
+    fn new(now: u64) -> Migration {
+        Migration {
+            since: now,
+            last_sent: 0,
+            heard: BTreeMap::new(),
+            waiting_for: None,
+            dead: Vec::new(),
+            cut_off_since: None,
+        }
+    }
+}
+
 impl Session {
     /// A peer's rank as a candidate for host: in-sync peers first, then by slot (spectators
     /// last); equal ranks are ordered by address. Every peer computes the same order.
@@ -34,14 +48,7 @@ impl Session {
             p.migration = None;
         }
         if p.migration.is_none() && now.saturating_sub(p.last_host_heard) > timeout {
-            p.migration = Some(Migration {
-                since: now,
-                last_sent: 0,
-                heard: BTreeMap::new(),
-                waiting_for: None,
-                dead: Vec::new(),
-                cut_off_since: None,
-            });
+            p.migration = Some(Migration::new(now));
         }
         let in_sync = Self::peer_in_sync(p);
         // The electorate: the last roster (us included) and the old host.
@@ -142,14 +149,7 @@ impl Session {
                 if !host_quiet {
                     return true;
                 }
-                let m = p.migration.get_or_insert_with(|| Migration {
-                    since: now,
-                    last_sent: 0,
-                    heard: BTreeMap::new(),
-                    waiting_for: None,
-                    dead: Vec::new(),
-                    cut_off_since: None,
-                });
+                let m = p.migration.get_or_insert_with(|| Migration::new(now));
                 m.heard.insert(from, (Self::rank(in_sync, slot), now));
                 true
             }
