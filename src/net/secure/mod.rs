@@ -8,6 +8,7 @@
 //! a retry; a joiner says "wrong code" only after [`MAX_HANDSHAKE_TRIES`] replies fail. From then on every datagram is `LS 4 | seq u32 | payload | tag`, the tag
 //! a truncated HMAC-SHA256 under the sender-to-receiver key, and a 64-packet sliding window
 //! rejects replays. Packets that fail are dropped and counted, never answered.
+//! The handshake's steps live in `handshake`; this module owns the channels and datagrams.
 //! May import: spake2, hkdf, hmac, sha2, chacha20poly1305, std::net (addresses only).
 
 use std::collections::BTreeMap;
@@ -20,6 +21,12 @@ use hkdf::Hkdf;
 use hmac::{Hmac, Mac};
 use sha2::Sha256;
 use spake2::{Ed25519Group, Identity, Password, Spake2};
+
+mod handshake;
+#[cfg(test)]
+mod tests;
+
+use handshake::{fresh_hello, Keys};
 
 type HmacSha256 = Hmac<Sha256>;
 
@@ -214,32 +221,6 @@ impl Channel {
     }
 }
 
-struct Keys {
-    confirm_joiner: [u8; 32],
-    wrap: [u8; 32],
-    host_to_joiner: [u8; 32],
-    joiner_to_host: [u8; 32],
-}
-
-fn derive(secret: &[u8], msg_a: &[u8], msg_b: &[u8]) -> Keys {
-    let mut salt = Vec::with_capacity(2 * PAKE_MSG);
-    salt.extend_from_slice(msg_a);
-    salt.extend_from_slice(msg_b);
-    let hk = Hkdf::<Sha256>::new(Some(&salt), secret);
-    let key = |label: &[u8]| {
-        let mut k = [0u8; 32];
-        hk.expand(label, &mut k)
-            .expect("32 bytes is a valid HKDF-SHA256 length");
-        k
-    };
-    Keys {
-        confirm_joiner: key(b"lockrace v1 confirm joiner"),
-        wrap: key(b"lockrace v1 wrap group key"),
-        host_to_joiner: key(b"lockrace v1 host to joiner"),
-        joiner_to_host: key(b"lockrace v1 joiner to host"),
-    }
-}
-
 fn addr_bytes(a: &SocketAddr) -> Vec<u8> {
     let mut v = match a.ip() {
         std::net::IpAddr::V4(ip) => ip.octets().to_vec(),
@@ -267,34 +248,6 @@ fn mac(key: &[u8; 32], parts: &[&[u8]]) -> HmacSha256 {
         m.update(p);
     }
     m
-}
-
-/// A joiner's first handshake step: a fresh SPAKE2 state and its hello.
-fn fresh_hello(password: &Password, failures: u8) -> JoinerState {
-    let (pake, msg_a) = Spake2::<Ed25519Group>::start_a(
-        password,
-        &Identity::new(b"lockrace joiner"),
-        &Identity::new(b"lockrace host"),
-    );
-    let hello = [SECURE_MAGIC.as_slice(), &[KIND_HELLO], &msg_a].concat();
-    JoinerState::Hello {
-        pake: Some(pake),
-        hello,
-        msg_a,
-        last_sent: None,
-        failures,
-    }
-}
-
-/// The digest of a hello that its reply carries.
-fn bind(hello: &[u8]) -> [u8; BIND] {
-    use sha2::Digest;
-    let d = Sha256::digest(hello);
-    d[..BIND].try_into().expect("SHA-256 is longer than BIND")
-}
-
-fn transcript(msg_a: &[u8], msg_b: &[u8]) -> Vec<u8> {
-    [b"lockrace v1 transcript".as_slice(), msg_a, msg_b].concat()
 }
 
 struct Pending {
@@ -554,195 +507,6 @@ impl Secure {
         Inbound::Data(payload.to_vec())
     }
 
-    fn on_hello(&mut self, now: u64, from: SocketAddr, bytes: &[u8]) -> Inbound {
-        let Side::Host(h) = &mut self.side else {
-            return Inbound::Dropped(Reject::Unauthenticated);
-        };
-        if bytes.len() != 3 + PAKE_MSG {
-            return Inbound::Dropped(Reject::Unauthenticated);
-        }
-        // A repeated hello gets the same reply, with no new work.
-        if let Some(p) = h.pending.get(&from).and_then(|l| l.iter().find(|p| p.hello == bytes)) {
-            self.outbox.push((from, p.reply.clone()));
-            return Inbound::Handshake;
-        }
-        // Limits before any expensive work: per address, then in total.
-        if h.buckets.len() >= MAX_LIMITED && !h.buckets.contains_key(&from.ip()) {
-            h.buckets.retain(|_, b| now.saturating_sub(b.at) < 10_000);
-            if h.buckets.len() >= MAX_LIMITED {
-                return Inbound::Dropped(Reject::RateLimited);
-            }
-        }
-        let b = h.buckets.entry(from.ip()).or_insert(Bucket {
-            tokens: HELLO_BURST,
-            at: now,
-        });
-        b.tokens = (b.tokens + now.saturating_sub(b.at) as f64 / HELLO_EVERY_MS).min(HELLO_BURST);
-        b.at = now;
-        if b.tokens < 1.0 {
-            return Inbound::Dropped(Reject::RateLimited);
-        }
-        if now / 1000 != h.second {
-            h.second = now / 1000;
-            h.hellos_this_second = 0;
-        }
-        if h.hellos_this_second >= HELLO_GLOBAL_PER_S {
-            return Inbound::Dropped(Reject::RateLimited);
-        }
-        b.tokens -= 1.0;
-        h.hellos_this_second += 1;
-        let msg_a = &bytes[3..];
-        let (pake, msg_b) = Spake2::<Ed25519Group>::start_b(
-            &self.password,
-            &Identity::new(b"lockrace joiner"),
-            &Identity::new(b"lockrace host"),
-        );
-        let Ok(secret) = pake.finish(msg_a) else {
-            return Inbound::Dropped(Reject::HandshakeFailed);
-        };
-        let keys = derive(&secret, msg_a, &msg_b);
-        let aad = transcript(msg_a, &msg_b);
-        let cipher = ChaCha20Poly1305::new((&keys.wrap).into());
-        // The wrap key is fresh per handshake, so a zero nonce is never reused.
-        let Ok(sealed) = cipher.encrypt(
-            &Nonce::default(),
-            Payload {
-                msg: &self.group,
-                aad: &aad,
-            },
-        ) else {
-            return Inbound::Dropped(Reject::HandshakeFailed);
-        };
-        let reply = [SECURE_MAGIC.as_slice(), &[KIND_REPLY], &bind(bytes), &msg_b, &sealed].concat();
-        // Room: the oldest of this address, then the oldest of all, make way.
-        let list = h.pending.entry(from).or_default();
-        if list.len() >= MAX_PENDING_PER_ADDR {
-            list.remove(0);
-        }
-        if h.pending.values().map(Vec::len).sum::<usize>() >= MAX_PENDING {
-            let oldest = h
-                .pending
-                .iter()
-                .filter_map(|(a, l)| l.first().map(|p| (p.since, *a)))
-                .min()
-                .map(|(_, a)| a);
-            if let Some(list) = oldest.and_then(|a| h.pending.get_mut(&a)) {
-                list.remove(0);
-            }
-        }
-        h.pending.entry(from).or_default().push(Pending {
-            hello: bytes.to_vec(),
-            reply: reply.clone(),
-            keys,
-            msg_a: msg_a.to_vec(),
-            msg_b,
-            since: now,
-        });
-        self.outbox.push((from, reply));
-        Inbound::Handshake
-    }
-
-    fn on_reply(&mut self, now: u64, from: SocketAddr, bytes: &[u8]) -> Inbound {
-        let Side::Joiner(j) = &mut self.side else {
-            return Inbound::Dropped(Reject::Unauthenticated);
-        };
-        if from != j.host {
-            return Inbound::Dropped(Reject::UnknownSender);
-        }
-        let JoinerState::Hello {
-            pake,
-            msg_a,
-            hello,
-            failures,
-            ..
-        } = &mut j.state
-        else {
-            return Inbound::Handshake; // a resent reply to a finished handshake
-        };
-        if bytes.len() != 3 + BIND + PAKE_MSG + SEALED_GROUP {
-            return Inbound::Dropped(Reject::Unauthenticated);
-        }
-        // A reply to another hello (a forged one the host answered) is not ours to finish.
-        if bytes[3..3 + BIND] != bind(hello) {
-            return Inbound::Dropped(Reject::Unauthenticated);
-        }
-        let failures = *failures;
-        let msg_b = &bytes[3 + BIND..3 + BIND + PAKE_MSG];
-        let sealed = &bytes[3 + BIND + PAKE_MSG..];
-        let Some(state) = pake.take() else {
-            return Inbound::Dropped(Reject::HandshakeFailed);
-        };
-        let msg_a = std::mem::take(msg_a);
-        let group = state.finish(msg_b).ok().and_then(|secret| {
-            let keys = derive(&secret, &msg_a, msg_b);
-            let cipher = ChaCha20Poly1305::new((&keys.wrap).into());
-            let aad = transcript(&msg_a, msg_b);
-            let plain = cipher
-                .decrypt(&Nonce::default(), Payload { msg: sealed, aad: &aad })
-                .ok()?;
-            let group: [u8; 32] = plain.try_into().ok()?;
-            Some((keys, group))
-        });
-        let Some((keys, group)) = group else {
-            // A wrong code fails every try; a forged reply fails one, so try again.
-            j.state = if failures + 1 >= MAX_HANDSHAKE_TRIES {
-                JoinerState::Failed
-            } else {
-                fresh_hello(&self.password, failures + 1)
-            };
-            return Inbound::Dropped(Reject::HandshakeFailed);
-        };
-        let tag = mac(&keys.confirm_joiner, &[&transcript(&msg_a, msg_b)])
-            .finalize()
-            .into_bytes();
-        let confirm = [SECURE_MAGIC.as_slice(), &[KIND_CONFIRM], &tag].concat();
-        self.group = group;
-        self.channels
-            .insert(from, Channel::new(keys.joiner_to_host, keys.host_to_joiner));
-        self.outbox.push((from, confirm.clone()));
-        j.state = JoinerState::Confirming {
-            confirm,
-            last_sent: now,
-            resends: 0,
-            failures,
-        };
-        self.stats.handshakes_completed += 1;
-        Inbound::Handshake
-    }
-
-    fn on_confirm(&mut self, from: SocketAddr, bytes: &[u8]) -> Inbound {
-        let Side::Host(h) = &mut self.side else {
-            return Inbound::Dropped(Reject::Unauthenticated);
-        };
-        if bytes.len() != 3 + 32 {
-            return Inbound::Dropped(Reject::Unauthenticated);
-        }
-        // The half-done handshake of this address that the confirmation proves; a forged or
-        // stale confirmation proves none and removes nothing (the real one may follow).
-        let proven = h.pending.get(&from).and_then(|list| {
-            list.iter().position(|p| {
-                mac(&p.keys.confirm_joiner, &[&transcript(&p.msg_a, &p.msg_b)])
-                    .verify_slice(&bytes[3..])
-                    .is_ok()
-            })
-        });
-        let Some(i) = proven else {
-            // A repeated confirmation of an established channel needs nothing.
-            return if self.channels.contains_key(&from) {
-                Inbound::Handshake
-            } else if h.pending.contains_key(&from) {
-                Inbound::Dropped(Reject::HandshakeFailed)
-            } else {
-                Inbound::Dropped(Reject::UnknownSender)
-            };
-        };
-        let p = h.pending.remove(&from).expect("looked up above").swap_remove(i);
-        self.channels
-            .insert(from, Channel::new(p.keys.host_to_joiner, p.keys.joiner_to_host));
-        self.stats.handshakes_completed += 1;
-        Inbound::Handshake
-    }
-
     /// Forgets the channel to `addr` (it left or timed out).
     pub fn forget(&mut self, addr: &SocketAddr) {
         self.channels.remove(addr);
@@ -776,189 +540,5 @@ impl Secure {
     /// Whether this side holds the group key (a host, or a joiner after its handshake).
     pub fn has_group_key(&self) -> bool {
         self.group != [0; 32]
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn a(n: u8) -> SocketAddr {
-        SocketAddr::from(([127, 0, 0, n], 9000))
-    }
-
-    /// Runs the handshake between a host and a joiner until both are quiet.
-    fn handshake(host: &mut Secure, joiner: &mut Secure, host_addr: SocketAddr, joiner_addr: SocketAddr) {
-        for step in 0..10u64 {
-            let now = step * 300;
-            for (to, d) in joiner.drive(now) {
-                assert_eq!(to, host_addr);
-                host.open(now, joiner_addr, &d);
-            }
-            for (to, d) in host.take_outbox() {
-                assert_eq!(to, joiner_addr);
-                joiner.open(now, host_addr, &d);
-            }
-            for (to, d) in joiner.take_outbox() {
-                assert_eq!(to, host_addr);
-                host.open(now, joiner_addr, &d);
-            }
-        }
-    }
-
-    #[test]
-    fn the_right_code_opens_a_channel_both_ways() {
-        let mut host = Secure::host("K7QM3P", random_key());
-        let mut joiner = Secure::joiner("K7QM3P", a(1));
-        handshake(&mut host, &mut joiner, a(1), a(2));
-        assert!(host.has_channel(&a(2)) && joiner.has_channel(&a(1)));
-        let sealed = joiner.seal(&a(1), b"inputs").unwrap();
-        assert_eq!(host.open(0, a(2), &sealed), Inbound::Data(b"inputs".to_vec()));
-        let back = host.seal(&a(2), b"frames").unwrap();
-        assert_eq!(joiner.open(0, a(1), &back), Inbound::Data(b"frames".to_vec()));
-        // A host datagram reflected back to the host does not verify (keys per direction).
-        assert_eq!(host.open(0, a(2), &back), Inbound::Dropped(Reject::BadMac));
-        assert_eq!(joiner.group, host.group);
-    }
-
-    #[test]
-    fn a_wrong_code_fails_on_both_sides_and_reveals_nothing() {
-        let mut host = Secure::host("K7QM3P", random_key());
-        let mut joiner = Secure::joiner("WRONG1", a(1));
-        handshake(&mut host, &mut joiner, a(1), a(2));
-        assert!(joiner.failed());
-        assert!(!host.has_channel(&a(2)) && !joiner.has_channel(&a(1)));
-        assert!(host.seal(&a(2), b"x").is_none());
-    }
-
-    #[test]
-    fn forged_replayed_and_foreign_datagrams_are_dropped_and_counted() {
-        let mut host = Secure::host("CODE", random_key());
-        let mut joiner = Secure::joiner("CODE", a(1));
-        handshake(&mut host, &mut joiner, a(1), a(2));
-        let good = joiner.seal(&a(1), b"hello").unwrap();
-        let mut forged = good.clone();
-        forged[8] ^= 1;
-        assert_eq!(host.open(0, a(2), &forged), Inbound::Dropped(Reject::BadMac));
-        assert_eq!(host.open(0, a(2), &good), Inbound::Data(b"hello".to_vec()));
-        assert_eq!(host.open(0, a(2), &good), Inbound::Dropped(Reject::Replayed));
-        assert_eq!(host.open(0, a(3), &good), Inbound::Dropped(Reject::UnknownSender));
-        assert_eq!(
-            host.open(0, a(2), b"LR\x03plain"),
-            Inbound::Dropped(Reject::Unauthenticated)
-        );
-        let s = host.stats();
-        assert_eq!(
-            (s.bad_mac, s.replayed, s.unknown_sender, s.unauthenticated),
-            (1, 1, 1, 1)
-        );
-    }
-
-    /// Found by the scenario fuzzer (an attacker replaying and bit-flipping datagrams it saw):
-    /// a flipped copy of a joiner's hello, sent from the joiner's address, replaced the host's
-    /// half of the handshake; the joiner got the answer to the forgery, failed to verify it and
-    /// gave up with "wrong join code". A flipped confirmation likewise erased the real one.
-    #[test]
-    fn regression_forged_handshake_datagrams_from_the_joiners_address_do_not_stop_its_join() {
-        let mut host = Secure::host("CODE", random_key());
-        let mut joiner = Secure::joiner("CODE", a(1));
-        let flip = |d: &[u8]| {
-            let mut f = d.to_vec();
-            let last = f.len() - 1;
-            f[last] ^= 0x40;
-            f
-        };
-        for step in 0..40u64 {
-            let now = step * 100;
-            let mut to_host = joiner.drive(now);
-            to_host.extend(joiner.take_outbox());
-            for (_, d) in to_host {
-                // The forgery lands first, then the real datagram, then the forgery again.
-                host.open(now, a(2), &flip(&d));
-                host.open(now, a(2), &d);
-                host.open(now, a(2), &flip(&d));
-            }
-            let mut to_joiner = host.drive(now);
-            to_joiner.extend(host.take_outbox());
-            for (_, d) in to_joiner {
-                joiner.open(now, a(1), &d);
-            }
-            if let Some(data) = host.seal(&a(2), b"welcome") {
-                joiner.open(now, a(1), &data);
-            }
-        }
-        assert!(!joiner.failed(), "the joiner gave up");
-        assert!(host.has_channel(&a(2)) && joiner.has_channel(&a(1)));
-        let sealed = joiner.seal(&a(1), b"inputs").unwrap();
-        assert_eq!(host.open(0, a(2), &sealed), Inbound::Data(b"inputs".to_vec()));
-        assert!(host.stats().handshakes_failed > 0, "{:?}", host.stats());
-        // A reply forged from scratch (right binding, wrong key) costs one try, not the join.
-        let mut joiner = Secure::joiner("CODE", a(1));
-        let hello = joiner.drive(0).remove(0).1;
-        let forged = [
-            SECURE_MAGIC.as_slice(),
-            &[KIND_REPLY],
-            &bind(&hello),
-            &[9; PAKE_MSG],
-            &[0; SEALED_GROUP],
-        ]
-        .concat();
-        assert_eq!(joiner.open(0, a(1), &forged), Inbound::Dropped(Reject::HandshakeFailed));
-        assert!(!joiner.failed());
-        let mut host = Secure::host("CODE", random_key());
-        handshake(&mut host, &mut joiner, a(1), a(2));
-        assert!(host.has_channel(&a(2)) && joiner.has_channel(&a(1)));
-    }
-
-    #[test]
-    fn the_replay_window_accepts_reordering_and_rejects_repeats() {
-        let mut w = ReplayWindow::default();
-        assert!(w.accept(5) && w.accept(3) && w.accept(4) && w.accept(70));
-        assert!(!w.accept(5) && !w.accept(70) && !w.accept(6) && !w.accept(0));
-        assert!(w.accept(69) && w.accept(200) && !w.accept(136) && w.accept(137));
-    }
-
-    #[test]
-    fn hellos_are_rate_limited_per_address() {
-        let mut host = Secure::host("CODE", random_key());
-        let mut answered = 0;
-        for k in 0..20u64 {
-            let j = Secure::joiner("CODE", a(1));
-            let Side::Joiner(side) = &j.side else { unreachable!() };
-            let JoinerState::Hello { hello, .. } = &side.state else {
-                unreachable!()
-            };
-            if host.open(k, a(7), hello) == Inbound::Handshake {
-                answered += 1;
-            }
-        }
-        assert_eq!(answered, HELLO_BURST as u32);
-        assert_eq!(host.stats().rate_limited, 20 - HELLO_BURST as u64);
-    }
-
-    #[test]
-    fn group_channels_agree_after_a_migration() {
-        let group = random_key();
-        let mut x = Secure::joiner("C", a(9));
-        let mut y = Secure::joiner("C", a(9));
-        let members = [a(1), a(2), a(3)];
-        // What a joiner learns in its handshake: the host's group key.
-        x.group = group;
-        y.group = group;
-        x.add_group_channels(a(1), &members);
-        y.add_group_channels(a(2), &members);
-        let d = x.seal(&a(2), b"frames").unwrap();
-        assert_eq!(y.open(0, a(1), &d), Inbound::Data(b"frames".to_vec()));
-        assert!(x.seal(&a(1), b"self").is_none());
-    }
-
-    #[test]
-    fn codes_are_generated_and_normalized() {
-        let c = generate_code();
-        assert_eq!(c.len(), CODE_LEN);
-        assert!(c.bytes().all(|b| CODE_ALPHABET.contains(&b)));
-        assert_eq!(normalize_code(" k7q-m3p ").as_deref(), Some("K7QM3P"));
-        assert_eq!(normalize_code(" - "), None);
-        assert_eq!(normalize_code(&"A".repeat(65)), None);
     }
 }
