@@ -1,7 +1,8 @@
 //! Real processes over loopback UDP surviving the real world: the host is killed mid-race and
 //! the other three elect a new host and finish alike (one of them crashing after the migration
 //! and coming back to the new host with its ticket); a peer is killed and restarted and takes
-//! its slot back with its rejoin ticket; a wrong join code is refused with a clear error.
+//! its slot back with its rejoin ticket; a wrong join code is refused with a clear error; 14
+//! players race while one of them, behind a proxy, loses all traffic for 1.5 s.
 
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
@@ -19,6 +20,10 @@ fn free_port() -> u16 {
 }
 
 fn host(port: u16, players: u8, extra: &[&str]) -> Child {
+    host_on("arena", port, players, extra)
+}
+
+fn host_on(track: &str, port: u16, players: u8, extra: &[&str]) -> Child {
     lockrace()
         .args([
             "host",
@@ -28,7 +33,7 @@ fn host(port: u16, players: u8, extra: &[&str]) -> Child {
             &port.to_string(),
             "--no-discovery",
         ])
-        .args(["--track", "arena", "--laps", "1", "--bot", "--headless", "--json"])
+        .args(["--track", track, "--laps", "1", "--bot", "--headless", "--json"])
         .args(["--expect-players", &players.to_string(), "--max-seconds", "120"])
         .args(extra)
         .stdout(Stdio::piped())
@@ -203,4 +208,116 @@ fn regression_a_joiner_without_migration_stops_when_its_host_is_killed() {
         "it stopped after {:?}",
         started.elapsed()
     );
+}
+
+/// A UDP relay on loopback between one joiner and the host that drops everything, both ways,
+/// from `dark_from` to `dark_until` after it starts: a cable pulled and plugged back in. It
+/// stops by itself after `life` or when `stop` is set.
+struct Blackout {
+    port: u16,
+    dropped: std::sync::Arc<std::sync::atomic::AtomicU64>,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    thread: std::thread::JoinHandle<()>,
+}
+
+impl Blackout {
+    fn start(host_port: u16, dark_from: Duration, dark_until: Duration, life: Duration) -> Blackout {
+        use std::net::{SocketAddr, UdpSocket};
+        use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+        use std::sync::Arc;
+        let front = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let back = UdpSocket::bind("127.0.0.1:0").unwrap();
+        front.set_nonblocking(true).unwrap();
+        back.set_nonblocking(true).unwrap();
+        let port = front.local_addr().unwrap().port();
+        let host: SocketAddr = format!("127.0.0.1:{host_port}").parse().unwrap();
+        let (stop, dropped) = (Arc::new(AtomicBool::new(false)), Arc::new(AtomicU64::new(0)));
+        let (stop2, dropped2) = (stop.clone(), dropped.clone());
+        let thread = std::thread::spawn(move || {
+            let start = std::time::Instant::now();
+            let mut joiner: Option<SocketAddr> = None;
+            let mut buf = [0u8; 2048];
+            while !stop2.load(Ordering::Relaxed) && start.elapsed() < life {
+                let dark = (dark_from..dark_until).contains(&start.elapsed());
+                while let Ok((n, from)) = front.recv_from(&mut buf) {
+                    joiner = Some(from);
+                    if dark {
+                        dropped2.fetch_add(1, Ordering::Relaxed);
+                    } else {
+                        let _ = back.send_to(&buf[..n], host);
+                    }
+                }
+                while let Ok((n, _)) = back.recv_from(&mut buf) {
+                    match joiner {
+                        Some(to) if !dark => {
+                            let _ = front.send_to(&buf[..n], to);
+                        }
+                        _ => {
+                            dropped2.fetch_add(1, Ordering::Relaxed);
+                        }
+                    }
+                }
+                std::thread::sleep(Duration::from_millis(1));
+            }
+        });
+        Blackout {
+            port,
+            dropped,
+            stop,
+            thread,
+        }
+    }
+
+    /// Stops the relay; the datagrams it dropped.
+    fn finish(self) -> u64 {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        self.thread.join().unwrap();
+        self.dropped.load(std::sync::atomic::Ordering::Relaxed)
+    }
+}
+
+/// Issue 14's reproduction, as real processes: 14 players (the circuit seats 16) over loopback
+/// UDP, one of them behind a relay that loses all traffic for 1.5 s mid-race. Before frame
+/// batches were sized to the datagram, that joiner's catch-up batch (over 17 frames of 14 slots)
+/// never fit a datagram and it timed out; now it catches up and all 14 end on one hash.
+#[test]
+fn fourteen_players_over_udp_one_blacked_out_for_a_second_and_a_half_end_alike() {
+    let port = free_port();
+    let host = host_on("circuit", port, 14, &[]);
+    std::thread::sleep(Duration::from_millis(300));
+    // The race starts once all 14 are in (a few seconds); 9 s after the relay starts it is
+    // running, and the race lasts about 31 s.
+    let relay = Blackout::start(
+        port,
+        Duration::from_secs(9),
+        Duration::from_millis(10_500),
+        Duration::from_secs(150),
+    );
+    let mut joiners = vec![join(relay.port, "dark", &[])];
+    for i in 1..13 {
+        std::thread::sleep(Duration::from_millis(100));
+        joiners.push(join(port, &format!("p{i}"), &[]));
+    }
+    let host_summary = summary(host);
+    let summaries: Vec<serde_json::Value> = joiners.into_iter().map(summary).collect();
+    let dropped = relay.finish();
+    assert!(dropped > 50, "the blackout dropped only {dropped} datagrams");
+    for s in &summaries {
+        assert_eq!(s["finished"], true, "{s}");
+        assert_eq!(s["final_hash"], host_summary["final_hash"], "{s}");
+        assert_eq!(s["final_tick"], host_summary["final_tick"]);
+        assert_eq!(s["standings"], host_summary["standings"]);
+    }
+    let dark = &summaries[0];
+    assert!(
+        dark["stall_ticks"].as_u64().unwrap() > 30,
+        "the blacked-out joiner never waited: {dark}"
+    );
+    assert_eq!(
+        host_summary["oversized"], 0,
+        "a datagram was too big to send: {host_summary}"
+    );
+    let standings = host_summary["standings"].as_array().unwrap();
+    assert_eq!(standings.len(), 14);
+    assert!(standings.iter().all(|s| s["retired"] == false), "{standings:?}");
 }
