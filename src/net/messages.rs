@@ -6,6 +6,7 @@
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use crate::net::capped::at_most;
 use crate::sim::input::BUTTONS_ALL;
 use crate::sim::race::RaceType;
 
@@ -39,6 +40,8 @@ pub const MAX_NAME: usize = 32;
 pub const MAX_CHAT: usize = 200;
 /// Most peers in a `Roster` (players first; spectators past this cannot become host).
 pub const MAX_ROSTER: usize = 32;
+/// Most entries of a `Lobby` message.
+pub const MAX_LOBBY: usize = 64;
 /// Most races of a tournament.
 pub const MAX_RACES: u8 = 20;
 
@@ -49,6 +52,7 @@ pub type WireInput = [u8; 4];
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct WireFrame {
     /// Input per slot.
+    #[serde(deserialize_with = "at_most::<_, _, MAX_SLOTS>")]
     pub inputs: Vec<WireInput>,
     /// Slots retiring at this tick (bit mask).
     pub retire: u64,
@@ -62,6 +66,7 @@ pub struct SetupDesc {
     /// Laps.
     pub laps: u8,
     /// Per slot: car name and whether a bot drives it.
+    #[serde(deserialize_with = "at_most::<_, _, MAX_SLOTS>")]
     pub cars: Vec<(String, bool)>,
 }
 
@@ -117,6 +122,7 @@ pub enum Message {
         /// Tick of the first input.
         first_tick: u32,
         /// Inputs for consecutive ticks.
+        #[serde(deserialize_with = "at_most::<_, _, MAX_INPUTS>")]
         inputs: Vec<WireInput>,
         /// The peer holds every frame below this tick.
         frames_below: u32,
@@ -128,9 +134,11 @@ pub enum Message {
         /// Tick of the first frame.
         first_tick: u32,
         /// Consecutive frames.
+        #[serde(deserialize_with = "at_most::<_, _, MAX_FRAMES>")]
         frames: Vec<WireFrame>,
         /// The host's state hashes (tick, hash) this peer may still lack, oldest first, at most
         /// [`MAX_HASHES`]: each rides until the peer acknowledges frames 10 ticks past it.
+        #[serde(deserialize_with = "at_most::<_, _, MAX_HASHES>")]
         hashes: Vec<(u32, u64)>,
         /// Host inputs received from this peer up to here (exclusive).
         inputs_below: u32,
@@ -153,6 +161,7 @@ pub enum Message {
         /// xxh3 of the whole compressed snapshot.
         checksum: u64,
         /// Chunk bytes.
+        #[serde(deserialize_with = "at_most::<_, _, CHUNK>")]
         data: Vec<u8>,
     },
     /// Peer -> host: snapshot received and loaded.
@@ -197,6 +206,7 @@ pub enum Message {
         /// The peers (the host not among them), players first: address, slot, and a digest of
         /// the slot's token (the first 8 bytes of its SHA-256; 0 for spectators), so that a
         /// new host after a migration can still check a returning player's token.
+        #[serde(deserialize_with = "at_most::<_, _, MAX_ROSTER>")]
         members: Vec<(std::net::SocketAddr, Option<u8>, u64)>,
         /// Index of the receiver in `members`.
         you: u8,
@@ -224,6 +234,7 @@ pub enum Message {
     /// Host -> all: the lobby as it stands.
     Lobby {
         /// Players and spectators.
+        #[serde(deserialize_with = "at_most::<_, _, MAX_LOBBY>")]
         players: Vec<LobbyEntry>,
         /// The race the host will start.
         setup: SetupDesc,
@@ -338,7 +349,7 @@ impl Message {
                 setup,
                 race_type,
             } => (
-                players.len() <= 64
+                players.len() <= MAX_LOBBY
                     && players
                         .iter()
                         .all(|p| name_ok(&p.nick) && p.slot.is_none_or(|s| (s as usize) < MAX_SLOTS))

@@ -4,6 +4,7 @@
 //! never reads a clock or a socket.
 //! May import: sim (input, hash types), transport (constants), serde, postcard, lz4_flex, thiserror.
 
+pub mod capped;
 pub mod discovery;
 pub mod messages;
 pub mod secure;

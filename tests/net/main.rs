@@ -3,7 +3,13 @@
 // clippy.toml's list is the sim's rules; this crate is not the sim.
 #![allow(clippy::disallowed_methods, clippy::disallowed_types)]
 
+mod alloc_meter;
 mod lan_security;
 mod lockstep;
 mod transport_conformance;
 mod udp;
+mod wire_caps;
+
+/// Measures what decoding allocates (`wire_caps`); otherwise the system allocator.
+#[global_allocator]
+static ALLOCATOR: alloc_meter::Meter = alloc_meter::Meter;

@@ -1,0 +1,154 @@
+//! Issue 14, item 2: what a datagram's length prefixes make the decoder allocate. Every
+//! sequence of every message is sent with its length prefix at u32::MAX and at the most bytes
+//! left in the datagram (the largest claim postcard passes on as a size hint); each packet is
+//! refused, and decoding it allocates a few kilobytes at most: serde's own `Vec` preallocates
+//! whatever the hint says (up to 1 MiB), so the protocol's sequences are read with their caps.
+
+use lockrace::net::messages::{LobbyEntry, Message, Packet, SetupDesc, WireFrame};
+use lockrace::sim::race::RaceType;
+
+use crate::alloc_meter::metered;
+
+/// The bytes of a packet holding `empty`, with one of its sequences' length prefix, which
+/// `one` (the same message with one element there) shows, raised to `claim` (None: as many
+/// as there are bytes after it).
+fn with_huge_prefix(empty: &Message, one: &Message, claim: Option<u32>) -> Vec<u8> {
+    let e = Packet {
+        session: 7,
+        message: empty.clone(),
+    }
+    .encode()
+    .unwrap();
+    let o = Packet {
+        session: 7,
+        message: one.clone(),
+    }
+    .encode()
+    .unwrap();
+    let at = e.iter().zip(&o).position(|(a, b)| a != b).expect("the messages differ");
+    assert_eq!((e[at], o[at]), (0, 1), "not a length prefix at {at}");
+    let mut out = e[..at].to_vec();
+    // The rest of the datagram, padded to its largest size (the prefix takes up to 3 bytes
+    // here, at most 1200 - at), is what the claim may count on.
+    let mut rest = e[at + 1..].to_vec();
+    let room = lockrace::net::messages::MAX_PACKET - at - if claim.is_some() { 5 } else { 2 };
+    rest.resize(room, 0);
+    let mut n = claim.unwrap_or(rest.len() as u32);
+    while n >= 0x80 {
+        out.push(n as u8 | 0x80);
+        n >>= 7;
+    }
+    out.push(n as u8);
+    out.extend_from_slice(&rest);
+    out
+}
+
+fn setup(cars: Vec<(String, bool)>) -> SetupDesc {
+    SetupDesc {
+        track: "arena".into(),
+        laps: 1,
+        cars,
+    }
+}
+
+fn frames(frames: Vec<WireFrame>, hashes: Vec<(u32, u64)>) -> Message {
+    Message::Frames {
+        race: 0,
+        first_tick: 10,
+        frames,
+        hashes,
+        inputs_below: 0,
+        input_delay: 2,
+    }
+}
+
+fn lobby(players: Vec<LobbyEntry>, cars: Vec<(String, bool)>) -> Message {
+    Message::Lobby {
+        players,
+        setup: setup(cars),
+        race_type: RaceType::Single,
+    }
+}
+
+#[test]
+fn every_length_prefix_at_its_maximum_is_refused_within_a_few_kilobytes() {
+    let frame = |inputs: Vec<[u8; 4]>| WireFrame { inputs, retire: 0 };
+    let car = || vec![("coupe".to_string(), false)];
+    let entry = || {
+        vec![LobbyEntry {
+            nick: "a".into(),
+            slot: None,
+            ready: true,
+        }]
+    };
+    let inputs = |inputs: Vec<[u8; 4]>| Message::Inputs {
+        race: 0,
+        first_tick: 0,
+        inputs,
+        frames_below: 0,
+    };
+    let chunk = |data: Vec<u8>| Message::SnapshotChunk {
+        tick: 10,
+        index: 0,
+        count: 1,
+        checksum: 0,
+        data,
+    };
+    let roster = |members| Message::Roster {
+        race: 0,
+        members,
+        you: 0,
+        host_slot: None,
+    };
+    let start = |cars| Message::Start {
+        race: 0,
+        race_type: RaceType::Single,
+        setup: setup(cars),
+        hash_every: 30,
+    };
+    let cases: Vec<(&str, Message, Message)> = vec![
+        ("Inputs.inputs", inputs(vec![]), inputs(vec![[0; 4]])),
+        (
+            "Frames.frames",
+            frames(vec![], vec![]),
+            frames(vec![frame(vec![])], vec![]),
+        ),
+        (
+            "Frames.frames[0].inputs",
+            frames(vec![frame(vec![])], vec![]),
+            frames(vec![frame(vec![[0; 4]])], vec![]),
+        ),
+        ("Frames.hashes", frames(vec![], vec![]), frames(vec![], vec![(0, 0)])),
+        ("SnapshotChunk.data", chunk(vec![]), chunk(vec![0])),
+        (
+            "Roster.members",
+            roster(vec![]),
+            roster(vec![("127.0.0.1:9".parse().unwrap(), None, 0)]),
+        ),
+        ("Lobby.players", lobby(vec![], car()), lobby(entry(), car())),
+        ("Lobby.setup.cars", lobby(entry(), vec![]), lobby(entry(), car())),
+        ("Start.setup.cars", start(vec![]), start(car())),
+    ];
+    let mut report = Vec::new();
+    for (what, empty, one) in &cases {
+        for claim in [Some(u32::MAX), None] {
+            let bytes = with_huge_prefix(empty, one, claim);
+            assert!(bytes.len() <= lockrace::net::messages::MAX_PACKET, "{what}");
+            let (decoded, peak, largest) = metered(|| Packet::decode(&bytes));
+            assert!(decoded.is_err(), "{what}: a length of {claim:?} was accepted");
+            if peak > 4 * 1024 || largest > 4 * 1024 {
+                report.push(format!(
+                    "{what} claiming {claim:?}: peak {peak} bytes, largest allocation {largest}"
+                ));
+            }
+        }
+    }
+    // The meter measures: one allocation of 100 kB shows.
+    let ((), peak, largest) = metered(|| drop(vec![1u8; 100_000]));
+    assert!(peak >= 100_000 && largest >= 100_000, "{peak} {largest}");
+    assert!(
+        report.is_empty(),
+        "decoding allocated beyond the caps:\n{}",
+        report.join("\n")
+    );
+}
