@@ -39,9 +39,9 @@ pub enum NodeError {
         /// How long it had been silent.
         silent_ms: u64,
     },
-    /// The host went silent and this peer heard too few of the others to elect a new one (a
-    /// minority must not race on alone), for too long.
-    #[error("cut off from the majority: the host has been silent for {silent_ms} ms and this peer hears {heard} of {members} peers (itself included), too few to elect a new host")]
+    /// This peer heard too few of the session for too long: as a joiner, to elect a new host
+    /// after its host went silent; as the host, to race on. A minority must not race on alone.
+    #[error("cut off from the majority: it hears {heard} of {members} peers (itself included), too few to race on without a second race starting elsewhere; nothing from the others for {silent_ms} ms")]
     CutOff {
         /// Peers heard, this one included.
         heard: u8,

@@ -345,3 +345,49 @@ fn regression_a_peer_cut_off_alone_elects_nobody_and_rejoins_its_host() {
     let host = out.peers[0].as_ref().unwrap();
     assert!(host.stats.drops >= 1, "the partition did not last past the timeout");
 }
+
+/// Split brain from the host's side: a host cut off from all three joiners for 6 s raced on
+/// alone while they elected a new host. It now hears too few to race on: it stands still and,
+/// the others having moved on, stops with "cut off from the majority"; the three finish alike.
+#[test]
+fn a_host_cut_off_from_the_majority_stops_instead_of_racing_a_second_race() {
+    let a = assets();
+    let race = LocalRace {
+        peers: 4,
+        end_tick: Some(900),
+        faults: Faults {
+            partitions: vec![Partition {
+                addr: "127.77.0.1:7000".parse().unwrap(),
+                from_ms: 3000,
+                until_ms: 9000,
+            }],
+            ..Faults::default()
+        },
+        time_limit_ms: 60_000,
+        ..LocalRace::default()
+    };
+    let out = race.run(&a);
+    let old = out.peers[0].as_ref().unwrap();
+    let why = old.error.as_deref().unwrap_or("");
+    assert!(
+        why.starts_with("cut off from the majority"),
+        "the old host: {why:?} at tick {}",
+        old.final_tick
+    );
+    assert!(
+        old.final_tick < 900,
+        "the old host raced on alone to tick {}",
+        old.final_tick
+    );
+    let rest: Vec<_> = out.peers[1..].iter().map(|p| p.as_ref().unwrap()).collect();
+    for (i, p) in rest.iter().enumerate() {
+        assert!(p.error.is_none(), "peer {}: {:?}", i + 1, p.error);
+        assert_eq!(
+            (p.final_tick, &p.final_hash),
+            (900, &rest[0].final_hash),
+            "peer {}",
+            i + 1
+        );
+        assert!(p.stats.migrated_at.is_some(), "peer {} never migrated", i + 1);
+    }
+}

@@ -78,9 +78,9 @@ pub enum Event {
         /// How long the host has been silent (ms).
         silent_ms: u64,
     },
-    /// The host is silent and this peer hears too few of the others to elect a new one: it
-    /// pauses (said once per outage) until it hears the majority's new host, or gives up with
-    /// [`Event::HostLost`].
+    /// This peer hears too few of the session (a joiner: to elect a new host once its host is
+    /// silent; the host: to race on): it pauses (said once per outage) until it hears the
+    /// majority (a joiner: its new host or the old one), or gives up with [`Event::HostLost`].
     CutOff {
         /// Peers heard, this one included.
         heard: u8,

@@ -416,12 +416,45 @@ impl Session {
                 sends.push((p.addr, lobby.clone()));
             }
         }
-        let Some(start) = h.start_ms else {
+        let Some(mut start) = h.start_ms else {
             for (to, m) in sends {
                 self.push(to, m);
             }
             return;
         };
+        // Quorum: a host that hears too few of its peers may be the one cut off, while the
+        // others elect a new host; racing on would make a second race. It holds its clock
+        // (no frames) until it hears a majority again, and gives up after a while.
+        let heard = 1 + h
+            .peers
+            .iter()
+            .filter(|p| !p.gone && now.saturating_sub(p.last_heard) <= timeout)
+            .count();
+        let members = 1 + h.peers.iter().filter(|p| !p.gone).count();
+        if h.gave_up {
+            return;
+        }
+        if 2 * heard <= members {
+            let since = *h.cut_off_since.get_or_insert_with(|| {
+                self.out.events.push(Event::CutOff {
+                    heard: heard as u8,
+                    members: members as u8,
+                });
+                now
+            });
+            if now.saturating_sub(since) > CUT_OFF_TIMEOUTS * timeout {
+                h.gave_up = true;
+                self.out.events.push(Event::HostLost {
+                    silent_ms: now.saturating_sub(since) + timeout,
+                });
+                return;
+            }
+            // The clock stands: the next frame is due only once the majority is back.
+            start = now.saturating_sub((h.frames.len() as f64 * TICK_MS) as u64);
+            h.start_ms = Some(start);
+        } else {
+            h.cut_off_since = None;
+        }
         let delay = config_delay.unwrap_or(self.stats.input_delay_ticks);
         // Assemble the frames the host clock has reached.
         let target = ((now - start) as f64 / TICK_MS) as u32;

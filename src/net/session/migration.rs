@@ -251,6 +251,8 @@ impl Session {
             roster_changed: true,
             last_roster_sent: 0,
             took_over_at: Some(tick),
+            cut_off_since: None,
+            gave_up: false,
             retire_next,
             join_second: (0, 0),
             setup,

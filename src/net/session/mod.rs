@@ -219,6 +219,10 @@ struct Host {
     last_roster_sent: u64,
     /// After a migration: the tick the race continued from.
     took_over_at: Option<u32>,
+    /// Since when this host hears too few of its peers to race on (see `host_quorum`).
+    cut_off_since: Option<u64>,
+    /// It stayed cut off too long and stopped (said once, as `Event::HostLost`).
+    gave_up: bool,
     /// Slots that retire at the next frame assembled (the old host's, after a migration).
     retire_next: u64,
     /// Joins from new addresses in the current second: (second, count).
@@ -380,6 +384,8 @@ impl Session {
                 roster_changed: true,
                 last_roster_sent: 0,
                 took_over_at: None,
+                cut_off_since: None,
+                gave_up: false,
                 retire_next: 0,
                 join_second: (0, 0),
             })),
