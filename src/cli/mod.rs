@@ -575,9 +575,12 @@ pub struct BenchSimArgs {
     /// Car counts to measure, comma separated.
     #[arg(long, value_delimiter = ',', default_value = "1,4,8,16")]
     pub cars: Vec<u8>,
-    /// Ticks measured per car count.
+    /// Ticks measured per car count and run.
     #[arg(long, default_value_t = 1800, value_parser = clap::value_parser!(u32).range(60..=1_000_000))]
     pub ticks: u32,
+    /// Runs per car count (each a fresh race); figures are medians over the runs.
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..=100))]
+    pub runs: u32,
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,

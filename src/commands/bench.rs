@@ -122,7 +122,7 @@ fn net(args: &BenchNetArgs) -> Result<ExitCode> {
 }
 
 fn sim(args: &BenchSimArgs) -> Result<ExitCode> {
-    let rows = bench::bench_sim(&args.cars, args.ticks)?;
+    let rows = bench::bench_sim(&args.cars, args.ticks, args.runs)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&rows)?);
         return Ok(ExitCode::SUCCESS);
@@ -130,16 +130,25 @@ fn sim(args: &BenchSimArgs) -> Result<ExitCode> {
     if cfg!(debug_assertions) {
         eprintln!("note: this is a debug build; measure with `cargo run --release -- bench sim`");
     }
+    for (car, torque, rpm) in bench::peak_torques()? {
+        println!("{car}: peak torque {torque:.0} N m at {rpm:.0} rpm");
+    }
+    println!("us per tick (step only): medians over the runs, their range in brackets");
     println!(
-        "cars  mean us/tick  median us/tick  best-1s us/tick  us/hash  us/snapshot+restore  snapshot bytes  realtime x"
+        "cars  runs  mean us/tick  median us/tick (range)  p95 us/tick (range)  us/hash  us/snapshot+restore  snapshot bytes  realtime x"
     );
     for r in rows {
         println!(
-            "{:>4}  {:>12.1}  {:>14.1}  {:>15.1}  {:>7.1}  {:>19.1}  {:>14}  {:>10.1}",
+            "{:>4}  {:>4}  {:>12.1}  {:>6.1} ({:>5.1}-{:<5.1})     {:>6.1} ({:>5.1}-{:<5.1})  {:>7.1}  {:>19.1}  {:>14}  {:>10.1}",
             r.cars,
+            r.runs,
             r.us_per_tick,
             r.median_us,
-            r.best_window_us,
+            r.median_range_us.0,
+            r.median_range_us.1,
+            r.p95_us,
+            r.p95_range_us.0,
+            r.p95_range_us.1,
             r.us_per_hash,
             r.us_per_snapshot_restore,
             r.snapshot_bytes,

@@ -8,37 +8,102 @@ use serde::Serialize;
 
 use crate::assets::{AssetError, Assets};
 use crate::sim::input::FrameInputs;
-use crate::sim::time::{DT, TICK_HZ};
+use crate::sim::time::DT;
 use crate::sim::{Driver, SetupError, Sim};
 
 /// The reference circuit.
 pub const REFERENCE_TRACK: &str = "circuit";
 
-/// One row of the benchmark.
+/// One row of the benchmark: per-tick step times over several runs. Each run's median and
+/// 95th percentile are taken over its ticks; the row quotes the median of those over the runs
+/// and their range, never a best window.
 #[derive(Clone, Debug, Serialize)]
 pub struct BenchRow {
     /// Cars in the race.
     pub cars: u8,
-    /// Ticks measured.
+    /// Ticks measured per run.
     pub ticks: u32,
-    /// Mean microseconds per tick (step only).
+    /// Runs (each a fresh race, warmed up).
+    pub runs: u32,
+    /// Mean microseconds per tick (step only), median over the runs.
     pub us_per_tick: f64,
-    /// Median microseconds per tick (robust to other load on the machine).
+    /// Median microseconds per tick, median over the runs.
     pub median_us: f64,
-    /// Best 1-second window, microseconds per tick.
-    pub best_window_us: f64,
+    /// Lowest and highest run median.
+    pub median_range_us: (f64, f64),
+    /// 95th percentile microseconds per tick, median over the runs.
+    pub p95_us: f64,
+    /// Lowest and highest run p95.
+    pub p95_range_us: (f64, f64),
     /// Mean microseconds to compute the state hash.
     pub us_per_hash: f64,
-    /// Mean microseconds for a snapshot and a restore together.
+    /// Microseconds for a snapshot and a restore together (last run).
     pub us_per_snapshot_restore: f64,
     /// Snapshot size (bytes).
     pub snapshot_bytes: usize,
-    /// Simulated seconds per wall second.
+    /// Simulated seconds per wall second (from the median mean).
     pub realtime_factor: f64,
 }
 
-/// Runs the benchmark for each car count: a warm-up, then `ticks` measured ticks.
-pub fn bench_sim(car_counts: &[u8], ticks: u32) -> Result<Vec<BenchRow>, BenchError> {
+/// One run of one car count: (mean, median, p95) us per tick, us per hash, us per snapshot and
+/// restore, snapshot bytes.
+fn sim_run(setup: &crate::sim::RaceSetup, cars: u8, ticks: u32) -> Result<([f64; 3], f64, f64, usize), BenchError> {
+    let mut sim = Sim::new(setup)?;
+    let frame = FrameInputs::neutral(cars);
+    for _ in 0..120 {
+        sim.step(&frame);
+    }
+    let mut samples = Vec::with_capacity(ticks as usize);
+    for _ in 0..ticks {
+        let start = Instant::now();
+        sim.step(&frame);
+        samples.push(start.elapsed().as_secs_f64() * 1e6);
+    }
+    let hashes = 50;
+    let start = Instant::now();
+    let mut sink = 0u64;
+    for _ in 0..hashes {
+        sink ^= sim.state_hash();
+    }
+    let us_per_hash = start.elapsed().as_secs_f64() * 1e6 / hashes as f64;
+    std::hint::black_box(sink);
+    let start = Instant::now();
+    let bytes = sim.snapshot();
+    let restored = Sim::restore(setup, &bytes).map_err(|e| BenchError::Snapshot(e.to_string()))?;
+    let us_snap = start.elapsed().as_secs_f64() * 1e6;
+    std::hint::black_box(restored.tick());
+    let mean = samples.iter().sum::<f64>() / samples.len() as f64;
+    samples.sort_by(f64::total_cmp);
+    let at = |q: f64| samples[((samples.len() - 1) as f64 * q).round() as usize];
+    Ok(([mean, at(0.5), at(0.95)], us_per_hash, us_snap, bytes.len()))
+}
+
+/// Each embedded car's engine: its peak torque (N m) and the rpm of the peak, sampled every
+/// 10 rpm along the curve (the curve's control points are not its peak).
+pub fn peak_torques() -> Result<Vec<(String, f32, f32)>, BenchError> {
+    let assets = Assets::embedded()?;
+    let mut out = Vec::new();
+    for name in ["coupe", "hatch"] {
+        let engine = &assets.car(name)?.engine;
+        let steps = ((engine.max_rpm - engine.min_rpm) / 10.0) as u32;
+        let (rpm, torque) = (0..=steps)
+            .map(|i| engine.min_rpm + i as f32 * 10.0)
+            .map(|rpm| (rpm, crate::sim::vehicle::drivetrain::max_torque(engine, rpm)))
+            .fold((0.0, f32::MIN), |best, x| if x.1 > best.1 { x } else { best });
+        out.push((name.to_string(), torque, rpm));
+    }
+    Ok(out)
+}
+
+/// The median of `values` (not empty) and their range.
+fn median_and_range(mut values: Vec<f64>) -> (f64, (f64, f64)) {
+    values.sort_by(f64::total_cmp);
+    (values[values.len() / 2], (values[0], values[values.len() - 1]))
+}
+
+/// Runs the benchmark for each car count: `runs` fresh races, each a warm-up and then `ticks`
+/// measured ticks.
+pub fn bench_sim(car_counts: &[u8], ticks: u32, runs: u32) -> Result<Vec<BenchRow>, BenchError> {
     let assets = Assets::embedded()?;
     let names = ["coupe", "hatch"];
     let mut rows = Vec::new();
@@ -49,53 +114,28 @@ pub fn bench_sim(car_counts: &[u8], ticks: u32) -> Result<Vec<BenchRow>, BenchEr
             continue;
         }
         let setup = assets.setup(REFERENCE_TRACK, &slots, 3)?;
-        let mut sim = Sim::new(&setup)?;
-        let frame = FrameInputs::neutral(cars);
-        for _ in 0..120 {
-            sim.step(&frame);
+        let mut per_run = Vec::new();
+        for _ in 0..runs.max(1) {
+            per_run.push(sim_run(&setup, cars, ticks)?);
         }
-        let mut total = 0.0f64;
-        let mut best = f64::INFINITY;
-        let mut window = 0.0f64;
-        let mut samples = Vec::with_capacity(ticks as usize);
-        for t in 0..ticks {
-            let start = Instant::now();
-            sim.step(&frame);
-            let us = start.elapsed().as_secs_f64() * 1e6;
-            samples.push(us);
-            total += us;
-            window += us;
-            // Best one-second window (TICK_HZ ticks).
-            if (t + 1) % TICK_HZ == 0 {
-                best = best.min(window / f64::from(TICK_HZ));
-                window = 0.0;
-            }
-        }
-        let hashes = 50;
-        let start = Instant::now();
-        let mut sink = 0u64;
-        for _ in 0..hashes {
-            sink ^= sim.state_hash();
-        }
-        let us_per_hash = start.elapsed().as_secs_f64() * 1e6 / hashes as f64;
-        std::hint::black_box(sink);
-        let start = Instant::now();
-        let bytes = sim.snapshot();
-        let restored = Sim::restore(&setup, &bytes).map_err(|e| BenchError::Snapshot(e.to_string()))?;
-        let us_snap = start.elapsed().as_secs_f64() * 1e6;
-        std::hint::black_box(restored.tick());
-        let us_per_tick = total / ticks as f64;
-        samples.sort_by(f64::total_cmp);
-        let median_us = samples[samples.len() / 2];
+        let pick = |k: usize| per_run.iter().map(|r| r.0[k]).collect::<Vec<f64>>();
+        let (us_per_tick, _) = median_and_range(pick(0));
+        let (median_us, median_range_us) = median_and_range(pick(1));
+        let (p95_us, p95_range_us) = median_and_range(pick(2));
+        let (us_per_hash, _) = median_and_range(per_run.iter().map(|r| r.1).collect());
+        let last = per_run.last().expect("at least one run");
         rows.push(BenchRow {
             cars,
             ticks,
+            runs: per_run.len() as u32,
             us_per_tick,
             median_us,
-            best_window_us: if best.is_finite() { best } else { us_per_tick },
+            median_range_us,
+            p95_us,
+            p95_range_us,
             us_per_hash,
-            us_per_snapshot_restore: us_snap,
-            snapshot_bytes: bytes.len(),
+            us_per_snapshot_restore: last.2,
+            snapshot_bytes: last.3,
             realtime_factor: (DT as f64 * 1e6) / us_per_tick,
         });
     }
