@@ -190,7 +190,8 @@ pub struct Node<T: Transport> {
 struct LatencyProbe {
     /// Own controls sampled and not yet seen applied: (tick, sampled at, control).
     sampled: VecDeque<(u32, u64, PlayerInput)>,
-    latency_ms: Vec<u32>,
+    /// (sampled at, applied to the sim at) of each control, ms.
+    stamps: Vec<(u64, u64)>,
 }
 
 impl<T: Transport> Node<T> {
@@ -231,9 +232,11 @@ impl<T: Transport> Node<T> {
         self
     }
 
-    /// The latencies measured so far (ms), in tick order; empty without the probe.
-    pub fn input_latencies_ms(&self) -> &[u32] {
-        self.latency_probe.as_ref().map_or(&[], |p| &p.latency_ms)
+    /// For each own control so far, in tick order: when it was sampled and when the sim first
+    /// applied it (ms); empty without the probe. The moment it reaches the screen is the first
+    /// display frame from then on, which only the caller's display clock knows.
+    pub fn input_latency_stamps(&self) -> &[(u64, u64)] {
+        self.latency_probe.as_ref().map_or(&[], |p| &p.stamps)
     }
 
     /// Stop simulating at this tick instead of at the end of the race.
@@ -418,7 +421,7 @@ impl<T: Transport> Node<T> {
                     let own = probe.sampled.iter().find(|(t, _, _)| *t == frame).map(|e| e.2);
                     if own.is_some_and(|i| i == inputs.get(slot)) {
                         while let Some((_, at, _)) = probe.sampled.front().copied().filter(|e| e.0 <= frame) {
-                            probe.latency_ms.push(now.saturating_sub(at) as u32);
+                            probe.stamps.push((at, now));
                             probe.sampled.pop_front();
                         }
                     }

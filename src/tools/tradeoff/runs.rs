@@ -155,6 +155,7 @@ pub(super) fn run_lockstep(
         now += 1;
     }
     let secs = crate::sim::time::ticks_to_seconds(ticks);
+    let t0 = start.as_ref().map_or(0, |(t, _)| *t);
     let before = start.map(|(_, s)| s).unwrap_or_default();
     let delta = |i: usize, f: &dyn Fn(&SessionStats) -> u64| {
         let b = before.get(i).map_or(0, f);
@@ -168,9 +169,20 @@ pub(super) fn run_lockstep(
             joiners.iter().map(|&i| f(i)).sum::<f64>() / joiners.len() as f64
         }
     };
+    // Input-to-screen: from sampling a control to the first display frame (the 60 Hz clock
+    // above, as for client/server) at or after the sim step that applied it; stamping the step
+    // itself would favour lockstep by up to a frame (16.7 ms).
+    let shown_at = |applied: u64| {
+        let mut k = (applied.saturating_sub(t0) * u64::from(crate::sim::time::TICK_HZ) / 1000) as u32;
+        while t0 + tick_ms(k) < applied {
+            k += 1;
+        }
+        t0 + tick_ms(k)
+    };
     let latencies: Vec<u32> = nodes[1..]
         .iter()
-        .flat_map(|n| n.input_latencies_ms().iter().copied())
+        .flat_map(|n| n.input_latency_stamps().iter())
+        .map(|&(at, applied)| shown_at(applied).saturating_sub(at) as u32)
         .collect();
     let host_hash = nodes[0].result().final_hash;
     let agree = nodes
