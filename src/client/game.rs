@@ -368,6 +368,7 @@ fn run(
             stalls: stats.stall_ticks,
             desyncs: stats.desyncs_detected,
             resyncs: stats.resyncs,
+            cut_off: stats.cut_off,
         };
         if stats.desyncs_detected > seen_desyncs {
             seen_desyncs = stats.desyncs_detected;

@@ -125,6 +125,8 @@ pub struct NetLine {
     pub desyncs: u32,
     /// Resyncs done.
     pub resyncs: u32,
+    /// Cut off from the majority (the race stands still): peers heard, of how many.
+    pub cut_off: Option<(u8, u8)>,
 }
 
 /// One tick's view and when it was simulated here.

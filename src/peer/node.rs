@@ -178,9 +178,6 @@ pub struct Node<T: Transport> {
     pub reports: Vec<PathBuf>,
     /// Why this peer stopped, if it failed.
     pub error: Option<NodeError>,
-    /// Cut off from the majority after the host went silent: (peers heard, of how many); the
-    /// session pauses until the majority's new host is heard (see [`Event::CutOff`]).
-    pub cut_off: Option<(u8, u8)>,
     latency_probe: Option<LatencyProbe>,
     desync_injected_at: Option<u32>,
 }
@@ -219,7 +216,6 @@ impl<T: Transport> Node<T> {
             forensics_dir: None,
             reports: Vec::new(),
             error: None,
-            cut_off: None,
             latency_probe: None,
             desync_injected_at: None,
         }
@@ -328,7 +324,7 @@ impl<T: Transport> Node<T> {
         match event {
             Event::Refused(reason) => self.error = Some(NodeError::Refused(reason)),
             Event::HostLost { silent_ms } => {
-                self.error = Some(match self.cut_off.take() {
+                self.error = Some(match self.session.stats().cut_off {
                     Some((heard, members)) => NodeError::CutOff {
                         heard,
                         members,
@@ -337,7 +333,8 @@ impl<T: Transport> Node<T> {
                     None => NodeError::HostLost { silent_ms },
                 })
             }
-            Event::CutOff { heard, members } => self.cut_off = Some((heard, members)),
+            // The session's stats say it while it lasts (`SessionStats::cut_off`).
+            Event::CutOff { .. } => {}
             Event::Chat { from, text } => {
                 if self.chat.len() >= 100 {
                     self.chat.remove(0);

@@ -344,6 +344,8 @@ fn regression_a_peer_cut_off_alone_elects_nobody_and_rejoins_its_host() {
     }
     let host = out.peers[0].as_ref().unwrap();
     assert!(host.stats.drops >= 1, "the partition did not last past the timeout");
+    let back = out.peers[3].as_ref().unwrap();
+    assert_eq!(back.stats.cut_off, None, "peer 3 still says it is cut off");
 }
 
 /// Split brain from the host's side: a host cut off from all three joiners for 6 s raced on
@@ -379,6 +381,7 @@ fn a_host_cut_off_from_the_majority_stops_instead_of_racing_a_second_race() {
         "the old host raced on alone to tick {}",
         old.final_tick
     );
+    assert_eq!(old.stats.cut_off, Some((1, 4)), "the old host says it hears 1 of 4");
     let rest: Vec<_> = out.peers[1..].iter().map(|p| p.as_ref().unwrap()).collect();
     for (i, p) in rest.iter().enumerate() {
         assert!(p.error.is_none(), "peer {}: {:?}", i + 1, p.error);

@@ -198,6 +198,16 @@ pub fn draw(ctx: &egui::Context, hud: &HudData, net: &NetLine, notices: &[(Insta
             Color32::WHITE,
         );
     }
+    // Cut off from the majority: the race stands still until the others are heard again.
+    if let Some((heard, members)) = net.cut_off {
+        painter.text(
+            Pos2::new(screen.center().x, screen.top() + 60.0),
+            Align2::CENTER_TOP,
+            format!("Connection lost: hearing {heard} of {members} players. The race waits for them."),
+            FontId::proportional(22.0),
+            Color32::from_rgb(255, 200, 80),
+        );
+    }
     // Network line, bottom left, and notices above it.
     let net_text = format!(
         "ping {:.0} ms | delay {} ticks | stalls {} | desyncs {} | resyncs {} | {:.0} fps",

@@ -435,6 +435,7 @@ impl Session {
             return;
         }
         if 2 * heard <= members {
+            self.stats.cut_off = Some((heard as u8, members as u8));
             let since = *h.cut_off_since.get_or_insert_with(|| {
                 self.out.events.push(Event::CutOff {
                     heard: heard as u8,
@@ -454,6 +455,7 @@ impl Session {
             h.start_ms = Some(start);
         } else {
             h.cut_off_since = None;
+            self.stats.cut_off = None;
         }
         let delay = config_delay.unwrap_or(self.stats.input_delay_ticks);
         // Assemble the frames the host clock has reached.

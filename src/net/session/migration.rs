@@ -47,6 +47,9 @@ impl Session {
         if p.migration.is_some() && now.saturating_sub(p.last_host_heard) <= timeout / 2 {
             p.migration = None;
         }
+        if p.migration.is_none() {
+            self.stats.cut_off = None;
+        }
         if p.migration.is_none() && now.saturating_sub(p.last_host_heard) > timeout {
             p.migration = Some(Migration::new(now));
         }
@@ -72,6 +75,7 @@ impl Session {
         if now.saturating_sub(m.since) >= MIGRATE_SETTLE_MS && 2 * voters <= members {
             // A minority (alone behind a partition, or unknown to the others) elects nobody:
             // two hosts would race two different races.
+            self.stats.cut_off = Some((voters as u8, members as u8));
             let since = *m.cut_off_since.get_or_insert_with(|| {
                 self.out.events.push(Event::CutOff {
                     heard: voters as u8,
@@ -87,6 +91,7 @@ impl Session {
             }
         } else if now.saturating_sub(m.since) >= MIGRATE_SETTLE_MS {
             m.cut_off_since = None;
+            self.stats.cut_off = None;
             let best = m
                 .heard
                 .iter()

@@ -55,4 +55,7 @@ pub struct SessionStats {
     pub migrated_at: Option<u32>,
     /// The slot of the peer that took the host's place (with `migrated_at`).
     pub new_host_slot: Option<u8>,
+    /// While this peer is cut off from the majority and pauses (`Event::CutOff`): peers it
+    /// hears, itself included, and of how many.
+    pub cut_off: Option<(u8, u8)>,
 }
