@@ -721,15 +721,19 @@ impl Session {
     /// Handles one decoded packet; false when it was not acceptable here.
     pub(super) fn handle(&mut self, now: u64, from: SocketAddr, packet: Packet) -> bool {
         if let Message::Ping { stamp } = packet.message {
-            // A member's ping proves it is there like any other packet: in the lobby its Ready
-            // comes only every 500 ms, and a few lost in a row must not make it "silent".
-            if let Role::Host(h) = &mut self.role {
-                if packet.session == self.config.session_id {
-                    if let Some(p) = h.peers.iter_mut().find(|p| p.addr == from && !p.gone) {
-                        p.last_heard = now;
-                    }
-                }
+            // Answered only for a member of this session: a ping from anyone else (a spoofed
+            // source, a stranger) is dropped, so the host reflects nothing at addresses that
+            // never joined (issue 15). A member's ping proves it is there like any other
+            // packet: in the lobby its Ready comes only every 500 ms, and a few lost in a row
+            // must not make it "silent". Only hosts are pinged.
+            let Role::Host(h) = &mut self.role else { return false };
+            if packet.session != self.config.session_id {
+                return false;
             }
+            let Some(p) = h.peers.iter_mut().find(|p| p.addr == from && !p.gone) else {
+                return false;
+            };
+            p.last_heard = now;
             self.push(from, Message::Pong { stamp });
             return true;
         }

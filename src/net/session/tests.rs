@@ -523,3 +523,51 @@ fn regression_a_crowded_lobby_is_still_sent_players_first() {
     );
     assert_eq!(host.stats().oversized, 0, "{:?}", host.stats());
 }
+
+/// Issue 15: pings were answered before any check, so a spoofed source got a Pong from the
+/// host (a reflector) and so did a stranger to a joiner. Now only a member of the session is
+/// answered; everything else is dropped and counted.
+#[test]
+fn regression_only_a_member_of_the_session_gets_a_pong() {
+    let setup = SetupDesc {
+        track: "arena".into(),
+        laps: 1,
+        cars: vec![("coupe".into(), false); 2],
+    };
+    let config = SessionConfig {
+        session_id: 41,
+        ..SessionConfig::default()
+    };
+    let mut host = Session::host(config.clone(), setup, Some(0));
+    let ping = |session: u32| {
+        Packet {
+            session,
+            message: Message::Ping { stamp: 5 },
+        }
+        .encode()
+        .unwrap()
+    };
+    let pongs = |out: &Output, to: SocketAddr| {
+        out.send
+            .iter()
+            .filter(|(a, b)| *a == to && matches!(Packet::decode(b).map(|p| p.message), Ok(Message::Pong { .. })))
+            .count()
+    };
+    let out = host.poll(0, &[(addr(9), ping(41))]);
+    assert_eq!(pongs(&out, addr(9)), 0, "a stranger got a pong");
+    assert_eq!(host.stats().packets_rejected, 1);
+    assert!(welcome_of(&host.poll(10, &[(addr(2), join_packet("ann", None))]), addr(2)).is_some());
+    assert_eq!(
+        pongs(&host.poll(20, &[(addr(2), ping(41))]), addr(2)),
+        1,
+        "a member got no pong"
+    );
+    assert_eq!(
+        pongs(&host.poll(30, &[(addr(2), ping(40))]), addr(2)),
+        0,
+        "another session's ping was answered"
+    );
+    // A joiner is never pinged: it answers nobody.
+    let mut joiner = Session::join(config, addr(1), "bob", "coupe", false);
+    assert_eq!(pongs(&joiner.poll(0, &[(addr(1), ping(41))]), addr(1)), 0);
+}
