@@ -11,7 +11,7 @@ use crate::sim::input::BUTTONS_ALL;
 use crate::sim::race::RaceType;
 
 /// Protocol version; peers with another refuse each other.
-pub const PROTOCOL_VERSION: u8 = 5;
+pub const PROTOCOL_VERSION: u8 = 6;
 /// Packet magic.
 pub const MAGIC: [u8; 2] = *b"LR";
 /// Header length (magic, version, session id).
@@ -44,6 +44,10 @@ pub const MAX_ROSTER: usize = 32;
 pub const MAX_LOBBY: usize = 64;
 /// Most races of a tournament.
 pub const MAX_RACES: u8 = 20;
+/// Bytes of an address cookie (see [`Message::Cookie`]).
+pub const COOKIE: usize = 16;
+/// Most pairwise keys in one [`Message::PairKeys`] (so it fits a datagram with IPv6 addresses).
+pub const MAX_PAIR_KEYS: usize = 16;
 
 /// An encoded input: steer, throttle, brake, buttons (see `PlayerInput::encode`).
 pub type WireInput = [u8; 4];
@@ -89,8 +93,19 @@ pub enum Message {
         /// `Welcome`).
         rejoin: Option<(u8, u64)>,
         /// Random per joining process: a Join from a known address with another one comes from
-        /// a restarted process there, not a repeat of the first Join.
+        /// a restarted process there, not a repeat of the first Join. The Join's header carries
+        /// it too (in place of a session id) and the host's answers echo it there, so a
+        /// joiner believes only answers to its own Join.
         incarnation: u32,
+        /// The host's [`Message::Cookie`] for this address (zeros at first): a Join is listed
+        /// only once it echoes one, which proves its sender receives at its address.
+        cookie: [u8; COOKIE],
+    },
+    /// Host -> an unproven joiner: echo this in the Join. Stateless on the host and smaller
+    /// than any Join, so a Join from a spoofed address makes the host send less than it got.
+    Cookie {
+        /// Keyed digest of the address and a time bucket.
+        cookie: [u8; COOKIE],
     },
     /// Host -> joiner: accepted, with its slot (none: spectator).
     Welcome {
@@ -98,6 +113,11 @@ pub enum Message {
         slot: Option<u8>,
         /// Secret that lets this player take its slot back after a drop (0: spectator).
         token: u64,
+        /// The session id: what packets between peers carry.
+        session: u32,
+        /// This peer's own id with the host: what packets between the two carry from now on,
+        /// so no other member can pass for it (or for the host towards it) without a code.
+        conn: u32,
     },
     /// Host -> joiner: refused, and why.
     Refuse {
@@ -247,6 +267,16 @@ pub enum Message {
         /// Car name.
         car: String,
     },
+    /// Host -> one member, inside its sealed channel (join code only): the keys of its
+    /// channels to other members, one per pair, issued by the host; so the traffic between
+    /// two members (an election, the new host's) is sealed with a key only they share.
+    PairKeys {
+        /// The other member's address (as the host sees it) and the pair's key.
+        #[serde(deserialize_with = "at_most::<_, _, MAX_PAIR_KEYS>")]
+        keys: Vec<(std::net::SocketAddr, [u8; 32])>,
+    },
+    /// Host -> a peer: you were removed by the host and may not come back to this session.
+    Kicked,
 }
 
 /// One person in the lobby.
@@ -263,7 +293,9 @@ pub struct LobbyEntry {
 /// A packet: session id and message.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Packet {
-    /// Session id (random per session); 0 in a Join.
+    /// Between the host and a welcomed peer: the peer's `conn` id; between peers: the session
+    /// id (random per session); in a Join and the host's answers to it: the joiner's
+    /// incarnation.
     pub session: u32,
     /// The message.
     pub message: Message,
@@ -358,6 +390,7 @@ impl Message {
                 "lobby",
             ),
             Message::Welcome { slot, .. } => (slot.is_none_or(|s| (s as usize) < MAX_SLOTS), "slot"),
+            Message::PairKeys { keys } => (keys.len() <= MAX_PAIR_KEYS, "pair keys"),
             Message::Roster {
                 members,
                 you,
@@ -471,11 +504,19 @@ mod tests {
                 spectate: false,
                 rejoin: Some((3, u64::MAX)),
                 incarnation: u32::MAX,
+                cookie: [0xff; COOKIE],
             },
+            Message::Cookie { cookie: [7; COOKIE] },
             Message::Welcome {
                 slot: Some(2),
                 token: 0x1234_5678_9abc_def0,
+                session: u32::MAX,
+                conn: u32::MAX,
             },
+            Message::PairKeys {
+                keys: vec![("[2001:db8::1]:65535".parse().unwrap(), [0xff; 32]); MAX_PAIR_KEYS],
+            },
+            Message::Kicked,
             Message::Roster {
                 race: 1,
                 members: vec![("[2001:db8::1]:7777".parse().unwrap(), Some(15), u64::MAX); MAX_ROSTER],

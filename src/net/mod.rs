@@ -2,8 +2,9 @@
 //! state machine (`session`) that is fed the time and the packets received and returns packets
 //! to send and ordered requests for the app. Imports sim's public types and transport's limits;
 //! never reads a clock or a socket.
-//! May import: sim (input, hash types), transport (constants), serde, postcard, lz4_flex, thiserror.
+//! May import: sim (input, hash types), transport (constants), serde, postcard, lz4_flex, thiserror, hmac, sha2.
 
+pub mod admission;
 pub mod capped;
 pub mod discovery;
 pub mod messages;

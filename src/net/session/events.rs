@@ -1,7 +1,7 @@
 //! What a session hands the app: [`Request`]s it must carry out, in order (they drive the
 //! sim), apart from [`Event`]s that only tell it something (chat, lobby, a refusal) and can be
 //! shown or ignored; and [`RefuseReason`], why a joiner was turned away.
-//! May import: net::messages, sim::{input, race, time}, thiserror.
+//! May import: net::{messages, admission}, sim::{input, race, time}, thiserror.
 
 use super::*;
 
@@ -127,10 +127,48 @@ pub enum RefuseReason {
         /// The slot asked for.
         slot: u8,
     },
+    /// The host removed this joiner (or its address or nick) from the session.
+    #[error("removed by the host")]
+    Removed,
     /// The host's join-code handshake does not verify with this joiner's code.
     #[error("wrong join code: the host's handshake does not verify with it")]
     WrongCode,
     /// A refusal received from the host, in its words.
     #[error("{0}")]
     Host(String),
+}
+
+/// Whom the host removes from its session ([`crate::net::session::HostControl::kick`]) or
+/// refuses at the door (`lockrace host --kick`).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum KickTarget {
+    /// Every peer with this nick.
+    Nick(String),
+    /// Every peer at this IP address (an IPv6 address: its /64).
+    Ip(std::net::IpAddr),
+    /// The peer driving this slot.
+    Slot(u8),
+}
+
+impl KickTarget {
+    /// Reads `NICK`, an IP address, or `slot:N`.
+    pub fn parse(text: &str) -> KickTarget {
+        if let Some(n) = text.strip_prefix("slot:").and_then(|n| n.parse().ok()) {
+            return KickTarget::Slot(n);
+        }
+        match text.parse() {
+            Ok(ip) => KickTarget::Ip(ip),
+            Err(_) => KickTarget::Nick(text.to_string()),
+        }
+    }
+
+    /// Whether a peer with `nick` at `addr` is meant (a slot matches nobody at the door).
+    pub fn matches(&self, nick: &str, addr: std::net::SocketAddr) -> bool {
+        use crate::net::admission::prefix_of;
+        match self {
+            KickTarget::Nick(n) => n == nick,
+            KickTarget::Ip(ip) => prefix_of(*ip) == prefix_of(addr.ip()),
+            KickTarget::Slot(_) => false,
+        }
+    }
 }

@@ -1,7 +1,7 @@
 //! The host's side: admission of joiners (before any slot is given, a few new addresses per
 //! second), the messages of its peers, and each tick's frame assembly on its own clock (held
 //! inputs for late or away players, retirements), frames and hashes out, lobby and roster.
-//! May import: net::{messages, secure}, sim::{input, hash}, std::net (addresses only).
+//! May import: net::{messages, secure, admission}, sim::{input, hash}, std::net (addresses only).
 
 use super::*;
 
@@ -14,6 +14,9 @@ struct JoinAsk<'a> {
     nick: &'a str,
     rejoin: Option<(u8, u64)>,
     incarnation: u32,
+    cookie: &'a [u8; crate::net::messages::COOKIE],
+    /// The id the Join's header carried: the host's answers echo it.
+    echo: u32,
 }
 
 impl Session {
@@ -28,6 +31,7 @@ impl Session {
             nick,
             rejoin,
             incarnation,
+            cookie,
         } = &packet.message
         {
             let join = JoinAsk {
@@ -38,10 +42,13 @@ impl Session {
                 nick,
                 rejoin: *rejoin,
                 incarnation: *incarnation,
+                cookie,
+                echo: packet.session,
             };
             return self.host_on_join(now, from, join);
         }
-        if packet.session != self.config.session_id {
+        // Only a present peer, with its own id: no one else passes for it.
+        if packet.session != self.expected_header(from) {
             return false;
         }
         let Role::Host(h) = &mut self.role else { return false };
@@ -84,15 +91,37 @@ impl Session {
             nick,
             rejoin,
             incarnation,
+            cookie,
+            echo,
         } = join;
+        let plain = self.secure.is_none();
+        let session = self.config.session_id;
         let Role::Host(h) = &mut self.role else { return false };
         let known = h.peers.iter().position(|p| p.addr == from && !p.gone);
         if let Some(i) = known {
             if h.peers[i].incarnation == incarnation {
-                let (slot, token) = (h.peers[i].slot, h.peers[i].token);
-                self.push(from, Message::Welcome { slot, token });
+                let p = &h.peers[i];
+                let welcome = Message::Welcome {
+                    slot: p.slot,
+                    token: p.token,
+                    session,
+                    conn: p.conn,
+                };
+                self.push_with_header(from, echo, welcome);
                 return true;
             }
+        }
+        // Without a join code, nothing but a cookie goes to an address before it proved it
+        // receives there by echoing one (a join code's handshake proves it in its own way).
+        if plain && !h.cookies.check(now, &from, cookie) {
+            if h.cookie_limit.allow(now, from.ip()) {
+                let cookie = h.cookies.issue(now, &from);
+                self.stats.cookies_sent += 1;
+                self.push_with_header(from, echo, Message::Cookie { cookie });
+            }
+            return true;
+        }
+        if let Some(i) = known {
             // Its ticket, if it has one, gives the slot back below; without one its old self
             // is gone as if it had left.
             if rejoin.is_none() {
@@ -110,9 +139,13 @@ impl Session {
         }
         h.join_second.1 += 1;
         if let Some((slot, token)) = rejoin {
-            return self.host_rejoin(now, from, (slot, token), nick, incarnation);
+            return self.host_rejoin(now, from, (slot, token), nick, incarnation, echo);
         }
-        let refuse = if program != self.config.program {
+        let denied = h.kicked.contains(&crate::net::admission::prefix_of(from.ip()))
+            || h.deny.iter().any(|d| d.matches(nick, from));
+        let refuse = if denied {
+            Some(RefuseReason::Removed)
+        } else if program != self.config.program {
             Some(RefuseReason::ProgramDiffers {
                 host: self.config.program.clone(),
                 joiner: program.to_string(),
@@ -133,8 +166,9 @@ impl Session {
             None
         };
         if let Some(reason) = refuse {
-            self.push(
+            self.push_with_header(
                 from,
+                echo,
                 Message::Refuse {
                     reason: reason.to_string(),
                 },
@@ -157,7 +191,9 @@ impl Session {
         if h.peers.len() >= MAX_PEERS {
             h.peers.retain(|p| !p.gone || p.slot.is_some());
         }
+        let conn = random_token() as u32;
         h.peers.push(RemotePeer {
+            conn,
             incarnation,
             token,
             token_digest: if token == 0 { 0 } else { token_digest(token) },
@@ -185,7 +221,16 @@ impl Session {
         // gets a snapshot (no amplification).
         h.peers.last_mut().expect("just pushed").late = late;
         h.roster_changed = true;
-        self.push(from, Message::Welcome { slot, token });
+        self.push_with_header(
+            from,
+            echo,
+            Message::Welcome {
+                slot,
+                token,
+                session,
+                conn,
+            },
+        );
         true
     }
 

@@ -6,16 +6,37 @@ use super::*;
 
 impl Session {
     pub(super) fn peer_handle(&mut self, now: u64, from: SocketAddr, packet: Packet) -> bool {
+        let expected = self.expected_header(from);
         let Role::Peer(p) = &mut self.role else { return false };
         if from != p.host {
             return self.peer_handle_other(now, from, packet);
         }
+        // Before the Welcome, only answers to our own Join (they echo its incarnation); after
+        // it, only packets with our id from the host: a spoofed Welcome, Refuse or Cookie from
+        // anyone who did not see our Join, or a Roster or Kicked from another member, is dropped.
+        let answer = matches!(
+            packet.message,
+            Message::Cookie { .. } | Message::Welcome { .. } | Message::Refuse { .. }
+        );
+        if answer {
+            if p.welcomed || packet.session != p.incarnation {
+                return false;
+            }
+        } else if !p.welcomed || packet.session != expected {
+            return false;
+        }
         p.last_host_heard = now;
         match packet.message {
-            Message::Welcome { .. } => self.peer_on_welcome(packet.session, packet.message),
-            Message::Roster { .. } => self.peer_on_roster(packet.message),
+            Message::Cookie { cookie } => {
+                // Echo it at once.
+                p.cookie = cookie;
+                p.last_join_sent = None;
+                true
+            }
+            Message::Welcome { .. } => self.peer_on_welcome(packet.message),
             Message::Refuse { .. } => self.peer_on_refuse(packet.message),
-            _ if packet.session != self.config.session_id || !p.welcomed => false,
+            Message::Roster { .. } => self.peer_on_roster(packet.message),
+            Message::Kicked => self.peer_on_kicked(),
             Message::Start { .. } => self.peer_on_start(packet.message),
             Message::ChatRelay { .. } => self.peer_on_chat_relay(packet.message),
             Message::Lobby { .. } => self.peer_on_lobby(packet.message),
@@ -27,8 +48,14 @@ impl Session {
     }
 
     /// The host's welcome: our slot (none for a spectator), rejoin token and session id.
-    fn peer_on_welcome(&mut self, session: u32, message: Message) -> bool {
-        let Message::Welcome { slot, token } = message else {
+    fn peer_on_welcome(&mut self, message: Message) -> bool {
+        let Message::Welcome {
+            slot,
+            token,
+            session,
+            conn,
+        } = message
+        else {
             return false;
         };
         let Role::Peer(p) = &mut self.role else { return false };
@@ -36,7 +63,18 @@ impl Session {
             p.welcomed = true;
             p.slot = if p.spectate { None } else { slot };
             p.token = token;
+            p.conn = conn;
             self.config.session_id = session;
+        }
+        true
+    }
+
+    /// The host removed us: said once, and nothing more is sent.
+    fn peer_on_kicked(&mut self) -> bool {
+        let Role::Peer(p) = &mut self.role else { return false };
+        if !p.refused {
+            p.refused = true;
+            self.out.events.push(Event::Refused(RefuseReason::Removed));
         }
         true
     }
@@ -343,6 +381,7 @@ impl Session {
                     spectate: p.spectate,
                     rejoin: p.rejoin,
                     incarnation: p.incarnation,
+                    cookie: p.cookie,
                 });
             }
         } else {

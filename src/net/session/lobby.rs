@@ -1,7 +1,7 @@
 //! The lobby, on the host: players and spectators, each slot's car, the race and race type,
 //! chat and ready flags, the start and the next race of an event; and a joiner's own choices
 //! (its car, ready, chat, leaving).
-//! May import: net::{messages, secure}, sim::{input, hash}, std::net (addresses only).
+//! May import: net::{messages, secure, admission}, sim::{input, hash}, std::net (addresses only).
 
 use super::*;
 
@@ -238,5 +238,67 @@ impl HostControl<'_> {
     /// out of it; it starts now.
     pub fn next_race(&mut self, now: u64, eliminated: u64) {
         self.session.host_next_race(now, eliminated);
+    }
+
+    /// Removes every present peer `target` names: it is told so, its slot is free again in the
+    /// lobby (in a race its car retires), and Joins from its address are refused for the rest
+    /// of the session. Returns how many were removed.
+    pub fn kick(&mut self, target: &KickTarget) -> u32 {
+        self.session.host_kick(target)
+    }
+
+    /// Refuses at the door, for the whole session, every joiner `target` names (a nick or an
+    /// address; `lockrace host --kick`), and removes those already here.
+    pub fn deny(&mut self, target: KickTarget) -> u32 {
+        let removed = self.session.host_kick(&target);
+        if let Role::Host(h) = &mut self.session.role {
+            if h.deny.len() < MAX_KICKED && !h.deny.contains(&target) {
+                h.deny.push(target);
+            }
+        }
+        removed
+    }
+}
+
+impl Session {
+    fn host_kick(&mut self, target: &KickTarget) -> u32 {
+        let Role::Host(h) = &mut self.role else { return 0 };
+        let lobby = h.start_ms.is_none() && h.race == 0;
+        let mut removed = Vec::new();
+        for p in h.peers.iter_mut().filter(|p| !p.gone) {
+            let hit = match target {
+                KickTarget::Slot(s) => p.slot == Some(*s),
+                other => other.matches(&p.nick, p.addr),
+            };
+            if !hit {
+                continue;
+            }
+            // Told before it is forgotten (the Kicked needs its id and, with a code, its channel).
+            removed.push(p.addr);
+        }
+        for addr in &removed {
+            self.push(*addr, Message::Kicked);
+            let Role::Host(h) = &mut self.role else { return 0 };
+            let prefix = crate::net::admission::prefix_of(addr.ip());
+            if !h.kicked.contains(&prefix) {
+                if h.kicked.len() >= MAX_KICKED {
+                    h.kicked.remove(0);
+                }
+                h.kicked.push(prefix);
+            }
+            if let Some(p) = h.peers.iter_mut().find(|p| p.addr == *addr && !p.gone) {
+                p.gone = true;
+                if lobby {
+                    p.slot = None;
+                }
+            }
+            h.lobby_changed = true;
+            h.roster_changed = true;
+            if let Some(sec) = self.secure.as_mut() {
+                sec.forget(addr);
+            }
+        }
+        self.stats.kicked += removed.len() as u32;
+        removed.len() as u32
     }
 }

@@ -4,7 +4,7 @@
 //! than half of the last roster (the old host counted) pauses and says so instead of racing on
 //! as a second session, follows whoever the majority elects once it hears them, and gives up
 //! after [`CUT_OFF_TIMEOUTS`] timeouts.
-//! May import: net::{messages, secure}, sim::{input, hash}, std::net (addresses only).
+//! May import: net::{messages, secure, admission}, sim::{input, hash}, std::net (addresses only).
 
 use super::*;
 
@@ -164,6 +164,8 @@ impl Session {
                 }
                 let new_slot = p.roster.iter().find(|(a, _, _)| *a == from).and_then(|(_, s, _)| *s);
                 p.host = from;
+                // With the new host, the session id (it never gave us an id of our own).
+                p.conn = 0;
                 p.migration = None;
                 p.last_host_heard = now;
                 p.roster.retain(|(a, _, _)| *a != from);
@@ -230,6 +232,8 @@ impl Session {
                 token_digest: *digest,
                 away_since: None,
                 announce_new_host: true,
+                // The old host's ids are unknown here: the session id from now on.
+                conn: 0,
             })
             .collect();
         let local_inputs: BTreeMap<u32, WireInput> = p.unacked.range(tick..).map(|(t, i)| (*t, *i)).collect();
@@ -252,7 +256,11 @@ impl Session {
             eliminated: 0,
             lobby_changed: false,
             last_lobby_sent: now,
-            version_refusals: BTreeMap::new(),
+            refusals: Self::refusal_table(),
+            cookies: CookieJar::new(crate::net::secure::random_key(), b"lockrace join cookie"),
+            cookie_limit: Self::cookie_table(),
+            kicked: Vec::new(),
+            deny: Vec::new(),
             roster_changed: true,
             last_roster_sent: 0,
             took_over_at: Some(tick),

@@ -16,11 +16,12 @@
 //! peer, the host included, simulates exactly those frames. Every `hash_every` ticks the host's
 //! hash rides on its frame packets; a peer whose own hash differs asks for a resync and gets an
 //! lz4-compressed snapshot in checksummed chunks, retransmitted until acknowledged.
-//! May import: net::{messages, secure}, sim::{input, time, hash, race}, lz4_flex, std::net (addresses only).
+//! May import: net::{messages, secure, admission}, sim::{input, time, hash, race}, lz4_flex, std::net (addresses only).
 
 use std::collections::{BTreeMap, VecDeque};
 use std::net::SocketAddr;
 
+use crate::net::admission::{CookieJar, RateTable};
 use crate::net::messages::{
     DecodeError, LobbyEntry, Message, Packet, SetupDesc, WireFrame, WireInput, CHUNK, HEADER_LEN, MAGIC, MAX_CHUNKS,
     MAX_FRAMES, MAX_HASHES, MAX_INPUTS, MAX_PACKET, MAX_SLOTS, PROTOCOL_VERSION,
@@ -42,7 +43,7 @@ mod stats;
 #[cfg(test)]
 mod tests;
 
-pub use events::{Event, RefuseReason, Request};
+pub use events::{Event, KickTarget, RefuseReason, Request};
 pub use lobby::HostControl;
 pub use stats::SessionStats;
 
@@ -71,6 +72,8 @@ const ROSTER_MS: u64 = 1000;
 const JOINS_PER_S: u32 = 16;
 /// Most peers (players and spectators) a host keeps at once.
 const MAX_PEERS: usize = 64;
+/// Addresses the host remembers having removed (their Joins are refused).
+const MAX_KICKED: usize = 64;
 /// How long a peer cut off from the majority waits to hear them again before it gives up,
 /// in units of the timeout.
 const CUT_OFF_TIMEOUTS: u64 = 10;
@@ -192,6 +195,9 @@ struct RemotePeer {
     incarnation: u32,
     /// Silent since (ms), while the grace period runs.
     away_since: Option<u64>,
+    /// Its own id with this host (random, from the Welcome), in the header of every packet
+    /// between the two (0 after a migration: the session id then).
+    conn: u32,
     /// A new host tells this peer to follow it (until its first answer).
     announce_new_host: bool,
 }
@@ -214,7 +220,15 @@ struct Host {
     eliminated: u64,
     lobby_changed: bool,
     last_lobby_sent: u64,
-    version_refusals: BTreeMap<SocketAddr, u64>,
+    /// Refusals of other protocol versions (unauthenticated senders): per IP prefix and in total.
+    refusals: RateTable,
+    /// Cookies for Joins without a join code (see `net::admission`), and how many go out.
+    cookies: CookieJar,
+    cookie_limit: RateTable,
+    /// Addresses (IP prefixes) removed by the host: their Joins are refused.
+    kicked: Vec<std::net::IpAddr>,
+    /// Who may not join at all (from the host's command line), checked at every Join.
+    deny: Vec<KickTarget>,
     roster_changed: bool,
     last_roster_sent: u64,
     /// After a migration: the tick the race continued from.
@@ -272,6 +286,10 @@ struct Peer {
     rejoin: Option<(u8, u64)>,
     /// Random per process, sent in every Join (see [`Message::Join`]).
     incarnation: u32,
+    /// The host's cookie for our address, echoed in the Join.
+    cookie: [u8; crate::net::messages::COOKIE],
+    /// Our id with the host, from the Welcome (0: use the session id).
+    conn: u32,
     /// Our slot's token, from the Welcome.
     token: u64,
     /// The other peers, as the host sees them, and which one we are.
@@ -380,7 +398,11 @@ impl Session {
                 eliminated: 0,
                 lobby_changed: true,
                 last_lobby_sent: 0,
-                version_refusals: BTreeMap::new(),
+                refusals: Self::refusal_table(),
+                cookies: CookieJar::new(crate::net::secure::random_key(), b"lockrace join cookie"),
+                cookie_limit: Self::cookie_table(),
+                kicked: Vec::new(),
+                deny: Vec::new(),
                 roster_changed: true,
                 last_roster_sent: 0,
                 took_over_at: None,
@@ -451,6 +473,8 @@ impl Session {
                 last_ready_sent: 0,
                 rejoin: ticket,
                 incarnation: random_token() as u32,
+                cookie: [0; crate::net::messages::COOKIE],
+                conn: 0,
                 token: 0,
                 roster: Vec::new(),
                 me: None,
@@ -573,9 +597,37 @@ impl Session {
         }
     }
 
+    /// The id a packet to `to` carries in its header: a welcomed peer's own `conn` id between
+    /// it and the host, the joiner's incarnation in a Join, the session id between peers.
+    fn header_for(&self, to: SocketAddr) -> u32 {
+        let id = match &self.role {
+            Role::Host(h) => h.peers.iter().find(|p| p.addr == to && !p.gone).map_or(0, |p| p.conn),
+            Role::Peer(p) if to == p.host && !p.welcomed => p.incarnation,
+            Role::Peer(p) if to == p.host => p.conn,
+            Role::Peer(_) => 0,
+        };
+        if id == 0 {
+            self.config.session_id
+        } else {
+            id
+        }
+    }
+
+    /// The id packets from `from` must carry (see [`Session::header_for`]).
+    pub(super) fn expected_header(&self, from: SocketAddr) -> u32 {
+        self.header_for(from)
+    }
+
     pub(super) fn push(&mut self, to: SocketAddr, message: Message) {
+        let header = self.header_for(to);
+        self.push_with_header(to, header, message);
+    }
+
+    /// Sends `message` with `header` in place of the usual id: the host's answers to a Join echo
+    /// the joiner's incarnation.
+    pub(super) fn push_with_header(&mut self, to: SocketAddr, header: u32, message: Message) {
         let packet = Packet {
-            session: self.config.session_id,
+            session: header,
             message,
         };
         // What the channel adds must fit too: a sealed datagram over the transport's limit is
@@ -675,39 +727,42 @@ impl Session {
         std::mem::take(&mut self.out)
     }
 
-    /// A packet of another protocol version. The host answers an unknown sender, at most once a
-    /// second, with a refusal in a frozen form every version can read: the header, then
-    /// `REFUSE:` and a text. A peer shows such a refusal from its host.
+    /// A packet of another protocol version. The host answers an unknown sender with a refusal
+    /// in a frozen form every version can read: the header (echoing the id the datagram's
+    /// header carried), then `REFUSE:` and a text, cut to fit: the answer is never larger than
+    /// the datagram (a spoofed one cannot be amplified), and goes out at most once a second per
+    /// IP prefix and 20 times a second in all. A peer shows such a refusal from its host when it
+    /// echoes its own Join.
     pub(super) fn other_version(&mut self, now: u64, from: SocketAddr, theirs: u8, bytes: &[u8]) {
+        let echoed = bytes
+            .get(3..HEADER_LEN)
+            .map_or(0, |b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]));
         match &mut self.role {
             Role::Host(h) => {
                 if h.peers.iter().any(|p| p.addr == from) {
                     return;
                 }
-                if h.version_refusals.len() > 256 {
-                    h.version_refusals.clear();
-                }
-                let last = h.version_refusals.get(&from).copied();
-                if last.is_some_and(|t| now.saturating_sub(t) < 1000) {
-                    return;
-                }
-                h.version_refusals.insert(from, now);
                 let text = format!(
-                    "REFUSE:protocol version differs: host {PROTOCOL_VERSION}, joiner {theirs}; program {}",
+                    "REFUSE:protocol {PROTOCOL_VERSION}, yours {theirs} (host runs lockrace {})",
                     self.config.program
                 );
-                let mut out = Vec::with_capacity(HEADER_LEN + text.len());
+                let room = bytes.len().saturating_sub(HEADER_LEN);
+                // Too short to say anything useful: no answer at all.
+                if room < "REFUSE:protocol 255".len() || !h.refusals.allow(now, from.ip()) {
+                    return;
+                }
+                let mut out = Vec::with_capacity(HEADER_LEN + room);
                 out.extend_from_slice(&MAGIC);
                 out.push(PROTOCOL_VERSION);
-                out.extend_from_slice(&0u32.to_le_bytes());
-                out.extend_from_slice(text.as_bytes());
+                out.extend_from_slice(&echoed.to_le_bytes());
+                out.extend_from_slice(&text.as_bytes()[..text.len().min(room)]);
                 self.stats.bytes_sent += out.len() as u64;
                 self.stats.packets_sent += 1;
                 self.out.send.push((from, out));
             }
             Role::Peer(p) => {
                 let body = bytes.get(HEADER_LEN..).unwrap_or_default();
-                if from == p.host && !p.refused && !p.welcomed {
+                if from == p.host && !p.refused && !p.welcomed && echoed == p.incarnation {
                     if let Some(reason) = body.strip_prefix(b"REFUSE:") {
                         p.refused = true;
                         let reason = String::from_utf8_lossy(&reason[..reason.len().min(300)]).into_owned();
@@ -718,6 +773,16 @@ impl Session {
         }
     }
 
+    /// Host: the version refusals' limits.
+    pub(super) fn refusal_table() -> RateTable {
+        RateTable::new(1.0, 1000.0, 20, 1024)
+    }
+
+    /// Host: the cookie answers' limits (a joiner needs one or two).
+    pub(super) fn cookie_table() -> RateTable {
+        RateTable::new(4.0, 250.0, 64, 1024)
+    }
+
     /// Handles one decoded packet; false when it was not acceptable here.
     pub(super) fn handle(&mut self, now: u64, from: SocketAddr, packet: Packet) -> bool {
         if let Message::Ping { stamp } = packet.message {
@@ -726,10 +791,10 @@ impl Session {
             // never joined (issue 15). A member's ping proves it is there like any other
             // packet: in the lobby its Ready comes only every 500 ms, and a few lost in a row
             // must not make it "silent". Only hosts are pinged.
-            let Role::Host(h) = &mut self.role else { return false };
-            if packet.session != self.config.session_id {
+            if !self.is_host() || packet.session != self.expected_header(from) {
                 return false;
             }
+            let Role::Host(h) = &mut self.role else { return false };
             let Some(p) = h.peers.iter_mut().find(|p| p.addr == from && !p.gone) else {
                 return false;
             };

@@ -15,15 +15,18 @@ impl Session {
         (slot, token): (u8, u64),
         nick: &str,
         incarnation: u32,
+        echo: u32,
     ) -> bool {
+        let session = self.config.session_id;
         let Role::Host(h) = &mut self.role else { return false };
         let found = h
             .peers
             .iter()
             .position(|p| p.slot == Some(slot) && !p.gone && token != 0 && p.token_digest == token_digest(token));
         let Some(i) = found else {
-            self.push(
+            self.push_with_header(
                 from,
+                echo,
                 Message::Refuse {
                     reason: RefuseReason::SlotNotYours { slot }.to_string(),
                 },
@@ -35,6 +38,9 @@ impl Session {
         let p = &mut h.peers[i];
         p.token = token;
         p.incarnation = incarnation;
+        // A new id with the new process: the old one's packets no longer pass.
+        p.conn = random_token() as u32;
+        let conn = p.conn;
         let old = std::mem::replace(&mut p.addr, from);
         p.nick = nick.into();
         p.last_heard = now;
@@ -54,11 +60,14 @@ impl Session {
                 sec.forget(&old);
             }
         }
-        self.push(
+        self.push_with_header(
             from,
+            echo,
             Message::Welcome {
                 slot: Some(slot),
                 token,
+                session,
+                conn,
             },
         );
         true

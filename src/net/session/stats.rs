@@ -58,4 +58,8 @@ pub struct SessionStats {
     /// While this peer is cut off from the majority and pauses (`Event::CutOff`): peers it
     /// hears, itself included, and of how many.
     pub cut_off: Option<(u8, u8)>,
+    /// Address cookies sent to unproven joiners (host, without a join code).
+    pub cookies_sent: u64,
+    /// Peers removed by the host (host).
+    pub kicked: u32,
 }

@@ -15,40 +15,66 @@ fn another_protocol_version_gets_a_refusal_it_can_read() {
         cars: vec![("coupe".into(), false); 2],
     };
     let mut host = Session::host(SessionConfig::default(), setup, Some(0));
-    let mut future_join = Packet {
-        session: 0,
-        message: Message::Join {
-            program: "9.0".into(),
-            assets: 0,
-            nick: "neo".into(),
-            car: "coupe".into(),
-            spectate: false,
-            rejoin: None,
-            incarnation: 7,
-        },
-    }
-    .encode()
-    .unwrap();
+    let mut future_join = join_with_cookie("neo", None, [0; crate::net::messages::COOKIE]);
     future_join[2] = PROTOCOL_VERSION + 1;
+    future_join[3..HEADER_LEN].copy_from_slice(&0x1234_5678u32.to_le_bytes());
     let out = host.poll(0, &[(addr(2), future_join.clone())]);
     assert_eq!(out.send.len(), 1);
     let reply = &out.send[0].1;
-    assert!(reply[HEADER_LEN..].starts_with(b"REFUSE:protocol version differs"));
-    // Rate limited: a second try within a second gets nothing.
-    assert!(host.poll(10, &[(addr(2), future_join)]).send.is_empty());
-    // A peer whose host speaks another version shows the host's refusal.
+    assert!(
+        reply[HEADER_LEN..].starts_with(b"REFUSE:protocol "),
+        "{:?}",
+        String::from_utf8_lossy(reply)
+    );
+    assert!(
+        reply.len() <= future_join.len(),
+        "the refusal is larger than what it answers"
+    );
+    assert_eq!(
+        reply[3..HEADER_LEN],
+        0x1234_5678u32.to_le_bytes(),
+        "it echoes the joiner's id"
+    );
+    // Rate limited per address, whatever the port: a second try within a second gets nothing.
+    assert!(host.poll(10, &[(addr(2), future_join.clone())]).send.is_empty());
+    let other_port = SocketAddr::from(([127, 0, 0, 2], 7001));
+    assert!(host.poll(20, &[(other_port, future_join.clone())]).send.is_empty());
+    // A datagram too short to answer in kind gets nothing at all.
+    assert!(host
+        .poll(2000, &[(addr(3), future_join[..12].to_vec())])
+        .send
+        .is_empty());
+    // A peer whose host speaks another version shows the host's refusal, if it answers its Join.
     let mut peer = Session::join(SessionConfig::default(), addr(1), "neo", "coupe", false);
     let mut refusal = reply.clone();
     refusal[2] = PROTOCOL_VERSION + 1;
+    let out = peer.poll(0, &[(addr(1), refusal.clone())]);
+    assert!(out.events.is_empty(), "a refusal of someone else's Join was believed");
+    refusal[3..HEADER_LEN].copy_from_slice(&incarnation_of(&peer).to_le_bytes());
     let out = peer.poll(0, &[(addr(1), refusal)]);
     assert!(
-        matches!(&out.events[..], [Event::Refused(RefuseReason::Host(reason))] if reason.contains("protocol version"))
+        matches!(&out.events[..], [Event::Refused(RefuseReason::Host(reason))] if reason.contains("protocol")),
+        "{:?}",
+        out.events
     );
 }
 
-fn join_packet(nick: &str, rejoin: Option<(u8, u64)>) -> Vec<u8> {
+/// A Join to `host` from `from` at `now` that echoes the host's cookie (what a real joiner sends
+/// after its first try).
+fn join_packet(host: &Session, now: u64, from: SocketAddr, nick: &str, rejoin: Option<(u8, u64)>) -> Vec<u8> {
+    join_with_cookie(nick, rejoin, cookie_of(host, now, from))
+}
+
+fn cookie_of(host: &Session, now: u64, from: SocketAddr) -> [u8; crate::net::messages::COOKIE] {
+    match &host.role {
+        Role::Host(h) => h.cookies.issue(now, &from),
+        Role::Peer(_) => panic!("not a host"),
+    }
+}
+
+fn join_with_cookie(nick: &str, rejoin: Option<(u8, u64)>, cookie: [u8; crate::net::messages::COOKIE]) -> Vec<u8> {
     Packet {
-        session: 0,
+        session: 7,
         message: Message::Join {
             program: SessionConfig::default().program,
             assets: 0,
@@ -57,10 +83,28 @@ fn join_packet(nick: &str, rejoin: Option<(u8, u64)>) -> Vec<u8> {
             spectate: false,
             rejoin,
             incarnation: 7,
+            cookie,
         },
     }
     .encode()
     .unwrap()
+}
+
+fn welcome_conn(out: &Output, to: SocketAddr) -> Option<u32> {
+    out.send
+        .iter()
+        .filter(|(a, _)| *a == to)
+        .find_map(|(_, b)| match Packet::decode(b).ok()?.message {
+            Message::Welcome { conn, .. } => Some(conn),
+            _ => None,
+        })
+}
+
+fn incarnation_of(joiner: &Session) -> u32 {
+    match &joiner.role {
+        Role::Peer(p) => p.incarnation,
+        Role::Host(_) => panic!("not a joiner"),
+    }
 }
 
 fn welcome_of(out: &Output, to: SocketAddr) -> Option<(Option<u8>, u64)> {
@@ -68,7 +112,7 @@ fn welcome_of(out: &Output, to: SocketAddr) -> Option<(Option<u8>, u64)> {
         .iter()
         .filter(|(a, _)| *a == to)
         .find_map(|(_, b)| match Packet::decode(b).ok()?.message {
-            Message::Welcome { slot, token } => Some((slot, token)),
+            Message::Welcome { slot, token, .. } => Some((slot, token)),
             _ => None,
         })
 }
@@ -81,21 +125,27 @@ fn only_the_token_takes_a_slot_back() {
         cars: vec![("coupe".into(), false); 3],
     };
     let mut host = Session::host(SessionConfig::default(), setup, Some(0));
-    let out = host.poll(0, &[(addr(2), join_packet("ann", None))]);
+    let out = host.poll(0, &[(addr(2), join_packet(&host, 0, addr(2), "ann", None))]);
     let (slot, token) = welcome_of(&out, addr(2)).unwrap();
     assert_eq!(slot, Some(1));
     assert_ne!(token, 0);
     host.as_host().expect("a host").start(10);
     host.poll(20, &[]);
     // Someone else asking for slot 1, with a guessed token, is refused.
-    let out = host.poll(30, &[(addr(9), join_packet("eve", Some((1, token ^ 1))))]);
+    let out = host.poll(
+        30,
+        &[(addr(9), join_packet(&host, 30, addr(9), "eve", Some((1, token ^ 1))))],
+    );
     assert!(welcome_of(&out, addr(9)).is_none());
     assert!(out
         .send
         .iter()
         .any(|(a, b)| *a == addr(9) && matches!(Packet::decode(b).unwrap().message, Message::Refuse { .. })));
     // The player, restarted on a new port, gets it back with its token.
-    let out = host.poll(40, &[(addr(3), join_packet("ann", Some((1, token))))]);
+    let out = host.poll(
+        40,
+        &[(addr(3), join_packet(&host, 40, addr(3), "ann", Some((1, token))))],
+    );
     assert_eq!(welcome_of(&out, addr(3)), Some((Some(1), token)));
     assert_eq!(host.stats().rejoins, 1);
     assert_eq!(host.joined_players(), 1, "the slot moved, it was not duplicated");
@@ -111,10 +161,8 @@ fn a_flood_of_joins_is_capped_per_second() {
     let mut host = Session::host(SessionConfig::default(), setup, Some(0));
     let flood: Vec<(SocketAddr, Vec<u8>)> = (0..200u16)
         .map(|i| {
-            (
-                SocketAddr::from(([10, 9, (i >> 8) as u8, i as u8], 5000)),
-                join_packet("bot", None),
-            )
+            let from = SocketAddr::from(([10, 9, (i >> 8) as u8, i as u8], 5000));
+            (from, join_packet(&host, 0, from, "bot", None))
         })
         .collect();
     let out = host.poll(0, &flood);
@@ -139,7 +187,7 @@ fn a_forged_late_join_gets_no_snapshot() {
     host.poll(1000, &[]);
     host.store_snapshot(Tick(30), &[7u8; 20_000]);
     let join = Packet {
-        session: 0,
+        session: 7,
         message: Message::Join {
             program: SessionConfig::default().program,
             assets: 0,
@@ -148,6 +196,7 @@ fn a_forged_late_join_gets_no_snapshot() {
             spectate: true,
             rejoin: None,
             incarnation: 7,
+            cookie: cookie_of(&host, 1001, addr(9)),
         },
     }
     .encode()
@@ -383,10 +432,12 @@ fn regression_a_snapshot_in_the_lobby_is_not_loaded() {
     let host = addr(1);
     let mut joiner = Session::join(SessionConfig::default(), host, "neo", "coupe", false);
     let welcome = Packet {
-        session: 77,
+        session: incarnation_of(&joiner),
         message: Message::Welcome {
             slot: Some(1),
             token: 5,
+            session: 77,
+            conn: 77,
         },
     };
     joiner.poll(0, &[(host, welcome.encode().unwrap())]);
@@ -439,15 +490,24 @@ fn regression_in_the_lobby_a_leaver_or_a_silent_joiner_frees_its_slot() {
         cars: vec![("coupe".into(), false); 2],
     };
     let mut host = Session::host(SessionConfig::default(), setup, Some(0));
-    let out = host.poll(0, &[(addr(2), join_packet("ann", None))]);
+    let out = host.poll(0, &[(addr(2), join_packet(&host, 0, addr(2), "ann", None))]);
     assert_eq!(welcome_of(&out, addr(2)).map(|w| w.0), Some(Some(1)));
-    let leave = Packet {
-        session: SessionConfig::default().session_id,
+    let leave = |session| Packet {
+        session,
         message: Message::Leave,
     };
-    host.poll(10, &[(addr(2), leave.encode().unwrap())]);
+    // A Leave with the session id but not Ann's own id (another member forging it) is dropped.
+    host.poll(
+        5,
+        &[(addr(2), leave(SessionConfig::default().session_id).encode().unwrap())],
+    );
+    assert_eq!(host.joined_players(), 1, "a forged Leave removed a player");
+    host.poll(
+        10,
+        &[(addr(2), leave(welcome_conn(&out, addr(2)).unwrap()).encode().unwrap())],
+    );
     // Ann's slot is free again: Bob gets it (it stayed taken, and a bot filled it at the start).
-    let out = host.poll(20, &[(addr(3), join_packet("bob", None))]);
+    let out = host.poll(20, &[(addr(3), join_packet(&host, 20, addr(3), "bob", None))]);
     assert_eq!(welcome_of(&out, addr(3)).map(|w| w.0), Some(Some(1)));
     // Bob never speaks again (a copy of someone's Join datagram would not): after the timeout he
     // is out of the lobby and his slot free; nobody waits for him to be ready.
@@ -457,7 +517,10 @@ fn regression_in_the_lobby_a_leaver_or_a_silent_joiner_frees_its_slot() {
     assert!(host.all_ready());
     assert_eq!(host.joined_players(), 0);
     assert!(host.lobby().iter().all(|e| e.nick != "bob"), "{:?}", host.lobby());
-    let out = host.poll(20 + timeout + 2, &[(addr(4), join_packet("cy", None))]);
+    let out = host.poll(
+        20 + timeout + 2,
+        &[(addr(4), join_packet(&host, 20 + timeout + 2, addr(4), "cy", None))],
+    );
     assert_eq!(welcome_of(&out, addr(4)).map(|w| w.0), Some(Some(1)));
 }
 
@@ -470,10 +533,9 @@ fn regression_a_crowded_lobby_is_still_sent_players_first() {
         cars: vec![("coupe".into(), false); 2],
     };
     let mut host = Session::host(SessionConfig::default(), setup, Some(0));
-    let session = SessionConfig::default().session_id;
-    let join = |n: u8, spectate: bool| {
+    let join = |n: u8, spectate: bool, cookie| {
         Packet {
-            session: 0,
+            session: 7,
             message: Message::Join {
                 program: SessionConfig::default().program,
                 assets: 0,
@@ -482,27 +544,36 @@ fn regression_a_crowded_lobby_is_still_sent_players_first() {
                 spectate,
                 rejoin: None,
                 incarnation: 7,
+                cookie,
             },
         }
         .encode()
         .unwrap()
     };
-    let ping = Packet {
-        session,
-        message: Message::Ping { stamp: 0 },
-    }
-    .encode()
-    .unwrap();
+    let ping = |conn: u32| {
+        Packet {
+            session: conn,
+            message: Message::Ping { stamp: 0 },
+        }
+        .encode()
+        .unwrap()
+    };
     let addr_of = |n: u8| SocketAddr::from(([127, 0, 1, n], 7000));
     // 16 new addresses a second are admitted; everyone admitted pings so as not to time out.
     let mut joined = 0u8;
+    let mut conns = BTreeMap::new();
     let mut lobby = None;
     for second in 0..5u64 {
-        let mut inbound: Vec<(SocketAddr, Vec<u8>)> = (0..joined).map(|n| (addr_of(n), ping.clone())).collect();
+        let mut inbound: Vec<(SocketAddr, Vec<u8>)> = (0..joined).map(|n| (addr_of(n), ping(conns[&n]))).collect();
         let new = 16.min(63 - joined);
-        inbound.extend((joined..joined + new).map(|n| (addr_of(n), join(n, n != 0))));
-        joined += new;
+        inbound.extend(
+            (joined..joined + new).map(|n| (addr_of(n), join(n, n != 0, cookie_of(&host, second * 1000, addr_of(n))))),
+        );
         let out = host.poll(second * 1000, &inbound);
+        for n in joined..joined + new {
+            conns.insert(n, welcome_conn(&out, addr_of(n)).expect("welcomed"));
+        }
+        joined += new;
         let sent = out.send.iter().filter(|(to, _)| *to == addr_of(0)).find_map(|(_, b)| {
             match Packet::decode(b).ok()?.message {
                 Message::Lobby { players, .. } => Some(players),
@@ -556,18 +627,244 @@ fn regression_only_a_member_of_the_session_gets_a_pong() {
     let out = host.poll(0, &[(addr(9), ping(41))]);
     assert_eq!(pongs(&out, addr(9)), 0, "a stranger got a pong");
     assert_eq!(host.stats().packets_rejected, 1);
-    assert!(welcome_of(&host.poll(10, &[(addr(2), join_packet("ann", None))]), addr(2)).is_some());
+    let conn = welcome_conn(
+        &host.poll(10, &[(addr(2), join_packet(&host, 10, addr(2), "ann", None))]),
+        addr(2),
+    )
+    .unwrap();
     assert_eq!(
-        pongs(&host.poll(20, &[(addr(2), ping(41))]), addr(2)),
+        pongs(&host.poll(20, &[(addr(2), ping(conn))]), addr(2)),
         1,
         "a member got no pong"
     );
     assert_eq!(
-        pongs(&host.poll(30, &[(addr(2), ping(40))]), addr(2)),
+        pongs(&host.poll(30, &[(addr(2), ping(41))]), addr(2)),
         0,
-        "another session's ping was answered"
+        "a ping with the session id but not the member's own id was answered"
     );
     // A joiner is never pinged: it answers nobody.
     let mut joiner = Session::join(config, addr(1), "bob", "coupe", false);
     assert_eq!(pongs(&joiner.poll(0, &[(addr(1), ping(41))]), addr(1)), 0);
+}
+
+fn two_slot_host() -> Session {
+    let setup = SetupDesc {
+        track: "arena".into(),
+        laps: 1,
+        cars: vec![("coupe".into(), false); 3],
+    };
+    Session::host(SessionConfig::default(), setup, Some(0))
+}
+
+fn decoded(out: &Output, to: SocketAddr) -> Vec<Packet> {
+    out.send
+        .iter()
+        .filter(|(a, _)| *a == to)
+        .filter_map(|(_, b)| Packet::decode(b).ok())
+        .collect()
+}
+
+/// Issue 15, item 1: a copy of a real joiner's Join, sent from another address, took a player's
+/// place, and the race waited for that phantom forever. Now an address gets nothing but a
+/// cookie, smaller than its Join, until it echoes one; the copy's cookie is not its address's.
+#[test]
+fn regression_an_address_gets_only_a_cookie_until_it_proves_it_receives() {
+    let mut host = two_slot_host();
+    let first = join_with_cookie("ann", None, [0; crate::net::messages::COOKIE]);
+    let out = host.poll(0, &[(addr(2), first.clone())]);
+    assert_eq!(out.send.len(), 1, "only a cookie goes out");
+    let (to, bytes) = &out.send[0];
+    assert_eq!(*to, addr(2));
+    assert!(
+        bytes.len() < first.len(),
+        "cookie {} bytes for a {}-byte Join",
+        bytes.len(),
+        first.len()
+    );
+    let reply = Packet::decode(bytes).unwrap();
+    assert_eq!(reply.session, 7, "the cookie echoes the Join's id");
+    let Message::Cookie { cookie } = reply.message else {
+        panic!("{reply:?}")
+    };
+    assert!(
+        host.lobby().len() == 1 && host.joined_players() == 0,
+        "no state before the proof"
+    );
+    // The smallest Join there can be is still larger than a cookie.
+    let tiny = Packet {
+        session: 0,
+        message: Message::Join {
+            program: String::new(),
+            assets: 0,
+            nick: "a".into(),
+            car: "b".into(),
+            spectate: false,
+            rejoin: None,
+            incarnation: 0,
+            cookie: [0; crate::net::messages::COOKIE],
+        },
+    };
+    assert!(tiny.encode().unwrap().len() > bytes.len());
+    // The real joiner echoes it and is welcomed with a slot.
+    let real = join_with_cookie("ann", None, cookie);
+    let out = host.poll(10, &[(addr(2), real.clone())]);
+    assert_eq!(welcome_of(&out, addr(2)).map(|w| w.0), Some(Some(1)));
+    // A copy of that Join from another address (a spoofed port or host) gets a cookie of its
+    // own, no slot; the race does not wait for it.
+    for phantom in [SocketAddr::from(([127, 0, 0, 2], 7001)), addr(9)] {
+        let out = host.poll(20, &[(phantom, real.clone())]);
+        let answers = decoded(&out, phantom);
+        assert!(
+            matches!(
+                &answers[..],
+                [Packet {
+                    message: Message::Cookie { .. },
+                    ..
+                }]
+            ),
+            "{answers:?}"
+        );
+    }
+    assert_eq!(host.joined_players(), 1);
+    assert_eq!(host.stats().cookies_sent, 3);
+    // A cookie is good for a while only: ten seconds or two later, it is refreshed.
+    let out = host.poll(
+        25_000,
+        &[(addr(3), join_with_cookie("bob", None, cookie_of(&host, 0, addr(3))))],
+    );
+    assert!(matches!(
+        &decoded(&out, addr(3))[..],
+        [Packet {
+            message: Message::Cookie { .. },
+            ..
+        }]
+    ));
+}
+
+/// Issue 15, items 1 and 2: forged Joins from a thousand spoofed addresses cost the host less
+/// than they bring (a cookie each at most, within its limits) and leave the room for the real
+/// joiners: nothing is listed for them.
+#[test]
+fn forged_joins_from_a_thousand_addresses_are_not_amplified_and_list_nobody() {
+    let mut host = two_slot_host();
+    let mut received = 0usize;
+    let mut sent_to_spoofed = 0usize;
+    for k in 0..1000u32 {
+        let from = SocketAddr::from(([10, 1, (k >> 8) as u8, k as u8], 4000 + (k % 7) as u16));
+        let join = join_with_cookie("eve", None, [k as u8; crate::net::messages::COOKIE]);
+        received += join.len();
+        let out = host.poll(u64::from(k), &[(from, join)]);
+        sent_to_spoofed += out.send.iter().map(|(_, b)| b.len()).sum::<usize>();
+    }
+    assert!(
+        sent_to_spoofed <= received,
+        "sent {sent_to_spoofed} bytes for {received}"
+    );
+    assert_eq!(host.lobby().len(), 1, "a spoofed address was listed");
+    // The real joiners still get in.
+    for (n, nick) in [(2u8, "ann"), (3, "bob")] {
+        let out = host.poll(1500, &[(addr(n), join_packet(&host, 1500, addr(n), nick, None))]);
+        assert!(
+            welcome_of(&out, addr(n)).is_some_and(|w| w.0.is_some()),
+            "{nick} was not let in"
+        );
+    }
+    assert_eq!(host.joined_players(), 2);
+}
+
+/// Issue 15, item 5: without a join code a joiner believed a Welcome, Refuse or Roster from
+/// anyone sending from the host's address. Now an answer to its Join must echo its own id, and
+/// after the Welcome only packets with the id the host gave it count.
+#[test]
+fn regression_a_joiner_believes_only_answers_to_its_own_join_and_then_its_own_id() {
+    let host = addr(1);
+    let mut joiner = Session::join(SessionConfig::default(), host, "ann", "coupe", false);
+    let mine = incarnation_of(&joiner);
+    let forged = |session: u32, message: Message| Packet { session, message }.encode().unwrap();
+    let welcome = |conn| Message::Welcome {
+        slot: Some(1),
+        token: 9,
+        session: 50,
+        conn,
+    };
+    let out = joiner.poll(
+        0,
+        &[
+            (
+                host,
+                forged(
+                    mine ^ 1,
+                    Message::Refuse {
+                        reason: "go away".into(),
+                    },
+                ),
+            ),
+            (host, forged(0, Message::Cookie { cookie: [1; 16] })),
+            (host, forged(mine.wrapping_add(1), welcome(66))),
+        ],
+    );
+    assert!(out.events.is_empty(), "{:?}", out.events);
+    assert!(joiner.ticket().is_none(), "a forged Welcome was taken");
+    // Its own Join's answer counts.
+    joiner.poll(10, &[(host, forged(mine, welcome(66)))]);
+    assert_eq!(joiner.ticket(), Some((1, 9)));
+    // A Roster or Kicked with the session id (any member knows it) is not the host's word to
+    // us; with our own id it is.
+    let roster = Message::Roster {
+        race: 0,
+        members: vec![(addr(2), Some(1), 0)],
+        you: 0,
+        host_slot: Some(0),
+    };
+    let out = joiner.poll(20, &[(host, forged(50, roster)), (host, forged(50, Message::Kicked))]);
+    assert!(out.events.is_empty());
+    assert_eq!(joiner.stats().packets_rejected, 5);
+    let out = joiner.poll(30, &[(host, forged(66, Message::Kicked))]);
+    assert!(
+        matches!(&out.events[..], [Event::Refused(RefuseReason::Removed)]),
+        "{:?}",
+        out.events
+    );
+    assert!(joiner.poll(40, &[]).send.is_empty(), "a removed joiner still sends");
+}
+
+/// Issue 15: the host can remove a peer; it is told so, its lobby slot is free, and it cannot
+/// come back from that address. A host's `deny` list refuses at the door.
+#[test]
+fn the_host_kicks_a_peer_and_it_stays_out() {
+    let mut host = two_slot_host();
+    let out = host.poll(0, &[(addr(2), join_packet(&host, 0, addr(2), "ann", None))]);
+    let conn = welcome_conn(&out, addr(2)).unwrap();
+    host.poll(5, &[(addr(3), join_packet(&host, 5, addr(3), "bob", None))]);
+    assert_eq!(host.joined_players(), 2);
+    assert_eq!(host.as_host().unwrap().kick(&KickTarget::Nick("ann".into())), 1);
+    let out = host.poll(10, &[]);
+    assert!(decoded(&out, addr(2))
+        .iter()
+        .any(|p| p.message == Message::Kicked && p.session == conn));
+    assert_eq!(host.joined_players(), 1);
+    assert!(host.lobby().iter().all(|e| e.nick != "ann"));
+    // Back from the same address (another port) with a new process: refused.
+    let back = SocketAddr::from(([127, 0, 0, 2], 7002));
+    let out = host.poll(20, &[(back, join_packet(&host, 20, back, "ann2", None))]);
+    assert!(decoded(&out, back)
+        .iter()
+        .any(|p| matches!(&p.message, Message::Refuse { reason } if reason.contains("removed"))));
+    // Her slot went to the next joiner.
+    let out = host.poll(30, &[(addr(4), join_packet(&host, 30, addr(4), "cy", None))]);
+    assert_eq!(welcome_of(&out, addr(4)).map(|w| w.0), Some(Some(1)));
+    // Denied by nick before arriving.
+    host.as_host().unwrap().deny(KickTarget::parse("mallory"));
+    let out = host.poll(40, &[(addr(5), join_packet(&host, 40, addr(5), "mallory", None))]);
+    assert!(welcome_of(&out, addr(5)).is_none());
+    assert_eq!(
+        host.as_host().unwrap().kick(&KickTarget::parse("slot:2")),
+        1,
+        "bob by slot"
+    );
+    assert_eq!(host.stats().kicked, 2);
+    assert_eq!(
+        KickTarget::parse("10.0.0.1"),
+        KickTarget::Ip("10.0.0.1".parse().unwrap())
+    );
 }
