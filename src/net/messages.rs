@@ -271,6 +271,8 @@ pub enum Message {
     /// channels to other members, one per pair, issued by the host; so the traffic between
     /// two members (an election, the new host's) is sealed with a key only they share.
     PairKeys {
+        /// The receiver's own address as the host sees it (the keys are derived with it).
+        you: std::net::SocketAddr,
         /// The other member's address (as the host sees it) and the pair's key.
         #[serde(deserialize_with = "at_most::<_, _, MAX_PAIR_KEYS>")]
         keys: Vec<(std::net::SocketAddr, [u8; 32])>,
@@ -390,7 +392,7 @@ impl Message {
                 "lobby",
             ),
             Message::Welcome { slot, .. } => (slot.is_none_or(|s| (s as usize) < MAX_SLOTS), "slot"),
-            Message::PairKeys { keys } => (keys.len() <= MAX_PAIR_KEYS, "pair keys"),
+            Message::PairKeys { keys, .. } => (keys.len() <= MAX_PAIR_KEYS, "pair keys"),
             Message::Roster {
                 members,
                 you,
@@ -514,6 +516,7 @@ mod tests {
                 conn: u32::MAX,
             },
             Message::PairKeys {
+                you: "[2001:db8::2]:65535".parse().unwrap(),
                 keys: vec![("[2001:db8::1]:65535".parse().unwrap(), [0xff; 32]); MAX_PAIR_KEYS],
             },
             Message::Kicked,

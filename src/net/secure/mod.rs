@@ -1,17 +1,21 @@
-//! Authenticated channels for a session that needs a join code, sans-I/O. A joiner and the host
-//! run SPAKE2 (the `spake2` crate, Ed25519 group) on the code, so the code never crosses the
-//! wire and each handshake lets an attacker test one guess online (the host rate-limits them).
-//! HKDF-SHA256 derives per-direction keys from the shared secret; the host sends the session's
-//! group key (used only after a host migration) sealed with ChaCha20-Poly1305; the joiner proves
-//! its key with an HMAC. The host keeps a few half-done handshakes per address and a reply names
-//! the hello it answers, so forged handshake datagrams from a spoofed address cost a joiner at most
-//! a retry; a joiner says "wrong code" only after [`MAX_HANDSHAKE_TRIES`] replies fail. From then on every datagram is `LS 4 | seq u32 | payload | tag`, the tag
-//! a truncated HMAC-SHA256 under the sender-to-receiver key, and a 64-packet sliding window
-//! rejects replays. Packets that fail are dropped and counted, never answered.
+//! Sealed channels for a session that needs a join code, sans-I/O. A joiner and the host run
+//! SPAKE2 (the `spake2` crate, Ed25519 group) on the code, so the code never crosses the wire
+//! and each handshake lets an attacker test one guess online; the host rate-limits them and
+//! counts every reply that is never confirmed (a wrong guess). Before any SPAKE2 work the host
+//! answers a hello only with a stateless address cookie (`net::admission`), and the hello is
+//! padded so that no answer to it is larger: a spoofed source gets less than it sent, and
+//! spoofed hellos cannot use up the handshake budget. HKDF-SHA256 derives, per handshake, a key
+//! per direction and confirmation keys (each side proves its key with an HMAC). Every datagram
+//! after that is `LS 4 | seq u32 | ChaCha20-Poly1305(payload) | tag 16` (23 bytes of overhead),
+//! the sequence number the nonce under a key per direction, the header the associated data;
+//! a 64-packet sliding window rejects replays. Each member's channel with the host comes from
+//! its own SPAKE2 run; the keys between two members (an election, a new host) are issued by the
+//! host inside each member's channel ([`Secure::pair_keys_for`]), so no member can read or
+//! forge what two others exchange. Datagrams that fail are dropped and counted, never answered.
 //! The handshake's steps live in `handshake`; this module owns the channels and datagrams.
-//! May import: spake2, hkdf, hmac, sha2, chacha20poly1305, std::net (addresses only).
+//! May import: spake2, hkdf, hmac, sha2, chacha20poly1305, net::{admission, messages}, std::net (addresses only).
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 use std::net::SocketAddr;
 
 use chacha20poly1305::aead::rand_core::RngCore;
@@ -21,6 +25,9 @@ use hkdf::Hkdf;
 use hmac::{Hmac, Mac};
 use sha2::Sha256;
 use spake2::{Ed25519Group, Identity, Password, Spake2};
+
+use crate::net::admission::{addr_bytes, CookieJar, RateTable};
+use crate::net::messages::COOKIE;
 
 mod handshake;
 #[cfg(test)]
@@ -36,67 +43,93 @@ const KIND_HELLO: u8 = 1;
 const KIND_REPLY: u8 = 2;
 const KIND_CONFIRM: u8 = 3;
 const KIND_DATA: u8 = 4;
+const KIND_COOKIE: u8 = 5;
 /// SPAKE2 message length (Ed25519 group: a side byte and a point).
 const PAKE_MSG: usize = 33;
 /// Bytes of a data datagram around its payload: magic, kind, sequence, tag.
 pub const DATA_OVERHEAD: usize = 3 + SEQ + TAG;
 /// Sequence number bytes: 2^32 datagrams per direction is over 2 years at 60 a second.
 const SEQ: usize = 4;
+/// The AEAD's tag.
 const TAG: usize = 16;
-const SEALED_GROUP: usize = 32 + 16;
+/// A key confirmation (HMAC-SHA256).
+const CONFIRM: usize = 32;
+/// Bytes of the digest of the hello a reply or cookie answers (so a joiner drops answers to
+/// other hellos without spending its handshake on them).
+const BIND: usize = 8;
+/// A reply: magic, kind, binding, the host's SPAKE2 message, its key confirmation.
+const REPLY_LEN: usize = 3 + BIND + PAKE_MSG + CONFIRM;
+/// A hello: magic, kind, cookie, the joiner's SPAKE2 message, zeros up to this length, which is
+/// at least every answer's (so no answer amplifies a spoofed hello).
+const HELLO_LEN: usize = 80;
+/// A cookie answer: magic, kind, binding, cookie.
+const COOKIE_LEN: usize = 3 + BIND + COOKIE;
 /// Interval of handshake resends (ms).
 const HANDSHAKE_RESEND_MS: u64 = 250;
-/// A half-done handshake is forgotten after this long (ms).
+/// A half-done handshake is forgotten after this long (ms); unconfirmed, it counts as a guess.
 const PENDING_MS: u64 = 5000;
 /// Most half-done handshakes the host keeps (the oldest is dropped).
 const MAX_PENDING: usize = 32;
-/// Most half-done handshakes per address: a forged hello from a spoofed address adds one beside
-/// the real joiner's instead of replacing it.
+/// Most half-done handshakes per address: a forged hello adds one beside the real joiner's
+/// instead of replacing it.
 const MAX_PENDING_PER_ADDR: usize = 4;
-/// Bytes of the digest of the hello a reply answers (so a joiner drops replies to other hellos
-/// without spending its handshake on them).
-const BIND: usize = 8;
 /// Handshakes a joiner tries whose reply fails to verify before it says "wrong code" (one
 /// forged reply must not end a join).
 const MAX_HANDSHAKE_TRIES: u8 = 3;
 /// Confirmation resends without an answer after which a joiner starts over (the host lost
 /// its half of the handshake).
 const CONFIRM_RESENDS: u32 = 12;
-/// Handshakes one IP address may start: a burst, then one per this many ms.
+/// Handshakes one IP address (IPv6: /64) may start: a burst, then one per this many ms.
 const HELLO_BURST: f64 = 4.0;
 const HELLO_EVERY_MS: f64 = 500.0;
 /// Handshakes all addresses together may start per second.
 const HELLO_GLOBAL_PER_S: u32 = 20;
-/// Most addresses the rate limiter remembers.
+/// Cookie answers: per address a burst, then one per this many ms; all together per second.
+const COOKIE_BURST: f64 = 4.0;
+const COOKIE_EVERY_MS: f64 = 250.0;
+const COOKIE_GLOBAL_PER_S: u32 = 64;
+/// Most address prefixes a rate table remembers.
 const MAX_LIMITED: usize = 1024;
+/// Pairwise keys a member remembers having used: one is never taken again for a new channel
+/// (its sequence numbers would start over under the same key).
+const MAX_RETIRED_KEYS: usize = 256;
 /// Join code alphabet: no 0/O, 1/I/L.
 pub const CODE_ALPHABET: &[u8] = b"ABCDEFGHJKMNPQRSTUVWXYZ23456789";
-/// Length of generated join codes (about 30 bits).
+/// Length of generated join codes: 31^6, about 2^29.7.
 pub const CODE_LEN: usize = 6;
+/// Shortest accepted join code (as [`normalize_code`] counts): shorter ones are guessed too fast.
+pub const MIN_CODE: usize = 6;
 /// Longest accepted join code.
 pub const MAX_CODE: usize = 64;
 
 /// A fresh random join code, `CODE_LEN` symbols of [`CODE_ALPHABET`].
 pub fn generate_code() -> String {
-    let mut bytes = [0u8; CODE_LEN];
-    OsRng.fill_bytes(&mut bytes);
-    bytes
-        .iter()
-        .map(|b| CODE_ALPHABET[*b as usize % CODE_ALPHABET.len()] as char)
+    (0..CODE_LEN)
+        .map(|_| {
+            // Rejection sampling: 31 does not divide 256, and a plain modulo favours some symbols.
+            loop {
+                let mut b = [0u8; 1];
+                OsRng.fill_bytes(&mut b);
+                if (b[0] as usize) < 256 - 256 % CODE_ALPHABET.len() {
+                    break CODE_ALPHABET[b[0] as usize % CODE_ALPHABET.len()] as char;
+                }
+            }
+        })
         .collect()
 }
 
-/// A join code as typed: upper case, without spaces and dashes. Empty or too long: `None`.
+/// A join code as typed: upper case, without spaces and dashes. Shorter than [`MIN_CODE`] or
+/// longer than [`MAX_CODE`]: `None`.
 pub fn normalize_code(code: &str) -> Option<String> {
     let c: String = code
         .chars()
         .filter(|c| !c.is_whitespace() && *c != '-')
         .map(|c| c.to_ascii_uppercase())
         .collect();
-    (!c.is_empty() && c.len() <= MAX_CODE).then_some(c)
+    (c.len() >= MIN_CODE && c.len() <= MAX_CODE).then_some(c)
 }
 
-/// A random 32-byte key (the group key).
+/// A random 32-byte key.
 pub fn random_key() -> [u8; 32] {
     let mut k = [0u8; 32];
     OsRng.fill_bytes(&mut k);
@@ -120,7 +153,7 @@ pub enum Reject {
     HandshakeFailed,
 }
 
-/// Counters of dropped datagrams.
+/// Counters of dropped datagrams and of the handshakes.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
 pub struct AuthStats {
     /// Plain or malformed datagrams.
@@ -137,6 +170,11 @@ pub struct AuthStats {
     pub handshakes_failed: u64,
     /// Handshakes completed.
     pub handshakes_completed: u64,
+    /// Host: address cookies sent (to hellos that did not echo a valid one).
+    pub cookies_sent: u64,
+    /// Host: replies never confirmed before they timed out or made way: wrong guesses of the
+    /// code (or joiners that went away mid-handshake).
+    pub guesses_unconfirmed: u64,
 }
 
 impl AuthStats {
@@ -208,31 +246,26 @@ struct Channel {
     recv_key: [u8; 32],
     send_seq: u64,
     window: ReplayWindow,
+    /// The host-issued key it was derived from (a channel between two members); `None` for a
+    /// channel of our own handshake, which a pairwise key never replaces.
+    pair: Option<[u8; 32]>,
 }
 
 impl Channel {
-    fn new(send_key: [u8; 32], recv_key: [u8; 32]) -> Channel {
+    fn new(send_key: [u8; 32], recv_key: [u8; 32], pair: Option<[u8; 32]>) -> Channel {
         Channel {
             send_key,
             recv_key,
             send_seq: 0,
             window: ReplayWindow::default(),
+            pair,
         }
     }
 }
 
-fn addr_bytes(a: &SocketAddr) -> Vec<u8> {
-    let mut v = match a.ip() {
-        std::net::IpAddr::V4(ip) => ip.octets().to_vec(),
-        std::net::IpAddr::V6(ip) => ip.octets().to_vec(),
-    };
-    v.extend_from_slice(&a.port().to_le_bytes());
-    v
-}
-
-/// The key for datagrams from `from` to `to`, derived from the group key.
-fn pair_key(group: &[u8; 32], from: &SocketAddr, to: &SocketAddr) -> [u8; 32] {
-    let hk = Hkdf::<Sha256>::new(Some(b"lockrace v1 pair"), group);
+/// The key for datagrams from `from` to `to`, derived from the pair's host-issued key.
+fn pair_direction(pair: &[u8; 32], from: &SocketAddr, to: &SocketAddr) -> [u8; 32] {
+    let hk = Hkdf::<Sha256>::new(Some(b"lockrace v2 pair"), pair);
     let mut info = addr_bytes(from);
     info.push(b'>');
     info.extend_from_slice(&addr_bytes(to));
@@ -250,29 +283,46 @@ fn mac(key: &[u8; 32], parts: &[&[u8]]) -> HmacSha256 {
     m
 }
 
-struct Pending {
-    hello: Vec<u8>,
-    reply: Vec<u8>,
-    keys: Keys,
-    msg_a: Vec<u8>,
-    msg_b: Vec<u8>,
-    since: u64,
+/// The AEAD nonce of a sequence number (unique per key: one key per direction and channel).
+fn nonce(seq: u32) -> Nonce {
+    let mut n = [0u8; 12];
+    n[..4].copy_from_slice(&seq.to_le_bytes());
+    n.into()
 }
 
-struct Bucket {
-    tokens: f64,
-    at: u64,
+struct Pending {
+    msg_a: Vec<u8>,
+    reply: Vec<u8>,
+    keys: Keys,
+    msg_b: Vec<u8>,
+    since: u64,
+    /// When the reply was last sent (a repeated hello is answered at most once per resend).
+    answered: u64,
 }
 
 struct HostSide {
     pending: BTreeMap<SocketAddr, Vec<Pending>>,
-    buckets: BTreeMap<std::net::IpAddr, Bucket>,
-    second: u64,
-    hellos_this_second: u32,
+    hellos: RateTable,
+    cookies: CookieJar,
+    cookie_limit: RateTable,
+    /// Keys issued for pairs of members, by (lower, higher) address.
+    pair_keys: BTreeMap<(SocketAddr, SocketAddr), [u8; 32]>,
+}
+
+impl HostSide {
+    fn new(secret: [u8; 32]) -> HostSide {
+        HostSide {
+            pending: BTreeMap::new(),
+            hellos: RateTable::new(HELLO_BURST, HELLO_EVERY_MS, HELLO_GLOBAL_PER_S, MAX_LIMITED),
+            cookies: CookieJar::new(secret, b"lockrace hello cookie"),
+            cookie_limit: RateTable::new(COOKIE_BURST, COOKIE_EVERY_MS, COOKIE_GLOBAL_PER_S, MAX_LIMITED),
+            pair_keys: BTreeMap::new(),
+        }
+    }
 }
 
 enum JoinerState {
-    /// Hello sent; waiting for the host's reply.
+    /// Hello sent; waiting for the host's cookie or reply.
     Hello {
         pake: Option<Spake2<Ed25519Group>>,
         hello: Vec<u8>,
@@ -297,37 +347,38 @@ enum JoinerState {
 struct JoinerSide {
     host: SocketAddr,
     state: JoinerState,
+    /// The host's cookie for our address (zeros until it sends one).
+    cookie: [u8; COOKIE],
 }
 
 enum Side {
-    Host(HostSide),
+    Host(Box<HostSide>),
     Joiner(Box<JoinerSide>),
 }
 
-/// One endpoint's authenticated channels. Codes are compared as [`normalize_code`] gives them.
+/// One endpoint's sealed channels. Codes are compared as [`normalize_code`] gives them.
 pub struct Secure {
     password: Password,
     side: Side,
-    group: [u8; 32],
+    /// The host's secret for its cookies (kept to become host again after a migration).
+    secret: [u8; 32],
     channels: BTreeMap<SocketAddr, Channel>,
+    /// Pairwise keys used before (see [`MAX_RETIRED_KEYS`]).
+    retired: VecDeque<[u8; 32]>,
     outbox: Vec<(SocketAddr, Vec<u8>)>,
     stats: AuthStats,
 }
 
 impl Secure {
-    /// The host's side: accepts joiners that know `code`; `group` is the session's group key.
-    pub fn host(code: &str, group: [u8; 32]) -> Secure {
+    /// The host's side: accepts joiners that know `code`; `secret` keys its address cookies.
+    pub fn host(code: &str, secret: [u8; 32]) -> Secure {
         let code = normalize_code(code).unwrap_or_else(|| code.to_string());
         Secure {
             password: Password::new(code.as_bytes()),
-            side: Side::Host(HostSide {
-                pending: BTreeMap::new(),
-                buckets: BTreeMap::new(),
-                second: 0,
-                hellos_this_second: 0,
-            }),
-            group,
+            side: Side::Host(Box::new(HostSide::new(secret))),
+            secret,
             channels: BTreeMap::new(),
+            retired: VecDeque::new(),
             outbox: Vec::new(),
             stats: AuthStats::default(),
         }
@@ -337,12 +388,14 @@ impl Secure {
     pub fn joiner(code: &str, host: SocketAddr) -> Secure {
         let code = normalize_code(code).unwrap_or_else(|| code.to_string());
         let password = Password::new(code.as_bytes());
-        let state = fresh_hello(&password, 0);
+        let cookie = [0; COOKIE];
+        let state = fresh_hello(&password, &cookie, 0);
         Secure {
             password,
-            side: Side::Joiner(Box::new(JoinerSide { host, state })),
-            group: [0; 32],
+            side: Side::Joiner(Box::new(JoinerSide { host, state, cookie })),
+            secret: random_key(),
             channels: BTreeMap::new(),
+            retired: VecDeque::new(),
             outbox: Vec::new(),
             stats: AuthStats::default(),
         }
@@ -354,14 +407,14 @@ impl Secure {
     #[doc(hidden)]
     pub fn try_clone(&self) -> Option<Secure> {
         let side = match &self.side {
-            Side::Host(h) if h.pending.is_empty() => Side::Host(HostSide {
-                pending: BTreeMap::new(),
-                buckets: BTreeMap::new(),
-                second: h.second,
-                hellos_this_second: h.hellos_this_second,
-            }),
+            Side::Host(h) if h.pending.is_empty() => {
+                let mut side = HostSide::new(self.secret);
+                side.pair_keys = h.pair_keys.clone();
+                Side::Host(Box::new(side))
+            }
             Side::Joiner(j) => Side::Joiner(Box::new(JoinerSide {
                 host: j.host,
+                cookie: j.cookie,
                 state: match &j.state {
                     JoinerState::Done => JoinerState::Done,
                     JoinerState::Failed => JoinerState::Failed,
@@ -373,8 +426,9 @@ impl Secure {
         Some(Secure {
             password: self.password.clone(),
             side,
-            group: self.group,
+            secret: self.secret,
             channels: self.channels.clone(),
+            retired: self.retired.clone(),
             outbox: self.outbox.clone(),
             stats: self.stats.clone(),
         })
@@ -415,7 +469,7 @@ impl Secure {
                         if *resends >= CONFIRM_RESENDS {
                             // The host never answered: it lost our handshake (a forged
                             // datagram in between, or its own restart). Start over.
-                            j.state = fresh_hello(&self.password, *failures);
+                            j.state = fresh_hello(&self.password, &j.cookie, *failures);
                             return self.drive(now);
                         }
                         *last_sent = now;
@@ -426,10 +480,14 @@ impl Secure {
                 JoinerState::Done | JoinerState::Failed => {}
             },
             Side::Host(h) => {
+                let mut expired = 0;
                 for list in h.pending.values_mut() {
+                    let before = list.len();
                     list.retain(|p| now.saturating_sub(p.since) < PENDING_MS);
+                    expired += before - list.len();
                 }
                 h.pending.retain(|_, list| !list.is_empty());
+                self.stats.guesses_unconfirmed += expired as u64;
             }
         }
         std::mem::take(&mut self.outbox)
@@ -438,17 +496,23 @@ impl Secure {
     /// Seals `payload` for `to`; `None` when there is no channel to it yet.
     pub fn seal(&mut self, to: &SocketAddr, payload: &[u8]) -> Option<Vec<u8>> {
         let ch = self.channels.get_mut(to)?;
-        // Never wrap: a reused sequence number would be rejected as a replay anyway.
+        // Never wrap: a reused sequence number would reuse a nonce.
         let seq = u32::try_from(ch.send_seq + 1).ok()?;
         ch.send_seq += 1;
-        let head = [SECURE_MAGIC[0], SECURE_MAGIC[1], KIND_DATA];
-        let seq = seq.to_le_bytes();
-        let tag = mac(&ch.send_key, &[&head, &seq, payload]).finalize().into_bytes();
         let mut out = Vec::with_capacity(payload.len() + DATA_OVERHEAD);
-        out.extend_from_slice(&head);
-        out.extend_from_slice(&seq);
-        out.extend_from_slice(payload);
-        out.extend_from_slice(&tag[..TAG]);
+        out.extend_from_slice(&[SECURE_MAGIC[0], SECURE_MAGIC[1], KIND_DATA]);
+        out.extend_from_slice(&seq.to_le_bytes());
+        let cipher = ChaCha20Poly1305::new((&ch.send_key).into());
+        let sealed = cipher
+            .encrypt(
+                &nonce(seq),
+                Payload {
+                    msg: payload,
+                    aad: &out,
+                },
+            )
+            .ok()?;
+        out.extend_from_slice(&sealed);
         Some(out)
     }
 
@@ -474,6 +538,7 @@ impl Secure {
         match bytes[2] {
             KIND_DATA => self.open_data(from, bytes),
             KIND_HELLO => self.on_hello(now, from, bytes),
+            KIND_COOKIE => self.on_cookie(from, bytes),
             KIND_REPLY => self.on_reply(now, from, bytes),
             KIND_CONFIRM => self.on_confirm(from, bytes),
             _ => Inbound::Dropped(Reject::Unauthenticated),
@@ -487,16 +552,14 @@ impl Secure {
         let Some(ch) = self.channels.get_mut(&from) else {
             return Inbound::Dropped(Reject::UnknownSender);
         };
-        let (body, tag) = bytes.split_at(bytes.len() - TAG);
-        let seq_bytes: [u8; SEQ] = body[3..3 + SEQ].try_into().expect("length checked above");
-        let payload = &body[3 + SEQ..];
-        if mac(&ch.recv_key, &[&body[..3], &seq_bytes, payload])
-            .verify_truncated_left(tag)
-            .is_err()
-        {
+        let (head, sealed) = bytes.split_at(3 + SEQ);
+        let seq = u32::from_le_bytes([head[3], head[4], head[5], head[6]]);
+        // Authenticity first, so that only a genuine copy counts as a replay.
+        let cipher = ChaCha20Poly1305::new((&ch.recv_key).into());
+        let Ok(payload) = cipher.decrypt(&nonce(seq), Payload { msg: sealed, aad: head }) else {
             return Inbound::Dropped(Reject::BadMac);
-        }
-        if !ch.window.accept(u32::from_le_bytes(seq_bytes) as u64) {
+        };
+        if !ch.window.accept(seq as u64) {
             return Inbound::Dropped(Reject::Replayed);
         }
         if let Side::Joiner(j) = &mut self.side {
@@ -504,41 +567,72 @@ impl Secure {
                 j.state = JoinerState::Done;
             }
         }
-        Inbound::Data(payload.to_vec())
+        Inbound::Data(payload)
     }
 
-    /// Forgets the channel to `addr` (it left or timed out).
+    /// Forgets the channel to `addr` (it left or timed out), and on the host the keys issued
+    /// for its pairs.
     pub fn forget(&mut self, addr: &SocketAddr) {
-        self.channels.remove(addr);
+        if let Some(ch) = self.channels.remove(addr) {
+            self.retire(ch.pair);
+        }
+        if let Side::Host(h) = &mut self.side {
+            h.pair_keys.retain(|(a, b), _| a != addr && b != addr);
+        }
     }
 
-    /// Channels to the other peers of the session (as the host sees their addresses; `me` is
-    /// ours), keyed from the group key the host handed out: peers need them to elect a new host
-    /// and to follow it. Existing channels are kept.
-    pub fn add_group_channels(&mut self, me: SocketAddr, members: &[SocketAddr]) {
-        if !self.has_group_key() {
-            return;
+    fn retire(&mut self, pair: Option<[u8; 32]>) {
+        if let Some(k) = pair {
+            if self.retired.len() >= MAX_RETIRED_KEYS {
+                self.retired.pop_front();
+            }
+            self.retired.push_back(k);
         }
-        for m in members.iter().filter(|m| **m != me) {
-            self.channels
-                .entry(*m)
-                .or_insert_with(|| Channel::new(pair_key(&self.group, &me, m), pair_key(&self.group, m, &me)));
+    }
+
+    /// Host: the keys `member` needs for its channels to each of `others` (fresh random keys,
+    /// issued once per pair and handed to both members until one of them is forgotten).
+    pub fn pair_keys_for(&mut self, member: SocketAddr, others: &[SocketAddr]) -> Vec<(SocketAddr, [u8; 32])> {
+        let Side::Host(h) = &mut self.side else {
+            return Vec::new();
+        };
+        others
+            .iter()
+            .filter(|o| **o != member)
+            .map(|o| {
+                let pair = if member < *o { (member, *o) } else { (*o, member) };
+                (*o, *h.pair_keys.entry(pair).or_insert_with(random_key))
+            })
+            .collect()
+    }
+
+    /// Member: a channel to another member (`me` is our address as the host sees it) from the
+    /// key the host issued for the pair. A channel of our own handshake is never replaced; one
+    /// from an older pairwise key is (the host issued a new one: a rejoin, a new host); a key
+    /// used before is never taken again. Returns whether a channel was made.
+    pub fn add_pair_channel(&mut self, me: SocketAddr, other: SocketAddr, key: [u8; 32]) -> bool {
+        if other == me || self.retired.contains(&key) {
+            return false;
         }
+        match self.channels.get(&other) {
+            Some(ch) if ch.pair.is_none_or(|k| k == key) => return false,
+            _ => {}
+        }
+        let old = self.channels.insert(
+            other,
+            Channel::new(
+                pair_direction(&key, &me, &other),
+                pair_direction(&key, &other, &me),
+                Some(key),
+            ),
+        );
+        self.retire(old.and_then(|c| c.pair));
+        true
     }
 
     /// A peer that took the host's place: it now answers handshakes of (re)joiners with the
-    /// same code and hands out the same group key.
+    /// same code, and issues the keys between members.
     pub fn become_host(&mut self) {
-        self.side = Side::Host(HostSide {
-            pending: BTreeMap::new(),
-            buckets: BTreeMap::new(),
-            second: 0,
-            hellos_this_second: 0,
-        });
-    }
-
-    /// Whether this side holds the group key (a host, or a joiner after its handshake).
-    pub fn has_group_key(&self) -> bool {
-        self.group != [0; 32]
+        self.side = Side::Host(Box::new(HostSide::new(self.secret)));
     }
 }

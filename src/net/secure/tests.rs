@@ -40,7 +40,11 @@ fn the_right_code_opens_a_channel_both_ways() {
     assert_eq!(joiner.open(0, a(1), &back), Inbound::Data(b"frames".to_vec()));
     // A host datagram reflected back to the host does not verify (keys per direction).
     assert_eq!(host.open(0, a(2), &back), Inbound::Dropped(Reject::BadMac));
-    assert_eq!(joiner.group, host.group);
+    // The payload is encrypted: it does not appear in the datagram.
+    let secret = joiner.seal(&a(1), b"token 0123456789abcdef").unwrap();
+    assert!(!secret.windows(5).any(|w| w == b"token" || w == b"01234"));
+    assert_eq!(secret.len(), 22 + DATA_OVERHEAD);
+    assert_eq!(DATA_OVERHEAD, 23, "at most 24 bytes a datagram");
 }
 
 #[test]
@@ -55,8 +59,8 @@ fn a_wrong_code_fails_on_both_sides_and_reveals_nothing() {
 
 #[test]
 fn forged_replayed_and_foreign_datagrams_are_dropped_and_counted() {
-    let mut host = Secure::host("CODE", random_key());
-    let mut joiner = Secure::joiner("CODE", a(1));
+    let mut host = Secure::host("CODE42", random_key());
+    let mut joiner = Secure::joiner("CODE42", a(1));
     handshake(&mut host, &mut joiner, a(1), a(2));
     let good = joiner.seal(&a(1), b"hello").unwrap();
     let mut forged = good.clone();
@@ -82,8 +86,8 @@ fn forged_replayed_and_foreign_datagrams_are_dropped_and_counted() {
 /// gave up with "wrong join code". A flipped confirmation likewise erased the real one.
 #[test]
 fn regression_forged_handshake_datagrams_from_the_joiners_address_do_not_stop_its_join() {
-    let mut host = Secure::host("CODE", random_key());
-    let mut joiner = Secure::joiner("CODE", a(1));
+    let mut host = Secure::host("CODE42", random_key());
+    let mut joiner = Secure::joiner("CODE42", a(1));
     let flip = |d: &[u8]| {
         let mut f = d.to_vec();
         let last = f.len() - 1;
@@ -115,19 +119,20 @@ fn regression_forged_handshake_datagrams_from_the_joiners_address_do_not_stop_it
     assert_eq!(host.open(0, a(2), &sealed), Inbound::Data(b"inputs".to_vec()));
     assert!(host.stats().handshakes_failed > 0, "{:?}", host.stats());
     // A reply forged from scratch (right binding, wrong key) costs one try, not the join.
-    let mut joiner = Secure::joiner("CODE", a(1));
+    let mut joiner = Secure::joiner("CODE42", a(1));
     let hello = joiner.drive(0).remove(0).1;
+    let msg_a = &hello[3 + COOKIE..3 + COOKIE + PAKE_MSG];
     let forged = [
         SECURE_MAGIC.as_slice(),
         &[KIND_REPLY],
-        &bind(&hello),
+        &bind(msg_a),
         &[9; PAKE_MSG],
-        &[0; SEALED_GROUP],
+        &[0; CONFIRM],
     ]
     .concat();
     assert_eq!(joiner.open(0, a(1), &forged), Inbound::Dropped(Reject::HandshakeFailed));
     assert!(!joiner.failed());
-    let mut host = Secure::host("CODE", random_key());
+    let mut host = Secure::host("CODE42", random_key());
     handshake(&mut host, &mut joiner, a(1), a(2));
     assert!(host.has_channel(&a(2)) && joiner.has_channel(&a(1)));
 }
@@ -140,38 +145,131 @@ fn the_replay_window_accepts_reordering_and_rejects_repeats() {
     assert!(w.accept(69) && w.accept(200) && !w.accept(136) && w.accept(137));
 }
 
-#[test]
-fn hellos_are_rate_limited_per_address() {
-    let mut host = Secure::host("CODE", random_key());
-    let mut answered = 0;
-    for k in 0..20u64 {
-        let j = Secure::joiner("CODE", a(1));
-        let Side::Joiner(side) = &j.side else { unreachable!() };
-        let JoinerState::Hello { hello, .. } = &side.state else {
-            unreachable!()
-        };
-        if host.open(k, a(7), hello) == Inbound::Handshake {
-            answered += 1;
-        }
-    }
-    assert_eq!(answered, HELLO_BURST as u32);
-    assert_eq!(host.stats().rate_limited, 20 - HELLO_BURST as u64);
+/// A hello that echoes a valid cookie for `from` (what a joiner sends after its first try).
+fn proven_hello(host: &Secure, now: u64, from: SocketAddr) -> Vec<u8> {
+    let j = Secure::joiner("CODE42", a(1));
+    let Side::Joiner(side) = &j.side else { unreachable!() };
+    let JoinerState::Hello { msg_a, .. } = &side.state else {
+        unreachable!()
+    };
+    let Side::Host(h) = &host.side else { unreachable!() };
+    handshake::hello_bytes(&h.cookies.issue(now, &from), msg_a)
 }
 
 #[test]
-fn group_channels_agree_after_a_migration() {
-    let group = random_key();
-    let mut x = Secure::joiner("C", a(9));
-    let mut y = Secure::joiner("C", a(9));
-    let members = [a(1), a(2), a(3)];
-    // What a joiner learns in its handshake: the host's group key.
-    x.group = group;
-    y.group = group;
-    x.add_group_channels(a(1), &members);
-    y.add_group_channels(a(2), &members);
-    let d = x.seal(&a(2), b"frames").unwrap();
-    assert_eq!(y.open(0, a(1), &d), Inbound::Data(b"frames".to_vec()));
-    assert!(x.seal(&a(1), b"self").is_none());
+fn hellos_are_rate_limited_per_address_whatever_the_port() {
+    let mut host = Secure::host("CODE42", random_key());
+    let mut answered = 0;
+    for k in 0..20u64 {
+        // Another port each time (IPv6: another address in the /64): one budget.
+        for from in [
+            SocketAddr::from(([127, 0, 0, 7], 9000 + k as u16)),
+            format!("[2001:db8::{k}]:9000").parse().unwrap(),
+        ] {
+            let hello = proven_hello(&host, k, from);
+            if host.open(k, from, &hello) == Inbound::Handshake && host.take_outbox()[0].1[2] == KIND_REPLY {
+                answered += 1;
+            }
+        }
+    }
+    assert_eq!(answered, 2 * HELLO_BURST as u32);
+    assert_eq!(host.stats().rate_limited, 40 - 2 * HELLO_BURST as u64);
+}
+
+/// Issue 15, items 2 and 3: a hello from a spoofed address got an 84-byte reply (2.3 times the
+/// hello) and cost the host a SPAKE2 computation and a slot of its 20-a-second budget; a
+/// repeated hello was answered again at any rate. Now a hello without the address's cookie
+/// gets only a cookie, every answer is no larger than the hello, and repeats are answered at
+/// most once per resend interval.
+#[test]
+fn regression_spoofed_hellos_get_only_a_small_cookie_and_use_up_no_budget() {
+    let mut host = Secure::host("CODE42", random_key());
+    let (mut received, mut sent) = (0usize, 0usize);
+    for k in 0..1000u32 {
+        let spoofed = SocketAddr::from(([10, 2, (k >> 8) as u8, k as u8], 5000));
+        let mut j = Secure::joiner("CODE42", a(1));
+        let hello = j.drive(u64::from(k)).remove(0).1;
+        received += hello.len();
+        host.open(u64::from(k), spoofed, &hello);
+        for (_, d) in host.take_outbox() {
+            assert_eq!(d[2], KIND_COOKIE, "a spoofed hello got more than a cookie");
+            assert!(d.len() <= hello.len());
+            sent += d.len();
+        }
+    }
+    assert!(sent <= received / 2, "sent {sent} for {received}");
+    let Side::Host(h) = &host.side else { unreachable!() };
+    assert!(h.pending.is_empty(), "state kept for an unproven address");
+    // A real joiner still gets through at once (the cookie costs it one round trip).
+    let mut joiner = Secure::joiner("CODE42", a(1));
+    handshake(&mut host, &mut joiner, a(1), a(2));
+    assert!(host.has_channel(&a(2)) && joiner.has_channel(&a(1)));
+    // Its repeated hello within the resend interval is not answered twice.
+    let mut host = Secure::host("CODE42", random_key());
+    let hello = proven_hello(&host, 0, a(3));
+    host.open(0, a(3), &hello);
+    assert_eq!(host.take_outbox().len(), 1);
+    for t in 1..100 {
+        host.open(t, a(3), &hello);
+    }
+    assert_eq!(host.take_outbox().len(), 0, "answered at any rate");
+    host.open(200, a(3), &hello);
+    let reply = host.take_outbox();
+    assert_eq!(reply.len(), 1);
+    assert!(reply[0].1.len() <= hello.len());
+}
+
+/// Issue 15, item 6: a wrong guess was never counted (the joiner sends no confirmation). Now
+/// every reply that is never confirmed counts when it times out.
+#[test]
+fn wrong_guesses_are_counted_at_the_host() {
+    let mut host = Secure::host("CODE42", random_key());
+    for guess in ["AAAAAA", "BBBBBB"] {
+        let mut joiner = Secure::joiner(guess, a(1));
+        handshake(&mut host, &mut joiner, a(1), a(2));
+        assert!(!host.has_channel(&a(2)));
+    }
+    host.drive(60_000);
+    // Each wrong joiner tries MAX_HANDSHAKE_TRIES times before it gives up.
+    assert!(host.stats().guesses_unconfirmed >= 2, "{:?}", host.stats());
+    assert_eq!(host.stats().handshakes_completed, 0);
+}
+
+/// Issue 15, item 4: the keys between members came from the group key every member holds, so
+/// any member could forge what two others send each other (a Migrate, a new host's frames).
+/// Now the host issues a key per pair, each in its member's own channel.
+#[test]
+fn pairwise_channels_are_known_only_to_their_pair() {
+    let mut host = Secure::host("CODE42", random_key());
+    let (x, y, z) = (a(1), a(2), a(3));
+    let members = [x, y, z];
+    let mut ends: Vec<Secure> = members.iter().map(|_| Secure::joiner("CODE42", a(9))).collect();
+    for (end, me) in ends.iter_mut().zip(members) {
+        for (other, key) in host.pair_keys_for(me, &members) {
+            assert!(end.add_pair_channel(me, other, key));
+        }
+    }
+    // x to y opens at y.
+    let d = ends[0].seal(&y, b"migrate").unwrap();
+    assert_eq!(ends[1].open(0, x, &d), Inbound::Data(b"migrate".to_vec()));
+    // z, a member too, cannot pass for x towards y: its keys are not the pair's.
+    let forged = ends[2].seal(&y, b"migrate").unwrap();
+    assert_eq!(ends[1].open(0, x, &forged), Inbound::Dropped(Reject::BadMac));
+    // The same key again changes nothing; a key of a forgotten channel is never taken again
+    // (its sequence numbers would start over); a new key replaces an old one.
+    let (_, kxy) = host.pair_keys_for(x, &members)[0];
+    assert!(!ends[0].add_pair_channel(x, y, kxy));
+    ends[0].forget(&y);
+    assert!(!ends[0].add_pair_channel(x, y, kxy), "a used key was taken again");
+    host.forget(&y);
+    let (_, fresh) = host.pair_keys_for(x, &members)[0];
+    assert_ne!(fresh, kxy, "the host reissued a key of a forgotten member");
+    assert!(ends[0].add_pair_channel(x, y, fresh));
+    // Our own handshake's channel is never replaced by a pairwise key.
+    let mut joiner = Secure::joiner("CODE42", a(1));
+    let mut h2 = Secure::host("CODE42", random_key());
+    handshake(&mut h2, &mut joiner, a(1), a(2));
+    assert!(!joiner.add_pair_channel(a(2), a(1), random_key()));
 }
 
 #[test]
@@ -181,5 +279,7 @@ fn codes_are_generated_and_normalized() {
     assert!(c.bytes().all(|b| CODE_ALPHABET.contains(&b)));
     assert_eq!(normalize_code(" k7q-m3p ").as_deref(), Some("K7QM3P"));
     assert_eq!(normalize_code(" - "), None);
+    assert_eq!(normalize_code("K7QM3"), None, "5 symbols are too few");
+    assert_eq!(normalize_code("AB-CD-EF").as_deref(), Some("ABCDEF"));
     assert_eq!(normalize_code(&"A".repeat(65)), None);
 }

@@ -410,7 +410,7 @@ impl Session {
             }
         }
         if h.roster_changed || now.saturating_sub(h.last_roster_sent) >= ROSTER_MS {
-            h.roster_changed = false;
+            let changed = std::mem::take(&mut h.roster_changed);
             h.last_roster_sent = now;
             // Players first (they may take over), then spectators, as many as fit.
             let mut members: Vec<(SocketAddr, Option<u8>, u64)> = h
@@ -421,6 +421,12 @@ impl Session {
                 .collect();
             members.sort_by_key(|(_, slot, _)| slot.is_none());
             members.truncate(crate::net::messages::MAX_ROSTER);
+            let addrs: Vec<SocketAddr> = members.iter().map(|m| m.0).collect();
+            // With a code, each member's keys to the others ride in its own channel: on every
+            // round for ten after a change (a lossy link must not leave a member without the
+            // channels an election needs), then every fifth.
+            h.pair_rounds = if changed { 0 } else { h.pair_rounds.saturating_add(1) };
+            let send_keys = h.pair_rounds < 10 || h.pair_rounds % 5 == 0;
             for (you, (addr, _, _)) in members.iter().enumerate() {
                 sends.push((
                     *addr,
@@ -431,6 +437,18 @@ impl Session {
                         host_slot: h.local_slot,
                     },
                 ));
+                if let (Some(sec), true) = (self.secure.as_mut(), send_keys) {
+                    let keys = sec.pair_keys_for(*addr, &addrs);
+                    for page in keys.chunks(crate::net::messages::MAX_PAIR_KEYS) {
+                        sends.push((
+                            *addr,
+                            Message::PairKeys {
+                                you: *addr,
+                                keys: page.to_vec(),
+                            },
+                        ));
+                    }
+                }
             }
         }
         if h.start_ms.is_none() && (h.lobby_changed || now.saturating_sub(h.last_lobby_sent) >= 500) {

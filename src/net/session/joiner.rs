@@ -37,6 +37,7 @@ impl Session {
             Message::Refuse { .. } => self.peer_on_refuse(packet.message),
             Message::Roster { .. } => self.peer_on_roster(packet.message),
             Message::Kicked => self.peer_on_kicked(),
+            Message::PairKeys { you, keys } => self.peer_on_pair_keys(you, &keys),
             Message::Start { .. } => self.peer_on_start(packet.message),
             Message::ChatRelay { .. } => self.peer_on_chat_relay(packet.message),
             Message::Lobby { .. } => self.peer_on_lobby(packet.message),
@@ -69,6 +70,21 @@ impl Session {
         true
     }
 
+    /// The keys of our channels to other members, issued by the host (join code only): needed
+    /// to elect a new host and to follow it.
+    fn peer_on_pair_keys(&mut self, me: SocketAddr, keys: &[(SocketAddr, [u8; 32])]) -> bool {
+        let Role::Peer(p) = &mut self.role else { return false };
+        let Some(sec) = self.secure.as_mut() else {
+            return false;
+        };
+        for (other, key) in keys {
+            if *other != p.host {
+                sec.add_pair_channel(me, *other, *key);
+            }
+        }
+        true
+    }
+
     /// The host removed us: said once, and nothing more is sent.
     fn peer_on_kicked(&mut self) -> bool {
         let Role::Peer(p) = &mut self.role else { return false };
@@ -95,10 +111,6 @@ impl Session {
             return false;
         }
         let me = members[you as usize].0;
-        if let Some(sec) = self.secure.as_mut() {
-            let addrs: Vec<SocketAddr> = members.iter().map(|m| m.0).collect();
-            sec.add_group_channels(me, &addrs);
-        }
         p.me = Some(me);
         p.roster = members;
         p.host_slot = host_slot;

@@ -263,6 +263,7 @@ impl Session {
             deny: Vec::new(),
             roster_changed: true,
             last_roster_sent: 0,
+            pair_rounds: 0,
             took_over_at: Some(tick),
             cut_off_since: None,
             gave_up: false,

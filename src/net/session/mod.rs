@@ -231,6 +231,8 @@ struct Host {
     deny: Vec<KickTarget>,
     roster_changed: bool,
     last_roster_sent: u64,
+    /// Roster rounds since the member set last changed (pairwise keys go out on the first few).
+    pair_rounds: u32,
     /// After a migration: the tick the race continued from.
     took_over_at: Option<u32>,
     /// Since when this host hears too few of its peers to race on (see `host_quorum`).
@@ -405,6 +407,7 @@ impl Session {
                 deny: Vec::new(),
                 roster_changed: true,
                 last_roster_sent: 0,
+                pair_rounds: 0,
                 took_over_at: None,
                 cut_off_since: None,
                 gave_up: false,

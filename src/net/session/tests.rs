@@ -868,3 +868,138 @@ fn the_host_kicks_a_peer_and_it_stays_out() {
         KickTarget::Ip("10.0.0.1".parse().unwrap())
     );
 }
+
+/// Sessions passing datagrams by hand, every 10 ms, with a look at each datagram on the wire.
+fn pump(
+    ends: &mut [(SocketAddr, Session)],
+    from_ms: u64,
+    to_ms: u64,
+    mut tap: impl FnMut(SocketAddr, SocketAddr, &[u8]),
+) {
+    let mut inboxes: Vec<Vec<(SocketAddr, Vec<u8>)>> = vec![Vec::new(); ends.len()];
+    for now in (from_ms..to_ms).step_by(10) {
+        let mut next: Vec<Vec<(SocketAddr, Vec<u8>)>> = vec![Vec::new(); ends.len()];
+        for (i, (me, s)) in ends.iter_mut().enumerate() {
+            let out = s.poll(now, &std::mem::take(&mut inboxes[i]));
+            for (to, bytes) in out.send {
+                tap(*me, to, &bytes);
+                if let Some(j) = ends_index(to) {
+                    next[j].push((*me, bytes));
+                }
+            }
+        }
+        inboxes = next;
+    }
+}
+
+/// Index of an address in the coded tests' endpoints (127.0.0.1..=4).
+fn ends_index(a: SocketAddr) -> Option<usize> {
+    match a.ip() {
+        std::net::IpAddr::V4(v4) if v4.octets()[..3] == [127, 0, 0] && (1..=4).contains(&v4.octets()[3]) => {
+            Some(v4.octets()[3] as usize - 1)
+        }
+        _ => None,
+    }
+}
+
+/// Issue 15, item 4: with a join code the packets were MACed but readable, so the slot token
+/// in a Welcome could be sniffed and used to take another player's slot; and the keys between
+/// members came from one group key, so any member could forge another's traffic. Now every
+/// datagram is encrypted, each member's channel is its own, and pairs have their own keys.
+#[test]
+fn regression_with_a_code_no_member_can_read_or_forge_anothers_traffic() {
+    let code = "K7QM3P";
+    let config = SessionConfig {
+        join_code: Some(code.into()),
+        session_id: 99,
+        ..SessionConfig::default()
+    };
+    let setup = SetupDesc {
+        track: "arena".into(),
+        laps: 1,
+        cars: vec![("coupe".into(), false); 4],
+    };
+    let mut ends = vec![(addr(1), Session::host(config.clone(), setup, Some(0)))];
+    for (n, nick) in [(2u8, "ann"), (3, "bob"), (4, "cy")] {
+        ends.push((addr(n), Session::join(config.clone(), addr(1), nick, "coupe", false)));
+    }
+    let mut wire: Vec<(SocketAddr, SocketAddr, Vec<u8>)> = Vec::new();
+    pump(&mut ends, 0, 3000, |from, to, bytes| {
+        wire.push((from, to, bytes.to_vec()))
+    });
+    let tickets: Vec<(u8, u64)> = ends[1..].iter().map(|(_, s)| s.ticket().expect("welcomed")).collect();
+    assert_eq!(ends[0].1.joined_players(), 3);
+    // Nothing on the wire shows a token, a nick or a plain packet.
+    for (from, to, bytes) in &wire {
+        assert_eq!(&bytes[..2], b"LS", "{from} -> {to}: a plain datagram");
+        for (_, token) in &tickets {
+            assert!(
+                !bytes.windows(8).any(|w| w == token.to_le_bytes()),
+                "a token on the wire"
+            );
+        }
+        assert!(
+            !bytes.windows(3).any(|w| w == b"ann" || w == b"bob"),
+            "a nick on the wire"
+        );
+    }
+    let stats = |ends: &[(SocketAddr, Session)], i: usize| ends[i].1.stats().auth.clone();
+    // Bob (an insider) forges Ann's inputs to the host: sealed with his own channel, they do
+    // not open as Ann's.
+    let inputs = Packet {
+        session: 99,
+        message: Message::Inputs {
+            race: 0,
+            first_tick: 0,
+            inputs: vec![[255, 255, 0, 0]],
+            frames_below: 0,
+        },
+    }
+    .encode()
+    .unwrap();
+    let bob = ends[2].1.secure.as_mut().unwrap();
+    let as_ann = bob.seal(&addr(1), &inputs).unwrap();
+    // And a candidacy towards Ann, as if from Cy: his key with Ann is not Cy's.
+    let migrate = Packet {
+        session: 99,
+        message: Message::Migrate {
+            race: 0,
+            slot: Some(3),
+            in_sync: true,
+            tick: 10,
+        },
+    }
+    .encode()
+    .unwrap();
+    assert!(bob.has_channel(&addr(2)), "Bob has no pairwise channel to Ann");
+    let as_cy = bob.seal(&addr(2), &migrate).unwrap();
+    let (host_bad, ann_bad) = (stats(&ends, 0).bad_mac, stats(&ends, 1).bad_mac);
+    ends[0].1.poll(3000, &[(addr(2), as_ann)]);
+    ends[1].1.poll(3000, &[(addr(4), as_cy)]);
+    assert_eq!(
+        stats(&ends, 0).bad_mac,
+        host_bad + 1,
+        "the host opened Bob's forgery as Ann's"
+    );
+    assert_eq!(stats(&ends, 1).bad_mac, ann_bad + 1, "Ann opened Bob's forgery as Cy's");
+    // Cy's real pairwise channel to Ann works.
+    let cy = ends[3].1.secure.as_mut().unwrap();
+    let real = cy.seal(&addr(2), &migrate).unwrap();
+    assert!(matches!(
+        ends[1].1.secure.as_mut().unwrap().open(3000, addr(4), &real),
+        Inbound::Data(_)
+    ));
+    // Spoofed plain packets (a Leave, a version REFUSE) from Ann's or the host's address do nothing.
+    let leave = Packet {
+        session: 99,
+        message: Message::Leave,
+    }
+    .encode()
+    .unwrap();
+    let mut refuse = b"LR\x05\0\0\0\0REFUSE:go away".to_vec();
+    refuse[3..7].copy_from_slice(&incarnation_of(&ends[1].1).to_le_bytes());
+    ends[0].1.poll(3010, &[(addr(2), leave)]);
+    let out = ends[1].1.poll(3010, &[(addr(1), refuse)]);
+    assert!(out.events.is_empty());
+    assert_eq!(ends[0].1.joined_players(), 3);
+}
