@@ -11,7 +11,7 @@ use thiserror::Error;
 use super::{
     AwayArg, BenchNetArgs, BenchTradeoffArgs, HostArgs, JoinArgs, LanArgs, RaceTypeArg, SimArgs, SyncTestArgs,
 };
-use crate::net::session::AwayPolicy;
+use crate::net::session::{AwayPolicy, KickTarget};
 use crate::peer::headless::SimConfig;
 use crate::peer::lan::{HostConfig, JoinConfig, Link, SHM_HOST_ENDPOINT};
 use crate::sim::race::RaceType;
@@ -24,9 +24,12 @@ pub enum ConfigError {
     /// `--nick` is empty, longer than 16 characters, or holds spaces or non-ASCII characters.
     #[error("--nick must be 1 to 16 printable ASCII characters without spaces")]
     Nick,
-    /// `--code` is not 4 to 64 letters or digits once dashes and spaces are removed.
-    #[error("join code {0:?}: use 4 to 64 letters or digits (dashes and spaces are ignored)")]
+    /// `--code` is not 6 to 64 letters or digits once dashes and spaces are removed.
+    #[error("join code {0:?}: use 6 to 64 letters or digits (dashes and spaces are ignored); shorter codes are guessed too fast")]
     Code(String),
+    /// Too many `--kick` flags, or an empty or overlong one.
+    #[error("--kick takes a nick, an IP address or slot:N (at most 64 of them, each at most 64 characters)")]
+    Kick,
     /// `join` got neither the host's address nor a shared-memory run id with an endpoint.
     #[error("give the host's ADDR:PORT, or --shm RUN_ID with --shm-endpoint N")]
     NoHost,
@@ -64,7 +67,7 @@ pub fn check_nick(nick: &str) -> Result<(), ConfigError> {
 /// A join code from the command line, normalized (upper case, no dashes or spaces).
 pub fn check_code(code: &str) -> Result<String, ConfigError> {
     crate::net::secure::normalize_code(code)
-        .filter(|c| c.len() >= 4 && c.chars().all(|ch| ch.is_ascii_alphanumeric()))
+        .filter(|c| c.chars().all(|ch| ch.is_ascii_alphanumeric()))
         .ok_or_else(|| ConfigError::Code(code.to_string()))
 }
 
@@ -112,7 +115,11 @@ impl HostArgs {
             Some("") => Some(crate::net::secure::generate_code()),
             Some(c) => Some(check_code(c)?),
         };
+        if self.kick.len() > 64 || self.kick.iter().any(|k| k.is_empty() || k.len() > 64) {
+            return Err(ConfigError::Kick);
+        }
         Ok(HostConfig {
+            kick: self.kick.iter().map(|k| KickTarget::parse(k)).collect(),
             code,
             away: self.away.policy(),
             grace_seconds: self.grace,
@@ -258,8 +265,12 @@ mod tests {
         );
         assert_eq!(host(&["--nick", "é"]).to_config().unwrap_err(), ConfigError::Nick);
         assert!(matches!(host(&["--code", "ab"]).to_config(), Err(ConfigError::Code(_))));
+        assert!(
+            matches!(host(&["--code", "K7QM3"]).to_config(), Err(ConfigError::Code(_))),
+            "5 symbols"
+        );
         let made_up = host(&["--code"]).to_config().unwrap();
-        assert!(made_up.code.is_some_and(|c| c.len() >= 4));
+        assert!(made_up.code.is_some_and(|c| c.len() >= 6));
         assert_eq!(
             host(&["--code", "k7-qm3p"]).to_config().unwrap().code.as_deref(),
             Some("K7QM3P")

@@ -143,9 +143,13 @@ pub struct HostArgs {
     /// Record a replay of the (first) race into this file.
     #[arg(long)]
     pub record: Option<PathBuf>,
+    /// Refuse this joiner for the whole session, and remove it if it is already in: a nick, an
+    /// IP address (IPv6: its /64) or `slot:N`. Repeat for more (at most 64).
+    #[arg(long, value_name = "NICK|IP|slot:N")]
+    pub kick: Vec<String>,
     /// Require a join code: `--code` alone makes one up and prints it, `--code WORD` uses WORD
-    /// (4-64 letters or digits; case, spaces and dashes do not matter). Every packet is then
-    /// authenticated.
+    /// (6-64 letters or digits; case, spaces and dashes do not matter). Every packet is then
+    /// encrypted and authenticated.
     #[arg(long, num_args = 0..=1, default_missing_value = "", value_name = "CODE")]
     pub code: Option<String>,
     /// A dropped player's car while it may come back: parked (brakes on) or held (last input).

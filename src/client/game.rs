@@ -276,6 +276,17 @@ fn run(
                         lock(&shared).notice("not every player is ready yet".into());
                     }
                 }
+                Command::Kick { nick, slot } => {
+                    use crate::net::session::KickTarget;
+                    let target = slot.map_or(KickTarget::Nick(nick.clone()), KickTarget::Slot);
+                    if let Some(mut host) = node.session.as_host() {
+                        let removed = host.kick(&target);
+                        lock(&shared).notice(match removed {
+                            0 => format!("{nick} is not here any more"),
+                            _ => format!("{nick} was removed from the game"),
+                        });
+                    }
+                }
                 Command::Continue if node.session.is_host() && node.done() && !node.event_over() => {
                     let eliminated = node.eliminated_mask();
                     if let Some(mut host) = node.session.as_host() {
@@ -522,6 +533,32 @@ mod tests {
         assert_eq!(joiner.view().slot, Some(1));
         drop(joiner);
         drop(host);
+    }
+
+    #[test]
+    fn the_host_kicks_a_joiner_from_the_lobby_and_it_is_told_why() {
+        let host = Game::start(GameSpec::Host(host_spec(3, 1, false))).unwrap();
+        let addr = host.view().address.unwrap();
+        let joiner = Game::start(GameSpec::Join(JoinSpec {
+            host: addr,
+            nick: "eve".into(),
+            car: "hatch".into(),
+            spectate: false,
+            code: None,
+        }))
+        .unwrap();
+        wait_for(&host, "the joiner in the host's lobby", |v| v.lobby.len() == 2);
+        let entry = host.view().lobby[1].clone();
+        host.send(Command::Kick {
+            nick: entry.nick,
+            slot: entry.slot,
+        });
+        wait_for(
+            &joiner,
+            "the joiner told it was removed",
+            |v| matches!(&v.phase, Phase::Lost(why) if why.contains("removed")),
+        );
+        wait_for(&host, "the lobby without it", |v| v.lobby.len() == 1);
     }
 
     #[test]

@@ -91,6 +91,14 @@ pub enum Command {
     Start,
     /// Host, after a race of a tournament or knock-out: the next race.
     Continue,
+    /// Host: remove this lobby entry's peer (by its slot, or a spectator by its nick) for the
+    /// rest of the session.
+    Kick {
+        /// Its nick.
+        nick: String,
+        /// Its slot (none: a spectator).
+        slot: Option<u8>,
+    },
     /// Leave the game.
     Leave,
 }

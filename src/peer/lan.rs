@@ -194,6 +194,8 @@ pub struct HostConfig {
     pub discovery_port: Option<u16>,
     /// The host's nick (shown by discovery).
     pub nick: String,
+    /// Joiners refused for the whole session (`--kick`).
+    pub kick: Vec<crate::net::session::KickTarget>,
 }
 
 /// `lockrace join` settings.
@@ -392,7 +394,13 @@ pub fn run_host(config: &HostConfig, progress: &mut dyn FnMut(&str)) -> Result<L
     } else {
         InputSource::Neutral
     };
-    let mut node = Node::new(Session::host(session_config, setup, Some(0)), transport, source)
+    let mut session = Session::host(session_config, setup, Some(0));
+    if let Some(mut host) = session.as_host() {
+        for target in &config.kick {
+            host.deny(target.clone());
+        }
+    }
+    let mut node = Node::new(session, transport, source)
         .with_injected_desync(config.inject_desync)
         .with_recording(config.record.is_some());
     let start = Instant::now();

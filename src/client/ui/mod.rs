@@ -538,7 +538,7 @@ impl Ui {
             }
             ui.columns(2, |cols| {
                 cols[0].label(RichText::new("Players").strong());
-                for entry in &view.lobby {
+                for (i, entry) in view.lobby.iter().enumerate() {
                     let what = match entry.slot {
                         Some(s) => {
                             let car = view
@@ -551,7 +551,19 @@ impl Ui {
                         None => "spectating".into(),
                     };
                     let ready = if entry.ready { "ready" } else { "not ready" };
-                    cols[0].label(format!("{}  {what}  {ready}", entry.nick));
+                    cols[0].horizontal(|ui| {
+                        ui.label(format!("{}  {what}  {ready}", entry.nick));
+                        // The host (first entry) may remove anyone else.
+                        if view.hosting
+                            && i > 0
+                            && ui.small_button("Kick").on_hover_text("remove from this game").clicked()
+                        {
+                            actions.push(UiAction::Game(Command::Kick {
+                                nick: entry.nick.clone(),
+                                slot: entry.slot,
+                            }));
+                        }
+                    });
                 }
                 cols[1].label(RichText::new("Race").strong());
                 match &view.setup {
