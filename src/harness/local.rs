@@ -119,6 +119,9 @@ pub struct LocalRace {
     /// Every this many ms an attacker on the network replays a datagram it saw, sends a copy
     /// with one bit flipped and one from an address of its own, and a plain packet.
     pub attack_every_ms: Option<u64>,
+    /// The host stays in the lobby at least this long (ms) before it starts (once every
+    /// player is in and ready), so lobby faults (an outage in `faults.partitions`) play out.
+    pub lobby_ms: u64,
 }
 
 /// How the players of a [`LocalRace`] drive.
@@ -154,6 +157,7 @@ impl Default for LocalRace {
             join_code: None,
             attack_every_ms: None,
             grace_ms: SessionConfig::default().grace_ms,
+            lobby_ms: 0,
         }
     }
 }
@@ -272,7 +276,10 @@ impl LocalRace {
             for node in watchers.iter_mut().flatten() {
                 node.pump(now, assets);
             }
-            if !started && nodes[0].session.joined_players() + 1 == self.peers as usize && nodes[0].session.all_ready()
+            if !started
+                && now >= self.lobby_ms
+                && nodes[0].session.joined_players() + 1 == self.peers as usize
+                && nodes[0].session.all_ready()
             {
                 if let Some(mut host) = nodes[0].session.as_host() {
                     host.set_race_type(self.race_type);

@@ -220,6 +220,7 @@ impl Scenario {
                 join_code,
                 attack_every_ms,
                 grace_ms: 60_000,
+                lobby_ms: 0,
             },
         }
     }

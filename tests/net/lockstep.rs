@@ -394,3 +394,74 @@ fn a_host_cut_off_from_the_majority_stops_instead_of_racing_a_second_race() {
         assert!(p.stats.migrated_at.is_some(), "peer {} never migrated", i + 1);
     }
 }
+
+/// A lobby's fault schedule: 2-6 peers, loss 0-20 %, latency 0-100 ms, jitter 0-30 ms, one
+/// or two joiners losing everything for 3 s while the host waits in the lobby (7 s), and a
+/// join code on every other seed.
+fn lobby_schedule(seed: u64) -> LocalRace {
+    let mut rng = fastrand::Rng::with_seed(seed ^ 0x10bb);
+    let peers = rng.u8(2..=6);
+    let mut faults = Faults {
+        latency_ms: rng.u32(0..=100),
+        jitter_ms: rng.u32(0..=30),
+        loss: rng.f64() * 0.2,
+        duplicate: rng.f64() * 0.05,
+        partitions: Vec::new(),
+    };
+    for _ in 0..rng.u8(1..=2) {
+        let from_ms = rng.u64(200..=3500);
+        faults.partitions.push(Partition {
+            addr: std::net::SocketAddr::from(([127, 77, 0, rng.u8(2..=peers + 1)], 7000)),
+            from_ms,
+            until_ms: from_ms + 3000,
+        });
+    }
+    LocalRace {
+        peers,
+        end_tick: Some(60),
+        seed,
+        faults,
+        lobby_ms: 7000,
+        join_code: seed.is_multiple_of(2).then(|| "K7QM3P".to_string()),
+        time_limit_ms: 40_000,
+        ..LocalRace::default()
+    }
+}
+
+/// Issue 15: the lobby drops a silent joiner (so a copied Join cannot hold a place), but a
+/// real one that loses everything for 3 s on a lossy link must not be lost: it is kept for the
+/// lobby timeout, asks again after the race's timeout, and is admitted again if it was let go.
+/// Every seed starts with all its players and ends alike. `LOCKRACE_LOBBY_SEEDS=N` (default 400).
+#[test]
+fn four_hundred_lobby_fault_schedules_lose_no_joiner() {
+    let a = assets();
+    let seeds: u64 = std::env::var("LOCKRACE_LOBBY_SEEDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(400);
+    let mut failed = Vec::new();
+    for seed in 0..seeds {
+        let race = lobby_schedule(seed);
+        let out = race.run(&a);
+        let live: Vec<_> = out.peers.iter().flatten().collect();
+        let all_there = live.len() == race.peers as usize && live.iter().all(|p| p.error.is_none());
+        let alike = live
+            .iter()
+            .all(|p| (p.final_tick, &p.final_hash) == (60, &live[0].final_hash));
+        if !(all_there && alike) {
+            failed.push(format!(
+                "seed {seed}: {} peers, loss {:.2}, partitions {:?}: {:?}",
+                race.peers,
+                race.faults.loss,
+                race.faults.partitions,
+                live.iter().map(|p| (p.final_tick, p.error.clone())).collect::<Vec<_>>()
+            ));
+        }
+    }
+    assert!(
+        failed.is_empty(),
+        "{} of {seeds} lobbies lost a joiner:\n{}",
+        failed.len(),
+        failed.join("\n")
+    );
+}

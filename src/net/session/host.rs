@@ -100,6 +100,8 @@ impl Session {
         let known = h.peers.iter().position(|p| p.addr == from && !p.gone);
         if let Some(i) = known {
             if h.peers[i].incarnation == incarnation {
+                // A repeated Join (or one after an outage in the lobby): the same Welcome.
+                h.peers[i].last_heard = now;
                 let p = &h.peers[i];
                 let welcome = Message::Welcome {
                     slot: p.slot,
@@ -369,6 +371,7 @@ impl Session {
         let limit = MAX_PACKET - if self.secure.is_some() { DATA_OVERHEAD } else { 0 };
         let session = self.config.session_id;
         let timeout = self.config.timeout_ms;
+        let lobby_timeout = self.config.lobby_timeout_ms.max(timeout);
         let grace = self.config.grace_ms;
         let away = self.config.away;
         let hash_every = self.config.hash_every.max(1) as u32;
@@ -383,7 +386,7 @@ impl Session {
         for p in h.peers.iter_mut().filter(|p| !p.gone) {
             let silent = now.saturating_sub(p.last_heard) > timeout;
             if lobby {
-                if silent {
+                if now.saturating_sub(p.last_heard) > lobby_timeout {
                     p.gone = true;
                     p.slot = None;
                     h.lobby_changed = true;

@@ -19,7 +19,8 @@ impl Session {
             Message::Cookie { .. } | Message::Welcome { .. } | Message::Refuse { .. }
         );
         if answer {
-            if p.welcomed || packet.session != p.incarnation {
+            // In the lobby too: after an outage the host may have let us go and admit us again.
+            if p.started || packet.session != p.incarnation {
                 return false;
             }
         } else if !p.welcomed || packet.session != expected {
@@ -60,7 +61,9 @@ impl Session {
             return false;
         };
         let Role::Peer(p) = &mut self.role else { return false };
-        if !p.welcomed {
+        // The first Welcome, or one of a host that admitted us again in the lobby (its new slot
+        // and id count from now on).
+        if !p.started {
             p.welcomed = true;
             p.slot = if p.spectate { None } else { slot };
             p.token = token;
@@ -123,7 +126,7 @@ impl Session {
             return false;
         };
         let Role::Peer(p) = &mut self.role else { return false };
-        if !p.refused && !p.welcomed {
+        if !p.refused && !p.started {
             p.refused = true;
             self.out.events.push(Event::Refused(RefuseReason::Host(reason)));
         }
@@ -377,26 +380,35 @@ impl Session {
         // instead of waiting for it forever.
         let silent = now.saturating_sub(p.last_host_heard);
         let no_election = !self.config.migrate || !p.started || p.me.is_none();
-        if p.welcomed && silent > self.config.timeout_ms && no_election {
+        // In the lobby a longer silence is allowed (see `SessionConfig::lobby_timeout_ms`).
+        let lobby = p.welcomed && !p.started;
+        let give_up_after = if lobby {
+            self.config.lobby_timeout_ms.max(self.config.timeout_ms)
+        } else {
+            self.config.timeout_ms
+        };
+        if p.welcomed && silent > give_up_after && no_election {
             p.host_lost = true;
             self.out.events.push(Event::HostLost { silent_ms: silent });
             return;
         }
-        if !p.welcomed {
-            if p.last_join_sent.is_none_or(|t| now.saturating_sub(t) >= RESEND_MS * 2) {
-                p.last_join_sent = Some(now);
-                sends.push(Message::Join {
-                    program: self.config.program.clone(),
-                    assets: self.config.assets,
-                    nick: p.nick.clone(),
-                    car: p.car.clone(),
-                    spectate: p.spectate,
-                    rejoin: p.rejoin,
-                    incarnation: p.incarnation,
-                    cookie: p.cookie,
-                });
+        // A lobby member that has not heard its host for a while asks again, as at first.
+        let ask_again = lobby && silent > self.config.timeout_ms;
+        let join_due = p.last_join_sent.is_none_or(|t| now.saturating_sub(t) >= RESEND_MS * 2);
+        let join = ((!p.welcomed || ask_again) && join_due).then(|| {
+            p.last_join_sent = Some(now);
+            Message::Join {
+                program: self.config.program.clone(),
+                assets: self.config.assets,
+                nick: p.nick.clone(),
+                car: p.car.clone(),
+                spectate: p.spectate,
+                rejoin: p.rejoin,
+                incarnation: p.incarnation,
+                cookie: p.cookie,
             }
-        } else {
+        });
+        if p.welcomed {
             if now.saturating_sub(p.last_ping) >= PING_MS {
                 p.last_ping = now;
                 sends.push(Message::Ping { stamp: now });
@@ -505,7 +517,11 @@ impl Session {
                 }
             }
         }
-        let host = p.host;
+        let (host, incarnation) = (p.host, p.incarnation);
+        // A Join's header is always our incarnation: the host's answer echoes it.
+        if let Some(join) = join {
+            self.push_with_header(host, incarnation, join);
+        }
         for m in sends {
             self.push(host, m);
         }

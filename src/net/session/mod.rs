@@ -119,6 +119,12 @@ pub struct SessionConfig {
     pub input_delay: Option<u8>,
     /// A peer silent this long is gone (ms).
     pub timeout_ms: u64,
+    /// In the lobby: a joiner silent this long is dropped (its slot free again), and a joiner
+    /// that hears nothing from its host this long gives up (ms). Longer than `timeout_ms`, so
+    /// that a Wi-Fi hiccup of a few seconds loses nobody; a joiner that stops hearing the host
+    /// for `timeout_ms` sends its Join again beside its keep-alives, and is admitted again if
+    /// the host has let it go.
+    pub lobby_timeout_ms: u64,
     /// Session id (host: chosen at random by the app).
     pub session_id: u32,
     /// Host: car names a joiner may choose (empty: any).
@@ -142,6 +148,7 @@ impl Default for SessionConfig {
             hash_every: 30,
             input_delay: None,
             timeout_ms: 3000,
+            lobby_timeout_ms: 10_000,
             session_id: 1,
             known_cars: Vec::new(),
             join_code: None,

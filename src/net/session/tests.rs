@@ -511,8 +511,13 @@ fn regression_in_the_lobby_a_leaver_or_a_silent_joiner_frees_its_slot() {
     assert_eq!(welcome_of(&out, addr(3)).map(|w| w.0), Some(Some(1)));
     // Bob never speaks again (a copy of someone's Join datagram would not): after the timeout he
     // is out of the lobby and his slot free; nobody waits for him to be ready.
-    let timeout = SessionConfig::default().timeout_ms;
+    let timeout = SessionConfig::default().lobby_timeout_ms;
     assert!(!host.all_ready());
+    host.poll(20 + SessionConfig::default().timeout_ms + 1, &[]);
+    assert!(
+        !host.all_ready(),
+        "dropped after the race's timeout: a Wi-Fi hiccup would lose him"
+    );
     host.poll(20 + timeout + 1, &[]);
     assert!(host.all_ready());
     assert_eq!(host.joined_players(), 0);
