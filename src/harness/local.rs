@@ -71,6 +71,42 @@ fn attack(net: &MemoryNet, attacker: SocketAddr, k: u64, session: u32) {
     }
 }
 
+/// At `now` (ms, in the first second): this millisecond's share of `total` forged Joins, each
+/// from its own spoofed address (10.66.x.y, which no endpoint has), plain or as a join code's
+/// hello; returns the bytes injected.
+fn spoof_joins(net: &MemoryNet, host: SocketAddr, now: u64, total: u32) -> u64 {
+    use crate::net::messages::{Message, Packet};
+    let (first, last) = (now * total as u64 / 1000, (now + 1) * total as u64 / 1000);
+    let mut bytes = 0;
+    for k in first..last {
+        let from = SocketAddr::from(([10, 66, (k >> 8) as u8, k as u8], 4000 + (k % 5) as u16));
+        let join = Packet {
+            session: k as u32,
+            message: Message::Join {
+                program: env!("CARGO_PKG_VERSION").into(),
+                assets: 0,
+                nick: "phantom".into(),
+                car: "coupe".into(),
+                spectate: false,
+                rejoin: None,
+                incarnation: k as u32,
+                cookie: [k as u8; crate::net::messages::COOKIE],
+            },
+        }
+        .encode()
+        .expect("a Join fits");
+        // A code's hello of the right length, with a made-up cookie.
+        let mut hello = vec![0u8; 80];
+        hello[..3].copy_from_slice(b"LS\x01");
+        hello[3..19].fill(k as u8);
+        for d in [join, hello] {
+            net.inject(from, host, &d);
+            bytes += d.len() as u64;
+        }
+    }
+    bytes
+}
+
 /// A whole LAN race in one process on the in-memory transport.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LocalRace {
@@ -119,6 +155,10 @@ pub struct LocalRace {
     /// Every this many ms an attacker on the network replays a datagram it saw, sends a copy
     /// with one bit flipped and one from an address of its own, and a plain packet.
     pub attack_every_ms: Option<u64>,
+    /// In the first second, this many Joins (copies of a well-formed one, with made-up
+    /// cookies) from as many spoofed addresses that no endpoint has; the outcome counts what
+    /// the peers sent to such addresses.
+    pub spoofed_joins: u32,
     /// The host stays in the lobby at least this long (ms) before it starts (once every
     /// player is in and ready), so lobby faults (an outage in `faults.partitions`) play out.
     pub lobby_ms: u64,
@@ -158,6 +198,7 @@ impl Default for LocalRace {
             attack_every_ms: None,
             grace_ms: SessionConfig::default().grace_ms,
             lobby_ms: 0,
+            spoofed_joins: 0,
         }
     }
 }
@@ -173,6 +214,9 @@ pub struct LocalOutcome {
     pub elapsed_ms: u64,
     /// Per peer, its replay of the first race (when recording).
     pub recordings: Vec<Option<Vec<u8>>>,
+    /// Bytes of the spoofed Joins injected, and bytes the peers sent to addresses no endpoint
+    /// has (answers to forged sources).
+    pub spoofed: (u64, u64),
 }
 
 impl LocalRace {
@@ -229,6 +273,7 @@ impl LocalRace {
         };
         let mut tickets: Vec<Option<(u8, u64)>> = vec![None; nodes.len()];
         let mut started = false;
+        let mut spoofed_in = 0u64;
         let mut now = 0u64;
         while now < self.time_limit_ms {
             net.set_time(now);
@@ -287,6 +332,9 @@ impl LocalRace {
                 }
                 started = true;
             }
+            if now < 1000 && self.spoofed_joins > 0 {
+                spoofed_in += spoof_joins(&net, host_addr, now, self.spoofed_joins);
+            }
             if let Some(every) = self
                 .attack_every_ms
                 .filter(|e| now > 0 && now.is_multiple_of(*e.max(&1)))
@@ -330,6 +378,7 @@ impl LocalRace {
             spectators: watchers.iter().map(|w| w.as_ref().map(Node::result)).collect(),
             elapsed_ms: now,
             recordings: nodes.iter().map(|n| n.recording()).collect(),
+            spoofed: (spoofed_in, net.bytes_to_nowhere()),
         }
     }
 }

@@ -221,6 +221,7 @@ impl Scenario {
                 attack_every_ms,
                 grace_ms: 60_000,
                 lobby_ms: 0,
+                spoofed_joins: 0,
             },
         }
     }

@@ -50,6 +50,8 @@ struct Hub {
     queues: BTreeMap<SocketAddr, BTreeMap<(u64, u64), InFlight>>,
     delivered: u64,
     dropped: u64,
+    /// Bytes sent to addresses without an endpoint (forged sources answered).
+    bytes_to_nowhere: u64,
     /// Copies of the datagrams sent (from, to, bytes), the last [`TAP_KEEP`], when tapping.
     tap: Option<VecDeque<(SocketAddr, SocketAddr, Vec<u8>)>>,
 }
@@ -84,6 +86,7 @@ impl MemoryNet {
                 queues: BTreeMap::new(),
                 delivered: 0,
                 dropped: 0,
+                bytes_to_nowhere: 0,
                 tap: None,
             })),
         }
@@ -113,6 +116,12 @@ impl MemoryNet {
     /// The datagrams the tap kept (from, to, bytes), oldest first.
     pub fn tapped(&self) -> Vec<(SocketAddr, SocketAddr, Vec<u8>)> {
         self.hub.borrow().tap.iter().flatten().cloned().collect()
+    }
+
+    /// Test aid for attacks: bytes the endpoints sent to addresses that have no endpoint here
+    /// (what answers to forged source addresses cost).
+    pub fn bytes_to_nowhere(&self) -> u64 {
+        self.hub.borrow().bytes_to_nowhere
     }
 
     /// Test aid for attacks: delivers `bytes` to `to` now as if sent from `from` (any address,
@@ -171,6 +180,9 @@ impl Transport for MemoryEndpoint {
                 tap.pop_front();
             }
             tap.push_back((self.addr, to, bytes.to_vec()));
+        }
+        if !hub.queues.contains_key(&to) {
+            hub.bytes_to_nowhere += bytes.len() as u64;
         }
         if !hub.queues.contains_key(&to) || hub.cut(self.addr, now) || hub.cut(to, now) {
             hub.dropped += 1;

@@ -194,3 +194,38 @@ fn host_migration_holds_under_seeded_faults() {
         }
     }
 }
+
+/// Issue 15: forged Joins (and, with a code, hellos) from a thousand spoofed addresses in the
+/// first second, on the in-memory network: the real joiners still get in, the race has exactly
+/// its players, and the peers send the spoofed addresses fewer bytes than they received from them.
+#[test]
+fn forged_joins_from_a_thousand_spoofed_addresses_change_nothing_and_are_not_amplified() {
+    let assets = Assets::embedded().unwrap();
+    for code in [None, Some("K7QM3P".to_string())] {
+        let race = LocalRace {
+            peers: 3,
+            end_tick: Some(300),
+            seed: 5,
+            join_code: code.clone(),
+            spoofed_joins: 1000,
+            ..LocalRace::default()
+        };
+        let out = race.run(&assets);
+        let peers: Vec<PeerResult> = out.peers.into_iter().map(Option::unwrap).collect();
+        for p in &peers {
+            assert_eq!(p.error, None, "code {code:?}");
+            assert_eq!(p.final_tick, 300);
+            assert_eq!(p.final_hash, peers[0].final_hash);
+            assert_eq!(p.standings.len(), 3, "code {code:?}: a phantom got a car");
+        }
+        let (received, sent) = out.spoofed;
+        assert!(received > 50_000, "{received}");
+        assert!(
+            sent <= received,
+            "code {code:?}: sent {sent} bytes to spoofed addresses for {received}"
+        );
+        let cookies = peers[0].stats.cookies_sent + peers[0].stats.auth.cookies_sent;
+        eprintln!("code {code:?}: {received} bytes of spoofed joins in, {sent} bytes out, {cookies} cookies");
+        assert!(cookies > 0 && cookies < 1000, "code {code:?}: {cookies} cookies");
+    }
+}
