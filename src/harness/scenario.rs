@@ -268,6 +268,9 @@ impl Scenario {
         // roster reached them) cannot take part in the election: it must stop and say so, never
         // race on alone; the majority must finish.
         let mut stranded = 0usize;
+        // Whether one of them had raced (else the host vanished from the lobby, where there is
+        // no race to go on with: everyone stopping and saying so is the promise kept).
+        let mut stranded_raced = false;
         for (i, peer) in out.peers.iter().enumerate().map(|(i, p)| (i as u8, p)).chain(watchers) {
             let spectator = i >= race.peers;
             let Some(p) = peer else {
@@ -287,6 +290,7 @@ impl Scenario {
                 .is_some_and(|e| e.starts_with("cut off from the majority") || e.starts_with("host lost"));
             if gone(0) && says_cut_off {
                 stranded += 1;
+                stranded_raced |= p.final_tick > 0;
                 continue;
             }
             if p.final_tick < end || p.error.is_some() {
@@ -359,7 +363,8 @@ impl Scenario {
         if hashes.iter().any(|h| *h != hashes[0]) {
             return Err(ScenarioFailure::Diverged { hashes });
         }
-        if stranded > 0 && 2 * hashes.len() <= hashes.len() + stranded {
+        let lobby_loss = hashes.is_empty() && !stranded_raced;
+        if stranded > 0 && 2 * hashes.len() <= hashes.len() + stranded && !lobby_loss {
             return Err(ScenarioFailure::Incomplete {
                 peer: 0,
                 tick: 0,

@@ -412,7 +412,17 @@ impl Session {
                 sec.forget(&a);
             }
         }
-        if h.roster_changed || now.saturating_sub(h.last_roster_sent) >= ROSTER_MS {
+        // After a change the roster goes out every 200 ms for 2 s: a member that missed it (lost,
+        // or overtaken by it before its Welcome) must have it before the host may vanish.
+        if h.roster_changed {
+            h.roster_burst_until = now + ROSTER_BURST_MS;
+        }
+        let every = if now < h.roster_burst_until {
+            ROSTER_MS / 5
+        } else {
+            ROSTER_MS
+        };
+        if h.roster_changed || now.saturating_sub(h.last_roster_sent) >= every {
             let changed = std::mem::take(&mut h.roster_changed);
             h.last_roster_sent = now;
             // Players first (they may take over), then spectators, as many as fit.
@@ -429,7 +439,7 @@ impl Session {
             // round for ten after a change (a lossy link must not leave a member without the
             // channels an election needs), then every fifth.
             h.pair_rounds = if changed { 0 } else { h.pair_rounds.saturating_add(1) };
-            let send_keys = h.pair_rounds < 10 || h.pair_rounds % 5 == 0;
+            let send_keys = h.pair_rounds < 12 || h.pair_rounds % 5 == 0;
             for (you, (addr, _, _)) in members.iter().enumerate() {
                 sends.push((
                     *addr,

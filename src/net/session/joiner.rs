@@ -392,6 +392,19 @@ impl Session {
             self.out.events.push(Event::HostLost { silent_ms: silent });
             return;
         }
+        // Never welcomed: no host there (or it vanished before our handshake ended). Apps say
+        // so sooner in their own words; a session alone gives up after twice the lobby timeout.
+        let since = *p.joining_since.get_or_insert(now);
+        let never_answered = now
+            .saturating_sub(since)
+            .saturating_sub(give_up_after.max(self.config.lobby_timeout_ms));
+        if !p.welcomed && never_answered > self.config.lobby_timeout_ms {
+            p.host_lost = true;
+            self.out.events.push(Event::HostLost {
+                silent_ms: now.saturating_sub(since),
+            });
+            return;
+        }
         // A lobby member that has not heard its host for a while asks again, as at first.
         let ask_again = lobby && silent > self.config.timeout_ms;
         let join_due = p.last_join_sent.is_none_or(|t| now.saturating_sub(t) >= RESEND_MS * 2);

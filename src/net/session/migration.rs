@@ -264,6 +264,7 @@ impl Session {
             roster_changed: true,
             last_roster_sent: 0,
             pair_rounds: 0,
+            roster_burst_until: 0,
             took_over_at: Some(tick),
             cut_off_since: None,
             gave_up: false,

@@ -68,6 +68,8 @@ const HASH_WINDOW: u32 = 10;
 const PING_MS: u64 = 250;
 /// Interval of roster updates (ms).
 const ROSTER_MS: u64 = 1000;
+/// How long after a change of members the roster goes out every `ROSTER_MS / 5` (ms).
+const ROSTER_BURST_MS: u64 = 2000;
 /// Joins from new addresses the host handles per second.
 const JOINS_PER_S: u32 = 16;
 /// Most peers (players and spectators) a host keeps at once.
@@ -240,6 +242,8 @@ struct Host {
     last_roster_sent: u64,
     /// Roster rounds since the member set last changed (pairwise keys go out on the first few).
     pair_rounds: u32,
+    /// Until then the roster goes out five times as often (after a change).
+    roster_burst_until: u64,
     /// After a migration: the tick the race continued from.
     took_over_at: Option<u32>,
     /// Since when this host hears too few of its peers to race on (see `host_quorum`).
@@ -299,6 +303,8 @@ struct Peer {
     cookie: [u8; crate::net::messages::COOKIE],
     /// Our id with the host, from the Welcome (0: use the session id).
     conn: u32,
+    /// When we started joining (the first poll).
+    joining_since: Option<u64>,
     /// Our slot's token, from the Welcome.
     token: u64,
     /// The other peers, as the host sees them, and which one we are.
@@ -415,6 +421,7 @@ impl Session {
                 roster_changed: true,
                 last_roster_sent: 0,
                 pair_rounds: 0,
+                roster_burst_until: 0,
                 took_over_at: None,
                 cut_off_since: None,
                 gave_up: false,
@@ -485,6 +492,7 @@ impl Session {
                 incarnation: random_token() as u32,
                 cookie: [0; crate::net::messages::COOKIE],
                 conn: 0,
+                joining_since: None,
                 token: 0,
                 roster: Vec::new(),
                 me: None,

@@ -1008,3 +1008,34 @@ fn regression_with_a_code_no_member_can_read_or_forge_anothers_traffic() {
     assert!(out.events.is_empty());
     assert_eq!(ends[0].1.joined_players(), 3);
 }
+
+/// Found by the 1200-seed scenario sweep once the cookie moved the joins: the first Roster
+/// overtook the Welcome (jitter), was dropped (not welcomed yet), and the next came a second
+/// later; the host vanished in between and the joiner, without an electorate, stopped. Now the
+/// roster goes out every 200 ms for 2 s after a change.
+#[test]
+fn regression_a_roster_that_overtakes_the_welcome_is_sent_again_soon() {
+    let mut host = two_slot_host();
+    let mut joiner = Session::join(SessionConfig::default(), addr(1), "ann", "coupe", false);
+    let has_roster = |j: &Session| matches!(&j.role, Role::Peer(p) if p.me.is_some());
+    let mut to_host = joiner.poll(0, &[]).send;
+    let mut first_roster_dropped = false;
+    for now in (10..400u64).step_by(10) {
+        let inbound: Vec<_> = to_host.drain(..).map(|(_, b)| (addr(2), b)).collect();
+        let mut out = host.poll(now, &inbound).send;
+        // Deliver the host's datagrams in reverse: a Roster before the Welcome it follows.
+        out.reverse();
+        let before = joiner.stats().packets_rejected;
+        let answer = joiner.poll(now, &out.into_iter().map(|(_, b)| (addr(1), b)).collect::<Vec<_>>());
+        first_roster_dropped |= joiner.stats().packets_rejected > before && joiner.ticket().is_some();
+        to_host = answer.send;
+        if has_roster(&joiner) {
+            break;
+        }
+    }
+    assert!(
+        first_roster_dropped,
+        "the test did not make a Roster overtake the Welcome"
+    );
+    assert!(has_roster(&joiner), "no roster within 400 ms of joining");
+}
