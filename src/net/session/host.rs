@@ -125,9 +125,11 @@ impl Session {
         }
         if let Some(i) = known {
             // Its ticket, if it has one, gives the slot back below; without one its old self
-            // is gone as if it had left.
+            // is gone as if it had left. Its channel stays: with a code this Join came through
+            // the new process's own handshake, which replaced the old one's keys (forgetting
+            // them stranded the new process, found by scenario seed 154).
             if rejoin.is_none() {
-                self.host_on_leave(i);
+                self.host_mark_gone(i);
             }
         }
         let Role::Host(h) = &mut self.role else { return false };
@@ -349,7 +351,17 @@ impl Session {
 
     /// A joiner leaves; its keys are forgotten, and in the lobby its slot is free again.
     fn host_on_leave(&mut self, i: usize) -> bool {
-        let Role::Host(h) = &mut self.role else { return false };
+        let addr = self.host_mark_gone(i);
+        if let (Some(sec), Some(addr)) = (self.secure.as_mut(), addr) {
+            sec.forget(&addr);
+        }
+        true
+    }
+
+    /// Peer `i` is gone (in the lobby its slot is free again); its address, to forget its keys
+    /// unless they are already another's.
+    fn host_mark_gone(&mut self, i: usize) -> Option<SocketAddr> {
+        let Role::Host(h) = &mut self.role else { return None };
         let lobby = h.start_ms.is_none() && h.race == 0;
         let peer = &mut h.peers[i];
         peer.gone = true;
@@ -358,11 +370,7 @@ impl Session {
             h.lobby_changed = true;
         }
         h.roster_changed = true;
-        let addr = peer.addr;
-        if let Some(sec) = self.secure.as_mut() {
-            sec.forget(&addr);
-        }
-        true
+        Some(peer.addr)
     }
 
     pub(super) fn host_tick(&mut self, now: u64) {

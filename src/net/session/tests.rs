@@ -1039,3 +1039,56 @@ fn regression_a_roster_that_overtakes_the_welcome_is_sent_again_soon() {
     );
     assert!(has_roster(&joiner), "no roster within 400 ms of joining");
 }
+
+/// Found by scenario seed 154 (it failed one run in two: the outcome hung on which datagram
+/// came first). A joiner process restarted on the same address makes a new handshake, which
+/// replaces its channel at the host; host data sealed with the new keys ended the new
+/// process's handshake; then its Join (another incarnation) made the host forget the old
+/// peer, and with it the new channel: the new process could never be heard again.
+#[test]
+fn regression_a_process_restarted_on_the_same_address_keeps_its_new_channel() {
+    let config = SessionConfig {
+        join_code: Some("K7QM3P".into()),
+        ..SessionConfig::default()
+    };
+    let setup = SetupDesc {
+        track: "arena".into(),
+        laps: 1,
+        cars: vec![("coupe".into(), false); 3],
+    };
+    let mut ends = vec![
+        (addr(1), Session::host(config.clone(), setup, Some(0))),
+        (addr(2), Session::join(config.clone(), addr(1), "ann", "coupe", false)),
+    ];
+    pump(&mut ends, 0, 2000, |_, _, _| {});
+    assert!(ends[1].1.ticket().is_some());
+    // The process dies and a new one starts on the same address.
+    ends[1].1 = Session::join(config, addr(1), "ann", "coupe", false);
+    let handshakes = ends[0].1.stats().auth.handshakes_completed;
+    let mut poked = false;
+    let mut inboxes: Vec<Vec<(SocketAddr, Vec<u8>)>> = vec![Vec::new(), Vec::new()];
+    for now in (2000..8000u64).step_by(10) {
+        let mut next = vec![Vec::new(), Vec::new()];
+        for i in 0..2 {
+            let me = ends[i].0;
+            let out = ends[i].1.poll(now, &std::mem::take(&mut inboxes[i]));
+            for (to, bytes) in out.send {
+                next[ends_index(to).unwrap()].push((me, bytes));
+            }
+            // The moment the host holds the new keys, it has something to tell the old peer
+            // entry at that address (a lobby change): sealed with the new keys.
+            if i == 0 && !poked && ends[0].1.stats().auth.handshakes_completed > handshakes {
+                poked = true;
+                ends[0]
+                    .1
+                    .as_host()
+                    .unwrap()
+                    .set_race_type(RaceType::Tournament { races: 2 });
+            }
+        }
+        inboxes = next;
+    }
+    assert!(poked);
+    assert!(ends[1].1.ticket().is_some(), "the restarted process was never welcomed");
+    assert_eq!(ends[0].1.joined_players(), 1);
+}
