@@ -37,6 +37,9 @@ pub struct Settings {
     pub last_host: String,
     /// Port to host on.
     pub host_port: u16,
+    /// The automatic gearbox (the sim shifts; the shift keys do nothing). On by default: a
+    /// newcomer on a keyboard never leaves first gear otherwise.
+    pub automatic: bool,
 }
 
 impl Default for Settings {
@@ -50,6 +53,7 @@ impl Default for Settings {
             car: "coupe".into(),
             last_host: "127.0.0.1:7777".into(),
             host_port: 7777,
+            automatic: true,
         }
     }
 }

@@ -444,11 +444,13 @@ impl App {
         // Controls: keyboard and gamepad, only while racing and not paused.
         let driving = racing && !self.ui.paused;
         let pad = self.pad_input();
-        let input = if driving {
+        let mut input = if driving {
             controls::merge(controls::keyboard_input(&self.held), pad)
         } else {
             Default::default()
         };
+        // The gearbox choice rides in every input, so every peer and the replay shift alike.
+        input.set(crate::sim::input::BUTTON_AUTO, self.ui.settings.automatic);
         if let Some(g) = &self.game {
             g.set_input(input);
         }

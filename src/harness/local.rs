@@ -155,6 +155,8 @@ pub struct LocalRace {
     /// Every this many ms an attacker on the network replays a datagram it saw, sends a copy
     /// with one bit flipped and one from an address of its own, and a plain packet.
     pub attack_every_ms: Option<u64>,
+    /// Every player's pattern drives with the automatic gearbox on.
+    pub automatic: bool,
     /// In the first second, this many Joins (copies of a well-formed one, with made-up
     /// cookies) from as many spoofed addresses that no endpoint has; the outcome counts what
     /// the peers sent to such addresses.
@@ -199,6 +201,7 @@ impl Default for LocalRace {
             grace_ms: SessionConfig::default().grace_ms,
             lobby_ms: 0,
             spoofed_joins: 0,
+            automatic: false,
         }
     }
 }
@@ -248,6 +251,7 @@ impl LocalRace {
         let attacker = SocketAddr::from(([127, 77, 0, 250], 7000));
         let desync_for = |i: u8| self.desyncs.iter().find(|(p, _)| *p == i).map(|(_, t)| *t);
         let source = |i: u8| match self.drivers {
+            Drivers::Pattern if self.automatic => InputSource::AutoPattern(self.seed.wrapping_add(i as u64)),
             Drivers::Pattern => InputSource::Pattern(self.seed.wrapping_add(i as u64)),
             Drivers::Bots => InputSource::Bot,
         };

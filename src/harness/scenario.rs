@@ -222,6 +222,7 @@ impl Scenario {
                 grace_ms: 60_000,
                 lobby_ms: 0,
                 spoofed_joins: 0,
+                automatic: false,
             },
         }
     }

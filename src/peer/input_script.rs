@@ -9,7 +9,7 @@ use serde::Deserialize;
 use thiserror::Error;
 
 use crate::sim::input::{
-    FrameInputs, PlayerInput, BUTTON_HANDBRAKE, BUTTON_RIGHTING, BUTTON_SHIFT_DOWN, BUTTON_SHIFT_UP,
+    FrameInputs, PlayerInput, BUTTON_AUTO, BUTTON_HANDBRAKE, BUTTON_RIGHTING, BUTTON_SHIFT_DOWN, BUTTON_SHIFT_UP,
 };
 
 /// Longest line accepted (bytes).
@@ -48,6 +48,7 @@ struct Change {
     shift_up: Option<bool>,
     shift_down: Option<bool>,
     righting: Option<bool>,
+    automatic: Option<bool>,
 }
 
 /// One control change.
@@ -56,7 +57,7 @@ struct Entry {
     tick: u32,
     player: u8,
     change: [Option<i16>; 3],
-    buttons: [Option<bool>; 4],
+    buttons: [Option<bool>; 5],
 }
 
 /// A parsed script: control changes sorted by tick (file order within a tick).
@@ -113,7 +114,7 @@ impl InputScript {
                 tick: c.tick,
                 player: c.player,
                 change: [c.steer, as_i16(c.throttle), as_i16(c.brake)],
-                buttons: [c.handbrake, c.shift_up, c.shift_down, c.righting],
+                buttons: [c.handbrake, c.shift_up, c.shift_down, c.righting, c.automatic],
             });
         }
         entries.sort_by_key(|e| e.tick);
@@ -148,7 +149,13 @@ impl InputScript {
             if let Some(b) = e.change[2] {
                 input.brake = b as u8;
             }
-            let flags = [BUTTON_HANDBRAKE, BUTTON_SHIFT_UP, BUTTON_SHIFT_DOWN, BUTTON_RIGHTING];
+            let flags = [
+                BUTTON_HANDBRAKE,
+                BUTTON_SHIFT_UP,
+                BUTTON_SHIFT_DOWN,
+                BUTTON_RIGHTING,
+                BUTTON_AUTO,
+            ];
             for (value, flag) in e.buttons.iter().zip(flags) {
                 if let Some(on) = value {
                     input.set(flag, *on);
@@ -169,7 +176,7 @@ mod tests {
 
     #[test]
     fn changes_apply_from_their_tick_and_keep_missing_fields() {
-        let text = "{\"tick\":5,\"player\":1,\"throttle\":255,\"steer\":-40}\n\n{\"tick\":10,\"player\":1,\"steer\":0,\"shift_up\":true}\n";
+        let text = "{\"tick\":5,\"player\":1,\"throttle\":255,\"steer\":-40,\"automatic\":true}\n\n{\"tick\":10,\"player\":1,\"steer\":0,\"shift_up\":true}\n";
         let mut s = InputScript::parse(text.as_bytes(), 2).unwrap();
         assert_eq!(s.players(), vec![1]);
         assert_eq!(s.frame_at(4).get(1), PlayerInput::default());
@@ -177,6 +184,7 @@ mod tests {
         assert_eq!((f.steer, f.throttle), (-40, 255));
         let f = s.frame_at(10).get(1);
         assert_eq!((f.steer, f.throttle, f.pressed(BUTTON_SHIFT_UP)), (0, 255, true));
+        assert!(f.pressed(BUTTON_AUTO), "the automatic gearbox stays chosen");
     }
 
     #[test]

@@ -89,6 +89,8 @@ pub enum InputSource {
     Neutral,
     /// A deterministic driving pattern (throttle, weaving steer, some braking) from a seed.
     Pattern(u64),
+    /// The same pattern with the automatic gearbox on (its shift presses ignored).
+    AutoPattern(u64),
     /// The sim's bot drives this peer's car; its inputs are sent like a human's (`--bot`).
     Bot,
     /// Controls recorded beforehand, per tick then per slot (neutral past the end); used to give
@@ -142,6 +144,11 @@ impl InputSource {
                 .copied()
                 .unwrap_or_default(),
             InputSource::Pattern(seed) => PlayerInput::pattern(seed, slot, tick),
+            InputSource::AutoPattern(seed) => {
+                let mut input = PlayerInput::pattern(seed, slot, tick);
+                input.set(crate::sim::input::BUTTON_AUTO, true);
+                input
+            }
         }
     }
 }

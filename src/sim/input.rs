@@ -29,8 +29,12 @@ pub const BUTTON_SHIFT_UP: u8 = 1 << 1;
 pub const BUTTON_SHIFT_DOWN: u8 = 1 << 2;
 /// Righting request: push the car back on its wheels when it lies on its side or roof.
 pub const BUTTON_RIGHTING: u8 = 1 << 3;
+/// Automatic gearbox: the sim picks the gear (shift buttons are ignored while it is set). A
+/// player's standing choice, carried in every input, so the wire and replays carry it and every
+/// peer shifts alike.
+pub const BUTTON_AUTO: u8 = 1 << 4;
 /// Every defined button bit; other bits are rejected by decoders and ignored by the sim.
-pub const BUTTONS_ALL: u8 = BUTTON_HANDBRAKE | BUTTON_SHIFT_UP | BUTTON_SHIFT_DOWN | BUTTON_RIGHTING;
+pub const BUTTONS_ALL: u8 = BUTTON_HANDBRAKE | BUTTON_SHIFT_UP | BUTTON_SHIFT_DOWN | BUTTON_RIGHTING | BUTTON_AUTO;
 
 impl PlayerInput {
     /// A deterministic driving pattern from a seed (throttle, weaving steer, some braking, an

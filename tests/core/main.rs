@@ -8,6 +8,7 @@ mod bots;
 mod common;
 mod determinism;
 mod fuzz_corpus;
+mod gearbox;
 mod golden;
 mod imports;
 mod layering;

@@ -311,6 +311,9 @@ impl Ui {
                     ui.label("Vsync");
                     ui.checkbox(&mut self.settings.vsync, "wait for the display");
                     ui.end_row();
+                    ui.label("Gearbox");
+                    ui.checkbox(&mut self.settings.automatic, "automatic (the shift keys do nothing)");
+                    ui.end_row();
                 });
             ui.separator();
             ui.label(RichText::new("Controls (click, then press a key)").strong());

@@ -15,7 +15,9 @@ use rapier3d::parry::bounding_volume::Aabb;
 use rapier3d::prelude::{ColliderBuilder, ColliderHandle, QueryFilter, Ray, RigidBodyBuilder, RigidBodyHandle};
 use serde::{Deserialize, Serialize};
 
-use crate::sim::input::{PlayerInput, BUTTON_HANDBRAKE, BUTTON_RIGHTING, BUTTON_SHIFT_DOWN, BUTTON_SHIFT_UP};
+use crate::sim::input::{
+    PlayerInput, BUTTON_AUTO, BUTTON_HANDBRAKE, BUTTON_RIGHTING, BUTTON_SHIFT_DOWN, BUTTON_SHIFT_UP,
+};
 use crate::sim::physics::{collider_tag, Physics, ACTIVE_HOOKS};
 use crate::sim::surface::{SurfaceId, SurfaceTable};
 use crate::sim::time::DT;
@@ -140,6 +142,19 @@ struct Push {
     point: Vec3,
 }
 
+/// Automatic gearbox: shift up at this fraction of the rev range.
+const AUTO_UP: f32 = 0.9;
+/// Shift down below this fraction of the rev range with the throttle closed, and this much
+/// higher with it wide open.
+const AUTO_DOWN: f32 = 0.3;
+const AUTO_KICKDOWN: f32 = 0.35;
+/// A downshift must leave the engine below this fraction of the upshift speed.
+const AUTO_NO_HUNT: f32 = 0.92;
+/// Slower than this over the ground (m/s): the car stands.
+const AUTO_STANDSTILL_SPEED: f32 = 0.5;
+/// rad/s to rpm.
+const RAD_S_TO_RPM: f32 = 60.0 / (2.0 * core::f32::consts::PI);
+
 /// Moves `value` toward `target` by at most `step`.
 fn approach(value: f32, target: f32, step: f32) -> f32 {
     if value < target {
@@ -200,6 +215,52 @@ impl CarState {
         }
     }
 
+    /// The gear the automatic gearbox wants now, from the car's speed over the ground (so a
+    /// spinning wheel does not shift it up early, nor a locked one down) and this tick's
+    /// pedals: up near the top of the rev range under throttle; down when the revs sag
+    /// (earlier the more throttle: kick-down) and the lower gear would still be well below the
+    /// upshift point (no hunting); into first from neutral or reverse when "throttle" is held at
+    /// a standstill, into reverse when only the brake is. Never while a shift is under way.
+    fn auto_gear(&self, model: &CarModel, input: &PlayerInput, ground_speed: f32) -> i8 {
+        let spec = &model.spec;
+        if self.clutch > 0.0 {
+            return self.gear;
+        }
+        let (min, max) = (spec.engine.min_rpm, spec.engine.max_rpm);
+        let range = max - min;
+        let up_rpm = min + AUTO_UP * range;
+        let (throttle, brake) = (input.throttle_target(), input.brake_target());
+        let top = drivetrain::top_gear(&spec.gearbox);
+        let standstill = libm::fabsf(ground_speed) < AUTO_STANDSTILL_SPEED;
+        // The engine speed each gear would have at this ground speed.
+        let radius = model.wheels.iter().find(|w| w.thrust).map_or(0.3, |w| w.radius);
+        let wheel_omega = ground_speed.max(0.0) / radius;
+        let rpm_in =
+            |g: i8| wheel_omega * drivetrain::gear_ratio(&spec.gearbox, g) * spec.gearbox.final_drive * RAD_S_TO_RPM;
+        match self.gear {
+            g if g < 1 => {
+                if standstill && throttle > 0.3 && brake < 0.05 {
+                    1
+                } else if g == 0 && standstill && brake > 0.5 && throttle < 0.05 {
+                    -1
+                } else {
+                    g
+                }
+            }
+            _ if standstill && brake > 0.5 && throttle < 0.05 => -1,
+            g if g < top && throttle > 0.2 && rpm_in(g) >= up_rpm => g + 1,
+            g if g > 1 => {
+                let down_rpm = min + (AUTO_DOWN + AUTO_KICKDOWN * throttle) * range;
+                if rpm_in(g) < down_rpm && rpm_in(g - 1) < AUTO_NO_HUNT * up_rpm {
+                    g - 1
+                } else {
+                    g
+                }
+            }
+            g => g,
+        }
+    }
+
     /// Speed along the car's forward axis (m/s), for HUDs and bots.
     pub fn forward_speed(&self, physics: &Physics) -> f32 {
         let body = &physics.world.bodies[self.body];
@@ -207,18 +268,34 @@ impl CarState {
     }
 
     /// Moves the controls toward the player's targets and handles gear changes.
-    fn apply_controls(&mut self, model: &CarModel, input: PlayerInput) {
+    fn apply_controls(&mut self, model: &CarModel, input: PlayerInput, ground_speed: f32) {
         let spec = &model.spec;
+        let auto = input.pressed(BUTTON_AUTO);
+        // In reverse the automatic gearbox swaps the pedals (hold "brake" to back up), as
+        // racing games do for keyboards and pads.
+        let (throttle, brake) = if auto && self.gear < 0 {
+            (input.brake_target(), input.throttle_target())
+        } else {
+            (input.throttle_target(), input.brake_target())
+        };
         self.steer = approach(self.steer, input.steer_target(), spec.steering.rate * DT);
-        self.throttle = approach(self.throttle, input.throttle_target(), spec.pedal_rate * DT);
-        self.brake = approach(self.brake, input.brake_target(), spec.pedal_rate * DT);
+        self.throttle = approach(self.throttle, throttle, spec.pedal_rate * DT);
+        self.brake = approach(self.brake, brake, spec.pedal_rate * DT);
         self.handbrake = if input.pressed(BUTTON_HANDBRAKE) { 1.0 } else { 0.0 };
         let pressed_now = input.buttons & !self.prev_buttons;
         let top = drivetrain::top_gear(&spec.gearbox);
-        if pressed_now & BUTTON_SHIFT_UP != 0 && self.gear < top {
+        let target = if auto {
+            self.auto_gear(model, &input, ground_speed)
+        } else {
+            self.gear
+        };
+        if target != self.gear {
+            self.gear = target;
+            self.clutch = 1.0;
+        } else if !auto && pressed_now & BUTTON_SHIFT_UP != 0 && self.gear < top {
             self.gear += 1;
             self.clutch = 1.0;
-        } else if pressed_now & BUTTON_SHIFT_DOWN != 0 && self.gear > -1 {
+        } else if !auto && pressed_now & BUTTON_SHIFT_DOWN != 0 && self.gear > -1 {
             self.gear -= 1;
             self.clutch = 1.0;
         } else if spec.gearbox.shift_time > 0.0 {
@@ -244,7 +321,8 @@ impl CarState {
     /// Computes this tick's wheel, tyre and body forces and applies them as impulses to the
     /// chassis (and the reactions to any dynamic body under a wheel). Call before the physics step.
     pub fn update(&mut self, model: &CarModel, input: PlayerInput, physics: &mut Physics, surfaces: &SurfaceTable) {
-        self.apply_controls(model, input);
+        let ground_speed = self.forward_speed(physics);
+        self.apply_controls(model, input, ground_speed);
         let spec = &model.spec;
         let (pose, linvel, angvel, com, mass) = {
             let b = &physics.world.bodies[self.body];
