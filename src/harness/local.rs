@@ -30,13 +30,13 @@ pub fn memory_nodes(
     let host_endpoint = net.endpoint(1);
     let host_addr = host_endpoint.local_addr();
     let mut nodes = vec![Node::new(
-        Session::host(config.clone(), desc, Some(0)),
+        Session::host(salted(config, 0), desc, Some(0)),
         host_endpoint,
         source(0),
     )];
     for i in 1..peers {
         let session = Session::join(
-            config.clone(),
+            salted(config, u64::from(i)),
             host_addr,
             &format!("p{i}"),
             names[i as usize % 2],
@@ -45,6 +45,17 @@ pub fn memory_nodes(
         nodes.push(Node::new(session, net.endpoint(i + 1), source(i)));
     }
     nodes
+}
+
+/// `config` for one process of a run: with a [`SessionConfig::test_seed`], a seed of its own
+/// (so that, say, a restarted process has another incarnation than the one it replaces).
+pub fn salted(config: &SessionConfig, salt: u64) -> SessionConfig {
+    SessionConfig {
+        test_seed: config
+            .test_seed
+            .map(|s| s ^ salt.wrapping_add(1).wrapping_mul(0x9e37_79b9_7f4a_7c15)),
+        ..config.clone()
+    }
 }
 
 /// One round of [`LocalRace::attack_every_ms`]: picks a datagram the tap saw (round `k` picks
@@ -243,6 +254,8 @@ impl LocalRace {
             session_id: (self.seed as u32) | 1,
             join_code: self.join_code.clone(),
             grace_ms: self.grace_ms,
+            // Ids and tokens from the seed: a run repeats exactly, datagram sizes included.
+            test_seed: Some(self.seed),
             ..SessionConfig::default()
         };
         if self.attack_every_ms.is_some() {
@@ -288,13 +301,14 @@ impl LocalRace {
                     // only its ticket file survives. A stand-in that is never pumped holds its
                     // place, on an address of its own.
                     tickets[i] = nodes[i].session.ticket();
-                    let stand_in = Session::join(config.clone(), host_addr, "down", names[0], true);
+                    let stand_in =
+                        Session::join(salted(&config, 2000 + u64::from(p)), host_addr, "down", names[0], true);
                     nodes[i] = Node::new(stand_in, net.endpoint(200 + p), InputSource::Neutral);
                 }
                 if now == to && i > 0 && i < nodes.len() {
                     // A fresh process: nothing of the old one but its ticket.
                     let session = Session::rejoin(
-                        config.clone(),
+                        salted(&config, 1000 + u64::from(p)),
                         host_addr,
                         &format!("p{i}"),
                         names[i % 2],
@@ -308,7 +322,13 @@ impl LocalRace {
             }
             for (k, at) in self.spectators.iter().enumerate() {
                 if now == *at {
-                    let session = Session::join(config.clone(), host_addr, &format!("s{k}"), names[0], true);
+                    let session = Session::join(
+                        salted(&config, 3000 + k as u64),
+                        host_addr,
+                        &format!("s{k}"),
+                        names[0],
+                        true,
+                    );
                     let endpoint = net.endpoint(self.peers.saturating_add(1).saturating_add(k as u8));
                     watchers[k] = Some(
                         Node::new(session, endpoint, InputSource::Neutral)

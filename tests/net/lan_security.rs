@@ -229,3 +229,33 @@ fn forged_joins_from_a_thousand_spoofed_addresses_change_nothing_and_are_not_amp
         assert!(cookies > 0 && cookies < 1000, "code {code:?}: {cookies} cookies");
     }
 }
+
+/// A harness run repeats exactly: with `SessionConfig::test_seed` (set by `LocalRace`) the ids,
+/// tokens, cookies, SPAKE2 scalars and pairwise keys come from the seed, so datagram sizes and
+/// what an attacker's bit flips hit are the same every time (scenario seed 154 failed one run
+/// in two before, and `LOCKRACE_SCENARIO_SEED=N` did not replay what had failed).
+#[test]
+fn an_attacked_coded_race_repeats_byte_for_byte() {
+    let assets = Assets::embedded().unwrap();
+    let race = LocalRace {
+        peers: 4,
+        end_tick: Some(400),
+        seed: 154,
+        join_code: Some("K7QM3P".into()),
+        attack_every_ms: Some(150),
+        restarts: vec![(1, 1200, 2000)],
+        ..LocalRace::default()
+    };
+    let fingerprint = |out: lockrace::harness::local::LocalOutcome| {
+        out.peers
+            .into_iter()
+            .flatten()
+            .map(|p| (p.final_hash, p.stats.bytes_sent, p.stats.bytes_received, p.stats.auth))
+            .collect::<Vec<_>>()
+    };
+    let first = fingerprint(race.run(&assets));
+    assert_eq!(first.len(), 4);
+    for _ in 0..3 {
+        assert_eq!(fingerprint(race.run(&assets)), first);
+    }
+}

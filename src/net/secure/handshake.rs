@@ -40,11 +40,17 @@ pub(super) fn hello_bytes(cookie: &[u8; COOKIE], msg_a: &[u8]) -> Vec<u8> {
 }
 
 /// A joiner's first handshake step: a fresh SPAKE2 state and its hello.
-pub(super) fn fresh_hello(password: &Password, cookie: &[u8; COOKIE], failures: u8) -> JoinerState {
-    let (pake, msg_a) = Spake2::<Ed25519Group>::start_a(
+pub(super) fn fresh_hello(
+    password: &Password,
+    cookie: &[u8; COOKIE],
+    failures: u8,
+    entropy: &mut Entropy,
+) -> JoinerState {
+    let (pake, msg_a) = Spake2::<Ed25519Group>::start_a_with_rng(
         password,
         &Identity::new(b"lockrace joiner"),
         &Identity::new(b"lockrace host"),
+        Draw(entropy),
     );
     JoinerState::Hello {
         pake: Some(pake),
@@ -110,10 +116,11 @@ impl Secure {
         if !h.hellos.allow(now, from.ip()) {
             return Inbound::Dropped(Reject::RateLimited);
         }
-        let (pake, msg_b) = Spake2::<Ed25519Group>::start_b(
+        let (pake, msg_b) = Spake2::<Ed25519Group>::start_b_with_rng(
             &self.password,
             &Identity::new(b"lockrace joiner"),
             &Identity::new(b"lockrace host"),
+            Draw(&mut self.entropy),
         );
         let Ok(secret) = pake.finish(msg_a) else {
             return Inbound::Dropped(Reject::HandshakeFailed);
@@ -225,7 +232,7 @@ impl Secure {
             j.state = if failures + 1 >= MAX_HANDSHAKE_TRIES {
                 JoinerState::Failed
             } else {
-                fresh_hello(&self.password, &j.cookie, failures + 1)
+                fresh_hello(&self.password, &j.cookie, failures + 1, &mut self.entropy)
             };
             return Inbound::Dropped(Reject::HandshakeFailed);
         };

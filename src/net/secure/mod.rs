@@ -13,12 +13,12 @@
 //! host inside each member's channel ([`Secure::pair_keys_for`]), so no member can read or
 //! forge what two others exchange. Datagrams that fail are dropped and counted, never answered.
 //! The handshake's steps live in `handshake`; this module owns the channels and datagrams.
-//! May import: spake2, hkdf, hmac, sha2, chacha20poly1305, net::{admission, messages}, std::net (addresses only).
+//! May import: spake2, hkdf, hmac, sha2, chacha20poly1305, fastrand (seeded tests only), net::{admission, messages}, std::net (addresses only).
 
 use std::collections::{BTreeMap, VecDeque};
 use std::net::SocketAddr;
 
-use chacha20poly1305::aead::rand_core::RngCore;
+use chacha20poly1305::aead::rand_core::{CryptoRng, RngCore};
 use chacha20poly1305::aead::{Aead, KeyInit, OsRng, Payload};
 use chacha20poly1305::{ChaCha20Poly1305, Nonce};
 use hkdf::Hkdf;
@@ -134,6 +134,54 @@ pub fn random_key() -> [u8; 32] {
     let mut k = [0u8; 32];
     OsRng.fill_bytes(&mut k);
     k
+}
+
+/// Where an endpoint's randomness (SPAKE2 scalars, pairwise keys) comes from: the OS, or in
+/// tests a seeded generator, so that a harness run repeats exactly ([`Secure::seeded`]).
+#[derive(Clone)]
+enum Entropy {
+    Os,
+    Seeded(fastrand::Rng),
+}
+
+/// [`Entropy`] as the RNG the `spake2` crate takes. Only the OS side is a CSPRNG; the seeded
+/// side exists only for tests (`SessionConfig::test_seed`), which the apps never set.
+struct Draw<'a>(&'a mut Entropy);
+
+impl RngCore for Draw<'_> {
+    fn next_u32(&mut self) -> u32 {
+        let mut b = [0u8; 4];
+        self.fill_bytes(&mut b);
+        u32::from_le_bytes(b)
+    }
+
+    fn next_u64(&mut self) -> u64 {
+        let mut b = [0u8; 8];
+        self.fill_bytes(&mut b);
+        u64::from_le_bytes(b)
+    }
+
+    fn fill_bytes(&mut self, dest: &mut [u8]) {
+        match self.0 {
+            Entropy::Os => OsRng.fill_bytes(dest),
+            Entropy::Seeded(rng) => dest.iter_mut().for_each(|b| *b = rng.u8(..)),
+        }
+    }
+
+    fn try_fill_bytes(&mut self, dest: &mut [u8]) -> Result<(), chacha20poly1305::aead::rand_core::Error> {
+        self.fill_bytes(dest);
+        Ok(())
+    }
+}
+
+impl CryptoRng for Draw<'_> {}
+
+impl Entropy {
+    fn key(&mut self) -> [u8; 32] {
+        let mut k = [0u8; 32];
+        Draw(self).fill_bytes(&mut k);
+        k
+    }
 }
 
 /// Why an inbound datagram was dropped (each is counted).
@@ -365,6 +413,7 @@ pub struct Secure {
     channels: BTreeMap<SocketAddr, Channel>,
     /// Pairwise keys used before (see [`MAX_RETIRED_KEYS`]).
     retired: VecDeque<[u8; 32]>,
+    entropy: Entropy,
     outbox: Vec<(SocketAddr, Vec<u8>)>,
     stats: AuthStats,
 }
@@ -379,6 +428,7 @@ impl Secure {
             secret,
             channels: BTreeMap::new(),
             retired: VecDeque::new(),
+            entropy: Entropy::Os,
             outbox: Vec::new(),
             stats: AuthStats::default(),
         }
@@ -389,13 +439,15 @@ impl Secure {
         let code = normalize_code(code).unwrap_or_else(|| code.to_string());
         let password = Password::new(code.as_bytes());
         let cookie = [0; COOKIE];
-        let state = fresh_hello(&password, &cookie, 0);
+        let mut entropy = Entropy::Os;
+        let state = fresh_hello(&password, &cookie, 0, &mut entropy);
         Secure {
             password,
             side: Side::Joiner(Box::new(JoinerSide { host, state, cookie })),
             secret: random_key(),
             channels: BTreeMap::new(),
             retired: VecDeque::new(),
+            entropy,
             outbox: Vec::new(),
             stats: AuthStats::default(),
         }
@@ -429,9 +481,24 @@ impl Secure {
             secret: self.secret,
             channels: self.channels.clone(),
             retired: self.retired.clone(),
+            entropy: self.entropy.clone(),
             outbox: self.outbox.clone(),
             stats: self.stats.clone(),
         })
+    }
+
+    /// Test aid: from now on draw SPAKE2 scalars and pairwise keys from a generator seeded with
+    /// `seed` (a joiner's first hello is drawn again), so a harness run repeats exactly. Never
+    /// for real use: the keys become predictable.
+    #[doc(hidden)]
+    pub fn seeded(mut self, seed: u64) -> Secure {
+        self.entropy = Entropy::Seeded(fastrand::Rng::with_seed(seed));
+        if let Side::Joiner(j) = &mut self.side {
+            // Its cookie secret should it become host.
+            self.secret = self.entropy.key();
+            j.state = fresh_hello(&self.password, &j.cookie, 0, &mut self.entropy);
+        }
+        self
     }
 
     /// Counters of dropped datagrams and handshakes.
@@ -469,7 +536,7 @@ impl Secure {
                         if *resends >= CONFIRM_RESENDS {
                             // The host never answered: it lost our handshake (a forged
                             // datagram in between, or its own restart). Start over.
-                            j.state = fresh_hello(&self.password, &j.cookie, *failures);
+                            j.state = fresh_hello(&self.password, &j.cookie, *failures, &mut self.entropy);
                             return self.drive(now);
                         }
                         *last_sent = now;
@@ -596,12 +663,13 @@ impl Secure {
         let Side::Host(h) = &mut self.side else {
             return Vec::new();
         };
+        let entropy = &mut self.entropy;
         others
             .iter()
             .filter(|o| **o != member)
             .map(|o| {
                 let pair = if member < *o { (member, *o) } else { (*o, member) };
-                (*o, *h.pair_keys.entry(pair).or_insert_with(random_key))
+                (*o, *h.pair_keys.entry(pair).or_insert_with(|| entropy.key()))
             })
             .collect()
     }

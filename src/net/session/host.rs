@@ -189,13 +189,13 @@ impl Session {
         if let Some(s) = slot {
             h.setup.cars[s as usize].0 = car.to_string();
         }
-        let token = if slot.is_some() { random_token() } else { 0 };
+        let token = if slot.is_some() { random_token(&mut self.ids) } else { 0 };
         // Spectators that left are forgotten (players that left keep their place: their car,
         // their frames); so peers coming and going cannot fill the table.
         if h.peers.len() >= MAX_PEERS {
             h.peers.retain(|p| !p.gone || p.slot.is_some());
         }
-        let conn = random_token() as u32;
+        let conn = random_token(&mut self.ids) as u32;
         h.peers.push(RemotePeer {
             conn,
             incarnation,

@@ -257,7 +257,7 @@ impl Session {
             lobby_changed: false,
             last_lobby_sent: now,
             refusals: Self::refusal_table(),
-            cookies: CookieJar::new(crate::net::secure::random_key(), b"lockrace join cookie"),
+            cookies: CookieJar::new(random_key_from(&mut self.ids), b"lockrace join cookie"),
             cookie_limit: Self::cookie_table(),
             kicked: Vec::new(),
             deny: Vec::new(),

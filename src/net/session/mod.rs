@@ -16,7 +16,7 @@
 //! peer, the host included, simulates exactly those frames. Every `hash_every` ticks the host's
 //! hash rides on its frame packets; a peer whose own hash differs asks for a resync and gets an
 //! lz4-compressed snapshot in checksummed chunks, retransmitted until acknowledged.
-//! May import: net::{messages, secure, admission}, sim::{input, time, hash, race}, lz4_flex, std::net (addresses only).
+//! May import: net::{messages, secure, admission}, sim::{input, time, hash, race}, lz4_flex, fastrand (seeded tests only), std::net (addresses only).
 
 use std::collections::{BTreeMap, VecDeque};
 use std::net::SocketAddr;
@@ -138,6 +138,11 @@ pub struct SessionConfig {
     pub away: AwayPolicy,
     /// Host: how long a dropped player may come back and take its slot again (ms).
     pub grace_ms: u64,
+    /// Test aid: draw this session's ids and tokens from a generator seeded with this instead of
+    /// the OS, so a harness run (and its datagram sizes) repeats exactly. `None` in the apps:
+    /// tokens must not be predictable.
+    #[doc(hidden)]
+    pub test_seed: Option<u64>,
     /// Peers: elect a new host among themselves when the host is silent for `timeout_ms`.
     pub migrate: bool,
 }
@@ -151,6 +156,7 @@ impl Default for SessionConfig {
             input_delay: None,
             timeout_ms: 3000,
             lobby_timeout_ms: 10_000,
+            test_seed: None,
             session_id: 1,
             known_cars: Vec::new(),
             join_code: None,
@@ -342,6 +348,8 @@ enum Role {
 
 /// A lockstep session: the host's or a joining peer's.
 pub struct Session {
+    /// The seeded generator of ids and tokens, in tests (see [`SessionConfig::test_seed`]).
+    ids: Option<fastrand::Rng>,
     config: SessionConfig,
     role: Role,
     stats: SessionStats,
@@ -357,9 +365,33 @@ fn token_digest(token: u64) -> u64 {
     u64::from_le_bytes([d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7]])
 }
 
-fn random_token() -> u64 {
-    let k = crate::net::secure::random_key();
-    u64::from_le_bytes([k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7]]) | 1
+/// A random nonzero id or token: from the OS, or from the session's seeded generator in tests
+/// (see [`SessionConfig::test_seed`]).
+fn random_token(seeded: &mut Option<fastrand::Rng>) -> u64 {
+    match seeded {
+        Some(rng) => rng.u64(..) | 1,
+        None => {
+            let k = crate::net::secure::random_key();
+            u64::from_le_bytes([k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7]]) | 1
+        }
+    }
+}
+
+/// A 32-byte secret: from the OS, or from the session's seeded generator in tests.
+pub(super) fn random_key_from(seeded: &mut Option<fastrand::Rng>) -> [u8; 32] {
+    match seeded {
+        Some(rng) => std::array::from_fn(|_| rng.u8(..)),
+        None => crate::net::secure::random_key(),
+    }
+}
+
+/// A join code's channels, with the session's test seed if it has one (see
+/// [`SessionConfig::test_seed`]).
+fn seeded_secure(secure: Secure, test_seed: Option<u64>) -> Secure {
+    match test_seed {
+        Some(seed) => secure.seeded(seed ^ 0x5ec0_4e5e_ed00_0001),
+        None => secure,
+    }
 }
 
 /// Input delay (ticks) for a measured round trip and its mean deviation: an input sampled when
@@ -391,7 +423,10 @@ impl Session {
     /// Human slots are those of `setup.cars` without a bot; joiners take the free ones in order.
     pub fn host(config: SessionConfig, setup: SetupDesc, local_slot: Option<u8>) -> Session {
         let delay = config.input_delay.unwrap_or(2);
+        let mut ids = config.test_seed.map(fastrand::Rng::with_seed);
+        let (cookie_key, secret) = (random_key_from(&mut ids), random_key_from(&mut ids));
         Session {
+            ids,
             stats: SessionStats {
                 input_delay_ticks: delay,
                 ..SessionStats::default()
@@ -414,7 +449,7 @@ impl Session {
                 lobby_changed: true,
                 last_lobby_sent: 0,
                 refusals: Self::refusal_table(),
-                cookies: CookieJar::new(crate::net::secure::random_key(), b"lockrace join cookie"),
+                cookies: CookieJar::new(cookie_key, b"lockrace join cookie"),
                 cookie_limit: Self::cookie_table(),
                 kicked: Vec::new(),
                 deny: Vec::new(),
@@ -431,7 +466,7 @@ impl Session {
             secure: config
                 .join_code
                 .as_deref()
-                .map(|c| Secure::host(c, crate::net::secure::random_key())),
+                .map(|c| seeded_secure(Secure::host(c, secret), config.test_seed)),
             config,
             out: Output::default(),
         }
@@ -452,8 +487,14 @@ impl Session {
         spectate: bool,
         ticket: Option<(u8, u64)>,
     ) -> Session {
+        let mut ids = config.test_seed.map(fastrand::Rng::with_seed);
+        let incarnation = random_token(&mut ids) as u32;
         Session {
-            secure: config.join_code.as_deref().map(|c| Secure::joiner(c, host)),
+            ids,
+            secure: config
+                .join_code
+                .as_deref()
+                .map(|c| seeded_secure(Secure::joiner(c, host), config.test_seed)),
             stats: SessionStats {
                 input_delay_ticks: 2,
                 ..SessionStats::default()
@@ -489,7 +530,7 @@ impl Session {
                 ready: true,
                 last_ready_sent: 0,
                 rejoin: ticket,
-                incarnation: random_token() as u32,
+                incarnation,
                 cookie: [0; crate::net::messages::COOKIE],
                 conn: 0,
                 joining_since: None,

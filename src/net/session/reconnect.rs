@@ -39,7 +39,7 @@ impl Session {
         p.token = token;
         p.incarnation = incarnation;
         // A new id with the new process: the old one's packets no longer pass.
-        p.conn = random_token() as u32;
+        p.conn = random_token(&mut self.ids) as u32;
         let conn = p.conn;
         let old = std::mem::replace(&mut p.addr, from);
         p.nick = nick.into();
