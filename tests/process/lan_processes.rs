@@ -2,11 +2,9 @@
 //! one joiner with an injected desync. They finish the race with equal hashes, the desync is
 //! detected and repaired, and each `--json` summary carries the documented fields.
 
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 
-fn lockrace() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_lockrace"))
-}
+use crate::support::lockrace;
 
 #[test]
 fn host_and_joiners_as_processes_agree_after_a_repaired_desync() {

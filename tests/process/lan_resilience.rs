@@ -4,20 +4,10 @@
 //! its slot back with its rejoin ticket; a wrong join code is refused with a clear error; 14
 //! players race while one of them, behind a proxy, loses all traffic for 1.5 s.
 
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Stdio};
 use std::time::Duration;
 
-fn lockrace() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_lockrace"))
-}
-
-fn free_port() -> u16 {
-    std::net::UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
+use crate::support::{free_port, lockrace, summary};
 
 fn host(port: u16, players: u8, extra: &[&str]) -> Child {
     host_on("arena", port, players, extra)
@@ -59,18 +49,6 @@ fn join(port: u16, nick: &str, extra: &[&str]) -> Child {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap()
-}
-
-fn summary(child: Child) -> serde_json::Value {
-    let out = child.wait_with_output().unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "a peer failed ({}): {stdout} {}",
-        out.status,
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_str(stdout.lines().last().unwrap()).unwrap()
 }
 
 #[test]

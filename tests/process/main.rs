@@ -8,3 +8,4 @@ mod lan_admission;
 mod lan_processes;
 mod lan_resilience;
 mod local_processes;
+mod support;
