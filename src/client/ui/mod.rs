@@ -595,6 +595,10 @@ impl Ui {
                                 }
                             }
                         });
+                    // The gearbox rides in every input: switching it here is enough.
+                    if ui.checkbox(&mut self.settings.automatic, "automatic gearbox").changed() {
+                        actions.push(UiAction::SettingsChanged);
+                    }
                 });
             }
             if view.hosting {
