@@ -4,49 +4,11 @@
 //! `--kick` refuses a joiner at the door with a clear error.
 
 use std::net::{SocketAddr, UdpSocket};
-use std::process::{Child, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use crate::support::{free_port, lockrace, summary};
-
-fn host(port: u16, players: u8, extra: &[&str]) -> Child {
-    lockrace()
-        .args([
-            "host",
-            "--bind",
-            "127.0.0.1",
-            "--port",
-            &port.to_string(),
-            "--no-discovery",
-        ])
-        .args(["--track", "arena", "--laps", "1", "--bot", "--headless", "--json"])
-        .args(["--expect-players", &players.to_string(), "--max-seconds", "90"])
-        .args(extra)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap()
-}
-
-fn join(host: u16, nick: &str) -> Child {
-    lockrace()
-        .args([
-            "join",
-            &format!("127.0.0.1:{host}"),
-            "--nick",
-            nick,
-            "--bot",
-            "--headless",
-            "--json",
-        ])
-        .args(["--max-seconds", "90"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
-}
+use crate::support::{free_port, host, join, lockrace, summary};
 
 /// A relay on loopback between one joiner and the host that keeps a copy of every datagram the
 /// joiner sends. It stops by itself after `life` or when told.
@@ -112,7 +74,7 @@ fn copies_of_a_joiners_datagrams_from_another_port_get_a_cookie_and_no_place() {
     let host = host(port, 3, &[]);
     std::thread::sleep(Duration::from_millis(300));
     let sniffer = Sniffer::start(port, Duration::from_secs(100));
-    let first = join(sniffer.port, "alpha");
+    let first = join(sniffer.port, "alpha", &[]);
     // Wait (bounded) for alpha's first Join and its Join with the cookie.
     let start = Instant::now();
     while sniffer.seen.lock().unwrap().len() < 2 && start.elapsed() < Duration::from_secs(10) {
@@ -142,7 +104,7 @@ fn copies_of_a_joiners_datagrams_from_another_port_get_a_cookie_and_no_place() {
     assert!(answered_bytes <= sent, "{answered_bytes} bytes back for {sent}");
     // The second real joiner arrives; the race starts and ends with the three real players.
     std::thread::sleep(Duration::from_millis(500));
-    let second = join(port, "beta");
+    let second = join(port, "beta", &[]);
     let summaries: Vec<serde_json::Value> = [host, first, second].into_iter().map(summary).collect();
     sniffer.finish();
     // Nothing more came to the phantom after its copies (no lobby, no roster).
@@ -178,7 +140,7 @@ fn a_kicked_nick_is_refused_with_a_clear_error() {
     assert_eq!(refused.status.code(), Some(2));
     let err = String::from_utf8_lossy(&refused.stderr);
     assert!(err.contains("removed by the host"), "{err}");
-    let real = join(port, "alice");
+    let real = join(port, "alice", &[]);
     let summaries: Vec<serde_json::Value> = [host, real].into_iter().map(summary).collect();
     assert_eq!(summaries[0]["final_hash"], summaries[1]["final_hash"]);
     assert_eq!(summaries[0]["standings"].as_array().unwrap().len(), 2);

@@ -4,52 +4,9 @@
 //! its slot back with its rejoin ticket; a wrong join code is refused with a clear error; 14
 //! players race while one of them, behind a proxy, loses all traffic for 1.5 s.
 
-use std::process::{Child, Stdio};
 use std::time::Duration;
 
-use crate::support::{free_port, lockrace, summary};
-
-fn host(port: u16, players: u8, extra: &[&str]) -> Child {
-    host_on("arena", port, players, extra)
-}
-
-fn host_on(track: &str, port: u16, players: u8, extra: &[&str]) -> Child {
-    lockrace()
-        .args([
-            "host",
-            "--bind",
-            "127.0.0.1",
-            "--port",
-            &port.to_string(),
-            "--no-discovery",
-        ])
-        .args(["--track", track, "--laps", "1", "--bot", "--headless", "--json"])
-        .args(["--expect-players", &players.to_string(), "--max-seconds", "120"])
-        .args(extra)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap()
-}
-
-fn join(port: u16, nick: &str, extra: &[&str]) -> Child {
-    lockrace()
-        .args([
-            "join",
-            &format!("127.0.0.1:{port}"),
-            "--nick",
-            nick,
-            "--bot",
-            "--headless",
-            "--json",
-        ])
-        .args(["--max-seconds", "120"])
-        .args(extra)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
-}
+use crate::support::{free_port, host, host_on, join, lockrace, summary};
 
 #[test]
 fn the_host_is_killed_mid_race_and_the_other_three_finish_alike() {

@@ -1,7 +1,7 @@
-//! What the process tests share: the binary under test, a free loopback port, a peer's JSON
-//! summary.
+//! What the process tests share: the binary under test, a free loopback port, headless bot
+//! hosts and joiners on loopback, a peer's JSON summary.
 
-use std::process::{Child, Command};
+use std::process::{Child, Command, Stdio};
 
 /// The `lockrace` binary this test build made.
 pub fn lockrace() -> Command {
@@ -29,4 +29,49 @@ pub fn summary(child: Child) -> serde_json::Value {
         String::from_utf8_lossy(&out.stderr)
     );
     serde_json::from_str(stdout.lines().last().unwrap()).unwrap()
+}
+
+/// `lockrace host` on 127.0.0.1:`port`, 1 lap of the arena, bot-driven, `--json`.
+pub fn host(port: u16, players: u8, extra: &[&str]) -> Child {
+    host_on("arena", port, players, extra)
+}
+
+/// `lockrace host` as [`host`] on `track`.
+pub fn host_on(track: &str, port: u16, players: u8, extra: &[&str]) -> Child {
+    lockrace()
+        .args([
+            "host",
+            "--bind",
+            "127.0.0.1",
+            "--port",
+            &port.to_string(),
+            "--no-discovery",
+        ])
+        .args(["--track", track, "--laps", "1", "--bot", "--headless", "--json"])
+        .args(["--expect-players", &players.to_string(), "--max-seconds", "120"])
+        .args(extra)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap()
+}
+
+/// `lockrace join` of the host on 127.0.0.1:`port`, bot-driven, `--json`.
+pub fn join(port: u16, nick: &str, extra: &[&str]) -> Child {
+    lockrace()
+        .args([
+            "join",
+            &format!("127.0.0.1:{port}"),
+            "--nick",
+            nick,
+            "--bot",
+            "--headless",
+            "--json",
+        ])
+        .args(["--max-seconds", "120"])
+        .args(extra)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
 }
