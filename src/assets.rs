@@ -11,6 +11,7 @@ use thiserror::Error;
 
 use crate::net::messages::SetupDesc;
 use crate::sim::hash::hash_value;
+use crate::sim::race_control::StartRules;
 use crate::sim::surface::SurfaceSpec;
 use crate::sim::track::TrackSpec;
 use crate::sim::validate::SpecError;
@@ -270,10 +271,13 @@ impl Assets {
             .iter()
             .map(|(c, bot)| (c.as_str(), if *bot { Driver::Bot } else { Driver::Human }))
             .collect();
-        self.setup(&desc.track, &cars, desc.laps)
+        let mut setup = self.setup(&desc.track, &cars, desc.laps)?;
+        setup.start = desc.start;
+        Ok(setup)
     }
 
-    /// A race setup: `cars[i]` is the car name and driver of slot i.
+    /// A race setup: `cars[i]` is the car name and driver of slot i; no countdown (set
+    /// `start` for one).
     pub fn setup(&self, track: &str, cars: &[(&str, Driver)], laps: u8) -> Result<RaceSetup, AssetError> {
         let track = self.track(track)?.clone();
         let cars = cars
@@ -290,6 +294,7 @@ impl Assets {
             surfaces: self.surfaces.clone(),
             cars,
             laps,
+            start: StartRules::NONE,
         })
     }
 }

@@ -1,7 +1,7 @@
 //! Command-line flags turned into validated configurations: every check of a value that clap's
 //! parsers cannot express (nicks, join codes, ranges across flags), with a typed error that
 //! names the flag. The commands (`src/commands/`) run what these return.
-//! May import: cli, peer::{headless, lan}, net::{session, secure}, sim::race, tools::{tradeoff, synctest}.
+//! May import: cli, peer::{headless, lan}, net::{session, secure}, sim::{race, race_control}, tools::{tradeoff, synctest}.
 
 use std::net::SocketAddr;
 use std::time::Duration;
@@ -15,6 +15,7 @@ use crate::net::session::{AwayPolicy, KickTarget};
 use crate::peer::headless::SimConfig;
 use crate::peer::lan::{HostConfig, JoinConfig, Link, SHM_HOST_ENDPOINT};
 use crate::sim::race::RaceType;
+use crate::sim::race_control::StartRules;
 use crate::tools::synctest::SyncTestConfig;
 use crate::tools::tradeoff::{Condition, TradeoffConfig};
 
@@ -86,6 +87,7 @@ impl SimArgs {
             snapshot_at: self.snapshot_at.clone(),
             assets_dir: self.assets.clone(),
             record: self.record.clone(),
+            start: StartRules::countdown_seconds(self.countdown),
         }
     }
 }
@@ -129,6 +131,7 @@ impl HostArgs {
             link,
             track: self.track.clone(),
             laps: self.laps,
+            start: StartRules::countdown_seconds(self.countdown),
             bots: self.bots,
             expect_players: self.expect_players,
             hash_every: self.hash_every,

@@ -107,6 +107,10 @@ pub struct HostArgs {
     /// Laps (default: the track's).
     #[arg(long, value_parser = clap::value_parser!(u8).range(1..=100))]
     pub laps: Option<u8>,
+    /// Start-light countdown before GO, in seconds (0: start at once). Going before GO without
+    /// the brake held is a jump start, held back 3 s.
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(0..=10))]
+    pub countdown: u8,
     /// Bot cars besides the players.
     #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u8).range(0..=15))]
     pub bots: u8,
@@ -225,6 +229,10 @@ pub struct PlayArgs {
     /// Laps of the race.
     #[arg(long, value_parser = clap::value_parser!(u8).range(1..=50))]
     pub laps: Option<u8>,
+    /// Start-light countdown before GO, in seconds (0: start at once). Going before GO without
+    /// the brake held is a jump start, held back 3 s.
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(0..=10))]
+    pub countdown: u8,
     /// The bot drives our car too (demos, screenshots).
     #[arg(long)]
     pub autopilot: bool,
@@ -440,6 +448,10 @@ pub struct SimArgs {
     /// Laps (default: the track's).
     #[arg(long, value_parser = clap::value_parser!(u8).range(1..=100))]
     pub laps: Option<u8>,
+    /// Start-light countdown before GO, in seconds (0: start at once). Going before GO without
+    /// the brake held is a jump start, held back 3 s.
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(0..=10))]
+    pub countdown: u8,
     /// Run exactly this many ticks (default: until every car finishes, at most 15 minutes).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=10_000_000))]
     pub ticks: Option<u32>,

@@ -130,6 +130,7 @@ fn host_setup(assets: &Assets, spec: &HostSpec) -> Result<SetupDesc, LanError> {
         track: spec.track.clone(),
         laps: spec.laps.max(1),
         cars,
+        start: spec.start,
     };
     assets.setup_of(&desc)?;
     Ok(desc)
@@ -455,6 +456,7 @@ mod tests {
             bind: SocketAddr::from(([127, 0, 0, 1], 0)),
             track: "arena".into(),
             laps: 1,
+            start: crate::net::messages::StartRules::NONE,
             bots,
             players,
             race_type: RaceType::Single,

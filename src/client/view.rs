@@ -32,6 +32,8 @@ pub struct HostSpec {
     pub track: String,
     /// Laps.
     pub laps: u8,
+    /// How the race starts.
+    pub start: crate::sim::race_control::StartRules,
     /// Bot cars.
     pub bots: u8,
     /// Player slots, the host's included.

@@ -69,6 +69,8 @@ pub struct PlayOptions {
     pub track: Option<String>,
     /// Laps of a `local_bots` race.
     pub laps: Option<u8>,
+    /// Start-light countdown of the races this window hosts (s; `None`: the standard 3 s).
+    pub countdown: Option<u8>,
     /// The bot drives our car too.
     pub autopilot: bool,
     /// Window size (default: the settings').
@@ -154,6 +156,9 @@ pub fn play(options: PlayOptions) -> Result<PlayReport, WindowError> {
     }
     if let Some(l) = options.laps {
         ui.host.laps = l.max(1);
+    }
+    if let Some(c) = options.countdown {
+        ui.host.countdown = c.min(10);
     }
     let event_loop = EventLoop::new().map_err(|e| WindowError::NoDisplay(e.to_string()))?;
     event_loop.set_control_flow(ControlFlow::Poll);

@@ -17,6 +17,7 @@ pub fn run(args: PlayArgs) -> Result<ExitCode> {
         lobby: args.lobby,
         track: args.track,
         laps: args.laps,
+        countdown: Some(args.countdown),
         autopilot: args.autopilot,
         size: args.size,
         settings_path: args.settings,

@@ -8,7 +8,7 @@ use std::net::SocketAddr;
 use std::path::PathBuf;
 
 use crate::assets::Assets;
-use crate::net::messages::SetupDesc;
+use crate::net::messages::{SetupDesc, StartRules};
 use crate::net::session::{Session, SessionConfig};
 use crate::peer::node::{InputSource, Node, PeerResult};
 use crate::sim::race::RaceType;
@@ -175,6 +175,8 @@ pub struct LocalRace {
     /// The host stays in the lobby at least this long (ms) before it starts (once every
     /// player is in and ready), so lobby faults (an outage in `faults.partitions`) play out.
     pub lobby_ms: u64,
+    /// How the race starts (no countdown by default: most tests look at driving).
+    pub start: StartRules,
 }
 
 /// How the players of a [`LocalRace`] drive.
@@ -213,6 +215,7 @@ impl Default for LocalRace {
             lobby_ms: 0,
             spoofed_joins: 0,
             automatic: false,
+            start: StartRules::NONE,
         }
     }
 }
@@ -246,6 +249,7 @@ impl LocalRace {
             track: self.track.clone(),
             laps: self.laps,
             cars,
+            start: self.start,
         };
         let config = SessionConfig {
             assets: assets.fingerprint(),

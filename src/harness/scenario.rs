@@ -223,6 +223,7 @@ impl Scenario {
                 lobby_ms: 0,
                 spoofed_joins: 0,
                 automatic: false,
+                start: crate::sim::race_control::StartRules::NONE,
             },
         }
     }

@@ -1,7 +1,7 @@
 //! The lockstep protocol's packets and their codec: a 7-byte header (magic "LR", protocol
 //! version, session id) and a postcard-encoded message. Decoding checks the length first, never
 //! panics, and validates every field against its cap, so a decoded packet is always in range.
-//! May import: serde, postcard, thiserror, sim::{input, race, time}, transport (datagram size).
+//! May import: serde, postcard, thiserror, sim::{input, race, race_control, time}, transport (datagram size).
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -9,9 +9,10 @@ use thiserror::Error;
 use crate::net::capped::at_most;
 use crate::sim::input::BUTTONS_ALL;
 use crate::sim::race::RaceType;
+pub use crate::sim::race_control::StartRules;
 
 /// Protocol version; peers with another refuse each other.
-pub const PROTOCOL_VERSION: u8 = 6;
+pub const PROTOCOL_VERSION: u8 = 7;
 /// Packet magic.
 pub const MAGIC: [u8; 2] = *b"LR";
 /// Header length (magic, version, session id).
@@ -72,6 +73,8 @@ pub struct SetupDesc {
     /// Per slot: car name and whether a bot drives it.
     #[serde(deserialize_with = "at_most::<_, _, MAX_SLOTS>")]
     pub cars: Vec<(String, bool)>,
+    /// How the race starts (countdown and jump-start penalty; bounded by `Sim::new`).
+    pub start: StartRules,
 }
 
 /// Every message of the protocol.
@@ -567,6 +570,7 @@ mod tests {
                     track: "arena".into(),
                     laps: 1,
                     cars: vec![("coupe".into(), true)],
+                    start: StartRules::NONE,
                 },
                 hash_every: 30,
             },
@@ -589,6 +593,7 @@ mod tests {
                     track: "circuit".into(),
                     laps: 3,
                     cars: vec![("hatch".into(), false); 16],
+                    start: StartRules::NONE,
                 },
                 race_type: RaceType::KnockOut,
             },

@@ -12,6 +12,7 @@ use crate::assets::{AssetError, Assets};
 use crate::peer::input_script::{InputScript, ScriptError};
 use crate::sim::hash::hex;
 use crate::sim::input::FrameInputs;
+use crate::sim::race_control::StartRules;
 use crate::sim::snapshot::SnapshotError;
 use crate::sim::{Driver, RaceSetup, SetupError, Sim};
 
@@ -43,6 +44,8 @@ pub struct SimConfig {
     pub assets_dir: Option<PathBuf>,
     /// Write a replay of the race here.
     pub record: Option<PathBuf>,
+    /// How the race starts (none by default here; `lockrace sim` passes `--countdown`).
+    pub start: StartRules,
 }
 
 impl Default for SimConfig {
@@ -59,6 +62,7 @@ impl Default for SimConfig {
             snapshot_at: Vec::new(),
             assets_dir: None,
             record: None,
+            start: StartRules::NONE,
         }
     }
 }
@@ -182,7 +186,8 @@ pub fn build_setup(config: &SimConfig) -> Result<(Assets, RaceSetup, Option<Inpu
         Some(l) => l,
         None => assets.track(&config.track)?.default_laps,
     };
-    let setup = assets.setup(&config.track, &slots, laps)?;
+    let mut setup = assets.setup(&config.track, &slots, laps)?;
+    setup.start = config.start;
     Ok((assets, setup, script))
 }
 
@@ -201,6 +206,7 @@ pub fn run_sim(config: &SimConfig, mut on_hash: impl FnMut(u32, u64)) -> Result<
                 .iter()
                 .map(|c| (c.car.name.clone(), c.driver == Driver::Bot))
                 .collect(),
+            start: setup.start,
         };
         let every = if config.hash_every == 0 {
             60

@@ -14,7 +14,7 @@ use serde::Serialize;
 use thiserror::Error;
 
 use crate::assets::{AssetError, Assets};
-use crate::net::messages::{SetupDesc, MAX_SLOTS};
+use crate::net::messages::{SetupDesc, StartRules, MAX_SLOTS};
 use crate::net::session::{AwayPolicy, Session, SessionConfig};
 use crate::peer::node::{InputSource, Node, NodeError, PeerResult};
 use crate::sim::race::RaceType;
@@ -162,6 +162,8 @@ pub struct HostConfig {
     pub track: String,
     /// Laps (track default when `None`).
     pub laps: Option<u8>,
+    /// How the race starts.
+    pub start: StartRules,
     /// Extra bot cars.
     pub bots: u8,
     /// Players to wait for, the host included.
@@ -351,6 +353,7 @@ pub fn run_host(config: &HostConfig, progress: &mut dyn FnMut(&str)) -> Result<L
         track: config.track.clone(),
         laps,
         cars,
+        start: config.start,
     };
     assets.setup_of(&setup)?;
     let session_config = SessionConfig {

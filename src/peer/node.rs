@@ -8,7 +8,7 @@ use std::net::SocketAddr;
 use serde::Serialize;
 
 use crate::assets::Assets;
-use crate::net::messages::SetupDesc;
+use crate::net::messages::{SetupDesc, StartRules};
 use crate::net::session::{Event, RefuseReason, Request, Session, SessionStats};
 use std::collections::VecDeque;
 use std::path::PathBuf;
@@ -257,6 +257,7 @@ impl<T: Transport> Node<T> {
                     track: String::new(),
                     laps: 1,
                     cars: Vec::new(),
+                    start: StartRules::NONE,
                 },
                 60,
             )

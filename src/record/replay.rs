@@ -6,7 +6,7 @@
 //! ```text
 //! offset size field
 //!      0    8 magic "LRREPLAY"
-//!      8    2 format version (u16) = 1
+//!      8    2 format version (u16) = 2 (1 is still read)
 //!     10    4 body length N (u32), at most 64 MiB
 //!     14    N body: postcard(ReplayBody)
 //!   14+N    8 xxh3-64 of bytes 0..14+N
@@ -14,6 +14,8 @@
 //! `ReplayBody` = header (format, program version, asset fingerprint, track, laps, cars with
 //! their bot flags, hash interval, tick count), per slot a list of runs `(length, input)` where
 //! `input` is the 4-byte wire input, the retire events `(tick, mask)`, and the hash breakdowns.
+//! Version 2 added the start rules to the setup; a version 1 file is a race without a
+//! countdown (`StartRules::NONE`) and verifies as it always did.
 //! May import: sim, assets, net::messages (SetupDesc), serde, postcard, thiserror, indicatif.
 
 use std::io::IsTerminal;
@@ -22,7 +24,8 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::assets::Assets;
-use crate::net::messages::SetupDesc;
+use crate::net::messages::{SetupDesc, StartRules};
+
 use crate::sim::hash::{hash_bytes, hex, HashBreakdown};
 use crate::sim::input::{FrameInputs, PlayerInput};
 use crate::sim::Sim;
@@ -30,7 +33,9 @@ use crate::sim::Sim;
 /// File magic.
 pub const MAGIC: [u8; 8] = *b"LRREPLAY";
 /// Format version.
-pub const FORMAT_VERSION: u16 = 1;
+pub const FORMAT_VERSION: u16 = 2;
+/// The oldest format version still read.
+pub const OLDEST_FORMAT_VERSION: u16 = 1;
 /// Largest body (bytes).
 pub const MAX_BODY: usize = 64 * 1024 * 1024;
 /// Most ticks a replay may claim.
@@ -54,7 +59,9 @@ pub enum ReplayError {
     #[error("not a lockrace replay (bad magic)")]
     Magic,
     /// Another format version.
-    #[error("replay format version {0} is not supported (this build reads {FORMAT_VERSION})")]
+    #[error(
+        "replay format version {0} is not supported (this build reads {OLDEST_FORMAT_VERSION} to {FORMAT_VERSION})"
+    )]
     Version(u16),
     /// Damaged.
     #[error("replay checksum mismatch: the file is damaged")]
@@ -93,6 +100,43 @@ struct ReplayBody {
     runs: Vec<Vec<(u32, [u8; 4])>>,
     retire: Vec<(u32, u64)>,
     hashes: Vec<HashBreakdown>,
+}
+
+/// The body of a version 1 file: the setup had no start rules.
+#[derive(Deserialize)]
+struct ReplayBodyV1 {
+    program: String,
+    assets: u64,
+    track: String,
+    laps: u8,
+    cars: Vec<(String, bool)>,
+    hash_every: u32,
+    ticks: u32,
+    runs: Vec<Vec<(u32, [u8; 4])>>,
+    retire: Vec<(u32, u64)>,
+    hashes: Vec<HashBreakdown>,
+}
+
+impl ReplayBodyV1 {
+    fn upgrade(self) -> ReplayBody {
+        ReplayBody {
+            header: ReplayHeader {
+                program: self.program,
+                assets: self.assets,
+                setup: SetupDesc {
+                    track: self.track,
+                    laps: self.laps,
+                    cars: self.cars,
+                    start: StartRules::NONE,
+                },
+                hash_every: self.hash_every,
+                ticks: self.ticks,
+            },
+            runs: self.runs,
+            retire: self.retire,
+            hashes: self.hashes,
+        }
+    }
 }
 
 /// Records a race tick by tick.
@@ -194,7 +238,7 @@ fn parse(bytes: &[u8]) -> Result<ReplayBody, ReplayError> {
         return Err(ReplayError::Magic);
     }
     let version = u16::from_le_bytes([bytes[8], bytes[9]]);
-    if version != FORMAT_VERSION {
+    if !(OLDEST_FORMAT_VERSION..=FORMAT_VERSION).contains(&version) {
         return Err(ReplayError::Version(version));
     }
     let len = u32::from_le_bytes([bytes[10], bytes[11], bytes[12], bytes[13]]) as usize;
@@ -215,7 +259,13 @@ fn parse(bytes: &[u8]) -> Result<ReplayBody, ReplayError> {
     if hash_bytes(&bytes[..14 + len]) != sum {
         return Err(ReplayError::Checksum);
     }
-    let body: ReplayBody = postcard::from_bytes(&bytes[14..14 + len]).map_err(|e| ReplayError::Body(e.to_string()))?;
+    let raw = &bytes[14..14 + len];
+    let decoded = if version == 1 {
+        postcard::from_bytes::<ReplayBodyV1>(raw).map(ReplayBodyV1::upgrade)
+    } else {
+        postcard::from_bytes::<ReplayBody>(raw)
+    };
+    let body = decoded.map_err(|e| ReplayError::Body(e.to_string()))?;
     let h = &body.header;
     if h.ticks > MAX_TICKS || body.runs.len() != h.setup.cars.len() || h.hash_every == 0 {
         return Err(ReplayError::Body("header does not fit the body".into()));
@@ -418,6 +468,7 @@ mod tests {
             track: "arena".into(),
             laps: 1,
             cars: vec![("coupe".into(), false), ("hatch".into(), true)],
+            start: StartRules::NONE,
         };
         let setup = assets.setup_of(&desc).unwrap();
         assert_eq!(setup.cars[1].driver, Driver::Bot);

@@ -33,8 +33,20 @@ pub const BUTTON_RIGHTING: u8 = 1 << 3;
 /// player's standing choice, carried in every input, so the wire and replays carry it and every
 /// peer shifts alike.
 pub const BUTTON_AUTO: u8 = 1 << 4;
+/// Respawn request: held for `race_control::RESPAWN_HOLD_TICKS`, it puts the car back at the
+/// last gate it passed (and holds it there for the respawn's time cost).
+pub const BUTTON_RESPAWN: u8 = 1 << 5;
+/// Stability assist: traction control and speed-sensitive steering lock, a player's standing
+/// choice carried in every input like [`BUTTON_AUTO`].
+pub const BUTTON_ASSIST: u8 = 1 << 6;
 /// Every defined button bit; other bits are rejected by decoders and ignored by the sim.
-pub const BUTTONS_ALL: u8 = BUTTON_HANDBRAKE | BUTTON_SHIFT_UP | BUTTON_SHIFT_DOWN | BUTTON_RIGHTING | BUTTON_AUTO;
+pub const BUTTONS_ALL: u8 = BUTTON_HANDBRAKE
+    | BUTTON_SHIFT_UP
+    | BUTTON_SHIFT_DOWN
+    | BUTTON_RIGHTING
+    | BUTTON_AUTO
+    | BUTTON_RESPAWN
+    | BUTTON_ASSIST;
 
 impl PlayerInput {
     /// A deterministic driving pattern from a seed (throttle, weaving steer, some braking, an

@@ -16,6 +16,8 @@ pub mod hash;
 pub mod input;
 pub mod physics;
 pub mod race;
+pub mod race_control;
+pub mod respawn;
 pub mod snapshot;
 pub mod surface;
 pub mod time;
@@ -33,6 +35,7 @@ use hash::{hash_value, HashBreakdown};
 use input::{FrameInputs, PlayerInput};
 use physics::Physics;
 use race::{RaceEvent, RaceState, Standing};
+use race_control::{Anchor, CarControl, StartRules};
 use snapshot::SnapshotError;
 use surface::{SurfaceSpec, SurfaceTable};
 use time::Tick;
@@ -71,6 +74,8 @@ pub struct RaceSetup {
     pub cars: Vec<CarEntry>,
     /// Laps to race.
     pub laps: u8,
+    /// How the race starts (countdown, jump-start penalty).
+    pub start: StartRules,
 }
 
 impl RaceSetup {
@@ -115,6 +120,9 @@ pub enum SetupError {
     /// Lap count out of range.
     #[error("laps must be between 1 and 100, got {0}")]
     Laps(u8),
+    /// The start rules are out of range.
+    #[error("start rules: {0}")]
+    Start(SpecError),
 }
 
 /// The whole simulation state: what snapshots carry and hashes cover.
@@ -125,6 +133,8 @@ struct SimState {
     cars: Vec<CarState>,
     bots: Vec<BotState>,
     race: RaceState,
+    /// Race control per car (holds, jump starts, respawns), in slot order.
+    control: Vec<CarControl>,
 }
 
 /// What one step produced.
@@ -186,6 +196,7 @@ impl Sim {
             bots: vec![BotState::default(); cars.len()],
             cars,
             race: RaceState::new(&setup.track, setup.cars.len() as u8, setup.laps),
+            control: vec![CarControl::at_start(&setup.start); setup.cars.len()],
         };
         Ok(Sim {
             fingerprint: setup.fingerprint(),
@@ -212,6 +223,7 @@ impl Sim {
         if setup.laps == 0 || setup.laps > 100 {
             return Err(SetupError::Laps(setup.laps));
         }
+        setup.start.validate().map_err(SetupError::Start)?;
         let models = setup
             .cars
             .iter()
@@ -369,6 +381,14 @@ impl Sim {
         let (Some(car), Some(model)) = (self.state.cars.get(slot), self.models.get(slot)) else {
             return PlayerInput::default();
         };
+        if self.state.tick.0 < self.setup.start.go_tick() {
+            // On the grid a bot revs on the brake, which is no jump start.
+            return PlayerInput {
+                throttle: 200,
+                brake: 255,
+                ..PlayerInput::default()
+            };
+        }
         let body = &self.state.physics.world.bodies[car.body];
         let rot = *body.rotation();
         let view = BotView {
@@ -391,6 +411,7 @@ impl Sim {
 
     /// Advances the race by one tick with the confirmed inputs of every slot.
     pub fn step(&mut self, inputs: &FrameInputs) -> StepEvents {
+        let now = self.state.tick.0;
         let next = self.state.tick.next();
         let mut events = Vec::new();
         for slot in 0..self.state.cars.len().min(64) {
@@ -399,7 +420,7 @@ impl Sim {
             }
         }
         for slot in 0..self.state.cars.len() {
-            let model = &self.models[slot];
+            let racing = !self.state.race.cars[slot].finished && !self.state.race.cars[slot].retired;
             let input = match self.setup.cars[slot].driver {
                 // A retired car's player is gone: it rolls to a stop with the handbrake on.
                 _ if self.state.race.cars[slot].retired => PlayerInput {
@@ -415,7 +436,16 @@ impl Sim {
                     input
                 }
             };
-            self.state.cars[slot].update(model, input, &mut self.state.physics, &self.surfaces);
+            if racing {
+                self.race_control(slot, now, &input, &mut events);
+            }
+            let held = self.state.control[slot].held(now);
+            let input = if held { race_control::held_input(input) } else { input };
+            let model = &self.models[slot];
+            self.state.cars[slot].update(model, input, held, &mut self.state.physics, &self.surfaces);
+            if held {
+                self.hold_in_place(slot);
+            }
         }
         self.state.physics.step(&self.surfaces);
         self.state.tick = next;
@@ -426,7 +456,115 @@ impl Sim {
             .map(|c| self.state.physics.world.bodies[c.body].translation())
             .collect();
         self.state.race.update(&self.setup.track, next, &positions, &mut events);
+        for e in &events {
+            match *e {
+                RaceEvent::Checkpoint { slot, index } => {
+                    self.state.control[slot as usize].anchor = Anchor::Checkpoint(index)
+                }
+                RaceEvent::Lap { slot, .. } => self.state.control[slot as usize].anchor = Anchor::Finish,
+                _ => {}
+            }
+        }
         StepEvents { tick: next, events }
+    }
+
+    /// The start and respawn rules for one racing car at tick `now`, before its controls are
+    /// applied: a jump start is held back; a completed respawn hold moves the car.
+    fn race_control(&mut self, slot: usize, now: u32, input: &PlayerInput, events: &mut Vec<RaceEvent>) {
+        let rules = self.setup.start;
+        let control = &mut self.state.control[slot];
+        if now < rules.go_tick() && !control.jump_start && StartRules::is_jump_start(input) {
+            control.jump_start = true;
+            control.penalise(now, rules.jump_start_penalty_ticks);
+            events.push(RaceEvent::JumpStart { slot: slot as u8 });
+        }
+        if control.count_respawn(input) && !control.held(now) {
+            if let Some(pose) = self.respawn_pose(slot) {
+                self.state.cars[slot].respawn(&self.models[slot], pose, &mut self.state.physics);
+                let control = &mut self.state.control[slot];
+                control.respawns = control.respawns.saturating_add(1);
+                control.penalise(now, race_control::RESPAWN_COST_TICKS);
+                events.push(RaceEvent::Respawned { slot: slot as u8 });
+            }
+        }
+    }
+
+    /// Keeps a held car where it stands: its velocity over the ground and its yaw rate are
+    /// cancelled after its tyre forces (a tyre model has no static friction, so locked wheels
+    /// alone let a car creep centimetres over a 3 s countdown); it still settles on its springs.
+    fn hold_in_place(&mut self, slot: usize) {
+        let handle = self.state.cars[slot].body;
+        if let Some(body) = self.state.physics.world.bodies.get_mut(handle) {
+            let (v, w) = (body.linvel(), body.angvel());
+            body.set_linvel(Vec3::new(0.0, v.y, 0.0), true);
+            body.set_angvel(Vec3::new(w.x, 0.0, w.z), true);
+        }
+    }
+
+    /// Where a respawn puts the car in `slot`: on the ground at the last gate it passed (its
+    /// grid slot before the first), facing along the track (the racing line there, or toward
+    /// the next gate on a random-order track), at the first spot across the gate with no
+    /// other car within [`respawn::CLEARANCE`]. `None` when every spot is taken (the hold is
+    /// then retried next press).
+    fn respawn_pose(&self, slot: usize) -> Option<respawn::Pose> {
+        let track = &self.setup.track;
+        let grid = &track.grid[slot];
+        let (anchor, heading) = match self.state.control[slot].anchor {
+            Anchor::Grid => {
+                let yaw = grid.yaw_deg * core::f32::consts::PI / 180.0;
+                (
+                    Vec3::from(grid.position),
+                    Vec3::new(libm::sinf(yaw), 0.0, libm::cosf(yaw)),
+                )
+            }
+            Anchor::Checkpoint(i) => {
+                let at = Vec3::from(track.checkpoints.get(i as usize)?.position);
+                (at, self.heading_at(slot, at))
+            }
+            Anchor::Finish => {
+                let at = Vec3::from(track.finish.position);
+                (at, self.heading_at(slot, at))
+            }
+        };
+        let others: Vec<Vec3> = self
+            .state
+            .cars
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| *i != slot)
+            .map(|(_, c)| self.state.physics.world.bodies[c.body].translation())
+            .collect();
+        respawn::find_spot(
+            &self.state.physics,
+            anchor,
+            heading,
+            &others,
+            self.state.cars[slot].body,
+        )
+    }
+
+    /// The track's direction at `at` for the car in `slot`: along the racing line near `at`
+    /// (sequential order), or toward the car's next gate (random order).
+    fn heading_at(&self, slot: usize, at: Vec3) -> Vec3 {
+        let track = &self.setup.track;
+        let toward = match track.checkpoint_order {
+            CheckpointOrder::Sequential => respawn::along_line(&self.bot_line, at),
+            CheckpointOrder::Random => match Self::route_for(track, &self.bot_line, &self.state.race, slot, at) {
+                Route::Goal { target, .. } => target - at,
+                Route::Line(line) => respawn::along_line(line, at),
+            },
+        };
+        let flat = Vec3::new(toward.x, 0.0, toward.z);
+        if flat.length_squared() > 1e-6 {
+            flat.normalize()
+        } else {
+            Vec3::Z
+        }
+    }
+
+    /// Race control of every car, in slot order (holds, jump starts, respawns).
+    pub fn control(&self) -> &[CarControl] {
+        &self.state.control
     }
 
     /// Test aid (`--inject-desync`): perturbs this peer's state once, as a real divergence
@@ -453,7 +591,16 @@ impl Sim {
                 hash_value(&(car, bot, body.position(), body.linvel(), body.angvel()))
             })
             .collect();
-        HashBreakdown::combine(s.tick.0, hash_value(&s.physics), cars, hash_value(&(s.tick, &s.race)))
+        // Race control enters the hash once any car has a record other than the plain start's,
+        // so races that never use it (no countdown, no respawn) hash as they did before it
+        // existed. The respawn anchor alone does not count: it only follows the checkpoint
+        // progress that the race state (hashed here) already holds.
+        let race = if s.control.iter().all(CarControl::is_idle) {
+            hash_value(&(s.tick, &s.race))
+        } else {
+            hash_value(&(s.tick, &s.race, &s.control))
+        };
+        HashBreakdown::combine(s.tick.0, hash_value(&s.physics), cars, race)
     }
 
     /// The combined state hash of the current tick.
@@ -509,7 +656,7 @@ impl Sim {
             )));
         }
         let n = setup.cars.len();
-        if state.cars.len() != n || state.bots.len() != n || state.race.cars.len() != n {
+        if state.cars.len() != n || state.bots.len() != n || state.race.cars.len() != n || state.control.len() != n {
             return Err(SnapshotError::Inconsistent(format!(
                 "the setup has {n} cars, the state a different number"
             )));

@@ -38,6 +38,16 @@ pub enum RaceEvent {
         /// Player slot.
         slot: u8,
     },
+    /// A car's driver went before GO: it is held back for the setup's penalty.
+    JumpStart {
+        /// Player slot.
+        slot: u8,
+    },
+    /// A car was put back at the last gate it passed (and is held for the respawn's cost).
+    Respawned {
+        /// Player slot.
+        slot: u8,
+    },
     /// Every car has finished or retired.
     RaceOver,
 }

@@ -293,6 +293,7 @@ pub fn bench_replay() -> Result<ReplayBench, BenchError> {
         track: REFERENCE_TRACK.into(),
         laps: 3,
         cars: setup.cars.iter().map(|c| (c.car.name.clone(), true)).collect(),
+        start: crate::net::messages::StartRules::NONE,
     };
     let mut sim = Sim::new(&setup)?;
     let mut recorder = Recorder::new(assets.fingerprint(), desc, 60);

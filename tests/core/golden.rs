@@ -5,7 +5,8 @@
 //! - `tests/golden/replays/<track>.lrr`: the same races run to the end of their 3 laps, as
 //!   replays, re-simulated and checked hash by hash here; `lan-circuit.lrr`: a networked race
 //!   (4 peers whose bots' inputs cross a faulty in-memory network, plus 4 sim bots, 3 laps on the
-//!   circuit) as every peer recorded it.
+//!   circuit) as every peer recorded it; `arena-format1.lrr`: `arena.lrr` in replay format 1, kept
+//!   to show old files still verify (not re-minted).
 //!
 //! The same files must hold in every profile (CI runs this test in the test profile and in
 //! `--release`), and `scripts/determinism-matrix.sh` verifies the replays on i686, aarch64 and
@@ -75,6 +76,7 @@ fn check(track: &str) {
         track: track.into(),
         laps: setup.laps,
         cars: setup.cars.iter().map(|c| (c.car.name.clone(), true)).collect(),
+        start: lockrace::net::messages::StartRules::NONE,
     };
     let mut recorder = Recorder::new(assets.fingerprint(), desc, EVERY);
     let mut sim = Sim::new(&setup).unwrap();
@@ -188,4 +190,22 @@ fn one_corrupted_input_fails_verification_at_the_first_hash_it_can_affect() {
         assert_eq!(d.tick, first, "corrupted frame {tick}");
         assert_eq!(d.subsystem, "car 1", "the car whose input changed is named");
     }
+}
+
+#[test]
+fn a_format_1_replay_still_verifies_as_the_same_race() {
+    // `arena-format1.lrr` is `arena.lrr` as format 1 wrote it (before the setup carried start
+    // rules): it must still read as a race without a countdown and end on the same hash.
+    let assets = Assets::embedded().unwrap();
+    let old = std::fs::read(golden_dir().join("replays/arena-format1.lrr")).unwrap();
+    let new = std::fs::read(golden_dir().join("replays/arena.lrr")).unwrap();
+    assert_eq!(u16::from_le_bytes([old[8], old[9]]), 1, "the old file is format 1");
+    assert_eq!(u16::from_le_bytes([new[8], new[9]]), replay::FORMAT_VERSION);
+    let (header, _) = replay::info(&old).unwrap();
+    assert_eq!(header.setup.start, lockrace::net::messages::StartRules::NONE);
+    let old_report = replay::verify(&old, &assets).unwrap();
+    let new_report = replay::verify(&new, &assets).unwrap();
+    assert!(old_report.divergence.is_none(), "{:?}", old_report.divergence);
+    assert_eq!(old_report.final_hash, new_report.final_hash);
+    assert_eq!(old_report.hashes_checked, new_report.hashes_checked);
 }

@@ -12,5 +12,6 @@ mod gearbox;
 mod golden;
 mod imports;
 mod layering;
+mod race_control;
 mod scenarios;
 mod tradeoff;

@@ -71,6 +71,7 @@ fn a_joiner_with_a_wrong_code_is_refused_and_learns_why() {
         track: "arena".into(),
         laps: 1,
         cars: vec![("coupe".into(), false); 3],
+        start: lockrace::net::messages::StartRules::NONE,
     };
     let host_end = net.endpoint(1);
     let host_addr = host_end.local_addr();

@@ -20,6 +20,7 @@ fn desc(players: u8) -> SetupDesc {
         cars: (0..players)
             .map(|i| (["coupe", "hatch"][i as usize % 2].into(), false))
             .collect(),
+        start: lockrace::net::messages::StartRules::NONE,
     }
 }
 

@@ -48,6 +48,7 @@ fn setup(cars: Vec<(String, bool)>) -> SetupDesc {
         track: "arena".into(),
         laps: 1,
         cars,
+        start: lockrace::net::messages::StartRules::NONE,
     }
 }
 

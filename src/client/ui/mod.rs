@@ -3,7 +3,7 @@
 //! (`hud`), pause, results, connection lost. Screens read the game's published view
 //! (`client::game::GameView`) and answer with [`UiAction`]s that the window carries out; they own
 //! no game state and never touch the sim.
-//! May import: egui, client::{view, settings, controls}, net::{messages, discovery, secure}, sim::{race, time}, assets.
+//! May import: egui, client::{view, settings, controls}, net::{messages, discovery, secure}, sim::{race, race_control, time}, assets.
 
 pub mod hud;
 
@@ -16,6 +16,7 @@ use crate::client::settings::{Settings, RESOLUTIONS};
 use crate::client::view::{self, Command, GameSpec, GameView, HostSpec, JoinSpec, Phase};
 use crate::net::discovery::FoundGame;
 use crate::sim::race::RaceType;
+use crate::sim::race_control::StartRules;
 
 /// Which menu is open when no game runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -66,6 +67,8 @@ pub struct HostForm {
     pub races: u8,
     /// Require a join code (made up when hosting).
     pub code: bool,
+    /// Start-light countdown (s, 0: none).
+    pub countdown: u8,
 }
 
 /// The join form.
@@ -174,6 +177,7 @@ impl Ui {
                 race_type: 0,
                 races: 3,
                 code: false,
+                countdown: 3,
             },
             join: JoinForm {
                 address: settings.last_host.clone(),
@@ -196,6 +200,7 @@ impl Ui {
             bind: view::loopback_bind(),
             track: self.host.track.clone(),
             laps: self.host.laps,
+            start: StartRules::countdown_seconds(self.host.countdown),
             bots,
             players: 1,
             race_type: RaceType::Single,
@@ -374,6 +379,7 @@ impl Ui {
                         bind: view::lan_bind(self.host.port),
                         track: self.host.track.clone(),
                         laps: self.host.laps,
+                        start: StartRules::countdown_seconds(self.host.countdown),
                         bots: self.host.bots,
                         players: self.host.players,
                         race_type: race_type_of(self.host.race_type, self.host.races),
@@ -770,6 +776,9 @@ fn race_form(ui: &mut egui::Ui, form: &mut HostForm, tracks: &[String], with_por
             }
             ui.label("Laps");
             ui.add(egui::Slider::new(&mut form.laps, 1..=10));
+            ui.end_row();
+            ui.label("Start lights (s)");
+            ui.add(egui::Slider::new(&mut form.countdown, 0..=10));
             ui.end_row();
             ui.label("Bots");
             ui.add(egui::Slider::new(&mut form.bots, 0..=7));

@@ -1,6 +1,6 @@
 //! Engine and transmission (seed section 4): the Bezier torque curve, engine rpm from the
 //! driven wheels, gear selection, clutch, drive torque and engine braking.
-//! May import: sim::vehicle::spec, libm.
+//! May import: sim::vehicle::spec, sim::time, libm.
 
 use crate::sim::vehicle::spec::{EngineSpec, GearboxSpec};
 
@@ -51,6 +51,22 @@ pub fn engine_rpm(engine: &EngineSpec, gearbox: &GearboxSpec, gear: i8, mean_ome
     let ratio = gear_ratio(gearbox, gear) * gearbox.final_drive;
     let free = libm::fabsf(mean_omega * ratio) * RAD_S_TO_RPM;
     free.clamp(engine.min_rpm, engine.max_rpm)
+}
+
+/// How fast a free engine (drive open) changes speed (rpm per second).
+pub const FREE_REV_RATE: f32 = 9000.0;
+
+/// The engine speed one tick on from `rpm` with the drive open: toward the speed the throttle
+/// asks for (idle to the top of the range), at [`FREE_REV_RATE`].
+pub fn free_rev(engine: &EngineSpec, rpm: f32, throttle: f32) -> f32 {
+    let target = engine.min_rpm + throttle.clamp(0.0, 1.0) * (engine.max_rpm - engine.min_rpm);
+    let step = FREE_REV_RATE * crate::sim::time::DT;
+    let next = if rpm < target {
+        (rpm + step).min(target)
+    } else {
+        (rpm - step).max(target)
+    };
+    next.clamp(engine.min_rpm, engine.max_rpm)
 }
 
 /// The torque the engine puts on the driven wheels in total (N m, in the wheel spin sense),

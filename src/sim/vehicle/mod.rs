@@ -4,7 +4,7 @@
 //! here, not bodies. The formulas are written out in `docs/vehicle.md`.
 //!
 //! Car frame: +z forward, +y up, +x left (right-handed). Positive steer turns right.
-//! May import: rapier3d, glam, libm, serde, sim::{physics, surface, input, time, track, validate}.
+//! May import: rapier3d, glam, libm, serde, sim::{physics, surface, input, time, track, validate, respawn}.
 
 pub mod drivetrain;
 pub mod spec;
@@ -56,6 +56,18 @@ pub struct CarModel {
 }
 
 impl CarModel {
+    /// How high above the ground the chassis origin is put when the car is placed (spawn,
+    /// respawn): its wheels hang at full travel and just miss the ground.
+    pub fn drop_height(&self) -> f32 {
+        let hang = self
+            .spec
+            .resolved_wheels()
+            .iter()
+            .map(|w| w.suspension_length + w.radius - w.position[1])
+            .fold(0.0f32, f32::max);
+        hang + 0.05
+    }
+
     /// Validates the spec against the surface table and derives the model.
     pub fn new(spec: &CarSpec, surfaces: &SurfaceTable) -> Result<CarModel, SpecError> {
         spec.validate()?;
@@ -178,13 +190,8 @@ impl CarState {
     /// Creates the chassis body on a grid slot and returns the car's initial state.
     pub fn spawn(model: &CarModel, slot: u8, grid: &GridSlot, physics: &mut Physics) -> CarState {
         let spec = &model.spec;
-        let drop = spec
-            .resolved_wheels()
-            .iter()
-            .map(|w| w.suspension_length + w.radius - w.position[1])
-            .fold(0.0f32, f32::max);
         let pose = rapier3d::math::Pose::from_parts(
-            Vec3::from(grid.position) + Vec3::Y * (drop + 0.05),
+            Vec3::from(grid.position) + Vec3::Y * model.drop_height(),
             rotation_from_degrees([grid.yaw_deg, 0.0, 0.0]),
         );
         let body = physics
@@ -261,14 +268,35 @@ impl CarState {
         }
     }
 
+    /// Puts the car back on the ground at `pose` (a respawn): upright, at rest, wheels still,
+    /// in first gear with the drive open.
+    pub fn respawn(&mut self, model: &CarModel, pose: crate::sim::respawn::Pose, physics: &mut Physics) {
+        if let Some(body) = physics.world.bodies.get_mut(self.body) {
+            body.set_position(
+                rapier3d::math::Pose::from_parts(pose.ground + Vec3::Y * model.drop_height(), pose.rotation),
+                true,
+            );
+            body.set_linvel(Vec3::ZERO, true);
+            body.set_angvel(Vec3::ZERO, true);
+        }
+        self.steer = 0.0;
+        self.gear = 1;
+        self.clutch = 1.0;
+        self.engine_rpm = model.spec.engine.min_rpm;
+        for w in &mut self.wheels {
+            *w = WheelState::default();
+        }
+    }
+
     /// Speed along the car's forward axis (m/s), for HUDs and bots.
     pub fn forward_speed(&self, physics: &Physics) -> f32 {
         let body = &physics.world.bodies[self.body];
         body.linvel().dot(*body.rotation() * Vec3::Z)
     }
 
-    /// Moves the controls toward the player's targets and handles gear changes.
-    fn apply_controls(&mut self, model: &CarModel, input: PlayerInput, ground_speed: f32) {
+    /// Moves the controls toward the player's targets and handles gear changes. A `held` car
+    /// (race control) keeps its gear unless the driver shifts by hand, and its drive is open.
+    fn apply_controls(&mut self, model: &CarModel, input: PlayerInput, ground_speed: f32, held: bool) {
         let spec = &model.spec;
         let auto = input.pressed(BUTTON_AUTO);
         // In reverse the automatic gearbox swaps the pedals (hold "brake" to back up), as
@@ -284,7 +312,7 @@ impl CarState {
         self.handbrake = if input.pressed(BUTTON_HANDBRAKE) { 1.0 } else { 0.0 };
         let pressed_now = input.buttons & !self.prev_buttons;
         let top = drivetrain::top_gear(&spec.gearbox);
-        let target = if auto {
+        let target = if auto && !held {
             self.auto_gear(model, &input, ground_speed)
         } else {
             self.gear
@@ -303,6 +331,9 @@ impl CarState {
         } else {
             self.clutch = 0.0;
         }
+        if held {
+            self.clutch = 1.0;
+        }
         self.prev_buttons = input.buttons;
         for (w, state) in model.wheels.iter().zip(self.wheels.iter_mut()) {
             state.steer_angle = if w.steer {
@@ -320,9 +351,19 @@ impl CarState {
 
     /// Computes this tick's wheel, tyre and body forces and applies them as impulses to the
     /// chassis (and the reactions to any dynamic body under a wheel). Call before the physics step.
-    pub fn update(&mut self, model: &CarModel, input: PlayerInput, physics: &mut Physics, surfaces: &SurfaceTable) {
+    /// A `held` car (race control: the grid, a penalty, a respawn) has its drive open, so its
+    /// engine revs freely with the throttle.
+    pub fn update(
+        &mut self,
+        model: &CarModel,
+        input: PlayerInput,
+        held: bool,
+        physics: &mut Physics,
+        surfaces: &SurfaceTable,
+    ) {
         let ground_speed = self.forward_speed(physics);
-        self.apply_controls(model, input, ground_speed);
+        let revving_from = held.then_some(self.engine_rpm);
+        self.apply_controls(model, input, ground_speed, held);
         let spec = &model.spec;
         let (pose, linvel, angvel, com, mass) = {
             let b = &physics.world.bodies[self.body];
@@ -532,7 +573,11 @@ impl CarState {
                 }
             }
         }
-        self.engine_rpm = drivetrain::engine_rpm(&spec.engine, &spec.gearbox, self.gear, sum * per_thrust);
+        self.engine_rpm = match revving_from {
+            // Drive open: the engine follows the throttle, not the wheels.
+            Some(rpm) => drivetrain::free_rev(&spec.engine, rpm, self.throttle),
+            None => drivetrain::engine_rpm(&spec.engine, &spec.gearbox, self.gear, sum * per_thrust),
+        };
 
         // 6. Apply: tyre forces, aero drag, righting force.
         for p in pushes.iter().flatten() {

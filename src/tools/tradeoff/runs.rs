@@ -16,7 +16,7 @@ use crate::baseline::host::CsHost;
 use crate::baseline::tick_ms;
 use crate::baseline::wire::{CAR_LEN, CONTROL_LEN, PROP_LEN};
 use crate::harness::local::memory_nodes;
-use crate::net::messages::SetupDesc;
+use crate::net::messages::{SetupDesc, StartRules};
 use crate::net::session::{SessionConfig, SessionStats};
 use crate::peer::node::InputSource;
 use crate::sim::input::{FrameInputs, PlayerInput};
@@ -55,6 +55,7 @@ fn setup_desc(players: u8) -> SetupDesc {
         cars: (0..players)
             .map(|i| (names[i as usize % 2].to_string(), false))
             .collect(),
+        start: StartRules::NONE,
     }
 }
 

@@ -10,6 +10,7 @@ fn two_slot_host() -> Session {
         track: "arena".into(),
         laps: 1,
         cars: vec![("coupe".into(), false); 3],
+        start: crate::net::messages::StartRules::NONE,
     };
     Session::host(SessionConfig::default(), setup, Some(0))
 }
@@ -276,6 +277,7 @@ fn regression_with_a_code_no_member_can_read_or_forge_anothers_traffic() {
         track: "arena".into(),
         laps: 1,
         cars: vec![("coupe".into(), false); 4],
+        start: crate::net::messages::StartRules::NONE,
     };
     let mut ends = vec![(addr(1), Session::host(config.clone(), setup, Some(0)))];
     for (n, nick) in [(2u8, "ann"), (3, "bob"), (4, "cy")] {
@@ -408,6 +410,7 @@ fn regression_a_process_restarted_on_the_same_address_keeps_its_new_channel() {
         track: "arena".into(),
         laps: 1,
         cars: vec![("coupe".into(), false); 3],
+        start: crate::net::messages::StartRules::NONE,
     };
     let mut ends = vec![
         (addr(1), Session::host(config.clone(), setup, Some(0))),

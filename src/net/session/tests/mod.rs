@@ -15,6 +15,7 @@ fn another_protocol_version_gets_a_refusal_it_can_read() {
         track: "arena".into(),
         laps: 1,
         cars: vec![("coupe".into(), false); 2],
+        start: crate::net::messages::StartRules::NONE,
     };
     let mut host = Session::host(SessionConfig::default(), setup, Some(0));
     let mut future_join = join_with_cookie("neo", None, [0; crate::net::messages::COOKIE]);
@@ -125,6 +126,7 @@ fn only_the_token_takes_a_slot_back() {
         track: "arena".into(),
         laps: 1,
         cars: vec![("coupe".into(), false); 3],
+        start: crate::net::messages::StartRules::NONE,
     };
     let mut host = Session::host(SessionConfig::default(), setup, Some(0));
     let out = host.poll(0, &[(addr(2), join_packet(&host, 0, addr(2), "ann", None))]);
@@ -159,6 +161,7 @@ fn a_flood_of_joins_is_capped_per_second() {
         track: "arena".into(),
         laps: 1,
         cars: vec![("coupe".into(), false); 2],
+        start: crate::net::messages::StartRules::NONE,
     };
     let mut host = Session::host(SessionConfig::default(), setup, Some(0));
     let flood: Vec<(SocketAddr, Vec<u8>)> = (0..200u16)
@@ -183,6 +186,7 @@ fn a_forged_late_join_gets_no_snapshot() {
         track: "arena".into(),
         laps: 1,
         cars: vec![("coupe".into(), false); 2],
+        start: crate::net::messages::StartRules::NONE,
     };
     let mut host = Session::host(SessionConfig::default(), setup, Some(0));
     host.as_host().expect("a host").start(0);
@@ -337,6 +341,7 @@ fn race_by_hand_with(
         track: "arena".into(),
         laps: 1,
         cars,
+        start: crate::net::messages::StartRules::NONE,
     };
     let (host_addr, joiner_addr) = (addr(1), addr(2));
     let mut r = HandRace {
@@ -490,6 +495,7 @@ fn regression_in_the_lobby_a_leaver_or_a_silent_joiner_frees_its_slot() {
         track: "arena".into(),
         laps: 1,
         cars: vec![("coupe".into(), false); 2],
+        start: crate::net::messages::StartRules::NONE,
     };
     let mut host = Session::host(SessionConfig::default(), setup, Some(0));
     let out = host.poll(0, &[(addr(2), join_packet(&host, 0, addr(2), "ann", None))]);
@@ -538,6 +544,7 @@ fn regression_a_crowded_lobby_is_still_sent_players_first() {
         track: "arena".into(),
         laps: 1,
         cars: vec![("coupe".into(), false); 2],
+        start: crate::net::messages::StartRules::NONE,
     };
     let mut host = Session::host(SessionConfig::default(), setup, Some(0));
     let join = |n: u8, spectate: bool, cookie| {
@@ -611,6 +618,7 @@ fn regression_only_a_member_of_the_session_gets_a_pong() {
         track: "arena".into(),
         laps: 1,
         cars: vec![("coupe".into(), false); 2],
+        start: crate::net::messages::StartRules::NONE,
     };
     let config = SessionConfig {
         session_id: 41,
