@@ -6,7 +6,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::sim::input::{PlayerInput, BUTTON_HANDBRAKE, BUTTON_RIGHTING, BUTTON_SHIFT_DOWN, BUTTON_SHIFT_UP};
+use crate::sim::input::{
+    PlayerInput, BUTTON_HANDBRAKE, BUTTON_RESPAWN, BUTTON_RIGHTING, BUTTON_SHIFT_DOWN, BUTTON_SHIFT_UP,
+};
 
 /// Something a key can do.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
@@ -27,6 +29,8 @@ pub enum Action {
     ShiftDown,
     /// Put the car back on its wheels.
     Righting,
+    /// Hold to go back to the last gate passed.
+    Respawn,
     /// Orbit the camera left.
     OrbitLeft,
     /// Orbit the camera right.
@@ -37,7 +41,7 @@ pub enum Action {
 
 impl Action {
     /// Every action, in the order the settings list them.
-    pub const ALL: [Action; 11] = [
+    pub const ALL: [Action; 12] = [
         Action::SteerLeft,
         Action::SteerRight,
         Action::Throttle,
@@ -46,6 +50,7 @@ impl Action {
         Action::ShiftUp,
         Action::ShiftDown,
         Action::Righting,
+        Action::Respawn,
         Action::OrbitLeft,
         Action::OrbitRight,
         Action::NextCar,
@@ -62,6 +67,7 @@ impl Action {
             Action::ShiftUp => "Gear up",
             Action::ShiftDown => "Gear down",
             Action::Righting => "Right the car",
+            Action::Respawn => "Respawn (hold)",
             Action::OrbitLeft => "Camera left",
             Action::OrbitRight => "Camera right",
             Action::NextCar => "Follow next car",
@@ -92,6 +98,7 @@ impl Default for Bindings {
                 (Action::ShiftUp, k(&["ShiftLeft", "KeyE"])),
                 (Action::ShiftDown, k(&["ControlLeft", "KeyQ"])),
                 (Action::Righting, k(&["KeyR"])),
+                (Action::Respawn, k(&["Backspace", "Enter"])),
                 (Action::OrbitLeft, k(&["KeyZ"])),
                 (Action::OrbitRight, k(&["KeyX"])),
                 (Action::NextCar, k(&["Tab"])),
@@ -198,6 +205,7 @@ pub fn keyboard_input(held: &Held) -> PlayerInput {
     input.set(BUTTON_HANDBRAKE, held.is(Action::Handbrake));
     input.set(BUTTON_SHIFT_UP, held.is(Action::ShiftUp));
     input.set(BUTTON_SHIFT_DOWN, held.is(Action::ShiftDown));
+    input.set(BUTTON_RESPAWN, held.is(Action::Respawn));
     input.set(BUTTON_RIGHTING, held.is(Action::Righting));
     input
 }

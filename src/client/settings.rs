@@ -40,6 +40,9 @@ pub struct Settings {
     /// The automatic gearbox (the sim shifts; the shift keys do nothing). On by default: a
     /// newcomer on a keyboard never leaves first gear otherwise.
     pub automatic: bool,
+    /// The stability assist (speed-sensitive steering, traction control, anti-lock brakes).
+    /// On by default: full-lock keys at speed otherwise slide the front tyres off the road.
+    pub assist: bool,
 }
 
 impl Default for Settings {
@@ -54,6 +57,7 @@ impl Default for Settings {
             last_host: "127.0.0.1:7777".into(),
             host_port: 7777,
             automatic: true,
+            assist: true,
         }
     }
 }

@@ -175,6 +175,8 @@ pub fn play(options: PlayOptions) -> Result<PlayReport, WindowError> {
         builder: None,
         started: Instant::now(),
         screen_since: (ShotWhen::Menu, Instant::now()),
+        wrong_way: hud::Lasting::default(),
+        wrong_way_shown: false,
         last_frame: None,
         race_intervals: Vec::new(),
         report: PlayReport::default(),
@@ -236,6 +238,9 @@ struct App {
     builder: Option<(Arc<crate::sim::RaceSetup>, SceneBuilder)>,
     started: Instant,
     screen_since: (ShotWhen, Instant),
+    /// How long the followed car has driven against the track, and whether to warn.
+    wrong_way: hud::Lasting,
+    wrong_way_shown: bool,
     last_frame: Option<Instant>,
     race_intervals: Vec<f64>,
     report: PlayReport,
@@ -456,6 +461,7 @@ impl App {
         };
         // The gearbox choice rides in every input, so every peer and the replay shift alike.
         input.set(crate::sim::input::BUTTON_AUTO, self.ui.settings.automatic);
+        input.set(crate::sim::input::BUTTON_ASSIST, self.ui.settings.assist);
         if let Some(g) = &self.game {
             g.set_input(input);
         }
@@ -496,6 +502,8 @@ impl App {
                 let smoothed = self.smoother.push(pos, speed);
                 let camera = Camera::chase(smoothed, rot, self.orbit);
                 hud_data = hud::HudData::of(&latest.view, follow, v.slot == Some(follow));
+                let against = hud_data.as_ref().is_some_and(|h| h.against_track);
+                self.wrong_way_shown = self.wrong_way.update(latest.view.tick, against, hud::WRONG_WAY_TICKS);
                 self.report.cars = s.cars.len();
                 scene = Some((s, camera));
             }
@@ -518,13 +526,14 @@ impl App {
         let fps = self.race_intervals.len().min(30) as f64 * 1000.0 / fps;
         let mut actions = Vec::new();
         let ui = &mut self.ui;
+        let wrong_way = self.wrong_way_shown;
         let output = gpu.egui_ctx.run_ui(raw, |root| {
             let ctx = root.ctx().clone();
             match view.as_ref() {
                 None => actions = ui.menus(&ctx),
                 Some(v) => {
                     if let (Phase::Racing | Phase::RaceOver, Some(h)) = (&v.phase, hud_data.as_ref()) {
-                        hud::draw(&ctx, h, &v.net, &v.notices, fps as f32);
+                        hud::draw(&ctx, h, &v.net, &v.notices, fps as f32, wrong_way);
                     }
                     actions = ui.game(&ctx, v);
                 }

@@ -475,7 +475,7 @@ impl Sim {
         let control = &mut self.state.control[slot];
         if now < rules.go_tick() && !control.jump_start && StartRules::is_jump_start(input) {
             control.jump_start = true;
-            control.penalise(now, rules.jump_start_penalty_ticks);
+            control.penalise(now, rules.jump_start_penalty_ticks, race_control::HoldReason::JumpStart);
             events.push(RaceEvent::JumpStart { slot: slot as u8 });
         }
         if control.count_respawn(input) && !control.held(now) {
@@ -483,7 +483,7 @@ impl Sim {
                 self.state.cars[slot].respawn(&self.models[slot], pose, &mut self.state.physics);
                 let control = &mut self.state.control[slot];
                 control.respawns = control.respawns.saturating_add(1);
-                control.penalise(now, race_control::RESPAWN_COST_TICKS);
+                control.penalise(now, race_control::RESPAWN_COST_TICKS, race_control::HoldReason::Respawn);
                 events.push(RaceEvent::Respawned { slot: slot as u8 });
             }
         }
@@ -560,6 +560,38 @@ impl Sim {
         } else {
             Vec3::Z
         }
+    }
+
+    /// Where the car in `slot` should go, for HUD hints (never fed back to a sim): its next gate,
+    /// the track's direction where it is, and whether it is far off the racing line.
+    pub fn guide(&self, slot: u8) -> Option<respawn::Guide> {
+        let car = self.state.cars.get(slot as usize)?;
+        let race = self.state.race.cars.get(slot as usize)?;
+        let at = self.state.physics.world.bodies.get(car.body)?.translation();
+        let track = &self.setup.track;
+        let next_gate = match track.checkpoint_order {
+            CheckpointOrder::Sequential => track
+                .checkpoints
+                .get(race.passed.count_ones() as usize)
+                .unwrap_or(&track.finish)
+                .position
+                .into(),
+            CheckpointOrder::Random => {
+                match Self::route_for(track, &self.bot_line, &self.state.race, slot as usize, at) {
+                    Route::Goal { target, .. } => target,
+                    Route::Line(_) => track.finish.position.into(),
+                }
+            }
+        };
+        let off_line = match track.checkpoint_order {
+            CheckpointOrder::Sequential => respawn::distance_to_line(&self.bot_line, at),
+            CheckpointOrder::Random => 0.0,
+        };
+        Some(respawn::Guide {
+            next_gate,
+            direction: self.heading_at(slot as usize, at),
+            off_track: off_line > respawn::OFF_TRACK,
+        })
     }
 
     /// Race control of every car, in slot order (holds, jump starts, respawns).

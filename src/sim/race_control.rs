@@ -115,6 +115,18 @@ pub enum Anchor {
     Finish,
 }
 
+/// Why a car was last held.
+#[derive(Copy, Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum HoldReason {
+    /// The start countdown.
+    #[default]
+    Start,
+    /// A jump start's penalty.
+    JumpStart,
+    /// A respawn's cost.
+    Respawn,
+}
+
 /// One car's race-control record.
 #[derive(Copy, Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct CarControl {
@@ -130,6 +142,8 @@ pub struct CarControl {
     pub penalty_ticks: u32,
     /// Where a respawn would put the car.
     pub anchor: Anchor,
+    /// Why the car was last held.
+    pub reason: HoldReason,
 }
 
 impl CarControl {
@@ -166,7 +180,8 @@ impl CarControl {
     }
 
     /// Holds the car `ticks` more from `tick` (or past its current hold) and books the time.
-    pub fn penalise(&mut self, tick: u32, ticks: u16) {
+    pub fn penalise(&mut self, tick: u32, ticks: u16, reason: HoldReason) {
+        self.reason = reason;
         let from = self.held_until.max(tick);
         self.held_until = from.saturating_add(u32::from(ticks));
         self.penalty_ticks = self.penalty_ticks.saturating_add(u32::from(ticks));
@@ -239,9 +254,9 @@ mod tests {
     #[test]
     fn penalties_add_to_the_hold_and_the_books() {
         let mut c = CarControl::at_start(&StartRules::STANDING);
-        c.penalise(10, 180);
+        c.penalise(10, 180, HoldReason::JumpStart);
         assert_eq!(c.held_until, 360);
-        c.penalise(1000, 90);
+        c.penalise(1000, 90, HoldReason::Respawn);
         assert_eq!(c.held_until, 1090);
         assert_eq!(c.penalty_ticks, 270);
     }

@@ -14,6 +14,9 @@ pub const CLEARANCE: f32 = 5.0;
 /// Offsets across the track tried in turn (m, to the left of the heading): the gate's centre,
 /// then 3 m and 5.5 m each side, all on a 14 m road.
 pub const OFFSETS: [f32; 5] = [0.0, 3.0, -3.0, 5.5, -5.5];
+/// Farther than this from the racing line (m, over the ground) a car is off the track (roads
+/// here are 14 m wide: the line may run 2 m off centre).
+pub const OFF_TRACK: f32 = 9.0;
 /// The ground is looked for from this high above the gate's centre, this far down (m).
 const PROBE_ABOVE: f32 = 20.0;
 const PROBE_DEPTH: f32 = 60.0;
@@ -61,6 +64,35 @@ pub fn find_spot(
     None
 }
 
+/// Where a car should go, for HUD hints (view-only).
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct Guide {
+    /// The centre of the next gate it must pass.
+    pub next_gate: Vec3,
+    /// The track's direction where the car is (horizontal, unit).
+    pub direction: Vec3,
+    /// Whether it is more than [`OFF_TRACK`] from the racing line (sequential tracks).
+    pub off_track: bool,
+}
+
+/// Distance over the ground from `at` to the closed polyline `line` (infinite when empty).
+pub fn distance_to_line(line: &[Vec3], at: Vec3) -> f32 {
+    let flat = |v: Vec3| glam::Vec2::new(v.x, v.z);
+    let p = flat(at);
+    let mut best = f32::INFINITY;
+    for (i, a) in line.iter().enumerate() {
+        let (a, b) = (flat(*a), flat(line[(i + 1) % line.len()]));
+        let ab = b - a;
+        let t = if ab.length_squared() > 0.0 {
+            ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        best = best.min(p.distance(a + ab * t));
+    }
+    best
+}
+
 /// The racing line's direction near `at`: from the line point nearest to `at` toward the
 /// point after it (the line is closed, so the last point leads to the first).
 pub fn along_line(line: &[Vec3], at: Vec3) -> Vec3 {
@@ -90,5 +122,13 @@ mod tests {
             Vec3::new(-10.0, 0.0, -10.0)
         );
         assert_eq!(along_line(&[], Vec3::ZERO), Vec3::Z);
+    }
+
+    #[test]
+    fn the_distance_to_the_line_is_to_its_nearest_segment_over_the_ground() {
+        let line = [Vec3::ZERO, Vec3::new(0.0, 0.0, 10.0), Vec3::new(10.0, 0.0, 10.0)];
+        assert_eq!(distance_to_line(&line, Vec3::new(2.0, 5.0, 5.0)), 2.0);
+        assert_eq!(distance_to_line(&line, Vec3::new(5.0, 0.0, 12.0)), 2.0);
+        assert_eq!(distance_to_line(&[], Vec3::ZERO), f32::INFINITY);
     }
 }

@@ -7,6 +7,8 @@
 use glam::{Quat, Vec3};
 
 use crate::sim::race::{RaceState, Standing};
+use crate::sim::race_control::{CarControl, StartRules};
+use crate::sim::respawn::Guide;
 use crate::sim::Sim;
 
 /// One wheel as drawn: where its centre is in the car's frame and how it is turned.
@@ -31,6 +33,8 @@ pub struct CarFrame {
     pub position: Vec3,
     /// Chassis orientation.
     pub rotation: Quat,
+    /// Velocity (m/s).
+    pub velocity: Vec3,
     /// Forward speed (m/s).
     pub speed: f32,
     /// Engine speed (rpm).
@@ -58,6 +62,12 @@ pub struct RaceView {
     pub race: RaceState,
     /// Live standings.
     pub standings: Vec<Standing>,
+    /// How the race starts (the start lights).
+    pub start: StartRules,
+    /// Race control per car, in slot order (held, jump start, respawns).
+    pub control: Vec<CarControl>,
+    /// Where each car should go (HUD hints), in slot order.
+    pub guides: Vec<Guide>,
 }
 
 impl RaceView {
@@ -83,6 +93,7 @@ impl RaceView {
                 Some(CarFrame {
                     position: view.position,
                     rotation: view.rotation,
+                    velocity: view.velocity,
                     speed: view.speed,
                     rpm: view.rpm,
                     max_rpm: model.spec.engine.max_rpm,
@@ -98,6 +109,9 @@ impl RaceView {
             props: sim.prop_poses(),
             race: sim.race().clone(),
             standings: sim.standings(),
+            start: sim.setup().start,
+            control: sim.control().to_vec(),
+            guides: (0..sim.cars().len() as u8).filter_map(|s| sim.guide(s)).collect(),
         }
     }
 

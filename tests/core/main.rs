@@ -3,6 +3,7 @@
 // clippy.toml's list is the sim's rules; this crate is not the sim.
 #![allow(clippy::disallowed_methods, clippy::disallowed_types)]
 
+mod assist;
 mod bots;
 #[path = "../common/mod.rs"]
 mod common;

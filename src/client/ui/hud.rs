@@ -1,16 +1,57 @@
 //! The in-race HUD, drawn with egui's painter over the 3D scene: speedometer and tachometer
 //! dials (redline from 85 % of the engine's top speed), gear, lap x/y, position, gap to the
 //! car ahead, race time, and a network line (ping, input delay, stalls, desyncs, resyncs) with
-//! recent notices.
-//! May import: egui, client::view, sim::{view, race, time}.
+//! recent notices; the start lights, jump-start and respawn holds, a "wrong way" warning and an
+//! arrow to the next gate when the car is lost.
+//! May import: egui, glam, libm, client::view, sim::{view, race, race_control, time, track}.
 
 use std::time::{Duration, Instant};
 
 use egui::{Align2, Color32, FontId, Pos2, Stroke, Vec2};
 
+use glam::Vec3;
+
 use crate::client::view::NetLine;
-use crate::sim::time::Tick;
+use crate::sim::race_control::{HoldReason, RESPAWN_HOLD_TICKS};
+use crate::sim::time::{Tick, TICK_HZ};
+use crate::sim::track::CheckpointOrder;
 use crate::sim::view::RaceView;
+
+/// Faster than this (m/s) against the track's direction is driving the wrong way ...
+const WRONG_WAY_SPEED: f32 = 3.0;
+/// ... once it has lasted this long (ticks).
+pub const WRONG_WAY_TICKS: u32 = TICK_HZ;
+/// "GO" stays up this long after the lights (ticks).
+const GO_SHOWN_TICKS: u32 = TICK_HZ;
+
+/// Why the followed car is held still, and for how long more (s).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Hold {
+    /// On the grid, waiting for GO.
+    Grid,
+    /// Held back after GO for a jump start.
+    JumpStart(f32),
+    /// Held where a respawn put it.
+    Respawn(f32),
+}
+
+/// Counts how long a condition has held, in ticks, so a warning shows only once it has lasted.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Lasting {
+    since: Option<u32>,
+}
+
+impl Lasting {
+    /// Feeds the condition at `tick`; true once it has held for `ticks` ticks.
+    pub fn update(&mut self, tick: u32, on: bool, ticks: u32) -> bool {
+        if !on {
+            self.since = None;
+            return false;
+        }
+        let since = *self.since.get_or_insert(tick);
+        tick.saturating_sub(since) >= ticks
+    }
+}
 
 /// What the HUD shows about the followed car.
 #[derive(Clone, Debug, PartialEq)]
@@ -33,6 +74,19 @@ pub struct HudData {
     pub follow: (u8, bool),
     /// Finished.
     pub finished: bool,
+    /// The start lights: `Some(3..=1)` lit before GO, `Some(0)` for "GO" just after.
+    pub lights: Option<u8>,
+    /// Why the car is held, if it is.
+    pub hold: Option<Hold>,
+    /// Whether the car jump-started.
+    pub jump_start: bool,
+    /// How far the respawn button's hold has come (0..1; 0 when up).
+    pub respawn_press: f32,
+    /// Driving against the track's direction now (see [`Lasting`] for the warning).
+    pub against_track: bool,
+    /// Where the next gate is, relative to the car's heading (rad, positive to the right), when
+    /// the car needs a pointer: off the track, or on a random-order track.
+    pub arrow: Option<f32>,
 }
 
 impl HudData {
@@ -41,6 +95,38 @@ impl HudData {
         let car = view.cars.get(follow as usize)?;
         let race = view.race.cars.get(follow as usize)?;
         let standing = view.standings.iter().find(|s| s.slot == follow);
+        let go = view.start.go_tick();
+        let since_go = |tick: u32| Tick(tick.saturating_sub(go)).seconds();
+        let control = view.control.get(follow as usize).copied().unwrap_or_default();
+        let lights = if view.tick < go {
+            Some(view.start.lights_at(view.tick))
+        } else if go > 0 && view.tick < go + GO_SHOWN_TICKS {
+            Some(0)
+        } else {
+            None
+        };
+        let left = Tick(control.held_until.saturating_sub(view.tick)).seconds();
+        let hold = match control.reason {
+            _ if !control.held(view.tick) || race.finished => None,
+            _ if view.tick < go => Some(Hold::Grid),
+            HoldReason::JumpStart => Some(Hold::JumpStart(left)),
+            HoldReason::Respawn => Some(Hold::Respawn(left)),
+            HoldReason::Start => None,
+        };
+        let guide = view.guides.get(follow as usize);
+        let forward = car.rotation * Vec3::Z;
+        let right = -(car.rotation * Vec3::X);
+        let flat_velocity = Vec3::new(car.velocity.x, 0.0, car.velocity.z);
+        let against_track = guide.is_some_and(|g| {
+            view.race.order == CheckpointOrder::Sequential
+                && !race.finished
+                && flat_velocity.dot(g.direction) < -WRONG_WAY_SPEED
+        });
+        let arrow = guide.and_then(|g| {
+            let lost = g.off_track || against_track || view.race.order == CheckpointOrder::Random;
+            let to = g.next_gate - car.position;
+            (lost && !race.finished).then(|| libm::atan2f(to.dot(right), to.dot(forward)))
+        });
         Some(HudData {
             speed_kmh: car.speed.abs() * 3.6,
             rpm: (car.rpm, car.max_rpm),
@@ -48,13 +134,20 @@ impl HudData {
             lap: ((race.laps + 1).min(view.race.laps), view.race.laps),
             position: (standing.map_or(0, |s| s.position), view.cars.len() as u8),
             gap_s: standing.and_then(|s| s.gap_ticks).map(|t| Tick(t).seconds()),
+            // Race time runs from GO.
             time_s: if race.finished {
-                Tick(race.finish_tick).seconds()
+                since_go(race.finish_tick)
             } else {
-                Tick(view.tick).seconds()
+                since_go(view.tick)
             },
             follow: (follow, own),
             finished: race.finished,
+            lights,
+            hold,
+            jump_start: control.jump_start,
+            respawn_press: f32::from(control.respawn_held.min(RESPAWN_HOLD_TICKS)) / f32::from(RESPAWN_HOLD_TICKS),
+            against_track,
+            arrow,
         })
     }
 }
@@ -124,8 +217,112 @@ fn dial(painter: &egui::Painter, centre: Pos2, radius: f32, value: f32, red: Opt
 /// Top speed the speedometer shows (km/h).
 const SPEEDO_MAX_KMH: f32 = 240.0;
 
-/// Draws the HUD over the whole screen.
-pub fn draw(ctx: &egui::Context, hud: &HudData, net: &NetLine, notices: &[(Instant, String)], fps: f32) {
+/// Text with a dark backing box, centred at `at`.
+fn banner(painter: &egui::Painter, at: Pos2, text: &str, size: f32, color: Color32) {
+    let galley = painter.layout_no_wrap(text.to_string(), FontId::proportional(size), color);
+    let rect = egui::Rect::from_center_size(at, galley.size()).expand2(Vec2::new(14.0, 6.0));
+    painter.rect_filled(rect, 8.0, Color32::from_black_alpha(180));
+    painter.galley(rect.min + Vec2::new(14.0, 6.0), galley, color);
+}
+
+/// The start lights: three lamps, red while lit, all green at GO.
+fn start_lights(painter: &egui::Painter, screen: egui::Rect, lit: u8) {
+    let r = (screen.height() * 0.045).clamp(16.0, 40.0);
+    let centre = Pos2::new(screen.center().x, screen.top() + screen.height() * 0.16);
+    let housing = egui::Rect::from_center_size(centre, Vec2::new(r * 8.0, r * 2.8));
+    painter.rect_filled(housing, r * 0.5, Color32::from_rgb(20, 20, 22));
+    painter.rect_stroke(housing, r * 0.5, Stroke::new(2.0, Color32::from_gray(90)), egui::StrokeKind::Outside);
+    for k in 0..3u8 {
+        let at = centre + Vec2::new((f32::from(k) - 1.0) * r * 2.5, 0.0);
+        let color = match lit {
+            0 => Color32::from_rgb(40, 230, 60),
+            n if k < n => Color32::from_rgb(235, 30, 25),
+            _ => Color32::from_rgb(60, 20, 20),
+        };
+        painter.circle_filled(at, r, color);
+        painter.circle_stroke(at, r, Stroke::new(2.0, Color32::from_gray(40)));
+    }
+    let caption = if lit == 0 { "GO!" } else { "rev: hold throttle AND brake" };
+    let size = if lit == 0 { r * 1.6 } else { r * 0.55 };
+    painter.text(
+        centre + Vec2::new(0.0, r * 2.3),
+        Align2::CENTER_TOP,
+        caption,
+        FontId::proportional(size),
+        if lit == 0 { Color32::from_rgb(60, 240, 80) } else { Color32::from_gray(220) },
+    );
+}
+
+/// An arrow at the top of the screen pointing toward `angle` (rad from straight ahead,
+/// positive to the right).
+fn pointer(painter: &egui::Painter, screen: egui::Rect, angle: f32) {
+    let centre = Pos2::new(screen.center().x, screen.top() + screen.height() * 0.3);
+    let r = (screen.height() * 0.05).clamp(18.0, 48.0);
+    let (s, c) = (libm::sinf(angle), libm::cosf(angle));
+    // Screen y grows downward: "ahead" is up.
+    let rot = |x: f32, y: f32| centre + Vec2::new(x * c - y * s, x * s + y * c);
+    let tip = rot(0.0, -r);
+    let left = rot(-r * 0.6, r * 0.6);
+    let notch = rot(0.0, r * 0.25);
+    let right = rot(r * 0.6, r * 0.6);
+    let color = Color32::from_rgb(255, 200, 0);
+    painter.add(egui::Shape::convex_polygon(vec![tip, right, notch], color, Stroke::NONE));
+    painter.add(egui::Shape::convex_polygon(vec![tip, notch, left], color, Stroke::NONE));
+    painter.add(egui::Shape::closed_line(vec![tip, right, notch, left], Stroke::new(2.0, Color32::BLACK)));
+    painter.text(
+        centre + Vec2::new(0.0, r * 1.1),
+        Align2::CENTER_TOP,
+        "next gate",
+        FontId::proportional(16.0),
+        Color32::WHITE,
+    );
+}
+
+/// The start, holds, wrong-way warning and the pointer to the next gate.
+fn race_control(painter: &egui::Painter, screen: egui::Rect, hud: &HudData, wrong_way: bool) {
+    if let Some(lit) = hud.lights {
+        start_lights(painter, screen, lit);
+    }
+    let mid = Pos2::new(screen.center().x, screen.top() + screen.height() * 0.42);
+    let red = Color32::from_rgb(255, 70, 50);
+    match hud.hold {
+        Some(Hold::JumpStart(left)) => {
+            banner(painter, mid, &format!("JUMP START: held {left:.1} s"), 30.0, red);
+        }
+        Some(Hold::Respawn(left)) => {
+            banner(painter, mid, &format!("Back on track in {left:.1} s"), 26.0, Color32::WHITE);
+        }
+        Some(Hold::Grid) if hud.jump_start => {
+            banner(painter, mid, "JUMP START: you will be held 3 s after GO", 26.0, red);
+        }
+        _ => {}
+    }
+    if hud.respawn_press > 0.0 && hud.hold.is_none() {
+        let bar = egui::Rect::from_center_size(mid + Vec2::new(0.0, 40.0), Vec2::new(220.0, 14.0));
+        painter.rect_filled(bar, 4.0, Color32::from_black_alpha(180));
+        let mut fill = bar.shrink(2.0);
+        fill.set_width(fill.width() * hud.respawn_press.clamp(0.0, 1.0));
+        painter.rect_filled(fill, 3.0, Color32::from_rgb(255, 200, 0));
+        painter.text(bar.center_top(), Align2::CENTER_BOTTOM, "respawning...", FontId::proportional(16.0), Color32::WHITE);
+    }
+    if wrong_way {
+        banner(painter, mid - Vec2::new(0.0, 70.0), "WRONG WAY", 44.0, red);
+    }
+    if let Some(angle) = hud.arrow {
+        pointer(painter, screen, angle);
+    }
+}
+
+/// Draws the HUD over the whole screen; `wrong_way` once the car has driven against the track
+/// for a moment (see [`Lasting`]).
+pub fn draw(
+    ctx: &egui::Context,
+    hud: &HudData,
+    net: &NetLine,
+    notices: &[(Instant, String)],
+    fps: f32,
+    wrong_way: bool,
+) {
     let painter = ctx.layer_painter(egui::LayerId::new(egui::Order::Background, egui::Id::unique("hud")));
     let screen = ctx.content_rect();
     let radius = (screen.height() * 0.14).clamp(50.0, 140.0);
@@ -198,6 +395,7 @@ pub fn draw(ctx: &egui::Context, hud: &HudData, net: &NetLine, notices: &[(Insta
             Color32::WHITE,
         );
     }
+    race_control(&painter, screen, hud, wrong_way);
     // Cut off from the majority: the race stands still until the others are heard again.
     if let Some((heard, members)) = net.cut_off {
         painter.text(

@@ -318,6 +318,10 @@ impl Ui {
                     ui.end_row();
                     ui.label("Gearbox");
                     ui.checkbox(&mut self.settings.automatic, "automatic (the shift keys do nothing)");
+                    ui.checkbox(
+                        &mut self.settings.assist,
+                        "stability assist (steering eased at speed, traction control, ABS)",
+                    );
                     ui.end_row();
                 });
             ui.separator();
@@ -602,6 +606,9 @@ impl Ui {
                             }
                         });
                     // The gearbox rides in every input: switching it here is enough.
+                    if ui.checkbox(&mut self.settings.assist, "stability assist").changed() {
+                        actions.push(UiAction::SettingsChanged);
+                    }
                     if ui.checkbox(&mut self.settings.automatic, "automatic gearbox").changed() {
                         actions.push(UiAction::SettingsChanged);
                     }

@@ -16,7 +16,7 @@ use rapier3d::prelude::{ColliderBuilder, ColliderHandle, QueryFilter, Ray, Rigid
 use serde::{Deserialize, Serialize};
 
 use crate::sim::input::{
-    PlayerInput, BUTTON_AUTO, BUTTON_HANDBRAKE, BUTTON_RIGHTING, BUTTON_SHIFT_DOWN, BUTTON_SHIFT_UP,
+    PlayerInput, BUTTON_ASSIST, BUTTON_AUTO, BUTTON_HANDBRAKE, BUTTON_RIGHTING, BUTTON_SHIFT_DOWN, BUTTON_SHIFT_UP,
 };
 use crate::sim::physics::{collider_tag, Physics, ACTIVE_HOOKS};
 use crate::sim::surface::{SurfaceId, SurfaceTable};
@@ -164,6 +164,19 @@ const AUTO_KICKDOWN: f32 = 0.35;
 const AUTO_NO_HUNT: f32 = 0.92;
 /// Slower than this over the ground (m/s): the car stands.
 const AUTO_STANDSTILL_SPEED: f32 = 0.5;
+/// Stability assist: the steering lock falls with speed as `1 / (1 + (v / ASSIST_LOCK_SPEED)^2)`
+/// (half lock at this speed, m/s), never below `ASSIST_MIN_LOCK` of the full lock ...
+const ASSIST_LOCK_SPEED: f32 = 16.0;
+const ASSIST_MIN_LOCK: f32 = 0.25;
+/// ... the wheel returns to centre this many times faster than it turns in ...
+const ASSIST_RETURN: f32 = 2.0;
+/// ... a driven wheel spinning faster than this slip ratio loses drive in proportion, down to
+/// `ASSIST_TC_KEEP` of it at twice the ratio (traction control) ...
+const ASSIST_TC_SLIP: f32 = 0.25;
+const ASSIST_TC_KEEP: f32 = 0.3;
+/// ... and a braked wheel locking beyond this slip ratio `ASSIST_ABS_KEEP` of its foot brake.
+const ASSIST_ABS_SLIP: f32 = 0.25;
+const ASSIST_ABS_KEEP: f32 = 0.4;
 /// rad/s to rpm.
 const RAD_S_TO_RPM: f32 = 60.0 / (2.0 * core::f32::consts::PI);
 
@@ -306,7 +319,17 @@ impl CarState {
         } else {
             (input.throttle_target(), input.brake_target())
         };
-        self.steer = approach(self.steer, input.steer_target(), spec.steering.rate * DT);
+        let (target, rate) = if input.pressed(BUTTON_ASSIST) {
+            // Less lock at speed, a quicker return to centre: full-lock keys hold the road.
+            let v = libm::fabsf(ground_speed) / ASSIST_LOCK_SPEED;
+            let lock = (1.0 / (1.0 + v * v)).max(ASSIST_MIN_LOCK);
+            let target = input.steer_target() * lock;
+            let returning = libm::fabsf(target) < libm::fabsf(self.steer) || target * self.steer < 0.0;
+            (target, spec.steering.rate * if returning { ASSIST_RETURN } else { 1.0 })
+        } else {
+            (input.steer_target(), spec.steering.rate)
+        };
+        self.steer = approach(self.steer, target, rate * DT);
         self.throttle = approach(self.throttle, throttle, spec.pedal_rate * DT);
         self.brake = approach(self.brake, brake, spec.pedal_rate * DT);
         self.handbrake = if input.pressed(BUTTON_HANDBRAKE) { 1.0 } else { 0.0 };
@@ -464,6 +487,7 @@ impl CarState {
             self.clutch,
         );
         let per_thrust = 1.0 / model.thrust_wheels.max(1) as f32;
+        let assist = input.pressed(BUTTON_ASSIST);
 
         // 4. Wheels: spin, tyre forces.
         let mut pushes: [Option<Push>; MAX_WHEELS * 2] = [None; MAX_WHEELS * 2];
@@ -472,9 +496,9 @@ impl CarState {
         for (i, w) in model.wheels.iter().enumerate() {
             let state = &mut self.wheels[i];
             let inv = DT / w.inertia;
-            let drive = if w.thrust { torque.drive * per_thrust } else { 0.0 };
-            let mut resist = spec.brakes.max_brake_torque * self.brake * w.brakes
-                + w.radius * spec.rolling_resistance * libm::fabsf(state.omega) * w.radius;
+            let mut drive = if w.thrust { torque.drive * per_thrust } else { 0.0 };
+            let foot = spec.brakes.max_brake_torque * self.brake * w.brakes;
+            let mut resist = foot + w.radius * spec.rolling_resistance * libm::fabsf(state.omega) * w.radius;
             if w.handbrake {
                 resist += spec.brakes.max_handbrake_torque * self.handbrake;
             }
@@ -504,6 +528,18 @@ impl CarState {
                 .unwrap_or(Vec3::ZERO);
             let v = velocity_at(c.point) - ground_velocity;
             let (vx, vy) = (v.dot(roll), v.dot(lat));
+            if assist {
+                // Traction control and anti-lock brakes, from last tick's wheel spin against
+                // the ground here: the wheel's slip ratio in the direction of travel.
+                let slip = (state.omega * w.radius - vx) / libm::fabsf(vx).max(LONGITUDINAL_SPEED_FLOOR);
+                let spin = slip * drive.signum();
+                if drive != 0.0 && spin > ASSIST_TC_SLIP {
+                    drive *= (1.0 - (spin - ASSIST_TC_SLIP) / ASSIST_TC_SLIP).max(ASSIST_TC_KEEP);
+                }
+                if foot > 0.0 && -slip * vx.signum() > ASSIST_ABS_SLIP {
+                    resist -= foot * (1.0 - ASSIST_ABS_KEEP);
+                }
+            }
 
             // Longitudinal: implicit in the linear part of the curve, explicit when saturated.
             let den = libm::fabsf(vx).max(LONGITUDINAL_SPEED_FLOOR);
