@@ -274,3 +274,210 @@ fn the_window_without_a_display_points_at_the_headless_commands() {
         "{stderr}"
     );
 }
+
+/// A keyboard on the test's X server: `xdotool` presses and releases keys through XTEST, so
+/// the window gets the same key events a player's keyboard gives it. Releases all on drop.
+struct Keyboard {
+    display: String,
+    down: Vec<&'static str>,
+}
+
+impl Keyboard {
+    /// The keyboard, or why not (in CI, where `xdotool` is installed, that is a failure).
+    fn new(display: &str) -> Option<Keyboard> {
+        let probe = std::process::Command::new("xdotool")
+            .args(["mousemove", "640", "360"])
+            .env("DISPLAY", display)
+            .status();
+        match probe {
+            Ok(s) if s.success() => Some(Keyboard {
+                display: display.into(),
+                down: Vec::new(),
+            }),
+            other => {
+                assert!(
+                    std::env::var_os("LOCKRACE_CI").is_none(),
+                    "CI must drive the window with xdotool (apt-get install xdotool): {other:?}"
+                );
+                eprintln!("skipped: no xdotool ({other:?})");
+                None
+            }
+        }
+    }
+
+    /// Gives the keyboard focus to the window named `name` (Xvfb has no window manager to do
+    /// it, and key events go to the focused window).
+    fn focus(&self, name: &str) {
+        let ok = std::process::Command::new("xdotool")
+            .args(["search", "--sync", "--name", name, "windowfocus", "--sync"])
+            .env("DISPLAY", &self.display)
+            .status()
+            .is_ok_and(|s| s.success());
+        assert!(ok, "xdotool could not focus the window {name:?}");
+    }
+
+    /// Holds exactly `keys` (X key names): releases the others, presses the new ones.
+    fn hold(&mut self, keys: &[&'static str]) {
+        let up: Vec<&str> = self.down.iter().copied().filter(|k| !keys.contains(k)).collect();
+        let press: Vec<&str> = keys.iter().copied().filter(|k| !self.down.contains(k)).collect();
+        for (verb, list) in [("keyup", up), ("keydown", press)] {
+            if !list.is_empty() {
+                let ok = std::process::Command::new("xdotool")
+                    .arg(verb)
+                    .args(&list)
+                    .env("DISPLAY", &self.display)
+                    .status()
+                    .is_ok_and(|s| s.success());
+                assert!(ok, "xdotool {verb} {list:?} failed");
+            }
+        }
+        self.down = keys.to_vec();
+    }
+}
+
+impl Drop for Keyboard {
+    fn drop(&mut self) {
+        self.hold(&[]);
+    }
+}
+
+/// The followed car as the window's `--telemetry` log tells it.
+#[derive(Debug, serde::Deserialize)]
+struct Telemetry {
+    tick: u32,
+    x: f32,
+    z: f32,
+    fx: f32,
+    fz: f32,
+    kmh: f32,
+    laps: u8,
+    finished: bool,
+    respawns: u16,
+    jump_start: bool,
+}
+
+/// What a driver looking at the screen would press: steer toward the racing line 14 m ahead,
+/// hold about 70 km/h on the straights and 45 in the bends, and before GO rev on the brake.
+fn keys_for(car: &Telemetry, line: &[glam::Vec2], go_tick: u32) -> Vec<&'static str> {
+    if car.tick < go_tick {
+        return vec!["Up", "Down"];
+    }
+    let at = glam::Vec2::new(car.x, car.z);
+    let nearest = (0..line.len())
+        .min_by(|&a, &b| line[a].distance(at).total_cmp(&line[b].distance(at)))
+        .unwrap();
+    let ahead = |metres: f32| {
+        let (mut i, mut left) = (nearest, metres);
+        while left > 0.0 {
+            let j = (i + 1) % line.len();
+            left -= line[i].distance(line[j]);
+            i = j;
+        }
+        line[i]
+    };
+    let forward = glam::Vec2::new(car.fx, car.fz).normalize_or_zero();
+    // Car frame: +x is left, so right is (-fz, fx) over the ground.
+    let right = glam::Vec2::new(-forward.y, forward.x);
+    let to = (ahead(14.0) - at).normalize_or_zero();
+    let bend = (ahead(10.0) - at)
+        .normalize_or_zero()
+        .angle_to((ahead(40.0) - ahead(10.0)).normalize_or_zero());
+    let target_kmh = if bend.abs() > 0.35 { 45.0 } else { 70.0 };
+    let mut keys = Vec::new();
+    let side = to.dot(right);
+    if side > 0.06 {
+        keys.push("Right");
+    } else if side < -0.06 {
+        keys.push("Left");
+    }
+    if car.kmh < target_kmh - 2.0 {
+        keys.push("Up");
+    } else if car.kmh > target_kmh + 8.0 {
+        keys.push("Down");
+    }
+    keys
+}
+
+/// Issue 21's newcomer check: a lap of the circuit in the window, driven with key presses only
+/// (no autopilot), on the default settings (automatic gearbox and stability assist on), after
+/// the start lights, without a jump start or a respawn.
+#[test]
+fn the_window_completes_a_lap_of_the_circuit_driven_by_keyboard_events_only() {
+    if !adapter_or_skip() {
+        return;
+    }
+    let Some(x) = xvfb() else { return };
+    let Some(mut keyboard) = Keyboard::new(&x.display) else {
+        return;
+    };
+    let dir = std::env::temp_dir().join(format!("lockrace-keys-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let log = dir.join("telemetry.jsonl");
+    let settings = dir.join("settings.ron");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_lockrace"))
+        .args([
+            "play", "--local", "0", "--track", "circuit", "--laps", "1", "--size", "1280x720",
+        ])
+        .args([
+            "--settings",
+            settings.to_str().unwrap(),
+            "--telemetry",
+            log.to_str().unwrap(),
+        ])
+        .env("DISPLAY", &x.display)
+        .env_remove("WAYLAND_DISPLAY")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let assets = Assets::embedded().unwrap();
+    let line: Vec<glam::Vec2> = assets.tracks["circuit"]
+        .racing_line
+        .iter()
+        .map(|p| glam::Vec2::new(p[0], p[2]))
+        .collect();
+    let go = u32::from(lockrace::sim::race_control::StartRules::STANDING.countdown_ticks);
+    let start = std::time::Instant::now();
+    let mut last: Option<Telemetry> = None;
+    let mut read = 0usize;
+    let mut focused = false;
+    while start.elapsed() < std::time::Duration::from_secs(240) {
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("the window closed before the lap: {status}");
+        }
+        let text = std::fs::read_to_string(&log).unwrap_or_default();
+        // Only whole lines; the newest decides.
+        if let Some(end) = text.rfind('\n') {
+            if end + 1 > read {
+                if let Some(newest) = text[read..end].lines().last() {
+                    last = serde_json::from_str(newest).ok().or(last);
+                }
+                read = end + 1;
+            }
+        }
+        if let Some(car) = &last {
+            if car.finished {
+                break;
+            }
+            if !focused {
+                keyboard.focus("lockrace");
+                focused = true;
+            }
+            keyboard.hold(&keys_for(car, &line, go));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    drop(keyboard);
+    let _ = child.kill();
+    let out = child.wait_with_output().unwrap();
+    let car = last.expect("the window wrote no telemetry");
+    assert!(
+        car.finished && car.laps == 1,
+        "no lap after {:.0} s: {car:?}; window: {}",
+        start.elapsed().as_secs_f32(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(car.respawns, 0, "the lap needed a respawn");
+    assert!(!car.jump_start, "revving on the brake counted as a jump start");
+    std::fs::remove_dir_all(&dir).ok();
+}

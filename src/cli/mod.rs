@@ -217,8 +217,8 @@ pub struct RenderArgs {
 /// `lockrace play`.
 #[derive(Debug, Args, Default)]
 pub struct PlayArgs {
-    /// Skip the menus: race against this many bots at once.
-    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=15))]
+    /// Skip the menus: race against this many bots at once (0: alone, against the clock).
+    #[arg(long, value_parser = clap::value_parser!(u8).range(0..=15))]
     pub local: Option<u8>,
     /// Skip the menus: host on loopback and wait in the lobby.
     #[arg(long, conflicts_with = "local")]
@@ -255,6 +255,10 @@ pub struct PlayArgs {
     /// Close after this long (seconds; not before the screenshot).
     #[arg(long, value_parser = parse_seconds)]
     pub exit_after: Option<f32>,
+    /// Write one JSON line per race frame into this file: the followed car's tick, position,
+    /// heading, speed and laps (keyboard-driving tests, tools).
+    #[arg(long)]
+    pub telemetry: Option<PathBuf>,
     /// Print what was measured (frames, frame times, adapter) as JSON at the end.
     #[arg(long)]
     pub json: bool,

@@ -85,6 +85,9 @@ pub struct PlayOptions {
     pub screenshot_on: Option<ShotWhen>,
     /// Close after this long (s), or right after the screenshot when that comes later.
     pub exit_after_s: Option<f32>,
+    /// Write one JSON line per drawn race frame here: the followed car's tick, position,
+    /// heading, speed, laps and finish (for keyboard-driving tests and tools).
+    pub telemetry: Option<PathBuf>,
 }
 
 /// What a `play` session measured.
@@ -162,6 +165,14 @@ pub fn play(options: PlayOptions) -> Result<PlayReport, WindowError> {
     }
     let event_loop = EventLoop::new().map_err(|e| WindowError::NoDisplay(e.to_string()))?;
     event_loop.set_control_flow(ControlFlow::Poll);
+    let telemetry = match &options.telemetry {
+        Some(path) => {
+            Some(std::io::BufWriter::new(std::fs::File::create(path).map_err(|e| {
+                WindowError::Window(format!("telemetry file {}: {e}", path.display()))
+            })?))
+        }
+        None => None,
+    };
     let mut app = App {
         options,
         settings_path,
@@ -177,6 +188,7 @@ pub fn play(options: PlayOptions) -> Result<PlayReport, WindowError> {
         screen_since: (ShotWhen::Menu, Instant::now()),
         wrong_way: hud::Lasting::default(),
         wrong_way_shown: false,
+        telemetry,
         last_frame: None,
         race_intervals: Vec::new(),
         report: PlayReport::default(),
@@ -241,6 +253,8 @@ struct App {
     /// How long the followed car has driven against the track, and whether to warn.
     wrong_way: hud::Lasting,
     wrong_way_shown: bool,
+    /// Where race frames are logged (`PlayOptions::telemetry`).
+    telemetry: Option<std::io::BufWriter<std::fs::File>>,
     last_frame: Option<Instant>,
     race_intervals: Vec<f64>,
     report: PlayReport,
@@ -502,6 +516,31 @@ impl App {
                 let smoothed = self.smoother.push(pos, speed);
                 let camera = Camera::chase(smoothed, rot, self.orbit);
                 hud_data = hud::HudData::of(&latest.view, follow, v.slot == Some(follow));
+                if let (Some(out), Some(car), Some(race)) = (
+                    self.telemetry.as_mut(),
+                    latest.view.cars.get(follow as usize),
+                    latest.view.race.cars.get(follow as usize),
+                ) {
+                    use std::io::Write;
+                    let forward = car.rotation * Vec3::Z;
+                    // A test reads it as it comes: flush every line; a failed write ends the log.
+                    let line = format!(
+                        "{{\"tick\":{},\"x\":{:.3},\"z\":{:.3},\"fx\":{:.4},\"fz\":{:.4},\"kmh\":{:.2},\"laps\":{},\"finished\":{},\"respawns\":{},\"jump_start\":{}}}",
+                        latest.view.tick,
+                        car.position.x,
+                        car.position.z,
+                        forward.x,
+                        forward.z,
+                        car.speed * 3.6,
+                        race.laps,
+                        race.finished,
+                        latest.view.control.get(follow as usize).map_or(0, |c| c.respawns),
+                        latest.view.control.get(follow as usize).is_some_and(|c| c.jump_start),
+                    );
+                    if writeln!(out, "{line}").and_then(|_| out.flush()).is_err() {
+                        self.telemetry = None;
+                    }
+                }
                 let against = hud_data.as_ref().is_some_and(|h| h.against_track);
                 self.wrong_way_shown = self.wrong_way.update(latest.view.tick, against, hud::WRONG_WAY_TICKS);
                 self.report.cars = s.cars.len();

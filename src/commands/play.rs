@@ -30,6 +30,7 @@ pub fn run(args: PlayArgs) -> Result<ExitCode> {
             ShotArg::Results => ShotWhen::Results,
         }),
         exit_after_s: args.exit_after,
+        telemetry: args.telemetry,
     };
     let report = lockrace::client::window::play(options)?;
     if args.json {

@@ -136,6 +136,9 @@ fn traction_control_and_abs_cut_wheelspin_and_lockups_without_longer_stops() {
             "{car}: {locked_a} locked wheel-ticks with, {locked} without"
         );
         // Wheels that turn can steer; the stop is no longer for it.
-        assert!(stop_a < stop * 1.05, "{car}: stopped in {stop_a} m with ABS, {stop} m without");
+        assert!(
+            stop_a < stop * 1.05,
+            "{car}: stopped in {stop_a} m with ABS, {stop} m without"
+        );
     }
 }

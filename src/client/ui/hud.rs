@@ -231,7 +231,12 @@ fn start_lights(painter: &egui::Painter, screen: egui::Rect, lit: u8) {
     let centre = Pos2::new(screen.center().x, screen.top() + screen.height() * 0.16);
     let housing = egui::Rect::from_center_size(centre, Vec2::new(r * 8.0, r * 2.8));
     painter.rect_filled(housing, r * 0.5, Color32::from_rgb(20, 20, 22));
-    painter.rect_stroke(housing, r * 0.5, Stroke::new(2.0, Color32::from_gray(90)), egui::StrokeKind::Outside);
+    painter.rect_stroke(
+        housing,
+        r * 0.5,
+        Stroke::new(2.0, Color32::from_gray(90)),
+        egui::StrokeKind::Outside,
+    );
     for k in 0..3u8 {
         let at = centre + Vec2::new((f32::from(k) - 1.0) * r * 2.5, 0.0);
         let color = match lit {
@@ -242,14 +247,22 @@ fn start_lights(painter: &egui::Painter, screen: egui::Rect, lit: u8) {
         painter.circle_filled(at, r, color);
         painter.circle_stroke(at, r, Stroke::new(2.0, Color32::from_gray(40)));
     }
-    let caption = if lit == 0 { "GO!" } else { "rev: hold throttle AND brake" };
+    let caption = if lit == 0 {
+        "GO!"
+    } else {
+        "rev: hold throttle AND brake"
+    };
     let size = if lit == 0 { r * 1.6 } else { r * 0.55 };
     painter.text(
         centre + Vec2::new(0.0, r * 2.3),
         Align2::CENTER_TOP,
         caption,
         FontId::proportional(size),
-        if lit == 0 { Color32::from_rgb(60, 240, 80) } else { Color32::from_gray(220) },
+        if lit == 0 {
+            Color32::from_rgb(60, 240, 80)
+        } else {
+            Color32::from_gray(220)
+        },
     );
 }
 
@@ -266,9 +279,16 @@ fn pointer(painter: &egui::Painter, screen: egui::Rect, angle: f32) {
     let notch = rot(0.0, r * 0.25);
     let right = rot(r * 0.6, r * 0.6);
     let color = Color32::from_rgb(255, 200, 0);
-    painter.add(egui::Shape::convex_polygon(vec![tip, right, notch], color, Stroke::NONE));
+    painter.add(egui::Shape::convex_polygon(
+        vec![tip, right, notch],
+        color,
+        Stroke::NONE,
+    ));
     painter.add(egui::Shape::convex_polygon(vec![tip, notch, left], color, Stroke::NONE));
-    painter.add(egui::Shape::closed_line(vec![tip, right, notch, left], Stroke::new(2.0, Color32::BLACK)));
+    painter.add(egui::Shape::closed_line(
+        vec![tip, right, notch, left],
+        Stroke::new(2.0, Color32::BLACK),
+    ));
     painter.text(
         centre + Vec2::new(0.0, r * 1.1),
         Align2::CENTER_TOP,
@@ -290,7 +310,13 @@ fn race_control(painter: &egui::Painter, screen: egui::Rect, hud: &HudData, wron
             banner(painter, mid, &format!("JUMP START: held {left:.1} s"), 30.0, red);
         }
         Some(Hold::Respawn(left)) => {
-            banner(painter, mid, &format!("Back on track in {left:.1} s"), 26.0, Color32::WHITE);
+            banner(
+                painter,
+                mid,
+                &format!("Back on track in {left:.1} s"),
+                26.0,
+                Color32::WHITE,
+            );
         }
         Some(Hold::Grid) if hud.jump_start => {
             banner(painter, mid, "JUMP START: you will be held 3 s after GO", 26.0, red);
@@ -303,7 +329,13 @@ fn race_control(painter: &egui::Painter, screen: egui::Rect, hud: &HudData, wron
         let mut fill = bar.shrink(2.0);
         fill.set_width(fill.width() * hud.respawn_press.clamp(0.0, 1.0));
         painter.rect_filled(fill, 3.0, Color32::from_rgb(255, 200, 0));
-        painter.text(bar.center_top(), Align2::CENTER_BOTTOM, "respawning...", FontId::proportional(16.0), Color32::WHITE);
+        painter.text(
+            bar.center_top(),
+            Align2::CENTER_BOTTOM,
+            "respawning...",
+            FontId::proportional(16.0),
+            Color32::WHITE,
+        );
     }
     if wrong_way {
         banner(painter, mid - Vec2::new(0.0, 70.0), "WRONG WAY", 44.0, red);
