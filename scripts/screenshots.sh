@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Regenerates the screenshots in docs/screenshots/: the offscreen race views (`lockrace render`)
 # and the window's screens (`lockrace play --screenshot`): main menu, lobby, race with HUD,
-# results. Needs any wgpu adapter (software Vulkan works: apt-get install mesa-vulkan-drivers)
+# results, the start lights, the wrong-way warning (driven with keys by xdotool: apt-get install
+# xdotool). Needs any wgpu adapter (software Vulkan works: apt-get install mesa-vulkan-drivers)
 # and, for the window, a display: without one it starts Xvfb (apt-get install xvfb).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -27,4 +28,13 @@ play --screenshot $out/menu.png --screenshot-on menu --screenshot-after 1
 play --lobby --track circuit --screenshot $out/lobby.png --screenshot-on lobby --screenshot-after 1
 play --local 7 --track circuit --laps 2 --autopilot --screenshot $out/race.png --screenshot-on race --screenshot-after 12
 play --local 3 --track arena --laps 1 --autopilot --screenshot $out/results.png --screenshot-on results --screenshot-after 1
+# Two of the three red lights lit (1.4 s into the 3 s countdown).
+play --local 3 --track circuit --screenshot $out/start-lights.png --screenshot-on race --screenshot-after 1.4
+# Wrong way: alone, no countdown; keys turn the car round on the grid and drive it back.
+play --local 0 --track circuit --countdown 0 --screenshot $out/wrong-way.png --screenshot-on race --screenshot-after 9 &
+window=$!
+xdotool search --sync --name lockrace windowfocus --sync
+sleep 1
+xdotool keydown Up Left; sleep 2.6; xdotool keyup Left; sleep 2.5; xdotool keyup Up
+wait $window
 echo "screenshots written to $out/"

@@ -247,29 +247,29 @@ fn start_lights(painter: &egui::Painter, screen: egui::Rect, lit: u8) {
         painter.circle_filled(at, r, color);
         painter.circle_stroke(at, r, Stroke::new(2.0, Color32::from_gray(40)));
     }
-    let caption = if lit == 0 {
-        "GO!"
+    if lit == 0 {
+        banner(
+            painter,
+            centre + Vec2::new(0.0, r * 3.2),
+            "GO!",
+            r * 1.6,
+            Color32::from_rgb(60, 240, 80),
+        );
     } else {
-        "rev: hold throttle AND brake"
-    };
-    let size = if lit == 0 { r * 1.6 } else { r * 0.55 };
-    painter.text(
-        centre + Vec2::new(0.0, r * 2.3),
-        Align2::CENTER_TOP,
-        caption,
-        FontId::proportional(size),
-        if lit == 0 {
-            Color32::from_rgb(60, 240, 80)
-        } else {
-            Color32::from_gray(220)
-        },
-    );
+        banner(
+            painter,
+            centre + Vec2::new(0.0, r * 2.4),
+            "rev: hold throttle AND brake",
+            r * 0.55,
+            Color32::from_gray(230),
+        );
+    }
 }
 
 /// An arrow at the top of the screen pointing toward `angle` (rad from straight ahead,
 /// positive to the right).
 fn pointer(painter: &egui::Painter, screen: egui::Rect, angle: f32) {
-    let centre = Pos2::new(screen.center().x, screen.top() + screen.height() * 0.3);
+    let centre = Pos2::new(screen.center().x, screen.top() + screen.height() * 0.36);
     let r = (screen.height() * 0.05).clamp(18.0, 48.0);
     let (s, c) = (libm::sinf(angle), libm::cosf(angle));
     // Screen y grows downward: "ahead" is up.
@@ -303,7 +303,7 @@ fn race_control(painter: &egui::Painter, screen: egui::Rect, hud: &HudData, wron
     if let Some(lit) = hud.lights {
         start_lights(painter, screen, lit);
     }
-    let mid = Pos2::new(screen.center().x, screen.top() + screen.height() * 0.42);
+    let mid = Pos2::new(screen.center().x, screen.top() + screen.height() * 0.52);
     let red = Color32::from_rgb(255, 70, 50);
     match hud.hold {
         Some(Hold::JumpStart(left)) => {
@@ -338,7 +338,13 @@ fn race_control(painter: &egui::Painter, screen: egui::Rect, hud: &HudData, wron
         );
     }
     if wrong_way {
-        banner(painter, mid - Vec2::new(0.0, 70.0), "WRONG WAY", 44.0, red);
+        banner(
+            painter,
+            Pos2::new(screen.center().x, screen.top() + screen.height() * 0.24),
+            "WRONG WAY",
+            44.0,
+            red,
+        );
     }
     if let Some(angle) = hud.arrow {
         pointer(painter, screen, angle);
