@@ -9,7 +9,8 @@ use serde::Deserialize;
 use thiserror::Error;
 
 use crate::sim::input::{
-    FrameInputs, PlayerInput, BUTTON_AUTO, BUTTON_HANDBRAKE, BUTTON_RIGHTING, BUTTON_SHIFT_DOWN, BUTTON_SHIFT_UP,
+    FrameInputs, PlayerInput, BUTTON_ASSIST, BUTTON_AUTO, BUTTON_HANDBRAKE, BUTTON_RESPAWN, BUTTON_RIGHTING,
+    BUTTON_SHIFT_DOWN, BUTTON_SHIFT_UP,
 };
 
 /// Longest line accepted (bytes).
@@ -49,6 +50,8 @@ struct Change {
     shift_down: Option<bool>,
     righting: Option<bool>,
     automatic: Option<bool>,
+    respawn: Option<bool>,
+    assist: Option<bool>,
 }
 
 /// One control change.
@@ -57,7 +60,7 @@ struct Entry {
     tick: u32,
     player: u8,
     change: [Option<i16>; 3],
-    buttons: [Option<bool>; 5],
+    buttons: [Option<bool>; 7],
 }
 
 /// A parsed script: control changes sorted by tick (file order within a tick).
@@ -114,7 +117,15 @@ impl InputScript {
                 tick: c.tick,
                 player: c.player,
                 change: [c.steer, as_i16(c.throttle), as_i16(c.brake)],
-                buttons: [c.handbrake, c.shift_up, c.shift_down, c.righting, c.automatic],
+                buttons: [
+                    c.handbrake,
+                    c.shift_up,
+                    c.shift_down,
+                    c.righting,
+                    c.automatic,
+                    c.respawn,
+                    c.assist,
+                ],
             });
         }
         entries.sort_by_key(|e| e.tick);
@@ -155,6 +166,8 @@ impl InputScript {
                 BUTTON_SHIFT_DOWN,
                 BUTTON_RIGHTING,
                 BUTTON_AUTO,
+                BUTTON_RESPAWN,
+                BUTTON_ASSIST,
             ];
             for (value, flag) in e.buttons.iter().zip(flags) {
                 if let Some(on) = value {
