@@ -124,3 +124,54 @@ fn automatic_gearboxes_agree_on_every_peer_and_in_the_replay() {
     .run(&assets);
     assert_ne!(manual.peers[0].as_ref().unwrap().final_hash, peers[0].final_hash);
 }
+
+/// On a straight long enough (a 4 km strip of asphalt in place of the circuit's terrain), full
+/// throttle with the automatic gearbox climbs every gear it needs and settles at the car's top
+/// speed, in a high gear, not held on a lower gear's rev limiter, and in the gear that pushes
+/// hardest there.
+#[test]
+fn an_automatic_car_reaches_its_top_speed_on_a_long_straight() {
+    use lockrace::sim::vehicle::drivetrain;
+    let assets = Assets::embedded().unwrap();
+    for car in ["coupe", "hatch"] {
+        let mut setup = assets.setup("circuit", &[(car, Driver::Human)], 1).unwrap();
+        let mut strip = setup.track.objects[1].clone();
+        strip.shape = lockrace::sim::track::Shape::Box {
+            size: [14.0, 0.2, 4000.0],
+        };
+        strip.position = [48.5, -0.09, 1980.0];
+        strip.rotation = [0.0, 0.0, 0.0];
+        setup.track.objects = vec![setup.track.objects[0].clone(), strip];
+        let mut sim = Sim::new(&setup).unwrap();
+        let speeds = drive(&mut sim, FULL, 60 * 50);
+        let (gear, kmh) = *speeds.last().unwrap();
+        let five_s_ago = speeds[speeds.len() - 300].1;
+        assert!(
+            (kmh - five_s_ago).abs() < 1.0,
+            "{car}: still accelerating at {kmh} km/h ({five_s_ago} 5 s before)"
+        );
+        let spec = &sim.models()[0].spec;
+        let rpm = sim.car_view(0).unwrap().rpm;
+        assert!(
+            rpm < spec.engine.max_rpm * 0.99 || gear == drivetrain::top_gear(&spec.gearbox),
+            "{car}: held on the limiter in gear {gear} at {kmh} km/h"
+        );
+        assert!(gear >= 3, "{car}: top speed {kmh} km/h in gear {gear}");
+        // And the next gear up would push less at this speed: the gearbox holds the fastest gear.
+        if gear < drivetrain::top_gear(&spec.gearbox) {
+            let (here, up) = (
+                drivetrain::gear_ratio(&spec.gearbox, gear),
+                drivetrain::gear_ratio(&spec.gearbox, gear + 1),
+            );
+            let push = |ratio: f32| drivetrain::max_torque(&spec.engine, rpm * ratio / here) * ratio;
+            assert!(
+                push(here) >= push(up),
+                "{car}: gear {} would push {} N m at the wheels, gear {gear} {}",
+                gear + 1,
+                push(up),
+                push(here)
+            );
+        }
+        eprintln!("{car}: top speed {kmh:.1} km/h in gear {gear} at {rpm:.0} rpm");
+    }
+}
