@@ -85,9 +85,9 @@ fn print_table(out: &mut impl Write, r: &SimReport) -> Result<()> {
     )?;
     writeln!(out, "pos  slot  car      driver  laps  finish      gap")?;
     for s in &r.standings {
-        let finish = s
-            .finish_tick
-            .map_or("-".to_string(), |t| format!("{:.2} s", seconds(t)));
+        let finish = s.finish_tick.map_or("-".to_string(), |t| {
+            format!("{:.2} s", seconds(t.saturating_sub(r.go_tick)))
+        });
         let gap = s.gap_ticks.map_or("-".to_string(), |t| format!("+{:.2} s", seconds(t)));
         writeln!(
             out,

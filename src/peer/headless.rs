@@ -146,6 +146,8 @@ pub struct SimReport {
     pub track: String,
     /// Laps raced.
     pub laps: u8,
+    /// The tick of GO (0 without a countdown): race times count from it.
+    pub go_tick: u32,
 }
 
 /// Builds the race setup the config describes, and the input script if any.
@@ -268,5 +270,6 @@ fn report(sim: &Sim, setup: &RaceSetup, assets: &Assets) -> SimReport {
         assets: hex(assets.fingerprint()),
         track: setup.track.name.clone(),
         laps: setup.laps,
+        go_tick: setup.start.go_tick(),
     }
 }

@@ -679,6 +679,7 @@ impl Ui {
         menu(ctx, title, |ui| {
             ui.set_min_width(420.0);
             let points = view.championship.as_ref().map(|c| c.points.clone());
+            let go = view.race_setup.as_ref().map_or(0, |s| s.start.go_tick());
             egui::Grid::new("results")
                 .num_columns(5)
                 .striped(true)
@@ -695,7 +696,8 @@ impl Ui {
                             .find(|e| e.slot == Some(s.slot))
                             .map_or_else(|| "bot".to_string(), |e| e.nick.clone());
                         let time = match (s.finished, s.finish_tick) {
-                            (true, Some(t)) => hud::race_time(crate::sim::time::Tick(t).seconds()),
+                            // Race time counts from GO.
+                            (true, Some(t)) => hud::race_time(crate::sim::time::Tick(t.saturating_sub(go)).seconds()),
                             _ if s.retired => "retired".into(),
                             _ => "-".into(),
                         };
