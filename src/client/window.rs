@@ -516,6 +516,18 @@ impl App {
                 let smoothed = self.smoother.push(pos, speed);
                 let camera = Camera::chase(smoothed, rot, self.orbit);
                 hud_data = hud::HudData::of(&latest.view, follow, v.slot == Some(follow));
+                if let Some(h) = hud_data.as_mut() {
+                    // Names from the lobby, colours as the cars are drawn.
+                    for line in &mut h.tower {
+                        if let Some(e) = v.lobby.iter().find(|e| e.slot == Some(line.slot)) {
+                            line.name = e.nick.clone();
+                        } else {
+                            line.name = format!("bot {}", line.slot + 1);
+                        }
+                        line.color =
+                            crate::render::scene::car_color(line.slot).map(|c| (c.clamp(0.0, 1.0) * 255.0) as u8);
+                    }
+                }
                 if let (Some(out), Some(car), Some(race)) = (
                     self.telemetry.as_mut(),
                     latest.view.cars.get(follow as usize),

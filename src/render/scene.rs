@@ -428,7 +428,8 @@ impl SceneBuilder {
         for gate in visible_gates(&self.track, &view.race, follow) {
             gate_instances(gate, &mut scene.instances);
         }
-        if view.tick < GRID_POSTS_TICKS {
+        // Counted from GO: the posts stand through the start lights.
+        if view.tick < view.start.go_tick() + GRID_POSTS_TICKS {
             for slot in &self.track.grid {
                 let p = Vec3::from(slot.position);
                 scene.instances.push(Instance {

@@ -303,6 +303,123 @@ impl RaceState {
     }
 }
 
+/// One row of the standings tower: a [`Standing`] with the intervals a TV graphic shows.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TowerRow {
+    /// Position, 1 = leading.
+    pub position: u8,
+    /// Player slot.
+    pub slot: u8,
+    /// Ticks behind the car ahead at the last gate both passed (sequential tracks; the same as
+    /// [`Standing::gap_ticks`]).
+    pub interval_ticks: Option<u32>,
+    /// Ticks behind the leader at the last gate this car passed (sequential tracks).
+    pub leader_ticks: Option<u32>,
+    /// Whole laps behind the leader.
+    pub laps_down: u8,
+    /// Gates (checkpoints and finish crossings) behind the leader: what random-order tracks
+    /// show instead of times.
+    pub gates_behind: u32,
+    /// Whether the car has finished.
+    pub finished: bool,
+    /// Whether the car left the race.
+    pub retired: bool,
+}
+
+/// A car's lap times and its split against its best lap.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct LapTimes {
+    /// Every completed lap's time (ticks), in order.
+    pub laps: Vec<u32>,
+    /// The best of them.
+    pub best: Option<u32>,
+    /// At the last gate passed in the current lap: (tick it was passed, this lap's time to it
+    /// minus the best lap's time to the same gate; negative is faster). `None` before the first
+    /// gate of a lap or without a best lap yet.
+    pub split: Option<(u32, i64)>,
+}
+
+impl RaceState {
+    /// The standings tower: [`RaceState::standings`]' order with the interval to the car ahead,
+    /// the gap to the leader (or laps and gates behind it).
+    pub fn tower(&self) -> Vec<TowerRow> {
+        let per_lap = self.checkpoints as u32 + 1;
+        let standings = self.standings();
+        let Some(leader) = standings.first().map(|s| &self.cars[s.slot as usize]) else {
+            return Vec::new();
+        };
+        let lead = leader.progress(self.checkpoints as u32);
+        standings
+            .iter()
+            .map(|s| {
+                let car = &self.cars[s.slot as usize];
+                let behind = lead.saturating_sub(s.progress);
+                let leader_ticks = match (self.order, s.progress.checked_sub(1)) {
+                    (CheckpointOrder::Sequential, Some(idx)) if s.position > 1 => {
+                        match (
+                            leader.progress_ticks.get(idx as usize),
+                            car.progress_ticks.get(idx as usize),
+                        ) {
+                            (Some(l), Some(c)) => Some(c.saturating_sub(*l)),
+                            _ => None,
+                        }
+                    }
+                    _ => None,
+                };
+                TowerRow {
+                    position: s.position,
+                    slot: s.slot,
+                    interval_ticks: s.gap_ticks,
+                    leader_ticks,
+                    laps_down: (behind / per_lap).min(u8::MAX as u32) as u8,
+                    gates_behind: behind,
+                    finished: s.finished,
+                    retired: s.retired,
+                }
+            })
+            .collect()
+    }
+
+    /// The lap times of the car in `slot`, its first lap timed from `start_tick` (GO).
+    pub fn lap_times(&self, slot: u8, start_tick: u32) -> LapTimes {
+        let Some(car) = self.cars.get(slot as usize) else {
+            return LapTimes::default();
+        };
+        let per_lap = self.checkpoints as usize + 1;
+        // Progress value p is reached at progress_ticks[p - 1]; lap L ends at p = L * per_lap.
+        let lap_end = |lap: usize| car.progress_ticks.get(lap * per_lap - 1).copied();
+        let lap_start = |lap: usize| if lap == 1 { Some(start_tick) } else { lap_end(lap - 1) };
+        let laps: Vec<u32> = (1..=car.laps as usize)
+            .filter_map(|l| Some(lap_end(l)?.saturating_sub(lap_start(l)?)))
+            .collect();
+        let best_lap = laps
+            .iter()
+            .enumerate()
+            .min_by_key(|(i, t)| (**t, *i))
+            .map(|(i, _)| i + 1);
+        let gates = car.passed.count_ones() as usize;
+        let current = car.laps as usize + 1;
+        let split = match best_lap {
+            Some(b) if gates > 0 && !car.finished => {
+                let at = |lap: usize| car.progress_ticks.get((lap - 1) * per_lap + gates - 1).copied();
+                match (at(current), lap_start(current), at(b), lap_start(b)) {
+                    (Some(now), Some(from), Some(then), Some(best_from)) => Some((
+                        now,
+                        i64::from(now.saturating_sub(from)) - i64::from(then.saturating_sub(best_from)),
+                    )),
+                    _ => None,
+                }
+            }
+            _ => None,
+        };
+        LapTimes {
+            best: best_lap.map(|b| laps[b - 1]),
+            laps,
+            split,
+        }
+    }
+}
+
 /// How several races make up an event.
 #[derive(Copy, Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum RaceType {
@@ -424,6 +541,63 @@ mod tests {
         assert!(c.next_race_allowed());
         assert_eq!(c.record(&[1, 0]), Some(0));
         assert!(!c.next_race_allowed());
+    }
+
+    /// A sequential race with 2 checkpoints (3 gates a lap) where each car reached its
+    /// progress values at the given ticks.
+    fn race_with(progress: &[&[u32]]) -> RaceState {
+        RaceState {
+            laps: 3,
+            checkpoints: 2,
+            order: CheckpointOrder::Sequential,
+            cars: progress
+                .iter()
+                .map(|ticks| CarRace {
+                    laps: (ticks.len() / 3) as u8,
+                    passed: (1u64 << (ticks.len() % 3)) - 1,
+                    finished: false,
+                    finish_tick: 0,
+                    retired: false,
+                    progress_ticks: ticks.to_vec(),
+                })
+                .collect(),
+            finish_order: Vec::new(),
+            over: false,
+        }
+    }
+
+    #[test]
+    fn the_tower_gives_intervals_leader_gaps_and_laps_down() {
+        let race = race_with(&[&[100, 200, 300, 400, 500], &[110, 215, 330, 430, 540], &[130, 240]]);
+        let tower = race.tower();
+        type Row = (u8, Option<u32>, Option<u32>, u8, u32);
+        let rows: Vec<Row> = tower
+            .iter()
+            .map(|r| (r.slot, r.interval_ticks, r.leader_ticks, r.laps_down, r.gates_behind))
+            .collect();
+        assert_eq!(
+            rows,
+            vec![
+                (0, None, None, 0, 0),
+                (1, Some(40), Some(40), 0, 0),
+                // Slot 2 is 3 gates (a lap) behind: timed at its own last gate against both.
+                (2, Some(25), Some(40), 1, 3),
+            ]
+        );
+        let standings: Vec<u8> = race.standings().iter().map(|s| s.slot).collect();
+        assert_eq!(tower.iter().map(|r| r.slot).collect::<Vec<_>>(), standings);
+    }
+
+    #[test]
+    fn lap_times_count_from_go_and_splits_compare_with_the_best_lap() {
+        // Laps end at progress 3 and 6: ticks 300 and 560; GO at tick 60.
+        let race = race_with(&[&[100, 200, 300, 390, 470, 560, 640]]);
+        let t = race.lap_times(0, 60);
+        assert_eq!(t.laps, vec![240, 260]);
+        assert_eq!(t.best, Some(240));
+        // Lap 3 passed its first gate at 640, 80 ticks in; the best lap (1) took 40 to it.
+        assert_eq!(t.split, Some((640, 40)));
+        assert_eq!(race.lap_times(9, 60), LapTimes::default());
     }
 
     #[test]

@@ -41,6 +41,8 @@ pub struct CarFrame {
     pub rpm: f32,
     /// Highest engine speed (rpm), the tachometer's redline.
     pub max_rpm: f32,
+    /// The car's top speed on the flat (m/s, an estimate), the speedometer's range.
+    pub top_speed: f32,
     /// Gear: -1 reverse, 0 neutral, 1.. forward.
     pub gear: i8,
     /// Foot brake 0..=1 (brake lights).
@@ -97,6 +99,7 @@ impl RaceView {
                     speed: view.speed,
                     rpm: view.rpm,
                     max_rpm: model.spec.engine.max_rpm,
+                    top_speed: model.top_speed,
                     gear: view.gear,
                     brake: state.brake,
                     wheels,

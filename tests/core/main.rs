@@ -15,4 +15,5 @@ mod imports;
 mod layering;
 mod race_control;
 mod scenarios;
+mod tower;
 mod tradeoff;

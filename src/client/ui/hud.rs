@@ -66,8 +66,6 @@ pub struct HudData {
     pub lap: (u8, u8),
     /// Position and cars.
     pub position: (u8, u8),
-    /// Seconds behind the car ahead at the last checkpoint both passed.
-    pub gap_s: Option<f32>,
     /// Race time (s).
     pub time_s: f32,
     /// The followed car's slot, and whether it is our own.
@@ -87,6 +85,66 @@ pub struct HudData {
     /// Where the next gate is, relative to the car's heading (rad, positive to the right), when
     /// the car needs a pointer: off the track, or on a random-order track.
     pub arrow: Option<f32>,
+    /// The standings tower, leader first (names and colours filled in by the window).
+    pub tower: Vec<TowerLine>,
+    /// Last and best lap (s).
+    pub last_lap_s: Option<f32>,
+    /// Best lap (s).
+    pub best_lap_s: Option<f32>,
+    /// This lap against the best at the last gate (s, negative faster), shown for a few seconds
+    /// after the gate.
+    pub split_s: Option<f32>,
+    /// The speedometer's full scale (km/h): the car's top speed, rounded up.
+    pub speedo_max_kmh: f32,
+}
+
+/// One line of the standings tower.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TowerLine {
+    /// Position.
+    pub position: u8,
+    /// Slot.
+    pub slot: u8,
+    /// Driver's name (the window puts the nick; "car N" until then).
+    pub name: String,
+    /// Car colour (sRGB 0..=255).
+    pub color: [u8; 3],
+    /// What the right column says: interval, laps or gates down, FIN, OUT.
+    pub gap: String,
+    /// Whether this is the followed car.
+    pub followed: bool,
+}
+
+/// How long a checkpoint split stays up (ticks).
+const SPLIT_SHOWN_TICKS: u32 = 3 * TICK_HZ;
+/// Most rows the tower draws (the followed car is always among them).
+const TOWER_ROWS: usize = 10;
+
+/// The tower's right column for one row.
+fn tower_gap(row: &crate::sim::race::TowerRow, order: CheckpointOrder) -> String {
+    let lap_word = |n: u8| if n == 1 { "lap" } else { "laps" };
+    if row.retired {
+        "OUT".into()
+    } else if row.position == 1 {
+        if row.finished { "FIN" } else { "LEADER" }.into()
+    } else if row.laps_down > 0 {
+        format!("+{} {}", row.laps_down, lap_word(row.laps_down))
+    } else if order == CheckpointOrder::Random {
+        if row.gates_behind == 0 {
+            "+0 gates".into()
+        } else {
+            format!(
+                "+{} gate{}",
+                row.gates_behind,
+                if row.gates_behind == 1 { "" } else { "s" }
+            )
+        }
+    } else {
+        match row.interval_ticks {
+            Some(t) => format!("+{:.2}", Tick(t).seconds()),
+            None => "-".into(),
+        }
+    }
 }
 
 impl HudData {
@@ -127,13 +185,36 @@ impl HudData {
             let to = g.next_gate - car.position;
             (lost && !race.finished).then(|| libm::atan2f(to.dot(right), to.dot(forward)))
         });
+        let tower = view
+            .race
+            .tower()
+            .iter()
+            .map(|row| TowerLine {
+                position: row.position,
+                slot: row.slot,
+                name: format!("car {}", row.slot + 1),
+                color: [200, 200, 200],
+                gap: tower_gap(row, view.race.order),
+                followed: row.slot == follow,
+            })
+            .collect();
+        let times = view.race.lap_times(follow, go);
+        let split_s = times
+            .split
+            .filter(|(at, _)| view.tick.saturating_sub(*at) < SPLIT_SHOWN_TICKS)
+            .map(|(_, d)| d as f32 / TICK_HZ as f32);
+        let top_kmh = car.top_speed * 3.6;
         Some(HudData {
+            tower,
+            last_lap_s: times.laps.last().map(|t| Tick(*t).seconds()),
+            best_lap_s: times.best.map(|t| Tick(t).seconds()),
+            split_s,
+            speedo_max_kmh: ((top_kmh * 1.1 / 20.0).ceil() * 20.0).clamp(100.0, 400.0),
             speed_kmh: car.speed.abs() * 3.6,
             rpm: (car.rpm, car.max_rpm),
             gear: car.gear,
             lap: ((race.laps + 1).min(view.race.laps), view.race.laps),
             position: (standing.map_or(0, |s| s.position), view.cars.len() as u8),
-            gap_s: standing.and_then(|s| s.gap_ticks).map(|t| Tick(t).seconds()),
             // Race time runs from GO.
             time_s: if race.finished {
                 since_go(race.finish_tick)
@@ -213,9 +294,6 @@ fn dial(painter: &egui::Painter, centre: Pos2, radius: f32, value: f32, red: Opt
         Color32::from_gray(190),
     );
 }
-
-/// Top speed the speedometer shows (km/h).
-const SPEEDO_MAX_KMH: f32 = 240.0;
 
 /// Text with a dark backing box, centred at `at`.
 fn banner(painter: &egui::Painter, at: Pos2, text: &str, size: f32, color: Color32) {
@@ -351,6 +429,60 @@ fn race_control(painter: &egui::Painter, screen: egui::Rect, hud: &HudData, wron
     }
 }
 
+/// The standings tower from `top_left` down: position, colour, name, interval; at most
+/// [`TOWER_ROWS`] rows, the followed car always among them.
+fn tower(painter: &egui::Painter, top_left: Pos2, lines: &[TowerLine]) {
+    let mut shown: Vec<&TowerLine> = lines.iter().take(TOWER_ROWS).collect();
+    if let Some(own) = lines.iter().skip(TOWER_ROWS).find(|l| l.followed) {
+        shown.pop();
+        shown.push(own);
+    }
+    let row_h = 21.0;
+    let width = 250.0;
+    for (k, line) in shown.iter().enumerate() {
+        let rect = egui::Rect::from_min_size(
+            top_left + Vec2::new(0.0, k as f32 * row_h),
+            Vec2::new(width, row_h - 1.0),
+        );
+        let backing = if line.followed {
+            Color32::from_rgba_unmultiplied(255, 210, 0, 90)
+        } else {
+            Color32::from_black_alpha(160)
+        };
+        painter.rect_filled(rect, 3.0, backing);
+        let y = rect.center().y;
+        let font = FontId::proportional(14.0);
+        painter.text(
+            Pos2::new(rect.left() + 24.0, y),
+            Align2::RIGHT_CENTER,
+            line.position.to_string(),
+            font.clone(),
+            Color32::WHITE,
+        );
+        let [r, g, b] = line.color;
+        painter.rect_filled(
+            egui::Rect::from_center_size(Pos2::new(rect.left() + 36.0, y), Vec2::new(8.0, 14.0)),
+            1.0,
+            Color32::from_rgb(r, g, b),
+        );
+        let name: String = line.name.chars().take(14).collect();
+        painter.text(
+            Pos2::new(rect.left() + 46.0, y),
+            Align2::LEFT_CENTER,
+            name,
+            font.clone(),
+            Color32::WHITE,
+        );
+        painter.text(
+            Pos2::new(rect.right() - 8.0, y),
+            Align2::RIGHT_CENTER,
+            &line.gap,
+            FontId::monospace(13.0),
+            Color32::from_gray(220),
+        );
+    }
+}
+
 /// Draws the HUD over the whole screen; `wrong_way` once the car has driven against the track
 /// for a moment (see [`Lasting`]).
 pub fn draw(
@@ -369,7 +501,7 @@ pub fn draw(
         &painter,
         base,
         radius,
-        hud.speed_kmh / SPEEDO_MAX_KMH,
+        hud.speed_kmh / hud.speedo_max_kmh,
         None,
         "km/h",
         &format!("{:.0}", hud.speed_kmh),
@@ -400,7 +532,7 @@ pub fn draw(
         Color32::from_rgb(255, 210, 0),
     );
     // Race panel, top left.
-    let panel = egui::Rect::from_min_size(screen.min + Vec2::new(12.0, 12.0), Vec2::new(250.0, 128.0));
+    let panel = egui::Rect::from_min_size(screen.min + Vec2::new(12.0, 12.0), Vec2::new(250.0, 118.0));
     painter.rect_filled(panel, 8.0, Color32::from_black_alpha(170));
     let line = |row: f32, text: String, size: f32, color: Color32| {
         painter.text(
@@ -420,10 +552,32 @@ pub fn draw(
     };
     line(34.0, lap, 22.0, Color32::from_rgb(255, 210, 0));
     line(62.0, format!("TIME {}", race_time(hud.time_s)), 20.0, Color32::WHITE);
-    let gap = hud
-        .gap_s
-        .map_or_else(|| "GAP  -".to_string(), |g| format!("GAP +{g:.2} s"));
-    line(88.0, gap, 18.0, Color32::from_gray(210));
+    let lap_time = |t: Option<f32>| t.map_or_else(|| "-".to_string(), race_time);
+    line(
+        88.0,
+        format!("LAST {}   BEST {}", lap_time(hud.last_lap_s), lap_time(hud.best_lap_s)),
+        15.0,
+        Color32::from_gray(210),
+    );
+    tower(
+        &painter,
+        egui::Pos2::new(panel.left(), panel.bottom() + 8.0),
+        &hud.tower,
+    );
+    if let Some(d) = hud.split_s {
+        let (text, color) = if d <= 0.0 {
+            (format!("-{:.2}", -d), Color32::from_rgb(80, 230, 90))
+        } else {
+            (format!("+{d:.2}"), Color32::from_rgb(255, 80, 60))
+        };
+        banner(
+            &painter,
+            Pos2::new(screen.center().x, screen.top() + screen.height() * 0.1),
+            &text,
+            26.0,
+            color,
+        );
+    }
     if !hud.follow.1 {
         painter.text(
             Pos2::new(screen.center().x, screen.top() + 16.0),

@@ -716,6 +716,40 @@ impl Ui {
                         ui.end_row();
                     }
                 });
+            if let Some(c) = view
+                .championship
+                .as_ref()
+                .filter(|c| matches!(c.race_type, RaceType::Tournament { .. }))
+            {
+                ui.separator();
+                ui.label(RichText::new(if over { "Final championship" } else { "Championship" }).strong());
+                egui::Grid::new("championship")
+                    .num_columns(3)
+                    .striped(true)
+                    .spacing([18.0, 6.0])
+                    .show(ui, |ui| {
+                        for h in ["Pos", "Driver", "Points"] {
+                            ui.label(RichText::new(h).strong());
+                        }
+                        ui.end_row();
+                        for (rank, entrant) in c.ranking().iter().enumerate() {
+                            let driver = view
+                                .lobby
+                                .iter()
+                                .find(|e| e.slot == Some(*entrant))
+                                .map_or_else(|| format!("bot {}", entrant + 1), |e| e.nick.clone());
+                            let text = RichText::new(driver);
+                            ui.label((rank + 1).to_string());
+                            ui.label(if view.slot == Some(*entrant) {
+                                text.strong()
+                            } else {
+                                text
+                            });
+                            ui.label(c.points.get(*entrant as usize).copied().unwrap_or(0).to_string());
+                            ui.end_row();
+                        }
+                    });
+            }
             if let Some(c) = &view.championship {
                 let out: Vec<String> = c
                     .eliminated

@@ -53,6 +53,8 @@ pub struct CarModel {
     pub thrust_wheels: u8,
     /// Half the track width, where the righting force pushes (m).
     pub half_width: f32,
+    /// [`CarModel::top_speed_estimate`], computed once (m/s).
+    pub top_speed: f32,
 }
 
 impl CarModel {
@@ -68,6 +70,29 @@ impl CarModel {
         hang + 0.05
     }
 
+    /// The speed (m/s) at which full throttle in the best gear no longer beats the aero drag:
+    /// the car's top speed on the flat, ignoring rolling resistance (so a little above what it
+    /// reaches). For dials and HUDs; the sim never reads it.
+    pub fn top_speed_estimate(&self) -> f32 {
+        let spec = &self.spec;
+        let radius = self.wheels.iter().find(|w| w.thrust).map_or(0.3, |w| w.radius);
+        let push = |v: f32| {
+            (1..=drivetrain::top_gear(&spec.gearbox))
+                .filter_map(|g| {
+                    let ratio = drivetrain::gear_ratio(&spec.gearbox, g) * spec.gearbox.final_drive;
+                    let rpm = v / radius * ratio * RAD_S_TO_RPM;
+                    (rpm <= spec.engine.max_rpm)
+                        .then(|| drivetrain::max_torque(&spec.engine, rpm) * ratio * spec.gearbox.efficiency / radius)
+                })
+                .fold(0.0f32, f32::max)
+        };
+        let mut v = 0.0f32;
+        while v < 150.0 && push(v + 0.5) > spec.drag * (v + 0.5) * (v + 0.5) {
+            v += 0.5;
+        }
+        v
+    }
+
     /// Validates the spec against the surface table and derives the model.
     pub fn new(spec: &CarSpec, surfaces: &SurfaceTable) -> Result<CarModel, SpecError> {
         spec.validate()?;
@@ -78,7 +103,7 @@ impl CarModel {
         };
         let wheels = spec.resolved_wheels();
         let half_width = wheels.iter().map(|w| w.position[0].abs()).fold(0.3f32, f32::max);
-        Ok(CarModel {
+        let mut model = CarModel {
             tyre_surface: surface("tyre_surface", &spec.tyre_surface)?,
             body_surface: surface("body_surface", &spec.body_surface)?,
             max_steer: spec.steering.max_angle_deg.to_radians(),
@@ -87,7 +112,10 @@ impl CarModel {
             half_width,
             wheels,
             spec: spec.clone(),
-        })
+            top_speed: 0.0,
+        };
+        model.top_speed = model.top_speed_estimate();
+        Ok(model)
     }
 }
 
