@@ -516,6 +516,18 @@ impl App {
                 let smoothed = self.smoother.push(pos, speed);
                 let camera = Camera::chase(smoothed, rot, self.orbit);
                 hud_data = hud::HudData::of(&latest.view, follow, v.slot == Some(follow));
+                if let (Some(h), Some(setup)) = (hud_data.as_mut(), v.race_setup.as_ref()) {
+                    let track = &setup.track;
+                    h.outline = if h.outline_is_line {
+                        track.bot_line().iter().map(|p| [p.x, p.z]).collect()
+                    } else {
+                        track
+                            .checkpoints
+                            .iter()
+                            .map(|g| [g.position[0], g.position[2]])
+                            .collect()
+                    };
+                }
                 if let Some(h) = hud_data.as_mut() {
                     // Names from the lobby, colours as the cars are drawn.
                     for line in &mut h.tower {

@@ -96,6 +96,13 @@ pub struct HudData {
     pub split_s: Option<f32>,
     /// The speedometer's full scale (km/h): the car's top speed, rounded up.
     pub speedo_max_kmh: f32,
+    /// Every car over the ground (x, z), slot order, for the minimap.
+    pub cars_xz: Vec<[f32; 2]>,
+    /// The track's outline for the minimap: its racing line, or its gates (filled in by the
+    /// window from the race setup; empty: no minimap).
+    pub outline: Vec<[f32; 2]>,
+    /// Whether `outline` is a closed line (sequential tracks) or gates to mark (random order).
+    pub outline_is_line: bool,
 }
 
 /// One line of the standings tower.
@@ -131,7 +138,7 @@ fn tower_gap(row: &crate::sim::race::TowerRow, order: CheckpointOrder) -> String
         format!("+{} {}", row.laps_down, lap_word(row.laps_down))
     } else if order == CheckpointOrder::Random {
         if row.gates_behind == 0 {
-            "+0 gates".into()
+            "level".into()
         } else {
             format!(
                 "+{} gate{}",
@@ -205,6 +212,9 @@ impl HudData {
             .map(|(_, d)| d as f32 / TICK_HZ as f32);
         let top_kmh = car.top_speed * 3.6;
         Some(HudData {
+            cars_xz: view.cars.iter().map(|c| [c.position.x, c.position.z]).collect(),
+            outline: Vec::new(),
+            outline_is_line: view.race.order == CheckpointOrder::Sequential,
             tower,
             last_lap_s: times.laps.last().map(|t| Tick(*t).seconds()),
             best_lap_s: times.best.map(|t| Tick(t).seconds()),
@@ -429,6 +439,52 @@ fn race_control(painter: &egui::Painter, screen: egui::Rect, hud: &HudData, wron
     }
 }
 
+/// The minimap in `rect`: the track's line (or gates), every car as a dot in its colour, the
+/// followed car larger. North (+z) is up, +x to the left as seen from above.
+fn minimap(painter: &egui::Painter, rect: egui::Rect, hud: &HudData) {
+    if hud.outline.is_empty() {
+        return;
+    }
+    let (mut lo, mut hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
+    for p in hud.outline.iter().chain(&hud.cars_xz) {
+        for k in 0..2 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    let span = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(1.0);
+    let inner = rect.shrink(10.0);
+    let scale = inner.width().min(inner.height()) / span;
+    let centre = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];
+    // Seen from above with +z up the screen, +x (the cars' left) is to the screen's left.
+    let at = |p: &[f32; 2]| inner.center() + Vec2::new(-(p[0] - centre[0]) * scale, -(p[1] - centre[1]) * scale);
+    painter.rect_filled(rect, 8.0, Color32::from_black_alpha(150));
+    if hud.outline_is_line {
+        let mut points: Vec<Pos2> = hud.outline.iter().map(at).collect();
+        points.push(at(&hud.outline[0]));
+        painter.add(egui::Shape::line(points, Stroke::new(5.0, Color32::from_gray(200))));
+    } else {
+        for g in &hud.outline {
+            painter.circle_stroke(at(g), 5.0, Stroke::new(2.0, Color32::from_rgb(255, 210, 0)));
+        }
+    }
+    for (slot, p) in hud.cars_xz.iter().enumerate() {
+        let color = hud
+            .tower
+            .iter()
+            .find(|l| l.slot as usize == slot)
+            .map_or(Color32::WHITE, |l| {
+                Color32::from_rgb(l.color[0], l.color[1], l.color[2])
+            });
+        let followed = slot == hud.follow.0 as usize;
+        let r = if followed { 6.0 } else { 4.0 };
+        painter.circle_filled(at(p), r, color);
+        if followed {
+            painter.circle_stroke(at(p), r + 1.5, Stroke::new(2.0, Color32::WHITE));
+        }
+    }
+}
+
 /// The standings tower from `top_left` down: position, colour, name, interval; at most
 /// [`TOWER_ROWS`] rows, the followed car always among them.
 fn tower(painter: &egui::Painter, top_left: Pos2, lines: &[TowerLine]) {
@@ -587,6 +643,15 @@ pub fn draw(
             Color32::WHITE,
         );
     }
+    let map = 190.0f32.min(screen.height() * 0.3);
+    minimap(
+        &painter,
+        egui::Rect::from_min_size(
+            Pos2::new(screen.left() + 12.0, screen.bottom() - 44.0 - map),
+            Vec2::splat(map),
+        ),
+        hud,
+    );
     race_control(&painter, screen, hud, wrong_way);
     // Cut off from the majority: the race stands still until the others are heard again.
     if let Some((heard, members)) = net.cut_off {
@@ -614,7 +679,7 @@ pub fn draw(
         .collect();
     for (k, (_, text)) in recent.iter().rev().take(3).enumerate() {
         painter.text(
-            Pos2::new(screen.left() + 12.0, rect.top() - 8.0 - 22.0 * k as f32),
+            Pos2::new(screen.left() + 24.0 + map, rect.top() - 8.0 - 22.0 * k as f32),
             Align2::LEFT_BOTTOM,
             text,
             FontId::proportional(17.0),
