@@ -66,6 +66,18 @@ pub enum ReplayCommand {
         /// The replay file.
         file: PathBuf,
     },
+    /// Re-simulate a replay to a tick and print the state hash there (the same as `lockrace
+    /// sim` prints for that race at that tick).
+    Hash {
+        /// The replay file.
+        file: PathBuf,
+        /// The tick (0 up to the replay's last).
+        #[arg(long)]
+        tick: u32,
+        /// Print JSON: {"tick":T,"hash":"<16 hex>"} as `sim --json` does.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 /// `lockrace synctest` flags.

@@ -1,5 +1,5 @@
-//! `lockrace replay info` and `lockrace replay verify`: a replay file's header, or its
-//! re-simulation checked against every recorded hash (exit 1 on a divergence).
+//! `lockrace replay info`, `verify` and `hash`: a replay file's header, its re-simulation
+//! checked against every recorded hash (exit 1 on a divergence), or the state hash at a tick.
 //! May import: lockrace::{cli, record::replay, assets, sim::hash}, anyhow, serde_json.
 
 use std::path::Path;
@@ -17,7 +17,21 @@ pub fn run(cmd: ReplayCommand) -> Result<ExitCode> {
     match cmd {
         ReplayCommand::Info { file } => info(&file),
         ReplayCommand::Verify { file, json } => verify(&file, json),
+        ReplayCommand::Hash { file, tick, json } => hash(&file, tick, json),
     }
+}
+
+fn hash(file: &Path, tick: u32, json: bool) -> Result<ExitCode> {
+    let bytes = read(file)?;
+    let assets = lockrace::assets::Assets::embedded()?;
+    let sim = replay::sim_at(&bytes, &assets, tick).map_err(|e| anyhow!("{}: {e}", file.display()))?;
+    let hash = hex(sim.state_hash());
+    if json {
+        println!("{}", serde_json::json!({ "tick": tick, "hash": hash }));
+    } else {
+        println!("tick {tick} hash {hash}");
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 /// The file's bytes, refused before reading when it is larger than any replay can be.
@@ -32,12 +46,19 @@ fn read(file: &Path) -> Result<Vec<u8>> {
 fn info(file: &Path) -> Result<ExitCode> {
     let bytes = read(file)?;
     let (h, hashes) = replay::info(&bytes).map_err(|e| anyhow!("{}: {e}", file.display()))?;
+    // `info` read the header, so the file has at least its 14 bytes.
     println!(
         "format {}  program {}  assets {}",
-        replay::FORMAT_VERSION,
+        u16::from_le_bytes([bytes[8], bytes[9]]),
         h.program,
         hex(h.assets)
     );
+    if h.setup.start.countdown_ticks > 0 {
+        println!(
+            "start: {} ticks of countdown, jump start held {} ticks",
+            h.setup.start.countdown_ticks, h.setup.start.jump_start_penalty_ticks
+        );
+    }
     println!(
         "track {}  laps {}  ticks {} ({:.1} s)  hash every {}  hashes {hashes}",
         h.setup.track,

@@ -353,6 +353,82 @@ pub fn info(bytes: &[u8]) -> Result<(ReplayHeader, usize), ReplayError> {
     Ok((body.header, body.hashes.len()))
 }
 
+/// The recorded frames of a parsed replay, tick by tick (`parse` checked that every slot's
+/// runs cover every tick and decode).
+struct Frames<'a> {
+    body: &'a ReplayBody,
+    cursors: Vec<(usize, u32)>,
+    tick: u32,
+    retire: usize,
+}
+
+impl<'a> Frames<'a> {
+    fn of(body: &'a ReplayBody) -> Frames<'a> {
+        Frames {
+            body,
+            cursors: vec![(0, 0); body.runs.len()],
+            tick: 0,
+            retire: 0,
+        }
+    }
+}
+
+impl Iterator for Frames<'_> {
+    type Item = FrameInputs;
+
+    fn next(&mut self) -> Option<FrameInputs> {
+        if self.tick >= self.body.header.ticks {
+            return None;
+        }
+        let mut frame = FrameInputs::neutral(self.body.runs.len() as u8);
+        for (slot, runs) in self.body.runs.iter().enumerate() {
+            let (run, used) = &mut self.cursors[slot];
+            if *used >= runs.get(*run).map_or(0, |r| r.0) {
+                *run += 1;
+                *used = 0;
+            }
+            frame.inputs[slot] = runs
+                .get(*run)
+                .and_then(|r| PlayerInput::decode(r.1))
+                .unwrap_or_default();
+            *used += 1;
+        }
+        if let Some((_, mask)) = self.body.retire.get(self.retire).filter(|(t, _)| *t == self.tick) {
+            frame.retire = *mask;
+            self.retire += 1;
+        }
+        self.tick += 1;
+        Some(frame)
+    }
+}
+
+/// The race a replay recorded, re-simulated up to `tick` (at most the replay's last tick): what
+/// `replay hash --tick` prints the hash of, and where a viewer seeks to.
+pub fn sim_at(bytes: &[u8], assets: &Assets, tick: u32) -> Result<Sim, ReplayError> {
+    let body = parse(bytes)?;
+    let h = &body.header;
+    if h.assets != assets.fingerprint() {
+        return Err(ReplayError::Assets {
+            recorded: hex(h.assets),
+            local: hex(assets.fingerprint()),
+        });
+    }
+    if tick > h.ticks {
+        return Err(ReplayError::Body(format!(
+            "tick {tick} is past the replay's {} ticks",
+            h.ticks
+        )));
+    }
+    let setup = assets
+        .setup_of(&h.setup)
+        .map_err(|e| ReplayError::Body(e.to_string()))?;
+    let mut sim = Sim::new(&setup).map_err(|e| ReplayError::Body(e.to_string()))?;
+    for frame in Frames::of(&body).take(tick as usize) {
+        sim.step(&frame);
+    }
+    Ok(sim)
+}
+
 /// The outcome of a verification.
 #[derive(Clone, Debug, Serialize)]
 pub struct VerifyReport {
@@ -394,24 +470,9 @@ pub fn verify(bytes: &[u8], assets: &Assets) -> Result<VerifyReport, ReplayError
         .map_err(|e| ReplayError::Body(e.to_string()))?;
     let mut sim = Sim::new(&setup).map_err(|e| ReplayError::Body(e.to_string()))?;
     let bar = (std::io::stderr().is_terminal() && h.ticks > 6000).then(|| indicatif::ProgressBar::new(h.ticks as u64));
-    let mut cursors: Vec<(usize, u32)> = vec![(0, 0); body.runs.len()];
-    let mut retire = body.retire.iter().peekable();
     let mut hashes = body.hashes.iter().peekable();
     let mut checked = 0;
-    for tick in 0..h.ticks {
-        let mut frame = FrameInputs::neutral(body.runs.len() as u8);
-        for (slot, runs) in body.runs.iter().enumerate() {
-            let (run, used) = &mut cursors[slot];
-            if *used >= runs[*run].0 {
-                *run += 1;
-                *used = 0;
-            }
-            frame.inputs[slot] = PlayerInput::decode(runs[*run].1).unwrap_or_default();
-            *used += 1;
-        }
-        if let Some((_, mask)) = retire.next_if(|(t, _)| *t == tick) {
-            frame.retire = *mask;
-        }
+    for (tick, frame) in Frames::of(&body).enumerate() {
         sim.step(&frame);
         if let Some(expected) = hashes.next_if(|b| b.tick == sim.tick().0) {
             let actual = sim.hash_breakdown();

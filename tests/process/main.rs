@@ -8,4 +8,5 @@ mod lan_admission;
 mod lan_processes;
 mod lan_resilience;
 mod local_processes;
+mod replay_cli;
 mod support;
