@@ -30,6 +30,8 @@ play --local 7 --track circuit --laps 2 --autopilot --screenshot $out/race.png -
 play --local 3 --track arena --laps 1 --autopilot --screenshot $out/results.png --screenshot-on results --screenshot-after 1
 # The standings tower with lap times and a split, in the second lap.
 play --local 7 --track circuit --laps 3 --autopilot --countdown 1 --screenshot $out/standings-tower.png --screenshot-on race --screenshot-after 45
+# The replay viewer on the circuit's golden replay.
+play --replay tests/golden/replays/circuit.lrr --screenshot $out/replay-viewer.png --screenshot-on race --screenshot-after 6
 # Two of the three red lights lit (1.4 s into the 3 s countdown).
 play --local 3 --track circuit --screenshot $out/start-lights.png --screenshot-on race --screenshot-after 1.4
 # Wrong way: alone, no countdown; keys turn the car round on the grid and drive it back.

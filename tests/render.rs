@@ -481,3 +481,66 @@ fn the_window_completes_a_lap_of_the_circuit_driven_by_keyboard_events_only() {
     assert!(!car.jump_start, "revving on the brake counted as a jump start");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `lockrace play --replay FILE` (issue 18): the window plays the recorded race, and what it
+/// shows at a tick is the recorded state at that tick (the followed car where `replay::sim_at`
+/// puts it).
+#[test]
+fn the_window_plays_a_replay_as_it_was_recorded() {
+    if !adapter_or_skip() {
+        return;
+    }
+    let Some(x) = xvfb() else { return };
+    let dir = std::env::temp_dir().join(format!("lockrace-replay-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let log = dir.join("telemetry.jsonl");
+    let replay = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/golden/replays/circuit.lrr");
+    let out = lockrace_on(
+        &x.display,
+        &[
+            "play",
+            "--replay",
+            replay,
+            "--size",
+            "1280x720",
+            "--settings",
+            dir.join("settings.ron").to_str().unwrap(),
+            "--telemetry",
+            log.to_str().unwrap(),
+            "--exit-after",
+            "6",
+        ],
+        std::time::Duration::from_secs(120),
+    );
+    assert!(
+        out.status.success(),
+        "play --replay failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let lines: Vec<Telemetry> = std::fs::read_to_string(&log)
+        .unwrap()
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect();
+    let (first, last) = (lines.first().expect("no frames shown"), lines.last().unwrap());
+    assert!(
+        last.tick > first.tick + 60,
+        "the replay did not play: ticks {} to {}",
+        first.tick,
+        last.tick
+    );
+    let assets = Assets::embedded().unwrap();
+    let bytes = std::fs::read(replay).unwrap();
+    let sim = lockrace::record::replay::sim_at(&bytes, &assets, last.tick).unwrap();
+    let car = sim.car_view(0).unwrap();
+    assert!(
+        (car.position.x - last.x).abs() < 0.01 && (car.position.z - last.z).abs() < 0.01,
+        "tick {}: shown at ({}, {}), recorded at ({}, {})",
+        last.tick,
+        last.x,
+        last.z,
+        car.position.x,
+        car.position.z
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

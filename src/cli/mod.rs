@@ -235,6 +235,9 @@ pub struct PlayArgs {
     /// Skip the menus: host on loopback and wait in the lobby.
     #[arg(long, conflicts_with = "local")]
     pub lobby: bool,
+    /// Skip the menus: watch this replay (pause, seek, speed, follow any car).
+    #[arg(long, conflicts_with_all = ["local", "lobby"])]
+    pub replay: Option<PathBuf>,
     /// Track of the race.
     #[arg(long)]
     pub track: Option<String>,
@@ -529,6 +532,15 @@ pub enum BenchCommand {
     },
     /// How many times faster than real time an 8-car, 3-lap replay verifies.
     Replay {
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Opening a five-minute 8-car replay for watching, and seeking in its last minute.
+    Seek {
+        /// Runs (each opens the replay and seeks 20 times).
+        #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=100))]
+        runs: u32,
         /// Print JSON.
         #[arg(long)]
         json: bool,

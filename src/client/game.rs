@@ -4,7 +4,7 @@
 //! and publishes a [`GameView`]: the phase, the lobby, the chat, the last two ticks' views of
 //! the race (for interpolation), the network line and results. The renderer and the menus read
 //! the view; they never touch the sim.
-//! May import: client::view, peer::{node, lan, discovery}, net, sim, transport, assets.
+//! May import: client::{view, replay}, peer::{node, lan, discovery}, net, sim, transport, assets.
 
 use std::net::SocketAddr;
 use std::sync::mpsc::{self, Receiver, Sender};
@@ -12,7 +12,7 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-pub use super::view::{Command, GameSpec, GameView, HostSpec, JoinSpec, NetLine, Phase, TimedView};
+pub use super::view::{Command, GameSpec, GameView, HostSpec, JoinSpec, NetLine, Phase, ReplayLine, TimedView};
 use crate::assets::Assets;
 use crate::net::messages::SetupDesc;
 use crate::net::session::{Session, SessionConfig};
@@ -38,6 +38,18 @@ impl Game {
         let (commands, rx) = mpsc::channel();
         let (ready_tx, ready_rx) = mpsc::channel();
         let shared = view.clone();
+        if let GameSpec::Replay(bytes) = spec {
+            let thread = std::thread::Builder::new()
+                .name("lockrace-replay".into())
+                .spawn(move || super::replay::run(bytes, rx, shared))
+                .map_err(|e| LanError::GameThread(e.to_string()))?;
+            return Ok(Game {
+                view,
+                commands,
+                input,
+                thread: Some(thread),
+            });
+        }
         let live = input.clone();
         // The transport is opened on the game thread (transports stay on the thread that
         // uses them); the outcome comes back before `start` returns.
@@ -48,6 +60,10 @@ impl Game {
                     let (node, host) = match &spec {
                         GameSpec::Host(h) => (host_node(&assets, h, live)?, Some(h.clone())),
                         GameSpec::Join(j) => (join_node(&assets, j, live)?, None),
+                        // Returned above: a replay has no network node.
+                        GameSpec::Replay(_) => {
+                            return Err(LanError::GameThread("a replay is not a network game".into()))
+                        }
                     };
                     Ok((assets, node, host))
                 });

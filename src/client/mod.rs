@@ -1,10 +1,11 @@
 //! What a player runs: the game thread that drives a local or LAN race and publishes what the
 //! window shows, the settings and controls, and (feature `render`) the window and its egui
 //! screens (`ui`).
-//! May import: peer, net, sim, transport, assets, render.
+//! May import: peer, net, sim, transport, assets, render, record (the replay player).
 
 pub mod controls;
 pub mod game;
+pub mod replay;
 pub mod settings;
 #[cfg(feature = "render")]
 pub mod ui;

@@ -21,6 +21,8 @@ pub enum GameSpec {
     Host(HostSpec),
     /// Join a host.
     Join(JoinSpec),
+    /// Watch a replay file's bytes (no network).
+    Replay(Vec<u8>),
 }
 
 /// A hosted game.
@@ -101,8 +103,29 @@ pub enum Command {
         /// Its slot (none: a spectator).
         slot: Option<u8>,
     },
+    /// Replay: play (true) or pause.
+    ReplayPlay(bool),
+    /// Replay: playback speed (clamped to 0.25..=8).
+    ReplaySpeed(f32),
+    /// Replay: go to this tick.
+    ReplaySeek(u32),
+    /// Replay, paused: one tick on.
+    ReplayStep,
     /// Leave the game.
     Leave,
+}
+
+/// Where a replay being watched stands.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ReplayLine {
+    /// The tick shown.
+    pub tick: u32,
+    /// The last tick.
+    pub ticks: u32,
+    /// Playing (not paused).
+    pub playing: bool,
+    /// Playback speed (1 = real time).
+    pub speed: f32,
 }
 
 /// Where the game stands.
@@ -181,6 +204,8 @@ pub struct GameView {
     pub standings: Vec<Standing>,
     /// Points and knock-outs over the event.
     pub championship: Option<Championship>,
+    /// Watching a replay: where it stands.
+    pub replay: Option<ReplayLine>,
 }
 
 impl GameView {
@@ -201,6 +226,7 @@ impl GameView {
             notices: Vec::new(),
             standings: Vec::new(),
             championship: None,
+            replay: None,
         }
     }
 

@@ -85,6 +85,8 @@ pub struct PlayOptions {
     pub screenshot_on: Option<ShotWhen>,
     /// Close after this long (s), or right after the screenshot when that comes later.
     pub exit_after_s: Option<f32>,
+    /// Watch this replay file instead of racing (no menus).
+    pub replay: Option<PathBuf>,
     /// Write one JSON line per drawn race frame here: the followed car's tick, position,
     /// heading, speed, laps and finish (for keyboard-driving tests and tools).
     pub telemetry: Option<PathBuf>,
@@ -755,6 +757,16 @@ impl App {
     }
 }
 
+/// A replay file's bytes, refused before reading when larger than any replay can be.
+fn read_replay(path: &std::path::Path) -> Result<Vec<u8>, WindowError> {
+    let fail = |e: String| WindowError::Window(format!("replay {}: {e}", path.display()));
+    let len = std::fs::metadata(path).map_err(|e| fail(e.to_string()))?.len();
+    if len > crate::record::replay::MAX_BODY as u64 + 22 {
+        return Err(fail(format!("{len} bytes is larger than any replay")));
+    }
+    std::fs::read(path).map_err(|e| fail(e.to_string()))
+}
+
 /// How long past `exit_after_s` the window waits for a screenshot's screen.
 const SCREENSHOT_PATIENCE_S: f32 = 300.0;
 
@@ -781,7 +793,15 @@ impl ApplicationHandler for App {
                 return;
             }
         }
-        if let Some(bots) = self.options.local_bots {
+        if let Some(path) = self.options.replay.clone() {
+            match read_replay(&path) {
+                Ok(bytes) => self.start_game(crate::client::game::GameSpec::Replay(bytes)),
+                Err(e) => {
+                    self.error = Some(e);
+                    event_loop.exit();
+                }
+            }
+        } else if let Some(bots) = self.options.local_bots {
             let mut spec = self.ui.local_race(bots);
             if let crate::client::game::GameSpec::Host(h) = &mut spec {
                 h.autopilot = self.options.autopilot;

@@ -19,6 +19,7 @@ pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
         } => super::render::bench(size, cars, frames, json),
         BenchCommand::Transport { round_trips, json } => transport(round_trips, json),
         BenchCommand::Replay { json } => replay(json),
+        BenchCommand::Seek { runs, json } => seek(runs, json),
         BenchCommand::Tradeoff(args) => tradeoff(&args),
         BenchCommand::Net(args) => net(&args),
         BenchCommand::Sim(args) => sim(&args),
@@ -53,6 +54,27 @@ fn replay(json: bool) -> Result<ExitCode> {
             r.seconds,
             r.times_real_time,
             r.bytes
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn seek(runs: u32, json: bool) -> Result<ExitCode> {
+    let r = bench::bench_seek(runs)?;
+    if json {
+        println!("{}", serde_json::to_string(&r)?);
+    } else {
+        let opens: Vec<String> = r.open_ms.iter().map(|ms| format!("{ms:.0}")).collect();
+        println!(
+            "replay seek: {} ticks ({:.0} s of race, 8 cars); open (keyframes every {} ticks) {} ms per run",
+            r.ticks,
+            r.ticks as f64 / f64::from(lockrace::sim::time::TICK_HZ),
+            lockrace::record::player::KEYFRAME_TICKS,
+            opens.join(", ")
+        );
+        println!(
+            "{} seeks into the last minute: median {:.1} ms, p95 {:.1} ms, max {:.1} ms",
+            r.seeks, r.seek_median_ms, r.seek_p95_ms, r.seek_max_ms
         );
     }
     Ok(ExitCode::SUCCESS)

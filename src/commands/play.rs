@@ -31,6 +31,7 @@ pub fn run(args: PlayArgs) -> Result<ExitCode> {
         }),
         exit_after_s: args.exit_after,
         telemetry: args.telemetry,
+        replay: args.replay,
     };
     let report = lockrace::client::window::play(options)?;
     if args.json {

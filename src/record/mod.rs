@@ -4,4 +4,5 @@
 //! May import: sim, assets, net::messages.
 
 pub mod forensics;
+pub mod player;
 pub mod replay;

@@ -95,8 +95,8 @@ pub struct ReplayHeader {
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-struct ReplayBody {
-    header: ReplayHeader,
+pub(crate) struct ReplayBody {
+    pub(crate) header: ReplayHeader,
     runs: Vec<Vec<(u32, [u8; 4])>>,
     retire: Vec<(u32, u64)>,
     hashes: Vec<HashBreakdown>,
@@ -227,7 +227,7 @@ impl Recorder {
     }
 }
 
-fn parse(bytes: &[u8]) -> Result<ReplayBody, ReplayError> {
+pub(crate) fn parse(bytes: &[u8]) -> Result<ReplayBody, ReplayError> {
     if bytes.len() < 14 {
         return Err(ReplayError::Truncated {
             have: bytes.len(),
@@ -355,7 +355,7 @@ pub fn info(bytes: &[u8]) -> Result<(ReplayHeader, usize), ReplayError> {
 
 /// The recorded frames of a parsed replay, tick by tick (`parse` checked that every slot's
 /// runs cover every tick and decode).
-struct Frames<'a> {
+pub(crate) struct Frames<'a> {
     body: &'a ReplayBody,
     cursors: Vec<(usize, u32)>,
     tick: u32,
@@ -363,7 +363,7 @@ struct Frames<'a> {
 }
 
 impl<'a> Frames<'a> {
-    fn of(body: &'a ReplayBody) -> Frames<'a> {
+    pub(crate) fn of(body: &'a ReplayBody) -> Frames<'a> {
         Frames {
             body,
             cursors: vec![(0, 0); body.runs.len()],

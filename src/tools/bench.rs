@@ -1,6 +1,6 @@
 //! `lockrace bench sim`: microseconds per tick and the real-time factor for bot races of
 //! 1, 4, 8 and 16 cars on the reference circuit. Reads the wall clock (benchmarks only).
-//! May import: sim, assets, net::messages, transport, peer::node, record::replay, harness::local, serde, std::time.
+//! May import: sim, assets, net::messages, transport, peer::node, record::{replay, player}, harness::local, serde, std::time.
 
 use std::time::Instant;
 
@@ -282,27 +282,95 @@ pub struct ReplayBench {
     pub bytes: usize,
 }
 
-/// Records an 8-car, 3-lap bot race on the reference circuit, then times `replay::verify`.
-pub fn bench_replay() -> Result<ReplayBench, BenchError> {
-    use crate::record::replay::{verify, Recorder};
-    let assets = Assets::embedded()?;
+/// The replay of an 8-car bot race on the reference circuit over `laps` laps, cut at
+/// `max_ticks`.
+fn record_bot_race(assets: &Assets, laps: u8, max_ticks: u32) -> Result<Vec<u8>, BenchError> {
+    use crate::record::replay::Recorder;
     let names = ["coupe", "hatch"];
     let slots: Vec<(&str, Driver)> = (0..8).map(|i| (names[i % 2], Driver::Bot)).collect();
-    let setup = assets.setup(REFERENCE_TRACK, &slots, 3)?;
+    let setup = assets.setup(REFERENCE_TRACK, &slots, laps)?;
     let desc = crate::net::messages::SetupDesc {
         track: REFERENCE_TRACK.into(),
-        laps: 3,
+        laps,
         cars: setup.cars.iter().map(|c| (c.car.name.clone(), true)).collect(),
         start: crate::net::messages::StartRules::NONE,
     };
     let mut sim = Sim::new(&setup)?;
     let mut recorder = Recorder::new(assets.fingerprint(), desc, 60);
     let frame = FrameInputs::neutral(8);
-    while !sim.is_over() && sim.tick().0 < 60 * 600 {
+    while !sim.is_over() && sim.tick().0 < max_ticks {
         sim.step(&frame);
         recorder.record(&frame, &sim);
     }
-    let bytes = recorder.finish();
+    Ok(recorder.finish())
+}
+
+/// `bench seek`: opening a replay for watching and seeking in it.
+#[derive(Clone, Debug, Serialize)]
+pub struct SeekBench {
+    /// Ticks of the replay (five minutes of 8 cars).
+    pub ticks: u32,
+    /// Wall milliseconds to open it (one re-simulation building the keyframes), per run.
+    pub open_ms: Vec<f64>,
+    /// Seeks timed (to seeded ticks in the last minute), over all runs.
+    pub seeks: usize,
+    /// Median, 95th percentile and largest seek (ms).
+    pub seek_median_ms: f64,
+    /// 95th percentile.
+    pub seek_p95_ms: f64,
+    /// Largest.
+    pub seek_max_ms: f64,
+}
+
+/// Records five minutes of an 8-car bot race, then per run opens a [`crate::record::player::Player`]
+/// on it and seeks to 20 seeded ticks of the last minute.
+pub fn bench_seek(runs: u32) -> Result<SeekBench, BenchError> {
+    use crate::record::player::Player;
+    let assets = Assets::embedded()?;
+    let bytes = record_bot_race(&assets, 100, 5 * 60 * 60)?;
+    let mut open_ms = Vec::new();
+    let mut seeks = Vec::new();
+    let mut ticks = 0;
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    for _ in 0..runs.max(1) {
+        let start = Instant::now();
+        let player = Player::open(&bytes, &assets).map_err(|e| BenchError::Snapshot(e.to_string()))?;
+        open_ms.push(start.elapsed().as_secs_f64() * 1000.0);
+        ticks = player.ticks();
+        let last_minute = ticks.saturating_sub(60 * 60);
+        for _ in 0..20 {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let tick = last_minute + (state % u64::from((ticks - last_minute).max(1))) as u32;
+            let start = Instant::now();
+            let sim = player.seek(tick).map_err(|e| BenchError::Snapshot(e.to_string()))?;
+            seeks.push(start.elapsed().as_secs_f64() * 1000.0);
+            if sim.tick().0 != tick {
+                return Err(BenchError::Snapshot(format!(
+                    "seek to {tick} landed on {}",
+                    sim.tick().0
+                )));
+            }
+        }
+    }
+    seeks.sort_by(f64::total_cmp);
+    let pick = |q: f64| seeks[((seeks.len() - 1) as f64 * q).round() as usize];
+    Ok(SeekBench {
+        ticks,
+        open_ms,
+        seeks: seeks.len(),
+        seek_median_ms: pick(0.5),
+        seek_p95_ms: pick(0.95),
+        seek_max_ms: seeks[seeks.len() - 1],
+    })
+}
+
+/// Records an 8-car, 3-lap bot race on the reference circuit, then times `replay::verify`.
+pub fn bench_replay() -> Result<ReplayBench, BenchError> {
+    use crate::record::replay::verify;
+    let assets = Assets::embedded()?;
+    let bytes = record_bot_race(&assets, 3, 60 * 600)?;
     let start = Instant::now();
     let report = verify(&bytes, &assets).map_err(|e| BenchError::Snapshot(e.to_string()))?;
     let seconds = start.elapsed().as_secs_f64();

@@ -1,0 +1,140 @@
+//! Watching a replay: [`Player`] re-simulates a recorded race once when it opens, keeping a
+//! snapshot every [`KEYFRAME_TICKS`] and the recorded frames, so a viewer seeks to any tick by
+//! restoring the keyframe at or before it and stepping the rest (at most 10 s of race).
+//!
+//! The keyframes live in memory, not in the file: a snapshot of an 8-car race is ~29 kB, thirty
+//! of them for five minutes would make a 15 kB replay a megabyte, and building them costs one
+//! re-simulation (under a second for five minutes of 8 cars in a release build). Every state a
+//! viewer shows is therefore a state `replay verify` would check.
+//! May import: record::replay, sim, assets, thiserror.
+
+use crate::assets::Assets;
+use crate::record::replay::{parse, Frames, ReplayError, ReplayHeader};
+use crate::sim::hash::hex;
+use crate::sim::input::FrameInputs;
+use crate::sim::Sim;
+
+/// A keyframe every this many ticks (10 s).
+pub const KEYFRAME_TICKS: u32 = 600;
+
+/// A replay opened for watching.
+pub struct Player {
+    header: ReplayHeader,
+    setup: crate::sim::RaceSetup,
+    frames: Vec<FrameInputs>,
+    /// `keyframes[k]` is the snapshot at tick `k * KEYFRAME_TICKS`.
+    keyframes: Vec<Vec<u8>>,
+}
+
+impl Player {
+    /// Parses the file, builds its race from `assets` and re-simulates it once for keyframes.
+    pub fn open(bytes: &[u8], assets: &Assets) -> Result<Player, ReplayError> {
+        let body = parse(bytes)?;
+        if body.header.assets != assets.fingerprint() {
+            return Err(ReplayError::Assets {
+                recorded: hex(body.header.assets),
+                local: hex(assets.fingerprint()),
+            });
+        }
+        let setup = assets
+            .setup_of(&body.header.setup)
+            .map_err(|e| ReplayError::Body(e.to_string()))?;
+        let mut sim = Sim::new(&setup).map_err(|e| ReplayError::Body(e.to_string()))?;
+        let frames: Vec<FrameInputs> = Frames::of(&body).collect();
+        let mut keyframes = vec![sim.snapshot()];
+        for frame in &frames {
+            sim.step(frame);
+            if sim.tick().0.is_multiple_of(KEYFRAME_TICKS) {
+                keyframes.push(sim.snapshot());
+            }
+        }
+        Ok(Player {
+            header: body.header,
+            setup,
+            frames,
+            keyframes,
+        })
+    }
+
+    /// The replay's header.
+    pub fn header(&self) -> &ReplayHeader {
+        &self.header
+    }
+
+    /// The race's setup.
+    pub fn setup(&self) -> &crate::sim::RaceSetup {
+        &self.setup
+    }
+
+    /// Ticks recorded (the last tick one can seek to).
+    pub fn ticks(&self) -> u32 {
+        self.frames.len() as u32
+    }
+
+    /// The race at `tick` (clamped to the last): the keyframe at or before it, stepped on.
+    pub fn seek(&self, tick: u32) -> Result<Sim, ReplayError> {
+        let tick = tick.min(self.ticks());
+        let k = ((tick / KEYFRAME_TICKS) as usize).min(self.keyframes.len() - 1);
+        let mut sim = Sim::restore(&self.setup, &self.keyframes[k]).map_err(|e| ReplayError::Body(e.to_string()))?;
+        while sim.tick().0 < tick {
+            self.step(&mut sim);
+        }
+        Ok(sim)
+    }
+
+    /// Steps `sim` (a state of this replay) one recorded tick on; false at the end.
+    pub fn step(&self, sim: &mut Sim) -> bool {
+        match self.frames.get(sim.tick().0 as usize) {
+            Some(frame) => {
+                sim.step(frame);
+                true
+            }
+            None => false,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::net::messages::{SetupDesc, StartRules};
+    use crate::record::replay::{sim_at, Recorder};
+    use crate::sim::input::PlayerInput;
+
+    #[test]
+    fn seeking_anywhere_gives_the_state_a_straight_run_reaches() {
+        let assets = Assets::embedded().unwrap();
+        let desc = SetupDesc {
+            track: "arena".into(),
+            laps: 1,
+            cars: vec![("coupe".into(), false), ("hatch".into(), true)],
+            start: StartRules::STANDING,
+        };
+        let setup = assets.setup_of(&desc).unwrap();
+        let mut sim = Sim::new(&setup).unwrap();
+        let mut rec = Recorder::new(assets.fingerprint(), desc, 60);
+        let mut hashes = vec![sim.state_hash()];
+        for t in 0..1500 {
+            let frame = FrameInputs {
+                inputs: vec![PlayerInput::pattern(3, 0, t), PlayerInput::default()],
+                retire: 0,
+            };
+            sim.step(&frame);
+            rec.record(&frame, &sim);
+            hashes.push(sim.state_hash());
+        }
+        let bytes = rec.finish();
+        let player = Player::open(&bytes, &assets).unwrap();
+        assert_eq!(player.ticks(), 1500);
+        // Backward and forward, on keyframes and between them, and past the end (clamped).
+        for tick in [1499, 0, 600, 599, 601, 1200, 37, 1500, 9999] {
+            let at = player.seek(tick).unwrap();
+            let want = tick.min(1500);
+            assert_eq!(at.tick().0, want);
+            assert_eq!(at.state_hash(), hashes[want as usize], "tick {tick}");
+        }
+        assert_eq!(sim_at(&bytes, &assets, 777).unwrap().state_hash(), hashes[777]);
+        let mut end = player.seek(1500).unwrap();
+        assert!(!player.step(&mut end));
+    }
+}
