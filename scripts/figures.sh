@@ -2,7 +2,7 @@
 # Regenerates every measured figure table in docs/ and stamps each with the commit, date and
 # machine it measured (a figure in docs/ comes from here, never typed in):
 #   docs/figures/sim.md       bench sim: us per tick (median and p95 over 5 runs), hash, snapshot;
-#                             the cars' peak torque
+#                             the cars' peak torque; bench seek: opening a replay and seeking in it
 #   docs/figures/net.md       bench net: lockstep payload and on-the-wire bytes at 0 and 1 ms,
 #                             plain and with a join code
 #   docs/tradeoff/*           bench tradeoff: lockstep beside client/server (tables and plots)
@@ -28,6 +28,13 @@ if [ $quick = 1 ]; then ticks=600; seconds=5; else ticks=1800; seconds=30; fi
   echo
   echo '```'
   "$bin" bench sim --ticks "$ticks" --runs 5
+  echo '```'
+  echo
+  echo "Command: \`lockrace bench seek --runs 3\` (a five-minute 8-car bot race on the reference circuit,"
+  echo "recorded, opened for watching three times, 20 seeks into its last minute per opening)."
+  echo
+  echo '```'
+  "$bin" bench seek --runs 3
   echo '```'
 } > docs/figures/sim.md.tmp
 mv docs/figures/sim.md.tmp docs/figures/sim.md
