@@ -86,11 +86,18 @@ impl CarModel {
                 })
                 .fold(0.0f32, f32::max)
         };
-        let mut v = 0.0f32;
-        while v < 150.0 && push(v + 0.5) > spec.drag * (v + 0.5) * (v + 0.5) {
-            v += 0.5;
+        // Drive beats drag below the top speed and not above it: bisect (cheap enough to run
+        // whenever a model is built, restores included).
+        let (mut lo, mut hi) = (0.0f32, 150.0f32);
+        for _ in 0..24 {
+            let mid = 0.5 * (lo + hi);
+            if push(mid) > spec.drag * mid * mid {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
         }
-        v
+        lo
     }
 
     /// Validates the spec against the surface table and derives the model.
