@@ -468,6 +468,18 @@ fn the_window_completes_a_lap_of_the_circuit_driven_by_keyboard_events_only() {
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
     drop(keyboard);
+    // The finished race's replay is kept beside the settings file; it verifies.
+    let replays = dir.join("replays");
+    let mut kept = Vec::new();
+    for _ in 0..100 {
+        kept = std::fs::read_dir(&replays)
+            .map(|d| d.flatten().map(|e| e.path()).collect())
+            .unwrap_or_default();
+        if !kept.is_empty() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
     let _ = child.kill();
     let out = child.wait_with_output().unwrap();
     let car = last.expect("the window wrote no telemetry");
@@ -479,6 +491,13 @@ fn the_window_completes_a_lap_of_the_circuit_driven_by_keyboard_events_only() {
     );
     assert_eq!(car.respawns, 0, "the lap needed a respawn");
     assert!(!car.jump_start, "revving on the brake counted as a jump start");
+    assert_eq!(kept.len(), 1, "the race's replay was not kept in {}", replays.display());
+    let verified = lockrace::record::replay::verify(&std::fs::read(&kept[0]).unwrap(), &assets).unwrap();
+    assert!(
+        verified.divergence.is_none(),
+        "the kept replay diverges: {:?}",
+        verified.divergence
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -171,7 +171,7 @@ fn host_node(assets: &Assets, spec: &HostSpec, input: LiveInput) -> Result<Node<
     } else {
         InputSource::Live(input)
     };
-    Ok(Node::new(session, transport, source))
+    Ok(Node::new(session, transport, source).with_recording(true))
 }
 
 fn join_node(assets: &Assets, spec: &JoinSpec, input: LiveInput) -> Result<Node<Box<dyn Transport>>, LanError> {
@@ -189,7 +189,7 @@ fn join_node(assets: &Assets, spec: &JoinSpec, input: LiveInput) -> Result<Node<
     };
     let transport = Link::Udp(bind).open()?;
     let session = Session::join(config, spec.host, &spec.nick, &spec.car, spec.spectate);
-    Ok(Node::new(session, transport, InputSource::Live(input)))
+    Ok(Node::new(session, transport, InputSource::Live(input)).with_recording(true))
 }
 
 /// Host, at the start: player slots nobody took are driven by bots.
@@ -445,6 +445,9 @@ fn run(
             if node.done() {
                 v.standings = sim.standings();
                 v.championship = node.result().championship;
+                if v.recording.is_none() {
+                    v.recording = node.recording().map(Arc::new);
+                }
             }
         } else if node.session.is_host() || !node.lobby.is_empty() {
             v.phase = Phase::Lobby;

@@ -6,6 +6,8 @@
 pub mod controls;
 pub mod game;
 pub mod replay;
+#[cfg(feature = "render")]
+pub mod replays;
 pub mod settings;
 #[cfg(feature = "render")]
 pub mod ui;

@@ -43,6 +43,8 @@ pub struct Settings {
     /// The stability assist (speed-sensitive steering, traction control, anti-lock brakes).
     /// On by default: full-lock keys at speed otherwise slide the front tyres off the road.
     pub assist: bool,
+    /// Replays of one's races kept in the data directory (0: none saved).
+    pub keep_replays: u8,
 }
 
 impl Default for Settings {
@@ -58,6 +60,7 @@ impl Default for Settings {
             host_port: 7777,
             automatic: true,
             assist: true,
+            keep_replays: 20,
         }
     }
 }
@@ -114,6 +117,7 @@ impl Settings {
         self.bindings = self.bindings.sanitized();
         self.car = self.car.chars().take(32).collect();
         self.last_host = self.last_host.chars().take(128).collect();
+        self.keep_replays = self.keep_replays.min(200);
         self
     }
 

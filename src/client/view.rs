@@ -206,6 +206,8 @@ pub struct GameView {
     pub championship: Option<Championship>,
     /// Watching a replay: where it stands.
     pub replay: Option<ReplayLine>,
+    /// The replay of the event's first race, once it is over (the window saves it).
+    pub recording: Option<Arc<Vec<u8>>>,
 }
 
 impl GameView {
@@ -227,6 +229,7 @@ impl GameView {
             standings: Vec::new(),
             championship: None,
             replay: None,
+            recording: None,
         }
     }
 

@@ -150,6 +150,12 @@ pub fn play(options: PlayOptions) -> Result<PlayReport, WindowError> {
         assets.cars.keys().cloned().collect(),
     );
     ui.error = settings_error;
+    // Replays are kept beside a settings file named on the command line (tests, portable
+    // setups), else in the user's data directory.
+    ui.replays_dir = match &options.settings_path {
+        Some(path) => Some(path.parent().unwrap_or(std::path::Path::new(".")).join("replays")),
+        None => crate::client::replays::default_dir(),
+    };
     if let Some(t) = &options.track {
         if !assets.tracks.contains_key(t) {
             return Err(WindowError::Window(format!(
@@ -191,6 +197,7 @@ pub fn play(options: PlayOptions) -> Result<PlayReport, WindowError> {
         wrong_way: hud::Lasting::default(),
         wrong_way_shown: false,
         telemetry,
+        saved_recording: None,
         last_frame: None,
         race_intervals: Vec::new(),
         report: PlayReport::default(),
@@ -255,6 +262,8 @@ struct App {
     /// How long the followed car has driven against the track, and whether to warn.
     wrong_way: hud::Lasting,
     wrong_way_shown: bool,
+    /// The recording last saved (each game publishes one).
+    saved_recording: Option<Arc<Vec<u8>>>,
     /// Where race frames are logged (`PlayOptions::telemetry`).
     telemetry: Option<std::io::BufWriter<std::fs::File>>,
     last_frame: Option<Instant>,
@@ -368,6 +377,28 @@ impl App {
         }
     }
 
+    /// Saves the replay of a race just run into the replays directory (once per game).
+    fn keep_recording(&mut self, view: Option<&GameView>) {
+        let (Some(v), Some(dir)) = (view, self.ui.replays_dir.clone()) else {
+            return;
+        };
+        let Some(bytes) = v.recording.as_ref() else {
+            return;
+        };
+        if self.saved_recording.as_ref().is_some_and(|s| Arc::ptr_eq(s, bytes)) || self.ui.settings.keep_replays == 0 {
+            return;
+        }
+        self.saved_recording = Some(bytes.clone());
+        let track = v.race_setup.as_ref().map_or("race", |s| s.track.name.as_str());
+        let now = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs());
+        match crate::client::replays::save(&dir, bytes, track, now, usize::from(self.ui.settings.keep_replays)) {
+            Ok(path) => self.ui.saved_replay = Some(path),
+            Err(e) => self.ui.error = Some(format!("cannot keep the replay in {}: {e}", dir.display())),
+        }
+    }
+
     fn save_settings(&mut self) {
         if let (Some(path), Some(gpu)) = (&self.settings_path, self.gpu.as_mut()) {
             if let Err(e) = self.ui.settings.save(path) {
@@ -460,6 +491,7 @@ impl App {
             self.screen_since = (screen, now);
         }
         let racing = view.as_ref().is_some_and(|v| v.phase == Phase::Racing);
+        self.keep_recording(view.as_ref());
         if let Some(last) = self.last_frame.replace(now) {
             // Frame pacing while racing, after the first second of the race.
             if racing && now.duration_since(self.screen_since.1) > Duration::from_secs(1) {
@@ -735,6 +767,10 @@ impl App {
                 }
                 UiAction::SettingsChanged => self.save_settings(),
                 UiAction::ScanLan => self.scan = Some(start_scan()),
+                UiAction::WatchReplay(path) => match read_replay(&path) {
+                    Ok(bytes) => self.start_game(crate::client::game::GameSpec::Replay(bytes)),
+                    Err(e) => self.ui.error = Some(e.to_string()),
+                },
                 UiAction::Quit => event_loop.exit(),
             }
         }

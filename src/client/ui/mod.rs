@@ -29,6 +29,8 @@ pub enum Screen {
     Host,
     /// Join a game.
     Join,
+    /// The replays kept.
+    Replays,
 }
 
 /// What the window should do after a frame of the UI.
@@ -44,6 +46,8 @@ pub enum UiAction {
     SettingsChanged,
     /// Search the LAN for games; the window answers with [`Ui::scan_finished`].
     ScanLan,
+    /// Watch this replay file.
+    WatchReplay(std::path::PathBuf),
     /// Close the program.
     Quit,
 }
@@ -112,6 +116,12 @@ pub struct Ui {
     pub cars: Vec<String>,
     /// Ready (peer, lobby).
     pub ready: bool,
+    /// Where the replays of one's races are kept (none: not saved).
+    pub replays_dir: Option<std::path::PathBuf>,
+    /// The replays listed on the Replays screen, newest first.
+    pub replays: Vec<std::path::PathBuf>,
+    /// The replay of the race just run, once saved.
+    pub saved_replay: Option<std::path::PathBuf>,
 }
 
 fn race_type_of(index: usize, races: u8) -> RaceType {
@@ -191,6 +201,9 @@ impl Ui {
             tracks,
             cars,
             ready: true,
+            replays_dir: None,
+            replays: Vec::new(),
+            saved_replay: None,
         }
     }
 
@@ -243,6 +256,7 @@ impl Ui {
             Screen::Settings => self.settings_menu(ctx, &mut actions),
             Screen::Host => self.host_menu(ctx, &mut actions),
             Screen::Join => self.join_menu(ctx, &mut actions),
+            Screen::Replays => self.replays_menu(ctx, &mut actions),
         }
         actions
     }
@@ -261,6 +275,14 @@ impl Ui {
                 if big_button(ui, "Join a LAN game") {
                     self.screen = Screen::Join;
                 }
+                if big_button(ui, "Replays") {
+                    self.replays = self
+                        .replays_dir
+                        .as_deref()
+                        .map(crate::client::replays::list)
+                        .unwrap_or_default();
+                    self.screen = Screen::Replays;
+                }
                 if big_button(ui, "Settings") {
                     self.screen = Screen::Settings;
                 }
@@ -268,6 +290,38 @@ impl Ui {
                     actions.push(UiAction::Quit);
                 }
             });
+        });
+    }
+
+    fn replays_menu(&mut self, ctx: &egui::Context, actions: &mut Vec<UiAction>) {
+        menu(ctx, "Replays", |ui| {
+            match &self.replays_dir {
+                Some(dir) => ui.label(format!(
+                    "The last {} races you drove or watched, from {}",
+                    self.settings.keep_replays,
+                    dir.display()
+                )),
+                None => ui.label("No data directory: replays are not kept."),
+            };
+            if self.replays.is_empty() {
+                ui.label("None yet: finish a race.");
+            }
+            egui::ScrollArea::vertical().max_height(360.0).show(ui, |ui| {
+                for path in &self.replays {
+                    ui.horizontal(|ui| {
+                        if ui.button("Watch").clicked() {
+                            actions.push(UiAction::WatchReplay(path.clone()));
+                        }
+                        ui.label(
+                            path.file_name()
+                                .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
+                        );
+                    });
+                }
+            });
+            if ui.button("Back").clicked() {
+                self.screen = Screen::Main;
+            }
         });
     }
 
@@ -322,6 +376,7 @@ impl Ui {
                         &mut self.settings.assist,
                         "stability assist (steering eased at speed, traction control, ABS)",
                     );
+                    ui.add(egui::Slider::new(&mut self.settings.keep_replays, 0..=50).text("replays kept"));
                     ui.end_row();
                 });
             ui.separator();
@@ -767,6 +822,18 @@ impl Ui {
                     ui.label(format!("knocked out: car {}", out.join(", car ")));
                 }
                 ui.label(format!("{} after race {}", race_type_name(c.race_type), view.race + 1));
+            }
+            if let Some(path) = &self.saved_replay {
+                ui.horizontal(|ui| {
+                    ui.label(format!(
+                        "Replay saved: {}",
+                        path.file_name()
+                            .map_or_else(String::new, |n| n.to_string_lossy().into_owned())
+                    ));
+                    if ui.button("Watch replay").clicked() {
+                        actions.push(UiAction::WatchReplay(path.clone()));
+                    }
+                });
             }
             ui.separator();
             ui.horizontal(|ui| {

@@ -1,0 +1,89 @@
+//! The replays a player keeps: every race the window takes part in is recorded and saved into
+//! the data directory's `replays/` as `race-<unix seconds>-<track>.lrr`, the newest `keep`
+//! kept, the rest deleted; the Replays menu lists them, newest first.
+//! May import: std::fs, directories.
+
+use std::path::{Path, PathBuf};
+
+/// Most files the menu lists (and the most `keep` may be).
+pub const MAX_KEPT: usize = 200;
+
+/// `replays/` in the user's data directory (`~/.local/share/lockrace/replays` on Linux).
+pub fn default_dir() -> Option<PathBuf> {
+    directories::ProjectDirs::from("", "", "lockrace").map(|d| d.data_dir().join("replays"))
+}
+
+/// Whether a file name is one of ours.
+fn ours(name: &str) -> bool {
+    name.starts_with("race-") && name.ends_with(".lrr") && name.len() <= 80
+}
+
+/// Our replays in `dir`, newest first (names carry the time), at most [`MAX_KEPT`].
+pub fn list(dir: &Path) -> Vec<PathBuf> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let mut names: Vec<String> = entries
+        .flatten()
+        .filter_map(|e| e.file_name().into_string().ok())
+        .filter(|n| ours(n))
+        .collect();
+    names.sort_unstable_by(|a, b| b.cmp(a));
+    names.truncate(MAX_KEPT);
+    names.into_iter().map(|n| dir.join(n)).collect()
+}
+
+/// Saves a race's replay as `race-<unix seconds>-<track>.lrr` (the track name reduced to
+/// letters, digits, '-' and '_'), then deletes all but the newest `keep`. Returns its path.
+pub fn save(dir: &Path, bytes: &[u8], track: &str, unix_seconds: u64, keep: usize) -> std::io::Result<PathBuf> {
+    std::fs::create_dir_all(dir)?;
+    let track: String = track
+        .chars()
+        .filter(|c| c.is_ascii_alphanumeric() || *c == '-' || *c == '_')
+        .take(32)
+        .collect();
+    let mut path = dir.join(format!("race-{unix_seconds:011}-{track}.lrr"));
+    // Two races ending in one second: the second gets a suffix instead of replacing the first.
+    let mut n = 1;
+    while path.exists() && n < 100 {
+        path = dir.join(format!("race-{unix_seconds:011}-{track}-{n}.lrr"));
+        n += 1;
+    }
+    std::fs::write(&path, bytes)?;
+    for old in list(dir).into_iter().skip(keep.clamp(1, MAX_KEPT)) {
+        let _ = std::fs::remove_file(old);
+    }
+    Ok(path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn saving_keeps_the_newest_and_leaves_other_files_alone() {
+        let dir = std::env::temp_dir().join(format!("lockrace-replays-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("notes.txt"), b"mine").unwrap();
+        for t in 0..5u64 {
+            save(&dir, b"replay", "circuit", 1_700_000_000 + t, 3).unwrap();
+        }
+        let same_second = save(&dir, b"again", "../circuit", 1_700_000_004, 3).unwrap();
+        let names: Vec<String> = list(&dir)
+            .iter()
+            .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(
+            names,
+            vec![
+                "race-01700000004-circuit.lrr",
+                "race-01700000004-circuit-1.lrr",
+                "race-01700000003-circuit.lrr",
+            ]
+        );
+        assert_eq!(std::fs::read(same_second).unwrap(), b"again");
+        assert!(dir.join("notes.txt").exists(), "a file not ours was touched");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
