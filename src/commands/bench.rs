@@ -1,6 +1,6 @@
 //! `lockrace bench ...`: the benchmarks, each printing its figures as a table or JSON (the
 //! trade-off also writes its report: tables and plots).
-//! May import: lockrace::{cli, tools::{bench, tradeoff}, sim::time}, anyhow, serde_json.
+//! May import: lockrace::{cli, tools::{bench, tradeoff}, sim::time, record::player}, anyhow, serde_json.
 
 use std::process::ExitCode;
 

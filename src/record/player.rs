@@ -6,7 +6,7 @@
 //! of them for five minutes would make a 15 kB replay a megabyte, and building them costs one
 //! re-simulation (under a second for five minutes of 8 cars in a release build). Every state a
 //! viewer shows is therefore a state `replay verify` would check.
-//! May import: record::replay, sim, assets, thiserror.
+//! May import: record::replay, sim, assets, net::messages (tests).
 
 use crate::assets::Assets;
 use crate::record::replay::{parse, Frames, ReplayError, ReplayHeader};

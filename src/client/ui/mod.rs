@@ -3,7 +3,7 @@
 //! (`hud`), pause, results, connection lost. Screens read the game's published view
 //! (`client::game::GameView`) and answer with [`UiAction`]s that the window carries out; they own
 //! no game state and never touch the sim.
-//! May import: egui, client::{view, settings, controls}, net::{messages, discovery, secure}, sim::{race, race_control, time}, assets.
+//! May import: egui, client::{view, settings, controls, replays}, net::{messages, discovery, secure}, sim::{race, race_control, time}, assets.
 
 pub mod hud;
 
