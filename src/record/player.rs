@@ -9,8 +9,7 @@
 //! May import: record::replay, sim, assets, net::messages (tests).
 
 use crate::assets::Assets;
-use crate::record::replay::{parse, Frames, ReplayError, ReplayHeader};
-use crate::sim::hash::hex;
+use crate::record::replay::{parse, race_of, Frames, ReplayError, ReplayHeader};
 use crate::sim::input::FrameInputs;
 use crate::sim::Sim;
 
@@ -30,16 +29,7 @@ impl Player {
     /// Parses the file, builds its race from `assets` and re-simulates it once for keyframes.
     pub fn open(bytes: &[u8], assets: &Assets) -> Result<Player, ReplayError> {
         let body = parse(bytes)?;
-        if body.header.assets != assets.fingerprint() {
-            return Err(ReplayError::Assets {
-                recorded: hex(body.header.assets),
-                local: hex(assets.fingerprint()),
-            });
-        }
-        let setup = assets
-            .setup_of(&body.header.setup)
-            .map_err(|e| ReplayError::Body(e.to_string()))?;
-        let mut sim = Sim::new(&setup).map_err(|e| ReplayError::Body(e.to_string()))?;
+        let (setup, mut sim) = race_of(&body, assets)?;
         let frames: Vec<FrameInputs> = Frames::of(&body).collect();
         let mut keyframes = vec![sim.snapshot()];
         for frame in &frames {

@@ -402,10 +402,9 @@ impl Iterator for Frames<'_> {
     }
 }
 
-/// The race a replay recorded, re-simulated up to `tick` (at most the replay's last tick): what
-/// `replay hash --tick` prints the hash of, and where a viewer seeks to.
-pub fn sim_at(bytes: &[u8], assets: &Assets, tick: u32) -> Result<Sim, ReplayError> {
-    let body = parse(bytes)?;
+/// The race a parsed replay records, at tick 0, built from `assets` (which must be the ones it
+/// was recorded with).
+pub(crate) fn race_of(body: &ReplayBody, assets: &Assets) -> Result<(crate::sim::RaceSetup, Sim), ReplayError> {
     let h = &body.header;
     if h.assets != assets.fingerprint() {
         return Err(ReplayError::Assets {
@@ -413,16 +412,25 @@ pub fn sim_at(bytes: &[u8], assets: &Assets, tick: u32) -> Result<Sim, ReplayErr
             local: hex(assets.fingerprint()),
         });
     }
+    let setup = assets
+        .setup_of(&h.setup)
+        .map_err(|e| ReplayError::Body(e.to_string()))?;
+    let sim = Sim::new(&setup).map_err(|e| ReplayError::Body(e.to_string()))?;
+    Ok((setup, sim))
+}
+
+/// The race a replay recorded, re-simulated up to `tick` (at most the replay's last tick): what
+/// `replay hash --tick` prints the hash of, and where a viewer seeks to.
+pub fn sim_at(bytes: &[u8], assets: &Assets, tick: u32) -> Result<Sim, ReplayError> {
+    let body = parse(bytes)?;
+    let h = &body.header;
     if tick > h.ticks {
         return Err(ReplayError::Body(format!(
             "tick {tick} is past the replay's {} ticks",
             h.ticks
         )));
     }
-    let setup = assets
-        .setup_of(&h.setup)
-        .map_err(|e| ReplayError::Body(e.to_string()))?;
-    let mut sim = Sim::new(&setup).map_err(|e| ReplayError::Body(e.to_string()))?;
+    let (_, mut sim) = race_of(&body, assets)?;
     for frame in Frames::of(&body).take(tick as usize) {
         sim.step(&frame);
     }
@@ -459,16 +467,7 @@ pub struct Divergence {
 pub fn verify(bytes: &[u8], assets: &Assets) -> Result<VerifyReport, ReplayError> {
     let body = parse(bytes)?;
     let h = &body.header;
-    if h.assets != assets.fingerprint() {
-        return Err(ReplayError::Assets {
-            recorded: hex(h.assets),
-            local: hex(assets.fingerprint()),
-        });
-    }
-    let setup = assets
-        .setup_of(&h.setup)
-        .map_err(|e| ReplayError::Body(e.to_string()))?;
-    let mut sim = Sim::new(&setup).map_err(|e| ReplayError::Body(e.to_string()))?;
+    let (_, mut sim) = race_of(&body, assets)?;
     let bar = (std::io::stderr().is_terminal() && h.ticks > 6000).then(|| indicatif::ProgressBar::new(h.ticks as u64));
     let mut hashes = body.hashes.iter().peekable();
     let mut checked = 0;
