@@ -373,7 +373,8 @@ fn run(
         v.hosting = node.session.is_host();
         // Before the race: the slot the host gave us (the host drives slot 0).
         v.slot = match (&node.sim, node.session.is_host()) {
-            (Some(_), _) => node.slot(),
+            // A car out of the world (knocked out of the event): its player watches.
+            (Some(sim), _) => node.slot().filter(|s| sim.car_view(*s).is_none_or(|c| c.present)),
             (None, true) => Some(0),
             (None, false) => node.session.ticket().map(|(slot, _)| slot),
         };

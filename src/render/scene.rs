@@ -391,6 +391,9 @@ impl SceneBuilder {
                 .and_then(|p| p.get(slot).copied())
                 .unwrap_or((car.position, car.rotation));
             scene.cars.push((pos, rot));
+            if !car.present {
+                continue;
+            }
             let body = Mat4::from_rotation_translation(rot, pos);
             let color = car_color(slot as u8);
             for local in boxes {

@@ -171,6 +171,8 @@ pub struct CarView {
     pub rpm: f32,
     /// Gear.
     pub gear: i8,
+    /// In the world (false: taken out before the start, not drawn, not collided with).
+    pub present: bool,
 }
 
 impl Sim {
@@ -308,6 +310,7 @@ impl Sim {
             speed: car.forward_speed(&self.state.physics),
             rpm: car.engine_rpm,
             gear: car.gear,
+            present: body.is_enabled(),
         })
     }
 
@@ -415,11 +418,21 @@ impl Sim {
         let next = self.state.tick.next();
         let mut events = Vec::new();
         for slot in 0..self.state.cars.len().min(64) {
-            if inputs.retire & (1u64 << slot) != 0 {
-                self.state.race.retire(slot as u8, &mut events);
+            if inputs.retire & (1u64 << slot) != 0
+                && self.state.race.retire(slot as u8, &mut events)
+                && now <= self.setup.start.go_tick()
+            {
+                // Out before the start (a knock-out's eliminated car, a player gone from the
+                // grid): the car leaves the world instead of standing on the grid as an obstacle.
+                if let Some(body) = self.state.physics.world.bodies.get_mut(self.state.cars[slot].body) {
+                    body.set_enabled(false);
+                }
             }
         }
         for slot in 0..self.state.cars.len() {
+            if !self.present(slot) {
+                continue;
+            }
             let racing = !self.state.race.cars[slot].finished && !self.state.race.cars[slot].retired;
             let input = match self.setup.cars[slot].driver {
                 // A retired car's player is gone: it rolls to a stop with the handbrake on.
@@ -487,6 +500,15 @@ impl Sim {
                 events.push(RaceEvent::Respawned { slot: slot as u8 });
             }
         }
+    }
+
+    /// Whether the car in `slot` is in the world (not taken out before the start).
+    fn present(&self, slot: usize) -> bool {
+        self.state
+            .cars
+            .get(slot)
+            .and_then(|c| self.state.physics.world.bodies.get(c.body))
+            .is_some_and(|b| b.is_enabled())
     }
 
     /// Keeps a held car where it stands: its velocity over the ground and its yaw rate are

@@ -47,6 +47,8 @@ pub struct CarFrame {
     pub gear: i8,
     /// Foot brake 0..=1 (brake lights).
     pub brake: f32,
+    /// In the world (false: taken out before the start; not drawn).
+    pub present: bool,
     /// Wheels in spec order.
     pub wheels: Vec<WheelView>,
 }
@@ -102,6 +104,7 @@ impl RaceView {
                     top_speed: model.top_speed,
                     gear: view.gear,
                     brake: state.brake,
+                    present: view.present,
                     wheels,
                 })
             })

@@ -306,3 +306,62 @@ fn the_start_procedure_agrees_on_every_peer_and_in_the_replay() {
     .run(&assets);
     assert_ne!(without.peers[0].as_ref().unwrap().final_hash, peers[0].final_hash);
 }
+
+/// A car out before the start (a knock-out's eliminated car, a player gone from the grid)
+/// leaves the world: not drawn, not in the way (a ray down onto its grid spot finds the
+/// ground), never moved again; a car retired mid-race stays, braked, where it stopped.
+#[test]
+fn a_car_out_before_the_start_leaves_the_world() {
+    let mut sim = race("circuit", &[Driver::Human, Driver::Human], StartRules::STANDING);
+    let spot = sim.car_view(0).unwrap().position;
+    let events = sim
+        .step(&FrameInputs {
+            inputs: vec![REV, REV],
+            retire: 0b01,
+        })
+        .events;
+    assert_eq!(events, vec![RaceEvent::Retired { slot: 0 }]);
+    let out = sim.car_view(0).unwrap();
+    assert!(!out.present);
+    assert!(sim.car_view(1).unwrap().present);
+    let view = lockrace::sim::view::RaceView::of(&sim);
+    assert!(!view.cars[0].present && view.cars[1].present);
+    // Its chassis no longer stands on its grid spot for rays (or wheels, or other cars).
+    let ray = rapier3d::prelude::Ray::new(spot + Vec3::Y * 5.0, -Vec3::Y);
+    let hit = sim
+        .physics()
+        .world
+        .cast_ray(&ray, 20.0, true, rapier3d::prelude::QueryFilter::default())
+        .map(|(_, toi)| toi);
+    let ground = 5.0 + spot.y;
+    assert!(
+        hit.is_some_and(|t| t > ground - 0.3),
+        "something still stands there: hit at {hit:?}, ground at {ground}"
+    );
+    for _ in 0..600 {
+        step(&mut sim, vec![GO, GO]);
+    }
+    assert_eq!(
+        sim.car_view(0).unwrap().position,
+        out.position,
+        "a car out of the world moved"
+    );
+    // A snapshot keeps it out, and the restored race goes on identically.
+    let mut restored = Sim::restore(sim.setup(), &sim.snapshot()).unwrap();
+    assert!(!restored.car_view(0).unwrap().present);
+    for _ in 0..60 {
+        step(&mut sim, vec![GO, GO]);
+        step(&mut restored, vec![GO, GO]);
+    }
+    assert_eq!(sim.state_hash(), restored.state_hash());
+    // Retired mid-race: stays in the world.
+    let mut racing = race("circuit", &[Driver::Human, Driver::Human], StartRules::NONE);
+    for _ in 0..120 {
+        step(&mut racing, vec![GO, GO]);
+    }
+    racing.step(&FrameInputs {
+        inputs: vec![GO, GO],
+        retire: 0b10,
+    });
+    assert!(racing.car_view(1).unwrap().present);
+}

@@ -96,8 +96,8 @@ pub struct HudData {
     pub split_s: Option<f32>,
     /// The speedometer's full scale (km/h): the car's top speed, rounded up.
     pub speedo_max_kmh: f32,
-    /// Every car over the ground (x, z), slot order, for the minimap.
-    pub cars_xz: Vec<[f32; 2]>,
+    /// Every car in the world: slot and (x, z) over the ground, for the minimap.
+    pub cars_xz: Vec<(u8, [f32; 2])>,
     /// The track's outline for the minimap: its racing line, or its gates (filled in by the
     /// window from the race setup; empty: no minimap).
     pub outline: Vec<[f32; 2]>,
@@ -212,7 +212,13 @@ impl HudData {
             .map(|(_, d)| d as f32 / TICK_HZ as f32);
         let top_kmh = car.top_speed * 3.6;
         Some(HudData {
-            cars_xz: view.cars.iter().map(|c| [c.position.x, c.position.z]).collect(),
+            cars_xz: view
+                .cars
+                .iter()
+                .enumerate()
+                .filter(|(_, c)| c.present)
+                .map(|(slot, c)| (slot as u8, [c.position.x, c.position.z]))
+                .collect(),
             outline: Vec::new(),
             outline_is_line: view.race.order == CheckpointOrder::Sequential,
             tower,
@@ -446,7 +452,7 @@ fn minimap(painter: &egui::Painter, rect: egui::Rect, hud: &HudData) {
         return;
     }
     let (mut lo, mut hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
-    for p in hud.outline.iter().chain(&hud.cars_xz) {
+    for p in hud.outline.iter().chain(hud.cars_xz.iter().map(|(_, p)| p)) {
         for k in 0..2 {
             lo[k] = lo[k].min(p[k]);
             hi[k] = hi[k].max(p[k]);
@@ -468,15 +474,11 @@ fn minimap(painter: &egui::Painter, rect: egui::Rect, hud: &HudData) {
             painter.circle_stroke(at(g), 5.0, Stroke::new(2.0, Color32::from_rgb(255, 210, 0)));
         }
     }
-    for (slot, p) in hud.cars_xz.iter().enumerate() {
-        let color = hud
-            .tower
-            .iter()
-            .find(|l| l.slot as usize == slot)
-            .map_or(Color32::WHITE, |l| {
-                Color32::from_rgb(l.color[0], l.color[1], l.color[2])
-            });
-        let followed = slot == hud.follow.0 as usize;
+    for &(slot, ref p) in &hud.cars_xz {
+        let color = hud.tower.iter().find(|l| l.slot == slot).map_or(Color32::WHITE, |l| {
+            Color32::from_rgb(l.color[0], l.color[1], l.color[2])
+        });
+        let followed = slot == hud.follow.0;
         let r = if followed { 6.0 } else { 4.0 };
         painter.circle_filled(at(p), r, color);
         if followed {
