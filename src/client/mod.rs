@@ -10,6 +10,8 @@ pub mod replay;
 pub mod replays;
 pub mod settings;
 #[cfg(feature = "render")]
+pub mod telemetry;
+#[cfg(feature = "render")]
 pub mod ui;
 pub mod view;
 #[cfg(feature = "render")]

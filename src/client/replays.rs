@@ -1,7 +1,7 @@
 //! The replays a player keeps: every race the window takes part in is recorded and saved into
 //! the data directory's `replays/` as `race-<unix seconds>-<track>.lrr`, the newest `keep`
 //! kept, the rest deleted; the Replays menu lists them, newest first.
-//! May import: std::fs, directories.
+//! May import: std::fs, directories, record::replay (its size cap).
 
 use std::path::{Path, PathBuf};
 
@@ -31,6 +31,17 @@ pub fn list(dir: &Path) -> Vec<PathBuf> {
     names.sort_unstable_by(|a, b| b.cmp(a));
     names.truncate(MAX_KEPT);
     names.into_iter().map(|n| dir.join(n)).collect()
+}
+
+/// A replay file's bytes, refused before reading when larger than any replay can be; the error
+/// names the file.
+pub fn read(path: &Path) -> Result<Vec<u8>, String> {
+    let fail = |e: String| format!("replay {}: {e}", path.display());
+    let len = std::fs::metadata(path).map_err(|e| fail(e.to_string()))?.len();
+    if len > crate::record::replay::MAX_BODY as u64 + 22 {
+        return Err(fail(format!("{len} bytes is larger than any replay")));
+    }
+    std::fs::read(path).map_err(|e| fail(e.to_string()))
 }
 
 /// Saves a race's replay as `race-<unix seconds>-<track>.lrr` (the track name reduced to

@@ -174,11 +174,7 @@ pub fn play(options: PlayOptions) -> Result<PlayReport, WindowError> {
     let event_loop = EventLoop::new().map_err(|e| WindowError::NoDisplay(e.to_string()))?;
     event_loop.set_control_flow(ControlFlow::Poll);
     let telemetry = match &options.telemetry {
-        Some(path) => {
-            Some(std::io::BufWriter::new(std::fs::File::create(path).map_err(|e| {
-                WindowError::Window(format!("telemetry file {}: {e}", path.display()))
-            })?))
-        }
+        Some(path) => Some(crate::client::telemetry::Telemetry::create(path).map_err(WindowError::Window)?),
         None => None,
     };
     let mut app = App {
@@ -265,7 +261,7 @@ struct App {
     /// The recording last saved (each game publishes one).
     saved_recording: Option<Arc<Vec<u8>>>,
     /// Where race frames are logged (`PlayOptions::telemetry`).
-    telemetry: Option<std::io::BufWriter<std::fs::File>>,
+    telemetry: Option<crate::client::telemetry::Telemetry>,
     last_frame: Option<Instant>,
     race_intervals: Vec<f64>,
     report: PlayReport,
@@ -574,28 +570,8 @@ impl App {
                             crate::render::scene::car_color(line.slot).map(|c| (c.clamp(0.0, 1.0) * 255.0) as u8);
                     }
                 }
-                if let (Some(out), Some(car), Some(race)) = (
-                    self.telemetry.as_mut(),
-                    latest.view.cars.get(follow as usize),
-                    latest.view.race.cars.get(follow as usize),
-                ) {
-                    use std::io::Write;
-                    let forward = car.rotation * Vec3::Z;
-                    // A test reads it as it comes: flush every line; a failed write ends the log.
-                    let line = format!(
-                        "{{\"tick\":{},\"x\":{:.3},\"z\":{:.3},\"fx\":{:.4},\"fz\":{:.4},\"kmh\":{:.2},\"laps\":{},\"finished\":{},\"respawns\":{},\"jump_start\":{}}}",
-                        latest.view.tick,
-                        car.position.x,
-                        car.position.z,
-                        forward.x,
-                        forward.z,
-                        car.speed * 3.6,
-                        race.laps,
-                        race.finished,
-                        latest.view.control.get(follow as usize).map_or(0, |c| c.respawns),
-                        latest.view.control.get(follow as usize).is_some_and(|c| c.jump_start),
-                    );
-                    if writeln!(out, "{line}").and_then(|_| out.flush()).is_err() {
+                if let Some(log) = self.telemetry.as_mut() {
+                    if !log.log(&latest.view, follow) {
                         self.telemetry = None;
                     }
                 }
@@ -793,14 +769,9 @@ impl App {
     }
 }
 
-/// A replay file's bytes, refused before reading when larger than any replay can be.
+/// A replay file's bytes (see [`crate::client::replays::read`]).
 fn read_replay(path: &std::path::Path) -> Result<Vec<u8>, WindowError> {
-    let fail = |e: String| WindowError::Window(format!("replay {}: {e}", path.display()));
-    let len = std::fs::metadata(path).map_err(|e| fail(e.to_string()))?.len();
-    if len > crate::record::replay::MAX_BODY as u64 + 22 {
-        return Err(fail(format!("{len} bytes is larger than any replay")));
-    }
-    std::fs::read(path).map_err(|e| fail(e.to_string()))
+    crate::client::replays::read(path).map_err(WindowError::Window)
 }
 
 /// How long past `exit_after_s` the window waits for a screenshot's screen.
