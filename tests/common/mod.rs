@@ -41,3 +41,24 @@ pub fn rust_files(dir: &std::path::Path, out: &mut Vec<std::path::PathBuf>) {
         }
     }
 }
+
+/// The lossy LAN the agreement tests race over: 20 ms latency, 10 ms jitter, 5 % loss.
+pub fn lossy() -> lockrace::transport::memory::Faults {
+    lockrace::transport::memory::Faults {
+        latency_ms: 20,
+        jitter_ms: 10,
+        loss: 0.05,
+        ..Default::default()
+    }
+}
+
+/// Every peer of `out` ran to `tick` without an error and ends on the host's hash; returns the
+/// host's final hash.
+pub fn all_agree_at(out: &lockrace::harness::local::LocalOutcome, tick: u32) -> String {
+    let peers: Vec<_> = out.peers.iter().map(|p| p.as_ref().expect("a peer vanished")).collect();
+    for p in &peers {
+        assert_eq!(p.error, None);
+        assert_eq!((p.final_tick, &p.final_hash), (tick, &peers[0].final_hash));
+    }
+    peers[0].final_hash.clone()
+}

@@ -98,23 +98,14 @@ fn automatic_gearboxes_agree_on_every_peer_and_in_the_replay() {
         seed: 21,
         automatic: true,
         record: true,
-        faults: lockrace::transport::memory::Faults {
-            latency_ms: 20,
-            jitter_ms: 10,
-            loss: 0.05,
-            ..Default::default()
-        },
+        faults: crate::common::lossy(),
         ..LocalRace::default()
     };
     let out = race.run(&assets);
-    let peers: Vec<_> = out.peers.iter().map(|p| p.as_ref().unwrap()).collect();
-    for p in &peers {
-        assert_eq!(p.error, None);
-        assert_eq!((p.final_tick, &p.final_hash), (600, &peers[0].final_hash));
-    }
+    let host_hash = crate::common::all_agree_at(&out, 600);
     let replay = out.recordings[0].as_ref().unwrap();
     let verified = lockrace::record::replay::verify(replay, &assets).unwrap();
-    assert_eq!(verified.final_hash, peers[0].final_hash);
+    assert_eq!(verified.final_hash, host_hash);
     // It did shift: the same race without the bit ends elsewhere.
     let manual = LocalRace {
         automatic: false,
@@ -122,7 +113,7 @@ fn automatic_gearboxes_agree_on_every_peer_and_in_the_replay() {
         ..race
     }
     .run(&assets);
-    assert_ne!(manual.peers[0].as_ref().unwrap().final_hash, peers[0].final_hash);
+    assert_ne!(manual.peers[0].as_ref().unwrap().final_hash, host_hash);
 }
 
 /// On a straight long enough (a 4 km strip of asphalt in place of the circuit's terrain), full

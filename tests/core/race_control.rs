@@ -278,33 +278,24 @@ fn the_start_procedure_agrees_on_every_peer_and_in_the_replay() {
         automatic: true,
         record: true,
         start: StartRules::STANDING,
-        faults: lockrace::transport::memory::Faults {
-            latency_ms: 20,
-            jitter_ms: 10,
-            loss: 0.05,
-            ..Default::default()
-        },
+        faults: crate::common::lossy(),
         ..LocalRace::default()
     };
     let out = race.run(&assets);
-    let peers: Vec<_> = out.peers.iter().map(|p| p.as_ref().unwrap()).collect();
-    for p in &peers {
-        assert_eq!(p.error, None);
-        assert_eq!((p.final_tick, &p.final_hash), (600, &peers[0].final_hash));
-    }
+    let host_hash = crate::common::all_agree_at(&out, 600);
     let replay = out.recordings[0].as_ref().unwrap();
     let (header, _) = lockrace::record::replay::info(replay).unwrap();
     assert_eq!(header.setup.start, StartRules::STANDING);
     let verified = lockrace::record::replay::verify(replay, &assets).unwrap();
     assert!(verified.divergence.is_none());
-    assert_eq!(verified.final_hash, peers[0].final_hash);
+    assert_eq!(verified.final_hash, host_hash);
     let without = LocalRace {
         start: StartRules::NONE,
         record: false,
         ..race
     }
     .run(&assets);
-    assert_ne!(without.peers[0].as_ref().unwrap().final_hash, peers[0].final_hash);
+    assert_ne!(without.peers[0].as_ref().unwrap().final_hash, host_hash);
 }
 
 /// A car out before the start (a knock-out's eliminated car, a player gone from the grid)
