@@ -356,3 +356,25 @@ fn a_car_out_before_the_start_leaves_the_world() {
     });
     assert!(racing.car_view(1).unwrap().present);
 }
+
+/// Start rules from outside (a host's setup, a replay's header) are bounded: a countdown or
+/// penalty past 10 s is refused with the field named, not simulated.
+#[test]
+fn start_rules_past_their_bounds_are_refused_by_the_sim() {
+    let assets = Assets::embedded().unwrap();
+    for start in [
+        StartRules {
+            countdown_ticks: u16::MAX,
+            ..StartRules::STANDING
+        },
+        StartRules {
+            jump_start_penalty_ticks: 601,
+            ..StartRules::STANDING
+        },
+    ] {
+        let mut setup = assets.setup("arena", &[("coupe", Driver::Human)], 1).unwrap();
+        setup.start = start;
+        let err = Sim::new(&setup).err().expect("refused");
+        assert!(err.to_string().contains("start."), "{err}");
+    }
+}
