@@ -122,6 +122,7 @@ impl HostArgs {
         }
         Ok(HostConfig {
             kick: self.kick.iter().map(|k| KickTarget::parse(k)).collect(),
+            restart_at: self.restart_at,
             code,
             away: self.away.policy(),
             grace_seconds: self.grace,

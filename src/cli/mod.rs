@@ -156,9 +156,14 @@ pub struct HostArgs {
     /// Give up after this many seconds (at most two hours: the protocol's last tick).
     #[arg(long, default_value_t = 1800, value_parser = clap::value_parser!(u64).range(1..=7200))]
     pub max_seconds: u64,
-    /// Record a replay of the (first) race into this file.
+    /// Record a replay of each race: the first into this file, later ones (a tournament, a
+    /// knock-out) beside it as FILE-2.lrr, FILE-3.lrr, ...
     #[arg(long)]
     pub record: Option<PathBuf>,
+    /// Restart the first race once it reaches this tick (the admin's RESTART, for scripted
+    /// hosts): every peer drops it and starts it again from tick 0, its result void.
+    #[arg(long, value_name = "TICK", value_parser = clap::value_parser!(u32).range(1..=432_000))]
+    pub restart_at: Option<u32>,
     /// Refuse this joiner for the whole session, and remove it if it is already in: a nick, an
     /// IP address (IPv6: its /64) or `slot:N`. Repeat for more (at most 64).
     #[arg(long, value_name = "NICK|IP|slot:N")]
@@ -391,7 +396,8 @@ pub struct JoinArgs {
     /// Give up after this many seconds (at most two hours: the protocol's last tick).
     #[arg(long, default_value_t = 1800, value_parser = clap::value_parser!(u64).range(1..=7200))]
     pub max_seconds: u64,
-    /// Record a replay of the (first) race into this file.
+    /// Record a replay of each race: the first into this file, later ones beside it as
+    /// FILE-2.lrr, FILE-3.lrr, ...
     #[arg(long)]
     pub record: Option<PathBuf>,
     /// Directory for desync reports (default: the system's temporary directory).

@@ -304,6 +304,11 @@ fn run(
                         });
                     }
                 }
+                // A joiner's node refuses (returns false): only the host restarts.
+                Command::Restart if node.restart(now) => {
+                    done_at = None;
+                    lock(&shared).notice("the host restarted the race".into());
+                }
                 Command::Continue if node.session.is_host() && node.done() && !node.event_over() => {
                     let eliminated = node.eliminated_mask();
                     if let Some(mut host) = node.session.as_host() {
@@ -374,7 +379,7 @@ fn run(
         // Before the race: the slot the host gave us (the host drives slot 0).
         v.slot = match (&node.sim, node.session.is_host()) {
             // A car out of the world (knocked out of the event): its player watches.
-            (Some(sim), _) => node.slot().filter(|s| sim.car_view(*s).is_none_or(|c| c.present)),
+            (Some(_), _) => node.slot().filter(|_| !node.spectating()),
             (None, true) => Some(0),
             (None, false) => node.session.ticket().map(|(slot, _)| slot),
         };
@@ -426,6 +431,8 @@ fn run(
                 v.race_setup = node.setup().cloned().map(Arc::new);
                 v.frames = (None, None);
                 v.race = race;
+                // Each race (a restart too) publishes its own replay once it is over.
+                v.recording = None;
             }
             let tick = sim.tick().0;
             if last_tick != Some((race, tick)) {

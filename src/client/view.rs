@@ -95,6 +95,9 @@ pub enum Command {
     Start,
     /// Host, after a race of a tournament or knock-out: the next race.
     Continue,
+    /// Host, during a race or after it: run it again from tick 0 on every peer (its result
+    /// void).
+    Restart,
     /// Host: remove this lobby entry's peer (by its slot, or a spectator by its nick) for the
     /// rest of the session.
     Kick {

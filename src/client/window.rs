@@ -385,6 +385,7 @@ impl App {
             return;
         }
         self.saved_recording = Some(bytes.clone());
+        self.ui.save_as = (String::new(), None);
         let track = v.race_setup.as_ref().map_or("race", |s| s.track.name.as_str());
         let now = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
@@ -747,6 +748,17 @@ impl App {
                     Ok(bytes) => self.start_game(crate::client::game::GameSpec::Replay(bytes)),
                     Err(e) => self.ui.error = Some(e.to_string()),
                 },
+                UiAction::SaveReplayAs(typed) => {
+                    let bytes = view.as_ref().and_then(|v| v.recording.clone());
+                    let saved = bytes.map_or_else(
+                        || Err("this race has no replay to save".to_string()),
+                        |b| crate::client::replays::save_as(&typed, &b),
+                    );
+                    match saved {
+                        Ok(path) => self.ui.save_as.1 = Some(path),
+                        Err(e) => self.ui.error = Some(e),
+                    }
+                }
                 UiAction::Quit => event_loop.exit(),
             }
         }

@@ -157,7 +157,7 @@ pub struct LocalRace {
     pub race_type: RaceType,
     /// Where peers write desync reports (default: the temporary directory).
     pub forensics_dir: Option<PathBuf>,
-    /// Every peer records a replay of the first race.
+    /// Every peer records a replay of each race.
     pub record: bool,
     /// A join code: every packet goes through the authenticated channels.
     pub join_code: Option<String>,
@@ -177,6 +177,9 @@ pub struct LocalRace {
     pub lobby_ms: u64,
     /// How the race starts (no countdown by default: most tests look at driving).
     pub start: StartRules,
+    /// The host restarts the event's first race once its sim has reached this tick, or once
+    /// that race is over if it ends before (`u32::MAX`: restart it at its end).
+    pub restart_at: Option<u32>,
 }
 
 /// How the players of a [`LocalRace`] drive.
@@ -216,6 +219,7 @@ impl Default for LocalRace {
             spoofed_joins: 0,
             automatic: false,
             start: StartRules::NONE,
+            restart_at: None,
         }
     }
 }
@@ -229,8 +233,12 @@ pub struct LocalOutcome {
     pub spectators: Vec<Option<PeerResult>>,
     /// Virtual time used (ms).
     pub elapsed_ms: u64,
-    /// Per peer, its replay of the first race (when recording).
+    /// Per peer, its replay of the last race (when recording).
     pub recordings: Vec<Option<Vec<u8>>>,
+    /// Per peer, the replays of the races that ended (race number, file), oldest first.
+    pub finished_recordings: Vec<Vec<(u16, Vec<u8>)>>,
+    /// The host's tick in the first race when it restarted it (see [`LocalRace::restart_at`]).
+    pub restarted_at: Option<u32>,
     /// Bytes of the spoofed Joins injected, and bytes the peers sent to addresses no endpoint
     /// has (answers to forged sources).
     pub spoofed: (u64, u64),
@@ -294,6 +302,7 @@ impl LocalRace {
         };
         let mut tickets: Vec<Option<(u8, u64)>> = vec![None; nodes.len()];
         let mut started = false;
+        let mut restarted_at = None;
         let mut spoofed_in = 0u64;
         let mut now = 0u64;
         while now < self.time_limit_ms {
@@ -372,8 +381,16 @@ impl LocalRace {
             let live: Vec<usize> = (0..nodes.len()).filter(|i| !down(*i, now)).collect();
             // The host: node 0, or the peer that took its place.
             let host = live.iter().copied().find(|&i| nodes[i].session.is_host()).unwrap_or(0);
-            let pending =
-                self.restarts.iter().any(|(_, _, to)| now < *to) || self.spectators.iter().any(|at| now <= *at);
+            let host_tick = nodes[host].sim.as_ref().map(|s| s.tick().0);
+            if let (Some(at), None, Some(tick)) = (self.restart_at, restarted_at, host_tick) {
+                let due = tick >= at || nodes[host].done();
+                if due && nodes[host].race() == 0 && nodes[host].restart(now) {
+                    restarted_at = Some(tick);
+                }
+            }
+            let pending = self.restarts.iter().any(|(_, _, to)| now < *to)
+                || self.spectators.iter().any(|at| now <= *at)
+                || self.restart_at.is_some() && restarted_at.is_none();
             let settled = |n: &Node<MemoryEndpoint>| n.done() || n.error.is_some();
             let all_done = started
                 && !pending
@@ -406,6 +423,8 @@ impl LocalRace {
             spectators: watchers.iter().map(|w| w.as_ref().map(Node::result)).collect(),
             elapsed_ms: now,
             recordings: nodes.iter().map(|n| n.recording()).collect(),
+            finished_recordings: nodes.iter().map(|n| n.finished_recordings().to_vec()).collect(),
+            restarted_at,
             spoofed: (spoofed_in, net.bytes_to_nowhere()),
         }
     }

@@ -222,6 +222,7 @@ impl Scenario {
                 grace_ms: 60_000,
                 lobby_ms: 0,
                 spoofed_joins: 0,
+                restart_at: None,
                 automatic: false,
                 start: crate::sim::race_control::StartRules::NONE,
             },

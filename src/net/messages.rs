@@ -12,7 +12,7 @@ use crate::sim::race::RaceType;
 pub use crate::sim::race_control::StartRules;
 
 /// Protocol version; peers with another refuse each other.
-pub const PROTOCOL_VERSION: u8 = 7;
+pub const PROTOCOL_VERSION: u8 = 8;
 /// Packet magic.
 pub const MAGIC: [u8; 2] = *b"LR";
 /// Header length (magic, version, session id).
@@ -137,6 +137,9 @@ pub enum Message {
         setup: SetupDesc,
         /// Hash interval (ticks).
         hash_every: u16,
+        /// The host restarted the race before this one (race number `race - 1`): the same race
+        /// of the event run again from tick 0, so its result replaces that one's.
+        restart: bool,
     },
     /// Peer -> host: its inputs from `first_tick` on, and the frames it has.
     Inputs {
@@ -573,6 +576,7 @@ mod tests {
                     start: StartRules::NONE,
                 },
                 hash_every: 30,
+                restart: true,
             },
             Message::Chat { text: "gl hf".into() },
             Message::ChatRelay {

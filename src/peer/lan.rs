@@ -182,8 +182,10 @@ pub struct HostConfig {
     pub max_seconds: u64,
     /// Single race, tournament or knock-out.
     pub race_type: RaceType,
-    /// Write a replay of the first race here.
+    /// Write a replay of each race here (see [`numbered`]).
     pub record: Option<PathBuf>,
+    /// Restart the first race once the host's sim reaches this tick (the admin's RESTART).
+    pub restart_at: Option<u32>,
     /// Admit only joiners that know this code (every packet authenticated).
     pub code: Option<String>,
     /// A dropped player's car while it may come back.
@@ -219,7 +221,7 @@ pub struct JoinConfig {
     pub inject_desync: Option<u32>,
     /// Give up after this long (s).
     pub max_seconds: u64,
-    /// Write a replay of the first race here.
+    /// Write a replay of each race here (see [`numbered`]).
     pub record: Option<PathBuf>,
     /// Write desync reports here (default: the temporary directory).
     pub forensics_dir: Option<PathBuf>,
@@ -308,18 +310,44 @@ fn write_recording<T: Transport>(
             path.display()
         ));
     }
-    if let (Some(path), Some(bytes)) = (path, node.recording()) {
-        std::fs::write(path, bytes).map_err(|source| LanError::Write {
-            path: path.clone(),
-            what: "replay",
-            source,
-        })?;
-        progress(&format!("replay written to {}", path.display()));
+    if let Some(path) = path {
+        // Every race of the event that ended, then the one cut short (an end tick), if any.
+        let finished = node.finished_recordings();
+        let mut files: Vec<&[u8]> = finished.iter().map(|(_, b)| b.as_slice()).collect();
+        let current = node.recording();
+        if finished.last().is_none_or(|(r, _)| *r != node.race()) {
+            files.extend(current.as_deref());
+        }
+        for (k, bytes) in files.iter().enumerate() {
+            let target = numbered(path, k + 1);
+            std::fs::write(&target, bytes).map_err(|source| LanError::Write {
+                path: target.clone(),
+                what: "replay",
+                source,
+            })?;
+            progress(&format!("replay written to {}", target.display()));
+        }
     }
     for report in &node.reports {
         progress(&format!("desync report written to {}", report.display()));
     }
     Ok(())
+}
+
+/// Where the `n`th race's replay of `--record FILE` goes: FILE itself for the first, then
+/// `FILE-2.lrr` (the stem numbered, the extension kept) and so on.
+pub fn numbered(path: &Path, n: usize) -> PathBuf {
+    if n <= 1 {
+        return path.to_path_buf();
+    }
+    let stem = path
+        .file_stem()
+        .map_or_else(|| "replay".into(), |s| s.to_string_lossy().into_owned());
+    let name = match path.extension() {
+        Some(ext) => format!("{stem}-{n}.{}", ext.to_string_lossy()),
+        None => format!("{stem}-{n}"),
+    };
+    path.with_file_name(name)
 }
 
 /// What `host`/`join --json` print at the end.
@@ -408,6 +436,7 @@ pub fn run_host(config: &HostConfig, progress: &mut dyn FnMut(&str)) -> Result<L
         .with_recording(config.record.is_some());
     let start = Instant::now();
     let mut started = false;
+    let mut restarted = false;
     let mut done_at: Option<Instant> = None;
     let mut last_report = 0u32;
     while start.elapsed() < Duration::from_secs(config.max_seconds) {
@@ -431,6 +460,14 @@ pub fn run_host(config: &HostConfig, progress: &mut dyn FnMut(&str)) -> Result<L
                     program: env!("CARGO_PKG_VERSION").into(),
                 },
             );
+        }
+        if let (Some(at), false, Some(sim)) = (config.restart_at, restarted, node.sim.as_ref()) {
+            let tick = sim.tick().0;
+            if node.race() == 0 && (tick >= at || node.done()) && node.restart(now) {
+                restarted = true;
+                done_at = None;
+                progress(&format!("race restarted at tick {tick}"));
+            }
         }
         if !started && node.session.joined_players() + 1 >= config.expect_players as usize && node.session.all_ready() {
             if let Some(mut host) = node.session.as_host() {

@@ -168,7 +168,11 @@ pub struct Node<T: Transport> {
     end_tick: Option<u32>,
     bot: BotState,
     championship: Option<Championship>,
+    /// The event as it stood when the race now running started: a restart goes back to it.
+    championship_before: Option<Championship>,
     recorded: Option<u16>,
+    /// Replays of the races of this event that ended (race number, file), oldest first.
+    finished_recordings: Vec<(u16, Vec<u8>)>,
     race: u16,
     /// Chat lines received (speaker, text), the last 100.
     pub chat: Vec<(String, String)>,
@@ -212,7 +216,9 @@ impl<T: Transport> Node<T> {
             end_tick: None,
             bot: BotState::default(),
             championship: None,
+            championship_before: None,
             recorded: None,
+            finished_recordings: Vec::new(),
             race: 0,
             chat: Vec::new(),
             lobby: Vec::new(),
@@ -248,7 +254,7 @@ impl<T: Transport> Node<T> {
         self
     }
 
-    /// Record the event's first race (see [`Node::recording`]).
+    /// Record every race of the event (see [`Node::recording`], [`Node::finished_recordings`]).
     pub fn with_recording(mut self, on: bool) -> Self {
         self.recorder = on.then(|| {
             Recorder::new(
@@ -272,12 +278,36 @@ impl<T: Transport> Node<T> {
         self
     }
 
-    /// The replay file of the first race, if recording.
+    /// The replay file of the race now running (or just over), if recording.
     pub fn recording(&self) -> Option<Vec<u8>> {
         if self.recording_gap.is_some() {
             return None;
         }
         self.recorder.as_ref().map(Recorder::finish)
+    }
+
+    /// The replays of the event's races that ended, oldest first (race number, file; the last
+    /// 64); a restarted race's abandoned run is not among them.
+    pub fn finished_recordings(&self) -> &[(u16, Vec<u8>)] {
+        &self.finished_recordings
+    }
+
+    /// Whether this peer only watches the race now running: it has no car (a spectator), or
+    /// its car is out of the world (knocked out of the event before this race).
+    pub fn spectating(&self) -> bool {
+        match (self.slot, self.sim.as_ref()) {
+            (None, _) => true,
+            (Some(slot), Some(sim)) => sim.car_view(slot).is_none_or(|c| !c.present),
+            (Some(_), None) => false,
+        }
+    }
+
+    /// The host's RESTART (pause menu, `lockrace host --restart-at`): the race now running, or
+    /// just over, starts again from tick 0 on every peer, its result void. Returns false on a
+    /// joiner or before the first start.
+    pub fn restart(&mut self, now: u64) -> bool {
+        let out = self.championship_before.as_ref().map_or(0, eliminated_mask_of);
+        self.session.as_host().is_some_and(|mut h| h.restart(now, out))
     }
 
     /// Where a recording asked for could not start from tick 0: this peer joined the race
@@ -367,16 +397,26 @@ impl<T: Transport> Node<T> {
                 slot,
                 race,
                 race_type,
+                restart,
             } => match assets.setup_of(&setup).map_err(|e| e.to_string()).and_then(|s| {
                 let sim = Sim::new(&s).map_err(|e| e.to_string())?;
                 Ok((s, sim))
             }) {
                 Ok((s, sim)) => {
-                    if race == 0 || self.championship.is_none() {
+                    let before = self.championship_before.take().filter(|_| restart);
+                    if let Some(before) = before {
+                        // A restart: the abandoned race (even one that had ended) never counts.
+                        self.championship = Some(before);
+                    } else if race == 0 || self.championship.is_none() {
                         self.championship = Some(Championship::new(race_type, s.cars.len() as u8));
                     }
-                    if race == 0 && self.recorder.is_some() {
+                    self.championship_before = self.championship.clone();
+                    if restart {
+                        self.finished_recordings.retain(|(r, _)| r.wrapping_add(1) != race);
+                    }
+                    if self.recorder.is_some() {
                         self.recorder = Some(Recorder::new(assets.fingerprint(), setup.clone(), 60));
+                        self.recording_gap = None;
                     }
                     self.own_snapshots.clear();
                     self.setup = Some(s);
@@ -431,10 +471,8 @@ impl<T: Transport> Node<T> {
                         }
                     }
                 }
-                if self.race == 0 {
-                    if let Some(r) = self.recorder.as_mut().filter(|r| r.ticks() == frame) {
-                        r.record(&inputs, sim);
-                    }
+                if let Some(r) = self.recorder.as_mut().filter(|r| r.ticks() == frame) {
+                    r.record(&inputs, sim);
                 }
                 if self.inject_desync_at == Some(tick) {
                     self.inject_desync_at = None;
@@ -456,6 +494,12 @@ impl<T: Transport> Node<T> {
                 }
                 if sim.is_over() && self.recorded != Some(self.race) {
                     self.recorded = Some(self.race);
+                    if let (Some(r), None) = (self.recorder.as_ref(), self.recording_gap) {
+                        if self.finished_recordings.len() >= MAX_KEPT_RECORDINGS {
+                            self.finished_recordings.remove(0);
+                        }
+                        self.finished_recordings.push((self.race, r.finish()));
+                    }
                     if let Some(c) = self.championship.as_mut() {
                         let active = c.active();
                         let order: Vec<u8> = sim
@@ -476,13 +520,11 @@ impl<T: Transport> Node<T> {
                 match Sim::restore(setup, &bytes) {
                     Ok(sim) if sim.tick().0 == tick => {
                         self.write_forensics(&sim, tick);
-                        if self.race == 0 {
-                            if let Some(r) = self.recorder.as_mut() {
-                                if tick > r.ticks() {
-                                    self.recording_gap.get_or_insert(tick);
-                                } else {
-                                    r.truncate(tick);
-                                }
+                        if let Some(r) = self.recorder.as_mut() {
+                            if tick > r.ticks() {
+                                self.recording_gap.get_or_insert(tick);
+                            } else {
+                                r.truncate(tick);
                             }
                         }
                         self.sim = Some(sim);
@@ -573,13 +615,7 @@ impl<T: Transport> Node<T> {
 
     /// Slots knocked out so far, as a mask.
     pub fn eliminated_mask(&self) -> u64 {
-        self.championship.as_ref().map_or(0, |c| {
-            c.eliminated
-                .iter()
-                .enumerate()
-                .filter(|(_, e)| **e)
-                .fold(0, |m, (i, _)| m | 1 << i)
-        })
+        self.championship.as_ref().map_or(0, eliminated_mask_of)
     }
 
     /// This peer's result.
@@ -591,6 +627,7 @@ impl<T: Transport> Node<T> {
             finished: sim.is_some_and(|s| s.is_over()),
             standings: sim.map(|s| s.standings()).unwrap_or_default(),
             race: self.race,
+            spectating: self.spectating(),
             championship: self.championship.clone(),
             desync_reports: self.reports.iter().map(|p| p.display().to_string()).collect(),
             desync_injected_at: self.desync_injected_at,
@@ -599,6 +636,18 @@ impl<T: Transport> Node<T> {
         }
     }
 }
+
+/// The slots a championship has knocked out, as a mask.
+fn eliminated_mask_of(c: &Championship) -> u64 {
+    c.eliminated
+        .iter()
+        .enumerate()
+        .filter(|(_, e)| **e)
+        .fold(0, |m, (i, _)| m | 1 << i)
+}
+
+/// How many ended races' replays a node keeps.
+const MAX_KEPT_RECORDINGS: usize = 64;
 
 /// A peer's end-of-race summary.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -613,6 +662,8 @@ pub struct PeerResult {
     pub standings: Vec<Standing>,
     /// Number of the last race of the event (0 first).
     pub race: u16,
+    /// This peer watched that race without a car of its own (see [`Node::spectating`]).
+    pub spectating: bool,
     /// Points and eliminations over the event's races.
     pub championship: Option<Championship>,
     /// Desync reports this peer wrote.

@@ -448,6 +448,13 @@ pub struct Championship {
     pub eliminated: Vec<bool>,
     /// Races run so far.
     pub races_run: u8,
+    /// Per entrant, how many times it finished in each position (index 0: wins), for the
+    /// countback that breaks a tie on points: the better best finish first, then the more of it.
+    #[serde(default)]
+    pub finishes: Vec<Vec<u8>>,
+    /// Per entrant, the race (1 first) after which it was knocked out; 0 while it is still in.
+    #[serde(default)]
+    pub knocked_out_in: Vec<u8>,
 }
 
 impl Championship {
@@ -458,6 +465,8 @@ impl Championship {
             points: vec![0; entrants as usize],
             eliminated: vec![false; entrants as usize],
             races_run: 0,
+            finishes: vec![vec![0; entrants as usize]; entrants as usize],
+            knocked_out_in: vec![0; entrants as usize],
         }
     }
 
@@ -472,6 +481,11 @@ impl Championship {
     /// Returns the entrant knocked out, if any.
     pub fn record(&mut self, order: &[u8]) -> Option<u8> {
         self.races_run = self.races_run.saturating_add(1);
+        for (pos, &e) in order.iter().enumerate() {
+            if let Some(count) = self.finishes.get_mut(e as usize).and_then(|f| f.get_mut(pos)) {
+                *count = count.saturating_add(1);
+            }
+        }
         match self.race_type {
             RaceType::Single => None,
             RaceType::Tournament { .. } => {
@@ -487,6 +501,9 @@ impl Championship {
                 if order.len() > 1 {
                     if let Some(flag) = self.eliminated.get_mut(last as usize) {
                         *flag = true;
+                    }
+                    if let Some(race) = self.knocked_out_in.get_mut(last as usize) {
+                        *race = self.races_run;
                     }
                     Some(last)
                 } else {
@@ -505,13 +522,21 @@ impl Championship {
         }
     }
 
-    /// Ranking: by points (tournament) or by survival (knock-out, winner first).
+    /// Ranking, best first: by points (tournament); by survival (knock-out: the winner, then
+    /// the one knocked out last, ...); ties broken by countback (the better best finish, then
+    /// more finishes in it, then the next position), and last by entrant order.
     pub fn ranking(&self) -> Vec<u8> {
         let mut entrants: Vec<u8> = (0..self.points.len() as u8).collect();
+        let survival = |e: u8| match self.knocked_out_in.get(e as usize).copied().unwrap_or(0) {
+            0 if !self.eliminated[e as usize] => u16::MAX,
+            race => u16::from(race),
+        };
+        let countback = |e: u8| self.finishes.get(e as usize).map_or(&[][..], Vec::as_slice);
         entrants.sort_by(|&a, &b| {
             self.points[b as usize]
                 .cmp(&self.points[a as usize])
-                .then(self.eliminated[a as usize].cmp(&self.eliminated[b as usize]))
+                .then(survival(b).cmp(&survival(a)))
+                .then(countback(b).cmp(countback(a)))
                 .then(a.cmp(&b))
         });
         entrants
@@ -530,17 +555,32 @@ mod tests {
         c.record(&[0, 2, 1]);
         assert!(!c.next_race_allowed());
         assert_eq!(c.points, vec![18, 12, 18]);
+        // 0 and 2 tie on points and on countback (a win and a second each).
         assert_eq!(c.ranking(), vec![0, 2, 1]);
+    }
+
+    #[test]
+    fn a_tie_on_points_goes_to_the_better_best_finish() {
+        let mut c = Championship::new(RaceType::Tournament { races: 3 }, 4);
+        c.record(&[2, 1, 0, 3]);
+        c.record(&[1, 3, 0, 2]);
+        c.record(&[1, 0, 3, 2]);
+        // 2 (a win, two fourths) and 0 (two thirds, a second) both have 20 points.
+        assert_eq!(c.points, vec![20, 28, 20, 19]);
+        assert_eq!(c.ranking(), vec![1, 2, 0, 3]);
     }
 
     #[test]
     fn knock_out_eliminates_the_last_until_one_is_left() {
         let mut c = Championship::new(RaceType::KnockOut, 3);
-        assert_eq!(c.record(&[0, 1, 2]), Some(2));
-        assert_eq!(c.active(), vec![0, 1]);
+        assert_eq!(c.record(&[2, 1, 0]), Some(0));
+        assert_eq!(c.active(), vec![1, 2]);
         assert!(c.next_race_allowed());
-        assert_eq!(c.record(&[1, 0]), Some(0));
+        assert_eq!(c.record(&[1, 2]), Some(2));
         assert!(!c.next_race_allowed());
+        // The winner, then the one knocked out last, then the first one out.
+        assert_eq!(c.knocked_out_in, vec![1, 0, 2]);
+        assert_eq!(c.ranking(), vec![1, 2, 0]);
     }
 
     /// A sequential race with 2 checkpoints (3 gates a lap) where each car reached its

@@ -228,6 +228,12 @@ fn a_tournament_and_a_knock_out_run_all_their_races_in_lockstep() {
                     .find(|s| s.retired)
                     .expect("a retired car in race 2");
                 assert!(champ.eliminated[out_first.slot as usize]);
+                // Its player (peer i drives slot i) watched the second race to its end, in
+                // lockstep, with no car in the world; the others drove.
+                for (i, p) in out.peers.iter().enumerate() {
+                    let p = p.as_ref().unwrap();
+                    assert_eq!(p.spectating, i == out_first.slot as usize, "peer {i}");
+                }
             }
         }
         for p in out.peers.iter().flatten() {

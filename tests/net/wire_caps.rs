@@ -106,6 +106,7 @@ fn every_length_prefix_at_its_maximum_is_refused_within_a_few_kilobytes() {
         race_type: RaceType::Single,
         setup: setup(cars),
         hash_every: 30,
+        restart: false,
     };
     let cases: Vec<(&str, Message, Message)> = vec![
         ("Inputs.inputs", inputs(vec![]), inputs(vec![[0; 4]])),

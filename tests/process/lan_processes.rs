@@ -1,6 +1,7 @@
 //! Separate processes over loopback UDP: `lockrace host` and two `lockrace join`, bots driving,
 //! one joiner with an injected desync. They finish the race with equal hashes, the desync is
-//! detected and repaired, and each `--json` summary carries the documented fields.
+//! detected and repaired, the host restarts the race (`--restart-at`) after it, and each
+//! `--json` summary carries the documented fields.
 
 use std::process::Stdio;
 
@@ -37,6 +38,8 @@ fn host_and_joiners_as_processes_agree_after_a_repaired_desync() {
             "--json",
             "--max-seconds",
             "120",
+            "--restart-at",
+            "420",
         ])
         .arg("--record")
         .arg(&replay)
@@ -99,11 +102,14 @@ fn host_and_joiners_as_processes_agree_after_a_repaired_desync() {
         assert_eq!(s["final_hash"], summaries[0]["final_hash"], "{s}");
         assert_eq!(s["final_tick"], summaries[0]["final_tick"]);
         assert_eq!(s["finished"], true);
+        // Race number 1: the restart of race 0, which every peer dropped at its tick 420.
+        assert_eq!(s["race"], 1, "{s}");
     }
     assert_eq!(summaries[1]["desyncs_detected"], 1, "{}", summaries[1]);
     assert!(summaries[1]["resyncs"].as_u64().unwrap() >= 1);
     assert_eq!(summaries[2]["desyncs_detected"], 0);
-    // The desynced joiner wrote a report of the very tick; the host's replay verifies.
+    // The desynced joiner wrote a report of the very tick (in the abandoned run); the host's
+    // replay of the restarted race verifies from a fresh tick 0 and ends on the agreed hash.
     let reports = summaries[1]["desync_reports"].as_array().unwrap();
     assert_eq!(reports.len(), 1, "{}", summaries[1]);
     assert!(reports[0].as_str().unwrap().starts_with(dir.to_str().unwrap()));

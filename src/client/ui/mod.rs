@@ -7,6 +7,7 @@
 
 pub mod hud;
 mod replays;
+mod results;
 
 use std::time::Duration;
 
@@ -49,6 +50,9 @@ pub enum UiAction {
     ScanLan,
     /// Watch this replay file.
     WatchReplay(std::path::PathBuf),
+    /// Save the replay of the race just run where the player typed (see
+    /// `client::replays::save_as`).
+    SaveReplayAs(String),
     /// Close the program.
     Quit,
 }
@@ -123,6 +127,8 @@ pub struct Ui {
     pub replays: Vec<std::path::PathBuf>,
     /// The replay of the race just run, once saved.
     pub saved_replay: Option<std::path::PathBuf>,
+    /// The "save replay as" field, and where it last saved one.
+    pub save_as: (String, Option<std::path::PathBuf>),
 }
 
 fn race_type_of(index: usize, races: u8) -> RaceType {
@@ -205,6 +211,7 @@ impl Ui {
             replays_dir: None,
             replays: Vec::new(),
             saved_replay: None,
+            save_as: (String::new(), None),
         }
     }
 
@@ -544,6 +551,10 @@ impl Ui {
                             if big_button(ui, "Resume") {
                                 self.paused = false;
                             }
+                            if view.hosting && big_button(ui, "Restart race") {
+                                self.paused = false;
+                                actions.push(UiAction::Game(Command::Restart));
+                            }
                             if big_button(ui, "Leave race") {
                                 self.paused = false;
                                 actions.push(UiAction::Leave);
@@ -694,124 +705,6 @@ impl Ui {
                     ui.label("empty player places are driven by bots");
                 } else if ui.checkbox(&mut self.ready, "ready").changed() {
                     actions.push(UiAction::Game(Command::Ready(self.ready)));
-                }
-                if ui.button("Leave").clicked() {
-                    actions.push(UiAction::Leave);
-                }
-            });
-        });
-    }
-
-    fn results(&mut self, ctx: &egui::Context, view: &GameView, actions: &mut Vec<UiAction>) {
-        let over = view.phase == Phase::EventOver;
-        let title = if over { "Results" } else { "Race results" };
-        menu(ctx, title, |ui| {
-            ui.set_min_width(420.0);
-            let points = view.championship.as_ref().map(|c| c.points.clone());
-            let go = view.race_setup.as_ref().map_or(0, |s| s.start.go_tick());
-            egui::Grid::new("results")
-                .num_columns(5)
-                .striped(true)
-                .spacing([18.0, 6.0])
-                .show(ui, |ui| {
-                    for h in ["Pos", "Car", "Driver", "Time", "Points"] {
-                        ui.label(RichText::new(h).strong());
-                    }
-                    ui.end_row();
-                    for s in &view.standings {
-                        let driver = view
-                            .lobby
-                            .iter()
-                            .find(|e| e.slot == Some(s.slot))
-                            .map_or_else(|| "bot".to_string(), |e| e.nick.clone());
-                        let time = match (s.finished, s.finish_tick) {
-                            // Race time counts from GO.
-                            (true, Some(t)) => hud::race_time(crate::sim::time::Tick(t.saturating_sub(go)).seconds()),
-                            _ if s.retired => "retired".into(),
-                            _ => "-".into(),
-                        };
-                        let own = view.slot == Some(s.slot);
-                        let name = RichText::new(format!("{}", s.slot + 1));
-                        ui.label(s.position.to_string());
-                        ui.label(if own { name.strong() } else { name });
-                        ui.label(driver);
-                        ui.label(time);
-                        ui.label(
-                            points
-                                .as_ref()
-                                .and_then(|p| p.get(s.slot as usize))
-                                .map_or_else(|| "-".into(), |p| p.to_string()),
-                        );
-                        ui.end_row();
-                    }
-                });
-            if let Some(c) = view
-                .championship
-                .as_ref()
-                .filter(|c| matches!(c.race_type, RaceType::Tournament { .. }))
-            {
-                ui.separator();
-                ui.label(RichText::new(if over { "Final championship" } else { "Championship" }).strong());
-                egui::Grid::new("championship")
-                    .num_columns(3)
-                    .striped(true)
-                    .spacing([18.0, 6.0])
-                    .show(ui, |ui| {
-                        for h in ["Pos", "Driver", "Points"] {
-                            ui.label(RichText::new(h).strong());
-                        }
-                        ui.end_row();
-                        for (rank, entrant) in c.ranking().iter().enumerate() {
-                            let driver = view
-                                .lobby
-                                .iter()
-                                .find(|e| e.slot == Some(*entrant))
-                                .map_or_else(|| format!("bot {}", entrant + 1), |e| e.nick.clone());
-                            let text = RichText::new(driver);
-                            ui.label((rank + 1).to_string());
-                            ui.label(if view.slot == Some(*entrant) {
-                                text.strong()
-                            } else {
-                                text
-                            });
-                            ui.label(c.points.get(*entrant as usize).copied().unwrap_or(0).to_string());
-                            ui.end_row();
-                        }
-                    });
-            }
-            if let Some(c) = &view.championship {
-                let out: Vec<String> = c
-                    .eliminated
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, e)| **e)
-                    .map(|(i, _)| (i + 1).to_string())
-                    .collect();
-                if !out.is_empty() {
-                    ui.label(format!("knocked out: car {}", out.join(", car ")));
-                }
-                ui.label(format!("{} after race {}", race_type_name(c.race_type), view.race + 1));
-            }
-            if let Some(path) = &self.saved_replay {
-                ui.horizontal(|ui| {
-                    ui.label(format!(
-                        "Replay saved: {}",
-                        path.file_name()
-                            .map_or_else(String::new, |n| n.to_string_lossy().into_owned())
-                    ));
-                    if ui.button("Watch replay").clicked() {
-                        actions.push(UiAction::WatchReplay(path.clone()));
-                    }
-                });
-            }
-            ui.separator();
-            ui.horizontal(|ui| {
-                if view.hosting && !over {
-                    if ui.button(RichText::new("Continue: next race").size(18.0)).clicked() {
-                        actions.push(UiAction::Game(Command::Continue));
-                    }
-                } else if !over {
-                    ui.label("waiting for the host to start the next race");
                 }
                 if ui.button("Leave").clicked() {
                     actions.push(UiAction::Leave);

@@ -18,6 +18,9 @@ pub enum Request {
         setup: SetupDesc,
         /// This peer's slot (none: spectator).
         slot: Option<u8>,
+        /// The race before (number `race - 1`) was restarted: this is the same race of the
+        /// event again, and its result replaces that one's.
+        restart: bool,
     },
     /// Call [`Session::set_local_input`] with the local player's input for `tick`.
     SampleInput {

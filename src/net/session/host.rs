@@ -608,6 +608,7 @@ impl Session {
                         race_type: h.race_type,
                         setup: h.setup.clone(),
                         hash_every: hash_every as u16,
+                        restart: h.restart,
                     },
                 ));
             }

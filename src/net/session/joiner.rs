@@ -140,6 +140,7 @@ impl Session {
             race_type,
             setup,
             hash_every,
+            restart,
         } = message
         else {
             return false;
@@ -152,6 +153,7 @@ impl Session {
             // A new race of the event: everything of the previous one is dropped.
             p.setup = Some(setup.clone());
             p.race_type = race_type;
+            p.restart = restart;
             self.config.hash_every = hash_every;
             p.race = Some(race);
             p.started = true;
@@ -173,6 +175,7 @@ impl Session {
                 race_type,
                 setup,
                 slot: p.slot,
+                restart,
             });
         }
         true

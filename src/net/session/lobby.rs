@@ -16,6 +16,7 @@ impl Session {
                     race_type: h.race_type,
                     setup: h.setup.clone(),
                     slot: h.local_slot,
+                    restart: h.restart,
                 });
                 h.last_start_sent = 0;
             }
@@ -91,13 +92,18 @@ impl Session {
         }
     }
 
-    /// Host: starts the next race of the event now; `eliminated` slots (knock-out) watch it.
-    pub(super) fn host_next_race(&mut self, now: u64, eliminated: u64) {
-        let Role::Host(h) = &mut self.role else { return };
+    /// Host: starts the next race of the event now, or (`restart`) the one running again from
+    /// tick 0; `eliminated` slots (knock-out) watch it. Every peer drops what it has of the race
+    /// before when the Start of the new race number reaches it, so all begin the new one from
+    /// the same tick 0, whatever tick of the old one each had reached. Returns false before the
+    /// first start.
+    pub(super) fn host_new_race(&mut self, now: u64, eliminated: u64, restart: bool) -> bool {
+        let Role::Host(h) = &mut self.role else { return false };
         if h.start_ms.is_none() {
-            return;
+            return false;
         }
         h.race += 1;
+        h.restart = restart;
         h.eliminated = eliminated;
         h.frames.clear();
         h.local_inputs.clear();
@@ -116,6 +122,7 @@ impl Session {
         }
         h.start_ms = None;
         self.host_start(now);
+        true
     }
 
     /// Host: the race number of the event now running (0 first).
@@ -237,7 +244,15 @@ impl HostControl<'_> {
     /// After a race of a tournament or knock-out: the next race, with `eliminated` (a slot mask)
     /// out of it; it starts now.
     pub fn next_race(&mut self, now: u64, eliminated: u64) {
-        self.session.host_next_race(now, eliminated);
+        self.session.host_new_race(now, eliminated, false);
+    }
+
+    /// The admin's RESTART: the race now running (or just over) starts again now from tick 0
+    /// on every peer, as the next race number with the Start marked `restart`, so its result
+    /// replaces the abandoned one's; `eliminated` (a slot mask: those knocked out before this
+    /// race) stay out. Returns false before the first start.
+    pub fn restart(&mut self, now: u64, eliminated: u64) -> bool {
+        self.session.host_new_race(now, eliminated, true)
     }
 
     /// Removes every present peer `target` names: it is told so, its slot is free again in the

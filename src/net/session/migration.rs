@@ -254,6 +254,7 @@ impl Session {
             race: p.race.unwrap_or(0),
             race_type: p.race_type,
             eliminated: 0,
+            restart: p.restart,
             lobby_changed: false,
             last_lobby_sent: now,
             refusals: Self::refusal_table(),

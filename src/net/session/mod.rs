@@ -233,6 +233,8 @@ struct Host {
     race: u16,
     race_type: RaceType,
     eliminated: u64,
+    /// The race now running restarts the one before it (see `HostControl::restart`).
+    restart: bool,
     lobby_changed: bool,
     last_lobby_sent: u64,
     /// Refusals of other protocol versions (unauthenticated senders): per IP prefix and in total.
@@ -324,6 +326,8 @@ struct Peer {
     /// The car the host's last lobby shows in our slot (we ask again while it differs).
     lobby_car: Option<String>,
     race_type: RaceType,
+    /// The race as started restarts the one before it (a peer becoming host passes it on).
+    restart: bool,
 }
 
 /// A peer's view of an election after the host went silent.
@@ -446,6 +450,7 @@ impl Session {
                 race: 0,
                 race_type: RaceType::Single,
                 eliminated: 0,
+                restart: false,
                 lobby_changed: true,
                 last_lobby_sent: 0,
                 refusals: Self::refusal_table(),
@@ -543,6 +548,7 @@ impl Session {
                 setup: None,
                 lobby_car: None,
                 race_type: RaceType::Single,
+                restart: false,
             })),
             config,
             out: Output::default(),
