@@ -163,6 +163,7 @@ fn host_node(assets: &Assets, spec: &HostSpec, input: LiveInput) -> Result<Node<
     };
     let transport = Link::Udp(spec.bind).open()?;
     let mut session = Session::host(config, desc, Some(0));
+    session.set_nick(&spec.nick);
     if let Some(mut host) = session.as_host() {
         host.set_race_type(spec.race_type);
     }
@@ -241,6 +242,9 @@ fn run(
             match command {
                 Command::Leave => leave = true,
                 Command::Ready(r) => node.session.set_ready(r),
+                Command::Nick(nick) if !node.session.set_nick(&nick) => {
+                    lock(&shared).notice(format!("cannot go by {nick:?} now"));
+                }
                 Command::Car(car) if !node.session.set_car(&car) => {
                     lock(&shared).notice(format!("cannot change to the {car} now"));
                 }

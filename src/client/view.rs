@@ -78,6 +78,8 @@ pub enum Command {
     Ready(bool),
     /// In the lobby: the car to drive.
     Car(String),
+    /// In the lobby: the nick to go by.
+    Nick(String),
     /// A chat line.
     Chat(String),
     /// Host, in the lobby: the race to run.

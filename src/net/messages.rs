@@ -285,6 +285,12 @@ pub enum Message {
     },
     /// Host -> a peer: you were removed by the host and may not come back to this session.
     Kicked,
+    /// Peer -> host, in the lobby: call me this from now on (repeated with `Ready` until the
+    /// host's lobby shows it; a nick another member has is not taken).
+    Nick {
+        /// The new nick.
+        nick: String,
+    },
 }
 
 /// One person in the lobby.
@@ -329,7 +335,9 @@ pub enum DecodeError {
     Range(&'static str),
 }
 
-fn name_ok(s: &str) -> bool {
+/// Whether a nick (or a car or track name) is one the protocol carries: 1 to [`MAX_NAME`] bytes
+/// of printable ASCII and spaces.
+pub fn name_ok(s: &str) -> bool {
     !s.is_empty() && s.len() <= MAX_NAME && s.chars().all(|c| c.is_ascii_graphic() || c == ' ')
 }
 
@@ -383,6 +391,7 @@ impl Message {
             } => (setup_ok(setup) && *hash_every > 0 && race_type_ok(race_type), "setup"),
             Message::Chat { text } => (text.len() <= MAX_CHAT, "chat"),
             Message::Car { car } => (name_ok(car), "car"),
+            Message::Nick { nick } => (name_ok(nick), "nick"),
             Message::ChatRelay { from, text } => (name_ok(from) && text.len() <= MAX_CHAT, "chat"),
             Message::Lobby {
                 players,
@@ -526,6 +535,9 @@ mod tests {
                 keys: vec![("[2001:db8::1]:65535".parse().unwrap(), [0xff; 32]); MAX_PAIR_KEYS],
             },
             Message::Kicked,
+            Message::Nick {
+                nick: "n".repeat(MAX_NAME),
+            },
             Message::Roster {
                 race: 1,
                 members: vec![("[2001:db8::1]:7777".parse().unwrap(), Some(15), u64::MAX); MAX_ROSTER],

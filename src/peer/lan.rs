@@ -426,6 +426,7 @@ pub fn run_host(config: &HostConfig, progress: &mut dyn FnMut(&str)) -> Result<L
         InputSource::Neutral
     };
     let mut session = Session::host(session_config, setup, Some(0));
+    session.set_nick(&config.nick);
     if let Some(mut host) = session.as_host() {
         for target in &config.kick {
             host.deny(target.clone());

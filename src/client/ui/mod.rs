@@ -127,6 +127,8 @@ pub struct Ui {
     pub replays: Vec<std::path::PathBuf>,
     /// The replay of the race just run, once saved.
     pub saved_replay: Option<std::path::PathBuf>,
+    /// The lobby's nick field.
+    pub lobby_nick: String,
     /// The "save replay as" field, and where it last saved one.
     pub save_as: (String, Option<std::path::PathBuf>),
 }
@@ -212,6 +214,7 @@ impl Ui {
             replays: Vec::new(),
             saved_replay: None,
             save_as: (String::new(), None),
+            lobby_nick: String::new(),
         }
     }
 
@@ -654,6 +657,7 @@ impl Ui {
                     }
                 });
             }
+            self.nick_row(ui, view, actions);
             if view.hosting {
                 ui.separator();
                 ui.collapsing("Change the race", |ui| {
@@ -710,6 +714,42 @@ impl Ui {
                     actions.push(UiAction::Leave);
                 }
             });
+        });
+    }
+}
+
+impl Ui {
+    /// The lobby's "Your nick" row: a nick the wire cannot carry or another player already
+    /// has is refused here, with a word; a good one goes to the host and into the settings.
+    fn nick_row(&mut self, ui: &mut egui::Ui, view: &GameView, actions: &mut Vec<UiAction>) {
+        if self.lobby_nick.is_empty() {
+            self.lobby_nick = self.settings.nick.clone();
+        }
+        ui.horizontal(|ui| {
+            ui.label("Your nick");
+            ui.add(
+                egui::TextEdit::singleline(&mut self.lobby_nick)
+                    .char_limit(16)
+                    .desired_width(160.0),
+            );
+            if ui.button("Change").clicked() {
+                let nick = crate::client::settings::wire_nick(&self.lobby_nick);
+                let own = view.slot.or(view.hosting.then_some(0));
+                let taken = view
+                    .lobby
+                    .iter()
+                    .any(|e| e.nick.eq_ignore_ascii_case(&nick) && (e.slot.is_none() || e.slot != own));
+                if nick.is_empty() {
+                    self.error = Some("a nick is 1-16 letters, digits, signs or spaces".into());
+                } else if taken && nick != self.settings.nick {
+                    self.error = Some(format!("another player goes by {nick}"));
+                } else {
+                    self.lobby_nick = nick.clone();
+                    self.settings.nick = nick.clone();
+                    actions.push(UiAction::Game(Command::Nick(nick)));
+                    actions.push(UiAction::SettingsChanged);
+                }
+            }
         });
     }
 }

@@ -70,6 +70,7 @@ impl Session {
             Message::Chat { text } => self.host_on_chat(i, text),
             Message::Ready { ready } => self.host_on_ready(i, ready),
             Message::Car { car } => self.host_on_car(i, car),
+            Message::Nick { nick } => self.host_on_nick(i, nick),
             Message::ResyncRequest { tick } => self.host_on_resync_request(now, i, tick),
             Message::SnapshotAck { tick } => self.host_on_snapshot_ack(i, tick),
             Message::Leave => self.host_on_leave(i),
@@ -323,6 +324,24 @@ impl Session {
                     h.lobby_changed = true;
                 }
             }
+        }
+        true
+    }
+
+    /// A member's new nick: taken only in the lobby, trimmed, and when no other member (nor the
+    /// host) goes by it (case aside), so a kick by nick still names one person.
+    fn host_on_nick(&mut self, i: usize, nick: String) -> bool {
+        let Role::Host(h) = &mut self.role else { return false };
+        let nick = nick.trim().to_string();
+        let lobby = h.start_ms.is_none() && h.race == 0;
+        let taken = h.nick.eq_ignore_ascii_case(&nick)
+            || h.peers
+                .iter()
+                .enumerate()
+                .any(|(k, p)| k != i && !p.gone && p.nick.eq_ignore_ascii_case(&nick));
+        if lobby && !taken && crate::net::messages::name_ok(&nick) && h.peers[i].nick != nick {
+            h.peers[i].nick = nick;
+            h.lobby_changed = true;
         }
         true
     }

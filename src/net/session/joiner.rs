@@ -202,6 +202,14 @@ impl Session {
         };
         let Role::Peer(p) = &mut self.role else { return false };
         p.lobby_car = p.slot.and_then(|s| setup.cars.get(s as usize)).map(|c| c.0.clone());
+        // Our new nick is in: stop asking. (A spectator cannot tell its own entry; it asks
+        // until the start, which costs a few bytes a second.)
+        let ours = players.iter().find(|e| e.slot.is_some() && e.slot == p.slot);
+        if ours.is_some_and(|e| p.nick_wanted.as_ref() == Some(&e.nick)) {
+            if let Some(nick) = p.nick_wanted.take() {
+                p.nick = nick;
+            }
+        }
         self.out.events.push(Event::Lobby {
             players,
             setup,
@@ -435,6 +443,9 @@ impl Session {
                 // Only while the host's lobby shows another car than the one we asked for.
                 if p.lobby_car.as_ref().is_some_and(|c| *c != p.car) {
                     sends.push(Message::Car { car: p.car.clone() });
+                }
+                if let Some(nick) = &p.nick_wanted {
+                    sends.push(Message::Nick { nick: nick.clone() });
                 }
             }
             if p.started {

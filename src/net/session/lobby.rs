@@ -25,7 +25,7 @@ impl Session {
 
     pub(super) fn lobby_of(h: &Host) -> Vec<LobbyEntry> {
         let mut players = vec![LobbyEntry {
-            nick: "host".into(),
+            nick: h.nick.clone(),
             slot: h.local_slot,
             ready: true,
         }];
@@ -143,11 +143,12 @@ impl Session {
         match &self.role {
             Role::Host(h) => {
                 let targets: Vec<SocketAddr> = h.peers.iter().filter(|p| !p.gone).map(|p| p.addr).collect();
+                let from = h.nick.clone();
                 for to in targets {
                     self.push(
                         to,
                         Message::ChatRelay {
-                            from: "host".into(),
+                            from: from.clone(),
                             text: text.clone(),
                         },
                     );
@@ -156,6 +157,35 @@ impl Session {
             Role::Peer(p) => {
                 let host = p.host;
                 self.push(host, Message::Chat { text });
+            }
+        }
+    }
+
+    /// In the lobby: the nick this player goes by (trimmed; 1-16 printable ASCII characters
+    /// and spaces). The host takes its own at once; a peer asks the host, which takes it unless
+    /// another member goes by it (the lobby then keeps showing the old one). Returns false for
+    /// a nick the protocol cannot carry, or once the event has started.
+    pub fn set_nick(&mut self, nick: &str) -> bool {
+        let nick = nick.trim();
+        if !crate::net::messages::name_ok(nick) {
+            return false;
+        }
+        match &mut self.role {
+            Role::Peer(p) => {
+                if p.started {
+                    return false;
+                }
+                p.nick_wanted = Some(nick.into());
+                p.last_ready_sent = 0;
+                true
+            }
+            Role::Host(h) => {
+                if h.start_ms.is_some() || h.race > 0 {
+                    return false;
+                }
+                h.nick = nick.into();
+                h.lobby_changed = true;
+                true
             }
         }
     }

@@ -255,6 +255,7 @@ impl Session {
             race_type: p.race_type,
             eliminated: 0,
             restart: p.restart,
+            nick: p.nick.clone(),
             lobby_changed: false,
             last_lobby_sent: now,
             refusals: Self::refusal_table(),

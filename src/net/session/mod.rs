@@ -235,6 +235,8 @@ struct Host {
     eliminated: u64,
     /// The race now running restarts the one before it (see `HostControl::restart`).
     restart: bool,
+    /// The host player's nick in the lobby and in chat ("host" until set).
+    nick: String,
     lobby_changed: bool,
     last_lobby_sent: u64,
     /// Refusals of other protocol versions (unauthenticated senders): per IP prefix and in total.
@@ -328,6 +330,8 @@ struct Peer {
     race_type: RaceType,
     /// The race as started restarts the one before it (a peer becoming host passes it on).
     restart: bool,
+    /// The nick we asked for with `set_nick`, until the host's lobby shows it.
+    nick_wanted: Option<String>,
 }
 
 /// A peer's view of an election after the host went silent.
@@ -451,6 +455,7 @@ impl Session {
                 race_type: RaceType::Single,
                 eliminated: 0,
                 restart: false,
+                nick: "host".into(),
                 lobby_changed: true,
                 last_lobby_sent: 0,
                 refusals: Self::refusal_table(),
@@ -549,6 +554,7 @@ impl Session {
                 lobby_car: None,
                 race_type: RaceType::Single,
                 restart: false,
+                nick_wanted: None,
             })),
             config,
             out: Output::default(),

@@ -661,3 +661,52 @@ fn regression_only_a_member_of_the_session_gets_a_pong() {
     let mut joiner = Session::join(config, addr(1), "bob", "coupe", false);
     assert_eq!(pongs(&joiner.poll(0, &[(addr(1), ping(41))]), addr(1)), 0);
 }
+
+#[test]
+fn a_nick_changes_in_the_lobby_unless_another_member_has_it() {
+    let setup = SetupDesc {
+        track: "arena".into(),
+        laps: 1,
+        cars: vec![("coupe".into(), false); 3],
+        start: crate::net::messages::StartRules::NONE,
+    };
+    let mut host = Session::host(SessionConfig::default(), setup, Some(0));
+    assert!(host.set_nick("Ada"));
+    let mut ann = Session::join(SessionConfig::default(), addr(1), "ann", "coupe", false);
+    let mut bob = Session::join(SessionConfig::default(), addr(1), "bob", "coupe", false);
+    // Datagrams passed by hand for `ms` milliseconds; returns the host's lobby nicks.
+    let run = |host: &mut Session, ann: &mut Session, bob: &mut Session, from: u64, ms: u64| {
+        let (mut to_host, mut to_ann, mut to_bob) = (Vec::new(), Vec::new(), Vec::new());
+        for now in from..from + ms {
+            let out = host.poll(now, &std::mem::take(&mut to_host));
+            for (to, bytes) in out.send {
+                match to {
+                    t if t == addr(2) => to_ann.push((addr(1), bytes)),
+                    t if t == addr(3) => to_bob.push((addr(1), bytes)),
+                    _ => {}
+                }
+            }
+            for (who, inbox, at) in [(&mut *ann, &mut to_ann, addr(2)), (&mut *bob, &mut to_bob, addr(3))] {
+                let out = who.poll(now, &std::mem::take(inbox));
+                to_host.extend(
+                    out.send
+                        .into_iter()
+                        .filter(|(to, _)| *to == addr(1))
+                        .map(|(_, b)| (at, b)),
+                );
+            }
+        }
+        host.lobby().into_iter().map(|e| e.nick).collect::<Vec<_>>()
+    };
+    assert_eq!(run(&mut host, &mut ann, &mut bob, 0, 1500), ["Ada", "ann", "bob"]);
+    assert!(ann.set_nick("  Annie "));
+    // Bob asks for the host's nick (case aside): refused, he stays bob.
+    assert!(bob.set_nick("ADA"));
+    assert_eq!(run(&mut host, &mut ann, &mut bob, 1500, 1500), ["Ada", "Annie", "bob"]);
+    assert!(!ann.set_nick(""), "an empty nick");
+    assert!(!ann.set_nick("Zoë"), "a nick the wire cannot carry");
+    // Once the race has started, nicks stay.
+    host.as_host().unwrap().start(3000);
+    assert!(!host.set_nick("Eve"));
+    assert_eq!(run(&mut host, &mut ann, &mut bob, 3000, 500)[0], "Ada");
+}
