@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Regenerates the screenshots in docs/screenshots/: the offscreen race views (`lockrace render`)
 # and the window's screens (`lockrace play --screenshot`): main menu, lobby, race with HUD,
-# results, the start lights, the wrong-way warning (driven with keys by xdotool: apt-get install
+# results, the championship table, a time trial's ghost, the start lights, the wrong-way warning (driven with keys by xdotool: apt-get install
 # xdotool). Needs any wgpu adapter (software Vulkan works: apt-get install mesa-vulkan-drivers)
 # and, for the window, a display: without one it starts Xvfb (apt-get install xvfb).
 set -euo pipefail
@@ -32,6 +32,12 @@ play --local 3 --track arena --laps 1 --autopilot --screenshot $out/results.png 
 play --local 7 --track circuit --laps 3 --autopilot --countdown 1 --screenshot $out/standings-tower.png --screenshot-on race --screenshot-after 45
 # The replay viewer on the circuit's golden replay.
 play --replay tests/golden/replays/circuit.lrr --screenshot $out/replay-viewer.png --screenshot-on race --screenshot-after 6
+# The championship table after the first race of a three-race tournament.
+play --local 3 --races 3 --track arena --laps 1 --autopilot --countdown 0 --screenshot $out/championship.png --screenshot-on results --screenshot-after 1
+# A time trial against the ghost of a bot's best lap (the player waits on the grid).
+ghost=$(mktemp -d)/ghost.lrr
+$bin sim --track arena --cars 1 --laps 2 --record "$ghost" >/dev/null
+play --time-trial --ghost "$ghost" --laps 1 --screenshot $out/ghost-lap.png --screenshot-on race --screenshot-after 6
 # Two of the three red lights lit (1.4 s into the 3 s countdown).
 play --local 3 --track circuit --screenshot $out/start-lights.png --screenshot-on race --screenshot-after 1.4
 # Wrong way: alone, no countdown; keys turn the car round on the grid and drive it back.

@@ -563,3 +563,74 @@ fn the_window_plays_a_replay_as_it_was_recorded() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_time_trial_shows_the_ghost_of_a_replays_best_lap_and_refuses_a_file_without_one() {
+    if !adapter_or_skip() {
+        return;
+    }
+    let Some(x) = xvfb() else { return };
+    let dir = std::env::temp_dir().join(format!("lockrace-trial-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // A friend's replay: one bot, two laps of the arena.
+    let ghost = dir.join("friend.lrr");
+    let lockrace = || std::process::Command::new(env!("CARGO_BIN_EXE_lockrace"));
+    let sim = lockrace()
+        .args(["sim", "--track", "arena", "--cars", "1", "--laps", "2", "--record"])
+        .arg(&ghost)
+        .output()
+        .unwrap();
+    assert!(sim.status.success(), "{}", String::from_utf8_lossy(&sim.stderr));
+    let settings = dir.join("settings.ron");
+    let trial = |ghost: &std::path::Path| {
+        lockrace_on(
+            &x.display,
+            &[
+                "play",
+                "--time-trial",
+                "--ghost",
+                ghost.to_str().unwrap(),
+                "--track",
+                "circuit",
+                "--countdown",
+                "0",
+                "--size",
+                "640x360",
+                "--settings",
+                settings.to_str().unwrap(),
+                "--exit-after",
+                "6",
+                "--json",
+            ],
+            std::time::Duration::from_secs(120),
+        )
+    };
+    let out = trial(&ghost);
+    assert!(
+        out.status.success(),
+        "the time trial failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    // Alone on the ghost's track, the ghost drawn in every frame
+    // but those where it sits on the player's car at the line.
+    assert_eq!(report["cars"], 1, "{report}");
+    let (ghost_frames, race_frames) = (
+        report["ghost_frames"].as_u64().unwrap(),
+        report["race_frames"].as_u64().unwrap(),
+    );
+    assert!(ghost_frames > 20 && ghost_frames + 5 >= race_frames, "{report}");
+    // A replay in which nobody completes a lap has no ghost: said, not raced.
+    let short = dir.join("short.lrr");
+    let sim = lockrace()
+        .args(["sim", "--track", "arena", "--cars", "1", "--ticks", "200", "--record"])
+        .arg(&short)
+        .output()
+        .unwrap();
+    assert!(sim.status.success(), "{}", String::from_utf8_lossy(&sim.stderr));
+    let out = trial(&short);
+    assert!(!out.status.success());
+    let said = String::from_utf8_lossy(&out.stderr);
+    assert!(said.contains("no car completes a lap"), "{said}");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -237,12 +237,24 @@ pub struct PlayArgs {
     /// Skip the menus: race against this many bots at once (0: alone, against the clock).
     #[arg(long, value_parser = clap::value_parser!(u8).range(0..=15))]
     pub local: Option<u8>,
+    /// With --local: a tournament of this many races (points after each, a championship table)
+    /// instead of a single race.
+    #[arg(long, requires = "local", value_parser = clap::value_parser!(u8).range(2..=20))]
+    pub races: Option<u8>,
     /// Skip the menus: host on loopback and wait in the lobby.
     #[arg(long, conflicts_with = "local")]
     pub lobby: bool,
     /// Skip the menus: watch this replay (pause, seek, speed, follow any car).
     #[arg(long, conflicts_with_all = ["local", "lobby"])]
     pub replay: Option<PathBuf>,
+    /// Skip the menus: a time trial, alone against the ghost of one's best lap on this track
+    /// with this car (kept beside the replays), or of `--ghost`.
+    #[arg(long, conflicts_with_all = ["local", "lobby", "replay"])]
+    pub time_trial: bool,
+    /// The time trial's ghost: the best lap in this replay file (one's own or a friend's); its
+    /// track is raced.
+    #[arg(long, requires = "time_trial", value_name = "REPLAY")]
+    pub ghost: Option<PathBuf>,
     /// Track of the race.
     #[arg(long)]
     pub track: Option<String>,

@@ -12,6 +12,8 @@ pub mod settings;
 #[cfg(feature = "render")]
 pub mod telemetry;
 #[cfg(feature = "render")]
+pub mod time_trial;
+#[cfg(feature = "render")]
 pub mod ui;
 pub mod view;
 #[cfg(feature = "render")]

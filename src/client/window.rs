@@ -63,6 +63,8 @@ pub enum ShotWhen {
 pub struct PlayOptions {
     /// Start a local race against this many bots at once (no menus).
     pub local_bots: Option<u8>,
+    /// A `local_bots` race is a tournament of this many races.
+    pub races: Option<u8>,
     /// Host on loopback and wait in the lobby (docs screenshots).
     pub lobby: bool,
     /// Track of a `local_bots` race.
@@ -87,6 +89,8 @@ pub struct PlayOptions {
     pub exit_after_s: Option<f32>,
     /// Watch this replay file instead of racing (no menus).
     pub replay: Option<PathBuf>,
+    /// Start a time trial at once (no menus), against `ghost`'s best lap when given.
+    pub time_trial: Option<Option<PathBuf>>,
     /// Write one JSON line per drawn race frame here: the followed car's tick, position,
     /// heading, speed, laps and finish (for keyboard-driving tests and tools).
     pub telemetry: Option<PathBuf>,
@@ -115,6 +119,8 @@ pub struct PlayReport {
     pub race_fps: f64,
     /// Cars in the race.
     pub cars: usize,
+    /// Frames that drew a time trial's ghost.
+    pub ghost_frames: u32,
     /// The screenshot written.
     pub screenshot: Option<String>,
     /// The last phase of the game, if one ran.
@@ -194,6 +200,7 @@ pub fn play(options: PlayOptions) -> Result<PlayReport, WindowError> {
         wrong_way_shown: false,
         telemetry,
         saved_recording: None,
+        trial: None,
         last_frame: None,
         race_intervals: Vec::new(),
         report: PlayReport::default(),
@@ -260,6 +267,8 @@ struct App {
     wrong_way_shown: bool,
     /// The recording last saved (each game publishes one).
     saved_recording: Option<Arc<Vec<u8>>>,
+    /// The time trial under way (its ghost), if the game is one.
+    trial: Option<crate::client::time_trial::TimeTrial>,
     /// Where race frames are logged (`PlayOptions::telemetry`).
     telemetry: Option<crate::client::telemetry::Telemetry>,
     last_frame: Option<Instant>,
@@ -359,8 +368,12 @@ fn init_gpu(event_loop: &ActiveEventLoop, size: (u32, u32), vsync: bool) -> Resu
     })
 }
 
+mod keep;
+
 impl App {
     fn start_game(&mut self, spec: crate::client::game::GameSpec) {
+        self.trial = None;
+        self.ui.trial_note = None;
         match Game::start(spec) {
             Ok(game) => {
                 self.game = Some(game);
@@ -370,29 +383,6 @@ impl App {
                 self.ui.ready = true;
             }
             Err(e) => self.ui.error = Some(format!("cannot start the game: {e}")),
-        }
-    }
-
-    /// Saves the replay of a race just run into the replays directory (once per game).
-    fn keep_recording(&mut self, view: Option<&GameView>) {
-        let (Some(v), Some(dir)) = (view, self.ui.replays_dir.clone()) else {
-            return;
-        };
-        let Some(bytes) = v.recording.as_ref() else {
-            return;
-        };
-        if self.saved_recording.as_ref().is_some_and(|s| Arc::ptr_eq(s, bytes)) || self.ui.settings.keep_replays == 0 {
-            return;
-        }
-        self.saved_recording = Some(bytes.clone());
-        self.ui.save_as = (String::new(), None);
-        let track = v.race_setup.as_ref().map_or("race", |s| s.track.name.as_str());
-        let now = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.as_secs());
-        match crate::client::replays::save(&dir, bytes, track, now, usize::from(self.ui.settings.keep_replays)) {
-            Ok(path) => self.ui.saved_replay = Some(path),
-            Err(e) => self.ui.error = Some(format!("cannot keep the replay in {}: {e}", dir.display())),
         }
     }
 
@@ -529,15 +519,21 @@ impl App {
             }
             if let (Some((_, builder)), (previous, Some(latest))) = (&self.builder, &v.frames) {
                 let follow = self.follow.or(v.slot).unwrap_or(0);
-                let poses = match previous {
+                let (poses, alpha) = match previous {
                     Some(p) => {
                         let span = latest.at.duration_since(p.at).as_secs_f32().max(1e-3);
                         let alpha = (now.duration_since(latest.at).as_secs_f32() / span).clamp(0.0, 1.0);
-                        interpolate(&p.view.poses(), &latest.view.poses(), alpha)
+                        (interpolate(&p.view.poses(), &latest.view.poses(), alpha), alpha)
                     }
-                    None => latest.view.poses(),
+                    None => (latest.view.poses(), 0.0),
                 };
-                let s = builder.frame(&latest.view, follow, Some(&poses));
+                let mut s = builder.frame(&latest.view, follow, Some(&poses));
+                // The ghost is a tick behind like the cars: from the previous view on.
+                if let (Some(t), Some(slot)) = (&self.trial, v.slot) {
+                    let base = previous.as_ref().map_or(&latest.view, |p| &p.view);
+                    t.draw(base, slot, alpha, &mut s);
+                    self.report.ghost_frames += u32::from(!s.ghosts.is_empty());
+                }
                 let (pos, rot) = s
                     .cars
                     .get(follow as usize)
@@ -547,6 +543,9 @@ impl App {
                 let smoothed = self.smoother.push(pos, speed);
                 let camera = Camera::chase(smoothed, rot, self.orbit);
                 hud_data = hud::HudData::of(&latest.view, follow, v.slot == Some(follow));
+                if let (Some(h), Some(t)) = (hud_data.as_mut(), &self.trial) {
+                    h.ghost_lap_s = t.ghost_lap().map(|g| crate::sim::time::Tick(g).seconds());
+                }
                 if let (Some(h), Some(setup)) = (hud_data.as_mut(), v.race_setup.as_ref()) {
                     let track = &setup.track;
                     h.outline = if h.outline_is_line {
@@ -737,8 +736,10 @@ impl App {
                         g.send(c);
                     }
                 }
+                UiAction::TimeTrial(ghost) => self.start_time_trial(ghost),
                 UiAction::Leave => {
                     self.game = None;
+                    self.trial = None;
                     self.builder = None;
                     self.held.clear();
                 }
@@ -748,17 +749,7 @@ impl App {
                     Ok(bytes) => self.start_game(crate::client::game::GameSpec::Replay(bytes)),
                     Err(e) => self.ui.error = Some(e.to_string()),
                 },
-                UiAction::SaveReplayAs(typed) => {
-                    let bytes = view.as_ref().and_then(|v| v.recording.clone());
-                    let saved = bytes.map_or_else(
-                        || Err("this race has no replay to save".to_string()),
-                        |b| crate::client::replays::save_as(&typed, &b),
-                    );
-                    match saved {
-                        Ok(path) => self.ui.save_as.1 = Some(path),
-                        Err(e) => self.ui.error = Some(e),
-                    }
-                }
+                UiAction::SaveReplayAs(typed) => self.save_replay_as(&typed, view.as_ref()),
                 UiAction::Quit => event_loop.exit(),
             }
         }
@@ -820,10 +811,19 @@ impl ApplicationHandler for App {
                     event_loop.exit();
                 }
             }
+        } else if let Some(ghost) = self.options.time_trial.clone() {
+            self.start_time_trial(ghost);
+            if let Some(e) = self.ui.error.clone().filter(|_| self.game.is_none()) {
+                self.error = Some(WindowError::Window(e));
+                event_loop.exit();
+            }
         } else if let Some(bots) = self.options.local_bots {
             let mut spec = self.ui.local_race(bots);
             if let crate::client::game::GameSpec::Host(h) = &mut spec {
                 h.autopilot = self.options.autopilot;
+                if let Some(races) = self.options.races {
+                    h.race_type = crate::sim::race::RaceType::Tournament { races };
+                }
             }
             self.start_game(spec);
         } else if self.options.lobby {

@@ -14,6 +14,7 @@ pub fn run(args: PlayArgs) -> Result<ExitCode> {
     use lockrace::client::window::{PlayOptions, ShotWhen};
     let options = PlayOptions {
         local_bots: args.local,
+        races: args.races,
         lobby: args.lobby,
         track: args.track,
         laps: args.laps,
@@ -32,6 +33,7 @@ pub fn run(args: PlayArgs) -> Result<ExitCode> {
         exit_after_s: args.exit_after,
         telemetry: args.telemetry,
         replay: args.replay,
+        time_trial: args.time_trial.then_some(args.ghost),
     };
     let report = lockrace::client::window::play(options)?;
     if args.json {

@@ -17,16 +17,24 @@ struct VIn {
     @location(2) m0: vec4<f32>, @location(3) m1: vec4<f32>, @location(4) m2: vec4<f32>,
     @location(5) m3: vec4<f32>, @location(6) color: vec4<f32>,
 };
-struct VOut { @builtin(position) clip: vec4<f32>, @location(0) n: vec3<f32>, @location(1) color: vec3<f32> };
+struct VOut {
+    @builtin(position) clip: vec4<f32>, @location(0) n: vec3<f32>, @location(1) color: vec3<f32>,
+    @location(2) alpha: f32,
+};
 @vertex fn vs(v: VIn) -> VOut {
     let m = mat4x4<f32>(v.m0, v.m1, v.m2, v.m3);
     var o: VOut;
     o.clip = g.view_proj * m * vec4<f32>(v.pos, 1.0);
     o.n = (m * vec4<f32>(v.normal, 0.0)).xyz;
     o.color = v.color.rgb;
+    o.alpha = v.color.a;
     return o;
 }
 @fragment fn fs(i: VOut) -> @location(0) vec4<f32> {
+    // See-through (a ghost): every other pixel, a checkerboard that needs no blending or sorting.
+    if (i.alpha < 1.0 && ((u32(i.clip.x) + u32(i.clip.y)) & 1u) == 0u) {
+        discard;
+    }
     let n = normalize(i.n);
     let lit = max(dot(n, -g.light.xyz), 0.0);
     return vec4<f32>(i.color * (0.4 + 0.6 * lit), 1.0);
@@ -333,16 +341,23 @@ impl ScenePipeline {
             });
         }
         // Instances grouped by mesh, one draw per group; the track's meshes first and the
-        // ground last, so the depth test spares the ground's pixels under the track.
-        let mut order: Vec<usize> = (0..scene.instances.len()).collect();
-        order.sort_by_key(|i| std::cmp::Reverse(scene.instances[*i].mesh));
+        // ground last, so the depth test spares the ground's pixels under the track. Ghosts
+        // carry alpha 0.5 (the shader's checkerboard), after the solid ones of their mesh.
+        let all: Vec<(&crate::render::scene::Instance, f32)> = scene
+            .instances
+            .iter()
+            .map(|i| (i, 1.0))
+            .chain(scene.ghosts.iter().map(|i| (i, 0.5)))
+            .collect();
+        let mut order: Vec<usize> = (0..all.len()).collect();
+        order.sort_by_key(|i| std::cmp::Reverse(all[*i].0.mesh));
         self.instance_bytes.clear();
         for i in &order {
-            let inst = &scene.instances[*i];
+            let (inst, alpha) = all[*i];
             floats(&mut self.instance_bytes, &inst.model.to_cols_array());
             floats(
                 &mut self.instance_bytes,
-                &[inst.color[0], inst.color[1], inst.color[2], 1.0],
+                &[inst.color[0], inst.color[1], inst.color[2], alpha],
             );
         }
         let needed = (self.instance_bytes.len() as u64).max(16);
@@ -365,9 +380,9 @@ impl ScenePipeline {
         let ranges = self.meshes.as_ref().map_or(&[][..], |m| &m.ranges[..]);
         let mut k = 0usize;
         while k < order.len() {
-            let mesh = scene.instances[order[k]].mesh as usize;
+            let mesh = all[order[k]].0.mesh as usize;
             let start = k;
-            while k < order.len() && scene.instances[order[k]].mesh as usize == mesh {
+            while k < order.len() && all[order[k]].0.mesh as usize == mesh {
                 k += 1;
             }
             if let Some(range) = ranges.get(mesh).copied().filter(|(a, b)| b > a) {

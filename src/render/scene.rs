@@ -12,7 +12,7 @@ use std::sync::Arc;
 
 use crate::sim::race::RaceState;
 use crate::sim::track::{rotation_from_degrees, CheckpointOrder, Gate, Shape, TrackSpec};
-use crate::sim::view::RaceView;
+use crate::sim::view::{CarFrame, RaceView};
 use crate::sim::{RaceSetup, Sim};
 
 /// A mesh vertex.
@@ -52,6 +52,9 @@ pub struct Scene {
     pub meshes: Arc<Vec<Mesh>>,
     /// Instances.
     pub instances: Vec<Instance>,
+    /// Instances drawn see-through (a time trial's ghost): every other pixel, so what is
+    /// behind shows and no sorting is needed.
+    pub ghosts: Vec<Instance>,
     /// Car positions by slot (for cameras and image checks).
     pub cars: Vec<(Vec3, Quat)>,
 }
@@ -274,6 +277,82 @@ struct PropDraw {
     color: [f32; 3],
 }
 
+/// A car's drawn shape: its chassis boxes (local model matrices) and its rear lights' local
+/// centres; the wheels come with each frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CarShape {
+    boxes: Vec<Mat4>,
+    lights: [Vec3; 2],
+}
+
+impl CarShape {
+    /// The shape of a car spec.
+    pub fn of(car: &crate::sim::vehicle::spec::CarSpec) -> CarShape {
+        let boxes: Vec<Mat4> = car
+            .chassis
+            .iter()
+            .map(|b| {
+                boxed(
+                    Vec3::from(b.position),
+                    rotation_from_degrees(b.rotation),
+                    Vec3::from(b.size),
+                )
+            })
+            .collect();
+        // Rear lights on the back face of the lowest-backed chassis box (+z is forward).
+        let rear = car
+            .chassis
+            .iter()
+            .min_by(|a, b| (a.position[2] - a.size[2] / 2.0).total_cmp(&(b.position[2] - b.size[2] / 2.0)));
+        let lights = rear.map_or([Vec3::ZERO; 2], |b| {
+            let z = b.position[2] - b.size[2] / 2.0;
+            let y = b.position[1] + b.size[1] * 0.2;
+            let x = b.size[0] * 0.35;
+            [Vec3::new(b.position[0] - x, y, z), Vec3::new(b.position[0] + x, y, z)]
+        });
+        CarShape { boxes, lights }
+    }
+
+    /// Pushes the car of `frame` at the pose `(pos, rot)` in `color` into `out`.
+    pub fn draw(&self, frame: &CarFrame, (pos, rot): (Vec3, Quat), color: [f32; 3], out: &mut Vec<Instance>) {
+        let body = Mat4::from_rotation_translation(rot, pos);
+        for local in &self.boxes {
+            out.push(Instance {
+                mesh: CUBE,
+                model: body * *local,
+                color,
+            });
+        }
+        let light = if frame.brake > 0.05 { BRAKE_LIT } else { BRAKE_UNLIT };
+        for at in &self.lights {
+            out.push(Instance {
+                mesh: CUBE,
+                model: body * boxed(*at, Quat::IDENTITY, Vec3::new(0.35, 0.15, 0.06)),
+                color: light,
+            });
+        }
+        for w in &frame.wheels {
+            // Steer about the car's up axis, then spin about the axle (x).
+            let turn = Mat4::from_rotation_translation(Quat::from_rotation_y(w.steer_angle), w.center)
+                * Mat4::from_quat(Quat::from_rotation_x(w.spin_angle));
+            out.push(Instance {
+                mesh: CYLINDER,
+                model: body * turn * Mat4::from_scale(Vec3::new(w.width, w.radius, w.radius)),
+                color: TYRE,
+            });
+            // A spoke across the hub shows the spin.
+            out.push(Instance {
+                mesh: CUBE,
+                model: body * turn * Mat4::from_scale(Vec3::new(w.width * 1.05, w.radius * 1.5, w.radius * 0.3)),
+                color: HUB,
+            });
+        }
+    }
+}
+
+/// The colour of a time trial's ghost: pale, so it reads as no one's car.
+pub const GHOST_COLOR: [f32; 3] = [0.75, 0.85, 1.0];
+
 /// Builds frames of one race: the meshes and the static track are made once (per race), each
 /// frame adds the moving parts from a [`RaceView`].
 #[derive(Clone, Debug)]
@@ -282,8 +361,8 @@ pub struct SceneBuilder {
     statics: Vec<Instance>,
     props: Vec<PropDraw>,
     track: TrackSpec,
-    /// Per car: its chassis boxes (local model matrices) and its rear lights' local centres.
-    cars: Vec<(Vec<Mat4>, [Vec3; 2])>,
+    /// Per car: its shape.
+    cars: Vec<CarShape>,
 }
 
 impl SceneBuilder {
@@ -331,37 +410,7 @@ impl SceneBuilder {
                 });
             }
         }
-        let cars = setup
-            .cars
-            .iter()
-            .map(|entry| {
-                let boxes: Vec<Mat4> = entry
-                    .car
-                    .chassis
-                    .iter()
-                    .map(|b| {
-                        boxed(
-                            Vec3::from(b.position),
-                            rotation_from_degrees(b.rotation),
-                            Vec3::from(b.size),
-                        )
-                    })
-                    .collect();
-                // Rear lights on the back face of the lowest-backed chassis box (+z is forward).
-                let rear = entry
-                    .car
-                    .chassis
-                    .iter()
-                    .min_by(|a, b| (a.position[2] - a.size[2] / 2.0).total_cmp(&(b.position[2] - b.size[2] / 2.0)));
-                let lights = rear.map_or([Vec3::ZERO; 2], |b| {
-                    let z = b.position[2] - b.size[2] / 2.0;
-                    let y = b.position[1] + b.size[1] * 0.2;
-                    let x = b.size[0] * 0.35;
-                    [Vec3::new(b.position[0] - x, y, z), Vec3::new(b.position[0] + x, y, z)]
-                });
-                (boxes, lights)
-            })
-            .collect();
+        let cars = setup.cars.iter().map(|entry| CarShape::of(&entry.car)).collect();
         SceneBuilder {
             meshes: Arc::new(meshes),
             statics,
@@ -377,6 +426,7 @@ impl SceneBuilder {
         let mut scene = Scene {
             meshes: self.meshes.clone(),
             instances: self.statics.clone(),
+            ghosts: Vec::new(),
             cars: Vec::with_capacity(view.cars.len()),
         };
         for (draw, (pos, rot)) in self.props.iter().zip(&view.props) {
@@ -386,46 +436,13 @@ impl SceneBuilder {
                 color: draw.color,
             });
         }
-        for (slot, (car, (boxes, lights))) in view.cars.iter().zip(&self.cars).enumerate() {
-            let (pos, rot) = poses
+        for (slot, (car, shape)) in view.cars.iter().zip(&self.cars).enumerate() {
+            let pose = poses
                 .and_then(|p| p.get(slot).copied())
                 .unwrap_or((car.position, car.rotation));
-            scene.cars.push((pos, rot));
-            if !car.present {
-                continue;
-            }
-            let body = Mat4::from_rotation_translation(rot, pos);
-            let color = car_color(slot as u8);
-            for local in boxes {
-                scene.instances.push(Instance {
-                    mesh: CUBE,
-                    model: body * *local,
-                    color,
-                });
-            }
-            let light = if car.brake > 0.05 { BRAKE_LIT } else { BRAKE_UNLIT };
-            for at in lights {
-                scene.instances.push(Instance {
-                    mesh: CUBE,
-                    model: body * boxed(*at, Quat::IDENTITY, Vec3::new(0.35, 0.15, 0.06)),
-                    color: light,
-                });
-            }
-            for w in &car.wheels {
-                // Steer about the car's up axis, then spin about the axle (x).
-                let turn = Mat4::from_rotation_translation(Quat::from_rotation_y(w.steer_angle), w.center)
-                    * Mat4::from_quat(Quat::from_rotation_x(w.spin_angle));
-                scene.instances.push(Instance {
-                    mesh: CYLINDER,
-                    model: body * turn * Mat4::from_scale(Vec3::new(w.width, w.radius, w.radius)),
-                    color: TYRE,
-                });
-                // A spoke across the hub shows the spin.
-                scene.instances.push(Instance {
-                    mesh: CUBE,
-                    model: body * turn * Mat4::from_scale(Vec3::new(w.width * 1.05, w.radius * 1.5, w.radius * 0.3)),
-                    color: HUB,
-                });
+            scene.cars.push(pose);
+            if car.present {
+                shape.draw(car, pose, car_color(slot as u8), &mut scene.instances);
             }
         }
         for gate in visible_gates(&self.track, &view.race, follow) {

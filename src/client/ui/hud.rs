@@ -91,6 +91,8 @@ pub struct HudData {
     pub last_lap_s: Option<f32>,
     /// Best lap (s).
     pub best_lap_s: Option<f32>,
+    /// A time trial's ghost lap (s; set by the window).
+    pub ghost_lap_s: Option<f32>,
     /// This lap against the best at the last gate (s, negative faster), shown for a few seconds
     /// after the gate.
     pub split_s: Option<f32>,
@@ -224,6 +226,7 @@ impl HudData {
             tower,
             last_lap_s: times.laps.last().map(|t| Tick(*t).seconds()),
             best_lap_s: times.best.map(|t| Tick(t).seconds()),
+            ghost_lap_s: None,
             split_s,
             speedo_max_kmh: ((top_kmh * 1.1 / 20.0).ceil() * 20.0).clamp(100.0, 400.0),
             speed_kmh: car.speed.abs() * 3.6,
@@ -611,9 +614,16 @@ pub fn draw(
     line(34.0, lap, 22.0, Color32::from_rgb(255, 210, 0));
     line(62.0, format!("TIME {}", race_time(hud.time_s)), 20.0, Color32::WHITE);
     let lap_time = |t: Option<f32>| t.map_or_else(|| "-".to_string(), race_time);
+    let ghost = hud
+        .ghost_lap_s
+        .map_or_else(String::new, |g| format!("   GHOST {}", race_time(g)));
     line(
         88.0,
-        format!("LAST {}   BEST {}", lap_time(hud.last_lap_s), lap_time(hud.best_lap_s)),
+        format!(
+            "LAST {}   BEST {}{ghost}",
+            lap_time(hud.last_lap_s),
+            lap_time(hud.best_lap_s)
+        ),
         15.0,
         Color32::from_gray(210),
     );

@@ -50,6 +50,9 @@ pub enum UiAction {
     ScanLan,
     /// Watch this replay file.
     WatchReplay(std::path::PathBuf),
+    /// A time trial: against the best lap of this replay file (its track), or one's own best
+    /// on the host form's track.
+    TimeTrial(Option<std::path::PathBuf>),
     /// Save the replay of the race just run where the player typed (see
     /// `client::replays::save_as`).
     SaveReplayAs(String),
@@ -129,6 +132,8 @@ pub struct Ui {
     pub saved_replay: Option<std::path::PathBuf>,
     /// The lobby's nick field.
     pub lobby_nick: String,
+    /// What the last time trial did with its best lap (results screen).
+    pub trial_note: Option<String>,
     /// The "save replay as" field, and where it last saved one.
     pub save_as: (String, Option<std::path::PathBuf>),
 }
@@ -215,6 +220,7 @@ impl Ui {
             saved_replay: None,
             save_as: (String::new(), None),
             lobby_nick: String::new(),
+            trial_note: None,
         }
     }
 
@@ -279,6 +285,9 @@ impl Ui {
                 ui.add_space(8.0);
                 if big_button(ui, "Race against bots") {
                     actions.push(UiAction::Start(self.local_race(self.host.bots.max(1))));
+                }
+                if big_button(ui, "Time trial") {
+                    actions.push(UiAction::TimeTrial(None));
                 }
                 if big_button(ui, "Host a LAN game") {
                     self.screen = Screen::Host;

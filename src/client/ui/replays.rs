@@ -1,4 +1,4 @@
-//! The replays screens: the list of kept replays (Watch one) and the viewer's control bar
+//! The replays screens: the list of kept replays (Watch one, or race its best lap's ghost) and the viewer's control bar
 //! (play/pause, step, speed, timeline, keys).
 //! May import: egui, client::{view, replays}, sim::time, and the screens' own `ui` items.
 
@@ -25,6 +25,13 @@ impl Ui {
                     ui.horizontal(|ui| {
                         if ui.button("Watch").clicked() {
                             actions.push(UiAction::WatchReplay(path.clone()));
+                        }
+                        if ui
+                            .button("Race its ghost")
+                            .on_hover_text("a time trial against the best lap in it")
+                            .clicked()
+                        {
+                            actions.push(UiAction::TimeTrial(Some(path.clone())));
                         }
                         ui.label(
                             path.file_name()

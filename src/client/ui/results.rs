@@ -75,6 +75,9 @@ impl Ui {
                     }
                 });
             }
+            if let Some(note) = &self.trial_note {
+                ui.label(RichText::new(note).strong());
+            }
             if view.recording.is_some() {
                 if self.save_as.0.is_empty() {
                     let track = view.race_setup.as_ref().map_or("race", |s| s.track.name.as_str());
