@@ -38,6 +38,13 @@ play --local 3 --races 3 --track arena --laps 1 --autopilot --countdown 0 --scre
 ghost=$(mktemp -d)/ghost.lrr
 $bin sim --track arena --cars 1 --laps 2 --record "$ghost" >/dev/null
 play --time-trial --ghost "$ghost" --laps 1 --screenshot $out/ghost-lap.png --screenshot-on race --screenshot-after 6
+# The same replay on a TV camera (C switches to it).
+play --replay tests/golden/replays/circuit.lrr --screenshot $out/replay-tv.png --screenshot-on race --screenshot-after 7 &
+window=$!
+xdotool search --sync --name lockrace windowfocus --sync
+sleep 1
+xdotool key c
+wait $window
 # Two of the three red lights lit (1.4 s into the 3 s countdown).
 play --local 3 --track circuit --screenshot $out/start-lights.png --screenshot-on race --screenshot-after 1.4
 # Wrong way: alone, no countdown; keys turn the car round on the grid and drive it back.

@@ -37,11 +37,13 @@ pub enum Action {
     OrbitRight,
     /// Follow the next car.
     NextCar,
+    /// Switch between the chase camera and the TV cameras.
+    Camera,
 }
 
 impl Action {
     /// Every action, in the order the settings list them.
-    pub const ALL: [Action; 12] = [
+    pub const ALL: [Action; 13] = [
         Action::SteerLeft,
         Action::SteerRight,
         Action::Throttle,
@@ -54,6 +56,7 @@ impl Action {
         Action::OrbitLeft,
         Action::OrbitRight,
         Action::NextCar,
+        Action::Camera,
     ];
 
     /// What the settings screen calls it.
@@ -71,6 +74,7 @@ impl Action {
             Action::OrbitLeft => "Camera left",
             Action::OrbitRight => "Camera right",
             Action::NextCar => "Follow next car",
+            Action::Camera => "Chase / TV camera",
         }
     }
 }
@@ -102,6 +106,7 @@ impl Default for Bindings {
                 (Action::OrbitLeft, k(&["KeyZ"])),
                 (Action::OrbitRight, k(&["KeyX"])),
                 (Action::NextCar, k(&["Tab"])),
+                (Action::Camera, k(&["KeyC"])),
             ],
         }
     }

@@ -192,6 +192,7 @@ pub fn play(options: PlayOptions) -> Result<PlayReport, WindowError> {
         held: Held::default(),
         follow: None,
         orbit: 0.0,
+        tv: None,
         smoother: ChaseSmoother::default(),
         builder: None,
         started: Instant::now(),
@@ -258,6 +259,8 @@ struct App {
     held: Held,
     follow: Option<u8>,
     orbit: f32,
+    /// The TV cameras, while they film instead of the chase camera.
+    tv: Option<crate::render::camera::TvCameras>,
     smoother: ChaseSmoother,
     builder: Option<(Arc<crate::sim::RaceSetup>, SceneBuilder)>,
     started: Instant,
@@ -421,6 +424,12 @@ impl App {
             return;
         }
         for action in self.ui.settings.bindings.actions_of(&name) {
+            if action == Action::Camera && down && !repeat {
+                self.tv = match self.tv.take() {
+                    Some(_) => None,
+                    None => Some(self.tv_cameras()),
+                };
+            }
             if action == Action::NextCar && down && !repeat {
                 let cars = self.builder.as_ref().map_or(0, |(s, _)| s.cars.len()) as u8;
                 if cars > 0 {
@@ -515,6 +524,9 @@ impl App {
                 if !self.builder.as_ref().is_some_and(|(s, _)| Arc::ptr_eq(s, setup)) {
                     self.builder = Some((setup.clone(), SceneBuilder::new(setup)));
                     self.smoother = ChaseSmoother::default();
+                    if self.tv.is_some() {
+                        self.tv = Some(self.tv_cameras());
+                    }
                 }
             }
             if let (Some((_, builder)), (previous, Some(latest))) = (&self.builder, &v.frames) {
@@ -541,7 +553,10 @@ impl App {
                     .unwrap_or((Vec3::ZERO, Quat::IDENTITY));
                 let speed = latest.view.cars.get(follow as usize).map_or(0.0, |c| c.speed);
                 let smoothed = self.smoother.push(pos, speed);
-                let camera = Camera::chase(smoothed, rot, self.orbit);
+                let camera = match self.tv.as_mut() {
+                    Some(tv) => tv.film(pos),
+                    None => Camera::chase(smoothed, rot, self.orbit),
+                };
                 hud_data = hud::HudData::of(&latest.view, follow, v.slot == Some(follow));
                 if let (Some(h), Some(t)) = (hud_data.as_mut(), &self.trial) {
                     h.ghost_lap_s = t.ghost_lap().map(|g| crate::sim::time::Tick(g).seconds());

@@ -1,5 +1,6 @@
 //! Cameras: the seed's chase camera (position and target follow a speed-weighted average of
-//! the car's recent positions), an orbit offset, and an overview of the whole track; and the
+//! the car's recent positions), an orbit offset, an overview of the whole track, and TV
+//! cameras (trackside posts that film the car as it passes and cut to the next); and the
 //! projection of world points to pixels (used by image checks and the HUD).
 //! May import: glam.
 
@@ -83,6 +84,84 @@ impl Camera {
     }
 }
 
+/// TV cameras: posts beside a track's racing line, one every `spacing` metres, alternately
+/// left and right, raised; the post nearest the followed car films it, zoomed so the car keeps
+/// its size, and the picture cuts to another post only once that one is clearly nearer, so a
+/// car passing by is filmed from ahead, alongside and behind before the cut.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TvCameras {
+    posts: Vec<Vec3>,
+    current: Option<usize>,
+    cuts: u32,
+}
+
+/// How much nearer another post must be before the picture cuts to it.
+const TV_CUT_RATIO: f32 = 0.7;
+
+impl TvCameras {
+    /// Posts along the closed `line` (at least two points; none otherwise).
+    pub fn along(line: &[Vec3], spacing: f32) -> TvCameras {
+        let spacing = spacing.max(5.0);
+        let mut posts = Vec::new();
+        let mut carried = 0.0f32;
+        let n = line.len();
+        for i in 0..if n >= 2 { n } else { 0 } {
+            let (a, b) = (line[i], line[(i + 1) % n]);
+            let step = b - a;
+            let len = Vec3::new(step.x, 0.0, step.z).length();
+            if len < 1e-3 {
+                continue;
+            }
+            let side = Vec3::new(-step.z, 0.0, step.x) / len;
+            let mut at = spacing - carried;
+            while at <= len {
+                let sign = if posts.len() % 2 == 0 { 1.0 } else { -1.0 };
+                posts.push(a + step * (at / len) + side * (14.0 * sign) + Vec3::Y * 6.0);
+                at += spacing;
+            }
+            carried = (carried + len) % spacing;
+        }
+        TvCameras {
+            posts,
+            current: None,
+            cuts: 0,
+        }
+    }
+
+    /// The posts.
+    pub fn posts(&self) -> &[Vec3] {
+        &self.posts
+    }
+
+    /// Cuts so far (the first picture is not one).
+    pub fn cuts(&self) -> u32 {
+        self.cuts
+    }
+
+    /// The camera on the car at `car` (a chase-like view from above it without posts).
+    pub fn film(&mut self, car: Vec3) -> Camera {
+        let distance = |i: usize| self.posts[i].distance(car);
+        let nearest = (0..self.posts.len()).min_by(|a, b| distance(*a).total_cmp(&distance(*b)));
+        let Some(nearest) = nearest else {
+            return Camera::chase(car, Quat::IDENTITY, 0.0);
+        };
+        let keep = self
+            .current
+            .filter(|c| distance(nearest) >= distance(*c) * TV_CUT_RATIO);
+        if keep.is_none() {
+            if self.current.is_some_and(|c| c != nearest) {
+                self.cuts += 1;
+            }
+            self.current = Some(nearest);
+        }
+        let eye = self.posts[self.current.unwrap_or(nearest)];
+        let target = car + Vec3::Y * 0.8;
+        // A car about 10 m across the picture's height, near or far.
+        let fov_y = (2.0 * (5.0 / eye.distance(target).max(1.0)).atan()).clamp(6f32.to_radians(), 60f32.to_radians());
+        Camera { eye, target, fov_y }
+    }
+}
+
 /// The seed's chase smoothing: the camera follows a speed-weighted average of the car's recent
 /// positions, so it lags more (and swings less) at speed.
 #[derive(Clone, Debug, Default)]
@@ -113,6 +192,40 @@ mod tests {
         assert!((x as i32 - 640).abs() <= 1 && (y as i32 - 360).abs() <= 1, "{x} {y}");
         assert!(cam.eye.z < 5.0, "behind a car facing +z");
         assert_eq!(cam.project(cam.eye - (cam.target - cam.eye), 1280, 720), None);
+    }
+
+    #[test]
+    fn tv_cameras_film_a_car_round_a_lap_from_beside_the_track_and_cut_as_it_passes() {
+        // A 200 x 100 m rectangle.
+        let line = [
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(200.0, 0.0, 0.0),
+            Vec3::new(200.0, 0.0, 100.0),
+            Vec3::new(0.0, 0.0, 100.0),
+        ];
+        let mut tv = TvCameras::along(&line, 60.0);
+        assert_eq!(tv.posts().len(), 10, "600 m of line, a post every 60 m");
+        for p in tv.posts() {
+            assert!(p.y > 5.0, "posts are raised");
+        }
+        // Drive the lap a metre at a time: the car is always in the picture, never far.
+        let mut seen = 0;
+        for k in 0..600 {
+            let d = k as f32;
+            let car = match d {
+                d if d < 200.0 => Vec3::new(d, 0.0, 0.0),
+                d if d < 300.0 => Vec3::new(200.0, 0.0, d - 200.0),
+                d if d < 500.0 => Vec3::new(500.0 - d, 0.0, 100.0),
+                d => Vec3::new(0.0, 0.0, 600.0 - d),
+            };
+            let cam = tv.film(car);
+            assert!(cam.eye.distance(car) < 80.0, "filmed from {} m", cam.eye.distance(car));
+            seen += usize::from(cam.project(car, 1280, 720).is_some());
+        }
+        assert_eq!(seen, 600, "the car left the picture");
+        // It cuts from post to post, about once per post, not back and forth.
+        assert!((8..=12).contains(&tv.cuts()), "{} cuts", tv.cuts());
+        assert_eq!(TvCameras::along(&line[..1], 60.0).posts().len(), 0);
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! What the window keeps of the races it shows: each race's replay saved into the replays
-//! directory, "save replay as", and time trials (their ghost, and a new best lap kept as the
-//! next ghost).
-//! May import: client::{game, view, replays, time_trial, ui}, record::replay, assets.
+//! directory, "save replay as", time trials (their ghost, and a new best lap kept as the next
+//! ghost), and the TV camera posts of the track.
+//! May import: client::{game, view, replays, time_trial, ui}, record::replay, render::camera, assets.
 
 use std::sync::Arc;
 
@@ -67,6 +67,16 @@ impl App {
             Ok(path) => self.ui.saved_replay = Some(path),
             Err(e) => self.ui.error = Some(format!("cannot keep the replay in {}: {e}", dir.display())),
         }
+    }
+
+    /// TV camera posts along the racing line of the race on screen (none before one).
+    pub(super) fn tv_cameras(&self) -> crate::render::camera::TvCameras {
+        let line = self
+            .builder
+            .as_ref()
+            .map(|(s, _)| s.track.bot_line())
+            .unwrap_or_default();
+        crate::render::camera::TvCameras::along(&line, 70.0)
     }
 
     /// "Save replay as": the replay of the race on screen, where the player typed.
