@@ -66,9 +66,11 @@ fn seek(runs: u32, json: bool) -> Result<ExitCode> {
     } else {
         let opens: Vec<String> = r.open_ms.iter().map(|ms| format!("{ms:.0}")).collect();
         println!(
-            "replay seek: {} ticks ({:.0} s of race, 8 cars); open (keyframes every {} ticks) {} ms per run",
+            "replay seek: {} ticks ({:.0} s of race, 8 cars), {} bytes of which {} keyframes (every {} ticks); open {} ms per run",
             r.ticks,
             r.ticks as f64 / f64::from(lockrace::sim::time::TICK_HZ),
+            r.bytes,
+            r.keyframe_bytes,
             lockrace::record::player::KEYFRAME_TICKS,
             opens.join(", ")
         );

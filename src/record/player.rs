@@ -1,20 +1,20 @@
-//! Watching a replay: [`Player`] re-simulates a recorded race once when it opens, keeping a
-//! snapshot every [`KEYFRAME_TICKS`] and the recorded frames, so a viewer seeks to any tick by
-//! restoring the keyframe at or before it and stepping the rest (at most 10 s of race).
+//! Watching a replay: [`Player`] holds a snapshot every [`KEYFRAME_TICKS`] and the recorded
+//! frames, so a viewer seeks to any tick by restoring the keyframe at or before it and
+//! stepping the rest (at most 10 s of race). The keyframes come from the file (format 3: each
+//! is restored once on opening, so a damaged one is refused then, not mid-seek), or, for a
+//! version 1 or 2 file, from one re-simulation when it opens.
 //!
-//! The keyframes live in memory, not in the file: a snapshot of an 8-car race is ~29 kB, thirty
-//! of them for five minutes would make a 15 kB replay a megabyte, and building them costs one
-//! re-simulation (under a second for five minutes of 8 cars in a release build). Every state a
-//! viewer shows is therefore a state `replay verify` would check.
+//! A file's keyframes are what the file says: a viewer shows them as they are, while `replay
+//! verify` re-simulates and compares every one of them byte for byte with the true state, and
+//! `replay hash --tick` never uses them.
 //! May import: record::replay, sim, assets, net::messages (tests).
 
 use crate::assets::Assets;
-use crate::record::replay::{parse, race_of, Frames, ReplayError, ReplayHeader};
+use crate::record::replay::{parse, race_of, unpack_keyframe, Frames, ReplayError, ReplayHeader};
 use crate::sim::input::FrameInputs;
 use crate::sim::Sim;
 
-/// A keyframe every this many ticks (10 s).
-pub const KEYFRAME_TICKS: u32 = 600;
+pub use crate::record::replay::KEYFRAME_TICKS;
 
 /// A replay opened for watching.
 pub struct Player {
@@ -26,16 +26,29 @@ pub struct Player {
 }
 
 impl Player {
-    /// Parses the file, builds its race from `assets` and re-simulates it once for keyframes.
+    /// Parses the file, builds its race from `assets`, and takes its keyframes (or, from an
+    /// older file, re-simulates it once for them).
     pub fn open(bytes: &[u8], assets: &Assets) -> Result<Player, ReplayError> {
         let body = parse(bytes)?;
         let (setup, mut sim) = race_of(&body, assets)?;
         let frames: Vec<FrameInputs> = Frames::of(&body).collect();
         let mut keyframes = vec![sim.snapshot()];
-        for frame in &frames {
-            sim.step(frame);
-            if sim.tick().0.is_multiple_of(KEYFRAME_TICKS) {
-                keyframes.push(sim.snapshot());
+        if body.keyframes.is_empty() {
+            for frame in &frames {
+                sim.step(frame);
+                if sim.tick().0.is_multiple_of(KEYFRAME_TICKS) {
+                    keyframes.push(sim.snapshot());
+                }
+            }
+        }
+        for (k, packed) in body.keyframes.iter().enumerate() {
+            let tick = (k as u32 + 1) * KEYFRAME_TICKS;
+            let damaged = |why: String| ReplayError::Body(format!("keyframe of tick {tick}: {why}"));
+            let snapshot = unpack_keyframe(packed).ok_or_else(|| damaged("does not decompress".into()))?;
+            match Sim::restore(&setup, &snapshot) {
+                Ok(s) if s.tick().0 == tick => keyframes.push(snapshot),
+                Ok(s) => return Err(damaged(format!("it holds tick {}", s.tick().0))),
+                Err(e) => return Err(damaged(e.to_string())),
             }
         }
         Ok(Player {

@@ -6,17 +6,21 @@
 //! ```text
 //! offset size field
 //!      0    8 magic "LRREPLAY"
-//!      8    2 format version (u16) = 2 (1 is still read)
+//!      8    2 format version (u16) = 3 (1 and 2 are still read)
 //!     10    4 body length N (u32), at most 64 MiB
 //!     14    N body: postcard(ReplayBody)
 //!   14+N    8 xxh3-64 of bytes 0..14+N
 //! ```
 //! `ReplayBody` = header (format, program version, asset fingerprint, track, laps, cars with
 //! their bot flags, hash interval, tick count), per slot a list of runs `(length, input)` where
-//! `input` is the 4-byte wire input, the retire events `(tick, mask)`, and the hash breakdowns.
+//! `input` is the 4-byte wire input, the retire events `(tick, mask)`, the hash breakdowns, and
+//! a keyframe every [`KEYFRAME_TICKS`] (10 s): the sim's snapshot of that tick, lz4-compressed
+//! with its size first, so a viewer seeks without re-simulating the race and `verify` checks
+//! each against the re-simulated state byte for byte.
 //! Version 2 added the start rules to the setup; a version 1 file is a race without a
-//! countdown (`StartRules::NONE`) and verifies as it always did.
-//! May import: sim, assets, net::messages (SetupDesc), serde, postcard, thiserror, indicatif.
+//! countdown (`StartRules::NONE`) and verifies as it always did. Version 3 added the
+//! keyframes; a version 2 or 1 file has none (a viewer builds them by re-simulating).
+//! May import: sim, assets, net::messages (SetupDesc), serde, postcard, lz4_flex, thiserror, indicatif.
 
 use std::io::IsTerminal;
 
@@ -33,7 +37,12 @@ use crate::sim::Sim;
 /// File magic.
 pub const MAGIC: [u8; 8] = *b"LRREPLAY";
 /// Format version.
-pub const FORMAT_VERSION: u16 = 2;
+pub const FORMAT_VERSION: u16 = 3;
+/// A keyframe every this many ticks (10 s).
+pub const KEYFRAME_TICKS: u32 = 600;
+/// Largest keyframe snapshot, uncompressed (bytes): a file claiming more is refused before
+/// anything is allocated for it.
+pub const MAX_KEYFRAME: usize = 16 * 1024 * 1024;
 /// The oldest format version still read.
 pub const OLDEST_FORMAT_VERSION: u16 = 1;
 /// Largest body (bytes).
@@ -100,6 +109,42 @@ pub(crate) struct ReplayBody {
     runs: Vec<Vec<(u32, [u8; 4])>>,
     retire: Vec<(u32, u64)>,
     hashes: Vec<HashBreakdown>,
+    /// `keyframes[k]`: the lz4-compressed (size first) snapshot of tick `(k + 1) *
+    /// KEYFRAME_TICKS`; empty in version 1 and 2 files.
+    pub(crate) keyframes: Vec<Vec<u8>>,
+}
+
+/// The body of a version 2 file: no keyframes.
+#[derive(Deserialize)]
+struct ReplayBodyV2 {
+    header: ReplayHeader,
+    runs: Vec<Vec<(u32, [u8; 4])>>,
+    retire: Vec<(u32, u64)>,
+    hashes: Vec<HashBreakdown>,
+}
+
+impl ReplayBodyV2 {
+    fn upgrade(self) -> ReplayBody {
+        ReplayBody {
+            header: self.header,
+            runs: self.runs,
+            retire: self.retire,
+            hashes: self.hashes,
+            keyframes: Vec::new(),
+        }
+    }
+}
+
+/// A keyframe's snapshot, decompressed; `None` when it claims more than [`MAX_KEYFRAME`]
+/// bytes or does not decompress.
+pub(crate) fn unpack_keyframe(packed: &[u8]) -> Option<Vec<u8>> {
+    let claimed = packed
+        .get(..4)
+        .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize)?;
+    if claimed > MAX_KEYFRAME {
+        return None;
+    }
+    lz4_flex::decompress_size_prepended(packed).ok()
 }
 
 /// The body of a version 1 file: the setup had no start rules.
@@ -135,6 +180,7 @@ impl ReplayBodyV1 {
             runs: self.runs,
             retire: self.retire,
             hashes: self.hashes,
+            keyframes: Vec::new(),
         }
     }
 }
@@ -160,6 +206,7 @@ impl Recorder {
                 runs: vec![Vec::new(); slots],
                 retire: Vec::new(),
                 hashes: Vec::new(),
+                keyframes: Vec::new(),
             },
         }
     }
@@ -180,6 +227,11 @@ impl Recorder {
         self.body.header.ticks += 1;
         if sim.tick().0.is_multiple_of(self.body.header.hash_every) {
             self.body.hashes.push(sim.hash_breakdown());
+        }
+        if sim.tick().0.is_multiple_of(KEYFRAME_TICKS) {
+            self.body
+                .keyframes
+                .push(lz4_flex::compress_prepend_size(&sim.snapshot()));
         }
     }
 
@@ -210,6 +262,7 @@ impl Recorder {
         }
         self.body.retire.retain(|(t, _)| *t < ticks);
         self.body.hashes.retain(|b| b.tick <= ticks);
+        self.body.keyframes.truncate((ticks / KEYFRAME_TICKS) as usize);
         self.body.header.ticks = ticks;
     }
 
@@ -260,10 +313,10 @@ pub(crate) fn parse(bytes: &[u8]) -> Result<ReplayBody, ReplayError> {
         return Err(ReplayError::Checksum);
     }
     let raw = &bytes[14..14 + len];
-    let decoded = if version == 1 {
-        postcard::from_bytes::<ReplayBodyV1>(raw).map(ReplayBodyV1::upgrade)
-    } else {
-        postcard::from_bytes::<ReplayBody>(raw)
+    let decoded = match version {
+        1 => postcard::from_bytes::<ReplayBodyV1>(raw).map(ReplayBodyV1::upgrade),
+        2 => postcard::from_bytes::<ReplayBodyV2>(raw).map(ReplayBodyV2::upgrade),
+        _ => postcard::from_bytes::<ReplayBody>(raw),
     };
     let body = decoded.map_err(|e| ReplayError::Body(e.to_string()))?;
     let h = &body.header;
@@ -296,6 +349,24 @@ pub(crate) fn parse(bytes: &[u8]) -> Result<ReplayBody, ReplayError> {
             body.hashes.len(),
             h.ticks,
             h.hash_every
+        )));
+    }
+    // One keyframe every 10 s from version 3 on, none missing (a file must not get past
+    // `verify` by dropping the keyframes it would fail on), each within the size cap.
+    let keyframes = if version >= 3 { h.ticks / KEYFRAME_TICKS } else { 0 };
+    if body.keyframes.len() as u64 != u64::from(keyframes) {
+        return Err(ReplayError::Body(format!(
+            "{} keyframes recorded, {keyframes} expected for {} ticks (one every {KEYFRAME_TICKS})",
+            body.keyframes.len(),
+            h.ticks
+        )));
+    }
+    if let Some(k) = body.keyframes.iter().position(|k| {
+        k.get(..4)
+            .is_none_or(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize > MAX_KEYFRAME)
+    }) {
+        return Err(ReplayError::Body(format!(
+            "keyframe {k} claims more than {MAX_KEYFRAME} bytes"
         )));
     }
     for (slot, runs) in body.runs.iter().enumerate() {
@@ -444,6 +515,8 @@ pub struct VerifyReport {
     pub ticks: u32,
     /// Hash checks passed.
     pub hashes_checked: u32,
+    /// Keyframes found equal, byte for byte, to the re-simulated state's snapshot.
+    pub keyframes_checked: u32,
     /// Final hash of the re-simulation.
     pub final_hash: String,
     /// First divergence: tick and subsystem.
@@ -471,6 +544,8 @@ pub fn verify(bytes: &[u8], assets: &Assets) -> Result<VerifyReport, ReplayError
     let bar = (std::io::stderr().is_terminal() && h.ticks > 6000).then(|| indicatif::ProgressBar::new(h.ticks as u64));
     let mut hashes = body.hashes.iter().peekable();
     let mut checked = 0;
+    let mut keyframes = body.keyframes.iter();
+    let mut keyframes_checked = 0;
     for (tick, frame) in Frames::of(&body).enumerate() {
         sim.step(&frame);
         if let Some(expected) = hashes.next_if(|b| b.tick == sim.tick().0) {
@@ -482,6 +557,7 @@ pub fn verify(bytes: &[u8], assets: &Assets) -> Result<VerifyReport, ReplayError
                 return Ok(VerifyReport {
                     ticks: sim.tick().0,
                     hashes_checked: checked,
+                    keyframes_checked,
                     final_hash: hex(actual.total),
                     divergence: Some(Divergence {
                         tick: expected.tick,
@@ -492,6 +568,39 @@ pub fn verify(bytes: &[u8], assets: &Assets) -> Result<VerifyReport, ReplayError
                 });
             }
             checked += 1;
+        }
+        // After the hash, which names the subsystem when the state itself differs.
+        if sim.tick().0.is_multiple_of(KEYFRAME_TICKS) {
+            if let Some(packed) = keyframes.next() {
+                let actual = sim.snapshot();
+                let stored = unpack_keyframe(packed);
+                if stored.as_deref() != Some(actual.as_slice()) {
+                    if let Some(b) = bar {
+                        b.finish_and_clear();
+                    }
+                    let subsystem = match &stored {
+                        None => "keyframe (does not decompress)".to_string(),
+                        Some(stored) => {
+                            let at = stored.iter().zip(&actual).position(|(a, b)| a != b);
+                            let at = at.unwrap_or(stored.len().min(actual.len()));
+                            format!("keyframe (snapshot differs from byte {at})")
+                        }
+                    };
+                    return Ok(VerifyReport {
+                        ticks: sim.tick().0,
+                        hashes_checked: checked,
+                        keyframes_checked,
+                        final_hash: hex(sim.state_hash()),
+                        divergence: Some(Divergence {
+                            tick: sim.tick().0,
+                            expected: hex(hash_bytes(stored.as_deref().unwrap_or_default())),
+                            actual: hex(hash_bytes(&actual)),
+                            subsystem,
+                        }),
+                    });
+                }
+                keyframes_checked += 1;
+            }
         }
         if let Some(b) = &bar {
             if tick % 600 == 0 {
@@ -509,9 +618,16 @@ pub fn verify(bytes: &[u8], assets: &Assets) -> Result<VerifyReport, ReplayError
             body.hashes.len()
         )));
     }
+    if keyframes_checked as usize != body.keyframes.len() {
+        return Err(ReplayError::Body(format!(
+            "only {keyframes_checked} of {} keyframes were compared",
+            body.keyframes.len()
+        )));
+    }
     Ok(VerifyReport {
         ticks: sim.tick().0,
         hashes_checked: checked,
+        keyframes_checked,
         final_hash: hex(sim.state_hash()),
         divergence: None,
     })
@@ -548,11 +664,53 @@ mod tests {
         let (bytes, assets) = recorded(600);
         let report = verify(&bytes, &assets).unwrap();
         assert!(report.divergence.is_none());
-        assert_eq!((report.ticks, report.hashes_checked), (600, 20));
-        // 600 ticks x 2 slots x 4 bytes raw; runs make it far smaller.
-        assert!(bytes.len() < 600 * 8 / 2, "{} bytes", bytes.len());
+        assert_eq!(
+            (report.ticks, report.hashes_checked, report.keyframes_checked),
+            (600, 20, 1)
+        );
+        // 600 ticks x 2 slots x 4 bytes raw; runs make it far smaller (keyframe aside).
+        let keyframes: usize = parse(&bytes).unwrap().keyframes.iter().map(|k| k.len() + 3).sum();
+        assert!(
+            bytes.len() - keyframes < 600 * 8 / 2,
+            "{} bytes",
+            bytes.len() - keyframes
+        );
         let (header, hashes) = info(&bytes).unwrap();
         assert_eq!((header.ticks, hashes), (600, 20));
+    }
+
+    #[test]
+    fn every_keyframe_is_checked_and_a_forged_one_is_named() {
+        let (bytes, assets) = recorded(1300);
+        let body = parse(&bytes).unwrap();
+        assert_eq!(body.keyframes.len(), 2, "ticks 600 and 1200");
+        let report = verify(&bytes, &assets).unwrap();
+        assert_eq!((report.keyframes_checked, report.divergence.map(|d| d.tick)), (2, None));
+        // The second keyframe from another state (a consistent file otherwise): verify names it.
+        let mut forged = body.clone();
+        let mut other = Sim::new(&assets.setup_of(&body.header.setup).unwrap()).unwrap();
+        for _ in 0..1200 {
+            other.step(&FrameInputs::neutral(2));
+        }
+        forged.keyframes[1] = lz4_flex::compress_prepend_size(&other.snapshot());
+        let report = verify(&Recorder { body: forged }.finish(), &assets).unwrap();
+        let d = report.divergence.expect("a forged keyframe passed");
+        assert_eq!((d.tick, report.keyframes_checked), (1200, 1));
+        assert!(d.subsystem.starts_with("keyframe (snapshot differs"), "{}", d.subsystem);
+        // Dropped, or claiming more than the cap: refused on reading, before any allocation.
+        let mut dropped = body.clone();
+        dropped.keyframes.pop();
+        let e = info(&Recorder { body: dropped }.finish()).unwrap_err().to_string();
+        assert!(e.contains("1 keyframes recorded, 2 expected"), "{e}");
+        let mut huge = body.clone();
+        huge.keyframes[0] = [u32::MAX.to_le_bytes().as_slice(), &[0; 8]].concat();
+        let e = info(&Recorder { body: huge }.finish()).unwrap_err().to_string();
+        assert!(e.contains("claims more than"), "{e}");
+        // Garbage that fits the cap: verify says it does not decompress.
+        let mut garbage = body;
+        garbage.keyframes[0] = [64u32.to_le_bytes().as_slice(), &[0xff; 8]].concat();
+        let report = verify(&Recorder { body: garbage }.finish(), &assets).unwrap();
+        assert_eq!(report.divergence.unwrap().subsystem, "keyframe (does not decompress)");
     }
 
     #[test]

@@ -310,7 +310,11 @@ fn record_bot_race(assets: &Assets, laps: u8, max_ticks: u32) -> Result<Vec<u8>,
 pub struct SeekBench {
     /// Ticks of the replay (five minutes of 8 cars).
     pub ticks: u32,
-    /// Wall milliseconds to open it (one re-simulation building the keyframes), per run.
+    /// Its file size (bytes) and how many of them are keyframes.
+    pub bytes: usize,
+    /// Bytes of its keyframes (lz4-compressed snapshots, one every 10 s).
+    pub keyframe_bytes: usize,
+    /// Wall milliseconds to open it (its keyframes decompressed and each restored once), per run.
     pub open_ms: Vec<f64>,
     /// Seeks timed (to seeded ticks in the last minute), over all runs.
     pub seeks: usize,
@@ -356,7 +360,15 @@ pub fn bench_seek(runs: u32) -> Result<SeekBench, BenchError> {
     }
     seeks.sort_by(f64::total_cmp);
     let pick = |q: f64| seeks[((seeks.len() - 1) as f64 * q).round() as usize];
+    let keyframe_bytes = crate::record::replay::parse(&bytes)
+        .map_err(|e| BenchError::Snapshot(e.to_string()))?
+        .keyframes
+        .iter()
+        .map(Vec::len)
+        .sum();
     Ok(SeekBench {
+        bytes: bytes.len(),
+        keyframe_bytes,
         ticks,
         open_ms,
         seeks: seeks.len(),

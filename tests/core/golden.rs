@@ -5,8 +5,9 @@
 //! - `tests/golden/replays/<track>.lrr`: the same races run to the end of their 3 laps, as
 //!   replays, re-simulated and checked hash by hash here; `lan-circuit.lrr`: a networked race
 //!   (4 peers whose bots' inputs cross a faulty in-memory network, plus 4 sim bots, 3 laps on the
-//!   circuit) as every peer recorded it; `arena-format1.lrr`: `arena.lrr` in replay format 1, kept
-//!   to show old files still verify (not re-minted).
+//!   circuit) as every peer recorded it; `arena-format1.lrr` and `arena-format2.lrr`: `arena.lrr`
+//!   in replay formats 1 and 2 (no start rules; no keyframes), kept to show old files still verify
+//!   (never re-minted).
 //!
 //! The same files must hold in every profile (CI runs this test in the test profile and in
 //! `--release`), and `scripts/determinism-matrix.sh` verifies the replays on i686, aarch64 and
@@ -193,19 +194,34 @@ fn one_corrupted_input_fails_verification_at_the_first_hash_it_can_affect() {
 }
 
 #[test]
-fn a_format_1_replay_still_verifies_as_the_same_race() {
+fn format_1_and_2_replays_still_verify_as_the_same_race_and_play() {
     // `arena-format1.lrr` is `arena.lrr` as format 1 wrote it (before the setup carried start
-    // rules): it must still read as a race without a countdown and end on the same hash.
+    // rules), `arena-format2.lrr` as format 2 wrote it (before keyframes): both must still read
+    // as a race without a countdown, end on the same hash, and open for watching (keyframes
+    // built by re-simulating) at the same state.
     let assets = Assets::embedded().unwrap();
-    let old = std::fs::read(golden_dir().join("replays/arena-format1.lrr")).unwrap();
     let new = std::fs::read(golden_dir().join("replays/arena.lrr")).unwrap();
-    assert_eq!(u16::from_le_bytes([old[8], old[9]]), 1, "the old file is format 1");
     assert_eq!(u16::from_le_bytes([new[8], new[9]]), replay::FORMAT_VERSION);
-    let (header, _) = replay::info(&old).unwrap();
-    assert_eq!(header.setup.start, lockrace::net::messages::StartRules::NONE);
-    let old_report = replay::verify(&old, &assets).unwrap();
     let new_report = replay::verify(&new, &assets).unwrap();
-    assert!(old_report.divergence.is_none(), "{:?}", old_report.divergence);
-    assert_eq!(old_report.final_hash, new_report.final_hash);
-    assert_eq!(old_report.hashes_checked, new_report.hashes_checked);
+    assert!(new_report.keyframes_checked > 0, "{new_report:?}");
+    let watched = lockrace::record::player::Player::open(&new, &assets).unwrap();
+    for (version, name) in [(1u16, "arena-format1.lrr"), (2, "arena-format2.lrr")] {
+        let old = std::fs::read(golden_dir().join("replays").join(name)).unwrap();
+        assert_eq!(u16::from_le_bytes([old[8], old[9]]), version, "{name}");
+        let (header, _) = replay::info(&old).unwrap();
+        assert_eq!(header.setup.start, lockrace::net::messages::StartRules::NONE);
+        let old_report = replay::verify(&old, &assets).unwrap();
+        assert!(old_report.divergence.is_none(), "{name}: {:?}", old_report.divergence);
+        assert_eq!(old_report.final_hash, new_report.final_hash, "{name}");
+        assert_eq!(old_report.hashes_checked, new_report.hashes_checked, "{name}");
+        assert_eq!(old_report.keyframes_checked, 0, "{name} has no keyframes");
+        let player = lockrace::record::player::Player::open(&old, &assets).unwrap();
+        for tick in [0, 599, 600, 1801, player.ticks()] {
+            assert_eq!(
+                player.seek(tick).unwrap().state_hash(),
+                watched.seek(tick).unwrap().state_hash(),
+                "{name} at tick {tick}"
+            );
+        }
+    }
 }

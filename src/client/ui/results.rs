@@ -1,7 +1,7 @@
 //! The results screen after a race: the race's order and times, the championship table
 //! (ranked by points, ties by best finish), knock-outs, the race's replay (watch it, save it
 //! as a file of one's choice), and the host's next race or restart.
-//! May import: egui, client::view, sim::{race, time}, and the screens' own `ui` items.
+//! May import: egui, client::{view, replays}, sim::{race, time}, and the screens' own `ui` items.
 
 use egui::RichText;
 
