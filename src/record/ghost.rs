@@ -13,8 +13,13 @@ use crate::assets::Assets;
 use crate::record::replay::{parse, race_of, Frames, ReplayError};
 use crate::sim::view::{CarFrame, RaceView};
 
-/// Longest lap a ghost keeps (ticks; 10 minutes): a bound on what a file can make us hold.
-pub const MAX_GHOST_TICKS: u32 = 10 * 60 * 60;
+/// Longest lap a ghost keeps (ticks; 3 minutes; the shipped tracks' laps take under one):
+/// with [`MAX_GHOST_REPLAY_TICKS`], a bound on what a file can make us hold (16 cars' current
+/// laps at most) and compute.
+pub const MAX_GHOST_TICKS: u32 = 3 * 60 * 60;
+/// Longest replay a ghost is taken from (ticks; 20 minutes): finding the best lap re-simulates
+/// the whole race, a few seconds at most for 16 cars.
+pub const MAX_GHOST_REPLAY_TICKS: u32 = 20 * 60 * 60;
 
 /// Why a replay gives no ghost.
 #[derive(Debug, Error)]
@@ -25,6 +30,12 @@ pub enum GhostError {
     /// No car completed a lap (within [`MAX_GHOST_TICKS`]).
     #[error("no car completes a lap in this replay, so it has no ghost")]
     NoLap,
+    /// Longer than [`MAX_GHOST_REPLAY_TICKS`].
+    #[error("the replay is {minutes} minutes long; a ghost is taken from a race of at most 20")]
+    TooLong {
+        /// Its length (minutes).
+        minutes: u32,
+    },
 }
 
 /// One lap of a ghost, as drawn.
@@ -69,6 +80,11 @@ impl Ghost {
     /// tie). One re-simulation; per car only the lap it is on is held besides the best two.
     pub fn best_lap(bytes: &[u8], assets: &Assets) -> Result<Ghost, GhostError> {
         let body = parse(bytes)?;
+        if body.header.ticks > MAX_GHOST_REPLAY_TICKS {
+            return Err(GhostError::TooLong {
+                minutes: body.header.ticks.div_ceil(60 * 60),
+            });
+        }
         let (setup, mut sim) = race_of(&body, assets)?;
         let go = setup.start.go_tick();
         let slots = setup.cars.len();

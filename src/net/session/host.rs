@@ -328,8 +328,9 @@ impl Session {
         true
     }
 
-    /// A member's new nick: taken only in the lobby, trimmed, and when no other member (nor the
-    /// host) goes by it (case aside), so a kick by nick still names one person.
+    /// A member's new nick: taken only in the lobby, trimmed, when no other member (nor the
+    /// host) goes by it (case aside), so a kick by nick still names one person, and when the
+    /// host does not refuse that nick.
     fn host_on_nick(&mut self, i: usize, nick: String) -> bool {
         let Role::Host(h) = &mut self.role else { return false };
         let nick = nick.trim().to_string();
@@ -339,7 +340,12 @@ impl Session {
                 .iter()
                 .enumerate()
                 .any(|(k, p)| k != i && !p.gone && p.nick.eq_ignore_ascii_case(&nick));
-        if lobby && !taken && crate::net::messages::name_ok(&nick) && h.peers[i].nick != nick {
+        // A nick the host refuses at the door (`--kick NICK`) cannot be taken by a rename.
+        let denied = h
+            .deny
+            .iter()
+            .any(|d| matches!(d, KickTarget::Nick(n) if n.eq_ignore_ascii_case(&nick)));
+        if lobby && !taken && !denied && crate::net::messages::name_ok(&nick) && h.peers[i].nick != nick {
             h.peers[i].nick = nick;
             h.lobby_changed = true;
         }

@@ -672,6 +672,7 @@ fn a_nick_changes_in_the_lobby_unless_another_member_has_it() {
     };
     let mut host = Session::host(SessionConfig::default(), setup, Some(0));
     assert!(host.set_nick("Ada"));
+    host.as_host().unwrap().deny(KickTarget::Nick("mallory".into()));
     let mut ann = Session::join(SessionConfig::default(), addr(1), "ann", "coupe", false);
     let mut bob = Session::join(SessionConfig::default(), addr(1), "bob", "coupe", false);
     // Datagrams passed by hand for `ms` milliseconds; returns the host's lobby nicks.
@@ -703,10 +704,13 @@ fn a_nick_changes_in_the_lobby_unless_another_member_has_it() {
     // Bob asks for the host's nick (case aside): refused, he stays bob.
     assert!(bob.set_nick("ADA"));
     assert_eq!(run(&mut host, &mut ann, &mut bob, 1500, 1500), ["Ada", "Annie", "bob"]);
+    // Nor does a rename get past the door: a nick the host refuses stays refused.
+    assert!(bob.set_nick("Mallory"));
+    assert_eq!(run(&mut host, &mut ann, &mut bob, 3000, 1000), ["Ada", "Annie", "bob"]);
     assert!(!ann.set_nick(""), "an empty nick");
     assert!(!ann.set_nick("Zoë"), "a nick the wire cannot carry");
     // Once the race has started, nicks stay.
-    host.as_host().unwrap().start(3000);
+    host.as_host().unwrap().start(4000);
     assert!(!host.set_nick("Eve"));
-    assert_eq!(run(&mut host, &mut ann, &mut bob, 3000, 500)[0], "Ada");
+    assert_eq!(run(&mut host, &mut ann, &mut bob, 4000, 500)[0], "Ada");
 }
