@@ -15,14 +15,24 @@ impl Ui {
         let title = if over { "Results" } else { "Race results" };
         menu(ctx, title, |ui| {
             ui.set_min_width(420.0);
-            let points = view.championship.as_ref().map(|c| c.points.clone());
+            // Points only mean something in a tournament.
+            let points = view
+                .championship
+                .as_ref()
+                .filter(|c| matches!(c.race_type, RaceType::Tournament { .. }))
+                .map(|c| c.points.clone());
+            let headings: &[&str] = if points.is_some() {
+                &["Pos", "Car", "Driver", "Time", "Points"]
+            } else {
+                &["Pos", "Car", "Driver", "Time"]
+            };
             let go = view.race_setup.as_ref().map_or(0, |s| s.start.go_tick());
             egui::Grid::new("results")
-                .num_columns(5)
+                .num_columns(headings.len())
                 .striped(true)
                 .spacing([18.0, 6.0])
                 .show(ui, |ui| {
-                    for h in ["Pos", "Car", "Driver", "Time", "Points"] {
+                    for &h in headings {
                         ui.label(RichText::new(h).strong());
                     }
                     ui.end_row();
@@ -31,7 +41,7 @@ impl Ui {
                             .lobby
                             .iter()
                             .find(|e| e.slot == Some(s.slot))
-                            .map_or_else(|| "bot".to_string(), |e| e.nick.clone());
+                            .map_or_else(|| format!("bot {}", s.slot + 1), |e| e.nick.clone());
                         let time = match (s.finished, s.finish_tick) {
                             // Race time counts from GO.
                             (true, Some(t)) => hud::race_time(crate::sim::time::Tick(t.saturating_sub(go)).seconds()),
@@ -44,12 +54,9 @@ impl Ui {
                         ui.label(if own { name.strong() } else { name });
                         ui.label(driver);
                         ui.label(time);
-                        ui.label(
-                            points
-                                .as_ref()
-                                .and_then(|p| p.get(s.slot as usize))
-                                .map_or_else(|| "-".into(), |p| p.to_string()),
-                        );
+                        if let Some(p) = &points {
+                            ui.label(p.get(s.slot as usize).map_or_else(|| "-".into(), |p| p.to_string()));
+                        }
                         ui.end_row();
                     }
                 });
