@@ -23,7 +23,7 @@ use crate::client::game::{Command, Game, GameView, Phase};
 use crate::client::settings::Settings;
 use crate::client::ui::{hud, Screen, Ui, UiAction};
 use crate::net::discovery::{FoundGame, DISCOVERY_PORT};
-use crate::render::camera::{Camera, ChaseSmoother};
+use crate::render::camera::ChaseSmoother;
 use crate::render::gpu::{self, RenderError, ScenePipeline};
 use crate::render::scene::{interpolate, SceneBuilder};
 
@@ -114,6 +114,7 @@ pub fn play(options: PlayOptions) -> Result<PlayReport, WindowError> {
         orbit: 0.0,
         tv: None,
         smoother: ChaseSmoother::default(),
+        last_camera: None,
         builder: None,
         started: Instant::now(),
         screen_since: (ShotWhen::Menu, Instant::now()),
@@ -182,6 +183,8 @@ struct App {
     /// The TV cameras, while they film instead of the chase camera.
     tv: Option<crate::render::camera::TvCameras>,
     smoother: ChaseSmoother,
+    /// When the chase camera last moved (its smoothing runs on display time).
+    last_camera: Option<Instant>,
     builder: Option<(Arc<crate::sim::RaceSetup>, SceneBuilder)>,
     started: Instant,
     screen_since: (ShotWhen, Instant),
@@ -331,6 +334,15 @@ impl App {
             self.ui.key_for_rebinding(&name);
             return;
         }
+        // F11: fullscreen (borderless, on the window's monitor) and back.
+        if code == winit::keyboard::KeyCode::F11 && down && !repeat {
+            if let Some(gpu) = &self.gpu {
+                let full = gpu.window.fullscreen().is_none();
+                gpu.window
+                    .set_fullscreen(full.then_some(winit::window::Fullscreen::Borderless(None)));
+            }
+            return;
+        }
         if code == winit::keyboard::KeyCode::Escape && down && !repeat {
             self.ui.rebinding = None;
             match (&self.game, self.ui.screen) {
@@ -472,10 +484,16 @@ impl App {
                     .copied()
                     .unwrap_or((Vec3::ZERO, Quat::IDENTITY));
                 let speed = latest.view.cars.get(follow as usize).map_or(0.0, |c| c.speed);
-                let smoothed = self.smoother.push(pos, speed);
+                // Measured in display time, so the camera lags alike at any frame rate.
+                let dt = self
+                    .last_camera
+                    .map_or(1.0 / 60.0, |t| now.duration_since(t).as_secs_f32());
+                self.last_camera = Some(now);
+                let smoothed = self.smoother.push(pos, speed, dt);
+                let chase = self.smoother.camera(smoothed, rot, speed, dt, self.orbit);
                 let camera = match self.tv.as_mut() {
                     Some(tv) => tv.film(pos),
-                    None => Camera::chase(smoothed, rot, self.orbit),
+                    None => chase,
                 };
                 hud_data = hud::HudData::of(&latest.view, follow, v.slot == Some(follow));
                 if let (Some(h), Some(t)) = (hud_data.as_mut(), &self.trial) {

@@ -1,5 +1,6 @@
 //! Cameras: the seed's chase camera (position and target follow a speed-weighted average of
-//! the car's recent positions), an orbit offset, an overview of the whole track, and TV
+//! the car's recent positions over a time span; a lagging heading, farther and wider with
+//! speed), an orbit offset, an overview of the whole track, and TV
 //! cameras (trackside posts that film the car as it passes and cut to the next); and the
 //! projection of world points to pixels (used by image checks and the HUD).
 //! May import: glam.
@@ -162,22 +163,71 @@ impl TvCameras {
     }
 }
 
-/// The seed's chase smoothing: the camera follows a speed-weighted average of the car's recent
-/// positions, so it lags more (and swings less) at speed.
+/// The seed's chase smoothing, measured in time instead of frames: the camera follows a
+/// speed-weighted average of where the car was over the last [`CHASE_SPAN_S`], each sample
+/// weighted by the time it stood for too, so it lags the same at 30 and at 144 frames a second
+/// (the seed averaged its last 12 frames, whose span was the frame rate's to decide). Its
+/// heading follows the car's with a lag ([`CHASE_HEADING_S`]) instead of rigidly, and it pulls
+/// back and widens the view with speed.
 #[derive(Clone, Debug, Default)]
 pub struct ChaseSmoother {
-    recent: std::collections::VecDeque<(Vec3, f32)>,
+    /// (time, position, weight) of recent frames, oldest first.
+    recent: std::collections::VecDeque<(f32, Vec3, f32)>,
+    /// Seconds since the first frame.
+    clock: f32,
+    /// The smoothed heading (radians about +y; `None` before the first frame).
+    heading: Option<f32>,
 }
 
+/// The span the chase camera averages over (s): 12 frames at 60 fps, the seed's.
+pub const CHASE_SPAN_S: f32 = 0.2;
+/// The chase camera's heading lag (time constant, s).
+pub const CHASE_HEADING_S: f32 = 0.25;
+
 impl ChaseSmoother {
-    /// Adds the car's position and speed of this frame; returns the smoothed position.
-    pub fn push(&mut self, pos: Vec3, speed: f32) -> Vec3 {
-        self.recent.push_back((pos, speed.abs() + 1.0));
-        while self.recent.len() > 12 {
+    /// Adds the car's position and speed of a frame `dt` seconds after the last one; returns
+    /// the smoothed position.
+    pub fn push(&mut self, pos: Vec3, speed: f32, dt: f32) -> Vec3 {
+        let dt = dt.clamp(0.0, 0.25);
+        self.clock += dt;
+        // A sample weighs by the car's speed (the seed's) and by the time it stands for.
+        self.recent
+            .push_back((self.clock, pos, (speed.abs() + 1.0) * dt.max(1e-4)));
+        while self
+            .recent
+            .front()
+            .is_some_and(|(t, _, _)| self.clock - *t > CHASE_SPAN_S)
+            && self.recent.len() > 1
+        {
             self.recent.pop_front();
         }
-        let total: f32 = self.recent.iter().map(|(_, w)| w).sum();
-        self.recent.iter().map(|(p, w)| *p * *w).sum::<Vec3>() / total
+        let total: f32 = self.recent.iter().map(|(_, _, w)| w).sum();
+        self.recent.iter().map(|(_, p, w)| *p * *w).sum::<Vec3>() / total
+    }
+
+    /// The chase camera of this frame: behind the smoothed position `pos` along the lagging
+    /// heading toward the car's `rot`, `dt` seconds on, farther and wider at `speed` (m/s),
+    /// orbited by `orbit` radians.
+    pub fn camera(&mut self, pos: Vec3, rot: Quat, speed: f32, dt: f32, orbit: f32) -> Camera {
+        let forward = rot * Vec3::Z;
+        let target = forward.x.atan2(forward.z);
+        let heading = match self.heading {
+            None => target,
+            Some(h) => {
+                // The shorter way round, approached exponentially.
+                let delta =
+                    (target - h + std::f32::consts::PI).rem_euclid(std::f32::consts::TAU) - std::f32::consts::PI;
+                h + delta * (1.0 - (-dt.clamp(0.0, 0.25) / CHASE_HEADING_S).exp())
+            }
+        };
+        self.heading = Some(heading);
+        let fast = (speed.abs() / 50.0).min(1.0);
+        let back = Quat::from_rotation_y(orbit) * -Vec3::new(heading.sin(), 0.0, heading.cos());
+        Camera {
+            eye: pos + back * (9.0 + 3.0 * fast) + Vec3::Y * (3.5 + 0.5 * fast),
+            target: pos + Vec3::Y * 0.8,
+            fov_y: (60.0 + 12.0 * fast).to_radians(),
+        }
     }
 }
 
@@ -231,8 +281,54 @@ mod tests {
     #[test]
     fn chase_smoothing_stays_within_the_recent_positions() {
         let mut s = ChaseSmoother::default();
-        s.push(Vec3::ZERO, 0.0);
-        let p = s.push(Vec3::new(10.0, 0.0, 0.0), 30.0);
+        s.push(Vec3::ZERO, 0.0, 1.0 / 60.0);
+        let p = s.push(Vec3::new(10.0, 0.0, 0.0), 30.0, 1.0 / 60.0);
         assert!(p.x > 5.0 && p.x < 10.0, "the faster sample weighs more: {p}");
+    }
+
+    /// The camera of a car driving a 40 m circle at 20 m/s, shown at `fps` for 3 s.
+    fn circling(fps: f32) -> Camera {
+        let mut s = ChaseSmoother::default();
+        let dt = 1.0 / fps;
+        let mut cam = Camera::chase(Vec3::ZERO, Quat::IDENTITY, 0.0);
+        for k in 1..=(3.0 * fps) as u32 {
+            let a = k as f32 * dt * 20.0 / 40.0;
+            let pos = Vec3::new(40.0 * a.cos(), 0.0, 40.0 * a.sin());
+            let rot = Quat::from_rotation_y(-a);
+            let smoothed = s.push(pos, 20.0, dt);
+            cam = s.camera(smoothed, rot, 20.0, dt, 0.0);
+        }
+        cam
+    }
+
+    #[test]
+    fn the_chase_camera_lags_the_same_at_any_frame_rate() {
+        let (slow, fast) = (circling(30.0), circling(144.0));
+        assert!(slow.eye.distance(fast.eye) < 0.6, "{} vs {}", slow.eye, fast.eye);
+        assert!(
+            slow.target.distance(fast.target) < 0.3,
+            "{} vs {}",
+            slow.target,
+            fast.target
+        );
+        // Speed pulls it back and widens the view.
+        assert!(slow.fov_y > 60f32.to_radians());
+    }
+
+    #[test]
+    fn the_heading_lags_a_turn_and_then_settles_behind_the_car() {
+        let mut s = ChaseSmoother::default();
+        let dt = 1.0 / 60.0;
+        s.camera(Vec3::ZERO, Quat::IDENTITY, 0.0, dt, 0.0);
+        // The car turns 90 degrees at once: a frame later the camera has swung only a little.
+        let turned = Quat::from_rotation_y(std::f32::consts::FRAC_PI_2);
+        let first = s.camera(Vec3::ZERO, turned, 0.0, dt, 0.0);
+        assert!(first.eye.z < -7.0 && first.eye.x > -3.0, "swung at once: {}", first.eye);
+        let mut cam = first;
+        for _ in 0..120 {
+            cam = s.camera(Vec3::ZERO, turned, 0.0, dt, 0.0);
+        }
+        // Two seconds on it is behind the car (which faces +x): at -x.
+        assert!(cam.eye.x < -8.9 && cam.eye.z.abs() < 0.1, "{}", cam.eye);
     }
 }
