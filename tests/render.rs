@@ -51,6 +51,15 @@ fn a_chase_view_shows_the_followed_car_the_others_in_view_and_the_next_gate() {
     assert!(check.gate_pixels > 100, "the next gate is drawn: {check:?}");
     // The sky is at the top, the ground at the bottom.
     assert_ne!(image.pixel(320, 5), image.pixel(320, 354));
+    // Regression: nothing solid is see-through. The ghost's checkerboard once punched holes
+    // (sky-coloured pixels in stripes) in the track and the cars, where an interpolated alpha of
+    // 1.0 came out a hair below it. Below the horizon only the sky's exact colour is a hole.
+    let sky = image.pixel(320, 5);
+    let holes = (image.height / 2..image.height)
+        .flat_map(|y| (0..image.width).map(move |x| (x, y)))
+        .filter(|&(x, y)| image.pixel(x, y) == sky)
+        .count();
+    assert_eq!(holes, 0, "{adapter}: {holes} pixels of sky show through the ground");
 }
 
 #[test]

@@ -64,8 +64,11 @@ impl Camera {
     /// View-projection matrix for an aspect ratio (right-handed, depth 0..1).
     pub fn view_proj(&self, aspect: f32) -> Mat4 {
         let view = glam::camera::rh::view::look_at_mat4(self.eye, self.target, Vec3::Y);
-        // Depth 0..1 and y up, as wgpu's clip space.
-        let proj = glam::camera::rh::proj::directx::perspective(self.fov_y, aspect, 0.1, 5000.0);
+        // Depth 0..1 and y up, as wgpu's clip space, reversed (near 1, far 0): with a float
+        // depth buffer that keeps its precision at distance, where the track's surface and the
+        // ground just under it fought in stripes (a whole circuit seen from 200 m was mostly
+        // ground).
+        let proj = glam::camera::rh::proj::directx::perspective(self.fov_y, aspect, 5000.0, 0.1);
         proj * view
     }
 

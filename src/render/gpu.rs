@@ -10,7 +10,7 @@ use crate::render::camera::Camera;
 use crate::render::scene::{Scene, SKY_COLOR};
 
 const SHADER: &str = r#"
-struct Globals { view_proj: mat4x4<f32>, light: vec4<f32> };
+struct Globals { view_proj: mat4x4<f32>, light: vec4<f32>, eye: vec4<f32>, sky: vec4<f32> };
 @group(0) @binding(0) var<uniform> g: Globals;
 struct VIn {
     @location(0) pos: vec3<f32>, @location(1) normal: vec3<f32>,
@@ -19,25 +19,32 @@ struct VIn {
 };
 struct VOut {
     @builtin(position) clip: vec4<f32>, @location(0) n: vec3<f32>, @location(1) color: vec3<f32>,
-    @location(2) alpha: f32,
+    @location(2) @interpolate(flat) alpha: f32, @location(3) world: vec3<f32>,
 };
 @vertex fn vs(v: VIn) -> VOut {
     let m = mat4x4<f32>(v.m0, v.m1, v.m2, v.m3);
     var o: VOut;
-    o.clip = g.view_proj * m * vec4<f32>(v.pos, 1.0);
+    let world = m * vec4<f32>(v.pos, 1.0);
+    o.clip = g.view_proj * world;
+    o.world = world.xyz;
     o.n = (m * vec4<f32>(v.normal, 0.0)).xyz;
     o.color = v.color.rgb;
     o.alpha = v.color.a;
     return o;
 }
 @fragment fn fs(i: VOut) -> @location(0) vec4<f32> {
-    // See-through (a ghost): every other pixel, a checkerboard that needs no blending or sorting.
-    if (i.alpha < 1.0 && ((u32(i.clip.x) + u32(i.clip.y)) & 1u) == 0u) {
+    // See-through (a ghost, alpha 0.5; solid is 1): every other pixel, a checkerboard that
+    // needs no blending or sorting. Alpha is flat, never interpolated, and compared with a
+    // margin: an interpolated 1.0 comes out a hair below it and punched holes in everything.
+    if (i.alpha < 0.75 && ((u32(i.clip.x) + u32(i.clip.y)) & 1u) == 0u) {
         discard;
     }
     let n = normalize(i.n);
     let lit = max(dot(n, -g.light.xyz), 0.0);
-    return vec4<f32>(i.color * (0.4 + 0.6 * lit), 1.0);
+    // Distance fog toward the sky from 200 m on, so the far ground meets the sky at a horizon
+    // instead of an edge (and near things keep their true colours).
+    let fog = clamp((distance(i.world, g.eye.xyz) - 200.0) / 1800.0, 0.0, 1.0) * 0.85;
+    return vec4<f32>(mix(i.color * (0.4 + 0.6 * lit), g.sky.rgb, fog), 1.0);
 }
 "#;
 
@@ -200,7 +207,7 @@ impl ScenePipeline {
         });
         let globals = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("globals"),
-            size: 80,
+            size: 112,
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
@@ -262,7 +269,8 @@ impl ScenePipeline {
             depth_stencil: Some(wgpu::DepthStencilState {
                 format: DEPTH,
                 depth_write_enabled: Some(true),
-                depth_compare: Some(wgpu::CompareFunction::Less),
+                // Reversed depth (see `Camera::view_proj`): nearer is greater.
+                depth_compare: Some(wgpu::CompareFunction::Greater),
                 stencil: wgpu::StencilState::default(),
                 bias: wgpu::DepthBiasState::default(),
             }),
@@ -306,10 +314,13 @@ impl ScenePipeline {
     /// Uploads what `scene` seen from `camera` needs (meshes only when they changed).
     pub fn prepare(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, scene: &Scene, camera: &Camera, aspect: f32) {
         let view_proj: Mat4 = camera.view_proj(aspect);
-        let mut g = Vec::with_capacity(80);
+        let mut g = Vec::with_capacity(112);
         floats(&mut g, &view_proj.to_cols_array());
         let light = glam::Vec3::new(-0.4, -1.0, -0.3).normalize();
         floats(&mut g, &[light.x, light.y, light.z, 0.0]);
+        floats(&mut g, &[camera.eye.x, camera.eye.y, camera.eye.z, 1.0]);
+        let sky = self.sky();
+        floats(&mut g, &[sky.r as f32, sky.g as f32, sky.b as f32, 1.0]);
         queue.write_buffer(&self.globals, 0, &g);
         if !self
             .meshes
@@ -428,7 +439,7 @@ pub fn scene_pass<'e>(
         depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
             view: depth,
             depth_ops: Some(wgpu::Operations {
-                load: wgpu::LoadOp::Clear(1.0),
+                load: wgpu::LoadOp::Clear(0.0),
                 store: wgpu::StoreOp::Store,
             }),
             stencil_ops: None,
