@@ -56,7 +56,9 @@ pub fn host_on(track: &str, port: u16, players: u8, extra: &[&str]) -> Child {
         .unwrap()
 }
 
-/// `lockrace join` of the host on 127.0.0.1:`port`, bot-driven, `--json`.
+/// `lockrace join` of the host on 127.0.0.1:`port`, bot-driven, `--json`. It may take 240 s:
+/// a bot that runs into a car parked for its away player or retired (the host killed in
+/// `lan_resilience`) can lose half a minute getting free, and a 1-lap race then outlasted 120 s.
 pub fn join(port: u16, nick: &str, extra: &[&str]) -> Child {
     lockrace()
         .args([
@@ -68,7 +70,7 @@ pub fn join(port: u16, nick: &str, extra: &[&str]) -> Child {
             "--headless",
             "--json",
         ])
-        .args(["--max-seconds", "120"])
+        .args(["--max-seconds", "240"])
         .args(extra)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
