@@ -9,14 +9,19 @@ fn addr(n: u8) -> SocketAddr {
     SocketAddr::from(([127, 0, 0, n], 7000))
 }
 
-#[test]
-fn another_protocol_version_gets_a_refusal_it_can_read() {
-    let setup = SetupDesc {
+/// One lap of the arena, `cars` player slots of coupes, no countdown.
+fn arena_desc(cars: usize) -> SetupDesc {
+    SetupDesc {
         track: "arena".into(),
         laps: 1,
-        cars: vec![("coupe".into(), false); 2],
+        cars: vec![("coupe".into(), false); cars],
         start: crate::net::messages::StartRules::NONE,
-    };
+    }
+}
+
+#[test]
+fn another_protocol_version_gets_a_refusal_it_can_read() {
+    let setup = arena_desc(2);
     let mut host = Session::host(SessionConfig::default(), setup, Some(0));
     let mut future_join = join_with_cookie("neo", None, [0; crate::net::messages::COOKIE]);
     future_join[2] = PROTOCOL_VERSION + 1;
@@ -122,12 +127,7 @@ fn welcome_of(out: &Output, to: SocketAddr) -> Option<(Option<u8>, u64)> {
 
 #[test]
 fn only_the_token_takes_a_slot_back() {
-    let setup = SetupDesc {
-        track: "arena".into(),
-        laps: 1,
-        cars: vec![("coupe".into(), false); 3],
-        start: crate::net::messages::StartRules::NONE,
-    };
+    let setup = arena_desc(3);
     let mut host = Session::host(SessionConfig::default(), setup, Some(0));
     let out = host.poll(0, &[(addr(2), join_packet(&host, 0, addr(2), "ann", None))]);
     let (slot, token) = welcome_of(&out, addr(2)).unwrap();
@@ -157,12 +157,7 @@ fn only_the_token_takes_a_slot_back() {
 
 #[test]
 fn a_flood_of_joins_is_capped_per_second() {
-    let setup = SetupDesc {
-        track: "arena".into(),
-        laps: 1,
-        cars: vec![("coupe".into(), false); 2],
-        start: crate::net::messages::StartRules::NONE,
-    };
+    let setup = arena_desc(2);
     let mut host = Session::host(SessionConfig::default(), setup, Some(0));
     let flood: Vec<(SocketAddr, Vec<u8>)> = (0..200u16)
         .map(|i| {
@@ -182,12 +177,7 @@ fn a_flood_of_joins_is_capped_per_second() {
 
 #[test]
 fn a_forged_late_join_gets_no_snapshot() {
-    let setup = SetupDesc {
-        track: "arena".into(),
-        laps: 1,
-        cars: vec![("coupe".into(), false); 2],
-        start: crate::net::messages::StartRules::NONE,
-    };
+    let setup = arena_desc(2);
     let mut host = Session::host(SessionConfig::default(), setup, Some(0));
     host.as_host().expect("a host").start(0);
     host.poll(1000, &[]);
@@ -491,12 +481,7 @@ fn regression_a_silent_host_that_nobody_replaces_ends_the_game() {
 
 #[test]
 fn regression_in_the_lobby_a_leaver_or_a_silent_joiner_frees_its_slot() {
-    let setup = SetupDesc {
-        track: "arena".into(),
-        laps: 1,
-        cars: vec![("coupe".into(), false); 2],
-        start: crate::net::messages::StartRules::NONE,
-    };
+    let setup = arena_desc(2);
     let mut host = Session::host(SessionConfig::default(), setup, Some(0));
     let out = host.poll(0, &[(addr(2), join_packet(&host, 0, addr(2), "ann", None))]);
     assert_eq!(welcome_of(&out, addr(2)).map(|w| w.0), Some(Some(1)));
@@ -540,12 +525,7 @@ fn regression_in_the_lobby_a_leaver_or_a_silent_joiner_frees_its_slot() {
 #[test]
 fn regression_a_crowded_lobby_is_still_sent_players_first() {
     // 63 spectators with 16-letter nicks: the whole list is ~1,500 bytes and was never sent.
-    let setup = SetupDesc {
-        track: "arena".into(),
-        laps: 1,
-        cars: vec![("coupe".into(), false); 2],
-        start: crate::net::messages::StartRules::NONE,
-    };
+    let setup = arena_desc(2);
     let mut host = Session::host(SessionConfig::default(), setup, Some(0));
     let join = |n: u8, spectate: bool, cookie| {
         Packet {
@@ -614,12 +594,7 @@ fn regression_a_crowded_lobby_is_still_sent_players_first() {
 /// answered; everything else is dropped and counted.
 #[test]
 fn regression_only_a_member_of_the_session_gets_a_pong() {
-    let setup = SetupDesc {
-        track: "arena".into(),
-        laps: 1,
-        cars: vec![("coupe".into(), false); 2],
-        start: crate::net::messages::StartRules::NONE,
-    };
+    let setup = arena_desc(2);
     let config = SessionConfig {
         session_id: 41,
         ..SessionConfig::default()
@@ -664,12 +639,7 @@ fn regression_only_a_member_of_the_session_gets_a_pong() {
 
 #[test]
 fn a_nick_changes_in_the_lobby_unless_another_member_has_it() {
-    let setup = SetupDesc {
-        track: "arena".into(),
-        laps: 1,
-        cars: vec![("coupe".into(), false); 3],
-        start: crate::net::messages::StartRules::NONE,
-    };
+    let setup = arena_desc(3);
     let mut host = Session::host(SessionConfig::default(), setup, Some(0));
     assert!(host.set_nick("Ada"));
     host.as_host().unwrap().deny(KickTarget::Nick("mallory".into()));
