@@ -6,6 +6,9 @@
 // clippy.toml's list is the sim's rules; this crate is not the sim.
 #![allow(clippy::disallowed_methods, clippy::disallowed_types)]
 
+#[path = "common/keyboard_driver.rs"]
+mod keyboard_driver;
+use keyboard_driver::{KeyboardDriver, Reading};
 use lockrace::assets::Assets;
 use lockrace::render::camera::CameraMode;
 use lockrace::render::gpu::{RenderError, Renderer};
@@ -116,43 +119,87 @@ struct Xvfb {
 
 impl Drop for Xvfb {
     fn drop(&mut self) {
+        // SIGTERM first: an X server killed outright leaves its lock file and socket behind.
+        let _ = std::process::Command::new("kill")
+            .args(["-TERM", &self.child.id().to_string()])
+            .status();
+        for _ in 0..100 {
+            if self.child.try_wait().ok().flatten().is_some() {
+                return;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
 }
 
+/// Whether display `n` is free: no lock file, or one left by a process that is gone (the X
+/// server removes such a stale lock itself).
+fn display_free(n: u32) -> bool {
+    match std::fs::read_to_string(format!("/tmp/.X{n}-lock")) {
+        Err(e) => e.kind() == std::io::ErrorKind::NotFound,
+        Ok(pid) => pid
+            .trim()
+            .parse::<u32>()
+            .is_ok_and(|pid| !std::path::Path::new(&format!("/proc/{pid}")).exists()),
+    }
+}
+
 /// Starts Xvfb, or says why not (in CI, where `xvfb` is installed, that is a failure).
 fn xvfb() -> Option<Xvfb> {
-    let free = (100..160).find(|n| {
-        !std::path::Path::new(&format!("/tmp/.X11-unix/X{n}")).exists()
-            && !std::path::Path::new(&format!("/tmp/.X{n}-lock")).exists()
-    })?;
-    let display = format!(":{free}");
-    let child = std::process::Command::new("Xvfb")
-        .args([display.as_str(), "-screen", "0", "1280x720x24", "-nolisten", "tcp"])
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .spawn();
-    let child = match child {
-        Ok(c) => c,
-        Err(e) => {
+    // Display numbers this test process has handed out: tests run in parallel, and two
+    // windows on one display would take each other's key presses.
+    static CLAIMED: std::sync::Mutex<Vec<u32>> = std::sync::Mutex::new(Vec::new());
+    for _attempt in 0..5 {
+        let free = {
+            let mut claimed = CLAIMED.lock().unwrap_or_else(|e| e.into_inner());
+            let free = (100..400).find(|n| !claimed.contains(n) && display_free(*n));
+            claimed.extend(free);
+            free
+        };
+        let Some(free) = free else {
             assert!(
                 std::env::var_os("LOCKRACE_CI").is_none(),
-                "CI must run the window under Xvfb (apt-get install xvfb): {e}"
+                "no free X display number in :100..:400 for Xvfb"
             );
-            eprintln!("skipped: no Xvfb ({e})");
+            eprintln!("skipped: no free X display number in :100..:400");
             return None;
+        };
+        let display = format!(":{free}");
+        let child = std::process::Command::new("Xvfb")
+            .args([display.as_str(), "-screen", "0", "1280x720x24", "-nolisten", "tcp"])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn();
+        let child = match child {
+            Ok(c) => c,
+            Err(e) => {
+                assert!(
+                    std::env::var_os("LOCKRACE_CI").is_none(),
+                    "CI must run the window under Xvfb (apt-get install xvfb): {e}"
+                );
+                eprintln!("skipped: no Xvfb ({e})");
+                return None;
+            }
+        };
+        let mut server = Xvfb { child, display };
+        // Bounded wait until the server takes connections (a stale socket file refuses them).
+        let socket = format!("/tmp/.X11-unix/X{free}");
+        for _ in 0..200 {
+            if std::os::unix::net::UnixStream::connect(&socket).is_ok() {
+                return Some(server);
+            }
+            if server.child.try_wait().ok().flatten().is_some() {
+                break; // another process took the number first: try the next one
+            }
+            std::thread::sleep(std::time::Duration::from_millis(50));
         }
-    };
-    let server = Xvfb { child, display };
-    // Bounded wait for the server's socket.
-    for _ in 0..200 {
-        if std::path::Path::new(&format!("/tmp/.X11-unix/X{free}")).exists() {
-            return Some(server);
+        if server.child.try_wait().ok().flatten().is_none() {
+            panic!("Xvfb {} did not come up within 10 s", server.display);
         }
-        std::thread::sleep(std::time::Duration::from_millis(50));
     }
-    panic!("Xvfb {} did not come up within 10 s", server.display);
+    panic!("Xvfb exited at once on five display numbers in a row");
 }
 
 /// Runs `lockrace` with `args` under `display`, killed after `limit`.
@@ -350,63 +397,6 @@ impl Drop for Keyboard {
     }
 }
 
-/// The followed car as the window's `--telemetry` log tells it.
-#[derive(Debug, serde::Deserialize)]
-struct Telemetry {
-    tick: u32,
-    x: f32,
-    z: f32,
-    fx: f32,
-    fz: f32,
-    kmh: f32,
-    laps: u8,
-    finished: bool,
-    respawns: u16,
-    jump_start: bool,
-}
-
-/// What a driver looking at the screen would press: steer toward the racing line 14 m ahead,
-/// hold about 70 km/h on the straights and 45 in the bends, and before GO rev on the brake.
-fn keys_for(car: &Telemetry, line: &[glam::Vec2], go_tick: u32) -> Vec<&'static str> {
-    if car.tick < go_tick {
-        return vec!["Up", "Down"];
-    }
-    let at = glam::Vec2::new(car.x, car.z);
-    let nearest = (0..line.len())
-        .min_by(|&a, &b| line[a].distance(at).total_cmp(&line[b].distance(at)))
-        .unwrap();
-    let ahead = |metres: f32| {
-        let (mut i, mut left) = (nearest, metres);
-        while left > 0.0 {
-            let j = (i + 1) % line.len();
-            left -= line[i].distance(line[j]);
-            i = j;
-        }
-        line[i]
-    };
-    let forward = glam::Vec2::new(car.fx, car.fz).normalize_or_zero();
-    // Car frame: +x is left, so right is (-fz, fx) over the ground.
-    let right = glam::Vec2::new(-forward.y, forward.x);
-    let to = (ahead(14.0) - at).normalize_or_zero();
-    let bend = (ahead(10.0) - at)
-        .normalize_or_zero()
-        .angle_to((ahead(40.0) - ahead(10.0)).normalize_or_zero());
-    let target_kmh = if bend.abs() > 0.35 { 45.0 } else { 70.0 };
-    let mut keys = Vec::new();
-    let side = to.dot(right);
-    if side > 0.06 {
-        keys.push("Right");
-    } else if side < -0.06 {
-        keys.push("Left");
-    }
-    if car.kmh < target_kmh - 2.0 {
-        keys.push("Up");
-    } else if car.kmh > target_kmh + 8.0 {
-        keys.push("Down");
-    }
-    keys
-}
-
 /// Issue 21's newcomer check: a lap of the circuit in the window, driven with key presses only
 /// (no autopilot), on the default settings (automatic gearbox and stability assist on), after
 /// the start lights, without a jump start or a respawn.
@@ -425,7 +415,7 @@ fn the_window_completes_a_lap_of_the_circuit_driven_by_keyboard_events_only() {
     let settings = dir.join("settings.ron");
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_lockrace"))
         .args([
-            "play", "--local", "0", "--track", "circuit", "--laps", "1", "--size", "1280x720",
+            "play", "--local", "0", "--track", "circuit", "--laps", "1", "--size", "960x540",
         ])
         .args([
             "--settings",
@@ -446,23 +436,29 @@ fn the_window_completes_a_lap_of_the_circuit_driven_by_keyboard_events_only() {
         .map(|p| glam::Vec2::new(p[0], p[2]))
         .collect();
     let go = u32::from(lockrace::sim::race_control::StartRules::STANDING.countdown_ticks);
+    let mut driver = KeyboardDriver::new(line, go);
     let start = std::time::Instant::now();
-    let mut last: Option<Telemetry> = None;
+    let mut last: Option<Reading> = None;
     let mut read = 0usize;
     let mut focused = false;
     while start.elapsed() < std::time::Duration::from_secs(240) {
         if let Some(status) = child.try_wait().unwrap() {
             panic!("the window closed before the lap: {status}");
         }
-        let text = std::fs::read_to_string(&log).unwrap_or_default();
-        // Only whole lines; the newest decides.
-        if let Some(end) = text.rfind('\n') {
-            if end + 1 > read {
-                if let Some(newest) = text[read..end].lines().last() {
-                    last = serde_json::from_str(newest).ok().or(last);
-                }
-                read = end + 1;
+        // What was appended since the last look; only whole lines, the newest decides.
+        let mut fresh = Vec::new();
+        if let Ok(mut file) = std::fs::File::open(&log) {
+            use std::io::{Read, Seek};
+            if file.seek(std::io::SeekFrom::Start(read as u64)).is_ok() {
+                let _ = file.read_to_end(&mut fresh);
             }
+        }
+        if let Some(end) = fresh.iter().rposition(|&b| b == b'\n') {
+            let text = String::from_utf8_lossy(&fresh[..end]);
+            if let Some(newest) = text.lines().last() {
+                last = serde_json::from_str(newest).ok().or(last);
+            }
+            read += end + 1;
         }
         if let Some(car) = &last {
             if car.finished {
@@ -472,7 +468,7 @@ fn the_window_completes_a_lap_of_the_circuit_driven_by_keyboard_events_only() {
                 keyboard.focus("lockrace");
                 focused = true;
             }
-            keyboard.hold(&keys_for(car, &line, go));
+            keyboard.hold(&driver.keys(car));
         }
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
@@ -545,7 +541,7 @@ fn the_window_plays_a_replay_as_it_was_recorded() {
         "play --replay failed: {}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let lines: Vec<Telemetry> = std::fs::read_to_string(&log)
+    let lines: Vec<Reading> = std::fs::read_to_string(&log)
         .unwrap()
         .lines()
         .filter_map(|l| serde_json::from_str(l).ok())

@@ -1,5 +1,5 @@
 //! The window's `--telemetry FILE` log: one JSON line per drawn race frame about the followed
-//! car (tick, position, heading, speed, laps, finish, respawns, jump start), flushed line by
+//! car (tick, position, heading, how upright it is, speed, laps, finish, respawns, jump start), flushed line by
 //! line so a test or tool can read it as it comes (the keyboard-driving window test does).
 //! May import: sim::view, glam, std::fs, std::io.
 
@@ -31,13 +31,15 @@ impl Telemetry {
         };
         let control = view.control.get(follow as usize).copied().unwrap_or_default();
         let forward = car.rotation * Vec3::Z;
+        let up = car.rotation * Vec3::Y;
         let line = format!(
-            "{{\"tick\":{},\"x\":{:.3},\"z\":{:.3},\"fx\":{:.4},\"fz\":{:.4},\"kmh\":{:.2},\"laps\":{},\"finished\":{},\"respawns\":{},\"jump_start\":{}}}",
+            "{{\"tick\":{},\"x\":{:.3},\"z\":{:.3},\"fx\":{:.4},\"fz\":{:.4},\"uy\":{:.3},\"kmh\":{:.2},\"laps\":{},\"finished\":{},\"respawns\":{},\"jump_start\":{}}}",
             view.tick,
             car.position.x,
             car.position.z,
             forward.x,
             forward.z,
+            up.y,
             car.speed * 3.6,
             race.laps,
             race.finished,

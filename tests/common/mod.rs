@@ -2,6 +2,8 @@
 //! listing source files.
 #![allow(dead_code)]
 
+pub mod keyboard_driver;
+
 use lockrace::assets::Assets;
 use lockrace::sim::input::FrameInputs;
 use lockrace::sim::{Driver, RaceSetup, Sim};

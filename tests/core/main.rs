@@ -12,6 +12,7 @@ mod fuzz_corpus;
 mod gearbox;
 mod golden;
 mod imports;
+mod keyboard_driver;
 mod layering;
 mod race_control;
 mod scenarios;
