@@ -159,11 +159,11 @@ fn sim(args: &BenchSimArgs) -> Result<ExitCode> {
     }
     println!("us per tick (step only): medians over the runs, their range in brackets");
     println!(
-        "cars  runs  mean us/tick  median us/tick (range)  p95 us/tick (range)  us/hash  us/snapshot+restore  snapshot bytes  realtime x"
+        "cars  runs  mean us/tick  median us/tick (range)  p95 us/tick (range)  us/deep hash  us/tick hash (% of tick)  us/snapshot+restore  snapshot bytes  realtime x"
     );
     for r in rows {
         println!(
-            "{:>4}  {:>4}  {:>12.1}  {:>6.1} ({:>5.1}-{:<5.1})     {:>6.1} ({:>5.1}-{:<5.1})  {:>7.1}  {:>19.1}  {:>14}  {:>10.1}",
+            "{:>4}  {:>4}  {:>12.1}  {:>6.1} ({:>5.1}-{:<5.1})     {:>6.1} ({:>5.1}-{:<5.1})  {:>12.1}  {:>10.2} ({:>5.2} %)     {:>19.1}  {:>14}  {:>10.1}",
             r.cars,
             r.runs,
             r.us_per_tick,
@@ -174,6 +174,8 @@ fn sim(args: &BenchSimArgs) -> Result<ExitCode> {
             r.p95_range_us.0,
             r.p95_range_us.1,
             r.us_per_hash,
+            r.us_per_tick_hash,
+            r.tick_hash_percent,
             r.us_per_snapshot_restore,
             r.snapshot_bytes,
             r.realtime_factor

@@ -7,7 +7,7 @@
 //! repaired, and every peer ends on the host's hash.
 //! May import: peer::node, transport::memory, sim, assets, arbitrary, thiserror.
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 use std::fmt;
 use std::net::SocketAddr;
 
@@ -46,8 +46,9 @@ pub enum ScenarioFailure {
         /// Its error, if any.
         why: String,
     },
-    /// An injected desync was not found at the hash tick that first covers it.
-    #[error("peer {peer}: desync injected at tick {injected} not found at hash tick {expected} (found at {found:?})")]
+    /// An injected desync was not found between its tick and the hash tick that first covers
+    /// it (the per-tick hash finds it at its tick; a lost packet may delay that a little).
+    #[error("peer {peer}: desync injected at tick {injected} not found by hash tick {expected} (found at {found:?})")]
     Undetected {
         /// The peer that should have found it.
         peer: u8,
@@ -85,6 +86,8 @@ pub enum ScenarioFailure {
 pub struct ScenarioReport {
     /// Desyncs found by all peers together.
     pub desyncs: u32,
+    /// Of them, those the per-tick hash found (the rest the interval's deep hash found first).
+    pub by_tick_hash: u32,
     /// Snapshots loaded.
     pub resyncs: u32,
     /// Final tick.
@@ -249,15 +252,28 @@ impl Scenario {
                 .and_then(|p| p.as_ref())
                 .is_some_and(|p| p.desync_injected_at == Some(tick))
         };
-        // A desync shows at the first hash tick at or after its injection.
+        // A desync shows in the per-tick hash at its injection and in the deep hash at the
+        // first hash tick at or after it, where it is repaired: injections covered by one hash
+        // tick are one episode, found once, at or after the first of them and before the hash
+        // tick after (a per-tick hash in a lost packet is found on the next one).
         let h = race.hash_every as u32;
         let shows_at = |t: u32| t.div_ceil(h) * h;
-        let from_host: BTreeSet<u32> = race
-            .desyncs
-            .iter()
-            .filter(|(p, t)| *p == 0 && fired(0, *t))
-            .map(|(_, t)| shows_at(*t))
-            .collect();
+        let episodes = |injections: &mut dyn Iterator<Item = u32>| {
+            let mut first_of: BTreeMap<u32, u32> = BTreeMap::new();
+            for t in injections {
+                let first = first_of.entry(shows_at(t)).or_insert(t);
+                *first = (*first).min(t);
+            }
+            first_of
+        };
+        let in_episode = |f: u32, (deep, first): (&u32, &u32)| f >= *first && f < deep + h;
+        let from_host = episodes(
+            &mut race
+                .desyncs
+                .iter()
+                .filter(|(p, t)| *p == 0 && fired(0, *t))
+                .map(|(_, t)| *t),
+        );
         let gone = |i: u8| race.vanish.iter().any(|(p, _)| *p == i);
         let restarted = |i: u8| race.restarts.iter().any(|(p, _, _)| *p == i);
         let watchers = out
@@ -266,7 +282,7 @@ impl Scenario {
             .enumerate()
             .map(|(k, s)| (race.peers + k as u8, s));
         let mut hashes = Vec::new();
-        let (mut desyncs, mut resyncs) = (0, 0);
+        let (mut desyncs, mut resyncs, mut by_tick_hash) = (0, 0, 0);
         // When the host vanishes, a peer the others did not know yet (it joined after the last
         // roster reached them) cannot take part in the election: it must stop and say so, never
         // race on alone; the majority must finish.
@@ -315,6 +331,7 @@ impl Scenario {
             }
             hashes.push(p.final_hash.clone());
             desyncs += p.stats.desyncs_detected;
+            by_tick_hash += p.stats.tick_hash_desyncs;
             resyncs += p.stats.resyncs;
             if i == 0 {
                 continue; // the host is the reference: it finds nothing
@@ -324,31 +341,29 @@ impl Scenario {
             if spectator || restarted(i) {
                 // Joined from a snapshot: it may have seen the host's own injections (or
                 // started after them), nothing else.
-                if duplicated || !found.is_subset(&from_host) {
+                if duplicated || !found.iter().all(|f| from_host.iter().any(|e| in_episode(*f, e))) {
                     return Err(ScenarioFailure::Spurious {
                         peer: i,
                         found: p.stats.desync_ticks.clone(),
                     });
                 }
             } else {
-                // Exactly the injections it could see: its own and the host's.
-                let expected: BTreeSet<(u32, u32)> = race
-                    .desyncs
+                // Exactly the episodes it could see: its own injections and the host's.
+                let expected = episodes(
+                    &mut race
+                        .desyncs
+                        .iter()
+                        .filter(|(p, t)| (*p == i || *p == 0) && fired(*p, *t))
+                        .map(|(_, t)| *t),
+                );
+                let missed = expected
                     .iter()
-                    .filter(|(p, t)| *p == i && fired(*p, *t))
-                    .map(|(_, t)| (*t, shows_at(*t)))
-                    .chain(
-                        race.desyncs
-                            .iter()
-                            .filter(|(p, t)| *p == 0 && fired(0, *t))
-                            .map(|(_, t)| (*t, shows_at(*t))),
-                    )
-                    .collect();
-                if let Some(&(injected, at)) = expected.iter().find(|(_, at)| !found.contains(at)) {
+                    .find(|e| found.iter().filter(|f| in_episode(**f, *e)).count() != 1);
+                if let Some((&deep, &injected)) = missed {
                     return Err(ScenarioFailure::Undetected {
                         peer: i,
                         injected,
-                        expected: at,
+                        expected: deep,
                         found: p.stats.desync_ticks.clone(),
                     });
                 }
@@ -380,6 +395,7 @@ impl Scenario {
         }
         Ok(ScenarioReport {
             desyncs,
+            by_tick_hash,
             resyncs,
             ticks: end,
         })

@@ -12,7 +12,7 @@ use crate::sim::race::RaceType;
 pub use crate::sim::race_control::StartRules;
 
 /// Protocol version; peers with another refuse each other.
-pub const PROTOCOL_VERSION: u8 = 8;
+pub const PROTOCOL_VERSION: u8 = 9;
 /// Packet magic.
 pub const MAGIC: [u8; 2] = *b"LR";
 /// Header length (magic, version, session id).
@@ -29,6 +29,8 @@ pub const MAX_TICK: u32 = 2 * 60 * 60 * crate::sim::time::TICK_HZ;
 pub const MAX_FRAMES: usize = 24;
 /// Most state hashes in one `Frames` packet.
 pub const MAX_HASHES: usize = 8;
+/// Most per-tick hashes in one `Frames` packet.
+pub const MAX_TICK_HASHES: usize = 16;
 /// Most player slots.
 pub const MAX_SLOTS: usize = 16;
 /// Snapshot chunk payload size.
@@ -61,6 +63,16 @@ pub struct WireFrame {
     pub inputs: Vec<WireInput>,
     /// Slots retiring at this tick (bit mask).
     pub retire: u64,
+}
+
+/// The host's per-tick hashes of consecutive ticks (32 bits of `Sim::tick_hash` each).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TickHashes {
+    /// Tick of the first.
+    pub first: u32,
+    /// One per tick from `first` on.
+    #[serde(deserialize_with = "at_most::<_, _, MAX_TICK_HASHES>")]
+    pub hashes: Vec<[u8; 4]>,
 }
 
 /// What race to build: every peer builds the same `RaceSetup` from it and its own assets.
@@ -166,6 +178,10 @@ pub enum Message {
         /// [`MAX_HASHES`]: each rides until the peer acknowledges frames 10 ticks past it.
         #[serde(deserialize_with = "at_most::<_, _, MAX_HASHES>")]
         hashes: Vec<(u32, u64)>,
+        /// The host's per-tick hashes not yet sent to this peer (the newest
+        /// [`MAX_TICK_HASHES`] at most): compared every tick, so a desync is found at the tick
+        /// it happens. Sent once each; a lost one is never compared, the next one is.
+        tick_hashes: Option<TickHashes>,
         /// Host inputs received from this peer up to here (exclusive).
         inputs_below: u32,
         /// Input delay the host asks for (ticks); 0: each peer adapts its own to its round trip.
@@ -438,12 +454,16 @@ impl Message {
             Message::Frames {
                 frames,
                 hashes,
+                tick_hashes,
                 first_tick,
                 inputs_below,
                 ..
             } => (
                 frames.len() <= MAX_FRAMES
                     && hashes.len() <= MAX_HASHES
+                    && tick_hashes.as_ref().is_none_or(|h| {
+                        h.hashes.len() <= MAX_TICK_HASHES && tick_ok(h.first.saturating_add(h.hashes.len() as u32))
+                    })
                     && tick_ok(first_tick.saturating_add(frames.len() as u32))
                     && tick_ok(*inputs_below)
                     && hashes.iter().all(|(t, _)| tick_ok(*t))
@@ -568,6 +588,10 @@ mod tests {
                     MAX_FRAMES
                 ],
                 hashes: vec![(30, 77)],
+                tick_hashes: Some(TickHashes {
+                    first: 31,
+                    hashes: vec![[1, 2, 3, 4]; MAX_TICK_HASHES],
+                }),
                 inputs_below: 9,
                 input_delay: 3,
             },
@@ -675,8 +699,8 @@ mod tests {
         }
         .encode()
         .unwrap();
-        bytes[2] = 9;
-        assert_eq!(Packet::decode(&bytes), Err(DecodeError::Version(9)));
+        bytes[2] = PROTOCOL_VERSION + 1;
+        assert_eq!(Packet::decode(&bytes), Err(DecodeError::Version(PROTOCOL_VERSION + 1)));
     }
 
     #[test]
@@ -699,7 +723,7 @@ mod tests {
             None,
             "the last tick of a two-hour race is fine"
         );
-        let frames = |first_tick, hash_tick| Message::Frames {
+        let frames = |first_tick, hash_tick, tick_hash_tick| Message::Frames {
             race: 0,
             first_tick,
             frames: vec![
@@ -710,12 +734,20 @@ mod tests {
                 4
             ],
             hashes: vec![(hash_tick, 7)],
+            tick_hashes: Some(TickHashes {
+                first: tick_hash_tick,
+                hashes: vec![[9; 4]; 3],
+            }),
             inputs_below: 0,
             input_delay: 0,
         };
-        assert_eq!(refused(frames(u32::MAX - 1, 30)), Some(DecodeError::Range("frames")));
-        assert_eq!(refused(frames(0, u32::MAX)), Some(DecodeError::Range("frames")));
-        assert_eq!(refused(frames(600, 600)), None);
+        assert_eq!(
+            refused(frames(u32::MAX - 1, 30, 30)),
+            Some(DecodeError::Range("frames"))
+        );
+        assert_eq!(refused(frames(0, u32::MAX, 30)), Some(DecodeError::Range("frames")));
+        assert_eq!(refused(frames(0, 30, u32::MAX - 1)), Some(DecodeError::Range("frames")));
+        assert_eq!(refused(frames(600, 600, 603)), None);
         assert_eq!(
             refused(Message::ResyncRequest { tick: u32::MAX }),
             Some(DecodeError::Range("tick"))

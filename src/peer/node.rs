@@ -479,6 +479,7 @@ impl<T: Transport> Node<T> {
                     self.desync_injected_at = Some(tick);
                     sim.inject_desync();
                 }
+                self.session.report_tick_hash(Tick(tick), sim.tick_hash());
                 if report_hash {
                     self.session.report_hash(Tick(tick), sim.state_hash());
                     // Keep our own state of recent hash ticks for forensics if the host's differs.
@@ -570,7 +571,7 @@ impl<T: Transport> Node<T> {
     /// ours of that tick and writes the report.
     fn write_forensics(&mut self, host: &Sim, tick: u32) {
         let Some(dir) = self.forensics_dir.clone() else { return };
-        if self.session.stats().last_desync_tick != Some(tick) {
+        if self.session.repair_tick() != Some(tick) {
             return;
         }
         let Some((_, ours)) = self.own_snapshots.iter().find(|(t, _)| *t == tick) else {

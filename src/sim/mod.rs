@@ -20,6 +20,7 @@ pub mod race_control;
 pub mod respawn;
 pub mod snapshot;
 pub mod surface;
+mod tick_hash;
 pub mod time;
 pub mod track;
 pub mod validate;
@@ -31,7 +32,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use bot::{BotState, BotView, Route};
-use hash::{hash_value, HashBreakdown};
+use hash::{hash_value, HashBreakdown, StreamHasher};
 use input::{FrameInputs, PlayerInput};
 use physics::Physics;
 use race::{RaceEvent, RaceState, Standing};
@@ -655,6 +656,45 @@ impl Sim {
             hash_value(&(s.tick, &s.race, &s.control))
         };
         HashBreakdown::combine(s.tick.0, hash_value(&s.physics), cars, race)
+    }
+
+    /// The cheap per-tick hash: exactly the state that evolves, read in place without building
+    /// any bytes (the tick; every moving body's pose, velocities and sleep flag as raw IEEE
+    /// bits, in the body set's order; each car's drivetrain, wheels and controls and its bot;
+    /// race state and race control). What it leaves out (static colliders, broad and narrow
+    /// phase, islands) follows from what it covers by the next tick or never evolves, so a
+    /// desync shows in it at the tick it happens. Peers compare it every tick; the deep
+    /// [`Sim::state_hash`] stays for the hash interval, forensics and replays.
+    pub fn tick_hash(&self) -> u64 {
+        // Destructured without `..`: a field added to the state does not compile until it is
+        // hashed here or named as left out.
+        let SimState {
+            tick,
+            physics,
+            cars,
+            bots,
+            race,
+            control,
+        } = &self.state;
+        let mut h = StreamHasher::new();
+        h.array(&tick.0.to_le_bytes());
+        for (_, body) in physics.world.bodies.iter() {
+            if body.is_fixed() {
+                continue;
+            }
+            let pose = body.position();
+            let (t, r, v, w) = (pose.translation, pose.rotation, body.linvel(), body.angvel());
+            h.floats(&[t.x, t.y, t.z, r.x, r.y, r.z, r.w, v.x, v.y, v.z, w.x, w.y, w.z]);
+            h.array(&[u8::from(body.is_sleeping())]);
+        }
+        for (car, bot) in cars.iter().zip(bots) {
+            tick_hash::feed_car(&mut h, car, bot);
+        }
+        tick_hash::feed_race(&mut h, race);
+        for car_control in control {
+            tick_hash::feed_control(&mut h, car_control);
+        }
+        h.finish()
     }
 
     /// The combined state hash of the current tick.

@@ -35,8 +35,12 @@ pub struct BenchRow {
     pub p95_us: f64,
     /// Lowest and highest run p95.
     pub p95_range_us: (f64, f64),
-    /// Mean microseconds to compute the state hash.
+    /// Mean microseconds to compute the deep state hash (the hash interval's).
     pub us_per_hash: f64,
+    /// Mean microseconds to compute the per-tick hash ([`Sim::tick_hash`]).
+    pub us_per_tick_hash: f64,
+    /// The per-tick hash's cost as a share of the median tick (percent).
+    pub tick_hash_percent: f64,
     /// Microseconds for a snapshot and a restore together (last run).
     pub us_per_snapshot_restore: f64,
     /// Snapshot size (bytes).
@@ -45,9 +49,17 @@ pub struct BenchRow {
     pub realtime_factor: f64,
 }
 
-/// One run of one car count: (mean, median, p95) us per tick, us per hash, us per snapshot and
-/// restore, snapshot bytes.
-fn sim_run(setup: &crate::sim::RaceSetup, cars: u8, ticks: u32) -> Result<([f64; 3], f64, f64, usize), BenchError> {
+/// One run of one car count.
+struct RunFigures {
+    /// Mean, median and p95 us per tick.
+    tick_us: [f64; 3],
+    hash_us: f64,
+    tick_hash_us: f64,
+    snapshot_restore_us: f64,
+    snapshot_bytes: usize,
+}
+
+fn sim_run(setup: &crate::sim::RaceSetup, cars: u8, ticks: u32) -> Result<RunFigures, BenchError> {
     let mut sim = Sim::new(setup)?;
     let frame = FrameInputs::neutral(cars);
     for _ in 0..120 {
@@ -66,6 +78,12 @@ fn sim_run(setup: &crate::sim::RaceSetup, cars: u8, ticks: u32) -> Result<([f64;
         sink ^= sim.state_hash();
     }
     let us_per_hash = start.elapsed().as_secs_f64() * 1e6 / hashes as f64;
+    let tick_hashes = 2000;
+    let start = Instant::now();
+    for _ in 0..tick_hashes {
+        sink ^= std::hint::black_box(&sim).tick_hash();
+    }
+    let us_per_tick_hash = start.elapsed().as_secs_f64() * 1e6 / tick_hashes as f64;
     std::hint::black_box(sink);
     let start = Instant::now();
     let bytes = sim.snapshot();
@@ -75,7 +93,13 @@ fn sim_run(setup: &crate::sim::RaceSetup, cars: u8, ticks: u32) -> Result<([f64;
     let mean = samples.iter().sum::<f64>() / samples.len() as f64;
     samples.sort_by(f64::total_cmp);
     let at = |q: f64| samples[((samples.len() - 1) as f64 * q).round() as usize];
-    Ok(([mean, at(0.5), at(0.95)], us_per_hash, us_snap, bytes.len()))
+    Ok(RunFigures {
+        tick_us: [mean, at(0.5), at(0.95)],
+        hash_us: us_per_hash,
+        tick_hash_us: us_per_tick_hash,
+        snapshot_restore_us: us_snap,
+        snapshot_bytes: bytes.len(),
+    })
 }
 
 /// Each embedded car's engine: its peak torque (N m) and the rpm of the peak, sampled every
@@ -118,11 +142,12 @@ pub fn bench_sim(car_counts: &[u8], ticks: u32, runs: u32) -> Result<Vec<BenchRo
         for _ in 0..runs.max(1) {
             per_run.push(sim_run(&setup, cars, ticks)?);
         }
-        let pick = |k: usize| per_run.iter().map(|r| r.0[k]).collect::<Vec<f64>>();
+        let pick = |k: usize| per_run.iter().map(|r| r.tick_us[k]).collect::<Vec<f64>>();
         let (us_per_tick, _) = median_and_range(pick(0));
         let (median_us, median_range_us) = median_and_range(pick(1));
         let (p95_us, p95_range_us) = median_and_range(pick(2));
-        let (us_per_hash, _) = median_and_range(per_run.iter().map(|r| r.1).collect());
+        let (us_per_hash, _) = median_and_range(per_run.iter().map(|r| r.hash_us).collect());
+        let (us_per_tick_hash, _) = median_and_range(per_run.iter().map(|r| r.tick_hash_us).collect());
         let last = per_run.last().expect("at least one run");
         rows.push(BenchRow {
             cars,
@@ -134,8 +159,10 @@ pub fn bench_sim(car_counts: &[u8], ticks: u32, runs: u32) -> Result<Vec<BenchRo
             p95_us,
             p95_range_us,
             us_per_hash,
-            us_per_snapshot_restore: last.2,
-            snapshot_bytes: last.3,
+            us_per_tick_hash,
+            tick_hash_percent: 100.0 * us_per_tick_hash / median_us,
+            us_per_snapshot_restore: last.snapshot_restore_us,
+            snapshot_bytes: last.snapshot_bytes,
             realtime_factor: (DT as f64 * 1e6) / us_per_tick,
         });
     }

@@ -16,5 +16,6 @@ mod keyboard_driver;
 mod layering;
 mod race_control;
 mod scenarios;
+mod tick_hash;
 mod tower;
 mod tradeoff;

@@ -22,7 +22,7 @@ fn seeds() -> Vec<u64> {
 #[test]
 fn every_seeded_scenario_keeps_the_lockstep_promises() {
     let assets = Assets::embedded().unwrap();
-    let (mut injected, mut found, mut partitions) = (0, 0, 0);
+    let (mut injected, mut found, mut by_tick_hash, mut partitions) = (0, 0, 0, 0);
     let (mut crowded, mut spectators, mut host_lost, mut restarts, mut attacked) = (0, 0, 0, 0, 0);
     let mut failures = Vec::new();
     for seed in seeds() {
@@ -35,7 +35,10 @@ fn every_seeded_scenario_keeps_the_lockstep_promises() {
         restarts += scenario.race.restarts.len();
         attacked += usize::from(scenario.race.attack_every_ms.is_some());
         match scenario.check(&assets) {
-            Ok(report) => found += report.desyncs,
+            Ok(report) => {
+                found += report.desyncs;
+                by_tick_hash += report.by_tick_hash;
+            }
             Err(e) => failures.push(format!("seed {seed}: {e}\n  scenario: {scenario}")),
         }
     }
@@ -44,6 +47,12 @@ fn every_seeded_scenario_keeps_the_lockstep_promises() {
         "{} scenario(s) failed (rerun one with LOCKRACE_SCENARIO_SEED=N):\n{}",
         failures.len(),
         failures.join("\n")
+    );
+    eprintln!("{injected} desyncs injected, {found} found, {by_tick_hash} of them by the per-tick hash");
+    // The per-tick hash alone finds every one (the deep hash of the interval only repairs).
+    assert_eq!(
+        by_tick_hash, found,
+        "desyncs the per-tick hash missed and the deep hash found"
     );
     // The generator must actually exercise what it claims to.
     if seeds().len() >= 100 {

@@ -93,7 +93,7 @@ fn two_hundred_seeded_fault_schedules_all_agree() {
 }
 
 #[test]
-fn injected_desyncs_are_detected_within_one_interval_and_repaired() {
+fn injected_desyncs_are_found_at_their_tick_and_repaired_at_the_next_deep_hash() {
     let a = assets();
     let dir = std::env::temp_dir().join(format!("lockrace-forensics-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -118,17 +118,31 @@ fn injected_desyncs_are_detected_within_one_interval_and_repaired() {
             let stats = &out.peers[peer].as_ref().unwrap().stats;
             assert_eq!(stats.desyncs_detected, 1, "seed {seed} peer {peer}");
             assert!(stats.resyncs >= 1, "seed {seed} peer {peer}: not repaired");
+            // Found by the per-tick hash alone: at the very tick on a lossless network, a
+            // few ticks on at most when the packets carrying the host's hashes were lost
+            // (always before the interval's deep hash, which would have found it at `deep`).
             let found = stats.last_desync_tick.unwrap();
-            assert!(
-                found >= at && found <= at + race.hash_every as u32,
-                "seed {seed}: found at {found}, injected at {at}"
+            let hash_every = race.hash_every as u32;
+            let deep = at.div_ceil(hash_every) * hash_every;
+            assert_eq!(
+                stats.tick_hash_desyncs, 1,
+                "seed {seed} peer {peer}: not found by the tick hash"
             );
-            // The peer diffed its state of that very tick against the host's and wrote a report
-            // naming the perturbed car.
+            if loss == 0.0 {
+                assert_eq!(found, at, "seed {seed} peer {peer}: found at {found}, injected at {at}");
+            } else {
+                assert!(
+                    found >= at && found <= deep,
+                    "seed {seed}: found at {found}, injected at {at}"
+                );
+            }
+            assert!(stats.tick_hashes_checked > 400, "seed {seed} peer {peer}: {stats:?}");
+            // The repair came with the interval's deep hash: the peer diffed its state of that
+            // tick against the host's and wrote a report naming the perturbed car.
             let reports = &out.peers[peer].as_ref().unwrap().desync_reports;
             assert_eq!(reports.len(), 1, "seed {seed} peer {peer}: {reports:?}");
             let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&reports[0]).unwrap()).unwrap();
-            assert_eq!(report["tick"], found);
+            assert_eq!(report["tick"], deep);
             assert_eq!(report["subsystem"], "car 0");
             assert!(
                 report["first_field"].as_str().unwrap().starts_with("cars[0]."),

@@ -134,6 +134,10 @@ fn a_flooded_host_races_on_and_counts_the_rejections() {
                     4
                 ],
                 hashes: vec![],
+                tick_hashes: Some(lockrace::net::messages::TickHashes {
+                    first: 3,
+                    hashes: vec![[1, 2, 3, 4]; 2],
+                }),
                 inputs_below: 0,
                 input_delay: 0,
             },

@@ -58,6 +58,10 @@ fn frames(frames: Vec<WireFrame>, hashes: Vec<(u32, u64)>) -> Message {
         first_tick: 10,
         frames,
         hashes,
+        tick_hashes: Some(lockrace::net::messages::TickHashes {
+            first: 12,
+            hashes: vec![[0xff; 4]; lockrace::net::messages::MAX_TICK_HASHES],
+        }),
         inputs_below: 0,
         input_delay: 2,
     }

@@ -216,6 +216,8 @@ impl Session {
             started: false,
             snapshot: None,
             last_frames_sent: 0,
+            tick_hashes_sent_below: 0,
+            tick_hashes_rewound: 0,
             nick: nick.to_string(),
             ready: false,
             late: false,
@@ -672,6 +674,17 @@ impl Session {
             if fresh || now.saturating_sub(p.last_frames_sent) >= RESEND_MS {
                 p.last_frames_sent = now;
                 let first = p.frames_below.min(next);
+                if now.saturating_sub(p.tick_hashes_rewound) >= RESEND_MS {
+                    // Tick hashes go out once each, but what went out since the peer's first
+                    // missing frame may be lost (a burst of loss, a partition): now and then
+                    // those go again, so a desync in the gap is still found at its tick.
+                    p.tick_hashes_rewound = now;
+                    p.tick_hashes_sent_below = p.tick_hashes_sent_below.min(first);
+                }
+                let tick_hashes = unsent_tick_hashes(&h.tick_hashes, p.tick_hashes_sent_below);
+                if let Some(sent) = &tick_hashes {
+                    p.tick_hashes_sent_below = sent.first + sent.hashes.len() as u32;
+                }
                 let frames_message = |end: u32| Message::Frames {
                     race: h.race,
                     first_tick: first,
@@ -685,6 +698,7 @@ impl Session {
                         .take(MAX_HASHES)
                         .copied()
                         .collect(),
+                    tick_hashes: tick_hashes.clone(),
                     inputs_below: p.inputs_below.max(next),
                     // 0: each peer adapts its delay to its own round trip.
                     input_delay: config_delay.unwrap_or(0),
@@ -731,9 +745,24 @@ fn batch_end(first: u32, end: u32, limit: usize, encoded: impl Fn(u32) -> Option
     end
 }
 
+/// The oldest [`MAX_TICK_HASHES`] of the host's consecutive per-tick hashes from tick `from`
+/// on (from the oldest kept when `from` is older), or none when it has none that new.
+fn unsent_tick_hashes(kept: &VecDeque<(u32, u32)>, from: u32) -> Option<TickHashes> {
+    let start = kept.partition_point(|(t, _)| *t < from);
+    let (first, _) = *kept.get(start)?;
+    let hashes = kept
+        .range(start..)
+        .enumerate()
+        .take_while(|(k, (t, _))| *t == first + *k as u32)
+        .take(MAX_TICK_HASHES)
+        .map(|(_, (_, v))| v.to_le_bytes())
+        .collect();
+    Some(TickHashes { first, hashes })
+}
+
 #[cfg(test)]
 mod batch_tests {
-    use super::batch_end;
+    use super::{batch_end, unsent_tick_hashes, VecDeque, MAX_TICK_HASHES};
 
     #[test]
     fn batches_shrink_until_their_packet_fits() {
@@ -746,5 +775,17 @@ mod batch_tests {
         // An encoder that refuses (over its own cap) halves the batch.
         let capped = |end: u32| (end <= 6).then_some(600);
         assert_eq!(batch_end(0, 24, 1200, capped), 6);
+    }
+
+    #[test]
+    fn unsent_tick_hashes_are_the_oldest_consecutive_ones_from_the_tick_asked() {
+        let kept: VecDeque<(u32, u32)> = (100..140).map(|t| (t, t * 3)).collect();
+        let from = |t| unsent_tick_hashes(&kept, t).map(|h| (h.first, h.hashes.len(), h.hashes[0]));
+        assert_eq!(from(0), Some((100, MAX_TICK_HASHES, 300u32.to_le_bytes())));
+        assert_eq!(from(130), Some((130, 10, 390u32.to_le_bytes())));
+        assert_eq!(from(140), None, "nothing that new");
+        let gap: VecDeque<(u32, u32)> = [(5, 1), (6, 2), (9, 3)].into_iter().collect();
+        let run = unsent_tick_hashes(&gap, 0).unwrap();
+        assert_eq!((run.first, run.hashes.len()), (5, 2), "stops at a gap");
     }
 }

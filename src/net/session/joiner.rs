@@ -164,6 +164,10 @@ impl Session {
             p.unacked.clear();
             p.own_hashes.clear();
             p.host_hashes.clear();
+            p.own_tick_hashes.clear();
+            p.host_tick_hashes.clear();
+            p.tick_desync = None;
+            p.repair_tick = None;
             p.checked_below = 0;
             p.resync_asked = None;
             p.incoming = None;
@@ -241,6 +245,7 @@ impl Session {
             first_tick,
             frames,
             hashes,
+            tick_hashes,
             inputs_below,
             input_delay,
         } = message
@@ -271,6 +276,18 @@ impl Session {
         }
         while p.host_hashes.len() > KEPT_HASHES {
             p.host_hashes.pop_first();
+        }
+        // Below `checked_below` the states are known to agree (or a snapshot settled them).
+        if let Some(TickHashes { first, hashes }) = tick_hashes {
+            for (k, h) in hashes.into_iter().enumerate() {
+                let t = first + k as u32; // validated: no overflow
+                if t >= p.checked_below {
+                    p.host_tick_hashes.insert(t, u32::from_le_bytes(h));
+                }
+            }
+            while p.host_tick_hashes.len() > KEPT_TICK_HASHES {
+                p.host_tick_hashes.pop_first();
+            }
         }
         p.delay = if input_delay == 0 {
             delay_for_rtt(self.stats.rtt_ms, self.stats.rtt_deviation_ms)
@@ -357,6 +374,10 @@ impl Session {
             p.next_sim = tick;
             p.checked_below = tick + 1;
             p.own_hashes.retain(|t, _| *t < tick);
+            // Per-tick hashes past `tick` are recomputed by the replay; the rest are settled.
+            p.own_tick_hashes.retain(|t, _| *t <= tick);
+            p.host_tick_hashes.retain(|t, _| *t > tick);
+            p.tick_desync = None;
             p.resync_asked = None;
             p.loaded_once = true;
             p.last_loaded = Some((tick, now));
@@ -513,6 +534,7 @@ impl Session {
                         frames_below,
                     });
                 }
+                compare_tick_hashes(p, &mut self.stats);
                 // Compare hashes both sides have.
                 let mut mismatch = None;
                 for (t, theirs) in p.host_hashes.range(p.checked_below..) {
@@ -524,6 +546,11 @@ impl Session {
                         Some(_) => {
                             p.checked_below = t + 1;
                             self.stats.hashes_checked += 1;
+                            // Agreeing there, the states agree: a per-tick mismatch before it
+                            // was not a desync (only a fold collision could make one).
+                            if p.tick_desync.is_some_and(|d| d <= *t) {
+                                p.tick_desync = None;
+                            }
                         }
                         None => {}
                     }
@@ -531,7 +558,8 @@ impl Session {
                 if let Some(t) = mismatch {
                     let asked_recently = p.resync_asked.is_some_and(|a| now.saturating_sub(a) < RESEND_MS * 5);
                     if !asked_recently {
-                        if p.resync_asked.is_none() {
+                        // Counted once: here unless the per-tick hash found it first.
+                        if p.resync_asked.is_none() && p.tick_desync.is_none() {
                             self.stats.desyncs_detected += 1;
                             self.stats.last_desync_tick = Some(t);
                             if self.stats.desync_ticks.len() < MAX_DESYNC_TICKS {
@@ -539,6 +567,7 @@ impl Session {
                             }
                         }
                         p.resync_asked = Some(now);
+                        p.repair_tick = Some(t);
                         sends.push(Message::ResyncRequest { tick: t });
                     }
                 }
@@ -553,5 +582,32 @@ impl Session {
             self.push(host, m);
         }
         self.peer_migration(now);
+    }
+}
+
+/// Compares the host's per-tick hashes with ours, oldest first, as far as we have simulated:
+/// the first mismatch of a desync is counted at its own tick (then the interval's deep hash
+/// asks for the repair); one we can no longer compare (our own is gone or was never made, as
+/// after a snapshot) is dropped.
+fn compare_tick_hashes(p: &mut Peer, stats: &mut SessionStats) {
+    while let Some((&t, &theirs)) = p.host_tick_hashes.first_key_value() {
+        let newest_own = p.own_tick_hashes.last_key_value().map(|(t, _)| *t);
+        if newest_own.is_none_or(|newest| newest < t) {
+            break; // not simulated that far yet
+        }
+        p.host_tick_hashes.pop_first();
+        let Some(&ours) = p.own_tick_hashes.get(&t) else {
+            continue;
+        };
+        stats.tick_hashes_checked += 1;
+        if ours != theirs && p.tick_desync.is_none() && p.resync_asked.is_none() && t >= p.checked_below {
+            p.tick_desync = Some(t);
+            stats.desyncs_detected += 1;
+            stats.tick_hash_desyncs += 1;
+            stats.last_desync_tick = Some(t);
+            if stats.desync_ticks.len() < MAX_DESYNC_TICKS {
+                stats.desync_ticks.push(t);
+            }
+        }
     }
 }

@@ -111,8 +111,10 @@ impl Session {
         h.sampled_below = 0;
         h.snapshots.clear();
         h.recent_hashes.clear();
+        h.tick_hashes.clear();
         for p in h.peers.iter_mut() {
             p.frames_below = 0;
+            p.tick_hashes_sent_below = 0;
             p.inputs.clear();
             p.inputs_below = 0;
             p.held = [0; 4];

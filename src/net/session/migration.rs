@@ -173,6 +173,7 @@ impl Session {
                 // frames and hashes of the old host past `tick` may not be the new host's.
                 p.frames.truncate(tick as usize);
                 p.host_hashes.retain(|t, _| *t <= tick);
+                p.host_tick_hashes.retain(|t, _| *t <= tick);
                 p.resync_asked = Some(now);
                 p.incoming = None;
                 p.est_start = None;
@@ -224,6 +225,8 @@ impl Session {
                 started: true,
                 snapshot: None,
                 last_frames_sent: 0,
+                tick_hashes_sent_below: 0,
+                tick_hashes_rewound: 0,
                 nick: slot.map_or_else(|| "spectator".into(), |s| format!("slot {s}")),
                 ready: true,
                 late: true,
@@ -250,6 +253,11 @@ impl Session {
             sampled_below: p.sampled_below.max(tick),
             snapshots: VecDeque::new(),
             recent_hashes,
+            tick_hashes: p
+                .own_tick_hashes
+                .range(tick.saturating_sub(KEPT_TICK_HASHES as u32 - 1)..=tick)
+                .map(|(t, h)| (*t, *h))
+                .collect(),
             last_start_sent: 0,
             race: p.race.unwrap_or(0),
             race_type: p.race_type,

@@ -23,8 +23,8 @@ use std::net::SocketAddr;
 
 use crate::net::admission::{CookieJar, RateTable};
 use crate::net::messages::{
-    DecodeError, LobbyEntry, Message, Packet, SetupDesc, WireFrame, WireInput, CHUNK, HEADER_LEN, MAGIC, MAX_CHUNKS,
-    MAX_FRAMES, MAX_HASHES, MAX_INPUTS, MAX_PACKET, MAX_SLOTS, PROTOCOL_VERSION,
+    DecodeError, LobbyEntry, Message, Packet, SetupDesc, TickHashes, WireFrame, WireInput, CHUNK, HEADER_LEN, MAGIC,
+    MAX_CHUNKS, MAX_FRAMES, MAX_HASHES, MAX_INPUTS, MAX_PACKET, MAX_SLOTS, MAX_TICK_HASHES, PROTOCOL_VERSION,
 };
 use crate::net::secure::{AuthStats, Inbound, Secure, DATA_OVERHEAD};
 use crate::sim::hash::hash_bytes;
@@ -57,6 +57,9 @@ const WINDOW: u32 = 1024;
 const KEPT_SNAPSHOTS: usize = 6;
 /// Own hashes a peer keeps for comparison.
 const KEPT_HASHES: usize = 64;
+/// Per-tick hashes kept on each side of a peer's comparison (about 8 s at 60 Hz): more than a
+/// peer runs behind or ahead of the host while it still races.
+const KEPT_TICK_HASHES: usize = 512;
 /// Interval of resends (ms): frames when idle, Join, Start, snapshot chunks.
 const RESEND_MS: u64 = 100;
 /// Mismatching hash ticks a peer remembers in its stats.
@@ -198,6 +201,10 @@ struct RemotePeer {
     started: bool,
     snapshot: Option<OutgoingSnapshot>,
     last_frames_sent: u64,
+    /// Per-tick hashes before this tick went out to it already.
+    tick_hashes_sent_below: u32,
+    /// When the tick hashes past its first missing frame last went out again.
+    tick_hashes_rewound: u64,
     nick: String,
     ready: bool,
     late: bool,
@@ -229,6 +236,8 @@ struct Host {
     snapshots: VecDeque<(u32, Vec<u8>)>,
     /// The host's recent hashes (tick, hash), oldest first.
     recent_hashes: VecDeque<(u32, u64)>,
+    /// The host's recent per-tick hashes (tick, folded to 32 bits), oldest first.
+    tick_hashes: VecDeque<(u32, u32)>,
     last_start_sent: u64,
     race: u16,
     race_type: RaceType,
@@ -290,6 +299,15 @@ struct Peer {
     unacked: BTreeMap<u32, WireInput>,
     own_hashes: BTreeMap<u32, u64>,
     host_hashes: BTreeMap<u32, u64>,
+    /// Per-tick hashes, ours and the host's not yet compared (folded to 32 bits).
+    own_tick_hashes: BTreeMap<u32, u32>,
+    host_tick_hashes: BTreeMap<u32, u32>,
+    /// A per-tick mismatch found at this tick and not yet repaired: it was counted, and the
+    /// repair waits for the interval's deep hash (the host keeps snapshots of those ticks, and
+    /// forensics compares states there).
+    tick_desync: Option<u32>,
+    /// The hash tick of the last resync request sent.
+    repair_tick: Option<u32>,
     checked_below: u32,
     resync_asked: Option<u64>,
     incoming: Option<Incoming>,
@@ -450,6 +468,7 @@ impl Session {
                 sampled_below: 0,
                 snapshots: VecDeque::new(),
                 recent_hashes: VecDeque::new(),
+                tick_hashes: VecDeque::new(),
                 last_start_sent: 0,
                 race: 0,
                 race_type: RaceType::Single,
@@ -526,6 +545,10 @@ impl Session {
                 unacked: BTreeMap::new(),
                 own_hashes: BTreeMap::new(),
                 host_hashes: BTreeMap::new(),
+                own_tick_hashes: BTreeMap::new(),
+                host_tick_hashes: BTreeMap::new(),
+                tick_desync: None,
+                repair_tick: None,
                 checked_below: 0,
                 resync_asked: None,
                 incoming: None,
@@ -564,6 +587,15 @@ impl Session {
     /// Counters so far.
     pub fn stats(&self) -> &SessionStats {
         &self.stats
+    }
+
+    /// Peer: the hash tick of the last mismatch this peer asked a snapshot for (the state a
+    /// desync report compares; the per-tick hash may have found the desync earlier).
+    pub fn repair_tick(&self) -> Option<u32> {
+        match &self.role {
+            Role::Peer(p) => p.repair_tick,
+            Role::Host(_) => None,
+        }
     }
 
     /// Peer: the slot and token that let this player take its slot back after a restart
@@ -658,6 +690,28 @@ impl Session {
         }
     }
 
+    /// The per-tick hash of `tick` ([`crate::sim::Sim::tick_hash`]), after every
+    /// [`Request::AdvanceTick`]. The host sends each once on its frame packets; a peer
+    /// compares each with its own, so a desync is found at the tick it happens (the repair
+    /// still comes with the hash interval's deep hash). Reporting none turns it off.
+    pub fn report_tick_hash(&mut self, tick: Tick, hash: u64) {
+        let (tick, folded) = (tick.0, (hash ^ (hash >> 32)) as u32);
+        match &mut self.role {
+            Role::Host(h) => {
+                h.tick_hashes.push_back((tick, folded));
+                while h.tick_hashes.len() > KEPT_TICK_HASHES {
+                    h.tick_hashes.pop_front();
+                }
+            }
+            Role::Peer(p) => {
+                p.own_tick_hashes.insert(tick, folded);
+                while p.own_tick_hashes.len() > KEPT_TICK_HASHES {
+                    p.own_tick_hashes.pop_first();
+                }
+            }
+        }
+    }
+
     /// Host: a snapshot of `tick`, asked for by [`Request::AdvanceTick`].
     pub fn store_snapshot(&mut self, tick: Tick, bytes: &[u8]) {
         if let Role::Host(h) = &mut self.role {
@@ -727,9 +781,15 @@ impl Session {
     /// [`SessionStats::check_bytes`] and [`SessionStats::resync_bytes`].
     pub(super) fn count_correctness_bytes(&mut self, message: &Message, len: usize) {
         match message {
-            // Varint tick + 8-byte hash each; an empty list costs its length byte, as `None` would.
-            Message::Frames { hashes, .. } => {
-                self.stats.check_bytes += postcard::to_allocvec(hashes).map_or(0, |b| b.len().saturating_sub(1) as u64);
+            // Varint tick + 8-byte hash each, and the per-tick hashes (varint tick, length, 4
+            // bytes each); an empty list costs its length byte, absent tick hashes their tag,
+            // as `None` would.
+            Message::Frames {
+                hashes, tick_hashes, ..
+            } => {
+                let size = |bytes: postcard::Result<Vec<u8>>| bytes.map_or(0, |b| b.len().saturating_sub(1) as u64);
+                self.stats.check_bytes +=
+                    size(postcard::to_allocvec(hashes)) + size(postcard::to_allocvec(tick_hashes));
             }
             Message::ResyncRequest { .. } | Message::SnapshotAck { .. } => self.stats.check_bytes += len as u64,
             Message::SnapshotChunk { .. } => self.stats.resync_bytes += len as u64,

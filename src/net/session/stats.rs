@@ -31,15 +31,22 @@ pub struct SessionStats {
     pub input_delay_ticks: u8,
     /// Ticks this peer's clock wanted to advance but lacked the host's frame.
     pub stall_ticks: u32,
-    /// The hash tick of the latest mismatch found (peer).
+    /// The tick of the latest mismatch found (peer): the tick it happened when the per-tick
+    /// hash found it, else the hash interval's tick.
     pub last_desync_tick: Option<u32>,
     /// Inputs of peers that had not arrived when the host assembled their frame, so the
     /// previous input was held in their place (host).
     pub inputs_late: u32,
-    /// Hash ticks of the mismatches found, in order (peer; the first [`MAX_DESYNC_TICKS`]).
+    /// Ticks of the mismatches found, as `last_desync_tick`, in order (peer; the first
+    /// [`MAX_DESYNC_TICKS`]).
     pub desync_ticks: Vec<u32>,
     /// Host hashes compared with our own (peer).
     pub hashes_checked: u32,
+    /// Host per-tick hashes compared with our own (peer).
+    pub tick_hashes_checked: u32,
+    /// Of `desyncs_detected`, those the per-tick hash found (at their own tick) before the
+    /// interval's deep hash did (peer).
+    pub tick_hash_desyncs: u32,
     /// Bytes sent only to keep peers correct: the hash fields riding on frame packets (host)
     /// and resync requests and snapshot acks (peer).
     pub check_bytes: u64,

@@ -263,6 +263,7 @@ fn carry_out(session: &mut Session, sim: &mut FakeSim, out: &Output, slot: u8, c
                     sim.state ^= 1;
                     *corrupt_at = None;
                 }
+                session.report_tick_hash(Tick(sim.tick), sim.state.rotate_left(sim.tick % 64));
                 if *report_hash {
                     session.report_hash(Tick(sim.tick), sim.state);
                 }
