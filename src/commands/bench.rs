@@ -159,11 +159,11 @@ fn sim(args: &BenchSimArgs) -> Result<ExitCode> {
     }
     println!("us per tick (step only): medians over the runs, their range in brackets");
     println!(
-        "cars  runs  mean us/tick  median us/tick (range)  p95 us/tick (range)  us/deep hash  us/tick hash (% of tick)  us/snapshot+restore  snapshot bytes  realtime x"
+        "cars  runs  mean us/tick  median us/tick (range)  p95 us/tick (range)  us/deep hash  us/tick hash (% of tick)  allocs/tick  us/snapshot+restore  snapshot bytes  realtime x"
     );
     for r in rows {
         println!(
-            "{:>4}  {:>4}  {:>12.1}  {:>6.1} ({:>5.1}-{:<5.1})     {:>6.1} ({:>5.1}-{:<5.1})  {:>12.1}  {:>10.2} ({:>5.2} %)     {:>19.1}  {:>14}  {:>10.1}",
+            "{:>4}  {:>4}  {:>12.1}  {:>6.1} ({:>5.1}-{:<5.1})     {:>6.1} ({:>5.1}-{:<5.1})  {:>12.1}  {:>10.2} ({:>5.2} %)     {:>11}  {:>19.1}  {:>14}  {:>10.1}",
             r.cars,
             r.runs,
             r.us_per_tick,
@@ -176,6 +176,7 @@ fn sim(args: &BenchSimArgs) -> Result<ExitCode> {
             r.us_per_hash,
             r.us_per_tick_hash,
             r.tick_hash_percent,
+            r.allocations_per_tick.map_or("-".to_string(), |a| format!("{a:.1}")),
             r.us_per_snapshot_restore,
             r.snapshot_bytes,
             r.realtime_factor

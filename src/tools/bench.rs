@@ -1,6 +1,6 @@
 //! `lockrace bench sim`: microseconds per tick and the real-time factor for bot races of
 //! 1, 4, 8 and 16 cars on the reference circuit. Reads the wall clock (benchmarks only).
-//! May import: sim, assets, net::messages, transport, peer::node, record::{replay, player}, harness::local, serde, std::time.
+//! May import: sim, assets, tools::alloc_count, net::messages, transport, peer::node, record::{replay, player}, harness::local, serde, std::time.
 
 use std::time::Instant;
 
@@ -10,6 +10,7 @@ use crate::assets::{AssetError, Assets};
 use crate::sim::input::FrameInputs;
 use crate::sim::time::DT;
 use crate::sim::{Driver, SetupError, Sim};
+use crate::tools::alloc_count;
 
 /// The reference circuit.
 pub const REFERENCE_TRACK: &str = "circuit";
@@ -37,6 +38,9 @@ pub struct BenchRow {
     pub p95_range_us: (f64, f64),
     /// Mean microseconds to compute the deep state hash (the hash interval's).
     pub us_per_hash: f64,
+    /// Allocations (and reallocations) per step, mean over the measured ticks of the runs;
+    /// `None` where the counting allocator is not installed (the `lockrace` binary installs it).
+    pub allocations_per_tick: Option<f64>,
     /// Mean microseconds to compute the per-tick hash ([`Sim::tick_hash`]).
     pub us_per_tick_hash: f64,
     /// The per-tick hash's cost as a share of the median tick (percent).
@@ -55,6 +59,7 @@ struct RunFigures {
     tick_us: [f64; 3],
     hash_us: f64,
     tick_hash_us: f64,
+    allocations_per_tick: f64,
     snapshot_restore_us: f64,
     snapshot_bytes: usize,
 }
@@ -66,11 +71,13 @@ fn sim_run(setup: &crate::sim::RaceSetup, cars: u8, ticks: u32) -> Result<RunFig
         sim.step(&frame);
     }
     let mut samples = Vec::with_capacity(ticks as usize);
+    let allocations_before = alloc_count::allocations();
     for _ in 0..ticks {
         let start = Instant::now();
         sim.step(&frame);
         samples.push(start.elapsed().as_secs_f64() * 1e6);
     }
+    let allocations = alloc_count::allocations() - allocations_before;
     let hashes = 50;
     let start = Instant::now();
     let mut sink = 0u64;
@@ -97,6 +104,7 @@ fn sim_run(setup: &crate::sim::RaceSetup, cars: u8, ticks: u32) -> Result<RunFig
         tick_us: [mean, at(0.5), at(0.95)],
         hash_us: us_per_hash,
         tick_hash_us: us_per_tick_hash,
+        allocations_per_tick: allocations as f64 / ticks.max(1) as f64,
         snapshot_restore_us: us_snap,
         snapshot_bytes: bytes.len(),
     })
@@ -149,6 +157,8 @@ pub fn bench_sim(car_counts: &[u8], ticks: u32, runs: u32) -> Result<Vec<BenchRo
         let (us_per_hash, _) = median_and_range(per_run.iter().map(|r| r.hash_us).collect());
         let (us_per_tick_hash, _) = median_and_range(per_run.iter().map(|r| r.tick_hash_us).collect());
         let last = per_run.last().expect("at least one run");
+        let counted = alloc_count::installed();
+        let allocations = per_run.iter().map(|r| r.allocations_per_tick).sum::<f64>() / per_run.len() as f64;
         rows.push(BenchRow {
             cars,
             ticks,
@@ -161,6 +171,7 @@ pub fn bench_sim(car_counts: &[u8], ticks: u32, runs: u32) -> Result<Vec<BenchRo
             us_per_hash,
             us_per_tick_hash,
             tick_hash_percent: 100.0 * us_per_tick_hash / median_us,
+            allocations_per_tick: counted.then_some(allocations),
             us_per_snapshot_restore: last.snapshot_restore_us,
             snapshot_bytes: last.snapshot_bytes,
             realtime_factor: (DT as f64 * 1e6) / us_per_tick,

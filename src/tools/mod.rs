@@ -2,6 +2,7 @@
 //! the sync test.
 //! May import: harness, peer, record, net, transport, baseline, sim, assets.
 
+pub mod alloc_count;
 pub mod bench;
 pub mod synctest;
 pub mod tradeoff;
