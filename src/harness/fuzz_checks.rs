@@ -1,7 +1,7 @@
 //! The properties the fuzz targets check (`fuzz/`, nightly), as plain functions so that stable
 //! `cargo test` replays the committed corpus (`tests/core/fuzz_corpus.rs`) through the very same
 //! checks. Each takes arbitrary bytes and panics only when a property is broken.
-//! May import: net::{messages, discovery, secure}, baseline::wire, sim, record::replay, assets, arbitrary.
+//! May import: net::{messages, frame_code, discovery, secure}, baseline::wire, sim, record::replay, assets, arbitrary.
 
 use std::net::SocketAddr;
 use std::sync::OnceLock;
@@ -9,11 +9,11 @@ use std::sync::OnceLock;
 use crate::assets::Assets;
 use crate::baseline::wire::Datagram;
 use crate::net::discovery::DiscoveryPacket;
-use crate::net::messages::{Packet, MAX_PACKET};
+use crate::net::messages::{CodedFrames, CodedInputs, Message, Packet, WireFrame, MAX_PACKET};
 use crate::net::secure::{Inbound, Reject, Secure};
 use crate::record::replay::{info, verify};
 use crate::sim::hash::hash_bytes;
-use crate::sim::input::FrameInputs;
+use crate::sim::input::{FrameInputs, BUTTONS_ALL};
 use crate::sim::{Driver, RaceSetup, Sim};
 
 fn assets() -> &'static Assets {
@@ -49,6 +49,43 @@ fn equivalent(a: &Datagram, b: &Datagram) -> bool {
     }
 }
 
+/// A decoded packet's coded inputs decode in full (the frames against a reference made of the
+/// datagram's first bytes, as a receiver's may be anything), and re-encode to the same bits.
+fn check_coded_inputs(message: &Message, data: &[u8]) {
+    match message {
+        Message::Frames { frames, .. } => {
+            let header = frames.check().expect("a decoded packet's frames are well-formed");
+            let slots = header.slots as usize;
+            let reference = WireFrame {
+                inputs: (0..slots)
+                    .map(|s| {
+                        let b = |k: usize| data.get(4 * s + k).copied().unwrap_or(0);
+                        [b(0), b(1), b(2), b(3) & BUTTONS_ALL]
+                    })
+                    .collect(),
+                retire: 0,
+            };
+            if let Ok(decoded) = frames.decode(Some(&reference), 0) {
+                assert_eq!(decoded.len(), header.count as usize);
+                assert!(decoded
+                    .iter()
+                    .all(|f| f.inputs.len() == slots && f.retire >> slots == 0));
+                let again = CodedFrames::encode(header.after_previous.then_some(&reference), &decoded)
+                    .expect("decoded frames re-encode");
+                assert_eq!(&again, frames, "the frames' code is not the one the encoder writes");
+            }
+        }
+        Message::Inputs { inputs, .. } => {
+            let decoded = inputs.decode().expect("a decoded packet's inputs decode");
+            assert_eq!(
+                &CodedInputs::encode(&decoded).expect("decoded inputs re-encode"),
+                inputs
+            );
+        }
+        _ => {}
+    }
+}
+
 /// `packet_decode`: the lockstep, baseline and discovery decoders never panic, and what they
 /// decode re-encodes (within the size limit) to an equivalent packet; the authenticated
 /// channels never accept a stranger's bytes as data.
@@ -58,6 +95,7 @@ pub fn check_packet(data: &[u8]) {
         assert!(bytes.len() <= MAX_PACKET, "re-encoded to {} bytes", bytes.len());
         let again = Packet::decode(&bytes).expect("a re-encoded packet decodes");
         assert_eq!(again, packet, "re-encoding changed the packet");
+        check_coded_inputs(&packet.message, data);
     }
     if let Ok(datagram) = Datagram::decode(data) {
         let bytes = datagram.encode().expect("a decoded datagram re-encodes");

@@ -1,18 +1,20 @@
 //! The lockstep protocol's packets and their codec: a 7-byte header (magic "LR", protocol
-//! version, session id) and a postcard-encoded message. Decoding checks the length first, never
-//! panics, and validates every field against its cap, so a decoded packet is always in range.
-//! May import: serde, postcard, thiserror, sim::{input, race, race_control, time}, transport (datagram size).
+//! version, session id) and a postcard-encoded message; the inputs of the lockstep messages are
+//! bit-packed (`frame_code`) and their ticks are offsets from the packet's first tick. Decoding
+//! checks the length first, never panics, and validates every field against its cap, so a
+//! decoded packet is always in range.
+//! May import: serde, postcard, thiserror, net::{capped, frame_code}, sim::{input, race, race_control, time}, transport (datagram size).
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::net::capped::at_most;
-use crate::sim::input::BUTTONS_ALL;
+pub use crate::net::frame_code::{CodedFrames, CodedInputs};
 use crate::sim::race::RaceType;
 pub use crate::sim::race_control::StartRules;
 
 /// Protocol version; peers with another refuse each other.
-pub const PROTOCOL_VERSION: u8 = 9;
+pub const PROTOCOL_VERSION: u8 = 10;
 /// Packet magic.
 pub const MAGIC: [u8; 2] = *b"LR";
 /// Header length (magic, version, session id).
@@ -68,8 +70,8 @@ pub struct WireFrame {
 /// The host's per-tick hashes of consecutive ticks (32 bits of `Sim::tick_hash` each).
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct TickHashes {
-    /// Tick of the first.
-    pub first: u32,
+    /// Tick of the first, less the packet's `first_tick`.
+    pub first: i32,
     /// One per tick from `first` on.
     #[serde(deserialize_with = "at_most::<_, _, MAX_TICK_HASHES>")]
     pub hashes: Vec<[u8; 4]>,
@@ -159,11 +161,11 @@ pub enum Message {
         race: u16,
         /// Tick of the first input.
         first_tick: u32,
-        /// Inputs for consecutive ticks.
-        #[serde(deserialize_with = "at_most::<_, _, MAX_INPUTS>")]
-        inputs: Vec<WireInput>,
-        /// The peer holds every frame below this tick.
-        frames_below: u32,
+        /// Inputs for consecutive ticks (at most [`MAX_INPUTS`]).
+        inputs: CodedInputs,
+        /// The peer holds every frame below `first_tick + frames_below` (an offset: usually a
+        /// few ticks below, so one byte).
+        frames_below: i32,
     },
     /// Host -> peer: confirmed frames from `first_tick` on, and the latest state hash.
     Frames {
@@ -171,18 +173,19 @@ pub enum Message {
         race: u16,
         /// Tick of the first frame.
         first_tick: u32,
-        /// Consecutive frames.
-        #[serde(deserialize_with = "at_most::<_, _, MAX_FRAMES>")]
-        frames: Vec<WireFrame>,
-        /// The host's state hashes (tick, hash) this peer may still lack, oldest first, at most
-        /// [`MAX_HASHES`]: each rides until the peer acknowledges frames 10 ticks past it.
+        /// Consecutive frames (at most [`MAX_FRAMES`] of at most [`MAX_SLOTS`] inputs),
+        /// coded against the frame before `first_tick` or neutral inputs.
+        frames: CodedFrames,
+        /// The host's state hashes (tick less `first_tick`, hash) this peer may still lack,
+        /// oldest first, at most [`MAX_HASHES`]: each rides until the peer acknowledges frames
+        /// 10 ticks past it.
         #[serde(deserialize_with = "at_most::<_, _, MAX_HASHES>")]
-        hashes: Vec<(u32, u64)>,
+        hashes: Vec<(i32, u64)>,
         /// The host's per-tick hashes not yet sent to this peer (the newest
         /// [`MAX_TICK_HASHES`] at most): compared every tick, so a desync is found at the tick
         /// it happens. Sent once each; a lost one is never compared, the next one is.
         tick_hashes: Option<TickHashes>,
-        /// Host inputs received from this peer up to here (exclusive).
+        /// Host inputs received from this peer up to `first_tick + inputs_below` (exclusive).
         inputs_below: u32,
         /// Input delay the host asks for (ticks); 0: each peer adapts its own to its round trip.
         input_delay: u8,
@@ -373,13 +376,20 @@ fn race_type_ok(t: &RaceType) -> bool {
     }
 }
 
-fn input_ok(i: &WireInput) -> bool {
-    i[3] & !BUTTONS_ALL == 0
-}
-
 /// A tick a packet may name (see [`MAX_TICK`]).
 fn tick_ok(tick: u32) -> bool {
     tick <= MAX_TICK
+}
+
+/// `first + offset`, when that is a tick a packet may name.
+pub fn offset_tick(first: u32, offset: i64) -> Option<u32> {
+    u32::try_from(first as i64 + offset).ok().filter(|t| tick_ok(*t))
+}
+
+/// The offset of `tick` from `first` as a packet carries it (both at most [`MAX_TICK`], so it
+/// always fits).
+pub fn tick_offset(first: u32, tick: u32) -> i32 {
+    (tick as i64 - first as i64) as i32
 }
 
 impl Message {
@@ -445,10 +455,10 @@ impl Message {
                 frames_below,
                 ..
             } => (
-                inputs.len() <= MAX_INPUTS
-                    && inputs.iter().all(input_ok)
-                    && tick_ok(*first_tick)
-                    && tick_ok(*frames_below),
+                inputs
+                    .decode()
+                    .is_ok_and(|i| offset_tick(*first_tick, i.len() as i64).is_some())
+                    && offset_tick(*first_tick, *frames_below as i64).is_some(),
                 "inputs",
             ),
             Message::Frames {
@@ -459,17 +469,19 @@ impl Message {
                 inputs_below,
                 ..
             } => (
-                frames.len() <= MAX_FRAMES
+                frames
+                    .check()
+                    .is_ok_and(|h| offset_tick(*first_tick, h.count as i64).is_some())
                     && hashes.len() <= MAX_HASHES
                     && tick_hashes.as_ref().is_none_or(|h| {
-                        h.hashes.len() <= MAX_TICK_HASHES && tick_ok(h.first.saturating_add(h.hashes.len() as u32))
+                        h.hashes.len() <= MAX_TICK_HASHES
+                            && offset_tick(*first_tick, h.first as i64).is_some()
+                            && offset_tick(*first_tick, h.first as i64 + h.hashes.len() as i64).is_some()
                     })
-                    && tick_ok(first_tick.saturating_add(frames.len() as u32))
-                    && tick_ok(*inputs_below)
-                    && hashes.iter().all(|(t, _)| tick_ok(*t))
-                    && frames
+                    && offset_tick(*first_tick, *inputs_below as i64).is_some()
+                    && hashes
                         .iter()
-                        .all(|f| f.inputs.len() <= MAX_SLOTS && f.inputs.iter().all(input_ok)),
+                        .all(|(t, _)| offset_tick(*first_tick, *t as i64).is_some()),
                 "frames",
             ),
             Message::SnapshotChunk {
@@ -574,25 +586,29 @@ mod tests {
             Message::Inputs {
                 race: 0,
                 first_tick: 5,
-                inputs: vec![[1, 2, 3, 1]; 10],
-                frames_below: 4,
+                inputs: CodedInputs::encode(&[[1, 2, 3, 1]; 10]).unwrap(),
+                frames_below: -1,
             },
             Message::Frames {
                 race: 1,
                 first_tick: 3,
-                frames: vec![
-                    WireFrame {
-                        inputs: vec![[0, 255, 0, 0]; 8],
-                        retire: 0
-                    };
-                    MAX_FRAMES
-                ],
-                hashes: vec![(30, 77)],
+                frames: CodedFrames::encode(
+                    None,
+                    &vec![
+                        WireFrame {
+                            inputs: vec![[0, 255, 0, 0]; 8],
+                            retire: 0
+                        };
+                        MAX_FRAMES
+                    ],
+                )
+                .unwrap(),
+                hashes: vec![(27, 77)],
                 tick_hashes: Some(TickHashes {
-                    first: 31,
+                    first: 28,
                     hashes: vec![[1, 2, 3, 4]; MAX_TICK_HASHES],
                 }),
-                inputs_below: 9,
+                inputs_below: 6,
                 input_delay: 3,
             },
             Message::SnapshotChunk {
@@ -680,12 +696,16 @@ mod tests {
 
     #[test]
     fn out_of_range_fields_are_rejected() {
+        // 65 unchanged inputs (a count of 65 in 7 bits, then one bit each): past the cap.
+        let mut forged = vec![0b1000_0010];
+        forged.resize(9, 0);
+        let forged = CodedInputs::from_bytes(forged);
         let bad = Packet {
             session: 1,
             message: Message::Inputs {
                 race: 0,
                 first_tick: 0,
-                inputs: vec![[0, 0, 0, 0x80]],
+                inputs: forged,
                 frames_below: 0,
             },
         };
@@ -723,16 +743,20 @@ mod tests {
             None,
             "the last tick of a two-hour race is fine"
         );
-        let frames = |first_tick, hash_tick, tick_hash_tick| Message::Frames {
+        let frames = |first_tick, hash_tick: i32, tick_hash_tick: i32| Message::Frames {
             race: 0,
             first_tick,
-            frames: vec![
-                WireFrame {
-                    inputs: vec![[0, 0, 0, 0]],
-                    retire: 0,
-                };
-                4
-            ],
+            frames: CodedFrames::encode(
+                None,
+                &vec![
+                    WireFrame {
+                        inputs: vec![[0, 0, 0, 0]],
+                        retire: 0,
+                    };
+                    4
+                ],
+            )
+            .unwrap(),
             hashes: vec![(hash_tick, 7)],
             tick_hashes: Some(TickHashes {
                 first: tick_hash_tick,
@@ -745,9 +769,12 @@ mod tests {
             refused(frames(u32::MAX - 1, 30, 30)),
             Some(DecodeError::Range("frames"))
         );
-        assert_eq!(refused(frames(0, u32::MAX, 30)), Some(DecodeError::Range("frames")));
-        assert_eq!(refused(frames(0, 30, u32::MAX - 1)), Some(DecodeError::Range("frames")));
-        assert_eq!(refused(frames(600, 600, 603)), None);
+        assert_eq!(refused(frames(MAX_TICK - 3, 0, 0)), Some(DecodeError::Range("frames")));
+        assert_eq!(refused(frames(0, i32::MAX, 30)), Some(DecodeError::Range("frames")));
+        assert_eq!(refused(frames(0, -1, 30)), Some(DecodeError::Range("frames")));
+        assert_eq!(refused(frames(0, 30, i32::MAX - 1)), Some(DecodeError::Range("frames")));
+        assert_eq!(refused(frames(600, 0, 3)), None);
+        assert_eq!(refused(frames(600, -600, -30)), None, "hashes older than the frames");
         assert_eq!(
             refused(Message::ResyncRequest { tick: u32::MAX }),
             Some(DecodeError::Range("tick"))
@@ -759,7 +786,7 @@ mod tests {
         let inputs = Message::Inputs {
             race: 0,
             first_tick: u32::MAX,
-            inputs: vec![[0, 0, 0, 0]],
+            inputs: CodedInputs::encode(&[[0, 0, 0, 0]]).unwrap(),
             frames_below: 0,
         };
         assert_eq!(refused(inputs), Some(DecodeError::Range("inputs")));

@@ -5,7 +5,7 @@ use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
 use lockrace::assets::Assets;
-use lockrace::net::messages::{Message, Packet, SetupDesc, WireFrame};
+use lockrace::net::messages::{CodedFrames, CodedInputs, Message, Packet, SetupDesc, WireFrame};
 use lockrace::net::session::{RefuseReason, Session, SessionConfig};
 use lockrace::peer::node::{InputSource, Node, NodeError};
 use lockrace::sim::time::Tick;
@@ -117,8 +117,8 @@ fn a_flooded_host_races_on_and_counts_the_rejections() {
             message: Message::Inputs {
                 race: 0,
                 first_tick: 10,
-                inputs: vec![[1, 2, 3, 0]; 20],
-                frames_below: 5,
+                inputs: CodedInputs::encode(&[[1, 2, 3, 0]; 20]).unwrap(),
+                frames_below: -5,
             },
         },
         Packet {
@@ -126,13 +126,17 @@ fn a_flooded_host_races_on_and_counts_the_rejections() {
             message: Message::Frames {
                 race: 0,
                 first_tick: 0,
-                frames: vec![
-                    WireFrame {
-                        inputs: vec![[0; 4]; 2],
-                        retire: 0
-                    };
-                    4
-                ],
+                frames: CodedFrames::encode(
+                    None,
+                    &vec![
+                        WireFrame {
+                            inputs: vec![[0; 4]; 2],
+                            retire: 0
+                        };
+                        4
+                    ],
+                )
+                .unwrap(),
                 hashes: vec![],
                 tick_hashes: Some(lockrace::net::messages::TickHashes {
                     first: 3,

@@ -4,7 +4,7 @@
 //! refused, and decoding it allocates a few kilobytes at most: serde's own `Vec` preallocates
 //! whatever the hint says (up to 1 MiB), so the protocol's sequences are read with their caps.
 
-use lockrace::net::messages::{LobbyEntry, Message, Packet, SetupDesc, WireFrame};
+use lockrace::net::messages::{CodedFrames, CodedInputs, LobbyEntry, Message, Packet, SetupDesc};
 use lockrace::sim::race::RaceType;
 
 use crate::alloc_meter::metered;
@@ -52,14 +52,15 @@ fn setup(cars: Vec<(String, bool)>) -> SetupDesc {
     }
 }
 
-fn frames(frames: Vec<WireFrame>, hashes: Vec<(u32, u64)>) -> Message {
+/// A `Frames` message with these coded bytes (forged: the length prefix is what is measured).
+fn frames(frames: Vec<u8>, hashes: Vec<(i32, u64)>) -> Message {
     Message::Frames {
         race: 0,
         first_tick: 10,
-        frames,
+        frames: CodedFrames::from_bytes(frames),
         hashes,
         tick_hashes: Some(lockrace::net::messages::TickHashes {
-            first: 12,
+            first: 2,
             hashes: vec![[0xff; 4]; lockrace::net::messages::MAX_TICK_HASHES],
         }),
         inputs_below: 0,
@@ -77,7 +78,6 @@ fn lobby(players: Vec<LobbyEntry>, cars: Vec<(String, bool)>) -> Message {
 
 #[test]
 fn every_length_prefix_at_its_maximum_is_refused_within_a_few_kilobytes() {
-    let frame = |inputs: Vec<[u8; 4]>| WireFrame { inputs, retire: 0 };
     let car = || vec![("coupe".to_string(), false)];
     let entry = || {
         vec![LobbyEntry {
@@ -86,10 +86,10 @@ fn every_length_prefix_at_its_maximum_is_refused_within_a_few_kilobytes() {
             ready: true,
         }]
     };
-    let inputs = |inputs: Vec<[u8; 4]>| Message::Inputs {
+    let inputs = |inputs: Vec<u8>| Message::Inputs {
         race: 0,
         first_tick: 0,
-        inputs,
+        inputs: CodedInputs::from_bytes(inputs),
         frames_below: 0,
     };
     let chunk = |data: Vec<u8>| Message::SnapshotChunk {
@@ -113,17 +113,8 @@ fn every_length_prefix_at_its_maximum_is_refused_within_a_few_kilobytes() {
         restart: false,
     };
     let cases: Vec<(&str, Message, Message)> = vec![
-        ("Inputs.inputs", inputs(vec![]), inputs(vec![[0; 4]])),
-        (
-            "Frames.frames",
-            frames(vec![], vec![]),
-            frames(vec![frame(vec![])], vec![]),
-        ),
-        (
-            "Frames.frames[0].inputs",
-            frames(vec![frame(vec![])], vec![]),
-            frames(vec![frame(vec![[0; 4]])], vec![]),
-        ),
+        ("Inputs.inputs", inputs(vec![]), inputs(vec![0])),
+        ("Frames.frames", frames(vec![], vec![]), frames(vec![0], vec![])),
         ("Frames.hashes", frames(vec![], vec![]), frames(vec![], vec![(0, 0)])),
         ("SnapshotChunk.data", chunk(vec![]), chunk(vec![0])),
         (

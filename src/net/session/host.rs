@@ -66,7 +66,12 @@ impl Session {
                 first_tick,
                 inputs,
                 frames_below,
-            } => self.host_on_inputs(now, i, race, first_tick, &inputs, frames_below),
+            } => match (inputs.decode(), offset_tick(first_tick, frames_below as i64)) {
+                (Ok(inputs), Some(frames_below)) => {
+                    self.host_on_inputs(now, i, race, first_tick, &inputs, frames_below)
+                }
+                _ => false, // validated on decoding: never here
+            },
             Message::Chat { text } => self.host_on_chat(i, text),
             Message::Ready { ready } => self.host_on_ready(i, ready),
             Message::Car { car } => self.host_on_car(i, car),
@@ -216,6 +221,7 @@ impl Session {
             started: false,
             snapshot: None,
             last_frames_sent: 0,
+            holds_frames_from: 0,
             tick_hashes_sent_below: 0,
             tick_hashes_rewound: 0,
             nick: nick.to_string(),
@@ -372,6 +378,7 @@ impl Session {
         if peer.snapshot.as_ref().is_some_and(|s| s.tick == tick) {
             peer.snapshot = None;
             peer.frames_below = peer.frames_below.max(tick);
+            peer.holds_frames_from = tick;
         }
         true
     }
@@ -681,37 +688,57 @@ impl Session {
                     p.tick_hashes_rewound = now;
                     p.tick_hashes_sent_below = p.tick_hashes_sent_below.min(first);
                 }
-                let tick_hashes = unsent_tick_hashes(&h.tick_hashes, p.tick_hashes_sent_below);
+                let tick_hashes = unsent_tick_hashes(&h.tick_hashes, p.tick_hashes_sent_below, first);
                 if let Some(sent) = &tick_hashes {
-                    p.tick_hashes_sent_below = sent.first + sent.hashes.len() as u32;
+                    p.tick_hashes_sent_below = (first as i64 + sent.first as i64) as u32 + sent.hashes.len() as u32;
                 }
-                let frames_message = |end: u32| Message::Frames {
-                    race: h.race,
-                    first_tick: first,
-                    frames: h.frames[first as usize..end as usize].to_vec(),
-                    // Every hash the peer may still lack: one that acknowledges frames past
-                    // `tick + HASH_WINDOW` received them in packets that carried it.
-                    hashes: h
-                        .recent_hashes
-                        .iter()
-                        .filter(|(t, _)| first <= t + HASH_WINDOW)
-                        .take(MAX_HASHES)
-                        .copied()
-                        .collect(),
-                    tick_hashes: tick_hashes.clone(),
-                    inputs_below: p.inputs_below.max(next),
-                    // 0: each peer adapts its delay to its own round trip.
-                    input_delay: config_delay.unwrap_or(0),
+                // Coded against the frame before the batch when the peer holds it as received;
+                // a resend while nothing new comes (a peer that could not decode, say) is coded
+                // against neutral inputs, so it always can.
+                let previous = (first > p.holds_frames_from && fresh)
+                    .then(|| h.frames.get(first as usize - 1))
+                    .flatten();
+                // A batch has one slot count (a migrated host's placeholders below its takeover
+                // have none).
+                let slots = h.frames.get(first as usize).map_or(0, |f| f.inputs.len());
+                let even_end = h.frames[first as usize..next as usize]
+                    .iter()
+                    .position(|f| f.inputs.len() != slots)
+                    .map_or(next, |k| first + k as u32);
+                let frames_message = |end: u32| {
+                    let frames = CodedFrames::encode(previous, &h.frames[first as usize..end as usize]);
+                    Some(Message::Frames {
+                        race: h.race,
+                        first_tick: first,
+                        frames: frames.ok()?,
+                        // Every hash the peer may still lack: one that acknowledges frames past
+                        // `tick + HASH_WINDOW` received them in packets that carried it.
+                        hashes: h
+                            .recent_hashes
+                            .iter()
+                            .filter(|(t, _)| first <= t + HASH_WINDOW)
+                            .take(MAX_HASHES)
+                            .map(|(t, v)| (tick_offset(first, *t), *v))
+                            .collect(),
+                        tick_hashes: tick_hashes.clone(),
+                        inputs_below: p.inputs_below.max(next) - first,
+                        // 0: each peer adapts its delay to its own round trip.
+                        input_delay: config_delay.unwrap_or(0),
+                    })
                 };
-                let end = batch_end(first, next.min(first + MAX_FRAMES as u32), limit, |end| {
+                let end = batch_end(first, even_end.min(first + MAX_FRAMES as u32), limit, |end| {
                     Packet {
                         session,
-                        message: frames_message(end),
+                        message: frames_message(end)?,
                     }
                     .encode()
                     .map(|b| b.len())
                 });
-                sends.push((p.addr, frames_message(end)));
+                let Some(message) = frames_message(end) else {
+                    self.stats.oversized += 1; // a frame the code refuses: never built here
+                    continue;
+                };
+                sends.push((p.addr, message));
             }
         }
         if h.peers.iter().any(|p| (!p.started || p.announce_new_host) && !p.gone)
@@ -746,8 +773,9 @@ fn batch_end(first: u32, end: u32, limit: usize, encoded: impl Fn(u32) -> Option
 }
 
 /// The oldest [`MAX_TICK_HASHES`] of the host's consecutive per-tick hashes from tick `from`
-/// on (from the oldest kept when `from` is older), or none when it has none that new.
-fn unsent_tick_hashes(kept: &VecDeque<(u32, u32)>, from: u32) -> Option<TickHashes> {
+/// on (from the oldest kept when `from` is older), or none when it has none that new; their
+/// first tick as an offset from `first_tick`, the packet's.
+fn unsent_tick_hashes(kept: &VecDeque<(u32, u32)>, from: u32, first_tick: u32) -> Option<TickHashes> {
     let start = kept.partition_point(|(t, _)| *t < from);
     let (first, _) = *kept.get(start)?;
     let hashes = kept
@@ -757,7 +785,10 @@ fn unsent_tick_hashes(kept: &VecDeque<(u32, u32)>, from: u32) -> Option<TickHash
         .take(MAX_TICK_HASHES)
         .map(|(_, (_, v))| v.to_le_bytes())
         .collect();
-    Some(TickHashes { first, hashes })
+    Some(TickHashes {
+        first: tick_offset(first_tick, first),
+        hashes,
+    })
 }
 
 #[cfg(test)]
@@ -780,12 +811,12 @@ mod batch_tests {
     #[test]
     fn unsent_tick_hashes_are_the_oldest_consecutive_ones_from_the_tick_asked() {
         let kept: VecDeque<(u32, u32)> = (100..140).map(|t| (t, t * 3)).collect();
-        let from = |t| unsent_tick_hashes(&kept, t).map(|h| (h.first, h.hashes.len(), h.hashes[0]));
-        assert_eq!(from(0), Some((100, MAX_TICK_HASHES, 300u32.to_le_bytes())));
-        assert_eq!(from(130), Some((130, 10, 390u32.to_le_bytes())));
+        let from = |t| unsent_tick_hashes(&kept, t, 110).map(|h| (h.first, h.hashes.len(), h.hashes[0]));
+        assert_eq!(from(0), Some((-10, MAX_TICK_HASHES, 300u32.to_le_bytes())));
+        assert_eq!(from(130), Some((20, 10, 390u32.to_le_bytes())));
         assert_eq!(from(140), None, "nothing that new");
         let gap: VecDeque<(u32, u32)> = [(5, 1), (6, 2), (9, 3)].into_iter().collect();
-        let run = unsent_tick_hashes(&gap, 0).unwrap();
+        let run = unsent_tick_hashes(&gap, 0, 0).unwrap();
         assert_eq!((run.first, run.hashes.len()), (5, 2), "stops at a gap");
     }
 }

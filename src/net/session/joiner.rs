@@ -259,6 +259,20 @@ impl Session {
         if first_tick > p.next_sim + WINDOW {
             return false;
         }
+        // A batch coded against the frame before it, which we hold unless it came with a
+        // snapshot (then the host codes against neutral inputs; an old packet in flight may
+        // still not decode, and is dropped).
+        let previous = (first_tick as usize)
+            .checked_sub(1)
+            .and_then(|t| p.frames.get(t))
+            .and_then(Option::as_ref);
+        let frames = match frames.decode(previous, first_tick) {
+            Ok(frames) => frames,
+            Err(_) => {
+                self.stats.frames_undecodable += 1;
+                return false;
+            }
+        };
         for (k, f) in frames.into_iter().enumerate() {
             let t = (first_tick + k as u32) as usize;
             if t >= p.frames.len() {
@@ -268,17 +282,21 @@ impl Session {
                 p.frames[t] = Some(f);
             }
         }
+        let inputs_below = first_tick + inputs_below; // validated: no overflow
         while p.unacked.first_key_value().is_some_and(|(t, _)| *t < inputs_below) {
             p.unacked.pop_first();
         }
-        for (t, h) in hashes {
-            p.host_hashes.insert(t, h);
+        for (offset, h) in hashes {
+            if let Some(t) = offset_tick(first_tick, offset as i64) {
+                p.host_hashes.insert(t, h);
+            }
         }
         while p.host_hashes.len() > KEPT_HASHES {
             p.host_hashes.pop_first();
         }
         // Below `checked_below` the states are known to agree (or a snapshot settled them).
-        if let Some(TickHashes { first, hashes }) = tick_hashes {
+        let tick_hashes = tick_hashes.and_then(|h| Some((offset_tick(first_tick, h.first as i64)?, h.hashes)));
+        if let Some((first, hashes)) = tick_hashes {
             for (k, h) in hashes.into_iter().enumerate() {
                 let t = first + k as u32; // validated: no overflow
                 if t >= p.checked_below {
@@ -527,12 +545,14 @@ impl Session {
                         })
                         .collect();
                     let frames_below = p.frames.iter().take_while(|f| f.is_some()).count() as u32;
-                    sends.push(Message::Inputs {
-                        race: p.race.unwrap_or(0),
-                        first_tick: first,
-                        inputs,
-                        frames_below,
-                    });
+                    if let Ok(inputs) = CodedInputs::encode(&inputs) {
+                        sends.push(Message::Inputs {
+                            race: p.race.unwrap_or(0),
+                            first_tick: first,
+                            inputs,
+                            frames_below: tick_offset(first, frames_below),
+                        });
+                    }
                 }
                 compare_tick_hashes(p, &mut self.stats);
                 // Compare hashes both sides have.

@@ -225,6 +225,7 @@ impl Session {
                 started: true,
                 snapshot: None,
                 last_frames_sent: 0,
+                holds_frames_from: tick, // its snapshot's tick, or later
                 tick_hashes_sent_below: 0,
                 tick_hashes_rewound: 0,
                 nick: slot.map_or_else(|| "spectator".into(), |s| format!("slot {s}")),

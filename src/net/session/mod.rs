@@ -23,8 +23,9 @@ use std::net::SocketAddr;
 
 use crate::net::admission::{CookieJar, RateTable};
 use crate::net::messages::{
-    DecodeError, LobbyEntry, Message, Packet, SetupDesc, TickHashes, WireFrame, WireInput, CHUNK, HEADER_LEN, MAGIC,
-    MAX_CHUNKS, MAX_FRAMES, MAX_HASHES, MAX_INPUTS, MAX_PACKET, MAX_SLOTS, MAX_TICK_HASHES, PROTOCOL_VERSION,
+    offset_tick, tick_offset, CodedFrames, CodedInputs, DecodeError, LobbyEntry, Message, Packet, SetupDesc,
+    TickHashes, WireFrame, WireInput, CHUNK, HEADER_LEN, MAGIC, MAX_CHUNKS, MAX_FRAMES, MAX_HASHES, MAX_INPUTS,
+    MAX_PACKET, MAX_SLOTS, MAX_TICK_HASHES, PROTOCOL_VERSION,
 };
 use crate::net::secure::{AuthStats, Inbound, Secure, DATA_OVERHEAD};
 use crate::sim::hash::hash_bytes;
@@ -202,6 +203,9 @@ struct RemotePeer {
     started: bool,
     snapshot: Option<OutgoingSnapshot>,
     last_frames_sent: u64,
+    /// The first tick of the frames it holds as received (those below came with a snapshot):
+    /// a batch is coded against the frame before it only past this.
+    holds_frames_from: u32,
     /// Per-tick hashes before this tick went out to it already.
     tick_hashes_sent_below: u32,
     /// When the tick hashes past its first missing frame last went out again.

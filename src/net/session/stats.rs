@@ -19,6 +19,9 @@ pub struct SessionStats {
     /// Messages that did not fit one datagram (with the join code's channel overhead) and so
     /// were not sent: counted, never silent; the frame batches are sized so that this stays 0.
     pub oversized: u64,
+    /// Frame batches that did not decode against the frame before them (an old packet that
+    /// crossed a snapshot): dropped, and the host's next ones code against what we hold.
+    pub frames_undecodable: u64,
     /// Packets received and accepted.
     pub packets_received: u64,
     /// Packets dropped as malformed, foreign or unexpected.

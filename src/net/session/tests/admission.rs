@@ -311,7 +311,7 @@ fn regression_with_a_code_no_member_can_read_or_forge_anothers_traffic() {
         message: Message::Inputs {
             race: 0,
             first_tick: 0,
-            inputs: vec![[255, 255, 0, 0]],
+            inputs: CodedInputs::encode(&[[255, 255, 0, 0]]).unwrap(),
             frames_below: 0,
         },
     }
