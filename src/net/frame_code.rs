@@ -469,10 +469,15 @@ mod tests {
             retire: 0,
         };
         // Header 11 bits, a retire bit, 8 unchanged slots: 20 bits.
-        assert_eq!(CodedFrames::encode(Some(&held), std::slice::from_ref(&held)).unwrap().len(), 3);
+        assert_eq!(
+            CodedFrames::encode(Some(&held), std::slice::from_ref(&held))
+                .unwrap()
+                .len(),
+            3
+        );
         let mut turned = held.clone();
-        turned.inputs[5][0] = 1; // steer two steps left
-                                 // 20 bits, and the slot's field flags (4) and the small step (1 + 3): 28.
+        // Steer two steps left: 20 bits, the slot's field flags (4) and the small step (1 + 3).
+        turned.inputs[5][0] = 1;
         assert_eq!(CodedFrames::encode(Some(&held), &[turned]).unwrap().len(), 4);
     }
 

@@ -153,6 +153,11 @@ fn injected_desyncs_are_found_at_their_tick_and_repaired_at_the_next_deep_hash()
         for peer in [0usize, 2] {
             assert_eq!(out.peers[peer].as_ref().unwrap().stats.desyncs_detected, 0);
         }
+        // Frames are coded against the frame before them; across the resyncs' snapshots (and
+        // lost packets) every batch a peer got named a frame it held.
+        for peer in out.peers.iter().flatten() {
+            assert_eq!(peer.stats.frames_undecodable, 0, "seed {seed}: {:?}", peer.stats);
+        }
     }
     std::fs::remove_dir_all(&dir).ok();
 }

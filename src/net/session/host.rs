@@ -222,6 +222,7 @@ impl Session {
             snapshot: None,
             last_frames_sent: 0,
             holds_frames_from: 0,
+            newest_hash_sends: (0, 0),
             tick_hashes_sent_below: 0,
             tick_hashes_rewound: 0,
             nick: nick.to_string(),
@@ -681,12 +682,37 @@ impl Session {
             if fresh || now.saturating_sub(p.last_frames_sent) >= RESEND_MS {
                 p.last_frames_sent = now;
                 let first = p.frames_below.min(next);
-                if now.saturating_sub(p.tick_hashes_rewound) >= RESEND_MS {
+                let rewind = now.saturating_sub(p.tick_hashes_rewound) >= RESEND_MS;
+                if rewind {
                     // Tick hashes go out once each, but what went out since the peer's first
                     // missing frame may be lost (a burst of loss, a partition): now and then
                     // those go again, so a desync in the gap is still found at its tick.
                     p.tick_hashes_rewound = now;
                     p.tick_hashes_sent_below = p.tick_hashes_sent_below.min(first);
+                }
+                // The newest deep hash rides the next DEEP_HASH_SENDS packets; every one the
+                // peer may still lack (it has not acknowledged frames `HASH_WINDOW` past it)
+                // goes again with each rewind.
+                let newest = h.recent_hashes.back().map(|(t, _)| *t);
+                let hashes: Vec<(i32, u64)> = h
+                    .recent_hashes
+                    .iter()
+                    .filter(|(t, _)| first <= t + HASH_WINDOW)
+                    .filter(|(t, _)| {
+                        rewind
+                            || (Some(*t) == newest
+                                && (p.newest_hash_sends.0 != *t || p.newest_hash_sends.1 < DEEP_HASH_SENDS))
+                    })
+                    .take(MAX_HASHES)
+                    .map(|(t, v)| (tick_offset(first, *t), *v))
+                    .collect();
+                if let Some(t) = newest.filter(|t| hashes.iter().any(|(o, _)| first as i64 + *o as i64 == *t as i64)) {
+                    let sends = if p.newest_hash_sends.0 == t {
+                        p.newest_hash_sends.1
+                    } else {
+                        0
+                    };
+                    p.newest_hash_sends = (t, sends.saturating_add(1));
                 }
                 let tick_hashes = unsent_tick_hashes(&h.tick_hashes, p.tick_hashes_sent_below, first);
                 if let Some(sent) = &tick_hashes {
@@ -711,15 +737,7 @@ impl Session {
                         race: h.race,
                         first_tick: first,
                         frames: frames.ok()?,
-                        // Every hash the peer may still lack: one that acknowledges frames past
-                        // `tick + HASH_WINDOW` received them in packets that carried it.
-                        hashes: h
-                            .recent_hashes
-                            .iter()
-                            .filter(|(t, _)| first <= t + HASH_WINDOW)
-                            .take(MAX_HASHES)
-                            .map(|(t, v)| (tick_offset(first, *t), *v))
-                            .collect(),
+                        hashes: hashes.clone(),
                         tick_hashes: tick_hashes.clone(),
                         inputs_below: p.inputs_below.max(next) - first,
                         // 0: each peer adapts its delay to its own round trip.

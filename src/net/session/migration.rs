@@ -226,6 +226,7 @@ impl Session {
                 snapshot: None,
                 last_frames_sent: 0,
                 holds_frames_from: tick, // its snapshot's tick, or later
+                newest_hash_sends: (0, 0),
                 tick_hashes_sent_below: 0,
                 tick_hashes_rewound: 0,
                 nick: slot.map_or_else(|| "spectator".into(), |s| format!("slot {s}")),

@@ -66,9 +66,12 @@ const KEPT_TICK_HASHES: usize = 512;
 const RESEND_MS: u64 = 100;
 /// Mismatching hash ticks a peer remembers in its stats.
 pub const MAX_DESYNC_TICKS: usize = 32;
-/// A host hash rides on frame packets to a peer until the peer acknowledges frames this many
-/// ticks past the hash tick (ticks).
+/// A host hash goes again with each resend interval's rewind until the peer acknowledges frames
+/// this many ticks past the hash tick (ticks).
 const HASH_WINDOW: u32 = 10;
+/// Packets in a row that carry a new deep hash to a peer (a lost one is sent again with the
+/// next rewind, within [`RESEND_MS`]).
+const DEEP_HASH_SENDS: u8 = 2;
 /// Interval of round-trip probes (ms).
 const PING_MS: u64 = 250;
 /// Interval of roster updates (ms).
@@ -206,6 +209,8 @@ struct RemotePeer {
     /// The first tick of the frames it holds as received (those below came with a snapshot):
     /// a batch is coded against the frame before it only past this.
     holds_frames_from: u32,
+    /// The newest deep hash it was sent and in how many packets.
+    newest_hash_sends: (u32, u8),
     /// Per-tick hashes before this tick went out to it already.
     tick_hashes_sent_below: u32,
     /// When the tick hashes past its first missing frame last went out again.
