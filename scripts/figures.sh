@@ -3,6 +3,7 @@
 # machine it measured (a figure in docs/ comes from here, never typed in):
 #   docs/figures/sim.md       bench sim: us per tick (median and p95 over 5 runs), hash, snapshot;
 #                             the cars' peak torque; bench seek: opening a replay and seeking in it
+#   docs/figures/snapshot.md  bench snapshot: bytes raw and lz4, save/compress/restore medians, p95
 #   docs/figures/net.md       bench net: lockstep payload and on-the-wire bytes at 0 and 1 ms,
 #                             plain and with a join code
 #   docs/tradeoff/*           bench tradeoff: lockstep beside client/server (tables and plots)
@@ -40,6 +41,20 @@ if [ $quick = 1 ]; then ticks=600; seconds=5; else ticks=1800; seconds=30; fi
 mv docs/figures/sim.md.tmp docs/figures/sim.md
 
 {
+  echo "# Snapshot figures"
+  echo
+  echo "$stamp"
+  echo
+  echo "Command: \`lockrace bench snapshot --samples 300\` (bot races on the reference circuit, the"
+  echo "snapshot of tick 1200; median and p95 of 300 samples of each operation)."
+  echo
+  echo '```'
+  "$bin" bench snapshot --samples 300
+  echo '```'
+} > docs/figures/snapshot.md.tmp
+mv docs/figures/snapshot.md.tmp docs/figures/snapshot.md
+
+{
   echo "# Lockstep traffic figures"
   echo
   echo "$stamp"
@@ -67,4 +82,4 @@ else
 fi
 # The trade-off report names its command; the stamp says which commit it measured.
 sed -i "1a <!-- $stamp -->" docs/tradeoff/tradeoff-tables.md
-echo "figures written: docs/figures/sim.md docs/figures/net.md docs/tradeoff/ ($commit)"
+echo "figures written: docs/figures/sim.md docs/figures/snapshot.md docs/figures/net.md docs/tradeoff/ ($commit)"

@@ -554,6 +554,22 @@ pub enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// A running race's snapshot: bytes raw and lz4-compressed, and the median and p95 of
+    /// taking, compressing, decompressing and restoring it.
+    Snapshot {
+        /// Car counts, comma separated.
+        #[arg(long, value_delimiter = ',', default_value = "8,16", value_parser = clap::value_parser!(u8).range(1..=16))]
+        cars: Vec<u8>,
+        /// Ticks of bot race before the snapshot.
+        #[arg(long, default_value_t = 1200, value_parser = clap::value_parser!(u32).range(1..=216_000))]
+        ticks: u32,
+        /// Samples of each operation.
+        #[arg(long, default_value_t = 300, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+        samples: u32,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Opening a five-minute 8-car replay for watching, and seeking in its last minute.
     Seek {
         /// Runs (each opens the replay and seeks 20 times).

@@ -1,13 +1,13 @@
 //! `lockrace bench ...`: the benchmarks, each printing its figures as a table or JSON (the
 //! trade-off also writes its report: tables and plots).
-//! May import: lockrace::{cli, tools::{bench, tradeoff}, sim::time, record::player}, anyhow, serde_json.
+//! May import: lockrace::{cli, tools::{bench, bench_snapshot, tradeoff}, sim::time, record::player}, anyhow, serde_json.
 
 use std::process::ExitCode;
 
 use anyhow::{Context, Result};
 
 use lockrace::cli::{BenchCommand, BenchNetArgs, BenchSimArgs, BenchTradeoffArgs};
-use lockrace::tools::{bench, tradeoff};
+use lockrace::tools::{bench, bench_snapshot, tradeoff};
 
 pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
     match cmd {
@@ -20,6 +20,12 @@ pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
         BenchCommand::Transport { round_trips, json } => transport(round_trips, json),
         BenchCommand::Replay { json } => replay(json),
         BenchCommand::Seek { runs, json } => seek(runs, json),
+        BenchCommand::Snapshot {
+            cars,
+            ticks,
+            samples,
+            json,
+        } => snapshot(&cars, ticks, samples, json),
         BenchCommand::Tradeoff(args) => tradeoff(&args),
         BenchCommand::Net(args) => net(&args),
         BenchCommand::Sim(args) => sim(&args),
@@ -54,6 +60,48 @@ fn replay(json: bool) -> Result<ExitCode> {
             r.seconds,
             r.times_real_time,
             r.bytes
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn snapshot(cars: &[u8], ticks: u32, samples: u32, json: bool) -> Result<ExitCode> {
+    let rows = bench_snapshot::bench_snapshot(cars, ticks, samples)?;
+    if json {
+        println!("{}", serde_json::to_string(&rows)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!(
+        "us: median / p95 over {} samples each",
+        rows.first().map_or(0, |r| r.samples)
+    );
+    println!(
+        "{:>4} {:>6} {:>8} {:>8} {:>13} {:>13} {:>13} {:>13} {:>13} {:>16}",
+        "cars",
+        "tick",
+        "raw B",
+        "lz4 B",
+        "save",
+        "compress",
+        "decompress",
+        "restore",
+        "restore_like",
+        "save+restore_like"
+    );
+    let cell = |s: bench_snapshot::Spread| format!("{:.0} / {:.0}", s.median_us, s.p95_us);
+    for r in &rows {
+        println!(
+            "{:>4} {:>6} {:>8} {:>8} {:>13} {:>13} {:>13} {:>13} {:>13} {:>16.0}",
+            r.cars,
+            r.tick,
+            r.raw_bytes,
+            r.lz4_bytes,
+            cell(r.save),
+            cell(r.compress),
+            cell(r.decompress),
+            cell(r.restore),
+            cell(r.restore_like),
+            r.save.median_us + r.restore_like.median_us
         );
     }
     Ok(ExitCode::SUCCESS)

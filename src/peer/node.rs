@@ -518,7 +518,12 @@ impl<T: Transport> Node<T> {
                 bytes,
             } => {
                 let Some(setup) = self.setup.as_ref() else { return };
-                match Sim::restore(setup, &bytes) {
+                // Our own sim of this race, if we have one, has the setup built already.
+                let restored = match &self.sim {
+                    Some(sim) if sim.fingerprint() == setup.fingerprint() => sim.restore_like(&bytes),
+                    _ => Sim::restore(setup, &bytes),
+                };
+                match restored {
                     Ok(sim) if sim.tick().0 == tick => {
                         self.write_forensics(&sim, tick);
                         if let Some(r) = self.recorder.as_mut() {

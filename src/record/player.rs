@@ -23,6 +23,9 @@ pub struct Player {
     frames: Vec<FrameInputs>,
     /// `keyframes[k]` is the snapshot at tick `k * KEYFRAME_TICKS`.
     keyframes: Vec<Vec<u8>>,
+    /// The race at tick 0: what a seek restores keyframes like (`Sim::restore_like`), so the
+    /// setup is built and checked once, not on every seek.
+    start: Sim,
 }
 
 impl Player {
@@ -33,6 +36,9 @@ impl Player {
         let (setup, mut sim) = race_of(&body, assets)?;
         let frames: Vec<FrameInputs> = Frames::of(&body).collect();
         let mut keyframes = vec![sim.snapshot()];
+        let start = sim
+            .restore_like(&keyframes[0])
+            .map_err(|e| ReplayError::Body(e.to_string()))?;
         if body.keyframes.is_empty() {
             for frame in &frames {
                 sim.step(frame);
@@ -45,7 +51,7 @@ impl Player {
             let tick = (k as u32 + 1) * KEYFRAME_TICKS;
             let damaged = |why: String| ReplayError::Body(format!("keyframe of tick {tick}: {why}"));
             let snapshot = unpack_keyframe(packed).ok_or_else(|| damaged("does not decompress".into()))?;
-            match Sim::restore(&setup, &snapshot) {
+            match start.restore_like(&snapshot) {
                 Ok(s) if s.tick().0 == tick => keyframes.push(snapshot),
                 Ok(s) => return Err(damaged(format!("it holds tick {}", s.tick().0))),
                 Err(e) => return Err(damaged(e.to_string())),
@@ -56,6 +62,7 @@ impl Player {
             setup,
             frames,
             keyframes,
+            start,
         })
     }
 
@@ -78,7 +85,10 @@ impl Player {
     pub fn seek(&self, tick: u32) -> Result<Sim, ReplayError> {
         let tick = tick.min(self.ticks());
         let k = ((tick / KEYFRAME_TICKS) as usize).min(self.keyframes.len() - 1);
-        let mut sim = Sim::restore(&self.setup, &self.keyframes[k]).map_err(|e| ReplayError::Body(e.to_string()))?;
+        let mut sim = self
+            .start
+            .restore_like(&self.keyframes[k])
+            .map_err(|e| ReplayError::Body(e.to_string()))?;
         while sim.tick().0 < tick {
             self.step(&mut sim);
         }

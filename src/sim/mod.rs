@@ -742,6 +742,40 @@ impl Sim {
         let fingerprint = setup.fingerprint();
         let (header, payload) = snapshot::unframe(bytes, fingerprint)?;
         let (surfaces, models) = Self::prepare(setup).map_err(|e| SnapshotError::Inconsistent(e.to_string()))?;
+        let state = Self::decode_state(setup, &models, header, payload)?;
+        Ok(Sim {
+            fingerprint,
+            bot_line: setup.track.bot_line(),
+            setup: setup.clone(),
+            surfaces,
+            models,
+            state,
+        })
+    }
+
+    /// [`Sim::restore`] for a snapshot of this race's setup, reusing what this sim already
+    /// built and checked from the setup (surfaces, car models, the bots' line) instead of
+    /// building it again: about half the cost of a restore. `self` is left as it was.
+    pub fn restore_like(&self, bytes: &[u8]) -> Result<Sim, SnapshotError> {
+        let (header, payload) = snapshot::unframe(bytes, self.fingerprint)?;
+        let state = Self::decode_state(&self.setup, &self.models, header, payload)?;
+        Ok(Sim {
+            fingerprint: self.fingerprint,
+            bot_line: self.bot_line.clone(),
+            setup: self.setup.clone(),
+            surfaces: self.surfaces.clone(),
+            models: self.models.clone(),
+            state,
+        })
+    }
+
+    /// The state in a snapshot's payload, checked against the setup it claims.
+    fn decode_state(
+        setup: &RaceSetup,
+        models: &[CarModel],
+        header: snapshot::Header,
+        payload: &[u8],
+    ) -> Result<SimState, SnapshotError> {
         let state: SimState = postcard::from_bytes(payload).map_err(|e| SnapshotError::Decode(e.to_string()))?;
         if state.tick.0 != header.tick {
             return Err(SnapshotError::Inconsistent(format!(
@@ -759,7 +793,7 @@ impl Sim {
             .race
             .check(&setup.track, n, setup.laps, state.tick.0)
             .map_err(SnapshotError::Inconsistent)?;
-        for (slot, (car, model)) in state.cars.iter().zip(&models).enumerate() {
+        for (slot, (car, model)) in state.cars.iter().zip(models).enumerate() {
             let body_ok = state.physics.world.bodies.get(car.body).is_some_and(|b| b.is_dynamic());
             let controls = [car.steer, car.throttle, car.brake, car.handbrake, car.clutch];
             let finite = controls.iter().all(|v| v.is_finite() && v.abs() <= 1.0) && car.engine_rpm.is_finite();
@@ -769,13 +803,6 @@ impl Sim {
                 )));
             }
         }
-        Ok(Sim {
-            fingerprint,
-            bot_line: setup.track.bot_line(),
-            setup: setup.clone(),
-            surfaces,
-            models,
-            state,
-        })
+        Ok(state)
     }
 }

@@ -4,5 +4,6 @@
 
 pub mod alloc_count;
 pub mod bench;
+pub mod bench_snapshot;
 pub mod synctest;
 pub mod tradeoff;

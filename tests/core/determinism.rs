@@ -72,15 +72,20 @@ fn snapshot_restore_mid_air_and_mid_collision_changes_no_later_hash() {
             let bytes = sim.snapshot();
             let hash_at = sim.state_hash();
             drop(sim);
-            let mut restored = Sim::restore(&setup, &bytes).unwrap();
-            assert_eq!(
-                restored.state_hash(),
-                hash_at,
-                "{track}: restore at {at} changed the state"
-            );
-            let after = common::hash_stream(&mut restored, end - at, 1);
-            let got: Vec<_> = before.into_iter().chain(after).collect();
-            assert_eq!(got, expected, "{track}: snapshot at tick {at} changed a later hash");
+            // Restored from the setup, and like another sim of it (one far on in the race,
+            // whose own state must not leak into the restored one).
+            let restored = Sim::restore(&setup, &bytes).unwrap();
+            let like = reference.restore_like(&bytes).unwrap();
+            for (how, mut restored) in [("restore", restored), ("restore_like", like)] {
+                assert_eq!(
+                    restored.state_hash(),
+                    hash_at,
+                    "{track}: {how} at {at} changed the state"
+                );
+                let after = common::hash_stream(&mut restored, end - at, 1);
+                let got: Vec<_> = before.iter().copied().chain(after).collect();
+                assert_eq!(got, expected, "{track}: {how} of tick {at} changed a later hash");
+            }
         }
     }
 }
@@ -93,10 +98,14 @@ fn restore_refuses_another_setup_and_damaged_bytes() {
     let bytes = sim.snapshot();
     let other = common::bot_setup("circuit", 3, 3);
     assert!(Sim::restore(&other, &bytes).is_err());
+    let other_sim = Sim::new(&other).unwrap();
+    assert!(other_sim.restore_like(&bytes).is_err(), "a snapshot of another setup");
+    assert_eq!(other_sim.tick().0, 0, "a refused restore_like leaves its sim as it was");
     let mut damaged = bytes.clone();
     let mid = damaged.len() / 2;
     damaged[mid] ^= 0x40;
     assert!(Sim::restore(&setup, &damaged).is_err());
+    assert!(sim.restore_like(&damaged).is_err());
     for len in [0, 10, 36, bytes.len() - 1] {
         assert!(
             Sim::restore(&setup, &bytes[..len]).is_err(),
