@@ -155,6 +155,9 @@ pub struct Sim {
     models: Vec<CarModel>,
     bot_line: Vec<Vec3>,
     state: SimState,
+    /// Scratch for the step (the cars' positions after physics), kept so that a step does
+    /// not allocate; never part of the state.
+    positions: Vec<Vec3>,
 }
 
 /// A read-only view of one car, for HUDs, renderers and tests.
@@ -208,6 +211,7 @@ impl Sim {
             surfaces,
             models,
             state,
+            positions: Vec::new(),
         })
     }
 
@@ -463,13 +467,13 @@ impl Sim {
         }
         self.state.physics.step(&self.surfaces);
         self.state.tick = next;
-        let positions: Vec<Vec3> = self
-            .state
-            .cars
-            .iter()
-            .map(|c| self.state.physics.world.bodies[c.body].translation())
-            .collect();
-        self.state.race.update(&self.setup.track, next, &positions, &mut events);
+        self.positions.clear();
+        let bodies = &self.state.physics.world.bodies;
+        self.positions
+            .extend(self.state.cars.iter().map(|c| bodies[c.body].translation()));
+        self.state
+            .race
+            .update(&self.setup.track, next, &self.positions, &mut events);
         for e in &events {
             match *e {
                 RaceEvent::Checkpoint { slot, index } => {
@@ -750,6 +754,7 @@ impl Sim {
             surfaces,
             models,
             state,
+            positions: Vec::new(),
         })
     }
 
@@ -766,6 +771,7 @@ impl Sim {
             surfaces: self.surfaces.clone(),
             models: self.models.clone(),
             state,
+            positions: Vec::new(),
         })
     }
 

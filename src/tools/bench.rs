@@ -45,7 +45,8 @@ pub struct BenchRow {
     pub us_per_tick_hash: f64,
     /// The per-tick hash's cost as a share of the median tick (percent).
     pub tick_hash_percent: f64,
-    /// Microseconds for a snapshot and a restore together (last run).
+    /// Microseconds for a snapshot and a restore like the race (`Sim::restore_like`) together
+    /// (one sample of the last run; `bench snapshot` gives medians).
     pub us_per_snapshot_restore: f64,
     /// Snapshot size (bytes).
     pub snapshot_bytes: usize,
@@ -94,7 +95,9 @@ fn sim_run(setup: &crate::sim::RaceSetup, cars: u8, ticks: u32) -> Result<RunFig
     std::hint::black_box(sink);
     let start = Instant::now();
     let bytes = sim.snapshot();
-    let restored = Sim::restore(setup, &bytes).map_err(|e| BenchError::Snapshot(e.to_string()))?;
+    let restored = sim
+        .restore_like(&bytes)
+        .map_err(|e| BenchError::Snapshot(e.to_string()))?;
     let us_snap = start.elapsed().as_secs_f64() * 1e6;
     std::hint::black_box(restored.tick());
     let mean = samples.iter().sum::<f64>() / samples.len() as f64;
