@@ -104,6 +104,17 @@ fn snapshot(cars: &[u8], ticks: u32, samples: u32, json: bool) -> Result<ExitCod
             r.save.median_us + r.restore_like.median_us
         );
     }
+    for r in &rows {
+        let parts: Vec<String> = r
+            .parts
+            .iter()
+            .map(|(name, raw, lz4)| match lz4 {
+                0 => format!("{name} {raw}"),
+                _ => format!("{name} {raw} ({lz4} lz4 alone)"),
+            })
+            .collect();
+        println!("{} cars, bytes by part: {}", r.cars, parts.join(", "));
+    }
     Ok(ExitCode::SUCCESS)
 }
 

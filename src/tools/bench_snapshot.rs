@@ -3,7 +3,7 @@
 //! the medians and 95th percentiles of taking it, compressing, decompressing and restoring it
 //! (from the setup, and like a sim of the race one already has). Reads the wall clock
 //! (benchmarks only).
-//! May import: sim, assets, tools::bench (the reference track), serde, lz4_flex, std::time.
+//! May import: sim, assets, tools::bench (the reference track), serde, postcard, lz4_flex, std::time.
 
 use std::time::Instant;
 
@@ -58,6 +58,31 @@ pub struct SnapshotRow {
     /// `Sim::restore_like` (reuses a sim of the race: what a resyncing peer and a seeking
     /// viewer do).
     pub restore_like: Spread,
+    /// Where the bytes are: each part of rapier's world serialized alone (name, raw bytes,
+    /// lz4 bytes), and the rest of the state (cars, bots, race, header) as "other".
+    pub parts: Vec<(&'static str, usize, usize)>,
+}
+
+/// The snapshot's bytes by part of the state (see [`SnapshotRow::parts`]).
+fn parts(sim: &Sim, raw_total: usize) -> Vec<(&'static str, usize, usize)> {
+    let world = &sim.physics().world;
+    let sized = |bytes: postcard::Result<Vec<u8>>| {
+        let bytes = bytes.unwrap_or_default();
+        (bytes.len(), lz4_flex::compress_prepend_size(&bytes).len())
+    };
+    let mut parts: Vec<(&'static str, usize, usize)> = [
+        ("bodies", sized(postcard::to_allocvec(&world.bodies))),
+        ("colliders", sized(postcard::to_allocvec(&world.colliders))),
+        ("broad phase", sized(postcard::to_allocvec(&world.broad_phase))),
+        ("narrow phase", sized(postcard::to_allocvec(&world.narrow_phase))),
+        ("islands", sized(postcard::to_allocvec(&world.islands))),
+    ]
+    .into_iter()
+    .map(|(name, (raw, lz4))| (name, raw, lz4))
+    .collect();
+    let counted: usize = parts.iter().map(|p| p.1).sum();
+    parts.push(("other", raw_total.saturating_sub(counted), 0));
+    parts
 }
 
 /// Times every operation `samples` times on a race of each car count, `ticks` ticks in.
@@ -116,6 +141,7 @@ pub fn bench_snapshot(cars: &[u8], ticks: u32, samples: u32) -> Result<Vec<Snaps
             decompress,
             restore,
             restore_like,
+            parts: parts(&sim, bytes.len()),
         });
     }
     Ok(rows)
