@@ -3,6 +3,8 @@
 // clippy.toml's list is the sim's rules; this crate is not the sim.
 #![allow(clippy::disallowed_methods, clippy::disallowed_types)]
 
+#[path = "../net/alloc_meter.rs"]
+mod alloc_meter;
 mod assist;
 mod bots;
 #[path = "../common/mod.rs"]
@@ -19,3 +21,7 @@ mod scenarios;
 mod tick_hash;
 mod tower;
 mod tradeoff;
+
+/// Every test thread's allocations pass through the meter (off unless a test asks).
+#[global_allocator]
+static METER: alloc_meter::Meter = alloc_meter::Meter;

@@ -128,3 +128,21 @@ fn one_different_input_is_found_by_both_hashes_at_the_same_tick() {
         }
     }
 }
+
+#[test]
+fn the_per_tick_hash_allocates_nothing_and_the_deep_one_serializes_nothing() {
+    let setup = common::bot_setup("circuit", 8, 3);
+    let mut sim = Sim::new(&setup).unwrap();
+    common::hash_stream(&mut sim, 300, 300);
+    let (tick, peak, largest) = crate::alloc_meter::metered(|| sim.tick_hash());
+    assert_eq!((peak, largest), (0, 0), "the per-tick hash allocated");
+    // The deep hash streams the world into xxh3: it holds its per-part breakdown at most,
+    // never a serialized world (30 kB at 8 cars).
+    let (deep, peak, _) = crate::alloc_meter::metered(|| sim.state_hash());
+    assert!(peak <= 1024, "the deep hash held {peak} bytes at once");
+    // The meter sees allocations: a snapshot makes some.
+    let (_, peak, _) = crate::alloc_meter::metered(|| sim.snapshot());
+    assert!(peak > 1000, "{peak}");
+    assert_ne!(tick, 0);
+    assert_ne!(deep, 0);
+}
