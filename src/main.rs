@@ -46,8 +46,32 @@ static ALLOCATOR: CountingAllocator = CountingAllocator;
 
 use clap::Parser;
 
+/// Installs the log on stderr: `RUST_LOG` (tracing's filter syntax) says what, warnings and
+/// errors by default; `--log-json` writes one JSON object a line.
+fn install_log(json: bool) -> anyhow::Result<()> {
+    use anyhow::Context;
+    use tracing_subscriber::EnvFilter;
+    let filter = match std::env::var("RUST_LOG") {
+        Ok(spec) => EnvFilter::try_new(&spec).with_context(|| format!("RUST_LOG={spec:?} is not a log filter"))?,
+        Err(_) => EnvFilter::new("warn"),
+    };
+    let log = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr);
+    if json {
+        log.json().init();
+    } else {
+        log.init();
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = lockrace::cli::Cli::parse();
+    if let Err(e) = install_log(cli.log_json) {
+        eprintln!("lockrace: error: {e:#}");
+        return ExitCode::from(2);
+    }
     match commands::run(cli.command) {
         Ok(code) => code,
         Err(e) => {

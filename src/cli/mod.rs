@@ -16,6 +16,9 @@ pub struct Cli {
     /// What to do (none: open the game window, as `play`).
     #[command(subcommand)]
     pub command: Option<Command>,
+    /// Write the log (stderr; `RUST_LOG` filters it, warnings by default) as JSON lines.
+    #[arg(long, global = true)]
+    pub log_json: bool,
 }
 
 /// Subcommands.

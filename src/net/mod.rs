@@ -2,7 +2,7 @@
 //! state machine (`session`) that is fed the time and the packets received and returns packets
 //! to send and ordered requests for the app. Imports sim's public types and transport's limits;
 //! never reads a clock or a socket.
-//! May import: sim (input, hash types), transport (constants), serde, postcard, bitstream-io, lz4_flex, thiserror, hmac, sha2.
+//! May import: sim (input, hash types), transport (constants), serde, postcard, bitstream-io, lz4_flex, thiserror, tracing (events only), hmac, sha2.
 
 pub mod admission;
 pub mod capped;

@@ -1,7 +1,7 @@
 //! A lockstep peer as the app runs it: owns a `Sim`, a `Session` and a `Transport`, pumps
 //! datagrams through the session and carries out its requests in order. The in-process harness
 //! that runs whole races of such nodes on the in-memory transport is `harness::local`.
-//! May import: sim, net, transport, record, assets.
+//! May import: sim, net, transport, record, assets, tracing.
 
 use std::net::SocketAddr;
 
@@ -331,6 +331,10 @@ impl<T: Transport> Node<T> {
 
     /// Receives what is waiting, polls the session, sends, and carries out the requests.
     pub fn pump(&mut self, now: u64, assets: &Assets) {
+        // Every event of this peer's session and sim carries who it is.
+        let span =
+            tracing::info_span!("peer", addr = %self.transport.local_addr(), slot = ?self.slot, race = self.race);
+        let _entered = span.enter();
         let mut inbound: Vec<(SocketAddr, Vec<u8>)> = Vec::new();
         let mut buf = [0u8; MAX_DATAGRAM];
         // Bounded per pump, so a flood cannot stall the loop.
@@ -360,8 +364,12 @@ impl<T: Transport> Node<T> {
     /// Keeps what a notice tells (chat, the lobby, a refusal) for whoever reads this node.
     fn note(&mut self, event: Event) {
         match event {
-            Event::Refused(reason) => self.error = Some(NodeError::Refused(reason)),
+            Event::Refused(reason) => {
+                tracing::warn!(%reason, "refused by the host");
+                self.error = Some(NodeError::Refused(reason))
+            }
             Event::HostLost { silent_ms } => {
+                tracing::error!(silent_ms, "the host is lost");
                 self.error = Some(match self.session.stats().cut_off {
                     Some((heard, members)) => NodeError::CutOff {
                         heard,
@@ -601,7 +609,10 @@ impl<T: Transport> Node<T> {
             .and_then(|b| std::fs::write(&json, b))
             .and_then(|_| std::fs::write(&text, report.summary()));
         match written {
-            Ok(()) => self.reports.push(json),
+            Ok(()) => {
+                tracing::warn!(tick, report = %json.display(), "desync report written");
+                self.reports.push(json)
+            }
             Err(e) => {
                 self.error = Some(NodeError::Report {
                     path: json,

@@ -8,6 +8,7 @@ mod alloc_meter;
 mod common;
 mod lan_security;
 mod lockstep;
+mod log;
 mod restart;
 mod transport_conformance;
 mod udp;

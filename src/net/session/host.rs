@@ -1,7 +1,7 @@
 //! The host's side: admission of joiners (before any slot is given, a few new addresses per
 //! second), the messages of its peers, and each tick's frame assembly on its own clock (held
 //! inputs for late or away players, retirements), frames and hashes out, lobby and roster.
-//! May import: net::{messages, secure, admission}, sim::{input, hash}, std::net (addresses only).
+//! May import: tracing, net::{messages, secure, admission}, sim::{input, hash}, std::net (addresses only).
 
 use super::*;
 
@@ -176,6 +176,7 @@ impl Session {
             None
         };
         if let Some(reason) = refuse {
+            tracing::info!(peer = %from, %reason, "refused a join");
             self.push_with_header(
                 from,
                 echo,
@@ -235,6 +236,7 @@ impl Session {
         // gets a snapshot (no amplification).
         h.peers.last_mut().expect("just pushed").late = late;
         h.roster_changed = true;
+        tracing::info!(peer = %from, nick, slot = ?slot, late, "joined");
         self.push_with_header(
             from,
             echo,
@@ -366,6 +368,7 @@ impl Session {
         let Role::Host(h) = &mut self.role else { return false };
         let peer = &mut h.peers[i];
         self.stats.resyncs += 1;
+        tracing::info!(peer = %peer.addr, tick, "resync asked: sending the snapshot");
         if peer.snapshot.is_none() {
             Self::begin_snapshot(h, i, now, Some(tick));
         }
@@ -387,6 +390,7 @@ impl Session {
     /// A joiner leaves; its keys are forgotten, and in the lobby its slot is free again.
     fn host_on_leave(&mut self, i: usize) -> bool {
         let addr = self.host_mark_gone(i);
+        tracing::info!(peer = ?addr, "left");
         if let (Some(sec), Some(addr)) = (self.secure.as_mut(), addr) {
             sec.forget(&addr);
         }
@@ -439,6 +443,7 @@ impl Session {
                     None if silent && h.start_ms.is_some() && p.slot.is_some() => {
                         p.away_since = Some(now);
                         self.stats.drops += 1;
+                        tracing::warn!(peer = %p.addr, slot = ?p.slot, "silent: its car is held until it comes back");
                     }
                     None if silent => p.gone = true,
                     Some(since) if now.saturating_sub(since) > grace => p.gone = true,

@@ -1,6 +1,6 @@
 //! A joiner's side: the host's messages in (welcome, lobby, frames, hashes, snapshot chunks,
 //! roster), its clock estimate and input delay, its inputs out, and its hash comparison.
-//! May import: net::{messages, secure}, sim::{input, hash}, std::net (addresses only).
+//! May import: tracing, net::{messages, secure}, sim::{input, hash}, std::net (addresses only).
 
 use super::*;
 
@@ -412,6 +412,7 @@ impl Session {
                 }
             }
             self.stats.resyncs += 1;
+            tracing::info!(tick, "resync: loaded the host's snapshot");
             let host = p.host;
             self.push(host, Message::SnapshotAck { tick });
         }
@@ -512,6 +513,11 @@ impl Session {
                 let in_flight = (self.stats.rtt_ms / 2.0 / TICK_MS).ceil() as u32 + 1;
                 if clock > p.last_clock_frame {
                     if clock > p.next_sim + in_flight {
+                        tracing::debug!(
+                            tick = p.next_sim,
+                            behind = clock - p.next_sim,
+                            "stalled: waiting for frames"
+                        );
                         self.stats.stall_ticks += clock - p.last_clock_frame;
                     }
                     p.last_clock_frame = clock;
@@ -586,6 +592,10 @@ impl Session {
                                 self.stats.desync_ticks.push(t);
                             }
                         }
+                        tracing::warn!(
+                            tick = t,
+                            "desync: the host's state hash differs; asking for its snapshot"
+                        );
                         p.resync_asked = Some(now);
                         p.repair_tick = Some(t);
                         sends.push(Message::ResyncRequest { tick: t });
@@ -621,6 +631,7 @@ fn compare_tick_hashes(p: &mut Peer, stats: &mut SessionStats) {
         };
         stats.tick_hashes_checked += 1;
         if ours != theirs && p.tick_desync.is_none() && p.resync_asked.is_none() && t >= p.checked_below {
+            tracing::warn!(tick = t, "desync: the host's per-tick hash differs from ours");
             p.tick_desync = Some(t);
             stats.desyncs_detected += 1;
             stats.tick_hash_desyncs += 1;

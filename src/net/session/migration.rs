@@ -4,7 +4,7 @@
 //! than half of the last roster (the old host counted) pauses and says so instead of racing on
 //! as a second session, follows whoever the majority elects once it hears them, and gives up
 //! after [`CUT_OFF_TIMEOUTS`] timeouts.
-//! May import: net::{messages, secure, admission}, sim::{input, hash}, std::net (addresses only).
+//! May import: tracing, net::{messages, secure, admission}, sim::{input, hash}, std::net (addresses only).
 
 use super::*;
 
@@ -194,6 +194,7 @@ impl Session {
             return;
         };
         let tick = p.next_sim;
+        tracing::warn!(tick, "the host is silent: this peer takes its place");
         let frames: Vec<WireFrame> = p
             .frames
             .iter()
