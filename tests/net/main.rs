@@ -8,7 +8,6 @@ mod alloc_meter;
 mod common;
 mod lan_security;
 mod lockstep;
-mod log;
 mod restart;
 mod transport_conformance;
 mod udp;

@@ -69,8 +69,7 @@ pub const MAX_DESYNC_TICKS: usize = 32;
 /// A host hash goes again with each resend interval's rewind until the peer acknowledges frames
 /// this many ticks past the hash tick (ticks).
 const HASH_WINDOW: u32 = 10;
-/// Packets in a row that carry a new deep hash to a peer (a lost one is sent again with the
-/// next rewind, within [`RESEND_MS`]).
+/// Packets in a row that carry a new deep hash to a peer (then only the rewinds resend it).
 const DEEP_HASH_SENDS: u8 = 2;
 /// Interval of round-trip probes (ms).
 const PING_MS: u64 = 250;
@@ -206,8 +205,7 @@ struct RemotePeer {
     started: bool,
     snapshot: Option<OutgoingSnapshot>,
     last_frames_sent: u64,
-    /// The first tick of the frames it holds as received (those below came with a snapshot):
-    /// a batch is coded against the frame before it only past this.
+    /// First tick of the frames it holds as received: batches past it code against the last.
     holds_frames_from: u32,
     /// The newest deep hash it was sent and in how many packets.
     newest_hash_sends: (u32, u8),

@@ -1,6 +1,10 @@
 //! The library's log (issue 24): a race with injected desyncs, run under a JSON subscriber,
 //! writes a warning for each desync at the tick it happened, the forensics report's path, and
 //! the resync that repaired it at the interval's deep-hash tick, each inside its peer's span.
+//!
+//! A test binary of its own: tracing caches each call site's interest process-wide, and a test
+//! thread without a subscriber registering call sites while this one installs its own can leave
+//! a span disabled here (seen once in `tests/net`, where the lockstep tests run beside it).
 
 use std::sync::{Arc, Mutex};
 
