@@ -204,15 +204,27 @@ impl Sim {
             race: RaceState::new(&setup.track, setup.cars.len() as u8, setup.laps),
             control: vec![CarControl::at_start(&setup.start); setup.cars.len()],
         };
-        Ok(Sim {
-            fingerprint: setup.fingerprint(),
+        Ok(Self::built(setup, setup.fingerprint(), surfaces, models, state))
+    }
+
+    /// A sim of `setup` (whose fingerprint is `fingerprint`) in `state`, with what `prepare`
+    /// built from the setup.
+    fn built(
+        setup: &RaceSetup,
+        fingerprint: u64,
+        surfaces: SurfaceTable,
+        models: Vec<CarModel>,
+        state: SimState,
+    ) -> Sim {
+        Sim {
+            fingerprint,
             bot_line: setup.track.bot_line(),
             setup: setup.clone(),
             surfaces,
             models,
             state,
             positions: Vec::new(),
-        })
+        }
     }
 
     fn prepare(setup: &RaceSetup) -> Result<(SurfaceTable, Vec<CarModel>), SetupError> {
@@ -747,15 +759,7 @@ impl Sim {
         let (header, payload) = snapshot::unframe(bytes, fingerprint)?;
         let (surfaces, models) = Self::prepare(setup).map_err(|e| SnapshotError::Inconsistent(e.to_string()))?;
         let state = Self::decode_state(setup, &models, header, payload)?;
-        Ok(Sim {
-            fingerprint,
-            bot_line: setup.track.bot_line(),
-            setup: setup.clone(),
-            surfaces,
-            models,
-            state,
-            positions: Vec::new(),
-        })
+        Ok(Self::built(setup, fingerprint, surfaces, models, state))
     }
 
     /// [`Sim::restore`] for a snapshot of this race's setup, reusing what this sim already
