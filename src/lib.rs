@@ -42,6 +42,8 @@
 #![warn(missing_docs)]
 
 pub mod assets;
+#[cfg(feature = "audio")]
+pub mod audio;
 pub mod baseline;
 pub mod cli;
 pub mod client;
@@ -50,7 +52,6 @@ pub mod harness;
 pub mod net;
 pub mod peer;
 pub mod record;
-#[cfg(feature = "render")]
 pub mod render;
 pub mod sim;
 pub mod tools;

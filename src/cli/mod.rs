@@ -38,6 +38,9 @@ pub enum Command {
     /// Render a bot race at a tick offscreen into a PNG (needs the `render` feature and any
     /// graphics adapter, software Vulkan included).
     Render(RenderArgs),
+    /// Render a bot race's sound offline into a 48 kHz stereo WAV, as the game would play it
+    /// with the ears on the chase camera (needs the `audio` feature).
+    RenderAudio(RenderAudioArgs),
     /// A complete LAN race on this machine: a host and joiners as processes over loopback UDP.
     Demo(DemoArgs),
     /// Many instances on one machine: a host and joiners as processes racing over shared memory
@@ -232,6 +235,41 @@ pub struct RenderArgs {
     /// Also print the image check (colours, cars seen, gate pixels) as JSON.
     #[arg(long)]
     pub json: bool,
+}
+
+/// `lockrace render-audio` flags.
+#[derive(Debug, Args)]
+pub struct RenderAudioArgs {
+    /// Track.
+    #[arg(long, default_value = "circuit")]
+    pub track: String,
+    /// Bot cars.
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u8).range(1..=16))]
+    pub cars: u8,
+    /// Seconds of sound (up to 600).
+    #[arg(long, default_value_t = 20.0, value_parser = parse_audio_seconds)]
+    pub seconds: f32,
+    /// Run the race silently to this tick first.
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=1_000_000))]
+    pub from_tick: u32,
+    /// The car whose chase camera carries the ears.
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u8).range(0..=15))]
+    pub follow: u8,
+    /// The WAV to write.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Print per 100 ms the followed car's rpm, throttle and speed and the mix's RMS per ear, as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Seconds of offline sound: above 0, at most 600.
+pub fn parse_audio_seconds(s: &str) -> Result<f32, String> {
+    s.trim()
+        .parse::<f32>()
+        .ok()
+        .filter(|v| *v > 0.0 && *v <= 600.0)
+        .ok_or_else(|| format!("{s:?}: expected seconds above 0 and at most 600"))
 }
 
 /// `lockrace play`.
@@ -537,6 +575,19 @@ pub enum BenchCommand {
         /// Frames timed (after 5 of warm-up).
         #[arg(long, default_value_t = 120, value_parser = clap::value_parser!(u32).range(1..=100_000))]
         frames: u32,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// The sound mix's cost (feature `audio`): milliseconds of mixing per second of sound for 1,
+    /// 8 and 16 cars, median and p95 over several runs.
+    Audio {
+        /// Seconds of sound per run.
+        #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..=600))]
+        seconds: u32,
+        /// Runs per car count.
+        #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..=100))]
+        runs: u32,
         /// Print JSON.
         #[arg(long)]
         json: bool,

@@ -17,6 +17,7 @@ pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
             frames,
             json,
         } => super::render::bench(size, cars, frames, json),
+        BenchCommand::Audio { seconds, runs, json } => super::audio::bench(seconds, runs, json),
         BenchCommand::Transport { round_trips, json } => transport(round_trips, json),
         BenchCommand::Replay { json } => replay(json),
         BenchCommand::Seek { runs, json } => seek(runs, json),

@@ -2,6 +2,7 @@
 //! for and prints its text or JSON. The binary's edge: errors are `anyhow` here, typed below.
 //! May import: lockrace::{cli, sim::time}, anyhow, clap.
 
+mod audio;
 mod bench;
 mod demo;
 mod lan;
@@ -32,6 +33,7 @@ pub fn run(command: Option<Command>) -> Result<ExitCode> {
         Command::Join(args) => peer::join(&args),
         Command::Lan(args) => lan::run(&args),
         Command::Render(args) => render::run(args),
+        Command::RenderAudio(args) => audio::render(&args),
         Command::Demo(args) => demo::demo(&args),
         Command::Local(args) => demo::local(&args),
         Command::Replay(cmd) => replay::run(cmd),

@@ -1,10 +1,13 @@
-//! Rendering (feature `render`): what to draw from a sim (`scene`, CPU only), cameras
-//! (`camera`), and the wgpu offscreen renderer (`gpu`). Rendering reads the sim and never
+//! Rendering: what to draw from a sim (`scene`, CPU only) and cameras (`camera`), always
+//! built (the offline sound mix hears the race from the chase camera); the wgpu renderer
+//! (`gpu`) and `offscreen` need the feature `render`. Rendering reads the sim and never
 //! changes it. `offscreen` renders a bot race at a tick into a PNG (`lockrace render`) and
 //! checks images.
 //! May import: sim, assets, glam, wgpu, png, pollster.
 
 pub mod camera;
+#[cfg(feature = "render")]
 pub mod gpu;
+#[cfg(feature = "render")]
 pub mod offscreen;
 pub mod scene;

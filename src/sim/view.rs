@@ -1,14 +1,18 @@
 //! Read-only views of a race for renderers and HUDs: everything drawn or shown about one tick
 //! (car and wheel poses, pedals, engine, props, race progress), copied out of the sim so a
 //! renderer on another thread never touches the state. Building a view reads the sim and
-//! changes nothing.
-//! May import: sim::*, glam.
+//! changes nothing. What the sound needs (pedals, wheel slip, contact impulses) is read here
+//! too, view-only: never hashed, never fed back.
+//! May import: sim::*, glam, rapier3d.
 
 use glam::{Quat, Vec3};
 
+use crate::sim::physics::collider_tag;
 use crate::sim::race::{RaceState, Standing};
 use crate::sim::race_control::{CarControl, StartRules};
 use crate::sim::respawn::Guide;
+use crate::sim::surface::SurfaceId;
+use crate::sim::vehicle::spec::EngineSound;
 use crate::sim::Sim;
 
 /// One wheel as drawn: where its centre is in the car's frame and how it is turned.
@@ -24,6 +28,24 @@ pub struct WheelView {
     pub steer_angle: f32,
     /// Spin angle (rad), advancing with the wheel's `omega`.
     pub spin_angle: f32,
+    /// On the ground at this tick.
+    pub contact: bool,
+    /// The surface under the wheel (its last contact).
+    pub surface: SurfaceId,
+    /// How fast the tyre slides over the ground (m/s): the tread's speed against the ground's,
+    /// along and across the wheel; 0 in the air. Tyre squeal reads it.
+    pub slip: f32,
+}
+
+/// The contact impulses on a car's body during one tick (N s), by what it touched.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Impacts {
+    /// Other cars.
+    pub car: f32,
+    /// Fixed terrain: walls, barriers, the ground under a rolled car.
+    pub wall: f32,
+    /// Movable props.
+    pub prop: f32,
 }
 
 /// One car at one tick.
@@ -47,6 +69,14 @@ pub struct CarFrame {
     pub gear: i8,
     /// Foot brake 0..=1 (brake lights).
     pub brake: f32,
+    /// Throttle 0..=1 (the engine's load, for its sound).
+    pub throttle: f32,
+    /// Lowest engine speed (rpm, idle).
+    pub min_rpm: f32,
+    /// The engine's voice (from the car file).
+    pub sound: EngineSound,
+    /// Contact impulses on the body this tick.
+    pub impacts: Impacts,
     /// In the world (false: taken out before the start; not drawn).
     pub present: bool,
     /// Wheels in spec order.
@@ -82,16 +112,35 @@ impl RaceView {
                 let view = sim.car_view(slot as u8)?;
                 let state = &sim.cars()[slot];
                 let model = &sim.models()[slot];
+                let body = sim.physics().world.bodies.get(state.body)?;
                 let wheels = model
                     .wheels
                     .iter()
                     .zip(&state.wheels)
-                    .map(|(spec, wheel)| WheelView {
-                        center: Vec3::from(spec.position) - Vec3::Y * (spec.suspension_length - wheel.compression),
-                        radius: spec.radius,
-                        width: spec.width,
-                        steer_angle: wheel.steer_angle,
-                        spin_angle: wheel.spin_angle,
+                    .map(|(spec, wheel)| {
+                        let center = Vec3::from(spec.position) - Vec3::Y * (spec.suspension_length - wheel.compression);
+                        let slip = if wheel.contact {
+                            // The contact patch: under the centre by the radius.
+                            let patch = body.position() * (center - Vec3::Y * spec.radius);
+                            let v = body.velocity_at_point(patch);
+                            let (sin, cos) = (libm::sinf(wheel.steer_angle), libm::cosf(wheel.steer_angle));
+                            let roll = view.rotation * Vec3::new(sin, 0.0, cos);
+                            let across = view.rotation * Vec3::new(cos, 0.0, -sin);
+                            let along = wheel.omega * spec.radius - v.dot(roll);
+                            libm::hypotf(along, v.dot(across))
+                        } else {
+                            0.0
+                        };
+                        WheelView {
+                            center,
+                            radius: spec.radius,
+                            width: spec.width,
+                            steer_angle: wheel.steer_angle,
+                            spin_angle: wheel.spin_angle,
+                            contact: wheel.contact,
+                            surface: wheel.surface,
+                            slip,
+                        }
                     })
                     .collect();
                 Some(CarFrame {
@@ -104,6 +153,10 @@ impl RaceView {
                     top_speed: model.top_speed,
                     gear: view.gear,
                     brake: state.brake,
+                    throttle: state.throttle,
+                    min_rpm: model.spec.engine.min_rpm,
+                    sound: model.spec.sound,
+                    impacts: impacts_on(sim, body),
                     present: view.present,
                     wheels,
                 })
@@ -125,4 +178,36 @@ impl RaceView {
     pub fn poses(&self) -> Vec<(Vec3, Quat)> {
         self.cars.iter().map(|c| (c.position, c.rotation)).collect()
     }
+}
+
+/// The impulses the last step's contacts put on `body`'s colliders, by what they touched
+/// (summed in the narrow phase's order: view-only, so the order of a float sum is harmless).
+fn impacts_on(sim: &Sim, body: &rapier3d::prelude::RigidBody) -> Impacts {
+    let world = &sim.physics().world;
+    let mut impacts = Impacts::default();
+    for &own in body.colliders() {
+        for pair in world.contact_pairs_with(own) {
+            let other = if pair.collider1 == own {
+                pair.collider2
+            } else {
+                pair.collider1
+            };
+            let Some(collider) = world.colliders.get(other) else {
+                continue;
+            };
+            let impulse = pair.total_impulse_magnitude();
+            if collider_tag::car_slot(collider.user_data).is_some() {
+                impacts.car += impulse;
+            } else if collider
+                .parent()
+                .and_then(|h| world.bodies.get(h))
+                .is_some_and(|b| b.is_dynamic())
+            {
+                impacts.prop += impulse;
+            } else {
+                impacts.wall += impulse;
+            }
+        }
+    }
+    impacts
 }

@@ -1,9 +1,11 @@
 //! Developer tools: benchmarks (`lockrace bench`), the lockstep/client-server trade-off, and
 //! the sync test.
-//! May import: harness, peer, record, net, transport, baseline, sim, assets.
+//! May import: harness, peer, record, net, transport, baseline, sim, assets, audio, render::camera.
 
 pub mod alloc_count;
 pub mod bench;
+#[cfg(feature = "audio")]
+pub mod bench_audio;
 pub mod bench_snapshot;
 pub mod synctest;
 pub mod tradeoff;

@@ -17,6 +17,7 @@ use crate::common;
 /// The crate's top-level modules (a `May import` entry naming one of these is a crate path).
 const CRATE_MODULES: &[&str] = &[
     "assets",
+    "audio",
     "baseline",
     "cli",
     "client",
@@ -90,6 +91,19 @@ const FOLDER_RULES: &[(&str, &[&str], &str)] = &[
             "&mut Sim",
         ],
         "rendering reads views; it never holds a mutable sim",
+    ),
+    (
+        "src/audio",
+        &[
+            "crate::net",
+            "crate::transport",
+            "crate::peer",
+            "crate::client",
+            "crate::tools",
+            "crate::harness",
+            "&mut Sim",
+        ],
+        "sound hears views; it never holds a mutable sim",
     ),
 ];
 

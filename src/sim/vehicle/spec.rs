@@ -61,6 +61,43 @@ pub struct CarSpec {
     /// Anti-roll bars, each linking two wheels of one axle.
     #[serde(default)]
     pub anti_roll_bars: Vec<AntiRollBar>,
+    /// How the engine sounds: read by the audio layer only, never simulated. Never serialized,
+    /// so neither a setup's nor the asset set's fingerprint depends on it (peers whose car files
+    /// differ only in sound race together, and the golden replays keep their fingerprints).
+    #[serde(default, skip_serializing)]
+    pub sound: EngineSound,
+}
+
+/// The engine's voice (the audio layer synthesizes it; no sample files).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EngineSound {
+    /// Cylinders, 1..=16: the firing frequency is cylinders x rpm / 120 (four-stroke).
+    pub cylinders: u8,
+    /// The character of the exhaust note.
+    pub timbre: Timbre,
+}
+
+impl Default for EngineSound {
+    fn default() -> EngineSound {
+        EngineSound {
+            cylinders: 4,
+            timbre: Timbre::Inline,
+        }
+    }
+}
+
+/// Timbre presets: how the firing pulses' harmonics are weighted.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Timbre {
+    /// Even firing, smooth and bright (an inline four or six).
+    Inline,
+    /// Uneven firing: a deep burble of half orders (a cross-plane V8).
+    V,
+    /// A throaty, hollow note with strong odd harmonics (a flat four).
+    Boxer,
+    /// A raspy single or twin (a kart): many high harmonics.
+    Single,
 }
 
 fn default_righting() -> f32 {
@@ -375,6 +412,12 @@ impl CarSpec {
         }
         if !self.wheels.iter().any(|w| w.steer) {
             return Err(SpecError::new("wheels", "at least one wheel must be STEER"));
+        }
+        if !(1..=16).contains(&self.sound.cylinders) {
+            return Err(SpecError::new(
+                "sound.cylinders",
+                format!("must be 1 to 16, got {}", self.sound.cylinders),
+            ));
         }
         let e = &self.engine;
         in_range("engine.min_rpm", e.min_rpm, 100.0, 30_000.0)?;
