@@ -285,3 +285,35 @@ fn render_audio_writes_a_wav_and_prints_its_windows() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_view_of_garbage_mixes_to_finite_samples_within_full_scale() {
+    let assets = Assets::embedded().unwrap();
+    let setup = assets.setup("arena", &[("coupe", Driver::Human); 3], 1).unwrap();
+    let mut view = RaceView::of(&Sim::new(&setup).unwrap());
+    let listener = Listener::at(Vec3::ZERO, Vec3::Z);
+    let mut scene = SoundScene::new(&setup.surfaces.surfaces);
+    let mut mixer = Mixer::new(SAMPLE_RATE, Volumes::default());
+    let mut block = vec![0.0; FRAMES_PER_TICK * 2];
+    let garbage = [f32::NAN, f32::INFINITY, -f32::INFINITY, 1e30, -1e30];
+    for tick in 0..60u32 {
+        view.tick = tick;
+        for (i, car) in view.cars.iter_mut().enumerate() {
+            let g = garbage[(tick as usize + i) % garbage.len()];
+            car.rpm = g;
+            car.throttle = g;
+            car.speed = g;
+            car.position = Vec3::splat(if i == 0 { g } else { 1.0 });
+            car.velocity = Vec3::splat(g);
+            car.impacts.wall = g.abs();
+            for wheel in &mut car.wheels {
+                wheel.slip = g;
+                wheel.contact = true;
+                wheel.surface = u16::MAX;
+            }
+        }
+        mixer.apply(&scene.update(&view, None, &listener, 1));
+        mixer.render(&mut block);
+        assert!(block.iter().all(|s| s.is_finite() && s.abs() <= 1.0), "tick {tick}");
+    }
+}

@@ -1,7 +1,8 @@
 //! The offscreen renderer through whatever adapter wgpu finds (CI: software Vulkan, mesa's
 //! lavapipe): images are not blank, every car's colour shows near its projected position, the
 //! gates the followed car may see are drawn; `lockrace render` writes a PNG. Without an adapter
-//! the tests say so and pass, except in CI (`LOCKRACE_CI=1`), where that is a failure.
+//! the tests say so and pass, except in CI (`LOCKRACE_CI=1`), where that is a failure. The
+//! window runs without a sound card (an empty ALSA configuration) and must say so once.
 #![cfg(feature = "render")]
 // clippy.toml's list is the sim's rules; this crate is not the sim.
 #![allow(clippy::disallowed_methods, clippy::disallowed_types)]
@@ -203,10 +204,19 @@ fn xvfb() -> Option<Xvfb> {
 }
 
 /// Runs `lockrace` with `args` under `display`, killed after `limit`.
+/// An ALSA configuration with no devices at all: the window's tests play on a machine without
+/// a sound card, wherever they run (CI has none; a developer's would otherwise blare).
+fn no_sound_card() -> std::path::PathBuf {
+    let path = std::env::temp_dir().join(format!("lockrace-no-alsa-{}.conf", std::process::id()));
+    std::fs::write(&path, "# no devices\n").unwrap();
+    path
+}
+
 fn lockrace_on(display: &str, args: &[&str], limit: std::time::Duration) -> std::process::Output {
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_lockrace"))
         .args(args)
         .env("DISPLAY", display)
+        .env("ALSA_CONFIG_PATH", no_sound_card())
         .env_remove("WAYLAND_DISPLAY")
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
@@ -276,6 +286,9 @@ fn the_window_races_against_bots_under_xvfb_with_the_hud_drawn() {
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(report["race_frames"].as_u64().unwrap() > 5, "{report}");
     assert_eq!(report["cars"], 4, "{report}");
+    // No sound card: one notice, and the race runs on silently.
+    assert!(report["sound"].as_str().unwrap().starts_with("off: "), "{report}");
+    assert_eq!(stderr.matches("no sound").count(), 1, "{stderr}");
     let (w, h, px) = read_png(&shot);
     assert_eq!((w, h), (1280, 720));
     let at = |x: u32, y: u32| px[(y * w + x) as usize];

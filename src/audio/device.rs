@@ -4,7 +4,9 @@
 //! [`AudioError`] the caller reports once and then plays on silently.
 //! May import: audio::{mixer, scene}, cpal, thiserror.
 
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
+use std::sync::Arc;
 
 use cpal::traits::{DeviceTrait, HostTrait, StreamTrait};
 use cpal::{FromSample, SampleFormat, SizedSample, StreamConfig};
@@ -15,6 +17,8 @@ use crate::audio::scene::{Cue, MixFrame};
 
 /// Updates queued for the audio thread at most (about half a second of frames).
 pub const QUEUE: usize = 32;
+/// Frames asked of each device callback where the device lets us choose.
+pub const CALLBACK_FRAMES: u32 = 512;
 
 /// Why there is no sound.
 #[derive(Debug, Error)]
@@ -63,6 +67,7 @@ pub enum Command {
 pub struct AudioOutput {
     sender: SyncSender<Command>,
     dropped: u64,
+    played: Arc<AtomicU64>,
     /// The device's name.
     pub device: String,
     /// Its sample rate.
@@ -92,14 +97,25 @@ impl AudioOutput {
             device: name.clone(),
             reason: e.to_string(),
         })?;
-        let config: StreamConfig = supported.config();
+        let mut config: StreamConfig = supported.config();
+        // About 10 ms a callback: low enough latency for a game, few enough wake-ups (a
+        // device's default can be a few frames, a system call per millisecond).
+        if let cpal::SupportedBufferSize::Range { min, max } = *supported.buffer_size() {
+            config.buffer_size = cpal::BufferSize::Fixed(CALLBACK_FRAMES.clamp(min, max.max(min)));
+        }
         let (sender, receiver) = sync_channel(QUEUE);
         let mixer = Mixer::new(config.sample_rate, volumes);
+        let played = Arc::new(AtomicU64::new(0));
+        let feed = Feed {
+            mixer,
+            receiver,
+            played: played.clone(),
+        };
         let stream = match supported.sample_format() {
-            SampleFormat::F32 => build::<f32>(&device, &config, mixer, receiver),
-            SampleFormat::I16 => build::<i16>(&device, &config, mixer, receiver),
-            SampleFormat::U16 => build::<u16>(&device, &config, mixer, receiver),
-            SampleFormat::I32 => build::<i32>(&device, &config, mixer, receiver),
+            SampleFormat::F32 => build::<f32>(&device, &config, feed),
+            SampleFormat::I16 => build::<i16>(&device, &config, feed),
+            SampleFormat::U16 => build::<u16>(&device, &config, feed),
+            SampleFormat::I32 => build::<i32>(&device, &config, feed),
             other => {
                 return Err(AudioError::Format {
                     device: name,
@@ -118,6 +134,7 @@ impl AudioOutput {
         Ok(AudioOutput {
             sender,
             dropped: 0,
+            played,
             device: name,
             sample_rate: config.sample_rate,
             _stream: stream,
@@ -136,21 +153,33 @@ impl AudioOutput {
     pub fn dropped(&self) -> u64 {
         self.dropped
     }
+
+    /// Seconds of sound the device has taken so far.
+    pub fn played_s(&self) -> f64 {
+        self.played.load(Ordering::Relaxed) as f64 / f64::from(self.sample_rate.max(1))
+    }
+}
+
+/// What the callback owns.
+struct Feed {
+    mixer: Mixer,
+    receiver: Receiver<Command>,
+    played: Arc<AtomicU64>,
 }
 
 /// The stream for sample type `T`: the callback drains the queue, mixes stereo, and spreads it
 /// over the device's channels (mono: both ears averaged; more than two: the rest silent).
-fn build<T>(
-    device: &cpal::Device,
-    config: &StreamConfig,
-    mut mixer: Mixer,
-    receiver: Receiver<Command>,
-) -> Result<cpal::Stream, cpal::Error>
+fn build<T>(device: &cpal::Device, config: &StreamConfig, feed: Feed) -> Result<cpal::Stream, cpal::Error>
 where
     T: SizedSample + FromSample<f32>,
 {
     let channels = usize::from(config.channels.max(1));
     let mut stereo: Vec<f32> = Vec::new();
+    let Feed {
+        mut mixer,
+        receiver,
+        played,
+    } = feed;
     device.build_output_stream(
         *config,
         move |data: &mut [T], _: &cpal::OutputCallbackInfo| {
@@ -165,6 +194,7 @@ where
             // Grows to the device's largest buffer once, then stays.
             stereo.resize(frames * 2, 0.0);
             mixer.render(&mut stereo);
+            played.fetch_add(frames as u64, Ordering::Relaxed);
             for (out, lr) in data.chunks_exact_mut(channels).zip(stereo.chunks_exact(2)) {
                 if channels == 1 {
                     out[0] = T::from_sample(0.5 * (lr[0] + lr[1]));

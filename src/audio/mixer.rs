@@ -260,9 +260,12 @@ impl Mixer {
                 self.advance_one_shots(frames);
             }
             self.one_shots.retain(|s| !s.done());
-            // A soft limiter: transparent at normal levels, never past full scale.
+            // A soft limiter: transparent at normal levels, never past full scale (and never a
+            // NaN to the device, whatever a view held).
             for s in block.iter_mut() {
-                *s = if s.abs() < 0.5 {
+                *s = if !s.is_finite() {
+                    0.0
+                } else if s.abs() < 0.5 {
                     *s
                 } else {
                     s.signum() * (0.5 + 0.5 * ((s.abs() - 0.5) * 2.0).tanh())

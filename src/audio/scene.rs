@@ -154,8 +154,10 @@ impl SoundScene {
             } else {
                 Spatial::of(listener, position, car.velocity)
             };
+            // A view is trusted for nothing: a non-finite value is silence, not a NaN voice.
+            let finite = |v: f32| if v.is_finite() { v } else { 0.0 };
             let range = (car.max_rpm - car.min_rpm).max(1.0);
-            let rpm_share = ((car.rpm - car.min_rpm) / range).clamp(0.0, 1.0);
+            let rpm_share = finite((car.rpm - car.min_rpm) / range).clamp(0.0, 1.0);
             let (mut squeal_peak, mut squeal_sum, mut rough, mut grounded) = (0.0f32, 0.0f32, 0usize, 0usize);
             for wheel in car.wheels.iter().filter(|w| w.contact) {
                 grounded += 1;
@@ -170,7 +172,7 @@ impl SoundScene {
             } else {
                 0.0
             };
-            let speed = car.speed.abs();
+            let speed = finite(car.speed).abs().min(200.0);
             let rumble = if car.wheels.is_empty() {
                 0.0
             } else {
@@ -180,8 +182,8 @@ impl SoundScene {
                 slot,
                 timbre: car.sound.timbre,
                 engine: EngineTarget {
-                    firing_hz: f32::from(car.sound.cylinders) * car.rpm.max(0.0) / 120.0,
-                    load: car.throttle.clamp(0.0, 1.0),
+                    firing_hz: f32::from(car.sound.cylinders) * finite(car.rpm).clamp(0.0, 30_000.0) / 120.0,
+                    load: finite(car.throttle).clamp(0.0, 1.0),
                     rpm_share,
                     limiter: car.rpm >= car.max_rpm * 0.985 && car.throttle > 0.5,
                 },

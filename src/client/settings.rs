@@ -1,4 +1,4 @@
-//! The player's settings (nick, controls, window size, vsync, last host address), kept as a RON
+//! The player's settings (nick, controls, window size, vsync, last host address, volumes), kept as a RON
 //! file in the user's config directory (`$XDG_CONFIG_HOME/lockrace/settings.ron` on Linux; the
 //! window finds the directory). Reading is bounded and validated: a damaged file is reported
 //! and replaced by defaults, never trusted.
@@ -45,6 +45,40 @@ pub struct Settings {
     pub assist: bool,
     /// Replays of one's races kept in the data directory (0: none saved).
     pub keep_replays: u8,
+    /// Sound volumes (a settings file from before sound has the defaults).
+    pub sound: SoundSettings,
+}
+
+/// Volumes in percent, and mute.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct SoundSettings {
+    /// Everything, 0..=100.
+    pub master: u8,
+    /// The engines, 0..=100.
+    pub engine: u8,
+    /// Tyres, impacts, wind, beeps and clicks, 0..=100.
+    pub effects: u8,
+    /// Silence, keeping the levels.
+    pub muted: bool,
+}
+
+impl Default for SoundSettings {
+    fn default() -> SoundSettings {
+        SoundSettings {
+            master: 80,
+            engine: 80,
+            effects: 80,
+            muted: false,
+        }
+    }
+}
+
+impl SoundSettings {
+    /// Master, engine and effects as 0..=1.
+    pub fn levels(&self) -> [f32; 3] {
+        [self.master, self.engine, self.effects].map(|v| f32::from(v.min(100)) / 100.0)
+    }
 }
 
 impl Default for Settings {
@@ -61,6 +95,7 @@ impl Default for Settings {
             automatic: true,
             assist: true,
             keep_replays: 20,
+            sound: SoundSettings::default(),
         }
     }
 }
@@ -118,6 +153,9 @@ impl Settings {
         self.car = self.car.chars().take(32).collect();
         self.last_host = self.last_host.chars().take(128).collect();
         self.keep_replays = self.keep_replays.min(200);
+        for level in [&mut self.sound.master, &mut self.sound.engine, &mut self.sound.effects] {
+            *level = (*level).min(100);
+        }
         self
     }
 
@@ -225,6 +263,16 @@ mod tests {
         let s = Settings::load(&path).unwrap();
         assert_eq!((s.nick.as_str(), s.width, s.height), ("player", 7680, 240));
         assert_eq!(s.bindings, Bindings::default(), "missing fields take their defaults");
+        assert_eq!(
+            s.sound,
+            SoundSettings::default(),
+            "a file from before sound: default volumes"
+        );
+        std::fs::write(&path, "(sound: (master: 250, engine: 0, muted: true))").unwrap();
+        let s = Settings::load(&path).unwrap();
+        assert_eq!((s.sound.master, s.sound.engine, s.sound.effects), (100, 0, 80));
+        assert!(s.sound.muted);
+        assert_eq!(s.sound.levels(), [1.0, 0.0, 0.8]);
         std::fs::remove_dir_all(&d).unwrap();
     }
 }

@@ -45,6 +45,7 @@ pub enum WindowError {
 }
 
 mod options;
+mod sound;
 pub use options::{PlayOptions, PlayReport, ShotWhen};
 
 /// Where the settings live unless told otherwise.
@@ -103,7 +104,9 @@ pub fn play(options: PlayOptions) -> Result<PlayReport, WindowError> {
         Some(path) => Some(crate::client::telemetry::Telemetry::create(path).map_err(WindowError::Window)?),
         None => None,
     };
+    let sound = sound::WindowSound::open(&ui.settings.sound);
     let mut app = App {
+        sound,
         options,
         settings_path,
         ui,
@@ -144,6 +147,9 @@ pub fn play(options: PlayOptions) -> Result<PlayReport, WindowError> {
         ));
     }
     let mut report = app.report.clone();
+    report.sound = app.sound.status().to_string();
+    report.sound_frames = app.sound.frames;
+    report.sound_played_s = app.sound.played_s();
     report.race_frames = app.race_intervals.len() as u32;
     if !app.race_intervals.is_empty() {
         let mean = app.race_intervals.iter().sum::<f64>() / app.race_intervals.len() as f64;
@@ -172,6 +178,7 @@ struct Gpu {
 }
 
 struct App {
+    sound: sound::WindowSound,
     options: PlayOptions,
     settings_path: Option<PathBuf>,
     ui: Ui,
@@ -455,6 +462,7 @@ impl App {
             if let Some(setup) = &v.race_setup {
                 if !self.builder.as_ref().is_some_and(|(s, _)| Arc::ptr_eq(s, setup)) {
                     self.builder = Some((setup.clone(), SceneBuilder::new(setup)));
+                    self.sound.new_race(&setup.surfaces.surfaces);
                     self.smoother = ChaseSmoother::default();
                     if self.tv.is_some() {
                         self.tv = Some(self.tv_cameras());
@@ -495,6 +503,7 @@ impl App {
                     Some(tv) => tv.film(pos),
                     None => chase,
                 };
+                self.sound.frame(&latest.view, &poses, &camera, follow, dt);
                 hud_data = hud::HudData::of(&latest.view, follow, v.slot == Some(follow));
                 if let (Some(h), Some(t)) = (hud_data.as_mut(), &self.trial) {
                     h.ghost_lap_s = t.ghost_lap().map(|g| crate::sim::time::Tick(g).seconds());
@@ -680,8 +689,12 @@ impl App {
         }
         self.report.frames += 1;
         self.report.phase = view.as_ref().map(|v| format!("{:?}", v.phase));
+        if scene.is_none() {
+            self.sound.quiet();
+        }
         // Carry out what the UI asked for.
         for action in actions {
+            self.sound.click();
             match action {
                 UiAction::Start(spec) => self.start_game(spec),
                 UiAction::Game(c) => {
@@ -696,7 +709,10 @@ impl App {
                     self.builder = None;
                     self.held.clear();
                 }
-                UiAction::SettingsChanged => self.save_settings(),
+                UiAction::SettingsChanged => {
+                    self.sound.set_volumes(&self.ui.settings.sound);
+                    self.save_settings();
+                }
                 UiAction::ScanLan => self.scan = Some(start_scan()),
                 UiAction::WatchReplay(path) => match read_replay(&path) {
                     Ok(bytes) => self.start_game(crate::client::game::GameSpec::Replay(bytes)),

@@ -366,6 +366,15 @@ impl Ui {
                     );
                     ui.add(egui::Slider::new(&mut self.settings.keep_replays, 0..=50).text("replays kept"));
                     ui.end_row();
+                    let sound = &mut self.settings.sound;
+                    ui.label("Sound");
+                    ui.horizontal(|ui| {
+                        ui.add(egui::Slider::new(&mut sound.master, 0..=100).text("master"));
+                        ui.add(egui::Slider::new(&mut sound.engine, 0..=100).text("engines"));
+                        ui.add(egui::Slider::new(&mut sound.effects, 0..=100).text("effects"));
+                        ui.checkbox(&mut sound.muted, "mute");
+                    });
+                    ui.end_row();
                 });
             ui.separator();
             ui.label(RichText::new("Controls (click, then press a key)").strong());

@@ -86,4 +86,10 @@ pub struct PlayReport {
     pub screenshot: Option<String>,
     /// The last phase of the game, if one ran.
     pub phase: Option<String>,
+    /// The sound: "on DEVICE at RATE Hz", or "off: why".
+    pub sound: String,
+    /// Race frames sent to the sound.
+    pub sound_frames: u32,
+    /// Seconds of sound the device took (about the run's length on a real card).
+    pub sound_played_s: f64,
 }
