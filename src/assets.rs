@@ -343,4 +343,42 @@ mod tests {
         b.cars.get_mut("coupe").unwrap().drag += 0.01;
         assert_ne!(a.fingerprint(), b.fingerprint());
     }
+
+    #[test]
+    fn a_cars_sound_is_validated_and_in_no_fingerprint() {
+        let assets = Assets::embedded().unwrap();
+        let coupe = assets.car("coupe").unwrap();
+        assert_eq!(coupe.sound.cylinders, 8, "the shipped file's sound is read");
+        let load = |text: String| {
+            Assets::assemble(
+                parse(Path::new("s.ron"), EMBEDDED_SURFACES).unwrap(),
+                Path::new("s.ron"),
+                vec![(PathBuf::from("cars/coupe.ron"), text)],
+                EMBEDDED_TRACKS
+                    .iter()
+                    .map(|(p, t)| (PathBuf::from(p), t.to_string()))
+                    .collect(),
+            )
+        };
+        let coupe_text = EMBEDDED_CARS.iter().find(|(p, _)| p.contains("coupe")).unwrap().1;
+        for bad in ["cylinders: 0", "cylinders: 17"] {
+            let err = load(coupe_text.replace("cylinders: 8", bad)).unwrap_err().to_string();
+            assert!(err.contains("sound.cylinders") && err.contains("1 to 16"), "{err}");
+        }
+        let err = load(coupe_text.replace("timbre: V", "timbre: Turbine"))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("cars/coupe.ron"), "{err}");
+        // Another voice, the same race: neither fingerprint moves.
+        let quieter = load(coupe_text.replace("cylinders: 8, timbre: V", "cylinders: 6, timbre: Inline")).unwrap();
+        let before = load(coupe_text.to_string()).unwrap();
+        assert_eq!(before.fingerprint(), quieter.fingerprint());
+        let setup = |a: &Assets| {
+            a.setup("arena", &[("coupe", crate::sim::Driver::Bot)], 1)
+                .unwrap()
+                .fingerprint()
+        };
+        assert_eq!(setup(&before), setup(&quieter));
+        assert_ne!(before.car("coupe").unwrap().sound, quieter.car("coupe").unwrap().sound);
+    }
 }
