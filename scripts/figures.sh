@@ -97,4 +97,4 @@ else
 fi
 # The trade-off report names its command; the stamp says which commit it measured.
 sed -i "1a <!-- $stamp -->" docs/tradeoff/tradeoff-tables.md
-echo "figures written: docs/figures/sim.md docs/figures/snapshot.md docs/figures/net.md docs/tradeoff/ ($commit)"
+echo "figures written: docs/figures/sim.md docs/figures/snapshot.md docs/figures/audio.md docs/figures/net.md docs/tradeoff/ ($commit)"
