@@ -81,30 +81,25 @@ const FOLDER_RULES: &[(&str, &[&str], &str)] = &[
     ),
     (
         "src/render",
-        &[
-            "crate::net",
-            "crate::transport",
-            "crate::peer",
-            "crate::client",
-            "crate::tools",
-            "crate::harness",
-            "&mut Sim",
-        ],
+        VIEW_READERS,
         "rendering reads views; it never holds a mutable sim",
     ),
     (
         "src/audio",
-        &[
-            "crate::net",
-            "crate::transport",
-            "crate::peer",
-            "crate::client",
-            "crate::tools",
-            "crate::harness",
-            "&mut Sim",
-        ],
+        VIEW_READERS,
         "sound hears views; it never holds a mutable sim",
     ),
+];
+
+/// What the layers that only read race views (the picture, the sound) must not use.
+const VIEW_READERS: &[&str] = &[
+    "crate::net",
+    "crate::transport",
+    "crate::peer",
+    "crate::client",
+    "crate::tools",
+    "crate::harness",
+    "&mut Sim",
 ];
 
 /// The code of a file without comments (line comments; doc comments included).
