@@ -290,4 +290,22 @@ mod tests {
         assert_eq!(check_players(&[1], 2), Err(ConfigError::Players { min: 2, got: 1 }));
         assert_eq!(check_players(&[1, 16], 1), Ok(()));
     }
+
+    #[test]
+    fn the_librarys_peer_defaults_are_the_command_lines() {
+        let mut from_flags = host(&[]).to_config().unwrap();
+        // The one difference: a library host answers LAN discovery only when asked to.
+        assert!(from_flags.discovery_port.is_some());
+        from_flags.discovery_port = None;
+        let library = HostConfig::new(from_flags.link.clone());
+        assert_eq!(format!("{library:?}"), format!("{from_flags:?}"));
+        let join = match super::super::Cli::try_parse_from(["lockrace", "join", "127.0.0.1:7777"])
+            .unwrap()
+            .command
+        {
+            Some(super::super::Command::Join(j)) => j.to_config().unwrap(),
+            other => panic!("not a join command: {other:?}"),
+        };
+        assert_eq!(format!("{:?}", JoinConfig::new(join.host)), format!("{join:?}"));
+    }
 }

@@ -180,8 +180,8 @@ fn mutated_snapshot(data: &[u8]) -> Vec<u8> {
 }
 
 /// `snapshot_restore`: a clean error or a state that hashes and steps. An odd first byte seals
-/// the rest first (see [`seal_snapshot`]); a first byte of 2 mod 4 edits a valid state's race
-/// instead (see [`mutated_snapshot`]).
+/// the rest first (see `seal_snapshot`); a first byte of 2 mod 4 edits a valid state's race
+/// instead (see `mutated_snapshot`).
 pub fn check_snapshot(data: &[u8]) {
     let bytes = match data.split_first() {
         Some((flag, rest)) if flag & 1 == 1 => seal_snapshot(u32::from(*flag >> 1), rest),

@@ -236,6 +236,60 @@ pub struct JoinConfig {
     pub timeout_ms: u64,
 }
 
+impl HostConfig {
+    /// A host on `link` with `lockrace host`'s defaults: the circuit for its default laps, a 3 s countdown, waiting for 2 players, no bots, the coupe,
+    /// hashes every 30 ticks, away players parked for 60 s, not discoverable.
+    pub fn new(link: Link) -> HostConfig {
+        HostConfig {
+            link,
+            track: "circuit".into(),
+            laps: None,
+            start: StartRules::countdown_seconds(3),
+            bots: 0,
+            expect_players: 2,
+            hash_every: 30,
+            input_delay: None,
+            car: "coupe".into(),
+            bot: false,
+            inject_desync: None,
+            max_seconds: 1800,
+            race_type: RaceType::Single,
+            record: None,
+            restart_at: None,
+            code: None,
+            away: AwayPolicy::Park,
+            grace_seconds: 60,
+            timeout_ms: 3000,
+            discovery_port: None,
+            nick: "host".into(),
+            kick: Vec::new(),
+        }
+    }
+}
+
+impl JoinConfig {
+    /// A joiner of the host at `host` with `lockrace join`'s defaults: UDP on any local port,
+    /// nick "player", the hatch, driving (not spectating), taking part in host migration.
+    pub fn new(host: SocketAddr) -> JoinConfig {
+        JoinConfig {
+            host,
+            link: None,
+            nick: "player".into(),
+            car: "hatch".into(),
+            spectate: false,
+            bot: false,
+            inject_desync: None,
+            max_seconds: 1800,
+            record: None,
+            forensics_dir: None,
+            code: None,
+            ticket: None,
+            migrate: true,
+            timeout_ms: 3000,
+        }
+    }
+}
+
 /// What a rejoin ticket file holds.
 #[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct Ticket {

@@ -4,7 +4,7 @@
 //! send to endpoint `m` it publishes into `m`'s inbox (the publisher is opened on first use and
 //! kept). A datagram travels as one fixed-size `#[repr(C)]` [`ShmFrame`] written directly into
 //! the shared segment (zero-copy: iceoryx2 hands the receiver the same memory). Frames hold up
-//! to [`MAX_DATAGRAM`](super::MAX_DATAGRAM) bytes, the limit of every transport; larger messages
+//! to [`MAX_DATAGRAM`] bytes, the limit of every transport; larger messages
 //! (snapshots) are already split into chunks by the session. Semantics match UDP: an inbox that
 //! overflows drops its oldest frames, a send to an endpoint that does not exist (yet, or any
 //! more) is lost, and nothing is retransmitted.
