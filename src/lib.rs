@@ -5,8 +5,29 @@
 //! ([`sim`]), the asset loader ([`assets`]), the lockstep protocol ([`net`]) and its byte movers
 //! ([`transport`]), a running peer ([`peer`]), replays and forensics ([`record`]), what a player
 //! runs ([`client`]), developer tools ([`tools`]), the thesis's client/server model kept for
-//! comparison ([`baseline`]) and the command line ([`cli`]).
-//! May import: nothing itself (it declares the modules).
+//! comparison (`baseline`) and the command line (`cli`).
+//! May import: nothing itself (it declares the modules and re-exports the curated API).
+//!
+//! # The API
+//!
+//! What a game needs to embed the engine is re-exported here, at the crate root:
+//!
+//! - assets and setups: [`Assets`] (embedded or a directory, validated, fingerprinted) builds a
+//!   [`RaceSetup`] from track and car names;
+//! - the simulation: [`Sim`] steps a setup on [`FrameInputs`] (one [`PlayerInput`] per slot,
+//!   integer-quantized), hashes and snapshots it; [`RaceView`] is what a picture, a HUD or the
+//!   sound reads of one tick;
+//! - the lockstep peer: [`Session`] (the sans-I/O protocol) and [`Node`] (a session, a sim and
+//!   a [`Transport`]: UDP, shared memory or in-memory); [`run_host`] and [`run_join`] are ready
+//!   headless peers configured by [`HostConfig`] and [`JoinConfig`];
+//! - replays: [`verify_replay`] re-simulates one and checks every recorded hash;
+//! - behind features: the offscreen renderer and the window (`render`), the sound (`audio`),
+//!   the shared-memory transport (`shm`, on by default).
+//!
+//! The examples (`examples/`: `host`, `join`, `spectate`, `local_shm`, `verify_replay`) use this
+//! surface only; `docs/embedding.md` is the guide. The command line's flags, the benchmarks,
+//! the test harnesses and the client/server baseline are public for the binary and the tests,
+//! and hidden from these docs.
 //!
 //! # A race in a few lines
 //!
@@ -39,12 +60,17 @@
 // clippy.toml lists the deterministic core's forbidden methods and types; only `sim` denies them
 // (the renderer, the tools and the app may use std's floats and clocks).
 #![allow(clippy::disallowed_methods, clippy::disallowed_types)]
-#![warn(missing_docs)]
+#![deny(missing_docs)]
+// docs.rs builds with every feature and `--cfg docsrs`: each gated item says which feature.
+#![cfg_attr(docsrs, feature(doc_cfg))]
 
 pub mod assets;
 #[cfg(feature = "audio")]
+#[cfg_attr(docsrs, doc(cfg(feature = "audio")))]
 pub mod audio;
+#[doc(hidden)]
 pub mod baseline;
+#[doc(hidden)]
 pub mod cli;
 pub mod client;
 #[doc(hidden)]
@@ -54,5 +80,19 @@ pub mod peer;
 pub mod record;
 pub mod render;
 pub mod sim;
+#[doc(hidden)]
 pub mod tools;
 pub mod transport;
+
+pub use assets::{AssetError, Assets};
+#[cfg(feature = "audio")]
+pub use audio::{Listener, MixFrame, Mixer, SoundScene, Volumes};
+pub use net::session::{Session, SessionConfig};
+pub use peer::lan::{run_host, run_join, HostConfig, JoinConfig, LanError, LanSummary, Link};
+pub use peer::node::{InputSource, Node, PeerResult};
+pub use record::replay::{verify as verify_replay, ReplayError, VerifyReport};
+pub use sim::input::{FrameInputs, PlayerInput};
+pub use sim::time::{Tick, DT, TICK_HZ};
+pub use sim::view::RaceView;
+pub use sim::{Driver, RaceSetup, SetupError, Sim};
+pub use transport::{Transport, TransportError};

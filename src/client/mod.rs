@@ -17,4 +17,5 @@ pub mod time_trial;
 pub mod ui;
 pub mod view;
 #[cfg(feature = "render")]
+#[cfg_attr(docsrs, doc(cfg(feature = "render")))]
 pub mod window;

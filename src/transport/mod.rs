@@ -5,6 +5,7 @@
 
 pub mod memory;
 #[cfg(feature = "shm")]
+#[cfg_attr(docsrs, doc(cfg(feature = "shm")))]
 pub mod shm;
 pub mod udp;
 
