@@ -652,3 +652,47 @@ fn a_time_trial_shows_the_ghost_of_a_replays_best_lap_and_refuses_a_file_without
     assert!(said.contains("no car completes a lap"), "{said}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn my_game_a_game_of_ones_own_on_the_public_api_runs_ten_seconds_under_xvfb() {
+    if !adapter_or_skip() {
+        return;
+    }
+    let Some(x) = xvfb() else { return };
+    // The example's binary, built beside this test's by `cargo test --all-targets`.
+    let exe = std::env::current_exe().unwrap();
+    let path = exe.parent().unwrap().parent().unwrap().join("examples/my_game");
+    assert!(
+        path.exists(),
+        "{} is not built (cargo test --all-targets --features render)",
+        path.display()
+    );
+    let out = std::process::Command::new(path)
+        .env("DISPLAY", &x.display)
+        .env_remove("WAYLAND_DISPLAY")
+        .env("MY_GAME_SECONDS", "10")
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout} {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // "frames F ticks T bot drove D m hash H"
+    let words: Vec<&str> = stdout.split_whitespace().collect();
+    let number = |name: &str| -> f64 {
+        let at = words
+            .iter()
+            .position(|w| *w == name)
+            .unwrap_or_else(|| panic!("{stdout}"));
+        words[at + 1].parse().unwrap()
+    };
+    assert!(number("frames") >= 30.0, "{stdout}");
+    let ticks = number("ticks");
+    assert!(
+        (540.0..=660.0).contains(&ticks),
+        "10 s at the fixed 60 Hz tick: {stdout}"
+    );
+    assert!(number("drove") > 30.0, "the bot car should be racing: {stdout}");
+}

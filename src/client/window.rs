@@ -26,6 +26,7 @@ use crate::net::discovery::{FoundGame, DISCOVERY_PORT};
 use crate::render::camera::ChaseSmoother;
 use crate::render::gpu::{self, RenderError, ScenePipeline};
 use crate::render::scene::{interpolate, SceneBuilder};
+use crate::render::surface::WindowSurface;
 
 /// Why the window could not run.
 #[derive(Debug, Error)]
@@ -225,56 +226,19 @@ fn init_gpu(event_loop: &ActiveEventLoop, size: (u32, u32), vsync: bool) -> Resu
             .create_window(attributes)
             .map_err(|e| WindowError::Window(e.to_string()))?,
     );
-    let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
-    let surface = instance
-        .create_surface(window.clone())
-        .map_err(|e| WindowError::Window(format!("cannot draw into the window: {e}")))?;
-    let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
-        power_preference: wgpu::PowerPreference::HighPerformance,
-        compatible_surface: Some(&surface),
-        ..wgpu::RequestAdapterOptions::default()
-    }))
-    .map_err(|e| RenderError::NoAdapter(e.to_string()))?;
-    let (device, queue) = gpu::request_device(&adapter)?;
-    let caps = surface.get_capabilities(&adapter);
-    // Colours are authored in sRGB: a plain (non-sRGB) 8-bit format shows them as they are;
-    // on an sRGB-only surface the scene converts them to linear light first.
-    let format = caps
-        .formats
-        .iter()
-        .copied()
-        .find(|f| !f.is_srgb() && matches!(f, wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Rgba8Unorm))
-        .or(caps.formats.first().copied())
-        .ok_or_else(|| WindowError::Window("the window offers no surface format".into()))?;
-    let can_capture = caps.usages.contains(wgpu::TextureUsages::COPY_SRC);
-    let inner = window.inner_size();
-    let config = wgpu::SurfaceConfiguration {
-        usage: wgpu::TextureUsages::RENDER_ATTACHMENT
-            | if can_capture {
-                wgpu::TextureUsages::COPY_SRC
-            } else {
-                wgpu::TextureUsages::empty()
-            },
-        format,
-        width: inner.width.max(1),
-        height: inner.height.max(1),
-        present_mode: if vsync {
-            wgpu::PresentMode::AutoVsync
-        } else {
-            wgpu::PresentMode::AutoNoVsync
-        },
-        desired_maximum_frame_latency: 2,
-        alpha_mode: caps
-            .alpha_modes
-            .first()
-            .copied()
-            .unwrap_or(wgpu::CompositeAlphaMode::Auto),
-        view_formats: vec![],
-        color_space: wgpu::SurfaceColorSpace::Auto,
-    };
-    surface.configure(&device, &config);
-    let depth = gpu::depth_view(&device, config.width, config.height);
-    let scene = ScenePipeline::new(&device, format);
+    let target = WindowSurface::new(window.clone(), vsync)?;
+    let WindowSurface {
+        surface,
+        device,
+        queue,
+        config,
+        depth,
+        scene,
+        can_capture,
+        adapter,
+        ..
+    } = target;
+    let format = config.format;
     let egui_ctx = egui::Context::default();
     let egui_state = egui_winit::State::new(
         egui_ctx.clone(),
@@ -286,7 +250,7 @@ fn init_gpu(event_loop: &ActiveEventLoop, size: (u32, u32), vsync: bool) -> Resu
     );
     let egui_renderer = egui_wgpu::Renderer::new(&device, format, egui_wgpu::RendererOptions::default());
     Ok(Gpu {
-        adapter: gpu::adapter_name(&adapter.get_info()),
+        adapter,
         window,
         surface,
         device,

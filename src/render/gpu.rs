@@ -73,6 +73,9 @@ pub enum RenderError {
     /// Writing the PNG failed.
     #[error("{0}")]
     Png(String),
+    /// A window's surface could not be drawn into.
+    #[error("window: {0}")]
+    Surface(String),
 }
 
 /// An RGBA8 image, rows top to bottom.

@@ -1,9 +1,9 @@
 //! Rendering: what to draw from a sim (`scene`, CPU only) and cameras (`camera`), always
 //! built (the offline sound mix hears the race from the chase camera); the wgpu renderer
-//! (`gpu`) and `offscreen` need the feature `render`. Rendering reads the sim and never
+//! (`gpu`), `offscreen` and a window's `surface` need the feature `render`. Rendering reads the sim and never
 //! changes it. `offscreen` renders a bot race at a tick into a PNG (`lockrace render`) and
 //! checks images.
-//! May import: sim, assets, glam, wgpu, png, pollster.
+//! May import: sim, assets, glam, wgpu, winit, png, pollster.
 
 pub mod camera;
 #[cfg(feature = "render")]
@@ -13,3 +13,6 @@ pub mod gpu;
 #[cfg_attr(docsrs, doc(cfg(feature = "render")))]
 pub mod offscreen;
 pub mod scene;
+#[cfg(feature = "render")]
+#[cfg_attr(docsrs, doc(cfg(feature = "render")))]
+pub mod surface;
