@@ -4,6 +4,8 @@
 //!
 //!     cargo run --release --example host -- [BIND:PORT] [PLAYERS]
 //!     cargo run --release --example join -- 127.0.0.1:7777        (in PLAYERS - 1 other terminals)
+// clippy.toml's list is the sim's rules; a game around the sim may read the clock.
+#![allow(clippy::disallowed_methods, clippy::disallowed_types)]
 
 use lockrace::peer::lan::{run_host, HostConfig, Link};
 

@@ -3,6 +3,8 @@
 //! the race was deterministic; a desync on the way is detected and repaired by a resync).
 //!
 //!     cargo run --release --example join -- HOST:PORT [NICK]
+// clippy.toml's list is the sim's rules; a game around the sim may read the clock.
+#![allow(clippy::disallowed_methods, clippy::disallowed_types)]
 
 use lockrace::peer::lan::{run_join, JoinConfig};
 

@@ -3,6 +3,8 @@
 //! of the arena with bots driving, and the program checks that every final hash agrees.
 //!
 //!     cargo run --release --example local_shm -- [JOINERS]
+// clippy.toml's list is the sim's rules; a game around the sim may read the clock.
+#![allow(clippy::disallowed_methods, clippy::disallowed_types)]
 
 use lockrace::peer::lan::{fresh_run_id, run_host, run_join, HostConfig, JoinConfig, Link, SHM_HOST_ENDPOINT};
 

@@ -5,6 +5,8 @@
 //!     cargo run --release --features render --example my_game
 //!
 //! `MY_GAME_SECONDS=10` closes it after ten seconds and prints what happened (the tests do).
+// clippy.toml's list is the sim's rules; a game around the sim may read the clock.
+#![allow(clippy::disallowed_methods, clippy::disallowed_types)]
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};

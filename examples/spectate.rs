@@ -3,6 +3,8 @@
 //! standings and the final state hash, the same as the racers'.
 //!
 //!     cargo run --release --example spectate -- HOST:PORT
+// clippy.toml's list is the sim's rules; a game around the sim may read the clock.
+#![allow(clippy::disallowed_methods, clippy::disallowed_types)]
 
 use lockrace::peer::lan::{run_join, JoinConfig};
 

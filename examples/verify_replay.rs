@@ -4,6 +4,8 @@
 //! 2: it could not be read.
 //!
 //!     cargo run --release --example verify_replay -- race.lrr
+// clippy.toml's list is the sim's rules; a game around the sim may read the clock.
+#![allow(clippy::disallowed_methods, clippy::disallowed_types)]
 
 use std::process::ExitCode;
 
