@@ -4,9 +4,13 @@
 //! never reads a clock or a socket.
 //! May import: sim (input, hash types), transport (constants), serde, postcard, bitstream-io, lz4_flex, thiserror, tracing (events only), hmac, sha2.
 
+// The codecs' and admission's insides: public for the fuzz targets and the tests, not API.
+#[doc(hidden)]
 pub mod admission;
+#[doc(hidden)]
 pub mod capped;
 pub mod discovery;
+#[doc(hidden)]
 pub mod frame_code;
 pub mod messages;
 pub mod secure;
