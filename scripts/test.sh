@@ -7,6 +7,9 @@
 # hash u64::MAX, see docs/determinism.md).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo test --all-targets --features render,audio
+# The examples as the programs they are (tests/process/examples.rs and tests/render.rs run
+# them); `cargo test --examples` would build them as empty test harnesses instead.
+cargo build --examples --features render,audio
+cargo test --lib --bins --tests --features render,audio
 cargo test --doc --features render,audio
 cargo test --release --test core -- golden:: determinism:: tick_hash::

@@ -659,12 +659,12 @@ fn my_game_a_game_of_ones_own_on_the_public_api_runs_ten_seconds_under_xvfb() {
         return;
     }
     let Some(x) = xvfb() else { return };
-    // The example's binary, built beside this test's by `cargo test --all-targets`.
+    // The example's binary, built by `cargo build --examples` (scripts/test.sh).
     let exe = std::env::current_exe().unwrap();
     let path = exe.parent().unwrap().parent().unwrap().join("examples/my_game");
     assert!(
         path.exists(),
-        "{} is not built (cargo test --all-targets --features render)",
+        "{} is not built (cargo build --examples --features render)",
         path.display()
     );
     let out = std::process::Command::new(path)

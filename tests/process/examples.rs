@@ -1,7 +1,7 @@
 //! The examples (issue 24) run as a game built on the library would: the `host` example and two
 //! `join` examples race over loopback UDP to one final hash, a `spectate` example watching from
 //! the start ends on it too, and `verify_replay` passes a golden replay and fails a damaged one.
-//! They are the binaries `cargo test --all-targets` (scripts/test.sh) builds beside this one.
+//! They are the binaries `cargo build --examples` (scripts/test.sh, before the tests) builds.
 
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
@@ -14,8 +14,7 @@ fn example(name: &str) -> Command {
     let path: PathBuf = exe.parent().unwrap().parent().unwrap().join("examples").join(name);
     assert!(
         path.exists(),
-        "{} is not built: the examples are built by `cargo test --all-targets` (scripts/test.sh) \
-         or `cargo build --examples`",
+        "{} is not built: scripts/test.sh builds the examples first (`cargo build --examples`)",
         path.display()
     );
     Command::new(path)
