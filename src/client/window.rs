@@ -24,7 +24,7 @@ use crate::client::settings::Settings;
 use crate::client::ui::{hud, Screen, Ui, UiAction};
 use crate::net::discovery::{FoundGame, DISCOVERY_PORT};
 use crate::render::camera::ChaseSmoother;
-use crate::render::gpu::{self, RenderError, ScenePipeline};
+use crate::render::gpu::{self, RenderError};
 use crate::render::scene::{interpolate, SceneBuilder};
 use crate::render::surface::WindowSurface;
 
@@ -164,18 +164,11 @@ pub fn play(options: PlayOptions) -> Result<PlayReport, WindowError> {
 }
 
 struct Gpu {
-    window: Arc<Window>,
-    surface: wgpu::Surface<'static>,
-    device: wgpu::Device,
-    queue: wgpu::Queue,
-    config: wgpu::SurfaceConfiguration,
-    depth: wgpu::TextureView,
-    scene: ScenePipeline,
+    /// The window's surface, device and scene pipeline.
+    target: WindowSurface,
     egui_ctx: egui::Context,
     egui_state: egui_winit::State,
     egui_renderer: egui_wgpu::Renderer,
-    can_capture: bool,
-    adapter: String,
 }
 
 struct App {
@@ -227,18 +220,7 @@ fn init_gpu(event_loop: &ActiveEventLoop, size: (u32, u32), vsync: bool) -> Resu
             .map_err(|e| WindowError::Window(e.to_string()))?,
     );
     let target = WindowSurface::new(window.clone(), vsync)?;
-    let WindowSurface {
-        surface,
-        device,
-        queue,
-        config,
-        depth,
-        scene,
-        can_capture,
-        adapter,
-        ..
-    } = target;
-    let format = config.format;
+    let (device, format) = (&target.device, target.config.format);
     let egui_ctx = egui::Context::default();
     let egui_state = egui_winit::State::new(
         egui_ctx.clone(),
@@ -248,20 +230,12 @@ fn init_gpu(event_loop: &ActiveEventLoop, size: (u32, u32), vsync: bool) -> Resu
         None,
         Some(device.limits().max_texture_dimension_2d as usize),
     );
-    let egui_renderer = egui_wgpu::Renderer::new(&device, format, egui_wgpu::RendererOptions::default());
+    let egui_renderer = egui_wgpu::Renderer::new(device, format, egui_wgpu::RendererOptions::default());
     Ok(Gpu {
-        adapter,
-        window,
-        surface,
-        device,
-        queue,
-        config,
-        depth,
-        scene,
+        target,
         egui_ctx,
         egui_state,
         egui_renderer,
-        can_capture,
     })
 }
 
@@ -289,13 +263,13 @@ impl App {
                 self.ui.error = Some(format!("settings not saved: {e}"));
             }
             let size = winit::dpi::PhysicalSize::new(self.ui.settings.width, self.ui.settings.height);
-            let _ = gpu.window.request_inner_size(size);
-            gpu.config.present_mode = if self.ui.settings.vsync {
+            let _ = gpu.target.window.request_inner_size(size);
+            gpu.target.config.present_mode = if self.ui.settings.vsync {
                 wgpu::PresentMode::AutoVsync
             } else {
                 wgpu::PresentMode::AutoNoVsync
             };
-            gpu.surface.configure(&gpu.device, &gpu.config);
+            gpu.target.surface.configure(&gpu.target.device, &gpu.target.config);
         }
     }
 
@@ -308,8 +282,9 @@ impl App {
         // F11: fullscreen (borderless, on the window's monitor) and back.
         if code == winit::keyboard::KeyCode::F11 && down && !repeat {
             if let Some(gpu) = &self.gpu {
-                let full = gpu.window.fullscreen().is_none();
-                gpu.window
+                let full = gpu.target.window.fullscreen().is_none();
+                gpu.target
+                    .window
                     .set_fullscreen(full.then_some(winit::window::Fullscreen::Borderless(None)));
             }
             return;
@@ -513,7 +488,7 @@ impl App {
             self.scan = None;
         }
         // The UI.
-        let raw = gpu.egui_state.take_egui_input(&gpu.window);
+        let raw = gpu.egui_state.take_egui_input(&gpu.target.window);
         let fps = self
             .race_intervals
             .iter()
@@ -539,46 +514,47 @@ impl App {
             }
         });
         gpu.egui_state
-            .handle_platform_output(&gpu.window, output.platform_output);
+            .handle_platform_output(&gpu.target.window, output.platform_output);
         let primitives = gpu.egui_ctx.tessellate(output.shapes, output.pixels_per_point);
         // Texture changes are applied (and the frees remembered) before anything can return.
         let mut textures = output.textures_delta;
         for (id, deltas) in textures.set.drain() {
             for delta in &deltas {
-                gpu.egui_renderer.update_texture(&gpu.device, &gpu.queue, id, delta);
+                gpu.egui_renderer
+                    .update_texture(&gpu.target.device, &gpu.target.queue, id, delta);
             }
         }
         let freed: Vec<egui::TextureId> = textures.free.drain().collect();
         // Draw.
-        let frame = match gpu.surface.get_current_texture() {
-            wgpu::CurrentSurfaceTexture::Success(f) | wgpu::CurrentSurfaceTexture::Suboptimal(f) => f,
-            wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
-                gpu.surface.configure(&gpu.device, &gpu.config);
-                return;
-            }
-            _ => return,
-        };
+        let Some(frame) = gpu.target.next_frame() else { return };
         let target = frame.texture.create_view(&wgpu::TextureViewDescriptor::default());
         let mut encoder = gpu
+            .target
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
-        let aspect = gpu.config.width as f32 / gpu.config.height.max(1) as f32;
+        let aspect = gpu.target.config.width as f32 / gpu.target.config.height.max(1) as f32;
         if let Some((s, camera)) = &scene {
-            gpu.scene.prepare(&gpu.device, &gpu.queue, s, camera, aspect);
+            gpu.target
+                .scene
+                .prepare(&gpu.target.device, &gpu.target.queue, s, camera, aspect);
         }
         {
-            let mut pass = gpu::scene_pass(&mut encoder, &target, &gpu.depth, gpu.scene.sky());
+            let mut pass = gpu::scene_pass(&mut encoder, &target, &gpu.target.depth, gpu.target.scene.sky());
             if scene.is_some() {
-                gpu.scene.draw(&mut pass);
+                gpu.target.scene.draw(&mut pass);
             }
         }
         let screen_desc = egui_wgpu::ScreenDescriptor {
-            size_in_pixels: [gpu.config.width, gpu.config.height],
+            size_in_pixels: [gpu.target.config.width, gpu.target.config.height],
             pixels_per_point: output.pixels_per_point,
         };
-        let extra = gpu
-            .egui_renderer
-            .update_buffers(&gpu.device, &gpu.queue, &mut encoder, &primitives, &screen_desc);
+        let extra = gpu.egui_renderer.update_buffers(
+            &gpu.target.device,
+            &gpu.target.queue,
+            &mut encoder,
+            &primitives,
+            &screen_desc,
+        );
         {
             let mut pass = encoder
                 .begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -605,31 +581,36 @@ impl App {
             && !self.shot_taken
             && self.options.screenshot_on.unwrap_or(ShotWhen::Menu) == screen
             && now.duration_since(self.screen_since.1).as_secs_f32() >= self.options.screenshot_after_s;
-        let readback = (shot_due && gpu.can_capture).then(|| {
-            let buffer = gpu::readback_buffer(&gpu.device, gpu.config.width, gpu.config.height);
+        let readback = (shot_due && gpu.target.can_capture).then(|| {
+            let buffer = gpu::readback_buffer(&gpu.target.device, gpu.target.config.width, gpu.target.config.height);
             gpu::copy_to_buffer(
                 &mut encoder,
                 &frame.texture,
                 &buffer,
-                gpu.config.width,
-                gpu.config.height,
+                gpu.target.config.width,
+                gpu.target.config.height,
             );
             buffer
         });
-        gpu.queue.submit(extra.into_iter().chain([encoder.finish()]));
+        gpu.target.queue.submit(extra.into_iter().chain([encoder.finish()]));
         if let (Some(buffer), Some(path)) = (readback, self.options.screenshot.clone()) {
             let bgra = matches!(
-                gpu.config.format,
+                gpu.target.config.format,
                 wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb
             );
-            let written = gpu::read_image(&gpu.device, &buffer, gpu.config.width, gpu.config.height, bgra).and_then(
-                |mut image| {
-                    for px in image.rgba.chunks_exact_mut(4) {
-                        px[3] = 255;
-                    }
-                    image.write_png(&path)
-                },
-            );
+            let written = gpu::read_image(
+                &gpu.target.device,
+                &buffer,
+                gpu.target.config.width,
+                gpu.target.config.height,
+                bgra,
+            )
+            .and_then(|mut image| {
+                for px in image.rgba.chunks_exact_mut(4) {
+                    px[3] = 255;
+                }
+                image.write_png(&path)
+            });
             match written {
                 Ok(()) => {
                     self.shot_taken = true;
@@ -646,8 +627,8 @@ impl App {
             ));
             event_loop.exit();
         }
-        gpu.window.pre_present_notify();
-        gpu.queue.present(frame);
+        gpu.target.window.pre_present_notify();
+        gpu.target.queue.present(frame);
         for id in &freed {
             gpu.egui_renderer.free_texture(id);
         }
@@ -724,10 +705,10 @@ impl ApplicationHandler for App {
             .unwrap_or((self.ui.settings.width, self.ui.settings.height));
         match init_gpu(event_loop, size, self.ui.settings.vsync) {
             Ok(gpu) => {
-                self.report.adapter = gpu.adapter.clone();
-                self.report.format = format!("{:?}", gpu.config.format);
-                self.report.width = gpu.config.width;
-                self.report.height = gpu.config.height;
+                self.report.adapter = gpu.target.adapter.clone();
+                self.report.format = format!("{:?}", gpu.target.config.format);
+                self.report.width = gpu.target.config.width;
+                self.report.height = gpu.target.config.height;
                 self.gpu = Some(gpu);
             }
             Err(e) => {
@@ -775,14 +756,11 @@ impl ApplicationHandler for App {
 
     fn window_event(&mut self, event_loop: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
         let Some(gpu) = self.gpu.as_mut() else { return };
-        let response = gpu.egui_state.on_window_event(&gpu.window, &event);
+        let response = gpu.egui_state.on_window_event(&gpu.target.window, &event);
         match event {
             WindowEvent::CloseRequested => event_loop.exit(),
             WindowEvent::Resized(size) if size.width > 0 && size.height > 0 => {
-                gpu.config.width = size.width;
-                gpu.config.height = size.height;
-                gpu.surface.configure(&gpu.device, &gpu.config);
-                gpu.depth = gpu::depth_view(&gpu.device, size.width, size.height);
+                gpu.target.resize(size.width, size.height);
             }
             WindowEvent::Focused(false) => self.held.clear(),
             WindowEvent::KeyboardInput { event, .. } => {
@@ -795,7 +773,7 @@ impl ApplicationHandler for App {
             WindowEvent::RedrawRequested => {
                 self.frame(event_loop);
                 if let Some(gpu) = self.gpu.as_ref() {
-                    gpu.window.request_redraw();
+                    gpu.target.window.request_redraw();
                 }
             }
             _ => {}
@@ -804,7 +782,7 @@ impl ApplicationHandler for App {
 
     fn about_to_wait(&mut self, _event_loop: &ActiveEventLoop) {
         if let Some(gpu) = self.gpu.as_ref() {
-            gpu.window.request_redraw();
+            gpu.target.window.request_redraw();
         }
     }
 }
