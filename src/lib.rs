@@ -26,8 +26,9 @@
 //!
 //! The examples (`examples/`: `host`, `join`, `spectate`, `local_shm`, `verify_replay`) use this
 //! surface only; `docs/embedding.md` is the guide. The command line's flags, the benchmarks,
-//! the test harnesses and the client/server baseline are public for the binary and the tests,
-//! and hidden from these docs.
+//! the test harnesses, the client/server baseline and the modules' insides (the sim's physics,
+//! bots, hashing and snapshots; the codecs; the recorder's forensics) are public for the binary
+//! and the tests, and hidden from these docs.
 //!
 //! # A race in a few lines
 //!

@@ -4,8 +4,12 @@
 //! The layer that reads the wall clock and does I/O for a peer.
 //! May import: sim, net, transport, record, assets.
 
+// Internals: public for the binary, the tools and the tests, not API (hidden from the docs).
+#[doc(hidden)]
 pub mod discovery;
+#[doc(hidden)]
 pub mod headless;
+#[doc(hidden)]
 pub mod input_script;
 pub mod lan;
 pub mod node;

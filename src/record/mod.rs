@@ -3,7 +3,10 @@
 //! the sim and the assets alone.
 //! May import: sim, assets, net::messages.
 
+// Internals: public for the binary, the tools and the tests, not API (hidden from the docs).
+#[doc(hidden)]
 pub mod forensics;
+#[doc(hidden)]
 pub mod ghost;
 pub mod player;
 pub mod replay;

@@ -11,13 +11,19 @@
 // The rules of clippy.toml (std transcendentals, hash maps, clocks) hold here.
 #![deny(clippy::disallowed_methods, clippy::disallowed_types)]
 
+// Internals: public for the binary, the tools and the tests, not API (hidden from the docs).
+#[doc(hidden)]
 pub mod bot;
+#[doc(hidden)]
 pub mod hash;
 pub mod input;
+#[doc(hidden)]
 pub mod physics;
 pub mod race;
 pub mod race_control;
+#[doc(hidden)]
 pub mod respawn;
+#[doc(hidden)]
 pub mod snapshot;
 pub mod surface;
 mod tick_hash;
