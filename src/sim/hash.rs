@@ -113,6 +113,26 @@ impl StreamHasher {
         self.len += 4 * N;
     }
 
+    /// Appends each integer's little-endian bytes, in order: the bytes of one `array` call per
+    /// value, with one room check per buffer-full instead of one per value (a race's progress
+    /// ticks grow with its length).
+    pub fn u32s(&mut self, values: &[u32]) {
+        let mut rest = values;
+        while !rest.is_empty() {
+            if self.len + 4 > STREAM_BUFFER {
+                self.flush();
+            }
+            let fit = ((STREAM_BUFFER - self.len) / 4).min(rest.len());
+            let (now, later) = rest.split_at(fit);
+            let room = &mut self.buffer[self.len..self.len + 4 * fit];
+            for (slot, v) in room.chunks_exact_mut(4).zip(now) {
+                slot.copy_from_slice(&v.to_le_bytes());
+            }
+            self.len += 4 * fit;
+            rest = later;
+        }
+    }
+
     /// Appends the postcard bytes of `value`; false (and the digest poisoned) if it could not be
     /// serialized.
     pub fn value<T: Serialize + ?Sized>(&mut self, value: &T) -> bool {
@@ -269,6 +289,22 @@ mod tests {
         }
         let value = (7u32, vec![1.5f32; 300], "lockrace", [u64::MAX; 32]);
         assert_eq!(hash_value(&value), xxh3_64(&postcard::to_allocvec(&value).unwrap()));
+    }
+
+    #[test]
+    fn a_run_of_u32s_hashes_as_its_little_endian_bytes() {
+        // Runs that start at every offset in a word and cross the buffer's end.
+        for prefix in [0usize, 1, 3, 1021, 1023] {
+            for count in [0usize, 1, 255, 256, 257, 700] {
+                let values: Vec<u32> = (0..count as u32).map(|i| i.wrapping_mul(0x9E37_79B9)).collect();
+                let mut bytes = vec![7u8; prefix];
+                bytes.extend(values.iter().flat_map(|v| v.to_le_bytes()));
+                let mut stream = StreamHasher::new();
+                stream.bytes(&vec![7u8; prefix]);
+                stream.u32s(&values);
+                assert_eq!(stream.finish(), xxh3_64(&bytes), "{prefix} + {count} values");
+            }
+        }
     }
 
     #[test]

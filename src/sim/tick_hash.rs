@@ -81,9 +81,7 @@ pub fn feed_race(h: &mut StreamHasher, race: &RaceState) {
         h.array(&passed.to_le_bytes());
         h.array(&finish_tick.to_le_bytes());
         h.array(&(progress_ticks.len() as u32).to_le_bytes());
-        for t in progress_ticks {
-            h.array(&t.to_le_bytes());
-        }
+        h.u32s(progress_ticks);
     }
     h.array(&(finish_order.len() as u32).to_le_bytes());
     h.bytes(finish_order);
