@@ -215,7 +215,7 @@ pub fn run_sim(config: &SimConfig, mut on_hash: impl FnMut(u32, u64)) -> Result<
         } else {
             config.hash_every.min(600)
         };
-        crate::record::replay::Recorder::new(assets.fingerprint(), desc, every)
+        crate::record::replay::Recorder::new(assets.race_fingerprint(&desc), desc, every)
     });
     while sim.tick().0 < limit {
         if config.ticks.is_none() && sim.is_over() {

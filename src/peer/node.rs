@@ -423,7 +423,7 @@ impl<T: Transport> Node<T> {
                         self.finished_recordings.retain(|(r, _)| r.wrapping_add(1) != race);
                     }
                     if self.recorder.is_some() {
-                        self.recorder = Some(Recorder::new(assets.fingerprint(), setup.clone(), 60));
+                        self.recorder = Some(Recorder::new(assets.race_fingerprint(&setup), setup.clone(), 60));
                         self.recording_gap = None;
                     }
                     self.own_snapshots.clear();

@@ -191,7 +191,7 @@ mod tests {
         };
         let setup = assets.setup_of(&desc).unwrap();
         let mut sim = Sim::new(&setup).unwrap();
-        let mut rec = Recorder::new(assets.fingerprint(), desc, 60);
+        let mut rec = Recorder::new(assets.race_fingerprint(&desc), desc, 60);
         let mut bots = vec![Default::default(); 2];
         while !sim.is_over() && sim.tick().0 < 60 * 60 * 5 {
             let frame = FrameInputs {
@@ -254,7 +254,7 @@ mod tests {
         };
         let setup = assets.setup_of(&desc).unwrap();
         let mut sim = Sim::new(&setup).unwrap();
-        let mut rec = Recorder::new(assets.fingerprint(), desc, 60);
+        let mut rec = Recorder::new(assets.race_fingerprint(&desc), desc, 60);
         for _ in 0..300 {
             let frame = FrameInputs::neutral(1);
             sim.step(&frame);

@@ -125,7 +125,7 @@ mod tests {
         };
         let setup = assets.setup_of(&desc).unwrap();
         let mut sim = Sim::new(&setup).unwrap();
-        let mut rec = Recorder::new(assets.fingerprint(), desc, 60);
+        let mut rec = Recorder::new(assets.race_fingerprint(&desc), desc, 60);
         let mut hashes = vec![sim.state_hash()];
         for t in 0..1500 {
             let frame = FrameInputs {

@@ -6,7 +6,7 @@
 //! ```text
 //! offset size field
 //!      0    8 magic "LRREPLAY"
-//!      8    2 format version (u16) = 3 (1 and 2 are still read)
+//!      8    2 format version (u16) = 4 (1 to 3 are still read)
 //!     10    4 body length N (u32), at most 64 MiB
 //!     14    N body: postcard(ReplayBody)
 //!   14+N    8 xxh3-64 of bytes 0..14+N
@@ -20,6 +20,11 @@
 //! Version 2 added the start rules to the setup; a version 1 file is a race without a
 //! countdown (`StartRules::NONE`) and verifies as it always did. Version 3 added the
 //! keyframes; a version 2 or 1 file has none (a viewer builds them by re-simulating).
+//! Version 4 changed what the header's asset fingerprint covers: the race's own assets
+//! ([`Assets::race_fingerprint`]: the surfaces, its track, its cars), not the whole set, so a
+//! track or car added to the set leaves every replay and ghost playable. A version 1 to 3 file
+//! names a whole set that may no longer exist; its fingerprint is not checked, and its hashes
+//! and keyframes alone decide whether it verifies.
 //! May import: sim, assets, net::messages (SetupDesc), serde, postcard, lz4_flex, thiserror, indicatif.
 
 use std::io::IsTerminal;
@@ -37,7 +42,7 @@ use crate::sim::Sim;
 /// File magic.
 pub const MAGIC: [u8; 8] = *b"LRREPLAY";
 /// Format version.
-pub const FORMAT_VERSION: u16 = 3;
+pub const FORMAT_VERSION: u16 = 4;
 /// A keyframe every this many ticks (10 s).
 pub const KEYFRAME_TICKS: u32 = 600;
 /// Largest keyframe snapshot, uncompressed (bytes): a file claiming more is refused before
@@ -93,7 +98,8 @@ pub enum ReplayError {
 pub struct ReplayHeader {
     /// Program version that recorded it.
     pub program: String,
-    /// Asset fingerprint.
+    /// Fingerprint of the assets the race uses ([`Assets::race_fingerprint`]); in version 1
+    /// to 3 files, of the whole asset set.
     pub assets: u64,
     /// The race.
     pub setup: SetupDesc,
@@ -112,6 +118,9 @@ pub(crate) struct ReplayBody {
     /// `keyframes[k]`: the lz4-compressed (size first) snapshot of tick `(k + 1) *
     /// KEYFRAME_TICKS`; empty in version 1 and 2 files.
     pub(crate) keyframes: Vec<Vec<u8>>,
+    /// The file's format version (not in the body: it is the file's own field).
+    #[serde(skip)]
+    pub(crate) format: u16,
 }
 
 /// The body of a version 2 file: no keyframes.
@@ -131,6 +140,7 @@ impl ReplayBodyV2 {
             retire: self.retire,
             hashes: self.hashes,
             keyframes: Vec::new(),
+            format: 0,
         }
     }
 }
@@ -181,6 +191,7 @@ impl ReplayBodyV1 {
             retire: self.retire,
             hashes: self.hashes,
             keyframes: Vec::new(),
+            format: 0,
         }
     }
 }
@@ -207,6 +218,7 @@ impl Recorder {
                 retire: Vec::new(),
                 hashes: Vec::new(),
                 keyframes: Vec::new(),
+                format: FORMAT_VERSION,
             },
         }
     }
@@ -318,7 +330,8 @@ pub(crate) fn parse(bytes: &[u8]) -> Result<ReplayBody, ReplayError> {
         2 => postcard::from_bytes::<ReplayBodyV2>(raw).map(ReplayBodyV2::upgrade),
         _ => postcard::from_bytes::<ReplayBody>(raw),
     };
-    let body = decoded.map_err(|e| ReplayError::Body(e.to_string()))?;
+    let mut body = decoded.map_err(|e| ReplayError::Body(e.to_string()))?;
+    body.format = version;
     let h = &body.header;
     if h.ticks > MAX_TICKS || body.runs.len() != h.setup.cars.len() || h.hash_every == 0 {
         return Err(ReplayError::Body("header does not fit the body".into()));
@@ -477,10 +490,11 @@ impl Iterator for Frames<'_> {
 /// was recorded with).
 pub(crate) fn race_of(body: &ReplayBody, assets: &Assets) -> Result<(crate::sim::RaceSetup, Sim), ReplayError> {
     let h = &body.header;
-    if h.assets != assets.fingerprint() {
+    let local = assets.race_fingerprint(&h.setup);
+    if body.format >= 4 && h.assets != local {
         return Err(ReplayError::Assets {
             recorded: hex(h.assets),
-            local: hex(assets.fingerprint()),
+            local: hex(local),
         });
     }
     let setup = assets
@@ -649,7 +663,7 @@ mod tests {
         let setup = assets.setup_of(&desc).unwrap();
         assert_eq!(setup.cars[1].driver, Driver::Bot);
         let mut sim = Sim::new(&setup).unwrap();
-        let mut rec = Recorder::new(assets.fingerprint(), desc, 30);
+        let mut rec = Recorder::new(assets.race_fingerprint(&desc), desc, 30);
         for t in 0..ticks {
             let mut frame = FrameInputs::neutral(2);
             frame.inputs[0] = PlayerInput::pattern(3, 0, t);
@@ -677,6 +691,25 @@ mod tests {
         );
         let (header, hashes) = info(&bytes).unwrap();
         assert_eq!((header.ticks, hashes), (600, 20));
+    }
+
+    #[test]
+    fn a_replay_checks_its_own_races_assets_not_the_whole_set() {
+        let (bytes, assets) = recorded(120);
+        // A track added to the set: the arena race still verifies.
+        let mut more = assets.clone();
+        let mut extra = more.tracks["circuit"].clone();
+        extra.name = "circuit2".into();
+        more.tracks.insert(extra.name.clone(), extra);
+        assert_ne!(more.fingerprint(), assets.fingerprint());
+        assert!(verify(&bytes, &more).unwrap().divergence.is_none());
+        // One of its cars changed: refused, naming both fingerprints.
+        let mut other = assets.clone();
+        other.cars.get_mut("hatch").unwrap().drag += 0.01;
+        match verify(&bytes, &other) {
+            Err(ReplayError::Assets { recorded, local }) => assert_ne!(recorded, local),
+            other => panic!("expected an assets error, got {other:?}"),
+        }
     }
 
     #[test]

@@ -337,7 +337,7 @@ fn record_bot_race(assets: &Assets, laps: u8, max_ticks: u32) -> Result<Vec<u8>,
         start: crate::net::messages::StartRules::NONE,
     };
     let mut sim = Sim::new(&setup)?;
-    let mut recorder = Recorder::new(assets.fingerprint(), desc, 60);
+    let mut recorder = Recorder::new(assets.race_fingerprint(&desc), desc, 60);
     let frame = FrameInputs::neutral(8);
     while !sim.is_over() && sim.tick().0 < max_ticks {
         sim.step(&frame);

@@ -79,7 +79,7 @@ fn check(track: &str) {
         cars: setup.cars.iter().map(|c| (c.car.name.clone(), true)).collect(),
         start: lockrace::net::messages::StartRules::NONE,
     };
-    let mut recorder = Recorder::new(assets.fingerprint(), desc, EVERY);
+    let mut recorder = Recorder::new(assets.race_fingerprint(&desc), desc, EVERY);
     let mut sim = Sim::new(&setup).unwrap();
     let frame = FrameInputs::neutral(CARS);
     let mut stream = String::new();

@@ -25,14 +25,14 @@ pub const MAX_FILE_BYTES: u64 = 16 * 1024 * 1024;
 pub const MAX_FILES: usize = 256;
 
 /// The asset files compiled into the binary, so the program runs anywhere without a data dir.
-const EMBEDDED_SURFACES: &str = include_str!("../assets/surfaces.ron");
+const EMBEDDED_SURFACES: &str = include_str!("../../assets/surfaces.ron");
 const EMBEDDED_CARS: &[(&str, &str)] = &[
-    ("cars/coupe.ron", include_str!("../assets/cars/coupe.ron")),
-    ("cars/hatch.ron", include_str!("../assets/cars/hatch.ron")),
+    ("cars/coupe.ron", include_str!("../../assets/cars/coupe.ron")),
+    ("cars/hatch.ron", include_str!("../../assets/cars/hatch.ron")),
 ];
 const EMBEDDED_TRACKS: &[(&str, &str)] = &[
-    ("tracks/circuit.ron", include_str!("../assets/tracks/circuit.ron")),
-    ("tracks/arena.ron", include_str!("../assets/tracks/arena.ron")),
+    ("tracks/circuit.ron", include_str!("../../assets/tracks/circuit.ron")),
+    ("tracks/arena.ron", include_str!("../../assets/tracks/arena.ron")),
 ];
 
 /// Why assets could not be loaded or used.
@@ -245,6 +245,14 @@ impl Assets {
         let cars: Vec<&CarSpec> = self.cars.values().collect();
         let tracks: Vec<&TrackSpec> = self.tracks.values().collect();
         hash_value(&(&self.surfaces, cars, tracks))
+    }
+
+    /// Hash of what one race reads from the set: the surfaces, its track and its cars in slot
+    /// order (an unknown name hashes as absent). Replays and ghosts carry this one, so adding
+    /// a track or car to the set leaves them playable.
+    pub fn race_fingerprint(&self, desc: &SetupDesc) -> u64 {
+        let cars: Vec<Option<&CarSpec>> = desc.cars.iter().map(|(c, _)| self.cars.get(c)).collect();
+        hash_value(&(&self.surfaces, self.tracks.get(&desc.track), cars))
     }
 
     /// A track by name.
