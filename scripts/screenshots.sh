@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Regenerates the screenshots in docs/screenshots/: the offscreen race views (`lockrace render`)
+# Regenerates the screenshots in docs/screenshots/: the offscreen race views (`lockrace render`;
+# every track in tracks/)
 # and the window's screens (`lockrace play --screenshot`): main menu, lobby, race with HUD,
 # results, the championship table, a time trial's ghost, the start lights, the wrong-way warning (driven with keys by xdotool: apt-get install
 # xdotool). Needs any wgpu adapter (software Vulkan works: apt-get install mesa-vulkan-drivers)
@@ -12,6 +13,12 @@ out=docs/screenshots
 mkdir -p "$out"
 $bin render --track circuit --cars 8 --tick 600 --camera chase --size 1280x720 --out $out/circuit-chase.png
 $bin render --track arena --cars 4 --tick 200 --camera overview --size 1280x720 --out $out/arena-overview.png
+# Every track built from a centre line, from the chase camera and from above.
+mkdir -p $out/tracks
+for track in circuit hillside oval eight rally; do
+  $bin render --track $track --cars 6 --tick 700 --camera chase --size 960x540 --out $out/tracks/$track-chase.png
+  $bin render --track $track --cars 6 --tick 700 --camera overview --size 960x540 --out $out/tracks/$track-above.png
+done
 
 xvfb_pid=""
 if [ -z "${DISPLAY:-}" ]; then

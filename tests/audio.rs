@@ -68,9 +68,12 @@ fn correlation(a: &[f32], b: &[f32]) -> f32 {
 #[test]
 fn the_followed_engine_is_heard_and_its_pitch_follows_its_rpm() {
     let assets = Assets::embedded().unwrap();
-    // Four bots, heard from 10 s in (a start's packed grid is four engines at one spot, where
-    // the mix's loudest pitch is whichever is nearest the camera, as in the game).
-    let sim = bot_race(&assets, "circuit", 4).unwrap();
+    // Two bots on the oval, heard from 10 s in (a start's packed grid is engines at one spot,
+    // where the mix's loudest pitch is whichever is nearest the camera, as in the game). On the
+    // spline circuit the bots take its racing line hard enough that the tyres' squeal, a tone
+    // near 420 Hz, is the loudest pitch in a tenth of the windows (r = 0.71): a test of squeal,
+    // not of the engine.
+    let sim = bot_race(&assets, "oval", 2).unwrap();
     let mix = mix_of(sim, bots_only, 600, &options(20.0, Volumes::default()));
     assert_eq!(mix.windows[0].tick, 600);
     assert_eq!(mix.samples.len(), 20 * SAMPLE_RATE as usize * 2);

@@ -40,7 +40,8 @@ fn a_chase_view_shows_the_followed_car_the_others_in_view_and_the_next_gate() {
     let shot = Shot {
         track: "circuit".into(),
         cars: 8,
-        tick: 600,
+        // Into the first bend, its gate ahead.
+        tick: 480,
         camera: CameraMode::Chase,
         width: 640,
         height: 360,

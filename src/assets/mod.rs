@@ -4,6 +4,9 @@
 //! `sim` as a `RaceSetup`.
 //! May import: sim (spec types), net::messages (SetupDesc), ron, serde, thiserror, std::fs.
 
+pub mod road;
+pub mod track_file;
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -29,10 +32,17 @@ const EMBEDDED_SURFACES: &str = include_str!("../../assets/surfaces.ron");
 const EMBEDDED_CARS: &[(&str, &str)] = &[
     ("cars/coupe.ron", include_str!("../../assets/cars/coupe.ron")),
     ("cars/hatch.ron", include_str!("../../assets/cars/hatch.ron")),
+    ("cars/kart.ron", include_str!("../../assets/cars/kart.ron")),
+    ("cars/rally.ron", include_str!("../../assets/cars/rally.ron")),
+    ("cars/gt.ron", include_str!("../../assets/cars/gt.ron")),
 ];
 const EMBEDDED_TRACKS: &[(&str, &str)] = &[
     ("tracks/circuit.ron", include_str!("../../assets/tracks/circuit.ron")),
     ("tracks/arena.ron", include_str!("../../assets/tracks/arena.ron")),
+    ("tracks/hillside.ron", include_str!("../../assets/tracks/hillside.ron")),
+    ("tracks/oval.ron", include_str!("../../assets/tracks/oval.ron")),
+    ("tracks/eight.ron", include_str!("../../assets/tracks/eight.ron")),
+    ("tracks/rally.ron", include_str!("../../assets/tracks/rally.ron")),
 ];
 
 /// Why assets could not be loaded or used.
@@ -95,6 +105,14 @@ pub enum AssetError {
         name: String,
         /// Names available.
         available: String,
+    },
+    /// More than one lap asked of a point-to-point track.
+    #[error("track {track:?} is point-to-point: it is raced once (laps 1), not {laps}")]
+    StageLaps {
+        /// The track.
+        track: String,
+        /// Laps asked for.
+        laps: u8,
     },
     /// A car that is not in the set.
     #[error("unknown car {name:?}; available: {available}")]
@@ -167,6 +185,33 @@ fn ron_files(dir: &Path) -> Result<Vec<PathBuf>, AssetError> {
     Ok(files)
 }
 
+/// Reads one track file: parses it, generates its road if it has one, and validates the
+/// result against the surface table. Returns facts about the road for `track check`.
+pub fn read_track(
+    path: &Path,
+    text: &str,
+    table: &crate::sim::surface::SurfaceTable,
+) -> Result<(TrackSpec, Option<road::RoadInfo>), AssetError> {
+    let invalid = |error| AssetError::Invalid {
+        path: path.into(),
+        error,
+    };
+    let file: track_file::TrackFile = parse(path, text)?;
+    let (track, info) = file.into_track(&|s| table.id(s).is_some()).map_err(invalid)?;
+    track.validate(table).map_err(invalid)?;
+    Ok((track, info))
+}
+
+/// Reads one car file and validates it against the surface table.
+pub fn read_car(path: &Path, text: &str, table: &crate::sim::surface::SurfaceTable) -> Result<CarSpec, AssetError> {
+    let car: CarSpec = parse(path, text)?;
+    CarModel::new(&car, table).map_err(|error| AssetError::Invalid {
+        path: path.into(),
+        error,
+    })?;
+    Ok(car)
+}
+
 impl Assets {
     /// The asset set compiled into the binary.
     pub fn embedded() -> Result<Assets, AssetError> {
@@ -195,6 +240,39 @@ impl Assets {
         Self::assemble(surfaces, &surfaces_path, read_all("cars")?, read_all("tracks")?)
     }
 
+    /// The embedded set with a folder of one's own next to it: `DIR/cars/*.ron` and
+    /// `DIR/tracks/*.ron` (either folder may be missing) join the embedded cars and tracks; a
+    /// name the set already has is an error naming both files. Surfaces stay the embedded ones.
+    pub fn embedded_with(dir: &Path) -> Result<Assets, AssetError> {
+        if !dir.is_dir() {
+            return Err(AssetError::Io {
+                path: dir.into(),
+                source: std::io::Error::new(std::io::ErrorKind::NotFound, "not a directory"),
+            });
+        }
+        let surfaces = parse(Path::new("surfaces.ron"), EMBEDDED_SURFACES)?;
+        let read_all = |sub: &str, embedded: &[(&str, &str)]| -> Result<Vec<(PathBuf, String)>, AssetError> {
+            let mut files: Vec<(PathBuf, String)> = embedded
+                .iter()
+                .map(|(p, t)| (PathBuf::from(p), t.to_string()))
+                .collect();
+            let folder = dir.join(sub);
+            if folder.is_dir() {
+                for p in ron_files(&folder)? {
+                    let text = read_capped(&p)?;
+                    files.push((p, text));
+                }
+            }
+            Ok(files)
+        };
+        Self::assemble(
+            surfaces,
+            Path::new("surfaces.ron"),
+            read_all("cars", EMBEDDED_CARS)?,
+            read_all("tracks", EMBEDDED_TRACKS)?,
+        )
+    }
+
     fn assemble(
         surfaces: SurfaceSpec,
         surfaces_path: &Path,
@@ -206,36 +284,50 @@ impl Assets {
             error,
         })?;
         let stem = |p: &Path| p.file_stem().and_then(|s| s.to_str()).unwrap_or_default().to_string();
-        let mut cars = BTreeMap::new();
+        let mut cars: BTreeMap<String, (PathBuf, CarSpec)> = BTreeMap::new();
         for (path, text) in car_files {
-            let car: CarSpec = parse(&path, &text)?;
-            CarModel::new(&car, &table).map_err(|error| AssetError::Invalid {
-                path: path.clone(),
-                error,
-            })?;
+            let car = read_car(&path, &text, &table)?;
             if car.name != stem(&path) {
                 return Err(AssetError::Naming {
                     problem: format!("name {:?} differs from the file name", car.name),
                     path,
                 });
             }
-            cars.insert(car.name.clone(), car);
+            if let Some((first, _)) = cars.get(&car.name) {
+                return Err(AssetError::Naming {
+                    problem: format!(
+                        "a second car named {:?} (the first is {})",
+                        car.name,
+                        Path::display(first)
+                    ),
+                    path,
+                });
+            }
+            cars.insert(car.name.clone(), (path, car));
         }
-        let mut tracks = BTreeMap::new();
+        let cars = cars.into_iter().map(|(k, (_, c))| (k, c)).collect();
+        let mut tracks: BTreeMap<String, (PathBuf, TrackSpec)> = BTreeMap::new();
         for (path, text) in track_files {
-            let track: TrackSpec = parse(&path, &text)?;
-            track.validate(&table).map_err(|error| AssetError::Invalid {
-                path: path.clone(),
-                error,
-            })?;
+            let (track, _) = read_track(&path, &text, &table)?;
             if track.name != stem(&path) {
                 return Err(AssetError::Naming {
                     problem: format!("name {:?} differs from the file name", track.name),
                     path,
                 });
             }
-            tracks.insert(track.name.clone(), track);
+            if let Some((first, _)) = tracks.get(&track.name) {
+                return Err(AssetError::Naming {
+                    problem: format!(
+                        "a second track named {:?} (the first is {})",
+                        track.name,
+                        Path::display(first)
+                    ),
+                    path,
+                });
+            }
+            tracks.insert(track.name.clone(), (path, track));
         }
+        let tracks = tracks.into_iter().map(|(k, (_, t))| (k, t)).collect();
         Ok(Assets { surfaces, cars, tracks })
     }
 
@@ -253,6 +345,15 @@ impl Assets {
     pub fn race_fingerprint(&self, desc: &SetupDesc) -> u64 {
         let cars: Vec<Option<&CarSpec>> = desc.cars.iter().map(|(c, _)| self.cars.get(c)).collect();
         hash_value(&(&self.surfaces, self.tracks.get(&desc.track), cars))
+    }
+
+    /// `laps`, or 1 on a point-to-point track (raced once), for callers that race a fixed
+    /// number of laps on any track; an unknown track keeps `laps` (the setup names it).
+    pub fn laps_on(&self, track: &str, laps: u8) -> u8 {
+        match self.tracks.get(track) {
+            Some(t) if t.point_to_point => 1,
+            _ => laps,
+        }
     }
 
     /// A track by name.
@@ -288,6 +389,12 @@ impl Assets {
     /// `start` for one).
     pub fn setup(&self, track: &str, cars: &[(&str, Driver)], laps: u8) -> Result<RaceSetup, AssetError> {
         let track = self.track(track)?.clone();
+        if track.point_to_point && laps != 1 {
+            return Err(AssetError::StageLaps {
+                track: track.name.clone(),
+                laps,
+            });
+        }
         let cars = cars
             .iter()
             .map(|(name, driver)| {

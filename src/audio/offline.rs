@@ -97,7 +97,7 @@ pub fn bot_race(assets: &Assets, track: &str, cars: u8) -> Result<Sim, OfflineEr
         .map(|i| (names[i % names.len()], Driver::Bot))
         .collect();
     let setup = assets
-        .setup(track, &entries, 3)
+        .setup(track, &entries, assets.laps_on(track, 3))
         .map_err(|e| OfflineError::Race(e.to_string()))?;
     Sim::new(&setup).map_err(|e| OfflineError::Race(e.to_string()))
 }

@@ -54,6 +54,58 @@ pub enum Command {
     /// Benchmarks.
     #[command(subcommand)]
     Bench(BenchCommand),
+    /// Tracks of one's own: check a track file as the game reads it.
+    #[command(subcommand)]
+    Track(TrackCommand),
+    /// Cars of one's own: check a car file as the game reads it.
+    #[command(subcommand)]
+    Car(CarCommand),
+}
+
+/// `lockrace track ...`.
+#[derive(Debug, Subcommand)]
+pub enum TrackCommand {
+    /// Read, generate and validate a track file (errors name the field and the problem), then
+    /// print its length, bends, gates and grid and a bot's best lap; exit 2 on an error.
+    Check {
+        /// The track file (RON).
+        file: PathBuf,
+        /// The car the bot drives.
+        #[arg(long, default_value = "coupe")]
+        car: String,
+        /// Laps the bot drives (a stage is driven once).
+        #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(1..=10))]
+        laps: u8,
+        /// A folder of one's own cars and tracks (cars/, tracks/) next to the embedded set.
+        #[arg(long)]
+        assets: Option<PathBuf>,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// `lockrace car ...`.
+#[derive(Debug, Subcommand)]
+pub enum CarCommand {
+    /// Read and validate a car file (errors name the field and the problem), then print its
+    /// mass, driven wheels and a bot's best lap; exit 2 on an error.
+    Check {
+        /// The car file (RON).
+        file: PathBuf,
+        /// The track the bot laps.
+        #[arg(long, default_value = "circuit")]
+        track: String,
+        /// Laps the bot drives.
+        #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(1..=10))]
+        laps: u8,
+        /// A folder of one's own cars and tracks (cars/, tracks/) next to the embedded set.
+        #[arg(long)]
+        assets: Option<PathBuf>,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 /// `lockrace replay ...`.

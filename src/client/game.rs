@@ -144,7 +144,8 @@ fn host_setup(assets: &Assets, spec: &HostSpec) -> Result<SetupDesc, LanError> {
     cars.extend((0..spec.bots).map(|i| (names[i as usize % names.len()].clone(), true)));
     let desc = SetupDesc {
         track: spec.track.clone(),
-        laps: spec.laps.max(1),
+        // A stage is raced once, whatever the laps chosen for loops.
+        laps: assets.laps_on(&spec.track, spec.laps.max(1)),
         cars,
         start: spec.start,
     };

@@ -2,6 +2,7 @@
 //! for and prints its text or JSON. The binary's edge: errors are `anyhow` here, typed below.
 //! May import: lockrace::{cli, sim::time}, anyhow, clap.
 
+mod asset_check;
 mod audio;
 mod bench;
 mod demo;
@@ -39,6 +40,8 @@ pub fn run(command: Option<Command>) -> Result<ExitCode> {
         Command::Replay(cmd) => replay::run(cmd),
         Command::Synctest(args) => synctest::run(&args),
         Command::Bench(cmd) => bench::run(cmd),
+        Command::Track(cmd) => asset_check::track(cmd),
+        Command::Car(cmd) => asset_check::car(cmd),
     }
 }
 

@@ -203,7 +203,7 @@ impl Scenario {
             race: LocalRace {
                 peers,
                 bots: 0,
-                // The arena's grid has 8 slots, the circuit's all 16.
+                // Small races on the arena (random-order gates), large ones on the circuit.
                 track: if peers > 8 { "circuit" } else { "arena" }.into(),
                 laps: 1,
                 end_tick: Some(ticks),

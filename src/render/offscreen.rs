@@ -37,7 +37,8 @@ pub fn stage(assets: &Assets, shot: &Shot) -> Result<(Sim, Scene, Camera), Strin
     let cars: Vec<(&str, Driver)> = (0..shot.cars as usize)
         .map(|i| (names[i % names.len()], Driver::Bot))
         .collect();
-    let setup = assets.setup(&shot.track, &cars, 3).map_err(|e| e.to_string())?;
+    let laps = assets.laps_on(&shot.track, 3);
+    let setup = assets.setup(&shot.track, &cars, laps).map_err(|e| e.to_string())?;
     let mut sim = Sim::new(&setup).map_err(|e| e.to_string())?;
     let inputs = crate::sim::input::FrameInputs {
         inputs: vec![Default::default(); cars.len()],

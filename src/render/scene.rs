@@ -383,7 +383,7 @@ impl SceneBuilder {
         for object in setup.track.objects.iter().filter(|o| !o.skip) {
             let (pos, rot) = (Vec3::from(object.position), rotation_from_degrees(object.rotation));
             let dynamic = object.mass.is_some() && !matches!(object.shape, Shape::Mesh { .. });
-            // Boxes and spheres in the track author's colour; mesh parts by their surface.
+            // Boxes and spheres in the track author's colour; mesh parts in theirs, or by their surface.
             let color = object.colour;
             let (mesh, size) = match &object.shape {
                 Shape::Box { size } => (CUBE, Vec3::from(*size)),
@@ -393,7 +393,7 @@ impl SceneBuilder {
                         statics.push(Instance {
                             mesh: meshes.len() as u32,
                             model: Mat4::from_rotation_translation(rot, pos),
-                            color: surface_color(part.surface.as_deref()),
+                            color: part.colour.unwrap_or_else(|| surface_color(part.surface.as_deref())),
                         });
                         meshes.push(part_mesh(vertices, *scale, &part.triangles));
                     }

@@ -7,7 +7,7 @@
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
-use crate::sim::input::{PlayerInput, BUTTON_RIGHTING, BUTTON_SHIFT_DOWN, BUTTON_SHIFT_UP};
+use crate::sim::input::{PlayerInput, BUTTON_RESPAWN, BUTTON_RIGHTING, BUTTON_SHIFT_DOWN, BUTTON_SHIFT_UP};
 
 /// Ticks below walking speed with the throttle open before a bot backs out.
 const STUCK_TICKS: u16 = 100;
@@ -23,6 +23,11 @@ const PLANNED_DECELERATION: f32 = 6.0;
 const COOL_DOWN_SPEED: f32 = 10.0;
 /// Lateral acceleration a bot plans corners with (m/s^2).
 const LATERAL_GRIP: f32 = 7.0;
+/// A bot slower than this (m/s) this far below its racing line (m), or this far from it over
+/// the ground, has fallen off the road (a raised bend, a bridge): it holds the respawn button.
+const LOST_SPEED: f32 = 4.0;
+const LOST_BELOW: f32 = 2.5;
+const LOST_AWAY: f32 = 30.0;
 /// Top speed a bot aims for (m/s).
 const MAX_SPEED: f32 = 60.0;
 /// Racing-line points a bot looks ahead when planning its speed.
@@ -122,6 +127,7 @@ impl BotState {
     /// This tick's controls.
     pub fn drive(&mut self, view: &BotView, route: Route<'_>) -> PlayerInput {
         let mut input = PlayerInput::default();
+        let mut lost = false;
         let (target, wanted) = match route {
             Route::Goal { target, after } => {
                 let to = flat(target - view.position);
@@ -147,6 +153,9 @@ impl BotState {
                     }
                 }
                 let at = |k: u16| line[((self.waypoint + k) % n) as usize];
+                let goal = at(0);
+                lost = libm::fabsf(view.speed) < LOST_SPEED
+                    && (goal.y - view.position.y > LOST_BELOW || flat(goal - view.position).length() > LOST_AWAY);
                 // Aim a little ahead on the line so the car cuts smoothly toward it.
                 let here = at(0);
                 let aim = if flat(here - view.position).length() < 14.0 {
@@ -243,6 +252,9 @@ impl BotState {
         }
         if self.upside_ticks > UPSIDE_TICKS {
             input.buttons |= BUTTON_RIGHTING;
+        }
+        if lost && !view.finished {
+            input.buttons |= BUTTON_RESPAWN;
         }
         input
     }

@@ -62,6 +62,9 @@ pub struct TrackSpec {
     /// Points the bots follow in a loop (sequential tracks). Empty: the gate centres.
     #[serde(default)]
     pub racing_line: Vec<[f32; 3]>,
+    /// A stage from a start to a finish elsewhere, raced once (one lap), not a loop.
+    #[serde(default)]
+    pub point_to_point: bool,
 }
 
 fn default_gravity() -> [f32; 3] {
@@ -139,6 +142,9 @@ pub struct MeshPart {
     pub surface: Option<String>,
     /// Triangles as vertex indices.
     pub triangles: Vec<[u32; 3]>,
+    /// Colour for drawing (linear RGB 0..1); none: the surface's colour.
+    #[serde(default)]
+    pub colour: Option<[f32; 3]>,
 }
 
 /// A checkpoint or finish gate: an oriented box cars pass through without physical response.
@@ -219,6 +225,12 @@ impl TrackSpec {
         if self.default_laps == 0 || self.default_laps > 100 {
             return Err(SpecError::new("default_laps", "must be between 1 and 100"));
         }
+        if self.point_to_point && self.default_laps != 1 {
+            return Err(SpecError::new(
+                "default_laps",
+                "a point-to-point track is raced once: 1",
+            ));
+        }
         len_between("objects", self.objects.len(), 1, MAX_OBJECTS)?;
         let known = |field: String, s: &str| -> Result<(), SpecError> {
             if surfaces.id(s).is_none() {
@@ -276,6 +288,9 @@ impl TrackSpec {
                         let pf = format!("{f}.shape.parts[{p}]");
                         if let Some(s) = &part.surface {
                             known(format!("{pf}.surface"), s)?;
+                        }
+                        for (k, c) in part.colour.iter().flatten().enumerate() {
+                            in_range(&format!("{pf}.colour[{k}]"), *c, 0.0, 1.0)?;
                         }
                         len_between(
                             &format!("{pf}.triangles"),

@@ -70,7 +70,7 @@ pub fn run(config: &SyncTestConfig, assets: &Assets) -> Result<SyncTestReport, S
     let slots: Vec<(&str, Driver)> = (0..config.cars)
         .map(|i| (names[i as usize % 2], if i == 0 { Driver::Human } else { Driver::Bot }))
         .collect();
-    let setup = assets.setup(&config.track, &slots, 3)?;
+    let setup = assets.setup(&config.track, &slots, assets.laps_on(&config.track, 3))?;
     let mut main = Sim::new(&setup)?;
     let mut twin = Sim::new(&setup)?;
     let pattern = InputSource::Pattern(7);

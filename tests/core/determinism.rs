@@ -208,9 +208,9 @@ fn bad_command_line_input_gets_a_clear_error() {
     let out = lockrace(&["sim", "--track", "nowhere", "--ticks", "10"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown track \"nowhere\""));
-    let out = lockrace(&["sim", "--track", "arena", "--cars", "9", "--ticks", "10"]);
+    let out = lockrace(&["sim", "--track", "arena", "--cars", "17", "--ticks", "10"]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("grid has 8 slots"));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("grid has 16 slots"));
     std::fs::remove_dir_all(&dir).ok();
 }
 

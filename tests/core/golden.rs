@@ -1,7 +1,7 @@
 //! Determinism goldens.
 //!
-//! - `tests/golden/<track>.txt`: for each track, the state hash every 60 ticks of the first 3600
-//!   ticks of an 8-car bot race.
+//! - `tests/golden/<track>.txt`: for each shipped track, the state hash every 60 ticks of the
+//!   first 3600 ticks of an 8-car bot race (3 laps; the rally stage is raced once).
 //! - `tests/golden/replays/<track>.lrr`: the same races run to the end of their 3 laps, as
 //!   replays, re-simulated and checked hash by hash here; `lan-circuit.lrr`: a networked race
 //!   (4 peers whose bots' inputs cross a faulty in-memory network, plus 4 sim bots, 3 laps on the
@@ -71,7 +71,8 @@ fn check_replay(name: &str, bytes: &[u8], assets: &Assets) -> replay::VerifyRepo
 }
 
 fn check(track: &str) {
-    let setup = common::bot_setup(track, CARS, 3);
+    let laps = if track == "rally" { 1 } else { 3 };
+    let setup = common::bot_setup(track, CARS, laps);
     let assets = Assets::embedded().unwrap();
     let desc = SetupDesc {
         track: track.into(),
@@ -134,6 +135,26 @@ fn circuit_matches_golden() {
 #[test]
 fn arena_matches_golden() {
     check("arena");
+}
+
+#[test]
+fn hillside_matches_golden() {
+    check("hillside");
+}
+
+#[test]
+fn oval_matches_golden() {
+    check("oval");
+}
+
+#[test]
+fn eight_matches_golden() {
+    check("eight");
+}
+
+#[test]
+fn rally_matches_golden() {
+    check("rally");
 }
 
 #[test]

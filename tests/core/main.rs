@@ -20,6 +20,7 @@ mod race_control;
 mod scenarios;
 mod tick_hash;
 mod tower;
+mod tracks;
 mod tradeoff;
 
 /// Every test thread's allocations pass through the meter (off unless a test asks).

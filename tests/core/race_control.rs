@@ -130,7 +130,6 @@ fn bot_through(sim: &mut Sim, gates: u32, others: usize) {
 fn a_respawn_puts_the_car_at_the_last_gate_facing_the_track_and_costs_its_time() {
     let mut sim = race("circuit", &[Driver::Human], StartRules::NONE);
     bot_through(&mut sim, 2, 0);
-    let gate = Vec3::from(sim.setup().track.checkpoints[1].position);
     // Off into the grass: hard left for 3 s.
     for _ in 0..180 {
         step(
@@ -143,6 +142,13 @@ fn a_respawn_puts_the_car_at_the_last_gate_facing_the_track_and_costs_its_time()
         );
     }
     let progress = sim.race().cars[0].clone();
+    // The last gate it passed (the spline circuit's gates are wide: the excursion may have
+    // taken it through the next one too).
+    let last = (63 - progress.passed.leading_zeros()) as usize;
+    assert!(last >= 1, "it passed the two gates the bot drove it through");
+    let gates = &sim.setup().track.checkpoints;
+    let gate = Vec3::from(gates[last].position);
+    let next = Vec3::from(gates.get(last + 1).unwrap_or(&sim.setup().track.finish).position);
     let mut events = Vec::new();
     let press = PlayerInput {
         buttons: BUTTON_AUTO | BUTTON_RESPAWN,
@@ -161,7 +167,6 @@ fn a_respawn_puts_the_car_at_the_last_gate_facing_the_track_and_costs_its_time()
         view.position
     );
     // Facing along the racing line there: toward the next gate more than away from it.
-    let next = Vec3::from(sim.setup().track.checkpoints[2].position);
     let forward = flat(view.rotation * Vec3::Z).normalize();
     assert!(forward.dot(flat(next - gate).normalize()) > 0.5, "faces {forward:?}");
     // Held for the cost (button released or not), then free; the race progress is unchanged:

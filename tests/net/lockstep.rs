@@ -261,7 +261,7 @@ fn a_tournament_and_a_knock_out_run_all_their_races_in_lockstep() {
     }
 }
 
-/// Sixteen players, the most a session seats, on the circuit (the arena's grid has 8 slots):
+/// Sixteen players, the most a session seats, on the circuit:
 /// one is cut off for a second mid-race, a spectator arrives mid-race and starts from a
 /// snapshot; with and without a join code, everyone ends on the host's hash.
 #[test]

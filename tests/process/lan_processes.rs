@@ -142,5 +142,5 @@ fn a_joiner_with_other_assets_or_a_bad_host_gets_a_clear_error() {
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("grid has 8 slots"));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("grid has 16 slots"));
 }

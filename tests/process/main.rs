@@ -3,6 +3,7 @@
 // clippy.toml's list is the sim's rules; this crate is not the sim.
 #![allow(clippy::disallowed_methods, clippy::disallowed_types)]
 
+mod asset_check;
 mod discovery;
 mod examples;
 mod lan_admission;

@@ -1,0 +1,93 @@
+//! `lockrace track check` and `lockrace car check`: the report of one's own file, or its
+//! error (exit 2).
+//! May import: lockrace::{cli, tools::asset_check}, anyhow, serde_json.
+
+use std::process::ExitCode;
+
+use anyhow::Result;
+
+use lockrace::cli::{CarCommand, TrackCommand};
+use lockrace::tools::asset_check::{self, BotLaps};
+
+fn laps_line(bot: &BotLaps) -> String {
+    let best = bot
+        .best_lap_s
+        .map_or("no lap completed".to_string(), |s| format!("best lap {s:.2} s"));
+    format!(
+        "bot in {}: {}/{} laps, {best}, top speed {:.0} km/h",
+        bot.car,
+        bot.completed,
+        bot.laps,
+        bot.top_speed * 3.6
+    )
+}
+
+fn refuse(error: impl std::fmt::Display) -> Result<ExitCode> {
+    eprintln!("lockrace: {error}");
+    Ok(ExitCode::from(2))
+}
+
+pub fn track(cmd: TrackCommand) -> Result<ExitCode> {
+    let TrackCommand::Check {
+        file,
+        car,
+        laps,
+        assets,
+        json,
+    } = cmd;
+    let report = match asset_check::check_track(&file, assets.as_deref(), &car, laps) {
+        Ok(r) => r,
+        Err(e) => return refuse(e),
+    };
+    if json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        let kind = if report.point_to_point { "stage" } else { "loop" };
+        println!("{}: ok, a {kind}", report.name);
+        if let Some(length) = report.length_m {
+            println!(
+                "  road: {length:.0} m, {} bends with kerbs, tightest {:.0} m radius, highest {:.1} m",
+                report.corners.unwrap_or(0),
+                report.tightest_radius_m.unwrap_or(0.0),
+                report.highest_m.unwrap_or(0.0)
+            );
+            let points: Vec<String> = report
+                .point_distances_m
+                .iter()
+                .enumerate()
+                .map(|(i, d)| format!("{i}: {d:.0} m"))
+                .collect();
+            println!("  points along the road: {}", points.join(", "));
+        }
+        println!(
+            "  {} gates, {} grid slots, {} triangles",
+            report.gates, report.grid, report.triangles
+        );
+        println!("  {}", laps_line(&report.bot));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn car(cmd: CarCommand) -> Result<ExitCode> {
+    let CarCommand::Check {
+        file,
+        track,
+        laps,
+        assets,
+        json,
+    } = cmd;
+    let report = match asset_check::check_car(&file, assets.as_deref(), &track, laps) {
+        Ok(r) => r,
+        Err(e) => return refuse(e),
+    };
+    if json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        println!(
+            "{}: ok, {:.0} kg, {} driven wheels",
+            report.name, report.mass_kg, report.driven_wheels
+        );
+        println!("  on {}: {}", report.track, laps_line(&report.bot));
+    }
+    Ok(ExitCode::SUCCESS)
+}
