@@ -72,7 +72,7 @@ fn main() -> ExitCode {
         eprintln!("lockrace: error: {e:#}");
         return ExitCode::from(2);
     }
-    match commands::run(cli.command) {
+    match commands::run(cli.command, cli.assets) {
         Ok(code) => code,
         Err(e) => {
             eprintln!("lockrace: error: {e:#}");

@@ -240,6 +240,15 @@ impl Assets {
         Self::assemble(surfaces, &surfaces_path, read_all("cars")?, read_all("tracks")?)
     }
 
+    /// The embedded set, with `folder`'s cars and tracks next to it when one is given (the
+    /// command line's `--assets DIR`; see [`Assets::embedded_with`]).
+    pub fn with_folder(folder: Option<&Path>) -> Result<Assets, AssetError> {
+        match folder {
+            Some(dir) => Assets::embedded_with(dir),
+            None => Assets::embedded(),
+        }
+    }
+
     /// The embedded set with a folder of one's own next to it: `DIR/cars/*.ron` and
     /// `DIR/tracks/*.ron` (either folder may be missing) join the embedded cars and tracks; a
     /// name the set already has is an error naming both files. Surfaces stay the embedded ones.

@@ -85,7 +85,7 @@ impl SimArgs {
             inputs: self.inputs.clone(),
             hash_every: self.hash_every,
             snapshot_at: self.snapshot_at.clone(),
-            assets_dir: self.assets.clone(),
+            assets_dir: None,
             record: self.record.clone(),
             start: StartRules::countdown_seconds(self.countdown),
         }
@@ -121,6 +121,8 @@ impl HostArgs {
             return Err(ConfigError::Kick);
         }
         Ok(HostConfig {
+            // The global --assets DIR, filled in by the binary.
+            assets: None,
             kick: self.kick.iter().map(|k| KickTarget::parse(k)).collect(),
             restart_at: self.restart_at,
             code,
@@ -164,6 +166,7 @@ impl JoinArgs {
         };
         Ok(JoinConfig {
             host,
+            assets: None,
             link,
             nick: self.nick.clone(),
             car: self.car.clone(),

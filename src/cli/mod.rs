@@ -19,6 +19,10 @@ pub struct Cli {
     /// Write the log (stderr; `RUST_LOG` filters it, warnings by default) as JSON lines.
     #[arg(long, global = true)]
     pub log_json: bool,
+    /// A folder of one's own cars and tracks (DIR/cars/*.ron, DIR/tracks/*.ron) next to the
+    /// embedded set, for every command (peers must have the same files to race together).
+    #[arg(long, global = true, value_name = "DIR")]
+    pub assets: Option<PathBuf>,
 }
 
 /// Subcommands.
@@ -76,9 +80,6 @@ pub enum TrackCommand {
         /// Laps the bot drives (a stage is driven once).
         #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(1..=10))]
         laps: u8,
-        /// A folder of one's own cars and tracks (cars/, tracks/) next to the embedded set.
-        #[arg(long)]
-        assets: Option<PathBuf>,
         /// Print JSON.
         #[arg(long)]
         json: bool,
@@ -99,9 +100,6 @@ pub enum CarCommand {
         /// Laps the bot drives.
         #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(1..=10))]
         laps: u8,
-        /// A folder of one's own cars and tracks (cars/, tracks/) next to the embedded set.
-        #[arg(long)]
-        assets: Option<PathBuf>,
         /// Print JSON.
         #[arg(long)]
         json: bool,
@@ -327,6 +325,9 @@ pub fn parse_audio_seconds(s: &str) -> Result<f32, String> {
 /// `lockrace play`.
 #[derive(Debug, Args, Default)]
 pub struct PlayArgs {
+    /// The command line's global `--assets DIR`, filled in by the binary.
+    #[arg(skip)]
+    pub assets: Option<PathBuf>,
     /// Skip the menus: race against this many bots at once (0: alone, against the clock).
     #[arg(long, value_parser = clap::value_parser!(u8).range(0..=15))]
     pub local: Option<u8>,
@@ -597,9 +598,6 @@ pub struct SimArgs {
     /// Print JSON Lines instead of a readable progress and table.
     #[arg(long)]
     pub json: bool,
-    /// Read assets from this directory instead of the embedded copy.
-    #[arg(long)]
-    pub assets: Option<PathBuf>,
     /// Record a replay of the race into this file.
     #[arg(long)]
     pub record: Option<PathBuf>,

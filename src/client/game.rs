@@ -30,9 +30,9 @@ pub struct Game {
 }
 
 impl Game {
-    /// Starts playing `spec`. Fails at once if the socket cannot be opened or the race cannot
-    /// be built from the embedded assets.
-    pub fn start(spec: GameSpec) -> Result<Game, LanError> {
+    /// Starts playing `spec` with `assets`. Fails at once if the socket cannot be opened or
+    /// the race cannot be built from the assets.
+    pub fn start(spec: GameSpec, assets: Arc<Assets>) -> Result<Game, LanError> {
         let input = LiveInput::default();
         let view = Arc::new(Mutex::new(GameView::new()));
         let (commands, rx) = mpsc::channel();
@@ -41,7 +41,7 @@ impl Game {
         if let GameSpec::Replay(bytes) = spec {
             let thread = std::thread::Builder::new()
                 .name("lockrace-replay".into())
-                .spawn(move || super::replay::run(bytes, rx, shared))
+                .spawn(move || super::replay::run(bytes, assets, rx, shared))
                 .map_err(|e| LanError::GameThread(e.to_string()))?;
             return Ok(Game {
                 view,
@@ -56,7 +56,7 @@ impl Game {
         let thread = std::thread::Builder::new()
             .name("lockrace-peer".into())
             .spawn(move || {
-                let opened = Assets::embedded().map_err(LanError::from).and_then(|assets| {
+                let opened = Ok::<Arc<Assets>, LanError>(assets).and_then(|assets| {
                     let (node, host) = match &spec {
                         GameSpec::Host(h) => (host_node(&assets, h, live)?, Some(h.clone())),
                         GameSpec::Join(j) => (join_node(&assets, j, live)?, None),
@@ -217,7 +217,7 @@ fn fill_empty_slots(node: &mut Node<Box<dyn Transport>>) {
 /// The game thread: pump, carry out commands, publish.
 fn run(
     mut node: Node<Box<dyn Transport>>,
-    assets: Assets,
+    assets: Arc<Assets>,
     host: Option<HostSpec>,
     commands: Receiver<Command>,
     shared: Arc<Mutex<GameView>>,
@@ -479,6 +479,13 @@ fn run(
 }
 
 #[cfg(test)]
+impl Game {
+    fn start_embedded(spec: GameSpec) -> Result<Game, LanError> {
+        Game::start(spec, Arc::new(Assets::embedded()?))
+    }
+}
+
+#[cfg(test)]
 mod tests {
     use super::*;
     use crate::sim::race::RaceType;
@@ -515,7 +522,7 @@ mod tests {
 
     #[test]
     fn a_local_race_starts_by_itself_and_publishes_every_tick() {
-        let game = Game::start(GameSpec::Host(host_spec(1, 2, true))).unwrap();
+        let game = Game::start_embedded(GameSpec::Host(host_spec(1, 2, true))).unwrap();
         wait_for(&game, "racing past tick 60", |v| {
             v.phase == Phase::Racing && v.frames.1.as_ref().is_some_and(|f| f.view.tick > 60)
         });
@@ -531,9 +538,9 @@ mod tests {
 
     #[test]
     fn a_joiner_sees_the_lobby_and_chat_and_races_when_the_host_starts() {
-        let host = Game::start(GameSpec::Host(host_spec(3, 1, false))).unwrap();
+        let host = Game::start_embedded(GameSpec::Host(host_spec(3, 1, false))).unwrap();
         let addr = host.view().address.unwrap();
-        let joiner = Game::start(GameSpec::Join(JoinSpec {
+        let joiner = Game::start_embedded(GameSpec::Join(JoinSpec {
             host: addr,
             nick: "ada".into(),
             car: "hatch".into(),
@@ -571,9 +578,9 @@ mod tests {
 
     #[test]
     fn the_host_kicks_a_joiner_from_the_lobby_and_it_is_told_why() {
-        let host = Game::start(GameSpec::Host(host_spec(3, 1, false))).unwrap();
+        let host = Game::start_embedded(GameSpec::Host(host_spec(3, 1, false))).unwrap();
         let addr = host.view().address.unwrap();
-        let joiner = Game::start(GameSpec::Join(JoinSpec {
+        let joiner = Game::start_embedded(GameSpec::Join(JoinSpec {
             host: addr,
             nick: "eve".into(),
             car: "hatch".into(),
@@ -599,7 +606,9 @@ mod tests {
     fn a_game_that_cannot_start_says_why() {
         let mut spec = host_spec(1, 0, true);
         spec.track = "nowhere".into();
-        let e = Game::start(GameSpec::Host(spec)).err().expect("an unknown track fails");
+        let e = Game::start_embedded(GameSpec::Host(spec))
+            .err()
+            .expect("an unknown track fails");
         assert!(e.to_string().contains("nowhere"), "{e}");
     }
 }

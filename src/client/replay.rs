@@ -42,10 +42,8 @@ fn publish(shared: &Mutex<GameView>, sim: &Sim, line: ReplayLine, fresh: bool) {
 }
 
 /// The replay thread: runs until `Leave` (or the window drops the game).
-pub fn run(bytes: Vec<u8>, commands: Receiver<Command>, shared: Arc<Mutex<GameView>>) {
-    let opened = Assets::embedded()
-        .map_err(|e| e.to_string())
-        .and_then(|assets| Player::open(&bytes, &assets).map_err(|e| e.to_string()));
+pub fn run(bytes: Vec<u8>, assets: Arc<Assets>, commands: Receiver<Command>, shared: Arc<Mutex<GameView>>) {
+    let opened = Player::open(&bytes, &assets).map_err(|e| e.to_string());
     let player = match opened {
         Ok(p) => p,
         Err(e) => {

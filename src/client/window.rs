@@ -71,7 +71,10 @@ pub fn play(options: PlayOptions) -> Result<PlayReport, WindowError> {
         ),
         None => (Settings::default(), None),
     };
-    let assets = crate::assets::Assets::embedded().map_err(|e| WindowError::Window(e.to_string()))?;
+    let assets = Arc::new(
+        crate::assets::Assets::with_folder(options.assets.as_deref())
+            .map_err(|e| WindowError::Window(e.to_string()))?,
+    );
     let mut ui = Ui::new(
         settings,
         assets.tracks.keys().cloned().collect(),
@@ -107,6 +110,7 @@ pub fn play(options: PlayOptions) -> Result<PlayReport, WindowError> {
     };
     let sound = sound::WindowSound::open(&ui.settings.sound);
     let mut app = App {
+        assets,
         sound,
         options,
         settings_path,
@@ -172,6 +176,8 @@ struct Gpu {
 }
 
 struct App {
+    /// The asset set every game of the window uses (`PlayOptions::assets`).
+    assets: Arc<crate::assets::Assets>,
     sound: sound::WindowSound,
     options: PlayOptions,
     settings_path: Option<PathBuf>,
@@ -245,7 +251,7 @@ impl App {
     fn start_game(&mut self, spec: crate::client::game::GameSpec) {
         self.trial = None;
         self.ui.trial_note = None;
-        match Game::start(spec) {
+        match Game::start(spec, self.assets.clone()) {
             Ok(game) => {
                 self.game = Some(game);
                 self.follow = None;

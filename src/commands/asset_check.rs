@@ -28,14 +28,8 @@ fn refuse(error: impl std::fmt::Display) -> Result<ExitCode> {
 }
 
 pub fn track(cmd: TrackCommand) -> Result<ExitCode> {
-    let TrackCommand::Check {
-        file,
-        car,
-        laps,
-        assets,
-        json,
-    } = cmd;
-    let report = match asset_check::check_track(&file, assets.as_deref(), &car, laps) {
+    let TrackCommand::Check { file, car, laps, json } = cmd;
+    let report = match asset_check::check_track(&file, super::folder(), &car, laps) {
         Ok(r) => r,
         Err(e) => return refuse(e),
     };
@@ -73,10 +67,9 @@ pub fn car(cmd: CarCommand) -> Result<ExitCode> {
         file,
         track,
         laps,
-        assets,
         json,
     } = cmd;
-    let report = match asset_check::check_car(&file, assets.as_deref(), &track, laps) {
+    let report = match asset_check::check_car(&file, super::folder(), &track, laps) {
         Ok(r) => r,
         Err(e) => return refuse(e),
     };

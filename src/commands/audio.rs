@@ -11,7 +11,7 @@ use lockrace::cli::RenderAudioArgs;
 #[cfg(feature = "audio")]
 pub fn render(args: &RenderAudioArgs) -> Result<ExitCode> {
     use lockrace::audio::offline::{bot_race, bots_only, render_to_wav, OfflineOptions, RaceViews};
-    let assets = lockrace::assets::Assets::embedded()?;
+    let assets = super::assets()?;
     let sim = bot_race(&assets, &args.track, args.cars)?;
     let surfaces = sim.setup().surfaces.surfaces.clone();
     let options = OfflineOptions {

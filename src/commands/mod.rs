@@ -1,6 +1,6 @@
 //! One file per subcommand: each runs what the validated configuration (`lockrace::cli`) asks
 //! for and prints its text or JSON. The binary's edge: errors are `anyhow` here, typed below.
-//! May import: lockrace::{cli, sim::time}, anyhow, clap.
+//! May import: lockrace::{cli, sim::time, assets}, anyhow, clap.
 
 mod asset_check;
 mod audio;
@@ -14,21 +14,43 @@ mod replay;
 mod sim;
 mod synctest;
 
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::OnceLock;
 
 use anyhow::Result;
 use clap::Parser;
 
 use lockrace::cli::{Cli, Command};
 
-/// Runs one command; the exit code says how it ended (1: a check failed, such as peers that
-/// disagree or a replay that diverges).
-pub fn run(command: Option<Command>) -> Result<ExitCode> {
+/// The command line's global `--assets DIR`, set once before any command runs.
+static FOLDER: OnceLock<Option<PathBuf>> = OnceLock::new();
+
+/// The folder of one's own cars and tracks given with `--assets`, if any.
+fn folder() -> Option<&'static Path> {
+    FOLDER.get().and_then(|f| f.as_deref())
+}
+
+/// The asset set every command uses: the embedded one, with `--assets DIR` beside it.
+fn assets() -> Result<lockrace::assets::Assets> {
+    Ok(lockrace::assets::Assets::with_folder(folder())?)
+}
+
+/// Runs one command with `--assets DIR`'s folder (if given); the exit code says how it ended
+/// (1: a check failed, such as peers that disagree or a replay that diverges).
+pub fn run(command: Option<Command>, assets: Option<PathBuf>) -> Result<ExitCode> {
+    let _ = FOLDER.set(assets);
     let Some(command) = command.or_else(default_command) else {
-        return play::run(lockrace::cli::PlayArgs::default());
+        return play::run(lockrace::cli::PlayArgs {
+            assets: folder().map(Path::to_path_buf),
+            ..lockrace::cli::PlayArgs::default()
+        });
     };
     match command {
-        Command::Play(args) => play::run(args),
+        Command::Play(args) => play::run(lockrace::cli::PlayArgs {
+            assets: folder().map(Path::to_path_buf),
+            ..args
+        }),
         Command::Sim(args) => sim::run(&args),
         Command::Host(args) => peer::host(&args),
         Command::Join(args) => peer::join(&args),

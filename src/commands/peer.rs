@@ -2,6 +2,7 @@
 //! its progress on stderr, its summary (a line and the standings, or JSON) at the end.
 //! May import: lockrace::{cli, peer::lan}, anyhow, serde_json.
 
+use std::path::Path;
 use std::process::ExitCode;
 
 use anyhow::Result;
@@ -13,7 +14,8 @@ pub fn host(args: &HostArgs) -> Result<ExitCode> {
     if !args.headless {
         eprintln!("note: no renderer yet; running headless");
     }
-    let config = args.to_config()?;
+    let mut config = args.to_config()?;
+    config.assets = super::folder().map(Path::to_path_buf);
     let summary = lan::run_host(&config, &mut |line| eprintln!("host: {line}"))?;
     print_summary(&summary, args.json)?;
     Ok(ExitCode::SUCCESS)
@@ -23,7 +25,8 @@ pub fn join(args: &JoinArgs) -> Result<ExitCode> {
     if !args.headless {
         eprintln!("note: no renderer yet; running headless");
     }
-    let config = args.to_config()?;
+    let mut config = args.to_config()?;
+    config.assets = super::folder().map(Path::to_path_buf);
     let summary = lan::run_join(&config, &mut |line| eprintln!("{}: {line}", config.nick))?;
     print_summary(&summary, args.json)?;
     Ok(ExitCode::SUCCESS)

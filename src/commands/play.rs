@@ -22,6 +22,7 @@ pub fn run(args: PlayArgs) -> Result<ExitCode> {
         autopilot: args.autopilot,
         size: args.size,
         settings_path: args.settings,
+        assets: args.assets,
         screenshot: args.screenshot,
         screenshot_after_s: args.screenshot_after,
         screenshot_on: Some(match args.screenshot_on {

@@ -28,7 +28,7 @@ fn shot(track: &str, cars: u8, tick: u32, camera: CameraArg, size: (u32, u32)) -
 
 #[cfg(feature = "render")]
 pub fn run(args: RenderArgs) -> Result<ExitCode> {
-    let assets = lockrace::assets::Assets::embedded()?;
+    let assets = super::assets()?;
     let shot = shot(&args.track, args.cars, args.tick, args.camera, args.size);
     let (image, scene, camera, adapter) = offscreen::render_shot(&assets, &shot)?;
     image.write_png(&args.out)?;
@@ -49,7 +49,7 @@ pub fn run(args: RenderArgs) -> Result<ExitCode> {
 
 #[cfg(feature = "render")]
 pub fn bench(size: (u32, u32), cars: u8, frames: u32, json: bool) -> Result<ExitCode> {
-    let assets = lockrace::assets::Assets::embedded()?;
+    let assets = super::assets()?;
     let shot = shot("circuit", cars, 300, CameraArg::Chase, size);
     let b = offscreen::bench_render(&assets, &shot, frames)?;
     if json {

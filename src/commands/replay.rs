@@ -23,7 +23,7 @@ pub fn run(cmd: ReplayCommand) -> Result<ExitCode> {
 
 fn hash(file: &Path, tick: u32, json: bool) -> Result<ExitCode> {
     let bytes = read(file)?;
-    let assets = lockrace::assets::Assets::embedded()?;
+    let assets = super::assets()?;
     let sim = replay::sim_at(&bytes, &assets, tick).map_err(|e| anyhow!("{}: {e}", file.display()))?;
     let hash = hex(sim.state_hash());
     if json {
@@ -75,7 +75,7 @@ fn info(file: &Path) -> Result<ExitCode> {
 
 fn verify(file: &Path, json: bool) -> Result<ExitCode> {
     let bytes = read(file)?;
-    let assets = lockrace::assets::Assets::embedded()?;
+    let assets = super::assets()?;
     let report = replay::verify(&bytes, &assets).map_err(|e| anyhow!("{}: {e}", file.display()))?;
     if json {
         println!("{}", serde_json::to_string(&report)?);

@@ -13,7 +13,8 @@ use lockrace::sim::hash::hex;
 use super::seconds;
 
 pub fn run(args: &SimArgs) -> Result<ExitCode> {
-    let config = args.to_config();
+    let mut config = args.to_config();
+    config.assets_dir = super::folder().map(std::path::Path::to_path_buf);
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     let json = args.json;

@@ -9,7 +9,7 @@ use anyhow::{bail, Result};
 use lockrace::cli::SyncTestArgs;
 
 pub fn run(args: &SyncTestArgs) -> Result<ExitCode> {
-    let assets = lockrace::assets::Assets::embedded()?;
+    let assets = super::assets()?;
     let config = args.to_config();
     let grid = assets.track(&config.track)?.grid.len();
     if config.cars as usize > grid {

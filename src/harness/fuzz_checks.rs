@@ -345,3 +345,22 @@ pub fn check_secure_channel(data: &[u8]) {
         host.take_outbox();
     }
 }
+
+/// Arbitrary text as a track file (`track_file` target): a clean error, or a track that
+/// validates and whose generation is the same twice (determinism of the road generator). The
+/// text is read as UTF-8, invalid sequences replaced.
+pub fn check_track_file(data: &[u8]) {
+    let text = String::from_utf8_lossy(data);
+    let Ok(table) = assets().surfaces.resolve() else {
+        panic!("the embedded surfaces resolve");
+    };
+    let path = std::path::Path::new("fuzz.ron");
+    match crate::assets::read_track(path, &text, &table) {
+        Err(e) => assert!(!e.to_string().is_empty(), "an error says what is wrong"),
+        Ok((track, _)) => {
+            let (again, _) = crate::assets::read_track(path, &text, &table).expect("it read once");
+            assert!(track == again, "the same file generates the same track");
+            track.validate(&table).expect("a track that was read validates");
+        }
+    }
+}

@@ -40,7 +40,7 @@ pub struct SimConfig {
     pub hash_every: u32,
     /// Ticks at which to snapshot, drop and restore the sim.
     pub snapshot_at: Vec<u32>,
-    /// Asset directory (embedded assets when `None`).
+    /// A folder of one's own cars and tracks next to the embedded set (`Assets::with_folder`).
     pub assets_dir: Option<PathBuf>,
     /// Write a replay of the race here.
     pub record: Option<PathBuf>,
@@ -152,10 +152,7 @@ pub struct SimReport {
 
 /// Builds the race setup the config describes, and the input script if any.
 pub fn build_setup(config: &SimConfig) -> Result<(Assets, RaceSetup, Option<InputScript>), RunError> {
-    let assets = match &config.assets_dir {
-        Some(dir) => Assets::load_dir(dir)?,
-        None => Assets::embedded()?,
-    };
+    let assets = Assets::with_folder(config.assets_dir.as_deref())?;
     if config.car_names.is_empty() {
         return Err(RunError::Config("at least one car name is needed".into()));
     }

@@ -158,6 +158,8 @@ pub enum DemoTransport {
 pub struct HostConfig {
     /// Transport and address.
     pub link: Link,
+    /// A folder of one's own cars and tracks next to the embedded set.
+    pub assets: Option<PathBuf>,
     /// Track.
     pub track: String,
     /// Laps (track default when `None`).
@@ -207,6 +209,8 @@ pub struct HostConfig {
 pub struct JoinConfig {
     /// The host.
     pub host: SocketAddr,
+    /// A folder of one's own cars and tracks next to the embedded set (the host's set).
+    pub assets: Option<PathBuf>,
     /// Our transport (None: UDP on any local port).
     pub link: Option<Link>,
     /// Nick.
@@ -242,6 +246,7 @@ impl HostConfig {
     pub fn new(link: Link) -> HostConfig {
         HostConfig {
             link,
+            assets: None,
             track: "circuit".into(),
             laps: None,
             start: StartRules::countdown_seconds(3),
@@ -273,6 +278,7 @@ impl JoinConfig {
     pub fn new(host: SocketAddr) -> JoinConfig {
         JoinConfig {
             host,
+            assets: None,
             link: None,
             nick: "player".into(),
             car: "hatch".into(),
@@ -421,7 +427,7 @@ fn session_id() -> u32 {
 
 /// Hosts a race and returns the host's summary once every peer has the last frame.
 pub fn run_host(config: &HostConfig, progress: &mut dyn FnMut(&str)) -> Result<LanSummary, LanError> {
-    let assets = Assets::embedded()?;
+    let assets = Assets::with_folder(config.assets.as_deref())?;
     let laps = match config.laps {
         Some(l) => l,
         None => assets.track(&config.track)?.default_laps,
@@ -579,7 +585,7 @@ pub fn run_host(config: &HostConfig, progress: &mut dyn FnMut(&str)) -> Result<L
 /// Joins a race and returns this peer's summary at its end. If the host disappears and this
 /// peer is elected in its place, it serves the others until they have the last frame.
 pub fn run_join(config: &JoinConfig, progress: &mut dyn FnMut(&str)) -> Result<LanSummary, LanError> {
-    let assets = Assets::embedded()?;
+    let assets = Assets::with_folder(config.assets.as_deref())?;
     let session_config = SessionConfig {
         assets: assets.fingerprint(),
         join_code: config.code.clone(),

@@ -80,13 +80,6 @@ pub struct CarReport {
     pub bot: BotLaps,
 }
 
-fn base(extra: Option<&Path>) -> Result<Assets, AssetError> {
-    match extra {
-        Some(dir) => Assets::embedded_with(dir),
-        None => Assets::embedded(),
-    }
-}
-
 fn read(path: &Path) -> Result<String, AssetError> {
     let io = |source| AssetError::Io {
         path: path.into(),
@@ -148,7 +141,7 @@ pub fn bot_laps(set: &Assets, track: &TrackSpec, car: &CarSpec, laps: u8) -> Bot
 
 /// Reads, generates and validates a track file, then races `car` round it.
 pub fn check_track(path: &Path, extra: Option<&Path>, car: &str, laps: u8) -> Result<TrackReport, AssetError> {
-    let set = base(extra)?;
+    let set = Assets::with_folder(extra)?;
     let table = set.surfaces.resolve().map_err(|error| AssetError::Invalid {
         path: "surfaces.ron".into(),
         error,
@@ -180,7 +173,7 @@ pub fn check_track(path: &Path, extra: Option<&Path>, car: &str, laps: u8) -> Re
 
 /// Reads and validates a car file, then races it round `track`.
 pub fn check_car(path: &Path, extra: Option<&Path>, track: &str, laps: u8) -> Result<CarReport, AssetError> {
-    let set = base(extra)?;
+    let set = Assets::with_folder(extra)?;
     let table = set.surfaces.resolve().map_err(|error| AssetError::Invalid {
         path: "surfaces.ron".into(),
         error,

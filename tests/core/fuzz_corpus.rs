@@ -5,7 +5,9 @@
 use std::path::PathBuf;
 
 use lockrace::assets::Assets;
-use lockrace::harness::fuzz_checks::{check_packet, check_replay, check_secure_channel, check_snapshot};
+use lockrace::harness::fuzz_checks::{
+    check_packet, check_replay, check_secure_channel, check_snapshot, check_track_file,
+};
 use lockrace::harness::scenario::Scenario;
 
 fn corpus(target: &str) -> Vec<(PathBuf, Vec<u8>)> {
@@ -48,6 +50,11 @@ fn snapshot_restore_corpus() {
 #[test]
 fn replay_parse_corpus() {
     replay_all("replay_parse", check_replay);
+}
+
+#[test]
+fn track_file_corpus() {
+    replay_all("track_file", check_track_file);
 }
 
 #[test]

@@ -214,6 +214,11 @@ fn a_track_of_ones_own_loads_and_each_malformed_one_names_its_problem() {
         (good.replace("(position: (0.0, 0.0, 120.0))", "(position: (0.0, 0.0, 120.0), width: 90.0)"), "road.points[1].width: must be between 6 and 40"),
         (good.replace("(position: (0.0, 0.0, 120.0))", "(position: (0.0, -3.0, 120.0))"), "road.points[1].position[1]"),
         (loop_file("gates: [4.0, 2.0],", ""), "road.gates[1]: gates must come in driving order"),
+        (
+            // Longer than any road may be: refused before anything is sampled.
+            good.replace("(160.0, 0.0, 120.0)", "(4000.0, 0.0, 120.0)"),
+            "road.points: the road is",
+        ),
         (loop_file("gates: [0.0],", ""), "road.gates[0]: is 0.0 m from the finish"),
         (
             loop_file(

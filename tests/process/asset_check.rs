@@ -81,3 +81,44 @@ fn a_broken_track_or_car_exits_2_naming_the_field() {
     assert!(err.contains("heavy.ron: wheel_defaults.radius"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn assets_dir_puts_a_track_of_ones_own_next_to_the_embedded_set_for_every_command() {
+    let dir = std::env::temp_dir().join(format!("lockrace-own-cli-{}", std::process::id()));
+    std::fs::create_dir_all(dir.join("tracks")).unwrap();
+    let text = std::fs::read_to_string(asset("tracks/hillside.ron"))
+        .unwrap()
+        .replace("name: \"hillside\"", "name: \"mine\"");
+    std::fs::write(dir.join("tracks/mine.ron"), text).unwrap();
+    let folder = dir.to_str().unwrap();
+    // Without the folder the track is unknown; with it, sim races it and the embedded
+    // tracks are still there.
+    let out = lockrace()
+        .args(["sim", "--track", "mine", "--ticks", "60"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown track \"mine\""));
+    for track in ["mine", "circuit"] {
+        let out = lockrace()
+            .args([
+                "--assets", folder, "sim", "--track", track, "--cars", "2", "--ticks", "60", "--json",
+            ])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{track}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    // A name the embedded set already has is refused, naming the file.
+    std::fs::copy(asset("tracks/oval.ron"), dir.join("tracks/oval.ron")).unwrap();
+    let out = lockrace()
+        .args(["sim", "--assets", folder, "--ticks", "60"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("a second track named \"oval\""));
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -22,6 +22,9 @@ pub const MAX_BANK_DEG: f32 = 35.0;
 pub const MAX_HEIGHT: f32 = 200.0;
 /// Nearest two consecutive control points may be (m).
 pub const MIN_POINT_SPACING: f32 = 2.0;
+/// Longest road, measured along its control points (m): it bounds the samples (one per 2 m),
+/// so the checks (pairs of samples) and the meshes (at most 65,536 vertices each) stay small.
+pub const MAX_LENGTH: f32 = 5_000.0;
 
 /// A road built from its centre line.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -280,6 +283,17 @@ impl RoadSpec {
                     ),
                 ));
             }
+        }
+        let length: f32 = (0..pairs)
+            .map(|i| {
+                glam::Vec3::from(self.points[i].position).distance(glam::Vec3::from(self.points[(i + 1) % n].position))
+            })
+            .sum();
+        if length > MAX_LENGTH {
+            return Err(SpecError::new(
+                "points",
+                format!("the road is {length:.0} m long through its points; at most {MAX_LENGTH} m"),
+            ));
         }
         surface("surface".into(), &self.surface)?;
         colour("colour", self.colour)?;

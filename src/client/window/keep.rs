@@ -12,10 +12,7 @@ impl App {
     /// A time trial on the host form's track with the player's car, against the best lap of
     /// `ghost` (a replay file: its track is raced) or one's own best.
     pub(super) fn start_time_trial(&mut self, ghost: Option<std::path::PathBuf>) {
-        let assets = match crate::assets::Assets::embedded() {
-            Ok(a) => a,
-            Err(e) => return self.ui.error = Some(e.to_string()),
-        };
+        let assets = self.assets.clone();
         let replay = match ghost.as_deref().map(read_replay) {
             Some(Ok(bytes)) => Some(bytes),
             Some(Err(e)) => return self.ui.error = Some(e.to_string()),

@@ -40,6 +40,8 @@ pub struct PlayOptions {
     pub size: Option<(u32, u32)>,
     /// The settings file (default: in the user's config directory).
     pub settings_path: Option<PathBuf>,
+    /// A folder of one's own cars and tracks next to the embedded set.
+    pub assets: Option<PathBuf>,
     /// Take a screenshot of the window into this PNG ...
     pub screenshot: Option<PathBuf>,
     /// ... once this screen has been shown this long (s) ...
