@@ -202,6 +202,32 @@ pub fn read_track(
     Ok((track, info))
 }
 
+/// Adds a car or track read from `path` under `name`, which must be the file's stem and not
+/// taken already (the error names the first file too).
+fn insert_named<T>(
+    map: &mut BTreeMap<String, (PathBuf, T)>,
+    kind: &str,
+    name: String,
+    path: PathBuf,
+    value: T,
+) -> Result<(), AssetError> {
+    let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or_default();
+    if name != stem {
+        return Err(AssetError::Naming {
+            problem: format!("name {name:?} differs from the file name"),
+            path,
+        });
+    }
+    if let Some((first, _)) = map.get(&name) {
+        return Err(AssetError::Naming {
+            problem: format!("a second {kind} named {name:?} (the first is {})", first.display()),
+            path,
+        });
+    }
+    map.insert(name, (path, value));
+    Ok(())
+}
+
 /// Reads one car file and validates it against the surface table.
 pub fn read_car(path: &Path, text: &str, table: &crate::sim::surface::SurfaceTable) -> Result<CarSpec, AssetError> {
     let car: CarSpec = parse(path, text)?;
@@ -292,50 +318,17 @@ impl Assets {
             path: surfaces_path.into(),
             error,
         })?;
-        let stem = |p: &Path| p.file_stem().and_then(|s| s.to_str()).unwrap_or_default().to_string();
-        let mut cars: BTreeMap<String, (PathBuf, CarSpec)> = BTreeMap::new();
+        let mut cars = BTreeMap::new();
         for (path, text) in car_files {
             let car = read_car(&path, &text, &table)?;
-            if car.name != stem(&path) {
-                return Err(AssetError::Naming {
-                    problem: format!("name {:?} differs from the file name", car.name),
-                    path,
-                });
-            }
-            if let Some((first, _)) = cars.get(&car.name) {
-                return Err(AssetError::Naming {
-                    problem: format!(
-                        "a second car named {:?} (the first is {})",
-                        car.name,
-                        Path::display(first)
-                    ),
-                    path,
-                });
-            }
-            cars.insert(car.name.clone(), (path, car));
+            insert_named(&mut cars, "car", car.name.clone(), path, car)?;
         }
-        let cars = cars.into_iter().map(|(k, (_, c))| (k, c)).collect();
-        let mut tracks: BTreeMap<String, (PathBuf, TrackSpec)> = BTreeMap::new();
+        let mut tracks = BTreeMap::new();
         for (path, text) in track_files {
             let (track, _) = read_track(&path, &text, &table)?;
-            if track.name != stem(&path) {
-                return Err(AssetError::Naming {
-                    problem: format!("name {:?} differs from the file name", track.name),
-                    path,
-                });
-            }
-            if let Some((first, _)) = tracks.get(&track.name) {
-                return Err(AssetError::Naming {
-                    problem: format!(
-                        "a second track named {:?} (the first is {})",
-                        track.name,
-                        Path::display(first)
-                    ),
-                    path,
-                });
-            }
-            tracks.insert(track.name.clone(), (path, track));
+            insert_named(&mut tracks, "track", track.name.clone(), path, track)?;
         }
+        let cars = cars.into_iter().map(|(k, (_, c))| (k, c)).collect();
         let tracks = tracks.into_iter().map(|(k, (_, t))| (k, t)).collect();
         Ok(Assets { surfaces, cars, tracks })
     }
