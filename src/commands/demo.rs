@@ -41,7 +41,11 @@ fn run(
         "local"
     };
     let progress = &mut |line: &str| eprintln!("{label}: {line}");
-    Ok(lan::run_demo(&exe, peers, track, laps, record, transport, progress)?)
+    let files = lan::DemoFiles {
+        record,
+        assets: super::folder(),
+    };
+    Ok(lan::run_demo(&exe, peers, track, laps, files, transport, progress)?)
 }
 
 /// Prints the processes' summaries (a table, or one JSON object) and whether their final hashes

@@ -724,6 +724,15 @@ pub fn fresh_run_id() -> String {
     format!("r{}-{:x}", std::process::id(), nanos & 0xffff_ffff_ffff)
 }
 
+/// A demo's files: the host's recording, and one's own cars and tracks for every process.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct DemoFiles<'a> {
+    /// The host's replay file.
+    pub record: Option<&'a PathBuf>,
+    /// One's own cars and tracks.
+    pub assets: Option<&'a Path>,
+}
+
 /// Runs a host and `peers - 1` joiners as processes of `exe`, bots driving, over loopback UDP
 /// or shared memory (a fresh run id, so parallel runs never cross).
 pub fn run_demo(
@@ -731,7 +740,7 @@ pub fn run_demo(
     peers: u8,
     track: &str,
     laps: u8,
-    record: Option<&PathBuf>,
+    files: DemoFiles<'_>,
     transport: DemoTransport,
     progress: &mut dyn FnMut(&str),
 ) -> Result<Vec<DemoPeer>, LanError> {
@@ -751,8 +760,12 @@ pub fn run_demo(
         }
         DemoTransport::Shm => 0,
     };
+    let own: Vec<&std::ffi::OsStr> = files
+        .assets
+        .map_or(vec![], |d| vec!["--assets".as_ref(), d.as_os_str()]);
     let spawn = |args: Vec<String>| {
         Command::new(exe)
+            .args(&own)
             .args(&args)
             .stdout(Stdio::piped())
             .stderr(Stdio::inherit())
@@ -779,7 +792,7 @@ pub fn run_demo(
         "--headless".into(),
         "--json".into(),
     ]);
-    if let Some(path) = record {
+    if let Some(path) = files.record {
         host_args.push("--record".into());
         host_args.push(path.display().to_string());
     }
