@@ -15,7 +15,7 @@ $bin render --track circuit --cars 8 --tick 600 --camera chase --size 1280x720 -
 $bin render --track arena --cars 4 --tick 200 --camera overview --size 1280x720 --out $out/arena-overview.png
 # Every track built from a centre line, from the chase camera and from above.
 mkdir -p $out/tracks
-for track in circuit hillside oval eight rally; do
+for track in circuit hillside oval eight rally arena; do
   $bin render --track $track --cars 6 --tick 700 --camera chase --size 960x540 --out $out/tracks/$track-chase.png
   $bin render --track $track --cars 6 --tick 700 --camera overview --size 960x540 --out $out/tracks/$track-above.png
 done
