@@ -219,6 +219,15 @@ fn a_track_of_ones_own_loads_and_each_malformed_one_names_its_problem() {
             good.replace("(160.0, 0.0, 120.0)", "(4000.0, 0.0, 120.0)"),
             "road.points: the road is",
         ),
+        (
+            // Too short for gates, a grid and a racing line.
+            loop_file("gates: [2.0],", "")
+                .replace("120.0", "12.0")
+                .replace("160.0", "16.0")
+                .replace("80.0", "8.0")
+                .replace("-40.0", "-4.0"),
+            "at least 100 m",
+        ),
         (loop_file("gates: [0.0],", ""), "road.gates[0]: is 0.0 m from the finish"),
         (
             loop_file(

@@ -25,6 +25,8 @@ pub const MIN_POINT_SPACING: f32 = 2.0;
 /// Longest road, measured along its control points (m): it bounds the samples (one per 2 m),
 /// so the checks (pairs of samples) and the meshes (at most 65,536 vertices each) stay small.
 pub const MAX_LENGTH: f32 = 5_000.0;
+/// Shortest road (m): room for gates away from the finish and a racing line of 10 points.
+pub const MIN_LENGTH: f32 = 100.0;
 
 /// A road built from its centre line.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -289,6 +291,12 @@ impl RoadSpec {
                 glam::Vec3::from(self.points[i].position).distance(glam::Vec3::from(self.points[(i + 1) % n].position))
             })
             .sum();
+        if length < MIN_LENGTH {
+            return Err(SpecError::new(
+                "points",
+                format!("the road is {length:.0} m long through its points; at least {MIN_LENGTH} m"),
+            ));
+        }
         if length > MAX_LENGTH {
             return Err(SpecError::new(
                 "points",
