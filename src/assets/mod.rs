@@ -145,7 +145,8 @@ fn parse<T: serde::de::DeserializeOwned>(path: &Path, text: &str) -> Result<T, A
     })
 }
 
-fn read_capped(path: &Path) -> Result<String, AssetError> {
+/// Reads an asset file as text, refused before reading when it is over [`MAX_FILE_BYTES`].
+pub fn read_capped(path: &Path) -> Result<String, AssetError> {
     let meta = std::fs::metadata(path).map_err(|source| AssetError::Io {
         path: path.into(),
         source,

@@ -80,21 +80,6 @@ pub struct CarReport {
     pub bot: BotLaps,
 }
 
-fn read(path: &Path) -> Result<String, AssetError> {
-    let io = |source| AssetError::Io {
-        path: path.into(),
-        source,
-    };
-    let meta = std::fs::metadata(path).map_err(io)?;
-    if meta.len() > assets::MAX_FILE_BYTES {
-        return Err(AssetError::TooLarge {
-            path: path.into(),
-            size: meta.len(),
-        });
-    }
-    std::fs::read_to_string(path).map_err(io)
-}
-
 /// Races one bot `laps` laps of `track` in `car`.
 pub fn bot_laps(set: &Assets, track: &TrackSpec, car: &CarSpec, laps: u8) -> BotLaps {
     let laps = if track.point_to_point { 1 } else { laps };
@@ -146,7 +131,7 @@ pub fn check_track(path: &Path, extra: Option<&Path>, car: &str, laps: u8) -> Re
         path: "surfaces.ron".into(),
         error,
     })?;
-    let (track, info) = assets::read_track(path, &read(path)?, &table)?;
+    let (track, info) = assets::read_track(path, &assets::read_capped(path)?, &table)?;
     let car = set.car(car)?.clone();
     let triangles = track
         .objects
@@ -178,7 +163,7 @@ pub fn check_car(path: &Path, extra: Option<&Path>, track: &str, laps: u8) -> Re
         path: "surfaces.ron".into(),
         error,
     })?;
-    let car = assets::read_car(path, &read(path)?, &table)?;
+    let car = assets::read_car(path, &assets::read_capped(path)?, &table)?;
     let model = CarModel::new(&car, &table).map_err(|error| AssetError::Invalid {
         path: path.into(),
         error,
