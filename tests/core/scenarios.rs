@@ -6,7 +6,7 @@
 //! `LOCKRACE_SCENARIO_SEED=1234`.
 
 use lockrace::assets::Assets;
-use lockrace::harness::scenario::Scenario;
+use lockrace::harness::scenario::{Scenario, ScenarioFailure, ScenarioReport};
 
 fn seeds() -> Vec<u64> {
     if let Ok(one) = std::env::var("LOCKRACE_SCENARIO_SEED") {
@@ -19,14 +19,47 @@ fn seeds() -> Vec<u64> {
     (0..n).collect()
 }
 
+type Checked = (u64, Scenario, Result<ScenarioReport, ScenarioFailure>);
+
+/// Checks every seed, spread over the machine's cores (each scenario is independent and
+/// deterministic, so the order of work changes nothing), and returns them in seed order.
+/// One thread ran 240 seeds for five minutes of CI's two cores while the other idled.
+fn check_on_every_core(seeds: &[u64], assets: &Assets) -> Vec<Checked> {
+    let workers = std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, 8);
+    let mut checked: Vec<Checked> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..workers)
+            .map(|k| {
+                scope.spawn(move || {
+                    seeds
+                        .iter()
+                        .skip(k)
+                        .step_by(workers)
+                        .map(|&seed| {
+                            let scenario = Scenario::from_seed(seed);
+                            let outcome = scenario.check(assets);
+                            (seed, scenario, outcome)
+                        })
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().expect("a scenario worker panicked"))
+            .collect()
+    });
+    checked.sort_by_key(|c| c.0);
+    checked
+}
+
 #[test]
 fn every_seeded_scenario_keeps_the_lockstep_promises() {
     let assets = Assets::embedded().unwrap();
     let (mut injected, mut found, mut by_tick_hash, mut partitions) = (0, 0, 0, 0);
     let (mut crowded, mut spectators, mut host_lost, mut restarts, mut attacked) = (0, 0, 0, 0, 0);
     let mut failures = Vec::new();
-    for seed in seeds() {
-        let scenario = Scenario::from_seed(seed);
+    let seeds = seeds();
+    for (seed, scenario, outcome) in check_on_every_core(&seeds, &assets) {
         injected += scenario.race.desyncs.len();
         partitions += scenario.race.faults.partitions.len();
         crowded += usize::from(scenario.race.peers >= 12);
@@ -34,7 +67,7 @@ fn every_seeded_scenario_keeps_the_lockstep_promises() {
         host_lost += scenario.race.vanish.len();
         restarts += scenario.race.restarts.len();
         attacked += usize::from(scenario.race.attack_every_ms.is_some());
-        match scenario.check(&assets) {
+        match outcome {
             Ok(report) => {
                 found += report.desyncs;
                 by_tick_hash += report.by_tick_hash;
@@ -55,7 +88,7 @@ fn every_seeded_scenario_keeps_the_lockstep_promises() {
         "desyncs the per-tick hash missed and the deep hash found"
     );
     // The generator must actually exercise what it claims to.
-    if seeds().len() >= 100 {
+    if seeds.len() >= 100 {
         assert!(
             injected >= 50 && found as usize >= injected,
             "{injected} injected, {found} found"
