@@ -12,8 +12,12 @@ mod keyboard_driver;
 use keyboard_driver::{KeyboardDriver, Reading};
 use lockrace::assets::Assets;
 use lockrace::render::camera::CameraMode;
+use lockrace::render::gpu::SKY_HORIZON;
 use lockrace::render::gpu::{RenderError, Renderer};
 use lockrace::render::offscreen::{check_image, render_shot, Shot};
+
+#[path = "render/looks.rs"]
+mod looks;
 
 /// Whether an adapter exists; in CI its absence fails.
 fn adapter_or_skip() -> bool {
@@ -45,6 +49,7 @@ fn a_chase_view_shows_the_followed_car_the_others_in_view_and_the_next_gate() {
         camera: CameraMode::Chase,
         width: 640,
         height: 360,
+        ..Shot::default()
     };
     let (image, scene, camera, adapter) = render_shot(&assets, &shot).unwrap();
     let check = check_image(&image, &scene, &camera);
@@ -56,13 +61,21 @@ fn a_chase_view_shows_the_followed_car_the_others_in_view_and_the_next_gate() {
     assert!(check.gate_pixels > 100, "the next gate is drawn: {check:?}");
     // The sky is at the top, the ground at the bottom.
     assert_ne!(image.pixel(320, 5), image.pixel(320, 354));
+    // The sky is a gradient: deeper blue overhead than at the horizon.
+    let (top, horizon) = (image.pixel(320, 5), SKY_HORIZON.map(|c| (c * 255.0).round() as i32));
+    assert!(
+        (top[2] as i32 - top[0] as i32) > (horizon[2] - horizon[0]) + 20,
+        "{adapter}: the sky overhead {top:?} is no bluer than at the horizon {horizon:?}"
+    );
     // Regression: nothing solid is see-through. The ghost's checkerboard once punched holes
     // (sky-coloured pixels in stripes) in the track and the cars, where an interpolated alpha of
-    // 1.0 came out a hair below it. Below the horizon only the sky's exact colour is a hole.
-    let sky = image.pixel(320, 5);
+    // 1.0 came out a hair below it. Below the horizon the sky shows the horizon's colour.
     let holes = (image.height / 2..image.height)
         .flat_map(|y| (0..image.width).map(move |x| (x, y)))
-        .filter(|&(x, y)| image.pixel(x, y) == sky)
+        .filter(|&(x, y)| {
+            let p = image.pixel(x, y);
+            (0..3).all(|c| (p[c] as i32 - horizon[c]).abs() <= 2)
+        })
         .count();
     assert_eq!(holes, 0, "{adapter}: {holes} pixels of sky show through the ground");
 }
@@ -80,6 +93,7 @@ fn an_overview_shows_every_car_and_the_remaining_gates() {
         camera: CameraMode::Overview,
         width: 640,
         height: 360,
+        ..Shot::default()
     };
     let (image, scene, camera, _) = render_shot(&assets, &shot).unwrap();
     let check = check_image(&image, &scene, &camera);

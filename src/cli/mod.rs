@@ -285,6 +285,44 @@ pub struct RenderArgs {
     /// Also print the image check (colours, cars seen, gate pixels) as JSON.
     #[arg(long)]
     pub json: bool,
+    /// How the picture is drawn.
+    #[command(flatten)]
+    pub look: LookArgs,
+}
+
+/// How the renderer draws (`render::gpu::Look`): a whole look, and any part of it changed.
+#[derive(Clone, Copy, Debug, Default, Args)]
+pub struct LookArgs {
+    /// full: 4 samples a pixel, the sun's shadows and the materials' detail; fast: none of
+    /// them [default: full on a GPU, fast on a software adapter such as llvmpipe].
+    #[arg(long, value_enum)]
+    pub look: Option<LookArg>,
+    /// Samples a pixel instead of the look's: 4 smooths edges (multisampling), 1 does not.
+    #[arg(long, value_parser = parse_samples)]
+    pub msaa: Option<u32>,
+    /// The sun's shadows on or off instead of the look's.
+    #[arg(long, value_name = "BOOL")]
+    pub shadows: Option<bool>,
+    /// The materials' detail (grain, stripes, gloss, sky light) on or off instead of the look's.
+    #[arg(long, value_name = "BOOL")]
+    pub detail: Option<bool>,
+}
+
+/// A whole look.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum LookArg {
+    /// Everything (what a GPU gets).
+    Full,
+    /// The fastest (what a software adapter gets).
+    Fast,
+}
+
+fn parse_samples(s: &str) -> Result<u32, String> {
+    match s {
+        "1" => Ok(1),
+        "4" => Ok(4),
+        _ => Err(format!("{s:?}: 1 (no multisampling) or 4")),
+    }
 }
 
 /// `lockrace render-audio` flags.
@@ -628,6 +666,9 @@ pub enum BenchCommand {
         /// Print JSON.
         #[arg(long)]
         json: bool,
+        /// How the frames are drawn.
+        #[command(flatten)]
+        look: LookArgs,
     },
     /// The sound mix's cost (feature `audio`): milliseconds of mixing per second of sound for 1,
     /// 8 and 16 cars, median and p95 over several runs.

@@ -544,12 +544,9 @@ impl App {
                 .scene
                 .prepare(&gpu.target.device, &gpu.target.queue, s, camera, aspect);
         }
-        {
-            let mut pass = gpu::scene_pass(&mut encoder, &target, &gpu.target.depth, gpu.target.scene.sky());
-            if scene.is_some() {
-                gpu.target.scene.draw(&mut pass);
-            }
-        }
+        gpu.target
+            .scene
+            .encode(&mut encoder, &target, &gpu.target.targets, scene.is_some());
         let screen_desc = egui_wgpu::ScreenDescriptor {
             size_in_pixels: [gpu.target.config.width, gpu.target.config.height],
             pixels_per_point: output.pixels_per_point,

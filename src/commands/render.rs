@@ -6,13 +6,13 @@ use std::process::ExitCode;
 
 use anyhow::Result;
 
-use lockrace::cli::RenderArgs;
+use lockrace::cli::{LookArgs, RenderArgs};
 
 #[cfg(feature = "render")]
 use lockrace::{cli::CameraArg, render::camera::CameraMode, render::offscreen};
 
 #[cfg(feature = "render")]
-fn shot(track: &str, cars: u8, tick: u32, camera: CameraArg, size: (u32, u32)) -> offscreen::Shot {
+fn shot(track: &str, cars: u8, tick: u32, camera: CameraArg, size: (u32, u32), look: LookArgs) -> offscreen::Shot {
     offscreen::Shot {
         track: track.into(),
         cars,
@@ -23,13 +23,29 @@ fn shot(track: &str, cars: u8, tick: u32, camera: CameraArg, size: (u32, u32)) -
         },
         width: size.0,
         height: size.1,
+        look: look_choice(look),
+    }
+}
+
+/// The renderer's look from the command line's flags.
+#[cfg(feature = "render")]
+pub fn look_choice(args: LookArgs) -> lockrace::render::look::LookChoice {
+    use lockrace::{cli::LookArg, render::look::Look};
+    lockrace::render::look::LookChoice {
+        look: args.look.map(|l| match l {
+            LookArg::Full => Look::FULL,
+            LookArg::Fast => Look::FAST,
+        }),
+        samples: args.msaa,
+        shadows: args.shadows,
+        detail: args.detail,
     }
 }
 
 #[cfg(feature = "render")]
 pub fn run(args: RenderArgs) -> Result<ExitCode> {
     let assets = super::assets()?;
-    let shot = shot(&args.track, args.cars, args.tick, args.camera, args.size);
+    let shot = shot(&args.track, args.cars, args.tick, args.camera, args.size, args.look);
     let (image, scene, camera, adapter) = offscreen::render_shot(&assets, &shot)?;
     image.write_png(&args.out)?;
     eprintln!(
@@ -48,16 +64,28 @@ pub fn run(args: RenderArgs) -> Result<ExitCode> {
 }
 
 #[cfg(feature = "render")]
-pub fn bench(size: (u32, u32), cars: u8, frames: u32, json: bool) -> Result<ExitCode> {
+pub fn bench(size: (u32, u32), cars: u8, frames: u32, json: bool, look: LookArgs) -> Result<ExitCode> {
     let assets = super::assets()?;
-    let shot = shot("circuit", cars, 300, CameraArg::Chase, size);
+    let shot = shot("circuit", cars, 300, CameraArg::Chase, size, look);
     let b = offscreen::bench_render(&assets, &shot, frames)?;
     if json {
         println!("{}", serde_json::to_string_pretty(&b)?);
     } else {
         println!(
-            "{}x{}, {} cars, {} frames on {}: mean {:.2} ms, p95 {:.2} ms, {:.1} fps",
-            b.width, b.height, b.cars, b.frames, b.adapter, b.mean_ms, b.p95_ms, b.fps
+            "{}x{}, {} cars, {} frames on {} ({} samples a pixel, shadows {}, detail {}): mean {:.2} ms, p50 {:.2} ms, p95 {:.2} ms, p99 {:.2} ms, {:.1} fps",
+            b.width,
+            b.height,
+            b.cars,
+            b.frames,
+            b.adapter,
+            b.look.samples,
+            if b.look.shadows { "on" } else { "off" },
+            if b.look.detail { "on" } else { "off" },
+            b.mean_ms,
+            b.p50_ms,
+            b.p95_ms,
+            b.p99_ms,
+            b.fps
         );
     }
     Ok(ExitCode::SUCCESS)
@@ -74,6 +102,6 @@ pub fn run(_: RenderArgs) -> Result<ExitCode> {
 }
 
 #[cfg(not(feature = "render"))]
-pub fn bench(_: (u32, u32), _: u8, _: u32, _: bool) -> Result<ExitCode> {
+pub fn bench(_: (u32, u32), _: u8, _: u32, _: bool, _: LookArgs) -> Result<ExitCode> {
     Err(no_renderer())
 }

@@ -1,57 +1,22 @@
-//! The wgpu side: an offscreen renderer (any adapter wgpu finds, software Vulkan included)
-//! that draws a [`Scene`] from a [`Camera`] into an RGBA image with a depth buffer and one
-//! directional light (Lambert plus ambient).
-//! May import: wgpu, pollster, render::{scene, camera}.
+//! The wgpu side: the scene pipeline (a sun with a shadow map, sky and ground light, detail
+//! per material, fog, a sky gradient; multisampled edges) that the window and an offscreen
+//! renderer (any adapter wgpu finds, software Vulkan included) share, and that offscreen
+//! renderer, which draws a [`Scene`] from a [`Camera`] into an RGBA image. The shader is
+//! `scene.wgsl` beside this file.
+//! May import: wgpu, pollster, render::{scene, camera, shadow, look}.
 
 use glam::Mat4;
 use thiserror::Error;
 
 use crate::render::camera::Camera;
-use crate::render::scene::{Scene, SKY_COLOR};
-
-const SHADER: &str = r#"
-struct Globals { view_proj: mat4x4<f32>, light: vec4<f32>, eye: vec4<f32>, sky: vec4<f32> };
-@group(0) @binding(0) var<uniform> g: Globals;
-struct VIn {
-    @location(0) pos: vec3<f32>, @location(1) normal: vec3<f32>,
-    @location(2) m0: vec4<f32>, @location(3) m1: vec4<f32>, @location(4) m2: vec4<f32>,
-    @location(5) m3: vec4<f32>, @location(6) color: vec4<f32>,
-};
-struct VOut {
-    @builtin(position) clip: vec4<f32>, @location(0) n: vec3<f32>, @location(1) color: vec3<f32>,
-    @location(2) @interpolate(flat) alpha: f32, @location(3) world: vec3<f32>,
-};
-@vertex fn vs(v: VIn) -> VOut {
-    let m = mat4x4<f32>(v.m0, v.m1, v.m2, v.m3);
-    var o: VOut;
-    let world = m * vec4<f32>(v.pos, 1.0);
-    o.clip = g.view_proj * world;
-    o.world = world.xyz;
-    o.n = (m * vec4<f32>(v.normal, 0.0)).xyz;
-    o.color = v.color.rgb;
-    o.alpha = v.color.a;
-    return o;
-}
-@fragment fn fs(i: VOut) -> @location(0) vec4<f32> {
-    // See-through (a ghost, alpha 0.5; solid is 1): every other pixel, a checkerboard that
-    // needs no blending or sorting. Alpha is flat, never interpolated, and compared with a
-    // margin: an interpolated 1.0 comes out a hair below it and punched holes in everything.
-    if (i.alpha < 0.75 && ((u32(i.clip.x) + u32(i.clip.y)) & 1u) == 0u) {
-        discard;
-    }
-    let n = normalize(i.n);
-    let lit = max(dot(n, -g.light.xyz), 0.0);
-    // Distance fog toward the sky from 200 m on, so the far ground meets the sky at a horizon
-    // instead of an edge (and near things keep their true colours).
-    let fog = clamp((distance(i.world, g.eye.xyz) - 200.0) / 1800.0, 0.0, 1.0) * 0.85;
-    return vec4<f32>(mix(i.color * (0.4 + 0.6 * lit), g.sky.rgb, fog), 1.0);
-}
-"#;
+use crate::render::look::{Look, LookChoice};
+use crate::render::scene::Scene;
+use crate::render::shadow::{self, ShadowMap};
 
 const FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 const DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
-/// Bytes of one instance: a 4x4 matrix and a colour.
-const INSTANCE_BYTES: u64 = 80;
+/// Bytes of one instance: a 4x4 matrix, a colour and a material.
+const INSTANCE_BYTES: u64 = 84;
 /// Bytes of one vertex: position and normal.
 const VERTEX_BYTES: u64 = 24;
 
@@ -70,6 +35,9 @@ pub enum RenderError {
     /// Size out of range.
     #[error("image size {0}x{1} is outside 16..=8192")]
     Size(u32, u32),
+    /// A sample count other than 1 or 4.
+    #[error("{0} samples a pixel: 1 (no multisampling) or 4")]
+    Samples(u32),
     /// Writing the PNG failed.
     #[error("{0}")]
     Png(String),
@@ -111,20 +79,36 @@ impl Image {
     }
 }
 
-/// The scene pipeline for one colour format: what the offscreen renderer and the window share.
-/// Meshes are uploaded once per [`Scene::meshes`] (`Arc`), instances into a buffer that grows
-/// when needed; nothing else is allocated per frame.
+/// The scene pipeline for one colour format and sample count: what the offscreen renderer and
+/// the window share. Each frame is a shadow pass (the casters, depth only, from the sun) and a
+/// scene pass (everything, then the sky where nothing was drawn). Meshes are uploaded once per
+/// [`Scene::meshes`] (`Arc`), instances into a buffer that grows when needed; nothing else is
+/// allocated per frame.
 pub struct ScenePipeline {
     pipeline: wgpu::RenderPipeline,
+    sky_pipeline: wgpu::RenderPipeline,
+    shadow_pipeline: wgpu::RenderPipeline,
     globals: wgpu::Buffer,
     bind_group: wgpu::BindGroup,
+    shadow_bind_group: wgpu::BindGroup,
+    shadow: ShadowMap,
+    look: Look,
     meshes: Option<UploadedMeshes>,
     instances: Option<(wgpu::Buffer, u64)>,
-    /// (index range, instance range) per draw call of the prepared frame.
-    draws: Vec<((u32, u32), (u32, u32))>,
+    /// The draw calls of the prepared frame.
+    draws: Vec<Draw>,
     instance_bytes: Vec<u8>,
     /// The target encodes sRGB: colours are given in linear light.
     srgb: bool,
+}
+
+/// One draw call: a mesh's index range for a run of instances.
+#[derive(Clone, Copy, Debug)]
+struct Draw {
+    indices: (u32, u32),
+    instances: (u32, u32),
+    /// Drawn into the shadow map too (not the ground, not a ghost).
+    casts: bool,
 }
 
 struct UploadedMeshes {
@@ -136,6 +120,13 @@ struct UploadedMeshes {
 
 /// The depth format of every scene pass.
 pub const DEPTH_FORMAT: wgpu::TextureFormat = DEPTH;
+/// Bytes of the shader's `Globals`: three matrices and five vectors.
+const GLOBALS_BYTES: u64 = 3 * 64 + 5 * 16;
+/// The sky overhead and at the horizon (sRGB-encoded, as every colour here); the fog fades
+/// toward the horizon's.
+pub const SKY_ZENITH: [f32; 3] = [0.22, 0.42, 0.80];
+/// See [`SKY_ZENITH`].
+pub const SKY_HORIZON: [f32; 3] = [0.70, 0.80, 0.90];
 
 fn buffer_with(
     device: &wgpu::Device,
@@ -180,18 +171,6 @@ fn target_texture(
     })
 }
 
-/// A depth texture view of a size.
-pub fn depth_view(device: &wgpu::Device, width: u32, height: u32) -> wgpu::TextureView {
-    target_texture(
-        device,
-        "depth",
-        (width, height),
-        DEPTH,
-        wgpu::TextureUsages::RENDER_ATTACHMENT,
-    )
-    .create_view(&wgpu::TextureViewDescriptor::default())
-}
-
 /// An sRGB-encoded channel in linear light (for sRGB targets, which encode on write).
 fn linear(c: f32) -> f32 {
     if c <= 0.04045 {
@@ -201,100 +180,221 @@ fn linear(c: f32) -> f32 {
     }
 }
 
+fn uniform_entry(binding: u32, visibility: wgpu::ShaderStages) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Uniform,
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
 impl ScenePipeline {
-    /// The pipeline drawing into `format` targets (with a [`DEPTH_FORMAT`] depth buffer).
-    pub fn new(device: &wgpu::Device, format: wgpu::TextureFormat) -> ScenePipeline {
+    /// The pipeline drawing into `format` targets of `look.samples` samples a pixel (see
+    /// [`Targets`]), with a [`DEPTH_FORMAT`] depth buffer.
+    pub fn new(device: &wgpu::Device, format: wgpu::TextureFormat, look: Look) -> ScenePipeline {
         let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("scene"),
-            source: wgpu::ShaderSource::Wgsl(SHADER.into()),
+            source: wgpu::ShaderSource::Wgsl(include_str!("scene.wgsl").into()),
         });
         let globals = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("globals"),
-            size: 112,
+            size: GLOBALS_BYTES,
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
+        let shadow = ShadowMap::new(device);
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("globals"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
+            label: Some("scene"),
+            entries: &[
+                uniform_entry(0, wgpu::ShaderStages::VERTEX_FRAGMENT),
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Depth,
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                        multisampled: false,
+                    },
+                    count: None,
                 },
-                count: None,
-            }],
+                wgpu::BindGroupLayoutEntry {
+                    binding: 2,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Comparison),
+                    count: None,
+                },
+            ],
         });
         let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("globals"),
+            label: Some("scene"),
             layout: &layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: globals.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(&shadow.view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: wgpu::BindingResource::Sampler(&shadow.sampler),
+                },
+            ],
+        });
+        // The shadow pass binds the globals alone: its target is the texture the scene reads.
+        let shadow_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("shadow"),
+            entries: &[uniform_entry(0, wgpu::ShaderStages::VERTEX)],
+        });
+        let shadow_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("shadow"),
+            layout: &shadow_layout,
             entries: &[wgpu::BindGroupEntry {
                 binding: 0,
                 resource: globals.as_entire_binding(),
             }],
         });
-        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("scene"),
-            bind_group_layouts: &[Some(&layout)],
-            immediate_size: 0,
-        });
+        let layout_of = |group: &wgpu::BindGroupLayout| {
+            device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("scene"),
+                bind_group_layouts: &[Some(group)],
+                immediate_size: 0,
+            })
+        };
+        let (scene_layout, shadow_pipeline_layout) = (layout_of(&layout), layout_of(&shadow_layout));
         let vertex_attributes = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3];
-        let instance_attributes =
-            wgpu::vertex_attr_array![2 => Float32x4, 3 => Float32x4, 4 => Float32x4, 5 => Float32x4, 6 => Float32x4];
+        let instance_attributes = wgpu::vertex_attr_array![
+            2 => Float32x4, 3 => Float32x4, 4 => Float32x4, 5 => Float32x4, 6 => Float32x4, 7 => Uint32
+        ];
+        let buffers = [
+            Some(wgpu::VertexBufferLayout {
+                array_stride: VERTEX_BYTES,
+                step_mode: wgpu::VertexStepMode::Vertex,
+                attributes: &vertex_attributes,
+            }),
+            Some(wgpu::VertexBufferLayout {
+                array_stride: INSTANCE_BYTES,
+                step_mode: wgpu::VertexStepMode::Instance,
+                attributes: &instance_attributes,
+            }),
+        ];
+        // Closed meshes are wound counter-clockwise from outside and track meshes carry
+        // both windings, so back faces can go: on software rasterizers fill is the cost.
+        let primitive = wgpu::PrimitiveState {
+            cull_mode: Some(wgpu::Face::Back),
+            ..wgpu::PrimitiveState::default()
+        };
+        let multisample = wgpu::MultisampleState {
+            count: look.samples,
+            ..wgpu::MultisampleState::default()
+        };
+        let target = [Some(wgpu::ColorTargetState {
+            format,
+            blend: None,
+            write_mask: wgpu::ColorWrites::ALL,
+        })];
+        let depth = |write: bool, compare: wgpu::CompareFunction, bias: wgpu::DepthBiasState| wgpu::DepthStencilState {
+            format: DEPTH,
+            depth_write_enabled: Some(write),
+            depth_compare: Some(compare),
+            stencil: wgpu::StencilState::default(),
+            bias,
+        };
+        // What the look leaves out is compiled out of the fragment shader.
+        let constants = [
+            ("SHADOWS", f64::from(u8::from(look.shadows))),
+            ("DETAIL", f64::from(u8::from(look.detail))),
+        ];
         let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some("scene"),
-            layout: Some(&pipeline_layout),
+            layout: Some(&scene_layout),
             vertex: wgpu::VertexState {
                 module: &shader,
                 entry_point: Some("vs"),
                 compilation_options: Default::default(),
-                buffers: &[
-                    Some(wgpu::VertexBufferLayout {
-                        array_stride: VERTEX_BYTES,
-                        step_mode: wgpu::VertexStepMode::Vertex,
-                        attributes: &vertex_attributes,
-                    }),
-                    Some(wgpu::VertexBufferLayout {
-                        array_stride: INSTANCE_BYTES,
-                        step_mode: wgpu::VertexStepMode::Instance,
-                        attributes: &instance_attributes,
-                    }),
-                ],
+                buffers: &buffers,
             },
-            // Closed meshes are wound counter-clockwise from outside and track meshes carry
-            // both windings, so back faces can go: on software rasterizers fill is the cost.
-            primitive: wgpu::PrimitiveState {
-                cull_mode: Some(wgpu::Face::Back),
-                ..wgpu::PrimitiveState::default()
-            },
-            depth_stencil: Some(wgpu::DepthStencilState {
-                format: DEPTH,
-                depth_write_enabled: Some(true),
-                // Reversed depth (see `Camera::view_proj`): nearer is greater.
-                depth_compare: Some(wgpu::CompareFunction::Greater),
-                stencil: wgpu::StencilState::default(),
-                bias: wgpu::DepthBiasState::default(),
-            }),
-            multisample: wgpu::MultisampleState::default(),
+            primitive,
+            // Reversed depth (see `Camera::view_proj`): nearer is greater.
+            depth_stencil: Some(depth(true, wgpu::CompareFunction::Greater, Default::default())),
+            multisample,
             fragment: Some(wgpu::FragmentState {
                 module: &shader,
                 entry_point: Some("fs"),
-                compilation_options: Default::default(),
-                targets: &[Some(wgpu::ColorTargetState {
-                    format,
-                    blend: None,
-                    write_mask: wgpu::ColorWrites::ALL,
-                })],
+                compilation_options: wgpu::PipelineCompilationOptions {
+                    constants: &constants,
+                    ..Default::default()
+                },
+                targets: &target,
             }),
+            multiview_mask: None,
+            cache: None,
+        });
+        // The sky lies on the far plane (depth 0) and is shaded only where the depth is still
+        // the clear value: nothing else was drawn there.
+        let sky_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("sky"),
+            layout: Some(&scene_layout),
+            vertex: wgpu::VertexState {
+                module: &shader,
+                entry_point: Some("vs_sky"),
+                compilation_options: Default::default(),
+                buffers: &[],
+            },
+            primitive: wgpu::PrimitiveState::default(),
+            depth_stencil: Some(depth(false, wgpu::CompareFunction::Equal, Default::default())),
+            multisample,
+            fragment: Some(wgpu::FragmentState {
+                module: &shader,
+                entry_point: Some("fs_sky"),
+                compilation_options: Default::default(),
+                targets: &target,
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        // Depth from the sun (nearer is smaller), pushed back a little by slope so that lit
+        // surfaces do not shadow themselves in stripes.
+        let shadow_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("shadow"),
+            layout: Some(&shadow_pipeline_layout),
+            vertex: wgpu::VertexState {
+                module: &shader,
+                entry_point: Some("vs_shadow"),
+                compilation_options: Default::default(),
+                buffers: &buffers,
+            },
+            primitive,
+            depth_stencil: Some(depth(
+                true,
+                wgpu::CompareFunction::Less,
+                wgpu::DepthBiasState {
+                    constant: 2,
+                    slope_scale: 2.0,
+                    clamp: 0.0,
+                },
+            )),
+            multisample: wgpu::MultisampleState::default(),
+            fragment: None,
             multiview_mask: None,
             cache: None,
         });
         ScenePipeline {
             pipeline,
+            sky_pipeline,
+            shadow_pipeline,
             globals,
             bind_group,
+            shadow_bind_group,
+            shadow,
+            look,
             meshes: None,
             instances: None,
             draws: Vec::new(),
@@ -303,13 +403,23 @@ impl ScenePipeline {
         }
     }
 
-    /// The sky, as this target's clear colour.
+    /// How this pipeline draws.
+    pub fn look(&self) -> Look {
+        self.look
+    }
+
+    /// An sRGB-encoded colour as this target wants it.
+    fn encoded(&self, c: [f32; 3]) -> [f32; 3] {
+        c.map(|c| if self.srgb { linear(c) } else { c })
+    }
+
+    /// The clear colour: the horizon's (the sky pass paints over it).
     pub fn sky(&self) -> wgpu::Color {
-        let c = SKY_COLOR.map(|c| if self.srgb { linear(c) } else { c } as f64);
+        let c = self.encoded(SKY_HORIZON);
         wgpu::Color {
-            r: c[0],
-            g: c[1],
-            b: c[2],
+            r: c[0] as f64,
+            g: c[1] as f64,
+            b: c[2] as f64,
             a: 1.0,
         }
     }
@@ -317,13 +427,19 @@ impl ScenePipeline {
     /// Uploads what `scene` seen from `camera` needs (meshes only when they changed).
     pub fn prepare(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, scene: &Scene, camera: &Camera, aspect: f32) {
         let view_proj: Mat4 = camera.view_proj(aspect);
-        let mut g = Vec::with_capacity(112);
+        let mut g = Vec::with_capacity(GLOBALS_BYTES as usize);
         floats(&mut g, &view_proj.to_cols_array());
-        let light = glam::Vec3::new(-0.4, -1.0, -0.3).normalize();
-        floats(&mut g, &[light.x, light.y, light.z, 0.0]);
+        floats(&mut g, &shadow::sun_view_proj(camera).to_cols_array());
+        floats(&mut g, &view_proj.inverse().to_cols_array());
+        let sun = shadow::sun_direction();
+        floats(&mut g, &[sun.x, sun.y, sun.z, 0.0]);
         floats(&mut g, &[camera.eye.x, camera.eye.y, camera.eye.z, 1.0]);
-        let sky = self.sky();
-        floats(&mut g, &[sky.r as f32, sky.g as f32, sky.b as f32, 1.0]);
+        for c in [SKY_ZENITH, SKY_HORIZON] {
+            let c = self.encoded(c);
+            floats(&mut g, &[c[0], c[1], c[2], 1.0]);
+        }
+        let texel = 1.0 / shadow::SIZE as f32;
+        floats(&mut g, &[texel, 200.0, 1800.0, 0.0]);
         queue.write_buffer(&self.globals, 0, &g);
         if !self
             .meshes
@@ -356,15 +472,19 @@ impl ScenePipeline {
         }
         // Instances grouped by mesh, one draw per group; the track's meshes first and the
         // ground last, so the depth test spares the ground's pixels under the track. Ghosts
-        // carry alpha 0.5 (the shader's checkerboard), after the solid ones of their mesh.
+        // carry alpha 0.5 (the shader's checkerboard), after the solid ones of their mesh;
+        // within those, what casts no shadow comes last, so casters are runs of their own.
         let all: Vec<(&crate::render::scene::Instance, f32)> = scene
             .instances
             .iter()
             .map(|i| (i, 1.0))
             .chain(scene.ghosts.iter().map(|i| (i, 0.5)))
             .collect();
+        let casts =
+            |(inst, alpha): (&crate::render::scene::Instance, f32)| alpha == 1.0 && inst.material.casts_shadow();
+        let key = |k: usize| (std::cmp::Reverse(all[k].0.mesh), all[k].1 != 1.0, !casts(all[k]));
         let mut order: Vec<usize> = (0..all.len()).collect();
-        order.sort_by_key(|i| std::cmp::Reverse(all[*i].0.mesh));
+        order.sort_by_key(|k| key(*k));
         self.instance_bytes.clear();
         for i in &order {
             let (inst, alpha) = all[*i];
@@ -373,6 +493,8 @@ impl ScenePipeline {
                 &mut self.instance_bytes,
                 &[inst.color[0], inst.color[1], inst.color[2], alpha],
             );
+            self.instance_bytes
+                .extend_from_slice(&(inst.material as u32).to_le_bytes());
         }
         let needed = (self.instance_bytes.len() as u64).max(16);
         if self.instances.as_ref().is_none_or(|(_, cap)| *cap < needed) {
@@ -394,56 +516,145 @@ impl ScenePipeline {
         let ranges = self.meshes.as_ref().map_or(&[][..], |m| &m.ranges[..]);
         let mut k = 0usize;
         while k < order.len() {
-            let mesh = all[order[k]].0.mesh as usize;
             let start = k;
-            while k < order.len() && all[order[k]].0.mesh as usize == mesh {
+            let group = key(order[k]);
+            while k < order.len() && key(order[k]) == group {
                 k += 1;
             }
+            let mesh = all[order[start]].0.mesh as usize;
             if let Some(range) = ranges.get(mesh).copied().filter(|(a, b)| b > a) {
-                self.draws.push((range, (start as u32, k as u32)));
+                self.draws.push(Draw {
+                    indices: range,
+                    instances: (start as u32, k as u32),
+                    casts: casts(all[order[start]]),
+                });
             }
         }
     }
 
-    /// Draws the prepared frame into `pass`.
-    pub fn draw(&self, pass: &mut wgpu::RenderPass<'_>) {
+    fn bind_buffers(&self, pass: &mut wgpu::RenderPass<'_>) -> bool {
         let (Some(meshes), Some((instances, _))) = (&self.meshes, &self.instances) else {
-            return;
+            return false;
         };
-        pass.set_pipeline(&self.pipeline);
-        pass.set_bind_group(0, &self.bind_group, &[]);
         pass.set_vertex_buffer(0, meshes.vertices.slice(..));
         pass.set_vertex_buffer(1, instances.slice(..));
         pass.set_index_buffer(meshes.indices.slice(..), wgpu::IndexFormat::Uint32);
-        for ((a, b), (i0, i1)) in &self.draws {
-            pass.draw_indexed(*a..*b, 0, *i0..*i1);
+        true
+    }
+
+    /// Records the prepared frame into `encoder`: the shadow pass, then the scene pass into
+    /// `target` through `targets` (cleared to the sky). With `scene` false (a menu over no
+    /// race) only the clear.
+    pub fn encode(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        target: &wgpu::TextureView,
+        targets: &Targets,
+        scene: bool,
+    ) {
+        if scene && self.look.shadows {
+            let mut pass = self.shadow.pass(encoder);
+            pass.set_pipeline(&self.shadow_pipeline);
+            pass.set_bind_group(0, &self.shadow_bind_group, &[]);
+            if self.bind_buffers(&mut pass) {
+                for d in self.draws.iter().filter(|d| d.casts) {
+                    pass.draw_indexed(d.indices.0..d.indices.1, 0, d.instances.0..d.instances.1);
+                }
+            }
+        }
+        let mut pass = scene_pass(encoder, target, targets, self.sky());
+        if scene && self.bind_buffers(&mut pass) {
+            pass.set_pipeline(&self.pipeline);
+            pass.set_bind_group(0, &self.bind_group, &[]);
+            for d in &self.draws {
+                pass.draw_indexed(d.indices.0..d.indices.1, 0, d.instances.0..d.instances.1);
+            }
+            pass.set_pipeline(&self.sky_pipeline);
+            pass.draw(0..3, 0..1);
         }
     }
 }
 
-/// A scene pass into `target` (cleared to `sky`) with `depth`.
+/// What a scene pass draws into besides the image itself: a depth buffer and, when
+/// multisampled, the multisampled colour resolved into the image at the end of the pass.
+pub struct Targets {
+    samples: u32,
+    msaa: Option<wgpu::TextureView>,
+    depth: wgpu::TextureView,
+}
+
+impl Targets {
+    /// Targets for `format` images of `width` x `height`, `samples` a pixel (1 or 4).
+    pub fn new(
+        device: &wgpu::Device,
+        format: wgpu::TextureFormat,
+        (width, height): (u32, u32),
+        samples: u32,
+    ) -> Targets {
+        let size = wgpu::Extent3d {
+            width: width.max(1),
+            height: height.max(1),
+            depth_or_array_layers: 1,
+        };
+        let texture = |label: &str, format: wgpu::TextureFormat| {
+            device
+                .create_texture(&wgpu::TextureDescriptor {
+                    label: Some(label),
+                    size,
+                    mip_level_count: 1,
+                    sample_count: samples,
+                    dimension: wgpu::TextureDimension::D2,
+                    format,
+                    usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+                    view_formats: &[],
+                })
+                .create_view(&wgpu::TextureViewDescriptor::default())
+        };
+        Targets {
+            samples,
+            msaa: (samples > 1).then(|| texture("multisampled colour", format)),
+            depth: texture("depth", DEPTH),
+        }
+    }
+
+    /// Samples a pixel.
+    pub fn samples(&self) -> u32 {
+        self.samples
+    }
+}
+
+/// A scene pass into `target` (cleared to `sky`) through `targets`.
 pub fn scene_pass<'e>(
     encoder: &'e mut wgpu::CommandEncoder,
     target: &wgpu::TextureView,
-    depth: &wgpu::TextureView,
+    targets: &Targets,
     sky: wgpu::Color,
 ) -> wgpu::RenderPass<'e> {
+    let (view, resolve_target) = match &targets.msaa {
+        Some(msaa) => (msaa, Some(target)),
+        None => (target, None),
+    };
     encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
         label: Some("scene"),
         color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-            view: target,
+            view,
             depth_slice: None,
-            resolve_target: None,
+            resolve_target,
             ops: wgpu::Operations {
                 load: wgpu::LoadOp::Clear(sky),
-                store: wgpu::StoreOp::Store,
+                // The multisampled colour is needed only until it is resolved.
+                store: if resolve_target.is_some() {
+                    wgpu::StoreOp::Discard
+                } else {
+                    wgpu::StoreOp::Store
+                },
             },
         })],
         depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-            view: depth,
+            view: &targets.depth,
             depth_ops: Some(wgpu::Operations {
                 load: wgpu::LoadOp::Clear(0.0),
-                store: wgpu::StoreOp::Store,
+                store: wgpu::StoreOp::Discard,
             }),
             stencil_ops: None,
         }),
@@ -549,7 +760,7 @@ pub struct Renderer {
     queue: wgpu::Queue,
     scene: ScenePipeline,
     color: wgpu::Texture,
-    depth: wgpu::TextureView,
+    targets: Targets,
     readback: wgpu::Buffer,
     width: u32,
     height: u32,
@@ -564,8 +775,14 @@ fn floats(out: &mut Vec<u8>, values: &[f32]) {
 }
 
 impl Renderer {
-    /// A renderer drawing `width` x `height` images on the first adapter wgpu finds.
+    /// A renderer drawing `width` x `height` images on the first adapter wgpu finds, in the
+    /// adapter's look ([`Look::for_adapter`]).
     pub fn new(width: u32, height: u32) -> Result<Renderer, RenderError> {
+        Renderer::with_look(width, height, &LookChoice::default())
+    }
+
+    /// As [`Renderer::new`], in the look `choice` makes.
+    pub fn with_look(width: u32, height: u32, choice: &LookChoice) -> Result<Renderer, RenderError> {
         if !(16..=8192).contains(&width) || !(16..=8192).contains(&height) {
             return Err(RenderError::Size(width, height));
         }
@@ -577,7 +794,8 @@ impl Renderer {
         .map_err(|e| RenderError::NoAdapter(e.to_string()))?;
         let info = adapter.get_info();
         let (device, queue) = request_device(&adapter)?;
-        let scene = ScenePipeline::new(&device, FORMAT);
+        let look = choice.resolve(&info)?;
+        let scene = ScenePipeline::new(&device, FORMAT, look);
         let color = target_texture(
             &device,
             "frame",
@@ -585,14 +803,14 @@ impl Renderer {
             FORMAT,
             wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
         );
-        let depth = depth_view(&device, width, height);
+        let targets = Targets::new(&device, FORMAT, (width, height), look.samples);
         let readback = readback_buffer(&device, width, height);
         Ok(Renderer {
             device,
             queue,
             scene,
             color,
-            depth,
+            targets,
             readback,
             width,
             height,
@@ -603,6 +821,11 @@ impl Renderer {
     /// Image width and height.
     pub fn size(&self) -> (u32, u32) {
         (self.width, self.height)
+    }
+
+    /// How it draws.
+    pub fn look(&self) -> Look {
+        self.scene.look()
     }
 
     /// Draws `scene` from `camera` and reads the image back.
@@ -618,10 +841,7 @@ impl Renderer {
         let mut encoder = self
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
-        {
-            let mut pass = scene_pass(&mut encoder, &view, &self.depth, self.scene.sky());
-            self.scene.draw(&mut pass);
-        }
+        self.scene.encode(&mut encoder, &view, &self.targets, true);
         copy_to_buffer(&mut encoder, &self.color, &self.readback, self.width, self.height);
         self.queue.submit([encoder.finish()]);
         read_image(&self.device, &self.readback, self.width, self.height, false)

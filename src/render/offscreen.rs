@@ -1,7 +1,7 @@
 //! Offscreen rendering of a bot race: `lockrace render` (a PNG of tick T), the image checks the
 //! tests use (not blank, each car's colour near its projected position, the gate colour
 //! present), and `lockrace bench render` (frame times).
-//! May import: render::{scene, camera, gpu}, sim, assets.
+//! May import: render::{scene, camera, gpu, look}, sim, assets, serde.
 
 use std::time::Instant;
 
@@ -11,6 +11,7 @@ use serde::Serialize;
 use crate::assets::Assets;
 use crate::render::camera::{Camera, CameraMode};
 use crate::render::gpu::{Image, RenderError, Renderer};
+use crate::render::look::{Look, LookChoice};
 use crate::render::scene::{self, car_color, Scene, GATE_COLOR};
 use crate::sim::{Driver, Sim};
 
@@ -29,6 +30,24 @@ pub struct Shot {
     pub width: u32,
     /// Image size.
     pub height: u32,
+    /// How it is drawn (default: the adapter's look, [`Look::for_adapter`]).
+    pub look: LookChoice,
+}
+
+impl Default for Shot {
+    /// Eight bots on the circuit at tick 600, from the chase camera, 1280x720, in the
+    /// adapter's look.
+    fn default() -> Shot {
+        Shot {
+            track: "circuit".into(),
+            cars: 8,
+            tick: 600,
+            camera: CameraMode::Chase,
+            width: 1280,
+            height: 720,
+            look: LookChoice::default(),
+        }
+    }
 }
 
 /// Runs the bot race of `shot` to its tick and builds the scene and camera (car 0 followed).
@@ -67,7 +86,7 @@ pub fn stage(assets: &Assets, shot: &Shot) -> Result<(Sim, Scene, Camera), Strin
 /// Renders `shot` into an image.
 pub fn render_shot(assets: &Assets, shot: &Shot) -> Result<(Image, Scene, Camera, String), RenderError> {
     let (_, scene, camera) = stage(assets, shot).map_err(RenderError::Png)?;
-    let mut renderer = Renderer::new(shot.width, shot.height)?;
+    let mut renderer = Renderer::with_look(shot.width, shot.height, &shot.look)?;
     let image = renderer.render(&scene, &camera)?;
     Ok((image, scene, camera, renderer.adapter.clone()))
 }
@@ -141,10 +160,16 @@ pub struct RenderBench {
     pub cars: u8,
     /// Frames timed.
     pub frames: u32,
+    /// How the frames were drawn.
+    pub look: Look,
     /// Mean frame time, scene building and readback included (ms).
     pub mean_ms: f64,
+    /// Median (ms).
+    pub p50_ms: f64,
     /// 95th percentile (ms).
     pub p95_ms: f64,
+    /// 99th percentile (ms).
+    pub p99_ms: f64,
     /// Frames per second at the mean.
     pub fps: f64,
 }
@@ -152,7 +177,7 @@ pub struct RenderBench {
 /// Renders `frames` frames of a race (advancing one tick between frames) and times them.
 pub fn bench_render(assets: &Assets, shot: &Shot, frames: u32) -> Result<RenderBench, RenderError> {
     let (mut sim, _, _) = stage(assets, shot).map_err(RenderError::Png)?;
-    let mut renderer = Renderer::new(shot.width, shot.height)?;
+    let mut renderer = Renderer::with_look(shot.width, shot.height, &shot.look)?;
     let builder = scene::SceneBuilder::new(sim.setup());
     let inputs = crate::sim::input::FrameInputs {
         inputs: vec![Default::default(); shot.cars as usize],
@@ -173,15 +198,18 @@ pub fn bench_render(assets: &Assets, shot: &Shot, frames: u32) -> Result<RenderB
     let mean = times.iter().sum::<f64>() / times.len().max(1) as f64;
     let mut sorted = times.clone();
     sorted.sort_by(f64::total_cmp);
-    let p95 = sorted.get(sorted.len() * 95 / 100).copied().unwrap_or(mean);
+    let at = |percent: usize| sorted.get(sorted.len() * percent / 100).copied().unwrap_or(mean);
     Ok(RenderBench {
         adapter: renderer.adapter.clone(),
         width: shot.width,
         height: shot.height,
         cars: shot.cars,
         frames,
+        look: renderer.look(),
         mean_ms: mean,
-        p95_ms: p95,
+        p50_ms: at(50),
+        p95_ms: at(95),
+        p99_ms: at(99),
         fps: 1000.0 / mean,
     })
 }
@@ -189,7 +217,7 @@ pub fn bench_render(assets: &Assets, shot: &Shot, frames: u32) -> Result<RenderB
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::render::scene::SKY_COLOR;
+    use crate::render::gpu::SKY_HORIZON;
 
     #[test]
     fn the_image_check_fails_a_blank_image() {
@@ -201,9 +229,10 @@ mod tests {
             camera: CameraMode::Overview,
             width: 64,
             height: 36,
+            ..Shot::default()
         };
         let (_, scene, camera) = stage(&assets, &shot).unwrap();
-        let sky = SKY_COLOR.map(|c| (c * 255.0) as u8);
+        let sky = SKY_HORIZON.map(|c| (c * 255.0) as u8);
         let blank = Image {
             width: 64,
             height: 36,

@@ -33,6 +33,53 @@ pub struct Mesh {
     pub indices: Vec<u32>,
 }
 
+/// How a surface is shaded: the renderer's shader adds the detail (grain, stripes, gloss)
+/// procedurally in world space, so no textures are loaded and flat fills never show.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[repr(u8)]
+pub enum Material {
+    /// Matte, no detail (gates, posts, paint lines, kerbs).
+    #[default]
+    Plain = 0,
+    /// Car paint: a glossy highlight.
+    Paint = 1,
+    /// Asphalt: fine grain and patches.
+    Asphalt = 2,
+    /// Grass: mowing stripes and patches.
+    Grass = 3,
+    /// Sand and gravel: coarse grain.
+    Gravel = 4,
+    /// Concrete and metal: soft patches.
+    Concrete = 5,
+    /// Lights: their own colour, unlit by the sun.
+    Emissive = 6,
+    /// Tyres: dark with a faint sheen.
+    Rubber = 7,
+    /// The ground around the track: grass that casts no shadow (it is under everything).
+    Ground = 8,
+    /// Glass: dark, mirroring the sky.
+    Glass = 9,
+}
+
+impl Material {
+    /// The material of a surface named in the track file.
+    pub fn of_surface(name: Option<&str>) -> Material {
+        match name {
+            Some("asphalt") => Material::Asphalt,
+            Some("grass") => Material::Grass,
+            Some("sand") | Some("gravel") => Material::Gravel,
+            Some("concrete") | Some("metal") => Material::Concrete,
+            Some("rubber") | Some("tyre") => Material::Rubber,
+            _ => Material::Plain,
+        }
+    }
+
+    /// Whether things of this material cast a shadow (the ground is under everything).
+    pub fn casts_shadow(self) -> bool {
+        self != Material::Ground
+    }
+}
+
 /// One drawn thing.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Instance {
@@ -42,6 +89,8 @@ pub struct Instance {
     pub model: Mat4,
     /// Linear RGB.
     pub color: [f32; 3],
+    /// How it is shaded.
+    pub material: Material,
 }
 
 /// Everything to draw in one frame.
@@ -78,8 +127,6 @@ pub const CAR_COLORS: [[f32; 3]; 8] = [
     [0.5, 0.9, 0.05],
     [0.95, 0.95, 0.95],
 ];
-/// Sky (clear) colour.
-pub const SKY_COLOR: [f32; 3] = [0.45, 0.65, 0.9];
 /// Grid posts disappear this many ticks after the start (seed: 5 s).
 const GRID_POSTS_TICKS: u32 = 5 * 60;
 
@@ -254,12 +301,14 @@ fn gate_instances(gate: &Gate, out: &mut Vec<Instance>) {
             mesh: CUBE,
             model: boxed(c + rot * Vec3::new(side * s.x, 0.0, 0.0), rot, post),
             color: GATE_COLOR,
+            material: Material::Plain,
         });
     }
     out.push(Instance {
         mesh: CUBE,
         model: boxed(c + rot * Vec3::new(0.0, 0.5 * s.y, 0.0), rot, Vec3::new(s.x, 0.3, 0.3)),
         color: GATE_COLOR,
+        material: Material::Plain,
     });
 }
 
@@ -275,6 +324,7 @@ struct PropDraw {
     mesh: u32,
     size: Vec3,
     color: [f32; 3],
+    material: Material,
 }
 
 /// A car's drawn shape: its chassis boxes (local model matrices) and its rear lights' local
@@ -321,14 +371,20 @@ impl CarShape {
                 mesh: CUBE,
                 model: body * *local,
                 color,
+                material: Material::Paint,
             });
         }
-        let light = if frame.brake > 0.05 { BRAKE_LIT } else { BRAKE_UNLIT };
+        let (light, glow) = if frame.brake > 0.05 {
+            (BRAKE_LIT, Material::Emissive)
+        } else {
+            (BRAKE_UNLIT, Material::Plain)
+        };
         for at in &self.lights {
             out.push(Instance {
                 mesh: CUBE,
                 model: body * boxed(*at, Quat::IDENTITY, Vec3::new(0.35, 0.15, 0.06)),
                 color: light,
+                material: glow,
             });
         }
         for w in &frame.wheels {
@@ -339,12 +395,14 @@ impl CarShape {
                 mesh: CYLINDER,
                 model: body * turn * Mat4::from_scale(Vec3::new(w.width, w.radius, w.radius)),
                 color: TYRE,
+                material: Material::Rubber,
             });
             // A spoke across the hub shows the spin.
             out.push(Instance {
                 mesh: CUBE,
                 model: body * turn * Mat4::from_scale(Vec3::new(w.width * 1.05, w.radius * 1.5, w.radius * 0.3)),
                 color: HUB,
+                material: Material::Concrete,
             });
         }
     }
@@ -378,6 +436,7 @@ impl SceneBuilder {
                 Vec3::new(4000.0, 1.0, 4000.0),
             ),
             color: [0.16, 0.36, 0.14],
+            material: Material::Ground,
         }];
         let mut props = Vec::new();
         for object in setup.track.objects.iter().filter(|o| !o.skip) {
@@ -385,6 +444,7 @@ impl SceneBuilder {
             let dynamic = object.mass.is_some() && !matches!(object.shape, Shape::Mesh { .. });
             // Boxes and spheres in the track author's colour; mesh parts in theirs, or by their surface.
             let color = object.colour;
+            let material = Material::of_surface(object.surface.as_deref());
             let (mesh, size) = match &object.shape {
                 Shape::Box { size } => (CUBE, Vec3::from(*size)),
                 Shape::Sphere { radius } => (SPHERE, Vec3::splat(*radius)),
@@ -394,6 +454,7 @@ impl SceneBuilder {
                             mesh: meshes.len() as u32,
                             model: Mat4::from_rotation_translation(rot, pos),
                             color: part.colour.unwrap_or_else(|| surface_color(part.surface.as_deref())),
+                            material: Material::of_surface(part.surface.as_deref()),
                         });
                         meshes.push(part_mesh(vertices, *scale, &part.triangles));
                     }
@@ -401,12 +462,18 @@ impl SceneBuilder {
                 }
             };
             if dynamic {
-                props.push(PropDraw { mesh, size, color });
+                props.push(PropDraw {
+                    mesh,
+                    size,
+                    color,
+                    material,
+                });
             } else {
                 statics.push(Instance {
                     mesh,
                     model: boxed(pos, rot, size),
                     color,
+                    material,
                 });
             }
         }
@@ -434,6 +501,7 @@ impl SceneBuilder {
                 mesh: draw.mesh,
                 model: boxed(*pos, *rot, draw.size),
                 color: draw.color,
+                material: draw.material,
             });
         }
         for (slot, (car, shape)) in view.cars.iter().zip(&self.cars).enumerate() {
@@ -460,6 +528,7 @@ impl SceneBuilder {
                         Vec3::new(0.15, 1.5, 0.15),
                     ),
                     color: [0.9, 0.9, 0.9],
+                    material: Material::Plain,
                 });
             }
         }

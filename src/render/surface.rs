@@ -1,16 +1,17 @@
 //! Drawing into a window (feature `render`): the wgpu surface of a winit window, its device and
-//! queue, its depth buffer and a [`ScenePipeline`], set up the one way the game's window and a
+//! queue, its depth (and multisampled colour) [`Targets`] and a [`ScenePipeline`], set up the one way the game's window and a
 //! game of one's own both need ([`WindowSurface::new`]), resized, and a frame of a [`Scene`]
 //! drawn and presented ([`WindowSurface::draw`]). The game's window adds its egui passes to
 //! the same frame itself.
-//! May import: render::{gpu, scene, camera}, wgpu, winit, pollster.
+//! May import: render::{gpu, scene, camera, look}, wgpu, winit, pollster.
 
 use std::sync::Arc;
 
 use winit::window::Window;
 
 use crate::render::camera::Camera;
-use crate::render::gpu::{self, RenderError, ScenePipeline};
+use crate::render::gpu::{self, RenderError, ScenePipeline, Targets};
+use crate::render::look::LookChoice;
 use crate::render::scene::Scene;
 
 /// A window's surface and everything that draws into it.
@@ -25,8 +26,8 @@ pub struct WindowSurface {
     pub queue: wgpu::Queue,
     /// The surface's configuration (size, format, present mode).
     pub config: wgpu::SurfaceConfiguration,
-    /// The depth buffer, the surface's size.
-    pub depth: wgpu::TextureView,
+    /// The depth buffer and multisampled colour, the surface's size.
+    pub targets: Targets,
     /// The scene pipeline (meshes uploaded once per race).
     pub scene: ScenePipeline,
     /// Whether frames can be copied out (screenshots).
@@ -39,6 +40,12 @@ impl WindowSurface {
     /// Sets up drawing into `window` on any adapter wgpu finds (software Vulkan included),
     /// waiting for the display's refresh when `vsync`.
     pub fn new(window: Arc<Window>, vsync: bool) -> Result<WindowSurface, RenderError> {
+        WindowSurface::with_look(window, vsync, &LookChoice::default())
+    }
+
+    /// As [`WindowSurface::new`], drawing in the look `choice` makes (default: the adapter's,
+    /// [`crate::render::look::Look::for_adapter`]).
+    pub fn with_look(window: Arc<Window>, vsync: bool, choice: &LookChoice) -> Result<WindowSurface, RenderError> {
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
         let surface = instance
             .create_surface(window.clone())
@@ -87,8 +94,9 @@ impl WindowSurface {
             color_space: wgpu::SurfaceColorSpace::Auto,
         };
         surface.configure(&device, &config);
-        let depth = gpu::depth_view(&device, config.width, config.height);
-        let scene = ScenePipeline::new(&device, format);
+        let look = choice.resolve(&adapter.get_info())?;
+        let targets = Targets::new(&device, format, (config.width, config.height), look.samples);
+        let scene = ScenePipeline::new(&device, format, look);
         Ok(WindowSurface {
             adapter: gpu::adapter_name(&adapter.get_info()),
             window,
@@ -96,7 +104,7 @@ impl WindowSurface {
             device,
             queue,
             config,
-            depth,
+            targets,
             scene,
             can_capture,
         })
@@ -107,7 +115,12 @@ impl WindowSurface {
         self.config.width = width.max(1);
         self.config.height = height.max(1);
         self.surface.configure(&self.device, &self.config);
-        self.depth = gpu::depth_view(&self.device, self.config.width, self.config.height);
+        self.targets = Targets::new(
+            &self.device,
+            self.config.format,
+            (self.config.width, self.config.height),
+            self.scene.look().samples,
+        );
     }
 
     /// Width over height.
@@ -138,10 +151,7 @@ impl WindowSurface {
             .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
         let aspect = self.aspect();
         self.scene.prepare(&self.device, &self.queue, scene, camera, aspect);
-        {
-            let mut pass = gpu::scene_pass(&mut encoder, &target, &self.depth, self.scene.sky());
-            self.scene.draw(&mut pass);
-        }
+        self.scene.encode(&mut encoder, &target, &self.targets, true);
         self.queue.submit([encoder.finish()]);
         self.window.pre_present_notify();
         self.queue.present(frame);
