@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Regenerates the screenshots in docs/screenshots/: the offscreen race views (`lockrace render`;
-# every track in tracks/)
+# Regenerates the screenshots in docs/screenshots/, in the full look a GPU gets (`--look full`:
+# 4x multisampling, shadows, detail; slow but fine on a software adapter): the offscreen race
+# views (`lockrace render`; every track in tracks/)
 # and the window's screens (`lockrace play --screenshot`): main menu, lobby, race with HUD,
 # results, the championship table, a time trial's ghost, the start lights, the wrong-way warning (driven with keys by xdotool: apt-get install
 # xdotool). Needs any wgpu adapter (software Vulkan works: apt-get install mesa-vulkan-drivers)
@@ -9,15 +10,16 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release --features render
 bin=target/release/lockrace
+render() { target/release/lockrace render --look full "$@"; }
 out=docs/screenshots
 mkdir -p "$out"
-$bin render --track circuit --cars 8 --tick 600 --camera chase --size 1280x720 --out $out/circuit-chase.png
-$bin render --track arena --cars 4 --tick 200 --camera overview --size 1280x720 --out $out/arena-overview.png
+render --track circuit --cars 8 --tick 600 --camera chase --size 1280x720 --out $out/circuit-chase.png
+render --track arena --cars 4 --tick 200 --camera overview --size 1280x720 --out $out/arena-overview.png
 # Every track built from a centre line, from the chase camera and from above.
 mkdir -p $out/tracks
 for track in circuit hillside oval eight rally arena; do
-  $bin render --track $track --cars 6 --tick 700 --camera chase --size 960x540 --out $out/tracks/$track-chase.png
-  $bin render --track $track --cars 6 --tick 700 --camera overview --size 960x540 --out $out/tracks/$track-above.png
+  render --track $track --cars 6 --tick 700 --camera chase --size 960x540 --out $out/tracks/$track-chase.png
+  render --track $track --cars 6 --tick 700 --camera overview --size 960x540 --out $out/tracks/$track-above.png
 done
 
 xvfb_pid=""
@@ -30,7 +32,7 @@ if [ -z "${DISPLAY:-}" ]; then
 fi
 # A settings file of its own, so the pictures do not depend on the player's.
 settings=$(mktemp -d)/settings.ron
-play() { $bin play --size 1280x720 --settings "$settings" "$@"; }
+play() { $bin play --size 1280x720 --settings "$settings" --look full "$@"; }
 play --screenshot $out/menu.png --screenshot-on menu --screenshot-after 1
 play --lobby --track circuit --screenshot $out/lobby.png --screenshot-on lobby --screenshot-after 1
 play --local 7 --track circuit --laps 2 --autopilot --screenshot $out/race.png --screenshot-on race --screenshot-after 12

@@ -426,6 +426,9 @@ pub struct PlayArgs {
     /// Print what was measured (frames, frame times, adapter) as JSON at the end.
     #[arg(long)]
     pub json: bool,
+    /// How the scene is drawn.
+    #[command(flatten)]
+    pub look: LookArgs,
 }
 
 /// Screens a screenshot can be taken on.

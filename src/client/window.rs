@@ -161,7 +161,9 @@ pub fn play(options: PlayOptions) -> Result<PlayReport, WindowError> {
         let mut sorted = app.race_intervals.clone();
         sorted.sort_by(f64::total_cmp);
         report.race_frame_mean_ms = mean;
+        report.race_frame_p50_ms = sorted[sorted.len() / 2];
         report.race_frame_p95_ms = sorted[sorted.len() * 95 / 100];
+        report.race_frame_p99_ms = sorted[sorted.len() * 99 / 100];
         report.race_fps = 1000.0 / mean;
     }
     Ok(report)
@@ -216,7 +218,12 @@ struct App {
     gilrs: Option<gilrs::Gilrs>,
 }
 
-fn init_gpu(event_loop: &ActiveEventLoop, size: (u32, u32), vsync: bool) -> Result<Gpu, WindowError> {
+fn init_gpu(
+    event_loop: &ActiveEventLoop,
+    size: (u32, u32),
+    vsync: bool,
+    look: &crate::render::look::LookChoice,
+) -> Result<Gpu, WindowError> {
     let attributes = Window::default_attributes()
         .with_title("lockrace")
         .with_inner_size(winit::dpi::PhysicalSize::new(size.0, size.1));
@@ -225,7 +232,7 @@ fn init_gpu(event_loop: &ActiveEventLoop, size: (u32, u32), vsync: bool) -> Resu
             .create_window(attributes)
             .map_err(|e| WindowError::Window(e.to_string()))?,
     );
-    let target = WindowSurface::new(window.clone(), vsync)?;
+    let target = WindowSurface::with_look(window.clone(), vsync, look)?;
     let (device, format) = (&target.device, target.config.format);
     let egui_ctx = egui::Context::default();
     let egui_state = egui_winit::State::new(
@@ -706,10 +713,11 @@ impl ApplicationHandler for App {
             .options
             .size
             .unwrap_or((self.ui.settings.width, self.ui.settings.height));
-        match init_gpu(event_loop, size, self.ui.settings.vsync) {
+        match init_gpu(event_loop, size, self.ui.settings.vsync, &self.options.look) {
             Ok(gpu) => {
                 self.report.adapter = gpu.target.adapter.clone();
                 self.report.format = format!("{:?}", gpu.target.config.format);
+                self.report.look = Some(gpu.target.scene.look());
                 self.report.width = gpu.target.config.width;
                 self.report.height = gpu.target.config.height;
                 self.gpu = Some(gpu);

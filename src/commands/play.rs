@@ -35,6 +35,7 @@ pub fn run(args: PlayArgs) -> Result<ExitCode> {
         telemetry: args.telemetry,
         replay: args.replay,
         time_trial: args.time_trial.then_some(args.ghost),
+        look: super::render::look_choice(args.look),
     };
     let report = lockrace::client::window::play(options)?;
     if args.json {

@@ -4,9 +4,10 @@
 
 use crate::render::gpu::RenderError;
 
-/// How the scene is drawn: what a GPU does in well under a millisecond costs a software
-/// rasterizer (llvmpipe, 2 cores, 1280x720, `lockrace bench render`) about 17 ms with nothing,
-/// 40 with the detail, 53 with shadows too and 135 with 4 samples a pixel as well.
+/// How the scene is drawn. What a GPU does in well under a millisecond costs a software
+/// rasterizer a lot: llvmpipe on 2 cores, 1280x720, `lockrace bench render` (p50): 20 ms with
+/// nothing, 29 with the detail, 38 with the shadows, 49 with both and 138 with 4 samples a pixel
+/// as well.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 pub struct Look {
     /// Samples a pixel: 4 multisamples the edges, 1 does not.

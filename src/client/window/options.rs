@@ -1,6 +1,6 @@
 //! What `lockrace play` is told (how it starts: menus, a local race, a replay, a time trial,
 //! screenshots) and what it reports when it closes (adapter, frames and frame times).
-//! May import: serde, std::path.
+//! May import: serde, std::path, render::look.
 
 use std::path::PathBuf;
 
@@ -57,6 +57,8 @@ pub struct PlayOptions {
     /// Write one JSON line per drawn race frame here: the followed car's tick, position,
     /// heading, speed, laps and finish (for keyboard-driving tests and tools).
     pub telemetry: Option<PathBuf>,
+    /// How the scene is drawn (default: the adapter's look).
+    pub look: crate::render::look::LookChoice,
 }
 
 /// What a `play` session measured.
@@ -66,6 +68,8 @@ pub struct PlayReport {
     pub adapter: String,
     /// The surface format.
     pub format: String,
+    /// How the scene was drawn.
+    pub look: Option<crate::render::look::Look>,
     /// Window size.
     pub width: u32,
     /// Window size.
@@ -76,8 +80,12 @@ pub struct PlayReport {
     pub race_frames: u32,
     /// Mean time between race frames (ms).
     pub race_frame_mean_ms: f64,
+    /// Median (ms).
+    pub race_frame_p50_ms: f64,
     /// 95th percentile (ms).
     pub race_frame_p95_ms: f64,
+    /// 99th percentile (ms).
+    pub race_frame_p99_ms: f64,
     /// Race frames per second at the mean.
     pub race_fps: f64,
     /// Cars in the race.
