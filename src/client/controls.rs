@@ -74,7 +74,7 @@ impl Action {
             Action::OrbitLeft => "Camera left",
             Action::OrbitRight => "Camera right",
             Action::NextCar => "Follow next car",
-            Action::Camera => "Chase / TV camera",
+            Action::Camera => "Chase / bumper / TV camera",
         }
     }
 }

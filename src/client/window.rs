@@ -23,7 +23,7 @@ use crate::client::game::{Command, Game, GameView, Phase};
 use crate::client::settings::Settings;
 use crate::client::ui::{hud, Screen, Ui, UiAction};
 use crate::net::discovery::{FoundGame, DISCOVERY_PORT};
-use crate::render::camera::ChaseSmoother;
+use crate::render::camera::{Camera, ChaseSmoother};
 use crate::render::gpu::{self, RenderError};
 use crate::render::scene::{interpolate, SceneBuilder};
 use crate::render::surface::WindowSurface;
@@ -121,6 +121,7 @@ pub fn play(options: PlayOptions) -> Result<PlayReport, WindowError> {
         follow: None,
         orbit: 0.0,
         tv: None,
+        bumper: false,
         smoother: ChaseSmoother::default(),
         last_camera: None,
         builder: None,
@@ -191,6 +192,8 @@ struct App {
     orbit: f32,
     /// The TV cameras, while they film instead of the chase camera.
     tv: Option<crate::render::camera::TvCameras>,
+    /// The bumper camera instead of the chase camera (when no TV camera films).
+    bumper: bool,
     smoother: ChaseSmoother,
     /// When the chase camera last moved (its smoothing runs on display time).
     last_camera: Option<Instant>,
@@ -315,10 +318,12 @@ impl App {
             return;
         }
         for action in self.ui.settings.bindings.actions_of(&name) {
+            // Chase, then the bumper, then the TV cameras, then chase again.
             if action == Action::Camera && down && !repeat {
-                self.tv = match self.tv.take() {
-                    Some(_) => None,
-                    None => Some(self.tv_cameras()),
+                (self.bumper, self.tv) = match (self.bumper, self.tv.take()) {
+                    (false, None) => (true, None),
+                    (true, _) => (false, Some(self.tv_cameras())),
+                    (false, Some(_)) => (false, None),
                 };
             }
             if action == Action::NextCar && down && !repeat {
@@ -453,6 +458,7 @@ impl App {
                 let chase = self.smoother.camera(smoothed, rot, speed, dt, self.orbit);
                 let camera = match self.tv.as_mut() {
                     Some(tv) => tv.film(pos),
+                    None if self.bumper => Camera::bumper(pos, rot),
                     None => chase,
                 };
                 self.sound.frame(&latest.view, &poses, &camera, follow, dt);

@@ -40,6 +40,16 @@ impl Camera {
         }
     }
 
+    /// On the bonnet of the car at `pos` heading `rot`, looking down the road ahead.
+    pub fn bumper(pos: Vec3, rot: Quat) -> Camera {
+        let eye = pos + rot * Vec3::new(0.0, 0.85, 0.4);
+        Camera {
+            eye,
+            target: eye + rot * Vec3::new(0.0, -0.6, 20.0),
+            fov_y: 70f32.to_radians(),
+        }
+    }
+
     /// Above the centre of `points` (the cars, the gates), far enough to see them all.
     pub fn overview(points: &[Vec3]) -> Camera {
         let (lo, hi) = points
@@ -237,6 +247,22 @@ impl ChaseSmoother {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_bumper_camera_sits_over_the_bonnet_and_looks_ahead() {
+        let yaw = Quat::from_rotation_y(0.5);
+        let cam = Camera::bumper(Vec3::new(3.0, 0.5, -2.0), yaw);
+        let forward = yaw * Vec3::Z;
+        // In front of the car's centre and above it, looking the way the car faces.
+        assert!((cam.eye - Vec3::new(3.0, 0.5, -2.0)).dot(forward) > 0.2);
+        assert!(cam.eye.y > 1.0);
+        assert!((cam.target - cam.eye).normalize().dot(forward) > 0.99);
+        // What is 30 m ahead on the road shows below the image's centre, as a driver sees it.
+        let (_, y) = cam
+            .project(Vec3::new(3.0, 0.0, -2.0) + forward * 30.0, 1280, 720)
+            .unwrap();
+        assert!(y > 360, "{y}");
+    }
 
     #[test]
     fn the_target_projects_to_the_image_centre() {

@@ -312,9 +312,33 @@ fn gate_instances(gate: &Gate, out: &mut Vec<Instance>) {
     });
 }
 
+/// A grid slot's box painted on the road (drawn only: the track and its fingerprint are
+/// untouched): a line across in front of the car and a short one down each side.
+fn grid_box(slot: &crate::sim::track::GridSlot, out: &mut Vec<Instance>) {
+    let rot = Quat::from_rotation_y(slot.yaw_deg.to_radians());
+    // Just above the road, so the paint neither fights it for depth nor floats.
+    let at = Vec3::from(slot.position) + Vec3::Y * 0.025;
+    for (centre, size) in [
+        (Vec3::new(0.0, 0.0, 2.6), Vec3::new(2.6, 0.01, 0.18)),
+        (Vec3::new(-1.21, 0.0, 1.85), Vec3::new(0.18, 0.01, 1.5)),
+        (Vec3::new(1.21, 0.0, 1.85), Vec3::new(0.18, 0.01, 1.5)),
+    ] {
+        out.push(Instance {
+            mesh: CUBE,
+            model: boxed(at + rot * centre, rot, size),
+            color: GRID_PAINT,
+            material: Material::Plain,
+        });
+    }
+}
+
 /// Colour of brake lights while braking, and unlit.
 pub const BRAKE_LIT: [f32; 3] = [1.0, 0.05, 0.02];
 const BRAKE_UNLIT: [f32; 3] = [0.3, 0.02, 0.02];
+/// Colour of headlights (always on).
+pub const HEADLIGHT: [f32; 3] = [1.0, 0.95, 0.78];
+/// Colour of the painted grid boxes.
+pub const GRID_PAINT: [f32; 3] = [0.93, 0.93, 0.91];
 const TYRE: [f32; 3] = [0.05, 0.05, 0.05];
 const HUB: [f32; 3] = [0.55, 0.55, 0.58];
 
@@ -333,6 +357,7 @@ struct PropDraw {
 pub struct CarShape {
     boxes: Vec<Mat4>,
     lights: [Vec3; 2],
+    heads: [Vec3; 2],
 }
 
 impl CarShape {
@@ -360,7 +385,18 @@ impl CarShape {
             let x = b.size[0] * 0.35;
             [Vec3::new(b.position[0] - x, y, z), Vec3::new(b.position[0] + x, y, z)]
         });
-        CarShape { boxes, lights }
+        // Headlights on the front face of the box reaching farthest forward.
+        let front = car
+            .chassis
+            .iter()
+            .max_by(|a, b| (a.position[2] + a.size[2] / 2.0).total_cmp(&(b.position[2] + b.size[2] / 2.0)));
+        let heads = front.map_or([Vec3::ZERO; 2], |b| {
+            let z = b.position[2] + b.size[2] / 2.0;
+            let y = b.position[1] + b.size[1] * 0.1;
+            let x = b.size[0] * 0.32;
+            [Vec3::new(b.position[0] - x, y, z), Vec3::new(b.position[0] + x, y, z)]
+        });
+        CarShape { boxes, lights, heads }
     }
 
     /// Pushes the car of `frame` at the pose `(pos, rot)` in `color` into `out`.
@@ -385,6 +421,14 @@ impl CarShape {
                 model: body * boxed(*at, Quat::IDENTITY, Vec3::new(0.35, 0.15, 0.06)),
                 color: light,
                 material: glow,
+            });
+        }
+        for at in &self.heads {
+            out.push(Instance {
+                mesh: CUBE,
+                model: body * boxed(*at, Quat::IDENTITY, Vec3::new(0.4, 0.14, 0.06)),
+                color: HEADLIGHT,
+                material: Material::Emissive,
             });
         }
         for w in &frame.wheels {
@@ -476,6 +520,9 @@ impl SceneBuilder {
                     material,
                 });
             }
+        }
+        for slot in &setup.track.grid {
+            grid_box(slot, &mut statics);
         }
         let cars = setup.cars.iter().map(|entry| CarShape::of(&entry.car)).collect();
         SceneBuilder {
@@ -569,6 +616,12 @@ mod tests {
         let gate_parts = scene.instances.iter().filter(|i| i.color == GATE_COLOR).count();
         assert_eq!(gate_parts, 3, "sequential: only the next gate, three parts");
         assert!(scene.instances.iter().any(|i| i.color == car_color(1)));
+        // Every grid slot's painted box (three strips), and two headlights a car that shine.
+        let paint = scene.instances.iter().filter(|i| i.color == GRID_PAINT).count();
+        assert_eq!(paint, 3 * setup.track.grid.len());
+        let heads: Vec<_> = scene.instances.iter().filter(|i| i.color == HEADLIGHT).collect();
+        assert_eq!(heads.len(), 4);
+        assert!(heads.iter().all(|i| i.material == Material::Emissive));
         for i in &scene.instances {
             assert!((i.mesh as usize) < scene.meshes.len());
         }
