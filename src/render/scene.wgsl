@@ -73,7 +73,7 @@ fn noise(p: vec2<f32>) -> f32 {
 // comparison sampler filters over the four nearest texels.
 fn sunlit(world: vec3<f32>, n: vec3<f32>) -> f32 {
     // A nudge along the normal keeps a surface from shadowing itself.
-    let s = g.sun_view_proj * vec4<f32>(world + n * 0.04, 1.0);
+    let s = g.sun_view_proj * vec4<f32>(world + n * 0.1, 1.0);
     let uv = vec2<f32>(s.x * 0.5 + 0.5, 0.5 - s.y * 0.5);
     let inside = all(uv > vec2<f32>(0.0)) && all(uv < vec2<f32>(1.0)) && s.z < 1.0;
     let lit = textureSampleCompareLevel(shadow_map, shadow_sampler, uv, s.z);
