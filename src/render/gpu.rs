@@ -147,13 +147,14 @@ fn buffer_with(
     b
 }
 
-/// A 2D texture of a size, format and usage.
-fn target_texture(
+/// A 2D texture of a size, format, usage and samples a pixel (what every target here is).
+pub(crate) fn target_texture(
     device: &wgpu::Device,
     label: &str,
     (width, height): (u32, u32),
     format: wgpu::TextureFormat,
     usage: wgpu::TextureUsages,
+    samples: u32,
 ) -> wgpu::Texture {
     device.create_texture(&wgpu::TextureDescriptor {
         label: Some(label),
@@ -163,7 +164,7 @@ fn target_texture(
             depth_or_array_layers: 1,
         },
         mip_level_count: 1,
-        sample_count: 1,
+        sample_count: samples,
         dimension: wgpu::TextureDimension::D2,
         format,
         usage,
@@ -591,24 +592,17 @@ impl Targets {
         (width, height): (u32, u32),
         samples: u32,
     ) -> Targets {
-        let size = wgpu::Extent3d {
-            width: width.max(1),
-            height: height.max(1),
-            depth_or_array_layers: 1,
-        };
+        let size = (width.max(1), height.max(1));
         let texture = |label: &str, format: wgpu::TextureFormat| {
-            device
-                .create_texture(&wgpu::TextureDescriptor {
-                    label: Some(label),
-                    size,
-                    mip_level_count: 1,
-                    sample_count: samples,
-                    dimension: wgpu::TextureDimension::D2,
-                    format,
-                    usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
-                    view_formats: &[],
-                })
-                .create_view(&wgpu::TextureViewDescriptor::default())
+            target_texture(
+                device,
+                label,
+                size,
+                format,
+                wgpu::TextureUsages::RENDER_ATTACHMENT,
+                samples,
+            )
+            .create_view(&wgpu::TextureViewDescriptor::default())
         };
         Targets {
             samples,
@@ -802,6 +796,7 @@ impl Renderer {
             (width, height),
             FORMAT,
             wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            1,
         );
         let targets = Targets::new(&device, FORMAT, (width, height), look.samples);
         let readback = readback_buffer(&device, width, height);

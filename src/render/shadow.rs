@@ -2,7 +2,7 @@
 //! camera looks at that the shadow map covers (snapped to whole texels so shadows do not
 //! crawl as the camera moves), and the depth texture and comparison sampler the scene shader
 //! reads. The casters are drawn into it by [`crate::render::gpu::ScenePipeline`].
-//! May import: wgpu, glam, render::camera.
+//! May import: wgpu, glam, render::{camera, gpu}.
 
 use glam::{Mat4, Vec3, Vec4Swizzles};
 
@@ -58,20 +58,14 @@ pub struct ShadowMap {
 impl ShadowMap {
     /// A `SIZE` x `SIZE` shadow map on `device`.
     pub fn new(device: &wgpu::Device) -> ShadowMap {
-        let texture = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("shadow map"),
-            size: wgpu::Extent3d {
-                width: SIZE,
-                height: SIZE,
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: FORMAT,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
-            view_formats: &[],
-        });
+        let texture = crate::render::gpu::target_texture(
+            device,
+            "shadow map",
+            (SIZE, SIZE),
+            FORMAT,
+            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+            1,
+        );
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("shadow"),
             address_mode_u: wgpu::AddressMode::ClampToEdge,
