@@ -111,6 +111,14 @@ fn the_render_command_writes_a_png_and_rejects_bad_sizes() {
         .unwrap();
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("16..=8192"));
+    // Only 1 or 4 samples a pixel: anything else is refused before a renderer starts.
+    let bad_samples = std::process::Command::new(env!("CARGO_BIN_EXE_lockrace"))
+        .args(["render", "--msaa", "3", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(bad_samples.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad_samples.stderr).contains("1 (no multisampling) or 4"));
     if !adapter_or_skip() {
         return;
     }
