@@ -18,6 +18,8 @@ use lockrace::render::offscreen::{check_image, render_shot, Shot};
 
 #[path = "render/looks.rs"]
 mod looks;
+#[path = "render/models.rs"]
+mod models;
 
 /// Whether an adapter exists; in CI its absence fails.
 fn adapter_or_skip() -> bool {

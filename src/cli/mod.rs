@@ -104,6 +104,16 @@ pub enum CarCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Read and validate a car model (glTF 2.0: `.glb`, or `.gltf` with embedded buffers) as
+    /// the renderer would, then print its parts, triangles and size; exit 2 on an error. A model
+    /// named after a car (`coupe.glb`) in `DIR/cars/` replaces that car's with `--assets DIR`.
+    Model {
+        /// The model file.
+        file: PathBuf,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 /// `lockrace replay ...`.
@@ -464,6 +474,8 @@ pub enum CameraArg {
     Chase,
     /// Over the whole track.
     Overview,
+    /// Close to car 0, from its front quarter.
+    Closeup,
 }
 
 /// Parses `WIDTHxHEIGHT`.

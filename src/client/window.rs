@@ -75,6 +75,12 @@ pub fn play(options: PlayOptions) -> Result<PlayReport, WindowError> {
         crate::assets::Assets::with_folder(options.assets.as_deref())
             .map_err(|e| WindowError::Window(e.to_string()))?,
     );
+    // The car models: the shipped ones, and any that the asset folder adds or replaces; a
+    // broken model stops here with its file and problem, not mid-race.
+    let models = match options.assets.as_deref() {
+        Some(dir) => crate::render::model::load::with_dir(dir).map_err(|e| WindowError::Window(e.to_string()))?,
+        None => crate::render::model::Models::shipped().clone(),
+    };
     let mut ui = Ui::new(
         settings,
         assets.tracks.keys().cloned().collect(),
@@ -111,6 +117,7 @@ pub fn play(options: PlayOptions) -> Result<PlayReport, WindowError> {
     let sound = sound::WindowSound::open(&ui.settings.sound);
     let mut app = App {
         assets,
+        models,
         sound,
         options,
         settings_path,
@@ -181,6 +188,8 @@ struct Gpu {
 struct App {
     /// The asset set every game of the window uses (`PlayOptions::assets`).
     assets: Arc<crate::assets::Assets>,
+    /// The car models every race of the window draws.
+    models: crate::render::model::Models,
     sound: sound::WindowSound,
     options: PlayOptions,
     settings_path: Option<PathBuf>,
@@ -418,7 +427,7 @@ impl App {
         if let Some(v) = view.as_ref() {
             if let Some(setup) = &v.race_setup {
                 if !self.builder.as_ref().is_some_and(|(s, _)| Arc::ptr_eq(s, setup)) {
-                    self.builder = Some((setup.clone(), SceneBuilder::new(setup)));
+                    self.builder = Some((setup.clone(), SceneBuilder::with_models(setup, &self.models)));
                     self.sound.new_race(&setup.surfaces.surfaces);
                     self.smoother = ChaseSmoother::default();
                     if self.tv.is_some() {

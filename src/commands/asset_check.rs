@@ -1,6 +1,6 @@
-//! `lockrace track check` and `lockrace car check`: the report of one's own file, or its
-//! error (exit 2).
-//! May import: lockrace::{cli, tools::asset_check}, anyhow, serde_json.
+//! `lockrace track check`, `lockrace car check` and `lockrace car model`: the report of one's
+//! own file, or its error (exit 2).
+//! May import: lockrace::{cli, tools::asset_check, render::model}, anyhow, serde_json.
 
 use std::process::ExitCode;
 
@@ -62,13 +62,60 @@ pub fn track(cmd: TrackCommand) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// `car model FILE`: the model as the renderer reads it.
+#[cfg(feature = "render")]
+fn model(file: &std::path::Path, json: bool) -> Result<ExitCode> {
+    use lockrace::render::model::load;
+    let model = match load::read(file) {
+        Ok(m) => m,
+        Err(e) => return refuse(e),
+    };
+    let size = model.bounds.1 - model.bounds.0;
+    let parts: Vec<serde_json::Value> = model
+        .parts
+        .iter()
+        .map(|p| serde_json::json!({"role": format!("{:?}", p.role), "triangles": p.mesh.indices.len() / 3}))
+        .collect();
+    if json {
+        let report = serde_json::json!({
+            "file": file.display().to_string(),
+            "triangles": model.triangles(),
+            "size_m": [size.x, size.y, size.z],
+            "parts": parts,
+        });
+        println!("{report}");
+    } else {
+        println!(
+            "{}: ok, {} triangles, {:.2} m wide, {:.2} m high, {:.2} m long",
+            file.display(),
+            model.triangles(),
+            size.x,
+            size.y,
+            size.z
+        );
+        for p in &model.parts {
+            println!("  {:?}: {} triangles", p.role, p.mesh.indices.len() / 3);
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 pub fn car(cmd: CarCommand) -> Result<ExitCode> {
-    let CarCommand::Check {
-        file,
-        track,
-        laps,
-        json,
-    } = cmd;
+    let (file, track, laps, json) =
+        match cmd {
+            CarCommand::Check {
+                file,
+                track,
+                laps,
+                json,
+            } => (file, track, laps, json),
+            #[cfg(feature = "render")]
+            CarCommand::Model { file, json } => return model(&file, json),
+            #[cfg(not(feature = "render"))]
+            CarCommand::Model { .. } => return refuse(
+                "reading car models needs the `render` feature: cargo run --release --features game -- car model FILE",
+            ),
+        };
     let report = match asset_check::check_car(&file, super::folder(), &track, laps) {
         Ok(r) => r,
         Err(e) => return refuse(e),

@@ -20,10 +20,12 @@ fn shot(track: &str, cars: u8, tick: u32, camera: CameraArg, size: (u32, u32), l
         camera: match camera {
             CameraArg::Chase => CameraMode::Chase,
             CameraArg::Overview => CameraMode::Overview,
+            CameraArg::Closeup => CameraMode::CloseUp,
         },
         width: size.0,
         height: size.1,
         look: look_choice(look),
+        models: None,
     }
 }
 
@@ -42,10 +44,20 @@ pub fn look_choice(args: LookArgs) -> lockrace::render::look::LookChoice {
     }
 }
 
+/// The car models of `--assets DIR` over the shipped ones (`None` without a folder).
+#[cfg(feature = "render")]
+pub fn models() -> Result<Option<std::sync::Arc<lockrace::render::model::Models>>> {
+    Ok(match super::folder() {
+        Some(dir) => Some(std::sync::Arc::new(lockrace::render::model::load::with_dir(dir)?)),
+        None => None,
+    })
+}
+
 #[cfg(feature = "render")]
 pub fn run(args: RenderArgs) -> Result<ExitCode> {
     let assets = super::assets()?;
-    let shot = shot(&args.track, args.cars, args.tick, args.camera, args.size, args.look);
+    let mut shot = shot(&args.track, args.cars, args.tick, args.camera, args.size, args.look);
+    shot.models = models()?;
     let (image, scene, camera, adapter) = offscreen::render_shot(&assets, &shot)?;
     image.write_png(&args.out)?;
     eprintln!(

@@ -14,6 +14,8 @@ pub enum CameraMode {
     Chase,
     /// High above the track's centre.
     Overview,
+    /// Close to the followed car, from its front quarter (a look at the car itself).
+    CloseUp,
 }
 
 /// A perspective camera.
@@ -47,6 +49,16 @@ impl Camera {
             eye,
             target: eye + rot * Vec3::new(0.0, -0.6, 20.0),
             fov_y: 70f32.to_radians(),
+        }
+    }
+
+    /// Near the car at `pos` heading `rot`, from ahead and to its left, low: the car fills
+    /// the picture.
+    pub fn close_up(pos: Vec3, rot: Quat) -> Camera {
+        Camera {
+            eye: pos + rot * Vec3::new(3.4, 1.3, 4.4),
+            target: pos + rot * Vec3::new(0.0, 0.45, -0.2),
+            fov_y: 42f32.to_radians(),
         }
     }
 

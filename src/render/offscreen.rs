@@ -1,8 +1,9 @@
 //! Offscreen rendering of a bot race: `lockrace render` (a PNG of tick T), the image checks the
 //! tests use (not blank, each car's colour near its projected position, the gate colour
 //! present), and `lockrace bench render` (frame times).
-//! May import: render::{scene, camera, gpu, look}, sim, assets, serde.
+//! May import: render::{scene, camera, gpu, look, model}, sim, assets, serde.
 
+use std::sync::Arc;
 use std::time::Instant;
 
 use glam::Vec3;
@@ -12,7 +13,9 @@ use crate::assets::Assets;
 use crate::render::camera::{Camera, CameraMode};
 use crate::render::gpu::{Image, RenderError, Renderer};
 use crate::render::look::{Look, LookChoice};
+use crate::render::model::Models;
 use crate::render::scene::{self, car_color, Scene, GATE_COLOR};
+use crate::sim::view::RaceView;
 use crate::sim::{Driver, Sim};
 
 /// What to render.
@@ -32,6 +35,8 @@ pub struct Shot {
     pub height: u32,
     /// How it is drawn (default: the adapter's look, [`Look::for_adapter`]).
     pub look: LookChoice,
+    /// The car models (default, `None`: the shipped ones, [`Models::shipped`]).
+    pub models: Option<Arc<Models>>,
 }
 
 impl Default for Shot {
@@ -46,6 +51,7 @@ impl Default for Shot {
             width: 1280,
             height: 720,
             look: LookChoice::default(),
+            models: None,
         }
     }
 }
@@ -66,11 +72,16 @@ pub fn stage(assets: &Assets, shot: &Shot) -> Result<(Sim, Scene, Camera), Strin
     while sim.tick().0 < shot.tick && !sim.is_over() {
         sim.step(&inputs);
     }
-    let scene = scene::build(&sim, 0, None);
+    let models = shot.models.as_deref().unwrap_or(Models::shipped());
+    let scene = scene::SceneBuilder::with_models(sim.setup(), models).frame(&RaceView::of(&sim), 0, None);
     let camera = match shot.camera {
         CameraMode::Chase => {
             let (p, r) = scene.cars.first().copied().unwrap_or_default();
             Camera::chase(p, r, 0.0)
+        }
+        CameraMode::CloseUp => {
+            let (p, r) = scene.cars.first().copied().unwrap_or_default();
+            Camera::close_up(p, r)
         }
         CameraMode::Overview => {
             let mut points: Vec<Vec3> = scene.cars.iter().map(|c| c.0).collect();

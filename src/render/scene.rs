@@ -1,14 +1,18 @@
 //! What to draw, computed on the CPU from a sim (read only; rendering never touches it): the
 //! meshes (a unit cube, a sphere, the track's triangle meshes) and one instance per thing
-//! (model matrix and colour). Track objects in their colour (mesh parts by surface), dynamic props, cars (chassis
-//! boxes in the player's colour, wheels), the checkpoint gates the followed car may see (seed
-//! rule: sequential shows only the next gate, random all remaining, then the finish), start grid
-//! posts for the first 5 s, and a ground plane.
-//! May import: sim, assets, glam.
+//! (model matrix and colour). Track objects in their colour (mesh parts by surface), dynamic
+//! props, cars (their glTF models from `render::model`, paint in the player's colour, or their
+//! chassis boxes when a car has no model; wheels), the checkpoint gates the followed car may
+//! see (seed rule: sequential shows only the next gate, random all remaining, then the finish),
+//! start grid posts for the first 5 s, and a ground plane.
+//! May import: sim, assets, render::model, glam.
 
 use glam::{Mat4, Quat, Vec3};
 
+use std::collections::BTreeMap;
 use std::sync::Arc;
+
+use crate::render::model::{Model, Models, PartRole};
 
 use crate::sim::race::RaceState;
 use crate::sim::track::{rotation_from_degrees, CheckpointOrder, Gate, Shape, TrackSpec};
@@ -351,13 +355,20 @@ struct PropDraw {
     material: Material,
 }
 
-/// A car's drawn shape: its chassis boxes (local model matrices) and its rear lights' local
-/// centres; the wheels come with each frame.
+/// A model's parts as drawn: (mesh index, role, the file's colour).
+type PartDraws = Vec<(u32, PartRole, [f32; 3])>;
+
+/// A car's drawn shape: its model's parts, or (a car without a model) its chassis boxes
+/// (local model matrices) with rear lights and headlights placed on them; the wheels come with
+/// each frame, drawn with the wheel model when there is one.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CarShape {
     boxes: Vec<Mat4>,
     lights: [Vec3; 2],
     heads: [Vec3; 2],
+    /// The model's parts: (mesh index, role, the file's colour).
+    model: Option<PartDraws>,
+    wheel: Option<PartDraws>,
 }
 
 impl CarShape {
@@ -396,12 +407,55 @@ impl CarShape {
             let x = b.size[0] * 0.32;
             [Vec3::new(b.position[0] - x, y, z), Vec3::new(b.position[0] + x, y, z)]
         });
-        CarShape { boxes, lights, heads }
+        CarShape {
+            boxes,
+            lights,
+            heads,
+            model: None,
+            wheel: None,
+        }
     }
 
     /// Pushes the car of `frame` at the pose `(pos, rot)` in `color` into `out`.
     pub fn draw(&self, frame: &CarFrame, (pos, rot): (Vec3, Quat), color: [f32; 3], out: &mut Vec<Instance>) {
         let body = Mat4::from_rotation_translation(rot, pos);
+        let braking = frame.brake > 0.05;
+        if let Some(parts) = &self.model {
+            for (mesh, role, own) in parts {
+                out.push(part_instance(*mesh, body, *role, *own, color, braking));
+            }
+        } else {
+            self.draw_boxes(body, color, braking, out);
+        }
+        for w in &frame.wheels {
+            // Steer about the car's up axis, then spin about the axle (x).
+            let turn = Mat4::from_rotation_translation(Quat::from_rotation_y(w.steer_angle), w.center)
+                * Mat4::from_quat(Quat::from_rotation_x(w.spin_angle));
+            let size = Mat4::from_scale(Vec3::new(w.width, w.radius, w.radius));
+            if let Some(parts) = &self.wheel {
+                for (mesh, role, own) in parts {
+                    out.push(part_instance(*mesh, body * turn * size, *role, *own, color, braking));
+                }
+                continue;
+            }
+            out.push(Instance {
+                mesh: CYLINDER,
+                model: body * turn * size,
+                color: TYRE,
+                material: Material::Rubber,
+            });
+            // A spoke across the hub shows the spin.
+            out.push(Instance {
+                mesh: CUBE,
+                model: body * turn * Mat4::from_scale(Vec3::new(w.width * 1.05, w.radius * 1.5, w.radius * 0.3)),
+                color: HUB,
+                material: Material::Concrete,
+            });
+        }
+    }
+
+    /// The chassis boxes in the player's colour, with their lights.
+    fn draw_boxes(&self, body: Mat4, color: [f32; 3], braking: bool, out: &mut Vec<Instance>) {
         for local in &self.boxes {
             out.push(Instance {
                 mesh: CUBE,
@@ -410,7 +464,7 @@ impl CarShape {
                 material: Material::Paint,
             });
         }
-        let (light, glow) = if frame.brake > 0.05 {
+        let (light, glow) = if braking {
             (BRAKE_LIT, Material::Emissive)
         } else {
             (BRAKE_UNLIT, Material::Plain)
@@ -431,25 +485,40 @@ impl CarShape {
                 material: Material::Emissive,
             });
         }
-        for w in &frame.wheels {
-            // Steer about the car's up axis, then spin about the axle (x).
-            let turn = Mat4::from_rotation_translation(Quat::from_rotation_y(w.steer_angle), w.center)
-                * Mat4::from_quat(Quat::from_rotation_x(w.spin_angle));
-            out.push(Instance {
-                mesh: CYLINDER,
-                model: body * turn * Mat4::from_scale(Vec3::new(w.width, w.radius, w.radius)),
-                color: TYRE,
-                material: Material::Rubber,
-            });
-            // A spoke across the hub shows the spin.
-            out.push(Instance {
-                mesh: CUBE,
-                model: body * turn * Mat4::from_scale(Vec3::new(w.width * 1.05, w.radius * 1.5, w.radius * 0.3)),
-                color: HUB,
-                material: Material::Concrete,
-            });
-        }
     }
+}
+
+/// One model part as drawn: paint in the player's colour, lights lit (the rear ones while
+/// braking), the rest in the file's colour with the role's shading.
+fn part_instance(mesh: u32, model: Mat4, role: PartRole, own: [f32; 3], paint: [f32; 3], braking: bool) -> Instance {
+    let (color, material) = match role {
+        PartRole::Paint => (paint, Material::Paint),
+        PartRole::Glass => (own, Material::Glass),
+        PartRole::Rubber => (own, Material::Rubber),
+        PartRole::Metal => (own, Material::Concrete),
+        PartRole::HeadLight => (HEADLIGHT, Material::Emissive),
+        PartRole::BrakeLight if braking => (BRAKE_LIT, Material::Emissive),
+        PartRole::BrakeLight => (BRAKE_UNLIT, Material::Plain),
+        PartRole::Trim => (own, Material::Plain),
+    };
+    Instance {
+        mesh,
+        model,
+        color,
+        material,
+    }
+}
+
+/// Adds a model's part meshes to `meshes`; returns what a [`CarShape`] draws of them.
+fn add_model(model: &Model, meshes: &mut Vec<Mesh>) -> PartDraws {
+    model
+        .parts
+        .iter()
+        .map(|part| {
+            meshes.push(part.mesh.clone());
+            (meshes.len() as u32 - 1, part.role, part.color)
+        })
+        .collect()
 }
 
 /// The colour of a time trial's ghost: pale, so it reads as no one's car.
@@ -468,8 +537,14 @@ pub struct SceneBuilder {
 }
 
 impl SceneBuilder {
-    /// The builder of `setup`'s race.
+    /// The builder of `setup`'s race, with the shipped car models ([`Models::shipped`]).
     pub fn new(setup: &RaceSetup) -> SceneBuilder {
+        SceneBuilder::with_models(setup, Models::shipped())
+    }
+
+    /// The builder of `setup`'s race, drawing each car with its model in `models` (by car
+    /// name; a car without one is drawn as its chassis boxes).
+    pub fn with_models(setup: &RaceSetup, models: &Models) -> SceneBuilder {
         let mut meshes = vec![cube(), sphere(10, 16), cylinder(16)];
         // Ground far around, just below the track's own floor.
         let mut statics = vec![Instance {
@@ -524,7 +599,20 @@ impl SceneBuilder {
         for slot in &setup.track.grid {
             grid_box(slot, &mut statics);
         }
-        let cars = setup.cars.iter().map(|entry| CarShape::of(&entry.car)).collect();
+        // Each model's meshes once per race, however many cars use it.
+        let wheel = models.wheel().map(|w| add_model(w, &mut meshes));
+        let mut added: BTreeMap<&str, PartDraws> = BTreeMap::new();
+        let mut cars = Vec::with_capacity(setup.cars.len());
+        for entry in &setup.cars {
+            let mut shape = CarShape::of(&entry.car);
+            let name = entry.car.name.as_str();
+            if let Some(model) = models.car(name) {
+                let parts = added.entry(name).or_insert_with(|| add_model(model, &mut meshes));
+                shape.model = Some(parts.clone());
+                shape.wheel = wheel.clone();
+            }
+            cars.push(shape);
+        }
         SceneBuilder {
             meshes: Arc::new(meshes),
             statics,
@@ -619,8 +707,9 @@ mod tests {
         // Every grid slot's painted box (three strips), and two headlights a car that shine.
         let paint = scene.instances.iter().filter(|i| i.color == GRID_PAINT).count();
         assert_eq!(paint, 3 * setup.track.grid.len());
+        // The models' headlights: one part a car.
         let heads: Vec<_> = scene.instances.iter().filter(|i| i.color == HEADLIGHT).collect();
-        assert_eq!(heads.len(), 4);
+        assert_eq!(heads.len(), 2);
         assert!(heads.iter().all(|i| i.material == Material::Emissive));
         for i in &scene.instances {
             assert!((i.mesh as usize) < scene.meshes.len());
@@ -653,13 +742,17 @@ mod tests {
         }
         let view = RaceView::of(&sim);
         let braking = builder.frame(&view, 0, None);
-        assert_eq!(lit(&braking), 2, "two brake lights while braking");
+        assert_eq!(
+            lit(&braking),
+            1,
+            "the model's rear lights (one part) light while braking"
+        );
         assert!(view.cars[0].wheels.iter().any(|w| w.steer_angle.abs() > 0.05));
-        // Wheel instances (cylinders) carry the steering: some are turned about y.
+        // Wheel instances (the wheel model's tyres) carry the steering: some are turned about y.
         let turned = braking
             .instances
             .iter()
-            .filter(|i| i.mesh == CYLINDER)
+            .filter(|i| i.material == Material::Rubber)
             .filter(|i| {
                 let body = Mat4::from_quat(view.cars[0].rotation).inverse();
                 let axle = (body * i.model).transform_vector3(Vec3::X).normalize();

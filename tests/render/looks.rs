@@ -29,6 +29,7 @@ fn shot(samples: u32, shadows: bool) -> Shot {
             shadows,
             detail: true,
         }),
+        models: None,
     }
 }
 
