@@ -8,7 +8,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds="${1:-20}"; shift || true
 targets=("$@")
-[ ${#targets[@]} -gt 0 ] || targets=(packet_decode secure_channel snapshot_restore replay_parse lockstep_scenario track_file)
+[ ${#targets[@]} -gt 0 ] || targets=(packet_decode secure_channel snapshot_restore replay_parse lockstep_scenario track_file car_model)
 # Bounded memory: any single allocation over 128 MB or a process over 1.5 GB is a failure.
 for t in "${targets[@]}"; do
   echo "== fuzz $t for ${seconds}s"

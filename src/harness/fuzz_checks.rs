@@ -1,7 +1,7 @@
 //! The properties the fuzz targets check (`fuzz/`, nightly), as plain functions so that stable
 //! `cargo test` replays the committed corpus (`tests/core/fuzz_corpus.rs`) through the very same
 //! checks. Each takes arbitrary bytes and panics only when a property is broken.
-//! May import: net::{messages, frame_code, discovery, secure}, baseline::wire, sim, record::replay, assets, arbitrary.
+//! May import: net::{messages, frame_code, discovery, secure}, baseline::wire, sim, record::replay, assets, render::model, arbitrary.
 
 use std::net::SocketAddr;
 use std::sync::OnceLock;
@@ -343,6 +343,35 @@ pub fn check_secure_channel(data: &[u8]) {
         }
         // A handshake answer (a flipped kind byte can make a hello) stays an answer: no data.
         host.take_outbox();
+    }
+}
+
+/// Arbitrary bytes as a car model (`car_model` target, feature `models`): a clean error that
+/// names the file, or a model within every cap whose triangles index its own vertices, all
+/// finite, read the same twice.
+#[cfg(feature = "models")]
+pub fn check_car_model(data: &[u8]) {
+    use crate::render::model::load::{parse, MAX_EXTENT, MAX_TRIANGLES};
+    match parse("fuzz.glb", data) {
+        Err(e) => assert!(e.to_string().starts_with("fuzz.glb: "), "the error names the file: {e}"),
+        Ok(model) => {
+            assert!(!model.parts.is_empty() && model.triangles() <= MAX_TRIANGLES);
+            for part in &model.parts {
+                let m = &part.mesh;
+                assert!(m.indices.len().is_multiple_of(3));
+                assert!(m.indices.iter().all(|i| (*i as usize) < m.vertices.len()));
+                assert!(m
+                    .vertices
+                    .iter()
+                    .all(|v| v.position.iter().chain(&v.normal).all(|f| f.is_finite())));
+            }
+            let (lo, hi) = model.bounds;
+            assert!((hi - lo).max_element() <= MAX_EXTENT);
+            assert!(
+                parse("fuzz.glb", data).expect("it read once") == model,
+                "the same bytes, the same model"
+            );
+        }
     }
 }
 

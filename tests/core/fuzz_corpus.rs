@@ -57,6 +57,12 @@ fn track_file_corpus() {
     replay_all("track_file", check_track_file);
 }
 
+#[cfg(feature = "models")]
+#[test]
+fn car_model_corpus() {
+    replay_all("car_model", lockrace::harness::fuzz_checks::check_car_model);
+}
+
 #[test]
 fn secure_channel_corpus() {
     replay_all("secure_channel", check_secure_channel);

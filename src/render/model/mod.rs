@@ -2,12 +2,12 @@
 //! in the car's frame (metres, +z forward, +y up, +x left). The shipped models are binary
 //! glTF files in `assets/cars/` (`<car>.glb`, `wheel.glb`, made by
 //! `scripts/gen_car_models.py`), compiled into the binary; a directory given with `--assets`
-//! may hold models of its own that replace or add to them. Reading glTF (feature `render`) is
-//! `load`; without it every car is drawn as its chassis boxes. The physics never sees a model.
+//! may hold models of its own that replace or add to them. Reading glTF (feature `models`, part
+//! of `render`) is `load`; without it every car is drawn as its chassis boxes. The physics never sees a model.
 //! May import: render::scene (Mesh), assets (file caps), gltf, base64, glam, thiserror, std::fs.
 
-#[cfg(feature = "render")]
-#[cfg_attr(docsrs, doc(cfg(feature = "render")))]
+#[cfg(feature = "models")]
+#[cfg_attr(docsrs, doc(cfg(feature = "models")))]
 pub mod load;
 
 use std::collections::BTreeMap;
@@ -140,11 +140,11 @@ impl Models {
     }
 
     /// The models compiled into the binary, read once per process. Without the feature
-    /// `render` (no glTF reader) there are none.
+    /// `models` (no glTF reader; `render` includes it) there are none.
     pub fn shipped() -> &'static Models {
         static SHIPPED: OnceLock<Models> = OnceLock::new();
         SHIPPED.get_or_init(|| {
-            #[cfg(feature = "render")]
+            #[cfg(feature = "models")]
             {
                 // The shipped files are checked by the tests; a broken one would be a build bug,
                 // drawn as boxes rather than stopping a race.
@@ -153,7 +153,7 @@ impl Models {
                     Models::none()
                 })
             }
-            #[cfg(not(feature = "render"))]
+            #[cfg(not(feature = "models"))]
             {
                 Models::none()
             }
