@@ -185,6 +185,7 @@ fn parse_model(bytes: &[u8]) -> Result<Model, ModelProblem> {
         return Err(ModelProblem::TooLarge);
     }
     check_glb_header(bytes)?;
+    check_position_accessors(bytes)?;
     let gltf = gltf::Gltf::from_slice(bytes).map_err(|e| ModelProblem::Gltf(e.to_string()))?;
     let buffers = buffer_data(&gltf)?;
     let document = &gltf.document;
@@ -240,6 +241,39 @@ fn check_glb_header(bytes: &[u8]) -> Result<(), ModelProblem> {
             "it names {length} bytes, the file has {} (and a JSON chunk needs at least 20)",
             bytes.len()
         )));
+    }
+    Ok(())
+}
+
+/// gltf-json's own validation indexes the accessor list with a primitive's POSITION
+/// accessor unchecked (a file naming an accessor it lacks panics there, found by the
+/// `car_model` fuzz target): read the JSON once here and refuse such a reference first.
+fn check_position_accessors(bytes: &[u8]) -> Result<(), ModelProblem> {
+    let json = if bytes.starts_with(b"glTF") {
+        // The header is checked: 12 bytes, then the first chunk's length and type.
+        let length = bytes
+            .get(12..16)
+            .map(|w| u32::from_le_bytes([w[0], w[1], w[2], w[3]]) as usize)
+            .unwrap_or(0);
+        bytes
+            .get(20..20usize.saturating_add(length))
+            .ok_or_else(|| ModelProblem::Header(format!("a JSON chunk of {length} bytes runs past the file")))?
+    } else {
+        bytes
+    };
+    let root = gltf::json::Root::from_slice(json).map_err(|e| ModelProblem::Gltf(e.to_string()))?;
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        for (p, primitive) in mesh.primitives.iter().enumerate() {
+            for accessor in primitive.attributes.values() {
+                if accessor.value() >= root.accessors.len() {
+                    return Err(ModelProblem::Primitive {
+                        mesh: m,
+                        primitive: p,
+                        problem: format!("an attribute names accessor {}, the file has {}", accessor.value(), root.accessors.len()),
+                    });
+                }
+            }
+        }
     }
     Ok(())
 }
@@ -695,6 +729,10 @@ mod tests {
             let err = parse("bad.glb", &bytes).expect_err(what).to_string();
             assert!(err.starts_with("bad.glb: ") && err.contains(expect), "{what}: {err}");
         }
+        // Found by the car_model fuzz target: gltf-json indexed the accessors unchecked.
+        let json = r#"{"asset":{"version":"2.0"},"meshes":[{"primitives":[{"attributes":{"POSITION":0}}]}]}"#;
+        let err = parse("bad.gltf", json.as_bytes()).unwrap_err().to_string();
+        assert!(err.contains("names accessor 0, the file has 0"), "{err}");
         // A truncation at every length is an error, never a panic.
         for cut in 0..good.len() {
             assert!(parse("cut.glb", &good[..cut]).is_err(), "cut at {cut}");
