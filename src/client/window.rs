@@ -118,6 +118,7 @@ pub fn play(options: PlayOptions) -> Result<PlayReport, WindowError> {
     let mut app = App {
         assets,
         models,
+        marks: Default::default(),
         sound,
         options,
         settings_path,
@@ -190,6 +191,8 @@ struct App {
     assets: Arc<crate::assets::Assets>,
     /// The car models every race of the window draws.
     models: crate::render::model::Models,
+    /// The current race's skid marks and tyre smoke.
+    marks: crate::render::marks::TyreMarks,
     sound: sound::WindowSound,
     options: PlayOptions,
     settings_path: Option<PathBuf>,
@@ -428,6 +431,7 @@ impl App {
             if let Some(setup) = &v.race_setup {
                 if !self.builder.as_ref().is_some_and(|(s, _)| Arc::ptr_eq(s, setup)) {
                     self.builder = Some((setup.clone(), SceneBuilder::with_models(setup, &self.models)));
+                    self.marks = crate::render::marks::TyreMarks::default();
                     self.sound.new_race(&setup.surfaces.surfaces);
                     self.smoother = ChaseSmoother::default();
                     if self.tv.is_some() {
@@ -446,6 +450,8 @@ impl App {
                     None => (latest.view.poses(), 0.0),
                 };
                 let mut s = builder.frame(&latest.view, follow, Some(&poses));
+                self.marks.update(&latest.view);
+                self.marks.draw(latest.view.tick, &mut s);
                 // The ghost is a tick behind like the cars: from the previous view on.
                 if let (Some(t), Some(slot)) = (&self.trial, v.slot) {
                     let base = previous.as_ref().map_or(&latest.view, |p| &p.view);

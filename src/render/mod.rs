@@ -1,5 +1,6 @@
-//! Rendering: what to draw from a sim (`scene`, CPU only) and cameras (`camera`), always
-//! built (the offline sound mix hears the race from the chase camera); the wgpu renderer
+//! Rendering: what to draw from a sim (`scene`, CPU only), the car models (`model`), skid
+//! marks and tyre smoke (`marks`) and cameras (`camera`), always built (the offline sound mix
+//! hears the race from the chase camera); the wgpu renderer
 //! (`gpu`), `offscreen` and a window's `surface` need the feature `render`. Rendering reads the sim and never
 //! changes it. `offscreen` renders a bot race at a tick into a PNG (`lockrace render`) and
 //! checks images.
@@ -12,6 +13,7 @@ pub mod gpu;
 #[cfg(feature = "render")]
 #[cfg_attr(docsrs, doc(cfg(feature = "render")))]
 pub mod look;
+pub mod marks;
 pub mod model;
 #[cfg(feature = "render")]
 #[cfg_attr(docsrs, doc(cfg(feature = "render")))]

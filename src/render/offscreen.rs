@@ -1,7 +1,7 @@
 //! Offscreen rendering of a bot race: `lockrace render` (a PNG of tick T), the image checks the
 //! tests use (not blank, each car's colour near its projected position, the gate colour
 //! present), and `lockrace bench render` (frame times).
-//! May import: render::{scene, camera, gpu, look, model}, sim, assets, serde.
+//! May import: render::{scene, camera, gpu, look, model, marks}, sim, assets, serde.
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -13,6 +13,7 @@ use crate::assets::Assets;
 use crate::render::camera::{Camera, CameraMode};
 use crate::render::gpu::{Image, RenderError, Renderer};
 use crate::render::look::{Look, LookChoice};
+use crate::render::marks::TyreMarks;
 use crate::render::model::Models;
 use crate::render::scene::{self, car_color, Scene, GATE_COLOR};
 use crate::sim::view::RaceView;
@@ -69,11 +70,14 @@ pub fn stage(assets: &Assets, shot: &Shot) -> Result<(Sim, Scene, Camera), Strin
         inputs: vec![Default::default(); cars.len()],
         retire: 0,
     };
+    let mut marks = TyreMarks::default();
     while sim.tick().0 < shot.tick && !sim.is_over() {
         sim.step(&inputs);
+        marks.update(&RaceView::of(&sim));
     }
     let models = shot.models.as_deref().unwrap_or(Models::shipped());
-    let scene = scene::SceneBuilder::with_models(sim.setup(), models).frame(&RaceView::of(&sim), 0, None);
+    let mut scene = scene::SceneBuilder::with_models(sim.setup(), models).frame(&RaceView::of(&sim), 0, None);
+    marks.draw(sim.tick().0, &mut scene);
     let camera = match shot.camera {
         CameraMode::Chase => {
             let (p, r) = scene.cars.first().copied().unwrap_or_default();

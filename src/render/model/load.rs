@@ -269,7 +269,11 @@ fn check_position_accessors(bytes: &[u8]) -> Result<(), ModelProblem> {
                     return Err(ModelProblem::Primitive {
                         mesh: m,
                         primitive: p,
-                        problem: format!("an attribute names accessor {}, the file has {}", accessor.value(), root.accessors.len()),
+                        problem: format!(
+                            "an attribute names accessor {}, the file has {}",
+                            accessor.value(),
+                            root.accessors.len()
+                        ),
                     });
                 }
             }
