@@ -84,7 +84,7 @@ impl TyreMarks {
                 }
                 // The contact patch, lifted off the ground so the strip never fights it.
                 let patch = car.position + car.rotation * (w.center - Vec3::Y * w.radius) + up * 0.015;
-                if w.slip >= SMOKE_SLIP && view.tick % 3 == 0 {
+                if w.slip >= SMOKE_SLIP && view.tick.is_multiple_of(3) {
                     if self.puffs.len() == MAX_PUFFS {
                         self.puffs.pop_front();
                     }
