@@ -13,8 +13,7 @@ targets=("$@")
 for t in "${targets[@]}"; do
   echo "== fuzz $t for ${seconds}s"
   log="$(mktemp)"
-  # 16 codegen units: a third of the single unit's build time, for slightly slower runs.
-  if ! cargo +nightly fuzz run --codegen-units 16 "$t" "fuzz/corpus/$t" -- \
+  if ! cargo +nightly fuzz run "$t" "fuzz/corpus/$t" -- \
     -max_total_time="$seconds" -rss_limit_mb=1536 -malloc_limit_mb=128 -timeout=30 >"$log" 2>&1; then
     tail -n 40 "$log" >&2
     echo "fuzz target $t failed; the input is under fuzz/artifacts/$t/" >&2

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Regenerates the screenshots in docs/screenshots/, in the full look a GPU gets (`--look full`:
 # 4x multisampling, shadows, detail; slow but fine on a software adapter): the offscreen race
-# views (`lockrace render`; every track in tracks/)
+# views (`lockrace render`: chase, overview, a car close-up; every track in tracks/)
 # and the window's screens (`lockrace play --screenshot`): main menu, lobby, race with HUD,
 # results, the championship table, a time trial's ghost, the start lights, the wrong-way warning (driven with keys by xdotool: apt-get install
 # xdotool). Needs any wgpu adapter (software Vulkan works: apt-get install mesa-vulkan-drivers)
@@ -15,6 +15,8 @@ out=docs/screenshots
 mkdir -p "$out"
 render --track circuit --cars 8 --tick 600 --camera chase --size 1280x720 --out $out/circuit-chase.png
 render --track arena --cars 4 --tick 200 --camera overview --size 1280x720 --out $out/arena-overview.png
+# A car close-up (its glTF model) on the grid, the next cars behind it.
+render --track circuit --cars 5 --tick 60 --camera closeup --size 1280x720 --out $out/car-closeup.png
 # Every track built from a centre line, from the chase camera and from above.
 mkdir -p $out/tracks
 for track in circuit hillside oval eight rally arena; do
