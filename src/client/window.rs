@@ -184,8 +184,6 @@ struct Gpu {
     egui_ctx: egui::Context,
     egui_state: egui_winit::State,
     egui_renderer: egui_wgpu::Renderer,
-    /// The in-race HUD, drawn at HUD_HZ and laid over every frame.
-    hud: hud_layer::HudLayer,
 }
 
 struct App {
@@ -261,17 +259,14 @@ fn init_gpu(
         Some(device.limits().max_texture_dimension_2d as usize),
     );
     let egui_renderer = egui_wgpu::Renderer::new(device, format, egui_wgpu::RendererOptions::default());
-    let hud = hud_layer::HudLayer::new(device, format, (target.config.width, target.config.height));
     Ok(Gpu {
         target,
         egui_ctx,
         egui_state,
         egui_renderer,
-        hud,
     })
 }
 
-mod hud_layer;
 mod keep;
 
 impl App {
@@ -526,19 +521,8 @@ impl App {
             self.ui.scan_finished(result);
             self.scan = None;
         }
-        // The UI. In a race, egui draws the HUD into its layer at most HUD_HZ times a second;
-        // other screens draw every frame.
-        let size = (gpu.target.config.width, gpu.target.config.height);
-        let layered = scene.is_some()
-            && view
-                .as_ref()
-                .is_some_and(|v| matches!(v.phase, Phase::Racing | Phase::RaceOver));
-        if !layered {
-            gpu.hud.invalidate();
-        }
-        let run_ui = !layered || gpu.hud.due(&gpu.target.device, now, size);
-        // Input is taken only when egui runs: events between runs wait in egui's state.
-        let raw = run_ui.then(|| gpu.egui_state.take_egui_input(&gpu.target.window));
+        // The UI.
+        let raw = gpu.egui_state.take_egui_input(&gpu.target.window);
         let fps = self
             .race_intervals
             .iter()
@@ -551,7 +535,7 @@ impl App {
         let mut actions = Vec::new();
         let ui = &mut self.ui;
         let wrong_way = self.wrong_way_shown;
-        let output = raw.map(|raw| gpu.egui_ctx.run_ui(raw, |root| {
+        let output = gpu.egui_ctx.run_ui(raw, |root| {
             let ctx = root.ctx().clone();
             match view.as_ref() {
                 None => actions = ui.menus(&ctx),
@@ -562,23 +546,19 @@ impl App {
                     actions = ui.game(&ctx, v);
                 }
             }
-        }));
-        let mut freed: Vec<egui::TextureId> = Vec::new();
-        let painted = output.map(|output| {
-            gpu.egui_state
-                .handle_platform_output(&gpu.target.window, output.platform_output);
-            let primitives = gpu.egui_ctx.tessellate(output.shapes, output.pixels_per_point);
-            // Texture changes are applied (and the frees remembered) before anything can return.
-            let mut textures = output.textures_delta;
-            for (id, deltas) in textures.set.drain() {
-                for delta in &deltas {
-                    gpu.egui_renderer
-                        .update_texture(&gpu.target.device, &gpu.target.queue, id, delta);
-                }
-            }
-            freed = textures.free.drain().collect();
-            (primitives, output.pixels_per_point)
         });
+        gpu.egui_state
+            .handle_platform_output(&gpu.target.window, output.platform_output);
+        let primitives = gpu.egui_ctx.tessellate(output.shapes, output.pixels_per_point);
+        // Texture changes are applied (and the frees remembered) before anything can return.
+        let mut textures = output.textures_delta;
+        for (id, deltas) in textures.set.drain() {
+            for delta in &deltas {
+                gpu.egui_renderer
+                    .update_texture(&gpu.target.device, &gpu.target.queue, id, delta);
+            }
+        }
+        let freed: Vec<egui::TextureId> = textures.free.drain().collect();
         // Draw.
         let Some(frame) = gpu.target.next_frame() else { return };
         let target = frame.texture.create_view(&wgpu::TextureViewDescriptor::default());
@@ -595,33 +575,27 @@ impl App {
         gpu.target
             .scene
             .encode(&mut encoder, &target, &gpu.target.targets, scene.is_some());
-        let mut extra = Vec::new();
-        if let Some((primitives, pixels_per_point)) = &painted {
-            let screen_desc = egui_wgpu::ScreenDescriptor {
-                size_in_pixels: [size.0, size.1],
-                pixels_per_point: *pixels_per_point,
-            };
-            extra = gpu.egui_renderer.update_buffers(
-                &gpu.target.device,
-                &gpu.target.queue,
-                &mut encoder,
-                primitives,
-                &screen_desc,
-            );
-            let (ui_target, load) = if layered {
-                (gpu.hud.target(now), wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT))
-            } else {
-                (&target, wgpu::LoadOp::Load)
-            };
+        let screen_desc = egui_wgpu::ScreenDescriptor {
+            size_in_pixels: [gpu.target.config.width, gpu.target.config.height],
+            pixels_per_point: output.pixels_per_point,
+        };
+        let extra = gpu.egui_renderer.update_buffers(
+            &gpu.target.device,
+            &gpu.target.queue,
+            &mut encoder,
+            &primitives,
+            &screen_desc,
+        );
+        {
             let mut pass = encoder
                 .begin_render_pass(&wgpu::RenderPassDescriptor {
                     label: Some("egui"),
                     color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                        view: ui_target,
+                        view: &target,
                         depth_slice: None,
                         resolve_target: None,
                         ops: wgpu::Operations {
-                            load,
+                            load: wgpu::LoadOp::Load,
                             store: wgpu::StoreOp::Store,
                         },
                     })],
@@ -631,10 +605,7 @@ impl App {
                     multiview_mask: None,
                 })
                 .forget_lifetime();
-            gpu.egui_renderer.render(&mut pass, primitives, &screen_desc);
-        }
-        if layered {
-            gpu.hud.composite(&mut encoder, &target);
+            gpu.egui_renderer.render(&mut pass, &primitives, &screen_desc);
         }
         // The screenshot: what this frame puts in the window, read back before presenting.
         let shot_due = self.options.screenshot.is_some()
