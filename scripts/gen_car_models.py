@@ -230,12 +230,12 @@ def car_body(m, c):
 
     top_knots = [(zr, c["tail"]), (zr + 0.3, c["deck"]), (c["ws0"], c["bonnet"]), (zf - 0.35, c["nose"] + 0.06), (zf, c["nose"])]
     top_knots.sort()
-    stations = [zr + (zf - zr) * (0.0075 + 0.985 * i / 63) for i in range(64)]
+    stations = [zr + (zf - zr) * (0.0075 + 0.985 * i / 39) for i in range(40)]
     rings, centres = [], []
     for z in stations:
         top = profile(top_knots, z)
         bot = min(bottom(z), top - 0.08)
-        rings.append(superellipse(half_width(z), bot, top, z))
+        rings.append(superellipse(half_width(z), bot, top, z, 20))
         centres.append([0.0, (bot + top) / 2, z])
     m.loft("paint", rings, centres)
 
@@ -337,7 +337,7 @@ def kart_body(m, c):
 
 def wheel(m):
     """A unit wheel (radius 1, width 1, axle x): a tyre with rounded shoulders, a rim with spokes."""
-    segments = 28
+    segments = 16
     # The tyre's cross-section (x across the tread, r from the axle), outer contour only.
     contour = [(-0.5, 0.64), (-0.5, 0.86), (-0.46, 0.95), (-0.36, 1.0), (0.36, 1.0), (0.46, 0.95), (0.5, 0.86), (0.5, 0.64)]
     rings, centres = [], []
@@ -375,8 +375,8 @@ def wheel(m):
         for s in range(5):
             t = 2 * math.pi * s / 5
             d = [0.0, math.cos(t), math.sin(t)]
-            m.cylinder("chrome", [x, d[1] * 0.12, d[2] * 0.12], [x, d[1] * 0.62, d[2] * 0.62], 0.07, 6)
-        m.cylinder("chrome", [face * 0.3, 0.0, 0.0], [face * 0.47, 0.0, 0.0], 0.16, 10)
+            m.cylinder("chrome", [x, d[1] * 0.12, d[2] * 0.12], [x, d[1] * 0.62, d[2] * 0.62], 0.07, 4)
+        m.cylinder("chrome", [face * 0.3, 0.0, 0.0], [face * 0.47, 0.0, 0.0], 0.16, 8)
         # The rim's lip, a ring of short boxes around the tyre's inner edge.
         for k in range(segments):
             t = 2 * math.pi * (k + 0.5) / segments

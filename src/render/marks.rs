@@ -124,9 +124,9 @@ impl TyreMarks {
             Instance {
                 mesh: SPHERE,
                 model: Mat4::from_scale_rotation_translation(
-                    Vec3::splat(0.25 + 0.9 * age),
+                    Vec3::splat(0.2 + 0.55 * age),
                     glam::Quat::IDENTITY,
-                    p.at + Vec3::Y * (0.9 * age),
+                    p.at + Vec3::Y * (0.7 * age),
                 ),
                 color: SMOKE_COLOR,
                 material: Material::Plain,
