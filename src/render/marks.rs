@@ -2,7 +2,7 @@
 //! path, in a ring of at most [`MAX_MARKS`], the oldest dropped first) and tyre smoke (puffs
 //! that rise, grow and go, at most [`MAX_PUFFS`]). Fed one [`RaceView`] per tick and drawn
 //! into a [`Scene`]: render state only, never read by the sim, so it changes no hash.
-//! May import: render::scene, sim::view, glam.
+//! May import: render::scene, sim (views; its tests run races), assets (tests), glam.
 
 use std::collections::VecDeque;
 
@@ -155,14 +155,16 @@ mod tests {
     use crate::sim::input::{FrameInputs, PlayerInput};
     use crate::sim::{Driver, Sim};
 
-    fn drive(sim: &mut Sim, marks: &mut TyreMarks, input: PlayerInput, ticks: u32) {
+    /// Steps `sim` `ticks` times with `input`, feeding every tick to `marks`.
+    fn drive(mut sim: Sim, marks: &mut TyreMarks, input: PlayerInput, ticks: u32) -> Sim {
         for _ in 0..ticks {
             sim.step(&FrameInputs {
                 inputs: vec![input],
                 retire: 0,
             });
-            marks.update(&RaceView::of(sim));
+            marks.update(&RaceView::of(&sim));
         }
+        sim
     }
 
     #[test]
@@ -172,26 +174,26 @@ mod tests {
         let mut sim = Sim::new(&setup).unwrap();
         let mut marks = TyreMarks::default();
         // Standing, then rolling gently: no slide, no marks.
-        drive(&mut sim, &mut marks, PlayerInput::default(), 240);
+        sim = drive(sim, &mut marks, PlayerInput::default(), 240);
         let gentle = PlayerInput {
             throttle: 60,
             ..PlayerInput::default()
         };
-        drive(&mut sim, &mut marks, gentle, 120);
+        sim = drive(sim, &mut marks, gentle, 120);
         assert_eq!((marks.marks(), marks.puffs()), (0, 0), "nothing slid");
         // Full throttle from low speed, then the handbrake in a full-lock turn: it slides.
         let launch = PlayerInput {
             throttle: 255,
             ..PlayerInput::default()
         };
-        drive(&mut sim, &mut marks, launch, 150);
+        sim = drive(sim, &mut marks, launch, 150);
         let slide = PlayerInput {
             throttle: 255,
             steer: 127,
             buttons: crate::sim::input::BUTTON_HANDBRAKE,
             ..PlayerInput::default()
         };
-        drive(&mut sim, &mut marks, slide, 90);
+        sim = drive(sim, &mut marks, slide, 90);
         assert!(marks.marks() > 20, "a slide leaves marks ({})", marks.marks());
         let mut scene = Scene::default();
         marks.draw(sim.tick().0, &mut scene);
