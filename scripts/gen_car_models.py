@@ -73,6 +73,17 @@ class Part:
         self.nor.append(list(n))
         return len(self.pos) - 1
 
+    def smooth(self, tris):
+        """Adds triangles over shared vertices, each vertex's normal the mean of its faces'."""
+        normals = [[0.0, 0.0, 0.0] for _ in self.pos]
+        for a, b, c in tris:
+            n = cross(sub(self.pos[b], self.pos[a]), sub(self.pos[c], self.pos[a]))
+            for j in (a, b, c):
+                normals[j] = add(normals[j], n)
+            self.idx += [a, b, c]
+        for j in {j for t in tris for j in t}:
+            self.nor[j] = norm(normals[j])
+
     def flat(self, pts, outward=None):
         """A flat polygon (a fan), counterclockwise seen from outside; `outward` flips it so."""
         n = norm(cross(sub(pts[1], pts[0]), sub(pts[2], pts[0])))
@@ -160,15 +171,7 @@ class Model:
         n = cross(sub(p[1], p[0]), sub(p[2], p[0]))
         if dot(n, sub(p[0], centres[wide])) < 0:
             tris = [(a, c, b) for a, b, c in tris]
-        normals = [[0.0, 0.0, 0.0] for _ in part.pos]
-        for a, b, c in tris:
-            n = cross(sub(part.pos[b], part.pos[a]), sub(part.pos[c], part.pos[a]))
-            for j in (a, b, c):
-                normals[j] = add(normals[j], n)
-            part.idx += [a, b, c]
-        for ring in grid:
-            for j in ring:
-                part.nor[j] = norm(normals[j])
+        part.smooth(tris)
         if caps:
             direction = norm(sub(centres[-1], centres[0]))
             part.flat(rings[0], scale(direction, -1))
@@ -340,7 +343,6 @@ def wheel(m):
     segments = 16
     # The tyre's cross-section (x across the tread, r from the axle), outer contour only.
     contour = [(-0.5, 0.64), (-0.5, 0.86), (-0.46, 0.95), (-0.36, 1.0), (0.36, 1.0), (0.46, 0.95), (0.5, 0.86), (0.5, 0.64)]
-    rings, centres = [], []
     tyre = m.part("rubber")
     grid = []
     for x, r in contour:
@@ -359,15 +361,7 @@ def wheel(m):
             centre = [0.0, t0[1] / (math.hypot(t0[1], t0[2]) or 1) * 0.8, t0[2] / (math.hypot(t0[1], t0[2]) or 1) * 0.8]
             n = cross(sub(tyre.pos[b], t0), sub(tyre.pos[c], t0))
             tris += [(a, b, c), (a, c, d)] if dot(n, sub(t0, centre)) > 0 else [(a, c, b), (a, d, c)]
-    normals = [[0.0, 0.0, 0.0] for _ in tyre.pos]
-    for a, b, c in tris:
-        n = cross(sub(tyre.pos[b], tyre.pos[a]), sub(tyre.pos[c], tyre.pos[a]))
-        for j in (a, b, c):
-            normals[j] = add(normals[j], n)
-        tyre.idx += [a, b, c]
-    for j in range(len(tyre.pos)):
-        tyre.nor[j] = norm(normals[j])
-    del rings, centres
+    tyre.smooth(tris)
     # The rim: a barrel inside the tyre, a dark disc behind the spokes, five spokes and a hub on each face.
     m.cylinder("disc", [-0.3, 0.0, 0.0], [0.3, 0.0, 0.0], 0.62, segments)
     for face in (1, -1):
