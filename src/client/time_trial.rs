@@ -13,7 +13,7 @@ use glam::{Quat, Vec3};
 
 use crate::assets::Assets;
 use crate::record::ghost::Ghost;
-use crate::render::scene::{CarShape, Scene, GHOST_COLOR};
+use crate::render::scene::{CarShape, Scene, SceneBuilder, GHOST_COLOR};
 use crate::sim::view::RaceView;
 
 /// A time trial under way.
@@ -97,7 +97,10 @@ impl TimeTrial {
     /// Adds the ghost to `scene` where it is in its lap when `slot`'s current lap is as far on
     /// as in `view` (`frac`: 0..1 of the way to the next tick, for smooth motion); nothing
     /// once the player has finished.
-    pub fn draw(&self, view: &RaceView, slot: u8, frac: f32, scene: &mut Scene) {
+    ///
+    /// The ghost is drawn with `builder`'s shape for its car (the race's model of it) when the
+    /// race has that car, else with its car's chassis boxes.
+    pub fn draw(&self, view: &RaceView, slot: u8, frac: f32, builder: &SceneBuilder, scene: &mut Scene) {
         let Some((ghost, shapes)) = &self.ghost else { return };
         let Some(race) = view.race.cars.get(slot as usize) else {
             return;
@@ -121,7 +124,9 @@ impl TimeTrial {
         if into == 0 && own.distance(pose.0) < 2.0 {
             return;
         }
-        let shape = &shapes[usize::from(race.laps > 0)];
+        let shape = builder
+            .shape_of(&lap.car)
+            .unwrap_or(&shapes[usize::from(race.laps > 0)]);
         shape.draw(a, pose, GHOST_COLOR, &mut scene.ghosts);
     }
 

@@ -455,7 +455,7 @@ impl App {
                 // The ghost is a tick behind like the cars: from the previous view on.
                 if let (Some(t), Some(slot)) = (&self.trial, v.slot) {
                     let base = previous.as_ref().map_or(&latest.view, |p| &p.view);
-                    t.draw(base, slot, alpha, &mut s);
+                    t.draw(base, slot, alpha, builder, &mut s);
                     self.report.ghost_frames += u32::from(!s.ghosts.is_empty());
                 }
                 let (pos, rot) = s

@@ -534,6 +534,8 @@ pub struct SceneBuilder {
     track: TrackSpec,
     /// Per car: its shape.
     cars: Vec<CarShape>,
+    /// Per car: its name.
+    names: Vec<String>,
 }
 
 impl SceneBuilder {
@@ -613,13 +615,21 @@ impl SceneBuilder {
             }
             cars.push(shape);
         }
+        let names = setup.cars.iter().map(|entry| entry.car.name.clone()).collect();
         SceneBuilder {
             meshes: Arc::new(meshes),
             statics,
             props,
             track: setup.track.clone(),
             cars,
+            names,
         }
+    }
+
+    /// The shape this race draws a car named `car` with (its model, when it has one), if a
+    /// car of that name races: what a time trial's ghost of the same car is drawn with.
+    pub fn shape_of(&self, car: &str) -> Option<&CarShape> {
+        self.names.iter().position(|n| n == car).map(|i| &self.cars[i])
     }
 
     /// The frame of `view`, gates as `follow` sees them. `poses` overrides car poses
@@ -763,6 +773,19 @@ mod tests {
         assert!(
             Arc::ptr_eq(&idle.meshes, &braking.meshes),
             "meshes are shared by every frame"
+        );
+    }
+
+    #[test]
+    fn a_ghost_of_a_racing_car_gets_that_cars_model() {
+        let assets = Assets::embedded().unwrap();
+        let setup = assets.setup("arena", &[("hatch", Driver::Bot)], 1).unwrap();
+        let builder = SceneBuilder::new(&setup);
+        let shape = builder.shape_of("hatch").expect("the hatch races");
+        assert!(shape.model.is_some() && shape.wheel.is_some(), "drawn from its model");
+        assert!(
+            builder.shape_of("gt").is_none(),
+            "no gt races: the ghost falls back to boxes"
         );
     }
 
