@@ -744,6 +744,16 @@ mod tests {
     }
 
     #[test]
+    fn a_file_over_the_cap_is_refused_before_it_is_parsed() {
+        let path = std::env::temp_dir().join(format!("lockrace-huge-{}.glb", std::process::id()));
+        std::fs::write(&path, vec![0u8; MAX_MODEL_BYTES as usize + 1]).unwrap();
+        let err = read(&path).unwrap_err();
+        std::fs::remove_file(&path).ok();
+        assert!(matches!(err.problem, ModelProblem::TooLarge), "{err}");
+        assert!(err.to_string().contains("lockrace-huge-"), "{err}");
+    }
+
+    #[test]
     fn an_external_buffer_is_refused_with_its_name() {
         let json = r#"{"asset":{"version":"2.0"},"buffers":[{"byteLength":4,"uri":"body.bin"}]}"#;
         let err = parse("car.gltf", json.as_bytes()).unwrap_err().to_string();
