@@ -83,6 +83,17 @@ check x86_64 target/release/lockrace
 # Cross targets verify replays only: they are built without the shared-memory transport
 # (iceoryx2 does not target wasm32, and the matrix does not need it anywhere).
 cross=(--no-default-features)
+# Every cross target in one cargo invocation first: each build is mostly one long chain
+# (nalgebra, parry, rapier, this crate), so together they keep both cores busy. If it fails, the
+# per-target builds below (no-ops for what it built) say which target does not build.
+triples=()
+want i686 && triples+=(--target i686-unknown-linux-gnu)
+want aarch64 && triples+=(--target aarch64-unknown-linux-gnu)
+want wasm32 && triples+=(--target wasm32-wasip1)
+if [ ${#triples[@]} -gt 0 ]; then
+  cargo build --release --bin lockrace "${cross[@]}" "${triples[@]}" ||
+    echo "the cross build failed; building each target alone to name the one that fails"
+fi
 if want i686; then
   ran+=(i686)
   build i686 --target i686-unknown-linux-gnu "${cross[@]}" && check i686 target/i686-unknown-linux-gnu/release/lockrace

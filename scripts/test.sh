@@ -4,12 +4,22 @@
 # and `audio`), then the
 # determinism goldens, determinism suite and per-tick hash checks again in --release: the same
 # golden files must hold in both profiles (a release-only wrong result once made every deep
-# hash u64::MAX, see docs/determinism.md).
+# hash u64::MAX, see docs/determinism.md). The seeded lockstep scenarios run 240 seeds in that
+# release pass and 24 in the debug one (240 took four minutes of CI's two cores in debug).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 # The examples as the programs they are (tests/process/examples.rs and tests/render.rs run
 # them); `cargo test --examples` would build them as empty test harnesses instead.
 cargo build --examples --features render,audio
-cargo test --lib --bins --tests --features render,audio
+# Every test target cargo finds (tests/NAME.rs, tests/NAME/main.rs) but the process tests, then
+# those four at a time: they mostly wait on real-time races of child processes (35 % of one core
+# over 163 s at the default two threads).
+targets=()
+for f in tests/*.rs tests/*/main.rs; do
+  name="${f#tests/}"; name="${name%/main.rs}"; name="${name%.rs}"
+  [ "$name" = process ] || targets+=(--test "$name")
+done
+cargo test --lib --bins "${targets[@]}" --features render,audio
+cargo test --test process --features render,audio -- --test-threads=4
 cargo test --doc --features render,audio
-cargo test --release --test core -- golden:: determinism:: tick_hash::
+cargo test --release --test core -- golden:: determinism:: tick_hash:: scenarios::

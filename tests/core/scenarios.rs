@@ -1,7 +1,9 @@
 //! The desync-fuzzing scenario generator on stable: fixed seeds, each a whole lockstep race of 2-16
 //! peers with faults, a partition, injected desyncs, spectators arriving, a vanishing host, a
 //! restarted joiner and an attacker (see `lockrace::harness::scenario`). The same generator
-//! drives the `lockstep_scenario` fuzz target (`fuzz/`). More seeds:
+//! drives the `lockstep_scenario` fuzz target (`fuzz/`). 240 seeds in a release build (the
+//! README's test command, `scripts/test.sh`, runs this file in release), 24 in a debug build,
+//! where the same 240 took four minutes of CI's two cores against 46 s in release. More seeds:
 //! `LOCKRACE_SCENARIO_SEEDS=5000 cargo test --release --test core scenarios::`; one seed:
 //! `LOCKRACE_SCENARIO_SEED=1234`.
 
@@ -15,7 +17,7 @@ fn seeds() -> Vec<u64> {
     let n: u64 = std::env::var("LOCKRACE_SCENARIO_SEEDS")
         .ok()
         .map(|v| v.parse().expect("LOCKRACE_SCENARIO_SEEDS must be a number"))
-        .unwrap_or(240);
+        .unwrap_or(if cfg!(debug_assertions) { 24 } else { 240 });
     (0..n).collect()
 }
 
