@@ -499,4 +499,53 @@ mod tests {
         assert_eq!(setup(&before), setup(&quieter));
         assert_ne!(before.car("coupe").unwrap().sound, quieter.car("coupe").unwrap().sound);
     }
+
+    #[test]
+    fn scenery_is_drawn_only_validated_and_in_no_fingerprint() {
+        let load = |circuit: String| {
+            let tracks = EMBEDDED_TRACKS.iter().map(|(p, t)| {
+                let text = if p.contains("circuit") {
+                    circuit.clone()
+                } else {
+                    t.to_string()
+                };
+                (PathBuf::from(p), text)
+            });
+            Assets::assemble(
+                parse(Path::new("s.ron"), EMBEDDED_SURFACES).unwrap(),
+                Path::new("s.ron"),
+                EMBEDDED_CARS
+                    .iter()
+                    .map(|(p, t)| (PathBuf::from(p), t.to_string()))
+                    .collect(),
+                tracks.collect(),
+            )
+        };
+        let text = EMBEDDED_TRACKS.iter().find(|(p, _)| p.contains("circuit")).unwrap().1;
+        let dressed = load(text.to_string()).unwrap();
+        assert!(
+            dressed.track("circuit").unwrap().scenery.len() > 100,
+            "the shipped circuit is dressed"
+        );
+        // Without its scenery the circuit is the same race: neither fingerprint moves.
+        let start = text.find("        scenery: [").unwrap();
+        let end = start + text[start..].find("        ],\n").unwrap() + "        ],\n".len();
+        let bare = load(format!("{}{}", &text[..start], &text[end..])).unwrap();
+        assert!(bare.track("circuit").unwrap().scenery.is_empty());
+        assert_eq!(dressed.fingerprint(), bare.fingerprint());
+        let setup = |a: &Assets| a.setup("circuit", &[("coupe", crate::sim::Driver::Bot)], 1).unwrap();
+        assert_eq!(setup(&dressed).fingerprint(), setup(&bare).fingerprint());
+        // A bad row is named with the file and the field.
+        let err = load(text.replacen("every: 1.3", "every: 0.1", 1))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("circuit.ron") && err.contains("road.scenery[0].every"),
+            "{err}"
+        );
+        let err = load(text.replacen("kind: Tyres", "kind: Statue", 1))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("circuit.ron"), "{err}");
+    }
 }

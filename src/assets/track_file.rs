@@ -3,12 +3,13 @@
 //! road (see `road`), appends its objects after the file's own (so an error's
 //! `objects[i]` still counts the file's), and checks what the file adds to a road: a gate
 //! that does not cross it, a grid slot off it.
-//! May import: serde, glam, sim::{track, validate}, assets::road.
+//! May import: serde, glam, sim::{track, validate, scenery}, assets::road.
 
 use glam::Vec3;
 use serde::Deserialize;
 
 use super::road::{self, RoadInfo};
+use crate::sim::scenery::SceneryItem;
 use crate::sim::track::{CheckpointOrder, Gate, GridSlot, TerrainObject, TrackSpec};
 use crate::sim::validate::SpecError;
 
@@ -51,6 +52,9 @@ pub struct TrackFile {
     /// A road built from its centre line.
     #[serde(default)]
     pub road: Option<road::spec::RoadSpec>,
+    /// Scenery placed one by one (a road's rows of it come after these), drawn only.
+    #[serde(default)]
+    pub scenery: Vec<SceneryItem>,
 }
 
 fn default_gravity() -> [f32; 3] {
@@ -85,6 +89,7 @@ impl TrackFile {
     /// whether a surface exists. The result still has to pass `TrackSpec::validate`.
     pub fn into_track(self, known: &dyn Fn(&str) -> bool) -> Result<(TrackSpec, Option<RoadInfo>), SpecError> {
         let mut objects = self.objects;
+        let mut scenery = self.scenery;
         let (checkpoints, finish, grid, racing_line, point_to_point, info) = match &self.road {
             None => {
                 let finish = self
@@ -135,6 +140,7 @@ impl TrackFile {
                     }
                 }
                 objects.extend(generated.objects);
+                scenery.extend(generated.scenery);
                 (
                     pick(self.checkpoints, generated.checkpoints),
                     generated.finish,
@@ -158,6 +164,7 @@ impl TrackFile {
             grid,
             racing_line,
             point_to_point,
+            scenery,
         };
         Ok((track, info))
     }

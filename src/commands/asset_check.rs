@@ -54,8 +54,8 @@ pub fn track(cmd: TrackCommand) -> Result<ExitCode> {
             println!("  points along the road: {}", points.join(", "));
         }
         println!(
-            "  {} gates, {} grid slots, {} triangles",
-            report.gates, report.grid, report.triangles
+            "  {} gates, {} grid slots, {} triangles, {} scenery items (drawn only)",
+            report.gates, report.grid, report.triangles, report.scenery
         );
         println!("  {}", laps_line(&report.bot));
     }

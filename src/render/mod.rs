@@ -1,5 +1,5 @@
-//! Rendering: what to draw from a sim (`scene`, CPU only), the car models (`model`), skid
-//! marks and tyre smoke (`marks`) and cameras (`camera`), always built (the offline sound mix
+//! Rendering: what to draw from a sim (`scene`, CPU only), the car models (`model`), the
+//! trackside scenery (`scenery`), skid marks and tyre smoke (`marks`) and cameras (`camera`), always built (the offline sound mix
 //! hears the race from the chase camera); the wgpu renderer
 //! (`gpu`), `offscreen` and a window's `surface` need the feature `render`. Rendering reads the sim and never
 //! changes it. `offscreen` renders a bot race at a tick into a PNG (`lockrace render`) and
@@ -19,6 +19,7 @@ pub mod model;
 #[cfg_attr(docsrs, doc(cfg(feature = "render")))]
 pub mod offscreen;
 pub mod scene;
+pub mod scenery;
 #[cfg(feature = "render")]
 #[cfg_attr(docsrs, doc(cfg(feature = "render")))]
 pub mod shadow;

@@ -4,8 +4,9 @@
 //! props, cars (their glTF models from `render::model`, paint in the player's colour, or their
 //! chassis boxes when a car has no model; wheels), the checkpoint gates the followed car may
 //! see (seed rule: sequential shows only the next gate, random all remaining, then the finish),
-//! start grid posts for the first 5 s, and a ground plane.
-//! May import: sim, assets, render::model, glam.
+//! start grid posts for the first 5 s, the trackside scenery (`render::scenery`), and a ground
+//! plane.
+//! May import: sim, assets, render::{model, scenery}, glam.
 
 use glam::{Mat4, Quat, Vec3};
 
@@ -13,6 +14,7 @@ use std::collections::BTreeMap;
 use std::sync::Arc;
 
 use crate::render::model::{Model, Models, PartRole};
+use crate::render::scenery;
 
 use crate::sim::race::RaceState;
 use crate::sim::track::{rotation_from_degrees, CheckpointOrder, Gate, Shape, TrackSpec};
@@ -182,7 +184,7 @@ fn cube() -> Mesh {
     m
 }
 
-fn sphere(rings: u32, segments: u32) -> Mesh {
+pub(crate) fn sphere(rings: u32, segments: u32) -> Mesh {
     let mut m = Mesh::default();
     for r in 0..=rings {
         let theta = std::f32::consts::PI * r as f32 / rings as f32;
@@ -207,7 +209,7 @@ fn sphere(rings: u32, segments: u32) -> Mesh {
 }
 
 /// A closed cylinder along x, length 1 (x in -0.5..0.5), radius 1.
-fn cylinder(segments: u32) -> Mesh {
+pub(crate) fn cylinder(segments: u32) -> Mesh {
     let mut m = Mesh::default();
     let ring = |k: u32| {
         let a = std::f32::consts::TAU * k as f32 / segments as f32;
@@ -601,6 +603,7 @@ impl SceneBuilder {
         for slot in &setup.track.grid {
             grid_box(slot, &mut statics);
         }
+        scenery::add(&setup.track.scenery, &mut meshes, &mut statics);
         // Each model's meshes once per race, however many cars use it.
         let wheel = models.wheel().map(|w| add_model(w, &mut meshes));
         let mut added: BTreeMap<&str, PartDraws> = BTreeMap::new();

@@ -24,6 +24,7 @@ pub mod race_control;
 #[doc(hidden)]
 pub mod respawn;
 #[doc(hidden)]
+pub mod scenery;
 pub mod snapshot;
 pub mod surface;
 mod tick_hash;

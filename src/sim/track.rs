@@ -2,13 +2,14 @@
 //! per-part surfaces, dynamic props with mass, visual-only objects), per-track gravity,
 //! checkpoint gates, the finish, the start grid and the bots' racing line. Pure data,
 //! validation, and the conversion of terrain into rapier colliders.
-//! May import: serde, glam, rapier3d, sim::{validate, surface, physics}.
+//! May import: serde, glam, rapier3d, sim::{validate, surface, physics, scenery}.
 
 use glam::{EulerRot, Quat, Vec3};
 use rapier3d::prelude::{ColliderBuilder, RigidBodyBuilder};
 use serde::{Deserialize, Serialize};
 
 use crate::sim::physics::{collider_tag, Physics, ACTIVE_HOOKS};
+use crate::sim::scenery::{self, SceneryItem};
 use crate::sim::surface::SurfaceTable;
 use crate::sim::validate::{finite_vec, in_range, len_between, name, SpecError};
 
@@ -65,6 +66,10 @@ pub struct TrackSpec {
     /// A stage from a start to a finish elsewhere, raced once (one lap), not a loop.
     #[serde(default)]
     pub point_to_point: bool,
+    /// Trackside scenery, drawn only: never serialized, so in no hash or fingerprint
+    /// (`sim::scenery`).
+    #[serde(default, skip_serializing)]
+    pub scenery: Vec<SceneryItem>,
 }
 
 fn default_gravity() -> [f32; 3] {
@@ -232,6 +237,7 @@ impl TrackSpec {
             ));
         }
         len_between("objects", self.objects.len(), 1, MAX_OBJECTS)?;
+        scenery::validate(&self.scenery)?;
         let known = |field: String, s: &str| -> Result<(), SpecError> {
             if surfaces.id(s).is_none() {
                 Err(SpecError::new(field, format!("unknown surface {s:?}")))

@@ -61,6 +61,8 @@ pub struct TrackReport {
     pub grid: usize,
     /// Triangles of its meshes.
     pub triangles: usize,
+    /// Scenery items placed and generated (drawn only).
+    pub scenery: usize,
     /// The bot's laps.
     pub bot: BotLaps,
 }
@@ -152,6 +154,7 @@ pub fn check_track(path: &Path, extra: Option<&Path>, car: &str, laps: u8) -> Re
         gates: track.checkpoints.len(),
         grid: track.grid.len(),
         triangles,
+        scenery: track.scenery.len(),
         bot: bot_laps(&set, &track, &car, laps),
     })
 }

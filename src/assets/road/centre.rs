@@ -268,6 +268,7 @@ pub(crate) mod tests {
             finish: None,
             start: None,
             grid: 4,
+            scenery: vec![],
         }
     }
 

@@ -24,7 +24,7 @@ const KERB_RISE: f32 = 0.04;
 const WALL_THICKNESS: f32 = 0.6;
 const WALL_FOOT: f32 = 0.3;
 /// An embankment falls one metre per this many metres outward.
-const EMBANKMENT_SLOPE: f32 = 2.5;
+pub(super) const EMBANKMENT_SLOPE: f32 = 2.5;
 
 const KERB_RED: [f32; 3] = [0.75, 0.08, 0.06];
 const KERB_WHITE: [f32; 3] = [0.92, 0.92, 0.9];
@@ -123,11 +123,11 @@ impl Layout<'_> {
     }
 
     /// How far out the outermost generated strip reaches at sample k on one side.
-    fn outer(&self, k: usize, left: bool) -> f32 {
+    pub(super) fn outer(&self, k: usize, left: bool) -> f32 {
         self.band(k) + self.runoff(k, left).map_or(0.0, |(w, _)| w)
     }
 
-    fn on_bridge(&self, k: usize) -> bool {
+    pub(super) fn on_bridge(&self, k: usize) -> bool {
         let t = self.samples[k].t;
         self.road.bridges.iter().any(|b| b.contains(t))
     }

@@ -1,18 +1,21 @@
 //! Roads from a centre line (a track file's `road:` section): the spline and its samples
 //! (`centre`), the surface, kerbs, run-off, embankments and walls as meshes (`mesh`), the bots'
-//! racing line (`line`), and here the checkpoint gates, the finish, the start grid and the
-//! checks of the whole (the road must not run into itself except over a bridge; a stage
-//! needs room behind its start). Generation runs in `assets` before the sim sees the track:
-//! the sim receives plain shapes, and the fingerprint covers what was generated.
-//! May import: glam, libm, serde, sim::{track, validate}.
+//! racing line (`line`), rows of scenery beside it (`scenery`), and here the checkpoint
+//! gates, the finish, the start grid and the checks of the whole (the road must not run into
+//! itself except over a bridge; a stage needs room behind its start). Generation runs in
+//! `assets` before the sim sees the track: the sim receives plain shapes, and the fingerprint
+//! covers what was generated (the scenery excepted: it is drawn only).
+//! May import: glam, libm, serde, sim::{track, validate, scenery}.
 
 pub mod centre;
 pub mod line;
 pub mod mesh;
+pub mod scenery;
 pub mod spec;
 
 use glam::Vec3;
 
+use crate::sim::scenery::SceneryItem;
 use crate::sim::track::{Gate, GridSlot, TerrainObject};
 use crate::sim::validate::SpecError;
 use centre::Sample;
@@ -41,6 +44,8 @@ pub struct Generated {
     pub grid: Vec<GridSlot>,
     /// The bots' racing line.
     pub racing_line: Vec<[f32; 3]>,
+    /// The scenery rows' items (drawn only).
+    pub scenery: Vec<SceneryItem>,
 }
 
 /// Facts about a generated road, for `lockrace track check`.
@@ -177,6 +182,7 @@ pub fn generate(road: &RoadSpec, known: &dyn Fn(&str) -> bool) -> Result<(Genera
         finish: gate(finish),
         grid,
         racing_line: line::racing_line(&samples, road.closed),
+        scenery: scenery::lay_out(&layout, &road.scenery).map_err(within)?,
     };
     Ok((generated, info))
 }

@@ -1,12 +1,13 @@
 //! The `road:` section of a track file: a centre line of control points (position with the
 //! road's height, width, banking), what lies beside it (kerbs, run-off, walls, embankments),
-//! and where the gates, the finish and the grid go. Positions along the road are given in
+//! where the gates, the finish and the grid go, and rows of scenery. Positions along the road are given in
 //! control-point units: `at: 4.5` is halfway from point 4 to point 5; `lockrace track check`
 //! prints each point's distance in metres. Pure data and its validation.
-//! May import: serde, sim::validate, sim::track (limits).
+//! May import: serde, sim::validate, sim::track (limits), sim::scenery (kinds).
 
 use serde::{Deserialize, Serialize};
 
+use crate::sim::scenery::SceneryKind;
 use crate::sim::track::WORLD_LIMIT;
 use crate::sim::validate::{finite_vec, in_range, len_between, SpecError};
 
@@ -77,6 +78,41 @@ pub struct RoadSpec {
     /// Start-grid slots, two abreast and staggered, behind the start.
     #[serde(default = "default_grid")]
     pub grid: u8,
+    /// Rows of scenery beside the road (trees, tyre walls, barriers, boards), drawn only.
+    #[serde(default)]
+    pub scenery: Vec<SceneryRow>,
+}
+
+/// A row of scenery beside the road: one item every `every` metres along the centre line,
+/// `offset` metres out from the road's outer edge (kerb and run-off included). Drawn only
+/// (`sim::scenery`): items that would stand on the road elsewhere (a hairpin, a crossing) or
+/// on a bridge are left out.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneryRow {
+    /// What stands in the row.
+    pub kind: SceneryKind,
+    /// Where along the road; absent, all of it.
+    #[serde(default)]
+    pub span: Option<Span>,
+    /// Which edge.
+    #[serde(default = "both")]
+    pub side: Side,
+    /// Distance out from the road's outer edge (m).
+    pub offset: f32,
+    /// Distance between two items along the centre line (m).
+    pub every: f32,
+    /// Only on the outside of bends tighter than this radius (m), where a car leaves the road;
+    /// 0 puts the row on straights and bends alike.
+    #[serde(default)]
+    pub outside_of_bends: f32,
+    /// Each item up to this much further out, varying from item to item (a wood, not a
+    /// hedge) (m).
+    #[serde(default)]
+    pub scatter: f32,
+    /// Size against the kind's own.
+    #[serde(default = "one")]
+    pub scale: f32,
 }
 
 /// One control point.
@@ -215,6 +251,12 @@ pub struct Wall {
 
 fn yes() -> bool {
     true
+}
+fn both() -> Side {
+    Side::Both
+}
+fn one() -> f32 {
+    1.0
 }
 fn asphalt() -> String {
     "asphalt".into()
@@ -368,6 +410,18 @@ impl RoadSpec {
                     "a loop starts at its finish; give start only on a stage",
                 ));
             }
+        }
+        len_between("scenery", self.scenery.len(), 0, MAX_RANGES)?;
+        for (i, row) in self.scenery.iter().enumerate() {
+            let f = format!("scenery[{i}]");
+            if let Some(s) = &row.span {
+                span(&f, s)?;
+            }
+            in_range(&format!("{f}.offset"), row.offset, 0.0, 200.0)?;
+            in_range(&format!("{f}.every"), row.every, 0.5, 500.0)?;
+            in_range(&format!("{f}.outside_of_bends"), row.outside_of_bends, 0.0, 1000.0)?;
+            in_range(&format!("{f}.scatter"), row.scatter, 0.0, 200.0)?;
+            in_range(&format!("{f}.scale"), row.scale, 0.25, 4.0)?;
         }
         if self.grid == 0 || self.grid as usize > crate::sim::track::MAX_GRID {
             return Err(SpecError::new(
