@@ -311,6 +311,8 @@ fn the_window_races_against_bots_under_xvfb_with_the_hud_drawn() {
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(report["race_frames"].as_u64().unwrap() > 5, "{report}");
     assert_eq!(report["cars"], 4, "{report}");
+    // The loading card, once, before the race's scene was built.
+    assert_eq!(report["loading_frames"], 1, "{report}");
     // No sound card: one notice, and the race runs on silently.
     assert!(report["sound"].as_str().unwrap().starts_with("off: "), "{report}");
     assert_eq!(stderr.matches("no sound").count(), 1, "{stderr}");

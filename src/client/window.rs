@@ -133,6 +133,7 @@ pub fn play(options: PlayOptions) -> Result<PlayReport, WindowError> {
         smoother: ChaseSmoother::default(),
         last_camera: None,
         builder: None,
+        loading: None,
         started: Instant::now(),
         screen_since: (ShotWhen::Menu, Instant::now()),
         wrong_way: hud::Lasting::default(),
@@ -210,6 +211,8 @@ struct App {
     /// When the chase camera last moved (its smoothing runs on display time).
     last_camera: Option<Instant>,
     builder: Option<(Arc<crate::sim::RaceSetup>, SceneBuilder)>,
+    /// The race whose loading card was shown last frame (its scene is built next).
+    loading: Option<Arc<crate::sim::RaceSetup>>,
     started: Instant,
     screen_since: (ShotWhen, Instant),
     /// How long the followed car has driven against the track, and whether to warn.
@@ -424,14 +427,23 @@ impl App {
         if self.held.is(Action::OrbitRight) {
             self.orbit -= 1.5 * dt;
         }
-        // The scene of the race, interpolated between the last two ticks.
+        // The scene of the race, interpolated between the last two ticks. A new race first
+        // shows the loading card for a frame, then builds its scene.
         let mut scene = None;
         let mut hud_data = None;
+        let mut loading = None;
         if let Some(v) = view.as_ref() {
             if let Some(setup) = &v.race_setup {
-                if !self.builder.as_ref().is_some_and(|(s, _)| Arc::ptr_eq(s, setup)) {
+                let built = self.builder.as_ref().is_some_and(|(s, _)| Arc::ptr_eq(s, setup));
+                if !built && !self.loading.as_ref().is_some_and(|s| Arc::ptr_eq(s, setup)) {
+                    self.builder = None;
+                    self.loading = Some(setup.clone());
+                    self.report.loading_frames += 1;
+                    loading = Some((setup.track.display_name.clone(), setup.cars.len()));
+                } else if !built {
+                    self.loading = None;
                     self.builder = Some((setup.clone(), SceneBuilder::with_models(setup, &self.models)));
-                    self.marks = crate::render::marks::TyreMarks::default();
+                    self.marks = crate::render::marks::TyreMarks::for_surfaces(&setup.surfaces.surfaces);
                     self.sound.new_race(&setup.surfaces.surfaces);
                     self.smoother = ChaseSmoother::default();
                     if self.tv.is_some() {
@@ -542,6 +554,9 @@ impl App {
                 Some(v) => {
                     if let (Phase::Racing | Phase::RaceOver, Some(h)) = (&v.phase, hud_data.as_ref()) {
                         hud::draw(&ctx, h, &v.net, &v.notices, fps as f32, wrong_way);
+                    }
+                    if let Some((track, cars)) = &loading {
+                        crate::client::ui::loading::draw(&ctx, track, *cars);
                     }
                     actions = ui.game(&ctx, v);
                 }

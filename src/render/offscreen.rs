@@ -70,7 +70,7 @@ pub fn stage(assets: &Assets, shot: &Shot) -> Result<(Sim, Scene, Camera), Strin
         inputs: vec![Default::default(); cars.len()],
         retire: 0,
     };
-    let mut marks = TyreMarks::default();
+    let mut marks = TyreMarks::for_surfaces(&setup.surfaces.surfaces);
     while sim.tick().0 < shot.tick && !sim.is_over() {
         sim.step(&inputs);
         marks.update(&RaceView::of(&sim));

@@ -1,11 +1,12 @@
 //! The game's screens with egui (feature `render`): main menu, settings, host game, join game
-//! (address or a game found on the LAN, join code, play or spectate), lobby, the in-race HUD
-//! (`hud`), pause, results, connection lost. Screens read the game's published view
+//! (address or a game found on the LAN, join code, play or spectate), lobby, the loading card
+//! (`loading`), the in-race HUD (`hud`), pause, results, connection lost. Screens read the game's published view
 //! (`client::game::GameView`) and answer with [`UiAction`]s that the window carries out; they own
 //! no game state and never touch the sim.
 //! May import: egui, client::{view, settings, controls, replays}, net::{messages, discovery, secure}, sim::{race, race_control, time}, assets.
 
 pub mod hud;
+pub mod loading;
 mod replays;
 mod results;
 

@@ -92,6 +92,8 @@ pub struct PlayReport {
     pub cars: usize,
     /// Frames that drew a time trial's ghost.
     pub ghost_frames: u32,
+    /// Frames that showed the loading card (one a race).
+    pub loading_frames: u32,
     /// The screenshot written.
     pub screenshot: Option<String>,
     /// The last phase of the game, if one ran.
