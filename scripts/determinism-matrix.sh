@@ -58,16 +58,31 @@ fail=0
 ran=(x86_64)
 # One line per (target, replay) in target/matrix/hashes: "replay final_hash target".
 : > target/matrix/hashes
+# Each replay's verification is one thread: they run as many at once as the machine has cores
+# (aarch64's nine under qemu took 228 s one after another on 2 cores).
+parallel=$(nproc 2>/dev/null || echo 1)
 check() {
   local label="$1"; shift
+  local dir i=0 out hash
+  dir=$(mktemp -d)
   for r in "${replays[@]}"; do
-    if out=$("$@" replay verify --json "$r" 2>&1) && hash=$(echo "$out" | tail -n 1 | sed -n 's/.*"final_hash":"\([0-9a-f]*\)".*/\1/p') && [ -n "$hash" ] && echo "$out" | tail -n 1 | grep -q '"divergence":null'; then
+    ( "$@" replay verify --json "$r" >"$dir/$i.out" 2>&1; echo $? >"$dir/$i.rc" ) &
+    i=$((i + 1))
+    while [ "$(jobs -rp | wc -l)" -ge "$parallel" ]; do sleep 0.2; done
+  done
+  wait
+  i=0
+  for r in "${replays[@]}"; do
+    out=$(cat "$dir/$i.out")
+    if [ "$(cat "$dir/$i.rc")" = 0 ] && hash=$(echo "$out" | tail -n 1 | sed -n 's/.*"final_hash":"\([0-9a-f]*\)".*/\1/p') && [ -n "$hash" ] && echo "$out" | tail -n 1 | grep -q '"divergence":null'; then
       echo "ok   $label  $r  final hash $hash"
       echo "$r $hash $label" >> target/matrix/hashes
     else
       echo "FAIL $label  $r  $out"; fail=1
     fi
+    i=$((i + 1))
   done
+  rm -rf "$dir"
 }
 # A build failure on a target is a matrix failure, not a reason to stop before the others.
 build() {

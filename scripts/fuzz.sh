@@ -17,19 +17,31 @@ mode=()
 [ "${LOCKRACE_FUZZ_DEV:-0}" = "1" ] && mode=(--dev)
 # LOCKRACE_FUZZ_JOBS=N runs N targets at once (each libFuzzer process is one thread; CI uses 2).
 jobs="${LOCKRACE_FUZZ_JOBS:-1}"
+# LOCKRACE_FUZZ_SMOKE="TARGET..." runs those targets once, on libFuzzer's empty input from an
+# empty corpus, instead of for SECONDS: CI's lockstep_scenario in the dev build, where its whole
+# races run about 15 times slower than in release (a 4-byte input of 2 s in release passed the
+# 30 s timeout there); the stable test suite replays its committed corpus on every run anyway.
+smoke=" ${LOCKRACE_FUZZ_SMOKE:-} "
 # Bounded memory: any single allocation over 128 MB or a process over 1.5 GB is a failure.
 fuzz_one() {
-  local t="$1" log="$2"
-  echo "== fuzz $t for ${seconds}s" >"$log"
-  if ! cargo +nightly fuzz run "${mode[@]}" "$t" "fuzz/corpus/$t" -- \
-    -max_total_time="$seconds" -rss_limit_mb=1536 -malloc_limit_mb=128 -timeout=30 >>"$log" 2>&1; then
-    return 1
+  local t="$1" log="$2" corpus="fuzz/corpus/$1" budget=(-max_total_time="$seconds")
+  if [[ "$smoke" == *" $t "* ]]; then
+    corpus="$(mktemp -d)"
+    budget=(-runs=1)
+    echo "== fuzz $t once, from an empty corpus (smoke)" >"$log"
+  else
+    echo "== fuzz $t for ${seconds}s" >"$log"
   fi
+  local status=0
+  cargo +nightly fuzz run "${mode[@]}" "$t" "$corpus" -- \
+    "${budget[@]}" -rss_limit_mb=1536 -malloc_limit_mb=128 -timeout=30 >>"$log" 2>&1 || status=$?
+  [ "$corpus" = "fuzz/corpus/$t" ] || rm -rf "$corpus"
+  return "$status"
 }
 # Prints what target $1 (log $2, exit status $3) did; a failure shows libFuzzer's last lines.
 report() {
   if [ "$3" -eq 0 ]; then
-    head -n 1 "$2"
+    grep -E "^==" "$2"
     grep -E "^#[0-9]+[[:space:]]+DONE|^Done " "$2" || true
   else
     tail -n 40 "$2" >&2

@@ -20,6 +20,8 @@ use lockrace::render::offscreen::{check_image, render_shot, Shot};
 mod looks;
 #[path = "render/models.rs"]
 mod models;
+#[path = "render/scenery.rs"]
+mod scenery;
 
 /// Whether an adapter exists; in CI its absence fails.
 fn adapter_or_skip() -> bool {

@@ -20,6 +20,10 @@ const CLEAR_OF_ROAD: f32 = 2.0;
 /// Height above or below another stretch within which an item counts as standing on it (m):
 /// under a bridge a tree would grow through the deck.
 const CLEAR_HEIGHT: f32 = 10.0;
+/// Most places the rows of one road may try: each is checked against every sample of the road
+/// (at most 2,500), so this bounds a track's load time however its rows are spaced, even where
+/// most places fall on another stretch and are left out.
+pub const MAX_PLACES: usize = 4 * MAX_SCENERY;
 
 /// A number in 0..1 from a row, an item and a salt: splitmix64's finaliser, exact on every
 /// machine (integer arithmetic and a conversion of 24 bits).
@@ -48,6 +52,7 @@ pub fn lay_out(layout: &Layout<'_>, rows: &[SceneryRow]) -> Result<Vec<SceneryIt
         .collect();
     let length = centre::length(samples, closed);
     let mut items = Vec::new();
+    let mut places = 0usize;
     for (r, row) in rows.iter().enumerate() {
         let margin = CLEAR_OF_ROAD.min(row.offset * 0.5);
         let mut k = 0usize;
@@ -74,6 +79,13 @@ pub fn lay_out(layout: &Layout<'_>, rows: &[SceneryRow]) -> Result<Vec<SceneryIt
                 let ground = (top.y - out / EMBANKMENT_SLOPE).max(0.0);
                 let sign = if left { 1.0 } else { -1.0 };
                 let position = (base + sample.left * (sign * (edge + out))).with_y(ground);
+                places += 1;
+                if places > MAX_PLACES {
+                    return Err(SpecError::new(
+                        format!("scenery[{r}]"),
+                        format!("the rows try more than {MAX_PLACES} places beside the road; space them wider"),
+                    ));
+                }
                 if on_other_road(samples, &outer, position, margin) {
                     continue;
                 }
@@ -234,6 +246,19 @@ mod tests {
         let e = laid_out(vec![dense(), dense(), dense()]).unwrap_err();
         assert_eq!(e.field, "road.scenery[2]", "{e}");
         assert!(e.problem.contains("space them wider"), "{e}");
+    }
+
+    #[test]
+    fn rows_that_try_too_many_places_are_refused_before_they_cost_a_long_load() {
+        // Every place of these rows falls on the road's far side and is left out, so the item
+        // cap never trips: the places tried are capped as well.
+        let samples = centre::sample(&square(true));
+        let middle = samples.iter().map(|s| s.centre).sum::<Vec3>() / samples.len() as f32;
+        let radius = samples.iter().map(|s| s.centre.distance(middle)).sum::<f32>() / samples.len() as f32;
+        let mut far = row(SceneryKind::Cone, 2.0 * radius - 7.2, 0.5);
+        far.side = Side::Left;
+        let e = laid_out(vec![far; 40]).unwrap_err();
+        assert!(e.problem.contains("places beside the road"), "{e}");
     }
 
     #[test]

@@ -1,0 +1,75 @@
+//! The trackside scenery in the picture, against the same frame of the bare track: the shipped
+//! circuit's trees and pines stand against the sky above the horizon, and the circuit with its
+//! scenery taken out shows no foliage there (and races the same: its cars are where they were).
+
+use lockrace::assets::Assets;
+use lockrace::render::camera::{Camera, CameraMode};
+use lockrace::render::gpu::Image;
+use lockrace::render::look::{Look, LookChoice};
+use lockrace::render::offscreen::{render_shot, Shot};
+
+use super::adapter_or_skip;
+
+fn shot() -> Shot {
+    Shot {
+        track: "circuit".into(),
+        cars: 8,
+        tick: 600,
+        camera: CameraMode::Chase,
+        width: 640,
+        height: 360,
+        look: LookChoice::exactly(Look {
+            samples: 1,
+            shadows: false,
+            detail: false,
+        }),
+        models: None,
+    }
+}
+
+/// Pixels above the horizon (the row where the ground 1.5 km ahead is drawn, less a margin)
+/// that are foliage: dark, and green well above red and blue.
+fn foliage_above_the_horizon(image: &Image, camera: &Camera) -> usize {
+    let ahead = (camera.target - camera.eye).with_y(0.0).normalize();
+    let far = (camera.eye + ahead * 1500.0).with_y(0.0);
+    let (_, horizon) = camera
+        .project(far, image.width, image.height)
+        .expect("the far ground is in view");
+    let mut count = 0;
+    for y in 0..horizon.saturating_sub(4) {
+        for x in 0..image.width {
+            let [r, g, b, _] = image.pixel(x, y);
+            let (r, g, b) = (r as u32, g as u32, b as u32);
+            count += usize::from(g < 140 && g * 10 > r * 13 && g * 10 > b * 13);
+        }
+    }
+    count
+}
+
+#[test]
+fn the_circuits_trees_stand_against_the_sky_and_the_bare_circuit_has_none() {
+    if !adapter_or_skip() {
+        return;
+    }
+    let dressed = Assets::embedded().unwrap();
+    assert!(dressed.tracks["circuit"].scenery.len() > 100);
+    let mut bare = dressed.clone();
+    bare.tracks.get_mut("circuit").unwrap().scenery.clear();
+    let (with, scene, camera, adapter) = render_shot(&dressed, &shot()).unwrap();
+    let (without, bare_scene, bare_camera, _) = render_shot(&bare, &shot()).unwrap();
+    // The scenery is drawn only: the race, and so the camera, are the same.
+    assert_eq!(scene.cars, bare_scene.cars);
+    assert_eq!((camera.eye, camera.target), (bare_camera.eye, bare_camera.target));
+    let (trees, none) = (
+        foliage_above_the_horizon(&with, &camera),
+        foliage_above_the_horizon(&without, &camera),
+    );
+    eprintln!("{adapter}: {trees} foliage pixels above the horizon, {none} on the bare circuit");
+    assert!(trees >= 300, "{adapter}: only {trees} foliage pixels above the horizon");
+    assert!(
+        none <= 10,
+        "{adapter}: {none} foliage pixels above the bare circuit's horizon"
+    );
+    // More instances for the scenery, the same for everything else.
+    assert!(scene.instances.len() > bare_scene.instances.len() + 500);
+}
