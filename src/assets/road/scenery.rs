@@ -4,13 +4,14 @@
 //! stretch of road (the far leg of a hairpin, a crossing) or by a bridge is left out. The
 //! scatter, a tree's turn and its size come from a hash of the row and the item's number, so
 //! every machine lays out the same scenery: it is drawn only, but pictures and tests compare it.
-//! May import: glam, sim::{scenery, validate}, assets::road::{centre, mesh, spec}.
+//! May import: glam, sim::{scenery, validate}, assets::road (its heading helper), assets::road::{centre, mesh, spec}.
 
 use glam::Vec3;
 
 use super::centre::{self, Sample, STEP};
 use super::mesh::{Layout, EMBANKMENT_SLOPE};
 use super::spec::SceneryRow;
+use super::yaw_deg;
 use crate::sim::scenery::{SceneryItem, SceneryKind, MAX_SCENERY};
 use crate::sim::validate::SpecError;
 
@@ -33,10 +34,6 @@ fn unit(row: usize, item: u32, salt: u64) -> f32 {
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^= z >> 31;
     (z >> 40) as f32 / (1u64 << 24) as f32
-}
-
-fn yaw_deg(forward: Vec3) -> f32 {
-    libm::atan2f(forward.x, forward.z).to_degrees()
 }
 
 /// Every row's items, in row order, or the first row that makes too many.
