@@ -45,6 +45,7 @@ pub enum WindowError {
     Screenshot(String),
 }
 
+pub mod hud_layer;
 mod options;
 mod sound;
 pub use options::{PlayOptions, PlayReport, ShotWhen};
@@ -185,6 +186,8 @@ struct Gpu {
     egui_ctx: egui::Context,
     egui_state: egui_winit::State,
     egui_renderer: egui_wgpu::Renderer,
+    /// The UI over a race, drawn at most `hud_layer::HUD_HZ` times a second.
+    hud: hud_layer::HudLayer,
 }
 
 struct App {
@@ -262,11 +265,13 @@ fn init_gpu(
         Some(device.limits().max_texture_dimension_2d as usize),
     );
     let egui_renderer = egui_wgpu::Renderer::new(device, format, egui_wgpu::RendererOptions::default());
+    let hud = hud_layer::HudLayer::new(device, format);
     Ok(Gpu {
         target,
         egui_ctx,
         egui_state,
         egui_renderer,
+        hud,
     })
 }
 
@@ -535,6 +540,7 @@ impl App {
         }
         // The UI.
         let raw = gpu.egui_state.take_egui_input(&gpu.target.window);
+        let input = !raw.events.is_empty();
         let fps = self
             .race_intervals
             .iter()
@@ -564,7 +570,15 @@ impl App {
         });
         gpu.egui_state
             .handle_platform_output(&gpu.target.window, output.platform_output);
-        let primitives = gpu.egui_ctx.tessellate(output.shapes, output.pixels_per_point);
+        // Over a race the UI is an overlay drawn anew at most HUD_HZ times a second.
+        let layered = scene.is_some();
+        let size = (gpu.target.config.width, gpu.target.config.height);
+        let redraw = gpu.hud.due(layered, now, size, input);
+        let primitives = if !layered || redraw {
+            gpu.egui_ctx.tessellate(output.shapes, output.pixels_per_point)
+        } else {
+            Vec::new()
+        };
         // Texture changes are applied (and the frees remembered) before anything can return.
         let mut textures = output.textures_delta;
         for (id, deltas) in textures.set.drain() {
@@ -594,34 +608,19 @@ impl App {
             size_in_pixels: [gpu.target.config.width, gpu.target.config.height],
             pixels_per_point: output.pixels_per_point,
         };
-        let extra = gpu.egui_renderer.update_buffers(
+        let extra = gpu.hud.draw(
+            layered,
+            redraw,
+            now,
             &gpu.target.device,
             &gpu.target.queue,
             &mut encoder,
+            &mut gpu.egui_renderer,
             &primitives,
             &screen_desc,
+            &target,
         );
-        {
-            let mut pass = encoder
-                .begin_render_pass(&wgpu::RenderPassDescriptor {
-                    label: Some("egui"),
-                    color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                        view: &target,
-                        depth_slice: None,
-                        resolve_target: None,
-                        ops: wgpu::Operations {
-                            load: wgpu::LoadOp::Load,
-                            store: wgpu::StoreOp::Store,
-                        },
-                    })],
-                    depth_stencil_attachment: None,
-                    timestamp_writes: None,
-                    occlusion_query_set: None,
-                    multiview_mask: None,
-                })
-                .forget_lifetime();
-            gpu.egui_renderer.render(&mut pass, &primitives, &screen_desc);
-        }
+        self.report.hud_redraws = gpu.hud.redraws;
         // The screenshot: what this frame puts in the window, read back before presenting.
         let shot_due = self.options.screenshot.is_some()
             && !self.shot_taken

@@ -1,7 +1,7 @@
 //! Rendering: what to draw from a sim (`scene`, CPU only), the car models (`model`), the
 //! trackside scenery (`scenery`), skid marks and tyre smoke (`marks`) and cameras (`camera`), always built (the offline sound mix
 //! hears the race from the chase camera); the wgpu renderer
-//! (`gpu`), `offscreen` and a window's `surface` need the feature `render`. Rendering reads the sim and never
+//! (`gpu`), `offscreen`, a window's `surface` and its `overlay` (the HUD's layer) need the feature `render`. Rendering reads the sim and never
 //! changes it. `offscreen` renders a bot race at a tick into a PNG (`lockrace render`) and
 //! checks images.
 //! May import: sim, assets, glam, wgpu, winit, png, pollster.
@@ -18,6 +18,9 @@ pub mod model;
 #[cfg(feature = "render")]
 #[cfg_attr(docsrs, doc(cfg(feature = "render")))]
 pub mod offscreen;
+#[cfg(feature = "render")]
+#[cfg_attr(docsrs, doc(cfg(feature = "render")))]
+pub mod overlay;
 pub mod scene;
 pub mod scenery;
 #[cfg(feature = "render")]

@@ -94,6 +94,9 @@ pub struct PlayReport {
     pub ghost_frames: u32,
     /// Frames that showed the loading card (one a race).
     pub loading_frames: u32,
+    /// Times the UI over a race was drawn anew (at most `hud_layer::HUD_HZ` a second, and on
+    /// input); the other race frames lay the last drawing over the scene.
+    pub hud_redraws: u32,
     /// The screenshot written.
     pub screenshot: Option<String>,
     /// The last phase of the game, if one ran.
