@@ -84,7 +84,7 @@ pub fn bench(size: (u32, u32), cars: u8, frames: u32, json: bool, look: LookArgs
         println!("{}", serde_json::to_string_pretty(&b)?);
     } else {
         println!(
-            "{}x{}, {} cars, {} frames on {} ({} samples a pixel, shadows {}, detail {}): mean {:.2} ms, p50 {:.2} ms, p95 {:.2} ms, p99 {:.2} ms, {:.1} fps",
+            "{}x{}, {} cars, {} frames on {} ({} samples a pixel, shadows {}, detail {}): mean {:.2} ms, p50 {:.2} ms, p95 {:.2} ms, p99 {:.2} ms, {:.1} fps; {:.0} instances a frame, {:.0} of them culled",
             b.width,
             b.height,
             b.cars,
@@ -97,7 +97,9 @@ pub fn bench(size: (u32, u32), cars: u8, frames: u32, json: bool, look: LookArgs
             b.p50_ms,
             b.p95_ms,
             b.p99_ms,
-            b.fps
+            b.fps,
+            b.instances,
+            b.culled
         );
     }
     Ok(ExitCode::SUCCESS)

@@ -5,7 +5,7 @@
 //! projection of world points to pixels (used by image checks and the HUD).
 //! May import: glam.
 
-use glam::{Mat4, Quat, Vec3};
+use glam::{Mat4, Quat, Vec3, Vec4};
 
 /// How the camera looks at the race.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -92,6 +92,11 @@ impl Camera {
         // ground).
         let proj = glam::camera::rh::proj::directx::perspective(self.fov_y, aspect, 5000.0, 0.1);
         proj * view
+    }
+
+    /// What the camera sees at `aspect`, as planes to test bounds against.
+    pub fn frustum(&self, aspect: f32) -> Frustum {
+        Frustum::of(self.view_proj(aspect))
     }
 
     /// The pixel a world point lands on in a `width` x `height` image, if in front and inside.
@@ -256,9 +261,67 @@ impl ChaseSmoother {
     }
 }
 
+/// The six planes bounding what a view-projection matrix sees, each as (normal, distance)
+/// facing inwards, normalized: a point `p` is inside a plane when `normal . p + distance >= 0`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Frustum {
+    planes: [Vec4; 6],
+}
+
+impl Frustum {
+    /// The planes of `view_proj` (clip space as wgpu's: x and y in -w..w, depth in 0..w), read
+    /// off its rows (Gribb and Hartmann).
+    pub fn of(view_proj: Mat4) -> Frustum {
+        let (r0, r1, r2, r3) = (view_proj.row(0), view_proj.row(1), view_proj.row(2), view_proj.row(3));
+        let planes = [r3 + r0, r3 - r0, r3 + r1, r3 - r1, r2, r3 - r2].map(|p| {
+            let length = p.truncate().length();
+            if length > 1e-12 {
+                p / length
+            } else {
+                // A degenerate plane bounds nothing.
+                Vec4::new(0.0, 0.0, 0.0, 1.0)
+            }
+        });
+        Frustum { planes }
+    }
+
+    /// Whether a sphere at `centre` of `radius` may be seen: false only when it lies wholly
+    /// outside one plane (a sphere near a corner may be kept though unseen; never the reverse).
+    pub fn sees_sphere(&self, centre: Vec3, radius: f32) -> bool {
+        self.planes.iter().all(|p| p.truncate().dot(centre) + p.w >= -radius)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_frustum_sees_what_is_ahead_and_not_what_is_behind_beside_or_beyond() {
+        let camera = Camera {
+            eye: Vec3::ZERO,
+            target: Vec3::new(0.0, 0.0, -10.0),
+            fov_y: 60f32.to_radians(),
+        };
+        let f = camera.frustum(16.0 / 9.0);
+        assert!(f.sees_sphere(Vec3::new(0.0, 0.0, -20.0), 1.0), "ahead");
+        assert!(!f.sees_sphere(Vec3::new(0.0, 0.0, 20.0), 1.0), "behind");
+        assert!(!f.sees_sphere(Vec3::new(100.0, 0.0, -20.0), 1.0), "far to the right");
+        assert!(!f.sees_sphere(Vec3::new(0.0, 100.0, -20.0), 1.0), "far above");
+        assert!(
+            !f.sees_sphere(Vec3::new(0.0, 0.0, -6000.0), 1.0),
+            "beyond the far plane"
+        );
+        // Straddling the left edge: partly seen, so kept.
+        let edge = 20.0 * (30f32.to_radians()).tan() * 16.0 / 9.0;
+        assert!(f.sees_sphere(Vec3::new(-edge - 0.5, 0.0, -20.0), 1.0), "on the edge");
+        // Behind the camera but big enough to reach in front.
+        assert!(f.sees_sphere(Vec3::new(0.0, 0.0, 5.0), 10.0), "around the camera");
+        // Every pixel a point projects to is inside.
+        for p in [Vec3::new(3.0, 2.0, -15.0), Vec3::new(-8.0, -4.0, -30.0)] {
+            assert!(camera.project(p, 1600, 900).is_some() && f.sees_sphere(p, 0.0), "{p}");
+        }
+    }
 
     #[test]
     fn the_bumper_camera_sits_over_the_bonnet_and_looks_ahead() {

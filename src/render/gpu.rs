@@ -100,6 +100,10 @@ pub struct ScenePipeline {
     instance_bytes: Vec<u8>,
     /// The target encodes sRGB: colours are given in linear light.
     srgb: bool,
+    /// Instances wholly outside the camera's view are left out (see `prepare`).
+    culling: bool,
+    /// Instances the last `prepare` left out.
+    culled: u32,
 }
 
 /// One draw call: a mesh's index range for a run of instances.
@@ -116,6 +120,8 @@ struct UploadedMeshes {
     vertices: wgpu::Buffer,
     indices: wgpu::Buffer,
     ranges: Vec<(u32, u32)>,
+    /// Each mesh's bounding sphere (centre, radius), for culling.
+    bounds: Vec<(glam::Vec3, f32)>,
 }
 
 /// The depth format of every scene pass.
@@ -401,12 +407,25 @@ impl ScenePipeline {
             draws: Vec::new(),
             instance_bytes: Vec::new(),
             srgb: format.is_srgb(),
+            culling: true,
+            culled: 0,
         }
     }
 
     /// How this pipeline draws.
     pub fn look(&self) -> Look {
         self.look
+    }
+
+    /// Culling on (the default) or off: instances wholly outside the camera's view are left
+    /// out of the frame; that must never change a pixel (the render tests compare both).
+    pub fn set_culling(&mut self, on: bool) {
+        self.culling = on;
+    }
+
+    /// Instances the last [`ScenePipeline::prepare`] left out as outside the view.
+    pub fn culled(&self) -> u32 {
+        self.culled
     }
 
     /// An sRGB-encoded colour as this target wants it.
@@ -469,20 +488,35 @@ impl ScenePipeline {
                 vertices: buffer_with(device, queue, "vertices", &vertices, wgpu::BufferUsages::VERTEX),
                 indices: buffer_with(device, queue, "indices", &indices, wgpu::BufferUsages::INDEX),
                 ranges,
+                bounds: scene.meshes.iter().map(|m| m.bounding_sphere()).collect(),
             });
         }
         // Instances grouped by mesh, one draw per group; the track's meshes first and the
         // ground last, so the depth test spares the ground's pixels under the track. Ghosts
         // carry alpha 0.5 (the shader's checkerboard), after the solid ones of their mesh;
         // within those, what casts no shadow comes last, so casters are runs of their own.
-        let all: Vec<(&crate::render::scene::Instance, f32)> = scene
+        let casts =
+            |(inst, alpha): (&crate::render::scene::Instance, f32)| alpha == 1.0 && inst.material.casts_shadow();
+        // What lies wholly outside the camera's view is left out: a software rasterizer shades
+        // every vertex drawn (a dressed circuit has some 3,000 scenery instances, most behind
+        // or beside the camera). With shadows a caster stays, as its shadow may fall in view.
+        let (frustum, shadows, culling) = (camera.frustum(aspect), self.look.shadows, self.culling);
+        let bounds = self.meshes.as_ref().map_or(&[][..], |m| &m.bounds[..]);
+        let seen = |item: (&crate::render::scene::Instance, f32)| {
+            let Some(bound) = bounds.get(item.0.mesh as usize) else {
+                return true;
+            };
+            let (centre, radius) = item.0.world_sphere(*bound);
+            !culling || (shadows && casts(item)) || frustum.sees_sphere(centre, radius)
+        };
+        let every: Vec<(&crate::render::scene::Instance, f32)> = scene
             .instances
             .iter()
             .map(|i| (i, 1.0))
             .chain(scene.ghosts.iter().map(|i| (i, 0.5)))
             .collect();
-        let casts =
-            |(inst, alpha): (&crate::render::scene::Instance, f32)| alpha == 1.0 && inst.material.casts_shadow();
+        let all: Vec<_> = every.iter().copied().filter(|item| seen(*item)).collect();
+        self.culled = (every.len() - all.len()) as u32;
         let key = |k: usize| (std::cmp::Reverse(all[k].0.mesh), all[k].1 != 1.0, !casts(all[k]));
         let mut order: Vec<usize> = (0..all.len()).collect();
         order.sort_by_key(|k| key(*k));
@@ -821,6 +855,11 @@ impl Renderer {
     /// How it draws.
     pub fn look(&self) -> Look {
         self.scene.look()
+    }
+
+    /// The scene pipeline (culling on or off, what it culled).
+    pub fn scene_pipeline(&mut self) -> &mut ScenePipeline {
+        &mut self.scene
     }
 
     /// Draws `scene` from `camera` and reads the image back.

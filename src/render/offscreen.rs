@@ -187,6 +187,10 @@ pub struct RenderBench {
     pub p99_ms: f64,
     /// Frames per second at the mean.
     pub fps: f64,
+    /// Instances in a frame's scene (mean).
+    pub instances: f64,
+    /// Of those, left out as outside the camera's view (mean).
+    pub culled: f64,
 }
 
 /// Renders `frames` frames of a race (advancing one tick between frames) and times them.
@@ -199,6 +203,7 @@ pub fn bench_render(assets: &Assets, shot: &Shot, frames: u32) -> Result<RenderB
         retire: 0,
     };
     let mut times = Vec::with_capacity(frames as usize);
+    let (mut instances, mut culled) = (0u64, 0u64);
     for k in 0..frames + 5 {
         sim.step(&inputs);
         let start = Instant::now();
@@ -208,6 +213,8 @@ pub fn bench_render(assets: &Assets, shot: &Shot, frames: u32) -> Result<RenderB
         // The first frames compile pipelines and warm caches.
         if k >= 5 {
             times.push(start.elapsed().as_secs_f64() * 1000.0);
+            instances += scene.instances.len() as u64;
+            culled += u64::from(renderer.scene_pipeline().culled());
         }
     }
     let mean = times.iter().sum::<f64>() / times.len().max(1) as f64;
@@ -226,6 +233,8 @@ pub fn bench_render(assets: &Assets, shot: &Shot, frames: u32) -> Result<RenderB
         p95_ms: at(95),
         p99_ms: at(99),
         fps: 1000.0 / mean,
+        instances: instances as f64 / frames.max(1) as f64,
+        culled: culled as f64 / frames.max(1) as f64,
     })
 }
 

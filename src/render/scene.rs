@@ -39,6 +39,27 @@ pub struct Mesh {
     pub indices: Vec<u32>,
 }
 
+impl Mesh {
+    /// A sphere holding every vertex: the centre of their box and the farthest vertex from it
+    /// (culling tests instances against the camera with it). An empty mesh: a point at 0.
+    pub fn bounding_sphere(&self) -> (Vec3, f32) {
+        let Some(first) = self.vertices.first() else {
+            return (Vec3::ZERO, 0.0);
+        };
+        let (lo, hi) = self.vertices.iter().fold(
+            (Vec3::from(first.position), Vec3::from(first.position)),
+            |(lo, hi), v| (lo.min(v.position.into()), hi.max(v.position.into())),
+        );
+        let centre = (lo + hi) * 0.5;
+        let radius = self
+            .vertices
+            .iter()
+            .map(|v| Vec3::from(v.position).distance(centre))
+            .fold(0.0, f32::max);
+        (centre, radius)
+    }
+}
+
 /// How a surface is shaded: the renderer's shader adds the detail (grain, stripes, gloss)
 /// procedurally in world space, so no textures are loaded and flat fills never show.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -97,6 +118,21 @@ pub struct Instance {
     pub color: [f32; 3],
     /// How it is shaded.
     pub material: Material,
+}
+
+impl Instance {
+    /// Its mesh's bounding sphere `bound` ([`Mesh::bounding_sphere`]) where the instance puts
+    /// it: the centre moved, the radius grown by the largest of its scales.
+    pub fn world_sphere(&self, bound: (Vec3, f32)) -> (Vec3, f32) {
+        let m = self.model;
+        let scale = m
+            .x_axis
+            .truncate()
+            .length()
+            .max(m.y_axis.truncate().length())
+            .max(m.z_axis.truncate().length());
+        (m.transform_point3(bound.0), bound.1 * scale)
+    }
 }
 
 /// Everything to draw in one frame.
@@ -704,6 +740,37 @@ mod tests {
     use super::*;
     use crate::assets::Assets;
     use crate::sim::Driver;
+
+    #[test]
+    fn a_bounding_sphere_holds_every_vertex_where_the_instance_puts_it() {
+        let cube = cube();
+        let (centre, radius) = cube.bounding_sphere();
+        assert!(centre.length() < 1e-6);
+        assert!((radius - 3f32.sqrt() / 2.0).abs() < 1e-5, "{radius}");
+        let instance = Instance {
+            mesh: CUBE,
+            model: boxed(
+                Vec3::new(10.0, 2.0, -4.0),
+                Quat::from_rotation_y(0.7),
+                Vec3::new(4.0, 1.0, 2.0),
+            ),
+            color: [1.0; 3],
+            material: Material::Plain,
+        };
+        let (c, r) = instance.world_sphere((centre, radius));
+        for v in &cube.vertices {
+            let p = instance.model.transform_point3(v.position.into());
+            assert!(p.distance(c) <= r + 1e-4, "{p} is outside ({c}, {r})");
+        }
+        assert_eq!(
+            Mesh {
+                vertices: vec![],
+                indices: vec![]
+            }
+            .bounding_sphere(),
+            (Vec3::ZERO, 0.0)
+        );
+    }
 
     #[test]
     fn a_scene_holds_every_car_its_gates_and_the_track() {

@@ -1,12 +1,13 @@
 //! The trackside scenery in the picture, against the same frame of the bare track: the shipped
 //! circuit's trees and pines stand against the sky above the horizon, and the circuit with its
 //! scenery taken out shows no foliage there (and races the same: its cars are where they were).
+//! Culling what the camera cannot see leaves every pixel as it was.
 
 use lockrace::assets::Assets;
 use lockrace::render::camera::{Camera, CameraMode};
-use lockrace::render::gpu::Image;
+use lockrace::render::gpu::{Image, Renderer};
 use lockrace::render::look::{Look, LookChoice};
-use lockrace::render::offscreen::{render_shot, Shot};
+use lockrace::render::offscreen::{render_shot, stage, Shot};
 
 use super::adapter_or_skip;
 
@@ -72,4 +73,34 @@ fn the_circuits_trees_stand_against_the_sky_and_the_bare_circuit_has_none() {
     );
     // More instances for the scenery, the same for everything else.
     assert!(scene.instances.len() > bare_scene.instances.len() + 500);
+}
+
+#[test]
+fn culling_what_the_camera_cannot_see_changes_no_pixel() {
+    if !adapter_or_skip() {
+        return;
+    }
+    let assets = Assets::embedded().unwrap();
+    let shot = shot();
+    let (_, scene, camera) = stage(&assets, &shot).unwrap();
+    let mut renderer = Renderer::with_look(shot.width, shot.height, &shot.look).unwrap();
+    let culled_image = renderer.render(&scene, &camera).unwrap();
+    let culled = renderer.scene_pipeline().culled();
+    renderer.scene_pipeline().set_culling(false);
+    let whole_image = renderer.render(&scene, &camera).unwrap();
+    assert_eq!(renderer.scene_pipeline().culled(), 0);
+    // Most of the dressed circuit is behind or beside a chase camera ...
+    assert!(
+        culled as usize > scene.instances.len() / 3,
+        "{culled} of {} instances culled",
+        scene.instances.len()
+    );
+    // ... and leaving it out changes nothing drawn.
+    let differ = culled_image
+        .rgba
+        .chunks_exact(4)
+        .zip(whole_image.rgba.chunks_exact(4))
+        .filter(|(a, b)| a != b)
+        .count();
+    assert_eq!(differ, 0, "{differ} pixels differ with culling");
 }
