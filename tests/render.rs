@@ -16,6 +16,8 @@ use lockrace::render::gpu::SKY_HORIZON;
 use lockrace::render::gpu::{RenderError, Renderer};
 use lockrace::render::offscreen::{check_image, render_shot, Shot};
 
+#[path = "render/ghosts.rs"]
+mod ghosts;
 #[path = "render/looks.rs"]
 mod looks;
 #[path = "render/models.rs"]

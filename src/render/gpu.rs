@@ -3,13 +3,14 @@
 //! renderer (any adapter wgpu finds, software Vulkan included) share, and that offscreen
 //! renderer, which draws a [`Scene`] from a [`Camera`] into an RGBA image. The shader is
 //! `scene.wgsl` beside this file.
-//! May import: wgpu, pollster, render::{scene, camera, shadow, look}.
+//! May import: wgpu, pollster, render::{scene, camera, shadow, look, readback}.
 
 use glam::Mat4;
 use thiserror::Error;
 
 use crate::render::camera::Camera;
 use crate::render::look::{Look, LookChoice};
+pub use crate::render::readback::{copy_to_buffer, read_image, readback_buffer};
 use crate::render::scene::Scene;
 use crate::render::shadow::{self, ShadowMap};
 
@@ -86,6 +87,8 @@ impl Image {
 /// allocated per frame.
 pub struct ScenePipeline {
     pipeline: wgpu::RenderPipeline,
+    /// The same for ghosts: see-through pixels discarded.
+    ghost_pipeline: wgpu::RenderPipeline,
     sky_pipeline: wgpu::RenderPipeline,
     shadow_pipeline: wgpu::RenderPipeline,
     globals: wgpu::Buffer,
@@ -113,6 +116,8 @@ struct Draw {
     instances: (u32, u32),
     /// Drawn into the shadow map too (not the ground, not a ghost).
     casts: bool,
+    /// A ghost's: drawn see-through.
+    ghost: bool,
 }
 
 struct UploadedMeshes {
@@ -315,35 +320,42 @@ impl ScenePipeline {
             bias,
         };
         // What the look leaves out is compiled out of the fragment shader.
-        let constants = [
-            ("SHADOWS", f64::from(u8::from(look.shadows))),
-            ("DETAIL", f64::from(u8::from(look.detail))),
-        ];
-        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("scene"),
-            layout: Some(&scene_layout),
-            vertex: wgpu::VertexState {
-                module: &shader,
-                entry_point: Some("vs"),
-                compilation_options: Default::default(),
-                buffers: &buffers,
-            },
-            primitive,
-            // Reversed depth (see `Camera::view_proj`): nearer is greater.
-            depth_stencil: Some(depth(true, wgpu::CompareFunction::Greater, Default::default())),
-            multisample,
-            fragment: Some(wgpu::FragmentState {
-                module: &shader,
-                entry_point: Some("fs"),
-                compilation_options: wgpu::PipelineCompilationOptions {
-                    constants: &constants,
-                    ..Default::default()
+        // A ghost's see-through pixels are discarded in a pipeline of its own: a shader that
+        // may discard is shaded before the depth test on a software rasterizer, for every
+        // pixel drawn over (the fast frame took about 6 % longer with one shader for all).
+        let scene_pipeline = |ghost: bool| {
+            let constants = [
+                ("SHADOWS", f64::from(u8::from(look.shadows))),
+                ("DETAIL", f64::from(u8::from(look.detail))),
+                ("GHOST", f64::from(u8::from(ghost))),
+            ];
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some(if ghost { "ghosts" } else { "scene" }),
+                layout: Some(&scene_layout),
+                vertex: wgpu::VertexState {
+                    module: &shader,
+                    entry_point: Some("vs"),
+                    compilation_options: Default::default(),
+                    buffers: &buffers,
                 },
-                targets: &target,
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
+                primitive,
+                // Reversed depth (see `Camera::view_proj`): nearer is greater.
+                depth_stencil: Some(depth(true, wgpu::CompareFunction::Greater, Default::default())),
+                multisample,
+                fragment: Some(wgpu::FragmentState {
+                    module: &shader,
+                    entry_point: Some("fs"),
+                    compilation_options: wgpu::PipelineCompilationOptions {
+                        constants: &constants,
+                        ..Default::default()
+                    },
+                    targets: &target,
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        };
+        let (pipeline, ghost_pipeline) = (scene_pipeline(false), scene_pipeline(true));
         // The sky lies on the far plane (depth 0) and is shaded only where the depth is still
         // the clear value: nothing else was drawn there.
         let sky_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
@@ -395,6 +407,7 @@ impl ScenePipeline {
         });
         ScenePipeline {
             pipeline,
+            ghost_pipeline,
             sky_pipeline,
             shadow_pipeline,
             globals,
@@ -562,6 +575,7 @@ impl ScenePipeline {
                     indices: range,
                     instances: (start as u32, k as u32),
                     casts: casts(all[order[start]]),
+                    ghost: all[order[start]].1 != 1.0,
                 });
             }
         }
@@ -599,9 +613,13 @@ impl ScenePipeline {
         }
         let mut pass = scene_pass(encoder, target, targets, self.sky());
         if scene && self.bind_buffers(&mut pass) {
-            pass.set_pipeline(&self.pipeline);
             pass.set_bind_group(0, &self.bind_group, &[]);
+            let mut ghost = None;
             for d in &self.draws {
+                if ghost != Some(d.ghost) {
+                    pass.set_pipeline(if d.ghost { &self.ghost_pipeline } else { &self.pipeline });
+                    ghost = Some(d.ghost);
+                }
                 pass.draw_indexed(d.indices.0..d.indices.1, 0, d.instances.0..d.instances.1);
             }
             pass.set_pipeline(&self.sky_pipeline);
@@ -690,96 +708,6 @@ pub fn scene_pass<'e>(
         occlusion_query_set: None,
         multiview_mask: None,
     })
-}
-
-/// Copies `texture` (4 bytes a pixel, `width` x `height`) into `buffer` with rows padded to
-/// wgpu's alignment; returns the padded row length.
-pub fn copy_to_buffer(
-    encoder: &mut wgpu::CommandEncoder,
-    texture: &wgpu::Texture,
-    buffer: &wgpu::Buffer,
-    width: u32,
-    height: u32,
-) -> u32 {
-    let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-    let padded_row = (width * 4).div_ceil(align) * align;
-    encoder.copy_texture_to_buffer(
-        wgpu::TexelCopyTextureInfo {
-            texture,
-            mip_level: 0,
-            origin: wgpu::Origin3d::ZERO,
-            aspect: wgpu::TextureAspect::All,
-        },
-        wgpu::TexelCopyBufferInfo {
-            buffer,
-            layout: wgpu::TexelCopyBufferLayout {
-                offset: 0,
-                bytes_per_row: Some(padded_row),
-                rows_per_image: Some(height),
-            },
-        },
-        wgpu::Extent3d {
-            width,
-            height,
-            depth_or_array_layers: 1,
-        },
-    );
-    padded_row
-}
-
-/// A buffer `copy_to_buffer` can fill for a `width` x `height` image.
-pub fn readback_buffer(device: &wgpu::Device, width: u32, height: u32) -> wgpu::Buffer {
-    let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-    let padded_row = (width * 4).div_ceil(align) * align;
-    device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("readback"),
-        size: padded_row as u64 * height as u64,
-        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-        mapped_at_creation: false,
-    })
-}
-
-/// Waits for `buffer` (filled by [`copy_to_buffer`]) and reads the image out of it; `bgra`
-/// swaps red and blue (surfaces in BGRA order).
-pub fn read_image(
-    device: &wgpu::Device,
-    buffer: &wgpu::Buffer,
-    width: u32,
-    height: u32,
-    bgra: bool,
-) -> Result<Image, RenderError> {
-    let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-    let padded_row = (width * 4).div_ceil(align) * align;
-    let slice = buffer.slice(..);
-    let (tx, rx) = std::sync::mpsc::channel();
-    slice.map_async(wgpu::MapMode::Read, move |r| {
-        let _ = tx.send(r);
-    });
-    device
-        .poll(wgpu::PollType::Wait {
-            submission_index: None,
-            timeout: Some(std::time::Duration::from_secs(30)),
-        })
-        .map_err(|e| RenderError::Readback(e.to_string()))?;
-    rx.recv()
-        .map_err(|e| RenderError::Readback(e.to_string()))?
-        .map_err(|e| RenderError::Readback(e.to_string()))?;
-    let mut rgba = Vec::with_capacity((width * height * 4) as usize);
-    {
-        let data = slice
-            .get_mapped_range()
-            .map_err(|e| RenderError::Readback(e.to_string()))?;
-        for row in data.chunks(padded_row as usize).take(height as usize) {
-            rgba.extend_from_slice(&row[..(width * 4) as usize]);
-        }
-    }
-    buffer.unmap();
-    if bgra {
-        for px in rgba.chunks_exact_mut(4) {
-            px.swap(0, 2);
-        }
-    }
-    Ok(Image { width, height, rgba })
 }
 
 /// An offscreen renderer of a fixed size.

@@ -21,6 +21,9 @@ pub mod offscreen;
 #[cfg(feature = "render")]
 #[cfg_attr(docsrs, doc(cfg(feature = "render")))]
 pub mod overlay;
+#[cfg(feature = "render")]
+#[cfg_attr(docsrs, doc(cfg(feature = "render")))]
+pub mod readback;
 pub mod scene;
 pub mod scenery;
 #[cfg(feature = "render")]

@@ -6,6 +6,8 @@
 // software rasterizers run every branch of a shader for every pixel.
 override SHADOWS: bool = true;
 override DETAIL: bool = true;
+// The ghosts' pipeline: see-through pixels are discarded (the others' has no discard at all).
+override GHOST: bool = false;
 
 struct Globals {
     view_proj: mat4x4<f32>,
@@ -106,7 +108,7 @@ fn fogged(c: vec3<f32>, world: vec3<f32>) -> vec4<f32> {
     // See-through (a ghost, alpha 0.5; solid is 1): every other pixel, a checkerboard that
     // needs no blending or sorting. Alpha is flat, never interpolated, and compared with a
     // margin: an interpolated 1.0 comes out a hair below it and punched holes in everything.
-    if (i.alpha < 0.75 && ((u32(i.clip.x) + u32(i.clip.y)) & 1u) == 0u) {
+    if (GHOST && i.alpha < 0.75 && ((u32(i.clip.x) + u32(i.clip.y)) & 1u) == 0u) {
         discard;
     }
     let n = normalize(i.n);
