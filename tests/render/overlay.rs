@@ -92,11 +92,14 @@ fn draw(device: &wgpu::Device, queue: &wgpu::Queue, layered: bool) -> Image {
     let ctx = egui::Context::default();
     let (primitives, textures) = hud_primitives(&ctx);
     let mut renderer = egui_wgpu::Renderer::new(device, FORMAT, egui_wgpu::RendererOptions::PREDICTABLE);
+    let mut textures = textures;
     for (id, deltas) in &textures.set {
         for delta in deltas {
             renderer.update_texture(device, queue, *id, delta);
         }
     }
+    // Handled (egui asserts so in debug builds when the delta is dropped).
+    textures.clear();
     let mut layer = HudLayer::new(device, FORMAT);
     let texture = frame(device);
     let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
@@ -160,7 +163,8 @@ fn the_hud_laid_over_from_its_layer_is_the_hud_drawn_straight_into_the_frame() {
 
     // The cover is where the shapes are, not the whole frame.
     let ctx = egui::Context::default();
-    let (primitives, _) = hud_primitives(&ctx);
+    let (primitives, mut textures) = hud_primitives(&ctx);
+    textures.clear();
     let cover = cover_of(&primitives, 1.0, W, H).rects();
     let covered: u64 = cover.iter().map(|r| r.area()).sum();
     assert!(

@@ -121,24 +121,7 @@ impl HudLayer {
             extra = renderer.update_buffers(device, queue, encoder, primitives, screen);
         }
         if !layered {
-            let mut pass = encoder
-                .begin_render_pass(&wgpu::RenderPassDescriptor {
-                    label: Some("egui"),
-                    color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                        view: target,
-                        depth_slice: None,
-                        resolve_target: None,
-                        ops: wgpu::Operations {
-                            load: wgpu::LoadOp::Load,
-                            store: wgpu::StoreOp::Store,
-                        },
-                    })],
-                    depth_stencil_attachment: None,
-                    timestamp_writes: None,
-                    occlusion_query_set: None,
-                    multiview_mask: None,
-                })
-                .forget_lifetime();
+            let mut pass = crate::render::overlay::pass_over(encoder, target, "egui").forget_lifetime();
             renderer.render(&mut pass, primitives, screen);
             return extra;
         }
@@ -212,6 +195,9 @@ mod tests {
             );
         });
         let primitives = ctx.tessellate(output.shapes, 2.0);
+        // The font atlas is not drawn here (egui asserts, in debug builds, that it was handled).
+        let mut textures = output.textures_delta;
+        textures.clear();
         let cover = cover_of(&primitives, 2.0, 800, 600).rects();
         let covers = |x: u32, y: u32| {
             cover
