@@ -319,15 +319,15 @@ fn the_window_races_against_bots_under_xvfb_with_the_hud_drawn() {
     assert_eq!(report["cars"], 4, "{report}");
     // The loading card, once, before the race's scene was built.
     assert_eq!(report["loading_frames"], 1, "{report}");
-    // The HUD is drawn anew at most 15 times a second of racing (and at once on input: a few
-    // window events at the start), not every frame; the screenshot below shows it laid over.
-    let (frames, mean_ms) = (
-        report["race_frames"].as_u64().unwrap() as f64,
-        report["race_frame_mean_ms"].as_f64().unwrap(),
+    // Over the race (countdown included) the HUD is drawn anew at most 15 times a second, and
+    // at once on input (a few window events at the start), not every frame: the run lasts 4 s.
+    // The screenshot below shows it laid over.
+    let redraws = report["hud_redraws"].as_u64().unwrap();
+    assert!(
+        redraws >= 1 && redraws <= report["frames"].as_u64().unwrap(),
+        "{report}"
     );
-    let redraws = report["hud_redraws"].as_u64().unwrap() as f64;
-    assert!(redraws >= 1.0 && redraws <= frames, "{report}");
-    assert!(redraws <= frames * mean_ms / 1000.0 * 15.0 + 10.0, "{report}");
+    assert!(redraws <= 4 * 15 + 10, "{report}");
     // No sound card: one notice, and the race runs on silently.
     assert!(report["sound"].as_str().unwrap().starts_with("off: "), "{report}");
     assert_eq!(stderr.matches("no sound").count(), 1, "{stderr}");
