@@ -8,7 +8,7 @@
 use glam::Mat4;
 use thiserror::Error;
 
-use crate::render::camera::Camera;
+use crate::render::camera::{Camera, Frustum};
 use crate::render::look::{Look, LookChoice};
 pub use crate::render::readback::{copy_to_buffer, read_image, readback_buffer};
 use crate::render::scene::Scene;
@@ -118,6 +118,8 @@ struct Draw {
     casts: bool,
     /// A ghost's: drawn see-through.
     ghost: bool,
+    /// In the camera's view (else drawn into the shadow map only).
+    seen: bool,
 }
 
 struct UploadedMeshes {
@@ -510,32 +512,53 @@ impl ScenePipeline {
         // within those, what casts no shadow comes last, so casters are runs of their own.
         let casts =
             |(inst, alpha): (&crate::render::scene::Instance, f32)| alpha == 1.0 && inst.material.casts_shadow();
-        // What lies wholly outside the camera's view is left out: a software rasterizer shades
-        // every vertex drawn (a dressed circuit has some 3,000 scenery instances, most behind
-        // or beside the camera). With shadows a caster stays, as its shadow may fall in view.
-        let (frustum, shadows, culling) = (camera.frustum(aspect), self.look.shadows, self.culling);
+        // What lies wholly outside the camera's view is left out of the scene pass: a software
+        // rasterizer shades every vertex drawn (a dressed circuit has some 3,000 scenery
+        // instances, most behind or beside the camera). A caster inside the sun's box stays
+        // for the shadow pass alone, as its shadow may fall in view.
+        let (culling, frustum) = (self.culling, camera.frustum(aspect));
+        let sun = self.look.shadows.then(|| Frustum::of(shadow::sun_view_proj(camera)));
         let bounds = self.meshes.as_ref().map_or(&[][..], |m| &m.bounds[..]);
-        let seen = |item: (&crate::render::scene::Instance, f32)| {
-            let Some(bound) = bounds.get(item.0.mesh as usize) else {
-                return true;
-            };
-            let (centre, radius) = item.0.world_sphere(*bound);
-            !culling || (shadows && casts(item)) || frustum.sees_sphere(centre, radius)
+        // (seen by the camera, drawn into the shadow map)
+        let place = |item: (&crate::render::scene::Instance, f32)| {
+            let shadowed = sun.is_some() && casts(item);
+            match bounds.get(item.0.mesh as usize) {
+                Some(bound) if culling => {
+                    let (centre, radius) = item.0.world_sphere(*bound);
+                    let in_sun = sun.as_ref().is_some_and(|s| s.sees_sphere(centre, radius));
+                    (frustum.sees_sphere(centre, radius), shadowed && in_sun)
+                }
+                _ => (true, shadowed),
+            }
         };
-        let every: Vec<(&crate::render::scene::Instance, f32)> = scene
+        let mut every = 0;
+        let all: Vec<(&crate::render::scene::Instance, f32, bool)> = scene
             .instances
             .iter()
             .map(|i| (i, 1.0))
             .chain(scene.ghosts.iter().map(|i| (i, 0.5)))
+            .filter_map(|item| {
+                every += 1;
+                let (seen, shadowed) = place(item);
+                (seen || shadowed).then_some((item.0, item.1, seen))
+            })
             .collect();
-        let all: Vec<_> = every.iter().copied().filter(|item| seen(*item)).collect();
-        self.culled = (every.len() - all.len()) as u32;
-        let key = |k: usize| (std::cmp::Reverse(all[k].0.mesh), all[k].1 != 1.0, !casts(all[k]));
+        self.culled = (every - all.len()) as u32;
+        let casts = |(inst, alpha, _): (&crate::render::scene::Instance, f32, bool)| casts((inst, alpha));
+        // Within a mesh's run, what only the shadow pass draws comes last.
+        let key = |k: usize| {
+            (
+                std::cmp::Reverse(all[k].0.mesh),
+                all[k].1 != 1.0,
+                !casts(all[k]),
+                !all[k].2,
+            )
+        };
         let mut order: Vec<usize> = (0..all.len()).collect();
         order.sort_by_key(|k| key(*k));
         self.instance_bytes.clear();
         for i in &order {
-            let (inst, alpha) = all[*i];
+            let (inst, alpha, _) = all[*i];
             floats(&mut self.instance_bytes, &inst.model.to_cols_array());
             floats(
                 &mut self.instance_bytes,
@@ -576,6 +599,7 @@ impl ScenePipeline {
                     instances: (start as u32, k as u32),
                     casts: casts(all[order[start]]),
                     ghost: all[order[start]].1 != 1.0,
+                    seen: all[order[start]].2,
                 });
             }
         }
@@ -615,7 +639,7 @@ impl ScenePipeline {
         if scene && self.bind_buffers(&mut pass) {
             pass.set_bind_group(0, &self.bind_group, &[]);
             let mut ghost = None;
-            for d in &self.draws {
+            for d in self.draws.iter().filter(|d| d.seen) {
                 if ghost != Some(d.ghost) {
                     pass.set_pipeline(if d.ghost { &self.ghost_pipeline } else { &self.pipeline });
                     ghost = Some(d.ghost);

@@ -76,31 +76,36 @@ fn the_circuits_trees_stand_against_the_sky_and_the_bare_circuit_has_none() {
 }
 
 #[test]
-fn culling_what_the_camera_cannot_see_changes_no_pixel() {
+fn culling_what_the_camera_cannot_see_changes_no_pixel_in_either_look() {
     if !adapter_or_skip() {
         return;
     }
     let assets = Assets::embedded().unwrap();
-    let shot = shot();
-    let (_, scene, camera) = stage(&assets, &shot).unwrap();
-    let mut renderer = Renderer::with_look(shot.width, shot.height, &shot.look).unwrap();
-    let culled_image = renderer.render(&scene, &camera).unwrap();
-    let culled = renderer.scene_pipeline().culled();
-    renderer.scene_pipeline().set_culling(false);
-    let whole_image = renderer.render(&scene, &camera).unwrap();
-    assert_eq!(renderer.scene_pipeline().culled(), 0);
-    // Most of the dressed circuit is behind or beside a chase camera ...
-    assert!(
-        culled as usize > scene.instances.len() / 3,
-        "{culled} of {} instances culled",
-        scene.instances.len()
-    );
-    // ... and leaving it out changes nothing drawn.
-    let differ = culled_image
-        .rgba
-        .chunks_exact(4)
-        .zip(whole_image.rgba.chunks_exact(4))
-        .filter(|(a, b)| a != b)
-        .count();
-    assert_eq!(differ, 0, "{differ} pixels differ with culling");
+    // The fast look, and the full one: shadows (casters outside the view but inside the sun's
+    // box still cast) and four samples a pixel.
+    for look in [shot().look, LookChoice::exactly(Look::FULL)] {
+        let shot = Shot { look, ..shot() };
+        let (_, scene, camera) = stage(&assets, &shot).unwrap();
+        let mut renderer = Renderer::with_look(shot.width, shot.height, &shot.look).unwrap();
+        let culled_image = renderer.render(&scene, &camera).unwrap();
+        let culled = renderer.scene_pipeline().culled();
+        renderer.scene_pipeline().set_culling(false);
+        let whole_image = renderer.render(&scene, &camera).unwrap();
+        assert_eq!(renderer.scene_pipeline().culled(), 0);
+        // Most of the dressed circuit is behind or beside a chase camera, and outside the
+        // sun's box around what it looks at ...
+        assert!(
+            culled as usize > scene.instances.len() / 3,
+            "{look:?}: {culled} of {} instances culled",
+            scene.instances.len()
+        );
+        // ... and leaving it out changes nothing drawn.
+        let differ = culled_image
+            .rgba
+            .chunks_exact(4)
+            .zip(whole_image.rgba.chunks_exact(4))
+            .filter(|(a, b)| a != b)
+            .count();
+        assert_eq!(differ, 0, "{look:?}: {differ} pixels differ with culling");
+    }
 }
