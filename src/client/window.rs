@@ -540,7 +540,11 @@ impl App {
         }
         // The UI.
         let raw = gpu.egui_state.take_egui_input(&gpu.target.window);
-        let input = !raw.events.is_empty();
+        // Over a race the UI is an overlay drawn anew at most HUD_HZ times a second.
+        let layered = scene.is_some();
+        let size = (gpu.target.config.width, gpu.target.config.height);
+        let typing = gpu.egui_ctx.egui_wants_keyboard_input();
+        let redraw = gpu.hud.due(layered, now, size, &raw.events, typing);
         let fps = self
             .race_intervals
             .iter()
@@ -570,10 +574,6 @@ impl App {
         });
         gpu.egui_state
             .handle_platform_output(&gpu.target.window, output.platform_output);
-        // Over a race the UI is an overlay drawn anew at most HUD_HZ times a second.
-        let layered = scene.is_some();
-        let size = (gpu.target.config.width, gpu.target.config.height);
-        let redraw = gpu.hud.due(layered, now, size, input);
         let primitives = if !layered || redraw {
             gpu.egui_ctx.tessellate(output.shapes, output.pixels_per_point)
         } else {

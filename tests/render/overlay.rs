@@ -110,7 +110,7 @@ fn draw(device: &wgpu::Device, queue: &wgpu::Queue, layered: bool) -> Image {
         pixels_per_point: 1.0,
     };
     let now = std::time::Instant::now();
-    let redraw = layer.due(layered, now, (W, H), false);
+    let redraw = layer.due(layered, now, (W, H), &[], false);
     assert_eq!(
         redraw, layered,
         "a layer never drawn is due; no layer, no drawing into it"

@@ -42,6 +42,42 @@ impl Cadence {
     }
 }
 
+/// Whether this frame's input `events` may change what the UI shows, so the overlay is drawn
+/// anew at once: a click, the wheel, a key's first press (not its repeats: a driver holds the
+/// throttle, and the window system repeats it some 30 times a second), typing while a text
+/// field has the keyboard (`typing`), focus, the clipboard. Pointer moves alone wait for the
+/// next [`HUD_HZ`] drawing. `held` is the keys pressed so far (egui marks repeats only later,
+/// when it reads the events itself).
+pub fn input_asks_redraw(held: &mut Vec<egui::Key>, events: &[egui::Event], typing: bool) -> bool {
+    let mut asks = false;
+    for event in events {
+        asks |= match event {
+            egui::Event::Key { key, pressed: true, .. } => {
+                let first = !held.contains(key);
+                if first {
+                    held.push(*key);
+                }
+                first
+            }
+            egui::Event::Key {
+                key, pressed: false, ..
+            } => {
+                held.retain(|k| k != key);
+                false
+            }
+            egui::Event::Text(_) | egui::Event::Ime(_) => typing,
+            egui::Event::PointerButton { .. }
+            | egui::Event::MouseWheel { .. }
+            | egui::Event::WindowFocused(_)
+            | egui::Event::Copy
+            | egui::Event::Cut
+            | egui::Event::Paste(_) => true,
+            _ => false,
+        };
+    }
+    asks
+}
+
 /// The tiles egui's `primitives` may touch in a `width` x `height` frame at
 /// `pixels_per_point`: each triangle's bounding box within its clip rectangle, a pixel wider
 /// on each side for rounding. egui gives the whole HUD as one mesh (one painter, one clip
@@ -74,6 +110,7 @@ pub fn cover_of(primitives: &[egui::ClippedPrimitive], pixels_per_point: f32, wi
 pub struct HudLayer {
     overlay: Overlay,
     cadence: Cadence,
+    held: Vec<egui::Key>,
     /// Times the overlay was drawn anew.
     pub redraws: u32,
 }
@@ -84,13 +121,16 @@ impl HudLayer {
         HudLayer {
             overlay: Overlay::new(device, format),
             cadence: Cadence::default(),
+            held: Vec::new(),
             redraws: 0,
         }
     }
 
-    /// Whether this frame draws the overlay anew ([`Cadence::due`]); `layered` false (no race
-    /// on screen) forgets the last drawing, and egui draws straight into the frame.
-    pub fn due(&mut self, layered: bool, now: Instant, size: (u32, u32), input: bool) -> bool {
+    /// Whether this frame draws the overlay anew ([`Cadence::due`], with the input that asks
+    /// for it by [`input_asks_redraw`]); `layered` false (no race on screen) forgets the last
+    /// drawing, and egui draws straight into the frame.
+    pub fn due(&mut self, layered: bool, now: Instant, size: (u32, u32), events: &[egui::Event], typing: bool) -> bool {
+        let input = input_asks_redraw(&mut self.held, events, typing);
         if !layered {
             self.cadence.forget();
             return false;
@@ -175,6 +215,52 @@ mod tests {
         assert!((14..=15).contains(&drawn), "{drawn} drawings in a second");
         c.forget();
         assert!(c.due(t0, (1280, 720), false), "forgotten: drawn anew");
+    }
+
+    fn key(key: egui::Key, pressed: bool) -> egui::Event {
+        egui::Event::Key {
+            key,
+            physical_key: None,
+            pressed,
+            repeat: false,
+            modifiers: egui::Modifiers::NONE,
+        }
+    }
+
+    #[test]
+    fn a_first_press_or_a_click_redraws_at_once_but_a_held_keys_repeats_and_pointer_moves_do_not() {
+        let mut held = Vec::new();
+        let w = egui::Key::W;
+        assert!(input_asks_redraw(&mut held, &[key(w, true)], false), "the first press");
+        // The window system's repeats of the held throttle, with the text they type.
+        let repeats = [key(w, true), egui::Event::Text("w".into()), key(w, true)];
+        assert!(!input_asks_redraw(&mut held, &repeats, false));
+        assert!(
+            input_asks_redraw(&mut held, &[egui::Event::Text("w".into())], true),
+            "typing into a field"
+        );
+        assert!(!input_asks_redraw(&mut held, &[key(w, false)], false), "a release");
+        assert!(
+            input_asks_redraw(&mut held, &[key(w, true)], false),
+            "pressed again after the release"
+        );
+        assert!(!input_asks_redraw(
+            &mut held,
+            &[egui::Event::PointerMoved(egui::pos2(3.0, 4.0))],
+            false
+        ));
+        let click = egui::Event::PointerButton {
+            pos: egui::pos2(3.0, 4.0),
+            button: egui::PointerButton::Primary,
+            pressed: true,
+            modifiers: egui::Modifiers::NONE,
+        };
+        assert!(input_asks_redraw(
+            &mut held,
+            &[egui::Event::PointerMoved(egui::pos2(3.0, 4.0)), click],
+            false
+        ));
+        assert!(!input_asks_redraw(&mut held, &[], false));
     }
 
     #[test]
