@@ -513,8 +513,8 @@ impl ScenePipeline {
         let casts =
             |(inst, alpha): (&crate::render::scene::Instance, f32)| alpha == 1.0 && inst.material.casts_shadow();
         // What lies wholly outside the camera's view is left out of the scene pass: a software
-        // rasterizer shades every vertex drawn (a dressed circuit has some 3,000 scenery
-        // instances, most behind or beside the camera). A caster inside the sun's box stays
+        // rasterizer shades every vertex drawn (the dressed circuit's chase frame has about
+        // 1,500 instances, 1,185 of them behind or beside the camera). A caster inside the sun's box stays
         // for the shadow pass alone, as its shadow may fall in view.
         let (culling, frustum) = (self.culling, camera.frustum(aspect));
         let sun = self.look.shadows.then(|| Frustum::of(shadow::sun_view_proj(camera)));

@@ -1,7 +1,7 @@
 //! An overlay: a texture the size of the frame, drawn into now and then (the window's HUD, by
 //! egui, at most 15 times a second) and laid over every frame with premultiplied alpha, only
 //! where it covers. Why: on a software rasterizer the HUD's feathered dials and panels cost
-//! about 10 ms of a 1280x720 frame drawn anew (llvmpipe, 2 cores); laying the finished texture
+//! about 13 ms of a 1280x720 frame drawn anew (llvmpipe, 2 cores); laying the finished texture
 //! over costs what its rectangles cover.
 //! May import: wgpu.
 
