@@ -124,7 +124,7 @@ pub(crate) struct ReplayBody {
 }
 
 /// The body of a version 2 file: no keyframes.
-#[derive(Deserialize)]
+#[derive(Serialize, Deserialize)]
 struct ReplayBodyV2 {
     header: ReplayHeader,
     runs: Vec<Vec<(u32, [u8; 4])>>,
@@ -158,7 +158,7 @@ pub(crate) fn unpack_keyframe(packed: &[u8]) -> Option<Vec<u8>> {
 }
 
 /// The body of a version 1 file: the setup had no start rules.
-#[derive(Deserialize)]
+#[derive(Serialize, Deserialize)]
 struct ReplayBodyV1 {
     program: String,
     assets: u64,
@@ -280,16 +280,51 @@ impl Recorder {
 
     /// The file bytes.
     pub fn finish(&self) -> Vec<u8> {
-        let body = postcard::to_allocvec(&self.body).unwrap_or_default();
-        let mut out = Vec::with_capacity(body.len() + 22);
-        out.extend_from_slice(&MAGIC);
-        out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
-        out.extend_from_slice(&(body.len() as u32).to_le_bytes());
-        out.extend_from_slice(&body);
-        let sum = hash_bytes(&out);
-        out.extend_from_slice(&sum.to_le_bytes());
-        out
+        seal(FORMAT_VERSION, &postcard::to_allocvec(&self.body).unwrap_or_default())
     }
+}
+
+/// A file of format `version` around the postcard bytes of its body.
+fn seal(version: u16, body: &[u8]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(body.len() + 22);
+    out.extend_from_slice(&MAGIC);
+    out.extend_from_slice(&version.to_le_bytes());
+    out.extend_from_slice(&(body.len() as u32).to_le_bytes());
+    out.extend_from_slice(body);
+    let sum = hash_bytes(&out);
+    out.extend_from_slice(&sum.to_le_bytes());
+    out
+}
+
+/// Test aid: the replay `bytes` written as an older format would have written it (1: no start
+/// rules in the setup, so only a race without a countdown; 2: no keyframes), for the golden
+/// files that show old files still verify when the simulation changes under them. Never
+/// called by the program.
+#[doc(hidden)]
+pub fn downgrade(bytes: &[u8], version: u16) -> Result<Vec<u8>, ReplayError> {
+    let body = parse(bytes)?;
+    let encoded = match version {
+        1 if body.header.setup.start == StartRules::NONE => postcard::to_allocvec(&ReplayBodyV1 {
+            program: body.header.program,
+            assets: body.header.assets,
+            track: body.header.setup.track,
+            laps: body.header.setup.laps,
+            cars: body.header.setup.cars,
+            hash_every: body.header.hash_every,
+            ticks: body.header.ticks,
+            runs: body.runs,
+            retire: body.retire,
+            hashes: body.hashes,
+        }),
+        2 => postcard::to_allocvec(&ReplayBodyV2 {
+            header: body.header,
+            runs: body.runs,
+            retire: body.retire,
+            hashes: body.hashes,
+        }),
+        _ => return Err(ReplayError::Version(version)),
+    };
+    Ok(seal(version, &encoded.map_err(|e| ReplayError::Body(e.to_string()))?))
 }
 
 pub(crate) fn parse(bytes: &[u8]) -> Result<ReplayBody, ReplayError> {

@@ -15,6 +15,8 @@
 #[doc(hidden)]
 pub mod bot;
 #[doc(hidden)]
+pub mod canonical;
+#[doc(hidden)]
 pub mod hash;
 pub mod input;
 #[doc(hidden)]
@@ -34,11 +36,14 @@ pub mod validate;
 pub mod vehicle;
 pub mod view;
 
+use std::sync::Arc;
+
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use bot::{BotState, BotView, Route};
+use canonical::BlankWorld;
 use hash::{hash_value, HashBreakdown, StreamHasher};
 use input::{FrameInputs, PlayerInput};
 use physics::Physics;
@@ -162,6 +167,12 @@ pub struct Sim {
     models: Vec<CarModel>,
     bot_line: Vec<Vec3>,
     state: SimState,
+    /// The world as the setup built it, which canonical worlds are rebuilt from (shared by the
+    /// sims restored from this one).
+    blank: Arc<BlankWorld>,
+    /// At a canonical tick: that tick and the compact snapshot payload of it (the state the
+    /// physics was rebuilt from in the step that led to it).
+    canonical: Option<(u32, Vec<u8>)>,
     /// Scratch for the step (the cars' positions after physics), kept so that a step does
     /// not allocate; never part of the state.
     positions: Vec<Vec3>,
@@ -211,27 +222,17 @@ impl Sim {
             race: RaceState::new(&setup.track, setup.cars.len() as u8, setup.laps),
             control: vec![CarControl::at_start(&setup.start); setup.cars.len()],
         };
-        Ok(Self::built(setup, setup.fingerprint(), surfaces, models, state))
-    }
-
-    /// A sim of `setup` (whose fingerprint is `fingerprint`) in `state`, with what `prepare`
-    /// built from the setup.
-    fn built(
-        setup: &RaceSetup,
-        fingerprint: u64,
-        surfaces: SurfaceTable,
-        models: Vec<CarModel>,
-        state: SimState,
-    ) -> Sim {
-        Sim {
-            fingerprint,
+        Ok(Sim {
+            fingerprint: setup.fingerprint(),
             bot_line: setup.track.bot_line(),
             setup: setup.clone(),
             surfaces,
             models,
+            blank: Arc::new(BlankWorld::of(&state.physics)),
             state,
+            canonical: None,
             positions: Vec::new(),
-        }
+        })
     }
 
     fn prepare(setup: &RaceSetup) -> Result<(SurfaceTable, Vec<CarModel>), SetupError> {
@@ -484,6 +485,18 @@ impl Sim {
                 self.hold_in_place(slot);
             }
         }
+        if canonical::is_canonical(next.0) {
+            self.canonicalize();
+        } else {
+            self.canonical = None;
+        }
+        self.finish_step(events)
+    }
+
+    /// The rest of a step once the controls are applied: the physics, the race's progress and
+    /// what it changes of race control. A compact snapshot's restore runs it too.
+    fn finish_step(&mut self, mut events: Vec<RaceEvent>) -> StepEvents {
+        let next = self.state.tick.next();
         self.state.physics.step(&self.surfaces);
         self.state.tick = next;
         self.positions.clear();
@@ -649,6 +662,8 @@ impl Sim {
     /// would (the first car's velocity changes by 1 mm/s), so desync detection and resync can
     /// be exercised. Never called in a normal race.
     pub fn inject_desync(&mut self) {
+        // The compact snapshot of this tick no longer describes the state.
+        self.canonical = None;
         if let Some(car) = self.state.cars.first() {
             if let Some(body) = self.state.physics.world.bodies.get_mut(car.body) {
                 let v = body.linvel();
@@ -725,14 +740,28 @@ impl Sim {
         self.hash_breakdown().total
     }
 
-    /// Serializes the whole state (see `snapshot` for the format).
+    /// The state as a snapshot (see `snapshot` for the format): at a canonical tick (every
+    /// [`canonical::CANONICAL_TICKS`]), the compact form of a few kilobytes; at any other, the
+    /// whole state.
     pub fn snapshot(&self) -> Vec<u8> {
+        let tick = self.state.tick.0;
+        if let Some((_, payload)) = self.canonical.as_ref().filter(|(t, _)| *t == tick) {
+            return snapshot::frame(
+                snapshot::Header {
+                    tick,
+                    setup: self.fingerprint,
+                    compact: true,
+                },
+                payload,
+            );
+        }
         // Serializing plain data into a Vec cannot fail; an empty payload would fail restore loudly.
         let payload = postcard::to_allocvec(&self.state).unwrap_or_default();
         snapshot::frame(
             snapshot::Header {
-                tick: self.state.tick.0,
+                tick,
                 setup: self.fingerprint,
+                compact: false,
             },
             &payload,
         )
@@ -754,6 +783,7 @@ impl Sim {
             snapshot::Header {
                 tick: state.tick.0,
                 setup: self.fingerprint,
+                compact: false,
             },
             &payload,
         )
@@ -762,37 +792,43 @@ impl Sim {
     /// Restores a race from a snapshot taken of a race with the same setup. Continues
     /// bit-identically to the race the snapshot was taken from.
     pub fn restore(setup: &RaceSetup, bytes: &[u8]) -> Result<Sim, SnapshotError> {
-        let fingerprint = setup.fingerprint();
-        let (header, payload) = snapshot::unframe(bytes, fingerprint)?;
-        let (surfaces, models) = Self::prepare(setup).map_err(|e| SnapshotError::Inconsistent(e.to_string()))?;
-        let state = Self::decode_state(setup, &models, header, payload)?;
-        Ok(Self::built(setup, fingerprint, surfaces, models, state))
+        // Checked before the race is built, so a foreign or damaged snapshot costs nothing.
+        snapshot::unframe(bytes, setup.fingerprint())?;
+        // The race as built gives what a restore reuses (surfaces, car models, the blank world).
+        let built = Sim::new(setup).map_err(|e| SnapshotError::Inconsistent(e.to_string()))?;
+        built.restore_like(bytes)
     }
 
     /// [`Sim::restore`] for a snapshot of this race's setup, reusing what this sim already
-    /// built and checked from the setup (surfaces, car models, the bots' line) instead of
-    /// building it again: about half the cost of a restore. `self` is left as it was.
+    /// built and checked from the setup (surfaces, car models, the bots' line, the blank world)
+    /// instead of building it again. `self` is left as it was.
     pub fn restore_like(&self, bytes: &[u8]) -> Result<Sim, SnapshotError> {
         let (header, payload) = snapshot::unframe(bytes, self.fingerprint)?;
-        let state = Self::decode_state(&self.setup, &self.models, header, payload)?;
-        Ok(Sim {
+        let mut sim = Sim {
             fingerprint: self.fingerprint,
             bot_line: self.bot_line.clone(),
             setup: self.setup.clone(),
             surfaces: self.surfaces.clone(),
             models: self.models.clone(),
-            state,
+            blank: Arc::clone(&self.blank),
+            state: if header.compact {
+                self.decode_compact(header, payload)?
+            } else {
+                self.decode_state(header, payload)?
+            },
+            canonical: None,
             positions: Vec::new(),
-        })
+        };
+        if header.compact {
+            // The state is that of the middle of the step to the canonical tick: finish it.
+            sim.finish_step(Vec::new());
+            sim.canonical = Some((header.tick, payload.to_vec()));
+        }
+        Ok(sim)
     }
 
-    /// The state in a snapshot's payload, checked against the setup it claims.
-    fn decode_state(
-        setup: &RaceSetup,
-        models: &[CarModel],
-        header: snapshot::Header,
-        payload: &[u8],
-    ) -> Result<SimState, SnapshotError> {
+    /// The state in a full snapshot's payload, checked against the setup it claims.
+    fn decode_state(&self, header: snapshot::Header, payload: &[u8]) -> Result<SimState, SnapshotError> {
         let state: SimState = postcard::from_bytes(payload).map_err(|e| SnapshotError::Decode(e.to_string()))?;
         if state.tick.0 != header.tick {
             return Err(SnapshotError::Inconsistent(format!(
@@ -800,6 +836,15 @@ impl Sim {
                 header.tick, state.tick.0
             )));
         }
+        self.check_parts(&state, &state.physics.world.bodies)?;
+        Ok(state)
+    }
+
+    /// Checks a decoded state against the setup: as many cars, bots, race records and race
+    /// controls as the setup has cars, a race state that fits the track and the tick, each
+    /// car's body a dynamic body of `bodies`, its controls in range and its wheels its model's.
+    fn check_parts(&self, state: &SimState, bodies: &rapier3d::prelude::RigidBodySet) -> Result<(), SnapshotError> {
+        let setup = &self.setup;
         let n = setup.cars.len();
         if state.cars.len() != n || state.bots.len() != n || state.race.cars.len() != n || state.control.len() != n {
             return Err(SnapshotError::Inconsistent(format!(
@@ -810,8 +855,8 @@ impl Sim {
             .race
             .check(&setup.track, n, setup.laps, state.tick.0)
             .map_err(SnapshotError::Inconsistent)?;
-        for (slot, (car, model)) in state.cars.iter().zip(models).enumerate() {
-            let body_ok = state.physics.world.bodies.get(car.body).is_some_and(|b| b.is_dynamic());
+        for (slot, (car, model)) in state.cars.iter().zip(&self.models).enumerate() {
+            let body_ok = bodies.get(car.body).is_some_and(|b| b.is_dynamic());
             let controls = [car.steer, car.throttle, car.brake, car.handbrake, car.clutch];
             let finite = controls.iter().all(|v| v.is_finite() && v.abs() <= 1.0) && car.engine_rpm.is_finite();
             if !body_ok || !finite || car.wheels.len() != model.wheels.len() {
@@ -820,6 +865,6 @@ impl Sim {
                 )));
             }
         }
-        Ok(state)
+        Ok(())
     }
 }

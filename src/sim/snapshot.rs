@@ -1,10 +1,14 @@
 //! Snapshot format: a fixed-width little-endian header followed by the postcard bytes of the
-//! whole simulation state. rapier's pipelines are scratch and not included (its serde skips them).
+//! simulation state. Version 1 is the whole state (rapier's world with it; its pipelines are
+//! scratch, and its serde skips them), valid at any tick. Version 2 is the compact form of a
+//! canonical tick (`sim::canonical`): the sim's state in the middle of the step to that tick,
+//! with only what evolves of each moving body; a restore rebuilds the world and finishes the
+//! step.
 //!
 //! ```text
 //! offset size field
 //!      0    8 magic "LRSNAP\0\0"
-//!      8    2 format version (u16)
+//!      8    2 format version (u16): 1 whole, 2 compact
 //!     10    2 reserved, zero
 //!     12    4 tick (u32)
 //!     16    8 setup fingerprint (u64): the race setup the state belongs to
@@ -20,8 +24,10 @@ use crate::sim::hash::hash_bytes;
 
 /// The snapshot magic.
 pub const MAGIC: [u8; 8] = *b"LRSNAP\0\0";
-/// The current format version.
+/// The format version of a whole state.
 pub const FORMAT_VERSION: u16 = 1;
+/// The format version of a canonical tick's compact state.
+pub const COMPACT_VERSION: u16 = 2;
 /// Header length in bytes.
 pub const HEADER_LEN: usize = 36;
 /// Largest payload a snapshot may carry (bytes); a bigger claim is refused before reading.
@@ -40,7 +46,9 @@ pub enum SnapshotError {
     #[error("not a lockrace snapshot (bad magic)")]
     BadMagic,
     /// A version this build does not read.
-    #[error("snapshot format version {found} is not supported (this build reads {FORMAT_VERSION})")]
+    #[error(
+        "snapshot format version {found} is not supported (this build reads {FORMAT_VERSION} and {COMPACT_VERSION})"
+    )]
     Version {
         /// Version found.
         found: u16,
@@ -81,13 +89,20 @@ pub struct Header {
     pub tick: u32,
     /// Setup fingerprint.
     pub setup: u64,
+    /// The compact form (version 2) rather than the whole state (version 1).
+    pub compact: bool,
 }
 
 /// Frames a payload with the header.
 pub fn frame(header: Header, payload: &[u8]) -> Vec<u8> {
     let mut out = Vec::with_capacity(HEADER_LEN + payload.len());
     out.extend_from_slice(&MAGIC);
-    out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+    let version = if header.compact {
+        COMPACT_VERSION
+    } else {
+        FORMAT_VERSION
+    };
+    out.extend_from_slice(&version.to_le_bytes());
     out.extend_from_slice(&0u16.to_le_bytes());
     out.extend_from_slice(&header.tick.to_le_bytes());
     out.extend_from_slice(&header.setup.to_le_bytes());
@@ -118,12 +133,13 @@ pub fn unframe(bytes: &[u8], expected_setup: u64) -> Result<(Header, &[u8]), Sna
         return Err(SnapshotError::BadMagic);
     }
     let version = u16_at(bytes, 8);
-    if version != FORMAT_VERSION {
+    if version != FORMAT_VERSION && version != COMPACT_VERSION {
         return Err(SnapshotError::Version { found: version });
     }
     let header = Header {
         tick: u32_at(bytes, 12),
         setup: u64_at(bytes, 16),
+        compact: version == COMPACT_VERSION,
     };
     let claimed = u32_at(bytes, 24) as usize;
     let payload = &bytes[HEADER_LEN..];
@@ -154,6 +170,7 @@ mod tests {
         let h = Header {
             tick: 77,
             setup: 0xabcdef,
+            compact: false,
         };
         let framed = frame(h, b"payload");
         let (back, payload) = unframe(&framed, 0xabcdef).unwrap();

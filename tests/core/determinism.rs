@@ -1,13 +1,15 @@
 //! Determinism: two simulations fed the same inputs agree bit for bit; separate processes print
-//! identical hash streams; a snapshot taken at any tick (mid-collision and mid-air included)
-//! and restored leaves every later hash unchanged; restart equals a fresh race.
+//! identical hash streams; a snapshot taken at any tick (mid-collision and mid-air included,
+//! whole or, at a canonical tick, compact) and restored leaves every later hash unchanged; restart equals a fresh race.
 
 use crate::common;
 
 use std::process::Command;
 
+use lockrace::sim::canonical::CANONICAL_TICKS;
 use lockrace::sim::input::FrameInputs;
 use lockrace::sim::physics::collider_tag;
+use lockrace::sim::snapshot::COMPACT_VERSION;
 use lockrace::sim::Sim;
 
 /// Ticks of a race at which some car is airborne (no wheel touching) and at which two cars are
@@ -56,12 +58,15 @@ fn snapshot_restore_mid_air_and_mid_collision_changes_no_later_hash() {
     for track in common::TRACKS {
         let (airborne, collision) = interesting_ticks(track);
         let collision = collision.unwrap_or_else(|| panic!("{track}: no car-car contact in 3000 ticks"));
-        let mut ticks = vec![1, 61, collision];
+        // Any tick, and the canonical ticks at and after each of them (compact snapshots).
+        let canonical = |t: u32| t.next_multiple_of(CANONICAL_TICKS);
+        let mut ticks = vec![1, 61, collision, canonical(collision), CANONICAL_TICKS, 600];
         if let Some(t) = airborne {
-            ticks.push(t);
+            ticks.extend([t, canonical(t)]);
         } else {
             assert_eq!(track, "arena", "the circuit's ramp must put a car in the air");
         }
+        ticks.dedup();
         let end = ticks.iter().max().unwrap() + 300;
         let setup = common::bot_setup(track, 8, 3);
         let mut reference = Sim::new(&setup).unwrap();
@@ -70,6 +75,8 @@ fn snapshot_restore_mid_air_and_mid_collision_changes_no_later_hash() {
             let mut sim = Sim::new(&setup).unwrap();
             let before = common::hash_stream(&mut sim, at, 1);
             let bytes = sim.snapshot();
+            let compact = u16::from_le_bytes([bytes[8], bytes[9]]) == COMPACT_VERSION;
+            assert_eq!(compact, at % CANONICAL_TICKS == 0, "{track}: the snapshot of tick {at}");
             let hash_at = sim.state_hash();
             drop(sim);
             // Restored from the setup, and like another sim of it (one far on in the race,

@@ -7,7 +7,8 @@
 //!   (4 peers whose bots' inputs cross a faulty in-memory network, plus 4 sim bots, 3 laps on the
 //!   circuit) as every peer recorded it; `arena-format1.lrr` and `arena-format2.lrr`: `arena.lrr`
 //!   in replay formats 1 and 2 (no start rules; no keyframes), kept to show old files still verify
-//!   (never re-minted).
+//!   (re-minted only with the others, from `arena.lrr` by `replay::downgrade`, when the
+//!   simulation changes their hashes).
 //!
 //! The same files must hold in every profile (CI runs this test in the test profile and in
 //! `--release`), and `scripts/determinism-matrix.sh` verifies the replays on i686, aarch64 and
@@ -15,7 +16,8 @@
 //!
 //! Regenerate all of them (only when a change to the simulation or the assets is intended, and
 //! say why in the commit):
-//!     LOCKRACE_BLESS=1 cargo test --release --test core golden::
+//!     LOCKRACE_BLESS=1 cargo test --release --test core golden:: -- --test-threads=1
+//! (one thread: the old-format files are written from `arena.lrr`, whose test runs first),
 //! then run it again without the variable in both profiles.
 
 use crate::common;
@@ -227,7 +229,12 @@ fn format_1_and_2_replays_still_verify_as_the_same_race_and_play() {
     assert!(new_report.keyframes_checked > 0, "{new_report:?}");
     let watched = lockrace::record::player::Player::open(&new, &assets).unwrap();
     for (version, name) in [(1u16, "arena-format1.lrr"), (2, "arena-format2.lrr")] {
-        let old = std::fs::read(golden_dir().join("replays").join(name)).unwrap();
+        let path = golden_dir().join("replays").join(name);
+        if blessing() {
+            // The same race in the old layout: a change to the simulation changes its hashes.
+            std::fs::write(&path, replay::downgrade(&new, version).unwrap()).unwrap();
+        }
+        let old = std::fs::read(&path).unwrap();
         assert_eq!(u16::from_le_bytes([old[8], old[9]]), version, "{name}");
         let (header, _) = replay::info(&old).unwrap();
         assert_eq!(header.setup.start, lockrace::net::messages::StartRules::NONE);

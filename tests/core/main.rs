@@ -7,6 +7,7 @@
 mod alloc_meter;
 mod assist;
 mod bots;
+mod canonical;
 #[path = "../common/mod.rs"]
 mod common;
 mod determinism;
