@@ -1,7 +1,7 @@
 //! The properties the fuzz targets check (`fuzz/`, nightly), as plain functions so that stable
 //! `cargo test` replays the committed corpus (`tests/core/fuzz_corpus.rs`) through the very same
 //! checks. Each takes arbitrary bytes and panics only when a property is broken.
-//! May import: net::{messages, frame_code, discovery, secure}, baseline::wire, sim, record::replay, assets, render::model, arbitrary.
+//! May import: net::{messages, frame_code, discovery, secure}, baseline::wire, sim, record::replay, assets, render::model, arbitrary, postcard.
 
 use std::net::SocketAddr;
 use std::sync::OnceLock;
@@ -179,13 +179,77 @@ fn mutated_snapshot(data: &[u8]) -> Vec<u8> {
     })
 }
 
+/// A race of the fuzzing setup at its second canonical tick: the compact snapshot whose moving
+/// bodies `mutated_compact` edits.
+fn canonical_sim() -> &'static Vec<u8> {
+    static SNAPSHOT: OnceLock<Vec<u8>> = OnceLock::new();
+    SNAPSHOT.get_or_init(|| {
+        let mut sim = Sim::new(setup()).expect("the fuzzing setup builds");
+        while sim.tick().0 < 2 * crate::sim::canonical::CANONICAL_TICKS {
+            sim.step(&FrameInputs::neutral(2));
+        }
+        sim.snapshot()
+    })
+}
+
+/// A valid compact snapshot whose records of the moving bodies the bytes edit (any bits into a
+/// pose, a velocity or a sleep timer, enabled or asleep flipped, a record dropped or repeated,
+/// another tick): well-formed payloads that only the rebuild's checks stand between and the
+/// next step.
+fn mutated_compact(data: &[u8]) -> Vec<u8> {
+    use crate::sim::canonical::{Compact, CompactRef};
+    use crate::sim::snapshot;
+    let valid = canonical_sim();
+    let Ok((header, payload)) = snapshot::unframe(valid, setup().fingerprint()) else {
+        return valid.clone();
+    };
+    let Ok(mut c) = postcard::from_bytes::<Compact>(payload) else {
+        return valid.clone();
+    };
+    let mut u = arbitrary::Unstructured::new(data);
+    for _ in 0..8 {
+        let i = u.int_in_range(0..=c.bodies.len().saturating_sub(1)).unwrap_or(0);
+        let k = u.int_in_range(0..=6usize).unwrap_or(0);
+        let v = f32::from_bits(u.arbitrary().unwrap_or(0));
+        let op = u.int_in_range(0..=8u8).unwrap_or(8);
+        let Some(body) = c.bodies.get_mut(i) else { continue };
+        match op {
+            0 => body.pose[k] = v,
+            1 => body.linvel[k % 3] = v,
+            2 => body.angvel[k % 3] = v,
+            3 => body.enabled = !body.enabled,
+            4 => body.activation.sleeping = !body.activation.sleeping,
+            5 => body.activation.time_since_can_sleep = v,
+            6 => {
+                c.bodies.remove(i);
+            }
+            7 => {
+                let again = body.clone();
+                c.bodies.push(again);
+            }
+            _ => c.tick.0 = u.arbitrary().unwrap_or(0),
+        }
+    }
+    let edited = CompactRef {
+        tick: c.tick,
+        cars: &c.cars,
+        bots: &c.bots,
+        race: &c.race,
+        control: &c.control,
+        bodies: &c.bodies,
+    };
+    snapshot::frame(header, &postcard::to_allocvec(&edited).unwrap_or_default())
+}
+
 /// `snapshot_restore`: a clean error or a state that hashes and steps. An odd first byte seals
-/// the rest first (see `seal_snapshot`); a first byte of 2 mod 4 edits a valid state's race
-/// instead (see `mutated_snapshot`).
+/// the rest first (see `seal_snapshot`); a first byte of 2 mod 8 edits a valid state's race
+/// instead (see `mutated_snapshot`), of 6 mod 8 a valid compact snapshot's moving bodies (see
+/// `mutated_compact`).
 pub fn check_snapshot(data: &[u8]) {
     let bytes = match data.split_first() {
         Some((flag, rest)) if flag & 1 == 1 => seal_snapshot(u32::from(*flag >> 1), rest),
-        Some((flag, rest)) if flag & 3 == 2 => mutated_snapshot(rest),
+        Some((flag, rest)) if flag & 7 == 2 => mutated_snapshot(rest),
+        Some((flag, rest)) if flag & 7 == 6 => mutated_compact(rest),
         _ => data.to_vec(),
     };
     if let Ok(mut sim) = Sim::restore(setup(), &bytes) {

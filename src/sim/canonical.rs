@@ -79,26 +79,32 @@ pub struct BodyRecord {
     pub activation: RigidBodyActivation,
 }
 
+/// Farthest a body may be from the origin (m): tracks span a few kilometres.
+const MAX_COORD: f32 = 1.0e5;
+/// Fastest a body may move (m/s, rad/s).
+const MAX_SPEED: f32 = 1.0e4;
+/// Largest sleep threshold or timer (m/s, rad/s, s).
+const MAX_ACTIVATION: f32 = 1.0e6;
+
 impl BodyRecord {
-    /// Whether it can be put into a world: finite numbers and a unit rotation.
+    /// Whether it can be put into a world: bounded finite numbers and a unit rotation.
     fn is_sound(&self) -> bool {
         let a = &self.activation;
-        let finite = self
-            .pose
-            .iter()
-            .chain(&self.linvel)
-            .chain(&self.angvel)
-            .all(|v| v.is_finite())
-            && [
-                a.normalized_linear_threshold,
-                a.angular_threshold,
-                a.time_until_sleep,
-                a.time_since_can_sleep,
-            ]
-            .iter()
-            .all(|v| v.is_finite());
-        let [_, _, _, x, y, z, w] = self.pose;
-        finite && ((x * x + y * y + z * z + w * w) - 1.0).abs() < 1e-3
+        let within = |values: &[f32], bound: f32| values.iter().all(|v| v.is_finite() && v.abs() <= bound);
+        let [x, y, z, qx, qy, qz, qw] = self.pose;
+        within(&[x, y, z], MAX_COORD)
+            && within(&self.linvel, MAX_SPEED)
+            && within(&self.angvel, MAX_SPEED)
+            && within(
+                &[
+                    a.normalized_linear_threshold,
+                    a.angular_threshold,
+                    a.time_until_sleep,
+                    a.time_since_can_sleep,
+                ],
+                MAX_ACTIVATION,
+            )
+            && ((qx * qx + qy * qy + qz * qz + qw * qw) - 1.0).abs() < 1e-3
     }
 }
 
@@ -142,7 +148,7 @@ impl BlankWorld {
         }
         if let Some(i) = records.iter().position(|r| !r.is_sound()) {
             return Err(format!(
-                "moving body {i}: non-finite state or a rotation that is not a unit"
+                "moving body {i}: a non-finite or out-of-range pose, velocity or sleep timer, or a rotation that is not a unit"
             ));
         }
         let mut world = PhysicsWorld::new();

@@ -101,7 +101,10 @@ fn a_rebuild_keeps_every_moving_body_as_it_was_and_refuses_unsound_records() {
     // eligible for sleep (rapier puts it back to sleep in the step: the test below).
     let blank = BlankWorld::of(Sim::new(sim.setup()).unwrap().physics());
     assert_eq!(blank.moving() as usize, records.len());
-    assert!(records.iter().any(|r| r.activation.sleeping), "none asleep at tick 1000");
+    assert!(
+        records.iter().any(|r| r.activation.sleeping),
+        "none asleep at tick 1000"
+    );
     let mut expected = records.clone();
     for r in expected.iter_mut().filter(|r| r.activation.sleeping) {
         r.activation.sleeping = false;
@@ -117,6 +120,12 @@ fn a_rebuild_keeps_every_moving_body_as_it_was_and_refuses_unsound_records() {
     let mut nan = records.clone();
     nan[3].linvel[1] = f32::NAN;
     assert!(refusal(&nan).contains("moving body 3"), "{}", refusal(&nan));
+    let mut far = records.clone();
+    far[1].pose[0] = 1.0e9;
+    assert!(refusal(&far).contains("out-of-range"), "{}", refusal(&far));
+    let mut fast = records.clone();
+    fast[2].angvel[2] = -3.0e5;
+    assert!(refusal(&fast).contains("moving body 2"), "{}", refusal(&fast));
     let mut skewed = records.clone();
     skewed[0].pose[6] *= 2.0;
     assert!(refusal(&skewed).contains("unit"), "{}", refusal(&skewed));
