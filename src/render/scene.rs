@@ -772,6 +772,8 @@ mod tests {
         );
     }
 
+    // The shipped cars' glTF models (feature `models`; without it a car is its boxes).
+    #[cfg(feature = "models")]
     #[test]
     fn a_scene_holds_every_car_its_gates_and_the_track() {
         let assets = Assets::embedded().unwrap();
@@ -799,6 +801,8 @@ mod tests {
         }
     }
 
+    // The shipped cars' glTF models (feature `models`; without it a car is its boxes).
+    #[cfg(feature = "models")]
     #[test]
     fn brake_lights_light_and_front_wheels_turn_with_the_controls() {
         use crate::sim::input::{FrameInputs, PlayerInput};
@@ -846,6 +850,8 @@ mod tests {
         );
     }
 
+    // The shipped cars' glTF models (feature `models`; without it a car is its boxes).
+    #[cfg(feature = "models")]
     #[test]
     fn a_ghost_of_a_racing_car_gets_that_cars_model() {
         let assets = Assets::embedded().unwrap();
