@@ -693,7 +693,7 @@ impl Sim {
         } else {
             hash_value(&(s.tick, &s.race, &s.control))
         };
-        HashBreakdown::combine(s.tick.0, hash_value(&s.physics), cars, race)
+        HashBreakdown::combine(s.tick.0, s.physics.digest(), cars, race)
     }
 
     /// The cheap per-tick hash: exactly the state that evolves, read in place without building

@@ -1,7 +1,7 @@
 //! The rapier world: owns the `PhysicsWorld` state (bodies, colliders, joints, islands, broad
 //! and narrow phase) and steps it with the surface-pair contact table applied through physics
 //! hooks. The pipeline is scratch: rapier's serde skips it, so snapshots and hashes never see it.
-//! May import: rapier3d, glam, serde, sim::{surface, time}.
+//! May import: rapier3d, glam, serde, sim::{surface, time, hash}.
 
 use rapier3d::prelude::{
     ActiveHooks, BroadPhaseBvh, BvhOptimizationStrategy, ContactModificationContext, IntegrationParameters,
@@ -9,6 +9,7 @@ use rapier3d::prelude::{
 };
 use serde::{Deserialize, Serialize};
 
+use crate::sim::hash::StreamHasher;
 use crate::sim::surface::{SurfaceId, SurfaceTable};
 use crate::sim::time::DT;
 
@@ -94,6 +95,32 @@ impl Physics {
     pub fn step(&mut self, table: &SurfaceTable) {
         let hooks = SurfaceHooks { table };
         self.world.step_with_events(&hooks, &());
+    }
+
+    /// The deep hash's digest of the world: what evolves (the bodies, the colliders of moving
+    /// bodies, the broad and narrow phase, the islands, the joints) as postcard bytes streamed
+    /// into xxh3. The static colliders are fixed for the race and left out, as are the
+    /// constant parameters: on the circuit the track's trimeshes are 162 kB of the world's
+    /// 186, which made this digest cost some 178 us.
+    pub fn digest(&self) -> u64 {
+        let w = &self.world;
+        let mut h = StreamHasher::new();
+        h.value(&w.bodies);
+        h.value(&w.broad_phase);
+        h.value(&w.narrow_phase);
+        h.value(&w.islands);
+        h.value(&w.impulse_joints);
+        h.value(&w.multibody_joints);
+        for (handle, collider) in w.colliders.iter() {
+            let moving = collider
+                .parent()
+                .and_then(|body| w.bodies.get(body))
+                .is_some_and(|body| !body.is_fixed());
+            if moving {
+                h.value(&(handle, collider));
+            }
+        }
+        h.finish()
     }
 
     /// The surface of a collider.
