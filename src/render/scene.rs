@@ -738,7 +738,9 @@ pub fn interpolate(a: &[(Vec3, Quat)], b: &[(Vec3, Quat)], alpha: f32) -> Vec<(V
 #[cfg(test)]
 mod tests {
     use super::*;
+    #[cfg(feature = "models")]
     use crate::assets::Assets;
+    #[cfg(feature = "models")]
     use crate::sim::Driver;
 
     #[test]
