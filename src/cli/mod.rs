@@ -645,7 +645,7 @@ pub struct SimArgs {
     /// Print the state hash every K ticks (0: never).
     #[arg(long, default_value_t = 60)]
     pub hash_every: u32,
-    /// At this tick serialize the whole state, drop the sim and restore it (repeatable).
+    /// At this tick take a snapshot (compact at a canonical tick, every 30), drop the sim and restore it (repeatable).
     #[arg(long)]
     pub snapshot_at: Vec<u32>,
     /// Print JSON Lines instead of a readable progress and table.

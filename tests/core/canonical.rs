@@ -55,6 +55,22 @@ fn a_canonical_ticks_snapshot_is_compact_and_under_4_kib() {
 }
 
 #[test]
+fn sixteen_cars_restore_from_a_compact_snapshot_and_race_on_bit_for_bit() {
+    let mut sim = race_at("circuit", 16, 21 * CANONICAL_TICKS);
+    let bytes = sim.snapshot();
+    assert_eq!(version(&bytes), COMPACT_VERSION);
+    assert!(bytes.len() < 6 * 1024, "{} bytes", bytes.len());
+    let mut restored = Sim::restore(sim.setup(), &bytes).unwrap();
+    let frame = FrameInputs::neutral(16);
+    for _ in 0..2 * CANONICAL_TICKS {
+        sim.step(&frame);
+        restored.step(&frame);
+        assert_eq!(restored.tick_hash(), sim.tick_hash(), "tick {}", sim.tick().0);
+    }
+    assert_eq!(restored.state_hash(), sim.state_hash());
+}
+
+#[test]
 fn an_edited_or_damaged_compact_snapshot_is_refused_with_a_clear_error() {
     let setup = common::bot_setup("circuit", 4, 3);
     let sim = race_at("circuit", 4, 2 * CANONICAL_TICKS);
