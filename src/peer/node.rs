@@ -19,6 +19,7 @@ use crate::sim::bot::BotState;
 use crate::sim::hash::hex;
 use crate::sim::input::PlayerInput;
 use crate::sim::race::{Championship, RaceType, Standing};
+use crate::sim::snapshot;
 use crate::sim::time::Tick;
 use crate::sim::{RaceSetup, Sim};
 use crate::transport::{Transport, MAX_DATAGRAM};
@@ -534,6 +535,9 @@ impl<T: Transport> Node<T> {
                 match restored {
                     Ok(sim) if sim.tick().0 == tick => {
                         self.write_forensics(&sim, tick);
+                        // Ours may hold the diverged state (a resync) or another host's
+                        // (a migration): none may be served if this peer takes over.
+                        self.own_snapshots.clear();
                         if let Some(r) = self.recorder.as_mut() {
                             if tick > r.ticks() {
                                 self.recording_gap.get_or_insert(tick);
@@ -554,7 +558,20 @@ impl<T: Transport> Node<T> {
             }
             Request::StoreSnapshot { tick } => {
                 if let Some(sim) = self.sim.as_ref().filter(|s| s.tick() == tick) {
-                    self.session.store_snapshot(tick, &sim.snapshot());
+                    // A peer taking the host's place (the only request for a tick of our own
+                    // choosing) serves its compact snapshot of the latest canonical tick it
+                    // kept, a few kilobytes, rather than the whole state of this tick (about
+                    // 93 kB lz4 on the circuit): the frames since are the same confirmed ones
+                    // on every peer, and it sends them after the snapshot like any resync.
+                    let kept = self
+                        .own_snapshots
+                        .iter()
+                        .rev()
+                        .find(|(t, bytes)| *t <= tick.0 && snapshot::is_compact(bytes));
+                    match kept {
+                        Some((t, bytes)) => self.session.store_snapshot(Tick(*t), bytes),
+                        None => self.session.store_snapshot(tick, &sim.snapshot()),
+                    }
                 }
             }
         }

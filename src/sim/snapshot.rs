@@ -112,6 +112,11 @@ pub fn frame(header: Header, payload: &[u8]) -> Vec<u8> {
     out
 }
 
+/// Whether `bytes` are framed as a compact snapshot (version 2); nothing else is checked.
+pub fn is_compact(bytes: &[u8]) -> bool {
+    bytes.len() >= HEADER_LEN && bytes[..8] == MAGIC && u16_at(bytes, 8) == COMPACT_VERSION
+}
+
 fn u16_at(b: &[u8], at: usize) -> u16 {
     u16::from_le_bytes([b[at], b[at + 1]])
 }

@@ -128,12 +128,13 @@ fn when_the_host_vanishes_the_others_elect_a_new_one_and_finish_alike() {
         assert_eq!(rest.len(), 3);
         for p in &rest {
             eprintln!(
-                "{code:?}: tick {} hash {} migrated {:?} new host {:?} resyncs {} desyncs {:?} err {:?}",
+                "{code:?}: tick {} hash {} migrated {:?} new host {:?} resyncs {} ({} bytes) desyncs {:?} err {:?}",
                 p.final_tick,
                 p.final_hash,
                 p.stats.migrated_at,
                 p.stats.new_host_slot,
                 p.stats.resyncs,
+                p.stats.resync_bytes,
                 p.stats.desync_ticks,
                 p.error
             );
@@ -152,6 +153,49 @@ fn when_the_host_vanishes_the_others_elect_a_new_one_and_finish_alike() {
         // The old host's car retired at the first new frame.
         let host_car = rest[0].standings.iter().find(|s| s.slot == 0).unwrap();
         assert!(host_car.retired, "{host_car:?}");
+    }
+}
+
+/// The new host serves the compact snapshot of the latest canonical tick it kept, not the whole
+/// state of the tick it took over at (11 kB lz4 on the arena at 4 cars, 93 kB on the circuit at
+/// 8): here the host vanishes so that the take-over falls mid-interval.
+#[test]
+fn a_new_host_serves_its_compact_snapshot_and_the_frames_since() {
+    let assets = Assets::embedded().unwrap();
+    for vanish_ms in [8250, 8400] {
+        let race = LocalRace {
+            peers: 4,
+            end_tick: Some(900),
+            seed: 5,
+            vanish: vec![(0, vanish_ms)],
+            ..LocalRace::default()
+        };
+        let out = race.run(&assets);
+        let rest: Vec<&PeerResult> = out.peers.iter().flatten().collect();
+        let at = rest[0].stats.migrated_at.expect("a migration happened");
+        let new_host = rest
+            .iter()
+            .find(|p| p.stats.resync_bytes > 0)
+            .expect("the new host sent a snapshot");
+        eprintln!(
+            "vanished at {vanish_ms} ms: migrated at tick {at}, {} bytes of snapshot chunks",
+            new_host.stats.resync_bytes
+        );
+        assert!(
+            at % 30 != 0,
+            "the take-over at {at} should fall between canonical ticks"
+        );
+        // Two peers, each one compact snapshot (plus its chunk headers).
+        assert!(
+            new_host.stats.resync_bytes < 2 * 4096,
+            "{} bytes",
+            new_host.stats.resync_bytes
+        );
+        for p in &rest {
+            assert_eq!(p.error, None);
+            assert_eq!(p.final_tick, 900);
+            assert_eq!(p.final_hash, rest[0].final_hash);
+        }
     }
 }
 
