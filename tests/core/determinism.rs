@@ -76,7 +76,11 @@ fn snapshot_restore_mid_air_and_mid_collision_changes_no_later_hash() {
             let before = common::hash_stream(&mut sim, at, 1);
             let bytes = sim.snapshot();
             let compact = u16::from_le_bytes([bytes[8], bytes[9]]) == COMPACT_VERSION;
-            assert_eq!(compact, at % CANONICAL_TICKS == 0, "{track}: the snapshot of tick {at}");
+            assert_eq!(
+                compact,
+                at.is_multiple_of(CANONICAL_TICKS),
+                "{track}: the snapshot of tick {at}"
+            );
             let hash_at = sim.state_hash();
             drop(sim);
             // Restored from the setup, and like another sim of it (one far on in the race,

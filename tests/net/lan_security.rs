@@ -182,7 +182,7 @@ fn a_new_host_serves_its_compact_snapshot_and_the_frames_since() {
             new_host.stats.resync_bytes
         );
         assert!(
-            at % 30 != 0,
+            !at.is_multiple_of(30),
             "the take-over at {at} should fall between canonical ticks"
         );
         // Two peers, each one compact snapshot (plus its chunk headers).
