@@ -263,17 +263,9 @@ pub fn check_snapshot(data: &[u8]) {
     }
 }
 
-/// Wraps `body` as a replay file (magic, version, length, checksum).
+/// Wraps `body` as a replay file of the current format (magic, version, length, checksum).
 fn seal_replay(body: &[u8]) -> Vec<u8> {
-    use crate::record::replay::{FORMAT_VERSION, MAGIC};
-    let mut out = Vec::with_capacity(22 + body.len());
-    out.extend_from_slice(&MAGIC);
-    out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
-    out.extend_from_slice(&(body.len() as u32).to_le_bytes());
-    out.extend_from_slice(body);
-    let sum = hash_bytes(&out);
-    out.extend_from_slice(&sum.to_le_bytes());
-    out
+    crate::record::replay::seal(crate::record::replay::FORMAT_VERSION, body)
 }
 
 /// `replay_parse`: a clean error or a replay that verifies (agreeing or naming where it

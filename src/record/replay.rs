@@ -284,8 +284,9 @@ impl Recorder {
     }
 }
 
-/// A file of format `version` around the postcard bytes of its body.
-fn seal(version: u16, body: &[u8]) -> Vec<u8> {
+/// A file of format `version` around the postcard bytes of its body (magic, version, length,
+/// checksum).
+pub(crate) fn seal(version: u16, body: &[u8]) -> Vec<u8> {
     let mut out = Vec::with_capacity(body.len() + 22);
     out.extend_from_slice(&MAGIC);
     out.extend_from_slice(&version.to_le_bytes());
