@@ -48,6 +48,7 @@ pub enum WindowError {
 pub mod hud_layer;
 mod options;
 mod sound;
+pub mod ui_paint;
 pub use options::{PlayOptions, PlayReport, ShotWhen};
 
 /// Where the settings live unless told otherwise.
@@ -185,6 +186,7 @@ struct Gpu {
     target: WindowSurface,
     egui_ctx: egui::Context,
     egui_state: egui_winit::State,
+    /// egui's textures (the font atlas and its updates); the shapes are drawn by `hud`.
     egui_renderer: egui_wgpu::Renderer,
     /// The UI over a race, drawn at most `hud_layer::HUD_HZ` times a second.
     hud: hud_layer::HudLayer,
@@ -608,14 +610,14 @@ impl App {
             size_in_pixels: [gpu.target.config.width, gpu.target.config.height],
             pixels_per_point: output.pixels_per_point,
         };
-        let extra = gpu.hud.draw(
+        gpu.hud.draw(
             layered,
             redraw,
             now,
             &gpu.target.device,
             &gpu.target.queue,
             &mut encoder,
-            &mut gpu.egui_renderer,
+            &gpu.egui_renderer,
             &primitives,
             &screen_desc,
             &target,
@@ -637,7 +639,7 @@ impl App {
             );
             buffer
         });
-        gpu.target.queue.submit(extra.into_iter().chain([encoder.finish()]));
+        gpu.target.queue.submit([encoder.finish()]);
         if let (Some(buffer), Some(path)) = (readback, self.options.screenshot.clone()) {
             let bgra = matches!(
                 gpu.target.config.format,

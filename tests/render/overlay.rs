@@ -1,13 +1,16 @@
-//! The window's HUD layer on a real adapter: egui's shapes drawn into the overlay and laid over
-//! a frame give the frame egui draws straight into it (to 8-bit rounding), and nothing outside
-//! the cover changes.
+//! The window's HUD layer on a real adapter: egui's shapes drawn by the game's own painter give
+//! the frame egui-wgpu's renderer draws, straight into the frame or through the overlay laid
+//! over it (to 8-bit rounding), and nothing outside the cover changes.
 
 use lockrace::client::window::hud_layer::{cover_of, HudLayer};
 use lockrace::render::gpu::{copy_to_buffer, read_image, readback_buffer, request_device, Image};
 
 const W: u32 = 320;
 const H: u32 = 200;
+/// The window's usual format (a plain one: colours as authored) ...
 const FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+/// ... and an sRGB one, which some surfaces offer first (the painter converts for it).
+const SRGB: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
 /// The frame under the HUD: a colour of its own, so blending errors show.
 const BACKGROUND: wgpu::Color = wgpu::Color {
     r: 0.2,
@@ -51,7 +54,7 @@ fn hud_primitives(ctx: &egui::Context) -> (Vec<egui::ClippedPrimitive>, egui::Te
     (ctx.tessellate(output.shapes, 1.0), output.textures_delta)
 }
 
-fn frame(device: &wgpu::Device) -> wgpu::Texture {
+fn frame(device: &wgpu::Device, format: wgpu::TextureFormat) -> wgpu::Texture {
     device.create_texture(&wgpu::TextureDescriptor {
         label: Some("frame"),
         size: wgpu::Extent3d {
@@ -62,7 +65,7 @@ fn frame(device: &wgpu::Device) -> wgpu::Texture {
         mip_level_count: 1,
         sample_count: 1,
         dimension: wgpu::TextureDimension::D2,
-        format: FORMAT,
+        format,
         usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
         view_formats: &[],
     })
@@ -87,11 +90,22 @@ fn clear(encoder: &mut wgpu::CommandEncoder, view: &wgpu::TextureView) {
     });
 }
 
-/// Draws the HUD into a fresh frame, `layered` or not, and reads the frame back.
-fn draw(device: &wgpu::Device, queue: &wgpu::Queue, layered: bool) -> Image {
+/// How the HUD reaches the frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum How {
+    /// egui-wgpu's own renderer, straight into the frame: the reference.
+    EguiWgpu,
+    /// The HUD layer's painter, straight into the frame (the menus' path).
+    Straight,
+    /// The HUD layer's painter into its overlay, laid over the frame (the race's path).
+    Layered,
+}
+
+/// Draws the HUD into a fresh frame of `format`, `how`, and reads the frame back.
+fn draw(device: &wgpu::Device, queue: &wgpu::Queue, how: How, format: wgpu::TextureFormat) -> Image {
     let ctx = egui::Context::default();
     let (primitives, textures) = hud_primitives(&ctx);
-    let mut renderer = egui_wgpu::Renderer::new(device, FORMAT, egui_wgpu::RendererOptions::PREDICTABLE);
+    let mut renderer = egui_wgpu::Renderer::new(device, format, egui_wgpu::RendererOptions::PREDICTABLE);
     let mut textures = textures;
     for (id, deltas) in &textures.set {
         for delta in deltas {
@@ -100,8 +114,7 @@ fn draw(device: &wgpu::Device, queue: &wgpu::Queue, layered: bool) -> Image {
     }
     // Handled (egui asserts so in debug builds when the delta is dropped).
     textures.clear();
-    let mut layer = HudLayer::new(device, FORMAT);
-    let texture = frame(device);
+    let texture = frame(device, format);
     let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
     let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
     clear(&mut encoder, &view);
@@ -109,28 +122,37 @@ fn draw(device: &wgpu::Device, queue: &wgpu::Queue, layered: bool) -> Image {
         size_in_pixels: [W, H],
         pixels_per_point: 1.0,
     };
-    let now = std::time::Instant::now();
-    let redraw = layer.due(layered, now, (W, H), &[], false);
-    assert_eq!(
-        redraw, layered,
-        "a layer never drawn is due; no layer, no drawing into it"
-    );
-    let extra = layer.draw(
-        layered,
-        redraw,
-        now,
-        device,
-        queue,
-        &mut encoder,
-        &mut renderer,
-        &primitives,
-        &screen,
-        &view,
-    );
+    let mut extra = Vec::new();
+    if how == How::EguiWgpu {
+        extra = renderer.update_buffers(device, queue, &mut encoder, &primitives, &screen);
+        let mut pass = lockrace::render::overlay::pass_over(&mut encoder, &view, "egui").forget_lifetime();
+        renderer.render(&mut pass, &primitives, &screen);
+    } else {
+        let layered = how == How::Layered;
+        let mut layer = HudLayer::new(device, format);
+        let now = std::time::Instant::now();
+        let redraw = layer.due(layered, now, (W, H), &[], false);
+        assert_eq!(
+            redraw, layered,
+            "a layer never drawn is due; no layer, no drawing into it"
+        );
+        layer.draw(
+            layered,
+            redraw,
+            now,
+            device,
+            queue,
+            &mut encoder,
+            &renderer,
+            &primitives,
+            &screen,
+            &view,
+        );
+        assert_eq!(layer.redraws, u32::from(layered));
+    }
     let buffer = readback_buffer(device, W, H);
     copy_to_buffer(&mut encoder, &texture, &buffer, W, H);
     queue.submit(extra.into_iter().chain([encoder.finish()]));
-    assert_eq!(layer.redraws, u32::from(layered));
     read_image(device, &buffer, W, H, false).unwrap()
 }
 
@@ -142,24 +164,49 @@ fn the_hud_laid_over_from_its_layer_is_the_hud_drawn_straight_into_the_frame() {
     let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
     let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions::default())).unwrap();
     let (device, queue) = request_device(&adapter).unwrap();
-    let straight = draw(&device, &queue, false);
-    let layered = draw(&device, &queue, true);
+    let reference = draw(&device, &queue, How::EguiWgpu, FORMAT);
     let background = [51u8, 128, 77];
     let near = |a: u8, b: u8, tolerance: u8| a.abs_diff(b) <= tolerance;
-    let (mut drawn, mut worst) = (0, 0u8);
-    for (a, b) in straight.rgba.chunks_exact(4).zip(layered.rgba.chunks_exact(4)) {
-        if (0..3).any(|c| !near(a[c], background[c], 2)) {
-            drawn += 1;
-        }
-        worst = worst.max((0..3).map(|c| a[c].abs_diff(b[c])).max().unwrap_or(0));
-    }
+    let drawn = reference
+        .rgba
+        .chunks_exact(4)
+        .filter(|a| (0..3).any(|c| !near(a[c], background[c], 2)))
+        .count();
     // The HUD shows (panel, text, dial: thousands of pixels) ...
     assert!(drawn > 3_000, "only {drawn} pixels differ from the background");
-    // ... and through the layer each pixel is within 8-bit rounding of drawing it straight.
-    assert!(
-        worst <= 3,
-        "a pixel differs by {worst} between the layer and drawing straight"
-    );
+    // ... and each way of drawing it gives each pixel within 8-bit rounding of egui-wgpu's.
+    for (how, format) in [
+        (How::Straight, FORMAT),
+        (How::Layered, FORMAT),
+        (How::Straight, SRGB),
+        (How::Layered, SRGB),
+    ] {
+        let reference = match format {
+            SRGB => draw(&device, &queue, How::EguiWgpu, SRGB),
+            _ => reference.clone(),
+        };
+        let image = draw(&device, &queue, how, format);
+        let mut worst = (0u8, 0, 0);
+        for (k, (a, b)) in reference
+            .rgba
+            .chunks_exact(4)
+            .zip(image.rgba.chunks_exact(4))
+            .enumerate()
+        {
+            let d = (0..3).map(|c| a[c].abs_diff(b[c])).max().unwrap_or(0);
+            if d > worst.0 {
+                worst = (d, k as u32 % W, k as u32 / W);
+            }
+        }
+        assert!(
+            worst.0 <= 3,
+            "{how:?} into {format:?}: the pixel ({}, {}) differs by {} from egui-wgpu's",
+            worst.1,
+            worst.2,
+            worst.0
+        );
+    }
+    let straight = reference;
 
     // The cover is where the shapes are, not the whole frame.
     let ctx = egui::Context::default();

@@ -2,11 +2,13 @@
 //! egui's shapes are drawn into the overlay at most [`HUD_HZ`] times a second, and at once
 //! when input arrived or the window changed size (so a menu over the race answers a click in
 //! its frame); every other frame only lays the last drawing over the scene. Without a race on
-//! screen (the menus, the lobby) egui draws straight into each frame.
-//! May import: std::time, wgpu, egui, egui-wgpu, render::overlay.
+//! screen (the menus, the lobby) egui's shapes are drawn straight into each frame. Either way
+//! they are drawn by [`UiPainter`], not egui-wgpu's pipeline (see `ui_paint` for why).
+//! May import: std::time, wgpu, egui, egui-wgpu, render::overlay, client::window::ui_paint.
 
 use std::time::Instant;
 
+use crate::client::window::ui_paint::UiPainter;
 use crate::render::overlay::{CoverGrid, Overlay};
 
 /// How often the HUD is drawn anew at most, a second (the dials' needles and the race clock
@@ -109,6 +111,7 @@ pub fn cover_of(primitives: &[egui::ClippedPrimitive], pixels_per_point: f32, wi
 /// The overlay, when it is due, and how many times it was drawn.
 pub struct HudLayer {
     overlay: Overlay,
+    painter: UiPainter,
     cadence: Cadence,
     held: Vec<egui::Key>,
     /// Times the overlay was drawn anew.
@@ -120,6 +123,7 @@ impl HudLayer {
     pub fn new(device: &wgpu::Device, format: wgpu::TextureFormat) -> HudLayer {
         HudLayer {
             overlay: Overlay::new(device, format),
+            painter: UiPainter::new(device, format),
             cadence: Cadence::default(),
             held: Vec::new(),
             redraws: 0,
@@ -139,8 +143,8 @@ impl HudLayer {
     }
 
     /// Draws `primitives` into the overlay (when `redraw`) or straight into `target` (when not
-    /// `layered`), then lays the overlay over `target` (when `layered`). Returns egui's own
-    /// command buffers, to be submitted before `encoder`'s.
+    /// `layered`), with the textures `renderer` holds, then lays the overlay over `target`
+    /// (when `layered`).
     #[allow(clippy::too_many_arguments)]
     pub fn draw(
         &mut self,
@@ -150,25 +154,31 @@ impl HudLayer {
         device: &wgpu::Device,
         queue: &wgpu::Queue,
         encoder: &mut wgpu::CommandEncoder,
-        renderer: &mut egui_wgpu::Renderer,
+        renderer: &egui_wgpu::Renderer,
         primitives: &[egui::ClippedPrimitive],
         screen: &egui_wgpu::ScreenDescriptor,
         target: &wgpu::TextureView,
-    ) -> Vec<wgpu::CommandBuffer> {
+    ) {
         let [width, height] = screen.size_in_pixels;
-        let mut extra = Vec::new();
         if !layered || redraw {
-            extra = renderer.update_buffers(device, queue, encoder, primitives, screen);
+            self.painter.prepare(
+                device,
+                queue,
+                renderer,
+                primitives,
+                screen.size_in_pixels,
+                screen.pixels_per_point,
+            );
         }
         if !layered {
-            let mut pass = crate::render::overlay::pass_over(encoder, target, "egui").forget_lifetime();
-            renderer.render(&mut pass, primitives, screen);
-            return extra;
+            let mut pass = crate::render::overlay::pass_over(encoder, target, "ui");
+            self.painter.paint(&mut pass);
+            return;
         }
         if redraw {
             {
-                let mut pass = self.overlay.begin(device, encoder, width, height).forget_lifetime();
-                renderer.render(&mut pass, primitives, screen);
+                let mut pass = self.overlay.begin(device, encoder, width, height);
+                self.painter.paint(&mut pass);
             }
             let cover = cover_of(primitives, screen.pixels_per_point, width, height);
             self.overlay.set_cover(device, queue, &cover);
@@ -176,7 +186,6 @@ impl HudLayer {
             self.redraws += 1;
         }
         self.overlay.composite(encoder, target);
-        extra
     }
 }
 
