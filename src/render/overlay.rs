@@ -1,8 +1,8 @@
 //! An overlay: a texture the size of the frame, drawn into now and then (the window's HUD, by
 //! egui, at most 15 times a second) and laid over every frame with premultiplied alpha, only
-//! where it covers. Why: on a software rasterizer the HUD's feathered dials and panels cost
-//! about 13 ms of a 1280x720 frame drawn anew (llvmpipe, 2 cores); laying the finished texture
-//! over costs what its rectangles cover.
+//! where it covers. Why: on a software rasterizer drawing the HUD's feathered dials and panels
+//! anew costs about 4 ms of a 1280x720 frame (llvmpipe, 2 cores; 20 ms through egui-wgpu's
+//! pipeline); laying the finished texture over costs what its rectangles cover, about 2.5 ms.
 //! May import: wgpu.
 
 /// A rectangle of pixels, `x0..x1` by `y0..y1` (the ends excluded).
