@@ -159,6 +159,12 @@ struct SkyOut { @builtin(position) clip: vec4<f32>, @location(0) ray: vec3<f32> 
     let dir = normalize(i.ray);
     let up = clamp(dir.y, 0.0, 1.0);
     // Deeper blue overhead, and the sun's glow.
-    let glow = pow(max(dot(dir, -g.sun.xyz), 0.0), 16.0) * 0.25;
+    // x^16 by four squarings: llvmpipe's pow (a log and an exp per pixel) made the sky about
+    // a sixth of the fast look's frame.
+    let c = max(dot(dir, -g.sun.xyz), 0.0);
+    let c2 = c * c;
+    let c4 = c2 * c2;
+    let c8 = c4 * c4;
+    let glow = c8 * c8 * 0.25;
     return vec4<f32>(mix(g.horizon.rgb, g.zenith.rgb, sqrt(up)) + vec3<f32>(1.0, 0.9, 0.7) * glow, 1.0);
 }
