@@ -141,6 +141,33 @@ pub const SKY_ZENITH: [f32; 3] = [0.22, 0.42, 0.80];
 /// See [`SKY_ZENITH`].
 pub const SKY_HORIZON: [f32; 3] = [0.70, 0.80, 0.90];
 
+/// Writes `bytes` at the start of `slot`'s buffer (`usage` plus copy destination), made anew
+/// at the next power of two when it is missing or too small: a buffer refilled every frame
+/// that grows with what it holds and never shrinks. Nothing is written for no bytes.
+pub(crate) fn write_growing(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    slot: &mut Option<(wgpu::Buffer, u64)>,
+    label: &str,
+    bytes: &[u8],
+    usage: wgpu::BufferUsages,
+) {
+    let needed = (bytes.len() as u64).max(16);
+    if slot.as_ref().is_none_or(|(_, cap)| *cap < needed) {
+        let cap = needed.next_power_of_two();
+        let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: cap,
+            usage: usage | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        *slot = Some((buffer, cap));
+    }
+    if let (Some((buffer, _)), false) = (slot.as_ref(), bytes.is_empty()) {
+        queue.write_buffer(buffer, 0, bytes);
+    }
+}
+
 fn buffer_with(
     device: &wgpu::Device,
     queue: &wgpu::Queue,
@@ -567,22 +594,14 @@ impl ScenePipeline {
             self.instance_bytes
                 .extend_from_slice(&(inst.material as u32).to_le_bytes());
         }
-        let needed = (self.instance_bytes.len() as u64).max(16);
-        if self.instances.as_ref().is_none_or(|(_, cap)| *cap < needed) {
-            let cap = needed.next_power_of_two();
-            let b = device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("instances"),
-                size: cap,
-                usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            });
-            self.instances = Some((b, cap));
-        }
-        if let Some((b, _)) = &self.instances {
-            if !self.instance_bytes.is_empty() {
-                queue.write_buffer(b, 0, &self.instance_bytes);
-            }
-        }
+        write_growing(
+            device,
+            queue,
+            &mut self.instances,
+            "instances",
+            &self.instance_bytes,
+            wgpu::BufferUsages::VERTEX,
+        );
         self.draws.clear();
         let ranges = self.meshes.as_ref().map_or(&[][..], |m| &m.ranges[..]);
         let mut k = 0usize;

@@ -3,7 +3,7 @@
 //! where it covers. Why: on a software rasterizer drawing the HUD's feathered dials and panels
 //! anew costs about 4 ms of a 1280x720 frame (llvmpipe, 2 cores; 20 ms through egui-wgpu's
 //! pipeline); laying the finished texture over costs what its rectangles cover, about 2.5 ms.
-//! May import: wgpu.
+//! May import: wgpu, render::gpu.
 
 /// A rectangle of pixels, `x0..x1` by `y0..y1` (the ends excluded).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -317,20 +317,14 @@ impl Overlay {
         if bytes.is_empty() {
             return;
         }
-        let needed = bytes.len() as u64;
-        if self.corners.as_ref().is_none_or(|(_, cap)| *cap < needed) {
-            let cap = needed.next_power_of_two();
-            let buffer = device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("overlay cover"),
-                size: cap,
-                usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            });
-            self.corners = Some((buffer, cap));
-        }
-        if let Some((buffer, _)) = &self.corners {
-            queue.write_buffer(buffer, 0, &bytes);
-        }
+        crate::render::gpu::write_growing(
+            device,
+            queue,
+            &mut self.corners,
+            "overlay cover",
+            &bytes,
+            wgpu::BufferUsages::VERTEX,
+        );
     }
 
     /// The rectangles laid over frames now.

@@ -6,9 +6,11 @@
 //! race HUD (about 250,000 blended pixels at 1280x720) took 20 ms on two cores that way and
 //! about 4 ms this way. egui-wgpu still owns the textures (the font atlas and its updates);
 //! this painter only reads them.
-//! May import: wgpu, egui, egui-wgpu.
+//! May import: wgpu, egui, egui-wgpu, render::gpu.
 
 use std::collections::BTreeMap;
+
+use crate::render::gpu::write_growing;
 
 /// Bytes of one vertex: position and texture coordinate (2 x f32 each, in points), colour
 /// (4 x u8, premultiplied sRGB), as egui lays out `epaint::Vertex`.
@@ -292,20 +294,17 @@ impl UiPainter {
             });
             vertex_count += mesh.vertices.len() as u32;
         }
-        upload(
+        // Vertices (20 bytes) and indices (4) keep `write_buffer`'s 4-byte alignment.
+        let (vertices, indices) = (wgpu::BufferUsages::VERTEX, wgpu::BufferUsages::INDEX);
+        write_growing(
             device,
             queue,
             &mut self.vertices,
+            "ui vertices",
             &vertex_bytes,
-            wgpu::BufferUsages::VERTEX,
+            vertices,
         );
-        upload(
-            device,
-            queue,
-            &mut self.indices,
-            &index_bytes,
-            wgpu::BufferUsages::INDEX,
-        );
+        write_growing(device, queue, &mut self.indices, "ui indices", &index_bytes, indices);
     }
 
     /// Draws what was last prepared into `pass` (a pass over a target of the prepared size).
@@ -345,33 +344,6 @@ fn scissor_of(clip: egui::Rect, ppp: f32, w: u32, h: u32) -> Option<[u32; 4]> {
     let (x0, y0) = (px(clip.min.x, w), px(clip.min.y, h));
     let (x1, y1) = (px(clip.max.x, w), px(clip.max.y, h));
     (x1 > x0 && y1 > y0).then(|| [x0, y0, x1 - x0, y1 - y0])
-}
-
-/// Writes `bytes` into `slot`'s buffer, made anew (at a power of two) when it is too small.
-fn upload(
-    device: &wgpu::Device,
-    queue: &wgpu::Queue,
-    slot: &mut Option<(wgpu::Buffer, u64)>,
-    bytes: &[u8],
-    usage: wgpu::BufferUsages,
-) {
-    let needed = (bytes.len() as u64).max(16);
-    if slot.as_ref().is_none_or(|(_, cap)| *cap < needed) {
-        let cap = needed.next_power_of_two();
-        *slot = Some((
-            device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("ui paint"),
-                size: cap,
-                usage: usage | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            }),
-            cap,
-        ));
-    }
-    // Vertices (20 bytes) and indices (4) keep `write_buffer`'s 4-byte alignment.
-    if let (Some((buffer, _)), false) = (slot.as_ref(), bytes.is_empty()) {
-        queue.write_buffer(buffer, 0, bytes);
-    }
 }
 
 #[cfg(test)]
