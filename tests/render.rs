@@ -26,6 +26,8 @@ mod models;
 mod overlay;
 #[path = "render/scenery.rs"]
 mod scenery;
+#[path = "render/upscale.rs"]
+mod upscale;
 
 /// Whether an adapter exists; in CI its absence fails.
 fn adapter_or_skip() -> bool {
@@ -127,6 +129,20 @@ fn the_render_command_writes_a_png_and_rejects_bad_sizes() {
         .unwrap();
     assert_eq!(bad_samples.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad_samples.stderr).contains("1 (no multisampling) or 4"));
+    // The render scale is 50..=100 percent.
+    for scale in ["49", "101", "0", "x"] {
+        let bad_scale = std::process::Command::new(env!("CARGO_BIN_EXE_lockrace"))
+            .args(["render", "--render-scale", scale, "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert_eq!(bad_scale.status.code(), Some(2), "--render-scale {scale}");
+        assert!(
+            String::from_utf8_lossy(&bad_scale.stderr).contains("--render-scale"),
+            "{}",
+            String::from_utf8_lossy(&bad_scale.stderr)
+        );
+    }
     if !adapter_or_skip() {
         return;
     }

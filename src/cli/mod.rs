@@ -316,6 +316,11 @@ pub struct LookArgs {
     /// The materials' detail (grain, stripes, gloss, sky light) on or off instead of the look's.
     #[arg(long, value_name = "BOOL")]
     pub detail: Option<bool>,
+    /// Draw the scene at this percent of the image's width and height, stretched over it
+    /// (50..=100; a window's HUD stays sharp): fewer pixels, softer, faster where pixels are
+    /// the cost [default: 100; the window: its settings'].
+    #[arg(long, value_name = "PERCENT", value_parser = clap::value_parser!(u8).range(50..=100))]
+    pub render_scale: Option<u8>,
 }
 
 /// A whole look.

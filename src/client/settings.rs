@@ -47,6 +47,9 @@ pub struct Settings {
     pub keep_replays: u8,
     /// Sound volumes (a settings file from before sound has the defaults).
     pub sound: SoundSettings,
+    /// The scene drawn at this percent of the window's width and height, stretched over it
+    /// (50..=100; 100: every pixel drawn). A settings file from before it has 100.
+    pub render_scale: u8,
 }
 
 /// Volumes in percent, and mute.
@@ -96,6 +99,7 @@ impl Default for Settings {
             assist: true,
             keep_replays: 20,
             sound: SoundSettings::default(),
+            render_scale: 100,
         }
     }
 }
@@ -142,7 +146,8 @@ pub fn wire_nick(text: &str) -> String {
 
 impl Settings {
     /// Values brought into range: nick 1..=16 printable ASCII characters (what the protocol
-    /// carries; others are dropped), window 320..=7680 x 240..=4320, bindings complete.
+    /// carries; others are dropped), window 320..=7680 x 240..=4320, render scale 50..=100 %,
+    /// bindings complete.
     pub fn sanitized(mut self) -> Settings {
         let defaults = Settings::default();
         let nick = wire_nick(&self.nick);
@@ -153,6 +158,7 @@ impl Settings {
         self.car = self.car.chars().take(32).collect();
         self.last_host = self.last_host.chars().take(128).collect();
         self.keep_replays = self.keep_replays.min(200);
+        self.render_scale = self.render_scale.clamp(50, 100);
         for level in [&mut self.sound.master, &mut self.sound.engine, &mut self.sound.effects] {
             *level = (*level).min(100);
         }
@@ -273,6 +279,14 @@ mod tests {
         assert_eq!((s.sound.master, s.sound.engine, s.sound.effects), (100, 0, 80));
         assert!(s.sound.muted);
         assert_eq!(s.sound.levels(), [1.0, 0.0, 0.8]);
+        assert_eq!(s.render_scale, 100, "a file from before the render scale: all pixels");
+        for (written, read) in [(0, 50), (49, 50), (75, 75), (101, 100), (255, 100)] {
+            std::fs::write(&path, format!("(render_scale: {written})")).unwrap();
+            assert_eq!(Settings::load(&path).unwrap().render_scale, read, "{written}");
+        }
+        std::fs::write(&path, "(render_scale: 300)").unwrap();
+        let e = Settings::load(&path).unwrap_err().to_string();
+        assert!(e.contains("not a settings file"), "{e}");
         std::fs::remove_dir_all(&d).unwrap();
     }
 }

@@ -308,6 +308,8 @@ impl App {
                 wgpu::PresentMode::AutoNoVsync
             };
             gpu.target.surface.configure(&gpu.target.device, &gpu.target.config);
+            gpu.target.set_render_scale(self.ui.settings.render_scale);
+            self.report.render_scale = gpu.target.render_scale();
         }
     }
 
@@ -603,9 +605,7 @@ impl App {
                 .scene
                 .prepare(&gpu.target.device, &gpu.target.queue, s, camera, aspect);
         }
-        gpu.target
-            .scene
-            .encode(&mut encoder, &target, &gpu.target.targets, scene.is_some());
+        gpu.target.encode_scene(&mut encoder, &target, scene.is_some());
         let screen_desc = egui_wgpu::ScreenDescriptor {
             size_in_pixels: [gpu.target.config.width, gpu.target.config.height],
             pixels_per_point: output.pixels_per_point,
@@ -755,6 +755,10 @@ impl ApplicationHandler for App {
                 self.report.adapter = gpu.target.adapter.clone();
                 self.report.format = format!("{:?}", gpu.target.config.format);
                 self.report.look = Some(gpu.target.scene.look());
+                let mut gpu = gpu;
+                gpu.target
+                    .set_render_scale(self.options.look.render_scale.unwrap_or(self.ui.settings.render_scale));
+                self.report.render_scale = gpu.target.render_scale();
                 self.report.width = gpu.target.config.width;
                 self.report.height = gpu.target.config.height;
                 self.gpu = Some(gpu);

@@ -41,6 +41,7 @@ pub fn look_choice(args: LookArgs) -> lockrace::render::look::LookChoice {
         samples: args.msaa,
         shadows: args.shadows,
         detail: args.detail,
+        render_scale: args.render_scale,
     }
 }
 
@@ -84,7 +85,7 @@ pub fn bench(size: (u32, u32), cars: u8, frames: u32, json: bool, look: LookArgs
         println!("{}", serde_json::to_string_pretty(&b)?);
     } else {
         println!(
-            "{}x{}, {} cars, {} frames on {} ({} samples a pixel, shadows {}, detail {}): mean {:.2} ms, p50 {:.2} ms, p95 {:.2} ms, p99 {:.2} ms, {:.1} fps; {:.0} instances a frame, {:.0} of them culled",
+            "{}x{}, {} cars, {} frames on {} ({} samples a pixel, shadows {}, detail {}, scene at {} %): mean {:.2} ms, p50 {:.2} ms, p95 {:.2} ms, p99 {:.2} ms, {:.1} fps; {:.0} instances a frame, {:.0} of them culled",
             b.width,
             b.height,
             b.cars,
@@ -93,6 +94,7 @@ pub fn bench(size: (u32, u32), cars: u8, frames: u32, json: bool, look: LookArgs
             b.look.samples,
             if b.look.shadows { "on" } else { "off" },
             if b.look.detail { "on" } else { "off" },
+            b.render_scale,
             b.mean_ms,
             b.p50_ms,
             b.p95_ms,

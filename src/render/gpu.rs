@@ -3,7 +3,7 @@
 //! renderer (any adapter wgpu finds, software Vulkan included) share, and that offscreen
 //! renderer, which draws a [`Scene`] from a [`Camera`] into an RGBA image. The shader is
 //! `scene.wgsl` beside this file.
-//! May import: wgpu, pollster, render::{scene, camera, shadow, look, readback}.
+//! May import: wgpu, pollster, render::{scene, camera, shadow, look, readback, upscale}.
 
 use glam::Mat4;
 use thiserror::Error;
@@ -13,6 +13,7 @@ use crate::render::look::{Look, LookChoice};
 pub use crate::render::readback::{copy_to_buffer, read_image, readback_buffer};
 use crate::render::scene::Scene;
 use crate::render::shadow::{self, ShadowMap};
+use crate::render::upscale::{Upscaler, MAX_SCALE_PERCENT};
 
 const FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 const DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
@@ -761,6 +762,8 @@ pub struct Renderer {
     color: wgpu::Texture,
     targets: Targets,
     readback: wgpu::Buffer,
+    /// The scene's smaller image below a render scale of 100 % (`LookChoice::render_scale`).
+    upscaler: Option<Upscaler>,
     width: u32,
     height: u32,
     /// The adapter's name and backend.
@@ -805,6 +808,8 @@ impl Renderer {
         );
         let targets = Targets::new(&device, FORMAT, (width, height), look.samples);
         let readback = readback_buffer(&device, width, height);
+        let percent = choice.render_scale.unwrap_or(MAX_SCALE_PERCENT);
+        let upscaler = Upscaler::new(&device, FORMAT, (width, height), percent, look.samples);
         Ok(Renderer {
             device,
             queue,
@@ -812,6 +817,7 @@ impl Renderer {
             color,
             targets,
             readback,
+            upscaler,
             width,
             height,
             adapter: adapter_name(&info),
@@ -826,6 +832,11 @@ impl Renderer {
     /// How it draws.
     pub fn look(&self) -> Look {
         self.scene.look()
+    }
+
+    /// The render scale in percent (100: the scene drawn at the image's size).
+    pub fn render_scale(&self) -> u8 {
+        self.upscaler.as_ref().map_or(MAX_SCALE_PERCENT, Upscaler::percent)
     }
 
     /// The scene pipeline (culling on or off, what it culled).
@@ -846,7 +857,10 @@ impl Renderer {
         let mut encoder = self
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
-        self.scene.encode(&mut encoder, &view, &self.targets, true);
+        match &self.upscaler {
+            Some(up) => up.encode(&self.scene, &mut encoder, &view, true),
+            None => self.scene.encode(&mut encoder, &view, &self.targets, true),
+        }
         copy_to_buffer(&mut encoder, &self.color, &self.readback, self.width, self.height);
         self.queue.submit([encoder.finish()]);
         read_image(&self.device, &self.readback, self.width, self.height, false)

@@ -65,6 +65,9 @@ pub struct LookChoice {
     pub shadows: Option<bool>,
     /// Detail on or off instead of the look's.
     pub detail: Option<bool>,
+    /// The scene drawn at this percent of the image's sides and stretched over it, 50..=100
+    /// ([`crate::render::upscale`]); `None`: 100 (a window: its settings').
+    pub render_scale: Option<u8>,
 }
 
 impl LookChoice {

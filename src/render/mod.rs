@@ -1,7 +1,8 @@
 //! Rendering: what to draw from a sim (`scene`, CPU only), the car models (`model`), the
 //! trackside scenery (`scenery`), skid marks and tyre smoke (`marks`) and cameras (`camera`), always built (the offline sound mix
 //! hears the race from the chase camera); the wgpu renderer
-//! (`gpu`), `offscreen`, a window's `surface` and its `overlay` (the HUD's layer) need the feature `render`. Rendering reads the sim and never
+//! (`gpu`), `offscreen`, a window's `surface`, its `overlay` (the HUD's layer) and its render
+//! scale (`upscale`) need the feature `render`. Rendering reads the sim and never
 //! changes it. `offscreen` renders a bot race at a tick into a PNG (`lockrace render`) and
 //! checks images.
 //! May import: sim, assets, glam, wgpu, winit, png, pollster.
@@ -32,3 +33,6 @@ pub mod shadow;
 #[cfg(feature = "render")]
 #[cfg_attr(docsrs, doc(cfg(feature = "render")))]
 pub mod surface;
+#[cfg(feature = "render")]
+#[cfg_attr(docsrs, doc(cfg(feature = "render")))]
+pub mod upscale;

@@ -177,6 +177,8 @@ pub struct RenderBench {
     pub frames: u32,
     /// How the frames were drawn.
     pub look: Look,
+    /// The scene drawn at this percent of the image's sides, stretched over it (100: none).
+    pub render_scale: u8,
     /// Mean frame time, scene building and readback included (ms).
     pub mean_ms: f64,
     /// Median (ms).
@@ -228,6 +230,7 @@ pub fn bench_render(assets: &Assets, shot: &Shot, frames: u32) -> Result<RenderB
         cars: shot.cars,
         frames,
         look: renderer.look(),
+        render_scale: renderer.render_scale(),
         mean_ms: mean,
         p50_ms: at(50),
         p95_ms: at(95),

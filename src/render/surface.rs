@@ -3,7 +3,7 @@
 //! game of one's own both need ([`WindowSurface::new`]), resized, and a frame of a [`Scene`]
 //! drawn and presented ([`WindowSurface::draw`]). The game's window adds its egui passes to
 //! the same frame itself.
-//! May import: render::{gpu, scene, camera, look}, wgpu, winit, pollster.
+//! May import: render::{gpu, scene, camera, look, upscale}, wgpu, winit, pollster.
 
 use std::sync::Arc;
 
@@ -13,6 +13,7 @@ use crate::render::camera::Camera;
 use crate::render::gpu::{self, RenderError, ScenePipeline, Targets};
 use crate::render::look::LookChoice;
 use crate::render::scene::Scene;
+use crate::render::upscale::{Upscaler, MAX_SCALE_PERCENT, MIN_SCALE_PERCENT};
 
 /// A window's surface and everything that draws into it.
 pub struct WindowSurface {
@@ -34,6 +35,9 @@ pub struct WindowSurface {
     pub can_capture: bool,
     /// The adapter's name.
     pub adapter: String,
+    /// The scene's smaller image and its upscaling, below a render scale of 100 %
+    /// ([`WindowSurface::set_render_scale`]).
+    pub upscaler: Option<Upscaler>,
 }
 
 impl WindowSurface {
@@ -107,6 +111,7 @@ impl WindowSurface {
             targets,
             scene,
             can_capture,
+            upscaler: None,
         })
     }
 
@@ -121,6 +126,39 @@ impl WindowSurface {
             (self.config.width, self.config.height),
             self.scene.look().samples,
         );
+        if let Some(percent) = self.upscaler.as_ref().map(Upscaler::percent) {
+            self.upscaler = None;
+            self.set_render_scale(percent);
+        }
+    }
+
+    /// Draws the scene at `percent` of the window's width and height from now on, stretched
+    /// over the frame (clamped to 50..=100; 100: straight into the frame).
+    pub fn set_render_scale(&mut self, percent: u8) {
+        let percent = percent.clamp(MIN_SCALE_PERCENT, MAX_SCALE_PERCENT);
+        if self.render_scale() != percent {
+            self.upscaler = Upscaler::new(
+                &self.device,
+                self.config.format,
+                (self.config.width, self.config.height),
+                percent,
+                self.scene.look().samples,
+            );
+        }
+    }
+
+    /// The render scale in percent (100: none).
+    pub fn render_scale(&self) -> u8 {
+        self.upscaler.as_ref().map_or(MAX_SCALE_PERCENT, Upscaler::percent)
+    }
+
+    /// Records the scene pipeline's prepared frame into `target` (`draw_scene` false: only the
+    /// sky's clear), through the render scale's smaller image when there is one.
+    pub fn encode_scene(&self, encoder: &mut wgpu::CommandEncoder, target: &wgpu::TextureView, draw_scene: bool) {
+        match &self.upscaler {
+            Some(up) => up.encode(&self.scene, encoder, target, draw_scene),
+            None => self.scene.encode(encoder, target, &self.targets, draw_scene),
+        }
     }
 
     /// Width over height.
@@ -151,7 +189,7 @@ impl WindowSurface {
             .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
         let aspect = self.aspect();
         self.scene.prepare(&self.device, &self.queue, scene, camera, aspect);
-        self.scene.encode(&mut encoder, &target, &self.targets, true);
+        self.encode_scene(&mut encoder, &target, true);
         self.queue.submit([encoder.finish()]);
         self.window.pre_present_notify();
         self.queue.present(frame);

@@ -359,6 +359,13 @@ impl Ui {
                     ui.label("Vsync");
                     ui.checkbox(&mut self.settings.vsync, "wait for the display");
                     ui.end_row();
+                    ui.label("Render scale");
+                    ui.add(
+                        egui::Slider::new(&mut self.settings.render_scale, 50..=100)
+                            .suffix(" %")
+                            .text("of the window's pixels a side (fewer: faster, softer)"),
+                    );
+                    ui.end_row();
                     ui.label("Gearbox");
                     ui.checkbox(&mut self.settings.automatic, "automatic (the shift keys do nothing)");
                     ui.checkbox(

@@ -57,7 +57,7 @@ pub struct PlayOptions {
     /// Write one JSON line per drawn race frame here: the followed car's tick, position,
     /// heading, speed, laps and finish (for keyboard-driving tests and tools).
     pub telemetry: Option<PathBuf>,
-    /// How the scene is drawn (default: the adapter's look).
+    /// How the scene is drawn (default: the adapter's look; the render scale: the settings').
     pub look: crate::render::look::LookChoice,
 }
 
@@ -70,6 +70,8 @@ pub struct PlayReport {
     pub format: String,
     /// How the scene was drawn.
     pub look: Option<crate::render::look::Look>,
+    /// The render scale the window ended with, in percent (100: none).
+    pub render_scale: u8,
     /// Window size.
     pub width: u32,
     /// Window size.
