@@ -3,12 +3,13 @@
 //! renderer (any adapter wgpu finds, software Vulkan included) share, and that offscreen
 //! renderer, which draws a [`Scene`] from a [`Camera`] into an RGBA image. The shader is
 //! `scene.wgsl` beside this file.
-//! May import: wgpu, pollster, render::{scene, camera, shadow, look, readback, upscale}.
+//! May import: wgpu, pollster, render::{scene, camera, shadow, look, readback, upscale, flat}.
 
 use glam::Mat4;
 use thiserror::Error;
 
 use crate::render::camera::{Camera, Frustum};
+use crate::render::flat::write_growing;
 use crate::render::look::{Look, LookChoice};
 pub use crate::render::readback::{copy_to_buffer, read_image, readback_buffer};
 use crate::render::scene::Scene;
@@ -141,33 +142,6 @@ const GLOBALS_BYTES: u64 = 3 * 64 + 5 * 16;
 pub const SKY_ZENITH: [f32; 3] = [0.22, 0.42, 0.80];
 /// See [`SKY_ZENITH`].
 pub const SKY_HORIZON: [f32; 3] = [0.70, 0.80, 0.90];
-
-/// Writes `bytes` at the start of `slot`'s buffer (`usage` plus copy destination), made anew
-/// at the next power of two when it is missing or too small: a buffer refilled every frame
-/// that grows with what it holds and never shrinks. Nothing is written for no bytes.
-pub(crate) fn write_growing(
-    device: &wgpu::Device,
-    queue: &wgpu::Queue,
-    slot: &mut Option<(wgpu::Buffer, u64)>,
-    label: &str,
-    bytes: &[u8],
-    usage: wgpu::BufferUsages,
-) {
-    let needed = (bytes.len() as u64).max(16);
-    if slot.as_ref().is_none_or(|(_, cap)| *cap < needed) {
-        let cap = needed.next_power_of_two();
-        let buffer = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some(label),
-            size: cap,
-            usage: usage | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        *slot = Some((buffer, cap));
-    }
-    if let (Some((buffer, _)), false) = (slot.as_ref(), bytes.is_empty()) {
-        queue.write_buffer(buffer, 0, bytes);
-    }
-}
 
 fn buffer_with(
     device: &wgpu::Device,

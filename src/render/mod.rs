@@ -9,6 +9,8 @@
 
 pub mod camera;
 #[cfg(feature = "render")]
+pub(crate) mod flat;
+#[cfg(feature = "render")]
 #[cfg_attr(docsrs, doc(cfg(feature = "render")))]
 pub mod gpu;
 #[cfg(feature = "render")]

@@ -3,7 +3,7 @@
 //! where it covers. Why: on a software rasterizer drawing the HUD's feathered dials and panels
 //! anew costs about 4 ms of a 1280x720 frame (llvmpipe, 2 cores; 20 ms through egui-wgpu's
 //! pipeline); laying the finished texture over costs what its rectangles cover, about 2.5 ms.
-//! May import: wgpu, render::gpu.
+//! May import: wgpu, render::{flat, gpu}.
 
 /// A rectangle of pixels, `x0..x1` by `y0..y1` (the ends excluded).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -181,11 +181,6 @@ impl Overlay {
                 count: None,
             }],
         });
-        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("overlay"),
-            bind_group_layouts: &[Some(&layout)],
-            immediate_size: 0,
-        });
         let attributes = wgpu::vertex_attr_array![0 => Float32x2];
         // Premultiplied "over": what egui's own pipeline does, so a layer drawn by it and laid
         // over matches drawing it straight into the frame.
@@ -194,38 +189,24 @@ impl Overlay {
             dst_factor: wgpu::BlendFactor::OneMinusSrcAlpha,
             operation: wgpu::BlendOperation::Add,
         };
-        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("overlay"),
-            layout: Some(&pipeline_layout),
-            vertex: wgpu::VertexState {
-                module: &shader,
-                entry_point: Some("vs"),
-                compilation_options: Default::default(),
-                buffers: &[Some(wgpu::VertexBufferLayout {
-                    array_stride: CORNER_BYTES,
-                    step_mode: wgpu::VertexStepMode::Vertex,
-                    attributes: &attributes,
-                })],
-            },
-            primitive: wgpu::PrimitiveState::default(),
-            depth_stencil: None,
-            multisample: wgpu::MultisampleState::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &shader,
-                entry_point: Some("fs"),
-                compilation_options: Default::default(),
-                targets: &[Some(wgpu::ColorTargetState {
-                    format,
-                    blend: Some(wgpu::BlendState {
-                        color: over,
-                        alpha: over,
-                    }),
-                    write_mask: wgpu::ColorWrites::ALL,
-                })],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
+        let corners = wgpu::VertexBufferLayout {
+            array_stride: CORNER_BYTES,
+            step_mode: wgpu::VertexStepMode::Vertex,
+            attributes: &attributes,
+        };
+        let blend = wgpu::BlendState {
+            color: over,
+            alpha: over,
+        };
+        let pipeline = crate::render::flat::flat_pipeline(
+            device,
+            "overlay",
+            &shader,
+            &[&layout],
+            &[Some(corners)],
+            (format, Some(blend)),
+            "fs",
+        );
         Overlay {
             format,
             layout,
@@ -249,20 +230,8 @@ impl Overlay {
     ) -> wgpu::RenderPass<'e> {
         let size = (width.max(1), height.max(1));
         if self.layer.as_ref().is_none_or(|l| l.size != size) {
-            let texture = device.create_texture(&wgpu::TextureDescriptor {
-                label: Some("overlay"),
-                size: wgpu::Extent3d {
-                    width: size.0,
-                    height: size.1,
-                    depth_or_array_layers: 1,
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format: self.format,
-                usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
-                view_formats: &[],
-            });
+            let usage = wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING;
+            let texture = crate::render::gpu::target_texture(device, "overlay", size, self.format, usage, 1);
             let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
             let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("overlay"),
@@ -317,7 +286,7 @@ impl Overlay {
         if bytes.is_empty() {
             return;
         }
-        crate::render::gpu::write_growing(
+        crate::render::flat::write_growing(
             device,
             queue,
             &mut self.corners,

@@ -3,9 +3,10 @@
 //! a frame's cost on a software rasterizer (llvmpipe, 2 cores) is mostly per pixel, 13 ms at
 //! 1280x720 against 8 ms at 960x540 for the fast look, and a slow GPU at a high resolution
 //! with the full look is bound the same way; the players choose sharpness or frame rate.
-//! May import: wgpu, render::gpu.
+//! May import: wgpu, render::{gpu, flat}.
 
-use crate::render::gpu::{ScenePipeline, Targets};
+use crate::render::flat;
+use crate::render::gpu::{target_texture, ScenePipeline, Targets};
 
 /// Smallest render scale, in percent of the frame's width and height.
 pub const MIN_SCALE_PERCENT: u8 = 50;
@@ -69,98 +70,19 @@ impl Upscaler {
             return None;
         }
         let size = scaled_size(full, percent);
-        let texture = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("scaled scene"),
-            size: wgpu::Extent3d {
-                width: size.0,
-                height: size.1,
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
-            view_formats: &[],
-        });
+        let usage = wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING;
+        let texture = target_texture(device, "scaled scene", size, format, usage, 1);
         let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
         let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("upscale"),
             source: wgpu::ShaderSource::Wgsl(SHADER.into()),
         });
-        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("upscale"),
-            entries: &[
-                wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
-                        view_dimension: wgpu::TextureViewDimension::D2,
-                        multisampled: false,
-                    },
-                    count: None,
-                },
-                wgpu::BindGroupLayoutEntry {
-                    binding: 1,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                    count: None,
-                },
-            ],
-        });
-        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
-            label: Some("upscale"),
-            mag_filter: wgpu::FilterMode::Linear,
-            min_filter: wgpu::FilterMode::Linear,
-            ..Default::default()
-        });
-        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("upscale"),
-            layout: &layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: wgpu::BindingResource::TextureView(&view),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: wgpu::BindingResource::Sampler(&sampler),
-                },
-            ],
-        });
-        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("upscale"),
-            bind_group_layouts: &[Some(&layout)],
-            immediate_size: 0,
-        });
-        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("upscale"),
-            layout: Some(&pipeline_layout),
-            vertex: wgpu::VertexState {
-                module: &shader,
-                entry_point: Some("vs"),
-                compilation_options: Default::default(),
-                buffers: &[],
-            },
-            primitive: wgpu::PrimitiveState::default(),
-            depth_stencil: None,
-            multisample: wgpu::MultisampleState::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &shader,
-                entry_point: Some("fs"),
-                compilation_options: Default::default(),
-                // The scaled image and the frame share a format: sampled and written back, an
-                // sRGB format decodes and encodes alike.
-                targets: &[Some(wgpu::ColorTargetState {
-                    format,
-                    blend: None,
-                    write_mask: wgpu::ColorWrites::ALL,
-                })],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
+        let layout = flat::texture_layout(device, "upscale");
+        let sampler = flat::linear_sampler(device, "upscale");
+        let bind_group = flat::texture_group(device, "upscale", &layout, &view, &sampler);
+        // The scaled image and the frame share a format: sampled and written back, an sRGB
+        // format decodes and encodes alike. Every pixel is written over, nothing blended.
+        let pipeline = flat::flat_pipeline(device, "upscale", &shader, &[&layout], &[], (format, None), "fs");
         Some(Upscaler {
             percent,
             size,

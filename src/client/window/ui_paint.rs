@@ -6,11 +6,11 @@
 //! race HUD (about 250,000 blended pixels at 1280x720) took 20 ms on two cores that way and
 //! about 4 ms this way. egui-wgpu still owns the textures (the font atlas and its updates);
 //! this painter only reads them.
-//! May import: wgpu, egui, egui-wgpu, render::gpu.
+//! May import: wgpu, egui, egui-wgpu, render::flat.
 
 use std::collections::BTreeMap;
 
-use crate::render::gpu::write_growing;
+use crate::render::flat::{self, write_growing};
 
 /// Bytes of one vertex: position and texture coordinate (2 x f32 each, in points), colour
 /// (4 x u8, premultiplied sRGB), as egui lays out `epaint::Vertex`.
@@ -111,32 +111,7 @@ impl UiPainter {
                 count: None,
             }],
         });
-        let texture_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("ui paint texture"),
-            entries: &[
-                wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
-                        view_dimension: wgpu::TextureViewDimension::D2,
-                        multisampled: false,
-                    },
-                    count: None,
-                },
-                wgpu::BindGroupLayoutEntry {
-                    binding: 1,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                    count: None,
-                },
-            ],
-        });
-        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("ui paint"),
-            bind_group_layouts: &[Some(&screen_layout), Some(&texture_layout)],
-            immediate_size: 0,
-        });
+        let texture_layout = flat::texture_layout(device, "ui paint texture");
         let attributes = wgpu::vertex_attr_array![0 => Float32x2, 1 => Float32x2, 2 => Unorm8x4];
         // egui-wgpu's blending: premultiplied colour; alpha as "over".
         let blend = wgpu::BlendState {
@@ -151,42 +126,23 @@ impl UiPainter {
                 operation: wgpu::BlendOperation::Add,
             },
         };
-        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("ui paint"),
-            layout: Some(&layout),
-            vertex: wgpu::VertexState {
-                module: &shader,
-                entry_point: Some("vs"),
-                compilation_options: Default::default(),
-                buffers: &[Some(wgpu::VertexBufferLayout {
-                    array_stride: VERTEX_BYTES,
-                    step_mode: wgpu::VertexStepMode::Vertex,
-                    attributes: &attributes,
-                })],
-            },
-            primitive: wgpu::PrimitiveState::default(),
-            depth_stencil: None,
-            multisample: wgpu::MultisampleState::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &shader,
-                // Chosen once, here: no branch in the shader.
-                entry_point: Some(if format.is_srgb() { "fs_linear" } else { "fs_gamma" }),
-                compilation_options: Default::default(),
-                targets: &[Some(wgpu::ColorTargetState {
-                    format,
-                    blend: Some(blend),
-                    write_mask: wgpu::ColorWrites::ALL,
-                })],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
-        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
-            label: Some("ui paint"),
-            mag_filter: wgpu::FilterMode::Linear,
-            min_filter: wgpu::FilterMode::Linear,
-            ..Default::default()
-        });
+        let vertices = wgpu::VertexBufferLayout {
+            array_stride: VERTEX_BYTES,
+            step_mode: wgpu::VertexStepMode::Vertex,
+            attributes: &attributes,
+        };
+        // The fragment entry is chosen once, here: no branch in the shader.
+        let fragment = if format.is_srgb() { "fs_linear" } else { "fs_gamma" };
+        let pipeline = flat::flat_pipeline(
+            device,
+            "ui paint",
+            &shader,
+            &[&screen_layout, &texture_layout],
+            &[Some(vertices)],
+            (format, Some(blend)),
+            fragment,
+        );
+        let sampler = flat::linear_sampler(device, "ui paint");
         let screen = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("ui paint screen"),
             size: 16,
@@ -257,20 +213,7 @@ impl UiPainter {
                     continue;
                 };
                 let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
-                let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-                    label: Some("ui paint texture"),
-                    layout: &self.texture_layout,
-                    entries: &[
-                        wgpu::BindGroupEntry {
-                            binding: 0,
-                            resource: wgpu::BindingResource::TextureView(&view),
-                        },
-                        wgpu::BindGroupEntry {
-                            binding: 1,
-                            resource: wgpu::BindingResource::Sampler(&self.sampler),
-                        },
-                    ],
-                });
+                let group = flat::texture_group(device, "ui paint texture", &self.texture_layout, &view, &self.sampler);
                 self.groups.insert(key, group);
             }
             for v in &mesh.vertices {
