@@ -751,11 +751,10 @@ impl ApplicationHandler for App {
             .size
             .unwrap_or((self.ui.settings.width, self.ui.settings.height));
         match init_gpu(event_loop, size, self.ui.settings.vsync, &self.options.look) {
-            Ok(gpu) => {
+            Ok(mut gpu) => {
                 self.report.adapter = gpu.target.adapter.clone();
                 self.report.format = format!("{:?}", gpu.target.config.format);
                 self.report.look = Some(gpu.target.scene.look());
-                let mut gpu = gpu;
                 gpu.target
                     .set_render_scale(self.options.look.render_scale.unwrap_or(self.ui.settings.render_scale));
                 self.report.render_scale = gpu.target.render_scale();
