@@ -16,7 +16,7 @@ impl Session {
                     h.recent_hashes.pop_front();
                 }
             }
-            Role::Peer(p) => {
+            Role::Joiner(p) => {
                 p.own_hashes.insert(tick, hash);
                 while p.own_hashes.len() > KEPT_HASHES {
                     p.own_hashes.pop_first();
@@ -38,7 +38,7 @@ impl Session {
                     h.tick_hashes.pop_front();
                 }
             }
-            Role::Peer(p) => {
+            Role::Joiner(p) => {
                 p.own_tick_hashes.insert(tick, folded);
                 while p.own_tick_hashes.len() > KEPT_TICK_HASHES {
                     p.own_tick_hashes.pop_first();
@@ -51,7 +51,7 @@ impl Session {
     /// desync report compares; the per-tick hash may have found the desync earlier).
     pub fn repair_tick(&self) -> Option<u32> {
         match &self.role {
-            Role::Peer(p) => p.repair_tick,
+            Role::Joiner(p) => p.repair_tick,
             Role::Host(_) => None,
         }
     }

@@ -1,28 +1,241 @@
-//! The host's side: admission of joiners (before any slot is given, a few new addresses per
-//! second), the messages of its peers, and each tick's frame assembly on its own clock (held
-//! inputs for late or away players, retirements), frames and hashes out, lobby and roster.
+//! The host's role: its state ([`HostRole`], one [`Member`] per peer), admission of joiners
+//! (before any slot is given, a few new addresses per second), one handler per message of its
+//! peers, and its tick in named phases: expire the silent, roster and lobby out (`lobby`), the
+//! quorum (`migration`), frames assembled on its own clock (held inputs for late or away
+//! players, retirements), the local input asked for, and what each peer is owed sent (Start,
+//! a new host's announcement, snapshot chunks (`resync`), frames with hashes).
 //! May import: tracing, net::{messages, secure, admission}, sim::{input, hash}, std::net (addresses only).
 
 use super::*;
 
+/// A peer as the host tracks it: a player (with a slot) or a spectator.
+pub(super) struct Member {
+    pub(super) addr: SocketAddr,
+    pub(super) slot: Option<u8>,
+    pub(super) last_heard: u64,
+    pub(super) frames_below: u32,
+    pub(super) inputs: BTreeMap<u32, WireInput>,
+    pub(super) inputs_below: u32,
+    pub(super) held: WireInput,
+    pub(super) gone: bool,
+    pub(super) retired: bool,
+    pub(super) started: bool,
+    pub(super) snapshot: Option<OutgoingSnapshot>,
+    pub(super) last_frames_sent: u64,
+    /// First tick of the frames it holds as received: batches past it code against the last.
+    pub(super) holds_frames_from: u32,
+    /// The newest deep hash it was sent and in how many packets.
+    pub(super) newest_hash_sends: (u32, u8),
+    /// Per-tick hashes before this tick went out to it already.
+    pub(super) tick_hashes_sent_below: u32,
+    /// When the tick hashes past its first missing frame last went out again.
+    pub(super) tick_hashes_rewound: u64,
+    pub(super) nick: String,
+    pub(super) ready: bool,
+    pub(super) late: bool,
+    /// Proves the slot is this player's when it comes back from elsewhere (0: unknown here,
+    /// after a migration).
+    pub(super) token: u64,
+    /// [`token_digest`] of the token: what a rejoin is checked against.
+    pub(super) token_digest: u64,
+    /// The `incarnation` of its Join: another one from this address is a restarted process.
+    pub(super) incarnation: u32,
+    /// Silent since (ms), while the grace period runs.
+    pub(super) away_since: Option<u64>,
+    /// Its own id with this host (random, from the Welcome), in the header of every packet
+    /// between the two (0 after a migration: the session id then).
+    pub(super) conn: u32,
+    /// A new host tells this peer to follow it (until its first answer).
+    pub(super) announce_new_host: bool,
+}
+
+impl Member {
+    /// A peer just admitted at `addr` (see [`HostRole::admit`]).
+    fn admitted(addr: SocketAddr, now: u64, slot: Option<u8>, nick: &str, ids: (u32, u64, u32)) -> Member {
+        let (conn, token, incarnation) = ids;
+        Member {
+            conn,
+            incarnation,
+            token,
+            token_digest: if token == 0 { 0 } else { token_digest(token) },
+            away_since: None,
+            announce_new_host: false,
+            addr,
+            slot,
+            last_heard: now,
+            frames_below: 0,
+            inputs: BTreeMap::new(),
+            inputs_below: 0,
+            held: [0; 4],
+            gone: false,
+            retired: false,
+            started: false,
+            snapshot: None,
+            last_frames_sent: 0,
+            holds_frames_from: 0,
+            newest_hash_sends: (0, 0),
+            tick_hashes_sent_below: 0,
+            tick_hashes_rewound: 0,
+            nick: nick.to_string(),
+            ready: false,
+            late: false,
+        }
+    }
+}
+
+/// The host's state: the race, its peers, the frames assembled so far, what it keeps for
+/// resyncs and hash packets, and admission's tables.
+pub(super) struct HostRole {
+    pub(super) setup: SetupDesc,
+    pub(super) local_slot: Option<u8>,
+    pub(super) peers: Vec<Member>,
+    pub(super) frames: Vec<WireFrame>,
+    pub(super) start_ms: Option<u64>,
+    pub(super) local_inputs: BTreeMap<u32, WireInput>,
+    pub(super) local_held: WireInput,
+    pub(super) sampled_below: u32,
+    pub(super) snapshots: VecDeque<(u32, Vec<u8>)>,
+    /// The host's recent hashes (tick, hash), oldest first.
+    pub(super) recent_hashes: VecDeque<(u32, u64)>,
+    /// The host's recent per-tick hashes (tick, folded to 32 bits), oldest first.
+    pub(super) tick_hashes: VecDeque<(u32, u32)>,
+    pub(super) last_start_sent: u64,
+    pub(super) race: u16,
+    pub(super) race_type: RaceType,
+    pub(super) eliminated: u64,
+    /// The race now running restarts the one before it (see `HostControl::restart`).
+    pub(super) restart: bool,
+    /// The host player's nick in the lobby and in chat ("host" until set).
+    pub(super) nick: String,
+    pub(super) lobby_changed: bool,
+    pub(super) last_lobby_sent: u64,
+    /// Refusals of other protocol versions (unauthenticated senders): per IP prefix and in total.
+    pub(super) refusals: RateTable,
+    /// Cookies for Joins without a join code (see `net::admission`), and how many go out.
+    pub(super) cookies: CookieJar,
+    pub(super) cookie_limit: RateTable,
+    /// Addresses (IP prefixes) removed by the host: their Joins are refused.
+    pub(super) kicked: Vec<std::net::IpAddr>,
+    /// Who may not join at all (from the host's command line), checked at every Join.
+    pub(super) deny: Vec<KickTarget>,
+    pub(super) roster_changed: bool,
+    pub(super) last_roster_sent: u64,
+    /// Roster rounds since the member set last changed (pairwise keys go out on the first few).
+    pub(super) pair_rounds: u32,
+    /// Until then the roster goes out five times as often (after a change).
+    pub(super) roster_burst_until: u64,
+    /// After a migration: the tick the race continued from.
+    pub(super) took_over_at: Option<u32>,
+    /// Whether this host hears enough of its peers to race on (see [`HostRole::quorum`]).
+    pub(super) quorum: Quorum,
+    /// It stayed cut off too long and stopped (said once, as `Event::HostLost`).
+    pub(super) gave_up: bool,
+    /// Slots that retire at the next frame assembled (the old host's, after a migration).
+    pub(super) retire_next: u64,
+    /// Joins from new addresses in the current second: (second, count).
+    pub(super) join_second: (u64, u32),
+}
+
 /// What a Join asks for (the fields of [`Message::Join`]).
-struct JoinAsk<'a> {
+pub(super) struct JoinAsk<'a> {
     program: &'a str,
     assets: u64,
     spectate: bool,
     car: &'a str,
-    nick: &'a str,
-    rejoin: Option<(u8, u64)>,
-    incarnation: u32,
+    pub(super) nick: &'a str,
+    pub(super) rejoin: Option<(u8, u64)>,
+    pub(super) incarnation: u32,
     cookie: &'a [u8; crate::net::messages::COOKIE],
     /// The id the Join's header carried: the host's answers echo it.
-    echo: u32,
+    pub(super) echo: u32,
 }
 
-impl Session {
-    /// One datagram from `from`, decoded: a join from anyone, the rest only from a known peer of
-    /// this session, one handler per message kind.
-    pub(super) fn host_handle(&mut self, now: u64, from: SocketAddr, packet: Packet) -> bool {
+impl HostRole {
+    /// A host in the lobby of `setup`, driving `local_slot`, its cookies keyed with `cookie_key`.
+    /// (A joiner that takes the host's place starts from this too: `JoinerRole::into_host`.)
+    pub(super) fn new(setup: SetupDesc, local_slot: Option<u8>, cookie_key: [u8; 32]) -> HostRole {
+        HostRole {
+            setup,
+            local_slot,
+            peers: Vec::new(),
+            frames: Vec::new(),
+            start_ms: None,
+            local_inputs: BTreeMap::new(),
+            local_held: [0; 4],
+            sampled_below: 0,
+            snapshots: VecDeque::new(),
+            recent_hashes: VecDeque::new(),
+            tick_hashes: VecDeque::new(),
+            last_start_sent: 0,
+            race: 0,
+            race_type: RaceType::Single,
+            eliminated: 0,
+            restart: false,
+            nick: "host".into(),
+            lobby_changed: true,
+            last_lobby_sent: 0,
+            refusals: RateTable::new(1.0, 1000.0, 20, 1024),
+            cookies: CookieJar::new(cookie_key, b"lockrace join cookie"),
+            // A joiner needs one or two.
+            cookie_limit: RateTable::new(4.0, 250.0, 64, 1024),
+            kicked: Vec::new(),
+            deny: Vec::new(),
+            roster_changed: true,
+            last_roster_sent: 0,
+            pair_rounds: 0,
+            roster_burst_until: 0,
+            took_over_at: None,
+            quorum: Quorum::default(),
+            gave_up: false,
+            retire_next: 0,
+            join_second: (0, 0),
+        }
+    }
+
+    /// The peers still there.
+    pub(super) fn present(&self) -> impl Iterator<Item = &Member> {
+        self.peers.iter().filter(|p| !p.gone)
+    }
+
+    /// Whether the slot's player is away (dropped, within its grace period).
+    pub(super) fn is_away(&self, slot: u8) -> bool {
+        self.present().any(|p| p.slot == Some(slot) && p.away_since.is_some())
+    }
+
+    /// Still in the lobby of the event's first race.
+    pub(super) fn in_lobby(&self) -> bool {
+        self.start_ms.is_none() && self.race == 0
+    }
+
+    /// The id in the header of packets to and from `addr`: its own, or (0) the session id.
+    fn conn_of(&self, addr: SocketAddr) -> u32 {
+        self.present().find(|p| p.addr == addr).map_or(0, |p| p.conn)
+    }
+
+    /// Sends `message` to the peer at `to`, with its id.
+    pub(super) fn send(&self, sh: &mut Shared, to: SocketAddr, message: Message) {
+        let header = sh.header(self.conn_of(to));
+        sh.push_with_header(to, header, message);
+    }
+
+    /// Sends each message to its peer.
+    pub(super) fn send_all(&self, sh: &mut Shared, sends: Vec<(SocketAddr, Message)>) {
+        for (to, message) in sends {
+            self.send(sh, to, message);
+        }
+    }
+
+    /// A snapshot of `tick` for resyncs (the newest few are kept).
+    pub(super) fn store_snapshot(&mut self, tick: u32, bytes: &[u8]) {
+        self.snapshots.push_back((tick, lz4_flex::compress_prepend_size(bytes)));
+        while self.snapshots.len() > KEPT_SNAPSHOTS {
+            self.snapshots.pop_front();
+        }
+    }
+
+    /// One datagram from `from`, decoded: a join from anyone, the rest only from a present
+    /// peer of this session with its own id, one handler per message kind.
+    pub(super) fn handle(&mut self, sh: &mut Shared, now: u64, from: SocketAddr, packet: Packet) -> bool {
         if let Message::Join {
             program,
             assets,
@@ -45,20 +258,27 @@ impl Session {
                 cookie,
                 echo: packet.session,
             };
-            return self.host_on_join(now, from, join);
+            return self.on_join(sh, now, from, join);
         }
         // Only a present peer, with its own id: no one else passes for it.
-        if packet.session != self.expected_header(from) {
+        if packet.session != sh.header(self.conn_of(from)) {
             return false;
         }
-        let Role::Host(h) = &mut self.role else { return false };
-        let Some(i) = h.peers.iter().position(|p| p.addr == from && !p.gone) else {
+        let Some(i) = self.peers.iter().position(|p| p.addr == from && !p.gone) else {
             return false;
         };
-        let peer = &mut h.peers[i];
+        let peer = &mut self.peers[i];
         peer.last_heard = now;
+        if let Message::Ping { stamp } = packet.message {
+            // A member's ping proves it is there like any other packet (in the lobby its Ready
+            // comes only every 500 ms, and a few lost in a row must not make it "silent"), but
+            // does not end its absence. Anyone else's is dropped above, so the host reflects
+            // nothing at addresses that never joined (issue 15).
+            self.send(sh, from, Message::Pong { stamp });
+            return true;
+        }
         if peer.away_since.take().is_some() {
-            self.stats.rejoins += 1;
+            sh.stats.rejoins += 1;
         }
         match packet.message {
             Message::Inputs {
@@ -67,18 +287,16 @@ impl Session {
                 inputs,
                 frames_below,
             } => match (inputs.decode(), offset_tick(first_tick, frames_below as i64)) {
-                (Ok(inputs), Some(frames_below)) => {
-                    self.host_on_inputs(now, i, race, first_tick, &inputs, frames_below)
-                }
+                (Ok(inputs), Some(frames_below)) => self.on_inputs(now, i, race, first_tick, &inputs, frames_below),
                 _ => false, // validated on decoding: never here
             },
-            Message::Chat { text } => self.host_on_chat(i, text),
-            Message::Ready { ready } => self.host_on_ready(i, ready),
-            Message::Car { car } => self.host_on_car(i, car),
-            Message::Nick { nick } => self.host_on_nick(i, nick),
-            Message::ResyncRequest { tick } => self.host_on_resync_request(now, i, tick),
-            Message::SnapshotAck { tick } => self.host_on_snapshot_ack(i, tick),
-            Message::Leave => self.host_on_leave(i),
+            Message::Chat { text } => self.on_chat(sh, i, text),
+            Message::Ready { ready } => self.on_ready(i, ready),
+            Message::Car { car } => self.on_car(sh, i, car),
+            Message::Nick { nick } => self.on_nick(i, nick),
+            Message::ResyncRequest { tick } => self.on_resync_request(sh, now, i, tick),
+            Message::SnapshotAck { tick } => self.on_snapshot_ack(i, tick),
+            Message::Leave => self.on_leave(sh, i),
             Message::Pong { .. } => true,
             _ => false,
         }
@@ -88,44 +306,28 @@ impl Session {
     /// process there (another incarnation), is taken as that peer leaving and someone joining;
     /// a new one, within the admission rate, is checked (program, assets, car, room) and given a
     /// free slot or a spectator's place.
-    fn host_on_join(&mut self, now: u64, from: SocketAddr, join: JoinAsk<'_>) -> bool {
-        let JoinAsk {
-            program,
-            assets,
-            spectate,
-            car,
-            nick,
-            rejoin,
-            incarnation,
-            cookie,
-            echo,
-        } = join;
-        let plain = self.secure.is_none();
-        let session = self.config.session_id;
-        let Role::Host(h) = &mut self.role else { return false };
-        let known = h.peers.iter().position(|p| p.addr == from && !p.gone);
-        if let Some(i) = known {
-            if h.peers[i].incarnation == incarnation {
-                // A repeated Join (or one after an outage in the lobby): the same Welcome.
-                h.peers[i].last_heard = now;
-                let p = &h.peers[i];
-                let welcome = Message::Welcome {
-                    slot: p.slot,
-                    token: p.token,
-                    session,
-                    conn: p.conn,
-                };
-                self.push_with_header(from, echo, welcome);
-                return true;
-            }
+    fn on_join(&mut self, sh: &mut Shared, now: u64, from: SocketAddr, join: JoinAsk<'_>) -> bool {
+        let known = self.peers.iter().position(|p| p.addr == from && !p.gone);
+        if let Some(i) = known.filter(|i| self.peers[*i].incarnation == join.incarnation) {
+            // A repeated Join (or one after an outage in the lobby): the same Welcome.
+            let p = &mut self.peers[i];
+            p.last_heard = now;
+            let welcome = Message::Welcome {
+                slot: p.slot,
+                token: p.token,
+                session: sh.config.session_id,
+                conn: p.conn,
+            };
+            sh.push_with_header(from, join.echo, welcome);
+            return true;
         }
         // Without a join code, nothing but a cookie goes to an address before it proved it
         // receives there by echoing one (a join code's handshake proves it in its own way).
-        if plain && !h.cookies.check(now, &from, cookie) {
-            if h.cookie_limit.allow(now, from.ip()) {
-                let cookie = h.cookies.issue(now, &from);
-                self.stats.cookies_sent += 1;
-                self.push_with_header(from, echo, Message::Cookie { cookie });
+        if sh.secure.is_none() && !self.cookies.check(now, &from, join.cookie) {
+            if self.cookie_limit.allow(now, from.ip()) {
+                let cookie = self.cookies.issue(now, &from);
+                sh.stats.cookies_sent += 1;
+                sh.push_with_header(from, join.echo, Message::Cookie { cookie });
             }
             return true;
         }
@@ -134,125 +336,110 @@ impl Session {
             // is gone as if it had left. Its channel stays: with a code this Join came through
             // the new process's own handshake, which replaced the old one's keys (forgetting
             // them stranded the new process, found by scenario seed 154).
-            if rejoin.is_none() {
-                self.host_mark_gone(i);
+            if join.rejoin.is_none() {
+                self.mark_gone(i);
             }
         }
-        let Role::Host(h) = &mut self.role else { return false };
         // New addresses: a few per second in total, before any work (a flood of forged
         // joins cannot fill the lobby at once).
-        if now / 1000 != h.join_second.0 {
-            h.join_second = (now / 1000, 0);
+        if now / 1000 != self.join_second.0 {
+            self.join_second = (now / 1000, 0);
         }
-        if h.join_second.1 >= JOINS_PER_S {
+        if self.join_second.1 >= JOINS_PER_S {
             return false;
         }
-        h.join_second.1 += 1;
-        if let Some((slot, token)) = rejoin {
-            return self.host_rejoin(now, from, (slot, token), nick, incarnation, echo);
+        self.join_second.1 += 1;
+        if join.rejoin.is_some() {
+            return self.rejoin(sh, now, from, &join);
         }
-        let denied = h.kicked.contains(&crate::net::admission::prefix_of(from.ip()))
-            || h.deny.iter().any(|d| d.matches(nick, from));
-        let refuse = if denied {
+        if let Some(reason) = self.refusal(sh, from, &join) {
+            tracing::info!(peer = %from, %reason, "refused a join");
+            let refuse = Message::Refuse {
+                reason: reason.to_string(),
+            };
+            sh.push_with_header(from, join.echo, refuse);
+            return true;
+        }
+        self.admit(sh, now, from, &join);
+        true
+    }
+
+    /// Why a new joiner cannot come in, if it cannot: removed or refused by the host, another
+    /// program or asset set, an unknown car, or no room.
+    fn refusal(&self, sh: &Shared, from: SocketAddr, join: &JoinAsk<'_>) -> Option<RefuseReason> {
+        let config = &sh.config;
+        let denied = self.kicked.contains(&crate::net::admission::prefix_of(from.ip()))
+            || self.deny.iter().any(|d| d.matches(join.nick, from));
+        if denied {
             Some(RefuseReason::Removed)
-        } else if program != self.config.program {
+        } else if join.program != config.program {
             Some(RefuseReason::ProgramDiffers {
-                host: self.config.program.clone(),
-                joiner: program.to_string(),
+                host: config.program.clone(),
+                joiner: join.program.to_string(),
             })
-        } else if assets != self.config.assets {
+        } else if join.assets != config.assets {
             Some(RefuseReason::AssetsDiffer {
-                host: self.config.assets,
-                joiner: assets,
+                host: config.assets,
+                joiner: join.assets,
             })
-        } else if !self.config.known_cars.is_empty() && !self.config.known_cars.iter().any(|c| c == car) {
+        } else if !config.known_cars.is_empty() && !config.known_cars.iter().any(|c| c == join.car) {
             Some(RefuseReason::UnknownCar {
-                car: car.to_string(),
-                available: self.config.known_cars.join(", "),
+                car: join.car.to_string(),
+                available: config.known_cars.join(", "),
             })
-        } else if h.peers.iter().filter(|p| !p.gone).count() >= MAX_PEERS {
+        } else if self.present().count() >= MAX_PEERS {
             Some(RefuseReason::Full)
         } else {
             None
-        };
-        if let Some(reason) = refuse {
-            tracing::info!(peer = %from, %reason, "refused a join");
-            self.push_with_header(
-                from,
-                echo,
-                Message::Refuse {
-                    reason: reason.to_string(),
-                },
-            );
-            return true;
         }
-        let taken: Vec<u8> = h.peers.iter().filter_map(|p| p.slot).chain(h.local_slot).collect();
-        let slot = if spectate || h.start_ms.is_some() {
+    }
+
+    /// A new joiner comes in: a free slot in the lobby (a spectator's place otherwise, or when
+    /// it asks for one), a token for the slot, its own id, and the Welcome.
+    fn admit(&mut self, sh: &mut Shared, now: u64, from: SocketAddr, join: &JoinAsk<'_>) {
+        let taken: Vec<u8> = self
+            .peers
+            .iter()
+            .filter_map(|p| p.slot)
+            .chain(self.local_slot)
+            .collect();
+        let late = self.start_ms.is_some();
+        let slot = if join.spectate || late {
             None
         } else {
-            (0..h.setup.cars.len() as u8).find(|s| !h.setup.cars[*s as usize].1 && !taken.contains(s))
+            (0..self.setup.cars.len() as u8).find(|s| !self.setup.cars[*s as usize].1 && !taken.contains(s))
         };
-        let late = h.start_ms.is_some();
         if let Some(s) = slot {
-            h.setup.cars[s as usize].0 = car.to_string();
+            self.setup.cars[s as usize].0 = join.car.to_string();
         }
-        let token = if slot.is_some() { random_token(&mut self.ids) } else { 0 };
+        let token = if slot.is_some() { sh.random_token() } else { 0 };
         // Spectators that left are forgotten (players that left keep their place: their car,
         // their frames); so peers coming and going cannot fill the table.
-        if h.peers.len() >= MAX_PEERS {
-            h.peers.retain(|p| !p.gone || p.slot.is_some());
+        if self.peers.len() >= MAX_PEERS {
+            self.peers.retain(|p| !p.gone || p.slot.is_some());
         }
-        let conn = random_token(&mut self.ids) as u32;
-        h.peers.push(RemotePeer {
-            conn,
-            incarnation,
-            token,
-            token_digest: if token == 0 { 0 } else { token_digest(token) },
-            away_since: None,
-            announce_new_host: false,
-            addr: from,
-            slot,
-            last_heard: now,
-            frames_below: 0,
-            inputs: BTreeMap::new(),
-            inputs_below: 0,
-            held: [0; 4],
-            gone: false,
-            retired: false,
-            started: false,
-            snapshot: None,
-            last_frames_sent: 0,
-            holds_frames_from: 0,
-            newest_hash_sends: (0, 0),
-            tick_hashes_sent_below: 0,
-            tick_hashes_rewound: 0,
-            nick: nick.to_string(),
-            ready: false,
-            late: false,
-        });
-        h.lobby_changed = true;
+        let conn = sh.random_token() as u32;
+        let mut member = Member::admitted(from, now, slot, join.nick, (conn, token, join.incarnation));
         // A spectator joining a running race starts from a snapshot, but only once it has
         // answered with the session id this Welcome carries: a forged sender address never
         // gets a snapshot (no amplification).
-        h.peers.last_mut().expect("just pushed").late = late;
-        h.roster_changed = true;
-        tracing::info!(peer = %from, nick, slot = ?slot, late, "joined");
-        self.push_with_header(
-            from,
-            echo,
-            Message::Welcome {
-                slot,
-                token,
-                session,
-                conn,
-            },
-        );
-        true
+        member.late = late;
+        self.peers.push(member);
+        self.lobby_changed = true;
+        self.roster_changed = true;
+        tracing::info!(peer = %from, nick = join.nick, slot = ?slot, late, "joined");
+        let welcome = Message::Welcome {
+            slot,
+            token,
+            session: sh.config.session_id,
+            conn,
+        };
+        sh.push_with_header(from, join.echo, welcome);
     }
 
     /// A player's inputs for ticks the host has not assembled yet (a late spectator's first one
     /// also starts its snapshot).
-    fn host_on_inputs(
+    fn on_inputs(
         &mut self,
         now: u64,
         i: usize,
@@ -261,23 +448,19 @@ impl Session {
         inputs: &[WireInput],
         frames_below: u32,
     ) -> bool {
-        let Role::Host(h) = &mut self.role else { return false };
-        let peer = &mut h.peers[i];
-        if race != h.race || h.start_ms.is_none() {
+        if race != self.race || self.start_ms.is_none() {
             return false; // a previous race's, late
         }
+        let next = self.frames.len() as u32;
+        let peer = &mut self.peers[i];
         // Inputs go to the host a peer follows: this one follows us.
         peer.announce_new_host = false;
-        if peer.late {
-            peer.late = false;
-            if h.frames.len() > 1 {
-                Self::begin_snapshot(h, i, now, None);
-            }
+        if std::mem::take(&mut peer.late) && next > 1 {
+            self.begin_snapshot(i, now, None);
         }
-        let peer = &mut h.peers[i];
+        let peer = &mut self.peers[i];
         peer.started = true;
-        peer.frames_below = peer.frames_below.max(frames_below.min(h.frames.len() as u32));
-        let next = h.frames.len() as u32;
+        peer.frames_below = peer.frames_below.max(frames_below.min(next));
         if peer.slot.is_some() {
             for (k, input) in inputs.iter().enumerate() {
                 let t = first_tick.saturating_add(k as u32);
@@ -294,484 +477,378 @@ impl Session {
         true
     }
 
-    /// A chat line: relayed to everyone, and shown here.
-    fn host_on_chat(&mut self, i: usize, text: String) -> bool {
-        let Role::Host(h) = &mut self.role else { return false };
-        let peer = &mut h.peers[i];
-        let from = peer.nick.clone();
-        let relay = Message::ChatRelay {
-            from: from.clone(),
-            text: text.clone(),
-        };
-        let targets: Vec<SocketAddr> = h.peers.iter().filter(|p| !p.gone).map(|p| p.addr).collect();
-        self.out.events.push(Event::Chat { from, text });
-        for to in targets {
-            self.push(to, relay.clone());
-        }
-        true
-    }
-
-    /// A joiner's ready flag.
-    fn host_on_ready(&mut self, i: usize, ready: bool) -> bool {
-        let Role::Host(h) = &mut self.role else { return false };
-        let peer = &mut h.peers[i];
-        if peer.ready != ready {
-            peer.ready = ready;
-            h.lobby_changed = true;
-        }
-        true
-    }
-
-    /// A joiner's car for its own slot, before the event starts.
-    fn host_on_car(&mut self, i: usize, car: String) -> bool {
-        let Role::Host(h) = &mut self.role else { return false };
-        let peer = &mut h.peers[i];
-        // Only before the event starts, for a player's own slot, and a known car.
-        let known_car = self.config.known_cars.is_empty() || self.config.known_cars.contains(&car);
-        if let (Some(slot), true, true) = (peer.slot, h.start_ms.is_none() && h.race == 0, known_car) {
-            if let Some(entry) = h.setup.cars.get_mut(slot as usize) {
-                if entry.0 != car {
-                    entry.0 = car;
-                    h.lobby_changed = true;
-                }
-            }
-        }
-        true
-    }
-
-    /// A member's new nick: taken only in the lobby, trimmed, when no other member (nor the
-    /// host) goes by it (case aside), so a kick by nick still names one person, and when the
-    /// host does not refuse that nick.
-    fn host_on_nick(&mut self, i: usize, nick: String) -> bool {
-        let Role::Host(h) = &mut self.role else { return false };
-        let nick = nick.trim().to_string();
-        let lobby = h.start_ms.is_none() && h.race == 0;
-        let taken = h.nick.eq_ignore_ascii_case(&nick)
-            || h.peers
-                .iter()
-                .enumerate()
-                .any(|(k, p)| k != i && !p.gone && p.nick.eq_ignore_ascii_case(&nick));
-        // A nick the host refuses at the door (`--kick NICK`) cannot be taken by a rename.
-        let denied = h
-            .deny
-            .iter()
-            .any(|d| matches!(d, KickTarget::Nick(n) if n.eq_ignore_ascii_case(&nick)));
-        if lobby && !taken && !denied && crate::net::messages::name_ok(&nick) && h.peers[i].nick != nick {
-            h.peers[i].nick = nick;
-            h.lobby_changed = true;
-        }
-        true
-    }
-
     /// A joiner whose hash differs asks for the state of `tick` (or the latest kept).
-    fn host_on_resync_request(&mut self, now: u64, i: usize, tick: u32) -> bool {
-        let Role::Host(h) = &mut self.role else { return false };
-        let peer = &mut h.peers[i];
-        self.stats.resyncs += 1;
-        tracing::info!(peer = %peer.addr, tick, "resync asked: sending the snapshot");
-        if peer.snapshot.is_none() {
-            Self::begin_snapshot(h, i, now, Some(tick));
-        }
-        true
-    }
-
-    /// A joiner holds the snapshot of `tick`.
-    fn host_on_snapshot_ack(&mut self, i: usize, tick: u32) -> bool {
-        let Role::Host(h) = &mut self.role else { return false };
-        let peer = &mut h.peers[i];
-        if peer.snapshot.as_ref().is_some_and(|s| s.tick == tick) {
-            peer.snapshot = None;
-            peer.frames_below = peer.frames_below.max(tick);
-            peer.holds_frames_from = tick;
+    fn on_resync_request(&mut self, sh: &mut Shared, now: u64, i: usize, tick: u32) -> bool {
+        sh.stats.resyncs += 1;
+        tracing::info!(peer = %self.peers[i].addr, tick, "resync asked: sending the snapshot");
+        if self.peers[i].snapshot.is_none() {
+            self.begin_snapshot(i, now, Some(tick));
         }
         true
     }
 
     /// A joiner leaves; its keys are forgotten, and in the lobby its slot is free again.
-    fn host_on_leave(&mut self, i: usize) -> bool {
-        let addr = self.host_mark_gone(i);
-        tracing::info!(peer = ?addr, "left");
-        if let (Some(sec), Some(addr)) = (self.secure.as_mut(), addr) {
-            sec.forget(&addr);
-        }
+    fn on_leave(&mut self, sh: &mut Shared, i: usize) -> bool {
+        let addr = self.mark_gone(i);
+        tracing::info!(peer = %addr, "left");
+        sh.forget_keys(&addr);
         true
     }
 
     /// Peer `i` is gone (in the lobby its slot is free again); its address, to forget its keys
     /// unless they are already another's.
-    fn host_mark_gone(&mut self, i: usize) -> Option<SocketAddr> {
-        let Role::Host(h) = &mut self.role else { return None };
-        let lobby = h.start_ms.is_none() && h.race == 0;
-        let peer = &mut h.peers[i];
+    pub(super) fn mark_gone(&mut self, i: usize) -> SocketAddr {
+        let lobby = self.in_lobby();
+        let peer = &mut self.peers[i];
         peer.gone = true;
         if lobby {
             peer.slot = None;
-            h.lobby_changed = true;
+            self.lobby_changed = true;
         }
-        h.roster_changed = true;
-        Some(peer.addr)
+        self.roster_changed = true;
+        peer.addr
     }
 
-    pub(super) fn host_tick(&mut self, now: u64) {
-        let config_delay = self.config.input_delay;
-        // The bytes a packet may take: a join code's channel adds its own (see `push`).
-        let limit = MAX_PACKET - if self.secure.is_some() { DATA_OVERHEAD } else { 0 };
-        let session = self.config.session_id;
-        let timeout = self.config.timeout_ms;
-        let lobby_timeout = self.config.lobby_timeout_ms.max(timeout);
-        let grace = self.config.grace_ms;
-        let away = self.config.away;
-        let hash_every = self.config.hash_every.max(1) as u32;
-        let Role::Host(h) = &mut self.role else { return };
-        let mut sends: Vec<(SocketAddr, Message)> = Vec::new();
-        // Peers silent too long: a player of a running race is away for its grace period (its
-        // car held or parked, see `AwayPolicy`), then gone; anyone else is gone at once.
-        let mut forget = Vec::new();
-        // In the lobby a silent joiner (a crashed one, or a copied Join that never speaks again)
-        // is gone at once: its slot is free again and nobody waits for it to be ready.
-        let lobby = h.start_ms.is_none() && h.race == 0;
-        for p in h.peers.iter_mut().filter(|p| !p.gone) {
-            let silent = now.saturating_sub(p.last_heard) > timeout;
+    /// One poll's work, phase by phase. In the lobby only the roster and the lobby go out; in
+    /// a race the quorum decides whether the clock runs, then frames are assembled and sent.
+    pub(super) fn tick(&mut self, sh: &mut Shared, now: u64) {
+        self.expire(sh, now);
+        let mut sends = Vec::new();
+        self.roster_out(sh, now, &mut sends);
+        self.lobby_out(sh, now, &mut sends);
+        if self.start_ms.is_none() {
+            return self.send_all(sh, sends);
+        }
+        if !self.quorum(sh, now) {
+            return;
+        }
+        let assembled = self.assemble_frames(sh, now);
+        self.ask_local_inputs(sh, now);
+        self.owed_out(sh, now, assembled, &mut sends);
+        self.send_all(sh, sends);
+    }
+
+    /// Peers silent too long: a player of a running race is away for its grace period (its
+    /// car held or parked, see `AwayPolicy`), then gone; anyone else is gone at once. In the
+    /// lobby a silent joiner (a crashed one, or a copied Join that never speaks again) is gone
+    /// after the lobby's longer allowance: its slot is free again and nobody waits for it.
+    fn expire(&mut self, sh: &mut Shared, now: u64) {
+        let (timeout, lobby_timeout, grace) = (sh.config.timeout_ms, sh.config.lobby_silence_ms(), sh.config.grace_ms);
+        let (lobby, running) = (self.in_lobby(), self.start_ms.is_some());
+        for p in self.peers.iter_mut().filter(|p| !p.gone) {
+            let silence = now.saturating_sub(p.last_heard);
             if lobby {
-                if now.saturating_sub(p.last_heard) > lobby_timeout {
+                if silence > lobby_timeout {
                     p.gone = true;
                     p.slot = None;
-                    h.lobby_changed = true;
+                    self.lobby_changed = true;
                 }
-            } else if h.start_ms.is_some() {
+            } else if running {
                 match p.away_since {
-                    None if silent && h.start_ms.is_some() && p.slot.is_some() => {
+                    None if silence > timeout && p.slot.is_some() => {
                         p.away_since = Some(now);
-                        self.stats.drops += 1;
+                        sh.stats.drops += 1;
                         tracing::warn!(peer = %p.addr, slot = ?p.slot, "silent: its car is held until it comes back");
                     }
-                    None if silent => p.gone = true,
+                    None if silence > timeout => p.gone = true,
                     Some(since) if now.saturating_sub(since) > grace => p.gone = true,
                     _ => {}
                 }
             }
             if p.gone {
-                h.roster_changed = true;
-                forget.push(p.addr);
-            }
-        }
-        if let Some(sec) = self.secure.as_mut() {
-            for a in forget {
-                sec.forget(&a);
-            }
-        }
-        // After a change the roster goes out every 200 ms for 2 s: a member that missed it (lost,
-        // or overtaken by it before its Welcome) must have it before the host may vanish.
-        if h.roster_changed {
-            h.roster_burst_until = now + ROSTER_BURST_MS;
-        }
-        let every = if now < h.roster_burst_until {
-            ROSTER_MS / 5
-        } else {
-            ROSTER_MS
-        };
-        if h.roster_changed || now.saturating_sub(h.last_roster_sent) >= every {
-            let changed = std::mem::take(&mut h.roster_changed);
-            h.last_roster_sent = now;
-            // Players first (they may take over), then spectators, as many as fit.
-            let mut members: Vec<(SocketAddr, Option<u8>, u64)> = h
-                .peers
-                .iter()
-                .filter(|p| !p.gone)
-                .map(|p| (p.addr, p.slot, p.token_digest))
-                .collect();
-            members.sort_by_key(|(_, slot, _)| slot.is_none());
-            members.truncate(crate::net::messages::MAX_ROSTER);
-            let addrs: Vec<SocketAddr> = members.iter().map(|m| m.0).collect();
-            // With a code, each member's keys to the others ride in its own channel: on every
-            // round for ten after a change (a lossy link must not leave a member without the
-            // channels an election needs), then every fifth.
-            h.pair_rounds = if changed { 0 } else { h.pair_rounds.saturating_add(1) };
-            let send_keys = h.pair_rounds < 12 || h.pair_rounds % 5 == 0;
-            for (you, (addr, _, _)) in members.iter().enumerate() {
-                sends.push((
-                    *addr,
-                    Message::Roster {
-                        race: h.race,
-                        members: members.clone(),
-                        you: you as u8,
-                        host_slot: h.local_slot,
-                    },
-                ));
-                if let (Some(sec), true) = (self.secure.as_mut(), send_keys) {
-                    let keys = sec.pair_keys_for(*addr, &addrs);
-                    for page in keys.chunks(crate::net::messages::MAX_PAIR_KEYS) {
-                        sends.push((
-                            *addr,
-                            Message::PairKeys {
-                                you: *addr,
-                                keys: page.to_vec(),
-                            },
-                        ));
-                    }
+                self.roster_changed = true;
+                if let Some(sec) = sh.secure.as_mut() {
+                    sec.forget(&p.addr);
                 }
             }
         }
-        if h.start_ms.is_none() && (h.lobby_changed || now.saturating_sub(h.last_lobby_sent) >= 500) {
-            h.lobby_changed = false;
-            h.last_lobby_sent = now;
-            // Players first, then spectators, as many as fit one datagram (at ~30 entries the
-            // whole list did not, and the lobby was never sent).
-            let mut players = Self::lobby_of(h);
-            players.sort_by_key(|e| e.slot.is_none());
-            let lobby_message = |players: Vec<LobbyEntry>| Message::Lobby {
-                players,
-                setup: h.setup.clone(),
-                race_type: h.race_type,
-            };
-            let fits = |players: &[LobbyEntry]| {
-                Packet {
-                    session,
-                    message: lobby_message(players.to_vec()),
-                }
-                .encode()
-                .is_some_and(|b| b.len() <= limit)
-            };
-            while players.len() > 1 && !fits(&players) {
-                players.pop();
-            }
-            let lobby = lobby_message(players);
-            for p in h.peers.iter().filter(|p| !p.gone) {
-                sends.push((p.addr, lobby.clone()));
-            }
+    }
+
+    /// The quorum: a host that hears too few of its peers may be the one cut off, while the
+    /// others elect a new host; racing on would make a second race. It holds its clock (no
+    /// frames) until it hears a majority again, and gives up after a while. Whether the race
+    /// goes on now.
+    fn quorum(&mut self, sh: &mut Shared, now: u64) -> bool {
+        if self.gave_up {
+            return false;
         }
-        let Some(mut start) = h.start_ms else {
-            for (to, m) in sends {
-                self.push(to, m);
-            }
-            return;
-        };
-        // Quorum: a host that hears too few of its peers may be the one cut off, while the
-        // others elect a new host; racing on would make a second race. It holds its clock
-        // (no frames) until it hears a majority again, and gives up after a while.
-        let heard = 1 + h
-            .peers
-            .iter()
-            .filter(|p| !p.gone && now.saturating_sub(p.last_heard) <= timeout)
+        let timeout = sh.config.timeout_ms;
+        let heard = 1 + self
+            .present()
+            .filter(|p| now.saturating_sub(p.last_heard) <= timeout)
             .count();
-        let members = 1 + h.peers.iter().filter(|p| !p.gone).count();
-        if h.gave_up {
-            return;
-        }
-        if 2 * heard <= members {
-            self.stats.cut_off = Some((heard as u8, members as u8));
-            let since = *h.cut_off_since.get_or_insert_with(|| {
-                self.out.events.push(Event::CutOff {
-                    heard: heard as u8,
-                    members: members as u8,
-                });
-                now
-            });
-            if now.saturating_sub(since) > CUT_OFF_TIMEOUTS * timeout {
-                h.gave_up = true;
-                self.out.events.push(Event::HostLost {
+        let members = 1 + self.present().count();
+        match self.quorum.check(sh, now, heard, members) {
+            QuorumVerdict::Majority => true,
+            QuorumVerdict::CutOff => {
+                // The clock stands: the next frame is due only once the majority is back.
+                self.start_ms = Some(now.saturating_sub((self.frames.len() as f64 * TICK_MS) as u64));
+                true
+            }
+            QuorumVerdict::GiveUp { since } => {
+                self.gave_up = true;
+                sh.out.events.push(Event::HostLost {
                     silent_ms: now.saturating_sub(since) + timeout,
                 });
-                return;
+                false
             }
-            // The clock stands: the next frame is due only once the majority is back.
-            start = now.saturating_sub((h.frames.len() as f64 * TICK_MS) as u64);
-            h.start_ms = Some(start);
-        } else {
-            h.cut_off_since = None;
-            self.stats.cut_off = None;
         }
-        let delay = config_delay.unwrap_or(self.stats.input_delay_ticks);
-        // Assemble the frames the host clock has reached.
-        let target = ((now - start) as f64 / TICK_MS) as u32;
-        let slots = h.setup.cars.len();
+    }
+
+    /// The tick the host's clock has reached.
+    fn clock(&self, now: u64) -> u32 {
+        let start = self.start_ms.unwrap_or(now);
+        (now.saturating_sub(start) as f64 / TICK_MS) as u32
+    }
+
+    /// Assembles the frames the host's clock has reached (at most 8 a poll), each asked of the
+    /// app as an `AdvanceTick`; how many.
+    fn assemble_frames(&mut self, sh: &mut Shared, now: u64) -> u32 {
+        let target = self.clock(now);
+        let hash_every = sh.config.hash_interval();
+        let slots = self.setup.cars.len();
         let mut assembled = 0;
-        while (h.frames.len() as u32) < target && assembled < 8 {
-            let f = h.frames.len() as u32;
-            let mut frame = WireFrame {
-                inputs: vec![[0; 4]; slots],
-                // Knocked-out players' cars leave at the first tick: they watch this race.
-                retire: (if f == 0 { h.eliminated } else { 0 }) | std::mem::take(&mut h.retire_next),
-            };
-            if let Some(s) = h.local_slot {
-                if let Some(i) = h.local_inputs.remove(&f) {
-                    h.local_held = i;
-                }
-                frame.inputs[s as usize] = h.local_held;
-            }
-            for p in h.peers.iter_mut() {
-                let Some(s) = p.slot else { continue };
-                if p.gone {
-                    if !p.retired {
-                        p.retired = true;
-                        frame.retire |= 1 << s;
-                    }
-                    continue;
-                }
-                if p.away_since.is_some() {
-                    frame.inputs[s as usize] = away.input(p.held);
-                    continue;
-                }
-                match p.inputs.remove(&f) {
-                    Some(i) => p.held = i,
-                    None if f > 0 => self.stats.inputs_late += 1,
-                    None => {}
-                }
-                frame.inputs[s as usize] = p.held;
-            }
+        while (self.frames.len() as u32) < target && assembled < 8 {
+            let f = self.frames.len() as u32;
+            let frame = self.frame_of(sh, f, slots);
             let tick_after = f + 1;
-            self.out.requests.push(Request::AdvanceTick {
+            sh.out.requests.push(Request::AdvanceTick {
                 tick: Tick(f),
                 inputs: decode_frame(&frame, slots),
                 report_hash: tick_after.is_multiple_of(hash_every),
                 snapshot: tick_after.is_multiple_of(hash_every),
             });
-            h.frames.push(frame);
+            self.frames.push(frame);
             assembled += 1;
         }
-        // The host's own input for the frame `delay` ahead of its clock.
-        if h.local_slot.is_some() {
-            while h.sampled_below <= target + delay as u32 {
-                self.out.requests.push(Request::SampleInput {
-                    tick: Tick(h.sampled_below),
-                });
-                h.sampled_below += 1;
+        assembled
+    }
+
+    /// The canonical frame of tick `f`: each player's input for it, or the one it held (a late
+    /// input), the away policy's for an away player; a gone player's car retires.
+    fn frame_of(&mut self, sh: &mut Shared, f: u32, slots: usize) -> WireFrame {
+        let away = sh.config.away;
+        let mut frame = WireFrame {
+            inputs: vec![[0; 4]; slots],
+            // Knocked-out players' cars leave at the first tick: they watch this race.
+            retire: (if f == 0 { self.eliminated } else { 0 }) | std::mem::take(&mut self.retire_next),
+        };
+        if let Some(s) = self.local_slot {
+            if let Some(i) = self.local_inputs.remove(&f) {
+                self.local_held = i;
             }
+            frame.inputs[s as usize] = self.local_held;
         }
-        let next = h.frames.len() as u32;
-        for p in h.peers.iter_mut().filter(|p| !p.gone) {
-            if !p.started && now.saturating_sub(h.last_start_sent) >= RESEND_MS {
-                sends.push((
-                    p.addr,
-                    Message::Start {
-                        race: h.race,
-                        race_type: h.race_type,
-                        setup: h.setup.clone(),
-                        hash_every: hash_every as u16,
-                        restart: h.restart,
-                    },
-                ));
+        for p in self.peers.iter_mut() {
+            let Some(s) = p.slot else { continue };
+            if p.gone {
+                if !p.retired {
+                    p.retired = true;
+                    frame.retire |= 1 << s;
+                }
+                continue;
             }
-            if p.announce_new_host && now.saturating_sub(h.last_start_sent) >= RESEND_MS {
-                sends.push((
-                    p.addr,
-                    Message::NewHost {
-                        race: h.race,
-                        tick: h.took_over_at.unwrap_or(0),
-                    },
-                ));
+            if p.away_since.is_some() {
+                frame.inputs[s as usize] = away.input(p.held);
+                continue;
+            }
+            match p.inputs.remove(&f) {
+                Some(i) => p.held = i,
+                None if f > 0 => sh.stats.inputs_late += 1,
+                None => {}
+            }
+            frame.inputs[s as usize] = p.held;
+        }
+        frame
+    }
+
+    /// The host's own input for the frame `delay` ahead of its clock.
+    fn ask_local_inputs(&mut self, sh: &mut Shared, now: u64) {
+        if self.local_slot.is_none() {
+            return;
+        }
+        let delay = sh.config.input_delay.unwrap_or(sh.stats.input_delay_ticks);
+        let due = self.clock(now) + delay as u32;
+        while self.sampled_below <= due {
+            sh.out.requests.push(Request::SampleInput {
+                tick: Tick(self.sampled_below),
+            });
+            self.sampled_below += 1;
+        }
+    }
+
+    /// What each present peer is owed: the Start until it answers, a new host's announcement,
+    /// its snapshot (then nothing else), or the frames it lacks with the hashes.
+    fn owed_out(&mut self, sh: &mut Shared, now: u64, assembled: u32, sends: &mut Vec<(SocketAddr, Message)>) {
+        let start_due = now.saturating_sub(self.last_start_sent) >= RESEND_MS;
+        for i in 0..self.peers.len() {
+            let p = &self.peers[i];
+            if p.gone {
+                continue;
+            }
+            if !p.started && start_due {
+                sends.push((p.addr, self.start_message(sh)));
+            }
+            if p.announce_new_host && start_due {
+                let new_host = Message::NewHost {
+                    race: self.race,
+                    tick: self.took_over_at.unwrap_or(0),
+                };
+                sends.push((p.addr, new_host));
             }
             if p.late || p.away_since.is_some() {
                 continue; // no frames before its snapshot, which waits for its first answer
             }
-            if let Some(snap) = &mut p.snapshot {
-                if now.saturating_sub(snap.last_sent) >= RESEND_MS {
-                    snap.last_sent = now;
-                    let count = snap.chunks.len() as u16;
-                    for (index, data) in snap.chunks.iter().enumerate() {
-                        sends.push((
-                            p.addr,
-                            Message::SnapshotChunk {
-                                tick: snap.tick,
-                                index: index as u16,
-                                count,
-                                checksum: snap.checksum,
-                                data: data.clone(),
-                            },
-                        ));
-                    }
-                }
+            if p.snapshot.is_some() {
+                self.snapshot_out(i, now, sends);
                 continue;
             }
-            let fresh = assembled > 0 && p.frames_below < next;
-            if fresh || now.saturating_sub(p.last_frames_sent) >= RESEND_MS {
-                p.last_frames_sent = now;
-                let first = p.frames_below.min(next);
-                let rewind = now.saturating_sub(p.tick_hashes_rewound) >= RESEND_MS;
-                if rewind {
-                    // Tick hashes go out once each, but what went out since the peer's first
-                    // missing frame may be lost (a burst of loss, a partition): now and then
-                    // those go again, so a desync in the gap is still found at its tick.
-                    p.tick_hashes_rewound = now;
-                    p.tick_hashes_sent_below = p.tick_hashes_sent_below.min(first);
-                }
-                // The newest deep hash rides the next DEEP_HASH_SENDS packets; every one the
-                // peer may still lack (it has not acknowledged frames `HASH_WINDOW` past it)
-                // goes again with each rewind.
-                let newest = h.recent_hashes.back().map(|(t, _)| *t);
-                let hashes: Vec<(i32, u64)> = h
-                    .recent_hashes
-                    .iter()
-                    .filter(|(t, _)| first <= t + HASH_WINDOW)
-                    .filter(|(t, _)| {
-                        rewind
-                            || (Some(*t) == newest
-                                && (p.newest_hash_sends.0 != *t || p.newest_hash_sends.1 < DEEP_HASH_SENDS))
-                    })
-                    .take(MAX_HASHES)
-                    .map(|(t, v)| (tick_offset(first, *t), *v))
-                    .collect();
-                if let Some(t) = newest.filter(|t| hashes.iter().any(|(o, _)| first as i64 + *o as i64 == *t as i64)) {
-                    let sends = if p.newest_hash_sends.0 == t {
-                        p.newest_hash_sends.1
-                    } else {
-                        0
-                    };
-                    p.newest_hash_sends = (t, sends.saturating_add(1));
-                }
-                let tick_hashes = unsent_tick_hashes(&h.tick_hashes, p.tick_hashes_sent_below, first);
-                if let Some(sent) = &tick_hashes {
-                    p.tick_hashes_sent_below = (first as i64 + sent.first as i64) as u32 + sent.hashes.len() as u32;
-                }
-                // Coded against the frame before the batch when the peer holds it as received;
-                // a resend while nothing new comes (a peer that could not decode, say) is coded
-                // against neutral inputs, so it always can.
-                let previous = (first > p.holds_frames_from && fresh)
-                    .then(|| h.frames.get(first as usize - 1))
-                    .flatten();
-                // A batch has one slot count (a migrated host's placeholders below its takeover
-                // have none).
-                let slots = h.frames.get(first as usize).map_or(0, |f| f.inputs.len());
-                let even_end = h.frames[first as usize..next as usize]
-                    .iter()
-                    .position(|f| f.inputs.len() != slots)
-                    .map_or(next, |k| first + k as u32);
-                let frames_message = |end: u32| {
-                    let frames = CodedFrames::encode(previous, &h.frames[first as usize..end as usize]);
-                    Some(Message::Frames {
-                        race: h.race,
-                        first_tick: first,
-                        frames: frames.ok()?,
-                        hashes: hashes.clone(),
-                        tick_hashes: tick_hashes.clone(),
-                        inputs_below: p.inputs_below.max(next) - first,
-                        // 0: each peer adapts its delay to its own round trip.
-                        input_delay: config_delay.unwrap_or(0),
-                    })
-                };
-                let end = batch_end(first, even_end.min(first + MAX_FRAMES as u32), limit, |end| {
-                    Packet {
-                        session,
-                        message: frames_message(end)?,
-                    }
-                    .encode()
-                    .map(|b| b.len())
-                });
-                let Some(message) = frames_message(end) else {
-                    self.stats.oversized += 1; // a frame the code refuses: never built here
-                    continue;
-                };
-                sends.push((p.addr, message));
+            if let Some(frames) = self.frames_for(sh, i, now, assembled > 0) {
+                sends.push((self.peers[i].addr, frames));
             }
         }
-        if h.peers.iter().any(|p| (!p.started || p.announce_new_host) && !p.gone)
-            && now.saturating_sub(h.last_start_sent) >= RESEND_MS
-        {
-            h.last_start_sent = now;
+        if start_due && self.present().any(|p| !p.started || p.announce_new_host) {
+            self.last_start_sent = now;
         }
-        for (to, m) in sends {
-            self.push(to, m);
+    }
+
+    /// The Start of the race now running.
+    pub(super) fn start_message(&self, sh: &Shared) -> Message {
+        Message::Start {
+            race: self.race,
+            race_type: self.race_type,
+            setup: self.setup.clone(),
+            hash_every: sh.config.hash_interval() as u16,
+            restart: self.restart,
         }
+    }
+
+    /// Peer `i`'s frames packet, when new frames are out (`fresh`) or a resend is due: the
+    /// frames it lacks from its first missing one, as many as fit, with the deep hashes it may
+    /// lack and the per-tick hashes not yet sent (see [`HostRole::hashes_for`]).
+    fn frames_for(&mut self, sh: &mut Shared, i: usize, now: u64, fresh: bool) -> Option<Message> {
+        let next = self.frames.len() as u32;
+        let p = &self.peers[i];
+        let fresh = fresh && p.frames_below < next;
+        if !fresh && now.saturating_sub(p.last_frames_sent) < RESEND_MS {
+            return None;
+        }
+        let first = p.frames_below.min(next);
+        let (hashes, tick_hashes) = self.hashes_for(i, now, first);
+        let p = &mut self.peers[i];
+        p.last_frames_sent = now;
+        // Coded against the frame before the batch when the peer holds it as received; a
+        // resend while nothing new comes (a peer that could not decode, say) is coded against
+        // neutral inputs, so it always can.
+        let previous = (first > p.holds_frames_from && fresh)
+            .then(|| self.frames.get(first as usize - 1))
+            .flatten();
+        // A batch has one slot count (a migrated host's placeholders below its takeover have
+        // none).
+        let slots = self.frames.get(first as usize).map_or(0, |f| f.inputs.len());
+        let even_end = self.frames[first as usize..next as usize]
+            .iter()
+            .position(|f| f.inputs.len() != slots)
+            .map_or(next, |k| first + k as u32);
+        let input_delay = sh.config.input_delay.unwrap_or(0); // 0: each peer adapts its own
+        let inputs_below = p.inputs_below.max(next) - first;
+        let frames_message = |end: u32| {
+            let frames = CodedFrames::encode(previous, &self.frames[first as usize..end as usize]);
+            Some(Message::Frames {
+                race: self.race,
+                first_tick: first,
+                frames: frames.ok()?,
+                hashes: hashes.clone(),
+                tick_hashes: tick_hashes.clone(),
+                inputs_below,
+                input_delay,
+            })
+        };
+        let session = sh.config.session_id;
+        let end = batch_end(
+            first,
+            even_end.min(first + MAX_FRAMES as u32),
+            sh.packet_limit(),
+            |end| {
+                Packet {
+                    session,
+                    message: frames_message(end)?,
+                }
+                .encode()
+                .map(|b| b.len())
+            },
+        );
+        let message = frames_message(end);
+        if message.is_none() {
+            sh.stats.oversized += 1; // a frame the code refuses: never built here
+        }
+        message
+    }
+
+    /// The hashes peer `i`'s next frames packet (from `first`) carries. Tick hashes go out once
+    /// each, but what went out since the peer's first missing frame may be lost (a burst of
+    /// loss, a partition): each resend interval those go again (a rewind), so a desync in the
+    /// gap is still found at its tick. The newest deep hash rides the next `DEEP_HASH_SENDS`
+    /// packets; every one the peer may still lack (it has not acknowledged frames `HASH_WINDOW`
+    /// past it) goes again with each rewind.
+    fn hashes_for(&mut self, i: usize, now: u64, first: u32) -> (Vec<(i32, u64)>, Option<TickHashes>) {
+        let p = &mut self.peers[i];
+        let rewind = now.saturating_sub(p.tick_hashes_rewound) >= RESEND_MS;
+        if rewind {
+            p.tick_hashes_rewound = now;
+            p.tick_hashes_sent_below = p.tick_hashes_sent_below.min(first);
+        }
+        let newest = self.recent_hashes.back().map(|(t, _)| *t);
+        let hashes: Vec<(i32, u64)> = self
+            .recent_hashes
+            .iter()
+            .filter(|(t, _)| first <= t + HASH_WINDOW)
+            .filter(|(t, _)| {
+                rewind
+                    || (Some(*t) == newest && (p.newest_hash_sends.0 != *t || p.newest_hash_sends.1 < DEEP_HASH_SENDS))
+            })
+            .take(MAX_HASHES)
+            .map(|(t, v)| (tick_offset(first, *t), *v))
+            .collect();
+        if let Some(t) = newest.filter(|t| hashes.iter().any(|(o, _)| first as i64 + *o as i64 == *t as i64)) {
+            let sends = if p.newest_hash_sends.0 == t {
+                p.newest_hash_sends.1
+            } else {
+                0
+            };
+            p.newest_hash_sends = (t, sends.saturating_add(1));
+        }
+        let tick_hashes = unsent_tick_hashes(&self.tick_hashes, p.tick_hashes_sent_below, first);
+        if let Some(sent) = &tick_hashes {
+            p.tick_hashes_sent_below = (first as i64 + sent.first as i64) as u32 + sent.hashes.len() as u32;
+        }
+        (hashes, tick_hashes)
+    }
+
+    /// A packet of another protocol version. An unknown sender gets a refusal in a frozen form
+    /// every version can read: the header (echoing the id the datagram's header carried), then
+    /// `REFUSE:` and a text, cut to fit: the answer is never larger than the datagram (a spoofed
+    /// one cannot be amplified), and goes out at most once a second per IP prefix and 20 times
+    /// a second in all.
+    pub(super) fn other_version(&mut self, sh: &mut Shared, now: u64, from: SocketAddr, theirs: u8, bytes: &[u8]) {
+        if self.peers.iter().any(|p| p.addr == from) {
+            return;
+        }
+        let text = format!(
+            "REFUSE:protocol {PROTOCOL_VERSION}, yours {theirs} (host runs lockrace {})",
+            sh.config.program
+        );
+        let room = bytes.len().saturating_sub(HEADER_LEN);
+        // Too short to say anything useful: no answer at all.
+        if room < "REFUSE:protocol 255".len() || !self.refusals.allow(now, from.ip()) {
+            return;
+        }
+        let mut out = Vec::with_capacity(HEADER_LEN + room);
+        out.extend_from_slice(&MAGIC);
+        out.push(PROTOCOL_VERSION);
+        out.extend_from_slice(&echoed_header(bytes).to_le_bytes());
+        out.extend_from_slice(&text.as_bytes()[..text.len().min(room)]);
+        sh.send_raw(from, out);
     }
 }
 

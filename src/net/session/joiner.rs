@@ -1,105 +1,281 @@
-//! A joiner's side: the host's messages in (welcome, lobby, frames, hashes, snapshot chunks,
-//! roster), its clock estimate and input delay, its inputs out, and its hash comparison.
+//! A joiner's role: its state ([`JoinerRole`]), one handler per message of its host (welcome,
+//! lobby, frames, hashes, roster; snapshot chunks in `resync`), and its tick in phases: give
+//! up on a host that is gone, the Join until welcomed, keep-alives and lobby choices, then in a
+//! race the frames simulated in order, the clock estimate and input delay, its inputs out, the
+//! hash comparison, and the election when the host is silent (`migration`).
 //! May import: tracing, net::{messages, secure}, sim::{input, hash}, std::net (addresses only).
 
 use super::*;
 
-impl Session {
-    pub(super) fn peer_handle(&mut self, now: u64, from: SocketAddr, packet: Packet) -> bool {
-        let expected = self.expected_header(from);
-        let Role::Peer(p) = &mut self.role else { return false };
-        if from != p.host {
-            return self.peer_handle_other(now, from, packet);
+/// A joiner's state: its host, its slot, the frames and hashes of the race, its clock estimate,
+/// its unacknowledged inputs, and what an election needs (the roster, the race as started).
+pub(super) struct JoinerRole {
+    pub(super) host: SocketAddr,
+    pub(super) nick: String,
+    pub(super) car: String,
+    pub(super) spectate: bool,
+    pub(super) welcomed: bool,
+    pub(super) refused: bool,
+    /// The host went silent and no election can replace it (said once, as `Event::HostLost`).
+    pub(super) host_lost: bool,
+    pub(super) slot: Option<u8>,
+    pub(super) started: bool,
+    pub(super) frames: Vec<Option<WireFrame>>,
+    pub(super) next_sim: u32,
+    pub(super) est_start: Option<f64>,
+    pub(super) sampled_below: u32,
+    pub(super) unacked: BTreeMap<u32, WireInput>,
+    pub(super) own_hashes: BTreeMap<u32, u64>,
+    pub(super) host_hashes: BTreeMap<u32, u64>,
+    /// Per-tick hashes, ours and the host's not yet compared (folded to 32 bits).
+    pub(super) own_tick_hashes: BTreeMap<u32, u32>,
+    pub(super) host_tick_hashes: BTreeMap<u32, u32>,
+    /// A per-tick mismatch found at this tick and not yet repaired: it was counted, and the
+    /// repair waits for the interval's deep hash (the host keeps snapshots of those ticks, and
+    /// forensics compares states there).
+    pub(super) tick_desync: Option<u32>,
+    /// The hash tick of the last resync request sent.
+    pub(super) repair_tick: Option<u32>,
+    pub(super) checked_below: u32,
+    pub(super) resync_asked: Option<u64>,
+    pub(super) incoming: Option<Incoming>,
+    pub(super) last_join_sent: Option<u64>,
+    pub(super) last_ping: u64,
+    pub(super) last_clock_frame: u32,
+    pub(super) last_inputs_sent: u64,
+    pub(super) loaded_once: bool,
+    /// The last snapshot loaded, and when it was last acknowledged: the host resends chunks
+    /// until an acknowledgement reaches it, so a lost one is repeated.
+    pub(super) last_loaded: Option<(u32, u64)>,
+    pub(super) delay: u8,
+    pub(super) race: Option<u16>,
+    pub(super) ready: bool,
+    pub(super) last_ready_sent: u64,
+    /// Slot and token to take back (a restarted player).
+    pub(super) rejoin: Option<(u8, u64)>,
+    /// Random per process, sent in every Join (see [`Message::Join`]).
+    pub(super) incarnation: u32,
+    /// The host's cookie for our address, echoed in the Join.
+    pub(super) cookie: [u8; crate::net::messages::COOKIE],
+    /// Our id with the host, from the Welcome (0: use the session id).
+    pub(super) conn: u32,
+    /// When we started joining (the first poll).
+    pub(super) joining_since: Option<u64>,
+    /// Our slot's token, from the Welcome.
+    pub(super) token: u64,
+    /// The other peers, as the host sees them, and which one we are.
+    pub(super) roster: Vec<(SocketAddr, Option<u8>, u64)>,
+    pub(super) me: Option<SocketAddr>,
+    pub(super) host_slot: Option<u8>,
+    pub(super) last_host_heard: u64,
+    pub(super) migration: Option<Migration>,
+    /// The race as started (a peer becoming host needs it).
+    pub(super) setup: Option<SetupDesc>,
+    /// The car the host's last lobby shows in our slot (we ask again while it differs).
+    pub(super) lobby_car: Option<String>,
+    pub(super) race_type: RaceType,
+    /// The race as started restarts the one before it (a peer becoming host passes it on).
+    pub(super) restart: bool,
+    /// The nick we asked for with `set_nick`, until the host's lobby shows it.
+    pub(super) nick_wanted: Option<String>,
+}
+
+impl JoinerRole {
+    /// A joiner about to ask `host` for a place (with `ticket`, for its slot back).
+    pub(super) fn new(
+        host: SocketAddr,
+        nick: &str,
+        car: &str,
+        spectate: bool,
+        ticket: Option<(u8, u64)>,
+        incarnation: u32,
+    ) -> JoinerRole {
+        JoinerRole {
+            host,
+            nick: nick.into(),
+            car: car.into(),
+            spectate,
+            welcomed: false,
+            refused: false,
+            host_lost: false,
+            slot: None,
+            started: false,
+            frames: Vec::new(),
+            next_sim: 0,
+            est_start: None,
+            sampled_below: 0,
+            unacked: BTreeMap::new(),
+            own_hashes: BTreeMap::new(),
+            host_hashes: BTreeMap::new(),
+            own_tick_hashes: BTreeMap::new(),
+            host_tick_hashes: BTreeMap::new(),
+            tick_desync: None,
+            repair_tick: None,
+            checked_below: 0,
+            resync_asked: None,
+            incoming: None,
+            last_join_sent: None,
+            last_ping: 0,
+            last_clock_frame: 0,
+            last_inputs_sent: 0,
+            loaded_once: false,
+            last_loaded: None,
+            delay: INITIAL_INPUT_DELAY,
+            race: None,
+            ready: true,
+            last_ready_sent: 0,
+            rejoin: ticket,
+            incarnation,
+            cookie: [0; crate::net::messages::COOKIE],
+            conn: 0,
+            joining_since: None,
+            token: 0,
+            roster: Vec::new(),
+            me: None,
+            host_slot: None,
+            last_host_heard: 0,
+            migration: None,
+            setup: None,
+            lobby_car: None,
+            race_type: RaceType::Single,
+            restart: false,
+            nick_wanted: None,
         }
-        // Before the Welcome, only answers to our own Join (they echo its incarnation); after
-        // it, only packets with our id from the host: a spoofed Welcome, Refuse or Cookie from
-        // anyone who did not see our Join, or a Roster or Kicked from another member, is dropped.
+    }
+
+    /// The id in the header of packets to and from `addr`: our incarnation towards the host
+    /// until welcomed, then our own id with it; (0) the session id with anyone else.
+    fn id_with(&self, addr: SocketAddr) -> u32 {
+        match addr == self.host {
+            true if !self.welcomed => self.incarnation,
+            true => self.conn,
+            false => 0,
+        }
+    }
+
+    /// Sends `message` to our host.
+    pub(super) fn send(&self, sh: &mut Shared, message: Message) {
+        self.send_to(sh, self.host, message);
+    }
+
+    /// Sends `message` to `to` (our host, or another peer in an election).
+    pub(super) fn send_to(&self, sh: &mut Shared, to: SocketAddr, message: Message) {
+        let header = sh.header(self.id_with(to));
+        sh.push_with_header(to, header, message);
+    }
+
+    /// We are turned away: said once, and nothing more is sent.
+    pub(super) fn refuse(&mut self, sh: &mut Shared, reason: RefuseReason) {
+        if !self.refused {
+            self.refused = true;
+            sh.out.events.push(Event::Refused(reason));
+        }
+    }
+
+    /// One datagram, decoded: from our host, or from another member (an election). Before the
+    /// Welcome, only answers to our own Join (they echo its incarnation); after it, only
+    /// packets with our id from the host: a spoofed Welcome, Refuse or Cookie from anyone who
+    /// did not see our Join, or a Roster or Kicked from another member, is dropped.
+    pub(super) fn handle(&mut self, sh: &mut Shared, now: u64, from: SocketAddr, packet: Packet) -> bool {
+        if matches!(packet.message, Message::Ping { .. }) {
+            return false; // only hosts are pinged
+        }
+        if from != self.host {
+            return self.on_other(sh, now, from, packet);
+        }
         let answer = matches!(
             packet.message,
             Message::Cookie { .. } | Message::Welcome { .. } | Message::Refuse { .. }
         );
         if answer {
             // In the lobby too: after an outage the host may have let us go and admit us again.
-            if p.started || packet.session != p.incarnation {
+            if self.started || packet.session != self.incarnation {
                 return false;
             }
-        } else if !p.welcomed || packet.session != expected {
+        } else if !self.welcomed || packet.session != sh.header(self.id_with(from)) {
             return false;
         }
-        p.last_host_heard = now;
+        self.last_host_heard = now;
         match packet.message {
             Message::Cookie { cookie } => {
                 // Echo it at once.
-                p.cookie = cookie;
-                p.last_join_sent = None;
+                self.cookie = cookie;
+                self.last_join_sent = None;
                 true
             }
-            Message::Welcome { .. } => self.peer_on_welcome(packet.message),
-            Message::Refuse { .. } => self.peer_on_refuse(packet.message),
-            Message::Roster { .. } => self.peer_on_roster(packet.message),
-            Message::Kicked => self.peer_on_kicked(),
-            Message::PairKeys { you, keys } => self.peer_on_pair_keys(you, &keys),
-            Message::Start { .. } => self.peer_on_start(packet.message),
-            Message::ChatRelay { .. } => self.peer_on_chat_relay(packet.message),
-            Message::Lobby { .. } => self.peer_on_lobby(packet.message),
-            Message::Pong { .. } => self.peer_on_pong(now, packet.message),
-            Message::Frames { .. } => self.peer_on_frames(now, packet.message),
-            Message::SnapshotChunk { .. } => self.peer_on_snapshot_chunk(now, packet.message),
+            Message::Welcome {
+                slot,
+                token,
+                session,
+                conn,
+            } => self.on_welcome(sh, slot, token, session, conn),
+            Message::Refuse { reason } => {
+                if !self.started {
+                    self.refuse(sh, RefuseReason::Host(reason));
+                }
+                true
+            }
+            Message::Roster { .. } => self.on_roster(packet.message),
+            Message::Kicked => {
+                self.refuse(sh, RefuseReason::Removed);
+                true
+            }
+            Message::PairKeys { you, keys } => self.on_pair_keys(sh, you, &keys),
+            Message::Start { .. } => self.on_start(sh, packet.message),
+            Message::ChatRelay { from, text } => {
+                sh.out.events.push(Event::Chat { from, text });
+                true
+            }
+            Message::Lobby { .. } => self.on_lobby(sh, packet.message),
+            Message::Pong { stamp } => on_pong(&mut sh.stats, now, stamp),
+            Message::Frames { .. } => self.on_frames(sh, now, packet.message),
+            Message::SnapshotChunk { .. } => self.on_snapshot_chunk(sh, now, packet.message),
             _ => false,
         }
     }
 
-    /// The host's welcome: our slot (none for a spectator), rejoin token and session id.
-    fn peer_on_welcome(&mut self, message: Message) -> bool {
-        let Message::Welcome {
-            slot,
-            token,
-            session,
-            conn,
-        } = message
-        else {
-            return false;
-        };
-        let Role::Peer(p) = &mut self.role else { return false };
-        // The first Welcome, or one of a host that admitted us again in the lobby (its new slot
-        // and id count from now on).
-        if !p.started {
-            p.welcomed = true;
-            p.slot = if p.spectate { None } else { slot };
-            p.token = token;
-            p.conn = conn;
-            self.config.session_id = session;
+    /// A packet of another protocol version: shown as the host's refusal when it is the host's
+    /// answer to our own Join (it echoes its incarnation).
+    pub(super) fn other_version(&mut self, sh: &mut Shared, from: SocketAddr, bytes: &[u8]) {
+        if from != self.host || self.refused || self.welcomed || echoed_header(bytes) != self.incarnation {
+            return;
+        }
+        let body = bytes.get(HEADER_LEN..).unwrap_or_default();
+        if let Some(reason) = body.strip_prefix(b"REFUSE:") {
+            let reason = String::from_utf8_lossy(&reason[..reason.len().min(300)]).into_owned();
+            self.refuse(sh, RefuseReason::Host(reason));
+        }
+    }
+
+    /// The host's welcome: our slot (none for a spectator), rejoin token and session id. The
+    /// first one, or one of a host that admitted us again in the lobby (its new slot and id
+    /// count from now on).
+    fn on_welcome(&mut self, sh: &mut Shared, slot: Option<u8>, token: u64, session: u32, conn: u32) -> bool {
+        if !self.started {
+            self.welcomed = true;
+            self.slot = if self.spectate { None } else { slot };
+            self.token = token;
+            self.conn = conn;
+            sh.config.session_id = session;
         }
         true
     }
 
     /// The keys of our channels to other members, issued by the host (join code only): needed
     /// to elect a new host and to follow it.
-    fn peer_on_pair_keys(&mut self, me: SocketAddr, keys: &[(SocketAddr, [u8; 32])]) -> bool {
-        let Role::Peer(p) = &mut self.role else { return false };
-        let Some(sec) = self.secure.as_mut() else {
+    fn on_pair_keys(&mut self, sh: &mut Shared, me: SocketAddr, keys: &[(SocketAddr, [u8; 32])]) -> bool {
+        let Some(sec) = sh.secure.as_mut() else {
             return false;
         };
-        for (other, key) in keys {
-            if *other != p.host {
-                sec.add_pair_channel(me, *other, *key);
-            }
+        for (other, key) in keys.iter().filter(|(other, _)| *other != self.host) {
+            sec.add_pair_channel(me, *other, *key);
         }
         true
     }
 
-    /// The host removed us: said once, and nothing more is sent.
-    fn peer_on_kicked(&mut self) -> bool {
-        let Role::Peer(p) = &mut self.role else { return false };
-        if !p.refused {
-            p.refused = true;
-            self.out.events.push(Event::Refused(RefuseReason::Removed));
-        }
-        true
-    }
-
-    /// The host's roster: every member's address and slot (group keys with a code, the election's electorate).
-    fn peer_on_roster(&mut self, message: Message) -> bool {
+    /// The host's roster: every member's address and slot (group keys with a code, the
+    /// election's electorate).
+    fn on_roster(&mut self, message: Message) -> bool {
         let Message::Roster {
             race,
             members,
@@ -109,32 +285,17 @@ impl Session {
         else {
             return false;
         };
-        let Role::Peer(p) = &mut self.role else { return false };
-        if p.race.is_some_and(|r| race < r) {
+        if self.race.is_some_and(|r| race < r) {
             return false;
         }
-        let me = members[you as usize].0;
-        p.me = Some(me);
-        p.roster = members;
-        p.host_slot = host_slot;
-        true
-    }
-
-    /// The host refused us.
-    fn peer_on_refuse(&mut self, message: Message) -> bool {
-        let Message::Refuse { reason } = message else {
-            return false;
-        };
-        let Role::Peer(p) = &mut self.role else { return false };
-        if !p.refused && !p.started {
-            p.refused = true;
-            self.out.events.push(Event::Refused(RefuseReason::Host(reason)));
-        }
+        self.me = Some(members[you as usize].0);
+        self.roster = members;
+        self.host_slot = host_slot;
         true
     }
 
     /// A race of the event starts: everything of the previous one is dropped.
-    fn peer_on_start(&mut self, message: Message) -> bool {
+    fn on_start(&mut self, sh: &mut Shared, message: Message) -> bool {
         let Message::Start {
             race,
             race_type,
@@ -145,57 +306,52 @@ impl Session {
         else {
             return false;
         };
-        let Role::Peer(p) = &mut self.role else { return false };
-        if setup.cars.len() > MAX_SLOTS || p.slot.is_some_and(|s| s as usize >= setup.cars.len()) {
+        if setup.cars.len() > MAX_SLOTS || self.slot.is_some_and(|s| s as usize >= setup.cars.len()) {
             return false;
         }
-        if p.race.is_none_or(|r| race > r) {
-            // A new race of the event: everything of the previous one is dropped.
-            p.setup = Some(setup.clone());
-            p.race_type = race_type;
-            p.restart = restart;
-            self.config.hash_every = hash_every;
-            p.race = Some(race);
-            p.started = true;
-            p.frames.clear();
-            p.next_sim = 0;
-            p.est_start = None;
-            p.sampled_below = 0;
-            p.unacked.clear();
-            p.own_hashes.clear();
-            p.host_hashes.clear();
-            p.own_tick_hashes.clear();
-            p.host_tick_hashes.clear();
-            p.tick_desync = None;
-            p.repair_tick = None;
-            p.checked_below = 0;
-            p.resync_asked = None;
-            p.incoming = None;
-            p.last_clock_frame = 0;
-            p.loaded_once = false;
-            p.last_loaded = None;
-            self.out.requests.push(Request::StartRace {
-                race,
-                race_type,
-                setup,
-                slot: p.slot,
-                restart,
-            });
+        if self.race.is_some_and(|r| race <= r) {
+            return true; // a resend of a Start we have
         }
+        self.setup = Some(setup.clone());
+        self.race_type = race_type;
+        self.restart = restart;
+        sh.config.hash_every = hash_every;
+        self.race = Some(race);
+        self.started = true;
+        self.forget_race();
+        sh.out.requests.push(Request::StartRace {
+            race,
+            race_type,
+            setup,
+            slot: self.slot,
+            restart,
+        });
         true
     }
 
-    /// A chat line the host relayed.
-    fn peer_on_chat_relay(&mut self, message: Message) -> bool {
-        let Message::ChatRelay { from, text } = message else {
-            return false;
-        };
-        self.out.events.push(Event::Chat { from, text });
-        true
+    /// Everything of the race before: frames, clock, inputs, hashes, repairs.
+    fn forget_race(&mut self) {
+        self.frames.clear();
+        self.next_sim = 0;
+        self.est_start = None;
+        self.sampled_below = 0;
+        self.unacked.clear();
+        self.own_hashes.clear();
+        self.host_hashes.clear();
+        self.own_tick_hashes.clear();
+        self.host_tick_hashes.clear();
+        self.tick_desync = None;
+        self.repair_tick = None;
+        self.checked_below = 0;
+        self.resync_asked = None;
+        self.incoming = None;
+        self.last_clock_frame = 0;
+        self.loaded_once = false;
+        self.last_loaded = None;
     }
 
     /// The lobby as the host has it (our car as the host has it, too).
-    fn peer_on_lobby(&mut self, message: Message) -> bool {
+    fn on_lobby(&mut self, sh: &mut Shared, message: Message) -> bool {
         let Message::Lobby {
             players,
             setup,
@@ -204,17 +360,16 @@ impl Session {
         else {
             return false;
         };
-        let Role::Peer(p) = &mut self.role else { return false };
-        p.lobby_car = p.slot.and_then(|s| setup.cars.get(s as usize)).map(|c| c.0.clone());
+        self.lobby_car = self.slot.and_then(|s| setup.cars.get(s as usize)).map(|c| c.0.clone());
         // Our new nick is in: stop asking. (A spectator cannot tell its own entry; it asks
         // until the start, which costs a few bytes a second.)
-        let ours = players.iter().find(|e| e.slot.is_some() && e.slot == p.slot);
-        if ours.is_some_and(|e| p.nick_wanted.as_ref() == Some(&e.nick)) {
-            if let Some(nick) = p.nick_wanted.take() {
-                p.nick = nick;
+        let ours = players.iter().find(|e| e.slot.is_some() && e.slot == self.slot);
+        if ours.is_some_and(|e| self.nick_wanted.as_ref() == Some(&e.nick)) {
+            if let Some(nick) = self.nick_wanted.take() {
+                self.nick = nick;
             }
         }
-        self.out.events.push(Event::Lobby {
+        sh.out.events.push(Event::Lobby {
             players,
             setup,
             race_type,
@@ -222,24 +377,8 @@ impl Session {
         true
     }
 
-    /// A round trip measured: smoothed mean and deviation (RFC 6298), for the input delay.
-    fn peer_on_pong(&mut self, now: u64, message: Message) -> bool {
-        let Message::Pong { stamp } = message else { return false };
-        let rtt = now.saturating_sub(stamp) as f64;
-        if self.stats.rtt_ms == 0.0 {
-            self.stats.rtt_ms = rtt;
-            self.stats.rtt_deviation_ms = rtt / 2.0;
-        } else {
-            // As TCP does (RFC 6298): a smoothed mean and a smoothed mean deviation.
-            let deviation = (rtt - self.stats.rtt_ms).abs();
-            self.stats.rtt_deviation_ms = self.stats.rtt_deviation_ms * 0.75 + deviation * 0.25;
-            self.stats.rtt_ms = self.stats.rtt_ms * 0.8 + rtt * 0.2;
-        }
-        true
-    }
-
     /// Frames, hashes and the host's input acknowledgement; the clock estimate follows them.
-    fn peer_on_frames(&mut self, now: u64, message: Message) -> bool {
+    fn on_frames(&mut self, sh: &mut Shared, now: u64, message: Message) -> bool {
         let Message::Frames {
             race,
             first_tick,
@@ -252,11 +391,7 @@ impl Session {
         else {
             return false;
         };
-        let Role::Peer(p) = &mut self.role else { return false };
-        if !p.started || p.race != Some(race) {
-            return false;
-        }
-        if first_tick > p.next_sim + WINDOW {
+        if !self.started || self.race != Some(race) || first_tick > self.next_sim + WINDOW {
             return false;
         }
         // A batch coded against the frame before it, which we hold unless it came with a
@@ -264,362 +399,329 @@ impl Session {
         // still not decode, and is dropped).
         let previous = (first_tick as usize)
             .checked_sub(1)
-            .and_then(|t| p.frames.get(t))
+            .and_then(|t| self.frames.get(t))
             .and_then(Option::as_ref);
         let frames = match frames.decode(previous, first_tick) {
             Ok(frames) => frames,
             Err(_) => {
-                self.stats.frames_undecodable += 1;
+                sh.stats.frames_undecodable += 1;
                 return false;
             }
         };
         for (k, f) in frames.into_iter().enumerate() {
             let t = (first_tick + k as u32) as usize;
-            if t >= p.frames.len() {
-                p.frames.resize(t + 1, None);
+            if t >= self.frames.len() {
+                self.frames.resize(t + 1, None);
             }
-            if p.frames[t].is_none() {
-                p.frames[t] = Some(f);
+            if self.frames[t].is_none() {
+                self.frames[t] = Some(f);
             }
         }
         let inputs_below = first_tick + inputs_below; // validated: no overflow
-        while p.unacked.first_key_value().is_some_and(|(t, _)| *t < inputs_below) {
-            p.unacked.pop_first();
+        while self.unacked.first_key_value().is_some_and(|(t, _)| *t < inputs_below) {
+            self.unacked.pop_first();
         }
-        for (offset, h) in hashes {
-            if let Some(t) = offset_tick(first_tick, offset as i64) {
-                p.host_hashes.insert(t, h);
-            }
-        }
-        while p.host_hashes.len() > KEPT_HASHES {
-            p.host_hashes.pop_first();
-        }
-        // Below `checked_below` the states are known to agree (or a snapshot settled them).
-        let tick_hashes = tick_hashes.and_then(|h| Some((offset_tick(first_tick, h.first as i64)?, h.hashes)));
-        if let Some((first, hashes)) = tick_hashes {
-            for (k, h) in hashes.into_iter().enumerate() {
-                let t = first + k as u32; // validated: no overflow
-                if t >= p.checked_below {
-                    p.host_tick_hashes.insert(t, u32::from_le_bytes(h));
-                }
-            }
-            while p.host_tick_hashes.len() > KEPT_TICK_HASHES {
-                p.host_tick_hashes.pop_first();
-            }
-        }
-        p.delay = if input_delay == 0 {
-            delay_for_rtt(self.stats.rtt_ms, self.stats.rtt_deviation_ms)
+        self.keep_host_hashes(first_tick, hashes, tick_hashes);
+        self.delay = if input_delay == 0 {
+            delay_for_rtt(sh.stats.rtt_ms, sh.stats.rtt_deviation_ms)
         } else {
             input_delay.clamp(1, 30)
         };
-        self.stats.input_delay_ticks = p.delay;
+        sh.stats.input_delay_ticks = self.delay;
         // Clock lock: the host assembled frame `have - 1` one tick before `have`, a
         // one-way trip ago. Correct our estimate of its start gently, never jump.
-        let have = p.frames.iter().take_while(|f| f.is_some()).count() as f64;
-        let implied = now as f64 - have * TICK_MS - self.stats.rtt_ms / 2.0;
-        p.est_start = Some(match p.est_start {
+        let have = self.frames_held() as f64;
+        let implied = now as f64 - have * TICK_MS - sh.stats.rtt_ms / 2.0;
+        self.est_start = Some(match self.est_start {
             None => implied,
             Some(e) => e + (implied - e) * 0.05,
         });
         true
     }
 
-    /// One chunk of a snapshot: while a resync is asked for, reassembled, checked and loaded.
-    fn peer_on_snapshot_chunk(&mut self, now: u64, message: Message) -> bool {
-        let Message::SnapshotChunk {
-            tick,
-            index,
-            count,
-            checksum,
-            data,
-        } = message
-        else {
-            return false;
-        };
-        let Role::Peer(p) = &mut self.role else { return false };
-        // Wanted only in a race (its Start came: the lobby takes no state), while a resync is
-        // asked for or by a late joiner that has nothing yet; anything else is a finished
-        // transfer's retransmission. Its tick is at most MAX_TICK (checked when decoded).
-        let wanted = p.started && (p.resync_asked.is_some() || (!p.loaded_once && p.next_sim == 0));
-        if !wanted {
-            // The host still sends a snapshot we loaded: our acknowledgement was lost.
-            if let Some((t, acked)) = p.last_loaded.filter(|(t, _)| *t == tick) {
-                if now.saturating_sub(acked) >= RESEND_MS / 2 {
-                    p.last_loaded = Some((t, now));
-                    let host = p.host;
-                    self.push(host, Message::SnapshotAck { tick });
-                }
+    /// The host's hashes of a frames packet (ticks as offsets from `first_tick`), kept for the
+    /// comparison; below `checked_below` the states are known to agree (or a snapshot settled
+    /// them), so per-tick hashes there are not kept.
+    fn keep_host_hashes(&mut self, first_tick: u32, hashes: Vec<(i32, u64)>, tick_hashes: Option<TickHashes>) {
+        for (offset, h) in hashes {
+            if let Some(t) = offset_tick(first_tick, offset as i64) {
+                self.host_hashes.insert(t, h);
             }
-            return true;
         }
-        let restart = p
-            .incoming
-            .as_ref()
-            .is_none_or(|i| i.tick != tick || i.checksum != checksum);
-        if restart {
-            p.incoming = Some(Incoming {
-                tick,
-                checksum,
-                chunks: vec![None; count as usize],
-            });
+        while self.host_hashes.len() > KEPT_HASHES {
+            self.host_hashes.pop_first();
         }
-        let Some(inc) = p.incoming.as_mut() else { return false };
-        if inc.chunks.len() != count as usize {
-            return false;
-        }
-        inc.chunks[index as usize] = Some(data);
-        if inc.chunks.iter().all(Option::is_some) {
-            let joined: Vec<u8> = inc.chunks.iter().flatten().flatten().copied().collect();
-            let tick = inc.tick;
-            let ok = hash_bytes(&joined) == inc.checksum;
-            p.incoming = None;
-            let claimed = joined
-                .get(..4)
-                .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize)
-                .unwrap_or(usize::MAX);
-            let bytes = if ok && claimed <= MAX_SNAPSHOT {
-                lz4_flex::decompress_size_prepended(&joined).ok()
-            } else {
-                None
-            };
-            let Some(bytes) = bytes else { return false };
-            self.out.requests.push(Request::LoadSnapshot {
-                tick: Tick(tick),
-                bytes,
-            });
-            // The snapshot is the host's state at `tick`: hashes up to it are settled, and
-            // ours after it came from the diverged state and are recomputed by the replay.
-            p.next_sim = tick;
-            p.checked_below = tick + 1;
-            p.own_hashes.retain(|t, _| *t < tick);
-            // Per-tick hashes past `tick` are recomputed by the replay; the rest are settled.
-            p.own_tick_hashes.retain(|t, _| *t <= tick);
-            p.host_tick_hashes.retain(|t, _| *t > tick);
-            p.tick_desync = None;
-            p.resync_asked = None;
-            p.loaded_once = true;
-            p.last_loaded = Some((tick, now));
-            if p.frames.len() < tick as usize {
-                p.frames.resize(tick as usize, None);
+        let tick_hashes = tick_hashes.and_then(|h| Some((offset_tick(first_tick, h.first as i64)?, h.hashes)));
+        let Some((first, hashes)) = tick_hashes else { return };
+        for (k, h) in hashes.into_iter().enumerate() {
+            let t = first + k as u32; // validated: no overflow
+            if t >= self.checked_below {
+                self.host_tick_hashes.insert(t, u32::from_le_bytes(h));
             }
-            // Frames below the snapshot are no longer needed: mark them as held.
-            for f in p.frames.iter_mut().take(tick as usize) {
-                if f.is_none() {
-                    *f = Some(WireFrame {
-                        inputs: Vec::new(),
-                        retire: 0,
-                    });
-                }
-            }
-            self.stats.resyncs += 1;
-            tracing::info!(tick, "resync: loaded the host's snapshot");
-            let host = p.host;
-            self.push(host, Message::SnapshotAck { tick });
         }
-        true
+        while self.host_tick_hashes.len() > KEPT_TICK_HASHES {
+            self.host_tick_hashes.pop_first();
+        }
     }
 
-    pub(super) fn peer_tick(&mut self, now: u64) {
-        let hash_every = self.config.hash_every.max(1) as u32;
-        let Role::Peer(p) = &mut self.role else { return };
-        let mut sends: Vec<Message> = Vec::new();
-        if p.refused || p.host_lost {
-            return;
+    /// How many frames from tick 0 on we hold without a gap.
+    fn frames_held(&self) -> u32 {
+        self.frames.iter().take_while(|f| f.is_some()).count() as u32
+    }
+
+    /// One poll's work, phase by phase; true when this peer won an election and must take
+    /// the host's place.
+    pub(super) fn tick(&mut self, sh: &mut Shared, now: u64) -> bool {
+        if self.refused || self.host_lost || self.host_is_gone(sh, now) {
+            return false;
         }
-        // A silent host that no election replaces (migration off, still in the lobby, where
-        // peers do not elect, or no roster yet, so no electorate to take part in): say so once
-        // instead of waiting for it forever.
-        let silent = now.saturating_sub(p.last_host_heard);
-        let no_election = !self.config.migrate || !p.started || p.me.is_none();
-        // In the lobby a longer silence is allowed (see `SessionConfig::lobby_timeout_ms`).
-        let lobby = p.welcomed && !p.started;
-        let give_up_after = if lobby {
-            self.config.lobby_timeout_ms.max(self.config.timeout_ms)
-        } else {
-            self.config.timeout_ms
-        };
-        if p.welcomed && silent > give_up_after && no_election {
-            p.host_lost = true;
-            self.out.events.push(Event::HostLost { silent_ms: silent });
-            return;
-        }
-        // Never welcomed: no host there (or it vanished before our handshake ended). Apps say
-        // so sooner in their own words; a session alone gives up after twice the lobby timeout.
-        let since = *p.joining_since.get_or_insert(now);
-        let never_answered = now
-            .saturating_sub(since)
-            .saturating_sub(give_up_after.max(self.config.lobby_timeout_ms));
-        if !p.welcomed && never_answered > self.config.lobby_timeout_ms {
-            p.host_lost = true;
-            self.out.events.push(Event::HostLost {
-                silent_ms: now.saturating_sub(since),
-            });
-            return;
-        }
-        // A lobby member that has not heard its host for a while asks again, as at first.
-        let ask_again = lobby && silent > self.config.timeout_ms;
-        let join_due = p.last_join_sent.is_none_or(|t| now.saturating_sub(t) >= RESEND_MS * 2);
-        let join = ((!p.welcomed || ask_again) && join_due).then(|| {
-            p.last_join_sent = Some(now);
-            Message::Join {
-                program: self.config.program.clone(),
-                assets: self.config.assets,
-                nick: p.nick.clone(),
-                car: p.car.clone(),
-                spectate: p.spectate,
-                rejoin: p.rejoin,
-                incarnation: p.incarnation,
-                cookie: p.cookie,
-            }
-        });
-        if p.welcomed {
-            if now.saturating_sub(p.last_ping) >= PING_MS {
-                p.last_ping = now;
-                sends.push(Message::Ping { stamp: now });
-            }
-            if !p.started && now.saturating_sub(p.last_ready_sent) >= 500 {
-                p.last_ready_sent = now;
-                sends.push(Message::Ready { ready: p.ready });
-                // Only while the host's lobby shows another car than the one we asked for.
-                if p.lobby_car.as_ref().is_some_and(|c| *c != p.car) {
-                    sends.push(Message::Car { car: p.car.clone() });
+        let join = self.join_due(sh, now);
+        let mut sends = Vec::new();
+        if self.welcomed {
+            self.keep_alive(now, &mut sends);
+            if self.started {
+                let advanced = self.advance(sh);
+                let sampled = self.ask_inputs(sh, now);
+                if sampled > 0 || advanced > 0 || now.saturating_sub(self.last_inputs_sent) >= RESEND_MS {
+                    self.last_inputs_sent = now;
+                    sends.extend(self.inputs_message());
                 }
-                if let Some(nick) = &p.nick_wanted {
-                    sends.push(Message::Nick { nick: nick.clone() });
-                }
-            }
-            if p.started {
-                // Simulate every confirmed frame we have, in order.
-                let mut advanced = 0u32;
-                while advanced < 240 {
-                    let Some(Some(frame)) = p.frames.get(p.next_sim as usize) else {
-                        break;
-                    };
-                    let slots = frame.inputs.len();
-                    let tick_after = p.next_sim + 1;
-                    self.out.requests.push(Request::AdvanceTick {
-                        tick: Tick(p.next_sim),
-                        inputs: decode_frame(frame, slots),
-                        report_hash: tick_after % hash_every == 0,
-                        snapshot: false,
-                    });
-                    p.next_sim += 1;
-                    advanced += 1;
-                }
-                // Our estimate of the host's clock, and the inputs due for it.
-                let clock = p.est_start.map_or(0, |s| ((now as f64 - s) / TICK_MS).max(0.0) as u32);
-                // Frames should have arrived up to the host's clock less a one-way trip; ticks
-                // beyond that (and a tick of jitter) that we could not simulate are stalls.
-                let in_flight = (self.stats.rtt_ms / 2.0 / TICK_MS).ceil() as u32 + 1;
-                if clock > p.last_clock_frame {
-                    if clock > p.next_sim + in_flight {
-                        tracing::debug!(
-                            tick = p.next_sim,
-                            behind = clock - p.next_sim,
-                            "stalled: waiting for frames"
-                        );
-                        self.stats.stall_ticks += clock - p.last_clock_frame;
-                    }
-                    p.last_clock_frame = clock;
-                }
-                let mut sampled = 0u32;
-                if p.slot.is_some() && p.est_start.is_some() {
-                    let due = clock.max(p.next_sim) + p.delay as u32;
-                    p.sampled_below = p.sampled_below.max(p.next_sim);
-                    while p.sampled_below <= due && sampled < MAX_INPUTS as u32 {
-                        self.out.requests.push(Request::SampleInput {
-                            tick: Tick(p.sampled_below),
-                        });
-                        p.sampled_below += 1;
-                        sampled += 1;
-                    }
-                }
-                // Inputs (with every unacknowledged one) when there are new ones or new frames to
-                // acknowledge, and at least every resend interval.
-                if sampled > 0 || advanced > 0 || now.saturating_sub(p.last_inputs_sent) >= RESEND_MS {
-                    p.last_inputs_sent = now;
-                    let first = p.unacked.first_key_value().map_or(p.next_sim, |(t, _)| *t);
-                    let inputs: Vec<WireInput> = p
-                        .unacked
-                        .range(first..)
-                        .take(MAX_INPUTS)
-                        .scan(first, |expect, (t, i)| {
-                            (*t == *expect).then(|| {
-                                *expect += 1;
-                                *i
-                            })
-                        })
-                        .collect();
-                    let frames_below = p.frames.iter().take_while(|f| f.is_some()).count() as u32;
-                    if let Ok(inputs) = CodedInputs::encode(&inputs) {
-                        sends.push(Message::Inputs {
-                            race: p.race.unwrap_or(0),
-                            first_tick: first,
-                            inputs,
-                            frames_below: tick_offset(first, frames_below),
-                        });
-                    }
-                }
-                compare_tick_hashes(p, &mut self.stats);
-                // Compare hashes both sides have.
-                let mut mismatch = None;
-                for (t, theirs) in p.host_hashes.range(p.checked_below..) {
-                    match p.own_hashes.get(t) {
-                        Some(ours) if ours != theirs => {
-                            mismatch = Some(*t);
-                            break;
-                        }
-                        Some(_) => {
-                            p.checked_below = t + 1;
-                            self.stats.hashes_checked += 1;
-                            // Agreeing there, the states agree: a per-tick mismatch before it
-                            // was not a desync (only a fold collision could make one).
-                            if p.tick_desync.is_some_and(|d| d <= *t) {
-                                p.tick_desync = None;
-                            }
-                        }
-                        None => {}
-                    }
-                }
-                if let Some(t) = mismatch {
-                    let asked_recently = p.resync_asked.is_some_and(|a| now.saturating_sub(a) < RESEND_MS * 5);
-                    if !asked_recently {
-                        // Counted once: here unless the per-tick hash found it first.
-                        if p.resync_asked.is_none() && p.tick_desync.is_none() {
-                            self.stats.desyncs_detected += 1;
-                            self.stats.last_desync_tick = Some(t);
-                            if self.stats.desync_ticks.len() < MAX_DESYNC_TICKS {
-                                self.stats.desync_ticks.push(t);
-                            }
-                        }
-                        tracing::warn!(
-                            tick = t,
-                            "desync: the host's state hash differs; asking for its snapshot"
-                        );
-                        p.resync_asked = Some(now);
-                        p.repair_tick = Some(t);
-                        sends.push(Message::ResyncRequest { tick: t });
-                    }
-                }
+                compare_tick_hashes(self, &mut sh.stats);
+                sends.extend(self.compare_hashes(sh, now));
             }
         }
-        let (host, incarnation) = (p.host, p.incarnation);
         // A Join's header is always our incarnation: the host's answer echoes it.
         if let Some(join) = join {
-            self.push_with_header(host, incarnation, join);
+            sh.push_with_header(self.host, self.incarnation, join);
         }
-        for m in sends {
-            self.push(host, m);
+        for message in sends {
+            self.send(sh, message);
         }
-        self.peer_migration(now);
+        self.election(sh, now)
     }
+
+    /// Whether our host is gone for good, said once as `Event::HostLost`: a silent host that
+    /// no election replaces (migration off, still in the lobby, where peers do not elect, or no
+    /// roster yet, so no electorate to take part in), or one that never welcomed us (no host
+    /// there, or it vanished before our handshake ended: apps say so sooner in their own words;
+    /// a session alone gives up after twice the lobby timeout).
+    fn host_is_gone(&mut self, sh: &mut Shared, now: u64) -> bool {
+        let silent = now.saturating_sub(self.last_host_heard);
+        let no_election = !sh.config.migrate || !self.started || self.me.is_none();
+        // In the lobby a longer silence is allowed (see `SessionConfig::lobby_timeout_ms`).
+        let lobby = self.welcomed && !self.started;
+        let give_up_after = if lobby {
+            sh.config.lobby_silence_ms()
+        } else {
+            sh.config.timeout_ms
+        };
+        if self.welcomed && silent > give_up_after && no_election {
+            self.host_lost = true;
+            sh.out.events.push(Event::HostLost { silent_ms: silent });
+            return true;
+        }
+        let since = *self.joining_since.get_or_insert(now);
+        let never_answered = now
+            .saturating_sub(since)
+            .saturating_sub(give_up_after.max(sh.config.lobby_timeout_ms));
+        if !self.welcomed && never_answered > sh.config.lobby_timeout_ms {
+            self.host_lost = true;
+            sh.out.events.push(Event::HostLost {
+                silent_ms: now.saturating_sub(since),
+            });
+            return true;
+        }
+        false
+    }
+
+    /// Our Join, when one is due: until welcomed, and again in the lobby after a silence of
+    /// the host's (it may have let us go), every two resend intervals.
+    fn join_due(&mut self, sh: &Shared, now: u64) -> Option<Message> {
+        let silent = now.saturating_sub(self.last_host_heard);
+        let ask_again = self.welcomed && !self.started && silent > sh.config.timeout_ms;
+        let due = self
+            .last_join_sent
+            .is_none_or(|t| now.saturating_sub(t) >= RESEND_MS * 2);
+        let wanted = !self.welcomed || ask_again;
+        if !wanted || !due {
+            return None;
+        }
+        self.last_join_sent = Some(now);
+        Some(Message::Join {
+            program: sh.config.program.clone(),
+            assets: sh.config.assets,
+            nick: self.nick.clone(),
+            car: self.car.clone(),
+            spectate: self.spectate,
+            rejoin: self.rejoin,
+            incarnation: self.incarnation,
+            cookie: self.cookie,
+        })
+    }
+
+    /// Pings (the round trip, and proof we are there), and in the lobby our Ready with the car
+    /// and nick we still ask for.
+    fn keep_alive(&mut self, now: u64, sends: &mut Vec<Message>) {
+        if now.saturating_sub(self.last_ping) >= PING_MS {
+            self.last_ping = now;
+            sends.push(Message::Ping { stamp: now });
+        }
+        if self.started || now.saturating_sub(self.last_ready_sent) < LOBBY_MS {
+            return;
+        }
+        self.last_ready_sent = now;
+        sends.push(Message::Ready { ready: self.ready });
+        // Only while the host's lobby shows another car than the one we asked for.
+        if self.lobby_car.as_ref().is_some_and(|c| *c != self.car) {
+            sends.push(Message::Car { car: self.car.clone() });
+        }
+        if let Some(nick) = &self.nick_wanted {
+            sends.push(Message::Nick { nick: nick.clone() });
+        }
+    }
+
+    /// Every confirmed frame we have, in order (at most 240 a poll), asked of the app as an
+    /// `AdvanceTick`; how many.
+    fn advance(&mut self, sh: &mut Shared) -> u32 {
+        let hash_every = sh.config.hash_interval();
+        let mut advanced = 0u32;
+        while advanced < 240 {
+            let Some(Some(frame)) = self.frames.get(self.next_sim as usize) else {
+                break;
+            };
+            let tick_after = self.next_sim + 1;
+            sh.out.requests.push(Request::AdvanceTick {
+                tick: Tick(self.next_sim),
+                inputs: decode_frame(frame, frame.inputs.len()),
+                report_hash: tick_after.is_multiple_of(hash_every),
+                snapshot: false,
+            });
+            self.next_sim += 1;
+            advanced += 1;
+        }
+        advanced
+    }
+
+    /// Our estimate of the host's clock, the stalls it shows, and the inputs due for it (our
+    /// delay ahead): asked of the app as `SampleInput`s; how many.
+    fn ask_inputs(&mut self, sh: &mut Shared, now: u64) -> u32 {
+        let clock = self
+            .est_start
+            .map_or(0, |s| ((now as f64 - s) / TICK_MS).max(0.0) as u32);
+        // Frames should have arrived up to the host's clock less a one-way trip; ticks beyond
+        // that (and a tick of jitter) that we could not simulate are stalls.
+        let in_flight = (sh.stats.rtt_ms / 2.0 / TICK_MS).ceil() as u32 + 1;
+        if clock > self.last_clock_frame {
+            if clock > self.next_sim + in_flight {
+                tracing::debug!(
+                    tick = self.next_sim,
+                    behind = clock - self.next_sim,
+                    "stalled: waiting for frames"
+                );
+                sh.stats.stall_ticks += clock - self.last_clock_frame;
+            }
+            self.last_clock_frame = clock;
+        }
+        if self.slot.is_none() || self.est_start.is_none() {
+            return 0;
+        }
+        let due = clock.max(self.next_sim) + self.delay as u32;
+        self.sampled_below = self.sampled_below.max(self.next_sim);
+        let mut sampled = 0u32;
+        while self.sampled_below <= due && sampled < MAX_INPUTS as u32 {
+            sh.out.requests.push(Request::SampleInput {
+                tick: Tick(self.sampled_below),
+            });
+            self.sampled_below += 1;
+            sampled += 1;
+        }
+        sampled
+    }
+
+    /// Our inputs with every unacknowledged one (consecutive from the oldest), and how many
+    /// frames we hold.
+    fn inputs_message(&self) -> Option<Message> {
+        let first = self.unacked.first_key_value().map_or(self.next_sim, |(t, _)| *t);
+        let inputs: Vec<WireInput> = self
+            .unacked
+            .range(first..)
+            .take(MAX_INPUTS)
+            .scan(first, |expect, (t, i)| {
+                (*t == *expect).then(|| {
+                    *expect += 1;
+                    *i
+                })
+            })
+            .collect();
+        let inputs = CodedInputs::encode(&inputs).ok()?;
+        Some(Message::Inputs {
+            race: self.race.unwrap_or(0),
+            first_tick: first,
+            inputs,
+            frames_below: tick_offset(first, self.frames_held()),
+        })
+    }
+
+    /// Compares the deep hashes both sides have; at the first mismatch asks for the host's
+    /// snapshot (again after five resend intervals without one), counting the desync once.
+    fn compare_hashes(&mut self, sh: &mut Shared, now: u64) -> Option<Message> {
+        let mut mismatch = None;
+        for (t, theirs) in self.host_hashes.range(self.checked_below..) {
+            match self.own_hashes.get(t) {
+                Some(ours) if ours != theirs => {
+                    mismatch = Some(*t);
+                    break;
+                }
+                Some(_) => {
+                    self.checked_below = t + 1;
+                    sh.stats.hashes_checked += 1;
+                    // Agreeing there, the states agree: a per-tick mismatch before it was not
+                    // a desync (only a fold collision could make one).
+                    if self.tick_desync.is_some_and(|d| d <= *t) {
+                        self.tick_desync = None;
+                    }
+                }
+                None => {}
+            }
+        }
+        let t = mismatch?;
+        if self.resync_asked.is_some_and(|a| now.saturating_sub(a) < RESEND_MS * 5) {
+            return None;
+        }
+        // Counted once: here unless the per-tick hash found it first.
+        if self.resync_asked.is_none() && self.tick_desync.is_none() {
+            sh.stats.count_desync(t);
+        }
+        tracing::warn!(
+            tick = t,
+            "desync: the host's state hash differs; asking for its snapshot"
+        );
+        self.resync_asked = Some(now);
+        self.repair_tick = Some(t);
+        Some(Message::ResyncRequest { tick: t })
+    }
+}
+
+/// A round trip measured: smoothed mean and deviation (RFC 6298), for the input delay.
+fn on_pong(stats: &mut SessionStats, now: u64, stamp: u64) -> bool {
+    let rtt = now.saturating_sub(stamp) as f64;
+    if stats.rtt_ms == 0.0 {
+        stats.rtt_ms = rtt;
+        stats.rtt_deviation_ms = rtt / 2.0;
+    } else {
+        // As TCP does (RFC 6298): a smoothed mean and a smoothed mean deviation.
+        let deviation = (rtt - stats.rtt_ms).abs();
+        stats.rtt_deviation_ms = stats.rtt_deviation_ms * 0.75 + deviation * 0.25;
+        stats.rtt_ms = stats.rtt_ms * 0.8 + rtt * 0.2;
+    }
+    true
 }
 
 /// Compares the host's per-tick hashes with ours, oldest first, as far as we have simulated:
 /// the first mismatch of a desync is counted at its own tick (then the interval's deep hash
 /// asks for the repair); one we can no longer compare (our own is gone or was never made, as
 /// after a snapshot) is dropped.
-fn compare_tick_hashes(p: &mut Peer, stats: &mut SessionStats) {
+fn compare_tick_hashes(p: &mut JoinerRole, stats: &mut SessionStats) {
     while let Some((&t, &theirs)) = p.host_tick_hashes.first_key_value() {
         let newest_own = p.own_tick_hashes.last_key_value().map(|(t, _)| *t);
         if newest_own.is_none_or(|newest| newest < t) {
@@ -633,12 +735,8 @@ fn compare_tick_hashes(p: &mut Peer, stats: &mut SessionStats) {
         if ours != theirs && p.tick_desync.is_none() && p.resync_asked.is_none() && t >= p.checked_below {
             tracing::warn!(tick = t, "desync: the host's per-tick hash differs from ours");
             p.tick_desync = Some(t);
-            stats.desyncs_detected += 1;
+            stats.count_desync(t);
             stats.tick_hash_desyncs += 1;
-            stats.last_desync_tick = Some(t);
-            if stats.desync_ticks.len() < MAX_DESYNC_TICKS {
-                stats.desync_ticks.push(t);
-            }
         }
     }
 }

@@ -4,11 +4,15 @@
 //! snapshot) and notices (`Event`: chat, lobby, a refusal with its `RefuseReason`). The app
 //! reports back what only it can compute (its input, state hashes, snapshots).
 //!
-//! One type, its `impl` spread over files by concern: this file holds the state, the
-//! constructors and `poll` (decode, dispatch by role); `host` (admission, the peers' messages,
-//! frame assembly), `lobby`, `joiner` (the host's messages, clock, inputs out, hash check),
-//! `resync` (snapshots out), `reconnect` (rejoin tokens), `migration` (election, joiner ->
-//! host), `events` and `stats` the types handed to the app.
+//! A session is what both roles share (`Shared`: settings, counters, the join code's channels,
+//! the output being built) and its role, a type of its own: `HostRole` (`host`: admission, the
+//! peers' messages, the tick in phases) or `JoinerRole` (`joiner`: the host's messages, clock,
+//! inputs out, hash check). This file holds the dispatch: constructors, `poll` (open, decode,
+//! hand to the role), and the public methods that ask the role. Beside them: `config` (the
+//! settings and their defaults), `lobby` (players, cars, chat, roster, `HostControl`), `resync`
+//! (snapshots out and in), `reconnect` (rejoin tokens), `migration` (the quorum, the election,
+//! joiner -> host), `hashes` (what the app reports after a step), `events` and `stats` (the
+//! types handed to the app).
 //!
 //! Topology: a star through the host. Peers send their inputs (every unacknowledged one rides
 //! along) to the host; the host assembles the canonical frame of each tick on its own clock,
@@ -33,6 +37,7 @@ use crate::sim::input::{FrameInputs, PlayerInput};
 use crate::sim::race::RaceType;
 use crate::sim::time::Tick;
 
+mod config;
 mod events;
 mod hashes;
 mod host;
@@ -45,9 +50,18 @@ mod stats;
 #[cfg(test)]
 mod tests;
 
+pub use config::{
+    AwayPolicy, SessionConfig, DEFAULT_GRACE_MS, DEFAULT_HASH_EVERY, DEFAULT_LOBBY_TIMEOUT_MS, DEFAULT_TIMEOUT_MS,
+};
 pub use events::{Event, KickTarget, RefuseReason, Request};
 pub use lobby::HostControl;
 pub use stats::SessionStats;
+
+use config::INITIAL_INPUT_DELAY;
+use host::{HostRole, JoinAsk, Member};
+use joiner::JoinerRole;
+use migration::{Migration, Quorum, QuorumVerdict};
+use resync::{Incoming, OutgoingSnapshot};
 
 /// Milliseconds per tick: the session's clock runs on the sim's tick.
 pub use crate::sim::time::TICK_MS;
@@ -73,6 +87,8 @@ const HASH_WINDOW: u32 = 10;
 const DEEP_HASH_SENDS: u8 = 2;
 /// Interval of round-trip probes (ms).
 const PING_MS: u64 = 250;
+/// Interval of a joiner's Ready (and of the host's lobby) in the lobby (ms).
+const LOBBY_MS: u64 = 500;
 /// Interval of roster updates (ms).
 const ROSTER_MS: u64 = 1000;
 /// How long after a change of members the roster goes out every `ROSTER_MS / 5` (ms).
@@ -89,91 +105,6 @@ const CUT_OFF_TIMEOUTS: u64 = 10;
 /// How long peers exchange candidacies before the best one takes the host's place (ms).
 const MIGRATE_SETTLE_MS: u64 = 500;
 
-/// What the host does with the car of a player who dropped out, until it is back or its
-/// grace period ends (then the car retires).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub enum AwayPolicy {
-    /// Keep applying the player's last input.
-    Hold,
-    /// Neutral steering, full brake and handbrake.
-    #[default]
-    Park,
-}
-
-impl AwayPolicy {
-    fn input(self, held: WireInput) -> WireInput {
-        match self {
-            AwayPolicy::Hold => held,
-            AwayPolicy::Park => PlayerInput {
-                steer: 0,
-                throttle: 0,
-                brake: 255,
-                buttons: crate::sim::input::BUTTON_HANDBRAKE,
-            }
-            .encode(),
-        }
-    }
-}
-
-/// Settings shared by host and peers.
-#[derive(Clone, Debug)]
-pub struct SessionConfig {
-    /// Program version, compared at join.
-    pub program: String,
-    /// Asset fingerprint, compared at join.
-    pub assets: u64,
-    /// Host: hash interval in ticks.
-    pub hash_every: u16,
-    /// Host: fixed input delay in ticks; `None` adapts it to the measured round trip.
-    pub input_delay: Option<u8>,
-    /// A peer silent this long is gone (ms).
-    pub timeout_ms: u64,
-    /// In the lobby: a joiner silent this long is dropped (its slot free again), and a joiner
-    /// that hears nothing from its host this long gives up (ms). Longer than `timeout_ms`, so
-    /// that a Wi-Fi hiccup of a few seconds loses nobody; a joiner that stops hearing the host
-    /// for `timeout_ms` sends its Join again beside its keep-alives, and is admitted again if
-    /// the host has let it go.
-    pub lobby_timeout_ms: u64,
-    /// Session id (host: chosen at random by the app).
-    pub session_id: u32,
-    /// Host: car names a joiner may choose (empty: any).
-    pub known_cars: Vec<String>,
-    /// A join code: every packet goes through a SPAKE2-keyed authenticated channel
-    /// (`net::secure`); the host admits only joiners that know it.
-    pub join_code: Option<String>,
-    /// Host: the car of a player who dropped out, while it may come back.
-    pub away: AwayPolicy,
-    /// Host: how long a dropped player may come back and take its slot again (ms).
-    pub grace_ms: u64,
-    /// Test aid: draw this session's ids and tokens from a generator seeded with this instead of
-    /// the OS, so a harness run (and its datagram sizes) repeats exactly. `None` in the apps:
-    /// tokens must not be predictable.
-    #[doc(hidden)]
-    pub test_seed: Option<u64>,
-    /// Peers: elect a new host among themselves when the host is silent for `timeout_ms`.
-    pub migrate: bool,
-}
-
-impl Default for SessionConfig {
-    fn default() -> Self {
-        SessionConfig {
-            program: env!("CARGO_PKG_VERSION").into(),
-            assets: 0,
-            hash_every: 30,
-            input_delay: None,
-            timeout_ms: 3000,
-            lobby_timeout_ms: 10_000,
-            test_seed: None,
-            session_id: 1,
-            known_cars: Vec::new(),
-            join_code: None,
-            away: AwayPolicy::Park,
-            grace_ms: 60_000,
-            migrate: true,
-        }
-    }
-}
-
 /// What a session hands back from one poll.
 #[derive(Debug, Default)]
 pub struct Output {
@@ -185,210 +116,27 @@ pub struct Output {
     pub events: Vec<Event>,
 }
 
-struct OutgoingSnapshot {
-    tick: u32,
-    chunks: Vec<Vec<u8>>,
-    checksum: u64,
-    last_sent: u64,
+/// What both roles share: the settings, the counters, the join code's channels, the seeded ids
+/// of tests, and the output of the poll in progress. A role's methods take it beside `self`.
+struct Shared {
+    /// The seeded generator of ids and tokens, in tests (see [`SessionConfig::test_seed`]).
+    ids: Option<fastrand::Rng>,
+    config: SessionConfig,
+    stats: SessionStats,
+    out: Output,
+    secure: Option<Secure>,
 }
 
-struct RemotePeer {
-    addr: SocketAddr,
-    slot: Option<u8>,
-    last_heard: u64,
-    frames_below: u32,
-    inputs: BTreeMap<u32, WireInput>,
-    inputs_below: u32,
-    held: WireInput,
-    gone: bool,
-    retired: bool,
-    started: bool,
-    snapshot: Option<OutgoingSnapshot>,
-    last_frames_sent: u64,
-    /// First tick of the frames it holds as received: batches past it code against the last.
-    holds_frames_from: u32,
-    /// The newest deep hash it was sent and in how many packets.
-    newest_hash_sends: (u32, u8),
-    /// Per-tick hashes before this tick went out to it already.
-    tick_hashes_sent_below: u32,
-    /// When the tick hashes past its first missing frame last went out again.
-    tick_hashes_rewound: u64,
-    nick: String,
-    ready: bool,
-    late: bool,
-    /// Proves the slot is this player's when it comes back from elsewhere (0: unknown here,
-    /// after a migration).
-    token: u64,
-    /// [`token_digest`] of the token: what a rejoin is checked against.
-    token_digest: u64,
-    /// The `incarnation` of its Join: another one from this address is a restarted process.
-    incarnation: u32,
-    /// Silent since (ms), while the grace period runs.
-    away_since: Option<u64>,
-    /// Its own id with this host (random, from the Welcome), in the header of every packet
-    /// between the two (0 after a migration: the session id then).
-    conn: u32,
-    /// A new host tells this peer to follow it (until its first answer).
-    announce_new_host: bool,
-}
-
-struct Host {
-    setup: SetupDesc,
-    local_slot: Option<u8>,
-    peers: Vec<RemotePeer>,
-    frames: Vec<WireFrame>,
-    start_ms: Option<u64>,
-    local_inputs: BTreeMap<u32, WireInput>,
-    local_held: WireInput,
-    sampled_below: u32,
-    snapshots: VecDeque<(u32, Vec<u8>)>,
-    /// The host's recent hashes (tick, hash), oldest first.
-    recent_hashes: VecDeque<(u32, u64)>,
-    /// The host's recent per-tick hashes (tick, folded to 32 bits), oldest first.
-    tick_hashes: VecDeque<(u32, u32)>,
-    last_start_sent: u64,
-    race: u16,
-    race_type: RaceType,
-    eliminated: u64,
-    /// The race now running restarts the one before it (see `HostControl::restart`).
-    restart: bool,
-    /// The host player's nick in the lobby and in chat ("host" until set).
-    nick: String,
-    lobby_changed: bool,
-    last_lobby_sent: u64,
-    /// Refusals of other protocol versions (unauthenticated senders): per IP prefix and in total.
-    refusals: RateTable,
-    /// Cookies for Joins without a join code (see `net::admission`), and how many go out.
-    cookies: CookieJar,
-    cookie_limit: RateTable,
-    /// Addresses (IP prefixes) removed by the host: their Joins are refused.
-    kicked: Vec<std::net::IpAddr>,
-    /// Who may not join at all (from the host's command line), checked at every Join.
-    deny: Vec<KickTarget>,
-    roster_changed: bool,
-    last_roster_sent: u64,
-    /// Roster rounds since the member set last changed (pairwise keys go out on the first few).
-    pair_rounds: u32,
-    /// Until then the roster goes out five times as often (after a change).
-    roster_burst_until: u64,
-    /// After a migration: the tick the race continued from.
-    took_over_at: Option<u32>,
-    /// Since when this host hears too few of its peers to race on (see `host_quorum`).
-    cut_off_since: Option<u64>,
-    /// It stayed cut off too long and stopped (said once, as `Event::HostLost`).
-    gave_up: bool,
-    /// Slots that retire at the next frame assembled (the old host's, after a migration).
-    retire_next: u64,
-    /// Joins from new addresses in the current second: (second, count).
-    join_second: (u64, u32),
-}
-
-struct Incoming {
-    tick: u32,
-    checksum: u64,
-    chunks: Vec<Option<Vec<u8>>>,
-}
-
-struct Peer {
-    host: SocketAddr,
-    nick: String,
-    car: String,
-    spectate: bool,
-    welcomed: bool,
-    refused: bool,
-    /// The host went silent and no election can replace it (said once, as `Event::HostLost`).
-    host_lost: bool,
-    slot: Option<u8>,
-    started: bool,
-    frames: Vec<Option<WireFrame>>,
-    next_sim: u32,
-    est_start: Option<f64>,
-    sampled_below: u32,
-    unacked: BTreeMap<u32, WireInput>,
-    own_hashes: BTreeMap<u32, u64>,
-    host_hashes: BTreeMap<u32, u64>,
-    /// Per-tick hashes, ours and the host's not yet compared (folded to 32 bits).
-    own_tick_hashes: BTreeMap<u32, u32>,
-    host_tick_hashes: BTreeMap<u32, u32>,
-    /// A per-tick mismatch found at this tick and not yet repaired: it was counted, and the
-    /// repair waits for the interval's deep hash (the host keeps snapshots of those ticks, and
-    /// forensics compares states there).
-    tick_desync: Option<u32>,
-    /// The hash tick of the last resync request sent.
-    repair_tick: Option<u32>,
-    checked_below: u32,
-    resync_asked: Option<u64>,
-    incoming: Option<Incoming>,
-    last_join_sent: Option<u64>,
-    last_ping: u64,
-    last_clock_frame: u32,
-    last_inputs_sent: u64,
-    loaded_once: bool,
-    /// The last snapshot loaded, and when it was last acknowledged: the host resends chunks
-    /// until an acknowledgement reaches it, so a lost one is repeated.
-    last_loaded: Option<(u32, u64)>,
-    delay: u8,
-    race: Option<u16>,
-    ready: bool,
-    last_ready_sent: u64,
-    /// Slot and token to take back (a restarted player).
-    rejoin: Option<(u8, u64)>,
-    /// Random per process, sent in every Join (see [`Message::Join`]).
-    incarnation: u32,
-    /// The host's cookie for our address, echoed in the Join.
-    cookie: [u8; crate::net::messages::COOKIE],
-    /// Our id with the host, from the Welcome (0: use the session id).
-    conn: u32,
-    /// When we started joining (the first poll).
-    joining_since: Option<u64>,
-    /// Our slot's token, from the Welcome.
-    token: u64,
-    /// The other peers, as the host sees them, and which one we are.
-    roster: Vec<(SocketAddr, Option<u8>, u64)>,
-    me: Option<SocketAddr>,
-    host_slot: Option<u8>,
-    last_host_heard: u64,
-    migration: Option<Migration>,
-    /// The race as started (a peer becoming host needs it).
-    setup: Option<SetupDesc>,
-    /// The car the host's last lobby shows in our slot (we ask again while it differs).
-    lobby_car: Option<String>,
-    race_type: RaceType,
-    /// The race as started restarts the one before it (a peer becoming host passes it on).
-    restart: bool,
-    /// The nick we asked for with `set_nick`, until the host's lobby shows it.
-    nick_wanted: Option<String>,
-}
-
-/// A peer's view of an election after the host went silent.
-struct Migration {
-    since: u64,
-    last_sent: u64,
-    /// Candidates heard: address -> (rank, when).
-    heard: BTreeMap<SocketAddr, ((u8, u8), u64)>,
-    /// The candidate we wait for, and since when.
-    waiting_for: Option<(SocketAddr, u64)>,
-    /// Candidates that were elected but never announced themselves.
-    dead: Vec<SocketAddr>,
-    /// Since when this peer hears too few of the session to elect anyone (see
-    /// [`Session::peer_migration`]).
-    cut_off_since: Option<u64>,
-}
-
+/// The role a session plays now (a joiner elected by migration becomes a host).
 enum Role {
-    Host(Box<Host>),
-    Peer(Box<Peer>),
+    Host(Box<HostRole>),
+    Joiner(Box<JoinerRole>),
 }
 
 /// A lockstep session: the host's or a joining peer's.
 pub struct Session {
-    /// The seeded generator of ids and tokens, in tests (see [`SessionConfig::test_seed`]).
-    ids: Option<fastrand::Rng>,
-    config: SessionConfig,
+    shared: Shared,
     role: Role,
-    stats: SessionStats,
-    out: Output,
-    secure: Option<Secure>,
 }
 
 /// The first 8 bytes of the token's SHA-256: peers learn it from the roster, so a new host can
@@ -399,20 +147,8 @@ fn token_digest(token: u64) -> u64 {
     u64::from_le_bytes([d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7]])
 }
 
-/// A random nonzero id or token: from the OS, or from the session's seeded generator in tests
-/// (see [`SessionConfig::test_seed`]).
-fn random_token(seeded: &mut Option<fastrand::Rng>) -> u64 {
-    match seeded {
-        Some(rng) => rng.u64(..) | 1,
-        None => {
-            let k = crate::net::secure::random_key();
-            u64::from_le_bytes([k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7]]) | 1
-        }
-    }
-}
-
 /// A 32-byte secret: from the OS, or from the session's seeded generator in tests.
-pub(super) fn random_key_from(seeded: &mut Option<fastrand::Rng>) -> [u8; 32] {
+fn random_key_from(seeded: &mut Option<fastrand::Rng>) -> [u8; 32] {
     match seeded {
         Some(rng) => std::array::from_fn(|_| rng.u8(..)),
         None => crate::net::secure::random_key(),
@@ -452,60 +188,136 @@ fn decode_frame(frame: &WireFrame, slots: usize) -> FrameInputs {
     }
 }
 
-impl Session {
-    /// A host for the race `setup`, itself driving `local_slot` (none: a dedicated watcher).
-    /// Human slots are those of `setup.cars` without a bot; joiners take the free ones in order.
-    pub fn host(config: SessionConfig, setup: SetupDesc, local_slot: Option<u8>) -> Session {
-        let delay = config.input_delay.unwrap_or(2);
-        let mut ids = config.test_seed.map(fastrand::Rng::with_seed);
-        let (cookie_key, secret) = (random_key_from(&mut ids), random_key_from(&mut ids));
-        Session {
+impl Shared {
+    fn new(config: SessionConfig, secure: Option<Secure>, ids: Option<fastrand::Rng>, delay: u8) -> Shared {
+        Shared {
             ids,
             stats: SessionStats {
                 input_delay_ticks: delay,
                 ..SessionStats::default()
             },
-            role: Role::Host(Box::new(Host {
-                setup,
-                local_slot,
-                peers: Vec::new(),
-                frames: Vec::new(),
-                start_ms: None,
-                local_inputs: BTreeMap::new(),
-                local_held: [0; 4],
-                sampled_below: 0,
-                snapshots: VecDeque::new(),
-                recent_hashes: VecDeque::new(),
-                tick_hashes: VecDeque::new(),
-                last_start_sent: 0,
-                race: 0,
-                race_type: RaceType::Single,
-                eliminated: 0,
-                restart: false,
-                nick: "host".into(),
-                lobby_changed: true,
-                last_lobby_sent: 0,
-                refusals: Self::refusal_table(),
-                cookies: CookieJar::new(cookie_key, b"lockrace join cookie"),
-                cookie_limit: Self::cookie_table(),
-                kicked: Vec::new(),
-                deny: Vec::new(),
-                roster_changed: true,
-                last_roster_sent: 0,
-                pair_rounds: 0,
-                roster_burst_until: 0,
-                took_over_at: None,
-                cut_off_since: None,
-                gave_up: false,
-                retire_next: 0,
-                join_second: (0, 0),
-            })),
-            secure: config
-                .join_code
-                .as_deref()
-                .map(|c| seeded_secure(Secure::host(c, secret), config.test_seed)),
+            secure,
             config,
             out: Output::default(),
+        }
+    }
+
+    /// A random nonzero id or token: from the OS, or from the session's seeded generator in
+    /// tests (see [`SessionConfig::test_seed`]).
+    fn random_token(&mut self) -> u64 {
+        match &mut self.ids {
+            Some(rng) => rng.u64(..) | 1,
+            None => {
+                let k = crate::net::secure::random_key();
+                u64::from_le_bytes([k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7]]) | 1
+            }
+        }
+    }
+
+    /// The id a packet's header carries: a role's own id with that address, or (0) the
+    /// session id.
+    fn header(&self, id: u32) -> u32 {
+        if id == 0 {
+            self.config.session_id
+        } else {
+            id
+        }
+    }
+
+    /// The bytes a packet may take: a join code's channel adds its own.
+    fn packet_limit(&self) -> usize {
+        MAX_PACKET - if self.secure.is_some() { DATA_OVERHEAD } else { 0 }
+    }
+
+    /// Sends `message` to `to` with `header` (see [`Shared::header`]; the host's answers to a
+    /// Join echo the joiner's incarnation).
+    fn push_with_header(&mut self, to: SocketAddr, header: u32, message: Message) {
+        let packet = Packet {
+            session: header,
+            message,
+        };
+        // What the channel adds must fit too: a sealed datagram over the transport's limit is
+        // refused by it.
+        let limit = self.packet_limit();
+        match packet.encode() {
+            Some(bytes) if bytes.len() <= limit => {
+                self.count_correctness_bytes(&packet.message, bytes.len());
+                let bytes = match self.secure.as_mut() {
+                    // No channel to it (yet): nothing may go there; the resends carry on later.
+                    Some(sec) => match sec.seal(&to, &bytes) {
+                        Some(sealed) => sealed,
+                        None => return,
+                    },
+                    None => bytes,
+                };
+                self.send_raw(to, bytes);
+            }
+            _ => self.stats.oversized += 1,
+        }
+    }
+
+    /// A datagram as it goes on the wire, counted.
+    fn send_raw(&mut self, to: SocketAddr, bytes: Vec<u8>) {
+        self.stats.bytes_sent += bytes.len() as u64;
+        self.stats.packets_sent += 1;
+        self.out.send.push((to, bytes));
+    }
+
+    /// Bytes of `message` (encoded as `len` bytes) that serve only correctness: see
+    /// [`SessionStats::check_bytes`] and [`SessionStats::resync_bytes`].
+    fn count_correctness_bytes(&mut self, message: &Message, len: usize) {
+        match message {
+            // Varint tick + 8-byte hash each, and the per-tick hashes (varint tick, length, 4
+            // bytes each); an empty list costs its length byte, absent tick hashes their tag,
+            // as `None` would.
+            Message::Frames {
+                hashes, tick_hashes, ..
+            } => {
+                let size = |bytes: postcard::Result<Vec<u8>>| bytes.map_or(0, |b| b.len().saturating_sub(1) as u64);
+                self.stats.check_bytes +=
+                    size(postcard::to_allocvec(hashes)) + size(postcard::to_allocvec(tick_hashes));
+            }
+            Message::ResyncRequest { .. } | Message::SnapshotAck { .. } => self.stats.check_bytes += len as u64,
+            Message::SnapshotChunk { .. } => self.stats.resync_bytes += len as u64,
+            _ => {}
+        }
+    }
+
+    /// Forgets the join code's keys of `addr` (a peer that left or was dropped).
+    fn forget_keys(&mut self, addr: &SocketAddr) {
+        if let Some(sec) = self.secure.as_mut() {
+            sec.forget(addr);
+        }
+    }
+
+    /// The join code's handshakes of this poll go out; a handshake that failed is a refusal.
+    fn drive_channels(&mut self, now: u64) -> bool {
+        let Some(sec) = self.secure.as_mut() else { return false };
+        let mut handshake = sec.take_outbox();
+        handshake.extend(sec.drive(now));
+        self.stats.auth = sec.stats().clone();
+        let failed = sec.failed();
+        for (to, bytes) in handshake {
+            self.send_raw(to, bytes);
+        }
+        failed
+    }
+}
+
+impl Session {
+    /// A host for the race `setup`, itself driving `local_slot` (none: a dedicated watcher).
+    /// Human slots are those of `setup.cars` without a bot; joiners take the free ones in order.
+    pub fn host(config: SessionConfig, setup: SetupDesc, local_slot: Option<u8>) -> Session {
+        let delay = config.input_delay.unwrap_or(INITIAL_INPUT_DELAY);
+        let mut ids = config.test_seed.map(fastrand::Rng::with_seed);
+        let (cookie_key, secret) = (random_key_from(&mut ids), random_key_from(&mut ids));
+        let secure = config
+            .join_code
+            .as_deref()
+            .map(|c| seeded_secure(Secure::host(c, secret), config.test_seed));
+        Session {
+            role: Role::Host(Box::new(HostRole::new(setup, local_slot, cookie_key))),
+            shared: Shared::new(config, secure, ids, delay),
         }
     }
 
@@ -524,84 +336,30 @@ impl Session {
         spectate: bool,
         ticket: Option<(u8, u64)>,
     ) -> Session {
-        let mut ids = config.test_seed.map(fastrand::Rng::with_seed);
-        let incarnation = random_token(&mut ids) as u32;
+        let secure = config
+            .join_code
+            .as_deref()
+            .map(|c| seeded_secure(Secure::joiner(c, host), config.test_seed));
+        let ids = config.test_seed.map(fastrand::Rng::with_seed);
+        let mut shared = Shared::new(config, secure, ids, INITIAL_INPUT_DELAY);
+        let incarnation = shared.random_token() as u32;
+        let joiner = JoinerRole::new(host, nick, car, spectate, ticket, incarnation);
         Session {
-            ids,
-            secure: config
-                .join_code
-                .as_deref()
-                .map(|c| seeded_secure(Secure::joiner(c, host), config.test_seed)),
-            stats: SessionStats {
-                input_delay_ticks: 2,
-                ..SessionStats::default()
-            },
-            role: Role::Peer(Box::new(Peer {
-                host,
-                nick: nick.into(),
-                car: car.into(),
-                spectate,
-                welcomed: false,
-                refused: false,
-                host_lost: false,
-                slot: None,
-                started: false,
-                frames: Vec::new(),
-                next_sim: 0,
-                est_start: None,
-                sampled_below: 0,
-                unacked: BTreeMap::new(),
-                own_hashes: BTreeMap::new(),
-                host_hashes: BTreeMap::new(),
-                own_tick_hashes: BTreeMap::new(),
-                host_tick_hashes: BTreeMap::new(),
-                tick_desync: None,
-                repair_tick: None,
-                checked_below: 0,
-                resync_asked: None,
-                incoming: None,
-                last_join_sent: None,
-                last_ping: 0,
-                last_clock_frame: 0,
-                last_inputs_sent: 0,
-                loaded_once: false,
-                last_loaded: None,
-                delay: 2,
-                race: None,
-                ready: true,
-                last_ready_sent: 0,
-                rejoin: ticket,
-                incarnation,
-                cookie: [0; crate::net::messages::COOKIE],
-                conn: 0,
-                joining_since: None,
-                token: 0,
-                roster: Vec::new(),
-                me: None,
-                host_slot: None,
-                last_host_heard: 0,
-                migration: None,
-                setup: None,
-                lobby_car: None,
-                race_type: RaceType::Single,
-                restart: false,
-                nick_wanted: None,
-            })),
-            config,
-            out: Output::default(),
+            role: Role::Joiner(Box::new(joiner)),
+            shared,
         }
     }
 
     /// Counters so far.
     pub fn stats(&self) -> &SessionStats {
-        &self.stats
+        &self.shared.stats
     }
 
     /// Peer: the slot and token that let this player take its slot back after a restart
     /// (once welcomed with a slot).
     pub fn ticket(&self) -> Option<(u8, u64)> {
         match &self.role {
-            Role::Peer(p) if p.welcomed && p.token != 0 => p.slot.map(|s| (s, p.token)),
+            Role::Joiner(p) if p.welcomed && p.token != 0 => p.slot.map(|s| (s, p.token)),
             _ => None,
         }
     }
@@ -609,18 +367,15 @@ impl Session {
     /// Host: whether the slot's player is away (dropped, within its grace period).
     pub fn is_away(&self, slot: u8) -> bool {
         match &self.role {
-            Role::Host(h) => h
-                .peers
-                .iter()
-                .any(|p| p.slot == Some(slot) && !p.gone && p.away_since.is_some()),
-            Role::Peer(_) => false,
+            Role::Host(h) => h.is_away(slot),
+            Role::Joiner(_) => false,
         }
     }
 
     /// Peer: the address of the host we follow.
     pub fn host_addr(&self) -> Option<SocketAddr> {
         match &self.role {
-            Role::Peer(p) => Some(p.host),
+            Role::Joiner(p) => Some(p.host),
             Role::Host(_) => None,
         }
     }
@@ -633,25 +388,24 @@ impl Session {
     /// Host: number of joined peers that are still there.
     pub fn connected_peers(&self) -> usize {
         match &self.role {
-            Role::Host(h) => h.peers.iter().filter(|p| !p.gone).count(),
-            Role::Peer(_) => 0,
+            Role::Host(h) => h.present().count(),
+            Role::Joiner(_) => 0,
         }
     }
 
     /// Host: number of joined, present peers that drive a car.
     pub fn joined_players(&self) -> usize {
         match &self.role {
-            Role::Host(h) => h.peers.iter().filter(|p| !p.gone && p.slot.is_some()).count(),
-            Role::Peer(_) => 0,
+            Role::Host(h) => h.present().filter(|p| p.slot.is_some()).count(),
+            Role::Joiner(_) => 0,
         }
     }
 
     /// Host: whether every joined, present peer holds all frames below `tick`.
     pub fn all_peers_have(&self, tick: Tick) -> bool {
-        let tick = tick.0;
         match &self.role {
-            Role::Host(h) => h.peers.iter().all(|p| p.gone || p.frames_below >= tick),
-            Role::Peer(_) => true,
+            Role::Host(h) => h.present().all(|p| p.frames_below >= tick.0),
+            Role::Joiner(_) => true,
         }
     }
 
@@ -662,7 +416,7 @@ impl Session {
             Role::Host(h) => {
                 h.local_inputs.insert(tick, wire);
             }
-            Role::Peer(p) => {
+            Role::Joiner(p) => {
                 if p.slot.is_some() && tick >= p.next_sim {
                     p.unacked.insert(tick, wire);
                 }
@@ -673,85 +427,7 @@ impl Session {
     /// Host: a snapshot of `tick`, asked for by [`Request::AdvanceTick`].
     pub fn store_snapshot(&mut self, tick: Tick, bytes: &[u8]) {
         if let Role::Host(h) = &mut self.role {
-            h.snapshots.push_back((tick.0, lz4_flex::compress_prepend_size(bytes)));
-            while h.snapshots.len() > KEPT_SNAPSHOTS {
-                h.snapshots.pop_front();
-            }
-        }
-    }
-
-    /// The id a packet to `to` carries in its header: a welcomed peer's own `conn` id between
-    /// it and the host, the joiner's incarnation in a Join, the session id between peers.
-    fn header_for(&self, to: SocketAddr) -> u32 {
-        let id = match &self.role {
-            Role::Host(h) => h.peers.iter().find(|p| p.addr == to && !p.gone).map_or(0, |p| p.conn),
-            Role::Peer(p) if to == p.host && !p.welcomed => p.incarnation,
-            Role::Peer(p) if to == p.host => p.conn,
-            Role::Peer(_) => 0,
-        };
-        if id == 0 {
-            self.config.session_id
-        } else {
-            id
-        }
-    }
-
-    /// The id packets from `from` must carry (see [`Session::header_for`]).
-    pub(super) fn expected_header(&self, from: SocketAddr) -> u32 {
-        self.header_for(from)
-    }
-
-    pub(super) fn push(&mut self, to: SocketAddr, message: Message) {
-        let header = self.header_for(to);
-        self.push_with_header(to, header, message);
-    }
-
-    /// Sends `message` with `header` in place of the usual id: the host's answers to a Join echo
-    /// the joiner's incarnation.
-    pub(super) fn push_with_header(&mut self, to: SocketAddr, header: u32, message: Message) {
-        let packet = Packet {
-            session: header,
-            message,
-        };
-        // What the channel adds must fit too: a sealed datagram over the transport's limit is
-        // refused by it.
-        let limit = MAX_PACKET - if self.secure.is_some() { DATA_OVERHEAD } else { 0 };
-        match packet.encode() {
-            Some(bytes) if bytes.len() <= limit => {
-                self.count_correctness_bytes(&packet.message, bytes.len());
-                let bytes = match self.secure.as_mut() {
-                    // No channel to it (yet): nothing may go there; the resends carry on later.
-                    Some(sec) => match sec.seal(&to, &bytes) {
-                        Some(sealed) => sealed,
-                        None => return,
-                    },
-                    None => bytes,
-                };
-                self.stats.bytes_sent += bytes.len() as u64;
-                self.stats.packets_sent += 1;
-                self.out.send.push((to, bytes));
-            }
-            _ => self.stats.oversized += 1,
-        }
-    }
-
-    /// Bytes of `message` (encoded as `len` bytes) that serve only correctness: see
-    /// [`SessionStats::check_bytes`] and [`SessionStats::resync_bytes`].
-    pub(super) fn count_correctness_bytes(&mut self, message: &Message, len: usize) {
-        match message {
-            // Varint tick + 8-byte hash each, and the per-tick hashes (varint tick, length, 4
-            // bytes each); an empty list costs its length byte, absent tick hashes their tag,
-            // as `None` would.
-            Message::Frames {
-                hashes, tick_hashes, ..
-            } => {
-                let size = |bytes: postcard::Result<Vec<u8>>| bytes.map_or(0, |b| b.len().saturating_sub(1) as u64);
-                self.stats.check_bytes +=
-                    size(postcard::to_allocvec(hashes)) + size(postcard::to_allocvec(tick_hashes));
-            }
-            Message::ResyncRequest { .. } | Message::SnapshotAck { .. } => self.stats.check_bytes += len as u64,
-            Message::SnapshotChunk { .. } => self.stats.resync_bytes += len as u64,
-            _ => {}
+            h.store_snapshot(tick.0, bytes);
         }
     }
 
@@ -759,142 +435,85 @@ impl Session {
     /// what to do.
     pub fn poll(&mut self, now: u64, inbound: &[(SocketAddr, Vec<u8>)]) -> Output {
         for (from, bytes) in inbound {
-            self.stats.bytes_received += bytes.len() as u64;
-            let opened;
-            let bytes = match self.secure.as_mut() {
-                Some(sec) => match sec.open(now, *from, bytes) {
-                    Inbound::Data(payload) => {
-                        opened = payload;
-                        &opened
-                    }
-                    Inbound::Handshake => continue,
-                    Inbound::Dropped(_) => {
-                        self.stats.packets_rejected += 1;
-                        continue;
-                    }
-                },
-                None => bytes,
-            };
-            match Packet::decode(bytes) {
-                Ok(packet) => {
-                    if self.handle(now, *from, packet) {
-                        self.stats.packets_received += 1;
-                    } else {
-                        self.stats.packets_rejected += 1;
-                    }
-                }
-                Err(DecodeError::Version(theirs)) => {
-                    self.stats.packets_rejected += 1;
-                    self.other_version(now, *from, theirs, bytes);
-                }
-                Err(_) => self.stats.packets_rejected += 1,
-            }
+            self.receive(now, *from, bytes);
         }
-        if self.is_host() {
-            self.host_tick(now);
-        } else {
-            self.peer_tick(now);
-        }
-        if let Some(sec) = self.secure.as_mut() {
-            let mut handshake = sec.take_outbox();
-            handshake.extend(sec.drive(now));
-            for (to, bytes) in handshake {
-                self.stats.bytes_sent += bytes.len() as u64;
-                self.stats.packets_sent += 1;
-                self.out.send.push((to, bytes));
-            }
-            self.stats.auth = sec.stats().clone();
-            if sec.failed() {
-                if let Role::Peer(p) = &mut self.role {
-                    if !p.refused {
-                        p.refused = true;
-                        self.out.events.push(Event::Refused(RefuseReason::WrongCode));
-                    }
-                }
-            }
-        }
-        std::mem::take(&mut self.out)
-    }
-
-    /// A packet of another protocol version. The host answers an unknown sender with a refusal
-    /// in a frozen form every version can read: the header (echoing the id the datagram's
-    /// header carried), then `REFUSE:` and a text, cut to fit: the answer is never larger than
-    /// the datagram (a spoofed one cannot be amplified), and goes out at most once a second per
-    /// IP prefix and 20 times a second in all. A peer shows such a refusal from its host when it
-    /// echoes its own Join.
-    pub(super) fn other_version(&mut self, now: u64, from: SocketAddr, theirs: u8, bytes: &[u8]) {
-        let echoed = bytes
-            .get(3..HEADER_LEN)
-            .map_or(0, |b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]));
-        match &mut self.role {
+        let sh = &mut self.shared;
+        let take_over = match &mut self.role {
             Role::Host(h) => {
-                if h.peers.iter().any(|p| p.addr == from) {
+                h.tick(sh, now);
+                false
+            }
+            Role::Joiner(p) => p.tick(sh, now),
+        };
+        if take_over {
+            self.become_host(now);
+        }
+        if self.shared.drive_channels(now) {
+            if let Role::Joiner(p) = &mut self.role {
+                p.refuse(&mut self.shared, RefuseReason::WrongCode);
+            }
+        }
+        std::mem::take(&mut self.shared.out)
+    }
+
+    /// One datagram: opened (with a join code), decoded and handed to the role, counted.
+    fn receive(&mut self, now: u64, from: SocketAddr, bytes: &[u8]) {
+        let sh = &mut self.shared;
+        sh.stats.bytes_received += bytes.len() as u64;
+        let opened;
+        let bytes = match sh.secure.as_mut() {
+            Some(sec) => match sec.open(now, from, bytes) {
+                Inbound::Data(payload) => {
+                    opened = payload;
+                    &opened
+                }
+                Inbound::Handshake => return,
+                Inbound::Dropped(_) => {
+                    sh.stats.packets_rejected += 1;
                     return;
                 }
-                let text = format!(
-                    "REFUSE:protocol {PROTOCOL_VERSION}, yours {theirs} (host runs lockrace {})",
-                    self.config.program
-                );
-                let room = bytes.len().saturating_sub(HEADER_LEN);
-                // Too short to say anything useful: no answer at all.
-                if room < "REFUSE:protocol 255".len() || !h.refusals.allow(now, from.ip()) {
-                    return;
-                }
-                let mut out = Vec::with_capacity(HEADER_LEN + room);
-                out.extend_from_slice(&MAGIC);
-                out.push(PROTOCOL_VERSION);
-                out.extend_from_slice(&echoed.to_le_bytes());
-                out.extend_from_slice(&text.as_bytes()[..text.len().min(room)]);
-                self.stats.bytes_sent += out.len() as u64;
-                self.stats.packets_sent += 1;
-                self.out.send.push((from, out));
-            }
-            Role::Peer(p) => {
-                let body = bytes.get(HEADER_LEN..).unwrap_or_default();
-                if from == p.host && !p.refused && !p.welcomed && echoed == p.incarnation {
-                    if let Some(reason) = body.strip_prefix(b"REFUSE:") {
-                        p.refused = true;
-                        let reason = String::from_utf8_lossy(&reason[..reason.len().min(300)]).into_owned();
-                        self.out.events.push(Event::Refused(RefuseReason::Host(reason)));
-                    }
+            },
+            None => bytes,
+        };
+        match Packet::decode(bytes) {
+            Ok(packet) => {
+                let accepted = match &mut self.role {
+                    Role::Host(h) => h.handle(sh, now, from, packet),
+                    Role::Joiner(p) => p.handle(sh, now, from, packet),
+                };
+                if accepted {
+                    sh.stats.packets_received += 1;
+                } else {
+                    sh.stats.packets_rejected += 1;
                 }
             }
-        }
-    }
-
-    /// Host: the version refusals' limits.
-    pub(super) fn refusal_table() -> RateTable {
-        RateTable::new(1.0, 1000.0, 20, 1024)
-    }
-
-    /// Host: the cookie answers' limits (a joiner needs one or two).
-    pub(super) fn cookie_table() -> RateTable {
-        RateTable::new(4.0, 250.0, 64, 1024)
-    }
-
-    /// Handles one decoded packet; false when it was not acceptable here.
-    pub(super) fn handle(&mut self, now: u64, from: SocketAddr, packet: Packet) -> bool {
-        if let Message::Ping { stamp } = packet.message {
-            // Answered only for a member of this session: a ping from anyone else (a spoofed
-            // source, a stranger) is dropped, so the host reflects nothing at addresses that
-            // never joined (issue 15). A member's ping proves it is there like any other
-            // packet: in the lobby its Ready comes only every 500 ms, and a few lost in a row
-            // must not make it "silent". Only hosts are pinged.
-            if !self.is_host() || packet.session != self.expected_header(from) {
-                return false;
+            Err(DecodeError::Version(theirs)) => {
+                sh.stats.packets_rejected += 1;
+                match &mut self.role {
+                    Role::Host(h) => h.other_version(sh, now, from, theirs, bytes),
+                    Role::Joiner(p) => p.other_version(sh, from, bytes),
+                }
             }
-            let Role::Host(h) = &mut self.role else { return false };
-            let Some(p) = h.peers.iter_mut().find(|p| p.addr == from && !p.gone) else {
-                return false;
-            };
-            p.last_heard = now;
-            self.push(from, Message::Pong { stamp });
-            return true;
-        }
-        if self.is_host() {
-            self.host_handle(now, from, packet)
-        } else {
-            self.peer_handle(now, from, packet)
+            Err(_) => sh.stats.packets_rejected += 1,
         }
     }
+
+    /// This peer takes the host's place (see [`JoinerRole::host_from_here`]).
+    fn become_host(&mut self, now: u64) {
+        let Role::Joiner(p) = &self.role else { return };
+        let Some(host) = p.host_from_here(&mut self.shared, now) else {
+            return;
+        };
+        self.role = Role::Host(Box::new(host));
+        if let Some(sec) = self.shared.secure.as_mut() {
+            sec.become_host();
+        }
+    }
+}
+
+/// The id the header of a packet of another protocol version echoes (bytes 3..7).
+fn echoed_header(bytes: &[u8]) -> u32 {
+    bytes
+        .get(3..HEADER_LEN)
+        .map_or(0, |b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
 }

@@ -4,43 +4,32 @@
 
 use super::*;
 
-impl Session {
+impl HostRole {
     /// A player coming back from `from` (a restarted process) with its slot's token: it gets the
     /// slot again and, once it answers, a snapshot and the frames since. A wrong token, a slot
     /// never held or one whose grace period ended is refused.
-    pub(super) fn host_rejoin(
-        &mut self,
-        now: u64,
-        from: SocketAddr,
-        (slot, token): (u8, u64),
-        nick: &str,
-        incarnation: u32,
-        echo: u32,
-    ) -> bool {
-        let session = self.config.session_id;
-        let Role::Host(h) = &mut self.role else { return false };
-        let found = h
+    pub(super) fn rejoin(&mut self, sh: &mut Shared, now: u64, from: SocketAddr, join: &JoinAsk<'_>) -> bool {
+        let Some((slot, token)) = join.rejoin else { return false };
+        let (nick, incarnation, echo) = (join.nick, join.incarnation, join.echo);
+        let found = self
             .peers
             .iter()
             .position(|p| p.slot == Some(slot) && !p.gone && token != 0 && p.token_digest == token_digest(token));
         let Some(i) = found else {
-            self.push_with_header(
-                from,
-                echo,
-                Message::Refuse {
-                    reason: RefuseReason::SlotNotYours { slot }.to_string(),
-                },
-            );
+            let refuse = Message::Refuse {
+                reason: RefuseReason::SlotNotYours { slot }.to_string(),
+            };
+            sh.push_with_header(from, echo, refuse);
             return true;
         };
-        let next = h.frames.len() as u32;
-        let running = h.start_ms.is_some();
-        let p = &mut h.peers[i];
+        let next = self.frames.len() as u32;
+        let running = self.start_ms.is_some();
+        // A new id with the new process: the old one's packets no longer pass.
+        let conn = sh.random_token() as u32;
+        let p = &mut self.peers[i];
         p.token = token;
         p.incarnation = incarnation;
-        // A new id with the new process: the old one's packets no longer pass.
-        p.conn = random_token(&mut self.ids) as u32;
-        let conn = p.conn;
+        p.conn = conn;
         let old = std::mem::replace(&mut p.addr, from);
         p.nick = nick.into();
         p.last_heard = now;
@@ -52,24 +41,19 @@ impl Session {
         p.frames_below = 0;
         p.inputs.clear();
         p.inputs_below = next;
-        h.roster_changed = true;
-        h.lobby_changed = true;
-        self.stats.rejoins += 1;
+        self.roster_changed = true;
+        self.lobby_changed = true;
+        sh.stats.rejoins += 1;
         if old != from {
-            if let Some(sec) = self.secure.as_mut() {
-                sec.forget(&old);
-            }
+            sh.forget_keys(&old);
         }
-        self.push_with_header(
-            from,
-            echo,
-            Message::Welcome {
-                slot: Some(slot),
-                token,
-                session,
-                conn,
-            },
-        );
+        let welcome = Message::Welcome {
+            slot: Some(slot),
+            token,
+            session: sh.config.session_id,
+            conn,
+        };
+        sh.push_with_header(from, echo, welcome);
         true
     }
 }

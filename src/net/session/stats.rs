@@ -73,3 +73,14 @@ pub struct SessionStats {
     /// Peers removed by the host (host).
     pub kicked: u32,
 }
+
+impl SessionStats {
+    /// A desync found at `tick`: counted, and its tick remembered (the first few).
+    pub(super) fn count_desync(&mut self, tick: u32) {
+        self.desyncs_detected += 1;
+        self.last_desync_tick = Some(tick);
+        if self.desync_ticks.len() < MAX_DESYNC_TICKS {
+            self.desync_ticks.push(tick);
+        }
+    }
+}

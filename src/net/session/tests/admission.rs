@@ -317,7 +317,7 @@ fn regression_with_a_code_no_member_can_read_or_forge_anothers_traffic() {
     }
     .encode()
     .unwrap();
-    let bob = ends[2].1.secure.as_mut().unwrap();
+    let bob = ends[2].1.shared.secure.as_mut().unwrap();
     let as_ann = bob.seal(&addr(1), &inputs).unwrap();
     // And a candidacy towards Ann, as if from Cy: his key with Ann is not Cy's.
     let migrate = Packet {
@@ -343,10 +343,10 @@ fn regression_with_a_code_no_member_can_read_or_forge_anothers_traffic() {
     );
     assert_eq!(stats(&ends, 1).bad_mac, ann_bad + 1, "Ann opened Bob's forgery as Cy's");
     // Cy's real pairwise channel to Ann works.
-    let cy = ends[3].1.secure.as_mut().unwrap();
+    let cy = ends[3].1.shared.secure.as_mut().unwrap();
     let real = cy.seal(&addr(2), &migrate).unwrap();
     assert!(matches!(
-        ends[1].1.secure.as_mut().unwrap().open(3000, addr(4), &real),
+        ends[1].1.shared.secure.as_mut().unwrap().open(3000, addr(4), &real),
         Inbound::Data(_)
     ));
     // Spoofed plain packets (a Leave, a version REFUSE) from Ann's or the host's address do nothing.
@@ -372,7 +372,7 @@ fn regression_with_a_code_no_member_can_read_or_forge_anothers_traffic() {
 fn regression_a_roster_that_overtakes_the_welcome_is_sent_again_soon() {
     let mut host = two_slot_host();
     let mut joiner = Session::join(SessionConfig::default(), addr(1), "ann", "coupe", false);
-    let has_roster = |j: &Session| matches!(&j.role, Role::Peer(p) if p.me.is_some());
+    let has_roster = |j: &Session| matches!(&j.role, Role::Joiner(p) if p.me.is_some());
     let mut to_host = joiner.poll(0, &[]).send;
     let mut first_roster_dropped = false;
     for now in (10..400u64).step_by(10) {

@@ -76,7 +76,7 @@ fn join_packet(host: &Session, now: u64, from: SocketAddr, nick: &str, rejoin: O
 fn cookie_of(host: &Session, now: u64, from: SocketAddr) -> [u8; crate::net::messages::COOKIE] {
     match &host.role {
         Role::Host(h) => h.cookies.issue(now, &from),
-        Role::Peer(_) => panic!("not a host"),
+        Role::Joiner(_) => panic!("not a host"),
     }
 }
 
@@ -110,7 +110,7 @@ fn welcome_conn(out: &Output, to: SocketAddr) -> Option<u32> {
 
 fn incarnation_of(joiner: &Session) -> u32 {
     match &joiner.role {
-        Role::Peer(p) => p.incarnation,
+        Role::Joiner(p) => p.incarnation,
         Role::Host(_) => panic!("not a joiner"),
     }
 }
@@ -452,7 +452,7 @@ fn regression_a_snapshot_in_the_lobby_is_not_loaded() {
     };
     let out = joiner.poll(10, &[(host, chunk.encode().unwrap())]);
     assert!(out.requests.is_empty(), "{:?}", out.requests);
-    let Role::Peer(p) = &joiner.role else {
+    let Role::Joiner(p) = &joiner.role else {
         panic!("a joiner")
     };
     assert!(p.frames.is_empty() && !p.loaded_once);
