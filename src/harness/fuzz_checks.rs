@@ -9,7 +9,7 @@ use std::sync::OnceLock;
 use crate::assets::Assets;
 use crate::baseline::wire::Datagram;
 use crate::net::discovery::DiscoveryPacket;
-use crate::net::messages::{CodedFrames, CodedInputs, Message, Packet, WireFrame, MAX_PACKET};
+use crate::net::messages::{CodedFrames, CodedInputs, Frames, Inputs, Message, Packet, WireFrame, MAX_PACKET};
 use crate::net::secure::{Inbound, Reject, Secure};
 use crate::record::replay::{info, verify};
 use crate::sim::hash::hash_bytes;
@@ -53,7 +53,7 @@ fn equivalent(a: &Datagram, b: &Datagram) -> bool {
 /// datagram's first bytes, as a receiver's may be anything), and re-encode to the same bits.
 fn check_coded_inputs(message: &Message, data: &[u8]) {
     match message {
-        Message::Frames { frames, .. } => {
+        Message::Frames(Frames { frames, .. }) => {
             let header = frames.check().expect("a decoded packet's frames are well-formed");
             let slots = header.slots as usize;
             let reference = WireFrame {
@@ -75,7 +75,7 @@ fn check_coded_inputs(message: &Message, data: &[u8]) {
                 assert_eq!(&again, frames, "the frames' code is not the one the encoder writes");
             }
         }
-        Message::Inputs { inputs, .. } => {
+        Message::Inputs(Inputs { inputs, .. }) => {
             let decoded = inputs.decode().expect("a decoded packet's inputs decode");
             assert_eq!(
                 &CodedInputs::encode(&decoded).expect("decoded inputs re-encode"),

@@ -86,14 +86,14 @@ fn attack(net: &MemoryNet, attacker: SocketAddr, k: u64, session: u32) {
 /// from its own spoofed address (10.66.x.y, which no endpoint has), plain or as a join code's
 /// hello; returns the bytes injected.
 fn spoof_joins(net: &MemoryNet, host: SocketAddr, now: u64, total: u32) -> u64 {
-    use crate::net::messages::{Message, Packet};
+    use crate::net::messages::{Join, Message, Packet};
     let (first, last) = (now * total as u64 / 1000, (now + 1) * total as u64 / 1000);
     let mut bytes = 0;
     for k in first..last {
         let from = SocketAddr::from(([10, 66, (k >> 8) as u8, k as u8], 4000 + (k % 5) as u16));
         let join = Packet {
             session: k as u32,
-            message: Message::Join {
+            message: Message::Join(Join {
                 program: env!("CARGO_PKG_VERSION").into(),
                 assets: 0,
                 nick: "phantom".into(),
@@ -102,7 +102,7 @@ fn spoof_joins(net: &MemoryNet, host: SocketAddr, now: u64, total: u32) -> u64 {
                 rejoin: None,
                 incarnation: k as u32,
                 cookie: [k as u8; crate::net::messages::COOKIE],
-            },
+            }),
         }
         .encode()
         .expect("a Join fits");

@@ -95,221 +95,315 @@ pub struct SetupDesc {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum Message {
     /// Joiner -> host: the first packet.
-    Join {
-        /// Program version.
-        program: String,
-        /// Asset fingerprint.
-        assets: u64,
-        /// Nick.
-        nick: String,
-        /// Car wanted.
-        car: String,
-        /// Watch only.
-        spectate: bool,
-        /// Coming back to a race in progress: the slot held before and its token (from
-        /// `Welcome`).
-        rejoin: Option<(u8, u64)>,
-        /// Random per joining process: a Join from a known address with another one comes from
-        /// a restarted process there, not a repeat of the first Join. The Join's header carries
-        /// it too (in place of a session id) and the host's answers echo it there, so a
-        /// joiner believes only answers to its own Join.
-        incarnation: u32,
-        /// The host's [`Message::Cookie`] for this address (zeros at first): a Join is listed
-        /// only once it echoes one, which proves its sender receives at its address.
-        cookie: [u8; COOKIE],
-    },
+    Join(Join),
     /// Host -> an unproven joiner: echo this in the Join. Stateless on the host and smaller
     /// than any Join, so a Join from a spoofed address makes the host send less than it got.
-    Cookie {
-        /// Keyed digest of the address and a time bucket.
-        cookie: [u8; COOKIE],
-    },
+    Cookie(Cookie),
     /// Host -> joiner: accepted, with its slot (none: spectator).
-    Welcome {
-        /// Player slot.
-        slot: Option<u8>,
-        /// Secret that lets this player take its slot back after a drop (0: spectator).
-        token: u64,
-        /// The session id: what packets between peers carry.
-        session: u32,
-        /// This peer's own id with the host: what packets between the two carry from now on,
-        /// so no other member can pass for it (or for the host towards it) without a code.
-        conn: u32,
-    },
+    Welcome(Welcome),
     /// Host -> joiner: refused, and why.
-    Refuse {
-        /// What differs or is wrong.
-        reason: String,
-    },
+    Refuse(Refuse),
     /// Host -> all: race number `race` starts at tick 0 with this setup.
-    Start {
-        /// Race number in the event (0 first).
-        race: u16,
-        /// Single race, tournament or knock-out.
-        race_type: RaceType,
-        /// The race.
-        setup: SetupDesc,
-        /// Hash interval (ticks).
-        hash_every: u16,
-        /// The host restarted the race before this one (race number `race - 1`): the same race
-        /// of the event run again from tick 0, so its result replaces that one's.
-        restart: bool,
-    },
+    Start(Start),
     /// Peer -> host: its inputs from `first_tick` on, and the frames it has.
-    Inputs {
-        /// Race number they belong to.
-        race: u16,
-        /// Tick of the first input.
-        first_tick: u32,
-        /// Inputs for consecutive ticks (at most [`MAX_INPUTS`]).
-        inputs: CodedInputs,
-        /// The peer holds every frame below `first_tick + frames_below` (an offset: usually a
-        /// few ticks below, so one byte).
-        frames_below: i32,
-    },
+    Inputs(Inputs),
     /// Host -> peer: confirmed frames from `first_tick` on, and the latest state hash.
-    Frames {
-        /// Race number they belong to.
-        race: u16,
-        /// Tick of the first frame.
-        first_tick: u32,
-        /// Consecutive frames (at most [`MAX_FRAMES`] of at most [`MAX_SLOTS`] inputs),
-        /// coded against the frame before `first_tick` or neutral inputs.
-        frames: CodedFrames,
-        /// The host's state hashes (tick less `first_tick`, hash) this peer may still lack,
-        /// oldest first, at most [`MAX_HASHES`]: each rides until the peer acknowledges frames
-        /// 10 ticks past it.
-        #[serde(deserialize_with = "at_most::<_, _, MAX_HASHES>")]
-        hashes: Vec<(i32, u64)>,
-        /// The host's per-tick hashes not yet sent to this peer (the newest
-        /// [`MAX_TICK_HASHES`] at most): compared every tick, so a desync is found at the tick
-        /// it happens. Sent once each; a lost one is never compared, the next one is.
-        tick_hashes: Option<TickHashes>,
-        /// Host inputs received from this peer up to `first_tick + inputs_below` (exclusive).
-        inputs_below: u32,
-        /// Input delay the host asks for (ticks); 0: each peer adapts its own to its round trip.
-        input_delay: u8,
-    },
+    Frames(Frames),
     /// Peer -> host: my state differs at this tick: send a snapshot.
-    ResyncRequest {
-        /// The mismatching tick.
-        tick: u32,
-    },
+    ResyncRequest(ResyncRequest),
     /// Host -> peer: one chunk of an lz4-compressed snapshot.
-    SnapshotChunk {
-        /// Tick of the snapshot.
-        tick: u32,
-        /// Chunk index.
-        index: u16,
-        /// Number of chunks.
-        count: u16,
-        /// xxh3 of the whole compressed snapshot.
-        checksum: u64,
-        /// Chunk bytes.
-        #[serde(deserialize_with = "at_most::<_, _, CHUNK>")]
-        data: Vec<u8>,
-    },
+    SnapshotChunk(SnapshotChunk),
     /// Peer -> host: snapshot received and loaded.
-    SnapshotAck {
-        /// Its tick.
-        tick: u32,
-    },
+    SnapshotAck(SnapshotAck),
     /// Round-trip probe.
-    Ping {
-        /// Sender's clock (ms).
-        stamp: u64,
-    },
+    Ping(Ping),
     /// Answer to a probe.
-    Pong {
-        /// The probe's stamp.
-        stamp: u64,
-    },
+    Pong(Pong),
     /// Leaving.
     Leave,
     /// Peer -> host: a chat line.
-    Chat {
-        /// The text (at most 200 bytes).
-        text: String,
-    },
+    Chat(Chat),
     /// Host -> all: a chat line and who said it.
-    ChatRelay {
-        /// Speaker's nick.
-        from: String,
-        /// The text.
-        text: String,
-    },
+    ChatRelay(ChatRelay),
     /// Peer -> host: ready (or not) to start.
-    Ready {
-        /// Ready.
-        ready: bool,
-    },
+    Ready(Ready),
     /// Host -> each peer: every peer of the session as the host sees it (address and slot),
     /// which one the receiver is, and the host's own slot; peers need it to elect a new host.
-    Roster {
-        /// Race number.
-        race: u16,
-        /// The peers (the host not among them), players first: address, slot, and a digest of
-        /// the slot's token (the first 8 bytes of its SHA-256; 0 for spectators), so that a
-        /// new host after a migration can still check a returning player's token.
-        #[serde(deserialize_with = "at_most::<_, _, MAX_ROSTER>")]
-        members: Vec<(std::net::SocketAddr, Option<u8>, u64)>,
-        /// Index of the receiver in `members`.
-        you: u8,
-        /// The host's own slot.
-        host_slot: Option<u8>,
-    },
+    Roster(Roster),
     /// Peer -> peers, when the host is silent: my candidacy for the host's place.
-    Migrate {
-        /// Race number.
-        race: u16,
-        /// My slot.
-        slot: Option<u8>,
-        /// My last compared hash matched the host's and no resync is pending.
-        in_sync: bool,
-        /// The tick my sim is at.
-        tick: u32,
-    },
+    Migrate(Migrate),
     /// The elected peer -> peers: I host from my state at `tick` (a snapshot follows).
-    NewHost {
-        /// Race number.
-        race: u16,
-        /// The tick the race continues from.
-        tick: u32,
-    },
+    NewHost(NewHost),
     /// Host -> all: the lobby as it stands.
-    Lobby {
-        /// Players and spectators.
-        #[serde(deserialize_with = "at_most::<_, _, MAX_LOBBY>")]
-        players: Vec<LobbyEntry>,
-        /// The race the host will start.
-        setup: SetupDesc,
-        /// Race type.
-        race_type: RaceType,
-    },
+    Lobby(Lobby),
     /// Peer -> host, in the lobby: the car I want (repeated with `Ready` while the host's
     /// lobby shows another).
-    Car {
-        /// Car name.
-        car: String,
-    },
+    Car(Car),
     /// Host -> one member, inside its sealed channel (join code only): the keys of its
     /// channels to other members, one per pair, issued by the host; so the traffic between
     /// two members (an election, the new host's) is sealed with a key only they share.
-    PairKeys {
-        /// The receiver's own address as the host sees it (the keys are derived with it).
-        you: std::net::SocketAddr,
-        /// The other member's address (as the host sees it) and the pair's key.
-        #[serde(deserialize_with = "at_most::<_, _, MAX_PAIR_KEYS>")]
-        keys: Vec<(std::net::SocketAddr, [u8; 32])>,
-    },
+    PairKeys(PairKeys),
     /// Host -> a peer: you were removed by the host and may not come back to this session.
     Kicked,
     /// Peer -> host, in the lobby: call me this from now on (repeated with `Ready` until the
     /// host's lobby shows it; a nick another member has is not taken).
-    Nick {
-        /// The new nick.
-        nick: String,
-    },
+    Nick(Nick),
+}
+
+/// Joiner -> host: the first packet.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Join {
+    /// Program version.
+    pub program: String,
+    /// Asset fingerprint.
+    pub assets: u64,
+    /// Nick.
+    pub nick: String,
+    /// Car wanted.
+    pub car: String,
+    /// Watch only.
+    pub spectate: bool,
+    /// Coming back to a race in progress: the slot held before and its token (from
+    /// `Welcome`).
+    pub rejoin: Option<(u8, u64)>,
+    /// Random per joining process: a Join from a known address with another one comes from
+    /// a restarted process there, not a repeat of the first Join. The Join's header carries
+    /// it too (in place of a session id) and the host's answers echo it there, so a
+    /// joiner believes only answers to its own Join.
+    pub incarnation: u32,
+    /// The host's [`Message::Cookie`] for this address (zeros at first): a Join is listed
+    /// only once it echoes one, which proves its sender receives at its address.
+    pub cookie: [u8; COOKIE],
+}
+
+/// Host -> an unproven joiner: echo this in the Join. Stateless on the host and smaller
+/// than any Join, so a Join from a spoofed address makes the host send less than it got.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Cookie {
+    /// Keyed digest of the address and a time bucket.
+    pub cookie: [u8; COOKIE],
+}
+
+/// Host -> joiner: accepted, with its slot (none: spectator).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Welcome {
+    /// Player slot.
+    pub slot: Option<u8>,
+    /// Secret that lets this player take its slot back after a drop (0: spectator).
+    pub token: u64,
+    /// The session id: what packets between peers carry.
+    pub session: u32,
+    /// This peer's own id with the host: what packets between the two carry from now on,
+    /// so no other member can pass for it (or for the host towards it) without a code.
+    pub conn: u32,
+}
+
+/// Host -> joiner: refused, and why.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Refuse {
+    /// What differs or is wrong.
+    pub reason: String,
+}
+
+/// Host -> all: race number `race` starts at tick 0 with this setup.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Start {
+    /// Race number in the event (0 first).
+    pub race: u16,
+    /// Single race, tournament or knock-out.
+    pub race_type: RaceType,
+    /// The race.
+    pub setup: SetupDesc,
+    /// Hash interval (ticks).
+    pub hash_every: u16,
+    /// The host restarted the race before this one (race number `race - 1`): the same race
+    /// of the event run again from tick 0, so its result replaces that one's.
+    pub restart: bool,
+}
+
+/// Peer -> host: its inputs from `first_tick` on, and the frames it has.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Inputs {
+    /// Race number they belong to.
+    pub race: u16,
+    /// Tick of the first input.
+    pub first_tick: u32,
+    /// Inputs for consecutive ticks (at most [`MAX_INPUTS`]).
+    pub inputs: CodedInputs,
+    /// The peer holds every frame below `first_tick + frames_below` (an offset: usually a
+    /// few ticks below, so one byte).
+    pub frames_below: i32,
+}
+
+/// Host -> peer: confirmed frames from `first_tick` on, and the latest state hash.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Frames {
+    /// Race number they belong to.
+    pub race: u16,
+    /// Tick of the first frame.
+    pub first_tick: u32,
+    /// Consecutive frames (at most [`MAX_FRAMES`] of at most [`MAX_SLOTS`] inputs),
+    /// coded against the frame before `first_tick` or neutral inputs.
+    pub frames: CodedFrames,
+    /// The host's state hashes (tick less `first_tick`, hash) this peer may still lack,
+    /// oldest first, at most [`MAX_HASHES`]: each rides until the peer acknowledges frames
+    /// 10 ticks past it.
+    #[serde(deserialize_with = "at_most::<_, _, MAX_HASHES>")]
+    pub hashes: Vec<(i32, u64)>,
+    /// The host's per-tick hashes not yet sent to this peer (the newest
+    /// [`MAX_TICK_HASHES`] at most): compared every tick, so a desync is found at the tick
+    /// it happens. Sent once each; a lost one is never compared, the next one is.
+    pub tick_hashes: Option<TickHashes>,
+    /// Host inputs received from this peer up to `first_tick + inputs_below` (exclusive).
+    pub inputs_below: u32,
+    /// Input delay the host asks for (ticks); 0: each peer adapts its own to its round trip.
+    pub input_delay: u8,
+}
+
+/// Peer -> host: my state differs at this tick: send a snapshot.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ResyncRequest {
+    /// The mismatching tick.
+    pub tick: u32,
+}
+
+/// Host -> peer: one chunk of an lz4-compressed snapshot.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SnapshotChunk {
+    /// Tick of the snapshot.
+    pub tick: u32,
+    /// Chunk index.
+    pub index: u16,
+    /// Number of chunks.
+    pub count: u16,
+    /// xxh3 of the whole compressed snapshot.
+    pub checksum: u64,
+    /// Chunk bytes.
+    #[serde(deserialize_with = "at_most::<_, _, CHUNK>")]
+    pub data: Vec<u8>,
+}
+
+/// Peer -> host: snapshot received and loaded.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SnapshotAck {
+    /// Its tick.
+    pub tick: u32,
+}
+
+/// Round-trip probe.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Ping {
+    /// Sender's clock (ms).
+    pub stamp: u64,
+}
+
+/// Answer to a probe.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Pong {
+    /// The probe's stamp.
+    pub stamp: u64,
+}
+
+/// Peer -> host: a chat line.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Chat {
+    /// The text (at most 200 bytes).
+    pub text: String,
+}
+
+/// Host -> all: a chat line and who said it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ChatRelay {
+    /// Speaker's nick.
+    pub from: String,
+    /// The text.
+    pub text: String,
+}
+
+/// Peer -> host: ready (or not) to start.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Ready {
+    /// Ready.
+    pub ready: bool,
+}
+
+/// Host -> each peer: every peer of the session as the host sees it (address and slot),
+/// which one the receiver is, and the host's own slot; peers need it to elect a new host.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Roster {
+    /// Race number.
+    pub race: u16,
+    /// The peers (the host not among them), players first: address, slot, and a digest of
+    /// the slot's token (the first 8 bytes of its SHA-256; 0 for spectators), so that a
+    /// new host after a migration can still check a returning player's token.
+    #[serde(deserialize_with = "at_most::<_, _, MAX_ROSTER>")]
+    pub members: Vec<(std::net::SocketAddr, Option<u8>, u64)>,
+    /// Index of the receiver in `members`.
+    pub you: u8,
+    /// The host's own slot.
+    pub host_slot: Option<u8>,
+}
+
+/// Peer -> peers, when the host is silent: my candidacy for the host's place.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Migrate {
+    /// Race number.
+    pub race: u16,
+    /// My slot.
+    pub slot: Option<u8>,
+    /// My last compared hash matched the host's and no resync is pending.
+    pub in_sync: bool,
+    /// The tick my sim is at.
+    pub tick: u32,
+}
+
+/// The elected peer -> peers: I host from my state at `tick` (a snapshot follows).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NewHost {
+    /// Race number.
+    pub race: u16,
+    /// The tick the race continues from.
+    pub tick: u32,
+}
+
+/// Host -> all: the lobby as it stands.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Lobby {
+    /// Players and spectators.
+    #[serde(deserialize_with = "at_most::<_, _, MAX_LOBBY>")]
+    pub players: Vec<LobbyEntry>,
+    /// The race the host will start.
+    pub setup: SetupDesc,
+    /// Race type.
+    pub race_type: RaceType,
+}
+
+/// Peer -> host, in the lobby: the car I want (repeated with `Ready` while the host's
+/// lobby shows another).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Car {
+    /// Car name.
+    pub car: String,
+}
+
+/// Host -> one member, inside its sealed channel (join code only): the keys of its
+/// channels to other members, one per pair, issued by the host; so the traffic between
+/// two members (an election, the new host's) is sealed with a key only they share.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PairKeys {
+    /// The receiver's own address as the host sees it (the keys are derived with it).
+    pub you: std::net::SocketAddr,
+    /// The other member's address (as the host sees it) and the pair's key.
+    #[serde(deserialize_with = "at_most::<_, _, MAX_PAIR_KEYS>")]
+    pub keys: Vec<(std::net::SocketAddr, [u8; 32])>,
+}
+
+/// Peer -> host, in the lobby: call me this from now on (repeated with `Ready` until the
+/// host's lobby shows it; a nick another member has is not taken).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Nick {
+    /// The new nick.
+    pub nick: String,
 }
 
 /// One person in the lobby.
@@ -395,35 +489,35 @@ pub fn tick_offset(first: u32, tick: u32) -> i32 {
 impl Message {
     fn validate(&self) -> Result<(), DecodeError> {
         let (ok, field) = match self {
-            Message::Join {
+            Message::Join(Join {
                 program,
                 nick,
                 car,
                 rejoin,
                 ..
-            } => (
+            }) => (
                 program.len() <= MAX_NAME
                     && name_ok(nick)
                     && name_ok(car)
                     && rejoin.is_none_or(|(s, _)| (s as usize) < MAX_SLOTS),
                 "join names",
             ),
-            Message::Refuse { reason } => (reason.len() <= 400, "reason"),
-            Message::Start {
+            Message::Refuse(Refuse { reason }) => (reason.len() <= 400, "reason"),
+            Message::Start(Start {
                 setup,
                 hash_every,
                 race_type,
                 ..
-            } => (setup_ok(setup) && *hash_every > 0 && race_type_ok(race_type), "setup"),
-            Message::Chat { text } => (text.len() <= MAX_CHAT, "chat"),
-            Message::Car { car } => (name_ok(car), "car"),
-            Message::Nick { nick } => (name_ok(nick), "nick"),
-            Message::ChatRelay { from, text } => (name_ok(from) && text.len() <= MAX_CHAT, "chat"),
-            Message::Lobby {
+            }) => (setup_ok(setup) && *hash_every > 0 && race_type_ok(race_type), "setup"),
+            Message::Chat(Chat { text }) => (text.len() <= MAX_CHAT, "chat"),
+            Message::Car(Car { car }) => (name_ok(car), "car"),
+            Message::Nick(Nick { nick }) => (name_ok(nick), "nick"),
+            Message::ChatRelay(ChatRelay { from, text }) => (name_ok(from) && text.len() <= MAX_CHAT, "chat"),
+            Message::Lobby(Lobby {
                 players,
                 setup,
                 race_type,
-            } => (
+            }) => (
                 players.len() <= MAX_LOBBY
                     && players
                         .iter()
@@ -432,14 +526,14 @@ impl Message {
                     && race_type_ok(race_type),
                 "lobby",
             ),
-            Message::Welcome { slot, .. } => (slot.is_none_or(|s| (s as usize) < MAX_SLOTS), "slot"),
-            Message::PairKeys { keys, .. } => (keys.len() <= MAX_PAIR_KEYS, "pair keys"),
-            Message::Roster {
+            Message::Welcome(Welcome { slot, .. }) => (slot.is_none_or(|s| (s as usize) < MAX_SLOTS), "slot"),
+            Message::PairKeys(PairKeys { keys, .. }) => (keys.len() <= MAX_PAIR_KEYS, "pair keys"),
+            Message::Roster(Roster {
                 members,
                 you,
                 host_slot,
                 ..
-            } => (
+            }) => (
                 members.len() <= MAX_ROSTER
                     && (*you as usize) < members.len()
                     && members
@@ -448,27 +542,27 @@ impl Message {
                     && host_slot.is_none_or(|s| (s as usize) < MAX_SLOTS),
                 "roster",
             ),
-            Message::Migrate { slot, .. } => (slot.is_none_or(|s| (s as usize) < MAX_SLOTS), "slot"),
-            Message::Inputs {
+            Message::Migrate(Migrate { slot, .. }) => (slot.is_none_or(|s| (s as usize) < MAX_SLOTS), "slot"),
+            Message::Inputs(Inputs {
                 inputs,
                 first_tick,
                 frames_below,
                 ..
-            } => (
+            }) => (
                 inputs
                     .decode()
                     .is_ok_and(|i| offset_tick(*first_tick, i.len() as i64).is_some())
                     && offset_tick(*first_tick, *frames_below as i64).is_some(),
                 "inputs",
             ),
-            Message::Frames {
+            Message::Frames(Frames {
                 frames,
                 hashes,
                 tick_hashes,
                 first_tick,
                 inputs_below,
                 ..
-            } => (
+            }) => (
                 frames
                     .check()
                     .is_ok_and(|h| offset_tick(*first_tick, h.count as i64).is_some())
@@ -484,17 +578,19 @@ impl Message {
                         .all(|(t, _)| offset_tick(*first_tick, *t as i64).is_some()),
                 "frames",
             ),
-            Message::SnapshotChunk {
+            Message::SnapshotChunk(SnapshotChunk {
                 tick,
                 index,
                 count,
                 data,
                 ..
-            } => (
+            }) => (
                 *count > 0 && *count <= MAX_CHUNKS && index < count && data.len() <= CHUNK && tick_ok(*tick),
                 "chunk",
             ),
-            Message::ResyncRequest { tick } | Message::SnapshotAck { tick } => (tick_ok(*tick), "tick"),
+            Message::ResyncRequest(ResyncRequest { tick }) | Message::SnapshotAck(SnapshotAck { tick }) => {
+                (tick_ok(*tick), "tick")
+            }
             _ => (true, ""),
         };
         if ok {
@@ -545,7 +641,7 @@ mod tests {
 
     fn samples() -> Vec<Message> {
         vec![
-            Message::Join {
+            Message::Join(Join {
                 program: "0.1.0".into(),
                 assets: 9,
                 nick: "ann".into(),
@@ -554,42 +650,42 @@ mod tests {
                 rejoin: Some((3, u64::MAX)),
                 incarnation: u32::MAX,
                 cookie: [0xff; COOKIE],
-            },
-            Message::Cookie { cookie: [7; COOKIE] },
-            Message::Welcome {
+            }),
+            Message::Cookie(Cookie { cookie: [7; COOKIE] }),
+            Message::Welcome(Welcome {
                 slot: Some(2),
                 token: 0x1234_5678_9abc_def0,
                 session: u32::MAX,
                 conn: u32::MAX,
-            },
-            Message::PairKeys {
+            }),
+            Message::PairKeys(PairKeys {
                 you: "[2001:db8::2]:65535".parse().unwrap(),
                 keys: vec![("[2001:db8::1]:65535".parse().unwrap(), [0xff; 32]); MAX_PAIR_KEYS],
-            },
+            }),
             Message::Kicked,
-            Message::Nick {
+            Message::Nick(Nick {
                 nick: "n".repeat(MAX_NAME),
-            },
-            Message::Roster {
+            }),
+            Message::Roster(Roster {
                 race: 1,
                 members: vec![("[2001:db8::1]:7777".parse().unwrap(), Some(15), u64::MAX); MAX_ROSTER],
                 you: MAX_ROSTER as u8 - 1,
                 host_slot: Some(0),
-            },
-            Message::Migrate {
+            }),
+            Message::Migrate(Migrate {
                 race: 0,
                 slot: None,
                 in_sync: true,
                 tick: 1234,
-            },
-            Message::NewHost { race: 0, tick: 99 },
-            Message::Inputs {
+            }),
+            Message::NewHost(NewHost { race: 0, tick: 99 }),
+            Message::Inputs(Inputs {
                 race: 0,
                 first_tick: 5,
                 inputs: CodedInputs::encode(&[[1, 2, 3, 1]; 10]).unwrap(),
                 frames_below: -1,
-            },
-            Message::Frames {
+            }),
+            Message::Frames(Frames {
                 race: 1,
                 first_tick: 3,
                 frames: CodedFrames::encode(
@@ -610,15 +706,15 @@ mod tests {
                 }),
                 inputs_below: 6,
                 input_delay: 3,
-            },
-            Message::SnapshotChunk {
+            }),
+            Message::SnapshotChunk(SnapshotChunk {
                 tick: 30,
                 index: 1,
                 count: 3,
                 checksum: 5,
                 data: vec![7; CHUNK],
-            },
-            Message::Start {
+            }),
+            Message::Start(Start {
                 race: 2,
                 race_type: RaceType::Tournament { races: 3 },
                 setup: SetupDesc {
@@ -629,14 +725,14 @@ mod tests {
                 },
                 hash_every: 30,
                 restart: true,
-            },
-            Message::Chat { text: "gl hf".into() },
-            Message::ChatRelay {
+            }),
+            Message::Chat(Chat { text: "gl hf".into() }),
+            Message::ChatRelay(ChatRelay {
                 from: "ann".into(),
                 text: "x".repeat(MAX_CHAT),
-            },
-            Message::Ready { ready: true },
-            Message::Lobby {
+            }),
+            Message::Ready(Ready { ready: true }),
+            Message::Lobby(Lobby {
                 players: vec![
                     LobbyEntry {
                         nick: "ann".into(),
@@ -652,7 +748,7 @@ mod tests {
                     start: StartRules::NONE,
                 },
                 race_type: RaceType::KnockOut,
-            },
+            }),
         ]
     }
 
@@ -702,12 +798,12 @@ mod tests {
         let forged = CodedInputs::from_bytes(forged);
         let bad = Packet {
             session: 1,
-            message: Message::Inputs {
+            message: Message::Inputs(Inputs {
                 race: 0,
                 first_tick: 0,
                 inputs: forged,
                 frames_below: 0,
-            },
+            }),
         };
         assert_eq!(
             Packet::decode(&bad.encode().unwrap()),
@@ -729,12 +825,14 @@ mod tests {
             let bytes = Packet { session: 1, message }.encode().unwrap();
             Packet::decode(&bytes).err()
         };
-        let chunk = |tick| Message::SnapshotChunk {
-            tick,
-            index: 0,
-            count: 1,
-            checksum: 0,
-            data: vec![1],
+        let chunk = |tick| {
+            Message::SnapshotChunk(SnapshotChunk {
+                tick,
+                index: 0,
+                count: 1,
+                checksum: 0,
+                data: vec![1],
+            })
         };
         assert_eq!(refused(chunk(u32::MAX)), Some(DecodeError::Range("chunk")));
         assert_eq!(refused(chunk(MAX_TICK + 1)), Some(DecodeError::Range("chunk")));
@@ -743,27 +841,29 @@ mod tests {
             None,
             "the last tick of a two-hour race is fine"
         );
-        let frames = |first_tick, hash_tick: i32, tick_hash_tick: i32| Message::Frames {
-            race: 0,
-            first_tick,
-            frames: CodedFrames::encode(
-                None,
-                &vec![
-                    WireFrame {
-                        inputs: vec![[0, 0, 0, 0]],
-                        retire: 0,
-                    };
-                    4
-                ],
-            )
-            .unwrap(),
-            hashes: vec![(hash_tick, 7)],
-            tick_hashes: Some(TickHashes {
-                first: tick_hash_tick,
-                hashes: vec![[9; 4]; 3],
-            }),
-            inputs_below: 0,
-            input_delay: 0,
+        let frames = |first_tick, hash_tick: i32, tick_hash_tick: i32| {
+            Message::Frames(Frames {
+                race: 0,
+                first_tick,
+                frames: CodedFrames::encode(
+                    None,
+                    &vec![
+                        WireFrame {
+                            inputs: vec![[0, 0, 0, 0]],
+                            retire: 0,
+                        };
+                        4
+                    ],
+                )
+                .unwrap(),
+                hashes: vec![(hash_tick, 7)],
+                tick_hashes: Some(TickHashes {
+                    first: tick_hash_tick,
+                    hashes: vec![[9; 4]; 3],
+                }),
+                inputs_below: 0,
+                input_delay: 0,
+            })
         };
         assert_eq!(
             refused(frames(u32::MAX - 1, 30, 30)),
@@ -776,19 +876,19 @@ mod tests {
         assert_eq!(refused(frames(600, 0, 3)), None);
         assert_eq!(refused(frames(600, -600, -30)), None, "hashes older than the frames");
         assert_eq!(
-            refused(Message::ResyncRequest { tick: u32::MAX }),
+            refused(Message::ResyncRequest(ResyncRequest { tick: u32::MAX })),
             Some(DecodeError::Range("tick"))
         );
         assert_eq!(
-            refused(Message::SnapshotAck { tick: u32::MAX }),
+            refused(Message::SnapshotAck(SnapshotAck { tick: u32::MAX })),
             Some(DecodeError::Range("tick"))
         );
-        let inputs = Message::Inputs {
+        let inputs = Message::Inputs(Inputs {
             race: 0,
             first_tick: u32::MAX,
             inputs: CodedInputs::encode(&[[0, 0, 0, 0]]).unwrap(),
             frames_below: 0,
-        };
+        });
         assert_eq!(refused(inputs), Some(DecodeError::Range("inputs")));
     }
 }

@@ -5,7 +5,9 @@ use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
 use lockrace::assets::Assets;
-use lockrace::net::messages::{CodedFrames, CodedInputs, Message, Packet, SetupDesc, WireFrame};
+use lockrace::net::messages::{
+    CodedFrames, CodedInputs, Frames, Inputs, Message, Packet, ResyncRequest, SetupDesc, WireFrame,
+};
 use lockrace::net::session::{RefuseReason, Session, SessionConfig};
 use lockrace::peer::node::{InputSource, Node, NodeError};
 use lockrace::sim::time::Tick;
@@ -114,16 +116,16 @@ fn a_flooded_host_races_on_and_counts_the_rejections() {
     let valid = [
         Packet {
             session: 0x5eed,
-            message: Message::Inputs {
+            message: Message::Inputs(Inputs {
                 race: 0,
                 first_tick: 10,
                 inputs: CodedInputs::encode(&[[1, 2, 3, 0]; 20]).unwrap(),
                 frames_below: -5,
-            },
+            }),
         },
         Packet {
             session: 0x5eed,
-            message: Message::Frames {
+            message: Message::Frames(Frames {
                 race: 0,
                 first_tick: 0,
                 frames: CodedFrames::encode(
@@ -144,11 +146,11 @@ fn a_flooded_host_races_on_and_counts_the_rejections() {
                 }),
                 inputs_below: 0,
                 input_delay: 0,
-            },
+            }),
         },
         Packet {
             session: 0x5eed,
-            message: Message::ResyncRequest { tick: 3 },
+            message: Message::ResyncRequest(ResyncRequest { tick: 3 }),
         },
     ];
     let mut sent = 0u32;

@@ -4,7 +4,10 @@
 //! refused, and decoding it allocates a few kilobytes at most: serde's own `Vec` preallocates
 //! whatever the hint says (up to 1 MiB), so the protocol's sequences are read with their caps.
 
-use lockrace::net::messages::{CodedFrames, CodedInputs, LobbyEntry, Message, Packet, SetupDesc};
+use lockrace::net::messages::{
+    CodedFrames, CodedInputs, Frames, Inputs, Lobby, LobbyEntry, Message, Packet, Roster, SetupDesc, SnapshotChunk,
+    Start,
+};
 use lockrace::sim::race::RaceType;
 
 use crate::alloc_meter::metered;
@@ -54,7 +57,7 @@ fn setup(cars: Vec<(String, bool)>) -> SetupDesc {
 
 /// A `Frames` message with these coded bytes (forged: the length prefix is what is measured).
 fn frames(frames: Vec<u8>, hashes: Vec<(i32, u64)>) -> Message {
-    Message::Frames {
+    Message::Frames(Frames {
         race: 0,
         first_tick: 10,
         frames: CodedFrames::from_bytes(frames),
@@ -65,15 +68,15 @@ fn frames(frames: Vec<u8>, hashes: Vec<(i32, u64)>) -> Message {
         }),
         inputs_below: 0,
         input_delay: 2,
-    }
+    })
 }
 
 fn lobby(players: Vec<LobbyEntry>, cars: Vec<(String, bool)>) -> Message {
-    Message::Lobby {
+    Message::Lobby(Lobby {
         players,
         setup: setup(cars),
         race_type: RaceType::Single,
-    }
+    })
 }
 
 #[test]
@@ -86,31 +89,39 @@ fn every_length_prefix_at_its_maximum_is_refused_within_a_few_kilobytes() {
             ready: true,
         }]
     };
-    let inputs = |inputs: Vec<u8>| Message::Inputs {
-        race: 0,
-        first_tick: 0,
-        inputs: CodedInputs::from_bytes(inputs),
-        frames_below: 0,
+    let inputs = |inputs: Vec<u8>| {
+        Message::Inputs(Inputs {
+            race: 0,
+            first_tick: 0,
+            inputs: CodedInputs::from_bytes(inputs),
+            frames_below: 0,
+        })
     };
-    let chunk = |data: Vec<u8>| Message::SnapshotChunk {
-        tick: 10,
-        index: 0,
-        count: 1,
-        checksum: 0,
-        data,
+    let chunk = |data: Vec<u8>| {
+        Message::SnapshotChunk(SnapshotChunk {
+            tick: 10,
+            index: 0,
+            count: 1,
+            checksum: 0,
+            data,
+        })
     };
-    let roster = |members| Message::Roster {
-        race: 0,
-        members,
-        you: 0,
-        host_slot: None,
+    let roster = |members| {
+        Message::Roster(Roster {
+            race: 0,
+            members,
+            you: 0,
+            host_slot: None,
+        })
     };
-    let start = |cars| Message::Start {
-        race: 0,
-        race_type: RaceType::Single,
-        setup: setup(cars),
-        hash_every: 30,
-        restart: false,
+    let start = |cars| {
+        Message::Start(Start {
+            race: 0,
+            race_type: RaceType::Single,
+            setup: setup(cars),
+            hash_every: 30,
+            restart: false,
+        })
     };
     let cases: Vec<(&str, Message, Message)> = vec![
         ("Inputs.inputs", inputs(vec![]), inputs(vec![0])),

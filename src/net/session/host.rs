@@ -136,20 +136,6 @@ pub(super) struct HostRole {
     pub(super) join_second: (u64, u32),
 }
 
-/// What a Join asks for (the fields of [`Message::Join`]).
-pub(super) struct JoinAsk<'a> {
-    program: &'a str,
-    assets: u64,
-    spectate: bool,
-    car: &'a str,
-    pub(super) nick: &'a str,
-    pub(super) rejoin: Option<(u8, u64)>,
-    pub(super) incarnation: u32,
-    cookie: &'a [u8; crate::net::messages::COOKIE],
-    /// The id the Join's header carried: the host's answers echo it.
-    pub(super) echo: u32,
-}
-
 impl HostRole {
     /// A host in the lobby of `setup`, driving `local_slot`, its cookies keyed with `cookie_key`.
     /// (A joiner that takes the host's place starts from this too: `JoinerRole::into_host`.)
@@ -236,32 +222,13 @@ impl HostRole {
     /// One datagram from `from`, decoded: a join from anyone, the rest only from a present
     /// peer of this session with its own id, one handler per message kind.
     pub(super) fn handle(&mut self, sh: &mut Shared, now: u64, from: SocketAddr, packet: Packet) -> bool {
-        if let Message::Join {
-            program,
-            assets,
-            spectate,
-            car,
-            nick,
-            rejoin,
-            incarnation,
-            cookie,
-        } = &packet.message
-        {
-            let join = JoinAsk {
-                program,
-                assets: *assets,
-                spectate: *spectate,
-                car,
-                nick,
-                rejoin: *rejoin,
-                incarnation: *incarnation,
-                cookie,
-                echo: packet.session,
-            };
-            return self.on_join(sh, now, from, join);
+        let Packet { session, message } = packet;
+        if let Message::Join(join) = message {
+            // The host's answers echo the id the Join's header carried.
+            return self.on_join(sh, now, from, &join, session);
         }
         // Only a present peer, with its own id: no one else passes for it.
-        if packet.session != sh.header(self.conn_of(from)) {
+        if session != sh.header(self.conn_of(from)) {
             return false;
         }
         let Some(i) = self.peers.iter().position(|p| p.addr == from && !p.gone) else {
@@ -269,35 +236,27 @@ impl HostRole {
         };
         let peer = &mut self.peers[i];
         peer.last_heard = now;
-        if let Message::Ping { stamp } = packet.message {
+        if let Message::Ping(Ping { stamp }) = message {
             // A member's ping proves it is there like any other packet (in the lobby its Ready
             // comes only every 500 ms, and a few lost in a row must not make it "silent"), but
             // does not end its absence. Anyone else's is dropped above, so the host reflects
             // nothing at addresses that never joined (issue 15).
-            self.send(sh, from, Message::Pong { stamp });
+            self.send(sh, from, Message::Pong(Pong { stamp }));
             return true;
         }
         if peer.away_since.take().is_some() {
             sh.stats.rejoins += 1;
         }
-        match packet.message {
-            Message::Inputs {
-                race,
-                first_tick,
-                inputs,
-                frames_below,
-            } => match (inputs.decode(), offset_tick(first_tick, frames_below as i64)) {
-                (Ok(inputs), Some(frames_below)) => self.on_inputs(now, i, race, first_tick, &inputs, frames_below),
-                _ => false, // validated on decoding: never here
-            },
-            Message::Chat { text } => self.on_chat(sh, i, text),
-            Message::Ready { ready } => self.on_ready(i, ready),
-            Message::Car { car } => self.on_car(sh, i, car),
-            Message::Nick { nick } => self.on_nick(i, nick),
-            Message::ResyncRequest { tick } => self.on_resync_request(sh, now, i, tick),
-            Message::SnapshotAck { tick } => self.on_snapshot_ack(i, tick),
+        match message {
+            Message::Inputs(inputs) => self.on_inputs(now, i, inputs),
+            Message::Chat(Chat { text }) => self.on_chat(sh, i, text),
+            Message::Ready(Ready { ready }) => self.on_ready(i, ready),
+            Message::Car(Car { car }) => self.on_car(sh, i, car),
+            Message::Nick(Nick { nick }) => self.on_nick(i, nick),
+            Message::ResyncRequest(ResyncRequest { tick }) => self.on_resync_request(sh, now, i, tick),
+            Message::SnapshotAck(SnapshotAck { tick }) => self.on_snapshot_ack(i, tick),
             Message::Leave => self.on_leave(sh, i),
-            Message::Pong { .. } => true,
+            Message::Pong(Pong { .. }) => true,
             _ => false,
         }
     }
@@ -306,28 +265,28 @@ impl HostRole {
     /// process there (another incarnation), is taken as that peer leaving and someone joining;
     /// a new one, within the admission rate, is checked (program, assets, car, room) and given a
     /// free slot or a spectator's place.
-    fn on_join(&mut self, sh: &mut Shared, now: u64, from: SocketAddr, join: JoinAsk<'_>) -> bool {
+    fn on_join(&mut self, sh: &mut Shared, now: u64, from: SocketAddr, join: &Join, echo: u32) -> bool {
         let known = self.peers.iter().position(|p| p.addr == from && !p.gone);
         if let Some(i) = known.filter(|i| self.peers[*i].incarnation == join.incarnation) {
             // A repeated Join (or one after an outage in the lobby): the same Welcome.
             let p = &mut self.peers[i];
             p.last_heard = now;
-            let welcome = Message::Welcome {
+            let welcome = Message::Welcome(Welcome {
                 slot: p.slot,
                 token: p.token,
                 session: sh.config.session_id,
                 conn: p.conn,
-            };
-            sh.push_with_header(from, join.echo, welcome);
+            });
+            sh.push_with_header(from, echo, welcome);
             return true;
         }
         // Without a join code, nothing but a cookie goes to an address before it proved it
         // receives there by echoing one (a join code's handshake proves it in its own way).
-        if sh.secure.is_none() && !self.cookies.check(now, &from, join.cookie) {
+        if sh.secure.is_none() && !self.cookies.check(now, &from, &join.cookie) {
             if self.cookie_limit.allow(now, from.ip()) {
                 let cookie = self.cookies.issue(now, &from);
                 sh.stats.cookies_sent += 1;
-                sh.push_with_header(from, join.echo, Message::Cookie { cookie });
+                sh.push_with_header(from, echo, Message::Cookie(Cookie { cookie }));
             }
             return true;
         }
@@ -350,26 +309,26 @@ impl HostRole {
         }
         self.join_second.1 += 1;
         if join.rejoin.is_some() {
-            return self.rejoin(sh, now, from, &join);
+            return self.rejoin(sh, now, from, join, echo);
         }
-        if let Some(reason) = self.refusal(sh, from, &join) {
+        if let Some(reason) = self.refusal(sh, from, join) {
             tracing::info!(peer = %from, %reason, "refused a join");
-            let refuse = Message::Refuse {
+            let refuse = Message::Refuse(Refuse {
                 reason: reason.to_string(),
-            };
-            sh.push_with_header(from, join.echo, refuse);
+            });
+            sh.push_with_header(from, echo, refuse);
             return true;
         }
-        self.admit(sh, now, from, &join);
+        self.admit(sh, now, from, join, echo);
         true
     }
 
     /// Why a new joiner cannot come in, if it cannot: removed or refused by the host, another
     /// program or asset set, an unknown car, or no room.
-    fn refusal(&self, sh: &Shared, from: SocketAddr, join: &JoinAsk<'_>) -> Option<RefuseReason> {
+    fn refusal(&self, sh: &Shared, from: SocketAddr, join: &Join) -> Option<RefuseReason> {
         let config = &sh.config;
         let denied = self.kicked.contains(&crate::net::admission::prefix_of(from.ip()))
-            || self.deny.iter().any(|d| d.matches(join.nick, from));
+            || self.deny.iter().any(|d| d.matches(&join.nick, from));
         if denied {
             Some(RefuseReason::Removed)
         } else if join.program != config.program {
@@ -382,7 +341,7 @@ impl HostRole {
                 host: config.assets,
                 joiner: join.assets,
             })
-        } else if !config.known_cars.is_empty() && !config.known_cars.iter().any(|c| c == join.car) {
+        } else if !config.known_cars.is_empty() && !config.known_cars.contains(&join.car) {
             Some(RefuseReason::UnknownCar {
                 car: join.car.to_string(),
                 available: config.known_cars.join(", "),
@@ -396,7 +355,7 @@ impl HostRole {
 
     /// A new joiner comes in: a free slot in the lobby (a spectator's place otherwise, or when
     /// it asks for one), a token for the slot, its own id, and the Welcome.
-    fn admit(&mut self, sh: &mut Shared, now: u64, from: SocketAddr, join: &JoinAsk<'_>) {
+    fn admit(&mut self, sh: &mut Shared, now: u64, from: SocketAddr, join: &Join, echo: u32) {
         let taken: Vec<u8> = self
             .peers
             .iter()
@@ -419,7 +378,7 @@ impl HostRole {
             self.peers.retain(|p| !p.gone || p.slot.is_some());
         }
         let conn = sh.random_token() as u32;
-        let mut member = Member::admitted(from, now, slot, join.nick, (conn, token, join.incarnation));
+        let mut member = Member::admitted(from, now, slot, &join.nick, (conn, token, join.incarnation));
         // A spectator joining a running race starts from a snapshot, but only once it has
         // answered with the session id this Welcome carries: a forged sender address never
         // gets a snapshot (no amplification).
@@ -427,27 +386,29 @@ impl HostRole {
         self.peers.push(member);
         self.lobby_changed = true;
         self.roster_changed = true;
-        tracing::info!(peer = %from, nick = join.nick, slot = ?slot, late, "joined");
-        let welcome = Message::Welcome {
+        tracing::info!(peer = %from, nick = %join.nick, slot = ?slot, late, "joined");
+        let welcome = Message::Welcome(Welcome {
             slot,
             token,
             session: sh.config.session_id,
             conn,
-        };
-        sh.push_with_header(from, join.echo, welcome);
+        });
+        sh.push_with_header(from, echo, welcome);
     }
 
     /// A player's inputs for ticks the host has not assembled yet (a late spectator's first one
     /// also starts its snapshot).
-    fn on_inputs(
-        &mut self,
-        now: u64,
-        i: usize,
-        race: u16,
-        first_tick: u32,
-        inputs: &[WireInput],
-        frames_below: u32,
-    ) -> bool {
+    fn on_inputs(&mut self, now: u64, i: usize, message: Inputs) -> bool {
+        let Inputs {
+            race,
+            first_tick,
+            inputs,
+            frames_below,
+        } = message;
+        // Both validated on decoding: never refused here.
+        let (Ok(inputs), Some(frames_below)) = (inputs.decode(), offset_tick(first_tick, frames_below as i64)) else {
+            return false;
+        };
         if race != self.race || self.start_ms.is_none() {
             return false; // a previous race's, late
         }
@@ -690,10 +651,10 @@ impl HostRole {
                 sends.push((p.addr, self.start_message(sh)));
             }
             if p.announce_new_host && start_due {
-                let new_host = Message::NewHost {
+                let new_host = Message::NewHost(NewHost {
                     race: self.race,
                     tick: self.took_over_at.unwrap_or(0),
-                };
+                });
                 sends.push((p.addr, new_host));
             }
             if p.late || p.away_since.is_some() {
@@ -714,13 +675,13 @@ impl HostRole {
 
     /// The Start of the race now running.
     pub(super) fn start_message(&self, sh: &Shared) -> Message {
-        Message::Start {
+        Message::Start(Start {
             race: self.race,
             race_type: self.race_type,
             setup: self.setup.clone(),
             hash_every: sh.config.hash_interval() as u16,
             restart: self.restart,
-        }
+        })
     }
 
     /// Peer `i`'s frames packet, when new frames are out (`fresh`) or a resend is due: the
@@ -754,7 +715,7 @@ impl HostRole {
         let inputs_below = p.inputs_below.max(next) - first;
         let frames_message = |end: u32| {
             let frames = CodedFrames::encode(previous, &self.frames[first as usize..end as usize]);
-            Some(Message::Frames {
+            Some(Message::Frames(Frames {
                 race: self.race,
                 first_tick: first,
                 frames: frames.ok()?,
@@ -762,7 +723,7 @@ impl HostRole {
                 tick_hashes: tick_hashes.clone(),
                 inputs_below,
                 input_delay,
-            })
+            }))
         };
         let session = sh.config.session_id;
         let end = batch_end(

@@ -177,7 +177,7 @@ impl JoinerRole {
     /// packets with our id from the host: a spoofed Welcome, Refuse or Cookie from anyone who
     /// did not see our Join, or a Roster or Kicked from another member, is dropped.
     pub(super) fn handle(&mut self, sh: &mut Shared, now: u64, from: SocketAddr, packet: Packet) -> bool {
-        if matches!(packet.message, Message::Ping { .. }) {
+        if matches!(packet.message, Message::Ping(_)) {
             return false; // only hosts are pinged
         }
         if from != self.host {
@@ -185,7 +185,7 @@ impl JoinerRole {
         }
         let answer = matches!(
             packet.message,
-            Message::Cookie { .. } | Message::Welcome { .. } | Message::Refuse { .. }
+            Message::Cookie(_) | Message::Welcome(_) | Message::Refuse(_)
         );
         if answer {
             // In the lobby too: after an outage the host may have let us go and admit us again.
@@ -197,39 +197,34 @@ impl JoinerRole {
         }
         self.last_host_heard = now;
         match packet.message {
-            Message::Cookie { cookie } => {
+            Message::Cookie(Cookie { cookie }) => {
                 // Echo it at once.
                 self.cookie = cookie;
                 self.last_join_sent = None;
                 true
             }
-            Message::Welcome {
-                slot,
-                token,
-                session,
-                conn,
-            } => self.on_welcome(sh, slot, token, session, conn),
-            Message::Refuse { reason } => {
+            Message::Welcome(welcome) => self.on_welcome(sh, welcome),
+            Message::Refuse(Refuse { reason }) => {
                 if !self.started {
                     self.refuse(sh, RefuseReason::Host(reason));
                 }
                 true
             }
-            Message::Roster { .. } => self.on_roster(packet.message),
+            Message::Roster(roster) => self.on_roster(roster),
             Message::Kicked => {
                 self.refuse(sh, RefuseReason::Removed);
                 true
             }
-            Message::PairKeys { you, keys } => self.on_pair_keys(sh, you, &keys),
-            Message::Start { .. } => self.on_start(sh, packet.message),
-            Message::ChatRelay { from, text } => {
+            Message::PairKeys(keys) => self.on_pair_keys(sh, keys),
+            Message::Start(start) => self.on_start(sh, start),
+            Message::ChatRelay(ChatRelay { from, text }) => {
                 sh.out.events.push(Event::Chat { from, text });
                 true
             }
-            Message::Lobby { .. } => self.on_lobby(sh, packet.message),
-            Message::Pong { stamp } => on_pong(&mut sh.stats, now, stamp),
-            Message::Frames { .. } => self.on_frames(sh, now, packet.message),
-            Message::SnapshotChunk { .. } => self.on_snapshot_chunk(sh, now, packet.message),
+            Message::Lobby(lobby) => self.on_lobby(sh, lobby),
+            Message::Pong(Pong { stamp }) => on_pong(&mut sh.stats, now, stamp),
+            Message::Frames(frames) => self.on_frames(sh, now, frames),
+            Message::SnapshotChunk(chunk) => self.on_snapshot_chunk(sh, now, chunk),
             _ => false,
         }
     }
@@ -250,7 +245,13 @@ impl JoinerRole {
     /// The host's welcome: our slot (none for a spectator), rejoin token and session id. The
     /// first one, or one of a host that admitted us again in the lobby (its new slot and id
     /// count from now on).
-    fn on_welcome(&mut self, sh: &mut Shared, slot: Option<u8>, token: u64, session: u32, conn: u32) -> bool {
+    fn on_welcome(&mut self, sh: &mut Shared, welcome: Welcome) -> bool {
+        let Welcome {
+            slot,
+            token,
+            session,
+            conn,
+        } = welcome;
         if !self.started {
             self.welcomed = true;
             self.slot = if self.spectate { None } else { slot };
@@ -263,28 +264,25 @@ impl JoinerRole {
 
     /// The keys of our channels to other members, issued by the host (join code only): needed
     /// to elect a new host and to follow it.
-    fn on_pair_keys(&mut self, sh: &mut Shared, me: SocketAddr, keys: &[(SocketAddr, [u8; 32])]) -> bool {
+    fn on_pair_keys(&mut self, sh: &mut Shared, PairKeys { you: me, keys }: PairKeys) -> bool {
         let Some(sec) = sh.secure.as_mut() else {
             return false;
         };
-        for (other, key) in keys.iter().filter(|(other, _)| *other != self.host) {
-            sec.add_pair_channel(me, *other, *key);
+        for (other, key) in keys.into_iter().filter(|(other, _)| *other != self.host) {
+            sec.add_pair_channel(me, other, key);
         }
         true
     }
 
     /// The host's roster: every member's address and slot (group keys with a code, the
     /// election's electorate).
-    fn on_roster(&mut self, message: Message) -> bool {
-        let Message::Roster {
+    fn on_roster(&mut self, message: Roster) -> bool {
+        let Roster {
             race,
             members,
             you,
             host_slot,
-        } = message
-        else {
-            return false;
-        };
+        } = message;
         if self.race.is_some_and(|r| race < r) {
             return false;
         }
@@ -295,17 +293,14 @@ impl JoinerRole {
     }
 
     /// A race of the event starts: everything of the previous one is dropped.
-    fn on_start(&mut self, sh: &mut Shared, message: Message) -> bool {
-        let Message::Start {
+    fn on_start(&mut self, sh: &mut Shared, message: Start) -> bool {
+        let Start {
             race,
             race_type,
             setup,
             hash_every,
             restart,
-        } = message
-        else {
-            return false;
-        };
+        } = message;
         if setup.cars.len() > MAX_SLOTS || self.slot.is_some_and(|s| s as usize >= setup.cars.len()) {
             return false;
         }
@@ -351,15 +346,12 @@ impl JoinerRole {
     }
 
     /// The lobby as the host has it (our car as the host has it, too).
-    fn on_lobby(&mut self, sh: &mut Shared, message: Message) -> bool {
-        let Message::Lobby {
+    fn on_lobby(&mut self, sh: &mut Shared, message: Lobby) -> bool {
+        let Lobby {
             players,
             setup,
             race_type,
-        } = message
-        else {
-            return false;
-        };
+        } = message;
         self.lobby_car = self.slot.and_then(|s| setup.cars.get(s as usize)).map(|c| c.0.clone());
         // Our new nick is in: stop asking. (A spectator cannot tell its own entry; it asks
         // until the start, which costs a few bytes a second.)
@@ -378,8 +370,8 @@ impl JoinerRole {
     }
 
     /// Frames, hashes and the host's input acknowledgement; the clock estimate follows them.
-    fn on_frames(&mut self, sh: &mut Shared, now: u64, message: Message) -> bool {
-        let Message::Frames {
+    fn on_frames(&mut self, sh: &mut Shared, now: u64, message: Frames) -> bool {
+        let Frames {
             race,
             first_tick,
             frames,
@@ -387,10 +379,7 @@ impl JoinerRole {
             tick_hashes,
             inputs_below,
             input_delay,
-        } = message
-        else {
-            return false;
-        };
+        } = message;
         if !self.started || self.race != Some(race) || first_tick > self.next_sim + WINDOW {
             return false;
         }
@@ -547,7 +536,7 @@ impl JoinerRole {
             return None;
         }
         self.last_join_sent = Some(now);
-        Some(Message::Join {
+        Some(Message::Join(Join {
             program: sh.config.program.clone(),
             assets: sh.config.assets,
             nick: self.nick.clone(),
@@ -556,7 +545,7 @@ impl JoinerRole {
             rejoin: self.rejoin,
             incarnation: self.incarnation,
             cookie: self.cookie,
-        })
+        }))
     }
 
     /// Pings (the round trip, and proof we are there), and in the lobby our Ready with the car
@@ -564,19 +553,19 @@ impl JoinerRole {
     fn keep_alive(&mut self, now: u64, sends: &mut Vec<Message>) {
         if now.saturating_sub(self.last_ping) >= PING_MS {
             self.last_ping = now;
-            sends.push(Message::Ping { stamp: now });
+            sends.push(Message::Ping(Ping { stamp: now }));
         }
         if self.started || now.saturating_sub(self.last_ready_sent) < LOBBY_MS {
             return;
         }
         self.last_ready_sent = now;
-        sends.push(Message::Ready { ready: self.ready });
+        sends.push(Message::Ready(Ready { ready: self.ready }));
         // Only while the host's lobby shows another car than the one we asked for.
         if self.lobby_car.as_ref().is_some_and(|c| *c != self.car) {
-            sends.push(Message::Car { car: self.car.clone() });
+            sends.push(Message::Car(Car { car: self.car.clone() }));
         }
         if let Some(nick) = &self.nick_wanted {
-            sends.push(Message::Nick { nick: nick.clone() });
+            sends.push(Message::Nick(Nick { nick: nick.clone() }));
         }
     }
 
@@ -654,12 +643,12 @@ impl JoinerRole {
             })
             .collect();
         let inputs = CodedInputs::encode(&inputs).ok()?;
-        Some(Message::Inputs {
+        Some(Message::Inputs(Inputs {
             race: self.race.unwrap_or(0),
             first_tick: first,
             inputs,
             frames_below: tick_offset(first, self.frames_held()),
-        })
+        }))
     }
 
     /// Compares the deep hashes both sides have; at the first mismatch asks for the host's
@@ -698,7 +687,7 @@ impl JoinerRole {
         );
         self.resync_asked = Some(now);
         self.repair_tick = Some(t);
-        Some(Message::ResyncRequest { tick: t })
+        Some(Message::ResyncRequest(ResyncRequest { tick: t }))
     }
 }
 

@@ -129,7 +129,7 @@ impl HostRole {
 
     /// A chat line from this host, or relayed from peer `from`: to every present peer.
     fn relay_chat(&self, sh: &mut Shared, from: String, text: String) {
-        let relay = Message::ChatRelay { from, text };
+        let relay = Message::ChatRelay(ChatRelay { from, text });
         let targets: Vec<SocketAddr> = self.present().map(|p| p.addr).collect();
         for to in targets {
             self.send(sh, to, relay.clone());
@@ -222,20 +222,20 @@ impl HostRole {
         self.pair_rounds = if changed { 0 } else { self.pair_rounds.saturating_add(1) };
         let send_keys = self.pair_rounds < 12 || self.pair_rounds.is_multiple_of(5);
         for (you, (addr, _, _)) in members.iter().enumerate() {
-            let roster = Message::Roster {
+            let roster = Message::Roster(Roster {
                 race: self.race,
                 members: members.clone(),
                 you: you as u8,
                 host_slot: self.local_slot,
-            };
+            });
             sends.push((*addr, roster));
             if let (Some(sec), true) = (sh.secure.as_mut(), send_keys) {
                 let keys = sec.pair_keys_for(*addr, &addrs);
                 for page in keys.chunks(crate::net::messages::MAX_PAIR_KEYS) {
-                    let keys = Message::PairKeys {
+                    let keys = Message::PairKeys(PairKeys {
                         you: *addr,
                         keys: page.to_vec(),
-                    };
+                    });
                     sends.push((*addr, keys));
                 }
             }
@@ -254,10 +254,12 @@ impl HostRole {
         self.last_lobby_sent = now;
         let mut players = self.lobby_entries();
         players.sort_by_key(|e| e.slot.is_none());
-        let lobby_message = |players: Vec<LobbyEntry>| Message::Lobby {
-            players,
-            setup: self.setup.clone(),
-            race_type: self.race_type,
+        let lobby_message = |players: Vec<LobbyEntry>| {
+            Message::Lobby(Lobby {
+                players,
+                setup: self.setup.clone(),
+                race_type: self.race_type,
+            })
         };
         let (session, limit) = (sh.config.session_id, sh.packet_limit());
         let fits = |players: &[LobbyEntry]| {
@@ -327,7 +329,7 @@ impl Session {
         }
         match &self.role {
             Role::Host(h) => h.relay_chat(&mut self.shared, h.nick.clone(), text),
-            Role::Joiner(p) => p.send(&mut self.shared, Message::Chat { text }),
+            Role::Joiner(p) => p.send(&mut self.shared, Message::Chat(Chat { text })),
         }
     }
 

@@ -136,12 +136,12 @@ impl JoinerRole {
         if self.migration.is_none() && now.saturating_sub(self.last_host_heard) > timeout {
             self.migration = Some(Migration::new(now));
         }
-        let candidacy = Message::Migrate {
+        let candidacy = Message::Migrate(Migrate {
             race: self.race.unwrap_or(0),
             slot: self.slot,
             in_sync: self.in_sync(),
             tick: self.next_sim,
-        };
+        });
         let mine = (rank(self.in_sync(), self.slot), me);
         // The electorate: the last roster (us included) and the old host.
         let members = self.roster.len() + usize::from(!self.roster.iter().any(|(a, _, _)| *a == self.host));
@@ -190,9 +190,9 @@ impl JoinerRole {
         // Only while our host is quiet too: a peer that lost the host alone cannot take it over.
         let host_quiet = now.saturating_sub(self.last_host_heard) > timeout / 2;
         match packet.message {
-            Message::Migrate {
+            Message::Migrate(Migrate {
                 race, slot, in_sync, ..
-            } => {
+            }) => {
                 if self.race != Some(race) || !self.started {
                     return false;
                 }
@@ -202,7 +202,7 @@ impl JoinerRole {
                 }
                 true
             }
-            Message::NewHost { race, tick } => {
+            Message::NewHost(NewHost { race, tick }) => {
                 if self.race != Some(race) || !self.started || !(host_quiet || self.migration.is_some()) {
                     return false;
                 }

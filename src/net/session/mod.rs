@@ -31,6 +31,10 @@ use crate::net::messages::{
     TickHashes, WireFrame, WireInput, CHUNK, HEADER_LEN, MAGIC, MAX_CHUNKS, MAX_FRAMES, MAX_HASHES, MAX_INPUTS,
     MAX_PACKET, MAX_SLOTS, MAX_TICK_HASHES, PROTOCOL_VERSION,
 };
+use crate::net::messages::{
+    Car, Chat, ChatRelay, Cookie, Frames, Inputs, Join, Lobby, Migrate, NewHost, Nick, PairKeys, Ping, Pong, Ready,
+    Refuse, ResyncRequest, Roster, SnapshotAck, SnapshotChunk, Start, Welcome,
+};
 use crate::net::secure::{AuthStats, Inbound, Secure, DATA_OVERHEAD};
 use crate::sim::hash::hash_bytes;
 use crate::sim::input::{FrameInputs, PlayerInput};
@@ -58,7 +62,7 @@ pub use lobby::HostControl;
 pub use stats::SessionStats;
 
 use config::INITIAL_INPUT_DELAY;
-use host::{HostRole, JoinAsk, Member};
+use host::{HostRole, Member};
 use joiner::JoinerRole;
 use migration::{Migration, Quorum, QuorumVerdict};
 use resync::{Incoming, OutgoingSnapshot};
@@ -270,15 +274,17 @@ impl Shared {
             // Varint tick + 8-byte hash each, and the per-tick hashes (varint tick, length, 4
             // bytes each); an empty list costs its length byte, absent tick hashes their tag,
             // as `None` would.
-            Message::Frames {
+            Message::Frames(Frames {
                 hashes, tick_hashes, ..
-            } => {
+            }) => {
                 let size = |bytes: postcard::Result<Vec<u8>>| bytes.map_or(0, |b| b.len().saturating_sub(1) as u64);
                 self.stats.check_bytes +=
                     size(postcard::to_allocvec(hashes)) + size(postcard::to_allocvec(tick_hashes));
             }
-            Message::ResyncRequest { .. } | Message::SnapshotAck { .. } => self.stats.check_bytes += len as u64,
-            Message::SnapshotChunk { .. } => self.stats.resync_bytes += len as u64,
+            Message::ResyncRequest(ResyncRequest { .. }) | Message::SnapshotAck(SnapshotAck { .. }) => {
+                self.stats.check_bytes += len as u64
+            }
+            Message::SnapshotChunk(SnapshotChunk { .. }) => self.stats.resync_bytes += len as u64,
             _ => {}
         }
     }

@@ -8,17 +8,17 @@ impl HostRole {
     /// A player coming back from `from` (a restarted process) with its slot's token: it gets the
     /// slot again and, once it answers, a snapshot and the frames since. A wrong token, a slot
     /// never held or one whose grace period ended is refused.
-    pub(super) fn rejoin(&mut self, sh: &mut Shared, now: u64, from: SocketAddr, join: &JoinAsk<'_>) -> bool {
+    pub(super) fn rejoin(&mut self, sh: &mut Shared, now: u64, from: SocketAddr, join: &Join, echo: u32) -> bool {
         let Some((slot, token)) = join.rejoin else { return false };
-        let (nick, incarnation, echo) = (join.nick, join.incarnation, join.echo);
+        let (nick, incarnation) = (&join.nick, join.incarnation);
         let found = self
             .peers
             .iter()
             .position(|p| p.slot == Some(slot) && !p.gone && token != 0 && p.token_digest == token_digest(token));
         let Some(i) = found else {
-            let refuse = Message::Refuse {
+            let refuse = Message::Refuse(Refuse {
                 reason: RefuseReason::SlotNotYours { slot }.to_string(),
-            };
+            });
             sh.push_with_header(from, echo, refuse);
             return true;
         };
@@ -31,7 +31,7 @@ impl HostRole {
         p.incarnation = incarnation;
         p.conn = conn;
         let old = std::mem::replace(&mut p.addr, from);
-        p.nick = nick.into();
+        p.nick = nick.clone();
         p.last_heard = now;
         p.away_since = None;
         p.announce_new_host = false;
@@ -47,12 +47,12 @@ impl HostRole {
         if old != from {
             sh.forget_keys(&old);
         }
-        let welcome = Message::Welcome {
+        let welcome = Message::Welcome(Welcome {
             slot: Some(slot),
             token,
             session: sh.config.session_id,
             conn,
-        };
+        });
         sh.push_with_header(from, echo, welcome);
         true
     }

@@ -51,13 +51,13 @@ impl HostRole {
         snap.last_sent = now;
         let count = snap.chunks.len() as u16;
         for (index, data) in snap.chunks.iter().enumerate() {
-            let chunk = Message::SnapshotChunk {
+            let chunk = Message::SnapshotChunk(SnapshotChunk {
                 tick: snap.tick,
                 index: index as u16,
                 count,
                 checksum: snap.checksum,
                 data: data.clone(),
-            };
+            });
             sends.push((addr, chunk));
         }
     }
@@ -79,17 +79,14 @@ impl JoinerRole {
     /// nothing yet), reassembled, checked and loaded; anything else is a finished transfer's
     /// retransmission, acknowledged again if it is the one we loaded. Its tick is at most
     /// MAX_TICK (checked when decoded).
-    pub(super) fn on_snapshot_chunk(&mut self, sh: &mut Shared, now: u64, message: Message) -> bool {
-        let Message::SnapshotChunk {
+    pub(super) fn on_snapshot_chunk(&mut self, sh: &mut Shared, now: u64, message: SnapshotChunk) -> bool {
+        let SnapshotChunk {
             tick,
             index,
             count,
             checksum,
             data,
-        } = message
-        else {
-            return false;
-        };
+        } = message;
         // Wanted only in a race (its Start came: the lobby takes no state).
         let wanted = self.started && (self.resync_asked.is_some() || (!self.loaded_once && self.next_sim == 0));
         if !wanted {
@@ -97,7 +94,7 @@ impl JoinerRole {
             if let Some((t, acked)) = self.last_loaded.filter(|(t, _)| *t == tick) {
                 if now.saturating_sub(acked) >= RESEND_MS / 2 {
                     self.last_loaded = Some((t, now));
-                    self.send(sh, Message::SnapshotAck { tick });
+                    self.send(sh, Message::SnapshotAck(SnapshotAck { tick }));
                 }
             }
             return true;
@@ -173,7 +170,7 @@ impl JoinerRole {
         }
         sh.stats.resyncs += 1;
         tracing::info!(tick, "resync: loaded the host's snapshot");
-        self.send(sh, Message::SnapshotAck { tick });
+        self.send(sh, Message::SnapshotAck(SnapshotAck { tick }));
         true
     }
 }

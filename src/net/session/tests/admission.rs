@@ -42,7 +42,7 @@ fn regression_an_address_gets_only_a_cookie_until_it_proves_it_receives() {
     );
     let reply = Packet::decode(bytes).unwrap();
     assert_eq!(reply.session, 7, "the cookie echoes the Join's id");
-    let Message::Cookie { cookie } = reply.message else {
+    let Message::Cookie(Cookie { cookie }) = reply.message else {
         panic!("{reply:?}")
     };
     assert!(
@@ -52,7 +52,7 @@ fn regression_an_address_gets_only_a_cookie_until_it_proves_it_receives() {
     // The smallest Join there can be is still larger than a cookie.
     let tiny = Packet {
         session: 0,
-        message: Message::Join {
+        message: Message::Join(Join {
             program: String::new(),
             assets: 0,
             nick: "a".into(),
@@ -61,7 +61,7 @@ fn regression_an_address_gets_only_a_cookie_until_it_proves_it_receives() {
             rejoin: None,
             incarnation: 0,
             cookie: [0; crate::net::messages::COOKIE],
-        },
+        }),
     };
     assert!(tiny.encode().unwrap().len() > bytes.len());
     // The real joiner echoes it and is welcomed with a slot.
@@ -77,7 +77,7 @@ fn regression_an_address_gets_only_a_cookie_until_it_proves_it_receives() {
             matches!(
                 &answers[..],
                 [Packet {
-                    message: Message::Cookie { .. },
+                    message: Message::Cookie(Cookie { .. }),
                     ..
                 }]
             ),
@@ -94,7 +94,7 @@ fn regression_an_address_gets_only_a_cookie_until_it_proves_it_receives() {
     assert!(matches!(
         &decoded(&out, addr(3))[..],
         [Packet {
-            message: Message::Cookie { .. },
+            message: Message::Cookie(Cookie { .. }),
             ..
         }]
     ));
@@ -140,11 +140,13 @@ fn regression_a_joiner_believes_only_answers_to_its_own_join_and_then_its_own_id
     let mut joiner = Session::join(SessionConfig::default(), host, "ann", "coupe", false);
     let mine = incarnation_of(&joiner);
     let forged = |session: u32, message: Message| Packet { session, message }.encode().unwrap();
-    let welcome = |conn| Message::Welcome {
-        slot: Some(1),
-        token: 9,
-        session: 50,
-        conn,
+    let welcome = |conn| {
+        Message::Welcome(Welcome {
+            slot: Some(1),
+            token: 9,
+            session: 50,
+            conn,
+        })
     };
     let out = joiner.poll(
         0,
@@ -153,12 +155,12 @@ fn regression_a_joiner_believes_only_answers_to_its_own_join_and_then_its_own_id
                 host,
                 forged(
                     mine ^ 1,
-                    Message::Refuse {
+                    Message::Refuse(Refuse {
                         reason: "go away".into(),
-                    },
+                    }),
                 ),
             ),
-            (host, forged(0, Message::Cookie { cookie: [1; 16] })),
+            (host, forged(0, Message::Cookie(Cookie { cookie: [1; 16] }))),
             (host, forged(mine.wrapping_add(1), welcome(66))),
         ],
     );
@@ -169,12 +171,12 @@ fn regression_a_joiner_believes_only_answers_to_its_own_join_and_then_its_own_id
     assert_eq!(joiner.ticket(), Some((1, 9)));
     // A Roster or Kicked with the session id (any member knows it) is not the host's word to
     // us; with our own id it is.
-    let roster = Message::Roster {
+    let roster = Message::Roster(Roster {
         race: 0,
         members: vec![(addr(2), Some(1), 0)],
         you: 0,
         host_slot: Some(0),
-    };
+    });
     let out = joiner.poll(20, &[(host, forged(50, roster)), (host, forged(50, Message::Kicked))]);
     assert!(out.events.is_empty());
     assert_eq!(joiner.stats().packets_rejected, 5);
@@ -208,7 +210,7 @@ fn the_host_kicks_a_peer_and_it_stays_out() {
     let out = host.poll(20, &[(back, join_packet(&host, 20, back, "ann2", None))]);
     assert!(decoded(&out, back)
         .iter()
-        .any(|p| matches!(&p.message, Message::Refuse { reason } if reason.contains("removed"))));
+        .any(|p| matches!(&p.message, Message::Refuse(Refuse { reason }) if reason.contains("removed"))));
     // Her slot went to the next joiner.
     let out = host.poll(30, &[(addr(4), join_packet(&host, 30, addr(4), "cy", None))]);
     assert_eq!(welcome_of(&out, addr(4)).map(|w| w.0), Some(Some(1)));
@@ -308,12 +310,12 @@ fn regression_with_a_code_no_member_can_read_or_forge_anothers_traffic() {
     // not open as Ann's.
     let inputs = Packet {
         session: 99,
-        message: Message::Inputs {
+        message: Message::Inputs(Inputs {
             race: 0,
             first_tick: 0,
             inputs: CodedInputs::encode(&[[255, 255, 0, 0]]).unwrap(),
             frames_below: 0,
-        },
+        }),
     }
     .encode()
     .unwrap();
@@ -322,12 +324,12 @@ fn regression_with_a_code_no_member_can_read_or_forge_anothers_traffic() {
     // And a candidacy towards Ann, as if from Cy: his key with Ann is not Cy's.
     let migrate = Packet {
         session: 99,
-        message: Message::Migrate {
+        message: Message::Migrate(Migrate {
             race: 0,
             slot: Some(3),
             in_sync: true,
             tick: 10,
-        },
+        }),
     }
     .encode()
     .unwrap();

@@ -83,7 +83,7 @@ fn cookie_of(host: &Session, now: u64, from: SocketAddr) -> [u8; crate::net::mes
 fn join_with_cookie(nick: &str, rejoin: Option<(u8, u64)>, cookie: [u8; crate::net::messages::COOKIE]) -> Vec<u8> {
     Packet {
         session: 7,
-        message: Message::Join {
+        message: Message::Join(Join {
             program: SessionConfig::default().program,
             assets: 0,
             nick: nick.into(),
@@ -92,7 +92,7 @@ fn join_with_cookie(nick: &str, rejoin: Option<(u8, u64)>, cookie: [u8; crate::n
             rejoin,
             incarnation: 7,
             cookie,
-        },
+        }),
     }
     .encode()
     .unwrap()
@@ -103,7 +103,7 @@ fn welcome_conn(out: &Output, to: SocketAddr) -> Option<u32> {
         .iter()
         .filter(|(a, _)| *a == to)
         .find_map(|(_, b)| match Packet::decode(b).ok()?.message {
-            Message::Welcome { conn, .. } => Some(conn),
+            Message::Welcome(Welcome { conn, .. }) => Some(conn),
             _ => None,
         })
 }
@@ -120,7 +120,7 @@ fn welcome_of(out: &Output, to: SocketAddr) -> Option<(Option<u8>, u64)> {
         .iter()
         .filter(|(a, _)| *a == to)
         .find_map(|(_, b)| match Packet::decode(b).ok()?.message {
-            Message::Welcome { slot, token, .. } => Some((slot, token)),
+            Message::Welcome(Welcome { slot, token, .. }) => Some((slot, token)),
             _ => None,
         })
 }
@@ -144,7 +144,7 @@ fn only_the_token_takes_a_slot_back() {
     assert!(out
         .send
         .iter()
-        .any(|(a, b)| *a == addr(9) && matches!(Packet::decode(b).unwrap().message, Message::Refuse { .. })));
+        .any(|(a, b)| *a == addr(9) && matches!(Packet::decode(b).unwrap().message, Message::Refuse(Refuse { .. }))));
     // The player, restarted on a new port, gets it back with its token.
     let out = host.poll(
         40,
@@ -169,7 +169,7 @@ fn a_flood_of_joins_is_capped_per_second() {
     let welcomed = out
         .send
         .iter()
-        .filter(|(_, b)| matches!(Packet::decode(b).unwrap().message, Message::Welcome { .. }))
+        .filter(|(_, b)| matches!(Packet::decode(b).unwrap().message, Message::Welcome(Welcome { .. })))
         .count();
     assert_eq!(welcomed, JOINS_PER_S as usize);
     assert_eq!(host.stats().packets_rejected, 200 - JOINS_PER_S as u64);
@@ -184,7 +184,7 @@ fn a_forged_late_join_gets_no_snapshot() {
     host.store_snapshot(Tick(30), &[7u8; 20_000]);
     let join = Packet {
         session: 7,
-        message: Message::Join {
+        message: Message::Join(Join {
             program: SessionConfig::default().program,
             assets: 0,
             nick: "spoof".into(),
@@ -193,7 +193,7 @@ fn a_forged_late_join_gets_no_snapshot() {
             rejoin: None,
             incarnation: 7,
             cookie: cookie_of(&host, 1001, addr(9)),
-        },
+        }),
     }
     .encode()
     .unwrap();
@@ -210,7 +210,10 @@ fn a_forged_late_join_gets_no_snapshot() {
                 sent += bytes.len();
                 let p = Packet::decode(&bytes).unwrap();
                 assert!(
-                    !matches!(p.message, Message::SnapshotChunk { .. } | Message::Frames { .. }),
+                    !matches!(
+                        p.message,
+                        Message::SnapshotChunk(SnapshotChunk { .. }) | Message::Frames(Frames { .. })
+                    ),
                     "{:?}",
                     p.message
                 );
@@ -431,24 +434,24 @@ fn regression_a_snapshot_in_the_lobby_is_not_loaded() {
     let mut joiner = Session::join(SessionConfig::default(), host, "neo", "coupe", false);
     let welcome = Packet {
         session: incarnation_of(&joiner),
-        message: Message::Welcome {
+        message: Message::Welcome(Welcome {
             slot: Some(1),
             token: 5,
             session: 77,
             conn: 77,
-        },
+        }),
     };
     joiner.poll(0, &[(host, welcome.encode().unwrap())]);
     let data = lz4_flex::compress_prepend_size(&[9u8; 64]);
     let chunk = Packet {
         session: 77,
-        message: Message::SnapshotChunk {
+        message: Message::SnapshotChunk(SnapshotChunk {
             tick: crate::net::messages::MAX_TICK,
             index: 0,
             count: 1,
             checksum: hash_bytes(&data),
             data,
-        },
+        }),
     };
     let out = joiner.poll(10, &[(host, chunk.encode().unwrap())]);
     assert!(out.requests.is_empty(), "{:?}", out.requests);
@@ -531,7 +534,7 @@ fn regression_a_crowded_lobby_is_still_sent_players_first() {
     let join = |n: u8, spectate: bool, cookie| {
         Packet {
             session: 7,
-            message: Message::Join {
+            message: Message::Join(Join {
                 program: SessionConfig::default().program,
                 assets: 0,
                 nick: format!("watcher{n:09}"),
@@ -540,7 +543,7 @@ fn regression_a_crowded_lobby_is_still_sent_players_first() {
                 rejoin: None,
                 incarnation: 7,
                 cookie,
-            },
+            }),
         }
         .encode()
         .unwrap()
@@ -548,7 +551,7 @@ fn regression_a_crowded_lobby_is_still_sent_players_first() {
     let ping = |conn: u32| {
         Packet {
             session: conn,
-            message: Message::Ping { stamp: 0 },
+            message: Message::Ping(Ping { stamp: 0 }),
         }
         .encode()
         .unwrap()
@@ -571,7 +574,7 @@ fn regression_a_crowded_lobby_is_still_sent_players_first() {
         joined += new;
         let sent = out.send.iter().filter(|(to, _)| *to == addr_of(0)).find_map(|(_, b)| {
             match Packet::decode(b).ok()?.message {
-                Message::Lobby { players, .. } => Some(players),
+                Message::Lobby(Lobby { players, .. }) => Some(players),
                 _ => None,
             }
         });
@@ -604,7 +607,7 @@ fn regression_only_a_member_of_the_session_gets_a_pong() {
     let ping = |session: u32| {
         Packet {
             session,
-            message: Message::Ping { stamp: 5 },
+            message: Message::Ping(Ping { stamp: 5 }),
         }
         .encode()
         .unwrap()
@@ -612,7 +615,7 @@ fn regression_only_a_member_of_the_session_gets_a_pong() {
     let pongs = |out: &Output, to: SocketAddr| {
         out.send
             .iter()
-            .filter(|(a, b)| *a == to && matches!(Packet::decode(b).map(|p| p.message), Ok(Message::Pong { .. })))
+            .filter(|(a, b)| *a == to && matches!(Packet::decode(b).map(|p| p.message), Ok(Message::Pong(Pong { .. }))))
             .count()
     };
     let out = host.poll(0, &[(addr(9), ping(41))]);
