@@ -15,10 +15,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let players: u8 = args.next().map_or(Ok(2), |a| a.parse())?;
 
     let mut config = HostConfig::new(Link::Udp(bind));
-    config.track = "arena".into();
-    config.laps = Some(1);
-    config.expect_players = players;
-    config.bot = true; // this peer's own car drives itself
+    config.plan.track = "arena".into();
+    config.plan.laps = Some(1);
+    config.plan.players = players;
+    config.plan.autopilot = true; // this peer's own car drives itself
     config.max_seconds = 300;
 
     // Progress lines (joins, the start, resyncs) as they happen; the summary at the end.

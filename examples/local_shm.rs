@@ -17,10 +17,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         run: run.clone(),
         endpoint: SHM_HOST_ENDPOINT,
     });
-    host.track = "arena".into();
-    host.laps = Some(1);
-    host.expect_players = 1 + joiners as u8;
-    host.bot = true;
+    host.plan.track = "arena".into();
+    host.plan.laps = Some(1);
+    host.plan.players = 1 + joiners as u8;
+    host.plan.autopilot = true;
     host.max_seconds = 300;
     let host = std::thread::spawn(move || run_host(&host, &mut |_| {}).map(|s| s.result));
 

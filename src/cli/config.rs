@@ -1,7 +1,7 @@
 //! Command-line flags turned into validated configurations: every check of a value that clap's
 //! parsers cannot express (nicks, join codes, ranges across flags), with a typed error that
 //! names the flag. The commands (`src/commands/`) run what these return.
-//! May import: cli, peer::{headless, lan}, net::{session, secure}, sim::{race, race_control}, tools::{tradeoff, synctest}.
+//! May import: cli, peer::{headless, lan, plan}, net::{session, secure}, sim::{race, race_control}, tools::{tradeoff, synctest}.
 
 use std::net::SocketAddr;
 use std::time::Duration;
@@ -14,6 +14,7 @@ use super::{
 use crate::net::session::{AwayPolicy, KickTarget};
 use crate::peer::headless::SimConfig;
 use crate::peer::lan::{HostConfig, JoinConfig, Link, SHM_HOST_ENDPOINT};
+use crate::peer::plan::HostPlan;
 use crate::sim::race::RaceType;
 use crate::sim::race_control::StartRules;
 use crate::tools::synctest::SyncTestConfig;
@@ -120,30 +121,35 @@ impl HostArgs {
         if self.kick.len() > 64 || self.kick.iter().any(|k| k.is_empty() || k.len() > 64) {
             return Err(ConfigError::Kick);
         }
-        Ok(HostConfig {
-            // The global --assets DIR, filled in by the binary.
-            assets: None,
+        let plan = HostPlan {
             kick: self.kick.iter().map(|k| KickTarget::parse(k)).collect(),
             restart_at: self.restart_at,
             code,
             away: self.away.policy(),
-            grace_seconds: self.grace,
+            grace_ms: self.grace.saturating_mul(1000),
             timeout_ms: self.timeout_ms,
             discovery_port: (!self.no_discovery && self.shm.is_none()).then_some(self.discovery_port),
             nick: self.nick.clone(),
-            link,
             track: self.track.clone(),
             laps: self.laps,
             start: StartRules::countdown_seconds(self.countdown),
             bots: self.bots,
-            expect_players: self.expect_players,
+            players: self.expect_players,
             hash_every: self.hash_every,
             input_delay: self.input_delay,
             car: self.car.clone(),
-            bot: self.bot,
+            autopilot: self.bot,
+            race_type: self.race_type(),
+            // The command waits for --expect-players.
+            autostart: true,
+        };
+        Ok(HostConfig {
+            link,
+            // The global --assets DIR, filled in by the binary.
+            assets: None,
+            plan,
             inject_desync: self.inject_desync,
             max_seconds: self.max_seconds,
-            race_type: self.race_type(),
             record: self.record.clone(),
         })
     }
@@ -277,9 +283,9 @@ mod tests {
             "5 symbols"
         );
         let made_up = host(&["--code"]).to_config().unwrap();
-        assert!(made_up.code.is_some_and(|c| c.len() >= 6));
+        assert!(made_up.plan.code.is_some_and(|c| c.len() >= 6));
         assert_eq!(
-            host(&["--code", "k7-qm3p"]).to_config().unwrap().code.as_deref(),
+            host(&["--code", "k7-qm3p"]).to_config().unwrap().plan.code.as_deref(),
             Some("K7QM3P")
         );
     }
@@ -298,8 +304,8 @@ mod tests {
     fn the_librarys_peer_defaults_are_the_command_lines() {
         let mut from_flags = host(&[]).to_config().unwrap();
         // The one difference: a library host answers LAN discovery only when asked to.
-        assert!(from_flags.discovery_port.is_some());
-        from_flags.discovery_port = None;
+        assert!(from_flags.plan.discovery_port.is_some());
+        from_flags.plan.discovery_port = None;
         let library = HostConfig::new(from_flags.link.clone());
         assert_eq!(format!("{library:?}"), format!("{from_flags:?}"));
         let join = match super::super::Cli::try_parse_from(["lockrace", "join", "127.0.0.1:7777"])

@@ -4,7 +4,7 @@
 //! and publishes a [`GameView`]: the phase, the lobby, the chat, the last two ticks' views of
 //! the race (for interpolation), the network line and results. The renderer and the menus read
 //! the view; they never touch the sim.
-//! May import: client::{view, replay}, peer::{node, lan, discovery}, net, sim, transport, assets.
+//! May import: client::{view, replay}, peer::{node, lan, driver, plan, error}, net, sim, transport, assets.
 
 use std::net::SocketAddr;
 use std::sync::mpsc::{self, Receiver, Sender};
@@ -16,8 +16,11 @@ pub use super::view::{Command, GameSpec, GameView, HostSpec, JoinSpec, NetLine, 
 use crate::assets::Assets;
 use crate::net::messages::SetupDesc;
 use crate::net::session::{Session, SessionConfig};
-use crate::peer::lan::{LanError, Link};
+use crate::peer::driver::{Driver, RaceOverRule};
+use crate::peer::error::LanError;
+use crate::peer::lan::Link;
 use crate::peer::node::{InputSource, LiveInput, Node};
+use crate::peer::plan::HostPlan;
 use crate::sim::view::RaceView;
 use crate::transport::Transport;
 
@@ -73,7 +76,7 @@ impl Game {
                             let mut v = lock(&shared);
                             v.hosting = host.is_some();
                             v.address = Some(node.transport.local_addr());
-                            v.code = host.as_ref().and_then(|h| h.code.clone());
+                            v.code = host.as_ref().and_then(|h| h.plan.code.clone());
                             if host.is_some() {
                                 v.phase = Phase::Lobby;
                             }
@@ -135,40 +138,25 @@ fn lock(view: &Mutex<GameView>) -> MutexGuard<'_, GameView> {
     view.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-/// The host's race: `players` human slots (the host's first) then the bots.
-fn host_setup(assets: &Assets, spec: &HostSpec) -> Result<SetupDesc, LanError> {
-    assets.car(&spec.car)?;
-    crate::peer::lan::check_grid(assets, &spec.track, spec.players, spec.bots)?;
-    let names: Vec<String> = assets.cars.keys().cloned().collect();
-    let mut cars: Vec<(String, bool)> = vec![(spec.car.clone(), false); spec.players as usize];
-    cars.extend((0..spec.bots).map(|i| (names[i as usize % names.len()].clone(), true)));
-    let desc = SetupDesc {
-        track: spec.track.clone(),
-        // A stage is raced once, whatever the laps chosen for loops.
-        laps: assets.laps_on(&spec.track, spec.laps.max(1)),
-        cars,
-        start: spec.start,
+/// The host's race: the plan's (see [`HostPlan::setup`]), but a stage is raced once, whatever
+/// the laps chosen for loops.
+fn host_setup(assets: &Assets, plan: &HostPlan) -> Result<SetupDesc, LanError> {
+    let plan = HostPlan {
+        laps: plan.laps.map(|laps| assets.laps_on(&plan.track, laps.max(1))),
+        ..plan.clone()
     };
-    assets.setup_of(&desc)?;
-    Ok(desc)
+    plan.setup(assets)
 }
 
 fn host_node(assets: &Assets, spec: &HostSpec, input: LiveInput) -> Result<Node<Box<dyn Transport>>, LanError> {
-    let desc = host_setup(assets, spec)?;
-    let config = SessionConfig {
-        assets: assets.fingerprint(),
-        session_id: fastrand::u32(1..),
-        known_cars: assets.cars.keys().cloned().collect(),
-        join_code: spec.code.clone(),
-        ..SessionConfig::default()
-    };
+    let plan = &spec.plan;
+    let desc = host_setup(assets, plan)?;
     let transport = Link::Udp(spec.bind).open()?;
-    let mut session = Session::host(config, desc, Some(0));
-    session.set_nick(&spec.nick);
+    let mut session = plan.session(plan.session_config(assets, fastrand::u32(1..)), desc);
     if let Some(mut host) = session.as_host() {
-        host.set_race_type(spec.race_type);
+        host.set_race_type(plan.race_type);
     }
-    let source = if spec.autopilot {
+    let source = if plan.autopilot {
         InputSource::Bot
     } else {
         InputSource::Live(input)
@@ -214,6 +202,25 @@ fn fill_empty_slots(node: &mut Node<Box<dyn Transport>>) {
     }
 }
 
+/// The game thread's duties around its node: a host's (discovery on a LAN address, the local
+/// race's start by itself, no next race before the host presses Continue) or a joiner's.
+fn game_driver(host: Option<&HostSpec>) -> Driver {
+    let Some(spec) = host else {
+        return Driver::joiner();
+    };
+    let rule = RaceOverRule {
+        auto_next: false,
+        ..RaceOverRule::APPS
+    };
+    // The lobby sets the race type; the start keeps it.
+    let mut driver = Driver::host(&spec.plan).with_rule(rule).keep_race_type();
+    if !spec.bind.ip().is_loopback() {
+        // A host that cannot answer discovery is still joined by address.
+        let _ = driver.with_discovery(&spec.plan, spec.bind);
+    }
+    driver
+}
+
 /// The game thread: pump, carry out commands, publish.
 fn run(
     mut node: Node<Box<dyn Transport>>,
@@ -223,19 +230,14 @@ fn run(
     shared: Arc<Mutex<GameView>>,
 ) {
     let start = Instant::now();
-    let mut started = false;
-    let mut done_at: Option<Instant> = None;
+    let mut driver = game_driver(host.as_ref());
+    let mut happened = Vec::new();
     let mut last_tick: Option<(u16, u32)> = None;
     let mut last_heard = (0u64, Instant::now());
     let mut seen_desyncs = 0u32;
     let mut seen_resyncs = 0u32;
     let mut setup_race: Option<u16> = None;
     let mut migrated = false;
-    let mut discovery = host
-        .as_ref()
-        .filter(|h| h.discoverable && !h.bind.ip().is_loopback())
-        .and_then(|h| crate::peer::discovery::Responder::bind(h.bind.ip(), crate::net::discovery::DISCOVERY_PORT).ok());
-    let game_port = node.transport.local_addr().port();
     loop {
         let now = start.elapsed().as_millis() as u64;
         let mut leave = false;
@@ -263,14 +265,14 @@ fn run(
                     race_type,
                 } => {
                     if let Some(h) = host.as_ref() {
-                        let spec = HostSpec {
+                        let plan = HostPlan {
                             track,
-                            laps,
+                            laps: Some(laps),
                             bots,
                             race_type,
-                            ..h.clone()
+                            ..h.plan.clone()
                         };
-                        match host_setup(&assets, &spec) {
+                        match host_setup(&assets, &plan) {
                             Ok(desc) => {
                                 let applied = node.session.as_host().is_some_and(|mut host| {
                                     let applied = host.set_setup(desc);
@@ -287,13 +289,10 @@ fn run(
                         }
                     }
                 }
-                Command::Start if node.session.is_host() && !started => {
+                Command::Start if node.session.is_host() && !driver.started() => {
                     if node.session.all_ready() {
                         fill_empty_slots(&mut node);
-                        if let Some(mut host) = node.session.as_host() {
-                            host.start(now);
-                        }
-                        started = true;
+                        driver.start_now(&mut node, now);
                     } else {
                         lock(&shared).notice("not every player is ready yet".into());
                     }
@@ -311,15 +310,11 @@ fn run(
                 }
                 // A joiner's node refuses (returns false): only the host restarts.
                 Command::Restart if node.restart(now) => {
-                    done_at = None;
+                    driver.restarted();
                     lock(&shared).notice("the host restarted the race".into());
                 }
-                Command::Continue if node.session.is_host() && node.done() && !node.event_over() => {
-                    let eliminated = node.eliminated_mask();
-                    if let Some(mut host) = node.session.as_host() {
-                        host.next_race(now, eliminated);
-                    }
-                    done_at = None;
+                Command::Continue => {
+                    driver.next_race_now(&mut node, now);
                 }
                 _ => {}
             }
@@ -331,38 +326,9 @@ fn run(
             return;
         }
         node.pump(now, &assets);
-        if let (Some(d), Some(h)) = (discovery.as_mut(), host.as_ref()) {
-            let state = crate::net::discovery::RaceState::of(started, node.event_over());
-            d.serve(
-                now,
-                &crate::net::discovery::GameInfo {
-                    nick: h.nick.clone(),
-                    track: node
-                        .session
-                        .setup()
-                        .map_or_else(|| h.track.clone(), |s| s.track.clone()),
-                    players: node.session.joined_players() as u8 + 1,
-                    slots: h.players,
-                    state,
-                    port: game_port,
-                    code_required: h.code.is_some(),
-                    program: env!("CARGO_PKG_VERSION").into(),
-                },
-            );
-        }
-        if let Some(h) = host.as_ref() {
-            let full = node.session.joined_players() + 1 >= h.players as usize;
-            if h.autostart && !started && full && node.session.all_ready() {
-                if let Some(mut host) = node.session.as_host() {
-                    host.start(now);
-                }
-                started = true;
-            }
-        }
-        // A host serves until every peer holds the last frame, then (event over) lingers.
-        if node.session.is_host() && node.done() && node.race() == node.session.race() {
-            done_at.get_or_insert_with(Instant::now);
-        }
+        // Discovery, the local race's start, the host's serving at a race's end.
+        happened.clear();
+        driver.step(&mut node, now, &mut happened);
         let stats = node.session.stats().clone();
         if stats.packets_received != last_heard.0 {
             last_heard = (stats.packets_received, Instant::now());
@@ -493,18 +459,21 @@ mod tests {
     fn host_spec(players: u8, bots: u8, autostart: bool) -> HostSpec {
         HostSpec {
             bind: SocketAddr::from(([127, 0, 0, 1], 0)),
-            track: "arena".into(),
-            laps: 1,
-            start: crate::net::messages::StartRules::NONE,
-            bots,
-            players,
-            race_type: RaceType::Single,
-            car: "coupe".into(),
-            nick: "tester".into(),
-            code: None,
-            discoverable: false,
-            autostart,
-            autopilot: true,
+            plan: HostPlan {
+                track: "arena".into(),
+                laps: Some(1),
+                start: crate::net::messages::StartRules::NONE,
+                bots,
+                players,
+                race_type: RaceType::Single,
+                car: "coupe".into(),
+                nick: "tester".into(),
+                code: None,
+                discovery_port: None,
+                autostart,
+                autopilot: true,
+                ..HostPlan::default()
+            },
         }
     }
 
@@ -605,7 +574,7 @@ mod tests {
     #[test]
     fn a_game_that_cannot_start_says_why() {
         let mut spec = host_spec(1, 0, true);
-        spec.track = "nowhere".into();
+        spec.plan.track = "nowhere".into();
         let e = Game::start_embedded(GameSpec::Host(spec))
             .err()
             .expect("an unknown track fails");

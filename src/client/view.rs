@@ -2,8 +2,9 @@
 //! menus ask ([`Command`]), and what the game publishes ([`GameView`]: phase, lobby, chat, the
 //! last two ticks' views, the network line, results); and the join form's address parsing. The
 //! UI reads these and nothing else of the game.
-//! May import: net::messages, sim::{race, view}, sim (RaceSetup), std::net (addresses).
+//! May import: net::messages, peer::plan (HostPlan, the menus' word for a hosted race), sim::{race, view}, sim (RaceSetup), std::net (addresses).
 
+pub use crate::peer::plan::HostPlan;
 use std::net::SocketAddr;
 use std::sync::Arc;
 use std::time::Instant;
@@ -25,35 +26,13 @@ pub enum GameSpec {
     Replay(Vec<u8>),
 }
 
-/// A hosted game.
+/// A hosted game: where it listens and its plan.
 #[derive(Clone, Debug, PartialEq)]
 pub struct HostSpec {
     /// Where to listen (`127.0.0.1:0` for a local race).
     pub bind: SocketAddr,
-    /// Track.
-    pub track: String,
-    /// Laps.
-    pub laps: u8,
-    /// How the race starts.
-    pub start: crate::sim::race_control::StartRules,
-    /// Bot cars.
-    pub bots: u8,
-    /// Player slots, the host's included.
-    pub players: u8,
-    /// Single race, tournament or knock-out.
-    pub race_type: RaceType,
-    /// The host's car.
-    pub car: String,
-    /// The host's nick (shown by discovery).
-    pub nick: String,
-    /// Admit only joiners that know this code.
-    pub code: Option<String>,
-    /// Answer LAN discovery.
-    pub discoverable: bool,
-    /// Start as soon as every player slot is taken and ready (local races start at once).
-    pub autostart: bool,
-    /// The bot drives the host's car (demos, screenshots).
-    pub autopilot: bool,
+    /// The race and how it is hosted (laps on a point-to-point track are raced once).
+    pub plan: HostPlan,
 }
 
 /// A joined game.

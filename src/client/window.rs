@@ -785,17 +785,17 @@ impl ApplicationHandler for App {
         } else if let Some(bots) = self.options.local_bots {
             let mut spec = self.ui.local_race(bots);
             if let crate::client::game::GameSpec::Host(h) = &mut spec {
-                h.autopilot = self.options.autopilot;
+                h.plan.autopilot = self.options.autopilot;
                 if let Some(races) = self.options.races {
-                    h.race_type = crate::sim::race::RaceType::Tournament { races };
+                    h.plan.race_type = crate::sim::race::RaceType::Tournament { races };
                 }
             }
             self.start_game(spec);
         } else if self.options.lobby {
             let mut spec = self.ui.local_race(self.ui.host.bots);
             if let crate::client::game::GameSpec::Host(h) = &mut spec {
-                h.players = 2;
-                h.autostart = false;
+                h.plan.players = 2;
+                h.plan.autostart = false;
             }
             self.start_game(spec);
             if let Some(g) = &self.game {

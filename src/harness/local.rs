@@ -2,7 +2,7 @@
 //! clock and seeded faults and drivers, so every run is reproducible from its seed; and the
 //! attacker that replays, flips and forges datagrams on that network. Tests, benchmarks and the
 //! scenario fuzzer run races through it.
-//! May import: peer::node, net, transport, sim, assets.
+//! May import: peer::{node, driver, plan}, net, transport, sim, assets.
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -10,9 +10,10 @@ use std::path::PathBuf;
 use crate::assets::Assets;
 use crate::net::messages::{SetupDesc, StartRules};
 use crate::net::session::{Session, SessionConfig};
+use crate::peer::driver::{Driver, RaceOverRule};
 use crate::peer::node::{InputSource, Node, PeerResult};
+use crate::peer::plan::HostPlan;
 use crate::sim::race::RaceType;
-use crate::sim::time::Tick;
 use crate::transport::memory::{Faults, MemoryEndpoint, MemoryNet};
 use crate::transport::Transport;
 
@@ -244,7 +245,36 @@ pub struct LocalOutcome {
     pub spoofed: (u64, u64),
 }
 
+/// The harness's race-over rule: the next race once every peer holds the last frame, however
+/// long that takes (its clock is virtual), with no pause for results.
+const HARNESS_RULE: RaceOverRule = RaceOverRule {
+    wait_ms: None,
+    pause_ms: 0,
+    auto_next: true,
+};
+
 impl LocalRace {
+    /// The host's plan of this race, as far as the driver uses it (the players to wait for,
+    /// the race type, the restart). The race's cars and the session's settings are the
+    /// harness's own (coupe and hatch in turn, seeded ids), so a run repeats from its seed.
+    pub fn plan(&self) -> HostPlan {
+        HostPlan {
+            track: self.track.clone(),
+            laps: Some(self.laps),
+            start: self.start,
+            players: self.peers,
+            bots: self.bots,
+            race_type: self.race_type,
+            code: self.join_code.clone(),
+            autostart: true,
+            restart_at: self.restart_at,
+            hash_every: self.hash_every,
+            input_delay: self.input_delay,
+            grace_ms: self.grace_ms,
+            ..HostPlan::default()
+        }
+    }
+
     /// Runs the race to its end (or the time limit).
     pub fn run(&self, assets: &Assets) -> LocalOutcome {
         let net = MemoryNet::new(self.seed, self.faults.clone());
@@ -301,8 +331,11 @@ impl LocalRace {
                     .any(|(p, from, to)| *p as usize == i && (*from..*to).contains(&now))
         };
         let mut tickets: Vec<Option<(u8, u64)>> = vec![None; nodes.len()];
-        let mut started = false;
-        let mut restarted_at = None;
+        // The host's duties (start, restart, next race), on whichever node hosts.
+        let mut driver = Driver::host(&self.plan())
+            .with_rule(HARNESS_RULE)
+            .not_before(self.lobby_ms);
+        let mut happened = Vec::new();
         let mut spoofed_in = 0u64;
         let mut now = 0u64;
         while now < self.time_limit_ms {
@@ -358,17 +391,6 @@ impl LocalRace {
             for node in watchers.iter_mut().flatten() {
                 node.pump(now, assets);
             }
-            if !started
-                && now >= self.lobby_ms
-                && nodes[0].session.joined_players() + 1 == self.peers as usize
-                && nodes[0].session.all_ready()
-            {
-                if let Some(mut host) = nodes[0].session.as_host() {
-                    host.set_race_type(self.race_type);
-                    host.start(now);
-                }
-                started = true;
-            }
             if now < 1000 && self.spoofed_joins > 0 {
                 spoofed_in += spoof_joins(&net, host_addr, now, self.spoofed_joins);
             }
@@ -381,36 +403,19 @@ impl LocalRace {
             let live: Vec<usize> = (0..nodes.len()).filter(|i| !down(*i, now)).collect();
             // The host: node 0, or the peer that took its place.
             let host = live.iter().copied().find(|&i| nodes[i].session.is_host()).unwrap_or(0);
-            let host_tick = nodes[host].sim.as_ref().map(|s| s.tick().0);
-            if let (Some(at), None, Some(tick)) = (self.restart_at, restarted_at, host_tick) {
-                let due = tick >= at || nodes[host].done();
-                if due && nodes[host].race() == 0 && nodes[host].restart(now) {
-                    restarted_at = Some(tick);
-                }
-            }
             let pending = self.restarts.iter().any(|(_, _, to)| now < *to)
                 || self.spectators.iter().any(|at| now <= *at)
-                || self.restart_at.is_some() && restarted_at.is_none();
+                || self.restart_at.is_some() && driver.restarted_at().is_none();
             let settled = |n: &Node<MemoryEndpoint>| n.done() || n.error.is_some();
-            let all_done = started
+            let host_race = nodes[host].race();
+            let others_settled = driver.started()
                 && !pending
-                && live.iter().all(|&i| settled(&nodes[i]))
+                && live.iter().all(|&i| settled(&nodes[i]) && nodes[i].race() == host_race)
                 && watchers.iter().flatten().all(settled);
-            if all_done {
-                let end = nodes[host].sim.as_ref().map_or(0, |s| s.tick().0);
-                let same_race = live.iter().all(|&i| nodes[i].race() == nodes[host].race());
-                if nodes[host].session.all_peers_have(Tick(end)) && same_race {
-                    if nodes[host].event_over() {
-                        break;
-                    }
-                    // The host's app has built the current race: start the next one.
-                    if nodes[host].race() == nodes[host].session.race() {
-                        let eliminated = nodes[host].eliminated_mask();
-                        if let Some(mut host) = nodes[host].session.as_host() {
-                            host.next_race(now, eliminated);
-                        }
-                    }
-                }
+            happened.clear();
+            driver.step_gated(&mut nodes[host], now, others_settled, &mut happened);
+            if driver.finished() {
+                break;
             }
             now += 1;
         }
@@ -424,7 +429,7 @@ impl LocalRace {
             elapsed_ms: now,
             recordings: nodes.iter().map(|n| n.recording()).collect(),
             finished_recordings: nodes.iter().map(|n| n.finished_recordings().to_vec()).collect(),
-            restarted_at,
+            restarted_at: driver.restarted_at(),
             spoofed: (spoofed_in, net.bytes_to_nowhere()),
         }
     }

@@ -3,7 +3,7 @@
 //! peer has the last frame; a joiner races until the end and reports. `demo` (loopback UDP) and
 //! `local` (shared memory) run a host and joiners as separate processes of this binary and check
 //! that they agree.
-//! May import: peer::node, net, transport, assets, sim, std::{net, process, time}.
+//! May import: peer::{node, driver, plan, error}, net, transport, assets, sim, std::{net, process, time}.
 
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
@@ -11,103 +11,19 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use serde::Serialize;
-use thiserror::Error;
 
-use crate::assets::{AssetError, Assets};
-use crate::net::messages::{SetupDesc, StartRules, MAX_SLOTS};
-use crate::net::session::{AwayPolicy, Session, SessionConfig};
-use crate::peer::node::{InputSource, Node, NodeError, PeerResult};
-use crate::sim::race::RaceType;
+use crate::assets::Assets;
+use crate::net::session::{Session, SessionConfig};
+use crate::peer::driver::{drive, Driver, Happening};
+pub use crate::peer::error::LanError;
+use crate::peer::node::{InputSource, Node, PeerResult};
+use crate::peer::plan::HostPlan;
 use crate::sim::time::Tick;
 use crate::transport::udp::UdpTransport;
-use crate::transport::{Transport, TransportError};
+use crate::transport::Transport;
 
 /// Default UDP port of a host.
 pub const DEFAULT_PORT: u16 = 7777;
-
-/// Why a LAN run (a host, a joiner, the demo's processes, the window's game) failed.
-#[derive(Debug, Error)]
-pub enum LanError {
-    /// The asset set does not load, or lacks the track or a car asked for.
-    #[error(transparent)]
-    Assets(#[from] AssetError),
-    /// The socket or shared-memory endpoint could not be opened.
-    #[error("network: {0}")]
-    Transport(#[from] TransportError),
-    /// A shared-memory link was asked of a build without the `shm` feature.
-    #[error("this build has no shared-memory transport (built without the `shm` feature)")]
-    NoShm,
-    /// More cars than the track's grid holds, or no player at all.
-    #[error("{players} players and {bots} bots do not fit: the track's grid has {grid} slots (at least 1 player)")]
-    GridFull {
-        /// Players asked for.
-        players: u8,
-        /// Bots asked for.
-        bots: u8,
-        /// The track's grid.
-        grid: usize,
-    },
-    /// The demo's peer count is out of range for its transport.
-    #[error("--peers must be between 1 and {most}, got {got}")]
-    Peers {
-        /// The most this transport runs.
-        most: u8,
-        /// The count asked for.
-        got: u8,
-    },
-    /// A rejoin ticket cannot be read, is too large, or is not a ticket.
-    #[error("{}: {problem}", path.display())]
-    Ticket {
-        /// The ticket file.
-        path: PathBuf,
-        /// What is wrong with it.
-        problem: String,
-    },
-    /// A file this run writes (a replay, a rejoin ticket) could not be written.
-    #[error("{}: cannot write the {what}: {source}", path.display())]
-    Write {
-        /// The file.
-        path: PathBuf,
-        /// What it is.
-        what: &'static str,
-        /// What the file system said.
-        source: std::io::Error,
-    },
-    /// The race did not end within the run's time limit.
-    #[error("the race did not end within {seconds} s")]
-    Unfinished {
-        /// The limit.
-        seconds: u64,
-    },
-    /// The host never welcomed this joiner.
-    #[error("no answer from {host} within 10 s")]
-    NoAnswer {
-        /// The host's address.
-        host: SocketAddr,
-    },
-    /// This peer stopped (refused, its socket failed, a snapshot did not restore, ...).
-    #[error(transparent)]
-    Peer(#[from] NodeError),
-    /// The demo could not start or read one of its processes.
-    #[error("demo: {what}: {source}")]
-    Process {
-        /// What it was doing.
-        what: String,
-        /// What the system said.
-        source: std::io::Error,
-    },
-    /// A demo process ended without printing its JSON summary.
-    #[error("demo: process {index} exited with {status} and no summary")]
-    NoSummary {
-        /// Which process (0 is the host).
-        index: usize,
-        /// How it exited.
-        status: String,
-    },
-    /// The window's game thread could not be started, or ended before it was ready.
-    #[error("the game thread: {0}")]
-    GameThread(String),
-}
 
 /// Which transport a peer uses, and where.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -153,55 +69,21 @@ pub enum DemoTransport {
     Shm,
 }
 
-/// `lockrace host` settings.
+/// `lockrace host` settings: the plan of the race, and what only a command-line host has.
 #[derive(Clone, Debug)]
 pub struct HostConfig {
     /// Transport and address.
     pub link: Link,
     /// A folder of one's own cars and tracks next to the embedded set.
     pub assets: Option<PathBuf>,
-    /// Track.
-    pub track: String,
-    /// Laps (track default when `None`).
-    pub laps: Option<u8>,
-    /// How the race starts.
-    pub start: StartRules,
-    /// Extra bot cars.
-    pub bots: u8,
-    /// Players to wait for, the host included.
-    pub expect_players: u8,
-    /// Hash interval.
-    pub hash_every: u16,
-    /// Fixed input delay.
-    pub input_delay: Option<u8>,
-    /// The host's car.
-    pub car: String,
-    /// The host's own car is driven by the bot.
-    pub bot: bool,
+    /// The race and how it is hosted.
+    pub plan: HostPlan,
     /// Test aid: perturb the host's own state once at this tick.
     pub inject_desync: Option<u32>,
     /// Give up after this long (s).
     pub max_seconds: u64,
-    /// Single race, tournament or knock-out.
-    pub race_type: RaceType,
     /// Write a replay of each race here (see [`numbered`]).
     pub record: Option<PathBuf>,
-    /// Restart the first race once the host's sim reaches this tick (the admin's RESTART).
-    pub restart_at: Option<u32>,
-    /// Admit only joiners that know this code (every packet authenticated).
-    pub code: Option<String>,
-    /// A dropped player's car while it may come back.
-    pub away: AwayPolicy,
-    /// How long a dropped player may come back (s).
-    pub grace_seconds: u64,
-    /// A joiner silent this long is away (ms).
-    pub timeout_ms: u64,
-    /// Answer LAN discovery on this UDP port (None: not discoverable).
-    pub discovery_port: Option<u16>,
-    /// The host's nick (shown by discovery).
-    pub nick: String,
-    /// Joiners refused for the whole session (`--kick`).
-    pub kick: Vec<crate::net::session::KickTarget>,
 }
 
 /// `lockrace join` settings.
@@ -241,33 +123,16 @@ pub struct JoinConfig {
 }
 
 impl HostConfig {
-    /// A host on `link` with `lockrace host`'s defaults: the circuit for its default laps, a 3 s countdown, waiting for 2 players, no bots, the coupe,
-    /// hashes every 30 ticks, away players parked for 60 s, not discoverable.
+    /// A host on `link` with `lockrace host`'s defaults (see [`HostPlan`]'s), giving up after
+    /// 30 minutes.
     pub fn new(link: Link) -> HostConfig {
         HostConfig {
             link,
             assets: None,
-            track: "circuit".into(),
-            laps: None,
-            start: StartRules::countdown_seconds(3),
-            bots: 0,
-            expect_players: 2,
-            hash_every: 30,
-            input_delay: None,
-            car: "coupe".into(),
-            bot: false,
+            plan: HostPlan::default(),
             inject_desync: None,
             max_seconds: 1800,
-            race_type: RaceType::Single,
             record: None,
-            restart_at: None,
-            code: None,
-            away: AwayPolicy::Park,
-            grace_seconds: 60,
-            timeout_ms: 3000,
-            discovery_port: None,
-            nick: "host".into(),
-            kick: Vec::new(),
         }
     }
 }
@@ -427,159 +292,88 @@ fn session_id() -> u32 {
 
 /// Hosts a race and returns the host's summary once every peer has the last frame.
 pub fn run_host(config: &HostConfig, progress: &mut dyn FnMut(&str)) -> Result<LanSummary, LanError> {
+    let plan = &config.plan;
     let assets = Assets::with_folder(config.assets.as_deref())?;
-    let laps = match config.laps {
-        Some(l) => l,
-        None => assets.track(&config.track)?.default_laps,
-    };
-    assets.car(&config.car)?;
-    check_grid(&assets, &config.track, config.expect_players, config.bots)?;
-    let mut cars: Vec<(String, bool)> = vec![(config.car.clone(), false); config.expect_players as usize];
-    let names: Vec<String> = assets.cars.keys().cloned().collect();
-    cars.extend((0..config.bots).map(|i| (names[i as usize % names.len()].clone(), true)));
-    let setup = SetupDesc {
-        track: config.track.clone(),
-        laps,
-        cars,
-        start: config.start,
-    };
-    assets.setup_of(&setup)?;
-    let session_config = SessionConfig {
-        assets: assets.fingerprint(),
-        hash_every: config.hash_every,
-        input_delay: config.input_delay,
-        session_id: session_id(),
-        known_cars: names,
-        join_code: config.code.clone(),
-        away: config.away,
-        grace_ms: config.grace_seconds.saturating_mul(1000),
-        timeout_ms: config.timeout_ms,
-        ..SessionConfig::default()
-    };
+    let setup = plan.setup(&assets)?;
+    let session = plan.session(plan.session_config(&assets, session_id()), setup);
     let transport = config.link.open()?;
-    let game_port = transport.local_addr().port();
     progress(&format!(
         "hosting on {} ({} players expected)",
         transport.local_addr(),
-        config.expect_players
+        plan.players
     ));
-    if let Some(code) = &config.code {
+    if let Some(code) = &plan.code {
         progress(&format!("join code: {code}"));
     }
-    let mut discovery = match (config.discovery_port, &config.link) {
-        (Some(port), Link::Udp(bind)) => match crate::peer::discovery::Responder::bind(bind.ip(), port) {
-            Ok(r) => {
-                progress(&format!("discoverable on UDP port {port}"));
-                Some(r)
-            }
-            Err(e) => {
-                progress(&format!("not discoverable: {e}"));
-                None
-            }
-        },
-        _ => None,
-    };
-    let slots_total = setup.cars.iter().filter(|(_, bot)| !bot).count() as u8;
-    let source = if config.bot {
+    let mut driver = Driver::host(plan);
+    if let Link::Udp(bind) = &config.link {
+        match driver.with_discovery(plan, *bind) {
+            Some(Ok(port)) => progress(&format!("discoverable on UDP port {port}")),
+            Some(Err(e)) => progress(&format!("not discoverable: {e}")),
+            None => {}
+        }
+    }
+    let source = if plan.autopilot {
         InputSource::Bot
     } else {
         InputSource::Neutral
     };
-    let mut session = Session::host(session_config, setup, Some(0));
-    session.set_nick(&config.nick);
-    if let Some(mut host) = session.as_host() {
-        for target in &config.kick {
-            host.deny(target.clone());
-        }
-    }
     let mut node = Node::new(session, transport, source)
         .with_injected_desync(config.inject_desync)
         .with_recording(config.record.is_some());
-    let start = Instant::now();
-    let mut started = false;
-    let mut restarted = false;
-    let mut done_at: Option<Instant> = None;
     let mut last_report = 0u32;
-    while start.elapsed() < Duration::from_secs(config.max_seconds) {
-        let now = start.elapsed().as_millis() as u64;
-        node.pump(now, &assets);
-        if let Some(e) = &node.error {
-            return Err(LanError::Peer(e.clone()));
-        }
-        if let Some(d) = discovery.as_mut() {
-            let state = crate::net::discovery::RaceState::of(started, node.done());
-            d.serve(
-                now,
-                &crate::net::discovery::GameInfo {
-                    nick: config.nick.clone(),
-                    track: config.track.clone(),
-                    players: node.session.joined_players() as u8 + 1,
-                    slots: slots_total,
-                    state,
-                    port: game_port,
-                    code_required: config.code.is_some(),
-                    program: env!("CARGO_PKG_VERSION").into(),
-                },
-            );
-        }
-        if let (Some(at), false, Some(sim)) = (config.restart_at, restarted, node.sim.as_ref()) {
-            let tick = sim.tick().0;
-            if node.race() == 0 && (tick >= at || node.done()) && node.restart(now) {
-                restarted = true;
-                done_at = None;
-                progress(&format!("race restarted at tick {tick}"));
-            }
-        }
-        if !started && node.session.joined_players() + 1 >= config.expect_players as usize && node.session.all_ready() {
-            if let Some(mut host) = node.session.as_host() {
-                host.set_race_type(config.race_type);
-                host.start(now);
-            }
-            started = true;
-            progress("all players in: race started");
-        }
-        if let Some(sim) = node.sim.as_ref() {
-            let t = sim.tick().0;
-            if t >= last_report + 600 {
-                last_report = t;
-                progress(&format!(
-                    "tick {t} ({:.0} s), {} peers connected",
-                    crate::sim::time::Tick(t).seconds(),
-                    node.session.connected_peers()
-                ));
-            }
-        }
-        if node.done() && node.race() == node.session.race() {
-            let at = *done_at.get_or_insert_with(Instant::now);
-            let end = node.sim.as_ref().map_or(0, |s| s.tick().0);
-            if node.session.all_peers_have(Tick(end)) || at.elapsed() > Duration::from_secs(5) {
-                if node.event_over() {
-                    break;
-                }
-                // Results, then the next race of the event after a short pause.
-                if at.elapsed() > Duration::from_secs(2) {
-                    let r = node.result();
-                    if let Some(c) = &r.championship {
-                        progress(&format!(
-                            "race {} over; points {:?}, knocked out {:?}",
-                            r.race + 1,
-                            c.points,
-                            c.eliminated
-                        ));
-                    }
-                    let eliminated = node.eliminated_mask();
-                    if let Some(mut host) = node.session.as_host() {
-                        host.next_race(now, eliminated);
-                    }
-                    done_at = None;
+    drive(
+        &mut node,
+        &assets,
+        &mut driver,
+        config.max_seconds,
+        |node, _, happened| {
+            for h in happened {
+                if matches!(h, Happening::NextRace { .. } | Happening::Restarted { .. }) {
                     last_report = 0;
-                    progress(&format!("race {} started", node.session.race() + 1));
+                }
+                for line in progress_lines(h) {
+                    progress(&line);
                 }
             }
-        }
-        std::thread::sleep(Duration::from_millis(1));
-    }
+            if let Some(t) = node
+                .sim
+                .as_ref()
+                .map(|s| s.tick().0)
+                .filter(|t| *t >= last_report + 600)
+            {
+                last_report = t;
+                let (seconds, peers) = (Tick(t).seconds(), node.session.connected_peers());
+                progress(&format!("tick {t} ({seconds:.0} s), {peers} peers connected"));
+            }
+            Ok(())
+        },
+    )?;
     finish(&node, "host", config.max_seconds, &config.record, progress)
+}
+
+/// What a host or joiner says of a [`Happening`], a line each.
+fn progress_lines(happening: &Happening) -> Vec<String> {
+    match happening {
+        Happening::Started => vec!["all players in: race started".into()],
+        Happening::Restarted { tick } => vec![format!("race restarted at tick {tick}")],
+        Happening::NextRace { result, race } => {
+            let over = result.championship.as_ref().map(|c| {
+                let race = result.race + 1;
+                format!(
+                    "race {race} over; points {:?}, knocked out {:?}",
+                    c.points, c.eliminated
+                )
+            });
+            over.into_iter().chain([format!("race {} started", race + 1)]).collect()
+        }
+        Happening::TookOver { tick } => vec![format!("the host is gone: this peer hosts the race from tick {tick}")],
+        Happening::Following { host, tick } => {
+            let host = host.map_or_else(|| "?".into(), |a| a.to_string());
+            vec![format!("the host is gone: following {host} from tick {tick}")]
+        }
+        Happening::Finished => Vec::new(),
+    }
 }
 
 /// Joins a race and returns this peer's summary at its end. If the host disappears and this
@@ -625,88 +419,63 @@ pub fn run_join(config: &JoinConfig, progress: &mut dyn FnMut(&str)) -> Result<L
         Some(t) => progress(&format!("rejoining {} for slot {}", t.host, t.slot)),
         None => progress(&format!("joining {}", config.host)),
     }
-    let start = Instant::now();
-    let mut done_at: Option<Instant> = None;
     let mut ticket_written: Option<SocketAddr> = None;
-    let mut hosting = false;
-    let mut followed = false;
-    while start.elapsed() < Duration::from_secs(config.max_seconds) {
-        let now = start.elapsed().as_millis() as u64;
-        node.pump(now, &assets);
-        if let Some(e) = &node.error {
-            return Err(LanError::Peer(e.clone()));
-        }
-        if node.sim.is_none() && start.elapsed() > Duration::from_secs(10) && node.session.stats().packets_received == 0
-        {
-            return Err(LanError::NoAnswer { host: config.host });
-        }
-        // Written once welcomed, and again when a migration moves the host.
-        let current_host = node.session.host_addr();
-        if let (Some(path), Some((slot, token)), Some(now_host)) = (&config.ticket, node.session.ticket(), current_host)
-        {
-            if ticket_written != Some(now_host) {
-                let t = Ticket {
-                    joined: config.host,
-                    host: now_host,
-                    slot,
-                    token,
-                };
-                write_private(path, serde_json::to_string(&t).unwrap_or_default().as_bytes()).map_err(|source| {
-                    LanError::Write {
-                        path: path.clone(),
-                        what: "rejoin ticket",
-                        source,
-                    }
-                })?;
-                ticket_written = Some(now_host);
+    let mut driver = Driver::joiner();
+    let start = Instant::now();
+    drive(
+        &mut node,
+        &assets,
+        &mut driver,
+        config.max_seconds,
+        |node, _, happened| {
+            let silent = node.session.stats().packets_received == 0;
+            if node.sim.is_none() && silent && start.elapsed() > Duration::from_secs(10) {
+                return Err(LanError::NoAnswer { host: config.host });
             }
-        }
-        if node.session.is_host() && !hosting {
-            hosting = true;
-            progress(&format!(
-                "the host is gone: this peer hosts the race from tick {}",
-                node.session.stats().migrated_at.unwrap_or(0)
-            ));
-        }
-        if let (Some(tick), false, false) = (node.session.stats().migrated_at, hosting, followed) {
-            followed = true;
-            let new_host = node.session.host_addr().map_or_else(|| "?".into(), |a| a.to_string());
-            progress(&format!("the host is gone: following {new_host} from tick {tick}"));
-        }
-        if hosting && node.done() && node.race() == node.session.race() {
-            // As the host: serve until every peer has the last frame (or 5 s), then end the
-            // event or start its next race, as `run_host` does.
-            let at = *done_at.get_or_insert_with(Instant::now);
-            let end = node.sim.as_ref().map_or(0, |s| s.tick().0);
-            if node.session.all_peers_have(Tick(end)) || at.elapsed() > Duration::from_secs(5) {
-                if node.event_over() {
-                    break;
-                }
-                if at.elapsed() > Duration::from_secs(2) {
-                    let eliminated = node.eliminated_mask();
-                    if let Some(mut host) = node.session.as_host() {
-                        host.next_race(now, eliminated);
-                    }
-                    done_at = None;
-                    progress(&format!("race {} started", node.session.race() + 1));
-                }
+            if let Some(path) = &config.ticket {
+                write_ticket(node, path, config.host, &mut ticket_written)?;
             }
-        } else if node.event_over() {
-            let at = *done_at.get_or_insert_with(Instant::now);
-            if at.elapsed() > Duration::from_millis(500) {
-                // Linger a moment so the host hears that we have the last frame.
-                break;
+            for line in happened.iter().flat_map(progress_lines) {
+                progress(&line);
             }
-        } else {
-            done_at = None;
-        }
-        std::thread::sleep(Duration::from_millis(1));
-    }
+            Ok(())
+        },
+    )?;
     let summary = finish(&node, "peer", config.max_seconds, &config.record, progress)?;
     if let Some(path) = config.ticket.as_ref().filter(|_| ticket_written.is_some()) {
         let _ = std::fs::remove_file(path);
     }
     Ok(summary)
+}
+
+/// The rejoin ticket, written once welcomed and again when a migration moves the host
+/// (`written`: the host it names on disk now).
+fn write_ticket<T: Transport>(
+    node: &Node<T>,
+    path: &Path,
+    joined: SocketAddr,
+    written: &mut Option<SocketAddr>,
+) -> Result<(), LanError> {
+    let (Some((slot, token)), Some(host)) = (node.session.ticket(), node.session.host_addr()) else {
+        return Ok(());
+    };
+    if *written == Some(host) {
+        return Ok(());
+    }
+    let ticket = Ticket {
+        joined,
+        host,
+        slot,
+        token,
+    };
+    let bytes = serde_json::to_string(&ticket).unwrap_or_default();
+    write_private(path, bytes.as_bytes()).map_err(|source| LanError::Write {
+        path: path.to_path_buf(),
+        what: "rejoin ticket",
+        source,
+    })?;
+    *written = Some(host);
+    Ok(())
 }
 
 /// One demo process's outcome.
@@ -846,16 +615,6 @@ pub fn run_demo(
         out.push(DemoPeer { summary });
     }
     Ok(out)
-}
-
-/// At least one player, and `players + bots` cars on the track's grid (at most `MAX_SLOTS`, what
-/// a frame carries): the host's check, the CLI's and the window's alike.
-pub fn check_grid(assets: &Assets, track: &str, players: u8, bots: u8) -> Result<(), LanError> {
-    let grid = assets.track(track)?.grid.len().min(MAX_SLOTS);
-    if players == 0 || players as usize + bots as usize > grid {
-        return Err(LanError::GridFull { players, bots, grid });
-    }
-    Ok(())
 }
 
 /// Writes a file only its owner can read (the rejoin ticket holds the slot's secret token):

@@ -16,7 +16,7 @@ use egui::{Align2, Color32, RichText, Vec2};
 
 use crate::client::controls::Action;
 use crate::client::settings::{Settings, RESOLUTIONS};
-use crate::client::view::{self, Command, GameSpec, GameView, HostSpec, JoinSpec, Phase};
+use crate::client::view::{self, Command, GameSpec, GameView, HostPlan, HostSpec, JoinSpec, Phase};
 use crate::net::discovery::FoundGame;
 use crate::sim::race::RaceType;
 use crate::sim::race_control::StartRules;
@@ -229,18 +229,21 @@ impl Ui {
     pub fn local_race(&self, bots: u8) -> GameSpec {
         GameSpec::Host(HostSpec {
             bind: view::loopback_bind(),
-            track: self.host.track.clone(),
-            laps: self.host.laps,
-            start: StartRules::countdown_seconds(self.host.countdown),
-            bots,
-            players: 1,
-            race_type: RaceType::Single,
-            car: self.settings.car.clone(),
-            nick: self.settings.nick.clone(),
-            code: None,
-            discoverable: false,
-            autostart: true,
-            autopilot: false,
+            plan: HostPlan {
+                track: self.host.track.clone(),
+                laps: Some(self.host.laps),
+                start: StartRules::countdown_seconds(self.host.countdown),
+                bots,
+                players: 1,
+                race_type: RaceType::Single,
+                car: self.settings.car.clone(),
+                nick: self.settings.nick.clone(),
+                code: None,
+                discovery_port: None,
+                autostart: true,
+                autopilot: false,
+                ..HostPlan::default()
+            },
         })
     }
 
@@ -439,10 +442,9 @@ impl Ui {
                 if ui.button(RichText::new("Host").size(18.0)).clicked() {
                     let code = self.host.code.then(crate::net::secure::generate_code);
                     self.settings.host_port = self.host.port;
-                    actions.push(UiAction::Start(GameSpec::Host(HostSpec {
-                        bind: view::lan_bind(self.host.port),
+                    let plan = HostPlan {
                         track: self.host.track.clone(),
-                        laps: self.host.laps,
+                        laps: Some(self.host.laps),
                         start: StartRules::countdown_seconds(self.host.countdown),
                         bots: self.host.bots,
                         players: self.host.players,
@@ -450,10 +452,14 @@ impl Ui {
                         car: self.settings.car.clone(),
                         nick: self.settings.nick.clone(),
                         code,
-                        discoverable: true,
+                        discovery_port: Some(crate::net::discovery::DISCOVERY_PORT),
+                        // The host presses Start.
                         autostart: false,
                         autopilot: false,
-                    })));
+                        ..HostPlan::default()
+                    };
+                    let bind = view::lan_bind(self.host.port);
+                    actions.push(UiAction::Start(GameSpec::Host(HostSpec { bind, plan })));
                 }
                 if ui.button("Back").clicked() {
                     self.screen = Screen::Main;

@@ -29,7 +29,7 @@ impl App {
             Ok(trial) => {
                 let mut spec = self.ui.local_race(0);
                 if let crate::client::game::GameSpec::Host(h) = &mut spec {
-                    h.autopilot = self.options.autopilot;
+                    h.plan.autopilot = self.options.autopilot;
                 }
                 self.start_game(spec);
                 self.trial = Some(trial);
