@@ -49,12 +49,12 @@ const EMBEDDED_TRACKS: &[(&str, &str)] = &[
 #[derive(Debug, Error)]
 pub enum AssetError {
     /// A file could not be read.
-    #[error("{path}: cannot read: {source}")]
+    #[error("{path}: cannot read: {error}")]
     Io {
         /// The file.
         path: PathBuf,
         /// The error.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// A file is larger than the cap.
     #[error("{path}: {size} bytes is more than the {MAX_FILE_BYTES}-byte limit for an asset file")]
@@ -149,7 +149,7 @@ fn parse<T: serde::de::DeserializeOwned>(path: &Path, text: &str) -> Result<T, A
 pub fn read_capped(path: &Path) -> Result<String, AssetError> {
     let meta = std::fs::metadata(path).map_err(|source| AssetError::Io {
         path: path.into(),
-        source,
+        error: source,
     })?;
     if meta.len() > MAX_FILE_BYTES {
         return Err(AssetError::TooLarge {
@@ -159,20 +159,20 @@ pub fn read_capped(path: &Path) -> Result<String, AssetError> {
     }
     std::fs::read_to_string(path).map_err(|source| AssetError::Io {
         path: path.into(),
-        source,
+        error: source,
     })
 }
 
 fn ron_files(dir: &Path) -> Result<Vec<PathBuf>, AssetError> {
     let entries = std::fs::read_dir(dir).map_err(|source| AssetError::Io {
         path: dir.into(),
-        source,
+        error: source,
     })?;
     let mut files = Vec::new();
     for entry in entries {
         let entry = entry.map_err(|source| AssetError::Io {
             path: dir.into(),
-            source,
+            error: source,
         })?;
         let path = entry.path();
         if path.extension().is_some_and(|e| e == "ron") {
@@ -283,7 +283,7 @@ impl Assets {
         if !dir.is_dir() {
             return Err(AssetError::Io {
                 path: dir.into(),
-                source: std::io::Error::new(std::io::ErrorKind::NotFound, "not a directory"),
+                error: std::io::Error::new(std::io::ErrorKind::NotFound, "not a directory"),
             });
         }
         let surfaces = parse(Path::new("surfaces.ron"), EMBEDDED_SURFACES)?;

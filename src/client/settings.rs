@@ -108,12 +108,12 @@ impl Default for Settings {
 #[derive(Debug, Error)]
 pub enum SettingsError {
     /// Reading or writing the file.
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     Io {
         /// The file.
         path: PathBuf,
         /// What failed.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// Larger than [`MAX_SETTINGS_BYTES`].
     #[error("{path}: {size} bytes is larger than the {MAX_SETTINGS_BYTES}-byte limit for a settings file")]
@@ -169,7 +169,7 @@ impl Settings {
     pub fn load(path: &Path) -> Result<Settings, SettingsError> {
         let io = |source| SettingsError::Io {
             path: path.to_path_buf(),
-            source,
+            error: source,
         };
         let meta = match std::fs::metadata(path) {
             Ok(m) => m,
@@ -194,7 +194,7 @@ impl Settings {
     pub fn save(&self, path: &Path) -> Result<(), SettingsError> {
         let io = |source| SettingsError::Io {
             path: path.to_path_buf(),
-            source,
+            error: source,
         };
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir).map_err(io)?;

@@ -19,7 +19,7 @@ pub enum LanError {
     Assets(#[from] AssetError),
     /// The socket or shared-memory endpoint could not be opened.
     #[error("network: {0}")]
-    Transport(#[from] TransportError),
+    Transport(TransportError),
     /// A shared-memory link was asked of a build without the `shm` feature.
     #[error("this build has no shared-memory transport (built without the `shm` feature)")]
     NoShm,
@@ -50,14 +50,14 @@ pub enum LanError {
         problem: String,
     },
     /// A file this run writes (a replay, a rejoin ticket) could not be written.
-    #[error("{}: cannot write the {what}: {source}", path.display())]
+    #[error("{}: cannot write the {what}: {error}", path.display())]
     Write {
         /// The file.
         path: PathBuf,
         /// What it is.
         what: &'static str,
         /// What the file system said.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// The race did not end within the run's time limit.
     #[error("the race did not end within {seconds} s")]
@@ -75,12 +75,12 @@ pub enum LanError {
     #[error(transparent)]
     Peer(#[from] NodeError),
     /// The demo could not start or read one of its processes.
-    #[error("demo: {what}: {source}")]
+    #[error("demo: {what}: {error}")]
     Process {
         /// What it was doing.
         what: String,
         /// What the system said.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// A demo process ended without printing its JSON summary.
     #[error("demo: process {index} exited with {status} and no summary")]
@@ -93,4 +93,12 @@ pub enum LanError {
     /// The window's game thread could not be started, or ended before it was ready.
     #[error("the game thread: {0}")]
     GameThread(String),
+}
+
+// By hand rather than `#[from]`: the message above names the cause, so `source()` must not
+// return it too (printed as a chain, it would be said twice).
+impl From<TransportError> for LanError {
+    fn from(e: TransportError) -> Self {
+        LanError::Transport(e)
+    }
 }

@@ -75,17 +75,17 @@ pub enum RunError {
     Assets(#[from] AssetError),
     /// Setup.
     #[error("race setup: {0}")]
-    Setup(#[from] SetupError),
+    Setup(SetupError),
     /// Input script.
     #[error(transparent)]
     Script(#[from] ScriptError),
     /// Opening the input script.
-    #[error("{path}: cannot open the input script: {source}")]
+    #[error("{path}: cannot open the input script: {error}")]
     ScriptFile {
         /// The file.
         path: PathBuf,
         /// The error.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// A snapshot round trip failed.
     #[error("snapshot at tick {tick}: {error}")]
@@ -99,13 +99,21 @@ pub enum RunError {
     #[error("{0}")]
     Config(String),
     /// Writing the replay.
-    #[error("{path}: cannot write the replay: {source}")]
+    #[error("{path}: cannot write the replay: {error}")]
     Record {
         /// The file.
         path: PathBuf,
         /// The error.
-        source: std::io::Error,
+        error: std::io::Error,
     },
+}
+
+// By hand rather than `#[from]`: the message above names the cause, so `source()` must not
+// return it too (printed as a chain, it would be said twice).
+impl From<SetupError> for RunError {
+    fn from(e: SetupError) -> Self {
+        RunError::Setup(e)
+    }
 }
 
 /// A final standings row.
@@ -160,7 +168,7 @@ pub fn build_setup(config: &SimConfig) -> Result<(Assets, RaceSetup, Option<Inpu
         Some(path) => {
             let file = std::fs::File::open(path).map_err(|source| RunError::ScriptFile {
                 path: path.clone(),
-                source,
+                error: source,
             })?;
             Some(InputScript::parse(std::io::BufReader::new(file), config.cars)?)
         }
@@ -238,7 +246,7 @@ pub fn run_sim(config: &SimConfig, mut on_hash: impl FnMut(u32, u64)) -> Result<
     if let (Some(r), Some(path)) = (recorder, &config.record) {
         std::fs::write(path, r.finish()).map_err(|source| RunError::Record {
             path: path.clone(),
-            source,
+            error: source,
         })?;
     }
     Ok(report(&sim, &setup, &assets))

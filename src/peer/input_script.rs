@@ -23,7 +23,7 @@ pub const MAX_LINES: usize = 1_000_000;
 pub enum ScriptError {
     /// Reading failed.
     #[error("cannot read the input script: {0}")]
-    Io(#[from] std::io::Error),
+    Io(std::io::Error),
     /// A line is malformed.
     #[error("input script line {line}: {problem}")]
     Line {
@@ -35,6 +35,14 @@ pub enum ScriptError {
     /// Too many lines.
     #[error("input script has more than {MAX_LINES} lines")]
     TooLong,
+}
+
+// By hand rather than `#[from]`: the message above names the cause, so `source()` must not
+// return it too (printed as a chain, it would be said twice).
+impl From<std::io::Error> for ScriptError {
+    fn from(e: std::io::Error) -> Self {
+        ScriptError::Io(e)
+    }
 }
 
 #[derive(Deserialize)]

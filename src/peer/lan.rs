@@ -248,7 +248,7 @@ fn write_recording<T: Transport>(
             std::fs::write(&target, bytes).map_err(|source| LanError::Write {
                 path: target.clone(),
                 what: "replay",
-                source,
+                error: source,
             })?;
             progress(&format!("replay written to {}", target.display()));
         }
@@ -472,7 +472,7 @@ fn write_ticket<T: Transport>(
     write_private(path, bytes.as_bytes()).map_err(|source| LanError::Write {
         path: path.to_path_buf(),
         what: "rejoin ticket",
-        source,
+        error: source,
     })?;
     *written = Some(host);
     Ok(())
@@ -522,7 +522,7 @@ pub fn run_demo(
         DemoTransport::Udp => {
             let probe_error = |source| LanError::Process {
                 what: "cannot find a free loopback port".into(),
-                source,
+                error: source,
             };
             let probe = std::net::UdpSocket::bind("127.0.0.1:0").map_err(probe_error)?;
             probe.local_addr().map_err(probe_error)?.port()
@@ -541,7 +541,7 @@ pub fn run_demo(
             .spawn()
             .map_err(|source| LanError::Process {
                 what: format!("cannot start {}", exe.display()),
-                source,
+                error: source,
             })
     };
     let host_link: Vec<String> = match transport {
@@ -604,7 +604,7 @@ pub fn run_demo(
     for (i, child) in children.into_iter().enumerate() {
         let output = child.wait_with_output().map_err(|source| LanError::Process {
             what: format!("cannot read process {i}"),
-            source,
+            error: source,
         })?;
         let text = String::from_utf8_lossy(&output.stdout);
         let last = text.lines().last().unwrap_or_default();

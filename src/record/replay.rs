@@ -59,7 +59,7 @@ pub const MAX_TICKS: u32 = 60 * 60 * 60 * 4;
 #[derive(Debug, Error)]
 pub enum ReplayError {
     /// Reading or writing the file.
-    #[error("{0}")]
+    #[error(transparent)]
     Io(#[from] std::io::Error),
     /// Too short for what its header says.
     #[error("replay is truncated: {have} bytes, {need} needed")]

@@ -191,13 +191,21 @@ pub enum BenchError {
     Assets(#[from] AssetError),
     /// Setup.
     #[error("race setup: {0}")]
-    Setup(#[from] SetupError),
+    Setup(SetupError),
     /// Snapshot.
     #[error("snapshot: {0}")]
     Snapshot(String),
     /// A benchmark's own consistency check failed (or its parameters make no sense).
     #[error("benchmark check failed: {0}")]
     Sanity(String),
+}
+
+// By hand rather than `#[from]`: the message above names the cause, so `source()` must not
+// return it too (printed as a chain, it would be said twice).
+impl From<SetupError> for BenchError {
+    fn from(e: SetupError) -> Self {
+        BenchError::Setup(e)
+    }
 }
 
 /// Bytes of IPv4 and UDP headers around each datagram: what a datagram costs on the wire

@@ -26,7 +26,15 @@ pub enum SyncTestError {
     Setup(#[from] SetupError),
     /// A snapshot taken during the run does not restore (a determinism bug in itself).
     #[error("a snapshot of this run does not restore: {0}")]
-    Restore(#[from] SnapshotError),
+    Restore(SnapshotError),
+}
+
+// By hand rather than `#[from]`: the message above names the cause, so `source()` must not
+// return it too (printed as a chain, it would be said twice).
+impl From<SnapshotError> for SyncTestError {
+    fn from(e: SnapshotError) -> Self {
+        SyncTestError::Restore(e)
+    }
 }
 
 /// What to run.

@@ -44,13 +44,21 @@ pub enum TransportError {
     },
     /// The operating system refused.
     #[error("socket error: {0}")]
-    Io(#[from] std::io::Error),
+    Io(std::io::Error),
     /// An address this transport cannot reach (e.g. a UDP address given to shared memory).
     #[error("{0} is not an address of this transport")]
     Address(SocketAddr),
     /// Shared memory (iceoryx2) failed.
     #[error("shared memory: {0}")]
     Shm(String),
+}
+
+// By hand rather than `#[from]`: the message above names the cause, so `source()` must not
+// return it too (printed as a chain, it would be said twice).
+impl From<std::io::Error> for TransportError {
+    fn from(e: std::io::Error) -> Self {
+        TransportError::Io(e)
+    }
 }
 
 /// Moves datagrams between addressed endpoints. Unreliable and unordered, like UDP.

@@ -59,7 +59,7 @@ pub struct ModelError {
 pub enum ModelProblem {
     /// It could not be read.
     #[error("cannot read: {0}")]
-    Io(#[from] std::io::Error),
+    Io(std::io::Error),
     /// It is over [`MAX_MODEL_BYTES`].
     #[error("more than the {MAX_MODEL_BYTES}-byte limit for a model file")]
     TooLarge,
@@ -109,6 +109,14 @@ pub enum ModelProblem {
     /// Larger than [`MAX_EXTENT`] along an axis.
     #[error("{0:.1} m across: more than {MAX_EXTENT} m (glTF is in metres; was it exported in centimetres?)")]
     Extent(f32),
+}
+
+// By hand rather than `#[from]`: the message above names the cause, so `source()` must not
+// return it too (printed as a chain, it would be said twice).
+impl From<std::io::Error> for ModelProblem {
+    fn from(e: std::io::Error) -> Self {
+        ModelProblem::Io(e)
+    }
 }
 
 /// The shipped models (see [`Models::shipped`]).
