@@ -12,9 +12,10 @@ mod keyboard_driver;
 use keyboard_driver::{KeyboardDriver, Reading};
 use lockrace::assets::Assets;
 use lockrace::render::camera::CameraMode;
+use lockrace::render::gpu::RenderError;
 use lockrace::render::gpu::SKY_HORIZON;
-use lockrace::render::gpu::{RenderError, Renderer};
 use lockrace::render::offscreen::{check_image, render_shot, Shot};
+use lockrace::render::renderer::Renderer;
 
 #[path = "render/ghosts.rs"]
 mod ghosts;

@@ -11,15 +11,36 @@
 //!
 //! Decoding never panics, allocates no more than its caps, checks every field, and refuses
 //! trailing bits; what decodes re-encodes to the same bytes.
-//! May import: bitstream-io, serde, thiserror, net::{capped, messages} (wire types and caps), sim::input.
+//! The wire types it codes ([`WireInput`], [`WireFrame`]) and their caps live here; `messages`
+//! re-exports them with the packets that carry them.
+//! May import: bitstream-io, serde, thiserror, net::capped, sim::input.
 
 use bitstream_io::{BigEndian, BitRead, BitReader, BitWrite, BitWriter};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::net::capped::at_most;
-use crate::net::messages::{WireFrame, WireInput, MAX_FRAMES, MAX_INPUTS, MAX_SLOTS};
 use crate::sim::input::BUTTONS_ALL;
+
+/// Most inputs a peer sends in one packet.
+pub const MAX_INPUTS: usize = 64;
+/// Most frames in one packet.
+pub const MAX_FRAMES: usize = 24;
+/// Most player slots.
+pub const MAX_SLOTS: usize = 16;
+
+/// An encoded input: steer, throttle, brake, buttons (see `PlayerInput::encode`).
+pub type WireInput = [u8; 4];
+
+/// One confirmed tick's inputs.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct WireFrame {
+    /// Input per slot.
+    #[serde(deserialize_with = "at_most::<_, _, MAX_SLOTS>")]
+    pub inputs: Vec<WireInput>,
+    /// Slots retiring at this tick (bit mask).
+    pub retire: u64,
+}
 
 /// Most bytes of one coded batch: 24 frames of 16 slots, every field raw, are 1,979 bytes.
 pub const MAX_CODED: usize = 2048;

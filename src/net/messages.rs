@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::net::capped::at_most;
-pub use crate::net::frame_code::{CodedFrames, CodedInputs};
+pub use crate::net::frame_code::{CodedFrames, CodedInputs, WireFrame, WireInput, MAX_FRAMES, MAX_INPUTS, MAX_SLOTS};
 use crate::sim::race::RaceType;
 pub use crate::sim::race_control::StartRules;
 
@@ -21,20 +21,14 @@ pub const MAGIC: [u8; 2] = *b"LR";
 pub const HEADER_LEN: usize = 7;
 /// Largest packet (the transport's datagram limit).
 pub const MAX_PACKET: usize = crate::transport::MAX_DATAGRAM;
-/// Most inputs a peer sends in one packet.
-pub const MAX_INPUTS: usize = 64;
 /// The last tick a packet may name: two hours of race. A tick from the wire sizes the frame
 /// buffers a peer keeps, so it is bounded before any of them is touched (and `tick + 1` never
 /// overflows).
 pub const MAX_TICK: u32 = 2 * 60 * 60 * crate::sim::time::TICK_HZ;
-/// Most frames in one packet.
-pub const MAX_FRAMES: usize = 24;
 /// Most state hashes in one `Frames` packet.
 pub const MAX_HASHES: usize = 8;
 /// Most per-tick hashes in one `Frames` packet.
 pub const MAX_TICK_HASHES: usize = 16;
-/// Most player slots.
-pub const MAX_SLOTS: usize = 16;
 /// Snapshot chunk payload size.
 pub const CHUNK: usize = 1000;
 /// Most chunks of one snapshot (so at most ~4 MB compressed).
@@ -53,19 +47,6 @@ pub const MAX_RACES: u8 = 20;
 pub const COOKIE: usize = 16;
 /// Most pairwise keys in one [`Message::PairKeys`] (so it fits a datagram with IPv6 addresses).
 pub const MAX_PAIR_KEYS: usize = 16;
-
-/// An encoded input: steer, throttle, brake, buttons (see `PlayerInput::encode`).
-pub type WireInput = [u8; 4];
-
-/// One confirmed tick's inputs.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct WireFrame {
-    /// Input per slot.
-    #[serde(deserialize_with = "at_most::<_, _, MAX_SLOTS>")]
-    pub inputs: Vec<WireInput>,
-    /// Slots retiring at this tick (bit mask).
-    pub retire: u64,
-}
 
 /// The host's per-tick hashes of consecutive ticks (32 bits of `Sim::tick_hash` each).
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]

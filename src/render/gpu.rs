@@ -1,86 +1,27 @@
 //! The wgpu side: the scene pipeline (a sun with a shadow map, sky and ground light, detail
-//! per material, fog, a sky gradient; multisampled edges) that the window and an offscreen
-//! renderer (any adapter wgpu finds, software Vulkan included) share, and that offscreen
-//! renderer, which draws a [`Scene`] from a [`Camera`] into an RGBA image. The shader is
-//! `scene.wgsl` beside this file.
-//! May import: wgpu, pollster, render::{scene, camera, shadow, look, readback, upscale, flat}.
+//! per material, fog, a sky gradient; multisampled edges) that the window and the offscreen
+//! renderer (`render::renderer`) share, drawing a [`Scene`] from a [`Camera`]; its targets,
+//! and the device request. The shader is `scene.wgsl` beside this file.
+//! May import: wgpu, pollster, render::{scene, camera, shadow, look, readback, flat, error, image, texture}.
 
 use glam::Mat4;
-use thiserror::Error;
 
 use crate::render::camera::{Camera, Frustum};
+pub use crate::render::error::RenderError;
 use crate::render::flat::write_growing;
-use crate::render::look::{Look, LookChoice};
+pub use crate::render::image::Image;
+use crate::render::look::Look;
 pub use crate::render::readback::{copy_to_buffer, read_image, readback_buffer};
 use crate::render::scene::Scene;
 use crate::render::shadow::{self, ShadowMap};
-use crate::render::upscale::{Upscaler, MAX_SCALE_PERCENT};
+use crate::render::texture::target_texture;
 
-const FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+pub(crate) const FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 const DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 /// Bytes of one instance: a 4x4 matrix, a colour and a material.
 const INSTANCE_BYTES: u64 = 84;
 /// Bytes of one vertex: position and normal.
 const VERTEX_BYTES: u64 = 24;
-
-/// Why rendering failed.
-#[derive(Debug, Error)]
-pub enum RenderError {
-    /// No adapter at all (no GPU and no software Vulkan).
-    #[error("no graphics adapter found ({0}); install a Vulkan driver (software: mesa-vulkan-drivers) or use the headless commands (sim, demo)")]
-    NoAdapter(String),
-    /// The adapter refused a device.
-    #[error("the graphics adapter refused a device: {0}")]
-    Device(String),
-    /// Reading the image back failed.
-    #[error("reading the frame back failed: {0}")]
-    Readback(String),
-    /// Size out of range.
-    #[error("image size {0}x{1} is outside 16..=8192")]
-    Size(u32, u32),
-    /// A sample count other than 1 or 4.
-    #[error("{0} samples a pixel: 1 (no multisampling) or 4")]
-    Samples(u32),
-    /// Writing the PNG failed.
-    #[error("{0}")]
-    Png(String),
-    /// A window's surface could not be drawn into.
-    #[error("window: {0}")]
-    Surface(String),
-}
-
-/// An RGBA8 image, rows top to bottom.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct Image {
-    /// Width.
-    pub width: u32,
-    /// Height.
-    pub height: u32,
-    /// Pixels, 4 bytes each.
-    pub rgba: Vec<u8>,
-}
-
-impl Image {
-    /// The pixel at (x, y).
-    pub fn pixel(&self, x: u32, y: u32) -> [u8; 4] {
-        let i = ((y * self.width + x) * 4) as usize;
-        [self.rgba[i], self.rgba[i + 1], self.rgba[i + 2], self.rgba[i + 3]]
-    }
-
-    /// Writes the image as a PNG file.
-    pub fn write_png(&self, path: &std::path::Path) -> Result<(), RenderError> {
-        let file = std::fs::File::create(path).map_err(|e| RenderError::Png(format!("{}: {e}", path.display())))?;
-        let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), self.width, self.height);
-        encoder.set_color(png::ColorType::Rgba);
-        encoder.set_depth(png::BitDepth::Eight);
-        let mut writer = encoder
-            .write_header()
-            .map_err(|e| RenderError::Png(format!("{}: {e}", path.display())))?;
-        writer
-            .write_image_data(&self.rgba)
-            .map_err(|e| RenderError::Png(format!("{}: {e}", path.display())))
-    }
-}
 
 /// The scene pipeline for one colour format and sample count: what the offscreen renderer and
 /// the window share. Each frame is a shadow pass (the casters, depth only, from the sun) and a
@@ -160,31 +101,6 @@ fn buffer_with(
         queue.write_buffer(&b, 0, bytes);
     }
     b
-}
-
-/// A 2D texture of a size, format, usage and samples a pixel (what every target here is).
-pub(crate) fn target_texture(
-    device: &wgpu::Device,
-    label: &str,
-    (width, height): (u32, u32),
-    format: wgpu::TextureFormat,
-    usage: wgpu::TextureUsages,
-    samples: u32,
-) -> wgpu::Texture {
-    device.create_texture(&wgpu::TextureDescriptor {
-        label: Some(label),
-        size: wgpu::Extent3d {
-            width,
-            height,
-            depth_or_array_layers: 1,
-        },
-        mip_level_count: 1,
-        sample_count: samples,
-        dimension: wgpu::TextureDimension::D2,
-        format,
-        usage,
-        view_formats: &[],
-    })
 }
 
 /// An sRGB-encoded channel in linear light (for sRGB targets, which encode on write).
@@ -728,116 +644,9 @@ pub fn scene_pass<'e>(
     })
 }
 
-/// An offscreen renderer of a fixed size.
-pub struct Renderer {
-    device: wgpu::Device,
-    queue: wgpu::Queue,
-    scene: ScenePipeline,
-    color: wgpu::Texture,
-    targets: Targets,
-    readback: wgpu::Buffer,
-    /// The scene's smaller image below a render scale of 100 % (`LookChoice::render_scale`).
-    upscaler: Option<Upscaler>,
-    width: u32,
-    height: u32,
-    /// The adapter's name and backend.
-    pub adapter: String,
-}
-
 fn floats(out: &mut Vec<u8>, values: &[f32]) {
     for v in values {
         out.extend_from_slice(&v.to_le_bytes());
-    }
-}
-
-impl Renderer {
-    /// A renderer drawing `width` x `height` images on the first adapter wgpu finds, in the
-    /// adapter's look ([`Look::for_adapter`]).
-    pub fn new(width: u32, height: u32) -> Result<Renderer, RenderError> {
-        Renderer::with_look(width, height, &LookChoice::default())
-    }
-
-    /// As [`Renderer::new`], in the look `choice` makes.
-    pub fn with_look(width: u32, height: u32, choice: &LookChoice) -> Result<Renderer, RenderError> {
-        if !(16..=8192).contains(&width) || !(16..=8192).contains(&height) {
-            return Err(RenderError::Size(width, height));
-        }
-        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
-        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
-            power_preference: wgpu::PowerPreference::HighPerformance,
-            ..wgpu::RequestAdapterOptions::default()
-        }))
-        .map_err(|e| RenderError::NoAdapter(e.to_string()))?;
-        let info = adapter.get_info();
-        let (device, queue) = request_device(&adapter)?;
-        let look = choice.resolve(&info)?;
-        let scene = ScenePipeline::new(&device, FORMAT, look);
-        let color = target_texture(
-            &device,
-            "frame",
-            (width, height),
-            FORMAT,
-            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-            1,
-        );
-        let targets = Targets::new(&device, FORMAT, (width, height), look.samples);
-        let readback = readback_buffer(&device, width, height);
-        let percent = choice.render_scale.unwrap_or(MAX_SCALE_PERCENT);
-        let upscaler = Upscaler::new(&device, FORMAT, (width, height), percent, look.samples);
-        Ok(Renderer {
-            device,
-            queue,
-            scene,
-            color,
-            targets,
-            readback,
-            upscaler,
-            width,
-            height,
-            adapter: adapter_name(&info),
-        })
-    }
-
-    /// Image width and height.
-    pub fn size(&self) -> (u32, u32) {
-        (self.width, self.height)
-    }
-
-    /// How it draws.
-    pub fn look(&self) -> Look {
-        self.scene.look()
-    }
-
-    /// The render scale in percent (100: the scene drawn at the image's size).
-    pub fn render_scale(&self) -> u8 {
-        self.upscaler.as_ref().map_or(MAX_SCALE_PERCENT, Upscaler::percent)
-    }
-
-    /// The scene pipeline (culling on or off, what it culled).
-    pub fn scene_pipeline(&mut self) -> &mut ScenePipeline {
-        &mut self.scene
-    }
-
-    /// Draws `scene` from `camera` and reads the image back.
-    pub fn render(&mut self, scene: &Scene, camera: &Camera) -> Result<Image, RenderError> {
-        self.scene.prepare(
-            &self.device,
-            &self.queue,
-            scene,
-            camera,
-            self.width as f32 / self.height as f32,
-        );
-        let view = self.color.create_view(&wgpu::TextureViewDescriptor::default());
-        let mut encoder = self
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
-        match &self.upscaler {
-            Some(up) => up.encode(&self.scene, &mut encoder, &view, true),
-            None => self.scene.encode(&mut encoder, &view, &self.targets, true),
-        }
-        copy_to_buffer(&mut encoder, &self.color, &self.readback, self.width, self.height);
-        self.queue.submit([encoder.finish()]);
-        read_image(&self.device, &self.readback, self.width, self.height, false)
     }
 }
 

@@ -1,8 +1,8 @@
 //! How the scene is drawn ([`Look`]: samples a pixel, shadows, detail), the look each
 //! adapter gets by default, and a look asked for on the command line ([`LookChoice`]).
-//! May import: wgpu, serde, render::gpu.
+//! May import: wgpu, serde, render::error.
 
-use crate::render::gpu::RenderError;
+use crate::render::error::RenderError;
 
 /// How the scene is drawn. What a GPU does in well under a millisecond costs a software
 /// rasterizer a lot: llvmpipe on 2 cores, 1280x720, `lockrace bench render` (p50): 20 ms with

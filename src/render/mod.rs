@@ -9,14 +9,21 @@
 
 pub mod camera;
 #[cfg(feature = "render")]
+#[cfg_attr(docsrs, doc(cfg(feature = "render")))]
+pub mod error;
+#[cfg(feature = "render")]
 pub(crate) mod flat;
 #[cfg(feature = "render")]
 #[cfg_attr(docsrs, doc(cfg(feature = "render")))]
 pub mod gpu;
 #[cfg(feature = "render")]
 #[cfg_attr(docsrs, doc(cfg(feature = "render")))]
+pub mod image;
+#[cfg(feature = "render")]
+#[cfg_attr(docsrs, doc(cfg(feature = "render")))]
 pub mod look;
 pub mod marks;
+pub mod mesh;
 pub mod model;
 #[cfg(feature = "render")]
 #[cfg_attr(docsrs, doc(cfg(feature = "render")))]
@@ -27,6 +34,9 @@ pub mod overlay;
 #[cfg(feature = "render")]
 #[cfg_attr(docsrs, doc(cfg(feature = "render")))]
 pub mod readback;
+#[cfg(feature = "render")]
+#[cfg_attr(docsrs, doc(cfg(feature = "render")))]
+pub mod renderer;
 pub mod scene;
 pub mod scenery;
 #[cfg(feature = "render")]
@@ -35,6 +45,8 @@ pub mod shadow;
 #[cfg(feature = "render")]
 #[cfg_attr(docsrs, doc(cfg(feature = "render")))]
 pub mod surface;
+#[cfg(feature = "render")]
+pub(crate) mod texture;
 #[cfg(feature = "render")]
 #[cfg_attr(docsrs, doc(cfg(feature = "render")))]
 pub mod upscale;

@@ -1,7 +1,7 @@
 //! Offscreen rendering of a bot race: `lockrace render` (a PNG of tick T), the image checks the
 //! tests use (not blank, each car's colour near its projected position, the gate colour
 //! present), and `lockrace bench render` (frame times).
-//! May import: render::{scene, camera, gpu, look, model, marks}, sim, assets, serde.
+//! May import: render::{scene, camera, gpu, look, model, marks, renderer, image, error}, sim, assets, serde.
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -11,10 +11,12 @@ use serde::Serialize;
 
 use crate::assets::Assets;
 use crate::render::camera::{Camera, CameraMode};
-use crate::render::gpu::{Image, RenderError, Renderer};
+use crate::render::error::RenderError;
+use crate::render::image::Image;
 use crate::render::look::{Look, LookChoice};
 use crate::render::marks::TyreMarks;
 use crate::render::model::Models;
+use crate::render::renderer::Renderer;
 use crate::render::scene::{self, car_color, Scene, GATE_COLOR};
 use crate::sim::view::RaceView;
 use crate::sim::{Driver, Sim};

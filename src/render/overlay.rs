@@ -3,7 +3,7 @@
 //! where it covers. Why: on a software rasterizer drawing the HUD's feathered dials and panels
 //! anew costs about 4 ms of a 1280x720 frame (llvmpipe, 2 cores; 20 ms through egui-wgpu's
 //! pipeline); laying the finished texture over costs what its rectangles cover, about 2.5 ms.
-//! May import: wgpu, render::{flat, gpu}.
+//! May import: wgpu, render::{flat, texture}.
 
 /// A rectangle of pixels, `x0..x1` by `y0..y1` (the ends excluded).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -231,7 +231,7 @@ impl Overlay {
         let size = (width.max(1), height.max(1));
         if self.layer.as_ref().is_none_or(|l| l.size != size) {
             let usage = wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING;
-            let texture = crate::render::gpu::target_texture(device, "overlay", size, self.format, usage, 1);
+            let texture = crate::render::texture::target_texture(device, "overlay", size, self.format, usage, 1);
             let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
             let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("overlay"),

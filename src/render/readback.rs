@@ -1,9 +1,10 @@
 //! Reading a frame back from the GPU: the copy of a texture into a buffer with wgpu's row
 //! alignment, and the wait for it to map, into an [`Image`] (the offscreen renderer, the
 //! window's screenshots, the render tests).
-//! May import: wgpu, render::gpu.
+//! May import: wgpu, render::{error, image}.
 
-use crate::render::gpu::{Image, RenderError};
+use crate::render::error::RenderError;
+use crate::render::image::Image;
 
 /// Copies `texture` (4 bytes a pixel, `width` x `height`) into `buffer` with rows padded to
 /// wgpu's alignment; returns the padded row length.

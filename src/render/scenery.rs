@@ -2,11 +2,11 @@
 //! meshes (a tree's trunk and crown, a pine's three cones, a cone with its stripe and base, a
 //! stack of tyres, a guard rail on posts, a board on legs). The meshes are added once per race
 //! and only for the kinds a track uses; every item is a handful of static instances.
-//! May import: glam, sim::scenery, render::scene.
+//! May import: glam, sim::scenery, render::mesh.
 
 use glam::{Mat4, Quat, Vec3};
 
-use crate::render::scene::{cylinder, sphere, Instance, Material, Mesh, Vertex, CUBE};
+use crate::render::mesh::{cylinder, sphere, Instance, Material, Mesh, Vertex, CUBE};
 use crate::sim::scenery::{SceneryItem, SceneryKind};
 
 /// The meshes scenery is drawn with, by index into the race's mesh list.

@@ -2,7 +2,7 @@
 //! camera looks at that the shadow map covers (snapped to whole texels so shadows do not
 //! crawl as the camera moves), and the depth texture and comparison sampler the scene shader
 //! reads. The casters are drawn into it by [`crate::render::gpu::ScenePipeline`].
-//! May import: wgpu, glam, render::{camera, gpu}.
+//! May import: wgpu, glam, render::{camera, texture}.
 
 use glam::{Mat4, Vec3, Vec4Swizzles};
 
@@ -58,7 +58,7 @@ pub struct ShadowMap {
 impl ShadowMap {
     /// A `SIZE` x `SIZE` shadow map on `device`.
     pub fn new(device: &wgpu::Device) -> ShadowMap {
-        let texture = crate::render::gpu::target_texture(
+        let texture = crate::render::texture::target_texture(
             device,
             "shadow map",
             (SIZE, SIZE),

@@ -3,10 +3,11 @@
 //! a frame's cost on a software rasterizer (llvmpipe, 2 cores) is mostly per pixel, 13 ms at
 //! 1280x720 against 8 ms at 960x540 for the fast look, and a slow GPU at a high resolution
 //! with the full look is bound the same way; the players choose sharpness or frame rate.
-//! May import: wgpu, render::{gpu, flat}.
+//! May import: wgpu, render::{gpu, flat, texture}.
 
 use crate::render::flat;
-use crate::render::gpu::{target_texture, ScenePipeline, Targets};
+use crate::render::gpu::{ScenePipeline, Targets};
+use crate::render::texture::target_texture;
 
 /// Smallest render scale, in percent of the frame's width and height.
 pub const MIN_SCALE_PERCENT: u8 = 50;

@@ -3,12 +3,11 @@
 //! serialized, so no hash or fingerprint sees it, and dressing a track keeps its replays and
 //! golden hashes. A track file places items one by one (`scenery`) or in rows along its road
 //! (`road.scenery`, laid out in `assets::road::scenery`); the sim carries them to the renderer.
-//! May import: serde, sim::{validate, track}.
+//! May import: serde, sim::validate.
 
 use serde::{Deserialize, Serialize};
 
-use crate::sim::track::WORLD_LIMIT;
-use crate::sim::validate::{finite_vec, in_range, SpecError};
+use crate::sim::validate::{finite_vec, in_range, SpecError, WORLD_LIMIT};
 
 /// Most scenery items a track may have, placed and generated together.
 pub const MAX_SCENERY: usize = 4096;

@@ -23,8 +23,9 @@ pub const MAX_MESH_VERTICES: usize = 65_536;
 pub const MAX_GRID: usize = 64;
 /// Most racing-line points.
 pub const MAX_RACING_LINE: usize = 4096;
-/// Largest coordinate magnitude anywhere on a track (m).
-pub const WORLD_LIMIT: f32 = 10_000.0;
+/// Largest coordinate magnitude anywhere on a track (m); in `validate`, which the scenery
+/// checks with too (so `scenery` need not import `track`, which imports it).
+pub use crate::sim::validate::WORLD_LIMIT;
 
 /// In which order checkpoints count (seed section 6).
 #[derive(Copy, Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]

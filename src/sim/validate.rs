@@ -4,6 +4,9 @@
 
 use thiserror::Error;
 
+/// Largest coordinate magnitude anywhere on a track (m).
+pub const WORLD_LIMIT: f32 = 10_000.0;
+
 /// A problem in a spec, naming the field path (e.g. `wheels[2].radius`) and what is wrong.
 #[derive(Debug, Clone, PartialEq, Error)]
 #[error("{field}: {problem}")]

@@ -7,7 +7,12 @@
 //!
 //! Entries of a "May import" line: a module path (`peer::node`, `sim`), a brace group
 //! (`peer::{node, lan}`), external crates (`serde`, ignored here), remarks in parentheses
-//! (ignored), or `everything in the crate`. A file may always use its own folder's modules.
+//! (ignored), or `everything in the crate`; the line goes on over the next `//!` lines until
+//! one ends with a full stop, and an entry must name a module the crate has. A file may always
+//! use its own folder's modules. Paths are read as the compiler resolves them: `crate::`,
+//! `super::` and `self::` (inline `mod x { .. }` blocks counted), and what a `use super::*;`
+//! brings in from the parent's `use crate::..` imports counts as the child's own use. Inside a
+//! folder, no two of its modules may use each other, directly or round a circle.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -261,23 +266,283 @@ fn module_of(rel: &Path) -> String {
     parts.join("::")
 }
 
-/// The import violations of one file: `rel` its path under the package, `text` its contents.
-fn violations(rel: &Path, text: &str) -> Vec<String> {
+/// The "May import" line of a file's module docs, with its continuation lines (the next `//!`
+/// lines until one ends with a full stop), or `None` when it has none.
+fn may_import_line(text: &str) -> Option<String> {
+    let mut lines = text
+        .lines()
+        .take_while(|l| l.starts_with("//!") || l.trim().is_empty() || l.starts_with("#!"));
+    let mut line = lines
+        .find_map(|l| l.strip_prefix("//! May import:"))?
+        .trim()
+        .to_string();
+    for next in lines {
+        let Some(more) = next.strip_prefix("//!").map(str::trim) else {
+            break;
+        };
+        if line.ends_with('.') || more.is_empty() {
+            break;
+        }
+        line.push(' ');
+        line.push_str(more);
+    }
+    Some(line)
+}
+
+/// Whether the crate has the module `path` names (an item's name after a module is fine: it
+/// starts with a capital, as types and constants do).
+fn names_a_module(path: &str) -> bool {
+    let mut dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("src");
+    for segment in path.split("::") {
+        if segment == "*" {
+            return true;
+        }
+        let (file, folder) = (dir.join(format!("{segment}.rs")), dir.join(segment));
+        if folder.join("mod.rs").exists() {
+            dir = folder;
+        } else if file.exists() {
+            // A file module: what follows names its items (or inline modules).
+            return true;
+        } else {
+            return segment.starts_with(|c: char| c.is_ascii_uppercase());
+        }
+    }
+    true
+}
+
+/// The module a `super::`/`self::` path names from `module` (with the inline modules `inline`
+/// open where it is written), the prefix resolved: `super::super::client` in `sim::race` is
+/// `client`.
+fn resolve(path: &str, module: &str, inline: &[String]) -> String {
+    let mut base: Vec<&str> = module.split("::").filter(|s| !s.is_empty()).collect();
+    base.extend(inline.iter().map(String::as_str));
+    let mut rest = path;
+    loop {
+        if let Some(r) = rest.strip_prefix("super::") {
+            base.pop();
+            rest = r;
+        } else if let Some(r) = rest.strip_prefix("self::") {
+            rest = r;
+        } else {
+            break;
+        }
+    }
+    let rest = rest.trim_end_matches(':');
+    match (base.is_empty(), rest.is_empty()) {
+        (_, true) => base.join("::"),
+        (true, false) => rest.to_string(),
+        (false, false) => format!("{}::{rest}", base.join("::")),
+    }
+}
+
+/// The end of the string literal starting at `i` (a `"`), escapes skipped.
+fn skip_string(b: &[u8], i: usize) -> usize {
+    let mut j = i + 1;
+    while j < b.len() && b[j] != b'"' {
+        j += if b[j] == b'\\' { 2 } else { 1 };
+    }
+    j + 1
+}
+
+/// The end of a char literal starting at `i` (`'x'`, `'\n'`), or none (a lifetime).
+fn char_literal_end(b: &[u8], i: usize) -> Option<usize> {
+    match b.get(i + 1..i + 4) {
+        Some([b'\\', _, b'\'']) => Some(i + 4),
+        Some([c, b'\'', _]) if *c != b'\\' => Some(i + 3),
+        _ => match b.get(i + 1..i + 3) {
+            Some([c, b'\'']) if *c != b'\\' => Some(i + 3),
+            _ => None,
+        },
+    }
+}
+
+fn is_ident(c: u8) -> bool {
+    c.is_ascii_alphanumeric() || c == b'_'
+}
+
+/// The path written from `at` on: names, `::` and a brace group (what `used_paths` reads).
+fn path_at(code: &str, at: usize) -> &str {
+    let tail = &code[at..];
+    let (mut end, mut depth) = (0, 0);
+    for (i, c) in tail.char_indices() {
+        let part = match c {
+            '{' => {
+                depth += 1;
+                true
+            }
+            '}' if depth > 0 => {
+                depth -= 1;
+                true
+            }
+            c if c.is_alphanumeric() || c == '_' || c == ':' => true,
+            c if depth > 0 && (c.is_whitespace() || c == ',') => true,
+            _ => false,
+        };
+        if !part {
+            break;
+        }
+        end = i + c.len_utf8();
+        if c == '}' && depth == 0 {
+            break;
+        }
+    }
+    &tail[..end]
+}
+
+/// Every `super::` and `self::` path of the code of `module`'s file, resolved to a module path
+/// (inline `mod x { .. }` blocks move `super` as they do for the compiler).
+fn relative_paths(code: &str, module: &str) -> Vec<String> {
+    let b = code.as_bytes();
+    let (mut i, mut depth) = (0, 0usize);
+    let mut inline: Vec<(String, usize)> = Vec::new();
+    let mut pending_mod: Option<String> = None;
+    let mut found = Vec::new();
+    while i < b.len() {
+        match b[i] {
+            b'"' => {
+                i = skip_string(b, i);
+                continue;
+            }
+            b'\'' => {
+                if let Some(end) = char_literal_end(b, i) {
+                    i = end;
+                    continue;
+                }
+            }
+            b'{' => {
+                depth += 1;
+                if let Some(name) = pending_mod.take() {
+                    inline.push((name, depth));
+                }
+            }
+            b'}' => {
+                if inline.last().is_some_and(|(_, d)| *d == depth) {
+                    inline.pop();
+                }
+                depth = depth.saturating_sub(1);
+            }
+            b';' => pending_mod = None,
+            _ => {}
+        }
+        if is_ident(b[i]) && (i == 0 || !is_ident(b[i - 1])) {
+            let len = b[i..].iter().take_while(|c| is_ident(**c)).count();
+            let word = &code[i..i + len];
+            let after_colons = i >= 2 && &code[i - 2..i] == "::";
+            if word == "mod" {
+                let rest = code[i + len..].trim_start();
+                let name: String = rest.chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect();
+                pending_mod = (!name.is_empty()).then_some(name);
+            } else if (word == "super" || word == "self") && !after_colons && code[i + len..].starts_with("::") {
+                let names: Vec<String> = inline.iter().map(|(n, _)| n.clone()).collect();
+                let path = path_at(code, i);
+                let (prefix, group) = match path.find('{') {
+                    Some(open) => (&path[..open], &path[open..]),
+                    None => (path, ""),
+                };
+                let resolved = resolve(prefix, module, &names);
+                let joined = match (resolved.is_empty(), group.is_empty()) {
+                    (_, true) => resolved,
+                    (true, false) => group.to_string(),
+                    (false, false) => format!("{resolved}::{group}"),
+                };
+                found.extend(expand(&joined).into_iter().filter(|p| !p.is_empty()));
+                i += path.len().max(len);
+                continue;
+            }
+            i += len;
+            continue;
+        }
+        i += 1;
+    }
+    found
+}
+
+/// What a top-level `use crate::..;` (or `pub use`) of `parent_code` brings in: (the name it
+/// goes by, its crate path).
+fn crate_imports(parent_code: &str) -> Vec<(String, String)> {
+    let mut out = Vec::new();
+    let mut rest = parent_code;
+    while let Some(at) = rest.find("use crate::") {
+        let line_start = rest[..at].rfind('\n').map_or(0, |n| n + 1);
+        let top_level = !rest[line_start..at].starts_with(char::is_whitespace);
+        let tail = &rest[at + "use crate::".len()..];
+        let end = tail.find(';').unwrap_or(tail.len());
+        if top_level {
+            let statement = tail[..end].replace(" as ", "@");
+            for path in expand(&statement) {
+                let (path, alias) = match path.split_once('@') {
+                    Some((p, a)) => (p.to_string(), a.to_string()),
+                    None => (path.clone(), path.rsplit("::").next().unwrap_or("").to_string()),
+                };
+                if !alias.is_empty() && alias != "*" {
+                    out.push((alias, path));
+                }
+            }
+        }
+        rest = &tail[end..];
+    }
+    out
+}
+
+/// Whether `word` occurs in `code` as a whole identifier.
+fn mentions(code: &str, word: &str) -> bool {
+    code.match_indices(word).any(|(at, _)| {
+        let before = code[..at].bytes().last();
+        let after = code[at + word.len()..].bytes().next();
+        !before.is_some_and(is_ident) && !after.is_some_and(is_ident)
+    })
+}
+
+/// The file of module `module` among `files`, if it has one.
+fn file_of<'a>(module: &str, files: &'a [(PathBuf, String)]) -> Option<&'a str> {
+    files
+        .iter()
+        .find(|(rel, _)| module_of(rel) == module && !rel.starts_with("src/main.rs"))
+        .map(|(_, text)| text.as_str())
+}
+
+/// The crate paths a file uses: `crate::` (or the binary's `lockrace::`) paths, resolved
+/// `super::`/`self::` paths, and what a top-level `use super::*;` brings in from the parent's
+/// crate imports that the file names (`parent`: the parent module's file, if any).
+fn all_used_paths(rel: &Path, text: &str, parent: Option<&str>) -> Vec<String> {
     let binary = rel.starts_with("src/commands") || rel == Path::new("src/main.rs");
     let module = module_of(rel);
-    let line = text
-        .lines()
-        .take_while(|l| l.starts_with("//!") || l.trim().is_empty() || l.starts_with("#!"))
-        .find_map(|l| l.strip_prefix("//! May import:"));
-    let Some(line) = line else {
+    let code = code_of(text);
+    let mut paths = used_paths(&code, binary);
+    if !binary {
+        paths.extend(relative_paths(&code, &module));
+    }
+    let glob = code.lines().any(|l| l.starts_with("use super::*;"));
+    if let (true, Some(parent)) = (glob, parent) {
+        for (name, path) in crate_imports(&code_of(parent)) {
+            if mentions(&code, &name) {
+                paths.push(path);
+            }
+        }
+    }
+    paths
+}
+
+/// The import violations of one file: `rel` its path under the package, `text` its contents,
+/// `parent` its parent module's file (what a `use super::*;` brings in).
+fn violations_with(rel: &Path, text: &str, parent: Option<&str>) -> Vec<String> {
+    let module = module_of(rel);
+    let Some(line) = may_import_line(text) else {
         return vec![format!(
             "{}: no `//! May import:` line in its module docs",
             rel.display()
         )];
     };
-    let Some(allowed) = allowed(line) else {
+    let Some(allowed) = allowed(&line) else {
         return Vec::new();
     };
+    let mut report = BTreeSet::new();
+    for entry in allowed.iter().filter(|a| !names_a_module(a)) {
+        report.insert(format!(
+            "{}: its `May import:` line names `{entry}`, which is not a module of the crate",
+            rel.display()
+        ));
+    }
     // A file may use its own folder's modules (siblings and their children) and its own.
     let folder = if rel.file_name().is_some_and(|f| f == "mod.rs") {
         module.clone()
@@ -286,8 +551,11 @@ fn violations(rel: &Path, text: &str) -> Vec<String> {
             .rsplit_once("::")
             .map_or(String::new(), |(parent, _)| parent.to_string())
     };
-    let mut report = BTreeSet::new();
-    for path in used_paths(&code_of(text), binary) {
+    for path in all_used_paths(rel, text, parent) {
+        let first = path.split("::").next().unwrap_or("");
+        if !CRATE_MODULES.contains(&first) {
+            continue; // an item of the crate root, or a path inside the file
+        }
         let own = !folder.is_empty() && under(&path, &folder) || under(&path, &module);
         if own || allowed.iter().any(|a| under(&path, a)) {
             continue;
@@ -298,6 +566,16 @@ fn violations(rel: &Path, text: &str) -> Vec<String> {
         ));
     }
     report.into_iter().collect()
+}
+
+/// [`violations_with`] for a file whose parent brings it nothing.
+fn violations(rel: &Path, text: &str) -> Vec<String> {
+    violations_with(rel, text, None)
+}
+
+/// The parent module of the module of `rel`, as a module path ("" for the crate root).
+fn parent_module(rel: &Path) -> String {
+    resolve("super::", &module_of(rel), &[])
 }
 
 /// The files of the package's `src/`, as (path relative to the package, text).
@@ -319,7 +597,10 @@ fn sources() -> Vec<(PathBuf, String)> {
 fn every_file_imports_only_what_its_line_lists() {
     let files = sources();
     assert!(files.len() > 60, "expected the crate's sources, found {}", files.len());
-    let report: Vec<String> = files.iter().flat_map(|(rel, text)| violations(rel, text)).collect();
+    let report: Vec<String> = files
+        .iter()
+        .flat_map(|(rel, text)| violations_with(rel, text, file_of(&parent_module(rel), &files)))
+        .collect();
     assert!(
         report.is_empty(),
         "imports outside their `May import:` lines:\n{}",
@@ -332,12 +613,18 @@ fn folders_keep_their_rules() {
     let mut report = Vec::new();
     for (rel, text) in sources() {
         let code = code_of(&text);
+        // `super::` paths count as what they name.
+        let resolved: Vec<String> = relative_paths(&code, &module_of(&rel))
+            .into_iter()
+            .map(|p| format!("crate::{p}"))
+            .collect();
         for (folder, forbidden, why) in FOLDER_RULES {
             if !rel.starts_with(folder) {
                 continue;
             }
             for needle in *forbidden {
-                if code.contains(needle) {
+                let by_super = resolved.iter().any(|p| p.starts_with(needle));
+                if code.contains(needle) || by_super {
                     report.push(format!("{}: `{needle}`: {why}", rel.display()));
                 }
             }
@@ -411,6 +698,113 @@ fn no_import_circles_between_top_level_modules() {
     if let Some(circle) = find_circle(&graph) {
         panic!("import circle: {}", circle.join(" -> "));
     }
+}
+
+/// Inside each folder of the library, who uses whom among its modules (files and subfolders,
+/// the folder's own `mod.rs` aside: it is the folder's face), from the code: folder -> module
+/// -> the modules of the same folder it uses.
+type FolderGraphs = BTreeMap<String, BTreeMap<String, BTreeSet<String>>>;
+
+fn folder_graphs(files: &[(PathBuf, String)]) -> FolderGraphs {
+    let src = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("src");
+    let is_child = |folder: &str, key: &str| {
+        let dir = folder
+            .split("::")
+            .filter(|s| !s.is_empty())
+            .fold(src.clone(), |d, s| d.join(s));
+        dir.join(format!("{key}.rs")).exists() || dir.join(key).join("mod.rs").exists()
+    };
+    let mut graphs = FolderGraphs::new();
+    for (rel, text) in files {
+        if rel.starts_with("src/commands") || rel == Path::new("src/main.rs") || rel == Path::new("src/lib.rs") {
+            continue;
+        }
+        let module = module_of(rel);
+        let segments: Vec<&str> = module.split("::").collect();
+        for depth in 1..segments.len() {
+            let folder = segments[..depth].join("::");
+            let from = segments[depth].to_string();
+            for path in all_used_paths(rel, text, None) {
+                let Some(rest) = path.strip_prefix(&format!("{folder}::")) else {
+                    continue;
+                };
+                let to = rest.split("::").next().unwrap_or("").to_string();
+                if to != from && is_child(&folder, &to) {
+                    graphs
+                        .entry(folder.clone())
+                        .or_default()
+                        .entry(from.clone())
+                        .or_default()
+                        .insert(to);
+                }
+            }
+        }
+    }
+    graphs
+}
+
+#[test]
+fn no_import_circles_inside_folders() {
+    let files = sources();
+    let graphs = folder_graphs(&files);
+    assert!(
+        graphs.contains_key("render") && graphs.contains_key("peer"),
+        "graphs: {graphs:?}"
+    );
+    let circles: Vec<String> = graphs
+        .iter()
+        .filter_map(|(folder, graph)| find_circle(graph).map(|c| format!("in {folder}: {}", c.join(" -> "))))
+        .collect();
+    assert!(
+        circles.is_empty(),
+        "import circles inside folders:\n{}",
+        circles.join("\n")
+    );
+}
+
+#[test]
+fn the_checker_reads_super_paths_globs_and_continuation_lines() {
+    // `super::super::client` from the sim is the client, however it is spelled.
+    let race = Path::new("src/sim/race.rs");
+    let sneaky = "//! Race.\n//! May import: sim::input.\n\nuse super::super::client::game::Game;\n";
+    let found = violations(race, sneaky);
+    assert!(
+        found.len() == 1 && found[0].contains("`client::game::Game`"),
+        "{found:?}"
+    );
+    let fine =
+        "//! Race.\n//! May import: sim::input.\n\nuse super::input::PlayerInput;\nmod tests {\n    use super::*;\n}\n";
+    assert!(violations(race, fine).is_empty(), "{:?}", violations(race, fine));
+    // Inside an inline module, `super` is the file's module.
+    let inline = "//! Race.\n//! May import: sim::input.\n\nmod tests {\n    use super::super::input::X;\n}\n";
+    assert!(violations(race, inline).is_empty(), "{:?}", violations(race, inline));
+    // What `use super::*;` brings in from the parent's imports is the child's own use.
+    let child = Path::new("src/net/session/host.rs");
+    let parent = "//! Session.\n//! May import: sim, peer.\nuse crate::sim::time::Tick;\nuse crate::peer::node::{Node as PeerNode, NodeError};\n";
+    let uses_tick = "//! Host.\n//! May import: sim::time.\nuse super::*;\nfn f(_: Tick) {}\n";
+    assert!(violations_with(child, uses_tick, Some(parent)).is_empty());
+    let uses_node = "//! Host.\n//! May import: sim::time.\nuse super::*;\nfn f(_: Tick, _: PeerNode) {}\n";
+    let found = violations_with(child, uses_node, Some(parent));
+    assert!(found.len() == 1 && found[0].contains("`peer::node::Node`"), "{found:?}");
+    // A May-import line goes on over the next lines until a full stop; every entry, those
+    // on a continuation too, must name a module of the crate.
+    let hud = Path::new("src/client/ui/hud.rs");
+    let continued =
+        "//! HUD.\n//! May import: egui, sim::view,\n//! net::messages.\n\nuse crate::net::messages::LobbyEntry;\n";
+    assert!(
+        violations(hud, continued).is_empty(),
+        "{:?}",
+        violations(hud, continued)
+    );
+    let misspelt = "//! HUD.\n//! May import: egui, sim::view,\n//! net::mesages.\n\nuse crate::sim::view::RaceView;\n";
+    let found = violations(hud, misspelt);
+    assert!(found.len() == 1 && found[0].contains("`net::mesages`"), "{found:?}");
+    // Folders: a module using a sibling that uses it back is a circle.
+    let mut g: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+    g.entry("gpu".into()).or_default().insert("look".into());
+    assert!(find_circle(&g).is_none());
+    g.entry("look".into()).or_default().insert("gpu".into());
+    assert_eq!(find_circle(&g).unwrap(), ["gpu", "look", "gpu"]);
 }
 
 #[test]

@@ -5,9 +5,9 @@
 use glam::{Mat4, Quat, Vec3};
 use lockrace::assets::Assets;
 use lockrace::render::camera::CameraMode;
-use lockrace::render::gpu::Renderer;
 use lockrace::render::look::{Look, LookChoice};
 use lockrace::render::offscreen::{stage, Shot};
+use lockrace::render::renderer::Renderer;
 use lockrace::render::scene::{Instance, Material, CUBE};
 
 use super::adapter_or_skip;

@@ -5,9 +5,10 @@
 
 use lockrace::assets::Assets;
 use lockrace::render::camera::{Camera, CameraMode};
-use lockrace::render::gpu::{Image, Renderer};
+use lockrace::render::gpu::Image;
 use lockrace::render::look::{Look, LookChoice};
 use lockrace::render::offscreen::{render_shot, stage, Shot};
+use lockrace::render::renderer::Renderer;
 
 use super::adapter_or_skip;
 

@@ -2,7 +2,7 @@
 //! and a few half-done handshakes per address) and Confirm, the joiner's handling of the cookie
 //! and the Reply (retries after a reply that does not verify), and the SPAKE2 and HKDF steps
 //! they share.
-//! May import: spake2, hkdf, hmac, sha2, net::admission, std::net (addresses only).
+//! May import: spake2, hkdf, hmac, sha2, net::{admission, messages} (cookie size), std::net (addresses only).
 
 use super::*;
 

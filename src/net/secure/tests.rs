@@ -1,6 +1,6 @@
 //! Unit tests of the authenticated channels: handshakes right and wrong, forged, replayed,
 //! reflected and foreign datagrams, the replay window, rate limits, group channels, codes.
-//! May import: spake2, std::net (addresses only).
+//! May import: spake2, net::messages (cookie size), std::net (addresses only).
 
 use super::handshake::bind;
 use super::*;

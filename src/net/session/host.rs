@@ -4,7 +4,7 @@
 //! quorum (`migration`), frames assembled on its own clock (held inputs for late or away
 //! players, retirements), the local input asked for, and what each peer is owed sent (Start,
 //! a new host's announcement, snapshot chunks (`resync`), frames with hashes).
-//! May import: tracing, net::{messages, secure, admission}, sim::{input, hash}, std::net (addresses only).
+//! May import: tracing, net::{messages, secure, admission}, sim::{input, hash, race, time}, std::net (addresses only).
 
 use super::*;
 

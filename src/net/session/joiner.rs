@@ -3,7 +3,7 @@
 //! up on a host that is gone, the Join until welcomed, keep-alives and lobby choices, then in a
 //! race the frames simulated in order, the clock estimate and input delay, its inputs out, the
 //! hash comparison, and the election when the host is silent (`migration`).
-//! May import: tracing, net::{messages, secure}, sim::{input, hash}, std::net (addresses only).
+//! May import: tracing, net::{messages, secure}, sim::{input, hash, race, time}, std::net (addresses only).
 
 use super::*;
 

@@ -2,7 +2,7 @@
 //! chat and ready flags, kicks, the start and the next race of an event, and what goes out to
 //! every member (the lobby, the roster with the join code's pairwise keys); a joiner's own
 //! choices (its car, nick, ready, chat, leaving); and [`HostControl`], the host's operations.
-//! May import: net::{messages, secure, admission}, sim::{input, hash}, std::net (addresses only).
+//! May import: net::{messages, secure, admission}, sim::{input, hash, race}, std::net (addresses only).
 
 use super::*;
 

@@ -5,7 +5,7 @@
 //! half of the last roster (the old host counted) pauses and says so instead of racing on as a
 //! second session, follows whoever the majority elects once it hears them, and gives up after
 //! [`CUT_OFF_TIMEOUTS`] timeouts; a host that hears too few holds its clock the same way.
-//! May import: tracing, net::{messages, secure, admission}, sim::{input, hash}, std::net (addresses only).
+//! May import: tracing, net::{messages, secure, admission}, sim::{input, hash, time}, std::net (addresses only).
 
 use super::*;
 

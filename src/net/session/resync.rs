@@ -1,6 +1,6 @@
 //! Snapshots out and in: a desynced or late peer gets the host's state as checksummed chunks,
 //! resent until acknowledged; the joiner reassembles them, checks them and loads the state.
-//! May import: net::{messages, secure}, sim::{input, hash}, lz4_flex, std::net (addresses only).
+//! May import: net::{messages, secure}, sim::{input, hash, time}, lz4_flex, std::net (addresses only).
 
 use super::*;
 

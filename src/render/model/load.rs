@@ -3,7 +3,7 @@
 //! size is capped before it is used: the file, the nodes walked, the vertices and triangles;
 //! every accessor's range is checked against its buffer with checked arithmetic before it is
 //! read, so a truncated, spoofed or huge file is a clear [`ModelError`], never a panic.
-//! May import: render::model, render::scene (Mesh, Vertex), assets (MAX_FILES), gltf, base64,
+//! May import: render::model, render::mesh, assets (MAX_FILES), gltf, base64,
 //! glam, thiserror, std::fs.
 
 use std::io::Read;
@@ -15,8 +15,8 @@ use gltf::accessor::{DataType, Dimensions};
 use gltf::mesh::{Mode, Semantic};
 use thiserror::Error;
 
+use crate::render::mesh::{Mesh, Vertex};
 use crate::render::model::{Model, ModelPart, Models, PartRole, WHEEL};
-use crate::render::scene::{Mesh, Vertex};
 
 /// Largest model file (bytes).
 pub const MAX_MODEL_BYTES: u64 = 8 * 1024 * 1024;

@@ -4,7 +4,7 @@
 //! `scripts/gen_car_models.py`), compiled into the binary; a directory given with `--assets`
 //! may hold models of its own that replace or add to them. Reading glTF (feature `models`, part
 //! of `render`) is `load`; without it every car is drawn as its chassis boxes. The physics never sees a model.
-//! May import: render::scene (Mesh), assets (file caps), gltf, base64, glam, thiserror, std::fs.
+//! May import: render::mesh, assets (file caps), gltf, base64, glam, thiserror, std::fs.
 
 #[cfg(feature = "models")]
 #[cfg_attr(docsrs, doc(cfg(feature = "models")))]
@@ -15,7 +15,7 @@ use std::sync::{Arc, OnceLock};
 
 use glam::Vec3;
 
-use crate::render::scene::Mesh;
+use crate::render::mesh::Mesh;
 
 /// What a part of a model is, named by a whole word of its glTF material's name
 /// (case-insensitive; `light_front`, `HeadLight.L` and `car_body.001` all count): headlight (or

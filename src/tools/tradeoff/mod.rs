@@ -2,7 +2,7 @@
 //! lockstep, on the same sim, track, drivers and seeded network conditions (in-memory
 //! transport, virtual clock). Traffic, latency, stalls and visual error are exact functions of
 //! the seed; CPU time per tick is measured with the wall clock (benchmarks only).
-//! May import: sim, net, transport, baseline, assets, peer::node, serde, plotters, std::time.
+//! May import: sim, net, transport, baseline, assets, peer::node, tools::bench, serde, plotters, std::time.
 
 mod report;
 mod runs;

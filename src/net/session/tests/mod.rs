@@ -1,5 +1,5 @@
 //! Unit tests of the session: datagrams passed between sessions by hand.
-//! May import: net::{messages, session}, sim::input.
+//! May import: net::{messages, session}, sim::{input, hash, time}.
 
 use super::*;
 
