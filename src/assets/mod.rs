@@ -4,6 +4,7 @@
 //! `sim` as a `RaceSetup`.
 //! May import: sim (spec types), net::messages (SetupDesc), ron, serde, thiserror, std::fs.
 
+pub(crate) mod embedded;
 pub mod road;
 pub mod track_file;
 
@@ -27,23 +28,7 @@ pub const MAX_FILE_BYTES: u64 = 16 * 1024 * 1024;
 /// Most files of one kind in an asset directory.
 pub const MAX_FILES: usize = 256;
 
-/// The asset files compiled into the binary, so the program runs anywhere without a data dir.
-const EMBEDDED_SURFACES: &str = include_str!("../../assets/surfaces.ron");
-const EMBEDDED_CARS: &[(&str, &str)] = &[
-    ("cars/coupe.ron", include_str!("../../assets/cars/coupe.ron")),
-    ("cars/hatch.ron", include_str!("../../assets/cars/hatch.ron")),
-    ("cars/kart.ron", include_str!("../../assets/cars/kart.ron")),
-    ("cars/rally.ron", include_str!("../../assets/cars/rally.ron")),
-    ("cars/gt.ron", include_str!("../../assets/cars/gt.ron")),
-];
-const EMBEDDED_TRACKS: &[(&str, &str)] = &[
-    ("tracks/circuit.ron", include_str!("../../assets/tracks/circuit.ron")),
-    ("tracks/arena.ron", include_str!("../../assets/tracks/arena.ron")),
-    ("tracks/hillside.ron", include_str!("../../assets/tracks/hillside.ron")),
-    ("tracks/oval.ron", include_str!("../../assets/tracks/oval.ron")),
-    ("tracks/eight.ron", include_str!("../../assets/tracks/eight.ron")),
-    ("tracks/rally.ron", include_str!("../../assets/tracks/rally.ron")),
-];
+use embedded::{CARS as EMBEDDED_CARS, SURFACES as EMBEDDED_SURFACES, TRACKS as EMBEDDED_TRACKS};
 
 /// Why assets could not be loaded or used.
 #[derive(Debug, Error)]

@@ -157,3 +157,76 @@ fn a_model_dropped_into_the_asset_folder_replaces_the_shipped_one() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_sixth_car_is_its_ron_and_glb_and_is_drawn_from_its_model() {
+    if !adapter_or_skip() {
+        return;
+    }
+    // A car of one's own: the coupe's file under another name, the GT's model beside it. The
+    // two files are all it takes.
+    let dir = temp_dir("sixth");
+    let coupe = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/cars/coupe.ron")).unwrap();
+    std::fs::write(
+        dir.join("cars/aardvark.ron"),
+        coupe.replace("name: \"coupe\"", "name: \"aardvark\""),
+    )
+    .unwrap();
+    std::fs::copy(
+        concat!(env!("CARGO_MANIFEST_DIR"), "/assets/cars/gt.glb"),
+        dir.join("cars/aardvark.glb"),
+    )
+    .unwrap();
+    let assets = Assets::with_folder(Some(&dir)).unwrap();
+    assert_eq!(assets.cars.len(), 6, "{:?}", assets.cars.keys().collect::<Vec<_>>());
+    // The shot races the set's first car by name: the new one.
+    assert_eq!(assets.cars.keys().next().map(String::as_str), Some("aardvark"));
+    let models = lockrace::render::model::load::with_dir(&dir).unwrap();
+    let model = models.car("aardvark").expect("its model is read beside its file");
+    assert_eq!(model.triangles(), Models::shipped().car("gt").unwrap().triangles());
+    let (drawn, scene, camera, adapter) = render_shot(&assets, &close_up(Some(models))).unwrap();
+    let (boxes, ..) = render_shot(&assets, &close_up(Some(Models::none()))).unwrap();
+    let check = lockrace::render::offscreen::check_image(&drawn, &scene, &camera);
+    assert_eq!(check.cars_seen, vec![Some(true)], "{adapter}");
+    // Drawn from its model: the picture of the car is not its boxes'.
+    let (x, y) = camera.project(scene.cars[0].0, drawn.width, drawn.height).unwrap();
+    let differing = (0..drawn.width * drawn.height)
+        .filter(|i| {
+            let (px, py) = (i % drawn.width, i / drawn.width);
+            px.abs_diff(x) < 120 && py.abs_diff(y) < 120 && drawn.pixel(px, py) != boxes.pixel(px, py)
+        })
+        .count();
+    assert!(
+        differing > 2000,
+        "only {differing} pixels differ from the boxes ({adapter})"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn every_shipped_car_file_is_embedded_with_its_model() {
+    // The embedded lists are made from assets/cars itself (build.rs): a car there is in the
+    // binary's set, and drawn from its model, with no other list to edit.
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/cars");
+    let stems = |ext: &str| -> Vec<String> {
+        let mut names: Vec<String> = std::fs::read_dir(dir)
+            .unwrap()
+            .filter_map(|e| e.ok()?.file_name().into_string().ok())
+            .filter_map(|n| n.strip_suffix(ext).map(str::to_string))
+            .collect();
+        names.sort();
+        names
+    };
+    let assets = Assets::embedded().unwrap();
+    let embedded: Vec<String> = assets.cars.keys().cloned().collect();
+    assert_eq!(stems(".ron"), embedded, "every car file, and nothing else, is embedded");
+    let shipped = Models::shipped();
+    for car in &embedded {
+        assert!(
+            shipped.car(car).is_some(),
+            "{car} has no shipped model: it would be drawn as boxes"
+        );
+    }
+    let models = stems(".glb");
+    assert!(models.contains(&"wheel".to_string()), "{models:?}");
+}

@@ -16,7 +16,7 @@ use gltf::mesh::{Mode, Semantic};
 use thiserror::Error;
 
 use crate::render::mesh::{Mesh, Vertex};
-use crate::render::model::{Model, ModelPart, Models, PartRole, WHEEL};
+use crate::render::model::{Model, ModelPart, Models, PartRole};
 
 /// Largest model file (bytes).
 pub const MAX_MODEL_BYTES: u64 = 8 * 1024 * 1024;
@@ -34,15 +34,8 @@ pub const MAX_PARTS: usize = 64;
 /// times too big, and is refused with a hint rather than drawn over the whole track.
 pub const MAX_EXTENT: f32 = 20.0;
 
-/// The shipped models, compiled into the binary: (file stem, bytes).
-const SHIPPED: &[(&str, &[u8])] = &[
-    ("coupe", include_bytes!("../../../assets/cars/coupe.glb")),
-    ("gt", include_bytes!("../../../assets/cars/gt.glb")),
-    ("hatch", include_bytes!("../../../assets/cars/hatch.glb")),
-    ("kart", include_bytes!("../../../assets/cars/kart.glb")),
-    ("rally", include_bytes!("../../../assets/cars/rally.glb")),
-    (WHEEL, include_bytes!("../../../assets/cars/wheel.glb")),
-];
+/// The shipped models, compiled into the binary: (file stem, bytes); `wheel` is the wheel.
+use crate::assets::embedded::CAR_MODELS as SHIPPED;
 
 /// Why a model file could not be used: the file and the problem.
 #[derive(Debug, Error)]
