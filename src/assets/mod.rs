@@ -2,7 +2,7 @@
 //! the binary or a directory, validates it with errors that name the file, the field and the
 //! problem, and computes the content fingerprint every peer must match. Hands parsed specs to
 //! `sim` as a `RaceSetup`.
-//! May import: sim (spec types), net::messages (SetupDesc), ron, serde, thiserror, std::fs.
+//! May import: sim (spec types, SetupDesc), ron, serde, thiserror, std::fs.
 
 pub(crate) mod embedded;
 pub mod road;
@@ -13,9 +13,9 @@ use std::path::{Path, PathBuf};
 
 use thiserror::Error;
 
-use crate::net::messages::SetupDesc;
 use crate::sim::hash::hash_value;
 use crate::sim::race_control::StartRules;
+use crate::sim::setup::SetupDesc;
 use crate::sim::surface::SurfaceSpec;
 use crate::sim::track::TrackSpec;
 use crate::sim::validate::SpecError;

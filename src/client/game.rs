@@ -14,13 +14,13 @@ use std::time::{Duration, Instant};
 
 pub use super::view::{Command, GameSpec, GameView, HostSpec, JoinSpec, NetLine, Phase, ReplayLine, TimedView};
 use crate::assets::Assets;
-use crate::net::messages::SetupDesc;
 use crate::net::session::{Session, SessionConfig};
 use crate::peer::driver::{Driver, RaceOverRule};
 use crate::peer::error::LanError;
 use crate::peer::lan::Link;
 use crate::peer::node::{InputSource, LiveInput, Node};
 use crate::peer::plan::HostPlan;
+use crate::sim::setup::SetupDesc;
 use crate::sim::view::RaceView;
 use crate::transport::Transport;
 

@@ -2,15 +2,16 @@
 //! menus ask ([`Command`]), and what the game publishes ([`GameView`]: phase, lobby, chat, the
 //! last two ticks' views, the network line, results); and the join form's address parsing. The
 //! UI reads these and nothing else of the game.
-//! May import: net::messages, peer::plan (HostPlan, the menus' word for a hosted race), sim::{race, view}, sim (RaceSetup), std::net (addresses).
+//! May import: net::messages, peer::plan (HostPlan, the menus' word for a hosted race), sim::{race, view, setup}, sim (RaceSetup), std::net (addresses).
 
 pub use crate::peer::plan::HostPlan;
 use std::net::SocketAddr;
 use std::sync::Arc;
 use std::time::Instant;
 
-use crate::net::messages::{LobbyEntry, SetupDesc};
+use crate::net::messages::LobbyEntry;
 use crate::sim::race::{Championship, RaceType, Standing};
+use crate::sim::setup::SetupDesc;
 use crate::sim::view::RaceView;
 use crate::sim::RaceSetup;
 

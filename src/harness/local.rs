@@ -8,12 +8,13 @@ use std::net::SocketAddr;
 use std::path::PathBuf;
 
 use crate::assets::Assets;
-use crate::net::messages::{SetupDesc, StartRules};
 use crate::net::session::{Session, SessionConfig};
 use crate::peer::driver::{Driver, RaceOverRule};
 use crate::peer::node::{InputSource, Node, PeerResult};
 use crate::peer::plan::HostPlan;
 use crate::sim::race::RaceType;
+use crate::sim::race_control::StartRules;
+use crate::sim::setup::SetupDesc;
 use crate::transport::memory::{Faults, MemoryEndpoint, MemoryNet};
 use crate::transport::Transport;
 

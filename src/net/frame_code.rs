@@ -13,21 +13,21 @@
 //! trailing bits; what decodes re-encodes to the same bytes.
 //! The wire types it codes ([`WireInput`], [`WireFrame`]) and their caps live here; `messages`
 //! re-exports them with the packets that carry them.
-//! May import: bitstream-io, serde, thiserror, net::capped, sim::input.
+//! May import: bitstream-io, serde, thiserror, sim::{capped, input, setup}.
 
 use bitstream_io::{BigEndian, BitRead, BitReader, BitWrite, BitWriter};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::net::capped::at_most;
+use crate::sim::capped::at_most;
 use crate::sim::input::BUTTONS_ALL;
 
 /// Most inputs a peer sends in one packet.
 pub const MAX_INPUTS: usize = 64;
 /// Most frames in one packet.
 pub const MAX_FRAMES: usize = 24;
-/// Most player slots.
-pub const MAX_SLOTS: usize = 16;
+/// Most player slots (the sim's own limit of a race).
+pub use crate::sim::setup::MAX_SLOTS;
 
 /// An encoded input: steer, throttle, brake, buttons (see `PlayerInput::encode`).
 pub type WireInput = [u8; 4];

@@ -3,15 +3,17 @@
 //! bit-packed (`frame_code`) and their ticks are offsets from the packet's first tick. Decoding
 //! checks the length first, never panics, and validates every field against its cap, so a
 //! decoded packet is always in range.
-//! May import: serde, postcard, thiserror, net::{capped, frame_code}, sim::{input, race, race_control, time}, transport (datagram size).
+//! May import: serde, postcard, thiserror, net::frame_code, sim::{capped, input, race, race_control, setup, time}, transport (datagram size).
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::net::capped::at_most;
 pub use crate::net::frame_code::{CodedFrames, CodedInputs, WireFrame, WireInput, MAX_FRAMES, MAX_INPUTS, MAX_SLOTS};
+use crate::sim::capped::at_most;
 use crate::sim::race::RaceType;
 pub use crate::sim::race_control::StartRules;
+/// The race a Start or a Lobby describes (the sim's own description of a race).
+pub use crate::sim::setup::SetupDesc;
 
 /// Protocol version; peers with another refuse each other.
 pub const PROTOCOL_VERSION: u8 = 10;
@@ -56,20 +58,6 @@ pub struct TickHashes {
     /// One per tick from `first` on.
     #[serde(deserialize_with = "at_most::<_, _, MAX_TICK_HASHES>")]
     pub hashes: Vec<[u8; 4]>,
-}
-
-/// What race to build: every peer builds the same `RaceSetup` from it and its own assets.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct SetupDesc {
-    /// Track name.
-    pub track: String,
-    /// Laps.
-    pub laps: u8,
-    /// Per slot: car name and whether a bot drives it.
-    #[serde(deserialize_with = "at_most::<_, _, MAX_SLOTS>")]
-    pub cars: Vec<(String, bool)>,
-    /// How the race starts (countdown and jump-start penalty; bounded by `Sim::new`).
-    pub start: StartRules,
 }
 
 /// Every message of the protocol.

@@ -7,8 +7,6 @@
 // The codecs' and admission's insides: public for the fuzz targets and the tests, not API.
 #[doc(hidden)]
 pub mod admission;
-#[doc(hidden)]
-pub mod capped;
 pub mod discovery;
 #[doc(hidden)]
 pub mod frame_code;

@@ -1,7 +1,7 @@
 //! The headless race: builds a setup from the assets and the flags, steps the sim tick by tick
 //! with bots or a scripted input file, reports hashes every K ticks, optionally round-trips the
 //! state through a snapshot at chosen ticks, and returns the final standings.
-//! May import: sim, assets, net::messages (SetupDesc), record::replay, peer::input_script, serde, thiserror, std::fs.
+//! May import: sim, assets, record::replay, peer::input_script, serde, thiserror, std::fs.
 
 use std::path::PathBuf;
 
@@ -205,7 +205,7 @@ pub fn run_sim(config: &SimConfig, mut on_hash: impl FnMut(u32, u64)) -> Result<
     let limit = config.ticks.unwrap_or(DEFAULT_MAX_TICKS);
     let neutral = FrameInputs::neutral(config.cars);
     let mut recorder = config.record.as_ref().map(|_| {
-        let desc = crate::net::messages::SetupDesc {
+        let desc = crate::sim::setup::SetupDesc {
             track: setup.track.name.clone(),
             laps: setup.laps,
             cars: setup

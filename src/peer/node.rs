@@ -8,8 +8,9 @@ use std::net::SocketAddr;
 use serde::Serialize;
 
 use crate::assets::Assets;
-use crate::net::messages::{SetupDesc, StartRules};
 use crate::net::session::{Event, RefuseReason, Request, Session, SessionStats};
+use crate::sim::race_control::StartRules;
+use crate::sim::setup::SetupDesc;
 use std::collections::VecDeque;
 use std::path::PathBuf;
 
@@ -102,26 +103,22 @@ pub enum InputSource {
 }
 
 /// The controls a window hands to a peer on another thread: the latest [`PlayerInput`],
-/// packed into one atomic word.
+/// packed into one atomic word in its wire code ([`PlayerInput::encode`]).
 #[derive(Clone, Debug, Default)]
 pub struct LiveInput(std::sync::Arc<std::sync::atomic::AtomicU32>);
 
 impl LiveInput {
     /// Sets the controls.
     pub fn set(&self, input: PlayerInput) {
-        let word = u32::from_le_bytes([input.steer as u8, input.throttle, input.brake, input.buttons]);
+        let word = u32::from_le_bytes(input.encode());
         self.0.store(word, std::sync::atomic::Ordering::Relaxed);
     }
 
-    /// The controls now.
+    /// The controls now, as the wire would carry them ([`PlayerInput::decode`]: steering
+    /// clamped to -127, and reserved button bits refused, which leaves the controls neutral).
     pub fn get(&self) -> PlayerInput {
-        let [steer, throttle, brake, buttons] = self.0.load(std::sync::atomic::Ordering::Relaxed).to_le_bytes();
-        PlayerInput {
-            steer: steer as i8,
-            throttle,
-            brake,
-            buttons,
-        }
+        let word = self.0.load(std::sync::atomic::Ordering::Relaxed);
+        PlayerInput::decode(word.to_le_bytes()).unwrap_or_default()
     }
 }
 
@@ -710,4 +707,26 @@ pub struct PeerResult {
     pub stats: SessionStats,
     /// Failure, if any.
     pub error: Option<String>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn live_input_is_what_the_wire_would_carry() {
+        let live = LiveInput::default();
+        let input = PlayerInput {
+            steer: -90,
+            throttle: 200,
+            brake: 3,
+            buttons: crate::sim::input::BUTTON_HANDBRAKE,
+        };
+        live.set(input);
+        assert_eq!(live.get(), input);
+        live.set(PlayerInput { steer: -128, ..input });
+        assert_eq!(live.get().steer, -127, "clamped as the codec clamps");
+        live.set(PlayerInput { buttons: 0xff, ..input });
+        assert_eq!(live.get(), PlayerInput::default(), "reserved buttons are refused");
+    }
 }

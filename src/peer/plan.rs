@@ -2,15 +2,15 @@
 //! `host` command, the window's host and local-race screens, the in-process harness): the track
 //! and laps, the cars (player slots, then bots), the start, the event, the join code, discovery,
 //! when to start, and the session's settings; and the race and session it makes.
-//! May import: peer::error, net::{messages, session}, sim::{race, race_control}, assets.
+//! May import: peer::error, net::session, sim::{race, race_control, setup}, assets.
 
 use crate::assets::Assets;
-use crate::net::messages::SetupDesc;
-use crate::net::messages::MAX_SLOTS;
+use crate::sim::setup::MAX_SLOTS;
 use crate::net::session::{AwayPolicy, KickTarget, Session, SessionConfig};
 use crate::peer::error::LanError;
 use crate::sim::race::RaceType;
 use crate::sim::race_control::StartRules;
+use crate::sim::setup::SetupDesc;
 
 /// What a host races and how.
 #[derive(Clone, Debug, PartialEq)]

@@ -5,7 +5,7 @@
 //! A lap is timed as the HUD and the results time it (`RaceState::lap_times`): the first from
 //! GO, each next one from the end of the one before. A lap's frame `i` is its car `i` ticks
 //! into that lap, so a viewer shows frame `tick - start of the player's current lap`.
-//! May import: record::replay, sim, assets, thiserror, net::messages (tests).
+//! May import: record::replay, sim, assets, thiserror.
 
 use thiserror::Error;
 
@@ -175,9 +175,10 @@ impl Ghost {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::net::messages::{SetupDesc, StartRules};
     use crate::record::replay::{sim_at, Recorder};
     use crate::sim::input::FrameInputs;
+    use crate::sim::race_control::StartRules;
+    use crate::sim::setup::SetupDesc;
     use crate::sim::Sim;
 
     #[test]

@@ -7,7 +7,7 @@
 //! A file's keyframes are what the file says: a viewer shows them as they are, while `replay
 //! verify` re-simulates and compares every one of them byte for byte with the true state, and
 //! `replay hash --tick` never uses them.
-//! May import: record::replay, sim, assets, net::messages (tests).
+//! May import: record::replay, sim, assets.
 
 use crate::assets::Assets;
 use crate::record::replay::{parse, race_of, unpack_keyframe, Frames, ReplayError, ReplayHeader};
@@ -110,9 +110,10 @@ impl Player {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::net::messages::{SetupDesc, StartRules};
     use crate::record::replay::{sim_at, Recorder};
     use crate::sim::input::PlayerInput;
+    use crate::sim::race_control::StartRules;
+    use crate::sim::setup::SetupDesc;
 
     #[test]
     fn seeking_anywhere_gives_the_state_a_straight_run_reaches() {

@@ -25,7 +25,7 @@
 //! track or car added to the set leaves every replay and ghost playable. A version 1 to 3 file
 //! names a whole set that may no longer exist; its fingerprint is not checked, and its hashes
 //! and keyframes alone decide whether it verifies.
-//! May import: sim, assets, net::messages (SetupDesc), serde, postcard, lz4_flex, thiserror, indicatif.
+//! May import: sim, assets, serde, postcard, lz4_flex, thiserror, indicatif.
 
 use std::io::IsTerminal;
 
@@ -33,7 +33,8 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::assets::Assets;
-use crate::net::messages::{SetupDesc, StartRules};
+use crate::sim::race_control::StartRules;
+use crate::sim::setup::SetupDesc;
 
 use crate::sim::hash::{hash_bytes, hex, HashBreakdown};
 use crate::sim::input::{FrameInputs, PlayerInput};

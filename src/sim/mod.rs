@@ -17,6 +17,8 @@ pub mod bot;
 #[doc(hidden)]
 pub mod canonical;
 #[doc(hidden)]
+pub mod capped;
+#[doc(hidden)]
 pub mod hash;
 pub mod input;
 #[doc(hidden)]
@@ -27,6 +29,7 @@ pub mod race_control;
 pub mod respawn;
 #[doc(hidden)]
 pub mod scenery;
+pub mod setup;
 pub mod snapshot;
 pub mod surface;
 mod tick_hash;

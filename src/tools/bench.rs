@@ -338,7 +338,7 @@ fn record_bot_race(assets: &Assets, laps: u8, max_ticks: u32) -> Result<Vec<u8>,
     let names = ["coupe", "hatch"];
     let slots: Vec<(&str, Driver)> = (0..8).map(|i| (names[i % 2], Driver::Bot)).collect();
     let setup = assets.setup(REFERENCE_TRACK, &slots, laps)?;
-    let desc = crate::net::messages::SetupDesc {
+    let desc = crate::sim::setup::SetupDesc {
         track: REFERENCE_TRACK.into(),
         laps,
         cars: setup.cars.iter().map(|c| (c.car.name.clone(), true)).collect(),

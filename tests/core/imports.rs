@@ -57,8 +57,13 @@ const FOLDER_RULES: &[(&str, &[&str], &str)] = &[
     ),
     (
         "src/record",
-        &["crate::peer", "crate::client", "crate::tools"],
+        &["crate::peer", "crate::client", "crate::tools", "crate::net"],
         "a replay verifies from the sim and assets alone",
+    ),
+    (
+        "src/assets",
+        &["crate::net", "crate::peer", "crate::client", "crate::tools", "crate::record"],
+        "assets describe races (sim::setup::SetupDesc) without the protocol",
     ),
     (
         "src/net",

@@ -2,7 +2,8 @@
 //! decoding stops at the first element past it, and no more than the cap is preallocated, so a
 //! datagram's claims never size a buffer (serde's own `Vec` preallocates up to 1 MiB on a
 //! hint, and keeps decoding as many elements as the bytes allow before any validation).
-//! Serialization is serde's own: the wire format does not change.
+//! Serialization is serde's own: the wire format does not change. (In `sim`, the lowest layer
+//! that decodes bounded sequences: a race's description is one.)
 //! May import: serde.
 
 use std::fmt;
