@@ -74,7 +74,7 @@ fn a_desync_and_its_repair_are_in_the_log_with_their_ticks() {
         .lines()
         .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("not JSON ({e}): {l}")))
         .collect();
-    let hash_every = race.hash_every as u64;
+    let hash_every = race.deep_hash_every as u64;
     let deep = |t: u64| t.div_ceil(hash_every) * hash_every;
 
     let mut found = events(&lines, "desync: the host's per-tick hash differs");

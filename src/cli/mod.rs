@@ -1,10 +1,12 @@
 //! Command-line definitions (clap) only: the flags, their defaults and the ranges clap checks.
 //! `config` turns them into validated configurations with typed errors.
-//! May import: clap, cli::config, peer::lan (defaults), net::discovery (defaults).
+//! May import: clap, cli::config, peer::lan (defaults), net::{discovery, session} (defaults).
 
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
+
+use crate::net::session::{DEFAULT_DEEP_HASH_EVERY, MAX_DEEP_HASH_EVERY};
 
 pub mod config;
 pub use config::ConfigError;
@@ -201,9 +203,10 @@ pub struct HostArgs {
     /// Races of a tournament.
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(1..=20))]
     pub races: u8,
-    /// Host hash interval (ticks).
-    #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u16).range(1..=30))]
-    pub hash_every: u16,
+    /// The host's deep-hash interval (ticks): the full state hash every this many ticks.
+    #[arg(long = "hash-every", default_value_t = DEFAULT_DEEP_HASH_EVERY,
+          value_parser = clap::value_parser!(u16).range(1..=MAX_DEEP_HASH_EVERY as i64))]
+    pub deep_hash_every: u16,
     /// Fixed input delay in ticks (default: each peer adapts to its round trip).
     #[arg(long, value_parser = clap::value_parser!(u8).range(1..=30))]
     pub input_delay: Option<u8>,
@@ -647,9 +650,9 @@ pub struct SimArgs {
     /// JSON Lines input script: {"tick":..,"player":..,"steer":..,"throttle":..,...}.
     #[arg(long)]
     pub inputs: Option<PathBuf>,
-    /// Print the state hash every K ticks (0: never).
-    #[arg(long, default_value_t = 60)]
-    pub hash_every: u32,
+    /// Print the state hash every K ticks (0: never; `--hash-every` is its old name).
+    #[arg(long, alias = "hash-every", default_value_t = 60)]
+    pub print_every: u32,
     /// At this tick take a snapshot (compact at a canonical tick, every 30), drop the sim and restore it (repeatable).
     #[arg(long)]
     pub snapshot_at: Vec<u32>,

@@ -138,7 +138,7 @@ pub struct LocalRace {
     /// Network faults.
     pub faults: Faults,
     /// Host hash interval.
-    pub hash_every: u16,
+    pub deep_hash_every: u16,
     /// Fixed input delay (None: adaptive).
     pub input_delay: Option<u8>,
     /// (peer index, tick): perturb that peer's state once at that tick.
@@ -203,7 +203,7 @@ impl Default for LocalRace {
             end_tick: Some(600),
             seed: 1,
             faults: Faults::default(),
-            hash_every: 30,
+            deep_hash_every: SessionConfig::default().deep_hash_every,
             input_delay: None,
             desyncs: Vec::new(),
             vanish: Vec::new(),
@@ -269,7 +269,7 @@ impl LocalRace {
             code: self.join_code.clone(),
             autostart: true,
             restart_at: self.restart_at,
-            hash_every: self.hash_every,
+            deep_hash_every: self.deep_hash_every,
             input_delay: self.input_delay,
             grace_ms: self.grace_ms,
             ..HostPlan::default()
@@ -292,7 +292,7 @@ impl LocalRace {
         };
         let config = SessionConfig {
             assets: assets.fingerprint(),
-            hash_every: self.hash_every,
+            deep_hash_every: self.deep_hash_every,
             input_delay: self.input_delay,
             session_id: (self.seed as u32) | 1,
             join_code: self.join_code.clone(),

@@ -103,7 +103,7 @@ impl fmt::Display for Scenario {
             r.peers,
             r.end_tick.unwrap_or(0),
             r.seed,
-            r.hash_every,
+            r.deep_hash_every,
             r.input_delay,
             r.faults.latency_ms,
             r.faults.jitter_ms,
@@ -137,7 +137,7 @@ impl Scenario {
             3 => int(6, MAX_PEERS as u32),
             _ => int(2, 5),
         } as u8;
-        let hash_every = HASH_INTERVALS[int(0, 3) as usize];
+        let deep_hash_every = HASH_INTERVALS[int(0, 3) as usize];
         let ticks = int(8, 24) * 30;
         let input_delay = match int(0, 6) {
             0 => None,
@@ -187,7 +187,7 @@ impl Scenario {
         // Up to two injections on distinct peers that stay (the reference of a race whose host
         // vanishes changes mid-race, so those races check agreement and completion only), far
         // enough apart (and from the end) that each is found and repaired before the next lands.
-        let spacing = 6 * hash_every as u32;
+        let spacing = 6 * deep_hash_every as u32;
         let mut desyncs: Vec<(u8, u32)> = Vec::new();
         for _ in 0..int(0, 2) {
             let peer = int(0, peers as u32 - 1) as u8;
@@ -209,7 +209,7 @@ impl Scenario {
                 end_tick: Some(ticks),
                 seed,
                 faults,
-                hash_every,
+                deep_hash_every,
                 input_delay,
                 desyncs,
                 vanish,
@@ -256,7 +256,7 @@ impl Scenario {
         // first hash tick at or after it, where it is repaired: injections covered by one hash
         // tick are one episode, found once, at or after the first of them and before the hash
         // tick after (a per-tick hash in a lost packet is found on the next one).
-        let h = race.hash_every as u32;
+        let h = race.deep_hash_every as u32;
         let shows_at = |t: u32| t.div_ceil(h) * h;
         let episodes = |injections: &mut dyn Iterator<Item = u32>| {
             let mut first_of: BTreeMap<u32, u32> = BTreeMap::new();
@@ -412,7 +412,7 @@ mod tests {
             let s = Scenario::from_bytes(bytes);
             let r = &s.race;
             assert!((2..=MAX_PEERS).contains(&r.peers), "{s}");
-            assert!(HASH_INTERVALS.contains(&r.hash_every));
+            assert!(HASH_INTERVALS.contains(&r.deep_hash_every));
             assert!(r.faults.loss <= 0.2 && r.faults.duplicate <= 0.1);
             assert!(r.desyncs.iter().all(|(p, t)| *p < r.peers && *t < r.end_tick.unwrap()));
         }

@@ -184,7 +184,7 @@ pub struct Start {
     /// The race.
     pub setup: SetupDesc,
     /// Hash interval (ticks).
-    pub hash_every: u16,
+    pub deep_hash_every: u16,
     /// The host restarted the race before this one (race number `race - 1`): the same race
     /// of the event run again from tick 0, so its result replaces that one's.
     pub restart: bool,
@@ -474,10 +474,13 @@ impl Message {
             Message::Refuse(Refuse { reason }) => (reason.len() <= 400, "reason"),
             Message::Start(Start {
                 setup,
-                hash_every,
+                deep_hash_every,
                 race_type,
                 ..
-            }) => (setup_ok(setup) && *hash_every > 0 && race_type_ok(race_type), "setup"),
+            }) => (
+                setup_ok(setup) && *deep_hash_every > 0 && race_type_ok(race_type),
+                "setup",
+            ),
             Message::Chat(Chat { text }) => (text.len() <= MAX_CHAT, "chat"),
             Message::Car(Car { car }) => (name_ok(car), "car"),
             Message::Nick(Nick { nick }) => (name_ok(nick), "nick"),
@@ -692,7 +695,7 @@ mod tests {
                     cars: vec![("coupe".into(), true)],
                     start: StartRules::NONE,
                 },
-                hash_every: 30,
+                deep_hash_every: 30,
                 restart: true,
             }),
             Message::Chat(Chat { text: "gl hf".into() }),

@@ -36,8 +36,9 @@ pub struct SimConfig {
     pub ticks: Option<u32>,
     /// Input script.
     pub inputs: Option<PathBuf>,
-    /// Report the hash every this many ticks (0: never).
-    pub hash_every: u32,
+    /// Print (report) the state hash every this many ticks (0: never); a replay keeps its own
+    /// interval (`record::replay::REPLAY_HASH_EVERY`).
+    pub print_every: u32,
     /// Ticks at which to snapshot, drop and restore the sim.
     pub snapshot_at: Vec<u32>,
     /// A folder of one's own cars and tracks next to the embedded set (`Assets::with_folder`).
@@ -58,7 +59,7 @@ impl Default for SimConfig {
             laps: None,
             ticks: None,
             inputs: None,
-            hash_every: 60,
+            print_every: 60,
             snapshot_at: Vec::new(),
             assets_dir: None,
             record: None,
@@ -198,7 +199,7 @@ pub fn build_setup(config: &SimConfig) -> Result<(Assets, RaceSetup, Option<Inpu
     Ok((assets, setup, script))
 }
 
-/// Runs the race; `on_hash(tick, hash)` is called every `hash_every` ticks.
+/// Runs the race; `on_hash(tick, hash)` is called every `print_every` ticks.
 pub fn run_sim(config: &SimConfig, mut on_hash: impl FnMut(u32, u64)) -> Result<SimReport, RunError> {
     let (assets, setup, mut script) = build_setup(config)?;
     let mut sim = Sim::new(&setup)?;
@@ -215,11 +216,7 @@ pub fn run_sim(config: &SimConfig, mut on_hash: impl FnMut(u32, u64)) -> Result<
                 .collect(),
             start: setup.start,
         };
-        let every = if config.hash_every == 0 {
-            60
-        } else {
-            config.hash_every.min(600)
-        };
+        let every = crate::record::replay::REPLAY_HASH_EVERY;
         crate::record::replay::Recorder::new(assets.race_fingerprint(&desc), desc, every)
     });
     while sim.tick().0 < limit {
@@ -239,7 +236,7 @@ pub fn run_sim(config: &SimConfig, mut on_hash: impl FnMut(u32, u64)) -> Result<
             drop(sim);
             sim = Sim::restore(&setup, &bytes).map_err(|error| RunError::Snapshot { tick, error })?;
         }
-        if config.hash_every > 0 && tick % config.hash_every == 0 {
+        if config.print_every > 0 && tick % config.print_every == 0 {
             on_hash(tick, sim.state_hash());
         }
     }

@@ -15,7 +15,7 @@ use std::collections::VecDeque;
 use std::path::PathBuf;
 
 use crate::record::forensics::compare;
-use crate::record::replay::Recorder;
+use crate::record::replay::{Recorder, REPLAY_HASH_EVERY};
 use crate::sim::bot::BotState;
 use crate::sim::hash::hex;
 use crate::sim::input::PlayerInput;
@@ -263,7 +263,7 @@ impl<T: Transport> Node<T> {
                     cars: Vec::new(),
                     start: StartRules::NONE,
                 },
-                60,
+                REPLAY_HASH_EVERY,
             )
         });
         self
@@ -421,7 +421,11 @@ impl<T: Transport> Node<T> {
                         self.finished_recordings.retain(|(r, _)| r.wrapping_add(1) != race);
                     }
                     if self.recorder.is_some() {
-                        self.recorder = Some(Recorder::new(assets.race_fingerprint(&setup), setup.clone(), 60));
+                        self.recorder = Some(Recorder::new(
+                            assets.race_fingerprint(&setup),
+                            setup.clone(),
+                            REPLAY_HASH_EVERY,
+                        ));
                         self.recording_gap = None;
                     }
                     self.own_snapshots.clear();

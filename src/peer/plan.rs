@@ -5,12 +5,12 @@
 //! May import: peer::error, net::session, sim::{race, race_control, setup}, assets.
 
 use crate::assets::Assets;
-use crate::sim::setup::MAX_SLOTS;
 use crate::net::session::{AwayPolicy, KickTarget, Session, SessionConfig};
 use crate::peer::error::LanError;
 use crate::sim::race::RaceType;
 use crate::sim::race_control::StartRules;
 use crate::sim::setup::SetupDesc;
+use crate::sim::setup::MAX_SLOTS;
 
 /// What a host races and how.
 #[derive(Clone, Debug, PartialEq)]
@@ -46,7 +46,7 @@ pub struct HostPlan {
     /// Joiners refused for the whole session (`--kick`).
     pub kick: Vec<KickTarget>,
     /// Deep-hash interval (ticks).
-    pub hash_every: u16,
+    pub deep_hash_every: u16,
     /// Fixed input delay (none: adapted to the round trip).
     pub input_delay: Option<u8>,
     /// A dropped player's car while it may come back.
@@ -78,7 +78,7 @@ impl Default for HostPlan {
             autostart: true,
             restart_at: None,
             kick: Vec::new(),
-            hash_every: session.hash_every,
+            deep_hash_every: session.deep_hash_every,
             input_delay: session.input_delay,
             away: session.away,
             grace_ms: session.grace_ms,
@@ -115,7 +115,7 @@ impl HostPlan {
     pub fn session_config(&self, assets: &Assets, session_id: u32) -> SessionConfig {
         SessionConfig {
             assets: assets.fingerprint(),
-            hash_every: self.hash_every,
+            deep_hash_every: self.deep_hash_every,
             input_delay: self.input_delay,
             session_id,
             known_cars: assets.cars.keys().cloned().collect(),

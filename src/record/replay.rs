@@ -40,6 +40,11 @@ use crate::sim::hash::{hash_bytes, hex, HashBreakdown};
 use crate::sim::input::{FrameInputs, PlayerInput};
 use crate::sim::Sim;
 
+/// The hash interval of the replays peers and `lockrace sim` record (ticks): every this many
+/// ticks a replay keeps the state hash that `replay verify` checks. (A replay file carries its
+/// own, so files of any interval verify.)
+pub const REPLAY_HASH_EVERY: u32 = 60;
+
 /// File magic.
 pub const MAGIC: [u8; 8] = *b"LRREPLAY";
 /// Format version.

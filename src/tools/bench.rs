@@ -334,7 +334,7 @@ pub struct ReplayBench {
 /// The replay of an 8-car bot race on the reference circuit over `laps` laps, cut at
 /// `max_ticks`.
 fn record_bot_race(assets: &Assets, laps: u8, max_ticks: u32) -> Result<Vec<u8>, BenchError> {
-    use crate::record::replay::Recorder;
+    use crate::record::replay::{Recorder, REPLAY_HASH_EVERY};
     let names = ["coupe", "hatch"];
     let slots: Vec<(&str, Driver)> = (0..8).map(|i| (names[i % 2], Driver::Bot)).collect();
     let setup = assets.setup(REFERENCE_TRACK, &slots, laps)?;
@@ -345,7 +345,7 @@ fn record_bot_race(assets: &Assets, laps: u8, max_ticks: u32) -> Result<Vec<u8>,
         start: crate::net::messages::StartRules::NONE,
     };
     let mut sim = Sim::new(&setup)?;
-    let mut recorder = Recorder::new(assets.race_fingerprint(&desc), desc, 60);
+    let mut recorder = Recorder::new(assets.race_fingerprint(&desc), desc, REPLAY_HASH_EVERY);
     let frame = FrameInputs::neutral(8);
     while !sim.is_over() && sim.tick().0 < max_ticks {
         sim.step(&frame);

@@ -62,7 +62,13 @@ const FOLDER_RULES: &[(&str, &[&str], &str)] = &[
     ),
     (
         "src/assets",
-        &["crate::net", "crate::peer", "crate::client", "crate::tools", "crate::record"],
+        &[
+            "crate::net",
+            "crate::peer",
+            "crate::client",
+            "crate::tools",
+            "crate::record",
+        ],
         "assets describe races (sim::setup::SetupDesc) without the protocol",
     ),
     (

@@ -116,7 +116,7 @@ fn regression_lost_snapshot_ack_deadlocked_a_resyncing_peer() {
             peers: 5,
             end_tick: Some(360),
             seed: 3471665487,
-            hash_every: 20,
+            deep_hash_every: 20,
             input_delay: Some(6),
             faults: Faults {
                 latency_ms: 14,

@@ -122,7 +122,7 @@ fn injected_desyncs_are_found_at_their_tick_and_repaired_at_the_next_deep_hash()
             // few ticks on at most when the packets carrying the host's hashes were lost
             // (always before the interval's deep hash, which would have found it at `deep`).
             let found = stats.last_desync_tick.unwrap();
-            let hash_every = race.hash_every as u32;
+            let hash_every = race.deep_hash_every as u32;
             let deep = at.div_ceil(hash_every) * hash_every;
             assert_eq!(
                 stats.tick_hash_desyncs, 1,

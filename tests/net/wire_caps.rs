@@ -119,7 +119,7 @@ fn every_length_prefix_at_its_maximum_is_refused_within_a_few_kilobytes() {
             race: 0,
             race_type: RaceType::Single,
             setup: setup(cars),
-            hash_every: 30,
+            deep_hash_every: 30,
             restart: false,
         })
     };

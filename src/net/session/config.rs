@@ -1,12 +1,17 @@
 //! The session's settings: [`SessionConfig`], with the one default of each setting, and what the
 //! host does with an absent player's car ([`AwayPolicy`]).
-//! May import: net::messages (WireInput), sim::input.
+//! May import: net::messages (WireInput), sim::{input, canonical}.
 
 use crate::net::messages::WireInput;
+use crate::sim::canonical::CANONICAL_TICKS;
 use crate::sim::input::{PlayerInput, BUTTON_HANDBRAKE};
 
 /// The deep-hash interval a host uses unless told otherwise (ticks).
-pub const DEFAULT_HASH_EVERY: u16 = 30;
+pub const DEFAULT_DEEP_HASH_EVERY: u16 = 30;
+/// The longest deep-hash interval (ticks): one canonical interval
+/// ([`CANONICAL_TICKS`]), so the state is deep-hashed at least as often as the physics is put
+/// into canonical form.
+pub const MAX_DEEP_HASH_EVERY: u16 = CANONICAL_TICKS as u16;
 /// A peer silent this long is gone, unless told otherwise (ms).
 pub const DEFAULT_TIMEOUT_MS: u64 = 3000;
 /// The lobby's longer silence allowance, unless told otherwise (ms).
@@ -50,8 +55,10 @@ pub struct SessionConfig {
     pub program: String,
     /// Asset fingerprint, compared at join.
     pub assets: u64,
-    /// Host: hash interval in ticks.
-    pub hash_every: u16,
+    /// Host: the deep-hash interval in ticks (1 to [`MAX_DEEP_HASH_EVERY`]): the full state
+    /// hash every this many ticks, which a peer compares and repairs from (the per-tick hash
+    /// finds a desync at its tick).
+    pub deep_hash_every: u16,
     /// Host: fixed input delay in ticks; `None` adapts it to the measured round trip.
     pub input_delay: Option<u8>,
     /// A peer silent this long is gone (ms).
@@ -87,7 +94,7 @@ impl Default for SessionConfig {
         SessionConfig {
             program: env!("CARGO_PKG_VERSION").into(),
             assets: 0,
-            hash_every: DEFAULT_HASH_EVERY,
+            deep_hash_every: DEFAULT_DEEP_HASH_EVERY,
             input_delay: None,
             timeout_ms: DEFAULT_TIMEOUT_MS,
             lobby_timeout_ms: DEFAULT_LOBBY_TIMEOUT_MS,
@@ -105,7 +112,7 @@ impl Default for SessionConfig {
 impl SessionConfig {
     /// The deep-hash interval, never 0 (a 0 from outside would divide by zero).
     pub(super) fn hash_interval(&self) -> u32 {
-        self.hash_every.max(1) as u32
+        self.deep_hash_every.max(1) as u32
     }
 
     /// How long a joiner may stay silent in the lobby: never shorter than in a race.

@@ -566,7 +566,7 @@ impl HostRole {
     /// app as an `AdvanceTick`; how many.
     fn assemble_frames(&mut self, sh: &mut Shared, now: u64) -> u32 {
         let target = self.clock(now);
-        let hash_every = sh.config.hash_interval();
+        let deep_hash_every = sh.config.hash_interval();
         let slots = self.setup.cars.len();
         let mut assembled = 0;
         while (self.frames.len() as u32) < target && assembled < 8 {
@@ -576,8 +576,8 @@ impl HostRole {
             sh.out.requests.push(Request::AdvanceTick {
                 tick: Tick(f),
                 inputs: decode_frame(&frame, slots),
-                report_hash: tick_after.is_multiple_of(hash_every),
-                snapshot: tick_after.is_multiple_of(hash_every),
+                report_hash: tick_after.is_multiple_of(deep_hash_every),
+                snapshot: tick_after.is_multiple_of(deep_hash_every),
             });
             self.frames.push(frame);
             assembled += 1;
@@ -679,7 +679,7 @@ impl HostRole {
             race: self.race,
             race_type: self.race_type,
             setup: self.setup.clone(),
-            hash_every: sh.config.hash_interval() as u16,
+            deep_hash_every: sh.config.hash_interval() as u16,
             restart: self.restart,
         })
     }

@@ -298,7 +298,7 @@ impl JoinerRole {
             race,
             race_type,
             setup,
-            hash_every,
+            deep_hash_every,
             restart,
         } = message;
         if setup.cars.len() > MAX_SLOTS || self.slot.is_some_and(|s| s as usize >= setup.cars.len()) {
@@ -310,7 +310,7 @@ impl JoinerRole {
         self.setup = Some(setup.clone());
         self.race_type = race_type;
         self.restart = restart;
-        sh.config.hash_every = hash_every;
+        sh.config.deep_hash_every = deep_hash_every;
         self.race = Some(race);
         self.started = true;
         self.forget_race();
@@ -572,7 +572,7 @@ impl JoinerRole {
     /// Every confirmed frame we have, in order (at most 240 a poll), asked of the app as an
     /// `AdvanceTick`; how many.
     fn advance(&mut self, sh: &mut Shared) -> u32 {
-        let hash_every = sh.config.hash_interval();
+        let deep_hash_every = sh.config.hash_interval();
         let mut advanced = 0u32;
         while advanced < 240 {
             let Some(Some(frame)) = self.frames.get(self.next_sim as usize) else {
@@ -582,7 +582,7 @@ impl JoinerRole {
             sh.out.requests.push(Request::AdvanceTick {
                 tick: Tick(self.next_sim),
                 inputs: decode_frame(frame, frame.inputs.len()),
-                report_hash: tick_after.is_multiple_of(hash_every),
+                report_hash: tick_after.is_multiple_of(deep_hash_every),
                 snapshot: false,
             });
             self.next_sim += 1;

@@ -17,7 +17,7 @@
 //! Topology: a star through the host. Peers send their inputs (every unacknowledged one rides
 //! along) to the host; the host assembles the canonical frame of each tick on its own clock,
 //! holding a late player's previous input, and sends every peer all frames it lacks. Every
-//! peer, the host included, simulates exactly those frames. Every `hash_every` ticks the host's
+//! peer, the host included, simulates exactly those frames. Every `deep_hash_every` ticks the host's
 //! hash rides on its frame packets; a peer whose own hash differs asks for a resync and gets an
 //! lz4-compressed snapshot in checksummed chunks, retransmitted until acknowledged.
 //! May import: net::{messages, secure, admission}, sim::{input, time, hash, race}, lz4_flex, fastrand (seeded tests only), std::net (addresses only).
@@ -55,7 +55,8 @@ mod stats;
 mod tests;
 
 pub use config::{
-    AwayPolicy, SessionConfig, DEFAULT_GRACE_MS, DEFAULT_HASH_EVERY, DEFAULT_LOBBY_TIMEOUT_MS, DEFAULT_TIMEOUT_MS,
+    AwayPolicy, SessionConfig, DEFAULT_DEEP_HASH_EVERY, DEFAULT_GRACE_MS, DEFAULT_LOBBY_TIMEOUT_MS, DEFAULT_TIMEOUT_MS,
+    MAX_DEEP_HASH_EVERY,
 };
 pub use events::{Event, KickTarget, RefuseReason, Request};
 pub use lobby::HostControl;

@@ -311,7 +311,7 @@ fn race_by_hand(
     corrupt_at: Option<u32>,
 ) -> HandRace {
     let config = SessionConfig {
-        hash_every: 10,
+        deep_hash_every: 10,
         join_code: code.map(str::to_string),
         ..SessionConfig::default()
     };
