@@ -408,14 +408,35 @@ impl App {
         }
         let racing = view.as_ref().is_some_and(|v| v.phase == Phase::Racing);
         self.keep_recording(view.as_ref());
+        self.pace_and_drive(now, racing);
+        let race = view.as_ref().map(|v| self.race_frame(now, v)).unwrap_or_default();
+        let Some(mut gpu) = self.gpu.take() else { return };
+        if let Some(result) = self.scan.as_ref().and_then(|rx| rx.try_recv().ok()) {
+            self.ui.scan_finished(result);
+            self.scan = None;
+        }
+        let actions = self.draw(&mut gpu, event_loop, now, (view.as_ref(), screen), &race);
+        self.gpu = Some(gpu);
+        self.report.frames += 1;
+        self.report.phase = view.as_ref().map(|v| format!("{:?}", v.phase));
+        if race.scene.is_none() {
+            self.sound.quiet();
+        }
+        for action in actions {
+            self.carry_out(action, event_loop, view.as_ref());
+        }
+        self.exit_when_done(event_loop);
+    }
+
+    /// Frame pacing while racing (after the first second of the race), and the controls:
+    /// keyboard and gamepad, only while racing and not paused, sent to the game.
+    fn pace_and_drive(&mut self, now: Instant, racing: bool) {
         if let Some(last) = self.last_frame.replace(now) {
-            // Frame pacing while racing, after the first second of the race.
             if racing && now.duration_since(self.screen_since.1) > Duration::from_secs(1) {
                 self.race_intervals
                     .push(now.duration_since(last).as_secs_f64() * 1000.0);
             }
         }
-        // Controls: keyboard and gamepad, only while racing and not paused.
         let driving = racing && !self.ui.paused;
         let pad = self.pad_input();
         let mut input = if driving {
@@ -436,116 +457,131 @@ impl App {
         if self.held.is(Action::OrbitRight) {
             self.orbit -= 1.5 * dt;
         }
-        // The scene of the race, interpolated between the last two ticks. A new race first
-        // shows the loading card for a frame, then builds its scene.
-        let mut scene = None;
-        let mut hud_data = None;
-        let mut loading = None;
-        if let Some(v) = view.as_ref() {
-            if let Some(setup) = &v.race_setup {
-                let built = self.builder.as_ref().is_some_and(|(s, _)| Arc::ptr_eq(s, setup));
-                if !built && !self.loading.as_ref().is_some_and(|s| Arc::ptr_eq(s, setup)) {
-                    self.builder = None;
-                    self.loading = Some(setup.clone());
-                    self.report.loading_frames += 1;
-                    loading = Some((setup.track.display_name.clone(), setup.cars.len()));
-                } else if !built {
-                    self.loading = None;
-                    self.builder = Some((setup.clone(), SceneBuilder::with_models(setup, &self.models)));
-                    self.marks = crate::render::marks::TyreMarks::for_surfaces(&setup.surfaces.surfaces);
-                    self.sound.new_race(&setup.surfaces.surfaces);
-                    self.smoother = ChaseSmoother::default();
-                    if self.tv.is_some() {
-                        self.tv = Some(self.tv_cameras());
-                    }
+    }
+
+    /// The race of this frame: the loading card for a new race's first frame, then its scene
+    /// interpolated between the last two ticks, the camera, the sound and the HUD's data.
+    fn race_frame(&mut self, now: Instant, v: &GameView) -> RaceFrame {
+        let mut race = RaceFrame {
+            loading: self.prepare_race(v),
+            ..RaceFrame::default()
+        };
+        if let (Some((_, builder)), (previous, Some(latest))) = (&self.builder, &v.frames) {
+            let follow = self.follow.or(v.slot).unwrap_or(0);
+            let (poses, alpha) = match previous {
+                Some(p) => {
+                    let span = latest.at.duration_since(p.at).as_secs_f32().max(1e-3);
+                    let alpha = (now.duration_since(latest.at).as_secs_f32() / span).clamp(0.0, 1.0);
+                    (interpolate(&p.view.poses(), &latest.view.poses(), alpha), alpha)
                 }
+                None => (latest.view.poses(), 0.0),
+            };
+            let mut s = builder.frame(&latest.view, follow, Some(&poses));
+            self.marks.update(&latest.view);
+            self.marks.draw(latest.view.tick, &mut s);
+            // The ghost is a tick behind like the cars: from the previous view on.
+            if let (Some(t), Some(slot)) = (&self.trial, v.slot) {
+                let base = previous.as_ref().map_or(&latest.view, |p| &p.view);
+                t.draw(base, slot, alpha, builder, &mut s);
+                self.report.ghost_frames += u32::from(!s.ghosts.is_empty());
             }
-            if let (Some((_, builder)), (previous, Some(latest))) = (&self.builder, &v.frames) {
-                let follow = self.follow.or(v.slot).unwrap_or(0);
-                let (poses, alpha) = match previous {
-                    Some(p) => {
-                        let span = latest.at.duration_since(p.at).as_secs_f32().max(1e-3);
-                        let alpha = (now.duration_since(latest.at).as_secs_f32() / span).clamp(0.0, 1.0);
-                        (interpolate(&p.view.poses(), &latest.view.poses(), alpha), alpha)
-                    }
-                    None => (latest.view.poses(), 0.0),
+            let (pos, rot) = s
+                .cars
+                .get(follow as usize)
+                .copied()
+                .unwrap_or((Vec3::ZERO, Quat::IDENTITY));
+            let speed = latest.view.cars.get(follow as usize).map_or(0.0, |c| c.speed);
+            // Measured in display time, so the camera lags alike at any frame rate.
+            let dt = self
+                .last_camera
+                .map_or(1.0 / 60.0, |t| now.duration_since(t).as_secs_f32());
+            self.last_camera = Some(now);
+            let smoothed = self.smoother.push(pos, speed, dt);
+            let chase = self.smoother.camera(smoothed, rot, speed, dt, self.orbit);
+            let camera = match self.tv.as_mut() {
+                Some(tv) => tv.film(pos),
+                None if self.bumper => Camera::bumper(pos, rot),
+                None => chase,
+            };
+            self.sound.frame(&latest.view, &poses, &camera, follow, dt);
+            race.hud = hud::HudData::of(&latest.view, follow, v.slot == Some(follow));
+            if let (Some(h), Some(t)) = (race.hud.as_mut(), &self.trial) {
+                h.ghost_lap_s = t.ghost_lap().map(|g| crate::sim::time::Tick(g).seconds());
+            }
+            if let (Some(h), Some(setup)) = (race.hud.as_mut(), v.race_setup.as_ref()) {
+                let track = &setup.track;
+                h.outline = if h.outline_is_line {
+                    track.bot_line().iter().map(|p| [p.x, p.z]).collect()
+                } else {
+                    track
+                        .checkpoints
+                        .iter()
+                        .map(|g| [g.position[0], g.position[2]])
+                        .collect()
                 };
-                let mut s = builder.frame(&latest.view, follow, Some(&poses));
-                self.marks.update(&latest.view);
-                self.marks.draw(latest.view.tick, &mut s);
-                // The ghost is a tick behind like the cars: from the previous view on.
-                if let (Some(t), Some(slot)) = (&self.trial, v.slot) {
-                    let base = previous.as_ref().map_or(&latest.view, |p| &p.view);
-                    t.draw(base, slot, alpha, builder, &mut s);
-                    self.report.ghost_frames += u32::from(!s.ghosts.is_empty());
-                }
-                let (pos, rot) = s
-                    .cars
-                    .get(follow as usize)
-                    .copied()
-                    .unwrap_or((Vec3::ZERO, Quat::IDENTITY));
-                let speed = latest.view.cars.get(follow as usize).map_or(0.0, |c| c.speed);
-                // Measured in display time, so the camera lags alike at any frame rate.
-                let dt = self
-                    .last_camera
-                    .map_or(1.0 / 60.0, |t| now.duration_since(t).as_secs_f32());
-                self.last_camera = Some(now);
-                let smoothed = self.smoother.push(pos, speed, dt);
-                let chase = self.smoother.camera(smoothed, rot, speed, dt, self.orbit);
-                let camera = match self.tv.as_mut() {
-                    Some(tv) => tv.film(pos),
-                    None if self.bumper => Camera::bumper(pos, rot),
-                    None => chase,
-                };
-                self.sound.frame(&latest.view, &poses, &camera, follow, dt);
-                hud_data = hud::HudData::of(&latest.view, follow, v.slot == Some(follow));
-                if let (Some(h), Some(t)) = (hud_data.as_mut(), &self.trial) {
-                    h.ghost_lap_s = t.ghost_lap().map(|g| crate::sim::time::Tick(g).seconds());
-                }
-                if let (Some(h), Some(setup)) = (hud_data.as_mut(), v.race_setup.as_ref()) {
-                    let track = &setup.track;
-                    h.outline = if h.outline_is_line {
-                        track.bot_line().iter().map(|p| [p.x, p.z]).collect()
+            }
+            if let Some(h) = race.hud.as_mut() {
+                // Names from the lobby, colours as the cars are drawn.
+                for line in &mut h.tower {
+                    if let Some(e) = v.lobby.iter().find(|e| e.slot == Some(line.slot)) {
+                        line.name = e.nick.clone();
                     } else {
-                        track
-                            .checkpoints
-                            .iter()
-                            .map(|g| [g.position[0], g.position[2]])
-                            .collect()
-                    };
-                }
-                if let Some(h) = hud_data.as_mut() {
-                    // Names from the lobby, colours as the cars are drawn.
-                    for line in &mut h.tower {
-                        if let Some(e) = v.lobby.iter().find(|e| e.slot == Some(line.slot)) {
-                            line.name = e.nick.clone();
-                        } else {
-                            line.name = format!("bot {}", line.slot + 1);
-                        }
-                        line.color =
-                            crate::render::scene::car_color(line.slot).map(|c| (c.clamp(0.0, 1.0) * 255.0) as u8);
+                        line.name = format!("bot {}", line.slot + 1);
                     }
+                    line.color = crate::render::scene::car_color(line.slot).map(|c| (c.clamp(0.0, 1.0) * 255.0) as u8);
                 }
-                if let Some(log) = self.telemetry.as_mut() {
-                    if !log.log(&latest.view, follow) {
-                        self.telemetry = None;
-                    }
+            }
+            if let Some(log) = self.telemetry.as_mut() {
+                if !log.log(&latest.view, follow) {
+                    self.telemetry = None;
                 }
-                let against = hud_data.as_ref().is_some_and(|h| h.against_track);
-                self.wrong_way_shown = self.wrong_way.update(latest.view.tick, against, hud::WRONG_WAY_TICKS);
-                self.report.cars = s.cars.len();
-                scene = Some((s, camera));
+            }
+            let against = race.hud.as_ref().is_some_and(|h| h.against_track);
+            self.wrong_way_shown = self.wrong_way.update(latest.view.tick, against, hud::WRONG_WAY_TICKS);
+            self.report.cars = s.cars.len();
+            race.scene = Some((s, camera));
+        }
+        race
+    }
+
+    /// A new race first shows the loading card for a frame (returned: its track and car
+    /// count), then builds its scene builder, marks, sound and cameras.
+    fn prepare_race(&mut self, v: &GameView) -> Option<(String, usize)> {
+        let setup = v.race_setup.as_ref()?;
+        let built = self.builder.as_ref().is_some_and(|(s, _)| Arc::ptr_eq(s, setup));
+        if !built && !self.loading.as_ref().is_some_and(|s| Arc::ptr_eq(s, setup)) {
+            self.builder = None;
+            self.loading = Some(setup.clone());
+            self.report.loading_frames += 1;
+            return Some((setup.track.display_name.clone(), setup.cars.len()));
+        }
+        if !built {
+            self.loading = None;
+            self.builder = Some((setup.clone(), SceneBuilder::with_models(setup, &self.models)));
+            self.marks = crate::render::marks::TyreMarks::for_surfaces(&setup.surfaces.surfaces);
+            self.sound.new_race(&setup.surfaces.surfaces);
+            self.smoother = ChaseSmoother::default();
+            if self.tv.is_some() {
+                self.tv = Some(self.tv_cameras());
             }
         }
-        let Some(gpu) = self.gpu.as_mut() else { return };
-        if let Some(result) = self.scan.as_ref().and_then(|rx| rx.try_recv().ok()) {
-            self.ui.scan_finished(result);
-            self.scan = None;
-        }
+        None
+    }
+
+    /// The UI (menus, or the HUD and the game's screens over a race), then the frame drawn,
+    /// the screenshot taken if one is due, and presented. Returns what the UI asked for.
+    fn draw(
+        &mut self,
+        gpu: &mut Gpu,
+        event_loop: &ActiveEventLoop,
+        now: Instant,
+        (view, screen): (Option<&GameView>, ShotWhen),
+        race: &RaceFrame,
+    ) -> Vec<UiAction> {
         // The UI.
         let raw = gpu.egui_state.take_egui_input(&gpu.target.window);
         // Over a race the UI is an overlay drawn anew at most HUD_HZ times a second.
-        let layered = scene.is_some();
+        let layered = race.scene.is_some();
         let size = (gpu.target.config.width, gpu.target.config.height);
         let typing = gpu.egui_ctx.egui_wants_keyboard_input();
         let redraw = gpu.hud.due(layered, now, size, &raw.events, typing);
@@ -560,13 +596,14 @@ impl App {
         let fps = self.race_intervals.len().min(30) as f64 * 1000.0 / fps;
         let mut actions = Vec::new();
         let ui = &mut self.ui;
+        let loading = &race.loading;
         let wrong_way = self.wrong_way_shown;
         let output = gpu.egui_ctx.run_ui(raw, |root| {
             let ctx = root.ctx().clone();
-            match view.as_ref() {
+            match view {
                 None => actions = ui.menus(&ctx),
                 Some(v) => {
-                    if let (Phase::Racing | Phase::RaceOver, Some(h)) = (&v.phase, hud_data.as_ref()) {
+                    if let (Phase::Racing | Phase::RaceOver, Some(h)) = (&v.phase, race.hud.as_ref()) {
                         hud::draw(&ctx, h, &v.net, &v.notices, fps as f32, wrong_way);
                     }
                     if let Some((track, cars)) = &loading {
@@ -593,19 +630,21 @@ impl App {
         }
         let freed: Vec<egui::TextureId> = textures.free.drain().collect();
         // Draw.
-        let Some(frame) = gpu.target.next_frame() else { return };
+        let Some(frame) = gpu.target.next_frame() else {
+            return actions;
+        };
         let target = frame.texture.create_view(&wgpu::TextureViewDescriptor::default());
         let mut encoder = gpu
             .target
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
         let aspect = gpu.target.config.width as f32 / gpu.target.config.height.max(1) as f32;
-        if let Some((s, camera)) = &scene {
+        if let Some((s, camera)) = &race.scene {
             gpu.target
                 .scene
                 .prepare(&gpu.target.device, &gpu.target.queue, s, camera, aspect);
         }
-        gpu.target.encode_scene(&mut encoder, &target, scene.is_some());
+        gpu.target.encode_scene(&mut encoder, &target, race.scene.is_some());
         let screen_desc = egui_wgpu::ScreenDescriptor {
             size_in_pixels: [gpu.target.config.width, gpu.target.config.height],
             pixels_per_point: output.pixels_per_point,
@@ -640,34 +679,8 @@ impl App {
             buffer
         });
         gpu.target.queue.submit([encoder.finish()]);
-        if let (Some(buffer), Some(path)) = (readback, self.options.screenshot.clone()) {
-            let bgra = matches!(
-                gpu.target.config.format,
-                wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb
-            );
-            let written = gpu::read_image(
-                &gpu.target.device,
-                &buffer,
-                gpu.target.config.width,
-                gpu.target.config.height,
-                bgra,
-            )
-            .and_then(|mut image| {
-                for px in image.rgba.chunks_exact_mut(4) {
-                    px[3] = 255;
-                }
-                image.write_png(&path)
-            });
-            match written {
-                Ok(()) => {
-                    self.shot_taken = true;
-                    self.report.screenshot = Some(path.display().to_string());
-                }
-                Err(e) => {
-                    self.error = Some(WindowError::Screenshot(e.to_string()));
-                    event_loop.exit();
-                }
-            }
+        if let Some(buffer) = readback {
+            self.write_screenshot(gpu, &buffer, event_loop);
         } else if shot_due {
             self.error = Some(WindowError::Screenshot(
                 "this surface cannot be read back (no COPY_SRC usage)".into(),
@@ -679,41 +692,77 @@ impl App {
         for id in &freed {
             gpu.egui_renderer.free_texture(id);
         }
-        self.report.frames += 1;
-        self.report.phase = view.as_ref().map(|v| format!("{:?}", v.phase));
-        if scene.is_none() {
-            self.sound.quiet();
-        }
-        // Carry out what the UI asked for.
-        for action in actions {
-            self.sound.click();
-            match action {
-                UiAction::Start(spec) => self.start_game(spec),
-                UiAction::Game(c) => {
-                    if let Some(g) = &self.game {
-                        g.send(c);
-                    }
-                }
-                UiAction::TimeTrial(ghost) => self.start_time_trial(ghost),
-                UiAction::Leave => {
-                    self.game = None;
-                    self.trial = None;
-                    self.builder = None;
-                    self.held.clear();
-                }
-                UiAction::SettingsChanged => {
-                    self.sound.set_volumes(&self.ui.settings.sound);
-                    self.save_settings();
-                }
-                UiAction::ScanLan => self.scan = Some(start_scan()),
-                UiAction::WatchReplay(path) => match read_replay(&path) {
-                    Ok(bytes) => self.start_game(crate::client::game::GameSpec::Replay(bytes)),
-                    Err(e) => self.ui.error = Some(e.to_string()),
-                },
-                UiAction::SaveReplayAs(typed) => self.save_replay_as(&typed, view.as_ref()),
-                UiAction::Quit => event_loop.exit(),
+        actions
+    }
+
+    /// The screenshot read back into `buffer`, written as a PNG (opaque).
+    fn write_screenshot(&mut self, gpu: &Gpu, buffer: &wgpu::Buffer, event_loop: &ActiveEventLoop) {
+        let Some(path) = self.options.screenshot.clone() else {
+            return;
+        };
+        let bgra = matches!(
+            gpu.target.config.format,
+            wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb
+        );
+        let written = gpu::read_image(
+            &gpu.target.device,
+            buffer,
+            gpu.target.config.width,
+            gpu.target.config.height,
+            bgra,
+        )
+        .and_then(|mut image| {
+            for px in image.rgba.chunks_exact_mut(4) {
+                px[3] = 255;
+            }
+            image.write_png(&path)
+        });
+        match written {
+            Ok(()) => {
+                self.shot_taken = true;
+                self.report.screenshot = Some(path.display().to_string());
+            }
+            Err(e) => {
+                self.error = Some(WindowError::Screenshot(e.to_string()));
+                event_loop.exit();
             }
         }
+    }
+
+    /// Carries out what the UI asked for.
+    fn carry_out(&mut self, action: UiAction, event_loop: &ActiveEventLoop, view: Option<&GameView>) {
+        self.sound.click();
+        match action {
+            UiAction::Start(spec) => self.start_game(spec),
+            UiAction::Game(c) => {
+                if let Some(g) = &self.game {
+                    g.send(c);
+                }
+            }
+            UiAction::TimeTrial(ghost) => self.start_time_trial(ghost),
+            UiAction::Leave => {
+                self.game = None;
+                self.trial = None;
+                self.builder = None;
+                self.held.clear();
+            }
+            UiAction::SettingsChanged => {
+                self.sound.set_volumes(&self.ui.settings.sound);
+                self.save_settings();
+            }
+            UiAction::ScanLan => self.scan = Some(start_scan()),
+            UiAction::WatchReplay(path) => match read_replay(&path) {
+                Ok(bytes) => self.start_game(crate::client::game::GameSpec::Replay(bytes)),
+                Err(e) => self.ui.error = Some(e.to_string()),
+            },
+            UiAction::SaveReplayAs(typed) => self.save_replay_as(&typed, view),
+            UiAction::Quit => event_loop.exit(),
+        }
+    }
+
+    /// The window closes at `--exit-after`, or once its screenshot is taken, or gives up on a
+    /// screenshot that never comes (a screen never reached).
+    fn exit_when_done(&mut self, event_loop: &ActiveEventLoop) {
         let elapsed = self.started.elapsed().as_secs_f32();
         let pending = self.options.screenshot.is_some() && !self.shot_taken;
         match self.options.exit_after_s {
@@ -722,7 +771,6 @@ impl App {
             None if self.options.screenshot.is_some() && self.shot_taken => event_loop.exit(),
             _ => {}
         }
-        // Give up on a screenshot that never comes (a screen never reached).
         if pending && elapsed >= self.options.exit_after_s.unwrap_or(0.0) + SCREENSHOT_PATIENCE_S {
             self.error = Some(WindowError::Screenshot(format!(
                 "the {:?} screen was not reached within {elapsed:.0} s",
@@ -731,6 +779,15 @@ impl App {
             event_loop.exit();
         }
     }
+}
+
+/// What a frame shows of the race: the loading card of a new race (its track and car count),
+/// or the scene with its camera and the HUD's data.
+#[derive(Default)]
+struct RaceFrame {
+    loading: Option<(String, usize)>,
+    scene: Option<(crate::render::scene::Scene, Camera)>,
+    hud: Option<hud::HudData>,
 }
 
 /// A replay file's bytes (see [`crate::client::replays::read`]).

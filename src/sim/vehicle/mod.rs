@@ -189,6 +189,45 @@ struct Push {
     point: Vec3,
 }
 
+/// The chassis as this tick's forces start from (read once, before any impulse).
+struct Chassis {
+    pose: rapier3d::math::Pose,
+    up: Vec3,
+    linvel: Vec3,
+    angvel: Vec3,
+    com: Vec3,
+    mass: f32,
+}
+
+impl Chassis {
+    fn of(b: &rapier3d::dynamics::RigidBody) -> Chassis {
+        let (pose, linvel, angvel, com, mass) = (*b.position(), b.linvel(), b.angvel(), b.center_of_mass(), b.mass());
+        let rot: Quat = pose.rotation;
+        Chassis {
+            pose,
+            up: rot * Vec3::Y,
+            linvel,
+            angvel,
+            com,
+            mass,
+        }
+    }
+
+    /// The chassis's velocity at a world point.
+    fn velocity_at(&self, p: Vec3) -> Vec3 {
+        self.linvel + self.angvel.cross(p - self.com)
+    }
+}
+
+/// What the wheels of this tick work from: the suspension's contacts and loads, the
+/// drivetrain's torque, and whether the driving assists are on.
+struct WheelStep<'a> {
+    contacts: &'a [Option<Contact>; MAX_WHEELS],
+    loads: &'a [f32; MAX_WHEELS],
+    torque: drivetrain::DriveTorque,
+    assist: bool,
+}
+
 /// Automatic gearbox: shift up at this fraction of the rev range.
 const AUTO_UP: f32 = 0.9;
 /// Shift down below this fraction of the rev range with the throttle closed, and this much
@@ -423,94 +462,9 @@ impl CarState {
         let revving_from = held.then_some(self.engine_rpm);
         self.apply_controls(model, input, ground_speed, held);
         let spec = &model.spec;
-        let (pose, linvel, angvel, com, mass) = {
-            let b = &physics.world.bodies[self.body];
-            (*b.position(), b.linvel(), b.angvel(), b.center_of_mass(), b.mass())
-        };
-        let rot: Quat = pose.rotation;
-        let up = rot * Vec3::Y;
-        let velocity_at = |p: Vec3| linvel + angvel.cross(p - com);
-
-        // 1. Suspension rays. One broad-phase query per car gathers the colliders near its
-        // wheels; each wheel's ray is then tested against those few (much cheaper than a BVH
-        // descent per ray). Candidates come in the broad phase's deterministic order and ties
-        // go to the lower collider index.
-        let mut contacts: [Option<Contact>; MAX_WHEELS] = [None; MAX_WHEELS];
-        {
-            let mut mins = Vec3::splat(f32::INFINITY);
-            let mut maxs = Vec3::splat(f32::NEG_INFINITY);
-            for w in &model.wheels {
-                let mount = pose.transform_point(Vec3::from(w.position));
-                let end = mount - up * (w.suspension_length + w.radius);
-                mins = mins.min(mount).min(end);
-                maxs = maxs.max(mount).max(end);
-            }
-            let region = Aabb::new(mins - Vec3::splat(0.05), maxs + Vec3::splat(0.05));
-            let filter = QueryFilter::default().exclude_rigid_body(self.body).exclude_sensors();
-            let query = physics.world.query_pipeline_with_filter(filter);
-            let mut near: [Option<ColliderHandle>; MAX_NEAR] = [None; MAX_NEAR];
-            for (slot, (handle, _)) in near.iter_mut().zip(query.intersect_aabb_conservative(region)) {
-                *slot = Some(handle);
-            }
-            for (i, w) in model.wheels.iter().enumerate() {
-                let mount = pose.transform_point(Vec3::from(w.position));
-                let reach = w.suspension_length + w.radius;
-                let ray = Ray::new(mount, -up);
-                let mut best: Option<(f32, u32, ColliderHandle, Vec3)> = None;
-                for handle in near.iter().flatten() {
-                    let collider = &physics.world.colliders[*handle];
-                    if let Some(hit) = collider
-                        .shape()
-                        .cast_ray_and_get_normal(collider.position(), &ray, reach, true)
-                    {
-                        let key = (hit.time_of_impact, handle.into_raw_parts().0);
-                        if best.is_none_or(|(t, idx, _, _)| key < (t, idx)) {
-                            best = Some((key.0, key.1, *handle, hit.normal));
-                        }
-                    }
-                }
-                if let Some((toi, _, handle, hit_normal)) = best {
-                    let collider = &physics.world.colliders[handle];
-                    let ground_body = collider
-                        .parent()
-                        .filter(|h| physics.world.bodies.get(*h).is_some_and(|b| b.is_dynamic()));
-                    let normal = if hit_normal.dot(up) < 0.0 {
-                        -hit_normal
-                    } else {
-                        hit_normal
-                    };
-                    contacts[i] = Some(Contact {
-                        point: mount - up * toi,
-                        normal: if normal.length_squared() > 0.5 { normal } else { up },
-                        compression: (reach - toi).clamp(0.0, w.suspension_length),
-                        surface: collider_tag::surface(collider.user_data),
-                        ground_body,
-                    });
-                }
-            }
-        }
-
-        // 2. Suspension loads, with anti-roll bars.
-        let mut loads = [0.0f32; MAX_WHEELS];
-        for (i, w) in model.wheels.iter().enumerate() {
-            let state = &mut self.wheels[i];
-            let compression = contacts[i].map_or(0.0, |c| c.compression);
-            let rate = ((compression - state.compression) / DT).clamp(-MAX_COMPRESSION_RATE, MAX_COMPRESSION_RATE);
-            state.compression = compression;
-            if contacts[i].is_some() {
-                loads[i] = (w.spring * compression + w.damp * rate).max(0.0);
-            }
-        }
-        for bar in &spec.anti_roll_bars {
-            let (l, r) = (bar.left as usize, bar.right as usize);
-            let f = bar.stiffness * (self.wheels[l].compression - self.wheels[r].compression);
-            if contacts[l].is_some() {
-                loads[l] = (loads[l] + f).max(0.0);
-            }
-            if contacts[r].is_some() {
-                loads[r] = (loads[r] - f).max(0.0);
-            }
-        }
+        let chassis = Chassis::of(&physics.world.bodies[self.body]);
+        let contacts = self.suspension_contacts(model, physics, &chassis);
+        let loads = self.suspension_loads(model, &contacts);
 
         // 3. Drivetrain.
         let torque = drivetrain::drive_torque(
@@ -521,28 +475,139 @@ impl CarState {
             self.throttle,
             self.clutch,
         );
-        let per_thrust = 1.0 / model.thrust_wheels.max(1) as f32;
-        let assist = input.pressed(BUTTON_ASSIST);
+        let step = WheelStep {
+            contacts: &contacts,
+            loads: &loads,
+            torque,
+            assist: input.pressed(BUTTON_ASSIST),
+        };
+        let pushes = self.wheel_forces(model, &chassis, &step, physics, surfaces);
+        self.couple_and_rev(model, revving_from);
+        self.apply_forces(model, input, &chassis, &step, &pushes, physics);
+    }
 
-        // 4. Wheels: spin, tyre forces.
+    /// 1. Suspension rays. One broad-phase query per car gathers the colliders near its
+    /// wheels; each wheel's ray is then tested against those few (much cheaper than a BVH
+    /// descent per ray). Candidates come in the broad phase's deterministic order and ties
+    /// go to the lower collider index.
+    fn suspension_contacts(
+        &self,
+        model: &CarModel,
+        physics: &Physics,
+        chassis: &Chassis,
+    ) -> [Option<Contact>; MAX_WHEELS] {
+        let (pose, up) = (&chassis.pose, chassis.up);
+        let mut contacts: [Option<Contact>; MAX_WHEELS] = [None; MAX_WHEELS];
+        let mut mins = Vec3::splat(f32::INFINITY);
+        let mut maxs = Vec3::splat(f32::NEG_INFINITY);
+        for w in &model.wheels {
+            let mount = pose.transform_point(Vec3::from(w.position));
+            let end = mount - up * (w.suspension_length + w.radius);
+            mins = mins.min(mount).min(end);
+            maxs = maxs.max(mount).max(end);
+        }
+        let region = Aabb::new(mins - Vec3::splat(0.05), maxs + Vec3::splat(0.05));
+        let filter = QueryFilter::default().exclude_rigid_body(self.body).exclude_sensors();
+        let query = physics.world.query_pipeline_with_filter(filter);
+        let mut near: [Option<ColliderHandle>; MAX_NEAR] = [None; MAX_NEAR];
+        for (slot, (handle, _)) in near.iter_mut().zip(query.intersect_aabb_conservative(region)) {
+            *slot = Some(handle);
+        }
+        for (i, w) in model.wheels.iter().enumerate() {
+            let mount = pose.transform_point(Vec3::from(w.position));
+            let reach = w.suspension_length + w.radius;
+            let ray = Ray::new(mount, -up);
+            let mut best: Option<(f32, u32, ColliderHandle, Vec3)> = None;
+            for handle in near.iter().flatten() {
+                let collider = &physics.world.colliders[*handle];
+                if let Some(hit) = collider
+                    .shape()
+                    .cast_ray_and_get_normal(collider.position(), &ray, reach, true)
+                {
+                    let key = (hit.time_of_impact, handle.into_raw_parts().0);
+                    if best.is_none_or(|(t, idx, _, _)| key < (t, idx)) {
+                        best = Some((key.0, key.1, *handle, hit.normal));
+                    }
+                }
+            }
+            if let Some((toi, _, handle, hit_normal)) = best {
+                let collider = &physics.world.colliders[handle];
+                let ground_body = collider
+                    .parent()
+                    .filter(|h| physics.world.bodies.get(*h).is_some_and(|b| b.is_dynamic()));
+                let normal = if hit_normal.dot(up) < 0.0 {
+                    -hit_normal
+                } else {
+                    hit_normal
+                };
+                contacts[i] = Some(Contact {
+                    point: mount - up * toi,
+                    normal: if normal.length_squared() > 0.5 { normal } else { up },
+                    compression: (reach - toi).clamp(0.0, w.suspension_length),
+                    surface: collider_tag::surface(collider.user_data),
+                    ground_body,
+                });
+            }
+        }
+        contacts
+    }
+
+    /// 2. Suspension loads, with anti-roll bars.
+    fn suspension_loads(&mut self, model: &CarModel, contacts: &[Option<Contact>; MAX_WHEELS]) -> [f32; MAX_WHEELS] {
+        let mut loads = [0.0f32; MAX_WHEELS];
+        for (i, w) in model.wheels.iter().enumerate() {
+            let state = &mut self.wheels[i];
+            let compression = contacts[i].map_or(0.0, |c| c.compression);
+            let rate = ((compression - state.compression) / DT).clamp(-MAX_COMPRESSION_RATE, MAX_COMPRESSION_RATE);
+            state.compression = compression;
+            if contacts[i].is_some() {
+                loads[i] = (w.spring * compression + w.damp * rate).max(0.0);
+            }
+        }
+        for bar in &model.spec.anti_roll_bars {
+            let (l, r) = (bar.left as usize, bar.right as usize);
+            let f = bar.stiffness * (self.wheels[l].compression - self.wheels[r].compression);
+            if contacts[l].is_some() {
+                loads[l] = (loads[l] + f).max(0.0);
+            }
+            if contacts[r].is_some() {
+                loads[r] = (loads[r] - f).max(0.0);
+            }
+        }
+        loads
+    }
+
+    /// 4. Wheels: spin, tyre forces; the impulses on the chassis (and on a dynamic body under
+    /// a wheel) to apply once every wheel is done.
+    fn wheel_forces(
+        &mut self,
+        model: &CarModel,
+        chassis: &Chassis,
+        step: &WheelStep<'_>,
+        physics: &Physics,
+        surfaces: &SurfaceTable,
+    ) -> [Option<Push>; MAX_WHEELS * 2] {
+        let spec = &model.spec;
+        let rot = chassis.pose.rotation;
+        let per_thrust = 1.0 / model.thrust_wheels.max(1) as f32;
         let mut pushes: [Option<Push>; MAX_WHEELS * 2] = [None; MAX_WHEELS * 2];
-        let mass_share = mass / model.wheels.len() as f32;
+        let mass_share = chassis.mass / model.wheels.len() as f32;
         let tyre = &spec.tyre;
         for (i, w) in model.wheels.iter().enumerate() {
             let state = &mut self.wheels[i];
             let inv = DT / w.inertia;
-            let mut drive = if w.thrust { torque.drive * per_thrust } else { 0.0 };
+            let mut drive = if w.thrust { step.torque.drive * per_thrust } else { 0.0 };
             let foot = spec.brakes.max_brake_torque * self.brake * w.brakes;
             let mut resist = foot + w.radius * spec.rolling_resistance * libm::fabsf(state.omega) * w.radius;
             if w.handbrake {
                 resist += spec.brakes.max_handbrake_torque * self.handbrake;
             }
             if w.thrust {
-                resist += torque.engine_braking * per_thrust;
+                resist += step.torque.engine_braking * per_thrust;
             }
-            state.load = loads[i];
-            state.contact = contacts[i].is_some();
-            let Some(c) = contacts[i] else {
+            state.load = step.loads[i];
+            state.contact = step.contacts[i].is_some();
+            let Some(c) = step.contacts[i] else {
                 state.omega = toward_zero(state.omega + inv * drive, inv * resist);
                 state.spin_angle = (state.spin_angle + state.omega * DT).rem_euclid(core::f32::consts::TAU);
                 continue;
@@ -550,7 +615,7 @@ impl CarState {
             state.surface = c.surface;
             let ground = surfaces.contact(model.tyre_surface, c.surface);
             let mu = ground.friction;
-            let load = loads[i];
+            let load = step.loads[i];
             resist += w.radius * ground.rolling_drag * load;
 
             let yaw = state.steer_angle;
@@ -561,9 +626,9 @@ impl CarState {
                 .ground_body
                 .map(|h| physics.world.bodies[h].velocity_at_point(c.point))
                 .unwrap_or(Vec3::ZERO);
-            let v = velocity_at(c.point) - ground_velocity;
+            let v = chassis.velocity_at(c.point) - ground_velocity;
             let (vx, vy) = (v.dot(roll), v.dot(lat));
-            if assist {
+            if step.assist {
                 // Traction control and anti-lock brakes, from last tick's wheel spin against
                 // the ground here: the wheel's slip ratio in the direction of travel.
                 let slip = (state.omega * w.radius - vx) / libm::fabsf(vx).max(LONGITUDINAL_SPEED_FLOOR);
@@ -626,8 +691,14 @@ impl CarState {
                 });
             }
         }
+        pushes
+    }
 
-        // 5. Limited-slip coupling, then the engine speed follows the driven wheels.
+    /// 5. Limited-slip coupling, then the engine speed follows the driven wheels (or, drive
+    /// open, the throttle: `revving_from`).
+    fn couple_and_rev(&mut self, model: &CarModel, revving_from: Option<f32>) {
+        let spec = &model.spec;
+        let per_thrust = 1.0 / model.thrust_wheels.max(1) as f32;
         let mut sum = 0.0f32;
         for (w, state) in model.wheels.iter().zip(&self.wheels) {
             if w.thrust {
@@ -649,8 +720,26 @@ impl CarState {
             Some(rpm) => drivetrain::free_rev(&spec.engine, rpm, self.throttle),
             None => drivetrain::engine_rpm(&spec.engine, &spec.gearbox, self.gear, sum * per_thrust),
         };
+    }
 
-        // 6. Apply: tyre forces, aero drag, righting force.
+    /// 6. Apply: tyre forces, aero drag, righting force.
+    fn apply_forces(
+        &self,
+        model: &CarModel,
+        input: PlayerInput,
+        chassis: &Chassis,
+        step: &WheelStep<'_>,
+        pushes: &[Option<Push>; MAX_WHEELS * 2],
+        physics: &mut Physics,
+    ) {
+        let spec = &model.spec;
+        let (rot, up, com, mass, linvel) = (
+            chassis.pose.rotation,
+            chassis.up,
+            chassis.com,
+            chassis.mass,
+            chassis.linvel,
+        );
         for p in pushes.iter().flatten() {
             if let Some(b) = physics.world.bodies.get_mut(p.body) {
                 b.apply_impulse_at_point(p.impulse, p.point, true);
@@ -658,7 +747,7 @@ impl CarState {
         }
         // Righting acts only on a car lying on something: pushing a car in the air would fly it.
         let righting = input.pressed(BUTTON_RIGHTING) && up.y < RIGHTING_UP_LIMIT && {
-            let wheel_down = contacts.iter().any(|c| c.is_some());
+            let wheel_down = step.contacts.iter().any(|c| c.is_some());
             let ray = Ray::new(com, -Vec3::Y);
             let filter = QueryFilter::default().exclude_rigid_body(self.body).exclude_sensors();
             wheel_down
