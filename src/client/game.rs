@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 
 pub use super::view::{Command, GameSpec, GameView, HostSpec, JoinSpec, NetLine, Phase, ReplayLine, TimedView};
 use crate::assets::Assets;
-use crate::net::session::{Session, SessionConfig};
+use crate::net::session::{Session, SessionConfig, SessionStats};
 use crate::peer::driver::{Driver, RaceOverRule};
 use crate::peer::error::LanError;
 use crate::peer::lan::Link;
@@ -223,224 +223,283 @@ fn game_driver(host: Option<&HostSpec>) -> Driver {
 
 /// The game thread: pump, carry out commands, publish.
 fn run(
-    mut node: Node<Box<dyn Transport>>,
+    node: Node<Box<dyn Transport>>,
     assets: Arc<Assets>,
     host: Option<HostSpec>,
     commands: Receiver<Command>,
     shared: Arc<Mutex<GameView>>,
 ) {
-    let start = Instant::now();
-    let mut driver = game_driver(host.as_ref());
+    let mut game = GameThread {
+        driver: game_driver(host.as_ref()),
+        node,
+        assets,
+        host,
+        shared,
+        started: Instant::now(),
+        seen: Seen::default(),
+    };
     let mut happened = Vec::new();
-    let mut last_tick: Option<(u16, u32)> = None;
-    let mut last_heard = (0u64, Instant::now());
-    let mut seen_desyncs = 0u32;
-    let mut seen_resyncs = 0u32;
-    let mut setup_race: Option<u16> = None;
-    let mut migrated = false;
     loop {
-        let now = start.elapsed().as_millis() as u64;
-        let mut leave = false;
-        for command in commands.try_iter() {
-            match command {
-                Command::Leave => leave = true,
-                Command::Ready(r) => node.session.set_ready(r),
-                Command::Nick(nick) if !node.session.set_nick(&nick) => {
-                    lock(&shared).notice(format!("cannot go by {nick:?} now"));
-                }
-                Command::Car(car) if !node.session.set_car(&car) => {
-                    lock(&shared).notice(format!("cannot change to the {car} now"));
-                }
-                Command::Chat(text) => {
-                    node.session.chat(&text);
-                    if node.session.is_host() {
-                        // The host hears itself (peers get the relay back).
-                        node.chat.push(("host".into(), text));
-                    }
-                }
-                Command::Configure {
-                    track,
-                    laps,
-                    bots,
-                    race_type,
-                } => {
-                    if let Some(h) = host.as_ref() {
-                        let plan = HostPlan {
-                            track,
-                            laps: Some(laps),
-                            bots,
-                            race_type,
-                            ..h.plan.clone()
-                        };
-                        match host_setup(&assets, &plan) {
-                            Ok(desc) => {
-                                let applied = node.session.as_host().is_some_and(|mut host| {
-                                    let applied = host.set_setup(desc);
-                                    if applied {
-                                        host.set_race_type(race_type);
-                                    }
-                                    applied
-                                });
-                                if !applied {
-                                    lock(&shared).notice("that race has fewer player slots than players joined".into());
-                                }
-                            }
-                            Err(e) => lock(&shared).notice(e.to_string()),
-                        }
-                    }
-                }
-                Command::Start if node.session.is_host() && !driver.started() => {
-                    if node.session.all_ready() {
-                        fill_empty_slots(&mut node);
-                        driver.start_now(&mut node, now);
-                    } else {
-                        lock(&shared).notice("not every player is ready yet".into());
-                    }
-                }
-                Command::Kick { nick, slot } => {
-                    use crate::net::session::KickTarget;
-                    let target = slot.map_or(KickTarget::Nick(nick.clone()), KickTarget::Slot);
-                    if let Some(mut host) = node.session.as_host() {
-                        let removed = host.kick(&target);
-                        lock(&shared).notice(match removed {
-                            0 => format!("{nick} is not here any more"),
-                            _ => format!("{nick} was removed from the game"),
-                        });
-                    }
-                }
-                // A joiner's node refuses (returns false): only the host restarts.
-                Command::Restart if node.restart(now) => {
-                    driver.restarted();
-                    lock(&shared).notice("the host restarted the race".into());
-                }
-                Command::Continue => {
-                    driver.next_race_now(&mut node, now);
-                }
-                _ => {}
-            }
-        }
+        let now = game.started.elapsed().as_millis() as u64;
+        let leave = commands.try_iter().fold(false, |leave, c| game.obey(c, now) || leave);
         if leave {
             // Tell the others at once rather than let them time out.
-            node.session.leave();
-            node.pump(now, &assets);
+            game.node.session.leave();
+            game.node.pump(now, &game.assets);
             return;
         }
-        node.pump(now, &assets);
+        game.node.pump(now, &game.assets);
         // Discovery, the local race's start, the host's serving at a race's end.
         happened.clear();
-        driver.step(&mut node, now, &mut happened);
-        let stats = node.session.stats().clone();
-        if stats.packets_received != last_heard.0 {
-            last_heard = (stats.packets_received, Instant::now());
-        }
-        let mut v = lock(&shared);
-        if let Some(e) = node.error.as_ref() {
-            v.phase = Phase::Lost(e.to_string());
-        }
-        if matches!(v.phase, Phase::Lost(_)) {
-            drop(v);
-            // Nothing more to do but wait to be told to leave.
+        game.driver.step(&mut game.node, now, &mut happened);
+        if !game.publish() {
+            // Lost: nothing more to do but wait to be told to leave.
             std::thread::sleep(Duration::from_millis(5));
             if commands.try_iter().any(|c| c == Command::Leave) {
                 return;
             }
             continue;
         }
-        v.hosting = node.session.is_host();
-        // Before the race: the slot the host gave us (the host drives slot 0).
-        v.slot = match (&node.sim, node.session.is_host()) {
-            // A car out of the world (knocked out of the event): its player watches.
-            (Some(_), _) => node.slot().filter(|_| !node.spectating()),
-            (None, true) => Some(0),
-            (None, false) => node.session.ticket().map(|(slot, _)| slot),
-        };
-        v.lobby = if node.session.is_host() {
-            node.session.lobby()
-        } else {
-            node.lobby.clone()
-        };
-        v.setup = match (node.session.setup(), node.lobby_setup()) {
-            (Some(desc), _) => Some((desc.clone(), node.session.race_type())),
-            (None, Some(pair)) => Some(pair.clone()),
-            (None, None) => None,
-        };
-        if v.chat.len() != node.chat.len() || v.chat.last() != node.chat.last() {
-            v.chat = node.chat.clone();
-        }
-        v.net = NetLine {
-            ping_ms: stats.rtt_ms,
-            input_delay: stats.input_delay_ticks,
-            stalls: stats.stall_ticks,
-            desyncs: stats.desyncs_detected,
-            resyncs: stats.resyncs,
-            cut_off: stats.cut_off,
-        };
-        if stats.desyncs_detected > seen_desyncs {
-            seen_desyncs = stats.desyncs_detected;
-            v.notice(format!(
-                "desync detected at tick {}: repairing from the host",
-                stats.last_desync_tick.unwrap_or(0)
-            ));
-        }
-        if stats.resyncs > seen_resyncs {
-            seen_resyncs = stats.resyncs;
-            v.notice("resynced: state repaired from the host".into());
-        }
-        if let (Some(tick), false) = (stats.migrated_at, migrated) {
-            migrated = true;
-            let who = if node.session.is_host() {
-                "this peer"
-            } else {
-                "another peer"
-            };
-            v.notice(format!("the host left: {who} hosts from tick {tick}"));
-        }
-        if let Some(sim) = node.sim.as_ref() {
-            let race = node.race();
-            if setup_race != Some(race) {
-                setup_race = Some(race);
-                v.race_setup = node.setup().cloned().map(Arc::new);
-                v.frames = (None, None);
-                v.race = race;
-                // Each race (a restart too) publishes its own replay once it is over.
-                v.recording = None;
-            }
-            let tick = sim.tick().0;
-            if last_tick != Some((race, tick)) {
-                last_tick = Some((race, tick));
-                let latest = TimedView {
-                    at: Instant::now(),
-                    view: Arc::new(RaceView::of(sim)),
-                };
-                v.frames = (v.frames.1.take(), Some(latest));
-            }
-            v.phase = if node.event_over() {
-                Phase::EventOver
-            } else if node.done() {
-                Phase::RaceOver
-            } else {
-                Phase::Racing
-            };
-            if node.done() {
-                v.standings = sim.standings();
-                v.championship = node.result().championship;
-                if v.recording.is_none() {
-                    v.recording = node.recording().map(Arc::new);
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+/// The game thread's state: its node and duties, the host's spec, the view it publishes and
+/// what it has said there already.
+struct GameThread {
+    node: Node<Box<dyn Transport>>,
+    driver: Driver,
+    assets: Arc<Assets>,
+    host: Option<HostSpec>,
+    shared: Arc<Mutex<GameView>>,
+    started: Instant,
+    seen: Seen,
+}
+
+/// What the published view already shows (so each notice is said once, each tick published
+/// once).
+#[derive(Default)]
+struct Seen {
+    last_tick: Option<(u16, u32)>,
+    /// Packets received, and when that count last grew.
+    last_heard: Option<(u64, Instant)>,
+    desyncs: u32,
+    resyncs: u32,
+    setup_race: Option<u16>,
+    migrated: bool,
+}
+
+impl GameThread {
+    /// Carries out one command from the menus; true for Leave.
+    fn obey(&mut self, command: Command, now: u64) -> bool {
+        let node = &mut self.node;
+        match command {
+            Command::Leave => return true,
+            Command::Ready(r) => node.session.set_ready(r),
+            Command::Nick(nick) if !node.session.set_nick(&nick) => self.notice(format!("cannot go by {nick:?} now")),
+            Command::Car(car) if !node.session.set_car(&car) => self.notice(format!("cannot change to the {car} now")),
+            Command::Chat(text) => {
+                node.session.chat(&text);
+                if node.session.is_host() {
+                    // The host hears itself (peers get the relay back).
+                    node.chat.push(("host".into(), text));
                 }
             }
+            Command::Configure {
+                track,
+                laps,
+                bots,
+                race_type,
+            } => self.configure(track, laps, bots, race_type),
+            Command::Start if node.session.is_host() && !self.driver.started() => {
+                if node.session.all_ready() {
+                    fill_empty_slots(node);
+                    self.driver.start_now(node, now);
+                } else {
+                    self.notice("not every player is ready yet".into());
+                }
+            }
+            Command::Kick { nick, slot } => {
+                use crate::net::session::KickTarget;
+                let target = slot.map_or(KickTarget::Nick(nick.clone()), KickTarget::Slot);
+                if let Some(removed) = node.session.as_host().map(|mut host| host.kick(&target)) {
+                    self.notice(match removed {
+                        0 => format!("{nick} is not here any more"),
+                        _ => format!("{nick} was removed from the game"),
+                    });
+                }
+            }
+            // A joiner's node refuses (returns false): only the host restarts.
+            Command::Restart if node.restart(now) => {
+                self.driver.restarted();
+                self.notice("the host restarted the race".into());
+            }
+            Command::Continue => {
+                self.driver.next_race_now(node, now);
+            }
+            _ => {}
+        }
+        false
+    }
+
+    /// The host's lobby changes the race (track, laps, bots, race type).
+    fn configure(&mut self, track: String, laps: u8, bots: u8, race_type: crate::sim::race::RaceType) {
+        let Some(h) = self.host.as_ref() else { return };
+        let plan = HostPlan {
+            track,
+            laps: Some(laps),
+            bots,
+            race_type,
+            ..h.plan.clone()
+        };
+        match host_setup(&self.assets, &plan) {
+            Ok(desc) => {
+                let applied = self.node.session.as_host().is_some_and(|mut host| {
+                    let applied = host.set_setup(desc);
+                    if applied {
+                        host.set_race_type(race_type);
+                    }
+                    applied
+                });
+                if !applied {
+                    self.notice("that race has fewer player slots than players joined".into());
+                }
+            }
+            Err(e) => self.notice(e.to_string()),
+        }
+    }
+
+    fn notice(&self, text: String) {
+        lock(&self.shared).notice(text);
+    }
+
+    /// Publishes the game as it stands; false once it is lost.
+    fn publish(&mut self) -> bool {
+        let node = &self.node;
+        let stats = node.session.stats().clone();
+        let heard = self.seen.last_heard.get_or_insert((0, Instant::now()));
+        if stats.packets_received != heard.0 {
+            *heard = (stats.packets_received, Instant::now());
+        }
+        let silent_since = heard.1;
+        let mut v = lock(&self.shared);
+        if let Some(e) = node.error.as_ref() {
+            v.phase = Phase::Lost(e.to_string());
+        }
+        if matches!(v.phase, Phase::Lost(_)) {
+            return false;
+        }
+        publish_lobby(node, &mut v);
+        publish_net(node, &stats, &mut self.seen, &mut v);
+        if node.sim.is_some() {
+            publish_race(node, &mut self.seen, &mut v);
         } else if node.session.is_host() || !node.lobby.is_empty() {
             v.phase = Phase::Lobby;
-        } else if node.session.stats().packets_received == 0 && start.elapsed() > Duration::from_secs(10) {
+        } else if stats.packets_received == 0 && self.started.elapsed() > Duration::from_secs(10) {
             v.phase = Phase::Lost("no answer from the host within 10 s".into());
         }
         // A peer that hears nothing for 8 s (a host migration takes about 4) has lost the game.
-        let silent = last_heard.1.elapsed() > Duration::from_secs(8);
+        let silent = silent_since.elapsed() > Duration::from_secs(8);
         let waiting = !node.session.is_host() && !node.event_over() && stats.packets_received > 0;
         if silent && waiting {
             v.phase = Phase::Lost("the host stopped answering (no packets for 8 s)".into());
         }
-        drop(v);
-        std::thread::sleep(Duration::from_millis(1));
+        true
+    }
+}
+
+/// Who hosts, our slot, the lobby, the race it will start, the chat.
+fn publish_lobby(node: &Node<Box<dyn Transport>>, v: &mut GameView) {
+    v.hosting = node.session.is_host();
+    // Before the race: the slot the host gave us (the host drives slot 0).
+    v.slot = match (&node.sim, node.session.is_host()) {
+        // A car out of the world (knocked out of the event): its player watches.
+        (Some(_), _) => node.slot().filter(|_| !node.spectating()),
+        (None, true) => Some(0),
+        (None, false) => node.session.ticket().map(|(slot, _)| slot),
+    };
+    v.lobby = if node.session.is_host() {
+        node.session.lobby()
+    } else {
+        node.lobby.clone()
+    };
+    v.setup = match (node.session.setup(), node.lobby_setup()) {
+        (Some(desc), _) => Some((desc.clone(), node.session.race_type())),
+        (None, Some(pair)) => Some(pair.clone()),
+        (None, None) => None,
+    };
+    if v.chat.len() != node.chat.len() || v.chat.last() != node.chat.last() {
+        v.chat = node.chat.clone();
+    }
+}
+
+/// The network line, and a notice for each desync, resync and migration.
+fn publish_net(node: &Node<Box<dyn Transport>>, stats: &SessionStats, seen: &mut Seen, v: &mut GameView) {
+    v.net = NetLine {
+        ping_ms: stats.rtt_ms,
+        input_delay: stats.input_delay_ticks,
+        stalls: stats.stall_ticks,
+        desyncs: stats.desyncs_detected,
+        resyncs: stats.resyncs,
+        cut_off: stats.cut_off,
+    };
+    if stats.desyncs_detected > seen.desyncs {
+        seen.desyncs = stats.desyncs_detected;
+        v.notice(format!(
+            "desync detected at tick {}: repairing from the host",
+            stats.last_desync_tick.unwrap_or(0)
+        ));
+    }
+    if stats.resyncs > seen.resyncs {
+        seen.resyncs = stats.resyncs;
+        v.notice("resynced: state repaired from the host".into());
+    }
+    if let (Some(tick), false) = (stats.migrated_at, seen.migrated) {
+        seen.migrated = true;
+        let who = if node.session.is_host() {
+            "this peer"
+        } else {
+            "another peer"
+        };
+        v.notice(format!("the host left: {who} hosts from tick {tick}"));
+    }
+}
+
+/// The race: its setup once per race, each new tick's view (the last two kept, for
+/// interpolation), the phase, and at its end the standings, points and replay.
+fn publish_race(node: &Node<Box<dyn Transport>>, seen: &mut Seen, v: &mut GameView) {
+    let Some(sim) = node.sim.as_ref() else { return };
+    let race = node.race();
+    if seen.setup_race != Some(race) {
+        seen.setup_race = Some(race);
+        v.race_setup = node.setup().cloned().map(Arc::new);
+        v.frames = (None, None);
+        v.race = race;
+        // Each race (a restart too) publishes its own replay once it is over.
+        v.recording = None;
+    }
+    let tick = sim.tick().0;
+    if seen.last_tick != Some((race, tick)) {
+        seen.last_tick = Some((race, tick));
+        let latest = TimedView {
+            at: Instant::now(),
+            view: Arc::new(RaceView::of(sim)),
+        };
+        v.frames = (v.frames.1.take(), Some(latest));
+    }
+    v.phase = if node.event_over() {
+        Phase::EventOver
+    } else if node.done() {
+        Phase::RaceOver
+    } else {
+        Phase::Racing
+    };
+    if node.done() {
+        v.standings = sim.standings();
+        v.championship = node.result().championship;
+        if v.recording.is_none() {
+            v.recording = node.recording().map(Arc::new);
+        }
     }
 }
 
