@@ -18,7 +18,7 @@ use crate::record::forensics::compare;
 use crate::record::replay::{Recorder, REPLAY_HASH_EVERY};
 use crate::sim::bot::BotState;
 use crate::sim::hash::hex;
-use crate::sim::input::PlayerInput;
+use crate::sim::input::{FrameInputs, PlayerInput};
 use crate::sim::race::{Championship, RaceType, Standing};
 use crate::sim::snapshot;
 use crate::sim::time::Tick;
@@ -396,6 +396,7 @@ impl<T: Transport> Node<T> {
         }
     }
 
+    /// Carries out one of the session's requests, in order: one handler each.
     fn carry_out(&mut self, request: Request, now: u64, assets: &Assets) {
         match request {
             Request::StartRace {
@@ -404,176 +405,199 @@ impl<T: Transport> Node<T> {
                 race,
                 race_type,
                 restart,
-            } => match assets.setup_of(&setup).map_err(|e| e.to_string()).and_then(|s| {
-                let sim = Sim::new(&s).map_err(|e| e.to_string())?;
-                Ok((s, sim))
-            }) {
-                Ok((s, sim)) => {
-                    let before = self.championship_before.take().filter(|_| restart);
-                    if let Some(before) = before {
-                        // A restart: the abandoned race (even one that had ended) never counts.
-                        self.championship = Some(before);
-                    } else if race == 0 || self.championship.is_none() {
-                        self.championship = Some(Championship::new(race_type, s.cars.len() as u8));
-                    }
-                    self.championship_before = self.championship.clone();
-                    if restart {
-                        self.finished_recordings.retain(|(r, _)| r.wrapping_add(1) != race);
-                    }
-                    if self.recorder.is_some() {
-                        self.recorder = Some(Recorder::new(
-                            assets.race_fingerprint(&setup),
-                            setup.clone(),
-                            REPLAY_HASH_EVERY,
-                        ));
-                        self.recording_gap = None;
-                    }
-                    self.own_snapshots.clear();
-                    self.setup = Some(s);
-                    self.sim = Some(sim);
-                    self.slot = slot;
-                    self.race = race;
-                    self.bot = BotState::default();
+            } => {
+                let built = assets.setup_of(&setup).map_err(|e| e.to_string()).and_then(|s| {
+                    let sim = Sim::new(&s).map_err(|e| e.to_string())?;
+                    Ok((s, sim))
+                });
+                match built {
+                    Ok((s, sim)) => self.start_race(assets, (setup, s, sim), slot, (race, race_type, restart)),
+                    Err(e) => self.error = Some(NodeError::Setup(e)),
                 }
-                Err(e) => self.error = Some(NodeError::Setup(e)),
-            },
-            Request::SampleInput { tick: Tick(tick) } => {
-                let input = match (self.slot, &self.input, self.sim.as_ref()) {
-                    (Some(slot), InputSource::Bot, Some(sim)) => sim.drive_bot(slot, &mut self.bot),
-                    (Some(slot), source, _) => source.input(slot, tick),
-                    (None, _, _) => PlayerInput::default(),
-                };
-                if let Some(probe) = self.latency_probe.as_mut() {
-                    probe.sampled.push_back((tick, now, input));
-                    while probe.sampled.len() > 600 {
-                        probe.sampled.pop_front();
-                    }
-                }
-                self.session.set_local_input(Tick(tick), input);
             }
+            Request::SampleInput { tick } => self.sample_input(tick, now),
             Request::AdvanceTick {
-                tick: Tick(frame),
+                tick,
                 inputs,
                 report_hash,
                 snapshot,
-            } => {
-                if self.done() {
-                    return;
-                }
-                let Some(sim) = self.sim.as_mut() else { return };
-                if sim.tick().0 != frame {
-                    self.error = Some(NodeError::FrameOutOfStep {
-                        frame,
-                        tick: sim.tick().0,
-                    });
-                    return;
-                }
-                let tick = sim.step(&inputs).tick.0;
-                if let (Some(probe), Some(slot)) = (self.latency_probe.as_mut(), self.slot) {
-                    // A frame that applies our own control of its tick puts it, and every earlier
-                    // control still waiting, on screen; one where the host held an older control
-                    // (ours came late) shows nothing new of ours.
-                    let own = probe.sampled.iter().find(|(t, _, _)| *t == frame).map(|e| e.2);
-                    if own.is_some_and(|i| i == inputs.get(slot)) {
-                        while let Some((_, at, _)) = probe.sampled.front().copied().filter(|e| e.0 <= frame) {
-                            probe.stamps.push((at, now));
-                            probe.sampled.pop_front();
-                        }
-                    }
-                }
-                if let Some(r) = self.recorder.as_mut().filter(|r| r.ticks() == frame) {
-                    r.record(&inputs, sim);
-                }
-                if self.inject_desync_at == Some(tick) {
-                    self.inject_desync_at = None;
-                    self.desync_injected_at = Some(tick);
-                    sim.inject_desync();
-                }
-                self.session.report_tick_hash(Tick(tick), sim.tick_hash());
-                if report_hash {
-                    self.session.report_hash(Tick(tick), sim.state_hash());
-                    // Keep our own state of recent hash ticks for forensics if the host's differs.
-                    if !self.session.is_host() {
-                        self.own_snapshots.push_back((tick, sim.snapshot()));
-                        while self.own_snapshots.len() > 8 {
-                            self.own_snapshots.pop_front();
-                        }
-                    }
-                }
-                if snapshot {
-                    self.session.store_snapshot(Tick(tick), &sim.snapshot());
-                }
-                if sim.is_over() && self.recorded != Some(self.race) {
-                    self.recorded = Some(self.race);
-                    if let (Some(r), None) = (self.recorder.as_ref(), self.recording_gap) {
-                        if self.finished_recordings.len() >= MAX_KEPT_RECORDINGS {
-                            self.finished_recordings.remove(0);
-                        }
-                        self.finished_recordings.push((self.race, r.finish()));
-                    }
-                    if let Some(c) = self.championship.as_mut() {
-                        let active = c.active();
-                        let order: Vec<u8> = sim
-                            .standings()
-                            .iter()
-                            .map(|s| s.slot)
-                            .filter(|s| active.contains(s))
-                            .collect();
-                        c.record(&order);
-                    }
+            } => self.advance(tick, &inputs, (report_hash, snapshot), now),
+            Request::LoadSnapshot { tick, bytes } => self.load_snapshot(tick, &bytes),
+            Request::StoreSnapshot { tick } => self.store_snapshot(tick),
+        }
+    }
+
+    /// A race of the event starts (its description, setup and sim at tick 0): the
+    /// championship goes on (or back, for a restart), a new recording, our slot.
+    fn start_race(
+        &mut self,
+        assets: &Assets,
+        (setup, s, sim): (SetupDesc, RaceSetup, Sim),
+        slot: Option<u8>,
+        (race, race_type, restart): (u16, RaceType, bool),
+    ) {
+        let before = self.championship_before.take().filter(|_| restart);
+        if let Some(before) = before {
+            // A restart: the abandoned race (even one that had ended) never counts.
+            self.championship = Some(before);
+        } else if race == 0 || self.championship.is_none() {
+            self.championship = Some(Championship::new(race_type, s.cars.len() as u8));
+        }
+        self.championship_before = self.championship.clone();
+        if restart {
+            self.finished_recordings.retain(|(r, _)| r.wrapping_add(1) != race);
+        }
+        if self.recorder.is_some() {
+            self.recorder = Some(Recorder::new(
+                assets.race_fingerprint(&setup),
+                setup.clone(),
+                REPLAY_HASH_EVERY,
+            ));
+            self.recording_gap = None;
+        }
+        self.own_snapshots.clear();
+        self.setup = Some(s);
+        self.sim = Some(sim);
+        self.slot = slot;
+        self.race = race;
+        self.bot = BotState::default();
+    }
+
+    /// Our own input for `tick`, sampled from the input source.
+    fn sample_input(&mut self, Tick(tick): Tick, now: u64) {
+        let input = match (self.slot, &self.input, self.sim.as_ref()) {
+            (Some(slot), InputSource::Bot, Some(sim)) => sim.drive_bot(slot, &mut self.bot),
+            (Some(slot), source, _) => source.input(slot, tick),
+            (None, _, _) => PlayerInput::default(),
+        };
+        if let Some(probe) = self.latency_probe.as_mut() {
+            probe.sampled.push_back((tick, now, input));
+            while probe.sampled.len() > 600 {
+                probe.sampled.pop_front();
+            }
+        }
+        self.session.set_local_input(Tick(tick), input);
+    }
+
+    /// One confirmed frame stepped: latency probe, recording, the injected desync, the hashes
+    /// and snapshots the session asked for, and at the race's end its replay and points.
+    fn advance(&mut self, Tick(frame): Tick, inputs: &FrameInputs, (report_hash, snapshot): (bool, bool), now: u64) {
+        if self.done() {
+            return;
+        }
+        let Some(sim) = self.sim.as_mut() else { return };
+        if sim.tick().0 != frame {
+            self.error = Some(NodeError::FrameOutOfStep {
+                frame,
+                tick: sim.tick().0,
+            });
+            return;
+        }
+        let tick = sim.step(&inputs).tick.0;
+        if let (Some(probe), Some(slot)) = (self.latency_probe.as_mut(), self.slot) {
+            // A frame that applies our own control of its tick puts it, and every earlier
+            // control still waiting, on screen; one where the host held an older control
+            // (ours came late) shows nothing new of ours.
+            let own = probe.sampled.iter().find(|(t, _, _)| *t == frame).map(|e| e.2);
+            if own.is_some_and(|i| i == inputs.get(slot)) {
+                while let Some((_, at, _)) = probe.sampled.front().copied().filter(|e| e.0 <= frame) {
+                    probe.stamps.push((at, now));
+                    probe.sampled.pop_front();
                 }
             }
-            Request::LoadSnapshot {
-                tick: Tick(tick),
-                bytes,
-            } => {
-                let Some(setup) = self.setup.as_ref() else { return };
-                // Our own sim of this race, if we have one, has the setup built already.
-                let restored = match &self.sim {
-                    Some(sim) if sim.fingerprint() == setup.fingerprint() => sim.restore_like(&bytes),
-                    _ => Sim::restore(setup, &bytes),
-                };
-                match restored {
-                    Ok(sim) if sim.tick().0 == tick => {
-                        self.write_forensics(&sim, tick);
-                        // Ours may hold the diverged state (a resync) or another host's
-                        // (a migration): none may be served if this peer takes over.
-                        self.own_snapshots.clear();
-                        if let Some(r) = self.recorder.as_mut() {
-                            if tick > r.ticks() {
-                                self.recording_gap.get_or_insert(tick);
-                            } else {
-                                r.truncate(tick);
-                            }
-                        }
-                        self.sim = Some(sim);
-                    }
-                    Ok(sim) => {
-                        self.error = Some(NodeError::SnapshotTick {
-                            tick,
-                            holds: sim.tick().0,
-                        })
-                    }
-                    Err(e) => self.error = Some(NodeError::Snapshot(e.to_string())),
+        }
+        if let Some(r) = self.recorder.as_mut().filter(|r| r.ticks() == frame) {
+            r.record(&inputs, sim);
+        }
+        if self.inject_desync_at == Some(tick) {
+            self.inject_desync_at = None;
+            self.desync_injected_at = Some(tick);
+            sim.inject_desync();
+        }
+        self.session.report_tick_hash(Tick(tick), sim.tick_hash());
+        if report_hash {
+            self.session.report_hash(Tick(tick), sim.state_hash());
+            // Keep our own state of recent hash ticks for forensics if the host's differs.
+            if !self.session.is_host() {
+                self.own_snapshots.push_back((tick, sim.snapshot()));
+                while self.own_snapshots.len() > 8 {
+                    self.own_snapshots.pop_front();
                 }
             }
-            Request::StoreSnapshot { tick } => {
-                if let Some(sim) = self.sim.as_ref().filter(|s| s.tick() == tick) {
-                    // A peer taking the host's place (the only request for a tick of our own
-                    // choosing) serves its compact snapshot of the latest canonical tick it
-                    // kept, a few kilobytes, rather than the whole state of this tick (about
-                    // 93 kB lz4 on the circuit): the frames since are the same confirmed ones
-                    // on every peer, and it sends them after the snapshot like any resync.
-                    let kept = self
-                        .own_snapshots
-                        .iter()
-                        .rev()
-                        .find(|(t, bytes)| *t <= tick.0 && snapshot::is_compact(bytes));
-                    match kept {
-                        Some((t, bytes)) => self.session.store_snapshot(Tick(*t), bytes),
-                        None => self.session.store_snapshot(tick, &sim.snapshot()),
+        }
+        if snapshot {
+            self.session.store_snapshot(Tick(tick), &sim.snapshot());
+        }
+        if sim.is_over() && self.recorded != Some(self.race) {
+            self.recorded = Some(self.race);
+            if let (Some(r), None) = (self.recorder.as_ref(), self.recording_gap) {
+                if self.finished_recordings.len() >= MAX_KEPT_RECORDINGS {
+                    self.finished_recordings.remove(0);
+                }
+                self.finished_recordings.push((self.race, r.finish()));
+            }
+            if let Some(c) = self.championship.as_mut() {
+                let active = c.active();
+                let order: Vec<u8> = sim
+                    .standings()
+                    .iter()
+                    .map(|s| s.slot)
+                    .filter(|s| active.contains(s))
+                    .collect();
+                c.record(&order);
+            }
+        }
+    }
+
+    /// The host's state replaces ours (a resync, a late join, a migration).
+    fn load_snapshot(&mut self, Tick(tick): Tick, bytes: &[u8]) {
+        let Some(setup) = self.setup.as_ref() else { return };
+        // Our own sim of this race, if we have one, has the setup built already.
+        let restored = match &self.sim {
+            Some(sim) if sim.fingerprint() == setup.fingerprint() => sim.restore_like(&bytes),
+            _ => Sim::restore(setup, &bytes),
+        };
+        match restored {
+            Ok(sim) if sim.tick().0 == tick => {
+                self.write_forensics(&sim, tick);
+                // Ours may hold the diverged state (a resync) or another host's
+                // (a migration): none may be served if this peer takes over.
+                self.own_snapshots.clear();
+                if let Some(r) = self.recorder.as_mut() {
+                    if tick > r.ticks() {
+                        self.recording_gap.get_or_insert(tick);
+                    } else {
+                        r.truncate(tick);
                     }
                 }
+                self.sim = Some(sim);
+            }
+            Ok(sim) => {
+                self.error = Some(NodeError::SnapshotTick {
+                    tick,
+                    holds: sim.tick().0,
+                })
+            }
+            Err(e) => self.error = Some(NodeError::Snapshot(e.to_string())),
+        }
+    }
+
+    /// A snapshot for the session to serve, of the tick the sim is at.
+    fn store_snapshot(&mut self, tick: Tick) {
+        if let Some(sim) = self.sim.as_ref().filter(|s| s.tick() == tick) {
+            // A peer taking the host's place (the only request for a tick of our own
+            // choosing) serves its compact snapshot of the latest canonical tick it
+            // kept, a few kilobytes, rather than the whole state of this tick (about
+            // 93 kB lz4 on the circuit): the frames since are the same confirmed ones
+            // on every peer, and it sends them after the snapshot like any resync.
+            let kept = self
+                .own_snapshots
+                .iter()
+                .rev()
+                .find(|(t, bytes)| *t <= tick.0 && snapshot::is_compact(bytes));
+            match kept {
+                Some((t, bytes)) => self.session.store_snapshot(Tick(*t), bytes),
+                None => self.session.store_snapshot(tick, &sim.snapshot()),
             }
         }
     }
