@@ -125,21 +125,17 @@ fn uniform_entry(binding: u32, visibility: wgpu::ShaderStages) -> wgpu::BindGrou
     }
 }
 
-impl ScenePipeline {
-    /// The pipeline drawing into `format` targets of `look.samples` samples a pixel (see
-    /// [`Targets`]), with a [`DEPTH_FORMAT`] depth buffer.
-    pub fn new(device: &wgpu::Device, format: wgpu::TextureFormat, look: Look) -> ScenePipeline {
-        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("scene"),
-            source: wgpu::ShaderSource::Wgsl(include_str!("scene.wgsl").into()),
-        });
-        let globals = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("globals"),
-            size: GLOBALS_BYTES,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let shadow = ShadowMap::new(device);
+/// The scene's bind groups and their layouts: the globals, the shadow map and its
+/// comparison sampler for the scene; the globals alone for the shadow pass.
+struct Bindings {
+    scene_layout: wgpu::BindGroupLayout,
+    scene: wgpu::BindGroup,
+    shadow_layout: wgpu::BindGroupLayout,
+    shadow: wgpu::BindGroup,
+}
+
+impl Bindings {
+    fn new(device: &wgpu::Device, globals: &wgpu::Buffer, shadow: &ShadowMap) -> Bindings {
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("scene"),
             entries: &[
@@ -193,6 +189,32 @@ impl ScenePipeline {
                 resource: globals.as_entire_binding(),
             }],
         });
+        Bindings {
+            scene_layout: layout,
+            scene: bind_group,
+            shadow_layout,
+            shadow: shadow_bind_group,
+        }
+    }
+}
+
+/// The render pipelines of the scene: solid things, ghosts, the sky, and the shadow pass.
+struct Pipelines {
+    pipeline: wgpu::RenderPipeline,
+    ghost_pipeline: wgpu::RenderPipeline,
+    sky_pipeline: wgpu::RenderPipeline,
+    shadow_pipeline: wgpu::RenderPipeline,
+}
+
+impl Pipelines {
+    fn new(
+        device: &wgpu::Device,
+        shader: &wgpu::ShaderModule,
+        bindings: &Bindings,
+        format: wgpu::TextureFormat,
+        look: Look,
+    ) -> Pipelines {
+        let (layout, shadow_layout) = (&bindings.scene_layout, &bindings.shadow_layout);
         let layout_of = |group: &wgpu::BindGroupLayout| {
             device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
                 label: Some("scene"),
@@ -200,7 +222,7 @@ impl ScenePipeline {
                 immediate_size: 0,
             })
         };
-        let (scene_layout, shadow_pipeline_layout) = (layout_of(&layout), layout_of(&shadow_layout));
+        let (scene_layout, shadow_pipeline_layout) = (layout_of(layout), layout_of(shadow_layout));
         let vertex_attributes = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3];
         let instance_attributes = wgpu::vertex_attr_array![
             2 => Float32x4, 3 => Float32x4, 4 => Float32x4, 5 => Float32x4, 6 => Float32x4, 7 => Uint32
@@ -253,7 +275,7 @@ impl ScenePipeline {
                 label: Some(if ghost { "ghosts" } else { "scene" }),
                 layout: Some(&scene_layout),
                 vertex: wgpu::VertexState {
-                    module: &shader,
+                    module: shader,
                     entry_point: Some("vs"),
                     compilation_options: Default::default(),
                     buffers: &buffers,
@@ -263,7 +285,7 @@ impl ScenePipeline {
                 depth_stencil: Some(depth(true, wgpu::CompareFunction::Greater, Default::default())),
                 multisample,
                 fragment: Some(wgpu::FragmentState {
-                    module: &shader,
+                    module: shader,
                     entry_point: Some("fs"),
                     compilation_options: wgpu::PipelineCompilationOptions {
                         constants: &constants,
@@ -282,7 +304,7 @@ impl ScenePipeline {
             label: Some("sky"),
             layout: Some(&scene_layout),
             vertex: wgpu::VertexState {
-                module: &shader,
+                module: shader,
                 entry_point: Some("vs_sky"),
                 compilation_options: Default::default(),
                 buffers: &[],
@@ -291,7 +313,7 @@ impl ScenePipeline {
             depth_stencil: Some(depth(false, wgpu::CompareFunction::Equal, Default::default())),
             multisample,
             fragment: Some(wgpu::FragmentState {
-                module: &shader,
+                module: shader,
                 entry_point: Some("fs_sky"),
                 compilation_options: Default::default(),
                 targets: &target,
@@ -305,7 +327,7 @@ impl ScenePipeline {
             label: Some("shadow"),
             layout: Some(&shadow_pipeline_layout),
             vertex: wgpu::VertexState {
-                module: &shader,
+                module: shader,
                 entry_point: Some("vs_shadow"),
                 compilation_options: Default::default(),
                 buffers: &buffers,
@@ -325,6 +347,38 @@ impl ScenePipeline {
             multiview_mask: None,
             cache: None,
         });
+        Pipelines {
+            pipeline,
+            ghost_pipeline,
+            sky_pipeline,
+            shadow_pipeline,
+        }
+    }
+}
+
+impl ScenePipeline {
+    /// The pipeline drawing into `format` targets of `look.samples` samples a pixel (see
+    /// [`Targets`]), with a [`DEPTH_FORMAT`] depth buffer.
+    pub fn new(device: &wgpu::Device, format: wgpu::TextureFormat, look: Look) -> ScenePipeline {
+        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("scene"),
+            source: wgpu::ShaderSource::Wgsl(include_str!("scene.wgsl").into()),
+        });
+        let globals = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("globals"),
+            size: GLOBALS_BYTES,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let shadow = ShadowMap::new(device);
+        let bindings = Bindings::new(device, &globals, &shadow);
+        let Pipelines {
+            pipeline,
+            ghost_pipeline,
+            sky_pipeline,
+            shadow_pipeline,
+        } = Pipelines::new(device, &shader, &bindings, format, look);
+        let (bind_group, shadow_bind_group) = (bindings.scene, bindings.shadow);
         ScenePipeline {
             pipeline,
             ghost_pipeline,
