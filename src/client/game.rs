@@ -241,7 +241,9 @@ fn run(
     let mut happened = Vec::new();
     loop {
         let now = game.started.elapsed().as_millis() as u64;
-        let leave = commands.try_iter().fold(false, |leave, c| game.obey(c, now) || leave);
+        // Every waiting command is carried out, a Leave among them too.
+        let obeyed: Vec<bool> = commands.try_iter().map(|c| game.obey(c, now)).collect();
+        let leave = obeyed.contains(&true);
         if leave {
             // Tell the others at once rather than let them time out.
             game.node.session.leave();

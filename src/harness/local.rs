@@ -18,6 +18,9 @@ use crate::sim::setup::SetupDesc;
 use crate::transport::memory::{Faults, MemoryEndpoint, MemoryNet};
 use crate::transport::Transport;
 
+/// The cars the harness's players drive, in turn.
+const CAR_NAMES: [&str; 2] = ["coupe", "hatch"];
+
 /// The peers of a race on one in-memory network: the host on endpoint 1 driving slot 0, and
 /// `peers - 1` joiners on endpoints 2.. (nick `p<i>`, coupe and hatch in turn), each with the
 /// input source `source(i)`.
@@ -276,21 +279,23 @@ impl LocalRace {
         }
     }
 
-    /// Runs the race to its end (or the time limit).
-    pub fn run(&self, assets: &Assets) -> LocalOutcome {
-        let net = MemoryNet::new(self.seed, self.faults.clone());
-        let names = ["coupe", "hatch"];
+    /// The race: the players' cars (coupe and hatch in turn), then the bots'.
+    fn desc(&self) -> SetupDesc {
         let mut cars: Vec<(String, bool)> = (0..self.peers)
-            .map(|i| (names[i as usize % 2].to_string(), false))
+            .map(|i| (CAR_NAMES[i as usize % 2].to_string(), false))
             .collect();
-        cars.extend((0..self.bots).map(|i| (names[i as usize % 2].to_string(), true)));
-        let desc = SetupDesc {
+        cars.extend((0..self.bots).map(|i| (CAR_NAMES[i as usize % 2].to_string(), true)));
+        SetupDesc {
             track: self.track.clone(),
             laps: self.laps,
             cars,
             start: self.start,
-        };
-        let config = SessionConfig {
+        }
+    }
+
+    /// The sessions' settings (each process salts the test seed: see [`salted`]).
+    fn session_config(&self, assets: &Assets) -> SessionConfig {
+        SessionConfig {
             assets: assets.fingerprint(),
             deep_hash_every: self.deep_hash_every,
             input_delay: self.input_delay,
@@ -300,7 +305,37 @@ impl LocalRace {
             // Ids and tokens from the seed: a run repeats exactly, datagram sizes included.
             test_seed: Some(self.seed),
             ..SessionConfig::default()
-        };
+        }
+    }
+
+    /// Spectator `k` joining the host at `host_addr` (nick `s<k>`, on the endpoint after the
+    /// players').
+    fn spectator(
+        &self,
+        k: usize,
+        net: &MemoryNet,
+        config: &SessionConfig,
+        host_addr: SocketAddr,
+    ) -> Node<MemoryEndpoint> {
+        let session = Session::join(
+            salted(config, 3000 + k as u64),
+            host_addr,
+            &format!("s{k}"),
+            CAR_NAMES[0],
+            true,
+        );
+        let endpoint = net.endpoint(self.peers.saturating_add(1).saturating_add(k as u8));
+        Node::new(session, endpoint, InputSource::Neutral)
+            .with_end_tick(self.end_tick)
+            .with_forensics_dir(self.forensics_dir.clone())
+    }
+
+    /// Runs the race to its end (or the time limit).
+    pub fn run(&self, assets: &Assets) -> LocalOutcome {
+        let net = MemoryNet::new(self.seed, self.faults.clone());
+        let names = CAR_NAMES;
+        let desc = self.desc();
+        let config = self.session_config(assets);
         if self.attack_every_ms.is_some() {
             net.tap();
         }
@@ -369,19 +404,7 @@ impl LocalRace {
             }
             for (k, at) in self.spectators.iter().enumerate() {
                 if now == *at {
-                    let session = Session::join(
-                        salted(&config, 3000 + k as u64),
-                        host_addr,
-                        &format!("s{k}"),
-                        names[0],
-                        true,
-                    );
-                    let endpoint = net.endpoint(self.peers.saturating_add(1).saturating_add(k as u8));
-                    watchers[k] = Some(
-                        Node::new(session, endpoint, InputSource::Neutral)
-                            .with_end_tick(self.end_tick)
-                            .with_forensics_dir(self.forensics_dir.clone()),
-                    );
+                    watchers[k] = Some(self.spectator(k, &net, &config, host_addr));
                 }
             }
             for (i, node) in nodes.iter_mut().enumerate() {

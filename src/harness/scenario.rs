@@ -16,6 +16,7 @@ use thiserror::Error;
 
 use crate::assets::Assets;
 use crate::harness::local::{Drivers, LocalRace};
+use crate::peer::node::PeerResult;
 use crate::transport::memory::{Faults, Partition};
 
 /// Most peers (players) a scenario races: every slot of a session.
@@ -313,21 +314,7 @@ impl Scenario {
                 continue;
             }
             if p.final_tick < end || p.error.is_some() {
-                return Err(ScenarioFailure::Incomplete {
-                    peer: i,
-                    tick: p.final_tick,
-                    end,
-                    why: p.error.clone().unwrap_or_else(|| {
-                        format!(
-                            "ran out of time (mismatches at {:?}, {} snapshots loaded, {} stall ticks, {} packets in, {} rejected)",
-                            p.stats.desync_ticks,
-                            p.stats.resyncs,
-                            p.stats.stall_ticks,
-                            p.stats.packets_received,
-                            p.stats.packets_rejected
-                        )
-                    }),
-                });
+                return Err(unfinished(i, p, end));
             }
             hashes.push(p.final_hash.clone());
             desyncs += p.stats.desyncs_detected;
@@ -381,18 +368,7 @@ impl Scenario {
         if hashes.iter().any(|h| *h != hashes[0]) {
             return Err(ScenarioFailure::Diverged { hashes });
         }
-        let lobby_loss = hashes.is_empty() && !stranded_raced;
-        if stranded > 0 && 2 * hashes.len() <= hashes.len() + stranded && !lobby_loss {
-            return Err(ScenarioFailure::Incomplete {
-                peer: 0,
-                tick: 0,
-                end,
-                why: format!(
-                    "{stranded} peers stranded after the host vanished, {} finished: no majority",
-                    hashes.len()
-                ),
-            });
-        }
+        check_majority_finished(hashes.len(), (stranded, stranded_raced), end)?;
         Ok(ScenarioReport {
             desyncs,
             by_tick_hash,
@@ -400,6 +376,41 @@ impl Scenario {
             ticks: end,
         })
     }
+}
+
+/// Peer `i` did not reach tick `end`: its error, or what it saw while it ran out of time.
+fn unfinished(i: u8, p: &PeerResult, end: u32) -> ScenarioFailure {
+    ScenarioFailure::Incomplete {
+        peer: i,
+        tick: p.final_tick,
+        end,
+        why: p.error.clone().unwrap_or_else(|| {
+            format!(
+                "ran out of time (mismatches at {:?}, {} snapshots loaded, {} stall ticks, {} packets in, {} rejected)",
+                p.stats.desync_ticks,
+                p.stats.resyncs,
+                p.stats.stall_ticks,
+                p.stats.packets_received,
+                p.stats.packets_rejected
+            )
+        }),
+    }
+}
+
+/// After the host vanished, the majority must have finished: `finished` peers did, `stranded`
+/// stopped cut off (`raced`: one of those had raced; if none had, the host vanished from the
+/// lobby, and everyone stopping and saying so is the promise kept).
+fn check_majority_finished(finished: usize, (stranded, raced): (usize, bool), end: u32) -> Result<(), ScenarioFailure> {
+    let lobby_loss = finished == 0 && !raced;
+    if stranded > 0 && 2 * finished <= finished + stranded && !lobby_loss {
+        return Err(ScenarioFailure::Incomplete {
+            peer: 0,
+            tick: 0,
+            end,
+            why: format!("{stranded} peers stranded after the host vanished, {finished} finished: no majority"),
+        });
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -493,7 +493,7 @@ impl<T: Transport> Node<T> {
             });
             return;
         }
-        let tick = sim.step(&inputs).tick.0;
+        let tick = sim.step(inputs).tick.0;
         if let (Some(probe), Some(slot)) = (self.latency_probe.as_mut(), self.slot) {
             // A frame that applies our own control of its tick puts it, and every earlier
             // control still waiting, on screen; one where the host held an older control
@@ -507,7 +507,7 @@ impl<T: Transport> Node<T> {
             }
         }
         if let Some(r) = self.recorder.as_mut().filter(|r| r.ticks() == frame) {
-            r.record(&inputs, sim);
+            r.record(inputs, sim);
         }
         if self.inject_desync_at == Some(tick) {
             self.inject_desync_at = None;
@@ -554,8 +554,8 @@ impl<T: Transport> Node<T> {
         let Some(setup) = self.setup.as_ref() else { return };
         // Our own sim of this race, if we have one, has the setup built already.
         let restored = match &self.sim {
-            Some(sim) if sim.fingerprint() == setup.fingerprint() => sim.restore_like(&bytes),
-            _ => Sim::restore(setup, &bytes),
+            Some(sim) if sim.fingerprint() == setup.fingerprint() => sim.restore_like(bytes),
+            _ => Sim::restore(setup, bytes),
         };
         match restored {
             Ok(sim) if sim.tick().0 == tick => {

@@ -544,22 +544,12 @@ fn tower(painter: &egui::Painter, top_left: Pos2, lines: &[TowerLine]) {
     }
 }
 
-/// Draws the HUD over the whole screen; `wrong_way` once the car has driven against the track
-/// for a moment (see [`Lasting`]).
-pub fn draw(
-    ctx: &egui::Context,
-    hud: &HudData,
-    net: &NetLine,
-    notices: &[(Instant, String)],
-    fps: f32,
-    wrong_way: bool,
-) {
-    let painter = ctx.layer_painter(egui::LayerId::new(egui::Order::Background, egui::Id::unique("hud")));
-    let screen = ctx.content_rect();
+/// The speedometer and the rev counter, bottom right, the gear between them.
+fn instruments(painter: &egui::Painter, screen: egui::Rect, hud: &HudData) {
     let radius = (screen.height() * 0.14).clamp(50.0, 140.0);
     let base = Pos2::new(screen.right() - radius * 1.15, screen.bottom() - radius * 1.1);
     dial(
-        &painter,
+        painter,
         base,
         radius,
         hud.speed_kmh / hud.speedo_max_kmh,
@@ -570,7 +560,7 @@ pub fn draw(
     let tacho = base - Vec2::new(radius * 2.25, 0.0);
     let (rpm, max_rpm) = hud.rpm;
     dial(
-        &painter,
+        painter,
         tacho,
         radius,
         rpm / max_rpm.max(1.0),
@@ -592,6 +582,11 @@ pub fn draw(
         FontId::monospace(radius * 0.42),
         Color32::from_rgb(255, 210, 0),
     );
+}
+
+/// The race panel, top left: position, lap, time, last and best laps (and the ghost's);
+/// where it is, for what goes under it.
+fn race_panel(painter: &egui::Painter, screen: egui::Rect, hud: &HudData) -> egui::Rect {
     // Race panel, top left.
     let panel = egui::Rect::from_min_size(screen.min + Vec2::new(12.0, 12.0), Vec2::new(250.0, 118.0));
     painter.rect_filled(panel, 8.0, Color32::from_black_alpha(170));
@@ -627,6 +622,23 @@ pub fn draw(
         15.0,
         Color32::from_gray(210),
     );
+    panel
+}
+
+/// Draws the HUD over the whole screen; `wrong_way` once the car has driven against the track
+/// for a moment (see [`Lasting`]).
+pub fn draw(
+    ctx: &egui::Context,
+    hud: &HudData,
+    net: &NetLine,
+    notices: &[(Instant, String)],
+    fps: f32,
+    wrong_way: bool,
+) {
+    let painter = ctx.layer_painter(egui::LayerId::new(egui::Order::Background, egui::Id::unique("hud")));
+    let screen = ctx.content_rect();
+    instruments(&painter, screen, hud);
+    let panel = race_panel(&painter, screen, hud);
     tower(
         &painter,
         egui::Pos2::new(panel.left(), panel.bottom() + 8.0),

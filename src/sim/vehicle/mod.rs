@@ -486,7 +486,7 @@ impl CarState {
         self.apply_forces(model, input, &chassis, &step, &pushes, physics);
     }
 
-    /// 1. Suspension rays. One broad-phase query per car gathers the colliders near its
+    /// Phase 1: Suspension rays. One broad-phase query per car gathers the colliders near its
     /// wheels; each wheel's ray is then tested against those few (much cheaper than a BVH
     /// descent per ray). Candidates come in the broad phase's deterministic order and ties
     /// go to the lower collider index.
@@ -552,7 +552,7 @@ impl CarState {
         contacts
     }
 
-    /// 2. Suspension loads, with anti-roll bars.
+    /// Phase 2: Suspension loads, with anti-roll bars.
     fn suspension_loads(&mut self, model: &CarModel, contacts: &[Option<Contact>; MAX_WHEELS]) -> [f32; MAX_WHEELS] {
         let mut loads = [0.0f32; MAX_WHEELS];
         for (i, w) in model.wheels.iter().enumerate() {
@@ -577,7 +577,7 @@ impl CarState {
         loads
     }
 
-    /// 4. Wheels: spin, tyre forces; the impulses on the chassis (and on a dynamic body under
+    /// Phase 4: Wheels: spin, tyre forces; the impulses on the chassis (and on a dynamic body under
     /// a wheel) to apply once every wheel is done.
     fn wheel_forces(
         &mut self,
@@ -694,7 +694,7 @@ impl CarState {
         pushes
     }
 
-    /// 5. Limited-slip coupling, then the engine speed follows the driven wheels (or, drive
+    /// Phase 5: Limited-slip coupling, then the engine speed follows the driven wheels (or, drive
     /// open, the throttle: `revving_from`).
     fn couple_and_rev(&mut self, model: &CarModel, revving_from: Option<f32>) {
         let spec = &model.spec;
@@ -722,7 +722,7 @@ impl CarState {
         };
     }
 
-    /// 6. Apply: tyre forces, aero drag, righting force.
+    /// Phase 6: Apply: tyre forces, aero drag, righting force.
     fn apply_forces(
         &self,
         model: &CarModel,

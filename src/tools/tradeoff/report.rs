@@ -221,6 +221,15 @@ type MeanAndP95 = fn(&TradeoffRow) -> (f64, f64);
 
 /// Draws the scaling and latency plots as SVG files into `dir`; returns their paths.
 pub fn write_plots(report: &TradeoffReport, dir: &std::path::Path) -> Result<Vec<std::path::PathBuf>, String> {
+    let upload = dir.join("tradeoff-upload.svg");
+    let latency = dir.join("tradeoff-latency.svg");
+    plot_upload(report, &upload)?;
+    plot_latency(report, &latency)?;
+    Ok(vec![upload, latency])
+}
+
+/// Upload per station against players, at the first condition (log scale).
+fn plot_upload(report: &TradeoffReport, upload: &std::path::Path) -> Result<(), String> {
     use plotters::prelude::*;
     let first = report.rows.first().map(|r| r.condition.clone());
     let scaling: Vec<&TradeoffRow> = report
@@ -228,153 +237,154 @@ pub fn write_plots(report: &TradeoffReport, dir: &std::path::Path) -> Result<Vec
         .iter()
         .filter(|r| Some(&r.condition) == first.as_ref())
         .collect();
-    let upload = dir.join("tradeoff-upload.svg");
-    let latency = dir.join("tradeoff-latency.svg");
     let err = |e: &dyn std::fmt::Display| e.to_string();
-    {
-        let root = SVGBackend::new(&upload, (800, 480)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| err(&e))?;
-        let max_players = scaling.iter().map(|r| r.players).max().unwrap_or(2) as f64;
-        let max_bps = scaling
+    let root = SVGBackend::new(upload, (800, 480)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let max_players = scaling.iter().map(|r| r.players).max().unwrap_or(2) as f64;
+    let max_bps = scaling
+        .iter()
+        .map(|r| r.client_server.common.host_up_bps.max(r.lockstep.common.host_up_bps))
+        .fold(1000.0, f64::max);
+    let mut chart = ChartBuilder::on(&root)
+        .caption("Upload per station (bytes/s, log scale)", ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(1.5f64..max_players + 0.5, (100f64..max_bps * 2.0).log_scale())
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc("players")
+        .y_desc("bytes/s")
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .y_label_formatter(&|y| format!("{y:.0}"))
+        .draw()
+        .map_err(|e| err(&e))?;
+    let series: [(&str, RGBColor, Metric); 4] = [
+        ("lockstep peer", BLUE, |r| r.lockstep.common.peer_up_bps),
+        ("lockstep host", CYAN, |r| r.lockstep.common.host_up_bps),
+        ("client/server host", RED, |r| r.client_server.common.host_up_bps),
+        ("client/server client", MAGENTA, |r| r.client_server.common.peer_up_bps),
+    ];
+    for (name, colour, value) in series {
+        let points: Vec<(f64, f64)> = scaling
             .iter()
-            .map(|r| r.client_server.common.host_up_bps.max(r.lockstep.common.host_up_bps))
-            .fold(1000.0, f64::max);
-        let mut chart = ChartBuilder::on(&root)
-            .caption("Upload per station (bytes/s, log scale)", ("sans-serif", 22))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(70)
-            .build_cartesian_2d(1.5f64..max_players + 0.5, (100f64..max_bps * 2.0).log_scale())
-            .map_err(|e| err(&e))?;
+            .map(|r| (r.players as f64, value(r).max(100.0)))
+            .collect();
         chart
-            .configure_mesh()
-            .x_desc("players")
-            .y_desc("bytes/s")
-            .x_label_formatter(&|x| format!("{x:.0}"))
-            .y_label_formatter(&|y| format!("{y:.0}"))
-            .draw()
+            .draw_series(LineSeries::new(points.clone(), colour.stroke_width(2)))
+            .map_err(|e| err(&e))?
+            .label(name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
+        chart
+            .draw_series(points.into_iter().map(|p| Circle::new(p, 4, colour.filled())))
             .map_err(|e| err(&e))?;
-        let series: [(&str, RGBColor, Metric); 4] = [
-            ("lockstep peer", BLUE, |r| r.lockstep.common.peer_up_bps),
-            ("lockstep host", CYAN, |r| r.lockstep.common.host_up_bps),
-            ("client/server host", RED, |r| r.client_server.common.host_up_bps),
-            ("client/server client", MAGENTA, |r| r.client_server.common.peer_up_bps),
-        ];
-        for (name, colour, value) in series {
-            let points: Vec<(f64, f64)> = scaling
-                .iter()
-                .map(|r| (r.players as f64, value(r).max(100.0)))
-                .collect();
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()
+        .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}
+
+/// Input-to-screen latency (mean and p95) per condition, at the most players.
+fn plot_latency(report: &TradeoffReport, latency: &std::path::Path) -> Result<(), String> {
+    use plotters::prelude::*;
+    let err = |e: &dyn std::fmt::Display| e.to_string();
+    let players = report.rows.last().map_or(0, |r| r.players);
+    let mut by_condition: Vec<&TradeoffRow> = Vec::new();
+    for r in report.rows.iter().filter(|r| r.players == players) {
+        if !by_condition.iter().any(|b| b.condition == r.condition) {
+            by_condition.push(r);
+        }
+    }
+    let names: Vec<String> = by_condition.iter().map(|r| r.condition.name.clone()).collect();
+    let max_ms = by_condition
+        .iter()
+        .map(|r| {
+            r.client_server
+                .common
+                .input_latency
+                .p95_ms
+                .max(r.lockstep.common.input_latency.p95_ms)
+        })
+        .fold(50.0, f64::max);
+    let root = SVGBackend::new(latency, (800, 480)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!("Input-to-screen latency at {players} players (ms)"),
+            ("sans-serif", 22),
+        )
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(-0.5f64..names.len() as f64 - 0.5, 0f64..max_ms * 1.15)
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_labels(names.len().max(1))
+        .x_label_formatter(&|x| {
+            let i = x.round();
+            if (x - i).abs() < 0.01 && i >= 0.0 {
+                names.get(i as usize).cloned().unwrap_or_default()
+            } else {
+                String::new()
+            }
+        })
+        .y_desc("ms")
+        .y_label_formatter(&|y| format!("{y:.0}"))
+        .draw()
+        .map_err(|e| err(&e))?;
+    let series: [(&str, RGBColor, f64, MeanAndP95); 2] = [
+        ("lockstep (mean, p95)", BLUE, -0.08, |r| {
+            (
+                r.lockstep.common.input_latency.mean_ms,
+                r.lockstep.common.input_latency.p95_ms,
+            )
+        }),
+        ("client/server (mean, p95)", RED, 0.08, |r| {
+            (
+                r.client_server.common.input_latency.mean_ms,
+                r.client_server.common.input_latency.p95_ms,
+            )
+        }),
+    ];
+    for (name, colour, shift, value) in series {
+        let points: Vec<(f64, f64, f64)> = by_condition
+            .iter()
+            .enumerate()
+            .map(|(i, r)| (i as f64 + shift, value(r).0, value(r).1))
+            .collect();
+        chart
+            .draw_series(
+                points
+                    .iter()
+                    .map(|&(x, mean, _)| Circle::new((x, mean), 6, colour.filled())),
+            )
+            .map_err(|e| err(&e))?
+            .label(name)
+            .legend(move |(x, y)| Circle::new((x + 10, y), 5, colour.filled()));
+        for &(x, mean, p95) in &points {
             chart
-                .draw_series(LineSeries::new(points.clone(), colour.stroke_width(2)))
-                .map_err(|e| err(&e))?
-                .label(name)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
-            chart
-                .draw_series(points.into_iter().map(|p| Circle::new(p, 4, colour.filled())))
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![(x, mean), (x, p95)],
+                    colour.stroke_width(2),
+                )))
                 .map_err(|e| err(&e))?;
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperLeft)
-            .draw()
-            .map_err(|e| err(&e))?;
-        root.present().map_err(|e| err(&e))?;
     }
-    {
-        let players = report.rows.last().map_or(0, |r| r.players);
-        let mut by_condition: Vec<&TradeoffRow> = Vec::new();
-        for r in report.rows.iter().filter(|r| r.players == players) {
-            if !by_condition.iter().any(|b| b.condition == r.condition) {
-                by_condition.push(r);
-            }
-        }
-        let names: Vec<String> = by_condition.iter().map(|r| r.condition.name.clone()).collect();
-        let max_ms = by_condition
-            .iter()
-            .map(|r| {
-                r.client_server
-                    .common
-                    .input_latency
-                    .p95_ms
-                    .max(r.lockstep.common.input_latency.p95_ms)
-            })
-            .fold(50.0, f64::max);
-        let root = SVGBackend::new(&latency, (800, 480)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| err(&e))?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(
-                format!("Input-to-screen latency at {players} players (ms)"),
-                ("sans-serif", 22),
-            )
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(-0.5f64..names.len() as f64 - 0.5, 0f64..max_ms * 1.15)
-            .map_err(|e| err(&e))?;
-        chart
-            .configure_mesh()
-            .x_labels(names.len().max(1))
-            .x_label_formatter(&|x| {
-                let i = x.round();
-                if (x - i).abs() < 0.01 && i >= 0.0 {
-                    names.get(i as usize).cloned().unwrap_or_default()
-                } else {
-                    String::new()
-                }
-            })
-            .y_desc("ms")
-            .y_label_formatter(&|y| format!("{y:.0}"))
-            .draw()
-            .map_err(|e| err(&e))?;
-        let series: [(&str, RGBColor, f64, MeanAndP95); 2] = [
-            ("lockstep (mean, p95)", BLUE, -0.08, |r| {
-                (
-                    r.lockstep.common.input_latency.mean_ms,
-                    r.lockstep.common.input_latency.p95_ms,
-                )
-            }),
-            ("client/server (mean, p95)", RED, 0.08, |r| {
-                (
-                    r.client_server.common.input_latency.mean_ms,
-                    r.client_server.common.input_latency.p95_ms,
-                )
-            }),
-        ];
-        for (name, colour, shift, value) in series {
-            let points: Vec<(f64, f64, f64)> = by_condition
-                .iter()
-                .enumerate()
-                .map(|(i, r)| (i as f64 + shift, value(r).0, value(r).1))
-                .collect();
-            chart
-                .draw_series(
-                    points
-                        .iter()
-                        .map(|&(x, mean, _)| Circle::new((x, mean), 6, colour.filled())),
-                )
-                .map_err(|e| err(&e))?
-                .label(name)
-                .legend(move |(x, y)| Circle::new((x + 10, y), 5, colour.filled()));
-            for &(x, mean, p95) in &points {
-                chart
-                    .draw_series(std::iter::once(PathElement::new(
-                        vec![(x, mean), (x, p95)],
-                        colour.stroke_width(2),
-                    )))
-                    .map_err(|e| err(&e))?;
-            }
-        }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperLeft)
-            .draw()
-            .map_err(|e| err(&e))?;
-        root.present().map_err(|e| err(&e))?;
-    }
-    Ok(vec![upload, latency])
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()
+        .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
 }
