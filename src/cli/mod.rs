@@ -213,7 +213,7 @@ pub struct HostArgs {
     /// The host's car.
     #[arg(long, default_value = "coupe")]
     pub car: String,
-    /// Run without a window (the only mode until the renderer lands).
+    /// Run without a window (the command always does; `lockrace play` races in one): no note.
     #[arg(long)]
     pub headless: bool,
     /// The host's own car is driven by the bot, its input sent like a human's.
@@ -551,7 +551,7 @@ pub struct JoinArgs {
     /// Watch instead of playing.
     #[arg(long)]
     pub spectate: bool,
-    /// Run without a window (the only mode until the renderer lands).
+    /// Run without a window (the command always does; `lockrace play` races in one): no note.
     #[arg(long)]
     pub headless: bool,
     /// This peer's own car is driven by the bot, its input sent like a human's.

@@ -12,7 +12,7 @@ use lockrace::peer::lan::{self, LanSummary};
 
 pub fn host(args: &HostArgs) -> Result<ExitCode> {
     if !args.headless {
-        eprintln!("note: no renderer yet; running headless");
+        eprintln!("note: `host` and `join` run headless; `lockrace play` races in a window (Host, Join)");
     }
     let mut config = args.to_config()?;
     config.assets = super::folder().map(Path::to_path_buf);
@@ -23,7 +23,7 @@ pub fn host(args: &HostArgs) -> Result<ExitCode> {
 
 pub fn join(args: &JoinArgs) -> Result<ExitCode> {
     if !args.headless {
-        eprintln!("note: no renderer yet; running headless");
+        eprintln!("note: `host` and `join` run headless; `lockrace play` races in a window (Host, Join)");
     }
     let mut config = args.to_config()?;
     config.assets = super::folder().map(Path::to_path_buf);
