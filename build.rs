@@ -1,7 +1,8 @@
 //! Writes the embedded asset lists: every `assets/cars/*.ron`, `assets/tracks/*.ron` and
 //! `assets/cars/*.glb` compiled into the binary, one list per kind, made from the folders
 //! themselves (so a new car is its `.ron` and `.glb` and nothing else), sorted by file name.
-//! Cargo reruns it when a file in those folders changes, is added or removed.
+//! Cargo reruns it when a file in those folders changes, is added or removed. Hidden files and
+//! anything but regular files are left out.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -10,7 +11,15 @@ use std::path::Path;
 fn files(dir: &Path, ext: &str) -> Vec<String> {
     let mut names: Vec<String> = std::fs::read_dir(dir)
         .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
-        .filter_map(|entry| entry.ok()?.file_name().into_string().ok())
+        .filter_map(Result::ok)
+        // Regular files only, no hidden ones (editor locks, the `._` files a Mac leaves).
+        .filter(|entry| std::fs::metadata(entry.path()).is_ok_and(|m| m.is_file()))
+        .map(|entry| {
+            let name = entry.file_name();
+            name.into_string()
+                .unwrap_or_else(|n| panic!("{}: a file name that is not UTF-8: {n:?}", dir.display()))
+        })
+        .filter(|name| !name.starts_with('.'))
         .filter(|name| Path::new(name).extension().is_some_and(|e| e == ext))
         .collect();
     names.sort();

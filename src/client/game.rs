@@ -205,12 +205,13 @@ fn fill_empty_slots(node: &mut Node<Box<dyn Transport>>) {
 /// The game thread's duties around its node: a host's (discovery on a LAN address, the local
 /// race's start by itself, no next race before the host presses Continue) or a joiner's.
 fn game_driver(host: Option<&HostSpec>) -> Driver {
-    let Some(spec) = host else {
-        return Driver::joiner();
-    };
+    // In the window the host presses Continue for the next race: a joiner elected host too.
     let rule = RaceOverRule {
         auto_next: false,
         ..RaceOverRule::APPS
+    };
+    let Some(spec) = host else {
+        return Driver::joiner().with_rule(rule);
     };
     // The lobby sets the race type; the start keeps it.
     let mut driver = Driver::host(&spec.plan).with_rule(rule).keep_race_type();
@@ -630,6 +631,13 @@ mod tests {
             |v| matches!(&v.phase, Phase::Lost(why) if why.contains("removed")),
         );
         wait_for(&host, "the lobby without it", |v| v.lobby.len() == 1);
+    }
+
+    #[test]
+    fn in_the_window_the_next_race_waits_for_continue_on_any_host() {
+        // A joiner elected host after a migration too: the results stay until Continue.
+        assert!(!game_driver(None).rule().auto_next);
+        assert!(!game_driver(Some(&host_spec(2, 0, false))).rule().auto_next);
     }
 
     #[test]

@@ -178,6 +178,11 @@ impl Driver {
         Some(Ok(port))
     }
 
+    /// When this driver moves on from a race that is over.
+    pub fn rule(&self) -> RaceOverRule {
+        self.rule
+    }
+
     /// Whether the race has been started by this driver.
     pub fn started(&self) -> bool {
         self.started

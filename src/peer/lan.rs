@@ -328,14 +328,7 @@ pub fn run_host(config: &HostConfig, progress: &mut dyn FnMut(&str)) -> Result<L
         &mut driver,
         config.max_seconds,
         |node, _, happened| {
-            for h in happened {
-                if matches!(h, Happening::NextRace { .. } | Happening::Restarted { .. }) {
-                    last_report = 0;
-                }
-                for line in progress_lines(h) {
-                    progress(&line);
-                }
-            }
+            // The tick first: a next race's sim starts only at the next pump.
             if let Some(t) = node
                 .sim
                 .as_ref()
@@ -345,6 +338,14 @@ pub fn run_host(config: &HostConfig, progress: &mut dyn FnMut(&str)) -> Result<L
                 last_report = t;
                 let (seconds, peers) = (Tick(t).seconds(), node.session.connected_peers());
                 progress(&format!("tick {t} ({seconds:.0} s), {peers} peers connected"));
+            }
+            for h in happened {
+                if matches!(h, Happening::NextRace { .. } | Happening::Restarted { .. }) {
+                    last_report = 0;
+                }
+                for line in progress_lines(h) {
+                    progress(&line);
+                }
             }
             Ok(())
         },

@@ -12,7 +12,10 @@
 //! use its own folder's modules. Paths are read as the compiler resolves them: `crate::`,
 //! `super::` and `self::` (inline `mod x { .. }` blocks counted), and what a `use super::*;`
 //! brings in from the parent's `use crate::..` imports counts as the child's own use. Inside a
-//! folder, no two of its modules may use each other, directly or round a circle.
+//! folder, no two of its modules may use each other, directly or round a circle, by the paths
+//! they write (`crate::`, `super::x`); the files of a folder that share their parent's names
+//! through `use super::*;` (`net::session`: one type's impl spread over files by concern, as
+//! rapier's pipeline is) are one unit to it, checked against their lines but not for circles.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -308,12 +311,9 @@ fn names_a_module(path: &str) -> bool {
         if segment == "*" {
             return true;
         }
-        let (file, folder) = (dir.join(format!("{segment}.rs")), dir.join(segment));
-        if folder.join("mod.rs").exists() {
-            dir = folder;
-        } else if file.exists() {
-            // A file module: what follows names its items (or inline modules).
-            return true;
+        // `a/b/mod.rs` or `a/b.rs` (whose submodules, if any, are in `a/b/`).
+        if dir.join(segment).join("mod.rs").exists() || dir.join(format!("{segment}.rs")).exists() {
+            dir = dir.join(segment);
         } else {
             return segment.starts_with(|c: char| c.is_ascii_uppercase());
         }
@@ -515,7 +515,7 @@ fn file_of<'a>(module: &str, files: &'a [(PathBuf, String)]) -> Option<&'a str> 
 /// The crate paths a file uses: `crate::` (or the binary's `lockrace::`) paths, resolved
 /// `super::`/`self::` paths, and what a top-level `use super::*;` brings in from the parent's
 /// crate imports that the file names (`parent`: the parent module's file, if any).
-fn all_used_paths(rel: &Path, text: &str, parent: Option<&str>) -> Vec<String> {
+fn all_used_paths(rel: &Path, text: &str, parent: &[&str]) -> Vec<String> {
     let binary = rel.starts_with("src/commands") || rel == Path::new("src/main.rs");
     let module = module_of(rel);
     let code = code_of(text);
@@ -523,20 +523,48 @@ fn all_used_paths(rel: &Path, text: &str, parent: Option<&str>) -> Vec<String> {
     if !binary {
         paths.extend(relative_paths(&code, &module));
     }
-    let glob = code.lines().any(|l| l.starts_with("use super::*;"));
-    if let (true, Some(parent)) = (glob, parent) {
-        for (name, path) in crate_imports(&code_of(parent)) {
-            if mentions(&code, &name) {
-                paths.push(path);
+    if has_glob(&code) {
+        for parent in parent {
+            for (name, path) in crate_imports(&code_of(parent)) {
+                if mentions(&code, &name) {
+                    paths.push(path);
+                }
             }
         }
     }
     paths
 }
 
+/// Whether the code brings in everything of its parent module at the top level
+/// (`use super::*;`, `pub use super::*;`, `pub(crate) use super::*;`).
+fn has_glob(code: &str) -> bool {
+    code.lines().any(|l| {
+        let l = l.trim_end();
+        l.ends_with("use super::*;") && !l.starts_with(char::is_whitespace) && l.split_whitespace().count() <= 3
+    })
+}
+
+/// The files a glob of the module of `rel` reaches: its parent's, and on up while each of them
+/// has a glob of its own (`session/tests/admission.rs` sees `session/mod.rs`'s imports through
+/// `session/tests/mod.rs`).
+fn glob_parents<'a>(rel: &Path, files: &'a [(PathBuf, String)]) -> Vec<&'a str> {
+    let mut found = Vec::new();
+    let mut module = module_of(rel);
+    while !module.is_empty() {
+        let parent = resolve("super::", &module, &[]);
+        let Some(text) = file_of(&parent, files) else { break };
+        found.push(text);
+        if !has_glob(&code_of(text)) {
+            break;
+        }
+        module = parent;
+    }
+    found
+}
+
 /// The import violations of one file: `rel` its path under the package, `text` its contents,
 /// `parent` its parent module's file (what a `use super::*;` brings in).
-fn violations_with(rel: &Path, text: &str, parent: Option<&str>) -> Vec<String> {
+fn violations_with(rel: &Path, text: &str, parent: &[&str]) -> Vec<String> {
     let module = module_of(rel);
     let Some(line) = may_import_line(text) else {
         return vec![format!(
@@ -581,12 +609,7 @@ fn violations_with(rel: &Path, text: &str, parent: Option<&str>) -> Vec<String> 
 
 /// [`violations_with`] for a file whose parent brings it nothing.
 fn violations(rel: &Path, text: &str) -> Vec<String> {
-    violations_with(rel, text, None)
-}
-
-/// The parent module of the module of `rel`, as a module path ("" for the crate root).
-fn parent_module(rel: &Path) -> String {
-    resolve("super::", &module_of(rel), &[])
+    violations_with(rel, text, &[])
 }
 
 /// The files of the package's `src/`, as (path relative to the package, text).
@@ -610,7 +633,7 @@ fn every_file_imports_only_what_its_line_lists() {
     assert!(files.len() > 60, "expected the crate's sources, found {}", files.len());
     let report: Vec<String> = files
         .iter()
-        .flat_map(|(rel, text)| violations_with(rel, text, file_of(&parent_module(rel), &files)))
+        .flat_map(|(rel, text)| violations_with(rel, text, &glob_parents(rel, &files)))
         .collect();
     assert!(
         report.is_empty(),
@@ -735,7 +758,7 @@ fn folder_graphs(files: &[(PathBuf, String)]) -> FolderGraphs {
         for depth in 1..segments.len() {
             let folder = segments[..depth].join("::");
             let from = segments[depth].to_string();
-            for path in all_used_paths(rel, text, None) {
+            for path in all_used_paths(rel, text, &[]) {
                 let Some(rest) = path.strip_prefix(&format!("{folder}::")) else {
                     continue;
                 };
@@ -793,9 +816,9 @@ fn the_checker_reads_super_paths_globs_and_continuation_lines() {
     let child = Path::new("src/net/session/host.rs");
     let parent = "//! Session.\n//! May import: sim, peer.\nuse crate::sim::time::Tick;\nuse crate::peer::node::{Node as PeerNode, NodeError};\n";
     let uses_tick = "//! Host.\n//! May import: sim::time.\nuse super::*;\nfn f(_: Tick) {}\n";
-    assert!(violations_with(child, uses_tick, Some(parent)).is_empty());
+    assert!(violations_with(child, uses_tick, &[parent]).is_empty());
     let uses_node = "//! Host.\n//! May import: sim::time.\nuse super::*;\nfn f(_: Tick, _: PeerNode) {}\n";
-    let found = violations_with(child, uses_node, Some(parent));
+    let found = violations_with(child, uses_node, &[parent]);
     assert!(found.len() == 1 && found[0].contains("`peer::node::Node`"), "{found:?}");
     // A May-import line goes on over the next lines until a full stop; every entry, those
     // on a continuation too, must name a module of the crate.
@@ -810,6 +833,19 @@ fn the_checker_reads_super_paths_globs_and_continuation_lines() {
     let misspelt = "//! HUD.\n//! May import: egui, sim::view,\n//! net::mesages.\n\nuse crate::sim::view::RaceView;\n";
     let found = violations(hud, misspelt);
     assert!(found.len() == 1 && found[0].contains("`net::mesages`"), "{found:?}");
+    // Two globs up: a grandparent's import used through `use super::*;` twice.
+    let grand = "//! Session.\n//! May import: net::secure.\nuse crate::net::secure::Inbound;\n";
+    let middle = "//! Tests.\n//! May import: net::session.\nuse super::*;\n";
+    let leaf = Path::new("src/net/session/tests/admission.rs");
+    let uses_inbound = "//! Admission.\n//! May import: net::session.\nuse super::*;\nfn f(_: Inbound) {}\n";
+    let found = violations_with(leaf, uses_inbound, &[middle, grand]);
+    assert!(
+        found.len() == 1 && found[0].contains("`net::secure::Inbound`"),
+        "{found:?}"
+    );
+    // An entry naming a submodule a file module does not have is wrong too.
+    let window = "//! X.\n//! May import: client::window::kep.\n";
+    assert_eq!(violations(hud, window).len(), 1, "{:?}", violations(hud, window));
     // Folders: a module using a sibling that uses it back is a circle.
     let mut g: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
     g.entry("gpu".into()).or_default().insert("look".into());

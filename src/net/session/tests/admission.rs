@@ -1,7 +1,7 @@
 //! Unit tests of admission and sealing (issue 15): address cookies, the ids a joiner and the
 //! host check, kick, a code's sealed channels against an insider, the roster after a change, a
 //! process restarted on its address; datagrams passed between sessions by hand.
-//! May import: net::{messages, session}, sim::race.
+//! May import: net::{messages, session, secure}, sim::race.
 
 use super::*;
 
