@@ -85,9 +85,17 @@ fn verify(file: &Path, json: bool) -> Result<ExitCode> {
             d.tick, d.expected, d.actual, d.subsystem
         );
     } else {
+        let (h, k) = (report.hashes_checked, report.keyframes_checked);
+        let checked = match (report.final_tick_checked, report.unchecked_ticks) {
+            (true, _) => format!("{h} hashes, {k} keyframes and the last tick's hash match"),
+            (false, 0) => format!("{h} hashes and {k} keyframes match"),
+            (false, n) => format!(
+                "{h} hashes and {k} keyframes match; the last {n} ticks are covered by no hash (a file of an older format)"
+            ),
+        };
         println!(
-            "replay verified: {} ticks, {} hashes match, final hash {}",
-            report.ticks, report.hashes_checked, report.final_hash
+            "replay verified: {} ticks; {checked}; final hash {}",
+            report.ticks, report.final_hash
         );
     }
     Ok(if report.divergence.is_none() {

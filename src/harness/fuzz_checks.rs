@@ -282,7 +282,17 @@ pub fn check_replay(data: &[u8]) {
     };
     if let Ok((header, _)) = info(bytes) {
         if header.ticks <= 600 {
-            let _ = verify(bytes, assets());
+            // Verified means verified: a file that passes checked something, and left no more
+            // of its end unchecked than one hash interval.
+            if let Ok(report) = verify(bytes, assets()) {
+                let checks = report.hashes_checked + report.keyframes_checked + u32::from(report.final_tick_checked);
+                assert!(
+                    report.divergence.is_some() || header.ticks == 0 || checks > 0,
+                    "a replay of {} ticks verified with no check: {report:?}",
+                    header.ticks
+                );
+                assert!(report.unchecked_ticks < header.hash_every.max(1), "{report:?}");
+            }
         }
     }
 }

@@ -567,7 +567,7 @@ impl<T: Transport> Node<T> {
                     if tick > r.ticks() {
                         self.recording_gap.get_or_insert(tick);
                     } else {
-                        r.truncate(tick);
+                        r.truncate(&sim);
                     }
                 }
                 self.sim = Some(sim);

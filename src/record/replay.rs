@@ -47,8 +47,12 @@ pub const REPLAY_HASH_EVERY: u32 = 60;
 
 /// File magic.
 pub const MAGIC: [u8; 8] = *b"LRREPLAY";
-/// Format version.
-pub const FORMAT_VERSION: u16 = 4;
+/// Format version (5: the last tick's hash; 4: the race's own asset fingerprint; 3: keyframes;
+/// 2: start rules).
+pub const FORMAT_VERSION: u16 = 5;
+/// The longest hash interval a replay may have (ticks): one every 10 s at least, so that a file
+/// cannot pass `verify` by checking next to nothing (an interval of 2^32-1 once checked none).
+pub const MAX_HASH_EVERY: u32 = 600;
 /// A keyframe every this many ticks (10 s).
 pub const KEYFRAME_TICKS: u32 = 600;
 /// Largest keyframe snapshot, uncompressed (bytes): a file claiming more is refused before
@@ -124,9 +128,37 @@ pub(crate) struct ReplayBody {
     /// `keyframes[k]`: the lz4-compressed (size first) snapshot of tick `(k + 1) *
     /// KEYFRAME_TICKS`; empty in version 1 and 2 files.
     pub(crate) keyframes: Vec<Vec<u8>>,
+    /// The per-tick hash ([`Sim::tick_hash`]) of the last tick recorded, so the end of a race
+    /// (its finish) is checked however it falls between hash ticks; none in version 1 to 4
+    /// files, or before the first tick.
+    final_tick_hash: Option<u64>,
     /// The file's format version (not in the body: it is the file's own field).
     #[serde(skip)]
     pub(crate) format: u16,
+}
+
+/// The body of a version 3 or 4 file: no final tick hash.
+#[derive(Serialize, Deserialize)]
+struct ReplayBodyV4 {
+    header: ReplayHeader,
+    runs: Vec<Vec<(u32, [u8; 4])>>,
+    retire: Vec<(u32, u64)>,
+    hashes: Vec<HashBreakdown>,
+    keyframes: Vec<Vec<u8>>,
+}
+
+impl ReplayBodyV4 {
+    fn upgrade(self) -> ReplayBody {
+        ReplayBody {
+            header: self.header,
+            runs: self.runs,
+            retire: self.retire,
+            hashes: self.hashes,
+            keyframes: self.keyframes,
+            final_tick_hash: None,
+            format: 0,
+        }
+    }
 }
 
 /// The body of a version 2 file: no keyframes.
@@ -146,6 +178,7 @@ impl ReplayBodyV2 {
             retire: self.retire,
             hashes: self.hashes,
             keyframes: Vec::new(),
+            final_tick_hash: None,
             format: 0,
         }
     }
@@ -197,6 +230,7 @@ impl ReplayBodyV1 {
             retire: self.retire,
             hashes: self.hashes,
             keyframes: Vec::new(),
+            final_tick_hash: None,
             format: 0,
         }
     }
@@ -224,6 +258,7 @@ impl Recorder {
                 retire: Vec::new(),
                 hashes: Vec::new(),
                 keyframes: Vec::new(),
+                final_tick_hash: None,
                 format: FORMAT_VERSION,
             },
         }
@@ -243,6 +278,7 @@ impl Recorder {
             self.body.retire.push((tick, frame.retire));
         }
         self.body.header.ticks += 1;
+        self.body.final_tick_hash = Some(sim.tick_hash());
         if sim.tick().0.is_multiple_of(self.body.header.hash_every) {
             self.body.hashes.push(sim.hash_breakdown());
         }
@@ -258,8 +294,10 @@ impl Recorder {
         self.body.header.ticks
     }
 
-    /// Forgets everything after `ticks` ticks (a resync rewound the sim to there).
-    pub fn truncate(&mut self, ticks: u32) {
+    /// Forgets everything after the tick `sim` is at (a resync rewound the sim to there, with
+    /// the host's state: its hash is the last tick's from now on).
+    pub fn truncate(&mut self, sim: &Sim) {
+        let ticks = sim.tick().0;
         if ticks >= self.body.header.ticks {
             return;
         }
@@ -282,6 +320,7 @@ impl Recorder {
         self.body.hashes.retain(|b| b.tick <= ticks);
         self.body.keyframes.truncate((ticks / KEYFRAME_TICKS) as usize);
         self.body.header.ticks = ticks;
+        self.body.final_tick_hash = (ticks > 0).then(|| sim.tick_hash());
     }
 
     /// The file bytes.
@@ -334,6 +373,23 @@ pub fn downgrade(bytes: &[u8], version: u16) -> Result<Vec<u8>, ReplayError> {
     Ok(seal(version, &encoded.map_err(|e| ReplayError::Body(e.to_string()))?))
 }
 
+/// A replay's checks must cover its race: from version 5 on the last tick's hash is there for
+/// any race of a tick or more; an older file must have at least one hash or keyframe (verify
+/// then says how many ticks at its end no hash covers).
+fn check_coverage(body: &ReplayBody, version: u16) -> Result<(), ReplayError> {
+    let ticks = body.header.ticks;
+    if version >= 5 && ticks > 0 && body.final_tick_hash.is_none() {
+        return Err(ReplayError::Body(format!("no hash of its last tick ({ticks})")));
+    }
+    if version < 5 && ticks > 0 && body.hashes.is_empty() && body.keyframes.is_empty() {
+        return Err(ReplayError::Body(format!(
+            "{ticks} ticks and not one hash or keyframe to check them against (one hash every {} ticks)",
+            body.header.hash_every
+        )));
+    }
+    Ok(())
+}
+
 pub(crate) fn parse(bytes: &[u8]) -> Result<ReplayBody, ReplayError> {
     if bytes.len() < 14 {
         return Err(ReplayError::Truncated {
@@ -370,14 +426,22 @@ pub(crate) fn parse(bytes: &[u8]) -> Result<ReplayBody, ReplayError> {
     let decoded = match version {
         1 => postcard::from_bytes::<ReplayBodyV1>(raw).map(ReplayBodyV1::upgrade),
         2 => postcard::from_bytes::<ReplayBodyV2>(raw).map(ReplayBodyV2::upgrade),
+        3 | 4 => postcard::from_bytes::<ReplayBodyV4>(raw).map(ReplayBodyV4::upgrade),
         _ => postcard::from_bytes::<ReplayBody>(raw),
     };
     let mut body = decoded.map_err(|e| ReplayError::Body(e.to_string()))?;
     body.format = version;
     let h = &body.header;
-    if h.ticks > MAX_TICKS || body.runs.len() != h.setup.cars.len() || h.hash_every == 0 {
+    if h.ticks > MAX_TICKS || body.runs.len() != h.setup.cars.len() {
         return Err(ReplayError::Body("header does not fit the body".into()));
     }
+    if !(1..=MAX_HASH_EVERY).contains(&h.hash_every) {
+        return Err(ReplayError::Body(format!(
+            "a hash every {} ticks is outside 1..={MAX_HASH_EVERY}: the file would check next to nothing",
+            h.hash_every
+        )));
+    }
+    check_coverage(&body, version)?;
     // One hash every `hash_every` ticks, in order, none missing, each consistent: a file whose
     // hashes were shifted, dropped or edited must not verify by checking fewer of them.
     for (k, b) in body.hashes.iter().enumerate() {
@@ -577,6 +641,11 @@ pub struct VerifyReport {
     pub final_hash: String,
     /// First divergence: tick and subsystem.
     pub divergence: Option<Divergence>,
+    /// Whether the last tick's hash was checked (format 5 on).
+    pub final_tick_checked: bool,
+    /// Ticks at the end that no check covered (0 from format 5 on; an older file's ticks after
+    /// its last hash or keyframe).
+    pub unchecked_ticks: u32,
 }
 
 /// Where a replay diverged.
@@ -621,6 +690,8 @@ pub fn verify(bytes: &[u8], assets: &Assets) -> Result<VerifyReport, ReplayError
                         actual: hex(actual.total),
                         subsystem: expected.first_difference(&actual).unwrap_or_else(|| "unknown".into()),
                     }),
+                    final_tick_checked: false,
+                    unchecked_ticks: 0,
                 });
             }
             checked += 1;
@@ -653,6 +724,8 @@ pub fn verify(bytes: &[u8], assets: &Assets) -> Result<VerifyReport, ReplayError
                             actual: hex(hash_bytes(&actual)),
                             subsystem,
                         }),
+                        final_tick_checked: false,
+                        unchecked_ticks: 0,
                     });
                 }
                 keyframes_checked += 1;
@@ -680,12 +753,42 @@ pub fn verify(bytes: &[u8], assets: &Assets) -> Result<VerifyReport, ReplayError
             body.keyframes.len()
         )));
     }
+    // The end of the race, however it falls between hash ticks.
+    let final_tick_checked = body.final_tick_hash.is_some();
+    if let Some(expected) = body.final_tick_hash.filter(|h| *h != sim.tick_hash()) {
+        return Ok(VerifyReport {
+            ticks: sim.tick().0,
+            hashes_checked: checked,
+            keyframes_checked,
+            final_hash: hex(sim.state_hash()),
+            divergence: Some(Divergence {
+                tick: sim.tick().0,
+                expected: hex(expected),
+                actual: hex(sim.tick_hash()),
+                subsystem: "the last tick's hash".into(),
+            }),
+            final_tick_checked,
+            unchecked_ticks: 0,
+        });
+    }
+    let last_check = body
+        .hashes
+        .last()
+        .map(|b| b.tick)
+        .max(Some(keyframes_checked * KEYFRAME_TICKS))
+        .unwrap_or(0);
     Ok(VerifyReport {
         ticks: sim.tick().0,
         hashes_checked: checked,
         keyframes_checked,
         final_hash: hex(sim.state_hash()),
         divergence: None,
+        final_tick_checked,
+        unchecked_ticks: if final_tick_checked {
+            0
+        } else {
+            h.ticks - last_check.min(h.ticks)
+        },
     })
 }
 
@@ -794,7 +897,7 @@ mod tests {
         let mut rec = Recorder {
             body: parse(&bytes).unwrap(),
         };
-        rec.truncate(170);
+        rec.truncate(&sim_at(&bytes, &assets, 170).unwrap());
         let report = verify(&rec.finish(), &assets).unwrap();
         assert!(report.divergence.is_none());
         assert_eq!((report.ticks, report.hashes_checked), (170, 5));
@@ -868,5 +971,58 @@ mod tests {
             inconsistent.contains("tick 90: its total does not match its parts"),
             "{inconsistent}"
         );
+    }
+
+    #[test]
+    fn regression_a_file_resealed_with_no_hashes_and_a_huge_interval_is_refused() {
+        // Issue 41: inputs altered after tick 250, the hash interval set to 2^32-1 and the
+        // hashes emptied once gave "replay verified: 300 ticks, 0 hashes match".
+        let (bytes, assets) = recorded(300);
+        let altered = edit_input(&bytes, 0, 250, |i| i.steer = i.steer.saturating_neg()).unwrap();
+        let mut body = parse(&altered).unwrap();
+        body.header.hash_every = u32::MAX;
+        body.hashes.clear();
+        let refused = verify(&Recorder { body }.finish(), &assets).unwrap_err().to_string();
+        assert!(refused.contains("outside 1..=600"), "{refused}");
+    }
+
+    #[test]
+    fn regression_an_old_format_file_that_checks_nothing_is_refused() {
+        // 300 ticks, one hash every 600: before the last tick's hash (format 5), nothing at all.
+        let (bytes, assets) = recorded(300);
+        let mut body = parse(&bytes).unwrap();
+        body.header.hash_every = 600;
+        body.hashes.clear();
+        let v5 = Recorder { body }.finish();
+        assert!(
+            verify(&v5, &assets).unwrap().final_tick_checked,
+            "format 5 checks its last tick"
+        );
+        let v2 = downgrade(&v5, 2).unwrap();
+        let refused = verify(&v2, &assets).unwrap_err().to_string();
+        assert!(refused.contains("not one hash or keyframe"), "{refused}");
+    }
+
+    #[test]
+    fn regression_the_end_of_a_race_between_hash_ticks_is_checked() {
+        // Hashes at 30, 60 .. 270: before format 5 the last 20 ticks (where a race finishes)
+        // were checked by nothing, and an input changed there verified.
+        let (bytes, assets) = recorded(290);
+        let clean = verify(&bytes, &assets).unwrap();
+        assert!(clean.divergence.is_none() && clean.final_tick_checked, "{clean:?}");
+        assert_eq!((clean.hashes_checked, clean.unchecked_ticks), (9, 0));
+        let altered = edit_input(&bytes, 0, 280, |i| {
+            i.steer = i.steer.saturating_neg().saturating_sub(64)
+        })
+        .unwrap();
+        let report = verify(&altered, &assets).unwrap();
+        let d = report
+            .divergence
+            .expect("an input after the last hash tick changes the last tick");
+        assert_eq!(d.tick, 290);
+        assert!(d.subsystem.contains("last tick"), "{d:?}");
+        // An older file says how much of its end no hash covers.
+        let old = verify(&downgrade(&bytes, 2).unwrap(), &assets).unwrap();
+        assert_eq!((old.final_tick_checked, old.unchecked_ticks), (false, 20));
     }
 }
