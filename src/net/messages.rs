@@ -514,7 +514,13 @@ impl Message {
                     && host_slot.is_none_or(|s| (s as usize) < MAX_SLOTS),
                 "roster",
             ),
-            Message::Migrate(Migrate { slot, .. }) => (slot.is_none_or(|s| (s as usize) < MAX_SLOTS), "slot"),
+            Message::Migrate(Migrate { slot, tick, .. }) => (
+                slot.is_none_or(|s| (s as usize) < MAX_SLOTS) && tick_ok(*tick),
+                "migrate",
+            ),
+            // A new host's tick past every race (u32::MAX once skipped truncating the old
+            // host's frames) is refused like any other tick.
+            Message::NewHost(NewHost { tick, .. }) => (tick_ok(*tick), "tick"),
             Message::Inputs(Inputs {
                 inputs,
                 first_tick,
@@ -855,6 +861,21 @@ mod tests {
             refused(Message::SnapshotAck(SnapshotAck { tick: u32::MAX })),
             Some(DecodeError::Range("tick"))
         );
+        // Issue 41: a migration's ticks are range-checked too.
+        assert_eq!(
+            refused(Message::NewHost(NewHost {
+                race: 0,
+                tick: u32::MAX
+            })),
+            Some(DecodeError::Range("tick"))
+        );
+        let claim = Migrate {
+            race: 0,
+            slot: Some(1),
+            in_sync: true,
+            tick: MAX_TICK + 1,
+        };
+        assert_eq!(refused(Message::Migrate(claim)), Some(DecodeError::Range("migrate")));
         let inputs = Message::Inputs(Inputs {
             race: 0,
             first_tick: u32::MAX,

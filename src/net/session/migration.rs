@@ -190,12 +190,14 @@ impl JoinerRole {
         // Only while our host is quiet too: a peer that lost the host alone cannot take it over.
         let host_quiet = now.saturating_sub(self.last_host_heard) > timeout / 2;
         match packet.message {
-            Message::Migrate(Migrate {
-                race, slot, in_sync, ..
-            }) => {
+            Message::Migrate(Migrate { race, in_sync, .. }) => {
                 if self.race != Some(race) || !self.started {
                     return false;
                 }
+                // Ranked by the slot the roster has for the sender, never the one it claims: a
+                // member claiming slot 0 would otherwise win every election. (Whether it is in
+                // sync only it can say.)
+                let slot = self.roster.iter().find(|(a, _, _)| *a == from).and_then(|(_, s, _)| *s);
                 if host_quiet {
                     let m = self.migration.get_or_insert_with(|| Migration::new(now));
                     m.heard.insert(from, (rank(in_sync, slot), now));

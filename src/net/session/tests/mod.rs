@@ -688,3 +688,50 @@ fn a_nick_changes_in_the_lobby_unless_another_member_has_it() {
     assert!(!host.set_nick("Eve"));
     assert_eq!(run(&mut host, &mut ann, &mut bob, 4000, 500)[0], "Ada");
 }
+
+/// A joiner in the middle of a race whose host went silent: welcomed in `slot`, with a roster of
+/// `members` (address, slot), and nothing heard from the host since `since`.
+fn joiner_in_a_race(slot: u8, members: &[(SocketAddr, Option<u8>)], since: u64) -> Session {
+    let mut joiner = Session::join(SessionConfig::default(), addr(1), "me", "coupe", false);
+    let Role::Joiner(p) = &mut joiner.role else {
+        panic!("a joiner")
+    };
+    p.welcomed = true;
+    p.started = true;
+    p.race = Some(0);
+    p.slot = Some(slot);
+    p.setup = Some(arena_desc(4));
+    p.roster = members.iter().map(|(a, s)| (*a, *s, 0)).collect();
+    p.me = members.iter().find(|(_, s)| *s == Some(slot)).map(|(a, _)| *a);
+    p.last_host_heard = since;
+    joiner
+}
+
+#[test]
+fn regression_a_candidacy_is_ranked_by_the_rosters_slot_not_the_one_it_claims() {
+    // Issue 41: the member in slot 3 claimed slot 0 in its Migrate and won every election,
+    // then ordered everyone's inputs. Ranked by the roster's record of it, it loses to slot 1.
+    let (me, liar) = (addr(5), addr(6));
+    let members = [(me, Some(1)), (liar, Some(3))];
+    let mut joiner = joiner_in_a_race(1, &members, 0);
+    let claim = Packet {
+        session: SessionConfig::default().session_id,
+        message: Message::Migrate(Migrate {
+            race: 0,
+            slot: Some(0),
+            in_sync: true,
+            tick: 0,
+        }),
+    }
+    .encode()
+    .unwrap();
+    let timeout = SessionConfig::default().timeout_ms;
+    // The host falls silent; the liar's candidacy arrives all through the election.
+    for now in (timeout + 1..timeout + 2 * MIGRATE_SETTLE_MS).step_by(50) {
+        joiner.poll(now, &[(liar, claim.clone())]);
+    }
+    assert!(
+        joiner.is_host(),
+        "slot 1 must win against the member the roster has in slot 3"
+    );
+}
