@@ -12,6 +12,13 @@ set -euo pipefail
 targets="${LOCKRACE_MATRIX_TARGETS:-i686 aarch64 wasm32 wasm32-unknown}"
 [ "${LOCKRACE_FULL_MATRIX:-0}" = "1" ] && targets="i686 aarch64 wasm32 wasm32-unknown"
 want() { case " $targets " in *" $1 "*) return 0 ;; *) return 1 ;; esac; }
+# A name that matches no target would run x86_64 alone and report success.
+for t in $targets; do
+  case "$t" in
+    i686 | aarch64 | wasm32 | wasm32-unknown) ;;
+    *) echo "determinism-matrix: unknown target '$t' (known: i686 aarch64 wasm32 wasm32-unknown)" >&2; exit 2 ;;
+  esac
+done
 cd "$(dirname "$0")/.."
 
 need_apt=()

@@ -22,4 +22,13 @@ done
 cargo test --lib --bins "${targets[@]}" --features render,audio
 cargo test --test process --features render,audio -- --test-threads=4
 cargo test --doc --features render,audio
-cargo test --release --test core -- golden:: determinism:: tick_hash:: scenarios::
+# A renamed module would make a filter match nothing and the pass test less without failing.
+release_filters=(golden:: determinism:: tick_hash:: scenarios::)
+for filter in "${release_filters[@]}"; do
+  found=$(cargo test --release --test core -q -- "$filter" --list | grep -c ': test$' || true)
+  if [ "$found" -eq 0 ]; then
+    echo "scripts/test.sh: the release pass's filter $filter matches no test in tests/core" >&2
+    exit 1
+  fi
+done
+cargo test --release --test core -- "${release_filters[@]}"

@@ -256,11 +256,9 @@ mod tests {
 
     #[test]
     fn hash_is_stable_across_releases() {
-        // xxh3 of postcard bytes is a fixed function; this value must never change.
-        assert_eq!(
-            hash_value(&(1u32, -2.5f32, "lockrace")),
-            hash_value(&(1u32, -2.5f32, "lockrace"))
-        );
+        // xxh3 of postcard bytes is a fixed function; these values must never change (every
+        // golden, replay and peer's hash rests on them).
+        assert_eq!(hex(hash_value(&(1u32, -2.5f32, "lockrace"))), "a7f6bd6b7d5c030c");
         assert_eq!(hex(hash_bytes(b"")), "2d06800538d394c2");
     }
 

@@ -44,7 +44,13 @@ fn golden_dir() -> PathBuf {
 }
 
 fn blessing() -> bool {
-    std::env::var_os("LOCKRACE_BLESS").is_some()
+    let bless = std::env::var_os("LOCKRACE_BLESS").is_some();
+    // Blessing writes the goldens it then checks: in CI it would pass every one of them.
+    assert!(
+        !(bless && std::env::var_os("LOCKRACE_CI").is_some()),
+        "LOCKRACE_BLESS is set in CI (LOCKRACE_CI): goldens are re-minted by hand, never there"
+    );
+    bless
 }
 
 /// Checks `bytes` against the committed replay `name`, or writes it when blessing.
