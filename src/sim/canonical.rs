@@ -274,7 +274,7 @@ impl Sim {
     /// the world rebuilt from its records: the state of the middle of the step to the tick the
     /// header names.
     pub(super) fn decode_compact(&self, header: Header, payload: &[u8]) -> Result<SimState, SnapshotError> {
-        let c: Compact = postcard::from_bytes(payload).map_err(|e| SnapshotError::Decode(e.to_string()))?;
+        let c: Compact = crate::sim::snapshot::decode_whole(payload)?;
         if !is_canonical(header.tick) || c.tick.0.checked_add(1) != Some(header.tick) {
             return Err(SnapshotError::Inconsistent(format!(
                 "a compact snapshot of tick {} holds the step from tick {}: it must be a canonical tick's (every {CANONICAL_TICKS}), from the tick before",

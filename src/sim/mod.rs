@@ -832,7 +832,7 @@ impl Sim {
 
     /// The state in a full snapshot's payload, checked against the setup it claims.
     fn decode_state(&self, header: snapshot::Header, payload: &[u8]) -> Result<SimState, SnapshotError> {
-        let state: SimState = postcard::from_bytes(payload).map_err(|e| SnapshotError::Decode(e.to_string()))?;
+        let state: SimState = snapshot::decode_whole(payload)?;
         if state.tick.0 != header.tick {
             return Err(SnapshotError::Inconsistent(format!(
                 "header says tick {} but the state is at tick {}",

@@ -16,7 +16,7 @@
 //!     28    8 payload xxh3 (u64)
 //!     36    . payload: postcard(SimState)
 //! ```
-//! May import: postcard, thiserror, sim::hash.
+//! May import: postcard, serde, thiserror, sim::hash.
 
 use thiserror::Error;
 
@@ -77,6 +77,9 @@ pub enum SnapshotError {
     /// The payload did not decode.
     #[error("snapshot payload does not decode: {0}")]
     Decode(String),
+    /// Bytes after the encoded state (a padded snapshot or keyframe is not the state it was).
+    #[error("snapshot payload has {0} bytes after its state")]
+    Trailing(usize),
     /// The payload decoded but does not fit the setup.
     #[error("snapshot state does not fit the race setup: {0}")]
     Inconsistent(String),
@@ -91,6 +94,15 @@ pub struct Header {
     pub setup: u64,
     /// The compact form (version 2) rather than the whole state (version 1).
     pub compact: bool,
+}
+
+/// The value a payload encodes, which must be the whole payload: bytes after it are refused.
+pub(crate) fn decode_whole<T: serde::de::DeserializeOwned>(payload: &[u8]) -> Result<T, SnapshotError> {
+    let (value, rest) = postcard::take_from_bytes(payload).map_err(|e| SnapshotError::Decode(e.to_string()))?;
+    if !rest.is_empty() {
+        return Err(SnapshotError::Trailing(rest.len()));
+    }
+    Ok(value)
 }
 
 /// Frames a payload with the header.

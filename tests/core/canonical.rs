@@ -173,3 +173,25 @@ fn resting_bodies_sleep_through_the_canonical_ticks_where_they_lie() {
         assert_eq!(sleepers(&sim), before, "at tick {}", sim.tick().0);
     }
 }
+
+#[test]
+fn regression_a_snapshot_padded_after_its_state_is_refused() {
+    // Issue 41: bytes after the encoded state were ignored, so a padded keyframe (resealed with
+    // its checksum) still restored. Both formats: the compact one of a canonical tick, the
+    // whole state of any other.
+    for tick in [CANONICAL_TICKS * 4, CANONICAL_TICKS * 4 + 7] {
+        let sim = race_at("arena", 2, tick);
+        let bytes = sim.snapshot();
+        let setup = common::bot_setup("arena", 2, 3);
+        assert!(
+            Sim::restore(&setup, &bytes).is_ok(),
+            "tick {tick}: the snapshot as made restores"
+        );
+        let (header, payload) = lockrace::sim::snapshot::unframe(&bytes, sim.fingerprint()).unwrap();
+        let mut padded = payload.to_vec();
+        padded.extend_from_slice(&[0; 16]);
+        let resealed = lockrace::sim::snapshot::frame(header, &padded);
+        let refused = Sim::restore(&setup, &resealed).map(|_| ()).unwrap_err().to_string();
+        assert!(refused.contains("after"), "tick {tick}: {refused}");
+    }
+}
