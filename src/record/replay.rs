@@ -648,6 +648,22 @@ pub struct VerifyReport {
     pub unchecked_ticks: u32,
 }
 
+impl VerifyReport {
+    /// The report of a re-simulation that stopped at `divergence`, with `sim` where it stopped
+    /// and the hashes and keyframes it had found equal before.
+    fn diverged(sim: &Sim, (hashes_checked, keyframes_checked): (u32, u32), divergence: Divergence) -> VerifyReport {
+        VerifyReport {
+            ticks: sim.tick().0,
+            hashes_checked,
+            keyframes_checked,
+            final_hash: hex(sim.state_hash()),
+            divergence: Some(divergence),
+            final_tick_checked: false,
+            unchecked_ticks: 0,
+        }
+    }
+}
+
 /// Where a replay diverged.
 #[derive(Clone, Debug, Serialize)]
 pub struct Divergence {
@@ -679,20 +695,13 @@ pub fn verify(bytes: &[u8], assets: &Assets) -> Result<VerifyReport, ReplayError
                 if let Some(b) = bar {
                     b.finish_and_clear();
                 }
-                return Ok(VerifyReport {
-                    ticks: sim.tick().0,
-                    hashes_checked: checked,
-                    keyframes_checked,
-                    final_hash: hex(actual.total),
-                    divergence: Some(Divergence {
-                        tick: expected.tick,
-                        expected: hex(expected.total),
-                        actual: hex(actual.total),
-                        subsystem: expected.first_difference(&actual).unwrap_or_else(|| "unknown".into()),
-                    }),
-                    final_tick_checked: false,
-                    unchecked_ticks: 0,
-                });
+                let divergence = Divergence {
+                    tick: expected.tick,
+                    expected: hex(expected.total),
+                    actual: hex(actual.total),
+                    subsystem: expected.first_difference(&actual).unwrap_or_else(|| "unknown".into()),
+                };
+                return Ok(VerifyReport::diverged(&sim, (checked, keyframes_checked), divergence));
             }
             checked += 1;
         }
@@ -713,20 +722,13 @@ pub fn verify(bytes: &[u8], assets: &Assets) -> Result<VerifyReport, ReplayError
                             format!("keyframe (snapshot differs from byte {at})")
                         }
                     };
-                    return Ok(VerifyReport {
-                        ticks: sim.tick().0,
-                        hashes_checked: checked,
-                        keyframes_checked,
-                        final_hash: hex(sim.state_hash()),
-                        divergence: Some(Divergence {
-                            tick: sim.tick().0,
-                            expected: hex(hash_bytes(stored.as_deref().unwrap_or_default())),
-                            actual: hex(hash_bytes(&actual)),
-                            subsystem,
-                        }),
-                        final_tick_checked: false,
-                        unchecked_ticks: 0,
-                    });
+                    let divergence = Divergence {
+                        tick: sim.tick().0,
+                        expected: hex(hash_bytes(stored.as_deref().unwrap_or_default())),
+                        actual: hex(hash_bytes(&actual)),
+                        subsystem,
+                    };
+                    return Ok(VerifyReport::diverged(&sim, (checked, keyframes_checked), divergence));
                 }
                 keyframes_checked += 1;
             }
@@ -756,20 +758,13 @@ pub fn verify(bytes: &[u8], assets: &Assets) -> Result<VerifyReport, ReplayError
     // The end of the race, however it falls between hash ticks.
     let final_tick_checked = body.final_tick_hash.is_some();
     if let Some(expected) = body.final_tick_hash.filter(|h| *h != sim.tick_hash()) {
-        return Ok(VerifyReport {
-            ticks: sim.tick().0,
-            hashes_checked: checked,
-            keyframes_checked,
-            final_hash: hex(sim.state_hash()),
-            divergence: Some(Divergence {
-                tick: sim.tick().0,
-                expected: hex(expected),
-                actual: hex(sim.tick_hash()),
-                subsystem: "the last tick's hash".into(),
-            }),
-            final_tick_checked,
-            unchecked_ticks: 0,
-        });
+        let divergence = Divergence {
+            tick: sim.tick().0,
+            expected: hex(expected),
+            actual: hex(sim.tick_hash()),
+            subsystem: "the last tick's hash".into(),
+        };
+        return Ok(VerifyReport::diverged(&sim, (checked, keyframes_checked), divergence));
     }
     let last_check = body
         .hashes

@@ -232,30 +232,7 @@ fn used_paths(code: &str, binary: bool) -> Vec<String> {
                 continue;
             }
             // The path: names and `::`, and a brace group (spaces and commas inside it).
-            let (mut end, mut depth) = (0, 0);
-            for (i, c) in tail.char_indices() {
-                let part = match c {
-                    '{' => {
-                        depth += 1;
-                        true
-                    }
-                    '}' if depth > 0 => {
-                        depth -= 1;
-                        true
-                    }
-                    c if c.is_alphanumeric() || c == '_' || c == ':' => true,
-                    c if depth > 0 && (c.is_whitespace() || c == ',') => true,
-                    _ => false,
-                };
-                if !part {
-                    break;
-                }
-                end = i + c.len_utf8();
-                if c == '}' && depth == 0 {
-                    break;
-                }
-            }
-            let path = tail[..end].trim_end_matches(':');
+            let path = path_at(tail, 0).trim_end_matches(':');
             found.extend(expand(path).into_iter().filter(|p| !p.is_empty()));
         }
     }
@@ -371,7 +348,7 @@ fn is_ident(c: u8) -> bool {
     c.is_ascii_alphanumeric() || c == b'_'
 }
 
-/// The path written from `at` on: names, `::` and a brace group (what `used_paths` reads).
+/// The path written from `at` on: names, `::` and a brace group (spaces and commas inside it).
 fn path_at(code: &str, at: usize) -> &str {
     let tail = &code[at..];
     let (mut end, mut depth) = (0, 0);
