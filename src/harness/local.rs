@@ -87,6 +87,39 @@ fn attack(net: &MemoryNet, attacker: SocketAddr, k: u64, session: u32) {
     }
 }
 
+/// One round of [`LocalRace::insider_every_ms`]: the last player, a member that knows the
+/// session id from its own Welcome, forges from every other player's address to every other
+/// player what would end or steal the race: a `Kicked`, a `Leave`, a candidacy claiming slot
+/// 0 and in sync, and a `NewHost` at tick 0 (all with the session id).
+fn insider_forgeries(net: &MemoryNet, players: &[SocketAddr], session: u32) {
+    use crate::net::messages::{Message, Migrate, NewHost, Packet};
+    let Some((_insider, others)) = players.split_last() else {
+        return;
+    };
+    let forged = [
+        Message::Kicked,
+        Message::Leave,
+        Message::Migrate(Migrate {
+            race: 0,
+            slot: Some(0),
+            in_sync: true,
+            tick: 0,
+        }),
+        Message::NewHost(NewHost { race: 0, tick: 0 }),
+    ];
+    for (from, to) in others.iter().flat_map(|f| others.iter().map(move |t| (f, t))) {
+        for message in forged.iter().filter(|_| from != to) {
+            let packet = Packet {
+                session,
+                message: message.clone(),
+            };
+            if let Some(bytes) = packet.encode() {
+                net.inject(*from, *to, &bytes);
+            }
+        }
+    }
+}
+
 /// At `now` (ms, in the first second): this millisecond's share of `total` forged Joins, each
 /// from its own spoofed address (10.66.x.y, which no endpoint has), plain or as a join code's
 /// hello; returns the bytes injected.
@@ -171,6 +204,9 @@ pub struct LocalRace {
     /// Every this many ms an attacker on the network replays a datagram it saw, sends a copy
     /// with one bit flipped and one from an address of its own, and a plain packet.
     pub attack_every_ms: Option<u64>,
+    /// Every this many ms the last player, an insider, forges packets between the others (see
+    /// `insider_forgeries`).
+    pub insider_every_ms: Option<u64>,
     /// Every player's pattern drives with the automatic gearbox on.
     pub automatic: bool,
     /// In the first second, this many Joins (copies of a well-formed one, with made-up
@@ -219,6 +255,7 @@ impl Default for LocalRace {
             record: false,
             join_code: None,
             attack_every_ms: None,
+            insider_every_ms: None,
             grace_ms: SessionConfig::default().grace_ms,
             lobby_ms: 0,
             spoofed_joins: 0,
@@ -423,6 +460,13 @@ impl LocalRace {
                 .filter(|e| now > 0 && now.is_multiple_of(*e.max(&1)))
             {
                 attack(&net, attacker, now / every, config.session_id);
+            }
+            if self
+                .insider_every_ms
+                .is_some_and(|e| now > 0 && now.is_multiple_of(e.max(1)))
+            {
+                let players: Vec<SocketAddr> = nodes.iter().map(|n| n.transport.local_addr()).collect();
+                insider_forgeries(&net, &players, config.session_id);
             }
             let live: Vec<usize> = (0..nodes.len()).filter(|i| !down(*i, now)).collect();
             // The host: node 0, or the peer that took its place.

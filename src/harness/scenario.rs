@@ -100,7 +100,7 @@ impl fmt::Display for Scenario {
         let r = &self.race;
         write!(
             f,
-            "{} peers, {} ticks, fault seed {}, hash every {}, delay {:?}, latency {} ms, jitter {} ms, loss {:.1}%, dup {:.1}%, partitions {:?}, desyncs {:?}, spectators at {:?} ms, vanish {:?}, restarts {:?}, attack every {:?} ms, code {}",
+            "{} peers, {} ticks, fault seed {}, hash every {}, delay {:?}, latency {} ms, jitter {} ms, loss {:.1}%, dup {:.1}%, partitions {:?}, desyncs {:?}, spectators at {:?} ms, vanish {:?}, restarts {:?}, attack every {:?} ms, insider every {:?} ms, code {}",
             r.peers,
             r.end_tick.unwrap_or(0),
             r.seed,
@@ -116,6 +116,7 @@ impl fmt::Display for Scenario {
             r.vanish,
             r.restarts,
             r.attack_every_ms,
+            r.insider_every_ms,
             r.join_code.is_some()
         )
     }
@@ -200,6 +201,9 @@ impl Scenario {
             }
         }
         let seed = int(0, u32::MAX) as u64;
+        // An insider forging between the other members, with or without a code (drawn last,
+        // and never when the bytes run out, so older corpus entries describe the same races).
+        let insider_every_ms = (peers >= 3 && int(0, 4) == 4).then(|| int(100, 600) as u64);
         Scenario {
             race: LocalRace {
                 peers,
@@ -223,6 +227,7 @@ impl Scenario {
                 record: false,
                 join_code,
                 attack_every_ms,
+                insider_every_ms,
                 grace_ms: 60_000,
                 lobby_ms: 0,
                 spoofed_joins: 0,

@@ -16,7 +16,7 @@ pub use crate::sim::race_control::StartRules;
 pub use crate::sim::setup::SetupDesc;
 
 /// Protocol version; peers with another refuse each other.
-pub const PROTOCOL_VERSION: u8 = 10;
+pub const PROTOCOL_VERSION: u8 = 11;
 /// Packet magic.
 pub const MAGIC: [u8; 2] = *b"LR";
 /// Header length (magic, version, session id).
@@ -302,15 +302,58 @@ pub struct Ready {
 pub struct Roster {
     /// Race number.
     pub race: u16,
-    /// The peers (the host not among them), players first: address, slot, and a digest of
-    /// the slot's token (the first 8 bytes of its SHA-256; 0 for spectators), so that a
-    /// new host after a migration can still check a returning player's token.
+    /// The peers (the host not among them), players first.
     #[serde(deserialize_with = "at_most::<_, _, MAX_ROSTER>")]
-    pub members: Vec<(std::net::SocketAddr, Option<u8>, u64)>,
+    pub members: Vec<RosterMember>,
     /// Index of the receiver in `members`.
     pub you: u8,
     /// The host's own slot.
     pub host_slot: Option<u8>,
+}
+
+/// One member of a [`Roster`], as the host sees it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RosterMember {
+    /// Its address.
+    pub addr: std::net::SocketAddr,
+    /// Its slot (none: spectator).
+    pub slot: Option<u8>,
+    /// A digest of the slot's token (the first 8 bytes of its SHA-256; 0 for spectators), so
+    /// that a new host after a migration can still check a returning player's token.
+    #[serde(with = "fixed_u64")]
+    pub token_digest: u64,
+    /// The id that packets between the roster's receiver and this member carry (0 in the
+    /// receiver's own entry): issued by the host to those two alone, so no third member can
+    /// pass for either towards the other, in an election or after it (the new host keeps it
+    /// as the member's own id).
+    #[serde(with = "fixed_u32")]
+    pub pair_id: u32,
+}
+
+/// A u64 as its 8 bytes (a random digest takes 10 as a varint).
+mod fixed_u64 {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &u64, s: S) -> Result<S::Ok, S::Error> {
+        serde::Serialize::serialize(&v.to_le_bytes(), s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<u64, D::Error> {
+        <[u8; 8]>::deserialize(d).map(u64::from_le_bytes)
+    }
+}
+
+/// A u32 as its 4 bytes (a random id takes 5 as a varint).
+mod fixed_u32 {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &u32, s: S) -> Result<S::Ok, S::Error> {
+        serde::Serialize::serialize(&v.to_le_bytes(), s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<u32, D::Error> {
+        <[u8; 4]>::deserialize(d).map(u32::from_le_bytes)
+    }
 }
 
 /// Peer -> peers, when the host is silent: my candidacy for the host's place.
@@ -389,9 +432,9 @@ pub struct LobbyEntry {
 /// A packet: session id and message.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Packet {
-    /// Between the host and a welcomed peer: the peer's `conn` id; between peers: the session
-    /// id (random per session); in a Join and the host's answers to it: the joiner's
-    /// incarnation.
+    /// Between the host and a welcomed peer: the peer's `conn` id; between two members: their
+    /// pair's id from the roster (the session id before a roster named it); in a Join and the
+    /// host's answers to it: the joiner's incarnation.
     pub session: u32,
     /// The message.
     pub message: Message,
@@ -508,9 +551,7 @@ impl Message {
             }) => (
                 members.len() <= MAX_ROSTER
                     && (*you as usize) < members.len()
-                    && members
-                        .iter()
-                        .all(|(_, s, _)| s.is_none_or(|s| (s as usize) < MAX_SLOTS))
+                    && members.iter().all(|m| m.slot.is_none_or(|s| (s as usize) < MAX_SLOTS))
                     && host_slot.is_none_or(|s| (s as usize) < MAX_SLOTS),
                 "roster",
             ),
@@ -646,7 +687,15 @@ mod tests {
             }),
             Message::Roster(Roster {
                 race: 1,
-                members: vec![("[2001:db8::1]:7777".parse().unwrap(), Some(15), u64::MAX); MAX_ROSTER],
+                members: vec![
+                    RosterMember {
+                        addr: "[2001:db8::1]:7777".parse().unwrap(),
+                        slot: Some(15),
+                        token_digest: u64::MAX,
+                        pair_id: u32::MAX,
+                    };
+                    MAX_ROSTER
+                ],
                 you: MAX_ROSTER as u8 - 1,
                 host_slot: Some(0),
             }),

@@ -156,6 +156,40 @@ fn when_the_host_vanishes_the_others_elect_a_new_one_and_finish_alike() {
     }
 }
 
+/// Issue 41, item 2: each member's own id with the host was replaced by the session id when a
+/// new host took over, and packets between members carried the session id, so a member that
+/// knew it from its own Welcome could speak for any other: a forged `Kicked` from the new
+/// host's address made a player quit, a forged `Leave` made the new host drop one. Here the
+/// last player forges `Kicked`, `Leave`, a candidacy and a `NewHost` between every other pair,
+/// before and after the host vanishes, with and without a code: nobody is removed and all
+/// finish on one hash.
+#[test]
+fn regression_an_insider_cannot_speak_for_another_member_before_or_after_a_migration() {
+    let assets = Assets::embedded().unwrap();
+    for code in [None, Some("MIGRATE".to_string())] {
+        let race = LocalRace {
+            peers: 4,
+            end_tick: Some(1500),
+            seed: 5,
+            vanish: vec![(0, 8000)],
+            join_code: code.clone(),
+            insider_every_ms: Some(100),
+            ..LocalRace::default()
+        };
+        let out = race.run(&assets);
+        let rest: Vec<&PeerResult> = out.peers.iter().flatten().collect();
+        assert_eq!(rest.len(), 3, "{code:?}");
+        for p in &rest {
+            assert_eq!(p.error, None, "{code:?}: a forgery removed a member");
+            assert_eq!(p.final_tick, 1500, "{code:?}: {p:?}");
+            assert_eq!(p.final_hash, rest[0].final_hash, "{code:?}");
+            assert_eq!(p.stats.new_host_slot, Some(1), "{code:?}: the forged candidacy won");
+        }
+        let retired: Vec<u8> = rest[0].standings.iter().filter(|s| s.retired).map(|s| s.slot).collect();
+        assert_eq!(retired, [0], "{code:?}: only the old host's car leaves the race");
+    }
+}
+
 /// The new host serves the compact snapshot of the latest canonical tick it kept, not the whole
 /// state of the tick it took over at (11 kB lz4 on the arena at 4 cars, 93 kB on the circuit at
 /// 8): here the host vanishes so that the take-over falls mid-interval.

@@ -5,8 +5,8 @@
 //! whatever the hint says (up to 1 MiB), so the protocol's sequences are read with their caps.
 
 use lockrace::net::messages::{
-    CodedFrames, CodedInputs, Frames, Inputs, Lobby, LobbyEntry, Message, Packet, Roster, SetupDesc, SnapshotChunk,
-    Start,
+    CodedFrames, CodedInputs, Frames, Inputs, Lobby, LobbyEntry, Message, Packet, Roster, RosterMember, SetupDesc,
+    SnapshotChunk, Start,
 };
 use lockrace::sim::race::RaceType;
 
@@ -131,7 +131,12 @@ fn every_length_prefix_at_its_maximum_is_refused_within_a_few_kilobytes() {
         (
             "Roster.members",
             roster(vec![]),
-            roster(vec![("127.0.0.1:9".parse().unwrap(), None, 0)]),
+            roster(vec![RosterMember {
+                addr: "127.0.0.1:9".parse().unwrap(),
+                slot: None,
+                token_digest: 0,
+                pair_id: 0,
+            }]),
         ),
         ("Lobby.players", lobby(vec![], car()), lobby(entry(), car())),
         ("Lobby.setup.cars", lobby(entry(), vec![]), lobby(entry(), car())),

@@ -134,6 +134,8 @@ pub(super) struct HostRole {
     pub(super) retire_next: u64,
     /// Joins from new addresses in the current second: (second, count).
     pub(super) join_second: (u64, u32),
+    /// Keys the ids of member pairs in the roster (see `lobby::pair_id`).
+    pub(super) pair_key: [u8; 32],
 }
 
 impl HostRole {
@@ -175,6 +177,8 @@ impl HostRole {
             gave_up: false,
             retire_next: 0,
             join_second: (0, 0),
+
+            pair_key: cookie_key,
         }
     }
 

@@ -64,7 +64,7 @@ pub(super) struct JoinerRole {
     /// Our slot's token, from the Welcome.
     pub(super) token: u64,
     /// The other peers, as the host sees them, and which one we are.
-    pub(super) roster: Vec<(SocketAddr, Option<u8>, u64)>,
+    pub(super) roster: Vec<RosterMember>,
     pub(super) me: Option<SocketAddr>,
     pub(super) host_slot: Option<u8>,
     pub(super) last_host_heard: u64,
@@ -144,12 +144,13 @@ impl JoinerRole {
     }
 
     /// The id in the header of packets to and from `addr`: our incarnation towards the host
-    /// until welcomed, then our own id with it; (0) the session id with anyone else.
-    fn id_with(&self, addr: SocketAddr) -> u32 {
+    /// until welcomed, then our own id with it; with another member, our pair's id from the
+    /// roster; (0) the session id with anyone else.
+    pub(super) fn id_with(&self, addr: SocketAddr) -> u32 {
         match addr == self.host {
             true if !self.welcomed => self.incarnation,
             true => self.conn,
-            false => 0,
+            false => self.roster.iter().find(|m| m.addr == addr).map_or(0, |m| m.pair_id),
         }
     }
 
@@ -286,7 +287,7 @@ impl JoinerRole {
         if self.race.is_some_and(|r| race < r) {
             return false;
         }
-        self.me = Some(members[you as usize].0);
+        self.me = Some(members[you as usize].addr);
         self.roster = members;
         self.host_slot = host_slot;
         true

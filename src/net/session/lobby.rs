@@ -2,7 +2,7 @@
 //! chat and ready flags, kicks, the start and the next race of an event, and what goes out to
 //! every member (the lobby, the roster with the join code's pairwise keys); a joiner's own
 //! choices (its car, nick, ready, chat, leaving); and [`HostControl`], the host's operations.
-//! May import: net::{messages, secure, admission}, sim::{input, hash, race}, std::net (addresses only).
+//! May import: net::{messages, secure, admission}, sha2, sim::{input, hash, race}, std::net (addresses only).
 
 use super::*;
 
@@ -214,17 +214,24 @@ impl HostRole {
         }
         let changed = std::mem::take(&mut self.roster_changed);
         self.last_roster_sent = now;
-        let mut members: Vec<(SocketAddr, Option<u8>, u64)> =
-            self.present().map(|p| (p.addr, p.slot, p.token_digest)).collect();
-        members.sort_by_key(|(_, slot, _)| slot.is_none());
+        let mut members: Vec<RosterMember> = self
+            .present()
+            .map(|p| RosterMember {
+                addr: p.addr,
+                slot: p.slot,
+                token_digest: p.token_digest,
+                pair_id: 0,
+            })
+            .collect();
+        members.sort_by_key(|m| m.slot.is_none());
         members.truncate(crate::net::messages::MAX_ROSTER);
-        let addrs: Vec<SocketAddr> = members.iter().map(|m| m.0).collect();
+        let addrs: Vec<SocketAddr> = members.iter().map(|m| m.addr).collect();
         self.pair_rounds = if changed { 0 } else { self.pair_rounds.saturating_add(1) };
         let send_keys = self.pair_rounds < 12 || self.pair_rounds.is_multiple_of(5);
-        for (you, (addr, _, _)) in members.iter().enumerate() {
+        for (you, addr) in addrs.iter().enumerate() {
             let roster = Message::Roster(Roster {
                 race: self.race,
-                members: members.clone(),
+                members: self.pair_ids_for(*addr, &members),
                 you: you as u8,
                 host_slot: self.local_slot,
             });
@@ -240,6 +247,24 @@ impl HostRole {
                 }
             }
         }
+    }
+
+    /// The roster as `to` gets it: with the id of its pair with each other member.
+    fn pair_ids_for(&self, to: SocketAddr, members: &[RosterMember]) -> Vec<RosterMember> {
+        let id = |other: SocketAddr| {
+            if other == to {
+                0
+            } else {
+                pair_id(&self.pair_key, to, other)
+            }
+        };
+        members
+            .iter()
+            .map(|m| RosterMember {
+                pair_id: id(m.addr),
+                ..*m
+            })
+            .collect()
     }
 
     /// Before a race, the lobby to every member, on a change and every `LOBBY_MS`: players
@@ -469,4 +494,20 @@ impl HostControl<'_> {
         }
         removed
     }
+}
+
+/// The id of the pair `a`, `b` (either order): a keyed digest of the two addresses, never 0
+/// (0 stands for the session id). Unguessable without the host's key, so only the two members
+/// the host tells it to know it.
+fn pair_id(key: &[u8; 32], a: SocketAddr, b: SocketAddr) -> u32 {
+    use sha2::Digest;
+    let (lo, hi) = if a.to_string() <= b.to_string() { (a, b) } else { (b, a) };
+    let d = sha2::Sha256::new()
+        .chain_update(b"lockrace pair id")
+        .chain_update(key)
+        .chain_update(lo.to_string())
+        .chain_update(b"|")
+        .chain_update(hi.to_string())
+        .finalize();
+    u32::from_le_bytes([d[0], d[1], d[2], d[3]]).max(1)
 }

@@ -144,12 +144,12 @@ impl JoinerRole {
         });
         let mine = (rank(self.in_sync(), self.slot), me);
         // The electorate: the last roster (us included) and the old host.
-        let members = self.roster.len() + usize::from(!self.roster.iter().any(|(a, _, _)| *a == self.host));
+        let members = self.roster.len() + usize::from(!self.roster.iter().any(|m| m.addr == self.host));
         let Some(m) = self.migration.as_mut() else { return false };
         let mut sends = Vec::new();
         if now.saturating_sub(m.last_sent) >= RESEND_MS {
             m.last_sent = now;
-            let others = self.roster.iter().map(|(a, _, _)| *a);
+            let others = self.roster.iter().map(|m| m.addr);
             sends.extend(others.filter(|a| *a != me && !m.dead.contains(a)));
         }
         let mut take_over = false;
@@ -183,8 +183,10 @@ impl JoinerRole {
     /// Packets to a peer from another member: candidacies and a new host's announcement.
     pub(super) fn on_other(&mut self, sh: &mut Shared, now: u64, from: SocketAddr, packet: Packet) -> bool {
         let timeout = sh.config.timeout_ms;
-        let member = self.roster.iter().any(|(a, _, _)| *a == from);
-        if !sh.config.migrate || !self.welcomed || packet.session != sh.config.session_id || !member {
+        let member = self.roster.iter().any(|m| m.addr == from);
+        // With the id only this pair knows: no third member passes for the sender.
+        let ours = packet.session == sh.header(self.id_with(from));
+        if !sh.config.migrate || !self.welcomed || !ours || !member {
             return false;
         }
         // Only while our host is quiet too: a peer that lost the host alone cannot take it over.
@@ -197,7 +199,7 @@ impl JoinerRole {
                 // Ranked by the slot the roster has for the sender, never the one it claims: a
                 // member claiming slot 0 would otherwise win every election. (Whether it is in
                 // sync only it can say.)
-                let slot = self.roster.iter().find(|(a, _, _)| *a == from).and_then(|(_, s, _)| *s);
+                let slot = self.roster.iter().find(|m| m.addr == from).and_then(|m| m.slot);
                 if host_quiet {
                     let m = self.migration.get_or_insert_with(|| Migration::new(now));
                     m.heard.insert(from, (rank(in_sync, slot), now));
@@ -219,13 +221,13 @@ impl JoinerRole {
     /// so its snapshot replaces ours, and frames and hashes of the old host past `tick` may not
     /// be the new host's.
     fn follow_new_host(&mut self, sh: &mut Shared, now: u64, from: SocketAddr, tick: u32) {
-        let new_slot = self.roster.iter().find(|(a, _, _)| *a == from).and_then(|(_, s, _)| *s);
+        let new_slot = self.roster.iter().find(|m| m.addr == from).and_then(|m| m.slot);
+        // With the new host, our pair's id: it keeps it as our own.
+        self.conn = self.id_with(from);
         self.host = from;
-        // With the new host, the session id (it never gave us an id of our own).
-        self.conn = 0;
         self.migration = None;
         self.last_host_heard = now;
-        self.roster.retain(|(a, _, _)| *a != from);
+        self.roster.retain(|m| m.addr != from);
         self.frames.truncate(tick as usize);
         self.host_hashes.retain(|t, _| *t <= tick);
         self.host_tick_hashes.retain(|t, _| *t <= tick);
@@ -262,8 +264,8 @@ impl JoinerRole {
         let peers: Vec<Member> = self
             .roster
             .iter()
-            .filter(|(a, _, _)| *a != me)
-            .map(|(addr, slot, digest)| Member::taken_over(*addr, *slot, *digest, held_of(*slot), now, tick))
+            .filter(|m| m.addr != me)
+            .map(|m| Member::taken_over(m, held_of(m.slot), now, tick))
             .collect();
         let cookie_key = random_key_from(&mut sh.ids);
         let host = HostRole {
@@ -300,7 +302,13 @@ impl JoinerRole {
 impl Member {
     /// A member of the roster as a new host takes it over at `tick`: still racing, owed a
     /// snapshot and the announcement of its new host, its last input held.
-    fn taken_over(addr: SocketAddr, slot: Option<u8>, digest: u64, held: WireInput, now: u64, tick: u32) -> Member {
+    fn taken_over(member: &RosterMember, held: WireInput, now: u64, tick: u32) -> Member {
+        let RosterMember {
+            addr,
+            slot,
+            token_digest,
+            pair_id,
+        } = *member;
         Member {
             // Unknown here: a Join from there is a restarted process.
             incarnation: 0,
@@ -325,11 +333,11 @@ impl Member {
             late: true,
             // The token itself is unknown here; its digest checks a rejoin.
             token: 0,
-            token_digest: digest,
+            token_digest,
             away_since: None,
             announce_new_host: true,
-            // The old host's ids are unknown here: the session id from now on.
-            conn: 0,
+            // The old host's ids are unknown here: our pair's id is the member's own from now on.
+            conn: pair_id,
         }
     }
 }

@@ -33,7 +33,7 @@ use crate::net::messages::{
 };
 use crate::net::messages::{
     Car, Chat, ChatRelay, Cookie, Frames, Inputs, Join, Lobby, Migrate, NewHost, Nick, PairKeys, Ping, Pong, Ready,
-    Refuse, ResyncRequest, Roster, SnapshotAck, SnapshotChunk, Start, Welcome,
+    Refuse, ResyncRequest, Roster, RosterMember, SnapshotAck, SnapshotChunk, Start, Welcome,
 };
 use crate::net::secure::{AuthStats, Inbound, Secure, DATA_OVERHEAD};
 use crate::sim::hash::hash_bytes;

@@ -173,7 +173,12 @@ fn regression_a_joiner_believes_only_answers_to_its_own_join_and_then_its_own_id
     // us; with our own id it is.
     let roster = Message::Roster(Roster {
         race: 0,
-        members: vec![(addr(2), Some(1), 0)],
+        members: vec![RosterMember {
+            addr: addr(2),
+            slot: Some(1),
+            token_digest: 0,
+            pair_id: 0,
+        }],
         you: 0,
         host_slot: Some(0),
     });

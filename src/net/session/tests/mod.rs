@@ -689,6 +689,14 @@ fn a_nick_changes_in_the_lobby_unless_another_member_has_it() {
     assert_eq!(run(&mut host, &mut ann, &mut bob, 4000, 500)[0], "Ada");
 }
 
+/// The id [`joiner_in_a_race`]'s roster gives its pair with `addr`.
+fn test_pair_id(addr: SocketAddr) -> u32 {
+    let std::net::IpAddr::V4(ip) = addr.ip() else {
+        panic!("the tests' addresses are IPv4")
+    };
+    1000 + u32::from(ip.octets()[3])
+}
+
 /// A joiner in the middle of a race whose host went silent: welcomed in `slot`, with a roster of
 /// `members` (address, slot), and nothing heard from the host since `since`.
 fn joiner_in_a_race(slot: u8, members: &[(SocketAddr, Option<u8>)], since: u64) -> Session {
@@ -701,7 +709,15 @@ fn joiner_in_a_race(slot: u8, members: &[(SocketAddr, Option<u8>)], since: u64) 
     p.race = Some(0);
     p.slot = Some(slot);
     p.setup = Some(arena_desc(4));
-    p.roster = members.iter().map(|(a, s)| (*a, *s, 0)).collect();
+    p.roster = members
+        .iter()
+        .map(|&(addr, slot)| RosterMember {
+            addr,
+            slot,
+            token_digest: 0,
+            pair_id: test_pair_id(addr),
+        })
+        .collect();
     p.me = members.iter().find(|(_, s)| *s == Some(slot)).map(|(a, _)| *a);
     p.last_host_heard = since;
     joiner
@@ -715,7 +731,7 @@ fn regression_a_candidacy_is_ranked_by_the_rosters_slot_not_the_one_it_claims() 
     let members = [(me, Some(1)), (liar, Some(3))];
     let mut joiner = joiner_in_a_race(1, &members, 0);
     let claim = Packet {
-        session: SessionConfig::default().session_id,
+        session: test_pair_id(liar),
         message: Message::Migrate(Migrate {
             race: 0,
             slot: Some(0),
