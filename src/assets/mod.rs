@@ -486,7 +486,7 @@ mod tests {
     }
 
     #[test]
-    fn scenery_is_drawn_only_validated_and_in_no_fingerprint() {
+    fn drawn_scenery_is_in_no_fingerprint_and_solid_scenery_is() {
         let load = |circuit: String| {
             let tracks = EMBEDDED_TRACKS.iter().map(|(p, t)| {
                 let text = if p.contains("circuit") {
@@ -512,14 +512,36 @@ mod tests {
             dressed.track("circuit").unwrap().scenery.len() > 100,
             "the shipped circuit is dressed"
         );
-        // Without its scenery the circuit is the same race: neither fingerprint moves.
-        let start = text.find("        scenery: [").unwrap();
-        let end = start + text[start..].find("        ],\n").unwrap() + "        ],\n".len();
+        // Without its drawn-only rows (boards, woods) the circuit is the same race: neither
+        // fingerprint moves.
+        let start = text.find("            (kind: Banner").unwrap();
+        let end = text.find("        ],\n        gates").unwrap();
         let bare = load(format!("{}{}", &text[..start], &text[end..])).unwrap();
-        assert!(bare.track("circuit").unwrap().scenery.is_empty());
+        let kinds = |a: &Assets| {
+            let mut k: Vec<_> = a.track("circuit").unwrap().scenery.iter().map(|i| i.kind).collect();
+            k.dedup();
+            k.sort();
+            k.dedup();
+            k
+        };
+        assert_eq!(
+            kinds(&bare),
+            [
+                crate::sim::scenery::SceneryKind::Tyres,
+                crate::sim::scenery::SceneryKind::Barrier
+            ]
+        );
         assert_eq!(dressed.fingerprint(), bare.fingerprint());
         let setup = |a: &Assets| a.setup("circuit", &[("coupe", crate::sim::Driver::Bot)], 1).unwrap();
         assert_eq!(setup(&dressed).fingerprint(), setup(&bare).fingerprint());
+        // Its rails and tyre walls are part of the race: without them both move.
+        let start = text.find("        scenery: [").unwrap();
+        let end = start + text[start..].find("        ],\n").unwrap() + "        ],\n".len();
+        let stripped = load(format!("{}{}", &text[..start], &text[end..])).unwrap();
+        assert!(stripped.track("circuit").unwrap().barriers.is_empty());
+        assert!(!dressed.track("circuit").unwrap().barriers.is_empty());
+        assert_ne!(dressed.fingerprint(), stripped.fingerprint());
+        assert_ne!(setup(&dressed).fingerprint(), setup(&stripped).fingerprint());
         // A bad row is named with the file and the field.
         let err = load(text.replacen("every: 1.3", "every: 0.1", 1))
             .unwrap_err()

@@ -52,7 +52,8 @@ pub struct TrackFile {
     /// A road built from its centre line.
     #[serde(default)]
     pub road: Option<road::spec::RoadSpec>,
-    /// Scenery placed one by one (a road's rows of it come after these), drawn only.
+    /// Scenery placed one by one (a road's rows of it come after these); its rails and tyre
+    /// stacks are solid.
     #[serde(default)]
     pub scenery: Vec<SceneryItem>,
 }
@@ -89,6 +90,7 @@ impl TrackFile {
     /// whether a surface exists. The result still has to pass `TrackSpec::validate`.
     pub fn into_track(self, known: &dyn Fn(&str) -> bool) -> Result<(TrackSpec, Option<RoadInfo>), SpecError> {
         let mut objects = self.objects;
+        let mut barriers = crate::sim::scenery::barriers_of_items(&self.scenery);
         let mut scenery = self.scenery;
         let (checkpoints, finish, grid, racing_line, point_to_point, info) = match &self.road {
             None => {
@@ -141,6 +143,7 @@ impl TrackFile {
                 }
                 objects.extend(generated.objects);
                 scenery.extend(generated.scenery);
+                barriers.extend(generated.barriers);
                 (
                     pick(self.checkpoints, generated.checkpoints),
                     generated.finish,
@@ -164,6 +167,7 @@ impl TrackFile {
             grid,
             racing_line,
             point_to_point,
+            barriers,
             scenery,
         };
         Ok((track, info))

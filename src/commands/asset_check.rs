@@ -54,8 +54,8 @@ pub fn track(cmd: TrackCommand) -> Result<ExitCode> {
             println!("  points along the road: {}", points.join(", "));
         }
         println!(
-            "  {} gates, {} grid slots, {} triangles, {} scenery items (drawn only)",
-            report.gates, report.grid, report.triangles, report.scenery
+            "  {} gates, {} grid slots, {} triangles, {} scenery items, {} barrier boxes (rails and tyre walls)",
+            report.gates, report.grid, report.triangles, report.scenery, report.barriers
         );
         println!("  {}", laps_line(&report.bot));
     }

@@ -1,6 +1,7 @@
 //! Deterministic drivers computed from simulation state only. A bot follows the track's
 //! racing line (sequential tracks) or heads for the nearest remaining gate (random tracks),
-//! picks a speed for the corner ahead, shifts by rpm, reverses out when stuck and asks for the
+//! picks a speed for the corner ahead, shifts by rpm, reverses out when stuck (and respawns when
+//! that keeps failing) and asks for the
 //! righting force when on its roof. Its memory is `BotState`, part of the hashed sim state.
 //! May import: glam, libm, serde, sim::{input}.
 
@@ -13,6 +14,12 @@ use crate::sim::input::{PlayerInput, BUTTON_RESPAWN, BUTTON_RIGHTING, BUTTON_SHI
 const STUCK_TICKS: u16 = 100;
 /// Ticks a bot reverses when backing out.
 const RECOVER_TICKS: u16 = 80;
+/// Back-outs without reaching its next waypoint (or getting up to speed) after which a bot
+/// gives up and holds the respawn button: pinned against a rail on the outside of a hairpin,
+/// it backed out and drove into the rail again for good.
+const GIVE_UP_BACKOUTS: u8 = 3;
+/// Speed (m/s) at which a bot is going somewhere again: its back-outs are forgotten.
+const FREE_SPEED: f32 = 8.0;
 /// Ticks between two gear changes.
 const SHIFT_COOLDOWN: u16 = 18;
 /// Ticks on its side or roof before a bot asks for the righting force.
@@ -64,6 +71,8 @@ pub struct BotState {
     pub shift_cooldown: u16,
     /// Ticks it has been on its side or roof.
     pub upside_ticks: u16,
+    /// Back-outs since it last reached a waypoint or got up to speed.
+    pub backouts: u8,
 }
 
 /// Where a bot is going this tick.
@@ -112,6 +121,15 @@ fn flat(v: Vec3) -> Vec3 {
 }
 
 impl BotState {
+    /// A bot's memory once its car was put back on the track: it looks for its nearest
+    /// waypoint again.
+    pub fn after_respawn() -> BotState {
+        BotState {
+            waypoint: u16::MAX,
+            ..BotState::default()
+        }
+    }
+
     /// Picks the waypoint nearest to `position`.
     fn nearest(line: &[Vec3], position: Vec3) -> u16 {
         let mut best = (f32::INFINITY, 0u16);
@@ -148,6 +166,7 @@ impl BotState {
                     let to = flat(here - view.position);
                     if to.length() < 8.0 || to.dot(flat(next - here)) < 0.0 {
                         self.waypoint = (self.waypoint + 1) % n;
+                        self.backouts = 0;
                     } else {
                         break;
                     }
@@ -201,7 +220,13 @@ impl BotState {
         if self.stuck_ticks > STUCK_TICKS {
             self.stuck_ticks = 0;
             self.recover_ticks = RECOVER_TICKS;
+            self.backouts = self.backouts.saturating_add(1);
         }
+        if libm::fabsf(view.speed) > FREE_SPEED {
+            self.backouts = 0;
+        }
+        // Held until the respawn comes (once per press) and the car is going again.
+        lost |= self.backouts >= GIVE_UP_BACKOUTS;
         let reversing = self.recover_ticks > 0;
         self.recover_ticks = self.recover_ticks.saturating_sub(1);
 

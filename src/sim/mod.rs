@@ -169,6 +169,8 @@ pub struct Sim {
     surfaces: SurfaceTable,
     models: Vec<CarModel>,
     bot_line: Vec<Vec3>,
+    /// A car outside them is put back on the track (see `race_control`).
+    bounds: respawn::WorldBounds,
     state: SimState,
     /// The world as the setup built it, which canonical worlds are rebuilt from (shared by the
     /// sims restored from this one).
@@ -228,6 +230,7 @@ impl Sim {
         Ok(Sim {
             fingerprint: setup.fingerprint(),
             bot_line: setup.track.bot_line(),
+            bounds: respawn::WorldBounds::of(&state.physics),
             setup: setup.clone(),
             surfaces,
             models,
@@ -522,8 +525,11 @@ impl Sim {
     }
 
     /// The start and respawn rules for one racing car at tick `now`, before its controls are
-    /// applied: a jump start is held back; a completed respawn hold moves the car.
+    /// applied: a jump start is held back; a completed respawn hold moves the car, and so does
+    /// leaving the world (off its edge, or fallen through it), hold or not.
     fn race_control(&mut self, slot: usize, now: u32, input: &PlayerInput, events: &mut Vec<RaceEvent>) {
+        let at = self.state.physics.world.bodies[self.state.cars[slot].body].translation();
+        let lost = !self.bounds.contains(at);
         let rules = self.setup.start;
         let control = &mut self.state.control[slot];
         if now < rules.go_tick() && !control.jump_start && StartRules::is_jump_start(input) {
@@ -531,9 +537,12 @@ impl Sim {
             control.penalise(now, rules.jump_start_penalty_ticks, race_control::HoldReason::JumpStart);
             events.push(RaceEvent::JumpStart { slot: slot as u8 });
         }
-        if control.count_respawn(input) && !control.held(now) {
+        if (control.count_respawn(input) || lost) && !control.held(now) {
             if let Some(pose) = self.respawn_pose(slot) {
                 self.state.cars[slot].respawn(&self.models[slot], pose, &mut self.state.physics);
+                // A bot starts afresh from where it is put (its old waypoint may lie across
+                // the infield, behind another stretch's rails).
+                self.state.bots[slot] = BotState::after_respawn();
                 let control = &mut self.state.control[slot];
                 control.respawns = control.respawns.saturating_add(1);
                 control.penalise(now, race_control::RESPAWN_COST_TICKS, race_control::HoldReason::Respawn);
@@ -622,6 +631,19 @@ impl Sim {
         } else {
             Vec3::Z
         }
+    }
+
+    /// For tests of what a car hits: puts the car in `slot` on the ground under `at`, facing
+    /// `heading` (horizontal), moving forward at `speed` (m/s). No race does this (a peer that
+    /// did would desync), so it is hidden from the API.
+    #[doc(hidden)]
+    pub fn launch_car(&mut self, slot: u8, at: Vec3, heading: Vec3, speed: f32) -> Option<()> {
+        let car = self.state.cars.get(slot as usize)?.body;
+        let pose = respawn::find_spot(&self.state.physics, at, heading, &[], car)?;
+        self.state.cars[slot as usize].respawn(&self.models[slot as usize], pose, &mut self.state.physics);
+        let body = self.state.physics.world.bodies.get_mut(car)?;
+        body.set_linvel(pose.rotation * Vec3::Z * speed, true);
+        Some(())
     }
 
     /// Where the car in `slot` should go, for HUD hints (never fed back to a sim): its next gate,
@@ -810,6 +832,7 @@ impl Sim {
         let mut sim = Sim {
             fingerprint: self.fingerprint,
             bot_line: self.bot_line.clone(),
+            bounds: self.bounds,
             setup: self.setup.clone(),
             surfaces: self.surfaces.clone(),
             models: self.models.clone(),

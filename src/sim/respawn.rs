@@ -21,6 +21,48 @@ pub const OFF_TRACK: f32 = 9.0;
 const PROBE_ABOVE: f32 = 20.0;
 const PROBE_DEPTH: f32 = 60.0;
 
+/// How far below the lowest terrain (m) a car is out of the world.
+pub const BELOW_WORLD: f32 = 2.0;
+/// How far past the terrain's edge (m, over the ground) a car is out of the world.
+pub const PAST_EDGE: f32 = 2.0;
+
+/// The box of the static terrain: a car outside it (by [`PAST_EDGE`] over the ground or
+/// [`BELOW_WORLD`] under it) has left the world and is put back by the sim. Built from the
+/// colliders' boxes, whose min and max do not depend on the order they are read in.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct WorldBounds {
+    min: Vec3,
+    max: Vec3,
+}
+
+impl WorldBounds {
+    /// The box around every static collider of `physics` (a world without one has none, and
+    /// holds everything).
+    pub fn of(physics: &Physics) -> WorldBounds {
+        let mut bounds = WorldBounds {
+            min: Vec3::splat(f32::INFINITY),
+            max: Vec3::splat(f32::NEG_INFINITY),
+        };
+        for (_, c) in physics.world.colliders.iter().filter(|(_, c)| c.parent().is_none()) {
+            let aabb = c.compute_aabb();
+            bounds.min = bounds.min.min(aabb.mins);
+            bounds.max = bounds.max.max(aabb.maxs);
+        }
+        if bounds.min.x > bounds.max.x {
+            bounds.min = Vec3::splat(f32::NEG_INFINITY);
+            bounds.max = Vec3::splat(f32::INFINITY);
+        }
+        bounds
+    }
+
+    /// Whether `at` is in the world: over the terrain's box (or within [`PAST_EDGE`] of it) and
+    /// no more than [`BELOW_WORLD`] under it. Above it is the sky, which a jump may reach.
+    pub fn contains(&self, at: Vec3) -> bool {
+        let over = |v: f32, lo: f32, hi: f32| v >= lo - PAST_EDGE && v <= hi + PAST_EDGE;
+        over(at.x, self.min.x, self.max.x) && over(at.z, self.min.z, self.max.z) && at.y >= self.min.y - BELOW_WORLD
+    }
+}
+
 /// A respawn spot: the ground point under the car's centre and its orientation.
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub struct Pose {

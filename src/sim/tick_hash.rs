@@ -47,10 +47,12 @@ pub fn feed_car(h: &mut StreamHasher, car: &CarState, bot: &BotState) {
         recover_ticks,
         shift_cooldown,
         upside_ticks,
+        backouts,
     } = bot;
     for v in [waypoint, stuck_ticks, recover_ticks, shift_cooldown, upside_ticks] {
         h.array(&v.to_le_bytes());
     }
+    h.array(&[*backouts]);
 }
 
 /// Race progress of every car and the finish order.

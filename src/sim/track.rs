@@ -9,7 +9,7 @@ use rapier3d::prelude::{ColliderBuilder, RigidBodyBuilder};
 use serde::{Deserialize, Serialize};
 
 use crate::sim::physics::{collider_tag, Physics, ACTIVE_HOOKS};
-use crate::sim::scenery::{self, SceneryItem};
+use crate::sim::scenery::{self, Barrier, SceneryItem, BARRIER_FOOT};
 use crate::sim::surface::SurfaceTable;
 use crate::sim::validate::{finite_vec, in_range, len_between, name, SpecError};
 
@@ -67,10 +67,13 @@ pub struct TrackSpec {
     /// A stage from a start to a finish elsewhere, raced once (one lap), not a loop.
     #[serde(default)]
     pub point_to_point: bool,
-    /// Trackside scenery, drawn only: never serialized, so in no hash or fingerprint
+    /// Trackside scenery as drawn: never serialized, so in no hash or fingerprint
     /// (`sim::scenery`).
     #[serde(default, skip_serializing)]
     pub scenery: Vec<SceneryItem>,
+    /// The colliders of the solid scenery (guard rails, tyre stacks): part of the race.
+    #[serde(default)]
+    pub barriers: Vec<Barrier>,
 }
 
 fn default_gravity() -> [f32; 3] {
@@ -239,6 +242,7 @@ impl TrackSpec {
         }
         len_between("objects", self.objects.len(), 1, MAX_OBJECTS)?;
         scenery::validate(&self.scenery)?;
+        scenery::validate_barriers(&self.barriers)?;
         let known = |field: String, s: &str| -> Result<(), SpecError> {
             if surfaces.id(s).is_none() {
                 Err(SpecError::new(field, format!("unknown surface {s:?}")))
@@ -246,6 +250,9 @@ impl TrackSpec {
                 Ok(())
             }
         };
+        for (i, b) in self.barriers.iter().enumerate() {
+            known(format!("barriers[{i}].surface"), &b.surface)?;
+        }
         for (i, o) in self.objects.iter().enumerate() {
             let f = format!("objects[{i}]");
             finite_vec(&format!("{f}.position"), o.position, WORLD_LIMIT)?;
@@ -397,6 +404,20 @@ impl TrackSpec {
                     }
                 }
             }
+        }
+        for b in &self.barriers {
+            let Some(surface) = surfaces.id(&b.surface) else {
+                continue;
+            };
+            let [across, up, along] = b.size;
+            let height = up + BARRIER_FOOT;
+            let centre = Vec3::from(b.position) + Vec3::Y * (up - BARRIER_FOOT) * 0.5;
+            let pose = rapier3d::math::Pose::from_parts(centre, rotation_from_degrees([b.yaw, 0.0, 0.0]));
+            let builder = ColliderBuilder::cuboid(across * 0.5, height * 0.5, along * 0.5)
+                .position(pose)
+                .user_data(collider_tag::terrain(surface))
+                .active_hooks(ACTIVE_HOOKS);
+            physics.world.insert_collider(builder, None);
         }
         Ok(())
     }

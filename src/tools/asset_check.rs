@@ -61,8 +61,10 @@ pub struct TrackReport {
     pub grid: usize,
     /// Triangles of its meshes.
     pub triangles: usize,
-    /// Scenery items placed and generated (drawn only).
+    /// Scenery items placed and generated (as drawn).
     pub scenery: usize,
+    /// Barrier boxes of its rails and tyre walls (colliders).
+    pub barriers: usize,
     /// The bot's laps.
     pub bot: BotLaps,
 }
@@ -155,6 +157,7 @@ pub fn check_track(path: &Path, extra: Option<&Path>, car: &str, laps: u8) -> Re
         grid: track.grid.len(),
         triangles,
         scenery: track.scenery.len(),
+        barriers: track.barriers.len(),
         bot: bot_laps(&set, &track, &car, laps),
     })
 }

@@ -9,7 +9,10 @@ use lockrace::sim::{Driver, Sim};
 
 fn one_car(track: &str) -> Sim {
     let assets = Assets::embedded().unwrap();
-    let setup = assets.setup(track, &[("coupe", Driver::Human)], 1).unwrap();
+    let mut setup = assets.setup(track, &[("coupe", Driver::Human)], 1).unwrap();
+    // Gearbox tests on open ground: flat out from the grid, the car reaches the first bend's
+    // tyre wall before it has shown its gears.
+    setup.track.barriers.clear();
     Sim::new(&setup).unwrap()
 }
 
@@ -133,6 +136,8 @@ fn an_automatic_car_reaches_its_top_speed_on_a_long_straight() {
         strip.position = [48.5, -0.09, 1980.0];
         strip.rotation = [0.0, 0.0, 0.0];
         setup.track.objects = vec![setup.track.objects[0].clone(), strip];
+        // The straight only: the circuit's rails and tyre walls stand across it.
+        setup.track.barriers.clear();
         let mut sim = Sim::new(&setup).unwrap();
         let speeds = drive(&mut sim, FULL, 60 * 50);
         let (gear, kmh) = *speeds.last().unwrap();

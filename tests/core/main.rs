@@ -23,6 +23,7 @@ mod tick_hash;
 mod tower;
 mod tracks;
 mod tradeoff;
+mod world_edge;
 
 /// Every test thread's allocations pass through the meter (off unless a test asks).
 #[global_allocator]

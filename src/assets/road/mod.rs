@@ -4,7 +4,7 @@
 //! gates, the finish, the start grid and the checks of the whole (the road must not run into
 //! itself except over a bridge; a stage needs room behind its start). Generation runs in
 //! `assets` before the sim sees the track: the sim receives plain shapes, and the fingerprint
-//! covers what was generated (the scenery excepted: it is drawn only).
+//! covers what was generated (the drawn-only scenery excepted).
 //! May import: glam, libm, serde, sim::{track, validate, scenery}.
 
 pub mod centre;
@@ -15,7 +15,7 @@ pub mod spec;
 
 use glam::Vec3;
 
-use crate::sim::scenery::SceneryItem;
+use crate::sim::scenery::{Barrier, SceneryItem};
 use crate::sim::track::{Gate, GridSlot, TerrainObject};
 use crate::sim::validate::SpecError;
 use centre::Sample;
@@ -44,8 +44,10 @@ pub struct Generated {
     pub grid: Vec<GridSlot>,
     /// The bots' racing line.
     pub racing_line: Vec<[f32; 3]>,
-    /// The scenery rows' items (drawn only).
+    /// The scenery rows' items as drawn.
     pub scenery: Vec<SceneryItem>,
+    /// The colliders of the rows' solid items (rails, tyre walls), merged along each side.
+    pub barriers: Vec<Barrier>,
 }
 
 /// Facts about a generated road, for `lockrace track check`.
@@ -176,13 +178,15 @@ pub fn generate(road: &RoadSpec, known: &dyn Fn(&str) -> bool) -> Result<(Genera
         tightest_radius: tightest,
         highest: samples.iter().map(|s| s.centre.y).fold(0.0, f32::max),
     };
+    let (scenery, barriers) = scenery::lay_out(&layout, &road.scenery).map_err(within)?;
     let generated = Generated {
         objects: mesh::objects(&layout),
         checkpoints,
         finish: gate(finish),
         grid,
         racing_line: line::racing_line(&samples, road.closed),
-        scenery: scenery::lay_out(&layout, &road.scenery).map_err(within)?,
+        scenery,
+        barriers,
     };
     Ok((generated, info))
 }

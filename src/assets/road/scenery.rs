@@ -3,7 +3,9 @@
 //! ground there (down the embankment of a raised road). An item that would stand on another
 //! stretch of road (the far leg of a hairpin, a crossing) or by a bridge is left out. The
 //! scatter, a tree's turn and its size come from a hash of the row and the item's number, so
-//! every machine lays out the same scenery: it is drawn only, but pictures and tests compare it.
+//! every machine lays out the same scenery. A row of rails or tyre stacks also gives the boxes
+//! cars hit, merged along each side of the road (`sim::scenery::barriers_along`), as high as
+//! the road beside them demands.
 //! May import: glam, sim::{scenery, validate}, assets::road (its heading helper), assets::road::{centre, mesh, spec}.
 
 use glam::Vec3;
@@ -12,7 +14,7 @@ use super::centre::{self, Sample, STEP};
 use super::mesh::{Layout, EMBANKMENT_SLOPE};
 use super::spec::SceneryRow;
 use super::yaw_deg;
-use crate::sim::scenery::{SceneryItem, SceneryKind, MAX_SCENERY};
+use crate::sim::scenery::{barriers_along, Barrier, SceneryItem, SceneryKind, MAX_SCENERY};
 use crate::sim::validate::SpecError;
 
 /// How far from another stretch's outer edge an item must stand (m), at most: a crown's or a
@@ -36,11 +38,12 @@ fn unit(row: usize, item: u32, salt: u64) -> f32 {
     (z >> 40) as f32 / (1u64 << 24) as f32
 }
 
-/// Every row's items, in row order, or the first row that makes too many.
-pub fn lay_out(layout: &Layout<'_>, rows: &[SceneryRow]) -> Result<Vec<SceneryItem>, SpecError> {
+/// Every row's items, in row order, and the barriers of its solid ones (merged along each
+/// side), or the first row that makes too many.
+pub fn lay_out(layout: &Layout<'_>, rows: &[SceneryRow]) -> Result<(Vec<SceneryItem>, Vec<Barrier>), SpecError> {
     let samples = layout.samples;
     if rows.is_empty() || samples.len() < 2 {
-        return Ok(Vec::new());
+        return Ok((Vec::new(), Vec::new()));
     }
     let closed = layout.road.closed;
     let curvature = centre::smoothed_curvature(samples, closed, 3);
@@ -50,7 +53,10 @@ pub fn lay_out(layout: &Layout<'_>, rows: &[SceneryRow]) -> Result<Vec<SceneryIt
     let length = centre::length(samples, closed);
     let mut items = Vec::new();
     let mut places = 0usize;
+    let mut barriers = Vec::new();
     for (r, row) in rows.iter().enumerate() {
+        // This row's solid items so far on each side (left, right), with the road's height.
+        let mut sides: [Vec<(SceneryItem, f32)>; 2] = [Vec::new(), Vec::new()];
         let margin = CLEAR_OF_ROAD.min(row.offset * 0.5);
         let mut k = 0usize;
         let mut n = 0u32;
@@ -101,6 +107,18 @@ pub fn lay_out(layout: &Layout<'_>, rows: &[SceneryRow]) -> Result<Vec<SceneryIt
                     scale: scale.clamp(0.25, 4.0),
                     length: item_length,
                 });
+                if row.kind.solid() {
+                    let side = &mut sides[usize::from(!left)];
+                    let gap = side.last().map_or(0.0, |(i, _): &(SceneryItem, f32)| {
+                        (Vec3::from(i.position) - position).with_y(0.0).length()
+                    });
+                    // An item left out (on another stretch, by a bridge) ends the run.
+                    if gap > row.every * 1.5 + 0.5 {
+                        barriers.extend(barriers_along(side));
+                        side.clear();
+                    }
+                    side.push((*items.last().expect("just pushed"), top.y));
+                }
                 if items.len() > MAX_SCENERY {
                     return Err(SpecError::new(
                         format!("scenery[{r}]"),
@@ -110,8 +128,11 @@ pub fn lay_out(layout: &Layout<'_>, rows: &[SceneryRow]) -> Result<Vec<SceneryIt
             }
             s += row.every;
         }
+        for side in &sides {
+            barriers.extend(barriers_along(side));
+        }
     }
-    Ok(items)
+    Ok((items, barriers))
 }
 
 /// Whether `p` stands within `margin` of any stretch's outer edge (its own included: a row is

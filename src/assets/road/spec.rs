@@ -78,7 +78,8 @@ pub struct RoadSpec {
     /// Start-grid slots, two abreast and staggered, behind the start.
     #[serde(default = "default_grid")]
     pub grid: u8,
-    /// Rows of scenery beside the road (trees, tyre walls, barriers, boards), drawn only.
+    /// Rows of scenery beside the road (trees, tyre walls, barriers, boards); the tyre walls
+    /// and barriers are solid (see `sim::scenery`).
     #[serde(default)]
     pub scenery: Vec<SceneryRow>,
 }
