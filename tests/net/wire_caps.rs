@@ -165,3 +165,39 @@ fn every_length_prefix_at_its_maximum_is_refused_within_a_few_kilobytes() {
         report.join("\n")
     );
 }
+
+/// The largest roster the host sends (32 members, IPv6 addresses on the highest port, random
+/// digests and pair ids) fits a datagram inside a join code's channel, whose seal takes
+/// `DATA_OVERHEAD` of it; the host would otherwise fail to send it, and without a roster no
+/// election can be held.
+#[test]
+fn the_largest_roster_fits_a_sealed_datagram() {
+    use lockrace::net::messages::{MAX_PACKET, MAX_ROSTER, MAX_SLOTS};
+    use lockrace::net::secure::DATA_OVERHEAD;
+    let members = (0..MAX_ROSTER)
+        .map(|k| RosterMember {
+            addr: format!("[2001:db8:ffff:ffff:ffff:ffff:ffff:{k:x}]:65535")
+                .parse()
+                .unwrap(),
+            slot: Some((k % MAX_SLOTS) as u8),
+            token_digest: u64::MAX - k as u64,
+            pair_id: u32::MAX - k as u32,
+        })
+        .collect();
+    let roster = Packet {
+        session: u32::MAX,
+        message: Message::Roster(Roster {
+            race: u16::MAX,
+            members,
+            you: MAX_ROSTER as u8 - 1,
+            host_slot: Some(MAX_SLOTS as u8 - 1),
+        }),
+    };
+    let bytes = roster.encode().expect("within a datagram");
+    assert!(
+        bytes.len() <= MAX_PACKET - DATA_OVERHEAD,
+        "{} bytes, {} fit a sealed datagram",
+        bytes.len(),
+        MAX_PACKET - DATA_OVERHEAD
+    );
+}

@@ -59,7 +59,7 @@ pub(super) struct Migration {
     since: u64,
     last_sent: u64,
     /// Candidates heard: address -> (rank, when).
-    heard: BTreeMap<SocketAddr, ((u8, u8), u64)>,
+    pub(super) heard: BTreeMap<SocketAddr, ((u8, u8), u64)>,
     /// The candidate we wait for, and since when.
     waiting_for: Option<(SocketAddr, u64)>,
     /// Candidates that were elected but never announced themselves.
@@ -183,9 +183,10 @@ impl JoinerRole {
     /// Packets to a peer from another member: candidacies and a new host's announcement.
     pub(super) fn on_other(&mut self, sh: &mut Shared, now: u64, from: SocketAddr, packet: Packet) -> bool {
         let timeout = sh.config.timeout_ms;
-        let member = self.roster.iter().any(|m| m.addr == from);
-        // With the id only this pair knows: no third member passes for the sender.
-        let ours = packet.session == sh.header(self.id_with(from));
+        // Another member (never ourselves: a packet "from" our own address is a forgery), with
+        // the id only this pair knows, so no third member passes for the sender.
+        let member = self.me != Some(from) && self.roster.iter().any(|m| m.addr == from && m.pair_id != 0);
+        let ours = packet.session == self.id_with(from);
         if !sh.config.migrate || !self.welcomed || !ours || !member {
             return false;
         }
@@ -310,8 +311,10 @@ impl Member {
             pair_id,
         } = *member;
         Member {
-            // Unknown here: a Join from there is a restarted process.
-            incarnation: 0,
+            // Unknown here: a Join from there is a restarted process. Not 0, which anyone could
+            // send to pass for this member (a Join of a known incarnation counts as hearing
+            // from it): the pair's id, which only the member knows and never sends as one.
+            incarnation: pair_id,
             addr,
             slot,
             last_heard: now,

@@ -700,6 +700,7 @@ fn test_pair_id(addr: SocketAddr) -> u32 {
 /// A joiner in the middle of a race whose host went silent: welcomed in `slot`, with a roster of
 /// `members` (address, slot), and nothing heard from the host since `since`.
 fn joiner_in_a_race(slot: u8, members: &[(SocketAddr, Option<u8>)], since: u64) -> Session {
+    let me_slot = slot;
     let mut joiner = Session::join(SessionConfig::default(), addr(1), "me", "coupe", false);
     let Role::Joiner(p) = &mut joiner.role else {
         panic!("a joiner")
@@ -715,7 +716,8 @@ fn joiner_in_a_race(slot: u8, members: &[(SocketAddr, Option<u8>)], since: u64) 
             addr,
             slot,
             token_digest: 0,
-            pair_id: test_pair_id(addr),
+            // As a host's roster has it: no pair with oneself.
+            pair_id: if slot == Some(me_slot) { 0 } else { test_pair_id(addr) },
         })
         .collect();
     p.me = members.iter().find(|(_, s)| *s == Some(slot)).map(|(a, _)| *a);
@@ -749,5 +751,105 @@ fn regression_a_candidacy_is_ranked_by_the_rosters_slot_not_the_one_it_claims() 
     assert!(
         joiner.is_host(),
         "slot 1 must win against the member the roster has in slot 3"
+    );
+}
+
+/// Drives `joiner_in_a_race`'s joiner through an election it wins alone against `members`'
+/// silence (they are all in its roster, none sends a candidacy): it becomes the host.
+fn elected_alone(slot: u8, members: &[(SocketAddr, Option<u8>)]) -> (Session, u64) {
+    let mut joiner = joiner_in_a_race(slot, members, 0);
+    let timeout = SessionConfig::default().timeout_ms;
+    let mut now = timeout + 1;
+    while !joiner.is_host() && now < timeout + 4 * MIGRATE_SETTLE_MS {
+        // A majority hears each other: the others' candidacies, ranked below ours.
+        let others: Vec<(SocketAddr, Vec<u8>)> = members
+            .iter()
+            .filter(|(_, s)| *s != Some(slot))
+            .map(|(a, s)| {
+                let claim = Packet {
+                    session: test_pair_id(*a),
+                    message: Message::Migrate(Migrate {
+                        race: 0,
+                        slot: *s,
+                        in_sync: false,
+                        tick: 0,
+                    }),
+                };
+                (*a, claim.encode().unwrap())
+            })
+            .collect();
+        joiner.poll(now, &others);
+        now += 50;
+    }
+    assert!(joiner.is_host(), "slot {slot} took over");
+    (joiner, now)
+}
+
+#[test]
+fn regression_a_packet_from_our_own_address_speaks_for_no_member() {
+    // Issue 41 review: our own roster entry has no pair id (0), which read as "the session
+    // id": a NewHost forged with our own address as its source made us follow ourselves, and a
+    // candidacy from it voted for us a second time.
+    let (me, other) = (addr(5), addr(6));
+    let mut joiner = joiner_in_a_race(1, &[(me, Some(1)), (other, Some(2))], 0);
+    let session = SessionConfig::default().session_id;
+    let forged = |message| Packet { session, message }.encode().unwrap();
+    let timeout = SessionConfig::default().timeout_ms;
+    let new_host = forged(Message::NewHost(NewHost { race: 0, tick: 0 }));
+    let vote = forged(Message::Migrate(Migrate {
+        race: 0,
+        slot: Some(1),
+        in_sync: true,
+        tick: 0,
+    }));
+    joiner.poll(timeout + 1, &[(me, new_host), (me, vote)]);
+    let Role::Joiner(p) = &joiner.role else {
+        panic!("a joiner")
+    };
+    assert_eq!(p.host, addr(1), "followed a NewHost from its own address");
+    assert!(
+        p.migration.as_ref().is_none_or(|m| m.heard.is_empty()),
+        "counted a candidacy from its own address"
+    );
+}
+
+#[test]
+fn regression_a_taken_over_member_is_not_kept_alive_by_a_join_of_incarnation_zero() {
+    // Issue 41 review: a new host knew no incarnation of the members it took over and
+    // recorded 0, so a Join "from" one of them with incarnation 0 (any insider can send it,
+    // spoofing the address) counted as hearing from it: a silent member was never parked and
+    // kept the cut-off host's quorum.
+    let (me, gone) = (addr(5), addr(6));
+    let (mut host, mut now) = elected_alone(1, &[(me, Some(1)), (gone, Some(2)), (addr(7), Some(3))]);
+    let heard = |host: &Session| match &host.role {
+        Role::Host(h) => h.peers.iter().find(|p| p.addr == gone).map(|p| p.last_heard),
+        Role::Joiner(_) => None,
+    };
+    let before = heard(&host).expect("the silent member is one of the new host's peers");
+    let mut join = Join {
+        program: SessionConfig::default().program,
+        assets: 0,
+        nick: "me".into(),
+        car: "coupe".into(),
+        spectate: false,
+        rejoin: None,
+        incarnation: 0,
+        cookie: [0; crate::net::messages::COOKIE],
+    };
+    for _ in 0..20 {
+        now += 100;
+        join.cookie = [0; crate::net::messages::COOKIE];
+        let bytes = Packet {
+            session: 0,
+            message: Message::Join(join.clone()),
+        }
+        .encode()
+        .unwrap();
+        host.poll(now, &[(gone, bytes)]);
+    }
+    assert_eq!(
+        heard(&host),
+        Some(before),
+        "a forged Join counted as hearing from the member"
     );
 }
