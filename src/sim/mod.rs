@@ -547,6 +547,10 @@ impl Sim {
                 control.respawns = control.respawns.saturating_add(1);
                 control.penalise(now, race_control::RESPAWN_COST_TICKS, race_control::HoldReason::Respawn);
                 events.push(RaceEvent::Respawned { slot: slot as u8 });
+            } else {
+                // Every spot taken: a button still held counts again (a bot that gave up holds
+                // it until it is put back).
+                self.state.control[slot].respawn_held = 0;
             }
         }
     }
@@ -575,8 +579,8 @@ impl Sim {
     /// Where a respawn puts the car in `slot`: on the ground at the last gate it passed (its
     /// grid slot before the first), facing along the track (the racing line there, or toward
     /// the next gate on a random-order track), at the first spot across the gate with no
-    /// other car within [`respawn::CLEARANCE`]. `None` when every spot is taken (the hold is
-    /// then retried next press).
+    /// other car within [`respawn::CLEARANCE`]. `None` when every spot is taken (a held
+    /// button then counts its hold again).
     fn respawn_pose(&self, slot: usize) -> Option<respawn::Pose> {
         let track = &self.setup.track;
         let grid = &track.grid[slot];

@@ -383,3 +383,44 @@ fn start_rules_past_their_bounds_are_refused_by_the_sim() {
         assert!(err.to_string().contains("start."), "{err}");
     }
 }
+
+/// Issue 45 review: a respawn press whose hold completed while every spot across the gate was
+/// taken was spent, so a held button (a bot that gave up holds it until it is put back) never
+/// respawned the car. Now the hold counts again, and the car goes once a spot is free.
+#[test]
+fn a_held_respawn_button_waits_for_a_free_spot() {
+    let mut sim = race("circuit", &[Driver::Human; 4], StartRules::NONE);
+    step(&mut sim, vec![PlayerInput::default(); 4]);
+    let grid = &sim.setup().track.grid[3];
+    let spot = Vec3::from(grid.position);
+    let yaw = grid.yaw_deg.to_radians();
+    let heading = Vec3::new(yaw.sin(), 0.0, yaw.cos());
+    let left = Vec3::Y.cross(heading);
+    // Three cars across car 3's grid spot cover every respawn offset; car 3 is 40 m ahead.
+    for (slot, across) in [(0u8, 0.0f32), (1, 5.0), (2, -5.0)] {
+        sim.launch_car(slot, spot + left * across, heading, 0.0).unwrap();
+    }
+    sim.launch_car(3, spot + heading * 40.0, heading, 0.0).unwrap();
+    let press = PlayerInput {
+        buttons: BUTTON_AUTO | BUTTON_RESPAWN,
+        ..PlayerInput::default()
+    };
+    let still = PlayerInput {
+        brake: 255,
+        ..PlayerInput::default()
+    };
+    let mut events = Vec::new();
+    for _ in 0..2 * RESPAWN_HOLD_TICKS {
+        events.extend(step(&mut sim, vec![still, still, still, press]));
+    }
+    assert!(events.is_empty(), "respawned onto a taken spot: {events:?}");
+    // Car 1 drives off; the button is still held.
+    sim.launch_car(1, spot + heading * 80.0, heading, 0.0).unwrap();
+    for _ in 0..2 * RESPAWN_HOLD_TICKS {
+        events.extend(step(&mut sim, vec![still, still, still, press]));
+    }
+    assert!(
+        events.contains(&RaceEvent::Respawned { slot: 3 }),
+        "a held button never respawned the car once a spot was free: {events:?}"
+    );
+}

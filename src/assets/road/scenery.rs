@@ -73,7 +73,14 @@ pub fn lay_out(layout: &Layout<'_>, rows: &[SceneryRow]) -> Result<(Vec<SceneryI
                 n += 1;
                 let bend = row.outside_of_bends <= 0.0
                     || (curvature[k].abs() * row.outside_of_bends > 1.0 && (curvature[k] > 0.0) != left);
-                if !along || !bend || !row.side.covers(left) {
+                if !row.side.covers(left) {
+                    continue;
+                }
+                // A place left out (off the row's span, by a bridge, not on a bend's outside,
+                // on another stretch) ends the side's run of solid items: no box spans it.
+                let side = usize::from(!left);
+                if !along || !bend {
+                    barriers.extend(barriers_along(&std::mem::take(&mut sides[side])));
                     continue;
                 }
                 let edge = if left { outer[k].0 } else { outer[k].1 };
@@ -90,6 +97,7 @@ pub fn lay_out(layout: &Layout<'_>, rows: &[SceneryRow]) -> Result<(Vec<SceneryI
                     ));
                 }
                 if on_other_road(samples, &outer, position, margin) {
+                    barriers.extend(barriers_along(&std::mem::take(&mut sides[side])));
                     continue;
                 }
                 let (yaw, scale, item_length) = match row.kind {
@@ -108,16 +116,9 @@ pub fn lay_out(layout: &Layout<'_>, rows: &[SceneryRow]) -> Result<(Vec<SceneryI
                     length: item_length,
                 });
                 if row.kind.solid() {
-                    let side = &mut sides[usize::from(!left)];
-                    let gap = side.last().map_or(0.0, |(i, _): &(SceneryItem, f32)| {
-                        (Vec3::from(i.position) - position).with_y(0.0).length()
-                    });
-                    // An item left out (on another stretch, by a bridge) ends the run.
-                    if gap > row.every * 1.5 + 0.5 {
-                        barriers.extend(barriers_along(side));
-                        side.clear();
-                    }
-                    side.push((*items.last().expect("just pushed"), top.y));
+                    // Consecutive places of a side, however far apart the outside of a tight
+                    // bend puts them, are one run: its boxes leave no hole between them.
+                    sides[side].push((*items.last().expect("just pushed"), top.y));
                 }
                 if items.len() > MAX_SCENERY {
                     return Err(SpecError::new(
@@ -194,6 +195,40 @@ mod tests {
             assert!(d >= edge + 8.0 - 0.5, "{item:?} is {d} m from the centre line");
             assert_eq!(item.position[1], 0.0, "{item:?} floats");
             assert!((0.8..=1.2).contains(&item.scale), "{item:?}");
+        }
+    }
+
+    /// Issue 45 review: a rail far out on the outside of a bend has its places further apart
+    /// than the row's spacing (they are spaced along the centre line); its run was cut at each
+    /// one, leaving holes wider than a car between one-rail boxes.
+    #[test]
+    fn a_rail_far_out_round_a_bend_has_no_hole() {
+        for side in [Side::Left, Side::Right] {
+            let mut road = square(true);
+            road.scenery = vec![SceneryRow {
+                side,
+                ..row(SceneryKind::Barrier, 40.0, 4.0)
+            }];
+            let (generated, _) = generate(&road, &|_| true).unwrap();
+            let items = &generated.scenery;
+            assert!(items.len() > 20, "{} rails", items.len());
+            let widest = items
+                .windows(2)
+                .map(|w| Vec3::from(w[0].position).distance(Vec3::from(w[1].position)))
+                .fold(0.0, f32::max);
+            for w in items.windows(2) {
+                let mid = (Vec3::from(w[0].position) + Vec3::from(w[1].position)) * 0.5;
+                let covered = generated.barriers.iter().any(|b| {
+                    let yaw = b.yaw * core::f32::consts::PI / 180.0;
+                    let along = Vec3::new(libm::sinf(yaw), 0.0, libm::cosf(yaw));
+                    let d = (mid - Vec3::from(b.position)).with_y(0.0);
+                    d.dot(along).abs() <= b.size[2] * 0.5 && d.cross(along).y.abs() <= 0.6
+                });
+                assert!(
+                    covered,
+                    "{side:?}: no box between the rails at {mid} ({widest:.1} m apart at most)"
+                );
+            }
         }
     }
 
