@@ -140,6 +140,7 @@ pub fn play(options: PlayOptions) -> Result<PlayReport, WindowError> {
         screen_since: (ShotWhen::Menu, Instant::now()),
         wrong_way: hud::Lasting::default(),
         wrong_way_shown: false,
+        stuck: hud::Lasting::default(),
         telemetry,
         saved_recording: None,
         trial: None,
@@ -223,6 +224,8 @@ struct App {
     /// How long the followed car has driven against the track, and whether to warn.
     wrong_way: hud::Lasting,
     wrong_way_shown: bool,
+    /// How long our own car has been stuck (the reset hint comes after a while).
+    stuck: hud::Lasting,
     /// The recording last saved (each game publishes one).
     saved_recording: Option<Arc<Vec<u8>>>,
     /// The time trial under way (its ghost), if the game is one.
@@ -538,6 +541,17 @@ impl App {
             }
             let against = race.hud.as_ref().is_some_and(|h| h.against_track);
             self.wrong_way_shown = self.wrong_way.update(latest.view.tick, against, hud::WRONG_WAY_TICKS);
+            let stuck = race.hud.as_ref().is_some_and(|h| h.stuck && h.follow.1);
+            if self.stuck.update(latest.view.tick, stuck, hud::STUCK_HINT_TICKS) {
+                let keys = self
+                    .ui
+                    .settings
+                    .bindings
+                    .keys_of(crate::client::controls::Action::Respawn);
+                if let Some(h) = race.hud.as_mut() {
+                    h.reset_hint = Some(hud::reset_hint(keys));
+                }
+            }
             self.report.cars = s.cars.len();
             race.scene = Some((s, camera));
         }

@@ -21,6 +21,10 @@ use crate::sim::view::RaceView;
 const WRONG_WAY_SPEED: f32 = 3.0;
 /// ... once it has lasted this long (ticks).
 pub const WRONG_WAY_TICKS: u32 = TICK_HZ;
+/// How long a car must be stuck (see [`HudData::stuck`]) before the HUD says how to reset it.
+pub const STUCK_HINT_TICKS: u32 = 3 * TICK_HZ;
+/// Slower than this (m/s) a car off the track is going nowhere.
+const CRAWLING: f32 = 2.0;
 /// "GO" stays up this long after the lights (ticks).
 const GO_SHOWN_TICKS: u32 = TICK_HZ;
 
@@ -82,6 +86,12 @@ pub struct HudData {
     pub respawn_press: f32,
     /// Driving against the track's direction now (see [`Lasting`] for the warning).
     pub against_track: bool,
+    /// Going nowhere now: on its side or roof, or crawling off the track (anywhere on a
+    /// random-order track); see [`Lasting`] for the hint.
+    pub stuck: bool,
+    /// The hint to reset the car, once it has been stuck a while (set by the window, which
+    /// knows the key).
+    pub reset_hint: Option<String>,
     /// Where the next gate is, relative to the car's heading (rad, positive to the right), when
     /// the car needs a pointer: off the track, or on a random-order track.
     pub arrow: Option<f32>,
@@ -189,6 +199,12 @@ impl HudData {
                 && !race.finished
                 && flat_velocity.dot(g.direction) < -WRONG_WAY_SPEED
         });
+        let stuck = is_stuck(
+            (car.rotation * Vec3::Y).y,
+            car.speed,
+            guide.is_some_and(|g| g.off_track) || view.race.order == CheckpointOrder::Random,
+        ) && !race.finished
+            && hold.is_none();
         let arrow = guide.and_then(|g| {
             let lost = g.off_track || against_track || view.race.order == CheckpointOrder::Random;
             let to = g.next_gate - car.position;
@@ -247,8 +263,31 @@ impl HudData {
             jump_start: control.jump_start,
             respawn_press: f32::from(control.respawn_held.min(RESPAWN_HOLD_TICKS)) / f32::from(RESPAWN_HOLD_TICKS),
             against_track,
+            stuck,
+            reset_hint: None,
             arrow,
         })
+    }
+}
+
+/// Whether a car is going nowhere: on its side or roof (`up_y`, its up axis's height), or
+/// crawling (`speed`, m/s) where it may not be (`astray`: off the track).
+fn is_stuck(up_y: f32, speed: f32, astray: bool) -> bool {
+    up_y < 0.3 || (astray && speed.abs() < CRAWLING)
+}
+
+/// The hint a stuck car's player sees, naming the first key bound to the respawn (winit's
+/// names read as a keycap: `KeyR` as R, `Digit1` as 1).
+pub fn reset_hint(keys: &[String]) -> String {
+    match keys.first() {
+        Some(key) => {
+            let cap = key
+                .strip_prefix("Key")
+                .or_else(|| key.strip_prefix("Digit"))
+                .unwrap_or(key);
+            format!("Stuck? Hold {cap} to reset the car")
+        }
+        None => "Stuck? Bind a key to \"respawn\" in the settings to reset the car".into(),
     }
 }
 
@@ -432,6 +471,15 @@ fn race_control(painter: &egui::Painter, screen: egui::Rect, hud: &HudData, wron
             "respawning...",
             FontId::proportional(16.0),
             Color32::WHITE,
+        );
+    }
+    if let (Some(hint), None, true) = (&hud.reset_hint, hud.hold, hud.respawn_press == 0.0) {
+        banner(
+            painter,
+            Pos2::new(screen.center().x, screen.top() + screen.height() * 0.62),
+            hint,
+            24.0,
+            Color32::from_rgb(255, 200, 0),
         );
     }
     if wrong_way {
@@ -723,5 +771,21 @@ mod tests {
         assert_eq!(gear_label(-1), "R");
         assert_eq!(gear_label(0), "N");
         assert_eq!(gear_label(4), "4");
+    }
+
+    #[test]
+    fn a_car_on_its_roof_or_crawling_off_the_track_is_stuck_and_told_its_key() {
+        assert!(is_stuck(-0.9, 0.0, false), "on its roof");
+        assert!(is_stuck(0.1, 12.0, false), "on its side, sliding");
+        assert!(is_stuck(1.0, 0.5, true), "crawling off the track");
+        assert!(!is_stuck(1.0, 0.5, false), "waiting on the track");
+        assert!(!is_stuck(1.0, 15.0, true), "driving back across the grass");
+        let keys = |k: &[&str]| k.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        assert_eq!(
+            reset_hint(&keys(&["Backspace", "Enter"])),
+            "Stuck? Hold Backspace to reset the car"
+        );
+        assert_eq!(reset_hint(&keys(&["KeyR"])), "Stuck? Hold R to reset the car");
+        assert!(reset_hint(&[]).contains("settings"));
     }
 }
