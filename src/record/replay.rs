@@ -93,6 +93,14 @@ pub enum ReplayError {
     /// The body does not decode or is inconsistent.
     #[error("replay body is malformed: {0}")]
     Body(String),
+    /// A tick past the replay's end was asked for.
+    #[error("tick {tick} is past the end of the replay, which has {ticks} ticks")]
+    PastEnd {
+        /// The tick asked for.
+        tick: u32,
+        /// The replay's ticks.
+        ticks: u32,
+    },
     /// The replay was recorded with other assets.
     #[error("replay was recorded with assets {recorded}, these are {local}")]
     Assets {
@@ -616,10 +624,7 @@ pub fn sim_at(bytes: &[u8], assets: &Assets, tick: u32) -> Result<Sim, ReplayErr
     let body = parse(bytes)?;
     let h = &body.header;
     if tick > h.ticks {
-        return Err(ReplayError::Body(format!(
-            "tick {tick} is past the replay's {} ticks",
-            h.ticks
-        )));
+        return Err(ReplayError::PastEnd { tick, ticks: h.ticks });
     }
     let (_, mut sim) = race_of(&body, assets)?;
     for frame in Frames::of(&body).take(tick as usize) {

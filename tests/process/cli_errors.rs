@@ -51,6 +51,7 @@ fn every_reachable_cli_error_says_each_thing_once() {
     let busy = std::net::UdpSocket::bind(("127.0.0.1", free_port())).unwrap();
     let busy_port = busy.local_addr().unwrap().port().to_string();
     let path = |p: &PathBuf| p.display().to_string();
+    let golden_replay = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/golden/replays/arena.lrr");
     let cases: Vec<Vec<String>> = vec![
         vec![
             "sim".into(),
@@ -91,6 +92,13 @@ fn every_reachable_cli_error_says_each_thing_once() {
             "check".into(),
             path(&broken_assets.join("cars/broken.ron")),
         ],
+        vec![
+            "replay".into(),
+            "hash".into(),
+            "--tick".into(),
+            "999999".into(),
+            path(&golden_replay),
+        ],
     ];
     let mut seen = Vec::new();
     for args in &cases {
@@ -113,6 +121,8 @@ fn every_reachable_cli_error_says_each_thing_once() {
         (8, "garbage.lrr"),
         (10, "network"),
         (12, "ticket.json"),
+        // Issue 41, item 7: it said "replay body is malformed".
+        (15, "past the end of the replay"),
     ] {
         assert!(seen[k].contains(must), "{:?}: {}", cases[k], seen[k]);
     }

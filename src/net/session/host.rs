@@ -790,6 +790,34 @@ impl HostRole {
         (hashes, tick_hashes)
     }
 
+    /// A plain Join to a host with a join code (which takes only its channels' datagrams): an
+    /// unknown sender is told it needs the code, in a plain `Refuse` echoing its Join's id,
+    /// within the same limits as [`HostRole::other_version`]'s answers and never larger than
+    /// the Join (so a spoofed one is not amplified). Without it a joiner that forgot the code
+    /// only heard nothing for ten seconds.
+    pub(super) fn plain_join(&mut self, sh: &mut Shared, now: u64, from: SocketAddr, bytes: &[u8]) {
+        let Ok(Packet {
+            session: echo,
+            message: Message::Join(_),
+        }) = Packet::decode(bytes)
+        else {
+            return;
+        };
+        if self.peers.iter().any(|p| p.addr == from && !p.gone) {
+            return;
+        }
+        let refuse = Packet {
+            session: echo,
+            message: Message::Refuse(Refuse {
+                reason: NEEDS_A_CODE.into(),
+            }),
+        };
+        let Some(out) = refuse.encode() else { return };
+        if out.len() <= bytes.len() && self.refusals.allow(now, from.ip()) {
+            sh.send_raw(from, out);
+        }
+    }
+
     /// A packet of another protocol version. An unknown sender gets a refusal in a frozen form
     /// every version can read: the header (echoing the id the datagram's header carried), then
     /// `REFUSE:` and a text, cut to fit: the answer is never larger than the datagram (a spoofed

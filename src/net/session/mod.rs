@@ -35,7 +35,7 @@ use crate::net::messages::{
     Car, Chat, ChatRelay, Cookie, Frames, Inputs, Join, Lobby, Migrate, NewHost, Nick, PairKeys, Ping, Pong, Ready,
     Refuse, ResyncRequest, Roster, RosterMember, SnapshotAck, SnapshotChunk, Start, Welcome,
 };
-use crate::net::secure::{AuthStats, Inbound, Secure, DATA_OVERHEAD};
+use crate::net::secure::{AuthStats, Inbound, Reject, Secure, DATA_OVERHEAD};
 use crate::sim::hash::hash_bytes;
 use crate::sim::input::{FrameInputs, PlayerInput};
 use crate::sim::race::RaceType;
@@ -100,6 +100,8 @@ const ROSTER_MS: u64 = 1000;
 const ROSTER_BURST_MS: u64 = 2000;
 /// Joins from new addresses the host handles per second.
 const JOINS_PER_S: u32 = 16;
+/// What a host with a join code answers a plain Join (see `HostRole::plain_join`).
+const NEEDS_A_CODE: &str = "this race needs a join code (--code)";
 /// Most peers (players and spectators) a host keeps at once.
 const MAX_PEERS: usize = 64;
 /// Addresses the host remembers having removed (their Joins are refused).
@@ -475,8 +477,11 @@ impl Session {
                     &opened
                 }
                 Inbound::Handshake => return,
-                Inbound::Dropped(_) => {
+                Inbound::Dropped(reason) => {
                     sh.stats.packets_rejected += 1;
+                    if let (Reject::Unauthenticated, Role::Host(h)) = (reason, &mut self.role) {
+                        h.plain_join(sh, now, from, bytes);
+                    }
                     return;
                 }
             },

@@ -455,3 +455,50 @@ fn regression_a_process_restarted_on_the_same_address_keeps_its_new_channel() {
     assert!(ends[1].1.ticket().is_some(), "the restarted process was never welcomed");
     assert_eq!(ends[0].1.joined_players(), 1);
 }
+
+/// Issue 41, item 7: a joiner without the code that a host asks for heard nothing and gave up
+/// after ten seconds ("no answer"); now the host tells it, in a plain refusal no larger than
+/// its Join, at most once a second per address.
+#[test]
+fn regression_a_joiner_without_the_code_is_told_it_needs_one() {
+    let coded = SessionConfig {
+        join_code: Some("K7QM3P".into()),
+        ..SessionConfig::default()
+    };
+    let setup = SetupDesc {
+        track: "arena".into(),
+        laps: 1,
+        cars: vec![("coupe".into(), false); 2],
+        start: crate::net::messages::StartRules::NONE,
+    };
+    let mut host = Session::host(coded, setup, Some(0));
+    let mut joiner = Session::join(SessionConfig::default(), addr(1), "ann", "coupe", false);
+    let (mut to_host, mut to_joiner) = (Vec::new(), Vec::new());
+    let (mut asked, mut answered, mut events) = (Vec::new(), Vec::new(), Vec::new());
+    for now in (0..3000).step_by(10) {
+        let out = joiner.poll(now, &std::mem::take(&mut to_joiner));
+        events.extend(out.events);
+        for (_, bytes) in out.send {
+            asked.push(bytes.len());
+            to_host.push((addr(2), bytes));
+        }
+        for (_, bytes) in host.poll(now, &std::mem::take(&mut to_host)).send {
+            answered.push(bytes.len());
+            to_joiner.push((addr(1), bytes));
+        }
+    }
+    let told = events
+        .iter()
+        .any(|e| matches!(e, Event::Refused(RefuseReason::Host(r)) if r.contains("join code")));
+    assert!(told, "the joiner was not told it needs a code: {events:?}");
+    assert!(
+        !answered.is_empty() && answered.len() <= 3,
+        "{} answers in 3 s",
+        answered.len()
+    );
+    let smallest_ask = asked.iter().min().unwrap();
+    assert!(
+        answered.iter().all(|a| a <= smallest_ask),
+        "answers {answered:?} to Joins of {asked:?}"
+    );
+}
