@@ -147,36 +147,88 @@ fn running_sim() -> &'static Vec<u8> {
     })
 }
 
-/// A valid snapshot whose race state the bytes edit field by field (laps, checkpoints, each
-/// car's progress, the finish order): well-formed states the decoder accepts, which only
-/// [`Sim::restore`]'s checks stand between and the next step.
+/// A valid snapshot whose state the bytes edit field by field: the race (laps, checkpoints,
+/// each car's progress, the finish order), each car's controls, gear and engine, its wheels,
+/// the bots' timers, and the moving bodies' poses and velocities (any bits): well-formed
+/// states the decoder accepts, which only [`Sim::restore`]'s checks stand between and the
+/// next step.
 fn mutated_snapshot(data: &[u8]) -> Vec<u8> {
     let sim = Sim::restore(setup(), running_sim()).expect("a fresh snapshot restores");
     let mut u = arbitrary::Unstructured::new(data);
-    sim.snapshot_with_race(|race| {
-        let pick = |u: &mut arbitrary::Unstructured<'_>| u.int_in_range(0..=7u8).unwrap_or(7);
+    sim.snapshot_edited(|parts| {
         for _ in 0..8 {
-            match pick(&mut u) {
-                0 => race.laps = u.arbitrary().unwrap_or(0),
-                1 => race.checkpoints = u.arbitrary().unwrap_or(0),
-                2 => race.finish_order.push(u.arbitrary().unwrap_or(0)),
-                3 => race.over = !race.over,
-                n => {
-                    let i = u.int_in_range(0..=race.cars.len().saturating_sub(1)).unwrap_or(0);
-                    let Some(car) = race.cars.get_mut(i) else { continue };
-                    match n {
-                        4 => car.passed = u.arbitrary().unwrap_or(0),
-                        5 => car.laps = u.arbitrary().unwrap_or(0),
-                        6 => {
-                            car.finished = !car.finished;
-                            car.finish_tick = u.arbitrary().unwrap_or(0);
-                        }
-                        _ => car.progress_ticks.push(u.arbitrary().unwrap_or(0)),
-                    }
+            match u.int_in_range(0..=11u8).unwrap_or(11) {
+                n @ 0..=7 => edit_race(&mut u, parts.race, n),
+                8 => {
+                    let Some(car) = pick_mut(&mut u, parts.cars) else {
+                        continue;
+                    };
+                    car.gear = u.arbitrary().unwrap_or(0);
+                    car.engine_rpm = f32::from_bits(u.arbitrary().unwrap_or(0));
+                    car.clutch = f32::from_bits(u.arbitrary().unwrap_or(0));
+                }
+                9 => {
+                    let Some(car) = pick_mut(&mut u, parts.cars) else {
+                        continue;
+                    };
+                    let Some(wheel) = pick_mut(&mut u, &mut car.wheels) else {
+                        continue;
+                    };
+                    wheel.omega = f32::from_bits(u.arbitrary().unwrap_or(0));
+                    wheel.compression = f32::from_bits(u.arbitrary().unwrap_or(0));
+                    wheel.load = f32::from_bits(u.arbitrary().unwrap_or(0));
+                    wheel.surface = u.arbitrary().unwrap_or(0);
+                }
+                10 => {
+                    let Some(bot) = pick_mut(&mut u, parts.bots) else {
+                        continue;
+                    };
+                    bot.recover_ticks = u.arbitrary().unwrap_or(0);
+                    bot.shift_cooldown = u.arbitrary().unwrap_or(0);
+                    bot.waypoint = u.arbitrary().unwrap_or(0);
+                }
+                _ => {
+                    let Some(car) = pick_mut(&mut u, parts.cars) else {
+                        continue;
+                    };
+                    let Some(body) = parts.physics.world.bodies.get_mut(car.body) else {
+                        continue;
+                    };
+                    let mut f = || f32::from_bits(u.arbitrary().unwrap_or(0));
+                    body.set_translation(glam::Vec3::new(f(), f(), f()), true);
+                    body.set_linvel(glam::Vec3::new(f(), f(), f()), true);
                 }
             }
         }
     })
+}
+
+/// One of `items`, by the bytes.
+fn pick_mut<'a, T>(u: &mut arbitrary::Unstructured<'_>, items: &'a mut [T]) -> Option<&'a mut T> {
+    let i = u.int_in_range(0..=items.len().saturating_sub(1)).unwrap_or(0);
+    items.get_mut(i)
+}
+
+/// Edit `n` (0..=7) of a race state, by the bytes.
+fn edit_race(u: &mut arbitrary::Unstructured<'_>, race: &mut crate::sim::race::RaceState, n: u8) {
+    match n {
+        0 => race.laps = u.arbitrary().unwrap_or(0),
+        1 => race.checkpoints = u.arbitrary().unwrap_or(0),
+        2 => race.finish_order.push(u.arbitrary().unwrap_or(0)),
+        3 => race.over = !race.over,
+        n => {
+            let Some(car) = pick_mut(u, &mut race.cars) else { return };
+            match n {
+                4 => car.passed = u.arbitrary().unwrap_or(0),
+                5 => car.laps = u.arbitrary().unwrap_or(0),
+                6 => {
+                    car.finished = !car.finished;
+                    car.finish_tick = u.arbitrary().unwrap_or(0);
+                }
+                _ => car.progress_ticks.push(u.arbitrary().unwrap_or(0)),
+            }
+        }
+    }
 }
 
 /// A race of the fuzzing setup at its second canonical tick: the compact snapshot whose moving

@@ -130,6 +130,13 @@ impl BotState {
         }
     }
 
+    /// Whether a state from outside (a snapshot) holds timers a bot itself could have set: a
+    /// back-out or a gear change's wait no longer than their own (a hostile snapshot could
+    /// otherwise make a bot reverse for eighteen minutes).
+    pub fn is_sound(&self) -> bool {
+        self.recover_ticks <= RECOVER_TICKS && self.shift_cooldown <= SHIFT_COOLDOWN
+    }
+
     /// Picks the waypoint nearest to `position`.
     fn nearest(line: &[Vec3], position: Vec3) -> u16 {
         let mut best = (f32::INFINITY, 0u16);

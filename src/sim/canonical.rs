@@ -131,6 +131,46 @@ impl BlankWorld {
         self.moving
     }
 
+    /// Whether a whole-state snapshot's world is this race's: the same bodies (each of the same
+    /// kind) and colliders (each on the same body), the fixed ones where they were built with
+    /// the same extent, and every moving body finite and bounded (as a compact record must be).
+    /// Its contact caches and islands are its own: those only say how it got there.
+    pub fn same_world(&self, physics: &Physics) -> Result<(), String> {
+        let w = &physics.world;
+        if w.bodies.len() != self.bodies.len() || w.colliders.len() != self.colliders.len() {
+            return Err(format!(
+                "{} bodies and {} colliders, the race has {} and {}",
+                w.bodies.len(),
+                w.colliders.len(),
+                self.bodies.len(),
+                self.colliders.len()
+            ));
+        }
+        let bodies_match = self.bodies.iter().all(|(h, b)| {
+            w.bodies
+                .get(h)
+                .is_some_and(|o| o.body_type() == b.body_type() && (!b.is_fixed() || o.position() == b.position()))
+        });
+        let colliders_match = self.colliders.iter().all(|(h, c)| {
+            w.colliders.get(h).is_some_and(|o| {
+                let fixed = c
+                    .parent()
+                    .is_none_or(|p| self.bodies.get(p).is_some_and(|b| b.is_fixed()));
+                o.parent() == c.parent()
+                    && (!fixed || (o.position() == c.position() && o.compute_aabb() == c.compute_aabb()))
+            })
+        });
+        if !bodies_match || !colliders_match {
+            return Err("its world is not this race's: a body or collider differs from the one built".into());
+        }
+        match records(physics).iter().position(|r| !r.is_sound()) {
+            Some(i) => Err(format!(
+                "moving body {i}: a non-finite or out-of-range pose, velocity or sleep timer"
+            )),
+            None => Ok(()),
+        }
+    }
+
     /// The bodies as built (handles and kinds), for checking a snapshot's cars against.
     pub fn bodies(&self) -> &RigidBodySet {
         &self.bodies

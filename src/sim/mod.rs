@@ -31,7 +31,9 @@ pub mod respawn;
 pub mod scenery;
 pub mod setup;
 pub mod snapshot;
+mod state_check;
 pub mod surface;
+pub use state_check::StateParts;
 mod tick_hash;
 pub mod time;
 pub mod track;
@@ -796,28 +798,6 @@ impl Sim {
         )
     }
 
-    /// Test and fuzzing aid: a snapshot of this state with its race state edited by `edit`
-    /// (sealed like a real one), to check what [`Sim::restore`] makes of well-formed but
-    /// inconsistent states. Never called in a normal race.
-    #[doc(hidden)]
-    pub fn snapshot_with_race(&self, edit: impl FnOnce(&mut race::RaceState)) -> Vec<u8> {
-        // A deep copy through its own encoding (the physics world is not `Clone`).
-        let bytes = postcard::to_allocvec(&self.state).unwrap_or_default();
-        let Ok(mut state) = postcard::from_bytes::<SimState>(&bytes) else {
-            return Vec::new();
-        };
-        edit(&mut state.race);
-        let payload = postcard::to_allocvec(&state).unwrap_or_default();
-        snapshot::frame(
-            snapshot::Header {
-                tick: state.tick.0,
-                setup: self.fingerprint,
-                compact: false,
-            },
-            &payload,
-        )
-    }
-
     /// Restores a race from a snapshot taken of a race with the same setup. Continues
     /// bit-identically to the race the snapshot was taken from.
     pub fn restore(setup: &RaceSetup, bytes: &[u8]) -> Result<Sim, SnapshotError> {
@@ -855,46 +835,5 @@ impl Sim {
             sim.canonical = Some((header.tick, payload.to_vec()));
         }
         Ok(sim)
-    }
-
-    /// The state in a full snapshot's payload, checked against the setup it claims.
-    fn decode_state(&self, header: snapshot::Header, payload: &[u8]) -> Result<SimState, SnapshotError> {
-        let state: SimState = snapshot::decode_whole(payload)?;
-        if state.tick.0 != header.tick {
-            return Err(SnapshotError::Inconsistent(format!(
-                "header says tick {} but the state is at tick {}",
-                header.tick, state.tick.0
-            )));
-        }
-        self.check_parts(&state, &state.physics.world.bodies)?;
-        Ok(state)
-    }
-
-    /// Checks a decoded state against the setup: as many cars, bots, race records and race
-    /// controls as the setup has cars, a race state that fits the track and the tick, each
-    /// car's body a dynamic body of `bodies`, its controls in range and its wheels its model's.
-    fn check_parts(&self, state: &SimState, bodies: &rapier3d::prelude::RigidBodySet) -> Result<(), SnapshotError> {
-        let setup = &self.setup;
-        let n = setup.cars.len();
-        if state.cars.len() != n || state.bots.len() != n || state.race.cars.len() != n || state.control.len() != n {
-            return Err(SnapshotError::Inconsistent(format!(
-                "the setup has {n} cars, the state a different number"
-            )));
-        }
-        state
-            .race
-            .check(&setup.track, n, setup.laps, state.tick.0)
-            .map_err(SnapshotError::Inconsistent)?;
-        for (slot, (car, model)) in state.cars.iter().zip(&self.models).enumerate() {
-            let body_ok = bodies.get(car.body).is_some_and(|b| b.is_dynamic());
-            let controls = [car.steer, car.throttle, car.brake, car.handbrake, car.clutch];
-            let finite = controls.iter().all(|v| v.is_finite() && v.abs() <= 1.0) && car.engine_rpm.is_finite();
-            if !body_ok || !finite || car.wheels.len() != model.wheels.len() {
-                return Err(SnapshotError::Inconsistent(format!(
-                    "car {slot} does not match its spec"
-                )));
-            }
-        }
-        Ok(())
     }
 }

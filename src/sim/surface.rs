@@ -107,6 +107,11 @@ impl SurfaceSpec {
 
 impl SurfaceTable {
     /// The id of a named surface.
+    pub fn count(&self) -> usize {
+        self.names.len()
+    }
+
+    /// The id of the surface `name`, if there is one.
     pub fn id(&self, name: &str) -> Option<SurfaceId> {
         self.names.iter().position(|n| n == name).map(|i| i as SurfaceId)
     }

@@ -195,3 +195,76 @@ fn regression_a_snapshot_padded_after_its_state_is_refused() {
         assert!(refused.contains("after"), "tick {tick}: {refused}");
     }
 }
+
+/// Issue 41, item 5: a whole-state snapshot (any tick but a canonical one; a host's resync, a
+/// new host's, a keyframe) was trusted for its physics world entirely, and neither format
+/// checked wheels, gears or bots. Each edit below, sealed like a real snapshot, is refused.
+#[test]
+fn regression_a_whole_state_snapshot_is_checked_like_a_compact_one() {
+    use lockrace::sim::StateParts;
+    use rapier3d::prelude::ColliderBuilder;
+    let setup = common::bot_setup("circuit", 4, 3);
+    let sim = race_at("circuit", 4, CANONICAL_TICKS * 10 + 7);
+    assert!(
+        Sim::restore(&setup, &sim.snapshot_edited(|_| {})).is_ok(),
+        "untouched, it restores"
+    );
+    type Edit = Box<dyn Fn(StateParts<'_>)>;
+    let edits: Vec<(&str, Edit)> = vec![
+        (
+            "a wall across the road",
+            Box::new(|p: StateParts<'_>| {
+                p.physics
+                    .world
+                    .insert_collider(ColliderBuilder::cuboid(50.0, 5.0, 0.5), None);
+            }),
+        ),
+        (
+            "the ground moved",
+            Box::new(|p: StateParts<'_>| {
+                let (h, _) = p
+                    .physics
+                    .world
+                    .colliders
+                    .iter()
+                    .find(|(_, c)| c.parent().is_none())
+                    .unwrap();
+                let c = p.physics.world.colliders.get_mut(h).unwrap();
+                c.set_translation(c.translation() + glam::Vec3::Y * 3.0);
+            }),
+        ),
+        (
+            "a car 1e9 m away",
+            Box::new(|p: StateParts<'_>| {
+                let body = p.physics.world.bodies.get_mut(p.cars[1].body).unwrap();
+                body.set_translation(glam::Vec3::splat(1e9), true);
+            }),
+        ),
+        (
+            "a wheel spinning NaN",
+            Box::new(|p: StateParts<'_>| p.cars[0].wheels[2].omega = f32::NAN),
+        ),
+        (
+            "a wheel on no surface",
+            Box::new(|p: StateParts<'_>| p.cars[2].wheels[0].surface = 999),
+        ),
+        (
+            "a tyre load of 1e20 N",
+            Box::new(|p: StateParts<'_>| p.cars[3].wheels[1].load = 1e20),
+        ),
+        ("ninth gear", Box::new(|p: StateParts<'_>| p.cars[1].gear = 9)),
+        (
+            "an engine at 1e9 rpm",
+            Box::new(|p: StateParts<'_>| p.cars[0].engine_rpm = 1e9),
+        ),
+        (
+            "a bot reversing for 18 minutes",
+            Box::new(|p: StateParts<'_>| p.bots[0].recover_ticks = 65_000),
+        ),
+    ];
+    for (what, edit) in &edits {
+        let bytes = sim.snapshot_edited(edit);
+        let refused = Sim::restore(&setup, &bytes).map(|_| ());
+        assert!(refused.is_err(), "{what}: restored");
+    }
+}
