@@ -109,8 +109,15 @@ mod tests {
         let rows = bench_audio(1, 2).unwrap();
         assert_eq!(rows.iter().map(|r| r.cars).collect::<Vec<_>>(), [1, 8, 16]);
         for r in &rows {
-            assert!(r.ms_per_s_median > 0.0 && r.ms_per_s_p95 >= r.ms_per_s_median, "{r:?}");
-            assert!(r.block_us.p95_us >= r.block_us.median_us, "{r:?}");
+            // Something was timed (a p95 below its median is impossible by construction, so
+            // checking that proved nothing).
+            let figures = [
+                r.ms_per_s_median,
+                r.ms_per_s_p95,
+                r.block_us.median_us,
+                r.block_us.p95_us,
+            ];
+            assert!(figures.iter().all(|f| f.is_finite() && *f > 0.0), "{r:?}");
         }
     }
 }

@@ -158,7 +158,8 @@ mod tests {
         for r in &rows {
             assert_eq!((r.tick, r.samples), (20, 3));
             assert!(r.lz4_bytes > 0 && r.lz4_bytes < r.raw_bytes, "{r:?}");
-            assert!(r.save.median_us > 0.0 && r.save.p95_us >= r.save.median_us, "{r:?}");
+            // Something was timed (p95 >= median holds by construction: it proved nothing).
+            assert!(r.save.median_us > 0.0 && r.save.p95_us.is_finite(), "{r:?}");
         }
         assert!(rows[1].raw_bytes > rows[0].raw_bytes, "a second car adds state");
         assert!(bench_snapshot(&[0], 20, 1).is_err());

@@ -27,11 +27,8 @@ fn the_tower_follows_the_standings_on_both_kinds_of_track() {
             let (tower, standings) = (race.tower(), race.standings());
             assert_eq!(tower.len(), standings.len());
             for (row, s) in tower.iter().zip(&standings) {
-                assert_eq!(
-                    (row.position, row.slot, row.interval_ticks),
-                    (s.position, s.slot, s.gap_ticks)
-                );
-                assert_eq!(row.gates_behind, standings[0].progress - s.progress, "{track} at {t}");
+                // (The rows' own figures are checked against a race built by hand below.)
+                assert_eq!((row.position, row.slot), (s.position, s.slot), "{track} at {t}");
                 if sequential {
                     if let (Some(i), Some(l)) = (row.interval_ticks, row.leader_ticks) {
                         assert!(l >= i, "{track} at {t}: leader gap {l} < interval {i}");
@@ -63,4 +60,52 @@ fn the_tower_follows_the_standings_on_both_kinds_of_track() {
             assert_eq!(times.best, times.laps.iter().min().copied());
         }
     }
+}
+
+/// Issue 41, item 9: the test above compared the tower's rows with the standings fields the
+/// tower copies, so it could not fail. Here a race is set by hand (two checkpoints, three
+/// gates a lap) and every row is the one worked out on paper.
+#[test]
+fn the_tower_of_a_race_set_by_hand_reads_as_worked_out() {
+    use lockrace::sim::race::TowerRow;
+    let setup = common::bot_setup("circuit", 4, 3);
+    let mut race = Sim::new(&setup).unwrap().race().clone();
+    race.checkpoints = 2;
+    race.order = CheckpointOrder::Sequential;
+    // (laps done, gates passed this lap as a mask, the tick each gate was reached)
+    let cars: [(u8, u64, &[u32]); 4] = [
+        (1, 0b01, &[100, 200, 300, 400]),
+        (1, 0b11, &[90, 190, 290, 390, 480]),
+        (0, 0b11, &[120, 230]),
+        (1, 0b01, &[101, 205, 310, 420]),
+    ];
+    for (car, (laps, passed, ticks)) in race.cars.iter_mut().zip(cars) {
+        car.laps = laps;
+        car.passed = passed;
+        car.progress_ticks = ticks.to_vec();
+    }
+    let row = |position, slot, interval, leader, laps_down, gates_behind| TowerRow {
+        position,
+        slot,
+        interval_ticks: interval,
+        leader_ticks: leader,
+        laps_down,
+        gates_behind,
+        finished: false,
+        retired: false,
+    };
+    assert_eq!(
+        race.tower(),
+        [
+            // Five gates: the leader.
+            row(1, 1, None, None, 0, 0),
+            // Four gates, the fourth at 400: 10 behind slot 1's 390.
+            row(2, 0, Some(10), Some(10), 0, 1),
+            // Four gates, the fourth at 420: 20 behind slot 0, 30 behind the leader.
+            row(3, 3, Some(20), Some(30), 0, 1),
+            // Two gates, the second at 230: 25 behind slot 3's 205, 40 behind the leader's
+            // 190; three gates behind it, a lap down.
+            row(4, 2, Some(25), Some(40), 1, 3),
+        ]
+    );
 }
