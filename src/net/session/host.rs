@@ -51,7 +51,7 @@ pub(super) struct Member {
 
 impl Member {
     /// A peer just admitted at `addr` (see [`HostRole::admit`]).
-    fn admitted(addr: SocketAddr, now: u64, slot: Option<u8>, nick: &str, ids: (u32, u64, u32)) -> Member {
+    pub(super) fn admitted(addr: SocketAddr, now: u64, slot: Option<u8>, nick: &str, ids: (u32, u64, u32)) -> Member {
         let (conn, token, incarnation) = ids;
         Member {
             conn,
@@ -532,17 +532,21 @@ impl HostRole {
     /// The quorum: a host that hears too few of its peers may be the one cut off, while the
     /// others elect a new host; racing on would make a second race. It holds its clock (no
     /// frames) until it hears a majority again, and gives up after a while. Whether the race
-    /// goes on now.
-    fn quorum(&mut self, sh: &mut Shared, now: u64) -> bool {
+    /// goes on now. The electorate is the joiners' own: the host and the roster's members
+    /// (past [`MAX_ROSTER`](crate::net::messages::MAX_ROSTER) peers, the spectators the roster leaves out count on neither side,
+    /// or a host with them and a third of the roster, and the rest of the roster, would both
+    /// count a majority).
+    pub(super) fn quorum(&mut self, sh: &mut Shared, now: u64) -> bool {
         if self.gave_up {
             return false;
         }
         let timeout = sh.config.timeout_ms;
-        let heard = 1 + self
-            .present()
+        let electorate = self.roster_members();
+        let heard = 1 + electorate
+            .iter()
             .filter(|p| now.saturating_sub(p.last_heard) <= timeout)
             .count();
-        let members = 1 + self.present().count();
+        let members = 1 + electorate.len();
         match self.quorum.check(sh, now, heard, members) {
             QuorumVerdict::Majority => true,
             QuorumVerdict::CutOff => {

@@ -214,8 +214,9 @@ impl HostRole {
         }
         let changed = std::mem::take(&mut self.roster_changed);
         self.last_roster_sent = now;
-        let mut members: Vec<RosterMember> = self
-            .present()
+        let members: Vec<RosterMember> = self
+            .roster_members()
+            .iter()
             .map(|p| RosterMember {
                 addr: p.addr,
                 slot: p.slot,
@@ -223,8 +224,6 @@ impl HostRole {
                 pair_id: 0,
             })
             .collect();
-        members.sort_by_key(|m| m.slot.is_none());
-        members.truncate(crate::net::messages::MAX_ROSTER);
         let addrs: Vec<SocketAddr> = members.iter().map(|m| m.addr).collect();
         self.pair_rounds = if changed { 0 } else { self.pair_rounds.saturating_add(1) };
         let send_keys = self.pair_rounds < 12 || self.pair_rounds.is_multiple_of(5);
@@ -247,6 +246,16 @@ impl HostRole {
                 }
             }
         }
+    }
+
+    /// Who the roster lists: the present peers, players first, at most
+    /// [`MAX_ROSTER`](crate::net::messages::MAX_ROSTER) (the
+    /// electorate of an election, and of the host's own quorum).
+    pub(super) fn roster_members(&self) -> Vec<&Member> {
+        let mut members: Vec<&Member> = self.present().collect();
+        members.sort_by_key(|m| m.slot.is_none());
+        members.truncate(crate::net::messages::MAX_ROSTER);
+        members
     }
 
     /// The roster as `to` gets it: with the id of its pair with each other member.

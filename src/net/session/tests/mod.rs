@@ -853,3 +853,35 @@ fn regression_a_taken_over_member_is_not_kept_alive_by_a_join_of_incarnation_zer
         "a forged Join counted as hearing from the member"
     );
 }
+
+#[test]
+fn regression_past_the_roster_a_host_counts_the_same_electorate_as_its_joiners() {
+    // Issue 41, item 7: the roster lists 32 peers (players first) and the joiners' electorate
+    // is that roster and the host, while the host counted all 63 present peers: here the host
+    // hears the 31 spectators the roster leaves out and 2 of the roster's 32, a "majority" of
+    // 34 in 64, while the other 30 of the roster, a majority of their 33, elect a new host.
+    let setup = arena_desc(16);
+    let mut host = Session::host(SessionConfig::default(), setup, Some(0));
+    let Role::Host(h) = &mut host.role else {
+        panic!("a host")
+    };
+    let timeout = SessionConfig::default().timeout_ms;
+    let now = 10 * timeout;
+    for k in 0..63u8 {
+        let slot = (k < 15).then_some(k + 1);
+        let mut m = Member::admitted(SocketAddr::from(([10, 0, 0, k], 7000)), 0, slot, "p", (1, 1, 1));
+        m.started = true;
+        // Heard now: the two first of the roster, and everyone past it.
+        let in_roster = k < 32;
+        m.last_heard = if !in_roster || k < 2 { now } else { 0 };
+        h.peers.push(m);
+    }
+    h.start_ms = Some(0);
+    let racing_on = h.quorum(&mut host.shared, now);
+    assert!(racing_on, "a cut-off host holds its clock and still races on");
+    assert_eq!(
+        host.shared.stats.cut_off,
+        Some((3, 33)),
+        "the host must count itself and its roster of 32: 3 heard of 33"
+    );
+}
