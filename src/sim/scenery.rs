@@ -104,9 +104,9 @@ impl Barrier {
 
 /// How far an item of a run may stand off its barrier's line (m): a bend's run becomes boxes
 /// short enough to follow it this closely.
-const LINE_TOLERANCE: f32 = 0.3;
+pub const LINE_TOLERANCE: f32 = 0.3;
 /// Longest barrier box (m).
-const MAX_SEGMENT: f32 = 50.0;
+pub const MAX_SEGMENT: f32 = 50.0;
 
 /// A solid item's footprint along its line (m): a rail's length, a stack's edge.
 fn footprint(item: &SceneryItem) -> f32 {
