@@ -518,10 +518,10 @@ pub fn edit_input(
 ) -> Result<Vec<u8>, ReplayError> {
     let mut body = parse(bytes)?;
     if tick >= body.header.ticks {
-        return Err(ReplayError::Body(format!(
-            "tick {tick} is past the replay's {} ticks",
-            body.header.ticks
-        )));
+        return Err(ReplayError::PastEnd {
+            tick,
+            ticks: body.header.ticks,
+        });
     }
     let runs = body
         .runs

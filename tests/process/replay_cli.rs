@@ -71,5 +71,5 @@ fn replay_hash_at_a_tick_equals_a_straight_sim_run() {
         .output()
         .unwrap();
     assert!(!past.status.success());
-    assert!(String::from_utf8_lossy(&past.stderr).contains("past the replay"));
+    assert!(String::from_utf8_lossy(&past.stderr).contains("past the end of the replay"));
 }
