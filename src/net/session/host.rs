@@ -136,7 +136,24 @@ pub(super) struct HostRole {
     pub(super) join_second: (u64, u32),
     /// Keys the ids of member pairs in the roster (see `lobby::pair_id`).
     pub(super) pair_key: [u8; 32],
+    /// Members removed lately: a packet from one with its old id is answered with another
+    /// `Kicked` for a while (the first may have been lost), its channel kept until then.
+    pub(super) kicked_echo: Vec<KickedEcho>,
 }
+
+/// A removed member still told so (see [`HostRole::kicked_echo`]).
+pub(super) struct KickedEcho {
+    pub(super) addr: SocketAddr,
+    pub(super) conn: u32,
+    /// When it was removed (set at the first poll after the kick).
+    pub(super) since: Option<u64>,
+    pub(super) last_sent: u64,
+}
+
+/// How long a removed member's packets are answered with `Kicked` (ms).
+const KICK_ECHO_MS: u64 = 10_000;
+/// Least time between two such answers to one member (ms).
+const KICK_ECHO_EVERY_MS: u64 = 250;
 
 impl HostRole {
     /// A host in the lobby of `setup`, driving `local_slot`, its cookies keyed with `cookie_key`.
@@ -179,6 +196,7 @@ impl HostRole {
             join_second: (0, 0),
 
             pair_key: cookie_key,
+            kicked_echo: Vec::new(),
         }
     }
 
@@ -198,7 +216,7 @@ impl HostRole {
     }
 
     /// The id in the header of packets to and from `addr`: its own, or (0) the session id.
-    fn conn_of(&self, addr: SocketAddr) -> u32 {
+    pub(super) fn conn_of(&self, addr: SocketAddr) -> u32 {
         self.present().find(|p| p.addr == addr).map_or(0, |p| p.conn)
     }
 
@@ -230,6 +248,9 @@ impl HostRole {
         if let Message::Join(join) = message {
             // The host's answers echo the id the Join's header carried.
             return self.on_join(sh, now, from, &join, session);
+        }
+        if self.echo_kicked(sh, now, from, session) {
+            return false;
         }
         // Only a present peer, with its own id: no one else passes for it.
         if session != sh.header(self.conn_of(from)) {
@@ -497,7 +518,41 @@ impl HostRole {
     /// car held or parked, see `AwayPolicy`), then gone; anyone else is gone at once. In the
     /// lobby a silent joiner (a crashed one, or a copied Join that never speaks again) is gone
     /// after the lobby's longer allowance: its slot is free again and nobody waits for it.
+    /// A packet from a member removed lately, with its old id: it is told again that it was
+    /// removed (a `Kicked` is smaller than any packet it sends, and goes out at most every
+    /// [`KICK_ECHO_EVERY_MS`]), where a lost `Kicked` left it racing on alone for 30 s.
+    fn echo_kicked(&mut self, sh: &mut Shared, now: u64, from: SocketAddr, session: u32) -> bool {
+        let Some(e) = self
+            .kicked_echo
+            .iter_mut()
+            .find(|e| e.addr == from && sh.header(e.conn) == session)
+        else {
+            return false;
+        };
+        if now.saturating_sub(e.last_sent) >= KICK_ECHO_EVERY_MS {
+            e.last_sent = now;
+            let header = sh.header(e.conn);
+            sh.push_with_header(from, header, Message::Kicked);
+        }
+        true
+    }
+
+    /// Removed members are told for [`KICK_ECHO_MS`], then forgotten with their channels.
+    fn forget_kicked(&mut self, sh: &mut Shared, now: u64) {
+        for e in &mut self.kicked_echo {
+            e.since.get_or_insert(now);
+        }
+        let (done, kept): (Vec<KickedEcho>, Vec<KickedEcho>) = std::mem::take(&mut self.kicked_echo)
+            .into_iter()
+            .partition(|e| e.since.is_some_and(|s| now.saturating_sub(s) > KICK_ECHO_MS));
+        for e in done {
+            sh.forget_keys(&e.addr);
+        }
+        self.kicked_echo = kept;
+    }
+
     fn expire(&mut self, sh: &mut Shared, now: u64) {
+        self.forget_kicked(sh, now);
         let (timeout, lobby_timeout, grace) = (sh.config.timeout_ms, sh.config.lobby_silence_ms(), sh.config.grace_ms);
         let (lobby, running) = (self.in_lobby(), self.start_ms.is_some());
         for p in self.peers.iter_mut().filter(|p| !p.gone) {

@@ -104,8 +104,19 @@ impl HostRole {
             .map(|p| p.addr)
             .collect();
         for addr in &removed {
-            // Told before it is forgotten (the Kicked needs its id and, with a code, its channel).
+            // Told before it is forgotten (the Kicked needs its id and, with a code, its channel),
+            // and told again while its packets still come (`HostRole::echo_kicked`).
             self.send(sh, *addr, Message::Kicked);
+            if self.kicked_echo.len() >= MAX_KICKED {
+                let oldest = self.kicked_echo.remove(0);
+                sh.forget_keys(&oldest.addr);
+            }
+            self.kicked_echo.push(KickedEcho {
+                addr: *addr,
+                conn: self.conn_of(*addr),
+                since: None,
+                last_sent: 0,
+            });
             let prefix = crate::net::admission::prefix_of(addr.ip());
             if !self.kicked.contains(&prefix) {
                 if self.kicked.len() >= MAX_KICKED {
@@ -121,7 +132,6 @@ impl HostRole {
             }
             self.lobby_changed = true;
             self.roster_changed = true;
-            sh.forget_keys(addr);
         }
         sh.stats.kicked += removed.len() as u32;
         removed.len() as u32

@@ -63,7 +63,7 @@ pub use lobby::HostControl;
 pub use stats::SessionStats;
 
 use config::INITIAL_INPUT_DELAY;
-use host::{HostRole, Member};
+use host::{HostRole, KickedEcho, Member};
 use joiner::JoinerRole;
 use migration::{Migration, Quorum, QuorumVerdict};
 use resync::{Incoming, OutgoingSnapshot};

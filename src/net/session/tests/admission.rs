@@ -502,3 +502,43 @@ fn regression_a_joiner_without_the_code_is_told_it_needs_one() {
         "answers {answered:?} to Joins of {asked:?}"
     );
 }
+
+/// Issue 41, item 7: a kicked member whose one `Kicked` was lost raced on alone until its host
+/// timeout (30 s in a race). Now its next packets are answered with another, a few a second.
+#[test]
+fn regression_a_kicked_member_whose_kicked_was_lost_is_told_again() {
+    let mut host = two_slot_host();
+    let mut ann = Session::join(SessionConfig::default(), addr(1), "ann", "coupe", false);
+    let (mut to_host, mut to_ann) = (Vec::new(), Vec::new());
+    let mut told_at = None;
+    let mut kicked_at = None;
+    for now in (0..4000).step_by(10) {
+        let out = ann.poll(now, &std::mem::take(&mut to_ann));
+        if out
+            .events
+            .iter()
+            .any(|e| matches!(e, Event::Refused(RefuseReason::Removed)))
+        {
+            told_at = Some(now);
+            break;
+        }
+        to_host.extend(out.send.into_iter().map(|(_, b)| (addr(2), b)));
+        if now == 1500 {
+            assert_eq!(host.as_host().unwrap().kick(&KickTarget::Nick("ann".into())), 1);
+            kicked_at = Some(now);
+        }
+        let out = host.poll(now, &std::mem::take(&mut to_host));
+        // The poll that sends the first Kicked loses everything it sends to ann.
+        if kicked_at != Some(now) {
+            to_ann.extend(
+                out.send
+                    .into_iter()
+                    .filter(|(to, _)| *to == addr(2))
+                    .map(|(_, b)| (addr(1), b)),
+            );
+        }
+    }
+    assert!(ann.ticket().is_some() || told_at.is_some(), "ann was welcomed");
+    let told = told_at.expect("ann was never told it was removed");
+    assert!(told - 1500 <= 1000, "told {} ms after the kick", told - 1500);
+}
