@@ -110,18 +110,23 @@ fn a_joiner_with_a_wrong_code_is_refused_and_learns_why() {
     assert_eq!(host.session.stats().auth.handshakes_completed, 1);
 }
 
+/// Four players racing 1500 ticks, the host gone 8 s in (with `code` as their join code).
+fn host_vanishes_at_8_s(code: Option<String>) -> LocalRace {
+    LocalRace {
+        peers: 4,
+        end_tick: Some(1500),
+        seed: 5,
+        vanish: vec![(0, 8000)],
+        join_code: code,
+        ..LocalRace::default()
+    }
+}
+
 #[test]
 fn when_the_host_vanishes_the_others_elect_a_new_one_and_finish_alike() {
     let assets = Assets::embedded().unwrap();
     for code in [None, Some("MIGRATE".to_string())] {
-        let race = LocalRace {
-            peers: 4,
-            end_tick: Some(1500),
-            seed: 5,
-            vanish: vec![(0, 8000)],
-            join_code: code.clone(),
-            ..LocalRace::default()
-        };
+        let race = host_vanishes_at_8_s(code.clone());
         let out = race.run(&assets);
         assert!(out.peers[0].is_none());
         let rest: Vec<&PeerResult> = out.peers.iter().flatten().collect();
@@ -168,13 +173,8 @@ fn regression_an_insider_cannot_speak_for_another_member_before_or_after_a_migra
     let assets = Assets::embedded().unwrap();
     for code in [None, Some("MIGRATE".to_string())] {
         let race = LocalRace {
-            peers: 4,
-            end_tick: Some(1500),
-            seed: 5,
-            vanish: vec![(0, 8000)],
-            join_code: code.clone(),
             insider_every_ms: Some(100),
-            ..LocalRace::default()
+            ..host_vanishes_at_8_s(code.clone())
         };
         let out = race.run(&assets);
         let rest: Vec<&PeerResult> = out.peers.iter().flatten().collect();
