@@ -12,11 +12,15 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use glam::Vec3;
+use lockrace::assets::Assets;
 use lockrace::render::camera::Camera;
 use lockrace::render::scene::SceneBuilder;
 use lockrace::render::surface::WindowSurface;
 use lockrace::sim::input::BUTTON_AUTO;
-use lockrace::{Assets, Driver, FrameInputs, PlayerInput, RaceView, Sim, DT};
+use lockrace::sim::input::{FrameInputs, PlayerInput};
+use lockrace::sim::time::DT;
+use lockrace::sim::view::RaceView;
+use lockrace::sim::{Driver, Sim};
 use winit::application::ApplicationHandler;
 use winit::event::{ElementState, WindowEvent};
 use winit::event_loop::{ActiveEventLoop, EventLoop};

@@ -5,7 +5,8 @@
 # build and test command do not. Items hidden from the docs (`#[doc(hidden)]`: the command
 # line, benchmarks, harnesses, the baseline) are left out, as they are from the docs.
 #   scripts/public-api.sh           regenerate docs/public-api.txt
-#   scripts/public-api.sh --check   fail if it differs from what the code has now
+#   scripts/public-api.sh --check   fail if it differs from what the code has now, or is over
+#                                   its budget of 1,500 lines
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=docs/public-api.txt
@@ -19,8 +20,21 @@ cargo +nightly rustdoc --quiet --lib --features render,audio -- -Z unstable-opti
   cargo public-api --rustdoc-json target/doc/lockrace.json -ss --color never
 } > "$new"
 if [ "${1:-}" = "--check" ]; then
-  diff -u "$out" "$new" && echo "public API unchanged"
-  rm -f "$new"
+  if diff -u "$out" "$new"; then
+    rm -f "$new"
+    echo "public API unchanged ($(wc -l < "$out") lines)"
+    # A budget, so that the API grows by decision: what a game never touches stays
+    # crate-private (reachable by the tests through lockrace::internals).
+    if [ "$(wc -l < "$out")" -gt 1500 ]; then
+      echo "scripts/public-api.sh: the public API is over its budget of 1,500 lines" >&2
+      exit 1
+    fi
+  else
+    rm -f "$new"
+    echo "scripts/public-api.sh: docs/public-api.txt is not the code's public API (the diff above);" \
+      "run scripts/public-api.sh and commit the file" >&2
+    exit 1
+  fi
 else
   mv "$new" "$out"
   echo "wrote $out ($(wc -l < "$out") lines)"

@@ -3,32 +3,38 @@
 //! Every peer runs the same fixed-step rapier physics on the same integer-quantized inputs and
 //! so computes the same race, bit for bit. This crate holds the deterministic simulation core
 //! ([`sim`]), the asset loader ([`assets`]), the lockstep protocol ([`net`]) and its byte movers
-//! ([`transport`]), a running peer ([`peer`]), replays and forensics ([`record`]), what a player
-//! runs ([`client`]), developer tools ([`tools`]), the thesis's client/server model kept for
-//! comparison (`baseline`) and the command line (`cli`).
-//! May import: nothing itself (it declares the modules and re-exports the curated API).
+//! ([`transport`]), a running peer ([`peer`]), replays ([`record`]), the renderer ([`render`])
+//! and the sound (`audio`); what a player runs (the game thread, the window and its screens),
+//! the developer tools, the thesis's client/server model kept for comparison and the command
+//! line are the binary's, and crate-private or hidden.
+//! May import: nothing itself (it declares the modules).
 //!
 //! # The API
 //!
-//! What a game needs to embed the engine is re-exported here, at the crate root:
+//! What a game needs to embed the engine, by module (`docs/public-api.txt` lists every item):
 //!
-//! - assets and setups: [`Assets`] (embedded or a directory, validated, fingerprinted) builds a
-//!   [`RaceSetup`] from track and car names;
-//! - the simulation: [`Sim`] steps a setup on [`FrameInputs`] (one [`PlayerInput`] per slot,
-//!   integer-quantized), hashes and snapshots it; [`RaceView`] is what a picture, a HUD or the
-//!   sound reads of one tick;
-//! - the lockstep peer: [`Session`] (the sans-I/O protocol) and [`Node`] (a session, a sim and
-//!   a [`Transport`]: UDP, shared memory or in-memory); [`run_host`] and [`run_join`] are ready
-//!   headless peers configured by [`HostConfig`] and [`JoinConfig`];
-//! - replays: [`verify_replay`] re-simulates one and checks every recorded hash;
-//! - behind features: the offscreen renderer and the window (`render`), the sound (`audio`),
+//! - [`assets`]: [`Assets`](assets::Assets) (embedded or a directory, validated,
+//!   fingerprinted) builds a [`RaceSetup`](sim::RaceSetup) from track and car names;
+//! - [`sim`]: [`Sim`](sim::Sim) steps a setup on [`FrameInputs`](sim::input::FrameInputs)
+//!   (one [`PlayerInput`](sim::input::PlayerInput) per slot, integer-quantized), hashes and
+//!   snapshots it; [`RaceView`](sim::view::RaceView) is what a picture, a HUD or the sound
+//!   reads of one tick;
+//! - [`net::session`]: [`Session`](net::session::Session), the sans-I/O lockstep protocol;
+//! - [`peer`]: [`Node`](peer::node::Node) (a session, a sim and a
+//!   [`Transport`](transport::Transport): UDP or shared memory), the
+//!   [`Driver`](peer::driver::Driver) that runs a peer's races around it, and ready headless
+//!   peers, [`run_host`](peer::lan::run_host) and [`run_join`](peer::lan::run_join);
+//! - [`record::replay`]: [`Recorder`](record::replay::Recorder) writes a replay and
+//!   [`verify`](record::replay::verify) re-simulates one and checks every recorded hash;
+//! - behind features: the renderer, offscreen or into a window (`render`), the sound (`audio`),
 //!   the shared-memory transport (`shm`, on by default).
 //!
-//! The examples (`examples/`: `host`, `join`, `spectate`, `local_shm`, `verify_replay`) use this
-//! surface only; `docs/embedding.md` is the guide. The command line's flags, the benchmarks,
-//! the test harnesses, the client/server baseline and the modules' insides (the sim's physics,
-//! bots, hashing and snapshots; the codecs; the recorder's forensics) are public for the binary
-//! and the tests, and hidden from these docs.
+//! The examples (`examples/`) use this surface only; `docs/embedding.md` is the guide. What
+//! the modules are built from (the physics and vehicle model, bots, hashing, snapshots, the wire
+//! codecs, channel security, the road builder, the render pipelines, the window, the sound's
+//! synthesis, the in-memory test network) is crate-private; the binary, the tests, the fuzz
+//! targets and the benchmarks reach it through the hidden `internals` module, at the same path
+//! under it (`lockrace::internals::sim::vehicle`).
 //!
 //! # A race in a few lines
 //!
@@ -73,9 +79,11 @@ pub mod audio;
 pub mod baseline;
 #[doc(hidden)]
 pub mod cli;
-pub mod client;
+pub(crate) mod client;
 #[doc(hidden)]
 pub mod harness;
+#[doc(hidden)]
+pub mod internals;
 pub mod net;
 pub mod peer;
 pub mod record;
@@ -84,16 +92,3 @@ pub mod sim;
 #[doc(hidden)]
 pub mod tools;
 pub mod transport;
-
-pub use assets::{AssetError, Assets};
-#[cfg(feature = "audio")]
-pub use audio::{Listener, MixFrame, Mixer, SoundScene, Volumes};
-pub use net::session::{Session, SessionConfig};
-pub use peer::lan::{run_host, run_join, HostConfig, JoinConfig, LanError, LanSummary, Link};
-pub use peer::node::{InputSource, Node, PeerResult};
-pub use record::replay::{verify as verify_replay, ReplayError, VerifyReport};
-pub use sim::input::{FrameInputs, PlayerInput};
-pub use sim::time::{Tick, DT, TICK_HZ};
-pub use sim::view::RaceView;
-pub use sim::{Driver, RaceSetup, SetupError, Sim};
-pub use transport::{Transport, TransportError};

@@ -8,12 +8,12 @@
 
 use glam::Vec3;
 use lockrace::assets::Assets;
-use lockrace::audio::mixer::{Mixer, Volumes, SAMPLE_RATE};
-use lockrace::audio::offline::{
+use lockrace::internals::audio::mixer::{Mixer, Volumes, SAMPLE_RATE};
+use lockrace::internals::audio::offline::{
     bot_race, bots_only, render_to_memory, OfflineMix, OfflineOptions, RaceViews, FRAMES_PER_TICK,
 };
-use lockrace::audio::scene::{SoundScene, IMPACT_THRESHOLD};
-use lockrace::audio::space::Listener;
+use lockrace::internals::audio::scene::{SoundScene, IMPACT_THRESHOLD};
+use lockrace::internals::audio::space::Listener;
 use lockrace::sim::input::{FrameInputs, PlayerInput, BUTTON_AUTO};
 use lockrace::sim::view::RaceView;
 use lockrace::sim::{Driver, Sim};

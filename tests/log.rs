@@ -10,7 +10,7 @@ use std::sync::{Arc, Mutex};
 
 use lockrace::assets::Assets;
 use lockrace::harness::local::LocalRace;
-use lockrace::transport::memory::Faults;
+use lockrace::internals::transport::memory::Faults;
 
 /// An `io::Write` into a buffer the test reads afterwards.
 #[derive(Clone, Default)]

@@ -11,10 +11,10 @@
 mod keyboard_driver;
 use keyboard_driver::{KeyboardDriver, Reading};
 use lockrace::assets::Assets;
+use lockrace::internals::render::gpu::RenderError;
+use lockrace::internals::render::gpu::SKY_HORIZON;
+use lockrace::internals::render::offscreen::{check_image, render_shot, Shot};
 use lockrace::render::camera::CameraMode;
-use lockrace::render::gpu::RenderError;
-use lockrace::render::gpu::SKY_HORIZON;
-use lockrace::render::offscreen::{check_image, render_shot, Shot};
 use lockrace::render::renderer::Renderer;
 
 #[path = "render/ghosts.rs"]
@@ -507,7 +507,7 @@ fn the_window_completes_a_lap_of_the_circuit_driven_by_keyboard_events_only() {
         .iter()
         .map(|p| glam::Vec2::new(p[0], p[2]))
         .collect();
-    let go = u32::from(lockrace::sim::race_control::StartRules::STANDING.countdown_ticks);
+    let go = u32::from(lockrace::internals::sim::race_control::StartRules::STANDING.countdown_ticks);
     let mut driver = KeyboardDriver::new(line, go);
     let start = std::time::Instant::now();
     let mut last: Option<Reading> = None;

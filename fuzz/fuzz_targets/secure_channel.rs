@@ -1,4 +1,4 @@
-//! Attacks on an established authenticated channel (`lockrace::net::secure`): the bytes choose
+//! Attacks on an established authenticated channel (`lockrace::internals::net::secure`): the bytes choose
 //! sealed payloads and what an attacker does with the datagrams (replay, reorder, flip a bit,
 //! truncate, send from a stranger's address, reflect). The host must accept exactly the genuine
 //! datagrams its replay window allows, never an altered one, and count every drop.

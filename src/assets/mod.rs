@@ -5,10 +5,10 @@
 //! May import: sim (spec types, SetupDesc), ron, serde, thiserror, std::fs.
 
 pub(crate) mod embedded;
-pub mod road;
-pub mod track_file;
+pub(crate) mod road;
+pub(crate) mod track_file;
 
-use std::collections::BTreeMap;
+pub use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use thiserror::Error;
@@ -131,6 +131,7 @@ fn parse<T: serde::de::DeserializeOwned>(path: &Path, text: &str) -> Result<T, A
 }
 
 /// Reads an asset file as text, refused before reading when it is over [`MAX_FILE_BYTES`].
+#[doc(hidden)]
 pub fn read_capped(path: &Path) -> Result<String, AssetError> {
     let meta = std::fs::metadata(path).map_err(|source| AssetError::Io {
         path: path.into(),
@@ -173,6 +174,7 @@ fn ron_files(dir: &Path) -> Result<Vec<PathBuf>, AssetError> {
 
 /// Reads one track file: parses it, generates its road if it has one, and validates the
 /// result against the surface table. Returns facts about the road for `track check`.
+#[doc(hidden)]
 pub fn read_track(
     path: &Path,
     text: &str,
@@ -215,6 +217,7 @@ fn insert_named<T>(
 }
 
 /// Reads one car file and validates it against the surface table.
+#[doc(hidden)]
 pub fn read_car(path: &Path, text: &str, table: &crate::sim::surface::SurfaceTable) -> Result<CarSpec, AssetError> {
     let car: CarSpec = parse(path, text)?;
     CarModel::new(&car, table).map_err(|error| AssetError::Invalid {

@@ -125,6 +125,7 @@ impl Mixer {
     }
 
     /// One-shots playing now.
+    #[doc(hidden)]
     pub fn one_shots(&self) -> usize {
         self.one_shots.len()
     }
@@ -168,6 +169,7 @@ impl Mixer {
     }
 
     /// Starts a cue now (the window's menu clicks come this way too).
+    #[doc(hidden)]
     pub fn cue(&mut self, cue: Cue) {
         match cue {
             Cue::Shift { slot, up } => {
@@ -180,6 +182,7 @@ impl Mixer {
     }
 
     /// Plays a one-shot.
+    #[doc(hidden)]
     pub fn play(&mut self, kind: OneShotKind, spatial: Spatial) {
         if self.one_shots.len() >= MAX_ONE_SHOTS {
             self.one_shots.remove(0);

@@ -83,10 +83,13 @@ pub enum Cue {
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct MixFrame {
     /// Cars present, in slot order.
+    #[doc(hidden)]
     pub cars: Vec<CarSound>,
     /// Wind at the listener, 0..=1.
+    #[doc(hidden)]
     pub wind: f32,
     /// What starts now.
+    #[doc(hidden)]
     pub cues: Vec<Cue>,
 }
 

@@ -65,7 +65,7 @@ pub fn track(cmd: TrackCommand) -> Result<ExitCode> {
 /// `car model FILE`: the model as the renderer reads it.
 #[cfg(feature = "render")]
 fn model(file: &std::path::Path, json: bool) -> Result<ExitCode> {
-    use lockrace::render::model::load;
+    use lockrace::internals::render::model::load;
     let model = match load::read(file) {
         Ok(m) => m,
         Err(e) => return refuse(e),

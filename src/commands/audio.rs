@@ -10,7 +10,7 @@ use lockrace::cli::RenderAudioArgs;
 
 #[cfg(feature = "audio")]
 pub fn render(args: &RenderAudioArgs) -> Result<ExitCode> {
-    use lockrace::audio::offline::{bot_race, bots_only, render_to_wav, OfflineOptions, RaceViews};
+    use lockrace::internals::audio::offline::{bot_race, bots_only, render_to_wav, OfflineOptions, RaceViews};
     let assets = super::assets()?;
     let sim = bot_race(&assets, &args.track, args.cars)?;
     let surfaces = sim.setup().surfaces.surfaces.clone();

@@ -132,7 +132,7 @@ fn seek(runs: u32, json: bool) -> Result<ExitCode> {
             r.ticks as f64 / f64::from(lockrace::sim::time::TICK_HZ),
             r.bytes,
             r.keyframe_bytes,
-            lockrace::record::player::KEYFRAME_TICKS,
+            lockrace::internals::record::player::KEYFRAME_TICKS,
             opens.join(", ")
         );
         println!(

@@ -9,8 +9,8 @@ use lockrace::cli::LanArgs;
 
 pub fn run(args: &LanArgs) -> Result<ExitCode> {
     let (target, timeout) = args.to_scan()?;
-    let games =
-        lockrace::peer::discovery::scan(target, timeout).with_context(|| format!("discovery query to {target}"))?;
+    let games = lockrace::internals::peer::discovery::scan(target, timeout)
+        .with_context(|| format!("discovery query to {target}"))?;
     if args.json {
         println!("{}", serde_json::to_string(&games)?);
     } else if games.is_empty() {

@@ -11,7 +11,7 @@ use lockrace::cli::PlayArgs;
 #[cfg(feature = "render")]
 pub fn run(args: PlayArgs) -> Result<ExitCode> {
     use lockrace::cli::ShotArg;
-    use lockrace::client::window::{PlayOptions, ShotWhen};
+    use lockrace::internals::client::window::{PlayOptions, ShotWhen};
     let options = PlayOptions {
         local_bots: args.local,
         races: args.races,
@@ -37,7 +37,7 @@ pub fn run(args: PlayArgs) -> Result<ExitCode> {
         time_trial: args.time_trial.then_some(args.ghost),
         look: super::render::look_choice(args.look),
     };
-    let report = lockrace::client::window::play(options)?;
+    let report = lockrace::internals::client::window::play(options)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     }

@@ -9,7 +9,8 @@ use anyhow::Result;
 use lockrace::cli::{LookArgs, RenderArgs};
 
 #[cfg(feature = "render")]
-use lockrace::{cli::CameraArg, render::camera::CameraMode, render::offscreen};
+use lockrace::internals::render::offscreen;
+use lockrace::{cli::CameraArg, render::camera::CameraMode};
 
 #[cfg(feature = "render")]
 fn shot(track: &str, cars: u8, tick: u32, camera: CameraArg, size: (u32, u32), look: LookArgs) -> offscreen::Shot {
@@ -31,9 +32,10 @@ fn shot(track: &str, cars: u8, tick: u32, camera: CameraArg, size: (u32, u32), l
 
 /// The renderer's look from the command line's flags.
 #[cfg(feature = "render")]
-pub fn look_choice(args: LookArgs) -> lockrace::render::look::LookChoice {
-    use lockrace::{cli::LookArg, render::look::Look};
-    lockrace::render::look::LookChoice {
+pub fn look_choice(args: LookArgs) -> lockrace::internals::render::look::LookChoice {
+    use lockrace::cli::LookArg;
+    use lockrace::internals::render::look::Look;
+    lockrace::internals::render::look::LookChoice {
         look: args.look.map(|l| match l {
             LookArg::Full => Look::FULL,
             LookArg::Fast => Look::FAST,
@@ -47,9 +49,11 @@ pub fn look_choice(args: LookArgs) -> lockrace::render::look::LookChoice {
 
 /// The car models of `--assets DIR` over the shipped ones (`None` without a folder).
 #[cfg(feature = "render")]
-pub fn models() -> Result<Option<std::sync::Arc<lockrace::render::model::Models>>> {
+pub fn models() -> Result<Option<std::sync::Arc<lockrace::internals::render::model::Models>>> {
     Ok(match super::folder() {
-        Some(dir) => Some(std::sync::Arc::new(lockrace::render::model::load::with_dir(dir)?)),
+        Some(dir) => Some(std::sync::Arc::new(lockrace::internals::render::model::load::with_dir(
+            dir,
+        )?)),
         None => None,
     })
 }

@@ -8,8 +8,8 @@ use std::process::ExitCode;
 use anyhow::{anyhow, bail, Result};
 
 use lockrace::cli::ReplayCommand;
+use lockrace::internals::sim::hash::hex;
 use lockrace::record::replay;
-use lockrace::sim::hash::hex;
 
 use super::seconds;
 

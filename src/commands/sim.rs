@@ -7,8 +7,8 @@ use std::process::ExitCode;
 use anyhow::Result;
 
 use lockrace::cli::SimArgs;
-use lockrace::peer::headless::{self, SimReport};
-use lockrace::sim::hash::hex;
+use lockrace::internals::peer::headless::{self, SimReport};
+use lockrace::internals::sim::hash::hex;
 
 use super::seconds;
 

@@ -5,11 +5,9 @@
 //! May import: sim (input, hash types), transport (constants), serde, postcard, bitstream-io, lz4_flex, thiserror, tracing (events only), hmac, sha2.
 
 // The codecs' and admission's insides: public for the fuzz targets and the tests, not API.
-#[doc(hidden)]
-pub mod admission;
-pub mod discovery;
-#[doc(hidden)]
-pub mod frame_code;
-pub mod messages;
-pub mod secure;
+pub(crate) mod admission;
+pub(crate) mod discovery;
+pub(crate) mod frame_code;
+pub(crate) mod messages;
+pub(crate) mod secure;
 pub mod session;

@@ -15,7 +15,7 @@ use serde::Serialize;
 use crate::assets::Assets;
 use crate::net::session::{Session, SessionConfig};
 use crate::peer::driver::{drive, Driver, Happening};
-pub use crate::peer::error::LanError;
+use crate::peer::error::LanError;
 use crate::peer::node::{InputSource, Node, PeerResult};
 use crate::peer::plan::HostPlan;
 use crate::sim::time::Tick;
@@ -62,6 +62,7 @@ impl Link {
 
 /// How `demo`/`local` connect their processes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[doc(hidden)]
 pub enum DemoTransport {
     /// Loopback UDP.
     Udp,
@@ -163,6 +164,7 @@ impl JoinConfig {
 
 /// What a rejoin ticket file holds.
 #[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
+#[doc(hidden)]
 pub struct Ticket {
     /// The host address the player was told to join (what `join ADDR` must name to use it).
     pub joined: SocketAddr,
@@ -179,6 +181,7 @@ const MAX_TICKET: u64 = 4096;
 
 /// Reads a ticket for the race joined at `host` from `path`: none if the file is missing or for
 /// another race; an error if it exists but cannot be read or parsed.
+#[doc(hidden)]
 pub fn read_ticket(path: &std::path::Path, host: SocketAddr) -> Result<Option<Ticket>, LanError> {
     let meta = match std::fs::metadata(path) {
         Ok(m) => m,
@@ -261,6 +264,7 @@ fn write_recording<T: Transport>(
 
 /// Where the `n`th race's replay of `--record FILE` goes: FILE itself for the first, then
 /// `FILE-2.lrr` (the stem numbered, the extension kept) and so on.
+#[doc(hidden)]
 pub fn numbered(path: &Path, n: usize) -> PathBuf {
     if n <= 1 {
         return path.to_path_buf();
@@ -481,6 +485,7 @@ fn write_ticket<T: Transport>(
 
 /// One demo process's outcome.
 #[derive(Clone, Debug)]
+#[doc(hidden)]
 pub struct DemoPeer {
     /// Its `--json` summary.
     pub summary: serde_json::Value,
@@ -496,6 +501,7 @@ pub fn fresh_run_id() -> String {
 
 /// A demo's files: the host's recording, and one's own cars and tracks for every process.
 #[derive(Clone, Copy, Debug, Default)]
+#[doc(hidden)]
 pub struct DemoFiles<'a> {
     /// The host's replay file.
     pub record: Option<&'a PathBuf>,
@@ -505,6 +511,7 @@ pub struct DemoFiles<'a> {
 
 /// Runs a host and `peers - 1` joiners as processes of `exe`, bots driving, over loopback UDP
 /// or shared memory (a fresh run id, so parallel runs never cross).
+#[doc(hidden)]
 pub fn run_demo(
     exe: &PathBuf,
     peers: u8,

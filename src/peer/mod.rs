@@ -5,14 +5,11 @@
 //! May import: sim, net, transport, record, assets.
 
 // Internals: public for the binary, the tools and the tests, not API (hidden from the docs).
-#[doc(hidden)]
-pub mod discovery;
+pub(crate) mod discovery;
 pub mod driver;
 pub mod error;
-#[doc(hidden)]
-pub mod headless;
-#[doc(hidden)]
-pub mod input_script;
+pub(crate) mod headless;
+pub(crate) mod input_script;
 pub mod lan;
 pub mod node;
 pub mod plan;

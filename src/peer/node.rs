@@ -234,6 +234,7 @@ impl<T: Transport> Node<T> {
 
     /// Measure, for each own control, the time from sampling it to simulating the first frame
     /// that applies it or a newer control of ours: the moment a renderer could first show it.
+    #[doc(hidden)]
     pub fn with_latency_probe(mut self, on: bool) -> Self {
         self.latency_probe = on.then(LatencyProbe::default);
         self
@@ -242,11 +243,13 @@ impl<T: Transport> Node<T> {
     /// For each own control so far, in tick order: when it was sampled and when the sim first
     /// applied it (ms); empty without the probe. The moment it reaches the screen is the first
     /// display frame from then on, which only the caller's display clock knows.
+    #[doc(hidden)]
     pub fn input_latency_stamps(&self) -> &[(u64, u64)] {
         self.latency_probe.as_ref().map_or(&[], |p| &p.stamps)
     }
 
     /// Stop simulating at this tick instead of at the end of the race.
+    #[doc(hidden)]
     pub fn with_end_tick(mut self, tick: Option<u32>) -> Self {
         self.end_tick = tick;
         self
@@ -286,6 +289,7 @@ impl<T: Transport> Node<T> {
 
     /// The replays of the event's races that ended, oldest first (race number, file; the last
     /// 64); a restarted race's abandoned run is not among them.
+    #[doc(hidden)]
     pub fn finished_recordings(&self) -> &[(u16, Vec<u8>)] {
         &self.finished_recordings
     }
@@ -310,11 +314,13 @@ impl<T: Transport> Node<T> {
 
     /// Where a recording asked for could not start from tick 0: this peer joined the race
     /// late, from a snapshot of this tick (a replay needs every input from tick 0).
+    #[doc(hidden)]
     pub fn recording_gap(&self) -> Option<u32> {
         self.recording_gap
     }
 
     /// Test aid: perturb this peer's own state once at `tick`, to exercise desync repair.
+    #[doc(hidden)]
     pub fn with_injected_desync(mut self, tick: Option<u32>) -> Self {
         self.inject_desync_at = tick;
         self
@@ -673,6 +679,7 @@ impl<T: Transport> Node<T> {
     }
 
     /// Slots knocked out so far, as a mask.
+    #[doc(hidden)]
     pub fn eliminated_mask(&self) -> u64 {
         self.championship.as_ref().map_or(0, eliminated_mask_of)
     }

@@ -144,6 +144,7 @@ impl HostPlan {
 
 /// At least one player, and `players + bots` cars on the track's grid (at most `MAX_SLOTS`, what
 /// a frame carries): the host's check, the CLI's and the window's alike.
+#[doc(hidden)]
 pub fn check_grid(assets: &Assets, track: &str, players: u8, bots: u8) -> Result<(), LanError> {
     let grid = assets.track(track)?.grid.len().min(MAX_SLOTS);
     if players == 0 || players as usize + bots as usize > grid {

@@ -4,9 +4,7 @@
 //! May import: sim, assets, net::messages.
 
 // Internals: public for the binary, the tools and the tests, not API (hidden from the docs).
-#[doc(hidden)]
-pub mod forensics;
-#[doc(hidden)]
-pub mod ghost;
-pub mod player;
+pub(crate) mod forensics;
+pub(crate) mod ghost;
+pub(crate) mod player;
 pub mod replay;

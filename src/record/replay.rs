@@ -46,23 +46,30 @@ use crate::sim::Sim;
 pub const REPLAY_HASH_EVERY: u32 = 60;
 
 /// File magic.
+#[doc(hidden)]
 pub const MAGIC: [u8; 8] = *b"LRREPLAY";
 /// Format version (5: the last tick's hash; 4: the race's own asset fingerprint; 3: keyframes;
 /// 2: start rules).
 pub const FORMAT_VERSION: u16 = 5;
 /// The longest hash interval a replay may have (ticks): one every 10 s at least, so that a file
 /// cannot pass `verify` by checking next to nothing (an interval of 2^32-1 once checked none).
+#[doc(hidden)]
 pub const MAX_HASH_EVERY: u32 = 600;
 /// A keyframe every this many ticks (10 s).
+#[doc(hidden)]
 pub const KEYFRAME_TICKS: u32 = 600;
 /// Largest keyframe snapshot, uncompressed (bytes): a file claiming more is refused before
 /// anything is allocated for it.
+#[doc(hidden)]
 pub const MAX_KEYFRAME: usize = 16 * 1024 * 1024;
 /// The oldest format version still read.
+#[doc(hidden)]
 pub const OLDEST_FORMAT_VERSION: u16 = 1;
 /// Largest body (bytes).
+#[doc(hidden)]
 pub const MAX_BODY: usize = 64 * 1024 * 1024;
 /// Most ticks a replay may claim.
+#[doc(hidden)]
 pub const MAX_TICKS: u32 = 60 * 60 * 60 * 4;
 
 /// Why a replay could not be read or verified.
@@ -510,6 +517,7 @@ pub(crate) fn parse(bytes: &[u8]) -> Result<ReplayBody, ReplayError> {
 
 /// Tool and test aid: the same replay with the input of `slot` at `tick` changed by `edit`
 /// (the file is re-encoded with a valid checksum, so only the simulation can notice).
+#[doc(hidden)]
 pub fn edit_input(
     bytes: &[u8],
     slot: u8,

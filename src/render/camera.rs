@@ -95,6 +95,7 @@ impl Camera {
     }
 
     /// What the camera sees at `aspect`, as planes to test bounds against.
+    #[doc(hidden)]
     pub fn frustum(&self, aspect: f32) -> Frustum {
         Frustum::of(self.view_proj(aspect))
     }
@@ -120,6 +121,7 @@ impl Camera {
 /// its size, and the picture cuts to another post only once that one is clearly nearer, so a
 /// car passing by is filmed from ahead, alongside and behind before the cut.
 #[derive(Clone, Debug, PartialEq)]
+#[doc(hidden)]
 pub struct TvCameras {
     posts: Vec<Vec3>,
     current: Option<usize>,
@@ -210,8 +212,10 @@ pub struct ChaseSmoother {
 }
 
 /// The span the chase camera averages over (s): 12 frames at 60 fps, the seed's.
+#[doc(hidden)]
 pub const CHASE_SPAN_S: f32 = 0.2;
 /// The chase camera's heading lag (time constant, s).
+#[doc(hidden)]
 pub const CHASE_HEADING_S: f32 = 0.25;
 
 impl ChaseSmoother {
@@ -264,6 +268,7 @@ impl ChaseSmoother {
 /// The six planes bounding what a view-projection matrix sees, each as (normal, distance)
 /// facing inwards, normalized: a point `p` is inside a plane when `normal . p + distance >= 0`.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[doc(hidden)]
 pub struct Frustum {
     planes: [Vec4; 6],
 }

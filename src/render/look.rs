@@ -66,7 +66,7 @@ pub struct LookChoice {
     /// Detail on or off instead of the look's.
     pub detail: Option<bool>,
     /// The scene drawn at this percent of the image's sides and stretched over it, 50..=100
-    /// ([`crate::render::upscale`]); `None`: 100 (a window: its settings').
+    /// (`render::upscale`); `None`: 100 (a window: its settings').
     pub render_scale: Option<u8>,
 }
 

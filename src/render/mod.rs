@@ -14,39 +14,32 @@ pub mod error;
 #[cfg(feature = "render")]
 pub(crate) mod flat;
 #[cfg(feature = "render")]
-#[cfg_attr(docsrs, doc(cfg(feature = "render")))]
-pub mod gpu;
+pub(crate) mod gpu;
 #[cfg(feature = "render")]
 #[cfg_attr(docsrs, doc(cfg(feature = "render")))]
 pub mod image;
 #[cfg(feature = "render")]
-#[cfg_attr(docsrs, doc(cfg(feature = "render")))]
-pub mod look;
-pub mod marks;
-pub mod mesh;
-pub mod model;
+pub(crate) mod look;
+pub(crate) mod marks;
+pub(crate) mod mesh;
+pub(crate) mod model;
 #[cfg(feature = "render")]
-#[cfg_attr(docsrs, doc(cfg(feature = "render")))]
-pub mod offscreen;
+pub(crate) mod offscreen;
 #[cfg(feature = "render")]
-#[cfg_attr(docsrs, doc(cfg(feature = "render")))]
-pub mod overlay;
+pub(crate) mod overlay;
 #[cfg(feature = "render")]
-#[cfg_attr(docsrs, doc(cfg(feature = "render")))]
-pub mod readback;
+pub(crate) mod readback;
 #[cfg(feature = "render")]
 #[cfg_attr(docsrs, doc(cfg(feature = "render")))]
 pub mod renderer;
 pub mod scene;
-pub mod scenery;
+pub(crate) mod scenery;
 #[cfg(feature = "render")]
-#[cfg_attr(docsrs, doc(cfg(feature = "render")))]
-pub mod shadow;
+pub(crate) mod shadow;
 #[cfg(feature = "render")]
 #[cfg_attr(docsrs, doc(cfg(feature = "render")))]
 pub mod surface;
 #[cfg(feature = "render")]
 pub(crate) mod texture;
 #[cfg(feature = "render")]
-#[cfg_attr(docsrs, doc(cfg(feature = "render")))]
-pub mod upscale;
+pub(crate) mod upscale;

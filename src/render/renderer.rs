@@ -37,6 +37,7 @@ impl Renderer {
     }
 
     /// As [`Renderer::new`], in the look `choice` makes.
+    #[doc(hidden)]
     pub fn with_look(width: u32, height: u32, choice: &LookChoice) -> Result<Renderer, RenderError> {
         if !(16..=8192).contains(&width) || !(16..=8192).contains(&height) {
             return Err(RenderError::Size(width, height));
@@ -83,6 +84,7 @@ impl Renderer {
     }
 
     /// How it draws.
+    #[doc(hidden)]
     pub fn look(&self) -> Look {
         self.scene.look()
     }
@@ -93,6 +95,7 @@ impl Renderer {
     }
 
     /// The scene pipeline (culling on or off, what it culled).
+    #[doc(hidden)]
     pub fn scene_pipeline(&mut self) -> &mut ScenePipeline {
         &mut self.scene
     }

@@ -39,8 +39,10 @@ pub struct Scene {
 }
 
 /// Colour of checkpoint gates.
+#[doc(hidden)]
 pub const GATE_COLOR: [f32; 3] = [1.0, 0.85, 0.0];
 /// Player colours by slot (repeating): saturated, far from the sky, the ground and the gates.
+#[doc(hidden)]
 pub const CAR_COLORS: [[f32; 3]; 8] = [
     [0.9, 0.05, 0.05],
     [0.05, 0.2, 0.95],
@@ -55,6 +57,7 @@ pub const CAR_COLORS: [[f32; 3]; 8] = [
 const GRID_POSTS_TICKS: u32 = 5 * 60;
 
 /// The player colour of `slot`.
+#[doc(hidden)]
 pub fn car_color(slot: u8) -> [f32; 3] {
     CAR_COLORS[slot as usize % CAR_COLORS.len()]
 }
@@ -103,6 +106,7 @@ fn boxed(position: Vec3, rotation: Quat, size: Vec3) -> Mat4 {
 }
 
 /// The gates the car in `slot` sees (seed rule).
+#[doc(hidden)]
 pub fn visible_gates<'a>(track: &'a TrackSpec, race: &RaceState, slot: u8) -> Vec<&'a Gate> {
     let Some(car) = race.cars.get(slot as usize) else {
         return Vec::new();
@@ -167,11 +171,14 @@ fn grid_box(slot: &crate::sim::track::GridSlot, out: &mut Vec<Instance>) {
 }
 
 /// Colour of brake lights while braking, and unlit.
+#[doc(hidden)]
 pub const BRAKE_LIT: [f32; 3] = [1.0, 0.05, 0.02];
 const BRAKE_UNLIT: [f32; 3] = [0.3, 0.02, 0.02];
 /// Colour of headlights (always on).
+#[doc(hidden)]
 pub const HEADLIGHT: [f32; 3] = [1.0, 0.95, 0.78];
 /// Colour of the painted grid boxes.
+#[doc(hidden)]
 pub const GRID_PAINT: [f32; 3] = [0.93, 0.93, 0.91];
 const TYRE: [f32; 3] = [0.05, 0.05, 0.05];
 const HUB: [f32; 3] = [0.55, 0.55, 0.58];
@@ -192,6 +199,7 @@ type PartDraws = Vec<(u32, PartRole, [f32; 3])>;
 /// (local model matrices) with rear lights and headlights placed on them; the wheels come with
 /// each frame, drawn with the wheel model when there is one.
 #[derive(Clone, Debug, PartialEq)]
+#[doc(hidden)]
 pub struct CarShape {
     boxes: Vec<Mat4>,
     lights: [Vec3; 2],
@@ -352,6 +360,7 @@ fn add_model(model: &Model, meshes: &mut Vec<Mesh>) -> PartDraws {
 }
 
 /// The colour of a time trial's ghost: pale, so it reads as no one's car.
+#[doc(hidden)]
 pub const GHOST_COLOR: [f32; 3] = [0.75, 0.85, 1.0];
 
 /// Builds frames of one race: the meshes and the static track are made once (per race), each
@@ -459,6 +468,7 @@ impl SceneBuilder {
 
     /// The shape this race draws a car named `car` with (its model, when it has one), if a
     /// car of that name races: what a time trial's ghost of the same car is drawn with.
+    #[doc(hidden)]
     pub fn shape_of(&self, car: &str) -> Option<&CarShape> {
         self.names.iter().position(|n| n == car).map(|i| &self.cars[i])
     }

@@ -28,16 +28,16 @@ pub struct WindowSurface {
     /// The surface's configuration (size, format, present mode).
     pub config: wgpu::SurfaceConfiguration,
     /// The depth buffer and multisampled colour, the surface's size.
-    pub targets: Targets,
+    pub(crate) targets: Targets,
     /// The scene pipeline (meshes uploaded once per race).
-    pub scene: ScenePipeline,
+    pub(crate) scene: ScenePipeline,
     /// Whether frames can be copied out (screenshots).
     pub can_capture: bool,
     /// The adapter's name.
     pub adapter: String,
     /// The scene's smaller image and its upscaling, below a render scale of 100 %
     /// ([`WindowSurface::set_render_scale`]).
-    pub upscaler: Option<Upscaler>,
+    pub(crate) upscaler: Option<Upscaler>,
 }
 
 impl WindowSurface {
@@ -49,6 +49,7 @@ impl WindowSurface {
 
     /// As [`WindowSurface::new`], drawing in the look `choice` makes (default: the adapter's,
     /// [`crate::render::look::Look::for_adapter`]).
+    #[doc(hidden)]
     pub fn with_look(window: Arc<Window>, vsync: bool, choice: &LookChoice) -> Result<WindowSurface, RenderError> {
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
         let surface = instance

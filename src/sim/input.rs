@@ -51,6 +51,7 @@ pub const BUTTONS_ALL: u8 = BUTTON_HANDBRAKE
 impl PlayerInput {
     /// A deterministic driving pattern from a seed (throttle, weaving steer, some braking, an
     /// upshift now and then): scripted peers, tests and benchmarks drive with it.
+    #[doc(hidden)]
     pub fn pattern(seed: u64, slot: u8, tick: u32) -> PlayerInput {
         let phase = (tick / 40) as u64 ^ seed.rotate_left(slot as u32 * 7);
         let mixed = phase.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 56;

@@ -11,35 +11,35 @@
 // The rules of clippy.toml (std transcendentals, hash maps, clocks) hold here.
 #![deny(clippy::disallowed_methods, clippy::disallowed_types)]
 
-// Internals: public for the binary, the tools and the tests, not API (hidden from the docs).
-#[doc(hidden)]
-pub mod bot;
-#[doc(hidden)]
-pub mod canonical;
-#[doc(hidden)]
-pub mod capped;
-#[doc(hidden)]
-pub mod hash;
+// The sim's insides are crate-private; the binary, tests and fuzz targets reach them through
+// `crate::internals::sim`. The types a view, a setup or a race result names are re-exported below.
+pub(crate) mod bot;
+pub(crate) mod canonical;
+pub(crate) mod capped;
+pub(crate) mod hash;
 pub mod input;
-#[doc(hidden)]
-pub mod physics;
-pub mod race;
-pub mod race_control;
-#[doc(hidden)]
-pub mod respawn;
-#[doc(hidden)]
-pub mod scenery;
+pub(crate) mod physics;
+pub(crate) mod race;
+pub(crate) mod race_control;
+pub(crate) mod respawn;
+pub(crate) mod scenery;
 pub mod setup;
-pub mod snapshot;
+pub(crate) mod snapshot;
 mod state_check;
-pub mod surface;
-pub use state_check::StateParts;
+pub(crate) mod surface;
 mod tick_hash;
 pub mod time;
-pub mod track;
-pub mod validate;
-pub mod vehicle;
+pub(crate) mod track;
+pub(crate) mod validate;
+pub(crate) mod vehicle;
 pub mod view;
+
+pub use race::{Championship, RaceEvent, RaceType, Standing};
+pub use race_control::StartRules;
+pub use respawn::Guide;
+pub use snapshot::SnapshotError;
+pub use state_check::StateParts;
+pub use surface::SurfaceId;
 
 use std::sync::Arc;
 
@@ -52,9 +52,9 @@ use canonical::BlankWorld;
 use hash::{hash_value, HashBreakdown, StreamHasher};
 use input::{FrameInputs, PlayerInput};
 use physics::Physics;
-use race::{RaceEvent, RaceState, Standing};
-use race_control::{Anchor, CarControl, StartRules};
-use snapshot::SnapshotError;
+use race::RaceState;
+use race_control::Anchor;
+use race_control::CarControl;
 use surface::{SurfaceSpec, SurfaceTable};
 use time::Tick;
 use track::{CheckpointOrder, TrackSpec};
@@ -187,6 +187,7 @@ pub struct Sim {
 
 /// A read-only view of one car, for HUDs, renderers and tests.
 #[derive(Clone, Debug, PartialEq)]
+#[doc(hidden)]
 pub struct CarView {
     /// Chassis position.
     pub position: Vec3,
@@ -298,6 +299,7 @@ impl Sim {
     }
 
     /// The race state.
+    #[doc(hidden)]
     pub fn race(&self) -> &RaceState {
         &self.state.race
     }
@@ -313,26 +315,31 @@ impl Sim {
     }
 
     /// The physics state (read-only).
+    #[doc(hidden)]
     pub fn physics(&self) -> &Physics {
         &self.state.physics
     }
 
     /// Car states (read-only), in slot order.
+    #[doc(hidden)]
     pub fn cars(&self) -> &[CarState] {
         &self.state.cars
     }
 
     /// Bot memories, in slot order (meaningful for bot slots).
+    #[doc(hidden)]
     pub fn bots(&self) -> &[BotState] {
         &self.state.bots
     }
 
     /// Car models, in slot order.
+    #[doc(hidden)]
     pub fn models(&self) -> &[CarModel] {
         &self.models
     }
 
     /// A view of one car.
+    #[doc(hidden)]
     pub fn car_view(&self, slot: u8) -> Option<CarView> {
         let car = self.state.cars.get(slot as usize)?;
         let body = self.state.physics.world.bodies.get(car.body)?;
@@ -349,6 +356,7 @@ impl Sim {
 
     /// Poses (position, orientation) of the movable props, in a fixed order (body creation
     /// order), for renderers and for streaming state (the client/server baseline).
+    #[doc(hidden)]
     pub fn prop_poses(&self) -> Vec<(Vec3, glam::Quat)> {
         let cars: Vec<_> = self.state.cars.iter().map(|c| c.body).collect();
         self.state
@@ -412,6 +420,7 @@ impl Sim {
     /// The input a bot with memory `bot` would give the car in `slot` now, computed from the
     /// state only. The sim drives its bot slots with this; a peer can also drive its own car
     /// with it (keeping `bot` itself) and send the result as its input.
+    #[doc(hidden)]
     pub fn drive_bot(&self, slot: u8, bot: &mut BotState) -> PlayerInput {
         let slot = slot as usize;
         let (Some(car), Some(model)) = (self.state.cars.get(slot), self.models.get(slot)) else {
@@ -685,6 +694,7 @@ impl Sim {
     }
 
     /// Race control of every car, in slot order (holds, jump starts, respawns).
+    #[doc(hidden)]
     pub fn control(&self) -> &[CarControl] {
         &self.state.control
     }
@@ -692,6 +702,7 @@ impl Sim {
     /// Test aid (`--inject-desync`): perturbs this peer's state once, as a real divergence
     /// would (the first car's velocity changes by 1 mm/s), so desync detection and resync can
     /// be exercised. Never called in a normal race.
+    #[doc(hidden)]
     pub fn inject_desync(&mut self) {
         // The compact snapshot of this tick no longer describes the state.
         self.canonical = None;
@@ -704,6 +715,7 @@ impl Sim {
     }
 
     /// The state hash of the current tick, with its per-subsystem breakdown.
+    #[doc(hidden)]
     pub fn hash_breakdown(&self) -> HashBreakdown {
         let s = &self.state;
         let cars = s
@@ -811,6 +823,7 @@ impl Sim {
     /// [`Sim::restore`] for a snapshot of this race's setup, reusing what this sim already
     /// built and checked from the setup (surfaces, car models, the bots' line, the blank world)
     /// instead of building it again. `self` is left as it was.
+    #[doc(hidden)]
     pub fn restore_like(&self, bytes: &[u8]) -> Result<Sim, SnapshotError> {
         let (header, payload) = snapshot::unframe(bytes, self.fingerprint)?;
         let mut sim = Sim {

@@ -119,6 +119,7 @@ impl RaceState {
     /// checkpoints and order, the laps, `cars` cars, checkpoint bits and ticks in range, a
     /// finish order of distinct finished cars. A state that does not would give laps every tick
     /// (`checkpoints = 0` at the finish gate) or index past the track's gates.
+    #[doc(hidden)]
     pub fn check(&self, track: &TrackSpec, cars: usize, laps: u8, tick: u32) -> Result<(), String> {
         if self.checkpoints as usize != track.checkpoints.len() || self.order != track.checkpoint_order {
             return Err(format!(
@@ -158,6 +159,7 @@ impl RaceState {
     }
 
     /// A race on `track` for `cars` cars over `laps` laps.
+    #[doc(hidden)]
     pub fn new(track: &TrackSpec, cars: u8, laps: u8) -> RaceState {
         RaceState {
             laps,
@@ -187,6 +189,7 @@ impl RaceState {
     }
 
     /// Advances every car's progress from its position at `tick`; returns what happened.
+    #[doc(hidden)]
     pub fn update(&mut self, track: &TrackSpec, tick: Tick, positions: &[Vec3], events: &mut Vec<RaceEvent>) {
         let all = self.all_passed();
         let n = self.checkpoints as u32;
@@ -247,6 +250,7 @@ impl RaceState {
     }
 
     /// Takes a car out of the race (a disconnected player). Returns whether it was still racing.
+    #[doc(hidden)]
     pub fn retire(&mut self, slot: u8, events: &mut Vec<RaceEvent>) -> bool {
         match self.cars.get_mut(slot as usize) {
             Some(car) if !car.finished && !car.retired => {
@@ -479,6 +483,7 @@ impl Championship {
 
     /// Records a race: `order` lists the entrants who raced, best first.
     /// Returns the entrant knocked out, if any.
+    #[doc(hidden)]
     pub fn record(&mut self, order: &[u8]) -> Option<u8> {
         self.races_run = self.races_run.saturating_add(1);
         for (pos, &e) in order.iter().enumerate() {

@@ -64,6 +64,7 @@ impl StartRules {
     }
 
     /// Checks the rules' bounds.
+    #[doc(hidden)]
     pub fn validate(&self) -> Result<(), SpecError> {
         if self.countdown_ticks > MAX_RULE_TICKS {
             return Err(SpecError::new(
@@ -98,6 +99,7 @@ impl StartRules {
     }
 
     /// Whether an input given before GO is a jump start.
+    #[doc(hidden)]
     pub fn is_jump_start(input: &PlayerInput) -> bool {
         input.throttle > JUMP_START_PEDAL && input.brake < JUMP_START_PEDAL
     }
@@ -148,6 +150,7 @@ pub struct CarControl {
 
 impl CarControl {
     /// The record every car starts a race with.
+    #[doc(hidden)]
     pub fn at_start(rules: &StartRules) -> CarControl {
         CarControl {
             held_until: rules.go_tick(),
@@ -170,6 +173,7 @@ impl CarControl {
     }
 
     /// Counts the respawn button; true on the tick the hold is complete (once per press).
+    #[doc(hidden)]
     pub fn count_respawn(&mut self, input: &PlayerInput) -> bool {
         if input.pressed(BUTTON_RESPAWN) {
             self.respawn_held = self.respawn_held.saturating_add(1);
@@ -180,6 +184,7 @@ impl CarControl {
     }
 
     /// Holds the car `ticks` more from `tick` (or past its current hold) and books the time.
+    #[doc(hidden)]
     pub fn penalise(&mut self, tick: u32, ticks: u16, reason: HoldReason) {
         self.reason = reason;
         let from = self.held_until.max(tick);

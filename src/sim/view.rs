@@ -74,6 +74,7 @@ pub struct CarFrame {
     /// Lowest engine speed (rpm, idle).
     pub min_rpm: f32,
     /// The engine's voice (from the car file).
+    #[doc(hidden)]
     pub sound: EngineSound,
     /// Contact impulses on the body this tick.
     pub impacts: Impacts,
@@ -93,12 +94,14 @@ pub struct RaceView {
     /// Movable props (position, orientation) in body creation order, as `Sim::prop_poses`.
     pub props: Vec<(Vec3, Quat)>,
     /// Laps, checkpoints passed, finishes.
+    #[doc(hidden)]
     pub race: RaceState,
     /// Live standings.
     pub standings: Vec<Standing>,
     /// How the race starts (the start lights).
     pub start: StartRules,
     /// Race control per car, in slot order (held, jump start, respawns).
+    #[doc(hidden)]
     pub control: Vec<CarControl>,
     /// Where each car should go (HUD hints), in slot order.
     pub guides: Vec<Guide>,

@@ -57,6 +57,7 @@ struct Hub {
 }
 
 /// Datagrams a tap keeps.
+#[doc(hidden)]
 pub const TAP_KEEP: usize = 4096;
 
 impl Hub {
@@ -109,23 +110,27 @@ impl MemoryNet {
 
     /// Test aid for attacks: from now on keep copies of the datagrams sent (see
     /// [`MemoryNet::tapped`]).
+    #[doc(hidden)]
     pub fn tap(&self) {
         self.hub.borrow_mut().tap.get_or_insert_with(VecDeque::new);
     }
 
     /// The datagrams the tap kept (from, to, bytes), oldest first.
+    #[doc(hidden)]
     pub fn tapped(&self) -> Vec<(SocketAddr, SocketAddr, Vec<u8>)> {
         self.hub.borrow().tap.iter().flatten().cloned().collect()
     }
 
     /// Test aid for attacks: bytes the endpoints sent to addresses that have no endpoint here
     /// (what answers to forged source addresses cost).
+    #[doc(hidden)]
     pub fn bytes_to_nowhere(&self) -> u64 {
         self.hub.borrow().bytes_to_nowhere
     }
 
     /// Test aid for attacks: delivers `bytes` to `to` now as if sent from `from` (any address,
     /// a forged one included), without drawing faults. Lost if `to` has no endpoint.
+    #[doc(hidden)]
     pub fn inject(&self, from: SocketAddr, to: SocketAddr, bytes: &[u8]) {
         let mut guard = self.hub.borrow_mut();
         let hub = &mut *guard;

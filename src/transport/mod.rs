@@ -3,7 +3,7 @@
 //! `net`.
 //! May import: std::net, thiserror, fastrand, iceoryx2.
 
-pub mod memory;
+pub(crate) mod memory;
 #[cfg(feature = "shm")]
 #[cfg_attr(docsrs, doc(cfg(feature = "shm")))]
 pub mod shm;

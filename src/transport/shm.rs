@@ -28,8 +28,10 @@ use iceoryx2::prelude::*;
 use super::{Transport, TransportError, MAX_DATAGRAM};
 
 /// Most endpoints that may publish into one inbox (a host's inbox hears every peer).
+#[doc(hidden)]
 pub const MAX_ENDPOINTS: usize = 64;
 /// Frames an inbox holds before the oldest is dropped (about 4 ticks of a 16-peer host).
+#[doc(hidden)]
 pub const INBOX_FRAMES: usize = 256;
 /// How long an endpoint that could not be opened is left alone before the next try.
 const RETRY_OPEN: Duration = Duration::from_millis(100);
@@ -60,6 +62,7 @@ impl Default for ShmFrame {
     }
 }
 
+#[doc(hidden)]
 pub use super::{shm_endpoint_addr as endpoint_addr, shm_endpoint_of as endpoint_of};
 
 fn shm_error(what: &str, e: impl std::fmt::Debug) -> TransportError {
@@ -67,6 +70,7 @@ fn shm_error(what: &str, e: impl std::fmt::Debug) -> TransportError {
 }
 
 /// A run id usable in service names: 1 to 64 characters of `[A-Za-z0-9_-]`.
+#[doc(hidden)]
 pub fn valid_run_id(run: &str) -> bool {
     (1..=64).contains(&run.len()) && run.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_')
 }
@@ -164,6 +168,7 @@ impl ShmTransport {
 
     /// Whether the inbox of endpoint `n` of run `run` exists (someone holds it, or a dead
     /// process left it behind). Does not clean anything.
+    #[doc(hidden)]
     pub fn inbox_exists(run: &str, n: u16) -> Result<bool, TransportError> {
         use iceoryx2::service::Service as _;
         Service::does_exist(
@@ -175,11 +180,13 @@ impl ShmTransport {
     }
 
     /// Dead nodes (of any earlier run) this endpoint removed when it opened.
+    #[doc(hidden)]
     pub fn stale_cleaned(&self) -> usize {
         self.stale_cleaned
     }
 
     /// Frames received that were not well-formed (length out of range), dropped.
+    #[doc(hidden)]
     pub fn malformed(&self) -> u64 {
         self.malformed
     }

@@ -45,8 +45,8 @@ pub fn rust_files(dir: &std::path::Path, out: &mut Vec<std::path::PathBuf>) {
 }
 
 /// The lossy LAN the agreement tests race over: 20 ms latency, 10 ms jitter, 5 % loss.
-pub fn lossy() -> lockrace::transport::memory::Faults {
-    lockrace::transport::memory::Faults {
+pub fn lossy() -> lockrace::internals::transport::memory::Faults {
+    lockrace::internals::transport::memory::Faults {
         latency_ms: 20,
         jitter_ms: 10,
         loss: 0.05,

@@ -3,8 +3,8 @@
 
 use crate::common;
 
+use lockrace::internals::sim::race::RaceEvent;
 use lockrace::sim::input::FrameInputs;
-use lockrace::sim::race::RaceEvent;
 use lockrace::sim::Sim;
 
 /// A 3-lap race must be over within this many ticks (the slowest bot recovering from a spin

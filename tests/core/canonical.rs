@@ -4,9 +4,9 @@
 
 use crate::common;
 
-use lockrace::sim::canonical::{self, BlankWorld, CANONICAL_TICKS};
+use lockrace::internals::sim::canonical::{self, BlankWorld, CANONICAL_TICKS};
+use lockrace::internals::sim::snapshot::{SnapshotError, COMPACT_VERSION, FORMAT_VERSION, HEADER_LEN};
 use lockrace::sim::input::FrameInputs;
-use lockrace::sim::snapshot::{SnapshotError, COMPACT_VERSION, FORMAT_VERSION, HEADER_LEN};
 use lockrace::sim::Sim;
 
 fn version(bytes: &[u8]) -> u16 {
@@ -187,10 +187,10 @@ fn regression_a_snapshot_padded_after_its_state_is_refused() {
             Sim::restore(&setup, &bytes).is_ok(),
             "tick {tick}: the snapshot as made restores"
         );
-        let (header, payload) = lockrace::sim::snapshot::unframe(&bytes, sim.fingerprint()).unwrap();
+        let (header, payload) = lockrace::internals::sim::snapshot::unframe(&bytes, sim.fingerprint()).unwrap();
         let mut padded = payload.to_vec();
         padded.extend_from_slice(&[0; 16]);
-        let resealed = lockrace::sim::snapshot::frame(header, &padded);
+        let resealed = lockrace::internals::sim::snapshot::frame(header, &padded);
         let refused = Sim::restore(&setup, &resealed).map(|_| ()).unwrap_err().to_string();
         assert!(refused.contains("after"), "tick {tick}: {refused}");
     }

@@ -6,10 +6,10 @@ use crate::common;
 
 use std::process::Command;
 
-use lockrace::sim::canonical::CANONICAL_TICKS;
+use lockrace::internals::sim::canonical::CANONICAL_TICKS;
+use lockrace::internals::sim::physics::collider_tag;
+use lockrace::internals::sim::snapshot::COMPACT_VERSION;
 use lockrace::sim::input::FrameInputs;
-use lockrace::sim::physics::collider_tag;
-use lockrace::sim::snapshot::COMPACT_VERSION;
 use lockrace::sim::Sim;
 
 /// Ticks of a race at which some car is airborne (no wheel touching) and at which two cars are
@@ -235,7 +235,7 @@ fn a_retired_car_stops_and_the_race_ends_without_it() {
     }
     frame.retire = 0b10;
     let events = sim.step(&frame).events;
-    assert!(events.contains(&lockrace::sim::race::RaceEvent::Retired { slot: 1 }));
+    assert!(events.contains(&lockrace::internals::sim::race::RaceEvent::Retired { slot: 1 }));
     frame.retire = 0;
     while !sim.is_over() && sim.tick().0 < 60 * 120 {
         sim.step(&frame);
@@ -367,8 +367,8 @@ fn a_view_follows_the_sim_and_leaves_it_unchanged() {
 /// Well-formed snapshots whose race does not fit the setup are now refused before any step.
 #[test]
 fn regression_restore_refuses_a_race_state_that_does_not_fit_the_setup() {
-    use lockrace::sim::race::RaceState;
-    use lockrace::sim::snapshot::SnapshotError;
+    use lockrace::internals::sim::race::RaceState;
+    use lockrace::internals::sim::snapshot::SnapshotError;
     let setup = common::bot_setup("circuit", 2, 3);
     let mut sim = Sim::new(&setup).unwrap();
     common::hash_stream(&mut sim, 30, 30);

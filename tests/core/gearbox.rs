@@ -125,12 +125,12 @@ fn automatic_gearboxes_agree_on_every_peer_and_in_the_replay() {
 /// hardest there.
 #[test]
 fn an_automatic_car_reaches_its_top_speed_on_a_long_straight() {
-    use lockrace::sim::vehicle::drivetrain;
+    use lockrace::internals::sim::vehicle::drivetrain;
     let assets = Assets::embedded().unwrap();
     for car in ["coupe", "hatch"] {
         let mut setup = assets.setup("circuit", &[(car, Driver::Human)], 1).unwrap();
         let mut strip = setup.track.objects[1].clone();
-        strip.shape = lockrace::sim::track::Shape::Box {
+        strip.shape = lockrace::internals::sim::track::Shape::Box {
             size: [14.0, 0.2, 4000.0],
         };
         strip.position = [48.5, -0.09, 1980.0];

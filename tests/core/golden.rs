@@ -26,12 +26,12 @@ use std::path::PathBuf;
 
 use lockrace::assets::Assets;
 use lockrace::harness::local::{Drivers, LocalRace};
-use lockrace::net::messages::SetupDesc;
+use lockrace::internals::net::messages::SetupDesc;
+use lockrace::internals::sim::hash::hex;
+use lockrace::internals::transport::memory::Faults;
 use lockrace::record::replay::{self, Recorder};
-use lockrace::sim::hash::hex;
 use lockrace::sim::input::FrameInputs;
 use lockrace::sim::Sim;
-use lockrace::transport::memory::Faults;
 
 const CARS: u8 = 8;
 const TICKS: u32 = 3600;
@@ -86,7 +86,7 @@ fn check(track: &str) {
         track: track.into(),
         laps: setup.laps,
         cars: setup.cars.iter().map(|c| (c.car.name.clone(), true)).collect(),
-        start: lockrace::net::messages::StartRules::NONE,
+        start: lockrace::internals::net::messages::StartRules::NONE,
     };
     let mut recorder = Recorder::new(assets.race_fingerprint(&desc), desc, EVERY);
     let mut sim = Sim::new(&setup).unwrap();
@@ -233,7 +233,7 @@ fn format_1_and_2_replays_still_verify_as_the_same_race_and_play() {
     assert_eq!(u16::from_le_bytes([new[8], new[9]]), replay::FORMAT_VERSION);
     let new_report = replay::verify(&new, &assets).unwrap();
     assert!(new_report.keyframes_checked > 0, "{new_report:?}");
-    let watched = lockrace::record::player::Player::open(&new, &assets).unwrap();
+    let watched = lockrace::internals::record::player::Player::open(&new, &assets).unwrap();
     for (version, name) in [(1u16, "arena-format1.lrr"), (2, "arena-format2.lrr")] {
         let path = golden_dir().join("replays").join(name);
         if blessing() {
@@ -243,13 +243,13 @@ fn format_1_and_2_replays_still_verify_as_the_same_race_and_play() {
         let old = std::fs::read(&path).unwrap();
         assert_eq!(u16::from_le_bytes([old[8], old[9]]), version, "{name}");
         let (header, _) = replay::info(&old).unwrap();
-        assert_eq!(header.setup.start, lockrace::net::messages::StartRules::NONE);
+        assert_eq!(header.setup.start, lockrace::internals::net::messages::StartRules::NONE);
         let old_report = replay::verify(&old, &assets).unwrap();
         assert!(old_report.divergence.is_none(), "{name}: {:?}", old_report.divergence);
         assert_eq!(old_report.final_hash, new_report.final_hash, "{name}");
         assert_eq!(old_report.hashes_checked, new_report.hashes_checked, "{name}");
         assert_eq!(old_report.keyframes_checked, 0, "{name} has no keyframes");
-        let player = lockrace::record::player::Player::open(&old, &assets).unwrap();
+        let player = lockrace::internals::record::player::Player::open(&old, &assets).unwrap();
         for tick in [0, 599, 600, 1801, player.ticks()] {
             assert_eq!(
                 player.seek(tick).unwrap().state_hash(),

@@ -6,9 +6,9 @@
 
 use glam::Vec2;
 use lockrace::assets::Assets;
+use lockrace::internals::sim::race_control::StartRules;
+use lockrace::internals::sim::track::GridSlot;
 use lockrace::sim::input::{FrameInputs, PlayerInput, BUTTON_ASSIST, BUTTON_AUTO, BUTTON_RIGHTING};
-use lockrace::sim::race_control::StartRules;
-use lockrace::sim::track::GridSlot;
 use lockrace::sim::view::RaceView;
 use lockrace::sim::{Driver, RaceSetup, Sim};
 

@@ -6,11 +6,12 @@
 use glam::Vec3;
 use lockrace::assets::Assets;
 use lockrace::harness::local::LocalRace;
+use lockrace::internals::sim::bot::BotState;
+use lockrace::internals::sim::race::RaceEvent;
+use lockrace::internals::sim::race_control::{StartRules, RESPAWN_COST_TICKS, RESPAWN_HOLD_TICKS};
+use lockrace::internals::sim::respawn::CLEARANCE;
 use lockrace::sim::input::{FrameInputs, PlayerInput, BUTTON_AUTO, BUTTON_RESPAWN};
-use lockrace::sim::race::RaceEvent;
-use lockrace::sim::race_control::{StartRules, RESPAWN_COST_TICKS, RESPAWN_HOLD_TICKS};
-use lockrace::sim::respawn::CLEARANCE;
-use lockrace::sim::{bot::BotState, Driver, Sim};
+use lockrace::sim::{Driver, Sim};
 
 fn race(track: &str, drivers: &[Driver], start: StartRules) -> Sim {
     let assets = Assets::embedded().unwrap();

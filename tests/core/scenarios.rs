@@ -110,7 +110,7 @@ fn every_seeded_scenario_keeps_the_lockstep_promises() {
 #[test]
 fn regression_lost_snapshot_ack_deadlocked_a_resyncing_peer() {
     use lockrace::harness::local::LocalRace;
-    use lockrace::transport::memory::{Faults, Partition};
+    use lockrace::internals::transport::memory::{Faults, Partition};
     let s = Scenario {
         race: LocalRace {
             peers: 5,

@@ -2,9 +2,9 @@
 //! track the tower's order and intervals are the standings', the gap to the leader is never less
 //! than the interval to the car ahead, and a finished car's lap times add up to its race time.
 
+use lockrace::internals::sim::race_control::StartRules;
+use lockrace::internals::sim::track::CheckpointOrder;
 use lockrace::sim::input::FrameInputs;
-use lockrace::sim::race_control::StartRules;
-use lockrace::sim::track::CheckpointOrder;
 use lockrace::sim::Sim;
 
 use crate::common;
@@ -67,7 +67,7 @@ fn the_tower_follows_the_standings_on_both_kinds_of_track() {
 /// gates a lap) and every row is the one worked out on paper.
 #[test]
 fn the_tower_of_a_race_set_by_hand_reads_as_worked_out() {
-    use lockrace::sim::race::TowerRow;
+    use lockrace::internals::sim::race::TowerRow;
     let setup = common::bot_setup("circuit", 4, 3);
     let mut race = Sim::new(&setup).unwrap().race().clone();
     race.checkpoints = 2;

@@ -112,7 +112,7 @@ fn a_car_driving_the_generated_road_feels_no_seam() {
     let mut ridged = assets.clone();
     let hillside = ridged.tracks.get_mut("hillside").unwrap();
     let mut ridge = hillside.objects[0].clone();
-    ridge.shape = lockrace::sim::track::Shape::Box { size: [30.0, 0.1, 0.4] };
+    ridge.shape = lockrace::internals::sim::track::Shape::Box { size: [30.0, 0.1, 0.4] };
     ridge.position = [0.0, 0.01, 30.0];
     ridge.surface = Some("asphalt".into());
     hillside.objects.push(ridge);

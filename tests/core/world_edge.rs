@@ -5,9 +5,9 @@
 
 use glam::Vec3;
 use lockrace::assets::Assets;
+use lockrace::internals::sim::respawn::distance_to_line;
+use lockrace::internals::sim::track::{Shape, TrackSpec};
 use lockrace::sim::input::{FrameInputs, PlayerInput, BUTTON_AUTO};
-use lockrace::sim::respawn::distance_to_line;
-use lockrace::sim::track::{Shape, TrackSpec};
 use lockrace::sim::{Driver, Sim};
 
 const TICK_HZ: u32 = 60;

@@ -5,10 +5,10 @@
 
 use lockrace::assets::Assets;
 use lockrace::harness::local::LocalRace;
-use lockrace::net::messages::SetupDesc;
+use lockrace::internals::net::messages::SetupDesc;
+use lockrace::internals::transport::memory::{Faults, MemoryNet};
 use lockrace::net::session::{RefuseReason, Session, SessionConfig};
 use lockrace::peer::node::{InputSource, Node, NodeError, PeerResult};
-use lockrace::transport::memory::{Faults, MemoryNet};
 use lockrace::transport::Transport;
 
 fn coded_race(attack: Option<u64>) -> Vec<PeerResult> {
@@ -71,7 +71,7 @@ fn a_joiner_with_a_wrong_code_is_refused_and_learns_why() {
         track: "arena".into(),
         laps: 1,
         cars: vec![("coupe".into(), false); 3],
-        start: lockrace::net::messages::StartRules::NONE,
+        start: lockrace::internals::net::messages::StartRules::NONE,
     };
     let host_end = net.endpoint(1);
     let host_addr = host_end.local_addr();

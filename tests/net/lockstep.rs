@@ -5,7 +5,7 @@
 
 use lockrace::assets::Assets;
 use lockrace::harness::local::{Drivers, LocalOutcome, LocalRace};
-use lockrace::transport::memory::{Faults, Partition};
+use lockrace::internals::transport::memory::{Faults, Partition};
 
 fn assets() -> Assets {
     Assets::embedded().unwrap()
@@ -214,7 +214,7 @@ fn bots_sent_as_inputs_finish_a_whole_race_in_lockstep() {
 
 #[test]
 fn a_tournament_and_a_knock_out_run_all_their_races_in_lockstep() {
-    use lockrace::sim::race::RaceType;
+    use lockrace::internals::sim::race::RaceType;
     let a = assets();
     for race_type in [RaceType::Tournament { races: 2 }, RaceType::KnockOut] {
         let race = LocalRace {

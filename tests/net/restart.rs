@@ -5,8 +5,8 @@
 
 use lockrace::assets::Assets;
 use lockrace::harness::local::{Drivers, LocalRace};
+use lockrace::internals::sim::race::RaceType;
 use lockrace::record::replay;
-use lockrace::sim::race::RaceType;
 
 use crate::common;
 

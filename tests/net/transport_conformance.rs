@@ -9,7 +9,7 @@
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
-use lockrace::transport::memory::{Faults, MemoryNet};
+use lockrace::internals::transport::memory::{Faults, MemoryNet};
 use lockrace::transport::udp::UdpTransport;
 use lockrace::transport::{Transport, TransportError, MAX_DATAGRAM};
 

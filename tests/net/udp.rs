@@ -5,13 +5,13 @@ use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
 use lockrace::assets::Assets;
-use lockrace::net::messages::{
+use lockrace::internals::net::messages::{
     CodedFrames, CodedInputs, Frames, Inputs, Message, Packet, ResyncRequest, SetupDesc, WireFrame,
 };
+use lockrace::internals::transport::memory::{Faults, MemoryNet};
 use lockrace::net::session::{RefuseReason, Session, SessionConfig};
 use lockrace::peer::node::{InputSource, Node, NodeError};
 use lockrace::sim::time::Tick;
-use lockrace::transport::memory::{Faults, MemoryNet};
 use lockrace::transport::udp::UdpTransport;
 use lockrace::transport::Transport;
 
@@ -22,7 +22,7 @@ fn desc(players: u8) -> SetupDesc {
         cars: (0..players)
             .map(|i| (["coupe", "hatch"][i as usize % 2].into(), false))
             .collect(),
-        start: lockrace::net::messages::StartRules::NONE,
+        start: lockrace::internals::net::messages::StartRules::NONE,
     }
 }
 
@@ -140,7 +140,7 @@ fn a_flooded_host_races_on_and_counts_the_rejections() {
                 )
                 .unwrap(),
                 hashes: vec![],
-                tick_hashes: Some(lockrace::net::messages::TickHashes {
+                tick_hashes: Some(lockrace::internals::net::messages::TickHashes {
                     first: 3,
                     hashes: vec![[1, 2, 3, 4]; 2],
                 }),
@@ -234,15 +234,16 @@ fn the_lobby_relays_chat_tracks_readiness_and_refuses_with_reasons() {
         net.endpoint(4),
         InputSource::Neutral,
     );
-    let pump_all = |now: &mut u64, nodes: &mut [&mut Node<lockrace::transport::memory::MemoryEndpoint>], ms: u64| {
-        for _ in 0..ms {
-            net.set_time(*now);
-            for n in nodes.iter_mut() {
-                n.pump(*now, &assets);
+    let pump_all =
+        |now: &mut u64, nodes: &mut [&mut Node<lockrace::internals::transport::memory::MemoryEndpoint>], ms: u64| {
+            for _ in 0..ms {
+                net.set_time(*now);
+                for n in nodes.iter_mut() {
+                    n.pump(*now, &assets);
+                }
+                *now += 1;
             }
-            *now += 1;
-        }
-    };
+        };
     let mut now = 0;
     ann.session.set_ready(false);
     pump_all(&mut now, &mut [&mut host, &mut ann, &mut tank, &mut stranger], 800);

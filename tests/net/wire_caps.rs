@@ -4,11 +4,11 @@
 //! refused, and decoding it allocates a few kilobytes at most: serde's own `Vec` preallocates
 //! whatever the hint says (up to 1 MiB), so the protocol's sequences are read with their caps.
 
-use lockrace::net::messages::{
+use lockrace::internals::net::messages::{
     CodedFrames, CodedInputs, Frames, Inputs, Lobby, LobbyEntry, Message, Packet, Roster, RosterMember, SetupDesc,
     SnapshotChunk, Start,
 };
-use lockrace::sim::race::RaceType;
+use lockrace::internals::sim::race::RaceType;
 
 use crate::alloc_meter::metered;
 
@@ -34,7 +34,7 @@ fn with_huge_prefix(empty: &Message, one: &Message, claim: Option<u32>) -> Vec<u
     // The rest of the datagram, padded to its largest size (the prefix takes up to 3 bytes
     // here, at most 1200 - at), is what the claim may count on.
     let mut rest = e[at + 1..].to_vec();
-    let room = lockrace::net::messages::MAX_PACKET - at - if claim.is_some() { 5 } else { 2 };
+    let room = lockrace::internals::net::messages::MAX_PACKET - at - if claim.is_some() { 5 } else { 2 };
     rest.resize(room, 0);
     let mut n = claim.unwrap_or(rest.len() as u32);
     while n >= 0x80 {
@@ -51,7 +51,7 @@ fn setup(cars: Vec<(String, bool)>) -> SetupDesc {
         track: "arena".into(),
         laps: 1,
         cars,
-        start: lockrace::net::messages::StartRules::NONE,
+        start: lockrace::internals::net::messages::StartRules::NONE,
     }
 }
 
@@ -62,9 +62,9 @@ fn frames(frames: Vec<u8>, hashes: Vec<(i32, u64)>) -> Message {
         first_tick: 10,
         frames: CodedFrames::from_bytes(frames),
         hashes,
-        tick_hashes: Some(lockrace::net::messages::TickHashes {
+        tick_hashes: Some(lockrace::internals::net::messages::TickHashes {
             first: 2,
-            hashes: vec![[0xff; 4]; lockrace::net::messages::MAX_TICK_HASHES],
+            hashes: vec![[0xff; 4]; lockrace::internals::net::messages::MAX_TICK_HASHES],
         }),
         inputs_below: 0,
         input_delay: 2,
@@ -146,7 +146,7 @@ fn every_length_prefix_at_its_maximum_is_refused_within_a_few_kilobytes() {
     for (what, empty, one) in &cases {
         for claim in [Some(u32::MAX), None] {
             let bytes = with_huge_prefix(empty, one, claim);
-            assert!(bytes.len() <= lockrace::net::messages::MAX_PACKET, "{what}");
+            assert!(bytes.len() <= lockrace::internals::net::messages::MAX_PACKET, "{what}");
             let (decoded, peak, largest) = metered(|| Packet::decode(&bytes));
             assert!(decoded.is_err(), "{what}: a length of {claim:?} was accepted");
             if peak > 4 * 1024 || largest > 4 * 1024 {
@@ -172,8 +172,8 @@ fn every_length_prefix_at_its_maximum_is_refused_within_a_few_kilobytes() {
 /// election can be held.
 #[test]
 fn the_largest_roster_fits_a_sealed_datagram() {
-    use lockrace::net::messages::{MAX_PACKET, MAX_ROSTER, MAX_SLOTS};
-    use lockrace::net::secure::DATA_OVERHEAD;
+    use lockrace::internals::net::messages::{MAX_PACKET, MAX_ROSTER, MAX_SLOTS};
+    use lockrace::internals::net::secure::DATA_OVERHEAD;
     let members = (0..MAX_ROSTER)
         .map(|k| RosterMember {
             addr: format!("[2001:db8:ffff:ffff:ffff:ffff:ffff:{k:x}]:65535")

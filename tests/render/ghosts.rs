@@ -4,9 +4,9 @@
 
 use glam::{Mat4, Quat, Vec3};
 use lockrace::assets::Assets;
+use lockrace::internals::render::look::{Look, LookChoice};
+use lockrace::internals::render::offscreen::{stage, Shot};
 use lockrace::render::camera::CameraMode;
-use lockrace::render::look::{Look, LookChoice};
-use lockrace::render::offscreen::{stage, Shot};
 use lockrace::render::renderer::Renderer;
 use lockrace::render::scene::{Instance, Material, CUBE};
 

@@ -5,12 +5,12 @@
 use glam::Vec3;
 
 use lockrace::assets::Assets;
+use lockrace::internals::render::gpu::Image;
+use lockrace::internals::render::look::{Look, LookChoice};
+use lockrace::internals::render::offscreen::{render_shot, Shot};
+use lockrace::internals::render::shadow::sun_direction;
 use lockrace::render::camera::{Camera, CameraMode};
-use lockrace::render::gpu::Image;
-use lockrace::render::look::{Look, LookChoice};
-use lockrace::render::offscreen::{render_shot, Shot};
 use lockrace::render::scene::car_color;
-use lockrace::render::shadow::sun_direction;
 
 use super::adapter_or_skip;
 

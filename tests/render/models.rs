@@ -5,11 +5,11 @@
 use glam::Vec3;
 
 use lockrace::assets::Assets;
+use lockrace::internals::render::gpu::Image;
+use lockrace::internals::render::look::{Look, LookChoice};
+use lockrace::internals::render::model::{Models, PartRole};
+use lockrace::internals::render::offscreen::{render_shot, Shot};
 use lockrace::render::camera::CameraMode;
-use lockrace::render::gpu::Image;
-use lockrace::render::look::{Look, LookChoice};
-use lockrace::render::model::{Models, PartRole};
-use lockrace::render::offscreen::{render_shot, Shot};
 
 use super::adapter_or_skip;
 
@@ -83,7 +83,7 @@ fn the_car_is_drawn_from_its_model_with_a_glass_windscreen_where_its_boxes_are_p
         "{adapter}: the control (boxes) shows no paint there: {with_boxes:?}"
     );
     // The car's colour still shows where the car is, as every render check expects.
-    let check = lockrace::render::offscreen::check_image(&model_image, &scene, &camera);
+    let check = lockrace::internals::render::offscreen::check_image(&model_image, &scene, &camera);
     assert_eq!(check.cars_seen, vec![Some(true)], "{adapter}");
 }
 
@@ -144,7 +144,7 @@ fn a_model_dropped_into_the_asset_folder_replaces_the_shipped_one() {
         dir.join("cars/coupe.glb"),
     )
     .unwrap();
-    let models = lockrace::render::model::load::with_dir(&dir).unwrap();
+    let models = lockrace::internals::render::model::load::with_dir(&dir).unwrap();
     let shipped = Models::shipped();
     assert_eq!(
         models.car("coupe").unwrap().triangles(),
@@ -181,12 +181,12 @@ fn a_sixth_car_is_its_ron_and_glb_and_is_drawn_from_its_model() {
     assert_eq!(assets.cars.len(), 6, "{:?}", assets.cars.keys().collect::<Vec<_>>());
     // The shot races the set's first car by name: the new one.
     assert_eq!(assets.cars.keys().next().map(String::as_str), Some("aardvark"));
-    let models = lockrace::render::model::load::with_dir(&dir).unwrap();
+    let models = lockrace::internals::render::model::load::with_dir(&dir).unwrap();
     let model = models.car("aardvark").expect("its model is read beside its file");
     assert_eq!(model.triangles(), Models::shipped().car("gt").unwrap().triangles());
     let (drawn, scene, camera, adapter) = render_shot(&assets, &close_up(Some(models))).unwrap();
     let (boxes, ..) = render_shot(&assets, &close_up(Some(Models::none()))).unwrap();
-    let check = lockrace::render::offscreen::check_image(&drawn, &scene, &camera);
+    let check = lockrace::internals::render::offscreen::check_image(&drawn, &scene, &camera);
     assert_eq!(check.cars_seen, vec![Some(true)], "{adapter}");
     // Drawn from its model: the picture of the car is not its boxes'.
     let (x, y) = camera.project(scene.cars[0].0, drawn.width, drawn.height).unwrap();

@@ -2,8 +2,8 @@
 //! the frame egui-wgpu's renderer draws, straight into the frame or through the overlay laid
 //! over it (to 8-bit rounding), and nothing outside the cover changes.
 
-use lockrace::client::window::hud_layer::{cover_of, HudLayer};
-use lockrace::render::gpu::{copy_to_buffer, read_image, readback_buffer, request_device, Image};
+use lockrace::internals::client::window::hud_layer::{cover_of, HudLayer};
+use lockrace::internals::render::gpu::{copy_to_buffer, read_image, readback_buffer, request_device, Image};
 
 const W: u32 = 320;
 const H: u32 = 200;
@@ -125,7 +125,7 @@ fn draw(device: &wgpu::Device, queue: &wgpu::Queue, how: How, format: wgpu::Text
     let mut extra = Vec::new();
     if how == How::EguiWgpu {
         extra = renderer.update_buffers(device, queue, &mut encoder, &primitives, &screen);
-        let mut pass = lockrace::render::overlay::pass_over(&mut encoder, &view, "egui").forget_lifetime();
+        let mut pass = lockrace::internals::render::overlay::pass_over(&mut encoder, &view, "egui").forget_lifetime();
         renderer.render(&mut pass, &primitives, &screen);
     } else {
         let layered = how == How::Layered;

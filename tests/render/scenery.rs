@@ -4,10 +4,10 @@
 //! Culling what the camera cannot see leaves every pixel as it was.
 
 use lockrace::assets::Assets;
+use lockrace::internals::render::gpu::Image;
+use lockrace::internals::render::look::{Look, LookChoice};
+use lockrace::internals::render::offscreen::{render_shot, stage, Shot};
 use lockrace::render::camera::{Camera, CameraMode};
-use lockrace::render::gpu::Image;
-use lockrace::render::look::{Look, LookChoice};
-use lockrace::render::offscreen::{render_shot, stage, Shot};
 use lockrace::render::renderer::Renderer;
 
 use super::adapter_or_skip;

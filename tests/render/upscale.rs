@@ -2,10 +2,10 @@
 //! shows every car where it is, stays near the image drawn at full size, and is softer.
 
 use lockrace::assets::Assets;
+use lockrace::internals::render::gpu::Image;
+use lockrace::internals::render::look::{Look, LookChoice};
+use lockrace::internals::render::offscreen::{check_image, render_shot, Shot};
 use lockrace::render::camera::CameraMode;
-use lockrace::render::gpu::Image;
-use lockrace::render::look::{Look, LookChoice};
-use lockrace::render::offscreen::{check_image, render_shot, Shot};
 
 /// Horizontal neighbours that differ by more than 150 in the sum of their channels: sharp edges.
 fn sharp_edges(image: &Image) -> usize {

@@ -16,7 +16,7 @@ pub const MARGIN: f32 = 2.0;
 /// Gauss-Seidel sweeps of the smoothing.
 const SWEEPS: usize = 3000;
 /// Spacing of the line's points (m): the bots' speed planning reads bends over
-/// [`crate::sim::bot`]'s look-ahead of 8 points, and at this spacing the smoothing
+/// `sim::bot`'s look-ahead of 8 points, and at this spacing the smoothing
 /// converges in its fixed number of sweeps.
 pub const SPACING: f32 = 10.0;
 

@@ -16,7 +16,8 @@ use crate::audio::{
     device::{AudioOutput, Command},
     effects::OneShotKind,
     scene::Cue,
-    Listener, MixFrame, SoundScene, Spatial, Volumes,
+    space::Spatial,
+    Listener, MixFrame, SoundScene, Volumes,
 };
 
 /// The mixer's volumes of the player's settings.

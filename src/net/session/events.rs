@@ -166,6 +166,7 @@ impl KickTarget {
     }
 
     /// Whether a peer with `nick` at `addr` is meant (a slot matches nobody at the door).
+    #[doc(hidden)]
     pub fn matches(&self, nick: &str, addr: std::net::SocketAddr) -> bool {
         use crate::net::admission::prefix_of;
         match self {

@@ -27,15 +27,15 @@ use std::net::SocketAddr;
 
 use crate::net::admission::{CookieJar, RateTable};
 use crate::net::messages::{
-    offset_tick, tick_offset, CodedFrames, CodedInputs, DecodeError, LobbyEntry, Message, Packet, SetupDesc,
-    TickHashes, WireFrame, WireInput, CHUNK, HEADER_LEN, MAGIC, MAX_CHUNKS, MAX_FRAMES, MAX_HASHES, MAX_INPUTS,
-    MAX_PACKET, MAX_SLOTS, MAX_TICK_HASHES, PROTOCOL_VERSION,
+    offset_tick, tick_offset, CodedFrames, CodedInputs, DecodeError, Message, Packet, SetupDesc, TickHashes, WireFrame,
+    WireInput, CHUNK, HEADER_LEN, MAGIC, MAX_CHUNKS, MAX_FRAMES, MAX_HASHES, MAX_INPUTS, MAX_PACKET, MAX_SLOTS,
+    MAX_TICK_HASHES, PROTOCOL_VERSION,
 };
 use crate::net::messages::{
     Car, Chat, ChatRelay, Cookie, Frames, Inputs, Join, Lobby, Migrate, NewHost, Nick, PairKeys, Ping, Pong, Ready,
     Refuse, ResyncRequest, Roster, RosterMember, SnapshotAck, SnapshotChunk, Start, Welcome,
 };
-use crate::net::secure::{AuthStats, Inbound, Reject, Secure, DATA_OVERHEAD};
+use crate::net::secure::{Inbound, Reject, Secure, DATA_OVERHEAD};
 use crate::sim::hash::hash_bytes;
 use crate::sim::input::{FrameInputs, PlayerInput};
 use crate::sim::race::RaceType;
@@ -62,14 +62,16 @@ pub use events::{Event, KickTarget, RefuseReason, Request};
 pub use lobby::HostControl;
 pub use stats::SessionStats;
 
+pub use crate::net::messages::LobbyEntry;
+
 use config::INITIAL_INPUT_DELAY;
 use host::{HostRole, KickedEcho, Member};
 use joiner::JoinerRole;
 use migration::{Migration, Quorum, QuorumVerdict};
 use resync::{Incoming, OutgoingSnapshot};
 
-/// Milliseconds per tick: the session's clock runs on the sim's tick.
-pub use crate::sim::time::TICK_MS;
+// The session's clock runs on the sim's tick.
+use crate::sim::time::TICK_MS;
 /// Largest decompressed snapshot accepted (bytes).
 pub const MAX_SNAPSHOT: usize = 64 * 1024 * 1024;
 /// How far ahead of the confirmed frames inputs and frames are accepted (ticks).

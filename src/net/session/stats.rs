@@ -2,6 +2,7 @@
 //! May import: net::secure (AuthStats), serde.
 
 use super::*;
+use crate::net::secure::AuthStats;
 
 /// Counters reported at the end of a race.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
@@ -56,6 +57,7 @@ pub struct SessionStats {
     /// Bytes of snapshot chunks sent (host).
     pub resync_bytes: u64,
     /// Datagrams dropped by the authenticated channels, by reason (with a join code).
+    #[doc(hidden)]
     pub auth: AuthStats,
     /// Players who dropped out and came back, or took their slot back from a new address (host).
     pub rejoins: u32,
