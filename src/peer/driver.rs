@@ -379,7 +379,7 @@ impl Driver {
 }
 
 /// The wall-clock loop around one node for the commands: pump every millisecond, stop at the
-/// node's error, let `driver` do its duties and `each` see what happened (and do what else the
+/// node's error (moved out of `node.error` into the returned [`LanError::Peer`]), let `driver` do its duties and `each` see what happened (and do what else the
 /// caller does per pump), until the driver is finished or `max_seconds` pass.
 pub fn drive<T: Transport>(
     node: &mut Node<T>,
@@ -393,8 +393,8 @@ pub fn drive<T: Transport>(
     while start.elapsed() < Duration::from_secs(max_seconds) {
         let now = start.elapsed().as_millis() as u64;
         node.pump(now, assets);
-        if let Some(e) = &node.error {
-            return Err(LanError::Peer(e.clone()));
+        if let Some(e) = node.error.take() {
+            return Err(LanError::Peer(e));
         }
         happened.clear();
         driver.step(node, now, &mut happened);

@@ -14,6 +14,7 @@ use crate::sim::setup::SetupDesc;
 use std::collections::VecDeque;
 use std::path::PathBuf;
 
+use crate::assets::AssetError;
 use crate::record::forensics::compare;
 use crate::record::replay::{Recorder, REPLAY_HASH_EVERY};
 use crate::sim::bot::BotState;
@@ -23,15 +24,17 @@ use crate::sim::race::{Championship, RaceType, Standing};
 use crate::sim::snapshot;
 use crate::sim::time::Tick;
 use crate::sim::{RaceSetup, Sim};
-use crate::transport::{Transport, MAX_DATAGRAM};
+use crate::sim::{SetupError, SnapshotError};
+use crate::transport::{Transport, TransportError, MAX_DATAGRAM};
 
 /// Why a lockstep peer stopped. Each ends the node's race; the text is what its summary's
-/// `error` field says.
-#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+/// `error` field says. Each variant that wraps another error says it in its text (`{0}`) and
+/// is not its `source()` too, so a printed chain names each cause once.
+#[derive(Debug, thiserror::Error)]
 pub enum NodeError {
     /// Receiving from the transport failed (not a lost datagram: the socket itself).
     #[error("network: {0}")]
-    Transport(String),
+    Transport(TransportError),
     /// The host turned this peer away.
     #[error("the host refused: {0}")]
     Refused(RefuseReason),
@@ -52,9 +55,12 @@ pub enum NodeError {
         /// How long the host had been silent.
         silent_ms: u64,
     },
-    /// The race the host described cannot be built from the local assets or as a sim.
+    /// The race the host described cannot be built from the local assets.
     #[error("cannot build the race: {0}")]
-    Setup(String),
+    Setup(AssetError),
+    /// The race the host described was built but is not a race a sim can run.
+    #[error("cannot build the race: {0}")]
+    Sim(SetupError),
     /// The session offered a frame for another tick than the sim's (a protocol bug).
     #[error("frame {frame} offered at tick {tick}")]
     FrameOutOfStep {
@@ -73,14 +79,14 @@ pub enum NodeError {
     },
     /// A snapshot from the host does not restore.
     #[error("snapshot from the host does not restore: {0}")]
-    Snapshot(String),
+    Snapshot(SnapshotError),
     /// A desync report could not be written.
     #[error("cannot write the desync report {}: {error}", path.display())]
     Report {
         /// The report's path.
         path: PathBuf,
         /// What the file system said.
-        error: String,
+        error: std::io::Error,
     },
 }
 
@@ -347,7 +353,7 @@ impl<T: Transport> Node<T> {
                 Ok(Some((n, from))) => inbound.push((from, buf[..n].to_vec())),
                 Ok(None) => break,
                 Err(e) => {
-                    self.error = Some(NodeError::Transport(e.to_string()));
+                    self.error = Some(NodeError::Transport(e));
                     break;
                 }
             }
@@ -412,13 +418,13 @@ impl<T: Transport> Node<T> {
                 race_type,
                 restart,
             } => {
-                let built = assets.setup_of(&setup).map_err(|e| e.to_string()).and_then(|s| {
-                    let sim = Sim::new(&s).map_err(|e| e.to_string())?;
-                    Ok((s, sim))
-                });
+                let built = assets
+                    .setup_of(&setup)
+                    .map_err(NodeError::Setup)
+                    .and_then(|s| Ok((s.clone(), Sim::new(&s).map_err(NodeError::Sim)?)));
                 match built {
                     Ok((s, sim)) => self.start_race(assets, (setup, s, sim), slot, (race, race_type, restart)),
-                    Err(e) => self.error = Some(NodeError::Setup(e)),
+                    Err(e) => self.error = Some(e),
                 }
             }
             Request::SampleInput { tick } => self.sample_input(tick, now),
@@ -584,7 +590,7 @@ impl<T: Transport> Node<T> {
                     holds: sim.tick().0,
                 })
             }
-            Err(e) => self.error = Some(NodeError::Snapshot(e.to_string())),
+            Err(e) => self.error = Some(NodeError::Snapshot(e)),
         }
     }
 
@@ -661,12 +667,7 @@ impl<T: Transport> Node<T> {
                 tracing::warn!(tick, report = %json.display(), "desync report written");
                 self.reports.push(json)
             }
-            Err(e) => {
-                self.error = Some(NodeError::Report {
-                    path: json,
-                    error: e.to_string(),
-                })
-            }
+            Err(e) => self.error = Some(NodeError::Report { path: json, error: e }),
         }
     }
 

@@ -96,11 +96,12 @@ fn a_joiner_with_a_wrong_code_is_refused_and_learns_why() {
         wrong.pump(now, &assets);
         right.pump(now, &assets);
     }
-    let why = wrong.error.clone().expect("the wrong code is refused");
-    assert_eq!(why, NodeError::Refused(RefuseReason::WrongCode), "{why}");
-    assert_eq!(
-        right.error, None,
-        "a code typed in lower case with a dash is the same code"
+    let why = wrong.error.as_ref().expect("the wrong code is refused");
+    assert!(matches!(why, NodeError::Refused(RefuseReason::WrongCode)), "{why}");
+    assert!(
+        right.error.is_none(),
+        "a code typed in lower case with a dash is the same code: {:?}",
+        right.error
     );
     assert_eq!(
         host.session.joined_players(),
