@@ -4,7 +4,7 @@
 //! and publishes a [`GameView`]: the phase, the lobby, the chat, the last two ticks' views of
 //! the race (for interpolation), the network line and results. The renderer and the menus read
 //! the view; they never touch the sim.
-//! May import: client::{view, replay}, peer::{node, lan, driver, plan, error}, net, sim, transport, assets.
+//! May import: client::{view, replay_viewer}, peer::{node, lan, driver, plan, error}, net, sim, transport, assets.
 
 use std::net::SocketAddr;
 use std::sync::mpsc::{self, Receiver, Sender};
@@ -44,7 +44,7 @@ impl Game {
         if let GameSpec::Replay(bytes) = spec {
             let thread = std::thread::Builder::new()
                 .name("lockrace-replay".into())
-                .spawn(move || super::replay::run(bytes, assets, rx, shared))
+                .spawn(move || super::replay_viewer::run(bytes, assets, rx, shared))
                 .map_err(|e| LanError::GameThread(e.to_string()))?;
             return Ok(Game {
                 view,

@@ -5,9 +5,9 @@
 
 pub mod controls;
 pub mod game;
-pub mod replay;
 #[cfg(feature = "render")]
-pub mod replays;
+pub mod replay_library;
+pub mod replay_viewer;
 pub mod settings;
 #[cfg(feature = "render")]
 pub mod telemetry;

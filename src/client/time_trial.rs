@@ -4,7 +4,7 @@
 //! (it starts each lap with the player); it is a picture, never simulated, never sent.
 //! After each trial the best lap, if it beats the ghost's, becomes the new ghost (the whole
 //! replay is kept: a ghost is always re-derived from a replay, so any replay can be one).
-//! May import: record::{ghost, replay}, render::scene, sim::{view, time}, assets, client::replays.
+//! May import: record::{ghost, replay}, render::scene, sim::{view, time}, assets, client::replay_library.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -74,7 +74,7 @@ impl TimeTrial {
             }
             // One's own best: a file that no longer reads (other assets, damaged) is raced
             // without, and the next best lap replaces it.
-            (None, Some(d)) => crate::client::replays::read(&ghost_path(d, track, car))
+            (None, Some(d)) => crate::client::replay_library::read(&ghost_path(d, track, car))
                 .ok()
                 .and_then(|bytes| Ghost::best_lap(&bytes, assets).ok())
                 .filter(|g| g.track == track)

@@ -93,7 +93,7 @@ pub fn play(options: PlayOptions) -> Result<PlayReport, WindowError> {
     // setups), else in the user's data directory.
     ui.replays_dir = match &options.settings_path {
         Some(path) => Some(path.parent().unwrap_or(std::path::Path::new(".")).join("replays")),
-        None => crate::client::replays::default_dir(),
+        None => crate::client::replay_library::default_dir(),
     };
     if let Some(t) = &options.track {
         if !assets.tracks.contains_key(t) {
@@ -804,9 +804,9 @@ struct RaceFrame {
     hud: Option<hud::HudData>,
 }
 
-/// A replay file's bytes (see [`crate::client::replays::read`]).
+/// A replay file's bytes (see [`crate::client::replay_library::read`]).
 fn read_replay(path: &std::path::Path) -> Result<Vec<u8>, WindowError> {
-    crate::client::replays::read(path).map_err(WindowError::Window)
+    crate::client::replay_library::read(path).map_err(WindowError::Window)
 }
 
 /// How long past `exit_after_s` the window waits for a screenshot's screen.

@@ -3,7 +3,7 @@
 //! (`loading`), the in-race HUD (`hud`), pause, results, connection lost. Screens read the game's published view
 //! (`client::game::GameView`) and answer with [`UiAction`]s that the window carries out; they own
 //! no game state and never touch the sim.
-//! May import: egui, client::{view, settings, controls, replays}, net::{messages, discovery, secure}, sim::{race, race_control, time}, assets.
+//! May import: egui, client::{view, settings, controls, replay_library}, net::{messages, discovery, secure}, sim::{race, race_control, time}, assets.
 
 pub mod hud;
 pub mod loading;
@@ -55,7 +55,7 @@ pub enum UiAction {
     /// on the host form's track.
     TimeTrial(Option<std::path::PathBuf>),
     /// Save the replay of the race just run where the player typed (see
-    /// `client::replays::save_as`).
+    /// `client::replay_library::save_as`).
     SaveReplayAs(String),
     /// Close the program.
     Quit,
@@ -303,7 +303,7 @@ impl Ui {
                     self.replays = self
                         .replays_dir
                         .as_deref()
-                        .map(crate::client::replays::list)
+                        .map(crate::client::replay_library::list)
                         .unwrap_or_default();
                     self.screen = Screen::Replays;
                 }

@@ -1,6 +1,6 @@
 //! The replays screens: the list of kept replays (Watch one, or race its best lap's ghost) and the viewer's control bar
 //! (play/pause, step, speed, timeline, keys).
-//! May import: egui, client::{view, replays}, sim::time, and the screens' own `ui` items.
+//! May import: egui, client::{view, replay_library}, sim::time, and the screens' own `ui` items.
 
 use egui::{Align2, RichText, Vec2};
 

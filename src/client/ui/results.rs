@@ -1,7 +1,7 @@
 //! The results screen after a race: the race's order and times, the championship table
 //! (ranked by points, ties by best finish), knock-outs, the race's replay (watch it, save it
 //! as a file of one's choice), and the host's next race or restart.
-//! May import: egui, client::{view, replays}, sim::{race, time}, and the screens' own `ui` items.
+//! May import: egui, client::{view, replay_library}, sim::{race, time}, and the screens' own `ui` items.
 
 use egui::RichText;
 
@@ -88,7 +88,7 @@ impl Ui {
             if view.recording.is_some() {
                 if self.save_as.0.is_empty() {
                     let track = view.race_setup.as_ref().map_or("race", |s| s.track.name.as_str());
-                    self.save_as.0 = crate::client::replays::suggested_path(track);
+                    self.save_as.0 = crate::client::replay_library::suggested_path(track);
                 }
                 ui.horizontal(|ui| {
                     ui.label("Save replay as");

@@ -1,7 +1,7 @@
 //! What the window keeps of the races it shows: each race's replay saved into the replays
 //! directory, "save replay as", time trials (their ghost, and a new best lap kept as the next
 //! ghost), and the TV camera posts of the track.
-//! May import: client::{game, view, replays, time_trial, ui}, record::replay, render::camera, assets.
+//! May import: client::{game, view, replay_library, time_trial, ui}, record::replay, render::camera, assets.
 
 use std::sync::Arc;
 
@@ -60,7 +60,7 @@ impl App {
         let now = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0, |d| d.as_secs());
-        match crate::client::replays::save(&dir, bytes, track, now, usize::from(self.ui.settings.keep_replays)) {
+        match crate::client::replay_library::save(&dir, bytes, track, now, usize::from(self.ui.settings.keep_replays)) {
             Ok(path) => self.ui.saved_replay = Some(path),
             Err(e) => self.ui.error = Some(format!("cannot keep the replay in {}: {e}", dir.display())),
         }
@@ -81,7 +81,7 @@ impl App {
         let bytes = view.and_then(|v| v.recording.clone());
         let saved = bytes.map_or_else(
             || Err("this race has no replay to save".to_string()),
-            |b| crate::client::replays::save_as(typed, &b),
+            |b| crate::client::replay_library::save_as(typed, &b),
         );
         match saved {
             Ok(path) => self.ui.save_as.1 = Some(path),
