@@ -306,7 +306,9 @@ fn forged_joins_from_a_thousand_spoofed_addresses_change_nothing_and_are_not_amp
         );
         let cookies = peers[0].stats.cookies_sent + peers[0].stats.auth.cookies_sent;
         eprintln!("code {code:?}: {received} bytes of spoofed joins in, {sent} bytes out, {cookies} cookies");
-        assert!(cookies > 0 && cookies < 1000, "code {code:?}: {cookies} cookies");
+        // One cookie for each forged first datagram of its kind (it is smaller: no budget caps
+        // it, see the next test), and one or two for each real joiner.
+        assert!((1002..=1008).contains(&cookies), "code {code:?}: {cookies} cookies");
     }
 }
 
@@ -337,5 +339,129 @@ fn an_attacked_coded_race_repeats_byte_for_byte() {
     assert_eq!(first.len(), 4);
     for _ in 0..3 {
         assert_eq!(fingerprint(race.run(&assets)), first);
+    }
+}
+
+/// A forged first datagram from a random source: a plain Join (no code) or a code's hello of
+/// the right length, each with a made-up cookie.
+fn forged_first_datagram(rng: &mut fastrand::Rng, coded: bool) -> Vec<u8> {
+    use lockrace::internals::net::messages::{Join, Message, Packet, COOKIE};
+    if coded {
+        let mut hello = vec![0u8; 80];
+        hello[..3].copy_from_slice(b"LS\x01");
+        rng.fill(&mut hello[3..3 + COOKIE + 32]);
+        return hello;
+    }
+    let mut cookie = [0u8; COOKIE];
+    rng.fill(&mut cookie);
+    Packet {
+        session: rng.u32(..),
+        message: Message::Join(Join {
+            program: env!("CARGO_PKG_VERSION").into(),
+            assets: rng.u64(..),
+            nick: "phantom".into(),
+            car: "coupe".into(),
+            spectate: false,
+            rejoin: None,
+            incarnation: rng.u32(..),
+            cookie,
+        }),
+    }
+    .encode()
+    .expect("a Join fits")
+}
+
+/// Issue 41, item 4: the cookie answers had one budget of 64 a second for every source
+/// together, and a table of 1,024 prefixes that refused new ones when full, so forged Joins
+/// from random addresses used both up: under 4,000 a second a real `lockrace join` got no
+/// answer within 10 s. Now a cookie answer, smaller than what it answers, is never rate
+/// limited: the real joiner is admitted within a second of its first Join while the flood
+/// goes on (started in the middle of its second second), plain and with a code, and no forged source is sent
+/// more bytes than it sent.
+#[test]
+fn regression_a_real_joiner_is_admitted_within_a_second_under_4000_forged_joins_a_second() {
+    use std::collections::BTreeMap;
+    use std::net::SocketAddr;
+    let assets = Assets::embedded().unwrap();
+    for code in [None, Some("K7QM3P")] {
+        let net = MemoryNet::new(9, Faults::default());
+        net.tap();
+        let config = SessionConfig {
+            assets: assets.fingerprint(),
+            join_code: code.map(Into::into),
+            ..SessionConfig::default()
+        };
+        let setup = SetupDesc {
+            track: "arena".into(),
+            laps: 1,
+            cars: vec![("coupe".into(), false); 2],
+            start: lockrace::internals::net::messages::StartRules::NONE,
+        };
+        let host_end = net.endpoint(1);
+        let host_addr = host_end.local_addr();
+        let mut host = Node::new(
+            Session::host(config.clone(), setup, Some(0)),
+            host_end,
+            InputSource::Neutral,
+        );
+        let mut rng = fastrand::Rng::with_seed(41);
+        let mut forged_in: BTreeMap<SocketAddr, u64> = BTreeMap::new();
+        let (joiner_from, flood_until) = (1_500u64, 3_500u64);
+        let mut joiner: Option<Node<_>> = None;
+        let mut admitted_at = None;
+        for now in 0..flood_until {
+            net.set_time(now);
+            // 4,000 a second: four each millisecond, each from a fresh random address.
+            for _ in 0..4 {
+                let from = SocketAddr::from(([10, rng.u8(..), rng.u8(..), rng.u8(1..)], rng.u16(1024..)));
+                let datagram = forged_first_datagram(&mut rng, code.is_some());
+                *forged_in.entry(from).or_default() += datagram.len() as u64;
+                net.inject(from, host_addr, &datagram);
+            }
+            if now == joiner_from {
+                joiner = Some(Node::new(
+                    Session::join(config.clone(), host_addr, "ann", "hatch", false),
+                    net.endpoint(2),
+                    InputSource::Neutral,
+                ));
+            }
+            host.pump(now, &assets);
+            if let Some(j) = joiner.as_mut() {
+                j.pump(now, &assets);
+                if admitted_at.is_none() && host.session.joined_players() == 1 {
+                    admitted_at = Some(now);
+                }
+            }
+        }
+        let waited = admitted_at.map(|t| t - joiner_from);
+        let (bytes_in, bytes_out) = (forged_in.values().sum::<u64>(), net.bytes_to_nowhere());
+        eprintln!(
+            "code {code:?}: {} forged datagrams, {bytes_in} bytes in, {bytes_out} bytes out to their sources; \
+             the real joiner admitted after {waited:?} ms",
+            forged_in.len()
+        );
+        assert!(
+            waited.is_some_and(|ms| ms <= 1_000),
+            "code {code:?}: the real joiner waited {waited:?} ms"
+        );
+        assert!(
+            bytes_out <= bytes_in,
+            "code {code:?}: {bytes_out} bytes out for {bytes_in} in"
+        );
+        // Each forged source, one by one (the tap keeps the last few thousand datagrams).
+        let mut out: BTreeMap<SocketAddr, u64> = BTreeMap::new();
+        for (_, to, bytes) in net.tapped() {
+            if forged_in.contains_key(&to) {
+                *out.entry(to).or_default() += bytes.len() as u64;
+            }
+        }
+        assert!(out.len() > 1_000, "code {code:?}: only {} sources answered", out.len());
+        for (to, sent) in out {
+            assert!(
+                sent <= forged_in[&to],
+                "code {code:?}: {to} was sent {sent} bytes for {}",
+                forged_in[&to]
+            );
+        }
     }
 }

@@ -201,3 +201,38 @@ fn the_largest_roster_fits_a_sealed_datagram() {
         MAX_PACKET - DATA_OVERHEAD
     );
 }
+
+/// Issue 41, item 4: a host answers any Join without a valid cookie with a Cookie, at any
+/// rate, because the answer is smaller: the smallest Join there is (empty names, zeros) against
+/// the largest Cookie (any id in the header), so a forged source is never sent more than it sent.
+#[test]
+fn a_cookie_answer_is_smaller_than_the_smallest_join() {
+    use lockrace::internals::net::messages::{Cookie, Join, COOKIE};
+    let smallest_join = Packet {
+        session: 0,
+        message: Message::Join(Join {
+            program: String::new(),
+            assets: 0,
+            nick: String::new(),
+            car: String::new(),
+            spectate: false,
+            rejoin: None,
+            incarnation: 0,
+            cookie: [0; COOKIE],
+        }),
+    }
+    .encode()
+    .unwrap();
+    let largest_cookie = Packet {
+        session: u32::MAX,
+        message: Message::Cookie(Cookie { cookie: [0xff; COOKIE] }),
+    }
+    .encode()
+    .unwrap();
+    assert!(
+        largest_cookie.len() < smallest_join.len(),
+        "a Cookie of {} bytes answers a Join of {}",
+        largest_cookie.len(),
+        smallest_join.len()
+    );
+}

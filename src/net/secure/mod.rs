@@ -84,10 +84,6 @@ const HELLO_BURST: f64 = 4.0;
 const HELLO_EVERY_MS: f64 = 500.0;
 /// Handshakes all addresses together may start per second.
 const HELLO_GLOBAL_PER_S: u32 = 20;
-/// Cookie answers: per address a burst, then one per this many ms; all together per second.
-const COOKIE_BURST: f64 = 4.0;
-const COOKIE_EVERY_MS: f64 = 250.0;
-const COOKIE_GLOBAL_PER_S: u32 = 64;
 /// Most address prefixes a rate table remembers.
 const MAX_LIMITED: usize = 1024;
 /// Pairwise keys a member remembers having used: one is never taken again for a new channel
@@ -351,8 +347,9 @@ struct Pending {
 struct HostSide {
     pending: BTreeMap<SocketAddr, Vec<Pending>>,
     hellos: RateTable,
+    /// Cookies for hellos; not rate limited (an answer is smaller than its hello, and a budget
+    /// shared with forged sources was one a flood used up: issue 41, item 4).
     cookies: CookieJar,
-    cookie_limit: RateTable,
     /// Keys issued for pairs of members, by (lower, higher) address.
     pair_keys: BTreeMap<(SocketAddr, SocketAddr), [u8; 32]>,
 }
@@ -363,7 +360,6 @@ impl HostSide {
             pending: BTreeMap::new(),
             hellos: RateTable::new(HELLO_BURST, HELLO_EVERY_MS, HELLO_GLOBAL_PER_S, MAX_LIMITED),
             cookies: CookieJar::new(secret, b"lockrace hello cookie"),
-            cookie_limit: RateTable::new(COOKIE_BURST, COOKIE_EVERY_MS, COOKIE_GLOBAL_PER_S, MAX_LIMITED),
             pair_keys: BTreeMap::new(),
         }
     }

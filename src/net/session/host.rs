@@ -111,9 +111,10 @@ pub(super) struct HostRole {
     pub(super) last_lobby_sent: u64,
     /// Refusals of other protocol versions (unauthenticated senders): per IP prefix and in total.
     pub(super) refusals: RateTable,
-    /// Cookies for Joins without a join code (see `net::admission`), and how many go out.
+    /// Cookies for Joins without a join code (see `net::admission`). Their answers are not
+    /// rate limited: each is smaller than the Join it answers (no amplification), and a
+    /// budget shared with forged sources was one a flood used up (issue 41, item 4).
     pub(super) cookies: CookieJar,
-    pub(super) cookie_limit: RateTable,
     /// Addresses (IP prefixes) removed by the host: their Joins are refused.
     pub(super) kicked: Vec<std::net::IpAddr>,
     /// Who may not join at all (from the host's command line), checked at every Join.
@@ -181,8 +182,6 @@ impl HostRole {
             last_lobby_sent: 0,
             refusals: RateTable::new(1.0, 1000.0, 20, 1024),
             cookies: CookieJar::new(cookie_key, b"lockrace join cookie"),
-            // A joiner needs one or two.
-            cookie_limit: RateTable::new(4.0, 250.0, 64, 1024),
             kicked: Vec::new(),
             deny: Vec::new(),
             roster_changed: true,
@@ -307,12 +306,12 @@ impl HostRole {
         }
         // Without a join code, nothing but a cookie goes to an address before it proved it
         // receives there by echoing one (a join code's handshake proves it in its own way).
+        // The answer is stateless, costs one HMAC and is smaller than any Join (wire caps
+        // test), so it goes to every sender: no allowance exists that forged ones could use up.
         if sh.secure.is_none() && !self.cookies.check(now, &from, &join.cookie) {
-            if self.cookie_limit.allow(now, from.ip()) {
-                let cookie = self.cookies.issue(now, &from);
-                sh.stats.cookies_sent += 1;
-                sh.push_with_header(from, echo, Message::Cookie(Cookie { cookie }));
-            }
+            let cookie = self.cookies.issue(now, &from);
+            sh.stats.cookies_sent += 1;
+            sh.push_with_header(from, echo, Message::Cookie(Cookie { cookie }));
             return true;
         }
         if let Some(i) = known {
