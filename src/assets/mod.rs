@@ -8,7 +8,9 @@ pub(crate) mod embedded;
 pub(crate) mod road;
 pub(crate) mod track_file;
 
-pub use std::collections::BTreeMap;
+pub use crate::sim::validate::SpecError;
+
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use thiserror::Error;
@@ -18,7 +20,6 @@ use crate::sim::race_control::StartRules;
 use crate::sim::setup::SetupDesc;
 use crate::sim::surface::SurfaceSpec;
 use crate::sim::track::TrackSpec;
-use crate::sim::validate::SpecError;
 use crate::sim::vehicle::spec::CarSpec;
 use crate::sim::vehicle::CarModel;
 use crate::sim::{CarEntry, Driver, RaceSetup};

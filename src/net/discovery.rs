@@ -1,5 +1,6 @@
 //! LAN discovery packets and the responder's rate limit, sans-I/O. `lockrace lan` (and the
-//! join menu) broadcasts a query, `LRD?` with a version and a nonce, to the discovery port; a
+//! join menu) broadcasts a query, `LRD?` with a version and a nonce, zero-padded to [`QUERY_LEN`], to the
+//! discovery port; a
 //! host answers the asker with `LRD!`, the version and a postcard-encoded [`GameInfo`] carrying
 //! the nonce, and announces the same (nonce 0) by broadcast every few seconds. Discovery carries
 //! no secrets: a join code is never in it, only whether one is needed. Decoding checks the
@@ -14,8 +15,12 @@ use thiserror::Error;
 
 /// The UDP port hosts answer discovery on.
 pub const DISCOVERY_PORT: u16 = 7778;
-/// Discovery format version.
-pub const DISCOVERY_VERSION: u8 = 1;
+/// Discovery format version (2: queries padded to [`QUERY_LEN`]).
+pub const DISCOVERY_VERSION: u8 = 2;
+/// A query's length: zeros pad it to at least the largest answer (115 bytes, every name at
+/// its 32-byte cap), so that no answer is larger than the query it answers and a forged
+/// source cannot make a host send more than it sent (the pattern of QUIC's padded Initial).
+pub const QUERY_LEN: usize = 128;
 /// Largest discovery datagram.
 pub const MAX_DISCOVERY: usize = 512;
 /// Interval of a host's announcements (ms).
@@ -129,6 +134,7 @@ impl DiscoveryPacket {
                 out.extend_from_slice(&QUERY_MAGIC);
                 out.push(DISCOVERY_VERSION);
                 out.extend_from_slice(&nonce.to_le_bytes());
+                out.resize(QUERY_LEN, 0);
             }
             DiscoveryPacket::Game { nonce, info } => {
                 out.extend_from_slice(&GAME_MAGIC);
@@ -154,7 +160,7 @@ impl DiscoveryPacket {
         }
         let nonce = u32::from_le_bytes([bytes[5], bytes[6], bytes[7], bytes[8]]);
         if magic == QUERY_MAGIC {
-            return if bytes.len() == 9 {
+            return if bytes.len() == QUERY_LEN && bytes[9..].iter().all(|b| *b == 0) {
                 Ok(DiscoveryPacket::Query { nonce })
             } else {
                 Err(DiscoveryError::Length(bytes.len()))
@@ -241,14 +247,44 @@ mod tests {
             }
         }
         assert_eq!(
-            DiscoveryPacket::decode(b"LRD?\x02abcd"),
-            Err(DiscoveryError::Version(2))
+            DiscoveryPacket::decode(b"LRD?\x09abcd"),
+            Err(DiscoveryError::Version(9))
+        );
+        // Version 1's unpadded query, and a padded one with something in its padding.
+        assert_eq!(DiscoveryPacket::decode(b"LRD?\x02abcd"), Err(DiscoveryError::Length(9)));
+        let mut stuffed = DiscoveryPacket::Query { nonce: 3 }.encode().unwrap();
+        stuffed[QUERY_LEN - 1] = 1;
+        assert_eq!(
+            DiscoveryPacket::decode(&stuffed),
+            Err(DiscoveryError::Length(QUERY_LEN))
         );
         assert_eq!(DiscoveryPacket::decode(b"LR\x03......"), Err(DiscoveryError::Magic));
         let mut bad = info();
         bad.nick = "\u{7}bell".into();
         let bytes = DiscoveryPacket::Game { nonce: 1, info: bad }.encode().unwrap();
         assert_eq!(DiscoveryPacket::decode(&bytes), Err(DiscoveryError::Body));
+    }
+
+    #[test]
+    fn the_largest_answer_fits_in_a_query() {
+        let largest = GameInfo {
+            nick: "n".repeat(32),
+            track: "t".repeat(32),
+            players: 64,
+            slots: crate::net::messages::MAX_SLOTS as u8,
+            state: RaceState::Finished,
+            port: u16::MAX,
+            code_required: true,
+            program: "p".repeat(32),
+        };
+        let answer = DiscoveryPacket::Game {
+            nonce: u32::MAX,
+            info: largest,
+        }
+        .encode()
+        .unwrap();
+        assert!(DiscoveryPacket::decode(&answer).is_ok(), "it is a valid answer");
+        assert!(answer.len() <= QUERY_LEN, "{} bytes", answer.len());
     }
 
     #[test]

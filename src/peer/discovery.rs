@@ -77,9 +77,14 @@ impl Responder {
                         nonce,
                         info: info.clone(),
                     };
-                    if let Some(bytes) = answer.encode() {
-                        let _ = self.socket.send_to(&bytes, from);
-                        self.answered += 1;
+                    // Never more than the query: a forged source is not amplified (a query is
+                    // padded to the largest answer, so this holds for every valid description).
+                    match answer.encode().filter(|bytes| bytes.len() <= n) {
+                        Some(bytes) => {
+                            let _ = self.socket.send_to(&bytes, from);
+                            self.answered += 1;
+                        }
+                        None => self.ignored += 1,
                     }
                 }
                 // Announcements of other hosts, and anything else.
@@ -172,5 +177,50 @@ mod tests {
         assert_eq!(served[0].addr, SocketAddr::from(([127, 0, 0, 1], 7777)));
         assert_eq!(served[0].info, info);
         assert!(responder.answered >= 1);
+    }
+
+    /// Issue 41, item 7: eight 9-byte queries got 45-byte answers, five times their size, from
+    /// a sender that proved nothing (a forged source makes the host a reflector). Now a query is
+    /// padded to at least the largest answer, and no answer is larger than what it answers.
+    #[test]
+    fn regression_no_answer_is_larger_than_the_query_it_answers() {
+        let probe = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let port = probe.local_addr().unwrap().port();
+        drop(probe);
+        let mut responder = Responder::bind("127.0.0.1".parse().unwrap(), port).unwrap();
+        // The longest description there is: every name at its 32-byte cap.
+        let info = GameInfo {
+            nick: "n".repeat(32),
+            track: "t".repeat(32),
+            players: 64,
+            // Slots cost one byte whatever their number (at most MAX_SLOTS, 16).
+            slots: 16,
+            state: RaceState::Racing,
+            port: 65535,
+            code_required: true,
+            program: "p".repeat(32),
+        };
+        let asker = UdpSocket::bind("127.0.0.1:0").unwrap();
+        asker.set_read_timeout(Some(Duration::from_millis(200))).unwrap();
+        let (mut sent, mut received, mut answers) = (0usize, 0usize, 0);
+        for nonce in 1..=8u32 {
+            let query = DiscoveryPacket::Query { nonce }.encode().unwrap();
+            asker.send_to(&query, ("127.0.0.1", port)).unwrap();
+            sent += query.len();
+            let start = Instant::now();
+            let mut buf = [0u8; MAX_DISCOVERY + 1];
+            while start.elapsed() < Duration::from_millis(500) {
+                // A query every 300 ms of the responder's clock: within its 4 a second.
+                responder.serve(u64::from(nonce) * 300, &info);
+                if let Ok((n, _)) = asker.recv_from(&mut buf) {
+                    received += n;
+                    answers += 1;
+                    assert!(n <= query.len(), "a {n}-byte answer to a {}-byte query", query.len());
+                    break;
+                }
+            }
+        }
+        assert_eq!(answers, 8, "every query answered ({received} bytes)");
+        assert!(received <= sent, "{received} bytes out for {sent} in");
     }
 }

@@ -385,6 +385,7 @@ impl SceneBuilder {
 
     /// The builder of `setup`'s race, drawing each car with its model in `models` (by car
     /// name; a car without one is drawn as its chassis boxes).
+    #[doc(hidden)]
     pub fn with_models(setup: &RaceSetup, models: &Models) -> SceneBuilder {
         let mut meshes = vec![cube(), sphere(10, 16), cylinder(16)];
         // Ground far around, just below the track's own floor.
