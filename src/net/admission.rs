@@ -4,7 +4,7 @@
 //! the host keeps no state for an address until it echoes one (which proves it receives there);
 //! a rate table counts per IPv4 address or IPv6 /64 (one host owns a whole /64), never per
 //! port, and under load it refuses new prefixes instead of forgetting the ones it has.
-//! May import: hmac, sha2, std::net (addresses only).
+//! May import: hmac, sha2, xxhash-rust, std::net (addresses only).
 
 use std::collections::BTreeMap;
 use std::net::{IpAddr, Ipv6Addr, SocketAddr};
@@ -46,7 +46,9 @@ pub fn addr_bytes(a: &SocketAddr) -> Vec<u8> {
 
 /// Issues and checks address cookies under one secret key (random per host).
 pub struct CookieJar {
-    key: [u8; 32],
+    /// HMAC-SHA256 under the secret key, its key schedule done once (a flood costs each
+    /// datagram a clone of it, not a new key setup).
+    keyed: HmacSha256,
     /// What the cookies are for (a join code's hello or a plain Join): one never passes for
     /// the other.
     purpose: &'static [u8],
@@ -55,11 +57,12 @@ pub struct CookieJar {
 impl CookieJar {
     /// A jar with its secret `key`, for `purpose`.
     pub fn new(key: [u8; 32], purpose: &'static [u8]) -> CookieJar {
-        CookieJar { key, purpose }
+        let keyed = <HmacSha256 as Mac>::new_from_slice(&key).expect("HMAC takes any key length");
+        CookieJar { keyed, purpose }
     }
 
     fn digest(&self, bucket: u64, from: &SocketAddr) -> HmacSha256 {
-        let mut m = <HmacSha256 as Mac>::new_from_slice(&self.key).expect("HMAC takes any key length");
+        let mut m = self.keyed.clone();
         m.update(self.purpose);
         m.update(&bucket.to_le_bytes());
         m.update(&addr_bytes(from));
@@ -90,6 +93,58 @@ impl CookieJar {
 struct Bucket {
     tokens: f64,
     at: u64,
+}
+
+/// Slots of a [`PrefixBuckets`] table.
+const PREFIX_SLOTS: usize = 4096;
+
+/// Token buckets per IP prefix (a burst, then one per interval) in a fixed table of
+/// [`PREFIX_SLOTS`] buckets indexed by a keyed hash of the prefix: bounded memory, no state
+/// created per sender, no cap for all senders together, and no refusal because the table is
+/// full. For answers that are never larger than what they answer (cookies, refusals), where a
+/// global cap or a table that refuses new prefixes is an allowance that forged sources use up
+/// (issue 41, item 4): a flood from random addresses lands about evenly over the buckets, so
+/// one prefix's bucket sees a few of its datagrams a second at 4,000 a second in all, while a
+/// single victim's prefix is answered a burst and then one per interval. Two prefixes share a
+/// bucket now and then; the hash is keyed by the host's secret, so a sender cannot aim at
+/// someone else's bucket.
+pub struct PrefixBuckets {
+    seed: u64,
+    slots: Vec<Bucket>,
+    burst: f64,
+    every_ms: f64,
+}
+
+impl PrefixBuckets {
+    /// `burst` at once per prefix, then one per `every_ms`; the buckets' hash keyed by `key`.
+    pub fn new(key: &[u8; 32], burst: f64, every_ms: f64) -> PrefixBuckets {
+        let seed = u64::from_le_bytes(key[..8].try_into().expect("eight bytes")) ^ 0x7072_6566_6978_6573;
+        let full = Bucket { tokens: burst, at: 0 };
+        PrefixBuckets {
+            seed,
+            slots: (0..PREFIX_SLOTS).map(|_| Bucket { ..full }).collect(),
+            burst,
+            every_ms,
+        }
+    }
+
+    /// Whether one more from `ip` is allowed now (if so it is counted).
+    pub fn allow(&mut self, now: u64, ip: IpAddr) -> bool {
+        let bytes = match prefix_of(ip) {
+            IpAddr::V4(v4) => v4.octets().to_vec(),
+            IpAddr::V6(v6) => v6.octets().to_vec(),
+        };
+        let slot = (xxhash_rust::xxh3::xxh3_64_with_seed(&bytes, self.seed) % PREFIX_SLOTS as u64) as usize;
+        let (burst, every) = (self.burst, self.every_ms);
+        let b = &mut self.slots[slot];
+        b.tokens = (b.tokens + now.saturating_sub(b.at) as f64 / every).min(burst);
+        b.at = b.at.max(now);
+        if b.tokens < 1.0 {
+            return false;
+        }
+        b.tokens -= 1.0;
+        true
+    }
 }
 
 /// Token buckets per IP prefix (a burst, then one per interval) under a global cap per second.
@@ -223,6 +278,47 @@ mod tests {
         );
         // Once buckets have refilled they are forgotten and the new one gets in.
         assert!(t.allow(2_000, "10.0.0.4".parse().unwrap()));
+    }
+
+    #[test]
+    fn prefix_buckets_limit_one_prefix_whatever_its_ports() {
+        let mut t = PrefixBuckets::new(&[3; 32], 4.0, 250.0);
+        let a: IpAddr = "10.0.0.1".parse().unwrap();
+        assert_eq!((0..10).filter(|_| t.allow(1_000, a)).count(), 4, "the burst");
+        assert!(!t.allow(1_100, a));
+        assert!(t.allow(1_250, a), "one more after the interval");
+        let v6 = |low: u16| IpAddr::from([0x2001, 0xdb8, 1, 2, low, low, low, low]);
+        assert_eq!(
+            (0..10).filter(|i| t.allow(1_000, v6(*i))).count(),
+            4,
+            "a /64 is one prefix"
+        );
+    }
+
+    /// The property cookies rely on: 4,000 forged datagrams a second from random addresses for
+    /// five seconds leave a real joiner's first datagram allowed, whenever it comes (one new
+    /// joiner every 50 ms here, each also allowed its next three within a second).
+    #[test]
+    fn a_flood_from_random_prefixes_does_not_use_up_a_new_prefix() {
+        let mut t = PrefixBuckets::new(&[9; 32], 4.0, 250.0);
+        let mut rng = fastrand::Rng::with_seed(7);
+        let mut refused_forged = 0;
+        for now in 0..5_000u64 {
+            for _ in 0..4 {
+                let forged = IpAddr::from([rng.u8(..), rng.u8(..), rng.u8(..), rng.u8(..)]);
+                refused_forged += u32::from(!t.allow(now, forged));
+            }
+            if now % 50 == 0 {
+                let real = IpAddr::from([192, 168, (now / 50 / 250) as u8, (now / 50 % 250) as u8 + 1]);
+                for k in 0..4 {
+                    assert!(
+                        t.allow(now + k * 200, real),
+                        "joiner {real} refused at {now} ms, try {k}"
+                    );
+                }
+            }
+        }
+        assert!(refused_forged < 200, "{refused_forged} of 20,000 forged refused");
     }
 
     #[test]

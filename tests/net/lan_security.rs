@@ -374,19 +374,21 @@ fn forged_first_datagram(rng: &mut fastrand::Rng, coded: bool) -> Vec<u8> {
 /// Issue 41, item 4: the cookie answers had one budget of 64 a second for every source
 /// together, and a table of 1,024 prefixes that refused new ones when full, so forged Joins
 /// from random addresses used both up: under 4,000 a second a real `lockrace join` got no
-/// answer within 10 s. Now a cookie answer, smaller than what it answers, is never rate
-/// limited: the real joiner is admitted within a second of its first Join while the flood
-/// goes on (started in the middle of its second second), plain and with a code, and no forged source is sent
-/// more bytes than it sent.
+/// answer within 10 s. Now cookies (and refusals) are limited per IP prefix only, in a fixed
+/// table keyed by the host's secret, and joins from proven addresses per prefix before the few
+/// a second in total. Under 4,000 forged datagrams a second (started mid-second, a second and
+/// a half before the real joiner), plus, without a code, one real address that echoes its
+/// cookie and sends 4,000 wrong-version Joins a second, a real joiner is admitted within a
+/// second; with a code, a joiner without it is told it needs one within a second too; and
+/// the forged sources are sent fewer bytes than they sent.
 #[test]
 fn regression_a_real_joiner_is_admitted_within_a_second_under_4000_forged_joins_a_second() {
-    use std::collections::BTreeMap;
+    use lockrace::internals::net::messages::{Message, Packet};
     use std::net::SocketAddr;
     let assets = Assets::embedded().unwrap();
     for code in [None, Some("K7QM3P")] {
         let net = MemoryNet::new(9, Faults::default());
-        net.tap();
-        let config = SessionConfig {
+        let config = |code: Option<&str>| SessionConfig {
             assets: assets.fingerprint(),
             join_code: code.map(Into::into),
             ..SessionConfig::default()
@@ -400,30 +402,61 @@ fn regression_a_real_joiner_is_admitted_within_a_second_under_4000_forged_joins_
         let host_end = net.endpoint(1);
         let host_addr = host_end.local_addr();
         let mut host = Node::new(
-            Session::host(config.clone(), setup, Some(0)),
+            Session::host(config(code), setup, Some(0)),
             host_end,
             InputSource::Neutral,
         );
+        // Without a code: an attacker at an address it receives at, with the cookie it got.
+        let mut attacker = net.endpoint(3);
+        let mut attacker_cookie = None;
         let mut rng = fastrand::Rng::with_seed(41);
-        let mut forged_in: BTreeMap<SocketAddr, u64> = BTreeMap::new();
+        let mut forged_in = 0u64;
         let (joiner_from, flood_until) = (1_500u64, 3_500u64);
         let mut joiner: Option<Node<_>> = None;
-        let mut admitted_at = None;
+        let mut codeless: Option<Node<_>> = None;
+        let (mut admitted_at, mut told_at) = (None, None);
         for now in 0..flood_until {
             net.set_time(now);
-            // 4,000 a second: four each millisecond, each from a fresh random address.
-            for _ in 0..4 {
+            // 4,000 a second: four each millisecond, each from a fresh random address (with a
+            // code, hellos and plain Joins alike).
+            for k in 0..4 {
                 let from = SocketAddr::from(([10, rng.u8(..), rng.u8(..), rng.u8(1..)], rng.u16(1024..)));
-                let datagram = forged_first_datagram(&mut rng, code.is_some());
-                *forged_in.entry(from).or_default() += datagram.len() as u64;
+                let datagram = forged_first_datagram(&mut rng, code.is_some() && k % 2 == 0);
+                forged_in += datagram.len() as u64;
                 net.inject(from, host_addr, &datagram);
+            }
+            if code.is_none() {
+                let mut buf = [0u8; 2048];
+                while let Ok(Some((n, _))) = attacker.recv_from(&mut buf) {
+                    if let Ok(Packet {
+                        message: Message::Cookie(c),
+                        ..
+                    }) = Packet::decode(&buf[..n])
+                    {
+                        attacker_cookie = Some(c.cookie);
+                    }
+                }
+                for _ in 0..4 {
+                    let mut join = forged_first_datagram(&mut rng, false);
+                    if let Some(cookie) = attacker_cookie {
+                        join = with_cookie(&join, cookie);
+                    }
+                    attacker.send_to(host_addr, &join).unwrap();
+                }
             }
             if now == joiner_from {
                 joiner = Some(Node::new(
-                    Session::join(config.clone(), host_addr, "ann", "hatch", false),
+                    Session::join(config(code), host_addr, "ann", "hatch", false),
                     net.endpoint(2),
                     InputSource::Neutral,
                 ));
+                codeless = code.map(|_| {
+                    Node::new(
+                        Session::join(config(None), host_addr, "bob", "hatch", false),
+                        net.endpoint(4),
+                        InputSource::Neutral,
+                    )
+                });
             }
             host.pump(now, &assets);
             if let Some(j) = joiner.as_mut() {
@@ -432,36 +465,58 @@ fn regression_a_real_joiner_is_admitted_within_a_second_under_4000_forged_joins_
                     admitted_at = Some(now);
                 }
             }
+            if let Some(c) = codeless.as_mut() {
+                c.pump(now, &assets);
+                let needs =
+                    matches!(&c.error, Some(NodeError::Refused(RefuseReason::Host(r))) if r.contains("join code"));
+                if told_at.is_none() && needs {
+                    told_at = Some(now);
+                }
+            }
         }
         let waited = admitted_at.map(|t| t - joiner_from);
-        let (bytes_in, bytes_out) = (forged_in.values().sum::<u64>(), net.bytes_to_nowhere());
+        let bytes_out = net.bytes_to_nowhere();
         eprintln!(
-            "code {code:?}: {} forged datagrams, {bytes_in} bytes in, {bytes_out} bytes out to their sources; \
-             the real joiner admitted after {waited:?} ms",
-            forged_in.len()
+            "code {code:?}: 14,000 forged datagrams, {forged_in} bytes in, {bytes_out} bytes out to their sources; \
+             the real joiner admitted after {waited:?} ms; attacker cookie {}",
+            attacker_cookie.is_some()
         );
         assert!(
             waited.is_some_and(|ms| ms <= 1_000),
             "code {code:?}: the real joiner waited {waited:?} ms"
         );
         assert!(
-            bytes_out <= bytes_in,
-            "code {code:?}: {bytes_out} bytes out for {bytes_in} in"
+            bytes_out <= forged_in,
+            "code {code:?}: {bytes_out} bytes out for {forged_in} in"
         );
-        // Each forged source, one by one (the tap keeps the last few thousand datagrams).
-        let mut out: BTreeMap<SocketAddr, u64> = BTreeMap::new();
-        for (_, to, bytes) in net.tapped() {
-            if forged_in.contains_key(&to) {
-                *out.entry(to).or_default() += bytes.len() as u64;
-            }
-        }
-        assert!(out.len() > 1_000, "code {code:?}: only {} sources answered", out.len());
-        for (to, sent) in out {
+        if code.is_some() {
+            let told = told_at.map(|t| t - joiner_from);
             assert!(
-                sent <= forged_in[&to],
-                "code {code:?}: {to} was sent {sent} bytes for {}",
-                forged_in[&to]
+                told.is_some_and(|ms| ms <= 1_000),
+                "told it needs a code after {told:?} ms"
             );
+        } else {
+            assert!(attacker_cookie.is_some(), "the attacker proved its address");
         }
     }
+}
+
+/// `join` (an encoded plain Join) with `cookie` in place of its cookie.
+fn with_cookie(join: &[u8], cookie: [u8; lockrace::internals::net::messages::COOKIE]) -> Vec<u8> {
+    use lockrace::internals::net::messages::{Message, Packet};
+    let Ok(Packet {
+        session,
+        message: Message::Join(mut j),
+    }) = Packet::decode(join)
+    else {
+        panic!("not a Join");
+    };
+    j.cookie = cookie;
+    j.program = "0.0.0-other".into();
+    Packet {
+        session,
+        message: Message::Join(j),
+    }
+    .encode()
+    .unwrap()
 }

@@ -96,9 +96,12 @@ impl Secure {
             return Inbound::Handshake;
         }
         // No work and no state for an address before it proves it receives there; the cookie
-        // (one HMAC, smaller than the hello) goes to every sender, so a flood of forged ones
+        // (smaller than the hello) is limited per IP prefix only, so a flood of forged ones
         // uses up nothing a real joiner needs.
         if !h.cookies.check(now, &from, cookie) {
+            if !h.cookie_limit.allow(now, from.ip()) {
+                return Inbound::Dropped(Reject::RateLimited);
+            }
             let answer = [
                 SECURE_MAGIC.as_slice(),
                 &[KIND_COOKIE],

@@ -26,7 +26,7 @@ use hmac::{Hmac, Mac};
 use sha2::Sha256;
 use spake2::{Ed25519Group, Identity, Password, Spake2};
 
-use crate::net::admission::{addr_bytes, CookieJar, RateTable};
+use crate::net::admission::{addr_bytes, CookieJar, PrefixBuckets, RateTable};
 use crate::net::messages::COOKIE;
 
 mod handshake;
@@ -84,6 +84,9 @@ const HELLO_BURST: f64 = 4.0;
 const HELLO_EVERY_MS: f64 = 500.0;
 /// Handshakes all addresses together may start per second.
 const HELLO_GLOBAL_PER_S: u32 = 20;
+/// Cookie answers per address prefix: a burst, then one per this many ms (no cap in total).
+const COOKIE_BURST: f64 = 4.0;
+const COOKIE_EVERY_MS: f64 = 250.0;
 /// Most address prefixes a rate table remembers.
 const MAX_LIMITED: usize = 1024;
 /// Pairwise keys a member remembers having used: one is never taken again for a new channel
@@ -347,9 +350,10 @@ struct Pending {
 struct HostSide {
     pending: BTreeMap<SocketAddr, Vec<Pending>>,
     hellos: RateTable,
-    /// Cookies for hellos; not rate limited (an answer is smaller than its hello, and a budget
-    /// shared with forged sources was one a flood used up: issue 41, item 4).
+    /// Cookies for hellos, and their answers per IP prefix only (an answer is smaller than its
+    /// hello, and a budget for all senders together was one a flood used up: issue 41, item 4).
     cookies: CookieJar,
+    cookie_limit: PrefixBuckets,
     /// Keys issued for pairs of members, by (lower, higher) address.
     pair_keys: BTreeMap<(SocketAddr, SocketAddr), [u8; 32]>,
 }
@@ -360,6 +364,7 @@ impl HostSide {
             pending: BTreeMap::new(),
             hellos: RateTable::new(HELLO_BURST, HELLO_EVERY_MS, HELLO_GLOBAL_PER_S, MAX_LIMITED),
             cookies: CookieJar::new(secret, b"lockrace hello cookie"),
+            cookie_limit: PrefixBuckets::new(&secret, COOKIE_BURST, COOKIE_EVERY_MS),
             pair_keys: BTreeMap::new(),
         }
     }

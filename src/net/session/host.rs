@@ -109,12 +109,18 @@ pub(super) struct HostRole {
     pub(super) nick: String,
     pub(super) lobby_changed: bool,
     pub(super) last_lobby_sent: u64,
-    /// Refusals of other protocol versions (unauthenticated senders): per IP prefix and in total.
-    pub(super) refusals: RateTable,
-    /// Cookies for Joins without a join code (see `net::admission`). Their answers are not
-    /// rate limited: each is smaller than the Join it answers (no amplification), and a
-    /// budget shared with forged sources was one a flood used up (issue 41, item 4).
+    /// Refusals to unproven senders (another protocol version, a plain Join to a coded host):
+    /// per IP prefix, never larger than what they answer, no cap in total (one that forged
+    /// sources could use up: issue 41, item 4).
+    pub(super) refusals: PrefixBuckets,
+    /// Cookies for Joins without a join code (see `net::admission`), and their answers per IP
+    /// prefix: each is smaller than the Join it answers, and no budget for all senders
+    /// together exists that a flood could use up (issue 41, item 4).
     pub(super) cookies: CookieJar,
+    pub(super) cookie_limit: PrefixBuckets,
+    /// Joins from proven addresses per IP prefix, before the few a second in total: one
+    /// address that can echo its cookie cannot use up everyone's admission.
+    pub(super) join_limit: PrefixBuckets,
     /// Addresses (IP prefixes) removed by the host: their Joins are refused.
     pub(super) kicked: Vec<std::net::IpAddr>,
     /// Who may not join at all (from the host's command line), checked at every Join.
@@ -180,8 +186,11 @@ impl HostRole {
             nick: "host".into(),
             lobby_changed: true,
             last_lobby_sent: 0,
-            refusals: RateTable::new(1.0, 1000.0, 20, 1024),
+            refusals: PrefixBuckets::new(&cookie_key, 2.0, 500.0),
             cookies: CookieJar::new(cookie_key, b"lockrace join cookie"),
+            // A joiner needs one or two; a victim of forged sources gets no more than this.
+            cookie_limit: PrefixBuckets::new(&cookie_key, 4.0, 250.0),
+            join_limit: PrefixBuckets::new(&cookie_key, 2.0, 500.0),
             kicked: Vec::new(),
             deny: Vec::new(),
             roster_changed: true,
@@ -306,12 +315,14 @@ impl HostRole {
         }
         // Without a join code, nothing but a cookie goes to an address before it proved it
         // receives there by echoing one (a join code's handshake proves it in its own way).
-        // The answer is stateless, costs one HMAC and is smaller than any Join (wire caps
-        // test), so it goes to every sender: no allowance exists that forged ones could use up.
+        // The answer is stateless and smaller than any Join (wire caps test); it is limited
+        // per IP prefix only, so forged sources use up no allowance a real joiner needs.
         if sh.secure.is_none() && !self.cookies.check(now, &from, &join.cookie) {
-            let cookie = self.cookies.issue(now, &from);
-            sh.stats.cookies_sent += 1;
-            sh.push_with_header(from, echo, Message::Cookie(Cookie { cookie }));
+            if self.cookie_limit.allow(now, from.ip()) {
+                let cookie = self.cookies.issue(now, &from);
+                sh.stats.cookies_sent += 1;
+                sh.push_with_header(from, echo, Message::Cookie(Cookie { cookie }));
+            }
             return true;
         }
         if let Some(i) = known {
@@ -323,8 +334,12 @@ impl HostRole {
                 self.mark_gone(i);
             }
         }
-        // New addresses: a few per second in total, before any work (a flood of forged
-        // joins cannot fill the lobby at once).
+        // New addresses: a few per second per IP prefix and in total, before any work (a
+        // flood of joins cannot fill the lobby at once, and one address cannot use up the
+        // total: it gets its burst, then one every 500 ms).
+        if !self.join_limit.allow(now, from.ip()) {
+            return false;
+        }
         if now / 1000 != self.join_second.0 {
             self.join_second = (now / 1000, 0);
         }

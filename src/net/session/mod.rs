@@ -25,7 +25,7 @@
 use std::collections::{BTreeMap, VecDeque};
 use std::net::SocketAddr;
 
-use crate::net::admission::{CookieJar, RateTable};
+use crate::net::admission::{CookieJar, PrefixBuckets};
 use crate::net::messages::{
     offset_tick, tick_offset, CodedFrames, CodedInputs, DecodeError, Message, Packet, SetupDesc, TickHashes, WireFrame,
     WireInput, CHUNK, HEADER_LEN, MAGIC, MAX_CHUNKS, MAX_FRAMES, MAX_HASHES, MAX_INPUTS, MAX_PACKET, MAX_SLOTS,

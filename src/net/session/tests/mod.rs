@@ -43,10 +43,11 @@ fn another_protocol_version_gets_a_refusal_it_can_read() {
         0x1234_5678u32.to_le_bytes(),
         "it echoes the joiner's id"
     );
-    // Rate limited per address, whatever the port: a second try within a second gets nothing.
-    assert!(host.poll(10, &[(addr(2), future_join.clone())]).send.is_empty());
+    // Rate limited per address, whatever the port: a burst of two, then one per 500 ms.
+    assert_eq!(host.poll(10, &[(addr(2), future_join.clone())]).send.len(), 1);
     let other_port = SocketAddr::from(([127, 0, 0, 2], 7001));
     assert!(host.poll(20, &[(other_port, future_join.clone())]).send.is_empty());
+    assert_eq!(host.poll(520, &[(other_port, future_join.clone())]).send.len(), 1);
     // A datagram too short to answer in kind gets nothing at all.
     assert!(host
         .poll(2000, &[(addr(3), future_join[..12].to_vec())])
