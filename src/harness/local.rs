@@ -181,6 +181,8 @@ pub struct LocalRace {
     pub desyncs: Vec<(u8, u32)>,
     /// (peer index, ms): that peer vanishes at that time.
     pub vanish: Vec<(u8, u64)>,
+    /// (peer index, ms): that peer says it leaves (`Session::leave`) at that time, and is gone.
+    pub leave: Vec<(u8, u64)>,
     /// (peer index, ms down, ms back): that peer's process dies, and a fresh one comes back and
     /// asks for its slot with the ticket the old one held (a joiner; the host at endpoint 1).
     pub restarts: Vec<(u8, u64, u64)>,
@@ -246,6 +248,7 @@ impl Default for LocalRace {
             input_delay: None,
             desyncs: Vec::new(),
             vanish: Vec::new(),
+            leave: Vec::new(),
             restarts: Vec::new(),
             spectators: Vec::new(),
             time_limit_ms: 120_000,
@@ -395,7 +398,12 @@ impl LocalRace {
             .collect();
         let host_addr = nodes[0].transport.local_addr();
         let mut watchers: Vec<Option<Node<MemoryEndpoint>>> = self.spectators.iter().map(|_| None).collect();
-        let vanished = |i: usize, now: u64| self.vanish.iter().any(|(p, at)| *p as usize == i && now >= *at);
+        let vanished = |i: usize, now: u64| {
+            self.vanish
+                .iter()
+                .chain(&self.leave)
+                .any(|(p, at)| *p as usize == i && now >= *at)
+        };
         let down = |i: usize, now: u64| {
             vanished(i, now)
                 || self
@@ -442,6 +450,13 @@ impl LocalRace {
             for (k, at) in self.spectators.iter().enumerate() {
                 if now == *at {
                     watchers[k] = Some(self.spectator(k, &net, &config, host_addr));
+                }
+            }
+            for &(p, at) in &self.leave {
+                if let Some(node) = nodes.get_mut(p as usize).filter(|_| now == at) {
+                    // Its last words go out on its last pump.
+                    node.session.leave();
+                    node.pump(now, assets);
                 }
             }
             for (i, node) in nodes.iter_mut().enumerate() {

@@ -100,7 +100,7 @@ impl fmt::Display for Scenario {
         let r = &self.race;
         write!(
             f,
-            "{} peers, {} ticks, fault seed {}, hash every {}, delay {:?}, latency {} ms, jitter {} ms, loss {:.1}%, dup {:.1}%, partitions {:?}, desyncs {:?}, spectators at {:?} ms, vanish {:?}, restarts {:?}, attack every {:?} ms, insider every {:?} ms, code {}",
+            "{} peers, {} ticks, fault seed {}, hash every {}, delay {:?}, latency {} ms, jitter {} ms, loss {:.1}%, dup {:.1}%, partitions {:?}, desyncs {:?}, spectators at {:?} ms, vanish {:?}, leave {:?}, restarts {:?}, attack every {:?} ms, insider every {:?} ms, code {}",
             r.peers,
             r.end_tick.unwrap_or(0),
             r.seed,
@@ -114,6 +114,7 @@ impl fmt::Display for Scenario {
             r.desyncs,
             r.spectators,
             r.vanish,
+            r.leave,
             r.restarts,
             r.attack_every_ms,
             r.insider_every_ms,
@@ -204,6 +205,12 @@ impl Scenario {
         // An insider forging between the other members, with or without a code (drawn last,
         // and never when the bytes run out, so older corpus entries describe the same races).
         let insider_every_ms = (peers >= 3 && int(0, 4) == 4).then(|| int(100, 600) as u64);
+        // In one race of two whose host vanishes, it says Leave first (drawn last too).
+        let (vanish, leave) = if host_vanishes && int(0, 1) == 1 {
+            (Vec::new(), vanish)
+        } else {
+            (vanish, Vec::new())
+        };
         Scenario {
             race: LocalRace {
                 peers,
@@ -218,6 +225,7 @@ impl Scenario {
                 input_delay,
                 desyncs,
                 vanish,
+                leave,
                 restarts,
                 spectators,
                 time_limit_ms: 120_000,
@@ -280,7 +288,7 @@ impl Scenario {
                 .filter(|(p, t)| *p == 0 && fired(0, *t))
                 .map(|(_, t)| *t),
         );
-        let gone = |i: u8| race.vanish.iter().any(|(p, _)| *p == i);
+        let gone = |i: u8| race.vanish.iter().chain(&race.leave).any(|(p, _)| *p == i);
         let restarted = |i: u8| race.restarts.iter().any(|(p, _, _)| *p == i);
         let watchers = out
             .spectators
@@ -309,10 +317,11 @@ impl Scenario {
                     why: if spectator { "never joined" } else { "vanished" }.into(),
                 });
             };
-            let says_cut_off = p
-                .error
-                .as_deref()
-                .is_some_and(|e| e.starts_with("cut off from the majority") || e.starts_with("host lost"));
+            let says_cut_off = p.error.as_deref().is_some_and(|e| {
+                ["cut off from the majority", "host lost", "the host left"]
+                    .iter()
+                    .any(|w| e.starts_with(w))
+            });
             if gone(0) && says_cut_off {
                 stranded += 1;
                 stranded_raced |= p.final_tick > 0;

@@ -38,6 +38,9 @@ pub enum NodeError {
     /// The host turned this peer away.
     #[error("the host refused: {0}")]
     Refused(RefuseReason),
+    /// The host left (said so) and nobody replaces it (migration off, or in the lobby).
+    #[error("the host left the game")]
+    HostLeft,
     /// The host went silent and nobody replaces it (migration off, or in the lobby).
     #[error("host lost: silent for {silent_ms} ms")]
     HostLost {
@@ -377,6 +380,10 @@ impl<T: Transport> Node<T> {
             Event::Refused(reason) => {
                 tracing::warn!(%reason, "refused by the host");
                 self.error = Some(NodeError::Refused(reason))
+            }
+            Event::HostLeft => {
+                tracing::warn!("the host left");
+                self.error = Some(NodeError::HostLeft)
             }
             Event::HostLost { silent_ms } => {
                 tracing::error!(silent_ms, "the host is lost");

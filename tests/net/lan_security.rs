@@ -520,3 +520,35 @@ fn with_cookie(join: &[u8], cookie: [u8; lockrace::internals::net::messages::COO
     .encode()
     .unwrap()
 }
+
+/// Issue 41, item 7: a host never said it was leaving, so its joiners counted it in their
+/// electorate: in a 2-player race the survivor was a minority (one of two) and stood still,
+/// then stopped "cut off" 30 s later. Now a host that quits says `Leave` to every member, and
+/// they elect a new host at once without it: two players' survivor races on alone, and four
+/// players' three finish alike.
+#[test]
+fn regression_a_host_that_says_it_leaves_is_replaced_at_once_even_in_a_two_player_race() {
+    let assets = Assets::embedded().unwrap();
+    for (peers, code) in [(2u8, None), (4, None), (2, Some("K7QM3P".to_string()))] {
+        let race = LocalRace {
+            peers,
+            end_tick: Some(900),
+            seed: 8,
+            leave: vec![(0, 6000)],
+            join_code: code.clone(),
+            ..LocalRace::default()
+        };
+        let out = race.run(&assets);
+        assert!(out.peers[0].is_none(), "the host is gone");
+        let rest: Vec<PeerResult> = out.peers.into_iter().skip(1).map(Option::unwrap).collect();
+        for p in &rest {
+            assert_eq!(p.error, None, "{peers} peers, code {code:?}");
+            assert_eq!(p.final_tick, 900, "{peers} peers: {p:?}");
+            assert_eq!(p.final_hash, rest[0].final_hash);
+            let took_over = p.stats.migrated_at.expect("a new host took over");
+            // The host left at 6 s, about tick 350: the next host is in well within the 3 s
+            // timeout a silent host gets.
+            assert!(took_over < 350 + 120, "{peers} peers: migrated at tick {took_over}");
+        }
+    }
+}

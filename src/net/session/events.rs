@@ -75,6 +75,9 @@ pub enum Event {
     },
     /// The host refused us (or its handshake did not verify with our join code).
     Refused(RefuseReason),
+    /// The host said it leaves and no election will replace it (migration is off, or the race
+    /// has not started): this peer's game is over.
+    HostLeft,
     /// The host has been silent for the timeout and no election will replace it (migration is
     /// off, or the race has not started): this peer's game is over.
     HostLost {

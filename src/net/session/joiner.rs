@@ -18,6 +18,9 @@ pub(super) struct JoinerRole {
     pub(super) refused: bool,
     /// The host went silent and no election can replace it (said once, as `Event::HostLost`).
     pub(super) host_lost: bool,
+    /// The host said `Leave`: it is out of the electorate, and an election starts at once
+    /// (a host that quits is no partition; its survivors need not wait for a timeout).
+    pub(super) host_left: bool,
     pub(super) slot: Option<u8>,
     pub(super) started: bool,
     pub(super) frames: Vec<Option<WireFrame>>,
@@ -98,6 +101,7 @@ impl JoinerRole {
             welcomed: false,
             refused: false,
             host_lost: false,
+            host_left: false,
             slot: None,
             started: false,
             frames: Vec::new(),
@@ -184,6 +188,10 @@ impl JoinerRole {
         if from != self.host {
             return self.on_other(sh, now, from, packet);
         }
+        // A host that left says nothing more that counts (a late datagram of its own is stale).
+        if self.host_left {
+            return false;
+        }
         let answer = matches!(
             packet.message,
             Message::Cookie(_) | Message::Welcome(_) | Message::Refuse(_)
@@ -226,8 +234,22 @@ impl JoinerRole {
             Message::Pong(Pong { stamp }) => on_pong(&mut sh.stats, now, stamp),
             Message::Frames(frames) => self.on_frames(sh, now, frames),
             Message::SnapshotChunk(chunk) => self.on_snapshot_chunk(sh, now, chunk),
+            Message::Leave => self.on_host_leave(sh),
             _ => false,
         }
+    }
+
+    /// The host quit and said so. In a race with migration on, the others elect a new host at
+    /// once, the old one out of the electorate (so two players' survivor races on alone, where
+    /// a silent host leaves it a minority that must not); otherwise the game is over.
+    fn on_host_leave(&mut self, sh: &mut Shared) -> bool {
+        self.host_left = true;
+        let election = sh.config.migrate && self.started && self.me.is_some() && !self.refused;
+        if !election && !self.host_lost {
+            self.host_lost = true;
+            sh.out.events.push(Event::HostLeft);
+        }
+        true
     }
 
     /// A packet of another protocol version: shown as the host's refusal when it is the host's

@@ -438,11 +438,21 @@ impl Session {
         }
     }
 
-    /// Peer: tells the host we are leaving, so it frees the slot at once instead of waiting
-    /// for the timeout. (A host that leaves is replaced by the others after the timeout.)
+    /// Says we are leaving. A joiner tells the host, so it frees the slot at once instead of
+    /// waiting for the timeout; a host tells every member, so in a race they elect a new host
+    /// at once with the old one out of the electorate (in the lobby, their game is over:
+    /// [`Event::HostLeft`]).
     pub fn leave(&mut self) {
-        if let Role::Joiner(p) = &self.role {
-            p.send(&mut self.shared, Message::Leave);
+        match &self.role {
+            Role::Joiner(p) => p.send(&mut self.shared, Message::Leave),
+            // Every present member hears it: in a race they elect a new host at once, without
+            // the old one in the electorate.
+            Role::Host(h) => {
+                let to: Vec<SocketAddr> = h.present().map(|p| p.addr).collect();
+                for addr in to {
+                    h.send(&mut self.shared, addr, Message::Leave);
+                }
+            }
         }
     }
 

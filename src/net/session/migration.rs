@@ -126,14 +126,15 @@ impl JoinerRole {
         if !sh.config.migrate || !self.started || self.refused || self.race.is_none() {
             return false;
         }
-        // The host is back (the outage was ours, or short): no election.
-        if self.migration.is_some() && now.saturating_sub(self.last_host_heard) <= timeout / 2 {
+        let silent = now.saturating_sub(self.last_host_heard);
+        // The host is back (the outage was ours, or short): no election. One that left is not.
+        if self.migration.is_some() && silent <= timeout / 2 && !self.host_left {
             self.migration = None;
         }
         if self.migration.is_none() {
             sh.stats.cut_off = None;
         }
-        if self.migration.is_none() && now.saturating_sub(self.last_host_heard) > timeout {
+        if self.migration.is_none() && (silent > timeout || self.host_left) {
             self.migration = Some(Migration::new(now));
         }
         let candidacy = Message::Migrate(Migrate {
@@ -143,8 +144,13 @@ impl JoinerRole {
             tick: self.next_sim,
         });
         let mine = (rank(self.in_sync(), self.slot), me);
-        // The electorate: the last roster (us included) and the old host.
-        let members = self.roster.len() + usize::from(!self.roster.iter().any(|m| m.addr == self.host));
+        // The electorate: the last roster (us included) and the old host, unless it left.
+        let host_listed = self.roster.iter().any(|m| m.addr == self.host);
+        let members = match (self.host_left, host_listed) {
+            (false, false) => self.roster.len() + 1,
+            (true, true) => self.roster.len() - 1,
+            _ => self.roster.len(),
+        };
         let Some(m) = self.migration.as_mut() else { return false };
         let mut sends = Vec::new();
         if now.saturating_sub(m.last_sent) >= RESEND_MS {
@@ -191,7 +197,7 @@ impl JoinerRole {
             return false;
         }
         // Only while our host is quiet too: a peer that lost the host alone cannot take it over.
-        let host_quiet = now.saturating_sub(self.last_host_heard) > timeout / 2;
+        let host_quiet = self.host_left || now.saturating_sub(self.last_host_heard) > timeout / 2;
         match packet.message {
             Message::Migrate(Migrate { race, in_sync, .. }) => {
                 if self.race != Some(race) || !self.started {
@@ -225,6 +231,12 @@ impl JoinerRole {
         let new_slot = self.roster.iter().find(|m| m.addr == from).and_then(|m| m.slot);
         // With the new host, our pair's id: it keeps it as our own.
         self.conn = self.id_with(from);
+        // An old host that said it left is in no later electorate either.
+        let old = self.host;
+        if self.host_left {
+            self.roster.retain(|m| m.addr != old);
+        }
+        self.host_left = false;
         self.host = from;
         self.migration = None;
         self.last_host_heard = now;
