@@ -99,7 +99,7 @@ struct Bucket {
 const PREFIX_SLOTS: usize = 4096;
 
 /// Token buckets per IP prefix (a burst, then one per interval) in a fixed table of
-/// [`PREFIX_SLOTS`] buckets indexed by a keyed hash of the prefix: bounded memory, no state
+/// `PREFIX_SLOTS` (4,096) buckets indexed by a keyed hash of the prefix: bounded memory, no state
 /// created per sender, no cap for all senders together, and no refusal because the table is
 /// full. For answers that are never larger than what they answer (cookies, refusals), where a
 /// global cap or a table that refuses new prefixes is an allowance that forged sources use up
