@@ -199,6 +199,11 @@ impl ReplayBodyV2 {
     }
 }
 
+/// A snapshot as a keyframe holds it (lz4, its length first).
+pub(crate) fn pack_keyframe(snapshot: &[u8]) -> Vec<u8> {
+    lz4_flex::compress_prepend_size(snapshot)
+}
+
 /// A keyframe's snapshot, decompressed; `None` when it claims more than [`MAX_KEYFRAME`]
 /// bytes or does not decompress.
 pub(crate) fn unpack_keyframe(packed: &[u8]) -> Option<Vec<u8>> {
@@ -298,9 +303,7 @@ impl Recorder {
             self.body.hashes.push(sim.hash_breakdown());
         }
         if sim.tick().0.is_multiple_of(KEYFRAME_TICKS) {
-            self.body
-                .keyframes
-                .push(lz4_flex::compress_prepend_size(&sim.snapshot()));
+            self.body.keyframes.push(pack_keyframe(&sim.snapshot()));
         }
     }
 
