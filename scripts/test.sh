@@ -8,6 +8,25 @@
 # release pass and 24 in the debug one (240 took four minutes of CI's two cores in debug).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# Tests that could not test (no Vulkan adapter, Xvfb, xdotool or network namespaces here) pass
+# outside CI, and cargo hides their output: each writes its skip to this file
+# (tests/common/skip.rs), and the run's end says how many, and why, loudly.
+export LOCKRACE_SKIP_LOG
+LOCKRACE_SKIP_LOG=$(mktemp)
+report_skips() {
+  local status=$?
+  if [ -s "$LOCKRACE_SKIP_LOG" ]; then
+    echo
+    echo "!!!! scripts/test.sh: $(wc -l < "$LOCKRACE_SKIP_LOG") tests SKIPPED what they test (passed without testing):"
+    sed 's/^[^:]*: //' "$LOCKRACE_SKIP_LOG" | sort | uniq -c | sed 's/^/!!!!   /'
+    echo "!!!! install what they need (see .ci/run) for a full run; CI (LOCKRACE_CI=1) fails on them."
+  else
+    echo "scripts/test.sh: no test skipped"
+  fi
+  rm -f "$LOCKRACE_SKIP_LOG"
+  exit "$status"
+}
+trap report_skips EXIT
 # The examples as the programs they are (tests/process/examples.rs and tests/render.rs run
 # them); `cargo test --examples` would build them as empty test harnesses instead.
 cargo build --examples --features render,audio

@@ -27,6 +27,8 @@ mod models;
 mod overlay;
 #[path = "render/scenery.rs"]
 mod scenery;
+#[path = "common/skip.rs"]
+mod skip;
 #[path = "render/upscale.rs"]
 mod upscale;
 
@@ -39,7 +41,7 @@ fn adapter_or_skip() -> bool {
                 std::env::var_os("LOCKRACE_CI").is_none(),
                 "CI must render through software Vulkan (mesa-vulkan-drivers): {e}"
             );
-            eprintln!("skipped: {e}");
+            skip::skipped(&e.to_string());
             false
         }
         Err(e) => panic!("{e}"),
@@ -212,7 +214,7 @@ fn xvfb() -> Option<Xvfb> {
                 std::env::var_os("LOCKRACE_CI").is_none(),
                 "no free X display number in :100..:400 for Xvfb"
             );
-            eprintln!("skipped: no free X display number in :100..:400");
+            skip::skipped("no free X display number in :100..:400");
             return None;
         };
         let display = format!(":{free}");
@@ -228,7 +230,7 @@ fn xvfb() -> Option<Xvfb> {
                     std::env::var_os("LOCKRACE_CI").is_none(),
                     "CI must run the window under Xvfb (apt-get install xvfb): {e}"
                 );
-                eprintln!("skipped: no Xvfb ({e})");
+                skip::skipped(&format!("no Xvfb ({e})"));
                 return None;
             }
         };
@@ -427,7 +429,7 @@ impl Keyboard {
                     std::env::var_os("LOCKRACE_CI").is_none(),
                     "CI must drive the window with xdotool (apt-get install xdotool): {other:?}"
                 );
-                eprintln!("skipped: no xdotool ({other:?})");
+                skip::skipped(&format!("no xdotool ({other:?})"));
                 None
             }
         }

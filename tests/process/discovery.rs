@@ -143,7 +143,7 @@ fn lan_lists_a_host_found_by_broadcast() {
             check_listing(&out.stdout, &format!("10.213.{subnet}.1:7777"));
         }
         None => {
-            eprintln!("network namespaces unavailable: asking the host directly on loopback (the documented fallback)");
+            crate::skip::skipped("network namespaces unavailable: LAN broadcast not tested, the host asked directly on loopback (the documented fallback)");
             let port = std::net::UdpSocket::bind("127.0.0.1:0")
                 .unwrap()
                 .local_addr()

@@ -12,4 +12,6 @@ mod lan_processes;
 mod lan_resilience;
 mod local_processes;
 mod replay_cli;
+#[path = "../common/skip.rs"]
+mod skip;
 mod support;
