@@ -17,7 +17,7 @@ use thiserror::Error;
 use crate::assets::Assets;
 use crate::harness::local::{Drivers, LocalRace};
 use crate::peer::node::PeerResult;
-use crate::transport::memory::{Faults, Partition};
+use crate::transport::memory::{Faults, Partition, Split};
 
 /// Most peers (players) a scenario races: every slot of a session.
 const MAX_PEERS: u8 = 16;
@@ -100,7 +100,7 @@ impl fmt::Display for Scenario {
         let r = &self.race;
         write!(
             f,
-            "{} peers, {} ticks, fault seed {}, hash every {}, delay {:?}, latency {} ms, jitter {} ms, loss {:.1}%, dup {:.1}%, partitions {:?}, desyncs {:?}, spectators at {:?} ms, vanish {:?}, leave {:?}, restarts {:?}, attack every {:?} ms, insider every {:?} ms, code {}",
+            "{} peers, {} ticks, fault seed {}, hash every {}, delay {:?}, latency {} ms, jitter {} ms, loss {:.1}%, dup {:.1}%, partitions {:?}, splits {:?}, desyncs {:?}, spectators at {:?} ms, vanish {:?}, leave {:?}, restarts {:?}, attack every {:?} ms, insider every {:?} ms, code {}",
             r.peers,
             r.end_tick.unwrap_or(0),
             r.seed,
@@ -111,6 +111,7 @@ impl fmt::Display for Scenario {
             r.faults.loss * 100.0,
             r.faults.duplicate * 100.0,
             r.faults.partitions.iter().map(|p| (p.addr, p.from_ms, p.until_ms)).collect::<Vec<_>>(),
+            r.faults.splits.iter().map(|s| (s.side.len(), s.from_ms, s.until_ms)).collect::<Vec<_>>(),
             r.desyncs,
             r.spectators,
             r.vanish,
@@ -152,6 +153,7 @@ impl Scenario {
             loss: int(0, 200) as f64 / 1000.0,
             duplicate: int(0, 100) as f64 / 1000.0,
             partitions: Vec::new(),
+            splits: Vec::new(),
         };
         if int(0, 2) == 0 {
             // Under the 3 s timeout: the peer is cut off, not gone.
@@ -211,6 +213,21 @@ impl Scenario {
         } else {
             (vanish, Vec::new())
         };
+        // In one race in six of three or more, the network splits in two halves for less than
+        // the 3 s timeout (the host's half and the rest, at a random cut): the half without a
+        // majority holds, and every peer resumes and finishes alike when it heals (drawn last).
+        // Not yet with spectators or a vanishing host: seed 231 of the seeded suite (15 peers,
+        // a spectator arriving on the far side of a split, the host gone later) had the
+        // spectator find a desync nobody injected, an open finding, not a promise kept.
+        if peers >= 3 && spectators.is_empty() && !host_vanishes && int(0, 5) == 5 {
+            let cut = int(1, peers as u32 - 1) as u8;
+            let from_ms = int(300, 4000) as u64;
+            faults.splits.push(Split {
+                side: (0..cut).map(peer_addr).collect(),
+                from_ms,
+                until_ms: from_ms + int(100, 2500) as u64,
+            });
+        }
         Scenario {
             race: LocalRace {
                 peers,

@@ -1,5 +1,6 @@
 //! In-process transport with a virtual clock and seeded faults: latency, jitter (and so
-//! reordering), loss, duplication, and partitions of one endpoint for a time window. The same
+//! reordering), loss, duplication, partitions of one endpoint for a time window, and the network
+//! split in two halves for a time window. The same
 //! seed and the same traffic give the same deliveries, so a failing test names its seed.
 //! May import: std, fastrand, transport.
 
@@ -23,6 +24,20 @@ pub struct Faults {
     pub duplicate: f64,
     /// Endpoints cut off (both directions) during `[from_ms, until_ms)`.
     pub partitions: Vec<Partition>,
+    /// The network split in two halves for a while.
+    pub splits: Vec<Split>,
+}
+
+/// The network split in two for a while: datagrams between an endpoint of `side` and one
+/// outside it are lost during `[from_ms, until_ms)`; each half still hears itself.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Split {
+    /// The endpoints of one half (the rest are the other).
+    pub side: Vec<SocketAddr>,
+    /// Start (ms).
+    pub from_ms: u64,
+    /// End (ms, exclusive).
+    pub until_ms: u64,
 }
 
 /// One endpoint cut off for a while.
@@ -66,6 +81,14 @@ impl Hub {
             .partitions
             .iter()
             .any(|p| p.addr == addr && p.from_ms <= at && at < p.until_ms)
+    }
+
+    /// Whether a split puts `a` and `b` on different sides at `at`.
+    fn split(&self, a: SocketAddr, b: SocketAddr, at: u64) -> bool {
+        self.faults
+            .splits
+            .iter()
+            .any(|s| s.from_ms <= at && at < s.until_ms && s.side.contains(&a) != s.side.contains(&b))
     }
 }
 
@@ -189,7 +212,8 @@ impl Transport for MemoryEndpoint {
         if !hub.queues.contains_key(&to) {
             hub.bytes_to_nowhere += bytes.len() as u64;
         }
-        if !hub.queues.contains_key(&to) || hub.cut(self.addr, now) || hub.cut(to, now) {
+        if !hub.queues.contains_key(&to) || hub.cut(self.addr, now) || hub.cut(to, now) || hub.split(self.addr, to, now)
+        {
             hub.dropped += 1;
             return Ok(());
         }
@@ -302,6 +326,32 @@ mod tests {
         let got = run(7);
         assert_eq!(got, run(7));
         assert!(got.len() > 100 && got.len() < 200, "{} delivered", got.len());
+    }
+
+    #[test]
+    fn a_split_network_hears_only_its_own_half_until_it_heals() {
+        let addr = |n: u8| SocketAddr::from(([127, 77, 0, n], 7000));
+        let net = MemoryNet::new(
+            1,
+            Faults {
+                splits: vec![Split {
+                    side: vec![addr(1), addr(2)],
+                    from_ms: 10,
+                    until_ms: 50,
+                }],
+                ..Faults::default()
+            },
+        );
+        let (mut a, mut b, mut c) = (net.endpoint(1), net.endpoint(2), net.endpoint(3));
+        net.set_time(10);
+        a.send_to(addr(2), b"same half").unwrap();
+        a.send_to(addr(3), b"across").unwrap();
+        c.send_to(addr(1), b"back across").unwrap();
+        assert_eq!(drain(&mut b), vec![b"same half".to_vec()]);
+        assert!(drain(&mut c).is_empty() && drain(&mut a).is_empty());
+        net.set_time(50);
+        a.send_to(addr(3), b"healed").unwrap();
+        assert_eq!(drain(&mut c), vec![b"healed".to_vec()]);
     }
 
     #[test]

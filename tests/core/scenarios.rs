@@ -128,6 +128,7 @@ fn regression_lost_snapshot_ack_deadlocked_a_resyncing_peer() {
                     from_ms: 963,
                     until_ms: 2162,
                 }],
+                splits: Vec::new(),
             },
             desyncs: vec![(3, 20)],
             ..Scenario::from_seed(43).race

@@ -256,6 +256,7 @@ fn host_migration_holds_under_seeded_faults() {
                 loss: rng.f64() * 0.1,
                 duplicate: rng.f64() * 0.05,
                 partitions: Vec::new(),
+                splits: Vec::new(),
             },
             vanish: vec![(0, rng.u64(2000..=9000))],
             join_code: (seed % 2 == 0).then(|| "FAULTS".to_string()),

@@ -58,6 +58,7 @@ fn schedule(seed: u64) -> LocalRace {
         loss: rng.f64() * 0.2,
         duplicate: rng.f64() * 0.1,
         partitions: Vec::new(),
+        splits: Vec::new(),
     };
     if seed.is_multiple_of(7) {
         let addr = std::net::SocketAddr::from(([127, 77, 0, 2], 7000));
@@ -432,6 +433,7 @@ fn lobby_schedule(seed: u64) -> LocalRace {
         loss: rng.f64() * 0.2,
         duplicate: rng.f64() * 0.05,
         partitions: Vec::new(),
+        splits: Vec::new(),
     };
     for _ in 0..rng.u8(1..=2) {
         let from_ms = rng.u64(200..=3500);
