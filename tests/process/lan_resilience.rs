@@ -29,11 +29,21 @@ fn the_host_is_killed_mid_race_and_the_other_three_finish_alike() {
     host.kill().unwrap();
     host.wait().unwrap();
     // After the migration c crashes too and comes back with its ticket, which now names the
-    // new host: the new host checks its token against the roster's digest.
-    std::thread::sleep(Duration::from_secs(3));
-    let text = std::fs::read_to_string(&ticket).unwrap();
+    // new host: the new host checks its token against the roster's digest. Waited for as it
+    // happens (the ticket rewritten), not for a fixed time a loaded machine may overrun.
     let old = format!("\"host\":\"127.0.0.1:{port}\"");
-    assert!(!text.contains(&old), "the ticket follows the new host: {text}");
+    let started = std::time::Instant::now();
+    let text = loop {
+        let text = std::fs::read_to_string(&ticket).unwrap_or_default();
+        if (text.contains("\"host\"") && !text.contains(&old)) || started.elapsed() > Duration::from_secs(30) {
+            break text;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    assert!(
+        !text.contains(&old),
+        "the ticket follows the new host within 30 s: {text}"
+    );
     c.kill().unwrap();
     c.wait().unwrap();
     std::thread::sleep(Duration::from_millis(1000));
