@@ -228,6 +228,16 @@ impl Scenario {
                 until_ms: from_ms + int(100, 2500) as u64,
             });
         }
+        // In one crowded race in eight, spectators crowd in until the session is past the 32 a
+        // roster lists (33 to 40 members): they join in the lobby or mid-race and must end on
+        // the players' hash; past the roster the quorum counts the same on every side (drawn
+        // last; not with a split or a vanishing host, see above).
+        if peers >= 10 && faults.splits.is_empty() && !host_vanishes && int(0, 7) == 7 {
+            let crowd = int(33, 40) as usize - usize::from(peers);
+            while spectators.len() < crowd {
+                spectators.push(int(0, 3000) as u64);
+            }
+        }
         Scenario {
             race: LocalRace {
                 peers,
