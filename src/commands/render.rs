@@ -10,6 +10,7 @@ use lockrace::cli::{LookArgs, RenderArgs};
 
 #[cfg(feature = "render")]
 use lockrace::internals::render::offscreen;
+#[cfg(feature = "render")]
 use lockrace::{cli::CameraArg, render::camera::CameraMode};
 
 #[cfg(feature = "render")]

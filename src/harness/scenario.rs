@@ -215,18 +215,31 @@ impl Scenario {
         };
         // In one race in six of three or more, the network splits in two halves for less than
         // the 3 s timeout (the host's half and the rest, at a random cut): the half without a
-        // majority holds, and every peer resumes and finishes alike when it heals (drawn last).
-        // Not yet with spectators or a vanishing host: seed 231 of the seeded suite (15 peers,
-        // a spectator arriving on the far side of a split, the host gone later) had the
-        // spectator find a desync nobody injected, an open finding, not a promise kept.
-        if peers >= 3 && spectators.is_empty() && !host_vanishes && int(0, 5) == 5 {
+        // majority holds, and every peer resumes and finishes alike when it heals (drawn last),
+        // spectators arriving on either side and the host vanishing or leaving included (seed
+        // 231 so drawn found a late spectator's stand-in frames simulated after a new host's
+        // older snapshot: `regression_a_spectator_arriving_across_a_split_...`). Not a split
+        // that begins during the election itself: seed 739 so drawn (the split a few hundred
+        // ms after the host's Leave) had each half elect a host from candidacies heard just
+        // before it, and the half that holds is never reunited with the other when it heals
+        // (docs/protocol.md, "A split during an election"), an open finding.
+        if peers >= 3 && int(0, 5) == 5 {
             let cut = int(1, peers as u32 - 1) as u8;
             let from_ms = int(300, 4000) as u64;
-            faults.splits.push(Split {
-                side: (0..cut).map(peer_addr).collect(),
-                from_ms,
-                until_ms: from_ms + int(100, 2500) as u64,
-            });
+            let until_ms = from_ms + int(100, 2500) as u64;
+            let timeout = crate::net::session::DEFAULT_TIMEOUT_MS;
+            let mut elections = vanish
+                .iter()
+                .map(|(_, at)| at + timeout)
+                .chain(leave.iter().map(|(_, at)| *at));
+            let mid_election = elections.any(|e| from_ms + 500 >= e && from_ms <= e + 2500);
+            if !mid_election {
+                faults.splits.push(Split {
+                    side: (0..cut).map(peer_addr).collect(),
+                    from_ms,
+                    until_ms,
+                });
+            }
         }
         // In one crowded race in eight, spectators crowd in until the session is past the 32 a
         // roster lists (33 to 40 members): they join in the lobby or mid-race and must end on

@@ -142,3 +142,54 @@ fn regression_lost_snapshot_ack_deadlocked_a_resyncing_peer() {
         "the scenario must still exercise a resync: {report:?}"
     );
 }
+
+/// Found by this generator (seed 231 with a split drawn in): 15 peers, one of them cut off from
+/// 1,315 to 2,530 ms, the network split between peers 0..4 and the rest from 1,651 to 3,904 ms,
+/// a spectator arriving at 2,515 ms on the far side of the split and the host vanishing at
+/// 4,984 ms: the spectator found a desync nobody injected. It had joined with the old host's
+/// snapshot of tick 250 (the frames below it stand-ins); the new host served the latest it
+/// kept, of tick 240, and the spectator simulated 240 to 250 on stand-ins, while the host,
+/// which took the highest count of frames a peer ever said it held, never sent the real ones.
+/// The race is spelled out so the test does not depend on the generator.
+#[test]
+fn regression_a_spectator_arriving_across_a_split_before_the_host_vanishes_agrees() {
+    use lockrace::harness::local::LocalRace;
+    use lockrace::internals::transport::memory::{Faults, Partition, Split};
+    let addr = |i: u8| std::net::SocketAddr::from(([127, 77, 0, i], 7000));
+    let s = Scenario {
+        race: LocalRace {
+            peers: 15,
+            end_tick: Some(360),
+            seed: 3370319345,
+            deep_hash_every: 10,
+            input_delay: Some(4),
+            faults: Faults {
+                latency_ms: 15,
+                jitter_ms: 32,
+                loss: 0.11,
+                duplicate: 0.009,
+                partitions: vec![Partition {
+                    addr: addr(9),
+                    from_ms: 1315,
+                    until_ms: 2530,
+                }],
+                splits: vec![Split {
+                    side: (1..=4).map(addr).collect(),
+                    from_ms: 1651,
+                    until_ms: 3904,
+                }],
+            },
+            desyncs: Vec::new(),
+            spectators: vec![2515],
+            vanish: vec![(0, 4984)],
+            ..Scenario::from_seed(231).race
+        },
+    };
+    let report = s
+        .check(&Assets::embedded().unwrap())
+        .unwrap_or_else(|e| panic!("{e}\n{s}"));
+    assert!(
+        report.resyncs >= 15,
+        "every peer and the spectator must still load a new host's snapshot: {report:?}"
+    );
+}

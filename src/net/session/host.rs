@@ -460,7 +460,10 @@ impl HostRole {
         }
         let peer = &mut self.peers[i];
         peer.started = true;
-        peer.frames_below = peer.frames_below.max(frames_below.min(next));
+        // Its latest word, even if lower than before: a peer that loaded a snapshot of an
+        // earlier tick than its last (a new host's) holds fewer frames than it did. A report
+        // reordered on the way costs one resend at most; the next one corrects it.
+        peer.frames_below = frames_below.min(next);
         if peer.slot.is_some() {
             for (k, input) in inputs.iter().enumerate() {
                 let t = first_tick.saturating_add(k as u32);

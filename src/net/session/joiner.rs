@@ -47,6 +47,9 @@ pub(super) struct JoinerRole {
     pub(super) last_clock_frame: u32,
     pub(super) last_inputs_sent: u64,
     pub(super) loaded_once: bool,
+    /// Frames below this tick may be stand-ins (no inputs) for frames a loaded snapshot made
+    /// unneeded: a later snapshot of an earlier tick (a new host's) needs the real ones.
+    pub(super) stand_ins_below: u32,
     /// The last snapshot loaded, and when it was last acknowledged: the host resends chunks
     /// until an acknowledgement reaches it, so a lost one is repeated.
     pub(super) last_loaded: Option<(u32, u64)>,
@@ -123,6 +126,7 @@ impl JoinerRole {
             last_clock_frame: 0,
             last_inputs_sent: 0,
             loaded_once: false,
+            stand_ins_below: 0,
             last_loaded: None,
             delay: INITIAL_INPUT_DELAY,
             race: None,
@@ -365,6 +369,7 @@ impl JoinerRole {
         self.incoming = None;
         self.last_clock_frame = 0;
         self.loaded_once = false;
+        self.stand_ins_below = 0;
         self.last_loaded = None;
     }
 

@@ -159,6 +159,15 @@ impl JoinerRole {
         if self.frames.len() < tick as usize {
             self.frames.resize(tick as usize, None);
         }
+        // A snapshot of an earlier tick than the last one loaded (a new host serves the
+        // latest it kept, which may predate a late joiner's first snapshot from the old
+        // host): the stand-ins from there on are frames to simulate now, so they are missing
+        // again, and the frames we report held say so to the host.
+        let stand_ins_end = self.stand_ins_below as usize;
+        for f in self.frames.iter_mut().take(stand_ins_end).skip(tick as usize) {
+            *f = None;
+        }
+        self.stand_ins_below = tick;
         // Frames below the snapshot are no longer needed: mark them as held.
         for f in self.frames.iter_mut().take(tick as usize) {
             if f.is_none() {
