@@ -77,6 +77,13 @@ pub enum Happening {
     },
     /// The event is over for this peer and its duties done: the loop may end.
     Finished,
+    /// Joiner: the host let this peer in, with this slot (None: watching).
+    Welcomed {
+        /// The slot it was given.
+        slot: Option<u8>,
+    },
+    /// Joiner: the race this peer joined is running (it has the race's setup).
+    RaceRunning,
 }
 
 /// LAN discovery's answers for a host: its socket and what it says of the game.
@@ -107,6 +114,9 @@ pub struct Driver {
     took_over: bool,
     following: bool,
     finished: bool,
+    /// Joiner: said `Welcomed`, and `RaceRunning`.
+    said_welcomed: bool,
+    said_running: bool,
 }
 
 impl Driver {
@@ -138,6 +148,8 @@ impl Driver {
             event_over_since: None,
             took_over: false,
             following: false,
+            said_welcomed: false,
+            said_running: false,
             finished: false,
         }
     }
@@ -259,6 +271,7 @@ impl Driver {
         self.restart_when_due(node, now, out);
         self.start_when_ready(node, now, out);
         self.notice_migration(node, out);
+        self.notice_joining(node, out);
         if node.session.is_host() {
             self.race_over_as_host(node, now, others_settled, out);
         } else {
@@ -308,6 +321,19 @@ impl Driver {
         let full = node.session.joined_players() + 1 >= players as usize;
         if full && node.session.all_ready() && self.start_now(node, now) {
             out.push(Happening::Started);
+        }
+    }
+
+    /// A joiner's way in, each step said once: welcomed (with its slot), then in a running
+    /// race. What a script or test waits for instead of a fixed time.
+    fn notice_joining<T: Transport>(&mut self, node: &Node<T>, out: &mut Vec<Happening>) {
+        if let (Some(slot), false) = (node.session.welcomed(), self.said_welcomed) {
+            self.said_welcomed = true;
+            out.push(Happening::Welcomed { slot });
+        }
+        if self.said_welcomed && !self.said_running && node.sim.is_some() {
+            self.said_running = true;
+            out.push(Happening::RaceRunning);
         }
     }
 

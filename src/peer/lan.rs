@@ -378,6 +378,9 @@ fn progress_lines(happening: &Happening) -> Vec<String> {
             vec![format!("the host is gone: following {host} from tick {tick}")]
         }
         Happening::Finished => Vec::new(),
+        Happening::Welcomed { slot: Some(slot) } => vec![format!("in the lobby: slot {slot}")],
+        Happening::Welcomed { slot: None } => vec!["in the lobby: watching".into()],
+        Happening::RaceRunning => vec!["the race is running".into()],
     }
 }
 

@@ -6,7 +6,10 @@
 
 use std::time::Duration;
 
-use crate::support::{free_port, host, host_on, join, lockrace, summary};
+use crate::support::{free_port, host, host_on, join, join_watched, lockrace, summary, Watched};
+
+/// How long a peer may take to say it was welcomed or that its race runs (a loaded machine).
+const SAY_WITHIN: Duration = Duration::from_secs(60);
 
 #[test]
 fn the_host_is_killed_mid_race_and_the_other_three_finish_alike() {
@@ -16,16 +19,20 @@ fn the_host_is_killed_mid_race_and_the_other_three_finish_alike() {
     let ticket = dir.join("c.json");
     let ticket_arg = ticket.to_str().unwrap().to_string();
     let mut host = host(port, 4, &[]);
-    std::thread::sleep(Duration::from_millis(300));
     let fast = ["--timeout-ms", "1000"];
-    // Slots in join order: a 1 (the new host to be), b 2, c 3.
-    let a = join(port, "a", &fast);
-    std::thread::sleep(Duration::from_millis(300));
-    let b = join(port, "b", &fast);
-    std::thread::sleep(Duration::from_millis(300));
-    let mut c = join(port, "c", &["--timeout-ms", "1000", "--ticket", &ticket_arg]);
-    // The race starts within about a second; 7 s in, the host dies without a word.
-    std::thread::sleep(Duration::from_secs(7));
+    // Slots in join order, each joiner waited for until welcomed: a 1 (the new host to be),
+    // b 2, c 3.
+    let a = join_watched(port, "a", &fast);
+    a.wait_for("in the lobby: slot 1", SAY_WITHIN);
+    let b = join_watched(port, "b", &fast);
+    b.wait_for("in the lobby: slot 2", SAY_WITHIN);
+    let mut c = join_watched(port, "c", &["--timeout-ms", "1000", "--ticket", &ticket_arg]);
+    c.wait_for("in the lobby: slot 3", SAY_WITHIN);
+    // Once every joiner's race runs, 6 s of it, then the host dies without a word.
+    for p in [&a, &b, &c] {
+        p.wait_for("the race is running", SAY_WITHIN);
+    }
+    std::thread::sleep(Duration::from_secs(6));
     host.kill().unwrap();
     host.wait().unwrap();
     // After the migration c crashes too and comes back with its ticket, which now names the
@@ -44,11 +51,10 @@ fn the_host_is_killed_mid_race_and_the_other_three_finish_alike() {
         !text.contains(&old),
         "the ticket follows the new host within 30 s: {text}"
     );
-    c.kill().unwrap();
-    c.wait().unwrap();
-    std::thread::sleep(Duration::from_millis(1000));
-    let c = join(port, "c", &["--timeout-ms", "1000", "--ticket", &ticket_arg]);
-    let summaries: Vec<serde_json::Value> = [a, b, c].into_iter().map(summary).collect();
+    c.child.kill().unwrap();
+    c.child.wait().unwrap();
+    let c = join_watched(port, "c", &["--timeout-ms", "1000", "--ticket", &ticket_arg]);
+    let summaries: Vec<serde_json::Value> = [a, b, c].into_iter().map(Watched::summary).collect();
     let first = &summaries[0];
     let migrated = first["migrated_at"]
         .as_u64()
@@ -85,8 +91,7 @@ fn a_killed_peer_restarts_and_takes_its_slot_back_and_a_wrong_code_is_refused() 
     let ticket = dir.join("ticket.json");
     let ticket_arg = ticket.to_str().unwrap().to_string();
     let host = host(port, 3, &["--code", "RACE-42", "--timeout-ms", "1000", "--grace", "30"]);
-    std::thread::sleep(Duration::from_millis(300));
-    let mut a = join(port, "alpha", &["--code", "race42", "--ticket", &ticket_arg]);
+    let a = join_watched(port, "alpha", &["--code", "race42", "--ticket", &ticket_arg]);
     let b = join(port, "beta", &["--code", "RACE42"]);
     // A joiner without the code learns it is wrong, and the race goes on without it.
     let wrong = lockrace()
@@ -103,9 +108,12 @@ fn a_killed_peer_restarts_and_takes_its_slot_back_and_a_wrong_code_is_refused() 
     assert_eq!(wrong.status.code(), Some(2));
     let err = String::from_utf8_lossy(&wrong.stderr);
     assert!(err.contains("wrong join code"), "{err}");
-    // alpha crashes mid-race and comes back a second later from a new port, with its ticket.
-    std::thread::sleep(Duration::from_secs(5));
+    // alpha crashes 2 s into its race and comes back 1.5 s later from a new port, with its
+    // ticket.
+    a.wait_for("the race is running", SAY_WITHIN);
+    std::thread::sleep(Duration::from_secs(2));
     assert!(ticket.exists(), "alpha wrote its rejoin ticket once it had a slot");
+    let mut a = a.child;
     a.kill().unwrap();
     a.wait().unwrap();
     std::thread::sleep(Duration::from_millis(1500));
@@ -137,16 +145,15 @@ fn regression_a_joiner_without_migration_stops_when_its_host_is_killed() {
     // It waited for its whole --max-seconds (30 minutes by default) instead.
     let port = free_port();
     let mut host = host(port, 2, &[]);
-    std::thread::sleep(Duration::from_millis(300));
-    let joiner = join(port, "solo", &["--no-migrate", "--timeout-ms", "1000"]);
-    // Mid-race (the race starts once both are in; 3 s in, it is running).
-    std::thread::sleep(Duration::from_secs(3));
+    let joiner = join_watched(port, "solo", &["--no-migrate", "--timeout-ms", "1000"]);
+    // Mid-race: a second into it.
+    joiner.wait_for("the race is running", SAY_WITHIN);
+    std::thread::sleep(Duration::from_secs(1));
     host.kill().unwrap();
     let _ = host.wait();
     let started = std::time::Instant::now();
-    let out = joiner.wait_with_output().unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    let (status, stderr) = joiner.exit();
+    assert_eq!(status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("host lost"), "{stderr}");
     assert!(
         started.elapsed() < Duration::from_secs(30),
@@ -156,17 +163,18 @@ fn regression_a_joiner_without_migration_stops_when_its_host_is_killed() {
 }
 
 /// A UDP relay on loopback between one joiner and the host that drops everything, both ways,
-/// from `dark_from` to `dark_until` after it starts: a cable pulled and plugged back in. It
-/// stops by itself after `life` or when `stop` is set.
+/// while the test says so ([`Blackout::black_out_for`]): a cable pulled and plugged back in.
+/// It stops by itself after `life` or when `stop` is set.
 struct Blackout {
     port: u16,
     dropped: std::sync::Arc<std::sync::atomic::AtomicU64>,
     stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    dark: std::sync::Arc<std::sync::atomic::AtomicBool>,
     thread: std::thread::JoinHandle<()>,
 }
 
 impl Blackout {
-    fn start(host_port: u16, dark_from: Duration, dark_until: Duration, life: Duration) -> Blackout {
+    fn start(host_port: u16, life: Duration) -> Blackout {
         use std::net::{SocketAddr, UdpSocket};
         use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
         use std::sync::Arc;
@@ -178,12 +186,14 @@ impl Blackout {
         let host: SocketAddr = format!("127.0.0.1:{host_port}").parse().unwrap();
         let (stop, dropped) = (Arc::new(AtomicBool::new(false)), Arc::new(AtomicU64::new(0)));
         let (stop2, dropped2) = (stop.clone(), dropped.clone());
+        let dark = Arc::new(AtomicBool::new(false));
+        let dark2 = dark.clone();
         let thread = std::thread::spawn(move || {
             let start = std::time::Instant::now();
             let mut joiner: Option<SocketAddr> = None;
             let mut buf = [0u8; 2048];
             while !stop2.load(Ordering::Relaxed) && start.elapsed() < life {
-                let dark = (dark_from..dark_until).contains(&start.elapsed());
+                let dark = dark2.load(Ordering::Relaxed);
                 while let Ok((n, from)) = front.recv_from(&mut buf) {
                     joiner = Some(from);
                     if dark {
@@ -209,8 +219,17 @@ impl Blackout {
             port,
             dropped,
             stop,
+            dark,
             thread,
         }
+    }
+
+    /// Drops everything, both ways, for `outage`.
+    fn black_out_for(&self, outage: Duration) {
+        use std::sync::atomic::Ordering;
+        self.dark.store(true, Ordering::Relaxed);
+        std::thread::sleep(outage);
+        self.dark.store(false, Ordering::Relaxed);
     }
 
     /// Stops the relay; the datagrams it dropped.
@@ -229,22 +248,21 @@ impl Blackout {
 fn fourteen_players_over_udp_one_blacked_out_for_a_second_and_a_half_end_alike() {
     let port = free_port();
     let host = host_on("circuit", port, 14, &[]);
-    std::thread::sleep(Duration::from_millis(300));
-    // The race starts once all 14 are in (a few seconds); 9 s after the relay starts it is
-    // running, and the race lasts about 31 s.
-    let relay = Blackout::start(
-        port,
-        Duration::from_secs(9),
-        Duration::from_millis(10_500),
-        Duration::from_secs(150),
-    );
-    let mut joiners = vec![join(relay.port, "dark", &[])];
+    let relay = Blackout::start(port, Duration::from_secs(300));
+    let dark = join_watched(relay.port, "dark", &[]);
+    let mut joiners = Vec::new();
     for i in 1..13 {
-        std::thread::sleep(Duration::from_millis(100));
         joiners.push(join(port, &format!("p{i}"), &[]));
     }
+    // The race starts once all 14 are in and lasts about 31 s: 3 s into it, the relay loses
+    // everything for 1.5 s.
+    dark.wait_for("the race is running", SAY_WITHIN);
+    std::thread::sleep(Duration::from_secs(3));
+    relay.black_out_for(Duration::from_millis(1500));
     let host_summary = summary(host);
-    let summaries: Vec<serde_json::Value> = joiners.into_iter().map(summary).collect();
+    let summaries: Vec<serde_json::Value> = std::iter::once(dark.summary())
+        .chain(joiners.into_iter().map(summary))
+        .collect();
     let dropped = relay.finish();
     assert!(dropped > 50, "the blackout dropped only {dropped} datagrams");
     for s in &summaries {

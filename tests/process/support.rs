@@ -77,3 +77,72 @@ pub fn join(port: u16, nick: &str, extra: &[&str]) -> Child {
         .spawn()
         .unwrap()
 }
+
+/// A peer whose stderr is read as it comes: the test waits for what it says (welcomed, the race
+/// running, a migration) instead of a fixed time that a loaded machine may overrun.
+pub struct Watched {
+    pub child: Child,
+    lines: std::sync::Arc<std::sync::Mutex<Vec<String>>>,
+}
+
+impl Watched {
+    /// Starts reading `child`'s stderr (it must be piped).
+    pub fn new(mut child: Child) -> Watched {
+        use std::io::BufRead;
+        let lines = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let stderr = child.stderr.take().expect("stderr piped");
+        let sink = lines.clone();
+        std::thread::spawn(move || {
+            for line in std::io::BufReader::new(stderr).lines().map_while(Result::ok) {
+                sink.lock().unwrap().push(line);
+            }
+        });
+        Watched { child, lines }
+    }
+
+    /// Waits until a line of stderr contains `needle` (polled every 50 ms, at most `limit`);
+    /// fails the test with everything said so far if none does.
+    pub fn wait_for(&self, needle: &str, limit: std::time::Duration) {
+        let since = std::time::Instant::now();
+        while since.elapsed() < limit {
+            if self.lines.lock().unwrap().iter().any(|l| l.contains(needle)) {
+                return;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+        panic!(
+            "no {needle:?} within {limit:?}; stderr so far:\n{}",
+            self.lines.lock().unwrap().join("\n")
+        );
+    }
+
+    /// Waits for it to exit: its status and all it said on stderr.
+    pub fn exit(mut self) -> (std::process::ExitStatus, String) {
+        let status = self.child.wait().unwrap();
+        // The reader ends with the pipe; give it a moment to take the last lines.
+        let since = std::time::Instant::now();
+        while std::sync::Arc::strong_count(&self.lines) > 1 && since.elapsed() < std::time::Duration::from_secs(5) {
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        let said = self.lines.lock().unwrap().join("\n");
+        (status, said)
+    }
+
+    /// The summary at its end, as [`summary`] (stderr as read so far in a failure).
+    pub fn summary(self) -> serde_json::Value {
+        let out = self.child.wait_with_output().unwrap();
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success(),
+            "a peer failed ({}): {stdout} {}",
+            out.status,
+            self.lines.lock().unwrap().join("\n")
+        );
+        serde_json::from_str(stdout.lines().last().unwrap()).unwrap()
+    }
+}
+
+/// [`join`], watched.
+pub fn join_watched(port: u16, nick: &str, extra: &[&str]) -> Watched {
+    Watched::new(join(port, nick, extra))
+}

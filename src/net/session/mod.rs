@@ -375,6 +375,14 @@ impl Session {
         }
     }
 
+    /// Peer: once its host welcomed it, the slot it was given (None inside: a spectator).
+    pub fn welcomed(&self) -> Option<Option<u8>> {
+        match &self.role {
+            Role::Joiner(p) if p.welcomed => Some(p.slot),
+            _ => None,
+        }
+    }
+
     /// Host: whether the slot's player is away (dropped, within its grace period).
     pub fn is_away(&self, slot: u8) -> bool {
         match &self.role {
