@@ -460,12 +460,11 @@ impl Sim {
         let next = self.state.tick.next();
         let mut events = Vec::new();
         for slot in 0..self.state.cars.len().min(64) {
-            if inputs.retire & (1u64 << slot) != 0
-                && self.state.race.retire(slot as u8, &mut events)
-                && now <= self.setup.start.go_tick()
-            {
-                // Out before the start (a knock-out's eliminated car, a player gone from the
-                // grid): the car leaves the world instead of standing on the grid as an obstacle.
+            if inputs.retire & (1u64 << slot) != 0 && self.state.race.retire(slot as u8, &mut events) {
+                // A retired car leaves the world, before the start (a knock-out's eliminated
+                // car, a player gone from the grid) or during the race (a player gone for
+                // good, a vanished host's car): left standing, it was an obstacle the others
+                // drove into (bots lost half a minute getting free of one; issue 41, item 8).
                 if let Some(body) = self.state.physics.world.bodies.get_mut(self.state.cars[slot].body) {
                     body.set_enabled(false);
                 }
@@ -477,12 +476,6 @@ impl Sim {
             }
             let racing = !self.state.race.cars[slot].finished && !self.state.race.cars[slot].retired;
             let input = match self.setup.cars[slot].driver {
-                // A retired car's player is gone: it rolls to a stop with the handbrake on.
-                _ if self.state.race.cars[slot].retired => PlayerInput {
-                    brake: 255,
-                    buttons: input::BUTTON_HANDBRAKE,
-                    ..PlayerInput::default()
-                },
                 Driver::Human => inputs.get(slot as u8),
                 Driver::Bot => {
                     let mut bot = std::mem::take(&mut self.state.bots[slot]);

@@ -226,7 +226,7 @@ fn bad_command_line_input_gets_a_clear_error() {
 }
 
 #[test]
-fn a_retired_car_stops_and_the_race_ends_without_it() {
+fn a_retired_car_leaves_the_world_and_the_race_ends_without_it() {
     let setup = common::bot_setup("arena", 2, 1);
     let mut sim = Sim::new(&setup).unwrap();
     let mut frame = FrameInputs::neutral(2);
@@ -244,10 +244,7 @@ fn a_retired_car_stops_and_the_race_ends_without_it() {
     let standings = sim.standings();
     assert_eq!((standings[0].slot, standings[0].finished), (0, true));
     assert_eq!((standings[1].slot, standings[1].finished), (1, false));
-    assert!(
-        sim.car_view(1).unwrap().speed.abs() < 0.5,
-        "the retired car has stopped"
-    );
+    assert!(!sim.car_view(1).unwrap().present, "the retired car left the world");
 }
 
 #[test]

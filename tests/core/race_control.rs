@@ -306,9 +306,10 @@ fn the_start_procedure_agrees_on_every_peer_and_in_the_replay() {
 
 /// A car out before the start (a knock-out's eliminated car, a player gone from the grid)
 /// leaves the world: not drawn, not in the way (a ray down onto its grid spot finds the
-/// ground), never moved again; a car retired mid-race stays, braked, where it stopped.
+/// ground), never moved again; so does a car retired mid-race (it once stayed, braked, where it
+/// stopped: an obstacle the bots lost half a minute on).
 #[test]
-fn a_car_out_before_the_start_leaves_the_world() {
+fn a_car_out_before_the_start_or_retired_mid_race_leaves_the_world() {
     let mut sim = race("circuit", &[Driver::Human, Driver::Human], StartRules::STANDING);
     let spot = sim.car_view(0).unwrap().position;
     let events = sim
@@ -351,16 +352,35 @@ fn a_car_out_before_the_start_leaves_the_world() {
         step(&mut restored, vec![GO, GO]);
     }
     assert_eq!(sim.state_hash(), restored.state_hash());
-    // Retired mid-race: stays in the world.
+    // Retired mid-race: out of the world too, where it was is free, the other car races on.
     let mut racing = race("circuit", &[Driver::Human, Driver::Human], StartRules::NONE);
     for _ in 0..120 {
         step(&mut racing, vec![GO, GO]);
     }
-    racing.step(&FrameInputs {
-        inputs: vec![GO, GO],
-        retire: 0b10,
-    });
-    assert!(racing.car_view(1).unwrap().present);
+    let events = racing
+        .step(&FrameInputs {
+            inputs: vec![GO, GO],
+            retire: 0b10,
+        })
+        .events;
+    assert!(events.contains(&RaceEvent::Retired { slot: 1 }));
+    let gone = racing.car_view(1).unwrap();
+    assert!(!gone.present, "a car retired mid-race stayed in the world");
+    let ray = rapier3d::prelude::Ray::new(gone.position + Vec3::Y * 5.0, -Vec3::Y);
+    let hit = racing
+        .physics()
+        .world
+        .cast_ray(&ray, 20.0, true, rapier3d::prelude::QueryFilter::default())
+        .map(|(_, toi)| toi);
+    assert!(
+        hit.is_none_or(|t| t > 5.0 - 0.3),
+        "the retired car still stands where it was: hit at {hit:?}"
+    );
+    let before = racing.car_view(0).unwrap().position;
+    for _ in 0..60 {
+        step(&mut racing, vec![GO, GO]);
+    }
+    assert!(racing.car_view(0).unwrap().position.distance(before) > 1.0);
 }
 
 /// Start rules from outside (a host's setup, a replay's header) are bounded: a countdown or

@@ -57,8 +57,9 @@ pub fn host_on(track: &str, port: u16, players: u8, extra: &[&str]) -> Child {
 }
 
 /// `lockrace join` of the host on 127.0.0.1:`port`, bot-driven, `--json`. It may take 240 s:
-/// a bot that runs into a car parked for its away player or retired (the host killed in
-/// `lan_resilience`) can lose half a minute getting free, and a 1-lap race then outlasted 120 s.
+/// a bot that runs into a car parked for its away player can lose half a minute getting free
+/// (a retired one, the host killed in `lan_resilience`, once did too: it now leaves the world),
+/// and a 1-lap race then outlasted 120 s.
 pub fn join(port: u16, nick: &str, extra: &[&str]) -> Child {
     lockrace()
         .args([
