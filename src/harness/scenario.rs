@@ -5,7 +5,7 @@
 //! transport (virtual clock, so it is exact and repeatable) and checks what lockstep promises:
 //! the race completes, every injected desync is found at the first hash tick it can affect and
 //! repaired, and every peer ends on the host's hash.
-//! May import: peer::node, transport::memory, sim, assets, arbitrary, thiserror.
+//! May import: peer::node, net::session, transport::memory, sim, assets, arbitrary, thiserror.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt;
