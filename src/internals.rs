@@ -102,6 +102,10 @@ pub mod peer {
     pub mod input_script {
         pub use crate::peer::input_script::*;
     }
+    /// The predicted sim of rollback.
+    pub mod predict {
+        pub use crate::peer::predict::*;
+    }
 }
 
 /// The recorder's insides.

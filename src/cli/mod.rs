@@ -738,6 +738,25 @@ pub enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// What one rollback of the predicted sim costs: the confirmed sim forked and re-stepped
+    /// (8 ticks by default) for 1, 4, 8 and 16 cars, beside one plain step (build with --release).
+    Rollback {
+        /// Car counts to measure, comma separated.
+        #[arg(long, value_delimiter = ',', default_value = "1,4,8,16")]
+        cars: Vec<u8>,
+        /// Ticks re-stepped per rollback.
+        #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..=600))]
+        resteps: u32,
+        /// Runs per car count (each a fresh race).
+        #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..=100))]
+        runs: u32,
+        /// Rollbacks timed per run.
+        #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+        samples: u32,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Opening a five-minute 8-car replay for watching, and seeking in its last minute.
     Seek {
         /// Runs (each opens the replay and seeks 20 times).

@@ -1,13 +1,13 @@
 //! `lockrace bench ...`: the benchmarks, each printing its figures as a table or JSON (the
 //! trade-off also writes its report: tables and plots).
-//! May import: lockrace::{cli, tools::{bench, bench_snapshot, tradeoff}, sim::time, record::player}, anyhow, serde_json.
+//! May import: lockrace::{cli, tools::{bench, bench_rollback, bench_snapshot, tradeoff}, sim::time, record::player}, anyhow, serde_json.
 
 use std::process::ExitCode;
 
 use anyhow::{Context, Result};
 
 use lockrace::cli::{BenchCommand, BenchNetArgs, BenchSimArgs, BenchTradeoffArgs};
-use lockrace::tools::{bench, bench_snapshot, tradeoff};
+use lockrace::tools::{bench, bench_rollback, bench_snapshot, tradeoff};
 
 pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
     match cmd {
@@ -22,6 +22,13 @@ pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
         BenchCommand::Transport { round_trips, json } => transport(round_trips, json),
         BenchCommand::Replay { json } => replay(json),
         BenchCommand::Seek { runs, json } => seek(runs, json),
+        BenchCommand::Rollback {
+            cars,
+            resteps,
+            runs,
+            samples,
+            json,
+        } => rollback(&cars, resteps, runs, samples, json),
         BenchCommand::Snapshot {
             cars,
             ticks,
@@ -201,6 +208,37 @@ fn net(args: &BenchNetArgs) -> Result<ExitCode> {
             "the peers of the {}-player race at {} ms disagreed (different hashes, an error or an unfinished peer): these figures are void",
             r.players,
             r.latency_ms
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn rollback(cars: &[u8], resteps: u32, runs: u32, samples: u32, json: bool) -> Result<ExitCode> {
+    let rows = bench_rollback::bench_rollback(cars, resteps, runs, samples)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    if cfg!(debug_assertions) {
+        eprintln!("note: this is a debug build; measure with `cargo run --release -- bench rollback`");
+    }
+    println!(
+        "one rollback: the confirmed sim forked and re-stepped; medians over the runs of each run's median and p95"
+    );
+    println!("cars  runs  resteps  fork us (p95)    rollback us (p95)   rollback median range   step us");
+    for r in rows {
+        println!(
+            "{:>4}  {:>4}  {:>7}  {:>7.1} ({:>6.1})  {:>8.1} ({:>7.1})   {:>8.1}-{:<8.1}     {:>7.1}",
+            r.cars,
+            r.runs,
+            r.resteps,
+            r.fork_us.0,
+            r.fork_us.1,
+            r.rollback_us.0,
+            r.rollback_us.1,
+            r.rollback_median_range_us.0,
+            r.rollback_median_range_us.1,
+            r.step_us
         );
     }
     Ok(ExitCode::SUCCESS)

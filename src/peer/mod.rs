@@ -13,3 +13,4 @@ pub(crate) mod input_script;
 pub mod lan;
 pub mod node;
 pub mod plan;
+pub(crate) mod predict;

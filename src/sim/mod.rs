@@ -776,6 +776,31 @@ impl Sim {
         self.hash_breakdown().total
     }
 
+    /// A copy of this race that steps on bit for bit as this one does on the same inputs: the
+    /// rollback's predicted sim, re-stepped from the confirmed state (a clone in memory, no
+    /// snapshot's encoding; `lockrace bench rollback` measures it).
+    pub fn fork(&self) -> Sim {
+        Sim {
+            setup: self.setup.clone(),
+            fingerprint: self.fingerprint,
+            surfaces: self.surfaces.clone(),
+            models: self.models.clone(),
+            bot_line: self.bot_line.clone(),
+            bounds: self.bounds,
+            state: SimState {
+                tick: self.state.tick,
+                physics: self.state.physics.fork(),
+                cars: self.state.cars.clone(),
+                bots: self.state.bots.clone(),
+                race: self.state.race.clone(),
+                control: self.state.control.clone(),
+            },
+            blank: self.blank.clone(),
+            canonical: self.canonical.clone(),
+            positions: Vec::with_capacity(self.positions.capacity()),
+        }
+    }
+
     /// The state as a snapshot (see `snapshot` for the format): at a canonical tick (every
     /// [`canonical::CANONICAL_TICKS`]), the compact form of a few kilobytes; at any other, the
     /// whole state.

@@ -91,6 +91,25 @@ impl Physics {
         Physics { world }
     }
 
+    /// A copy of the world that steps on exactly as this one does: every set and phase
+    /// cloned (the track's shapes are shared), the pipelines fresh, as a restored snapshot's
+    /// are (they are scratch: rapier leaves them out of its own serialization).
+    pub fn fork(&self) -> Physics {
+        let w = &self.world;
+        let mut world = PhysicsWorld::new();
+        world.gravity = w.gravity;
+        world.integration_parameters = w.integration_parameters;
+        world.islands = w.islands.clone();
+        world.broad_phase = w.broad_phase.clone();
+        world.narrow_phase = w.narrow_phase.clone();
+        world.bodies = w.bodies.clone();
+        world.colliders = w.colliders.clone();
+        world.impulse_joints = w.impulse_joints.clone();
+        world.multibody_joints = w.multibody_joints.clone();
+        world.soft_bodies = w.soft_bodies.clone();
+        Physics { world }
+    }
+
     /// Advances the world by one tick.
     pub fn step(&mut self, table: &SurfaceTable) {
         let hooks = SurfaceHooks { table };

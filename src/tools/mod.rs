@@ -7,6 +7,7 @@ pub mod asset_check;
 pub mod bench;
 #[cfg(feature = "audio")]
 pub mod bench_audio;
+pub mod bench_rollback;
 pub mod bench_snapshot;
 pub mod synctest;
 pub mod tradeoff;

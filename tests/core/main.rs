@@ -18,6 +18,7 @@ mod imports;
 mod keyboard_driver;
 mod layering;
 mod race_control;
+mod rollback;
 mod scenarios;
 mod tick_hash;
 mod tower;
