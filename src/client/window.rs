@@ -470,7 +470,7 @@ impl App {
             ..RaceFrame::default()
         };
         if let (Some((_, builder)), (previous, Some(latest))) = (&self.builder, &v.frames) {
-            let follow = self.follow.or(v.slot).unwrap_or(0);
+            let follow = followable(&latest.view, self.follow.or(v.slot).unwrap_or(0));
             let (poses, alpha) = match previous {
                 Some(p) => {
                     let span = latest.at.duration_since(p.at).as_secs_f32().max(1e-3);
@@ -919,4 +919,15 @@ fn start_scan() -> std::sync::mpsc::Receiver<Result<Vec<FoundGame>, String>> {
         let _ = tx.send(result);
     });
     rx
+}
+
+/// The car the camera, the HUD and the listener follow: `wanted`, or, when that car has left
+/// the world (retired, knocked out), the next one in slot order that has not (the old host's
+/// car after a migration was slot 0, every spectator's default).
+fn followable(view: &crate::sim::view::RaceView, wanted: u8) -> u8 {
+    let n = view.cars.len();
+    (0..n)
+        .map(|k| (wanted as usize + k) % n)
+        .find(|&i| view.cars[i].present)
+        .map_or(wanted, |i| i as u8)
 }

@@ -219,7 +219,7 @@ impl Scenario {
         // spectators arriving on either side and the host vanishing or leaving included (seed
         // 231 so drawn found a late spectator's stand-in frames simulated after a new host's
         // older snapshot: `regression_a_spectator_arriving_across_a_split_...`). Not a split
-        // that begins during the election itself: seed 739 so drawn (the split a few hundred
+        // that begins around the election: seed 739 so drawn (the split a few hundred
         // ms after the host's Leave) had each half elect a host from candidacies heard just
         // before it, and the half that holds is never reunited with the other when it heals
         // (docs/protocol.md, "A split during an election"), an open finding.
@@ -227,12 +227,15 @@ impl Scenario {
             let cut = int(1, peers as u32 - 1) as u8;
             let from_ms = int(300, 4000) as u64;
             let until_ms = from_ms + int(100, 2500) as u64;
+            // From 0.5 s before the host is lost to 2.5 s after its election begins: a vanished
+            // host's after the timeout (or from half of it, for a peer already cut off by a
+            // partition then), a leaving host's at once.
             let timeout = crate::net::session::DEFAULT_TIMEOUT_MS;
             let mut elections = vanish
                 .iter()
-                .map(|(_, at)| at + timeout)
-                .chain(leave.iter().map(|(_, at)| *at));
-            let mid_election = elections.any(|e| from_ms + 500 >= e && from_ms <= e + 2500);
+                .map(|(_, at)| (*at, at + timeout))
+                .chain(leave.iter().map(|(_, at)| (*at, *at)));
+            let mid_election = elections.any(|(lost, e)| from_ms + 500 >= lost && from_ms <= e + 2500);
             if !mid_election {
                 faults.splits.push(Split {
                     side: (0..cut).map(peer_addr).collect(),

@@ -16,7 +16,7 @@ pub use crate::sim::race_control::StartRules;
 pub use crate::sim::setup::SetupDesc;
 
 /// Protocol version; peers with another refuse each other.
-pub const PROTOCOL_VERSION: u8 = 11;
+pub const PROTOCOL_VERSION: u8 = 12;
 /// Packet magic.
 pub const MAGIC: [u8; 2] = *b"LR";
 /// Header length (magic, version, session id).

@@ -304,7 +304,7 @@ impl<T: Transport> Node<T> {
     }
 
     /// Whether this peer only watches the race now running: it has no car (a spectator), or
-    /// its car is out of the world (knocked out of the event before this race).
+    /// its car is out of the world (knocked out of the event before this race, or retired).
     pub fn spectating(&self) -> bool {
         match (self.slot, self.sim.as_ref()) {
             (None, _) => true,

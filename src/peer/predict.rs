@@ -41,6 +41,9 @@ pub struct Predictor {
     wrong: bool,
     /// The furthest tick predicted so far: a step below it is a re-step.
     furthest: u32,
+    /// The tick of the confirmed frame expected next: any other (a resync's jump, a new race
+    /// from tick 0) means the confirmed state was replaced, and every prediction is void.
+    next_confirmed: Option<u32>,
     max_ahead: u32,
     stats: PredictStats,
 }
@@ -54,6 +57,7 @@ impl Predictor {
             last_confirmed: None,
             wrong: false,
             furthest: 0,
+            next_confirmed: None,
             max_ahead,
             stats: PredictStats::default(),
         }
@@ -61,8 +65,14 @@ impl Predictor {
 
     /// The confirmed sim stepped `frame` at `tick`: checked against what was predicted there.
     pub fn confirmed(&mut self, tick: Tick, frame: &FrameInputs) {
+        if self.next_confirmed.is_some_and(|next| next != tick.0) {
+            // Not the next frame: the confirmed state jumped (a resync) or began again.
+            self.wrong = true;
+            self.frames.clear();
+        }
+        self.next_confirmed = Some(tick.0 + 1);
         match self.frames.remove(&tick.0) {
-            Some(predicted) if predicted == *frame => self.stats.confirmed_as_predicted += 1,
+            Some(predicted) if predicted == *frame && !self.wrong => self.stats.confirmed_as_predicted += 1,
             Some(_) => self.wrong = true,
             // Not predicted (the view had not run that far): nothing to throw away.
             None => {}
@@ -77,6 +87,8 @@ impl Predictor {
         self.frames.clear();
         self.last_confirmed = None;
         self.wrong = false;
+        self.furthest = 0;
+        self.next_confirmed = None;
     }
 
     /// The predicted sim at `target` (or at the confirmed tick plus the bound, if that is
@@ -90,7 +102,11 @@ impl Predictor {
         local: &dyn Fn(Tick) -> Option<PlayerInput>,
         target: Tick,
     ) -> &Sim {
-        let behind = self.predicted.as_ref().is_none_or(|p| p.tick() < confirmed.tick());
+        // Behind the confirmed sim, or of another race: forked again.
+        let behind = self
+            .predicted
+            .as_ref()
+            .is_none_or(|p| p.tick() < confirmed.tick() || p.fingerprint() != confirmed.fingerprint());
         if self.wrong || behind {
             if self.wrong {
                 self.stats.rollbacks += 1;

@@ -610,7 +610,8 @@ impl Sim {
             .cars
             .iter()
             .enumerate()
-            .filter(|(i, _)| *i != slot)
+            // A car out of the world (retired, knocked out) holds no spot.
+            .filter(|(i, _)| *i != slot && self.present(*i))
             .map(|(_, c)| self.state.physics.world.bodies[c.body].translation())
             .collect();
         respawn::find_spot(

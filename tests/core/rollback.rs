@@ -41,14 +41,14 @@ fn frame(tick: u32, cars: usize, other_every: u32) -> FrameInputs {
 #[test]
 fn a_forked_sim_steps_on_bit_for_bit_from_any_tick() {
     for (track, cars) in [("arena", 4), ("circuit", 8)] {
-        let mut sim = race(track, cars);
         for fork_at in [0u32, 37, 120, 301] {
-            while sim.tick().0 < fork_at {
-                let t = sim.tick().0;
-                sim.step(&frame(t, cars, 7));
+            let mut original = race(track, cars);
+            while original.tick().0 < fork_at {
+                let t = original.tick().0;
+                original.step(&frame(t, cars, 7));
             }
-            let mut fork = sim.fork();
-            let mut original = sim.fork();
+            // The fork beside the very sim it was forked from, which steps on as it was.
+            let mut fork = original.fork();
             for _ in 0..150 {
                 let t = original.tick().0;
                 original.step(&frame(t, cars, 7));
@@ -62,6 +62,56 @@ fn a_forked_sim_steps_on_bit_for_bit_from_any_tick() {
             }
         }
     }
+}
+
+/// A resync replaces the confirmed state (here with another race's state 4 ticks further on):
+/// the prediction made from the old one is void even where its frames match the new ones.
+#[test]
+fn a_resynced_confirmed_sim_voids_the_prediction() {
+    let cars = 4;
+    let mut confirmed = race("arena", cars);
+    let mut diverged = race("arena", cars);
+    let mut predictor = Predictor::new(12);
+    let own = |t: Tick| Some(driving(t.0, 30, 0));
+    for now in 1..=100u32 {
+        while confirmed.tick().0 + 4 < now {
+            let t = confirmed.tick();
+            let f = frame(t.0, cars, u32::MAX);
+            confirmed.step(&f);
+            predictor.confirmed(t, &f);
+        }
+        predictor.view(&confirmed, Some(0), &own, Tick(now));
+    }
+    // Another history up to tick 100 (other inputs), loaded as the host's snapshot.
+    while diverged.tick().0 < 100 {
+        let t = diverged.tick().0;
+        diverged.step(&frame(t, cars, 5));
+    }
+    confirmed = diverged.fork();
+    // The race goes on from there, the view 4 ticks ahead as before.
+    for now in 101..=140u32 {
+        while confirmed.tick().0 + 4 < now {
+            let t = confirmed.tick();
+            let f = frame(t.0, cars, u32::MAX);
+            confirmed.step(&f);
+            predictor.confirmed(t, &f);
+        }
+        predictor.view(&confirmed, Some(0), &own, Tick(now));
+    }
+    let ahead = predictor.view(&confirmed, Some(0), &own, Tick(140)).tick();
+    while confirmed.tick() < ahead {
+        let t = confirmed.tick();
+        let f = frame(t.0, cars, u32::MAX);
+        confirmed.step(&f);
+        predictor.confirmed(t, &f);
+    }
+    let view = predictor.view(&confirmed, Some(0), &own, ahead);
+    assert_eq!(view.tick(), confirmed.tick());
+    assert_eq!(
+        view.state_hash(),
+        confirmed.state_hash(),
+        "the view kept the state from before the resync"
+    );
 }
 
 /// One peer's view of a race confirmed `lag` ticks behind it: returns the predictor's stats

@@ -150,7 +150,7 @@ fn regression_lost_snapshot_ack_deadlocked_a_resyncing_peer() {
 /// snapshot of tick 250 (the frames below it stand-ins); the new host served the latest it
 /// kept, of tick 240, and the spectator simulated 240 to 250 on stand-ins, while the host,
 /// which took the highest count of frames a peer ever said it held, never sent the real ones.
-/// The race is spelled out so the test does not depend on the generator.
+/// What the generator drew is spelled out (its constants come from it).
 #[test]
 fn regression_a_spectator_arriving_across_a_split_before_the_host_vanishes_agrees() {
     use lockrace::harness::local::LocalRace;
@@ -182,6 +182,13 @@ fn regression_a_spectator_arriving_across_a_split_before_the_host_vanishes_agree
             desyncs: Vec::new(),
             spectators: vec![2515],
             vanish: vec![(0, 4984)],
+            leave: Vec::new(),
+            restarts: Vec::new(),
+            track: "circuit".into(),
+            laps: 1,
+            join_code: None,
+            attack_every_ms: None,
+            insider_every_ms: None,
             ..Scenario::from_seed(231).race
         },
     };

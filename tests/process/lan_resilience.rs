@@ -51,8 +51,7 @@ fn the_host_is_killed_mid_race_and_the_other_three_finish_alike() {
         !text.contains(&old),
         "the ticket follows the new host within 30 s: {text}"
     );
-    c.child.kill().unwrap();
-    c.child.wait().unwrap();
+    c.kill();
     let c = join_watched(port, "c", &["--timeout-ms", "1000", "--ticket", &ticket_arg]);
     let summaries: Vec<serde_json::Value> = [a, b, c].into_iter().map(Watched::summary).collect();
     let first = &summaries[0];
@@ -91,7 +90,7 @@ fn a_killed_peer_restarts_and_takes_its_slot_back_and_a_wrong_code_is_refused() 
     let ticket = dir.join("ticket.json");
     let ticket_arg = ticket.to_str().unwrap().to_string();
     let host = host(port, 3, &["--code", "RACE-42", "--timeout-ms", "1000", "--grace", "30"]);
-    let a = join_watched(port, "alpha", &["--code", "race42", "--ticket", &ticket_arg]);
+    let mut a = join_watched(port, "alpha", &["--code", "race42", "--ticket", &ticket_arg]);
     let b = join(port, "beta", &["--code", "RACE42"]);
     // A joiner without the code learns it is wrong, and the race goes on without it.
     let wrong = lockrace()
@@ -113,9 +112,7 @@ fn a_killed_peer_restarts_and_takes_its_slot_back_and_a_wrong_code_is_refused() 
     a.wait_for("the race is running", SAY_WITHIN);
     std::thread::sleep(Duration::from_secs(2));
     assert!(ticket.exists(), "alpha wrote its rejoin ticket once it had a slot");
-    let mut a = a.child;
-    a.kill().unwrap();
-    a.wait().unwrap();
+    a.kill();
     std::thread::sleep(Duration::from_millis(1500));
     let a = join(port, "alpha", &["--code", "race42", "--ticket", &ticket_arg]);
     let summaries: Vec<serde_json::Value> = [host, a, b].into_iter().map(summary).collect();

@@ -82,8 +82,19 @@ pub fn join(port: u16, nick: &str, extra: &[&str]) -> Child {
 /// A peer whose stderr is read as it comes: the test waits for what it says (welcomed, the race
 /// running, a migration) instead of a fixed time that a loaded machine may overrun.
 pub struct Watched {
-    pub child: Child,
+    /// The process (taken by [`Watched::summary`] and [`Watched::exit`]; killed on drop, so a
+    /// failed wait leaves nothing running).
+    child: Option<Child>,
     lines: std::sync::Arc<std::sync::Mutex<Vec<String>>>,
+}
+
+impl Drop for Watched {
+    fn drop(&mut self) {
+        if let Some(mut child) = self.child.take() {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
 }
 
 impl Watched {
@@ -98,7 +109,17 @@ impl Watched {
                 sink.lock().unwrap().push(line);
             }
         });
-        Watched { child, lines }
+        Watched {
+            child: Some(child),
+            lines,
+        }
+    }
+
+    /// Kills it now (a crash, for the test).
+    pub fn kill(&mut self) {
+        let mut child = self.child.take().expect("running");
+        child.kill().unwrap();
+        child.wait().unwrap();
     }
 
     /// Waits until a line of stderr contains `needle` (polled every 50 ms, at most `limit`);
@@ -119,7 +140,7 @@ impl Watched {
 
     /// Waits for it to exit: its status and all it said on stderr.
     pub fn exit(mut self) -> (std::process::ExitStatus, String) {
-        let status = self.child.wait().unwrap();
+        let status = self.child.take().expect("running").wait().unwrap();
         // The reader ends with the pipe; give it a moment to take the last lines.
         let since = std::time::Instant::now();
         while std::sync::Arc::strong_count(&self.lines) > 1 && since.elapsed() < std::time::Duration::from_secs(5) {
@@ -130,8 +151,8 @@ impl Watched {
     }
 
     /// The summary at its end, as [`summary`] (stderr as read so far in a failure).
-    pub fn summary(self) -> serde_json::Value {
-        let out = self.child.wait_with_output().unwrap();
+    pub fn summary(mut self) -> serde_json::Value {
+        let out = self.child.take().expect("running").wait_with_output().unwrap();
         let stdout = String::from_utf8_lossy(&out.stdout);
         assert!(
             out.status.success(),

@@ -67,7 +67,9 @@ impl HostRole {
         let peer = &mut self.peers[i];
         if peer.snapshot.as_ref().is_some_and(|s| s.tick == tick) {
             peer.snapshot = None;
-            peer.frames_below = peer.frames_below.max(tick);
+            // It holds frames from the snapshot's tick on (it may have marked its stand-ins
+            // past it missing, for an older snapshot than its last): its next report says more.
+            peer.frames_below = tick;
             peer.holds_frames_from = tick;
         }
         true
