@@ -445,3 +445,52 @@ fn a_held_respawn_button_waits_for_a_free_spot() {
         "a held button never respawned the car once a spot was free: {events:?}"
     );
 }
+
+/// A car out of the world holds no respawn spot: two retired cars left where every spot across
+/// a car's grid spot lies within the clearance of one of them (a vanished host's car and a gone
+/// player's, say) once made every respawn there fail for good, the held button counting again
+/// and again.
+#[test]
+fn a_car_out_of_the_world_holds_no_respawn_spot() {
+    let mut sim = race(
+        "circuit",
+        &[Driver::Human, Driver::Human, Driver::Human],
+        StartRules::NONE,
+    );
+    let idle = PlayerInput::default();
+    for _ in 0..90 {
+        step(&mut sim, vec![GO, idle, idle]);
+    }
+    sim.step(&FrameInputs {
+        inputs: vec![GO, idle, idle],
+        retire: 0b110,
+    });
+    // The two ghosts 4 m either side of slot 0's grid spot: every spot across it (0, +-3 and
+    // +-5.5 m) is within 5 m of one of them.
+    let grid = &sim.setup().track.grid[0];
+    let yaw = grid.yaw_deg.to_radians();
+    let left = Vec3::Y.cross(Vec3::new(yaw.sin(), 0.0, yaw.cos())).normalize();
+    let spot = Vec3::from(grid.position);
+    let bodies: Vec<_> = sim.cars()[1..3].iter().map(|c| c.body).collect();
+    let edited = sim.snapshot_edited(|parts| {
+        for (body, side) in bodies.iter().zip([4.0f32, -4.0]) {
+            parts.physics.world.bodies[*body].set_translation(spot + left * side, false);
+        }
+    });
+    let mut sim = Sim::restore(sim.setup(), &edited).unwrap();
+    assert!(!sim.car_view(1).unwrap().present && !sim.car_view(2).unwrap().present);
+    let press = PlayerInput {
+        buttons: BUTTON_RESPAWN,
+        ..PlayerInput::default()
+    };
+    let mut events = Vec::new();
+    for _ in 0..RESPAWN_HOLD_TICKS {
+        events.extend(step(&mut sim, vec![press, idle, idle]));
+    }
+    assert_eq!(events, vec![RaceEvent::Respawned { slot: 0 }], "no spot by the grid");
+    let at = flat(sim.car_view(0).unwrap().position);
+    assert!(
+        at.distance(flat(spot)) < 0.5,
+        "respawned at {at:?}, its grid spot is {spot:?}"
+    );
+}
