@@ -129,6 +129,44 @@ fn peer_addr(i: u8) -> SocketAddr {
     SocketAddr::from(([127, 77, 0, i + 1], 7000))
 }
 
+/// In one race in six of three or more, the network splits in two halves for less than the 3 s
+/// timeout (the host's half and the rest, at a random cut): the half without a majority holds,
+/// and every peer resumes and finishes alike when it heals (drawn last in
+/// [`Scenario::from_bytes`]), spectators arriving on either side and the host vanishing or
+/// leaving included (seed 231 so drawn found a late spectator's stand-in frames simulated after
+/// a new host's older snapshot: `regression_a_spectator_arriving_across_a_split_...`). Not a
+/// split that begins around the election: seed 739 so drawn (the split a few hundred ms after
+/// the host's Leave) had each half elect a host from candidacies heard just before it, and the
+/// half that holds is never reunited with the other when it heals (docs/protocol.md, "A split
+/// during an election"), an open finding. The draws are made whether or not the split is kept.
+fn draw_split(
+    int: &mut impl FnMut(u32, u32) -> u32,
+    peers: u8,
+    vanish: &[(u8, u64)],
+    leave: &[(u8, u64)],
+) -> Option<Split> {
+    if peers < 3 || int(0, 5) != 5 {
+        return None;
+    }
+    let cut = int(1, peers as u32 - 1) as u8;
+    let from_ms = int(300, 4000) as u64;
+    let until_ms = from_ms + int(100, 2500) as u64;
+    // From 0.5 s before the host is lost to 2.5 s after its election begins: a vanished host's
+    // after the timeout (or from half of it, for a peer already cut off by a partition then),
+    // a leaving host's at once.
+    let timeout = crate::net::session::DEFAULT_TIMEOUT_MS;
+    let mut elections = vanish
+        .iter()
+        .map(|(_, at)| (*at, at + timeout))
+        .chain(leave.iter().map(|(_, at)| (*at, *at)));
+    let mid_election = elections.any(|(lost, e)| from_ms + 500 >= lost && from_ms <= e + 2500);
+    (!mid_election).then(|| Split {
+        side: (0..cut).map(peer_addr).collect(),
+        from_ms,
+        until_ms,
+    })
+}
+
 impl Scenario {
     /// The scenario these bytes describe. Every byte string gives a valid scenario (missing
     /// bytes read as zeros), so a fuzzer explores races, not parse errors.
@@ -213,36 +251,8 @@ impl Scenario {
         } else {
             (vanish, Vec::new())
         };
-        // In one race in six of three or more, the network splits in two halves for less than
-        // the 3 s timeout (the host's half and the rest, at a random cut): the half without a
-        // majority holds, and every peer resumes and finishes alike when it heals (drawn last),
-        // spectators arriving on either side and the host vanishing or leaving included (seed
-        // 231 so drawn found a late spectator's stand-in frames simulated after a new host's
-        // older snapshot: `regression_a_spectator_arriving_across_a_split_...`). Not a split
-        // that begins around the election: seed 739 so drawn (the split a few hundred
-        // ms after the host's Leave) had each half elect a host from candidacies heard just
-        // before it, and the half that holds is never reunited with the other when it heals
-        // (docs/protocol.md, "A split during an election"), an open finding.
-        if peers >= 3 && int(0, 5) == 5 {
-            let cut = int(1, peers as u32 - 1) as u8;
-            let from_ms = int(300, 4000) as u64;
-            let until_ms = from_ms + int(100, 2500) as u64;
-            // From 0.5 s before the host is lost to 2.5 s after its election begins: a vanished
-            // host's after the timeout (or from half of it, for a peer already cut off by a
-            // partition then), a leaving host's at once.
-            let timeout = crate::net::session::DEFAULT_TIMEOUT_MS;
-            let mut elections = vanish
-                .iter()
-                .map(|(_, at)| (*at, at + timeout))
-                .chain(leave.iter().map(|(_, at)| (*at, *at)));
-            let mid_election = elections.any(|(lost, e)| from_ms + 500 >= lost && from_ms <= e + 2500);
-            if !mid_election {
-                faults.splits.push(Split {
-                    side: (0..cut).map(peer_addr).collect(),
-                    from_ms,
-                    until_ms,
-                });
-            }
+        if let Some(split) = draw_split(&mut int, peers, &vanish, &leave) {
+            faults.splits.push(split);
         }
         // In one crowded race in eight, spectators crowd in until the session is past the 32 a
         // roster lists (33 to 40 members): they join in the lobby or mid-race and must end on

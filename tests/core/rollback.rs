@@ -98,20 +98,30 @@ fn a_resynced_confirmed_sim_voids_the_prediction() {
         }
         predictor.view(&confirmed, Some(0), &own, Tick(now));
     }
-    let ahead = predictor.view(&confirmed, Some(0), &own, Tick(140)).tick();
+    land_on_confirmed(
+        &mut confirmed,
+        &mut predictor,
+        u32::MAX,
+        Tick(140),
+        "the view kept the state from before the resync",
+    );
+}
+
+/// Runs the view to `target`, then confirms frames (the others changing every `other_every`
+/// ticks) until the confirmed sim reaches it, which must then be the confirmed state.
+fn land_on_confirmed(confirmed: &mut Sim, predictor: &mut Predictor, other_every: u32, target: Tick, why: &str) {
+    let cars = confirmed.cars().len();
+    let own = |t: Tick| Some(driving(t.0, 30, 0));
+    let ahead = predictor.view(confirmed, Some(0), &own, target).tick();
     while confirmed.tick() < ahead {
         let t = confirmed.tick();
-        let f = frame(t.0, cars, u32::MAX);
+        let f = frame(t.0, cars, other_every);
         confirmed.step(&f);
         predictor.confirmed(t, &f);
     }
-    let view = predictor.view(&confirmed, Some(0), &own, ahead);
+    let view = predictor.view(confirmed, Some(0), &own, ahead);
     assert_eq!(view.tick(), confirmed.tick());
-    assert_eq!(
-        view.state_hash(),
-        confirmed.state_hash(),
-        "the view kept the state from before the resync"
-    );
+    assert_eq!(view.state_hash(), confirmed.state_hash(), "{why}");
 }
 
 /// One peer's view of a race confirmed `lag` ticks behind it: returns the predictor's stats
@@ -158,19 +168,12 @@ fn sync_test(other_every: u32, lag: u32) -> (lockrace::internals::peer::predict:
         predicted.entry(view.tick().0).or_insert(view.state_hash());
     }
     // Once the confirmed sim catches up with the view, the view is the confirmed state.
-    let ahead = predictor.view(&confirmed, Some(0), &own, Tick(400)).tick();
-    while confirmed.tick() < ahead {
-        let t = confirmed.tick();
-        let f = frame(t.0, cars, other_every);
-        confirmed.step(&f);
-        predictor.confirmed(t, &f);
-    }
-    let view = predictor.view(&confirmed, Some(0), &own, ahead);
-    assert_eq!(view.tick(), confirmed.tick());
-    assert_eq!(
-        view.state_hash(),
-        confirmed.state_hash(),
-        "the view did not land on the confirmed state"
+    land_on_confirmed(
+        &mut confirmed,
+        &mut predictor,
+        other_every,
+        Tick(400),
+        "the view did not land on the confirmed state",
     );
     (predictor.stats(), checked)
 }
